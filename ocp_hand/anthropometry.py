@@ -1,0 +1,82 @@
+"""Segment-length tables for the planar finger model.
+
+Two sources:
+
+* the seed paper's proportion L1:L2:L3:L4 = 2:3:5:8 (distal : middle :
+  proximal : metacarpal), scaled to a given total finger length [mm];
+* Buchholz, Armstrong and Goldstein (1992), "Anthropometric data for describing
+  the kinematics of the human hand", Ergonomics 35(3), 261-273: segment lengths
+  as fractions of hand length (wrist crease to middle fingertip).
+
+The thumb has no middle phalanx. We model it with the same four-link chain by
+giving the ``middle`` link zero length and fixing the ``pip`` joint at 0 deg:
+``cmc`` is the thumb's CMC flexion, ``mcp`` its MCP, and ``dip`` its IP joint.
+"""
+
+from __future__ import annotations
+
+from .errors import InputError, unknown_name
+
+FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
+"""Finger names, radial to ulnar."""
+
+LINKS: tuple[str, ...] = ("metacarpal", "proximal", "middle", "distal")
+"""Link names, proximal to distal (the paper's L4, L3, L2, L1)."""
+
+PAPER_RATIO: tuple[float, float, float, float] = (8.0, 5.0, 3.0, 2.0)
+"""The paper's L4:L3:L2:L1 (metacarpal : proximal : middle : distal)."""
+
+BUCHHOLZ_1992: dict[str, tuple[float, float, float, float]] = {
+    # fraction of hand length: (metacarpal MC, proximal PP, middle MP, distal DP)
+    "thumb": (0.251, 0.196, 0.0, 0.158),  # no middle phalanx: zero-length link
+    "index": (0.374, 0.265, 0.143, 0.097),
+    "middle": (0.373, 0.277, 0.170, 0.108),
+    "ring": (0.336, 0.259, 0.165, 0.107),
+    "little": (0.295, 0.206, 0.117, 0.093),
+}
+"""Buchholz et al. 1992 segment lengths as fractions of hand length."""
+
+DEFAULT_HAND_LENGTH_MM = 189.0
+"""Hand length [mm] used when none is given (adult male 50th percentile, approx.)."""
+
+
+def paper_lengths(total_mm: float) -> tuple[float, float, float, float]:
+    """Link lengths [mm] in the paper's 2:3:5:8 ratio.
+
+    Parameters
+    ----------
+    total_mm : float
+        Sum of the four link lengths [mm].
+
+    Returns
+    -------
+    tuple of float
+        (metacarpal, proximal, middle, distal) lengths [mm].
+    """
+    if not total_mm > 0:
+        raise InputError(f"finger length must be positive, got {total_mm} mm")
+    s = sum(PAPER_RATIO)
+    return tuple(total_mm * r / s for r in PAPER_RATIO)  # type: ignore[return-value]
+
+
+def buchholz_lengths(finger: str, hand_length_mm: float) -> tuple[float, float, float, float]:
+    """Link lengths [mm] of one finger from the hand length (Buchholz et al. 1992).
+
+    Parameters
+    ----------
+    finger : str
+        One of :data:`FINGERS`.
+    hand_length_mm : float
+        Hand length, wrist crease to middle fingertip [mm].
+
+    Returns
+    -------
+    tuple of float
+        (metacarpal, proximal, middle, distal) lengths [mm]; the thumb's middle
+        link is 0.
+    """
+    if finger not in BUCHHOLZ_1992:
+        raise unknown_name("finger", finger, FINGERS)
+    if not hand_length_mm > 0:
+        raise InputError(f"hand length must be positive, got {hand_length_mm} mm")
+    return tuple(hand_length_mm * f for f in BUCHHOLZ_1992[finger])  # type: ignore[return-value]

@@ -1,0 +1,314 @@
+"""Planar finger and hand model of the seed paper.
+
+Each finger is a planar chain of four rigid links, proximal to distal
+``metacarpal`` (paper L4), ``proximal`` (L3), ``middle`` (L2), ``distal`` (L1),
+with joints ``cmc`` (th4, the metacarpal's angle), ``mcp`` (th3), ``pip`` (th2)
+and ``dip`` (th1). Angles are measured from the Y axis, flexion positive, and
+accumulate along the chain. The forward kinematics is the paper's closed form
+(section 2.3), origin at the base of the metacarpal::
+
+    X_A = L1 sin(th1+th2+th3+th4) + L2 sin(th2+th3+th4) + L3 sin(th3+th4) + L4 sin th4
+    Y_A = L1 cos(th1+th2+th3+th4) + L2 cos(th2+th3+th4) + L3 cos(th3+th4) + L4 cos th4
+
+It is written once, as a CasADi expression (:func:`fk_expression`); every
+numeric evaluation goes through the :class:`casadi.Function` built from it,
+mapped over frames. The paper's printed 4x4 matrix product does not multiply
+out to this closed form (see :func:`paper_matrix_product_tip`); the closed form
+is the one the paper's results use, and the one used here.
+
+Angles are radians inside this module's functions unless a name says ``_deg``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .anthropometry import FINGERS, LINKS, buchholz_lengths, paper_lengths
+from .errors import InputError, unknown_name
+
+JOINTS: tuple[str, ...] = ("cmc", "mcp", "pip", "dip")
+"""Joint names, proximal to distal (the paper's th4, th3, th2, th1)."""
+
+POINTS: tuple[str, ...] = ("tip", "dip", "pip", "mcp")
+"""Point names, distal to proximal (the paper's A, B, C, D)."""
+
+PAPER_BOUNDS_DEG: dict[str, tuple[float, float]] = {
+    "cmc": (45.0, 45.0),
+    "mcp": (0.0, 60.0),
+    "pip": (0.0, 95.0),
+    "dip": (0.0, 80.0),
+}
+"""The paper's bounds [deg]: 0<=th1<=80, 0<=th2<=95, 0<=th3<=60, th4=45."""
+
+
+def fk_expression(q: ca.SX | ca.MX, lengths: ca.SX | ca.MX) -> ca.SX | ca.MX:
+    """Forward kinematics of one finger as a CasADi expression.
+
+    Parameters
+    ----------
+    q : casadi.SX or casadi.MX, shape (4,)
+        Joint angles (cmc, mcp, pip, dip) [rad].
+    lengths : casadi.SX or casadi.MX, shape (4,)
+        Link lengths (metacarpal, proximal, middle, distal) [mm].
+
+    Returns
+    -------
+    casadi expression, shape (8,)
+        ``(tip_x, tip_y, dip_x, dip_y, pip_x, pip_y, mcp_x, mcp_y)`` [mm].
+    """
+    a4 = q[0]
+    a3 = a4 + q[1]
+    a2 = a3 + q[2]
+    a1 = a2 + q[3]
+    mcp_x, mcp_y = lengths[0] * ca.sin(a4), lengths[0] * ca.cos(a4)
+    pip_x, pip_y = mcp_x + lengths[1] * ca.sin(a3), mcp_y + lengths[1] * ca.cos(a3)
+    dip_x, dip_y = pip_x + lengths[2] * ca.sin(a2), pip_y + lengths[2] * ca.cos(a2)
+    tip_x, tip_y = dip_x + lengths[3] * ca.sin(a1), dip_y + lengths[3] * ca.cos(a1)
+    return ca.vertcat(tip_x, tip_y, dip_x, dip_y, pip_x, pip_y, mcp_x, mcp_y)
+
+
+@lru_cache(maxsize=1)
+def fk_function() -> ca.Function:
+    """The forward kinematics as a :class:`casadi.Function` ``fk(q, lengths) -> points``."""
+    q = ca.SX.sym("q", 4)
+    lengths = ca.SX.sym("lengths", 4)
+    return ca.Function("fk", [q, lengths], [fk_expression(q, lengths)], ["q", "lengths"], ["points"])
+
+
+@lru_cache(maxsize=64)
+def _fk_mapped(n: int) -> ca.Function:
+    return fk_function().map(n)
+
+
+def forward_kinematics(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray:
+    """Positions of tip, dip, pip and mcp for many frames.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4) or (4,)
+        Joint angles (cmc, mcp, pip, dip) [rad], one row per frame.
+    lengths_mm : sequence of 4 float
+        Link lengths (metacarpal, proximal, middle, distal) [mm].
+
+    Returns
+    -------
+    ndarray, shape (n, 4, 2) or (4, 2)
+        ``points[i, j] = (x, y)`` [mm] of point ``POINTS[j]`` at frame ``i``.
+    """
+    q = np.asarray(q, dtype=float)
+    single = q.ndim == 1
+    q2 = np.atleast_2d(q)
+    n = q2.shape[0]
+    if n == 0:
+        return np.zeros((0, 4, 2))
+    out = np.asarray(_fk_mapped(n)(q2.T, np.asarray(lengths_mm, dtype=float)))
+    pts = out.T.reshape(n, 4, 2)
+    return pts[0] if single else pts
+
+
+def paper_matrix_product_tip(th_rad: Sequence[float], lengths_mm: Sequence[float]) -> np.ndarray:
+    """The fingertip as the paper's printed 4x4 matrix product gives it.
+
+    Kept only to document that it differs from the paper's closed form; nothing
+    else uses it.
+
+    Parameters
+    ----------
+    th_rad : sequence of 4 float
+        (th1, th2, th3, th4) [rad] in the paper's numbering (dip, pip, mcp, cmc).
+    lengths_mm : sequence of 4 float
+        (L1, L2, L3, L4) [mm] in the paper's numbering (distal ... metacarpal).
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        (X_A, Y_A) [mm] from the product.
+    """
+    th1, th2, th3, th4 = th_rad
+    l1, l2, l3, l4 = lengths_mm
+
+    def mat(th: float, length: float) -> np.ndarray:
+        c, s = np.cos(th), np.sin(th)
+        return np.array(
+            [[c, s, 0, length * c], [-s, c, 0, length * s], [0, 0, 1, 0], [0, 0, 0, 1]]
+        )
+
+    v = np.array([l1 * np.cos(th1), l1 * np.sin(th1), 0.0, 1.0])
+    p = mat(th4, l4) @ mat(th3, l3) @ mat(th2, l2) @ v
+    return p[:2]
+
+
+@dataclass(frozen=True)
+class Finger:
+    """One planar finger.
+
+    Attributes
+    ----------
+    name : str
+        One of ``thumb, index, middle, ring, little``.
+    lengths_mm : tuple of 4 float
+        Link lengths (metacarpal, proximal, middle, distal) [mm].
+    bounds_deg : dict
+        ``joint -> (low, high)`` [deg] for every joint in :data:`JOINTS`.
+    fixed_deg : dict
+        ``joint -> value`` [deg] for joints held fixed (e.g. ``{"cmc": 45}``).
+    """
+
+    name: str
+    lengths_mm: tuple[float, float, float, float]
+    bounds_deg: Mapping[str, tuple[float, float]] = field(
+        default_factory=lambda: dict(PAPER_BOUNDS_DEG)
+    )
+    fixed_deg: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.name not in FINGERS:
+            raise unknown_name("finger", self.name, FINGERS)
+        if len(self.lengths_mm) != 4 or any(not np.isfinite(v) or v < 0 for v in self.lengths_mm):
+            raise InputError(f"{self.name}: link lengths must be 4 finite values >= 0 mm")
+        for j in JOINTS:
+            if j not in self.bounds_deg:
+                raise InputError(f"{self.name}: no bounds for joint {j!r}")
+            lo, hi = self.bounds_deg[j]
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+                raise InputError(f"{self.name}: bounds of {j!r} must be finite with low <= high")
+        for j, v in self.fixed_deg.items():
+            if j not in JOINTS:
+                raise unknown_name("joint", j, JOINTS)
+            lo, hi = self.bounds_deg[j]
+            if not lo <= v <= hi:
+                raise InputError(
+                    f"{self.name}: fixed {j} = {v} deg is outside its bounds [{lo}, {hi}] deg"
+                )
+
+    @property
+    def lower_rad(self) -> np.ndarray:
+        """Lower joint bounds [rad], fixed joints at their value, shape (4,)."""
+        return np.radians([self.fixed_deg.get(j, self.bounds_deg[j][0]) for j in JOINTS])
+
+    @property
+    def upper_rad(self) -> np.ndarray:
+        """Upper joint bounds [rad], fixed joints at their value, shape (4,)."""
+        return np.radians([self.fixed_deg.get(j, self.bounds_deg[j][1]) for j in JOINTS])
+
+    @property
+    def free_joints(self) -> tuple[int, ...]:
+        """Indices into :data:`JOINTS` of the joints that are not fixed."""
+        return tuple(
+            i for i, j in enumerate(JOINTS) if j not in self.fixed_deg and self._range(i) > 0
+        )
+
+    def _range(self, i: int) -> float:
+        lo, hi = self.bounds_deg[JOINTS[i]]
+        return hi - lo
+
+    @property
+    def reach_mm(self) -> float:
+        """Sum of the link lengths [mm]."""
+        return float(sum(self.lengths_mm))
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        """Joint positions for frames ``q`` [rad]; see :func:`forward_kinematics`."""
+        return forward_kinematics(q, self.lengths_mm)
+
+    def tip(self, q: np.ndarray) -> np.ndarray:
+        """Fingertip positions [mm] for frames ``q`` [rad], shape (n, 2) or (2,)."""
+        return self.points(q)[..., 0, :]
+
+
+@dataclass(frozen=True)
+class Hand:
+    """A set of fingers, each an independent planar chain.
+
+    Attributes
+    ----------
+    fingers : tuple of Finger
+        In :data:`FINGERS` order.
+    """
+
+    fingers: tuple[Finger, ...]
+
+    def __post_init__(self) -> None:
+        names = [f.name for f in self.fingers]
+        if len(set(names)) != len(names):
+            raise InputError(f"hand lists a finger twice: {names}")
+        if not names:
+            raise InputError("hand has no fingers")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Finger names in order."""
+        return tuple(f.name for f in self.fingers)
+
+    def __getitem__(self, name: str) -> Finger:
+        for f in self.fingers:
+            if f.name == name:
+                return f
+        raise unknown_name("finger", name, self.names)
+
+
+def make_finger(
+    name: str,
+    *,
+    lengths: str | Sequence[float] = "paper",
+    total_mm: float = 90.0,
+    hand_length_mm: float = 189.0,
+    bounds_deg: Mapping[str, tuple[float, float]] | None = None,
+    fixed_deg: Mapping[str, float] | None = None,
+) -> Finger:
+    """Build a finger from a length model.
+
+    Parameters
+    ----------
+    name : str
+        Finger name.
+    lengths : {"paper", "anthropometric"} or sequence of 4 float
+        ``"paper"``: 2:3:5:8 scaled to ``total_mm``; ``"anthropometric"``:
+        Buchholz et al. 1992 from ``hand_length_mm``; or explicit
+        (metacarpal, proximal, middle, distal) [mm].
+    total_mm : float
+        Total finger length for the paper ratio [mm].
+    hand_length_mm : float
+        Hand length for the anthropometric model [mm].
+    bounds_deg : dict, optional
+        Joint bounds [deg]; the paper's by default.
+    fixed_deg : dict, optional
+        Fixed joints [deg]. A finger with a zero-length middle link (the
+        anthropometric thumb) gets ``pip`` fixed at 0 deg.
+    """
+    if isinstance(lengths, str):
+        if lengths == "paper":
+            lens = paper_lengths(total_mm)
+        elif lengths == "anthropometric":
+            lens = buchholz_lengths(name, hand_length_mm)
+        else:
+            raise unknown_name("length model", lengths, ("paper", "anthropometric"))
+    else:
+        lens = tuple(float(v) for v in lengths)  # type: ignore[assignment]
+    bounds = dict(PAPER_BOUNDS_DEG if bounds_deg is None else bounds_deg)
+    fixed = dict(fixed_deg or {})
+    if lens[2] == 0.0:  # no middle phalanx (the thumb): the pip joint is fixed at 0
+        fixed.setdefault("pip", 0.0)
+        lo, hi = bounds["pip"]
+        bounds["pip"] = (min(lo, 0.0), max(hi, 0.0))
+    return Finger(name, lens, bounds, fixed)  # type: ignore[arg-type]
+
+
+__all__ = [
+    "JOINTS",
+    "LINKS",
+    "PAPER_BOUNDS_DEG",
+    "POINTS",
+    "Finger",
+    "Hand",
+    "fk_expression",
+    "fk_function",
+    "forward_kinematics",
+    "make_finger",
+    "paper_matrix_product_tip",
+]

@@ -1,0 +1,284 @@
+"""Problems: hand, bounds, key-frame source, output rate and methods, from TOML.
+
+Schema (every key optional unless marked; unknown keys are errors)::
+
+    name = "paper_single_finger"           # default: the file's stem
+    description = "..."
+
+    [hand]
+    fingers = ["index"]                    # required; thumb, index, middle, ring, little
+    lengths = "paper"                      # "paper" (2:3:5:8) | "anthropometric" (Buchholz 1992)
+    finger_length_mm = 90.0                # total length for "paper"
+    hand_length_mm = 189.0                 # hand length for "anthropometric"
+    fixed_deg = { cmc = 45.0 }             # joints held fixed [deg]
+    [hand.lengths_mm]                      # explicit lengths override the model, per finger
+    index = [40.0, 25.0, 15.0, 10.0]       # metacarpal, proximal, middle, distal [mm]
+
+    [bounds_deg]                           # [low, high] per joint, all fingers; paper's by default
+    mcp = [0.0, 60.0]
+    [bounds_deg.thumb]                     # per-finger overrides
+    mcp = [0.0, 50.0]
+
+    [keyframes]
+    file = "../data/paper_grasp_keyframes.csv"   # required; relative to this file
+
+    [output]
+    fps = 24.0                             # output frame rate [1/s]
+    start_s = 0.0                          # default: first key frame
+    end_s = 0.96                           # default: last key frame
+    include_end = false                    # also emit a frame exactly at end_s
+
+    [methods]
+    default = "joint-linear"               # method `solve` uses without --method
+    compare = ["joint-linear", "joint-spline"]   # methods the report compares
+
+    [ik]                                   # frame-wise IK options (see ocp_hand.ik)
+    [ocp]                                  # trajectory-optimisation options (see ocp_hand.ocp)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ._io import read_text
+from .anthropometry import FINGERS
+from .errors import InputError
+from .model import JOINTS, PAPER_BOUNDS_DEG, Hand, make_finger
+
+IK_KEYS: dict[str, type | tuple[type, ...]] = {
+    "start": str,
+    "max_iter": int,
+    "tol_mm": (int, float),
+    "regularise": (int, float),
+    "couple_dip_pip": (bool, int, float),
+    "on_nonmonotonic": str,
+}
+"""Keys of the ``[ik]`` table and their types."""
+
+OCP_KEYS: dict[str, type | tuple[type, ...]] = {
+    "keyframe_mode": str,
+    "w_jerk": (int, float),
+    "w_track": (int, float),
+    "w_angles": (int, float),
+    "w_reg": (int, float),
+    "solver": str,
+    "couple_dip_pip": (bool, int, float),
+    "max_velocity_deg_s": (int, float),
+    "max_acceleration_deg_s2": (int, float),
+    "interpolation": str,
+    "max_iter": int,
+}
+"""Keys of the ``[ocp]`` table and their types."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A grasp problem: the hand, its bounds, where key frames come from, the output grid.
+
+    Attributes
+    ----------
+    name : str
+        Problem name.
+    hand : Hand
+        Fingers with link lengths [mm], bounds [deg] and fixed joints.
+    keyframes_path : Path or None
+        Key-frame file.
+    fps : float
+        Output frame rate [1/s].
+    start_s, end_s : float or None
+        Output span [s]; None means the key-frame span.
+    include_end : bool
+        Whether a frame is added exactly at ``end_s``.
+    default_method : str
+        Method used when none is named.
+    compare : tuple of str
+        Methods a report compares.
+    ik, ocp : dict
+        Options of the frame-wise IK and of the trajectory optimisation.
+    source : str
+        File the problem came from.
+    """
+
+    name: str
+    hand: Hand
+    keyframes_path: Path | None
+    fps: float = 24.0
+    start_s: float | None = None
+    end_s: float | None = None
+    include_end: bool = False
+    default_method: str = "joint-linear"
+    compare: tuple[str, ...] = ()
+    ik: dict[str, Any] = field(default_factory=dict)
+    ocp: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+    source: str = "<memory>"
+
+
+def _check_keys(src: str, where: str, table: Any, known: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise InputError(f"{src}: key {where}: must be a table")
+    for k, v in table.items():
+        key = f"{where}.{k}" if where else k
+        if k not in known:
+            raise InputError(f"{src}: unknown key {key!r}; known: {', '.join(known)}")
+        typ = known[k]
+        if typ is None:
+            continue
+        if isinstance(v, bool) and typ in (int, float, (int, float)):
+            raise InputError(f"{src}: key {key}: expected a number, got {v!r}")
+        if not isinstance(v, typ):
+            names = (
+                " or ".join(t.__name__ for t in typ) if isinstance(typ, tuple) else typ.__name__
+            )
+            raise InputError(f"{src}: key {key}: expected {names}, got {type(v).__name__} {v!r}")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"{src}: key {key}: value is not finite")
+    return table
+
+
+def _pair(src: str, key: str, v: Any) -> tuple[float, float]:
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)
+    ):
+        raise InputError(f"{src}: key {key}: expected [low, high] in degrees, got {v!r}")
+    lo, hi = float(v[0]), float(v[1])
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+        raise InputError(f"{src}: key {key}: need finite low <= high, got {v!r}")
+    return lo, hi
+
+
+def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = None) -> Problem:
+    """Parse problem TOML text.
+
+    Parameters
+    ----------
+    text : str
+        TOML content.
+    source : str
+        Name used in messages.
+    base_dir : Path, optional
+        Directory that relative paths are taken from (the file's directory).
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: not valid TOML: {exc}") from None
+    top = {
+        "name": str, "description": str, "hand": dict, "bounds_deg": dict, "keyframes": dict,
+        "output": dict, "methods": dict, "ik": dict, "ocp": dict,
+    }  # fmt: skip
+    _check_keys(source, "", doc, top)
+    if "hand" not in doc:
+        raise InputError(f"{source}: missing table [hand]")
+    hand_t = _check_keys(source, "hand", doc["hand"], {
+        "fingers": list, "lengths": str, "finger_length_mm": (int, float),
+        "hand_length_mm": (int, float), "fixed_deg": dict, "lengths_mm": dict,
+    })  # fmt: skip
+    if "fingers" not in hand_t:
+        raise InputError(f"{source}: missing key hand.fingers")
+    fingers = hand_t["fingers"]
+    for f in fingers:
+        if f not in FINGERS:
+            raise InputError(
+                f"{source}: key hand.fingers: unknown finger {f!r}; known: {', '.join(FINGERS)}"
+            )
+    lengths_model = hand_t.get("lengths", "paper")
+    if lengths_model not in ("paper", "anthropometric"):
+        raise InputError(
+            f"{source}: key hand.lengths: {lengths_model!r}; known: paper, anthropometric"
+        )
+    for key in ("finger_length_mm", "hand_length_mm"):
+        if key in hand_t and not hand_t[key] > 0:
+            raise InputError(f"{source}: key hand.{key}: must be > 0, got {hand_t[key]!r}")
+    fixed = _check_keys(source, "hand.fixed_deg", hand_t.get("fixed_deg", {}),
+                        dict.fromkeys(JOINTS, (int, float)))  # fmt: skip
+    explicit = _check_keys(source, "hand.lengths_mm", hand_t.get("lengths_mm", {}),
+                           dict.fromkeys(FINGERS, list))  # fmt: skip
+    bounds_t = _check_keys(source, "bounds_deg", doc.get("bounds_deg", {}),
+                           {**dict.fromkeys(JOINTS, list), **dict.fromkeys(FINGERS, dict)})  # fmt: skip
+    common = dict(PAPER_BOUNDS_DEG)
+    for j in JOINTS:
+        if j in bounds_t:
+            common[j] = _pair(source, f"bounds_deg.{j}", bounds_t[j])
+    built = []
+    for f in FINGERS:
+        if f not in fingers:
+            continue
+        b = dict(common)
+        if f in bounds_t:
+            over = _check_keys(source, f"bounds_deg.{f}", bounds_t[f], dict.fromkeys(JOINTS, list))
+            for j, v in over.items():
+                b[j] = _pair(source, f"bounds_deg.{f}.{j}", v)
+        lengths: Any = lengths_model
+        if f in explicit:
+            v = explicit[f]
+            if len(v) != 4 or any(isinstance(x, bool) or not isinstance(x, int | float) or x < 0
+                                  for x in v):  # fmt: skip
+                raise InputError(
+                    f"{source}: key hand.lengths_mm.{f}: expected 4 lengths >= 0 mm "
+                    f"(metacarpal, proximal, middle, distal), got {v!r}"
+                )
+            lengths = [float(x) for x in v]
+        try:
+            built.append(make_finger(
+                f, lengths=lengths, total_mm=float(hand_t.get("finger_length_mm", 90.0)),
+                hand_length_mm=float(hand_t.get("hand_length_mm", 189.0)),
+                bounds_deg=b, fixed_deg={k: float(v) for k, v in fixed.items()},
+            ))  # fmt: skip
+        except InputError as exc:
+            raise InputError(f"{source}: [hand] {exc}") from None
+    if len(set(fingers)) != len(fingers):
+        raise InputError(f"{source}: key hand.fingers: a finger is listed twice")
+    if not built:
+        raise InputError(f"{source}: key hand.fingers: no fingers")
+    hand = Hand(tuple(built))
+
+    kf_t = _check_keys(source, "keyframes", doc.get("keyframes", {}), {"file": str})
+    kf_path = None
+    if "file" in kf_t:
+        kf_path = Path(kf_t["file"])
+        if not kf_path.is_absolute() and base_dir is not None:
+            kf_path = base_dir / kf_path
+    out_t = _check_keys(source, "output", doc.get("output", {}), {
+        "fps": (int, float), "start_s": (int, float), "end_s": (int, float), "include_end": bool,
+    })  # fmt: skip
+    fps = float(out_t.get("fps", 24.0))
+    if not fps > 0:
+        raise InputError(f"{source}: key output.fps: must be > 0, got {fps!r}")
+    start = out_t.get("start_s")
+    end = out_t.get("end_s")
+    if start is not None and end is not None and not end > start:
+        raise InputError(f"{source}: key output.end_s: must be after output.start_s")
+    meth_t = _check_keys(source, "methods", doc.get("methods", {}),
+                         {"default": str, "compare": list})  # fmt: skip
+    ik = _check_keys(source, "ik", doc.get("ik", {}), IK_KEYS)
+    ocp = _check_keys(source, "ocp", doc.get("ocp", {}), OCP_KEYS)
+    return Problem(
+        name=doc.get("name", Path(source).stem),
+        description=doc.get("description", ""),
+        hand=hand,
+        keyframes_path=kf_path,
+        fps=fps,
+        start_s=None if start is None else float(start),
+        end_s=None if end is None else float(end),
+        include_end=bool(out_t.get("include_end", False)),
+        default_method=meth_t.get("default", "joint-linear"),
+        compare=tuple(str(m) for m in meth_t.get("compare", [])),
+        ik=dict(ik),
+        ocp=dict(ocp),
+        source=source,
+    )
+
+
+def load_problem(path: str | os.PathLike[str]) -> Problem:
+    """Read and validate a problem TOML file."""
+    p = Path(path)
+    text = read_text(p, "problem file")
+    return parse_problem(text, str(p), p.parent)
