@@ -100,8 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fps", type=float, help="output frame rate [1/s]")
     s.add_argument("--clip", action="store_true", help="clip out-of-bound key frames, warning")
     s.add_argument("--ik-start", help="IK initial point: warm, keyframe, mid, zero")
-    s.add_argument("--sample-at", choices=("grid", "keyframes"), default="grid",
-                   help="write frames on the output grid (default) or at the key-frame times")  # fmt: skip
+    s.add_argument(
+        "--sample-at",
+        choices=("grid", "keyframes"),
+        default="grid",
+        help="write frames on the output grid (default) or at the key-frame times",
+    )
     s.add_argument("-o", "--output", required=True, help="output file, .csv or .json")
     s.set_defaults(func=_cmd_solve)
 

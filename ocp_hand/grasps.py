@@ -28,8 +28,12 @@ POWER_CLOSED_DEG: dict[str, dict[str, float]] = {
 """Closed pose of the power grasp per finger [deg] (within the paper's bounds)."""
 
 POWER_DELAY_S: dict[str, float] = {
-    "thumb": 0.0, "index": 0.02, "middle": 0.04, "ring": 0.06, "little": 0.08,
-}  # fmt: skip
+    "thumb": 0.0,
+    "index": 0.02,
+    "middle": 0.04,
+    "ring": 0.06,
+    "little": 0.08,
+}
 """Onset delay of each finger in the power grasp [s] (fingers close ulnar-last)."""
 
 
@@ -68,8 +72,7 @@ def power_grasp(step_s: float = 0.08, duration_s: float = 1.0) -> KeyFrames:
     """All five fingers closing into a power grasp, staggered onsets, key frames every 80 ms."""
     times = np.round(np.arange(0.0, duration_s - 1e-9, step_s), 9)
     fingers = {
-        f: _closing(f, times, POWER_CLOSED_DEG[f], POWER_DELAY_S[f],
-                    duration_s - 0.12, 45.0)  # fmt: skip
+        f: _closing(f, times, POWER_CLOSED_DEG[f], POWER_DELAY_S[f], duration_s - 0.12, 45.0)
         for f in POWER_CLOSED_DEG
     }
     return KeyFrames(fingers, "power_grasp (minimum-jerk, staggered)")

@@ -175,7 +175,9 @@ def _windowed(degree: int) -> Interpolant:
         xs, ys = _nodes(xk, yk)
         x = np.asarray(x, dtype=float)
         m = min(degree + 1, xs.size)
-        seg = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2 if xs.size > 1 else 0)
+        seg = np.clip(
+            np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2 if xs.size > 1 else 0
+        )
         start = np.clip(seg - (m - 2) // 2, 0, xs.size - m)
         out = np.empty_like(x, dtype=float)
         for s0 in np.unique(start):
@@ -226,10 +228,12 @@ def register(name: str, description: str, function: Interpolant) -> None:
 register("linear", "piecewise linear (paper eq. 1)", linear)
 register("lagrange", "global Lagrange polynomial (paper eqs. 2-3)", lagrange)
 register("newton", "global Newton polynomial, divided differences (paper eq. 4)", newton)
-register("newton-forward", "Newton polynomial, forward differences (equidistant nodes)",
-         newton_forward)
-register("local-cubic", "windowed Newton polynomial of degree 3 (no Runge oscillation)",
-         _windowed(3))
+register(
+    "newton-forward", "Newton polynomial, forward differences (equidistant nodes)", newton_forward
+)
+register(
+    "local-cubic", "windowed Newton polynomial of degree 3 (no Runge oscillation)", _windowed(3)
+)
 register("cubic-spline", "cubic spline, not-a-knot (scipy CubicSpline)", _scipy("cubic-spline"))
 register("pchip", "monotone cubic Hermite (scipy PchipInterpolator)", _scipy("pchip"))
 register("akima", "Akima spline (scipy Akima1DInterpolator)", _scipy("akima"))

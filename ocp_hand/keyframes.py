@@ -79,7 +79,9 @@ class FingerKeyFrames:
             Fixed joint values [deg]; they override the key frames' values.
         """
         if self.angles_deg is None:
-            raise InputError(f"{self.finger}: key frames have no joint angles (fingertip targets only)")
+            raise InputError(
+                f"{self.finger}: key frames have no joint angles (fingertip targets only)"
+            )
         a = self.angles_deg.copy()
         for j, v in (fixed_deg or {}).items():
             a[:, JOINTS.index(j)] = v
@@ -356,9 +358,7 @@ def check_bounds(keyframes: KeyFrames, hand: Hand, clip: bool = False) -> KeyFra
                 if np.isnan(v) or lo - 1e-9 <= v <= hi + 1e-9:
                     continue
                 bound = f"[{lo:g}, {hi:g}]"
-                msg = (
-                    f"{name} at t={kf.time_s[k]:g} s: {joint}_deg = {v:g} outside bounds {bound}"
-                )
+                msg = f"{name} at t={kf.time_s[k]:g} s: {joint}_deg = {v:g} outside bounds {bound}"
                 if not clip:
                     row = f"row {kf.rows[k]}: " if kf.rows else ""
                     raise InputError(f"{keyframes.source}: {row}{msg} (use --clip to clip)")

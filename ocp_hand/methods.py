@@ -224,4 +224,3 @@ _JOINT_METHODS = {
 }
 for _name, (_interp, _desc) in _JOINT_METHODS.items():
     register(Method(_name, _desc, "joint", _joint_space(_name, _interp), needs_angles=True))
-

@@ -77,7 +77,9 @@ def fk_function() -> ca.Function:
     """The forward kinematics as a :class:`casadi.Function` ``fk(q, lengths) -> points``."""
     q = ca.SX.sym("q", 4)
     lengths = ca.SX.sym("lengths", 4)
-    return ca.Function("fk", [q, lengths], [fk_expression(q, lengths)], ["q", "lengths"], ["points"])
+    return ca.Function(
+        "fk", [q, lengths], [fk_expression(q, lengths)], ["q", "lengths"], ["points"]
+    )
 
 
 @lru_cache(maxsize=64)
@@ -134,9 +136,7 @@ def paper_matrix_product_tip(th_rad: Sequence[float], lengths_mm: Sequence[float
 
     def mat(th: float, length: float) -> np.ndarray:
         c, s = np.cos(th), np.sin(th)
-        return np.array(
-            [[c, s, 0, length * c], [-s, c, 0, length * s], [0, 0, 1, 0], [0, 0, 0, 1]]
-        )
+        return np.array([[c, s, 0, length * c], [-s, c, 0, length * s], [0, 0, 1, 0], [0, 0, 0, 1]])
 
     v = np.array([l1 * np.cos(th1), l1 * np.sin(th1), 0.0, 1.0])
     p = mat(th4, l4) @ mat(th3, l3) @ mat(th2, l2) @ v

@@ -132,9 +132,7 @@ def _check_keys(src: str, where: str, table: Any, known: dict[str, Any]) -> dict
         if isinstance(v, bool) and typ in (int, float, (int, float)):
             raise InputError(f"{src}: key {key}: expected a number, got {v!r}")
         if not isinstance(v, typ):
-            names = (
-                " or ".join(t.__name__ for t in typ) if isinstance(typ, tuple) else typ.__name__
-            )
+            names = " or ".join(t.__name__ for t in typ) if isinstance(typ, tuple) else typ.__name__
             raise InputError(f"{src}: key {key}: expected {names}, got {type(v).__name__} {v!r}")
         if isinstance(v, float) and not math.isfinite(v):
             raise InputError(f"{src}: key {key}: value is not finite")
@@ -171,16 +169,32 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
     top = {
-        "name": str, "description": str, "hand": dict, "bounds_deg": dict, "keyframes": dict,
-        "output": dict, "methods": dict, "ik": dict, "ocp": dict,
-    }  # fmt: skip
+        "name": str,
+        "description": str,
+        "hand": dict,
+        "bounds_deg": dict,
+        "keyframes": dict,
+        "output": dict,
+        "methods": dict,
+        "ik": dict,
+        "ocp": dict,
+    }
     _check_keys(source, "", doc, top)
     if "hand" not in doc:
         raise InputError(f"{source}: missing table [hand]")
-    hand_t = _check_keys(source, "hand", doc["hand"], {
-        "fingers": list, "lengths": str, "finger_length_mm": (int, float),
-        "hand_length_mm": (int, float), "fixed_deg": dict, "lengths_mm": dict,
-    })  # fmt: skip
+    hand_t = _check_keys(
+        source,
+        "hand",
+        doc["hand"],
+        {
+            "fingers": list,
+            "lengths": str,
+            "finger_length_mm": (int, float),
+            "hand_length_mm": (int, float),
+            "fixed_deg": dict,
+            "lengths_mm": dict,
+        },
+    )
     if "fingers" not in hand_t:
         raise InputError(f"{source}: missing key hand.fingers")
     fingers = hand_t["fingers"]
@@ -197,12 +211,18 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     for key in ("finger_length_mm", "hand_length_mm"):
         if key in hand_t and not hand_t[key] > 0:
             raise InputError(f"{source}: key hand.{key}: must be > 0, got {hand_t[key]!r}")
-    fixed = _check_keys(source, "hand.fixed_deg", hand_t.get("fixed_deg", {}),
-                        dict.fromkeys(JOINTS, (int, float)))  # fmt: skip
-    explicit = _check_keys(source, "hand.lengths_mm", hand_t.get("lengths_mm", {}),
-                           dict.fromkeys(FINGERS, list))  # fmt: skip
-    bounds_t = _check_keys(source, "bounds_deg", doc.get("bounds_deg", {}),
-                           {**dict.fromkeys(JOINTS, list), **dict.fromkeys(FINGERS, dict)})  # fmt: skip
+    fixed = _check_keys(
+        source, "hand.fixed_deg", hand_t.get("fixed_deg", {}), dict.fromkeys(JOINTS, (int, float))
+    )
+    explicit = _check_keys(
+        source, "hand.lengths_mm", hand_t.get("lengths_mm", {}), dict.fromkeys(FINGERS, list)
+    )
+    bounds_t = _check_keys(
+        source,
+        "bounds_deg",
+        doc.get("bounds_deg", {}),
+        {**dict.fromkeys(JOINTS, list), **dict.fromkeys(FINGERS, dict)},
+    )
     common = dict(PAPER_BOUNDS_DEG)
     for j in JOINTS:
         if j in bounds_t:
@@ -219,19 +239,25 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         lengths: Any = lengths_model
         if f in explicit:
             v = explicit[f]
-            if len(v) != 4 or any(isinstance(x, bool) or not isinstance(x, int | float) or x < 0
-                                  for x in v):  # fmt: skip
+            if len(v) != 4 or any(
+                isinstance(x, bool) or not isinstance(x, int | float) or x < 0 for x in v
+            ):
                 raise InputError(
                     f"{source}: key hand.lengths_mm.{f}: expected 4 lengths >= 0 mm "
                     f"(metacarpal, proximal, middle, distal), got {v!r}"
                 )
             lengths = [float(x) for x in v]
         try:
-            built.append(make_finger(
-                f, lengths=lengths, total_mm=float(hand_t.get("finger_length_mm", 90.0)),
-                hand_length_mm=float(hand_t.get("hand_length_mm", 189.0)),
-                bounds_deg=b, fixed_deg={k: float(v) for k, v in fixed.items()},
-            ))  # fmt: skip
+            built.append(
+                make_finger(
+                    f,
+                    lengths=lengths,
+                    total_mm=float(hand_t.get("finger_length_mm", 90.0)),
+                    hand_length_mm=float(hand_t.get("hand_length_mm", 189.0)),
+                    bounds_deg=b,
+                    fixed_deg={k: float(v) for k, v in fixed.items()},
+                )
+            )
         except InputError as exc:
             raise InputError(f"{source}: [hand] {exc}") from None
     if len(set(fingers)) != len(fingers):
@@ -246,9 +272,17 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         kf_path = Path(kf_t["file"])
         if not kf_path.is_absolute() and base_dir is not None:
             kf_path = base_dir / kf_path
-    out_t = _check_keys(source, "output", doc.get("output", {}), {
-        "fps": (int, float), "start_s": (int, float), "end_s": (int, float), "include_end": bool,
-    })  # fmt: skip
+    out_t = _check_keys(
+        source,
+        "output",
+        doc.get("output", {}),
+        {
+            "fps": (int, float),
+            "start_s": (int, float),
+            "end_s": (int, float),
+            "include_end": bool,
+        },
+    )
     fps = float(out_t.get("fps", 24.0))
     if not fps > 0:
         raise InputError(f"{source}: key output.fps: must be > 0, got {fps!r}")
@@ -256,8 +290,9 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     end = out_t.get("end_s")
     if start is not None and end is not None and not end > start:
         raise InputError(f"{source}: key output.end_s: must be after output.start_s")
-    meth_t = _check_keys(source, "methods", doc.get("methods", {}),
-                         {"default": str, "compare": list})  # fmt: skip
+    meth_t = _check_keys(
+        source, "methods", doc.get("methods", {}), {"default": str, "compare": list}
+    )
     ik = _check_keys(source, "ik", doc.get("ik", {}), IK_KEYS)
     ocp = _check_keys(source, "ocp", doc.get("ocp", {}), OCP_KEYS)
     return Problem(

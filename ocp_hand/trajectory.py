@@ -144,9 +144,7 @@ def trajectory_to_csv(traj: Trajectory) -> str:
         pts = ft.points_mm.reshape(len(ft.time_s), 8)
         for i, t in enumerate(ft.time_s):
             w.writerow(
-                [f"{t:.9f}", name]
-                + [f"{v:.12g}" for v in deg[i]]
-                + [f"{v:.12g}" for v in pts[i]]
+                [f"{t:.9f}", name] + [f"{v:.12g}" for v in deg[i]] + [f"{v:.12g}" for v in pts[i]]
             )
     return buf.getvalue()
 
@@ -186,8 +184,11 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
             "lengths_mm": list(ft.finger.lengths_mm),
             "time_s": ft.time_s,
             **{f"{j}_deg": np.degrees(ft.q_rad[:, i]) for i, j in enumerate(JOINTS)},
-            **{f"{p}_{a}_mm": pts[:, k, c] for k, p in enumerate(POINTS)
-               for c, a in enumerate(("x", "y"))},  # fmt: skip
+            **{
+                f"{p}_{a}_mm": pts[:, k, c]
+                for k, p in enumerate(POINTS)
+                for c, a in enumerate(("x", "y"))
+            },
             "residual_mm": ft.residual_mm,
             "max_bound_violation_deg": ft.bound_violation_deg(),
         }

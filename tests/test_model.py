@@ -1,0 +1,80 @@
+"""Hand model: the closed-form forward kinematics, the paper's matrix product, lengths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import closed_form_points
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp_hand.anthropometry import BUCHHOLZ_1992, FINGERS, paper_lengths
+from ocp_hand.errors import InputError, UnknownNameError
+from ocp_hand.model import forward_kinematics, make_finger, paper_matrix_product_tip
+
+LENGTHS = paper_lengths(180.0)
+
+
+def test_paper_ratio():
+    assert LENGTHS == pytest.approx((80.0, 50.0, 30.0, 20.0))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-180, 180), min_size=4, max_size=4))
+def test_fk_matches_independent_closed_form(q_deg):
+    pts = forward_kinematics(np.radians(q_deg), LENGTHS).ravel()
+    np.testing.assert_allclose(pts, closed_form_points(np.array(q_deg), LENGTHS)[0], atol=1e-9)
+
+
+def test_fk_vectorised_over_frames():
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-1, 2, size=(37, 4))
+    pts = forward_kinematics(q, LENGTHS)
+    assert pts.shape == (37, 4, 2)
+    np.testing.assert_allclose(
+        pts.reshape(37, 8), closed_form_points(np.degrees(q), LENGTHS), atol=1e-9
+    )
+
+
+def test_link_lengths_are_preserved():
+    q = np.radians([45, 30, 60, 20])
+    tip, dip, pip, mcp = forward_kinematics(q, LENGTHS)
+    seg = [
+        np.linalg.norm(mcp),
+        np.linalg.norm(pip - mcp),
+        np.linalg.norm(dip - pip),
+        np.linalg.norm(tip - dip),
+    ]
+    np.testing.assert_allclose(seg, LENGTHS, atol=1e-12)
+
+
+def test_paper_matrix_product_does_not_give_closed_form():
+    """The paper's printed 4x4 product differs from its closed form; we use the closed form."""
+    th = np.radians([20.0, 30.0, 40.0, 45.0])  # paper order th1..th4 (dip, pip, mcp, cmc)
+    l_paper = (20.0, 30.0, 50.0, 80.0)  # L1..L4
+    product = paper_matrix_product_tip(th, l_paper)
+    ours = forward_kinematics(np.radians([45.0, 40.0, 30.0, 20.0]), LENGTHS)[0]
+    assert np.linalg.norm(product - ours) > 1.0  # mm: they disagree by far more than rounding
+    # and it is the closed form of section 2.3 that ours reproduces
+    np.testing.assert_allclose(ours, closed_form_points(np.array([45, 40, 30, 20]), LENGTHS)[0, :2])
+
+
+@pytest.mark.parametrize("finger", FINGERS)
+def test_anthropometric_lengths(finger):
+    f = make_finger(finger, lengths="anthropometric", hand_length_mm=200.0)
+    np.testing.assert_allclose(f.lengths_mm, [200.0 * v for v in BUCHHOLZ_1992[finger]])
+    if finger == "thumb":
+        assert f.lengths_mm[2] == 0.0
+        assert f.fixed_deg["pip"] == 0.0
+        assert 2 not in f.free_joints
+    else:
+        assert "pip" not in f.fixed_deg
+
+
+def test_finger_errors():
+    with pytest.raises(UnknownNameError, match="known: index"):
+        make_finger("pinky")
+    with pytest.raises(InputError, match="outside its bounds"):
+        make_finger("index", fixed_deg={"mcp": 90.0})
+    with pytest.raises(UnknownNameError, match="length model"):
+        make_finger("index", lengths="giant")
