@@ -48,7 +48,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     worst = f"{finite.max():.3g} mm" if finite.size else "n/a"
     print(
         f"{traj.method} on {problem.name}: {len(traj.fingers)} finger(s), {n} rows, "
-        f"max key-frame tip error {worst}, "
+        f"max tip error vs targets {worst}, "
         f"max bound violation {traj.max_bound_violation_deg():.3g} deg, "
         f"{traj.stats.get('wall_time_s', float('nan')) * 1e3:.1f} ms -> {out}"
     )

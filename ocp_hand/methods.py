@@ -224,3 +224,34 @@ _JOINT_METHODS = {
 }
 for _name, (_interp, _desc) in _JOINT_METHODS.items():
     register(Method(_name, _desc, "joint", _joint_space(_name, _interp), needs_angles=True))
+
+
+PAPER_PIPELINES = (
+    "linear+sd",
+    "newton+sd",
+    "linear+newton",
+    "newton+newton",
+    "linear+dfp",
+    "newton+dfp",
+)
+"""The paper's six pipelines (interpolation + IK)."""
+
+
+def _register_ik_pipelines() -> None:
+    from functools import partial
+
+    from . import ik
+    from .ik.pipeline import run_pipeline
+
+    for interp in interpolate.names():
+        for ik_name in ik.names():
+            name = f"{interp}+{ik_name}"
+            family = "paper" if name in PAPER_PIPELINES else "ik"
+            desc = (
+                f"fingertip by the paper's scheme with {interp} Y(X), "
+                f"then IK per frame: {ik.get(ik_name).description}"
+            )
+            register(Method(name, desc, family, partial(run_pipeline, interp, ik_name, name)))
+
+
+add_loader(_register_ik_pipelines)

@@ -81,6 +81,8 @@ class FingerTrajectory:
     frames : list of dict, optional
         Per-frame solver records (method, status, iterations, evaluations,
         wall time, residual).
+    info : dict
+        Method notes for this finger (e.g. which in-between scheme was used).
     """
 
     finger: Finger
@@ -88,6 +90,7 @@ class FingerTrajectory:
     q_rad: np.ndarray
     target_mm: np.ndarray | None = None
     frames: list[dict[str, Any]] | None = None
+    info: dict[str, Any] = field(default_factory=dict)
 
     @property
     def points_mm(self) -> np.ndarray:
@@ -197,6 +200,8 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
             entry["target_y_mm"] = ft.target_mm[:, 1]
         if ft.frames is not None:
             entry["frames"] = ft.frames
+        if ft.info:
+            entry["info"] = ft.info
         fingers[name] = entry
     doc = {
         "format": "ocp_hand.trajectory",
