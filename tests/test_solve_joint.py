@@ -46,7 +46,7 @@ def test_paper_joint_linear_csv(tmp_path: Path, paper_problem, paper_keyframes):
     kf = paper_keyframes["index"]
     for k, tk in enumerate(kf.time_s):
         hit = np.flatnonzero(np.abs(t - tk) < 1e-9)
-        if hit.size:  # key frames on the 24 fps grid: 0 s and 0.5 s
+        if hit.size:  # only 0 s is on both the 24 fps grid and the 80 ms key frames
             np.testing.assert_allclose(q[hit[0], 1:], kf.angles_deg[k, 1:], atol=1e-9)
 
 

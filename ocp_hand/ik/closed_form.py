@@ -141,12 +141,23 @@ def closed_form(prob: IKProblem, x0: np.ndarray, *, tol_mm: float = 1e-7, **_: o
         cost = float(np.sum((x - prob.x_of(q0)) ** 2))
         if (ok and not inside) or (ok == inside and cost < best_cost):
             best_q, best_cost, inside = q, cost, ok
-    if best_q is None:
+    if prob.out_of_reach():
+        # closest point: the finger stretched toward the target, as far as the bounds allow
+        q = q0.copy()
+        q[2], q[3] = 0.0, 0.0
+        q[1] = _wrap_near(_angle(t) - cmc, q0[1])
+        x = prob.project(prob.x_of(q))
+        message = "target is beyond the finger's reach; closest point: the stretched finger"
+    elif best_q is None:
         x = prob.x_of(q0)
-        message = "no closed-form solution: target out of reach with the held joint"
+        message = "no closed-form solution with the held joint: reachable only outside the bounds"
     else:
         x = prob.project(prob.x_of(best_q))
-        message = "closed form" if inside else "closed-form solutions lie outside the bounds"
+        message = (
+            "closed form"
+            if inside
+            else ("closed-form solutions lie outside the bounds: reachable only outside the bounds")
+        )
     res = prob.residual_mm(x)
     status = CONVERGED if res <= tol_mm else UNREACHABLE
     return IKResult(

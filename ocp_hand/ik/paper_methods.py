@@ -159,6 +159,7 @@ def _descend(
             "non_descent_steps": state["non_descent"],
             "singular_hessian_steps": state["singular"],
             "hessian_resets": state["resets"],
+            "ill_conditioned_hessian_steps": state.get("ill_conditioned", 0),
         },
         x=x,
         q=prob.q_of(x),
@@ -223,7 +224,10 @@ def newton(
         d = np.zeros_like(x)
         hf = h[np.ix_(free, free)]
         gf = g[free]
-        singular = hf.size == 0 or np.linalg.cond(hf) > 1e12
+        cond = np.linalg.cond(hf) if hf.size else np.inf
+        singular = cond > 1e12
+        if cond > 1e8:
+            state["ill_conditioned"] = state.get("ill_conditioned", 0) + 1
         if not singular:
             d[free] = -np.linalg.solve(hf, gf)
         descent = not singular and float(gf @ d[free]) < -1e-14 * np.linalg.norm(

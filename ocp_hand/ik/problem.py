@@ -28,6 +28,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from .._casadi import BufferedFunction
 from ..model import Finger, fk_expression
 from ..result import LOCAL_MINIMUM, SADDLE, UNREACHABLE
 
@@ -124,7 +125,12 @@ class IKProblem:
         self._fixed = dict(fixed)
         self.compiled = _functions(tuple(finger.lengths_mm), tuple(fixed), couple)
         c = self.compiled
-        self._f, self._fg, self._fgh, self._q, self._r = c.f, c.fg, c.fgh, c.q, c.residual
+        self._f, self._fg, self._fgh = (
+            BufferedFunction(c.f),
+            BufferedFunction(c.fg),
+            BufferedFunction(c.fgh),
+        )
+        self._q, self._r = BufferedFunction(c.q), BufferedFunction(c.residual)
         free = c.free
         self.free = free
         self.lb = lo[list(free)].copy()
@@ -163,7 +169,7 @@ class IKProblem:
 
     def q_of(self, x: np.ndarray) -> np.ndarray:
         """Full joint angles (cmc, mcp, pip, dip) [rad] from the unknowns."""
-        return np.asarray(self._q(x), dtype=float).ravel()
+        return self._q(x)[0]
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """Projection onto the box of the unknowns."""
@@ -172,14 +178,14 @@ class IKProblem:
     def f(self, x: np.ndarray) -> float:
         """Objective [mm^2]."""
         self.nfev += 1
-        return float(self._f(x, self._p))
+        return float(self._f(x, self._p)[0][0])
 
     def fg(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """Objective and gradient."""
         self.nfev += 1
         self.ngev += 1
         f, g = self._fg(x, self._p)
-        return float(f), np.asarray(g, dtype=float).ravel()
+        return float(f[0]), g
 
     def fgh(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """Objective, gradient and Hessian."""
@@ -187,11 +193,11 @@ class IKProblem:
         self.ngev += 1
         self.nhev += 1
         f, g, h = self._fgh(x, self._p)
-        return float(f), np.asarray(g, dtype=float).ravel(), np.asarray(h, dtype=float)
+        return float(f[0]), g, h
 
     def residual_mm(self, x: np.ndarray) -> float:
         """Fingertip distance to the target [mm] (not counted as an evaluation)."""
-        return float(self._r(x, self._p))
+        return float(self._r(x, self._p)[0][0])
 
     def out_of_reach(self) -> bool:
         """True when the target is farther from the mcp joint than the chain from it can reach."""
@@ -221,8 +227,6 @@ class IKProblem:
                 f"{res:.6g} mm away"
             )
         _, g, h = self._fgh(x, self._p)
-        g = np.asarray(g, dtype=float).ravel()
-        h = np.asarray(h, dtype=float)
         eps = 1e-9
         held = ((x <= self.lb + eps) & (g > 0)) | ((x >= self.ub - eps) & (g < 0))
         free = ~held
