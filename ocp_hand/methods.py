@@ -161,8 +161,11 @@ def solve(
         )
     kf = check_bounds(keyframes, problem.hand, clip=clip)
     times = sample_times(problem, kf, sample_at, fps)
+    opts = dict(options or {})
+    if m.family == "ocp":  # the OCP's nodes include the output grid whatever is sampled
+        opts["output_grid"] = sample_times(problem, kf, "grid", fps)[problem.hand.names[0]]
     t_start = time.perf_counter()
-    traj = m.run(problem, kf, times, dict(options or {}))
+    traj = m.run(problem, kf, times, opts)
     traj.stats.setdefault("wall_time_s", time.perf_counter() - t_start)
     traj.stats["sample_at"] = sample_at
     traj.problem = problem.name
@@ -255,3 +258,17 @@ def _register_ik_pipelines() -> None:
 
 
 add_loader(_register_ik_pipelines)
+
+
+def _register_ocp() -> None:
+    from functools import partial
+
+    from .ocp import OCP_METHODS, available_solvers, run_ocp
+
+    for name, (overrides, desc) in OCP_METHODS.items():
+        if overrides.get("solver", "ipopt") not in available_solvers():
+            continue
+        register(Method(name, desc, "ocp", partial(run_ocp, name, overrides), needs_angles=False))
+
+
+add_loader(_register_ocp)

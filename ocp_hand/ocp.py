@@ -1,0 +1,966 @@
+"""The whole grasp as one trajectory optimisation in CasADi (build once, solve many).
+
+Formulation
+-----------
+*Grid.* The nodes are the union of the output grid (any rate; 24 fps by default)
+and every finger's key-frame times, so key frames that are not on the output grid
+(80 ms key frames against 1/24 s frames) are nodes themselves and are honoured
+exactly. Node spacing may be uneven.
+
+*Optimal control problem.* For every finger, the free joints (the ones not fixed
+and with a non-empty range) are states of a triple integrator with jerk as the
+control, held constant on each interval ``[t_k, t_k+1]`` of length ``h_k``::
+
+    q+ = q + h v + h^2/2 a + h^3/6 u,    v+ = v + h a + h^2/2 u,    a+ = a + h u.
+
+The stage-wise structure (states ``x_k = (q, v, a)`` of all fingers, control
+``u_k``) is what structure-exploiting solvers use (``fatrop``); IPOPT sees the
+same sparse NLP. Between nodes each joint angle is the exact cubic of that
+interval, so the solution can be sampled anywhere (the output grid, the key
+frames, or a glove's own sample times) without interpolation error. Bounds hold
+at every node; between nodes the cubic can in principle pass a bound by a
+sliver, which :func:`solve_ocp` measures on a fine grid and reports.
+
+Time is scaled by ``T = 0.1 s`` inside (states ``(q, T v, T^2 a)``, control
+``T^3 u``) so that all unknowns are of order one.
+
+*Key frames.* ``keyframe_mode``:
+
+``tip``   fingertip equality ``tip(q(t_k)) = target_k`` at each key frame (the design's
+          default constraint), the redundancy resolved by smoothness and the
+          regulariser alone;
+``joint`` the key frame's joint angles as equalities (``ocp-joint``): a glove measures
+          angles, and then the fingertip constraints hold by construction;
+``both``  fingertip equality plus the glove's angles as a weighted soft target
+          ``w_angles |q(t_k) - q_glove|^2``, which resolves the redundancy toward what
+          was measured (``ocp``, the default: see the README for the measurement).
+
+A key frame whose fingertip Jacobian is (near) singular at its measured angles -
+the open hand at 0 deg is the stretched finger, where the Jacobian has rank 1 -
+makes the fingertip equality degenerate (no constraint qualification holds, and
+interior-point iterations crawl). Such key frames are pinned to their measured
+angles instead, which satisfy the same fingertip target exactly.
+
+*Objective.* ``w_jerk * integral |jerk|^2 dt`` (exact for the piecewise-constant
+jerk), plus ``w_track`` times the squared distance of the fingertip to the
+paper's interpolated fingertip path at the non-key nodes (normalised by the
+finger's reach), plus ``w_reg * integral |q - q_ref|^2 dt`` toward the joint-space
+interpolation of the key frames (PCHIP by default), plus the soft angle target
+above. All weights are parameters of the built problem, so changing them does
+not rebuild it.
+
+*Options*: DIP = k x PIP coupling (equalities on q, v and a at every node), fixed
+joints, optional velocity and acceleration bounds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from . import interpolate
+from .errors import InputError, SolverError, unknown_name
+from .keyframes import KeyFrames
+from .model import Finger, Hand, fk_expression
+from .problem import Problem
+from .trajectory import FingerTrajectory, Trajectory
+
+TIME_SCALE_S = 0.1
+"""Internal time unit [s]."""
+
+KEYFRAME_MODES = ("tip", "joint", "both")
+SOLVERS = ("auto", "ipopt", "fatrop", "sqpmethod")
+SINGULAR_RATIO = 1e-2
+"""A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
+a condition number above 1 / SINGULAR_RATIO (within about 1.5 deg of the stretched
+finger for the paper's index finger)."""
+QP_SOLVER = "qrqp"
+"""QP solver inside sqpmethod: HPIPM (Riccati-based, exploits the stage structure) when
+the casadi build has it, else qrqp."""
+STALL_STATUSES = ("Search_Direction_Becomes_Too_Small", "Solved_To_Acceptable_Level")
+"""Solver statuses accepted as converged when the constraints hold to 1e-9."""
+KEYFRAME_TOL_MM = 1e-6
+"""Largest key-frame fingertip error accepted from a solve [mm]."""
+
+
+@dataclass(frozen=True)
+class OcpOptions:
+    """Options of the trajectory optimisation (``[ocp]`` in a problem file).
+
+    Attributes
+    ----------
+    keyframe_mode : {"tip", "joint", "both"}
+        How key frames constrain the trajectory (see the module docstring).
+    w_jerk : float
+        Weight of the integrated squared jerk [1 / (rad^2 s^-5)], in scaled units.
+    w_track : float
+        Weight of the fingertip tracking of the paper's in-between path.
+    w_angles : float
+        Weight of the soft key-frame angle target in mode ``both`` [1/rad^2].
+    w_reg : float
+        Weight of the pull toward the joint-space interpolation [1/(rad^2 s)].
+    solver : {"auto", "ipopt", "fatrop", "sqpmethod"}
+        NLP solver; ``auto``: sqpmethod (qrqp) first, IPOPT if it fails.
+    couple_dip_pip : float or None
+        k in dip = k * pip, or None.
+    max_velocity_deg_s, max_acceleration_deg_s2 : float or None
+        Optional symmetric bounds on joint velocity [deg/s] and acceleration [deg/s^2].
+    interpolation : str
+        Interpolant for the reference path, the tracking path and the cold start.
+    max_iter : int
+        Iteration cap of the solver.
+    """
+
+    keyframe_mode: str = "both"
+    w_jerk: float = 1.0
+    w_track: float = 0.0
+    w_angles: float = 1e4
+    w_reg: float = 1e-4
+    solver: str = "auto"
+    couple_dip_pip: float | None = None
+    max_velocity_deg_s: float | None = None
+    max_acceleration_deg_s2: float | None = None
+    interpolation: str = "pchip"
+    max_iter: int = 200
+
+    def __post_init__(self) -> None:
+        if self.keyframe_mode not in KEYFRAME_MODES:
+            raise unknown_name("OCP key-frame mode", self.keyframe_mode, KEYFRAME_MODES)
+        if self.solver not in SOLVERS:
+            raise unknown_name("OCP solver", self.solver, SOLVERS)
+        if self.solver not in available_solvers():
+            raise InputError(
+                f"OCP solver {self.solver!r} is not in this casadi build; "
+                f"available: {', '.join(available_solvers())}"
+            )
+        for name in ("w_jerk", "w_track", "w_angles", "w_reg"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"OCP weight {name} must be >= 0, got {getattr(self, name)}")
+        if self.w_jerk + self.w_reg <= 0:
+            raise InputError("OCP needs w_jerk > 0 or w_reg > 0 to be well posed")
+        interpolate.get(self.interpolation)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> OcpOptions:
+        """Options from a ``[ocp]`` table / CLI options; unknown keys are errors."""
+        known = {f.name for f in fields(cls)}
+        kw: dict[str, Any] = {}
+        for k, v in values.items():
+            if k not in known:
+                raise unknown_name("OCP option", k, tuple(sorted(known)))
+            kw[k] = v
+        c = kw.get("couple_dip_pip")
+        if c is True:
+            kw["couple_dip_pip"] = 2.0 / 3.0
+        elif c is False:
+            kw["couple_dip_pip"] = None
+        return cls(**kw)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(w_jerk, w_track, w_angles, w_reg)."""
+        return np.array([self.w_jerk, self.w_track, self.w_angles, self.w_reg], dtype=float)
+
+
+@lru_cache(maxsize=1)
+def available_solvers() -> tuple[str, ...]:
+    """The NLP solvers of :data:`SOLVERS` that this casadi build has."""
+    have = tuple(s for s in SOLVERS[1:] if ca.has_nlpsol(s))
+    return ("auto", *have) if {"ipopt", "sqpmethod"} <= set(have) else have
+
+
+def node_grid(
+    output_times: np.ndarray, key_times: Mapping[str, np.ndarray], tol: float = 1e-9
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Merge the output grid and every finger's key-frame times into one node grid.
+
+    Returns
+    -------
+    nodes : ndarray
+        Sorted node times [s] (times closer than ``tol`` merged; a key-frame time
+        wins over a grid time, so key frames are honoured at their own time).
+    key_index : dict
+        ``finger -> node index`` of each of its key frames.
+    """
+    keys = np.unique(np.concatenate([np.asarray(v, dtype=float) for v in key_times.values()]))
+    grid = np.asarray(output_times, dtype=float)
+    idx = np.searchsorted(keys, grid)
+    lo = np.abs(grid - keys[np.clip(idx - 1, 0, keys.size - 1)])
+    hi = np.abs(grid - keys[np.clip(idx, 0, keys.size - 1)])
+    near_key = np.minimum(lo, hi) <= tol
+    merged = np.unique(np.concatenate([keys, grid[~near_key]]))
+    # collapse keys closer than tol to each other
+    keep = np.concatenate([[True], np.diff(merged) > tol])
+    nodes = merged[keep]
+    key_index = {
+        f: np.array([int(np.argmin(np.abs(nodes - t))) for t in np.asarray(v)])
+        for f, v in key_times.items()
+    }
+    return nodes, key_index
+
+
+def free_joints(finger: Finger, couple: float | None) -> tuple[tuple[int, ...], float | None]:
+    """Indices (into JOINTS) of the OCP's free joints, and the coupling that applies.
+
+    A joint is free when its range is not empty; with coupling and both pip and dip
+    free, dip is eliminated (dip = k * pip).
+    """
+    lo, hi = finger.lower_rad, finger.upper_rad
+    free = [i for i in range(4) if hi[i] > lo[i]]
+    if couple is not None and 2 in free and 3 in free:
+        free.remove(3)
+        return tuple(free), float(couple)
+    return tuple(free), None
+
+
+def free_bounds(lay: _FingerLayout) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds [rad] of a finger's free joints (pip narrowed so that k * pip respects dip's)."""
+    lo = lay.finger.lower_rad[list(lay.free)].copy()
+    hi = lay.finger.upper_rad[list(lay.free)].copy()
+    if lay.couple is not None and lay.couple > 0:
+        j = lay.free.index(2)
+        lo[j] = max(lo[j], lay.finger.lower_rad[3] / lay.couple)
+        hi[j] = min(hi[j], lay.finger.upper_rad[3] / lay.couple)
+    return lo, hi
+
+
+@dataclass
+class _FingerLayout:
+    finger: Finger
+    free: tuple[int, ...]  # indices into JOINTS
+    offset: int  # position of this finger's joints in the stacked joint vector
+    key_nodes: np.ndarray
+    fixed_q: np.ndarray  # full q (4) with fixed values; free entries overwritten
+    couple: float | None = None  # dip = couple * pip (dip then not among the free joints)
+
+    @property
+    def n(self) -> int:
+        return len(self.free)
+
+    def full(self, z: Any, lib: Any = ca) -> list[Any]:
+        """Full (cmc, mcp, pip, dip) from the free joints ``z`` (SX or numpy)."""
+        q: list[Any] = [lib.SX(self.fixed_q[i]) if lib is ca else self.fixed_q[i] for i in range(4)]
+        for j, i in enumerate(self.free):
+            q[i] = z[j]
+        if self.couple is not None:
+            q[3] = self.couple * q[2]
+        return q
+
+
+@dataclass
+class OcpSolution:
+    """A solved grasp: node states and the jerk on each interval, in physical units.
+
+    Attributes
+    ----------
+    nodes : ndarray, shape (N+1,)
+        Node times [s].
+    q, v, a : dict
+        ``finger -> (N+1, 4)`` joint angles [rad], velocities [rad/s] and
+        accelerations [rad/s^2] at the nodes (fixed joints constant, zero rates).
+    u : dict
+        ``finger -> (N, 4)`` jerk on each interval [rad/s^3].
+    stats : dict
+        Solver record (status, iterations, times, residuals).
+    x, lam_g, lam_x : ndarray
+        Raw primal and dual solution, for warm starts.
+    """
+
+    nodes: np.ndarray
+    q: dict[str, np.ndarray]
+    v: dict[str, np.ndarray]
+    a: dict[str, np.ndarray]
+    u: dict[str, np.ndarray]
+    stats: dict[str, Any]
+    x: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+
+    def sample(self, finger: str, t: np.ndarray) -> np.ndarray:
+        """Joint angles [rad], shape (len(t), 4), of ``finger`` at times ``t`` [s].
+
+        Exact: each interval's angle is the cubic of the triple integrator.
+        Times outside the node span are held at the end values.
+        """
+        t = np.clip(np.asarray(t, dtype=float), self.nodes[0], self.nodes[-1])
+        k = np.clip(np.searchsorted(self.nodes, t, side="right") - 1, 0, self.nodes.size - 2)
+        tau = (t - self.nodes[k])[:, None]
+        q, v, a, u = self.q[finger], self.v[finger], self.a[finger], self.u[finger]
+        return q[k] + v[k] * tau + a[k] * tau**2 / 2 + u[k] * tau**3 / 6
+
+
+class GraspOCP:
+    """The trajectory optimisation of one problem shape, built once, solved many times.
+
+    The structure depends only on the hand, the node grid, the key-frame nodes and
+    the structural options (solver, coupling, rate bounds, whether fingertip
+    tracking is on). Key-frame targets, glove angles, the reference path and the
+    weights are parameters; the key-frame mode and the pinning of degenerate key
+    frames are carried by the bounds (``lbx = ubx`` pins joints, ``lbg = -inf,
+    ubg = inf`` lifts a fingertip equality). So a change of key frames, weights or
+    mode is a re-solve, never a rebuild.
+
+    Parameters
+    ----------
+    hand : Hand
+        Fingers (lengths, bounds, fixed joints).
+    nodes : ndarray
+        Node times [s] (see :func:`node_grid`).
+    key_index : dict
+        ``finger -> node indices of its key frames``.
+    options : OcpOptions
+        Options; only the structural ones matter here.
+    """
+
+    def __init__(
+        self,
+        hand: Hand,
+        nodes: np.ndarray,
+        key_index: Mapping[str, np.ndarray],
+        options: OcpOptions,
+    ):
+        t_build = time.perf_counter()
+        self.hand = hand
+        self.nodes = np.asarray(nodes, dtype=float)
+        self.options = options
+        self.layout: dict[str, _FingerLayout] = {}
+        offset = 0
+        for f in hand.fingers:
+            free, couple = free_joints(f, options.couple_dip_pip)
+            lo, hi = f.lower_rad, f.upper_rad
+            fixed_q = np.where(hi > lo, 0.0, lo)
+            self.layout[f.name] = _FingerLayout(
+                f, free, offset, np.asarray(key_index[f.name]), fixed_q, couple
+            )
+            offset += len(free)
+        self.n = offset
+        self._build()
+        self._solvers: dict[str, ca.Function] = {}
+        self._solver(self._primary())
+        self.build_time_s = time.perf_counter() - t_build
+        self._last: OcpSolution | None = None
+
+    def _primary(self) -> str:
+        return "sqpmethod" if self.options.solver == "auto" else self.options.solver
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        opts = self.options
+        n, N = self.n, self.nodes.size - 1
+        T = TIME_SCALE_S
+        h = np.diff(self.nodes) / T  # scaled interval lengths
+        nx = 3 * n
+        X = [ca.MX.sym(f"x{k}", nx) for k in range(N + 1)]
+        U = [ca.MX.sym(f"u{k}", n) for k in range(N)]
+        p_parts: list[ca.MX] = []
+
+        def par(name: str, size: int) -> ca.MX:
+            sym = ca.MX.sym(name, size)
+            p_parts.append(sym)
+            return sym
+
+        weights = par("weights", 4)
+        w_jerk, w_track, w_angles, w_reg = weights[0], weights[1], weights[2], weights[3]
+        q_ref = par("q_ref", n * (N + 1))
+        tip_ref, key_tip, key_q = {}, {}, {}
+        for name, lay in self.layout.items():
+            tip_ref[name] = par(f"tip_ref_{name}", 2 * (N + 1))
+            key_tip[name] = par(f"key_tip_{name}", 2 * lay.key_nodes.size)
+            key_q[name] = par(f"key_q_{name}", lay.n * lay.key_nodes.size)
+        P = ca.vertcat(*p_parts)
+
+        tip_fun = {}
+        for name, lay in self.layout.items():
+            z = ca.SX.sym("z", lay.n)
+            tip = fk_expression(ca.vertcat(*lay.full(z)), ca.DM(lay.finger.lengths_mm))[0:2]
+            tip_fun[name] = ca.Function(f"tip_{name}", [z], [tip])
+
+        xk = ca.SX.sym("xk", nx)
+        uk = ca.SX.sym("uk", n)
+        hk = ca.SX.sym("hk")
+        qk, vk, ak = xk[0:n], xk[n : 2 * n], xk[2 * n :]
+        F = ca.Function(
+            "F",
+            [xk, uk, hk],
+            [
+                ca.vertcat(
+                    qk + hk * vk + hk**2 / 2 * ak + hk**3 / 6 * uk,
+                    vk + hk * ak + hk**2 / 2 * uk,
+                    ak + hk * uk,
+                )
+            ],
+        )
+
+        wnode = np.zeros(N + 1)  # trapezoid weights of the integral of |q - q_ref|^2
+        wnode[:-1] += h / 2
+        wnode[1:] += h / 2
+        key_at_node: dict[int, list[tuple[str, int]]] = {}
+        for name, lay in self.layout.items():
+            for j, k in enumerate(lay.key_nodes):
+                key_at_node.setdefault(int(k), []).append((name, j))
+
+        J: ca.MX = ca.MX(0)
+        g: list[ca.MX] = []
+        eq: list[bool] = []
+        self._tip_rows: dict[str, list[int]] = {name: [] for name in self.layout}
+        self._x_index: list[tuple[str, int]] = []
+        w: list[ca.MX] = []
+        row = 0
+        for k in range(N + 1):
+            w.append(X[k])
+            self._x_index.append(("x", k))
+            qn = X[k][0:n]
+            dq = qn - q_ref[k * n : (k + 1) * n]
+            J = J + w_reg * wnode[k] * ca.dot(dq, dq)
+            keys_here = dict(key_at_node.get(k, []))
+            if k < N:
+                w.append(U[k])
+                self._x_index.append(("u", k))
+                J = J + w_jerk * h[k] * ca.dot(U[k], U[k])
+                g.append(F(X[k], U[k], h[k]) - X[k + 1])  # gap closing first: stage-wise
+                eq += [True] * nx
+                row += nx
+            for name, lay in self.layout.items():
+                qf = qn[lay.offset : lay.offset + lay.n]
+                if name in keys_here:
+                    j = keys_here[name]
+                    g.append(tip_fun[name](qf) - key_tip[name][2 * j : 2 * j + 2])
+                    self._tip_rows[name].append(row)
+                    eq += [False, False]
+                    row += 2
+                    d = qf - key_q[name][j * lay.n : (j + 1) * lay.n]
+                    J = J + w_angles * ca.dot(d, d)
+                elif opts.w_track > 0:
+                    e = tip_fun[name](qf) - tip_ref[name][2 * k : 2 * k + 2]
+                    J = J + w_track * ca.dot(e, e) / lay.finger.reach_mm**2
+        self._N, self._nx = N, nx
+        wv, gv = ca.vertcat(*w), ca.vertcat(*g)
+        self._nlp = {"x": wv, "p": P, "f": J, "g": gv}
+        self._equality = eq
+        self._nw, self._ng = int(wv.numel()), int(gv.numel())
+        self._eval_g = ca.Function("g", [wv, P], [gv])
+        # base bounds
+        qlo = np.concatenate([free_bounds(lay)[0] for lay in self.layout.values()])
+        qhi = np.concatenate([free_bounds(lay)[1] for lay in self.layout.values()])
+        inf = np.full(n, np.inf)
+        vb = (
+            inf
+            if opts.max_velocity_deg_s is None
+            else np.full(n, np.radians(opts.max_velocity_deg_s) * T)
+        )
+        ab = (
+            inf
+            if opts.max_acceleration_deg_s2 is None
+            else np.full(n, np.radians(opts.max_acceleration_deg_s2) * T**2)
+        )
+        lbx, ubx = [], []
+        self._q_pos: dict[int, int] = {}
+        pos = 0
+        for kind, k in self._x_index:
+            if kind == "x":
+                self._q_pos[k] = pos
+                lbx.append(np.concatenate([qlo, -vb, -ab]))
+                ubx.append(np.concatenate([qhi, vb, ab]))
+                pos += nx
+            else:
+                lbx.append(-inf)
+                ubx.append(inf)
+                pos += n
+        self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
+
+    def _solver(self, kind: str) -> ca.Function:
+        if kind in self._solvers:
+            return self._solvers[kind]
+        opts = self.options
+        base: dict[str, Any] = {"print_time": False, "expand": True}
+        nlp = self._nlp
+        if kind == "ipopt":
+            ip = {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": opts.max_iter,
+                "tol": 1e-10,
+                "constr_viol_tol": 1e-10,
+                "mu_strategy": "adaptive",
+                "bound_relax_factor": 0.0,
+                "honor_original_bounds": "yes",
+            }
+            solver = ca.nlpsol("grasp_ocp_ipopt", "ipopt", nlp, {**base, "ipopt": ip})
+        elif kind == "fatrop":
+            fo = {"print_level": 0, "max_iter": opts.max_iter, "tol": 1e-10}
+            solver = ca.nlpsol(
+                "grasp_ocp_fatrop",
+                "fatrop",
+                nlp,
+                {**base, "structure_detection": "auto", "fatrop": fo, "equality": self._equality},
+            )
+        else:
+            qp_opts: dict[str, Any] = {"error_on_fail": False}
+            if QP_SOLVER == "qrqp":
+                qp_opts.update({"print_iter": False, "print_header": False})
+            else:
+                qp_opts["hpipm"] = {
+                    "iter_max": 100,
+                    "res_g_max": 1e-10,
+                    "res_b_max": 1e-12,
+                    "res_d_max": 1e-12,
+                    "res_m_max": 1e-12,
+                }
+            solver = ca.nlpsol(
+                "grasp_ocp_sqp",
+                "sqpmethod",
+                nlp,
+                {
+                    **base,
+                    "qpsol": QP_SOLVER,
+                    "qpsol_options": qp_opts,
+                    "print_iteration": False,
+                    "print_header": False,
+                    "print_status": False,
+                    "max_iter": opts.max_iter,
+                    "tol_pr": 1e-11,
+                    "tol_du": 1e-6,
+                    "error_on_fail": False,
+                },
+            )
+        self._solvers[kind] = solver
+        return solver
+
+    # ------------------------------------------------------------------ solve
+    def parameters(
+        self,
+        key_tips: Mapping[str, np.ndarray],
+        key_angles: Mapping[str, np.ndarray],
+        q_ref: np.ndarray,
+        tip_ref: Mapping[str, np.ndarray],
+        weights: np.ndarray,
+    ) -> np.ndarray:
+        """Stack the parameter vector.
+
+        Parameters
+        ----------
+        key_tips : dict
+            ``finger -> (n_key, 2)`` fingertip targets [mm].
+        key_angles : dict
+            ``finger -> (n_key, 4)`` key-frame angles [rad].
+        q_ref : ndarray, shape (N+1, n)
+            Reference angles of the free joints at the nodes [rad].
+        tip_ref : dict
+            ``finger -> (N+1, 2)`` tracking path [mm].
+        weights : ndarray
+            (w_jerk, w_track, w_angles, w_reg).
+        """
+        parts = [np.asarray(weights, dtype=float), np.asarray(q_ref, dtype=float).ravel()]
+        for name, lay in self.layout.items():
+            parts.append(np.asarray(tip_ref[name], dtype=float).ravel())
+            parts.append(np.asarray(key_tips[name], dtype=float).ravel())
+            parts.append(np.asarray(key_angles[name], dtype=float)[:, list(lay.free)].ravel())
+        return np.concatenate(parts)
+
+    def bounds(
+        self, mode: str, key_angles: Mapping[str, np.ndarray], pinned: Mapping[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbx, ubx, lbg, ubg) for a key-frame mode and a mask of pinned key frames.
+
+        ``joint`` (and pinned key frames): the free joints at the key node are fixed to
+        the key-frame angles and the fingertip rows are lifted; ``tip``/``both``: the
+        fingertip rows are equalities.
+        """
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        lbg = np.zeros(self._ng)
+        ubg = np.zeros(self._ng)
+        for name, lay in self.layout.items():
+            qa = np.asarray(key_angles[name], dtype=float)[:, list(lay.free)]
+            mask = np.asarray(pinned.get(name, np.zeros(lay.key_nodes.size, bool)), dtype=bool)
+            for j, k in enumerate(lay.key_nodes):
+                r = self._tip_rows[name][j]
+                if mode == "joint" or mask[j]:
+                    i0 = self._q_pos[int(k)] + lay.offset
+                    lo, hi = free_bounds(lay)
+                    lbx[i0 : i0 + lay.n] = np.clip(qa[j], lo, hi)
+                    ubx[i0 : i0 + lay.n] = np.clip(qa[j], lo, hi)
+                    lbg[r : r + 2], ubg[r : r + 2] = -np.inf, np.inf
+        return lbx, ubx, lbg, ubg
+
+    def initial_guess(
+        self, q_nodes: np.ndarray, v_nodes: np.ndarray, a_nodes: np.ndarray
+    ) -> np.ndarray:
+        """Primal guess from node angles, rates and accelerations (physical units, free joints)."""
+        T = TIME_SCALE_S
+        h = np.diff(self.nodes) / T
+        blocks = []
+        for kind, k in self._x_index:
+            if kind == "x":
+                blocks.append(np.concatenate([q_nodes[k], v_nodes[k] * T, a_nodes[k] * T**2]))
+            else:
+                blocks.append((a_nodes[k + 1] - a_nodes[k]) * T**2 / h[k])
+        return np.concatenate(blocks)
+
+    def solve(
+        self,
+        p: np.ndarray,
+        bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        guess: np.ndarray,
+        warm: bool = False,
+        solver: str | None = None,
+    ) -> OcpSolution:
+        """Solve once.
+
+        Parameters
+        ----------
+        p : ndarray
+            Parameters (see :meth:`parameters`).
+        bounds : tuple
+            (lbx, ubx, lbg, ubg) from :meth:`bounds`.
+        guess : ndarray
+            Cold-start primal guess (see :meth:`initial_guess`).
+        warm : bool
+            Start from the previous solution (primal and dual) when there is one.
+        solver : str, optional
+            Override the solver for this call (used by the ``auto`` fallback).
+        """
+        kind = solver or self._primary()
+        fn = self._solver(kind)
+        lbx, ubx, lbg, ubg = bounds
+        args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        is_warm = warm and self._last is not None
+        if is_warm:
+            assert self._last is not None
+            args["x0"] = self._last.x
+            if kind != "ipopt":  # interior point does not profit from old multipliers
+                args["lam_g0"] = self._last.lam_g
+                args["lam_x0"] = self._last.lam_x
+        else:
+            args["x0"] = guess
+        t0 = time.perf_counter()
+        sol = fn(**args)
+        wall = time.perf_counter() - t0
+        st = fn.stats()
+        x = np.asarray(sol["x"], dtype=float).ravel()
+        out = self._unpack(x)
+        gval = np.asarray(self._eval_g(x, p), dtype=float).ravel()
+        viol = float(np.max(np.maximum(lbg - gval, 0) + np.maximum(gval - ubg, 0), initial=0.0))
+        status = str(st.get("return_status", ""))
+        # a search direction too small to move, at a feasible point, is convergence
+        stalled_feasible = status in STALL_STATUSES and viol <= 1e-9
+        out.stats = {
+            "solver": kind,
+            "warm": is_warm,
+            "success": bool(st.get("success", False)) or stalled_feasible,
+            "return_status": status,
+            "iterations": int(st.get("iter_count", 0)),
+            "solve_time_s": wall,
+            "build_time_s": self.build_time_s,
+            "objective": float(sol["f"]),
+            "max_constraint_violation": viol,
+            "variables": self._nw,
+            "constraints": self._ng,
+            "nodes": int(self.nodes.size),
+        }
+        out.lam_g = np.asarray(sol["lam_g"], dtype=float).ravel()
+        out.lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()
+        if out.stats["success"]:
+            self._last = out
+        return out
+
+    def _unpack(self, x: np.ndarray) -> OcpSolution:
+        T = TIME_SCALE_S
+        n, N = self.n, self._N
+        xs = np.zeros((N + 1, 3 * n))
+        us = np.zeros((N, n))
+        pos = 0
+        for kind, k in self._x_index:
+            if kind == "x":
+                xs[k] = x[pos : pos + 3 * n]
+                pos += 3 * n
+            else:
+                us[k] = x[pos : pos + n]
+                pos += n
+        q, v, a, u = {}, {}, {}, {}
+        for name, lay in self.layout.items():
+            sl = slice(lay.offset, lay.offset + lay.n)
+            qf = np.tile(lay.fixed_q, (N + 1, 1))
+            vf = np.zeros((N + 1, 4))
+            af = np.zeros((N + 1, 4))
+            uf = np.zeros((N, 4))
+            idx = list(lay.free)
+            qf[:, idx] = xs[:, 0:n][:, sl]
+            vf[:, idx] = xs[:, n : 2 * n][:, sl] / T
+            af[:, idx] = xs[:, 2 * n :][:, sl] / T**2
+            uf[:, idx] = us[:, sl] / T**3
+            if lay.couple is not None:
+                for arr in (qf, vf, af, uf):
+                    arr[:, 3] = lay.couple * arr[:, 2]
+            q[name], v[name], a[name], u[name] = qf, vf, af, uf
+        return OcpSolution(self.nodes, q, v, a, u, {}, x, np.zeros(0), np.zeros(0))
+
+
+# ---------------------------------------------------------------------- pipeline
+@dataclass
+class OcpInputs:
+    """Everything the OCP needs from a problem and its key frames, at the nodes."""
+
+    nodes: np.ndarray
+    key_index: dict[str, np.ndarray]
+    key_tips: dict[str, np.ndarray]
+    key_angles: dict[str, np.ndarray]
+    q_ref: np.ndarray
+    tip_ref: dict[str, np.ndarray]
+    guess: tuple[np.ndarray, np.ndarray, np.ndarray]
+    pinned: dict[str, np.ndarray] = field(default_factory=dict)
+    """``finger -> mask`` of degenerate key frames, pinned to their angles."""
+
+
+def _keyframe_angles(problem: Problem, keyframes: KeyFrames, name: str) -> np.ndarray:
+    """Key-frame angles [rad]: the glove's, or closed-form IK of fingertip-only key frames."""
+    from .ik import IKProblem, solve_ik
+
+    fg = problem.hand[name]
+    kf = keyframes[name]
+    if kf.angles_deg is not None:
+        return kf.angles_rad(fg.fixed_deg)
+    assert kf.tip_mm is not None
+    prob = IKProblem(fg)
+    q = np.zeros((len(kf), 4))
+    x = 0.5 * (prob.lb + prob.ub)
+    for k in range(len(kf)):
+        prob.set_target(kf.tip_mm[k], x)
+        r = solve_ik("ipopt", prob, x)
+        if not r.success:
+            raise InputError(
+                f"{keyframes.source}: {name} key frame at t={kf.time_s[k]:g} s: fingertip target "
+                f"({kf.tip_mm[k, 0]:.3f}, {kf.tip_mm[k, 1]:.3f}) mm is not reachable within the "
+                f"joint bounds; the closest reachable point is {r.residual_mm:.3f} mm away"
+            )
+        q[k] = r.q
+        x = r.x
+    return q
+
+
+def _rates(
+    interp: str, t_key: np.ndarray, q_key: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    q = interpolate.interpolate_in_time(interp, t_key, q_key, t)
+    if t_key.size >= 2:
+        f = PchipInterpolator(t_key, q_key, axis=0)
+        v = f.derivative(1)(t)
+        a = f.derivative(2)(t)
+    else:
+        v = np.zeros_like(q)
+        a = np.zeros_like(q)
+    return q, v, a
+
+
+def prepare(
+    problem: Problem, keyframes: KeyFrames, options: OcpOptions, output_times: np.ndarray
+) -> OcpInputs:
+    """Nodes, parameters and the cold-start guess for a problem's key frames."""
+    from .methods import keyframe_tips
+
+    key_times = {f: keyframes[f].time_s for f in problem.hand.names}
+    t0, t1 = min(v[0] for v in key_times.values()), max(v[-1] for v in key_times.values())
+    grid = np.asarray(output_times, dtype=float)
+    grid = grid[(grid >= t0 - 1e-9) & (grid <= t1 + 1e-9)]
+    nodes, key_index = node_grid(grid, key_times)
+    key_tips, key_angles, tip_ref, pinned = {}, {}, {}, {}
+    q_ref_parts, q_g, v_g, a_g = [], [], [], []
+    for name in problem.hand.names:
+        fg = problem.hand[name]
+        kf = keyframes[name]
+        q_key = _keyframe_angles(problem, keyframes, name)
+        tips = keyframe_tips(problem, keyframes, name) if kf.tip_mm is not None else fg.tip(q_key)
+        key_tips[name] = tips
+        key_angles[name] = q_key
+        free = list(free_joints(fg, options.couple_dip_pip)[0])
+        tc = np.clip(nodes, kf.time_s[0], kf.time_s[-1])
+        q, v, a = _rates(options.interpolation, kf.time_s, q_key, tc)
+        q = np.clip(q, fg.lower_rad, fg.upper_rad)
+        q_ref_parts.append(q[:, free])
+        q_g.append(q[:, free])
+        v_g.append(v[:, free])
+        a_g.append(a[:, free])
+        path, _ = interpolate.paper_inbetween(kf.time_s, tips, tc, options.interpolation)
+        tip_ref[name] = path
+        pinned[name] = _degenerate_keyframes(fg, q_key, free)
+        # validate the targets: tip-only key frames were checked by IK above
+    return OcpInputs(
+        nodes=nodes,
+        key_index=key_index,
+        key_tips=key_tips,
+        key_angles=key_angles,
+        q_ref=np.hstack(q_ref_parts),
+        tip_ref=tip_ref,
+        guess=(np.hstack(q_g), np.hstack(v_g), np.hstack(a_g)),
+        pinned=pinned,
+    )
+
+
+def _degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
+    """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
+    out = np.zeros(q_key.shape[0], dtype=bool)
+    jac = _tip_jacobian(tuple(finger.lengths_mm))
+    for k in range(q_key.shape[0]):
+        jk = np.asarray(jac(q_key[k]))[:, free]
+        sv = np.linalg.svd(jk, compute_uv=False)
+        out[k] = sv.size < 2 or sv[1] < SINGULAR_RATIO * sv[0]
+    return out
+
+
+@lru_cache(maxsize=32)
+def _tip_jacobian(lengths: tuple[float, ...]) -> ca.Function:
+    q = ca.SX.sym("q", 4)
+    tip = fk_expression(q, ca.DM(lengths))[0:2]
+    return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)])
+
+
+_CACHE: dict[tuple[Any, ...], GraspOCP] = {}
+
+
+def build(problem: Problem, inputs: OcpInputs, options: OcpOptions) -> GraspOCP:
+    """The built OCP for this problem shape (cached: same shape, same object)."""
+    structural = replace(
+        options,
+        keyframe_mode="both",
+        w_jerk=1.0,
+        w_angles=1.0,
+        w_reg=1.0,
+        w_track=1.0 if options.w_track > 0 else 0.0,
+    )
+    key = (
+        tuple(
+            (f.name, tuple(f.lengths_mm), tuple(f.lower_rad), tuple(f.upper_rad))
+            for f in problem.hand.fingers
+        ),
+        tuple(np.round(inputs.nodes, 12)),
+        tuple((f, tuple(v)) for f, v in inputs.key_index.items()),
+        structural,
+    )
+    if key not in _CACHE:
+        if len(_CACHE) > 16:
+            _CACHE.clear()
+        _CACHE[key] = GraspOCP(problem.hand, inputs.nodes, inputs.key_index, options)
+    return _CACHE[key]
+
+
+def keyframe_errors_mm(
+    ocp_sol: OcpSolution, problem: Problem, inputs: OcpInputs
+) -> dict[str, np.ndarray]:
+    """Fingertip error at each key frame [mm], per finger."""
+    out = {}
+    for name in problem.hand.names:
+        fg = problem.hand[name]
+        qk = ocp_sol.q[name][inputs.key_index[name]]
+        out[name] = np.linalg.norm(fg.tip(qk) - inputs.key_tips[name], axis=1)
+    return out
+
+
+def _acceptable(sol: OcpSolution, errs: Mapping[str, np.ndarray]) -> bool:
+    worst = max(float(e.max()) for e in errs.values())
+    return bool(sol.stats["success"]) and worst <= KEYFRAME_TOL_MM
+
+
+def solve_ocp(
+    problem: Problem,
+    keyframes: KeyFrames,
+    options: OcpOptions,
+    output_times: np.ndarray,
+    warm: bool = False,
+) -> tuple[OcpSolution, OcpInputs, GraspOCP]:
+    """Prepare, build (or reuse) and solve; raises :class:`SolverError` on failure.
+
+    With ``solver = "auto"`` the SQP (sqpmethod + qrqp) runs first and IPOPT, cold,
+    takes over if it fails; ``stats["fallback"]`` records it.
+    """
+    inputs = prepare(problem, keyframes, options, output_times)
+    ocp = build(problem, inputs, options)
+    p = ocp.parameters(
+        inputs.key_tips, inputs.key_angles, inputs.q_ref, inputs.tip_ref, options.weights
+    )
+    bounds = ocp.bounds(options.keyframe_mode, inputs.key_angles, inputs.pinned)
+    guess = ocp.initial_guess(*inputs.guess)
+    sol = ocp.solve(p, bounds, guess, warm=warm)
+    errs = keyframe_errors_mm(sol, problem, inputs)
+    fallback = None
+    if options.solver == "auto" and not _acceptable(sol, errs):
+        fallback = f"{sol.stats['solver']}: {sol.stats['return_status']}"
+        primary_time = sol.stats["solve_time_s"]
+        sol = ocp.solve(p, bounds, guess, warm=False, solver="ipopt")
+        sol.stats["solve_time_s"] += primary_time
+        errs = keyframe_errors_mm(sol, problem, inputs)
+    worst = max(float(e.max()) for e in errs.values())
+    viol = 0.0
+    for name in problem.hand.names:
+        fg = problem.hand[name]
+        q = sol.q[name]
+        viol = max(
+            viol, float(np.max(np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)))
+        )
+    sol.stats["fallback"] = fallback
+    sol.stats["keyframe_mode"] = options.keyframe_mode
+    sol.stats["max_keyframe_error_mm"] = worst
+    sol.stats["max_bound_violation_deg_nodes"] = float(np.degrees(viol))
+    sol.stats["pinned_keyframes"] = {f: int(m.sum()) for f, m in inputs.pinned.items()}
+    if not _acceptable(sol, errs):
+        name = max(errs, key=lambda f: float(errs[f].max()))
+        k = int(np.argmax(errs[name]))
+        raise SolverError(
+            f"OCP solve failed ({sol.stats['solver']}: {sol.stats['return_status']}, "
+            f"{sol.stats['iterations']} iterations): largest key-frame fingertip error "
+            f"{worst:.3g} mm ({name} at t={keyframes[name].time_s[k]:g} s); no trajectory written"
+        )
+    return sol, inputs, ocp
+
+
+def run_ocp(
+    name: str,
+    overrides: Mapping[str, Any],
+    problem: Problem,
+    keyframes: KeyFrames,
+    times: Mapping[str, np.ndarray],
+    options: dict[str, Any],
+) -> Trajectory:
+    """Method runner for the registry (``ocp``, ``ocp-joint``, ``ocp-tip``, ...)."""
+    from .methods import sample_times, targets_at
+
+    options = dict(options)
+    grid = options.pop("output_grid", None)
+    if grid is None:
+        grid = sample_times(problem, keyframes, "grid")[problem.hand.names[0]]
+    merged = {**problem.ocp, **overrides, **{k: v for k, v in options.items() if k != "start"}}
+    opts = OcpOptions.from_mapping(merged)
+    sol, inputs, _ = solve_ocp(problem, keyframes, opts, grid)
+    fingers = {}
+    for fname in problem.hand.names:
+        fg = problem.hand[fname]
+        t = np.asarray(times[fname], dtype=float)
+        q = sol.sample(fname, t)
+        kf = keyframes[fname]
+        fingers[fname] = FingerTrajectory(
+            fg, t, q, targets_at(kf.time_s, inputs.key_tips[fname], t)
+        )
+    stats = dict(sol.stats)
+    stats["options"] = {f.name: getattr(opts, f.name) for f in fields(opts)}
+    stats["wall_time_s"] = stats["solve_time_s"]
+    return Trajectory(fingers, name, stats=stats)
+
+
+OCP_METHODS: dict[str, tuple[dict[str, Any], str]] = {
+    "ocp": (
+        {},
+        "one CasADi trajectory optimisation: min jerk, fingertip equality at key "
+        "frames, glove angles as soft target (default mode 'both')",
+    ),
+    "ocp-tip": ({"keyframe_mode": "tip"}, "OCP with fingertip equality only at key frames"),
+    "ocp-joint": ({"keyframe_mode": "joint"}, "OCP with the key-frame joint angles as equalities"),
+    "ocp-coupled": ({"couple_dip_pip": 2.0 / 3.0}, "OCP with DIP = 2/3 PIP coupling"),
+    "ocp-fatrop": ({"solver": "fatrop"}, "OCP solved by fatrop (structure-exploiting)"),
+    "ocp-sqp": ({"solver": "sqpmethod"}, "OCP solved by CasADi sqpmethod with qrqp"),
+}
+"""Registered OCP variants: name -> (option overrides, description)."""
