@@ -13,8 +13,10 @@ control, held constant on each interval ``[t_k, t_k+1]`` of length ``h_k``::
 
     q+ = q + h v + h^2/2 a + h^3/6 u,    v+ = v + h a + h^2/2 u,    a+ = a + h u.
 
-The stage-wise structure (states ``x_k = (q, v, a)`` of all fingers, control
-``u_k``) is what structure-exploiting solvers use (``fatrop``); IPOPT sees the
+The variables are ordered stage by stage (states ``x_k = (q, v, a)`` of all
+fingers, then the control ``u_k``), and so are the constraints (the gap-closing
+dynamics of stage k, then its path constraints): the layout that
+structure-exploiting solvers (fatrop, HPIPM) read. IPOPT and sqpmethod see the
 same sparse NLP. Between nodes each joint angle is the exact cubic of that
 interval, so the solution can be sampled anywhere (the output grid, the key
 frames, or a glove's own sample times) without interpolation error. Bounds hold
@@ -71,21 +73,29 @@ from .keyframes import KeyFrames
 from .model import Finger, Hand, fk_expression
 from .problem import Problem
 from .trajectory import FingerTrajectory, Trajectory
+from .trajectory import output_times as output_grid
 
 TIME_SCALE_S = 0.1
 """Internal time unit [s]."""
 
 KEYFRAME_MODES = ("tip", "joint", "both")
-SOLVERS = ("auto", "ipopt", "fatrop", "sqpmethod")
+SOLVERS = ("auto", "ipopt", "sqpmethod")
+AUTO_SQP_MAX_VARIABLES = 1500
+"""``auto`` uses sqpmethod up to this many variables and IPOPT above: qrqp's active-set
+QP cost grows quickly with size (1.1 s per QP at 2000 variables and 2900 rows, against
+IPOPT's 0.1 s for the whole solve); below it SQP is 3-5x faster than IPOPT."""
 SINGULAR_RATIO = 1e-2
 """A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
 a condition number above 1 / SINGULAR_RATIO (within about 1.5 deg of the stretched
 finger for the paper's index finger)."""
 QP_SOLVER = "qrqp"
-"""QP solver inside sqpmethod: HPIPM (Riccati-based, exploits the stage structure) when
-the casadi build has it, else qrqp."""
+"""QP solver inside sqpmethod. Measured on the paper problem (casadi 3.8, one SQP solve):
+qrqp 1.7 ms; qpOASES 190 ms; daqp, proxqp, osqp and HiGHS stalled or failed; HPIPM
+(structure-exploiting) converged but took 16-28 ms through the casadi interface."""
 STALL_STATUSES = ("Search_Direction_Becomes_Too_Small", "Solved_To_Acceptable_Level")
-"""Solver statuses accepted as converged when the constraints hold to 1e-9."""
+"""Solver statuses accepted as converged when the constraints hold to STALL_VIOLATION."""
+STALL_VIOLATION = 1e-8
+"""Largest constraint violation [rad or mm] accepted with a stall status."""
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
 
@@ -106,8 +116,9 @@ class OcpOptions:
         Weight of the soft key-frame angle target in mode ``both`` [1/rad^2].
     w_reg : float
         Weight of the pull toward the joint-space interpolation [1/(rad^2 s)].
-    solver : {"auto", "ipopt", "fatrop", "sqpmethod"}
-        NLP solver; ``auto``: sqpmethod (qrqp) first, IPOPT if it fails.
+    solver : {"auto", "ipopt", "sqpmethod"}
+        NLP solver; ``auto``: sqpmethod (qrqp) for small problems, IPOPT for large ones
+        and whenever the SQP fails.
     couple_dip_pip : float or None
         k in dip = k * pip, or None.
     max_velocity_deg_s, max_acceleration_deg_s2 : float or None
@@ -116,6 +127,12 @@ class OcpOptions:
         Interpolant for the reference path, the tracking path and the cold start.
     max_iter : int
         Iteration cap of the solver.
+    node_fps : float
+        Rate of the node grid [1/s] (capped at the output rate); the nodes are that
+        grid plus every key frame. Output frames that are not nodes are check points:
+        the joint bounds and the tracking are imposed on the interval's cubic there.
+        (Key frames alone as nodes make the trajectory a C2 cubic spline through
+        them, too stiff to stay inside the bounds when key frames sit on a bound.)
     """
 
     keyframe_mode: str = "both"
@@ -129,6 +146,7 @@ class OcpOptions:
     max_acceleration_deg_s2: float | None = None
     interpolation: str = "pchip"
     max_iter: int = 200
+    node_fps: float = 1000.0
 
     def __post_init__(self) -> None:
         if self.keyframe_mode not in KEYFRAME_MODES:
@@ -146,6 +164,8 @@ class OcpOptions:
         if self.w_jerk + self.w_reg <= 0:
             raise InputError("OCP needs w_jerk > 0 or w_reg > 0 to be well posed")
         interpolate.get(self.interpolation)
+        if not self.node_fps > 0:
+            raise InputError(f"OCP node_fps must be > 0, got {self.node_fps}")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> OcpOptions:
@@ -317,6 +337,9 @@ class GraspOCP:
         ``finger -> node indices of its key frames``.
     options : OcpOptions
         Options; only the structural ones matter here.
+    check_times : ndarray, optional
+        Times [s] between nodes (the output frames) where the joint bounds, and the
+        fingertip tracking, are imposed on the interval's cubic.
     """
 
     def __init__(
@@ -325,10 +348,12 @@ class GraspOCP:
         nodes: np.ndarray,
         key_index: Mapping[str, np.ndarray],
         options: OcpOptions,
+        check_times: np.ndarray | None = None,
     ):
         t_build = time.perf_counter()
         self.hand = hand
         self.nodes = np.asarray(nodes, dtype=float)
+        self.check_times = np.zeros(0) if check_times is None else np.asarray(check_times, float)
         self.options = options
         self.layout: dict[str, _FingerLayout] = {}
         offset = 0
@@ -346,9 +371,12 @@ class GraspOCP:
         self._solver(self._primary())
         self.build_time_s = time.perf_counter() - t_build
         self._last: OcpSolution | None = None
+        self._last_guess = np.zeros(0)
 
     def _primary(self) -> str:
-        return "sqpmethod" if self.options.solver == "auto" else self.options.solver
+        if self.options.solver == "auto":
+            return "sqpmethod" if self._nw <= AUTO_SQP_MAX_VARIABLES else "ipopt"
+        return self.options.solver
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
@@ -371,7 +399,7 @@ class GraspOCP:
         q_ref = par("q_ref", n * (N + 1))
         tip_ref, key_tip, key_q = {}, {}, {}
         for name, lay in self.layout.items():
-            tip_ref[name] = par(f"tip_ref_{name}", 2 * (N + 1))
+            tip_ref[name] = par(f"tip_ref_{name}", 2 * self.check_times.size)
             key_tip[name] = par(f"key_tip_{name}", 2 * lay.key_nodes.size)
             key_q[name] = par(f"key_q_{name}", lay.n * lay.key_nodes.size)
         P = ca.vertcat(*p_parts)
@@ -406,9 +434,16 @@ class GraspOCP:
             for j, k in enumerate(lay.key_nodes):
                 key_at_node.setdefault(int(k), []).append((name, j))
 
+        check_interval = np.clip(
+            np.searchsorted(self.nodes, self.check_times, side="right") - 1, 0, max(N - 1, 0)
+        )
+        tau_s = ca.SX.sym("tau")
+        qk_at = ca.Function(
+            "q_at", [xk, uk, tau_s], [qk + tau_s * vk + tau_s**2 / 2 * ak + tau_s**3 / 6 * uk]
+        )
+        self._check_rows: list[int] = []
         J: ca.MX = ca.MX(0)
         g: list[ca.MX] = []
-        eq: list[bool] = []
         self._tip_rows: dict[str, list[int]] = {name: [] for name in self.layout}
         self._x_index: list[tuple[str, int]] = []
         w: list[ca.MX] = []
@@ -425,30 +460,38 @@ class GraspOCP:
                 self._x_index.append(("u", k))
                 J = J + w_jerk * h[k] * ca.dot(U[k], U[k])
                 g.append(F(X[k], U[k], h[k]) - X[k + 1])  # gap closing first: stage-wise
-                eq += [True] * nx
                 row += nx
+                # check points inside the interval: bounds (and tracking) on its cubic
+                for c in np.flatnonzero(check_interval == k):
+                    tau = (self.check_times[c] - self.nodes[k]) / T
+                    qc = qk_at(X[k], U[k], tau)
+                    g.append(qc)
+                    self._check_rows.append(row)
+                    row += n
+                    if opts.w_track > 0:
+                        for name, lay in self.layout.items():
+                            qf = qc[lay.offset : lay.offset + lay.n]
+                            e = tip_fun[name](qf) - tip_ref[name][2 * c : 2 * c + 2]
+                            J = J + w_track * ca.dot(e, e) / lay.finger.reach_mm**2
             for name, lay in self.layout.items():
                 qf = qn[lay.offset : lay.offset + lay.n]
                 if name in keys_here:
                     j = keys_here[name]
                     g.append(tip_fun[name](qf) - key_tip[name][2 * j : 2 * j + 2])
                     self._tip_rows[name].append(row)
-                    eq += [False, False]
                     row += 2
                     d = qf - key_q[name][j * lay.n : (j + 1) * lay.n]
                     J = J + w_angles * ca.dot(d, d)
-                elif opts.w_track > 0:
-                    e = tip_fun[name](qf) - tip_ref[name][2 * k : 2 * k + 2]
-                    J = J + w_track * ca.dot(e, e) / lay.finger.reach_mm**2
+
         self._N, self._nx = N, nx
         wv, gv = ca.vertcat(*w), ca.vertcat(*g)
         self._nlp = {"x": wv, "p": P, "f": J, "g": gv}
-        self._equality = eq
         self._nw, self._ng = int(wv.numel()), int(gv.numel())
         self._eval_g = ca.Function("g", [wv, P], [gv])
         # base bounds
         qlo = np.concatenate([free_bounds(lay)[0] for lay in self.layout.values()])
         qhi = np.concatenate([free_bounds(lay)[1] for lay in self.layout.values()])
+        self._qlo, self._qhi = qlo, qhi
         inf = np.full(n, np.inf)
         vb = (
             inf
@@ -493,26 +536,10 @@ class GraspOCP:
                 "honor_original_bounds": "yes",
             }
             solver = ca.nlpsol("grasp_ocp_ipopt", "ipopt", nlp, {**base, "ipopt": ip})
-        elif kind == "fatrop":
-            fo = {"print_level": 0, "max_iter": opts.max_iter, "tol": 1e-10}
-            solver = ca.nlpsol(
-                "grasp_ocp_fatrop",
-                "fatrop",
-                nlp,
-                {**base, "structure_detection": "auto", "fatrop": fo, "equality": self._equality},
-            )
         else:
             qp_opts: dict[str, Any] = {"error_on_fail": False}
             if QP_SOLVER == "qrqp":
                 qp_opts.update({"print_iter": False, "print_header": False})
-            else:
-                qp_opts["hpipm"] = {
-                    "iter_max": 100,
-                    "res_g_max": 1e-10,
-                    "res_b_max": 1e-12,
-                    "res_d_max": 1e-12,
-                    "res_m_max": 1e-12,
-                }
             solver = ca.nlpsol(
                 "grasp_ocp_sqp",
                 "sqpmethod",
@@ -576,6 +603,9 @@ class GraspOCP:
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         lbg = np.zeros(self._ng)
         ubg = np.zeros(self._ng)
+        for r in self._check_rows:
+            lbg[r : r + self.n] = self._qlo
+            ubg[r : r + self.n] = self._qhi
         for name, lay in self.layout.items():
             qa = np.asarray(key_angles[name], dtype=float)[:, list(lay.free)]
             mask = np.asarray(pinned.get(name, np.zeros(lay.key_nodes.size, bool)), dtype=bool)
@@ -633,7 +663,8 @@ class GraspOCP:
         is_warm = warm and self._last is not None
         if is_warm:
             assert self._last is not None
-            args["x0"] = self._last.x
+            # previous solution, shifted by how much the cold guess moved (a predictor)
+            args["x0"] = self._last.x + (guess - self._last_guess)
             if kind != "ipopt":  # interior point does not profit from old multipliers
                 args["lam_g0"] = self._last.lam_g
                 args["lam_x0"] = self._last.lam_x
@@ -649,7 +680,7 @@ class GraspOCP:
         viol = float(np.max(np.maximum(lbg - gval, 0) + np.maximum(gval - ubg, 0), initial=0.0))
         status = str(st.get("return_status", ""))
         # a search direction too small to move, at a feasible point, is convergence
-        stalled_feasible = status in STALL_STATUSES and viol <= 1e-9
+        stalled_feasible = status in STALL_STATUSES and viol <= STALL_VIOLATION
         out.stats = {
             "solver": kind,
             "warm": is_warm,
@@ -668,6 +699,7 @@ class GraspOCP:
         out.lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()
         if out.stats["success"]:
             self._last = out
+            self._last_guess = guess
         return out
 
     def _unpack(self, x: np.ndarray) -> OcpSolution:
@@ -708,6 +740,7 @@ class OcpInputs:
     """Everything the OCP needs from a problem and its key frames, at the nodes."""
 
     nodes: np.ndarray
+    check_times: np.ndarray
     key_index: dict[str, np.ndarray]
     key_tips: dict[str, np.ndarray]
     key_angles: dict[str, np.ndarray]
@@ -744,6 +777,39 @@ def _keyframe_angles(problem: Problem, keyframes: KeyFrames, name: str) -> np.nd
     return q
 
 
+def _coupled_keyframes(
+    finger: Finger,
+    couple: float,
+    times: np.ndarray,
+    tips: np.ndarray,
+    q_key: np.ndarray,
+    source: str,
+) -> np.ndarray:
+    """Key-frame angles on the coupled chain (dip = k pip) that reach the same fingertips.
+
+    The closed form of the coupled chain, started from the measured angles; a key
+    frame the coupled finger cannot reach within its bounds is an error.
+    """
+    from .ik import IKProblem, solve_ik
+    from .ik.closed_form import closed_form
+
+    prob = IKProblem(finger, couple=couple, cmc_rad=float(q_key[0, 0]))
+    out = q_key.copy()
+    for k in range(q_key.shape[0]):
+        prob.set_target(tips[k], prob.x_of(q_key[k]))
+        r = closed_form(prob, prob.x_of(q_key[k]), tol_mm=1e-9)
+        if not r.success:
+            best = solve_ik("ipopt", prob, prob.x_of(q_key[k]))
+            raise InputError(
+                f"{source}: {finger.name} key frame at t={times[k]:g} s: fingertip target "
+                f"({tips[k, 0]:.3f}, {tips[k, 1]:.3f}) mm is not reachable with dip = "
+                f"{couple:g} x pip inside the bounds; closest reachable point "
+                f"{min(best.residual_mm, r.residual_mm):.3f} mm away"
+            )
+        out[k] = r.q
+    return out
+
+
 def _rates(
     interp: str, t_key: np.ndarray, q_key: np.ndarray, t: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -768,7 +834,15 @@ def prepare(
     t0, t1 = min(v[0] for v in key_times.values()), max(v[-1] for v in key_times.values())
     grid = np.asarray(output_times, dtype=float)
     grid = grid[(grid >= t0 - 1e-9) & (grid <= t1 + 1e-9)]
-    nodes, key_index = node_grid(grid, key_times)
+    if grid.size > 1:
+        out_fps = 1.0 / float(np.median(np.diff(grid)))
+    else:
+        out_fps = options.node_fps
+    node_rate = min(options.node_fps, out_fps)
+    coarse = output_grid(t0, t1, node_rate) if node_rate < out_fps * (1 - 1e-9) else grid
+    nodes, key_index = node_grid(coarse, key_times)
+    near = np.min(np.abs(grid[:, None] - nodes[None, :]), axis=1) <= 1e-9
+    check_times = grid[~near]
     key_tips, key_angles, tip_ref, pinned = {}, {}, {}, {}
     q_ref_parts, q_g, v_g, a_g = [], [], [], []
     for name in problem.hand.names:
@@ -776,6 +850,9 @@ def prepare(
         kf = keyframes[name]
         q_key = _keyframe_angles(problem, keyframes, name)
         tips = keyframe_tips(problem, keyframes, name) if kf.tip_mm is not None else fg.tip(q_key)
+        couple = free_joints(fg, options.couple_dip_pip)[1]
+        if couple is not None:
+            q_key = _coupled_keyframes(fg, couple, kf.time_s, tips, q_key, keyframes.source)
         key_tips[name] = tips
         key_angles[name] = q_key
         free = list(free_joints(fg, options.couple_dip_pip)[0])
@@ -786,12 +863,14 @@ def prepare(
         q_g.append(q[:, free])
         v_g.append(v[:, free])
         a_g.append(a[:, free])
-        path, _ = interpolate.paper_inbetween(kf.time_s, tips, tc, options.interpolation)
+        tcheck = np.clip(check_times, kf.time_s[0], kf.time_s[-1])
+        path, _ = interpolate.paper_inbetween(kf.time_s, tips, tcheck, options.interpolation)
         tip_ref[name] = path
         pinned[name] = _degenerate_keyframes(fg, q_key, free)
         # validate the targets: tip-only key frames were checked by IK above
     return OcpInputs(
         nodes=nodes,
+        check_times=check_times,
         key_index=key_index,
         key_tips=key_tips,
         key_angles=key_angles,
@@ -839,13 +918,16 @@ def build(problem: Problem, inputs: OcpInputs, options: OcpOptions) -> GraspOCP:
             for f in problem.hand.fingers
         ),
         tuple(np.round(inputs.nodes, 12)),
+        tuple(np.round(inputs.check_times, 12)),
         tuple((f, tuple(v)) for f, v in inputs.key_index.items()),
         structural,
     )
     if key not in _CACHE:
         if len(_CACHE) > 16:
             _CACHE.clear()
-        _CACHE[key] = GraspOCP(problem.hand, inputs.nodes, inputs.key_index, options)
+        _CACHE[key] = GraspOCP(
+            problem.hand, inputs.nodes, inputs.key_index, options, inputs.check_times
+        )
     return _CACHE[key]
 
 
@@ -960,7 +1042,7 @@ OCP_METHODS: dict[str, tuple[dict[str, Any], str]] = {
     "ocp-tip": ({"keyframe_mode": "tip"}, "OCP with fingertip equality only at key frames"),
     "ocp-joint": ({"keyframe_mode": "joint"}, "OCP with the key-frame joint angles as equalities"),
     "ocp-coupled": ({"couple_dip_pip": 2.0 / 3.0}, "OCP with DIP = 2/3 PIP coupling"),
-    "ocp-fatrop": ({"solver": "fatrop"}, "OCP solved by fatrop (structure-exploiting)"),
+    "ocp-ipopt": ({"solver": "ipopt"}, "OCP solved by IPOPT alone"),
     "ocp-sqp": ({"solver": "sqpmethod"}, "OCP solved by CasADi sqpmethod with qrqp"),
 }
 """Registered OCP variants: name -> (option overrides, description)."""
