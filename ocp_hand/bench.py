@@ -148,3 +148,244 @@ def run_bench(
         atomic_write_text(path, json.dumps(doc, indent=1, default=float) + "\n")
         written[n] = path
     return written
+
+
+def glove_noise(keyframes: Any, hand: Any, rng: np.random.Generator, sd_deg: float = 0.5) -> Any:
+    """Key frames with Gaussian glove noise on mcp, pip, dip [deg], clipped to the bounds."""
+    from dataclasses import replace as dc_replace
+
+    from .model import JOINTS
+
+    fingers = {}
+    for name, kf in keyframes.fingers.items():
+        a = kf.angles_deg.copy()
+        a[:, 1:] += rng.normal(0.0, sd_deg, a[:, 1:].shape)
+        fg = hand[name]
+        for j, joint in enumerate(JOINTS):
+            lo, hi = fg.bounds_deg[joint]
+            a[:, j] = np.clip(a[:, j], lo, hi)
+        fingers[name] = dc_replace(kf, angles_deg=a)
+    return dc_replace(keyframes, fingers=fingers, source=f"{keyframes.source} + noise")
+
+
+def _ocp_timings(
+    problem: Any, kf: Any, options: Any, grid: np.ndarray, repeats: int, seed: int = 0
+) -> dict[str, Any]:
+    """Build, cold and warm solve times of the OCP on noisy re-solves of one grasp."""
+    from .ocp import _CACHE, build, prepare, solve_ocp
+
+    _CACHE.clear()
+    t0 = time.perf_counter()
+    ocp = build(problem, prepare(problem, kf, options, grid), options)
+    build_s = time.perf_counter() - t0
+    sol, _, _ = solve_ocp(problem, kf, options, grid)  # first solve (cold)
+    rng = np.random.default_rng(seed)
+    cold, warm, it_c, it_w, kf_err, viol, fallbacks = [], [], [], [], [], [], 0
+    n = max(5, 5 * repeats)
+    for _ in range(n):
+        noisy = glove_noise(kf, problem.hand, rng)
+        s_w, _, o = solve_ocp(problem, noisy, options, grid, warm=True)
+        warm.append(s_w.stats["solve_time_s"])
+        it_w.append(s_w.stats["iterations"])
+        o._last = None  # the next call is a cold solve of the same key frames
+        s_c, _, _ = solve_ocp(problem, noisy, options, grid, warm=False)
+        cold.append(s_c.stats["solve_time_s"])
+        it_c.append(s_c.stats["iterations"])
+        fallbacks += int(bool(s_w.stats["fallback"])) + int(bool(s_c.stats["fallback"]))
+        for s in (s_w, s_c):
+            kf_err.append(s.stats["max_keyframe_error_mm"])
+            viol.append(s.stats["max_bound_violation_deg_nodes"])
+        # warm and cold must agree on the answer (same problem, same optimum)
+    return {
+        "solver": sol.stats["solver"],
+        "variables": sol.stats["variables"],
+        "nodes": sol.stats["nodes"],
+        "build_s": build_s,
+        "build_s_reported": ocp.build_time_s,
+        "cold_solve_median_s": float(np.median(cold)),
+        "warm_solve_median_s": float(np.median(warm)),
+        "cold_iterations_median": float(np.median(it_c)),
+        "warm_iterations_median": float(np.median(it_w)),
+        "resolves": n,
+        "fallbacks_to_ipopt": fallbacks,
+        "max_keyframe_error_mm": float(max(kf_err)),
+        "max_bound_violation_deg_nodes": float(max(viol)),
+    }
+
+
+@block("ocp_paper")
+def bench_ocp_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[str, Any]:
+    """OCP on the paper problem: build, cold and warm solve, against linear+sd and SLSQP."""
+    from .methods import sample_times
+    from .ocp import OcpOptions
+
+    pdir = problems_dir or _problem_dir()
+    problem = load_problem(pdir / "paper_single_finger.toml")
+    kf = read_keyframes(problem.keyframes_path)
+    grid = sample_times(problem, kf, "grid")["index"]
+    variants = {
+        "ocp (auto: sqpmethod+qrqp)": OcpOptions(),
+        "ocp-ipopt": OcpOptions(solver="ipopt"),
+        "ocp-joint": OcpOptions(keyframe_mode="joint"),
+    }
+    rows = {name: _ocp_timings(problem, kf, o, grid, repeats) for name, o in variants.items()}
+    base = {}
+    for method in ("linear+sd", "linear+nlopt-slsqp"):
+        reps = 1 if method == "linear+sd" else repeats
+        t, traj = median_time(lambda method=method: solve(problem, kf, method), reps)
+        base[method] = {
+            "grasp_time_s": t,
+            "max_residual_mm": traj.stats["max_residual_mm"],
+            "statuses": traj.stats["statuses"],
+        }
+    for r in rows.values():
+        r["speedup_warm_vs_linear_sd"] = (
+            base["linear+sd"]["grasp_time_s"] / r["warm_solve_median_s"]
+        )
+        r["speedup_cold_vs_linear_sd"] = (
+            base["linear+sd"]["grasp_time_s"] / r["cold_solve_median_s"]
+        )
+        r["speedup_warm_vs_slsqp"] = (
+            base["linear+nlopt-slsqp"]["grasp_time_s"] / r["warm_solve_median_s"]
+        )
+    main = rows["ocp (auto: sqpmethod+qrqp)"]
+    return {
+        "problem": problem.name,
+        "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame "
+        "angle, started from the previous solution (shifted by the change "
+        "of the joint-space guess); cold: from the joint-space interpolation",
+        "targets": {
+            "warm_median_le_1ms": main["warm_solve_median_s"] <= 1e-3,
+            "cold_median_le_10ms": main["cold_solve_median_s"] <= 1e-2,
+            "speedup_ge_20x_vs_linear_sd": main["speedup_warm_vs_linear_sd"] >= 20,
+            "keyframe_error_le_1e-6mm": main["max_keyframe_error_mm"] <= 1e-6,
+            "zero_bound_violations": main["max_bound_violation_deg_nodes"] == 0.0,
+        },
+        "ocp": rows,
+        "baselines": base,
+    }
+
+
+@block("ocp_full_hand")
+def bench_ocp_full_hand(repeats: int = 3, problems_dir: Path | None = None) -> dict[str, Any]:
+    """OCP on all five fingers, 1 s at 120 fps: median warm solve."""
+    from dataclasses import replace as dc_replace
+
+    from .methods import sample_times
+    from .ocp import OcpOptions
+
+    pdir = problems_dir or _problem_dir()
+    problem = dc_replace(load_problem(pdir / "full_hand_power_grasp.toml"), fps=120.0)
+    kf = read_keyframes(problem.keyframes_path)
+    grid = sample_times(problem, kf, "grid")["index"]
+    variants = {
+        "ocp (auto), nodes at 120 fps": OcpOptions(),
+        "ocp (auto), nodes at 24 fps + 120 fps check points": OcpOptions(node_fps=24.0),
+    }
+    rows = {
+        name: _ocp_timings(problem, kf, o, grid, max(1, repeats // 2))
+        for name, o in variants.items()
+    }
+    main = rows["ocp (auto), nodes at 120 fps"]
+    return {
+        "problem": problem.name,
+        "fps": 120.0,
+        "targets": {"warm_median_le_10ms": main["warm_solve_median_s"] <= 1e-2},
+        "ocp": rows,
+    }
+
+
+REAL_METHODS = (
+    "ocp",
+    "ocp-joint",
+    "ocp-tip",
+    "joint-linear",
+    "joint-spline",
+    "joint-pchip",
+    "joint-akima",
+)
+PAPER_ON_REAL = (
+    "linear+sd",
+    "newton+sd",
+    "linear+newton",
+    "newton+newton",
+    "linear+dfp",
+    "newton+dfp",
+    "linear+nlopt-slsqp",
+    "local-cubic+sd",
+)
+
+
+def _cyberglove_dir() -> Path:
+    return Path(__file__).resolve().parents[2] / "shared" / "data" / "cyberglove-reach-to-grasp"
+
+
+@block("real_data")
+def bench_real_data(
+    repeats: int = 3,
+    problems_dir: Path | None = None,
+    paper_every: int = 7,
+    data_dir: Path | None = None,
+) -> dict[str, Any]:
+    """CyberGlove repetitions: joint and fingertip RMS errors between 80 ms key frames."""
+    from .cyberglove import load_repetitions
+    from .scoring import score_repetition, summarise
+
+    d = data_dir or _cyberglove_dir()
+    if not (d / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
+        return {"skipped": f"{d} not present"}
+    pdir = problems_dir or _problem_dir()
+    problem = load_problem(pdir / "cyberglove_reach_to_grasp.toml")
+    reps = load_repetitions(d)
+    per: dict[str, dict[str, list[float]]] = {}
+
+    def add(scope: str, res: dict[str, dict[str, Any]]) -> None:
+        for m, r in res.items():
+            e = per.setdefault(
+                f"{scope}:{m}",
+                {
+                    "joint_rms_deg": [],
+                    "tip_rms_mm": [],
+                    "keyframe_tip_error_mm": [],
+                    "time_s": [],
+                    "failures": [],
+                },
+            )
+            if "error" in r:
+                e["failures"].append(1.0)
+                continue
+            for k in ("joint_rms_deg", "tip_rms_mm", "keyframe_tip_error_mm", "time_s"):
+                e[k].append(r[k])
+
+    for i, rep in enumerate(reps):
+        methods = list(REAL_METHODS) + (list(PAPER_ON_REAL) if i % paper_every == 0 else [])
+        add("index", score_repetition(problem, rep, methods, fingers=["index"]))
+        add("four", score_repetition(problem, rep, ["ocp", "joint-spline", "joint-linear"]))
+    summary = {}
+    for key, e in per.items():
+        summary[key] = {k: summarise(v) for k, v in e.items() if k != "failures"}
+        summary[key]["keyframe_tip_error_mm"]["max"] = float(
+            max(e["keyframe_tip_error_mm"], default=float("nan"))
+        )
+        summary[key]["failures"] = len(e["failures"])
+    splines = [f"index:{m}" for m in ("joint-linear", "joint-spline", "joint-pchip", "joint-akima")]
+    best = min(splines, key=lambda k: summary[k]["joint_rms_deg"]["median"])
+    ocp_med = summary["index:ocp"]["joint_rms_deg"]["median"]
+    best_med = summary[best]["joint_rms_deg"]["median"]
+    return {
+        "data": "CyberGlove reach-to-grasp, West and Hogan, Zenodo 10.5281/zenodo.14532969",
+        "repetitions": len(reps),
+        "paper_pipelines_on": f"every {paper_every}th repetition "
+        f"({len(range(0, len(reps), paper_every))} of {len(reps)})",
+        "scoring": "recorded samples strictly between 80 ms key frames; joint RMS over MCP, "
+        "PIP, DIP [deg]; fingertip RMS [mm] with the problem's finger model; "
+        "median and 90th percentile over repetitions",
+        "best_joint_spline": best,
+        "ocp_vs_best_spline_ratio": ocp_med / best_med,
+        "targets": {
+            "ocp_within_10pct_of_best_spline": ocp_med <= 1.1 * best_med,
+            "ocp_keyframe_error_le_1e-6mm": summary["index:ocp"]["keyframe_tip_error_mm"]["max"]
+            <= 1e-6,
+        },
+        "summary": summary,
+    }

@@ -16,18 +16,14 @@ from .errors import OcpHandError
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    from .keyframes import read_keyframes
-    from .problem import load_problem
+    from .problem import load_keyframes, load_problem
     from .trajectory import write_trajectory
 
     out = Path(args.output)
     if out.suffix.lower() not in (".csv", ".json"):
         raise OcpHandError(f"{out}: unknown output format {out.suffix!r}; use .csv or .json")
     problem = load_problem(args.problem)
-    kf_path = args.keyframes or problem.keyframes_path
-    if kf_path is None:
-        raise OcpHandError(f"{args.problem}: no [keyframes] file and no --keyframes given")
-    keyframes = read_keyframes(kf_path)
+    keyframes = load_keyframes(problem, args.keyframes)
     options: dict[str, object] = {}
     if args.ik_start:
         options["start"] = args.ik_start
@@ -40,7 +36,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         clip=args.clip,
         options=options,
     )
-    write_trajectory(traj, out, extra={"keyframes": str(kf_path)})
+    write_trajectory(traj, out, extra={"keyframes": keyframes.source})
     n = sum(len(ft.time_s) for ft in traj.fingers.values())
     res = [ft.residual_mm for ft in traj.fingers.values()]
     all_res = np.concatenate(res) if res else np.array([])

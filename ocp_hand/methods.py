@@ -127,6 +127,7 @@ def solve(
     sample_at: str = "grid",
     clip: bool = False,
     options: dict[str, Any] | None = None,
+    times: Mapping[str, np.ndarray] | None = None,
 ) -> Trajectory:
     """Run a method on a problem's key frames.
 
@@ -146,6 +147,9 @@ def solve(
         Clip out-of-bound key-frame angles (with a warning) instead of failing.
     options : dict, optional
         Method options (e.g. ``{"start": "zero"}`` for IK).
+    times : dict, optional
+        ``finger -> times [s]`` to sample instead of ``sample_at`` (e.g. a glove's own
+        sample times, for scoring).
 
     Returns
     -------
@@ -160,7 +164,10 @@ def solve(
             "(mcp_deg, pip_deg, dip_deg); the file has fingertip targets only"
         )
     kf = check_bounds(keyframes, problem.hand, clip=clip)
-    times = sample_times(problem, kf, sample_at, fps)
+    if times is None:
+        times = sample_times(problem, kf, sample_at, fps)
+    else:
+        sample_at = "given"
     opts = dict(options or {})
     if m.family == "ocp":  # the OCP's nodes include the output grid whatever is sampled
         opts["output_grid"] = sample_times(problem, kf, "grid", fps)[problem.hand.names[0]]

@@ -96,6 +96,8 @@ STALL_STATUSES = ("Search_Direction_Becomes_Too_Small", "Solved_To_Acceptable_Le
 """Solver statuses accepted as converged when the constraints hold to STALL_VIOLATION."""
 STALL_VIOLATION = 1e-8
 """Largest constraint violation [rad or mm] accepted with a stall status."""
+ROUNDOFF_RAD = 1e-12
+"""Bound violations at nodes up to this [rad] are solver round-off and are projected away."""
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
 
@@ -529,7 +531,7 @@ class GraspOCP:
                 "print_level": 0,
                 "sb": "yes",
                 "max_iter": opts.max_iter,
-                "tol": 1e-10,
+                "tol": 1e-8,
                 "constr_viol_tol": 1e-10,
                 "mu_strategy": "adaptive",
                 "bound_relax_factor": 0.0,
@@ -730,6 +732,10 @@ class GraspOCP:
             if lay.couple is not None:
                 for arr in (qf, vf, af, uf):
                     arr[:, 3] = lay.couple * arr[:, 2]
+            # the QP meets bounds to round-off (~1e-16 rad); project that away, nothing more
+            lo, hi = lay.finger.lower_rad, lay.finger.upper_rad
+            near = (qf >= lo - ROUNDOFF_RAD) & (qf <= hi + ROUNDOFF_RAD)
+            qf = np.where(near, np.clip(qf, lo, hi), qf)
             q[name], v[name], a[name], u[name] = qf, vf, af, uf
         return OcpSolution(self.nodes, q, v, a, u, {}, x, np.zeros(0), np.zeros(0))
 

@@ -20,7 +20,9 @@ Schema (every key optional unless marked; unknown keys are errors)::
     mcp = [0.0, 50.0]
 
     [keyframes]
-    file = "../data/paper_grasp_keyframes.csv"   # required; relative to this file
+    file = "../data/paper_grasp_keyframes.csv"   # relative to this file; or, instead:
+    # cyberglove = "../../shared/data/cyberglove-reach-to-grasp"   # a recording as source
+    # subject = 1, object = "scissors", repetition = 1, step_s = 0.08
 
     [output]
     fps = 24.0                             # output frame rate [1/s]
@@ -88,6 +90,9 @@ class Problem:
         Fingers with link lengths [mm], bounds [deg] and fixed joints.
     keyframes_path : Path or None
         Key-frame file.
+    cyberglove : dict or None
+        A CyberGlove recording as the key-frame source: ``directory``, ``subject``,
+        ``object``, ``repetition``, ``step_s``.
     fps : float
         Output frame rate [1/s].
     start_s, end_s : float or None
@@ -107,6 +112,7 @@ class Problem:
     name: str
     hand: Hand
     keyframes_path: Path | None
+    cyberglove: dict[str, Any] | None = None
     fps: float = 24.0
     start_s: float | None = None
     end_s: float | None = None
@@ -266,12 +272,44 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         raise InputError(f"{source}: key hand.fingers: no fingers")
     hand = Hand(tuple(built))
 
-    kf_t = _check_keys(source, "keyframes", doc.get("keyframes", {}), {"file": str})
+    kf_t = _check_keys(
+        source,
+        "keyframes",
+        doc.get("keyframes", {}),
+        {
+            "file": str,
+            "cyberglove": str,
+            "subject": int,
+            "object": str,
+            "repetition": int,
+            "step_s": (int, float),
+        },
+    )
     kf_path = None
+    cyberglove: dict[str, Any] | None = None
+    if "file" in kf_t and "cyberglove" in kf_t:
+        raise InputError(f"{source}: [keyframes] takes 'file' or 'cyberglove', not both")
     if "file" in kf_t:
         kf_path = Path(kf_t["file"])
         if not kf_path.is_absolute() and base_dir is not None:
             kf_path = base_dir / kf_path
+    if "cyberglove" in kf_t:
+        cg = Path(kf_t["cyberglove"])
+        if not cg.is_absolute() and base_dir is not None:
+            cg = base_dir / cg
+        cyberglove = {
+            "directory": cg,
+            "subject": int(kf_t.get("subject", 1)),
+            "object": str(kf_t.get("object", "scissors")),
+            "repetition": int(kf_t.get("repetition", 1)),
+            "step_s": float(kf_t.get("step_s", 0.08)),
+        }
+        if not cyberglove["step_s"] > 0:
+            raise InputError(f"{source}: key keyframes.step_s: must be > 0")
+    elif any(k in kf_t for k in ("subject", "object", "repetition", "step_s")):
+        raise InputError(
+            f"{source}: [keyframes] subject/object/repetition/step_s need 'cyberglove'"
+        )
     out_t = _check_keys(
         source,
         "output",
@@ -300,6 +338,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         description=doc.get("description", ""),
         hand=hand,
         keyframes_path=kf_path,
+        cyberglove=cyberglove,
         fps=fps,
         start_s=None if start is None else float(start),
         end_s=None if end is None else float(end),
@@ -317,3 +356,21 @@ def load_problem(path: str | os.PathLike[str]) -> Problem:
     p = Path(path)
     text = read_text(p, "problem file")
     return parse_problem(text, str(p), p.parent)
+
+
+def load_keyframes(problem: Problem, override: str | os.PathLike[str] | None = None) -> Any:
+    """The problem's key frames: ``override`` if given, else its file or CyberGlove source."""
+    from .keyframes import read_keyframes
+
+    if override is not None:
+        return read_keyframes(override)
+    if problem.keyframes_path is not None:
+        return read_keyframes(problem.keyframes_path)
+    if problem.cyberglove is not None:
+        from .cyberglove import find_repetition
+
+        cg = problem.cyberglove
+        rep = find_repetition(cg["directory"], cg["subject"], cg["object"], cg["repetition"])
+        cmc = problem.hand.fingers[0].fixed_deg.get("cmc", 45.0)
+        return rep.keyframes(cg["step_s"], problem.hand.names, cmc_deg=cmc)
+    raise InputError(f"{problem.source}: no [keyframes] source and no --keyframes given")
