@@ -155,6 +155,13 @@ def solve(
     -------
     Trajectory
     """
+    for key, name in [("methods.default", problem.default_method)] + [
+        (f"methods.compare[{i}]", n) for i, n in enumerate(problem.compare)
+    ]:
+        if name not in names():
+            raise InputError(
+                f"{problem.source}: key {key}: unknown method {name!r} (see `ocp-hand methods`)"
+            )
     m = get(method or problem.default_method)
     for f in problem.hand.names:
         keyframes[f]  # raises a clear error for a finger the file lacks

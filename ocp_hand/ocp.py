@@ -72,6 +72,7 @@ from .errors import InputError, SolverError, unknown_name
 from .keyframes import KeyFrames
 from .model import Finger, Hand, fk_expression
 from .problem import Problem
+from .result import CONVERGED, FAILED, SolverResult
 from .trajectory import FingerTrajectory, Trajectory
 from .trajectory import output_times as output_grid
 
@@ -990,6 +991,15 @@ def solve_ocp(
         viol = max(
             viol, float(np.max(np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)))
         )
+    record = SolverResult(
+        method=f"ocp/{sol.stats['solver']}",
+        status=CONVERGED if _acceptable(sol, errs) else FAILED,
+        message=sol.stats["return_status"] + (f" (after {fallback})" if fallback else ""),
+        iterations=sol.stats["iterations"],
+        wall_time_s=sol.stats["solve_time_s"],
+        residual_mm=worst,
+    )
+    sol.stats["result"] = record.as_dict()
     sol.stats["fallback"] = fallback
     sol.stats["keyframe_mode"] = options.keyframe_mode
     sol.stats["max_keyframe_error_mm"] = worst

@@ -65,7 +65,7 @@ def test_joint_methods_at_keyframes(method, problem_path):
 
 def test_sorted_by_finger_then_time(tmp_path: Path):
     out = tmp_path / "traj.csv"
-    assert main(["solve", str(FULL_HAND), "-o", str(out)]) == 0
+    assert main(["solve", str(FULL_HAND), "--method", "joint-pchip", "-o", str(out)]) == 0
     rows = read_rows(out)
     keys = [(r["finger"], float(r["time_s"])) for r in rows]
     order = ["thumb", "index", "middle", "ring", "little"]
@@ -75,7 +75,9 @@ def test_sorted_by_finger_then_time(tmp_path: Path):
 
 def test_json_output_has_metadata(tmp_path: Path):
     out = tmp_path / "traj.json"
-    assert main(["solve", str(PAPER), "--fps", "60", "-o", str(out)]) == 0
+    assert (
+        main(["solve", str(PAPER), "--method", "joint-linear", "--fps", "60", "-o", str(out)]) == 0
+    )
     doc = json.loads(out.read_text())
     assert doc["method"] == "joint-linear" and doc["problem"] == "paper_single_finger"
     assert "casadi" in doc["versions"]
