@@ -49,6 +49,20 @@ def _cmd_cyberglove(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+    from .report import write_report
+
+    problem = load_problem(args.problem)
+    methods = args.methods.split(",") if args.methods else list(problem.compare)
+    if not methods:
+        methods = [problem.default_method]
+    out = Path(args.output or f"reports/{problem.name}.md")
+    write_report(problem, methods, out)
+    print(f"{problem.name}: {len(methods)} methods -> {out} (+ {out.with_suffix('.png').name})")
+    return 0
+
+
 def add_commands(sub: Any) -> None:
     """Add the extra subcommands to the ``ocp-hand`` subparsers ``sub``."""
     b = sub.add_parser("bench", help="run benchmarks, JSON into reports/bench/")
@@ -80,3 +94,9 @@ def add_commands(sub: Any) -> None:
     c.add_argument("--list", action="store_true", help="list the repetitions")
     c.add_argument("-o", "--output", help="key-frame file, .csv or .json")
     c.set_defaults(func=_cmd_cyberglove)
+
+    r = sub.add_parser("report", help="method-comparison report (Markdown + PNG)")
+    r.add_argument("problem", help="problem TOML file")
+    r.add_argument("--methods", help="comma-separated methods (default: the problem's compare)")
+    r.add_argument("-o", "--output", help="Markdown file (default: reports/<problem>.md)")
+    r.set_defaults(func=_cmd_report)

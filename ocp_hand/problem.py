@@ -59,6 +59,7 @@ IK_KEYS: dict[str, type | tuple[type, ...]] = {
     "regularise": (int, float),
     "couple_dip_pip": (bool, int, float),
     "on_nonmonotonic": str,
+    "on_non_descent": str,
 }
 """Keys of the ``[ik]`` table and their types."""
 
@@ -74,6 +75,7 @@ OCP_KEYS: dict[str, type | tuple[type, ...]] = {
     "max_acceleration_deg_s2": (int, float),
     "interpolation": str,
     "max_iter": int,
+    "node_fps": (int, float),
 }
 """Keys of the ``[ocp]`` table and their types."""
 

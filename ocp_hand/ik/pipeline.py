@@ -9,7 +9,8 @@ For each finger and each output time:
   key-frame X is not monotonic) and the angles from the IK method, started by the
   initial-point policy:
 
-  ``warm``      the previous output frame's solution (the first frame: the key frame before);
+  ``warm``      the latest known pose: the previous output frame's solution, or the key
+                frame before when one lies between the two;
   ``keyframe``  the angles of the key frame before the frame;
   ``mid``       the middle of each joint's range;
   ``zero``      all joints at 0 deg (clipped into the bounds): the far start under
@@ -129,6 +130,7 @@ def solve_finger(
     q_out = np.zeros((t.size, 4))
     frames: list[dict[str, Any]] = []
     q_prev: np.ndarray | None = None
+    t_prev = -np.inf
     if q_key is None:
         # fingertip-only key frames: solve them first, from mid-range
         q_key = np.zeros((t_key.size, 4))
@@ -152,12 +154,14 @@ def solve_finger(
                 }
             )
         else:
+            if t_key[k_before] > t_prev:  # a key frame passed since the last output frame:
+                q_prev = q_key[k_before]  # it is the latest known pose (warm start)
             x0 = _start_point(policy, finger, prob, q_prev, q_key[k_before])
             prob.set_target(targets[i], x0)
             r = solve_ik(ik, prob, x0, max_iter=max_iter, tol_mm=tol_mm, **extra)
             q_out[i] = r.q
             frames.append({"time_s": float(t[i]), **r.as_dict()})
-        q_prev = q_out[i]
+        q_prev, t_prev = q_out[i], ti
     return FingerTrajectory(finger, t.copy(), q_out, targets, frames, {"inbetween_mode": mode})
 
 
