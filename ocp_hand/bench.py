@@ -30,7 +30,7 @@ import numpy as np
 from . import ik
 from ._io import atomic_write_text
 from .keyframes import read_keyframes
-from .methods import solve
+from .methods import PAPER_PIPELINES, solve
 from .problem import load_problem
 
 BLOCKS: dict[str, Callable[..., dict[str, Any]]] = {}
@@ -304,16 +304,7 @@ REAL_METHODS = (
     "joint-pchip",
     "joint-akima",
 )
-PAPER_ON_REAL = (
-    "linear+sd",
-    "newton+sd",
-    "linear+newton",
-    "newton+newton",
-    "linear+dfp",
-    "newton+dfp",
-    "linear+nlopt-slsqp",
-    "local-cubic+sd",
-)
+PAPER_ON_REAL = (*PAPER_PIPELINES, "linear+nlopt-slsqp", "local-cubic+sd")
 
 
 def _cyberglove_dir() -> Path:

@@ -121,39 +121,10 @@ def test_tip_only_keyframes(tmp_path: Path, paper_problem, paper_keyframes):
     ]
     path.write_text("\n".join(lines) + "\n")
     out = tmp_path / "o.csv"
-    assert (
-        main(
-            [
-                "solve",
-                str(PAPER),
-                "--keyframes",
-                str(path),
-                "--method",
-                "linear+ipopt",
-                "--sample-at",
-                "keyframes",
-                "-o",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    base = ["solve", str(PAPER), "--keyframes", str(path), "-o", str(out)]
+    assert main([*base, "--method", "linear+ipopt", "--sample-at", "keyframes"]) == 0
     rows = _rows(out)
     tip = np.array([[float(r["tip_x_mm"]), float(r["tip_y_mm"])] for r in rows])
     assert np.max(np.linalg.norm(tip - tips, axis=1)) < 1e-6
     # joint-space methods need angles
-    assert (
-        main(
-            [
-                "solve",
-                str(PAPER),
-                "--keyframes",
-                str(path),
-                "--method",
-                "joint-linear",
-                "-o",
-                str(out),
-            ]
-        )
-        == 2
-    )
+    assert main([*base, "--method", "joint-linear"]) == 2

@@ -107,9 +107,9 @@ def solve_finger(
     options : dict
         Pipeline options (see the module docstring).
     """
-    for k in options:
-        if k not in PIPELINE_OPTIONS:
-            raise unknown_name("IK option", k, PIPELINE_OPTIONS)
+    for key in options:
+        if key not in PIPELINE_OPTIONS:
+            raise unknown_name("IK option", key, PIPELINE_OPTIONS)
     policy = str(options.get("start", "warm"))
     if policy not in START_POLICIES:
         raise unknown_name("IK start policy", policy, START_POLICIES)
