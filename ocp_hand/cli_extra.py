@@ -14,6 +14,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         for name, fn in BLOCKS.items():
             print(f"{name:16s} {(fn.__doc__ or '').strip().splitlines()[0]}")
         return 0
+    if args.summary:
+        from .bench import summary_markdown
+
+        print(summary_markdown(Path(args.out)))
+        return 0
     written = run_bench(args.blocks or None, Path(args.out), repeats=args.repeats)
     for name, path in written.items():
         print(f"{name}: {path}")
@@ -70,6 +75,9 @@ def add_commands(sub: Any) -> None:
     b.add_argument("--out", default="reports/bench", help="output directory")
     b.add_argument("--repeats", type=int, default=3, help="timed repeats per measurement")
     b.add_argument("--list", action="store_true", help="list the blocks")
+    b.add_argument(
+        "--summary", action="store_true", help="print Markdown tables of the JSON already in --out"
+    )
     b.set_defaults(func=_cmd_bench)
 
     c = sub.add_parser(
