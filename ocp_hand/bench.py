@@ -348,10 +348,20 @@ def bench_real_data(
             for k in ("joint_rms_deg", "tip_rms_mm", "keyframe_tip_error_mm", "time_s"):
                 e[k].append(r[k])
 
+    import sys
+
+    t_start = time.perf_counter()
     for i, rep in enumerate(reps):
+        t_rep = time.perf_counter()
         methods = list(REAL_METHODS) + (list(PAPER_ON_REAL) if i % paper_every == 0 else [])
         add("index", score_repetition(problem, rep, methods, fingers=["index"]))
         add("four", score_repetition(problem, rep, ["ocp", "joint-spline", "joint-linear"]))
+        print(
+            f"real_data {i + 1}/{len(reps)} {rep.label}: {time.perf_counter() - t_rep:.1f} s "
+            f"({time.perf_counter() - t_start:.0f} s in all)",
+            file=sys.stderr,
+            flush=True,
+        )
     summary = {}
     for key, e in per.items():
         summary[key] = {k: summarise(v) for k, v in e.items() if k != "failures"}
@@ -468,3 +478,62 @@ def summary_markdown(out_dir: Path) -> str:
             )
         lines.append("")
     return "\n".join(lines)
+
+
+SWEEP: dict[str, dict[str, Any]] = {
+    "default (both, w_angles 1e4, w_reg 1e-4)": {},
+    "both, w_angles 1e2": {"w_angles": 1e2},
+    "both, w_angles 1e6": {"w_angles": 1e6},
+    "both, w_reg 0": {"w_reg": 0.0},
+    "both, w_reg 1e-2": {"w_reg": 1e-2},
+    "both, w_track 1": {"w_track": 1.0},
+    "tip": {"keyframe_mode": "tip"},
+    "tip, w_reg 0": {"keyframe_mode": "tip", "w_reg": 0.0},
+    "joint": {"keyframe_mode": "joint"},
+}
+"""OCP configurations compared on real data by the ``real_sweep`` block."""
+
+
+@block("real_sweep")
+def bench_real_sweep(
+    repeats: int = 3,
+    problems_dir: Path | None = None,
+    every: int = 10,
+    data_dir: Path | None = None,
+) -> dict[str, Any]:
+    """OCP weights and key-frame modes on a subset of the CyberGlove repetitions."""
+    from .cyberglove import load_repetitions
+    from .scoring import score_repetition, summarise
+
+    d = data_dir or _cyberglove_dir()
+    if not (d / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
+        return {"skipped": f"{d} not present"}
+    problem = load_problem((problems_dir or _problem_dir()) / "cyberglove_reach_to_grasp.toml")
+    reps = load_repetitions(d)[::every]
+    rows: dict[str, dict[str, list[float]]] = {
+        k: {"joint_rms_deg": [], "tip_rms_mm": [], "keyframe_tip_error_mm": []} for k in SWEEP
+    }
+    base: list[float] = []
+    for rep in reps:
+        base.append(
+            score_repetition(problem, rep, ["joint-linear"], fingers=["index"])["joint-linear"][
+                "joint_rms_deg"
+            ]
+        )
+        for name, opts in SWEEP.items():
+            r = score_repetition(problem, rep, ["ocp"], fingers=["index"], options={"ocp": opts})[
+                "ocp"
+            ]
+            if "error" in r:
+                continue
+            for k in rows[name]:
+                rows[name][k].append(r[k])
+    return {
+        "repetitions": len(reps),
+        "baseline_joint_linear_joint_rms_deg": summarise(base),
+        "configs": {
+            k: {m: summarise(v) for m, v in r.items()}
+            | {"max_keyframe_tip_error_mm": float(max(r["keyframe_tip_error_mm"], default=np.nan))}
+            for k, r in rows.items()
+        },
+    }

@@ -188,8 +188,9 @@ class OcpOptions:
 
     @property
     def weights(self) -> np.ndarray:
-        """(w_jerk, w_track, w_angles, w_reg)."""
-        return np.array([self.w_jerk, self.w_track, self.w_angles, self.w_reg], dtype=float)
+        """(w_jerk, w_track, w_angles, w_reg); the soft angle target only in mode ``both``."""
+        w_angles = self.w_angles if self.keyframe_mode == "both" else 0.0
+        return np.array([self.w_jerk, self.w_track, w_angles, self.w_reg], dtype=float)
 
 
 @lru_cache(maxsize=1)

@@ -196,3 +196,22 @@ def test_bad_ocp_option(paper_problem, paper_keyframes):
         methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_smooth": 1.0})
     with pytest.raises(InputError, match="must be >= 0"):
         methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_jerk": -1.0})
+
+
+def test_keyframe_modes_trade_off(paper_problem, paper_keyframes):
+    """joint pins the glove's angles; both stays within a hair of them; tip is free to move
+    along the redundant family (smoothness decides), all with exact fingertips."""
+    grid = np.arange(24) / 24.0
+    fg = paper_problem.hand["index"]
+    measured = paper_keyframes["index"].angles_rad(fg.fixed_deg)
+    dev = {}
+    for mode in ("joint", "both", "tip"):
+        opts = OcpOptions(keyframe_mode=mode, w_reg=0.0)
+        sol, inputs, _ = solve_ocp(paper_problem, paper_keyframes, opts, grid)
+        q_key = sol.q["index"][inputs.key_index["index"]]
+        assert np.max(np.linalg.norm(fg.tip(q_key) - fg.tip(measured), axis=1)) <= 1e-6
+        dev[mode] = float(np.degrees(np.abs(q_key - measured)).max())
+    assert dev["joint"] <= 1e-9
+    assert dev["both"] < 0.05
+    assert dev["tip"] > dev["both"]
+    assert OcpOptions(keyframe_mode="tip").weights[2] == 0.0
