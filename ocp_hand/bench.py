@@ -477,6 +477,26 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{s['time_s']['median']:.3f} |"
             )
         lines.append("")
+    sweep = load("real_sweep")
+    if sweep and "configs" in sweep:
+        b = sweep["baseline_joint_linear_joint_rms_deg"]
+        lines += [
+            f"**OCP defaults on real data** (`real_sweep`: index finger, "
+            f"{sweep['repetitions']} repetitions; `joint-linear` on the same: "
+            f"{b['median']:.3f} deg median joint RMS)",
+            "",
+            "| OCP configuration | joint RMS median [deg] | p90 | fingertip RMS median [mm] "
+            "| max key-frame tip error [mm] |",
+            "|---|---|---|---|---|",
+        ]
+        for k, c in sweep["configs"].items():
+            j, t = c["joint_rms_deg"], c["tip_rms_mm"]
+            if j.get("n"):
+                lines.append(
+                    f"| {k} | {j['median']:.3f} | {j['p90']:.3f} | {t['median']:.3f} | "
+                    f"{c['max_keyframe_tip_error_mm']:.1e} |"
+                )
+        lines.append("")
     return "\n".join(lines)
 
 
