@@ -805,9 +805,14 @@ def _coupled_keyframes(
     out = q_key.copy()
     for k in range(q_key.shape[0]):
         prob.set_target(tips[k], prob.x_of(q_key[k]))
+        if abs(q_key[k, 3] - couple * q_key[k, 2]) <= 1e-12:  # already on the coupled chain
+            continue
         r = closed_form(prob, prob.x_of(q_key[k]), tol_mm=1e-9)
         if not r.success:
-            best = solve_ik("ipopt", prob, prob.x_of(q_key[k]))
+            best = solve_ik("ipopt", prob, prob.x_of(q_key[k]), tol_mm=1e-9)
+            if best.success:
+                out[k] = best.q
+                continue
             raise InputError(
                 f"{source}: {finger.name} key frame at t={times[k]:g} s: fingertip target "
                 f"({tips[k, 0]:.3f}, {tips[k, 1]:.3f}) mm is not reachable with dip = "

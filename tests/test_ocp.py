@@ -78,10 +78,13 @@ def test_cli_ocp_cyberglove(tmp_path, cyberglove_dir):
 
 
 @pytest.mark.parametrize("method", OCP_METHODS)
-def test_every_ocp_variant_meets_keyframes_and_bounds(method, paper_problem, paper_keyframes):
-    traj = methods.solve(paper_problem, paper_keyframes, method, sample_at="keyframes")
-    ft = traj.fingers["index"]
-    assert np.nanmax(ft.residual_mm) <= 1e-6
+@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+def test_every_ocp_variant_meets_keyframes_and_bounds(method, problem_path):
+    problem = load_problem(problem_path)
+    keyframes = read_keyframes(problem.keyframes_path)
+    traj = methods.solve(problem, keyframes, method, sample_at="keyframes")
+    for ft in traj.fingers.values():
+        assert np.nanmax(ft.residual_mm) <= 1e-6
     assert traj.max_bound_violation_deg() == 0.0
     assert traj.stats["max_bound_violation_deg_nodes"] == 0.0
 

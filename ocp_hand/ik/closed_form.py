@@ -104,7 +104,8 @@ def closed_form(prob: IKProblem, x0: np.ndarray, *, tol_mm: float = 1e-7, **_: o
 
         grid = np.linspace(lo, hi, 181)
         vals = [dist2(p) for p in grid]
-        roots = [grid[i] for i in range(grid.size) if vals[i] == 0.0]
+        tiny = 1e-12 * max(float(t @ t), 1.0)  # tangent roots (the stretched finger)
+        roots = [grid[i] for i in range(grid.size) if abs(vals[i]) <= tiny]
         for i in range(grid.size - 1):
             if vals[i] * vals[i + 1] < 0:
                 roots.append(brentq(dist2, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
