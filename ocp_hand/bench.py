@@ -50,13 +50,13 @@ def machine() -> dict[str, Any]:
     """What the numbers were measured on."""
     import os
 
-    from .trajectory import _versions
+    from .trajectory import package_versions
 
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpus": os.cpu_count(),
-        "versions": _versions(),
+        "versions": package_versions(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
 

@@ -152,7 +152,8 @@ def trajectory_to_csv(traj: Trajectory) -> str:
     return buf.getvalue()
 
 
-def _versions() -> dict[str, str]:
+def package_versions() -> dict[str, str]:
+    """Versions of Python, ocp-hand and its numerical dependencies."""
     from importlib import metadata
 
     out = {"python": platform.python_version()}
@@ -208,7 +209,7 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
         "version": 1,
         "problem": traj.problem,
         "method": traj.method,
-        "versions": _versions(),
+        "versions": package_versions(),
         "stats": traj.stats,
         **(extra or {}),
         "fingers": fingers,
