@@ -20,8 +20,10 @@ structure-exploiting solvers (fatrop, HPIPM) read. IPOPT and sqpmethod see the
 same sparse NLP. Between nodes each joint angle is the exact cubic of that
 interval, so the solution can be sampled anywhere (the output grid, the key
 frames, or a glove's own sample times) without interpolation error. Bounds hold
-at every node; between nodes the cubic can in principle pass a bound by a
-sliver, which :func:`solve_ocp` measures on a fine grid and reports.
+at every node and at every check point (output frames that are not nodes, see
+``node_fps``); elsewhere between nodes the cubic can in principle pass a bound by
+a sliver, which the Trajectory's ``bound_violation_deg`` reports at whatever
+times are sampled (every output frame is a node or a check point).
 
 Time is scaled by ``T = 0.1 s`` inside (states ``(q, T v, T^2 a)``, control
 ``T^3 u``) so that all unknowns are of order one.
