@@ -180,7 +180,7 @@ def _ocp_timings(
     build_s = time.perf_counter() - t0
     sol, _, _ = solve_ocp(problem, kf, options, grid)  # first solve (cold)
     rng = np.random.default_rng(seed)
-    cold, warm, it_c, it_w, kf_err, viol, fallbacks = [], [], [], [], [], [], 0
+    cold, warm, it_c, it_w, kf_err, viol, agree, fallbacks = [], [], [], [], [], [], [], 0
     n = max(5, 5 * repeats)
     for _ in range(n):
         noisy = glove_noise(kf, problem.hand, rng)
@@ -195,7 +195,7 @@ def _ocp_timings(
         for s in (s_w, s_c):
             kf_err.append(s.stats["max_keyframe_error_mm"])
             viol.append(s.stats["max_bound_violation_deg_nodes"])
-        # warm and cold must agree on the answer (same problem, same optimum)
+        agree.append(max(float(np.degrees(np.abs(s_w.q[f] - s_c.q[f])).max()) for f in s_w.q))
     return {
         "solver": sol.stats["solver"],
         "variables": sol.stats["variables"],
@@ -210,6 +210,7 @@ def _ocp_timings(
         "fallbacks_to_ipopt": fallbacks,
         "max_keyframe_error_mm": float(max(kf_err)),
         "max_bound_violation_deg_nodes": float(max(viol)),
+        "max_warm_vs_cold_difference_deg": float(max(agree)),
     }
 
 

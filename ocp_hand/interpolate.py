@@ -244,11 +244,6 @@ def names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
-def describe(name: str) -> str:
-    """One-line description of a registered interpolant."""
-    return _lookup(name).description
-
-
 def _lookup(name: str) -> InterpolationMethod:
     try:
         return _REGISTRY[name]

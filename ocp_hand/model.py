@@ -28,7 +28,13 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .anthropometry import FINGERS, LINKS, buchholz_lengths, paper_lengths
+from .anthropometry import (
+    DEFAULT_HAND_LENGTH_MM,
+    FINGERS,
+    LINKS,
+    buchholz_lengths,
+    paper_lengths,
+)
 from .errors import InputError, unknown_name
 
 JOINTS: tuple[str, ...] = ("cmc", "mcp", "pip", "dip")
@@ -257,7 +263,7 @@ def make_finger(
     *,
     lengths: str | Sequence[float] = "paper",
     total_mm: float = 90.0,
-    hand_length_mm: float = 189.0,
+    hand_length_mm: float = DEFAULT_HAND_LENGTH_MM,
     bounds_deg: Mapping[str, tuple[float, float]] | None = None,
     fixed_deg: Mapping[str, float] | None = None,
 ) -> Finger:

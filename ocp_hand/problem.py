@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from ._io import read_text
-from .anthropometry import FINGERS
+from .anthropometry import DEFAULT_HAND_LENGTH_MM, FINGERS
 from .errors import InputError
 from .model import JOINTS, PAPER_BOUNDS_DEG, Hand, make_finger
 
@@ -261,7 +261,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
                     f,
                     lengths=lengths,
                     total_mm=float(hand_t.get("finger_length_mm", 90.0)),
-                    hand_length_mm=float(hand_t.get("hand_length_mm", 189.0)),
+                    hand_length_mm=float(hand_t.get("hand_length_mm", DEFAULT_HAND_LENGTH_MM)),
                     bounds_deg=b,
                     fixed_deg={k: float(v) for k, v in fixed.items()},
                 )
