@@ -864,7 +864,7 @@ def prepare(
         fg = problem.hand[name]
         kf = keyframes[name]
         q_key = _keyframe_angles(problem, keyframes, name)
-        tips = keyframe_tips(problem, keyframes, name) if kf.tip_mm is not None else fg.tip(q_key)
+        tips = keyframe_tips(problem, keyframes, name)
         couple = free_joints(fg, options.couple_dip_pip)[1]
         if couple is not None:
             q_key = _coupled_keyframes(fg, couple, kf.time_s, tips, q_key, keyframes.source)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ._io import atomic_write_text
-from .methods import solve
+from .methods import keyframe_tips, solve
 from .model import JOINTS
 from .problem import Problem, load_keyframes
 
@@ -75,7 +75,7 @@ def _figure(problem: Problem, results: dict[str, dict[str, Any]], path: Path) ->
             ax.plot(kf.time_s, qk[:, j + 1], "k.", ms=6, label="key frames")
         ax.set_title(f"{finger} {JOINTS[j + 1]} [deg]")
         ax.set_xlabel("time [s]")
-    tips = fg.tip(kf.angles_rad(fg.fixed_deg)) if kf.tip_mm is None else kf.tip_mm
+    tips = keyframe_tips(problem, keyframes, finger)
     axes[3].plot(tips[:, 0], tips[:, 1], "k.", ms=6)
     axes[3].set_title("fingertip path [mm]")
     axes[3].set_aspect("equal", adjustable="datalim")

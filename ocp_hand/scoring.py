@@ -18,7 +18,7 @@ import numpy as np
 
 from .cyberglove import Repetition
 from .errors import OcpHandError
-from .methods import solve
+from .methods import keyframe_tips, solve
 from .problem import Problem
 
 
@@ -60,6 +60,7 @@ def score_repetition(
     t_key = kf[names[0]].time_s
     t_all = np.union1d(t_key, rep.time_s[idx])
     is_key = np.isin(t_all, t_key)
+    key_tips = {f: keyframe_tips(prob, kf, f) for f in names}
     out: dict[str, dict[str, Any]] = {}
     for m in methods:
         t0 = time.perf_counter()
@@ -79,7 +80,7 @@ def score_repetition(
             q = q_all[~is_key]
             jerr.append(np.degrees(q[:, 1:] - q_true[:, 1:]).ravel())
             terr.append(np.linalg.norm(fg.tip(q) - fg.tip(q_true), axis=1))
-            tip_key = fg.tip(kf[f].angles_rad(fg.fixed_deg))
+            tip_key = key_tips[f]
             kf_err = max(
                 kf_err, float(np.max(np.linalg.norm(fg.tip(q_all[is_key]) - tip_key, axis=1)))
             )
