@@ -102,7 +102,7 @@ class Repetition:
             out[f] = FingerKeyFrames(
                 f, self.time_s[idx].copy(), angles, None, tuple(int(i) for i in idx)
             )
-        return KeyFrames(out, f"cyberglove {self.label}")
+        return KeyFrames(out, f"cyberglove {self.label}", row_label="sample")
 
     def between(self, step_s: float = 0.08) -> np.ndarray:
         """Indices of the samples strictly between the first and last key frame that are

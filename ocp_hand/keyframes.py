@@ -107,6 +107,8 @@ class KeyFrames:
     fingers: dict[str, FingerKeyFrames]
     source: str = "<memory>"
     notes: tuple[str, ...] = field(default=())
+    row_label: str = "row"
+    """What ``FingerKeyFrames.rows`` counts, for messages: ``line`` (CSV), ``index`` (JSON)."""
 
     def __getitem__(self, finger: str) -> FingerKeyFrames:
         try:
@@ -175,7 +177,7 @@ def _assemble(
         fingers[name] = FingerKeyFrames(name, times, angles, tips, tuple(it[0] for it in items))
     if not fingers:
         raise InputError(f"{source}: no key frames")
-    return KeyFrames(fingers, source)
+    return KeyFrames(fingers, source, row_label=where_row)
 
 
 def parse_keyframes_csv(text: str, source: str = "<text>") -> KeyFrames:
@@ -360,7 +362,7 @@ def check_bounds(keyframes: KeyFrames, hand: Hand, clip: bool = False) -> KeyFra
                 bound = f"[{lo:g}, {hi:g}]"
                 msg = f"{name} at t={kf.time_s[k]:g} s: {joint}_deg = {v:g} outside bounds {bound}"
                 if not clip:
-                    row = f"row {kf.rows[k]}: " if kf.rows else ""
+                    row = f"{keyframes.row_label} {kf.rows[k]}: " if kf.rows else ""
                     raise InputError(f"{keyframes.source}: {row}{msg} (use --clip to clip)")
                 a[k, ji] = min(max(v, lo), hi)
                 clipped.append(f"{msg} -> {a[k, ji]:g}")
