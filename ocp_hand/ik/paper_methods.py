@@ -92,7 +92,6 @@ def _descend(
     *,
     max_iter: int,
     tol_mm: float,
-    needs_hessian: bool,
 ) -> IKResult:
     t_start = time.perf_counter()
     prob.reset_counters()
@@ -195,9 +194,7 @@ def steepest_descent(
         d[_active(prob, x, g)] = 0.0
         return d, _sd_first(prob, g, state)
 
-    return _descend(
-        "sd", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm, needs_hessian=False
-    )
+    return _descend("sd", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm)
 
 
 def newton(
@@ -244,9 +241,7 @@ def newton(
             return d, _sd_first(prob, g, state)
         return d, 1.0
 
-    return _descend(
-        "newton", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm, needs_hessian=True
-    )
+    return _descend("newton", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm)
 
 
 def dfp(prob: IKProblem, x0: np.ndarray, *, max_iter: int = 2000, tol_mm: float = 1e-7) -> IKResult:
@@ -281,6 +276,4 @@ def dfp(prob: IKProblem, x0: np.ndarray, *, max_iter: int = 2000, tol_mm: float 
         alpha0 = 1.0 if state.get("scaled") else _sd_first(prob, g, state)
         return d, alpha0
 
-    return _descend(
-        "dfp", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm, needs_hessian=False
-    )
+    return _descend("dfp", prob, x0, direction, max_iter=max_iter, tol_mm=tol_mm)
