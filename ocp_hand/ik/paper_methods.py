@@ -96,7 +96,7 @@ def _descend(
     t_start = time.perf_counter()
     prob.reset_counters()
     x = prob.project(np.asarray(x0, dtype=float))
-    state: dict = {"non_descent": 0, "singular": 0, "resets": 0, "alpha": None, "x_prev": None}
+    state: dict = {"non_descent": 0, "singular": 0, "resets": 0, "alpha": None}
     status, message = MAX_ITER, f"stopped at the cap of {max_iter} iterations"
     it = 0
     fx, g = prob.fg(x)
@@ -128,7 +128,7 @@ def _descend(
         xn, fn, alpha, ok = armijo(prob, x, fx, g, d, alpha0)
         if not ok and name != "sd":
             # a failed quasi-Newton/Newton step: one steepest-descent try before giving up
-            state["non_descent"] += 1
+            state["line_search_fallbacks"] = state.get("line_search_fallbacks", 0) + 1
             xn, fn, alpha, ok = armijo(prob, x, fx, g, -g, _sd_first(prob, g, state))
         if not ok:
             if pg <= 1e-7 * prob.finger.reach_mm * max(res, 1.0) and prob.regularise > 0.0:
@@ -158,6 +158,7 @@ def _descend(
             "non_descent_steps": state["non_descent"],
             "singular_hessian_steps": state["singular"],
             "hessian_resets": state["resets"],
+            "line_search_fallback_steps": state.get("line_search_fallbacks", 0),
             "ill_conditioned_hessian_steps": state.get("ill_conditioned", 0),
         },
         x=x,
