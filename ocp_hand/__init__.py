@@ -1,18 +1,33 @@
 """ocp_hand: key frames of a human grasp to smooth, valid, animation-rate joint trajectories.
 
-The public API; see the README for the command line.
+The public API; see the README for the command line::
+
+    from ocp_hand import load_problem, load_keyframes, solve
+    problem = load_problem("problems/paper_single_finger.toml")
+    traj = solve(problem, load_keyframes(problem), "ocp")
+    traj.result.keyframe_error_mm, traj.result.statuses
 """
 
 from importlib import metadata as _metadata
 
 from . import interpolate
-from .errors import InputError, OcpHandError, SolverError, UnknownNameError
+from .errors import (
+    InputError,
+    InputWarning,
+    OcpHandError,
+    QualityWarning,
+    SolverError,
+    UnknownNameError,
+)
 from .keyframes import FingerKeyFrames, KeyFrames, read_keyframes, write_keyframes
-from .methods import get as get_method
-from .methods import names as method_names
+from .methods import REGISTRY as METHODS
 from .methods import solve
 from .model import JOINTS, POINTS, Finger, Hand, forward_kinematics, make_finger
+from .options import IkOptions, JointOptions, OcpOptions
 from .problem import Problem, load_problem, parse_problem
+from .registry import Registry
+from .result import FingerResult, FrameResult, SolverResult, TrajectoryResult
+from .sources import load_keyframes
 from .trajectory import FingerTrajectory, Trajectory, write_trajectory
 
 try:
@@ -22,25 +37,35 @@ except _metadata.PackageNotFoundError:  # pragma: no cover - not installed
 
 __all__ = [
     "JOINTS",
+    "METHODS",
     "POINTS",
     "Finger",
     "FingerKeyFrames",
+    "FingerResult",
     "FingerTrajectory",
+    "FrameResult",
     "Hand",
+    "IkOptions",
     "InputError",
+    "InputWarning",
+    "JointOptions",
     "KeyFrames",
     "OcpHandError",
+    "OcpOptions",
     "Problem",
+    "QualityWarning",
+    "Registry",
     "SolverError",
+    "SolverResult",
     "Trajectory",
+    "TrajectoryResult",
     "UnknownNameError",
     "__version__",
     "forward_kinematics",
-    "get_method",
     "interpolate",
+    "load_keyframes",
     "load_problem",
     "make_finger",
-    "method_names",
     "parse_problem",
     "read_keyframes",
     "solve",

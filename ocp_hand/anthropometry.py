@@ -36,6 +36,9 @@ BUCHHOLZ_1992: dict[str, tuple[float, float, float, float]] = {
 }
 """Buchholz et al. 1992 segment lengths as fractions of hand length."""
 
+DEFAULT_FINGER_LENGTH_MM = 90.0
+"""Total finger length [mm] for the paper's 2:3:5:8 model when none is given."""
+
 DEFAULT_HAND_LENGTH_MM = 189.0
 """Hand length [mm] used when none is given (adult male 50th percentile, approx.)."""
 

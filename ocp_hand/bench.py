@@ -18,29 +18,95 @@ Blocks:
 from __future__ import annotations
 
 import json
+import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
+import warnings
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import ik
-from ._io import atomic_write_text
-from .keyframes import read_keyframes
+from ._io import atomic_write_text, os_error
+from .errors import InputError, OcpHandError
+from .keyframes import KeyFrames
 from .methods import PAPER_PIPELINES, solve
-from .problem import load_problem
+from .ocp import OcpCache, prepare, solve_ocp
+from .options import OcpOptions
+from .problem import Problem, load_problem
+from .registry import RECOMMENDED, Registry
+from .scoring import score_repetition, summarise
+from .sources import load_keyframes
+from .sources.cyberglove import X_FILE, load_repetitions
+from .synth import BUILTIN_PROBLEMS, builtin_problem, glove_noise
+from .timegrid import problem_grid
+from .trajectory import Trajectory, package_versions
 
-BLOCKS: dict[str, Callable[..., dict[str, Any]]] = {}
+Block = Callable[["BenchContext"], dict[str, Any]]
+
+BLOCKS: Registry[Block] = Registry("bench block", hint="see `ocp-hand bench --list`")
+"""Benchmark blocks by name."""
+
+DEFAULT_OUT = Path("reports/bench")
+"""Where results go by default, relative to the working directory."""
+DEFAULT_PROBLEMS = Path("problems")
+"""Where problems are looked for by default, relative to the working directory."""
+DEFAULT_DATA = Path("../shared/data/cyberglove-reach-to-grasp")
+"""Where the CyberGlove data is looked for by default, relative to the working directory."""
 
 
-def block(name: str) -> Callable[[Callable[..., dict[str, Any]]], Callable[..., dict[str, Any]]]:
+@dataclass(frozen=True)
+class BenchContext:
+    """What every block gets: where problems and data are, and how often to repeat.
+
+    Attributes
+    ----------
+    problems_dir : Path or None
+        Directory of problem files; None: the built-in synthetic problems
+        (:data:`ocp_hand.synth.BUILTIN_PROBLEMS`), the same as the shipped files.
+    data_dir : Path
+        The CyberGlove data directory (blocks that need it say ``skipped`` without it).
+    repeats : int
+        Timed repeats per measurement.
+    """
+
+    problems_dir: Path | None
+    data_dir: Path
+    repeats: int = 3
+
+    def problem(self, name: str) -> tuple[Problem, KeyFrames, str]:
+        """A problem, its key frames, and where they came from."""
+        if self.problems_dir is not None:
+            path = self.problems_dir / f"{name}.toml"
+            problem = load_problem(path)
+            return problem, load_keyframes(problem), str(path)
+        if name not in BUILTIN_PROBLEMS:
+            raise InputError(f"bench: problem {name!r} needs --problems DIR (it is not built in)")
+        problem, kf = builtin_problem(name)
+        return problem, kf, f"built-in {name} (ocp_hand.synth)"
+
+
+def resolve_problems_dir(given: str | os.PathLike[str] | None) -> Path | None:
+    """``--problems`` if given (it must exist), else ./problems if present, else None."""
+    if given is not None:
+        p = Path(given)
+        if not p.is_dir():
+            raise InputError(f"{p}: --problems directory does not exist")
+        return p
+    return DEFAULT_PROBLEMS if (DEFAULT_PROBLEMS / "paper_single_finger.toml").exists() else None
+
+
+def block(name: str, description: str, tag: str = RECOMMENDED) -> Callable[[Block], Block]:
     """Register a benchmark block under ``name``."""
 
-    def deco(fn: Callable[..., dict[str, Any]]) -> Callable[..., dict[str, Any]]:
-        BLOCKS[name] = fn
+    def deco(fn: Block) -> Block:
+        BLOCKS.add(name, description, tag, fn)
         return fn
 
     return deco
@@ -48,10 +114,6 @@ def block(name: str) -> Callable[[Callable[..., dict[str, Any]]], Callable[..., 
 
 def machine() -> dict[str, Any]:
     """What the numbers were measured on."""
-    import os
-
-    from .trajectory import package_versions
-
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
@@ -72,129 +134,122 @@ def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
     return statistics.median(times), out
 
 
-def _problem_dir() -> Path:
-    return Path(__file__).resolve().parents[1] / "problems"
+def quiet_solve(*args: Any, **kwargs: Any) -> Trajectory:
+    """:func:`ocp_hand.methods.solve` with its warnings left in the result only."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return solve(*args, **kwargs)
 
 
-@block("ik_paper")
-def bench_ik_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[str, Any]:
+@block("ik_paper", "every IK method in the linear+<ik> pipeline on the paper problem")
+def bench_ik_paper(ctx: BenchContext) -> dict[str, Any]:
     """Every IK method in the ``linear+<ik>`` pipeline on the paper problem."""
-    pdir = problems_dir or _problem_dir()
-    problem = load_problem(pdir / "paper_single_finger.toml")
-    kf = read_keyframes(problem.keyframes_path)
+    problem, kf, source = ctx.problem("paper_single_finger")
     rows: dict[str, Any] = {}
     for start in ("warm", "zero"):
         for name in ik.names():
             method = f"linear+{name}"
-            reps = 1 if name in ("sd",) else repeats
+            reps = 1 if name in ("sd",) else ctx.repeats
             t, traj = median_time(
-                lambda method=method, start=start: solve(
+                lambda method=method, start=start: quiet_solve(
                     problem, kf, method, options={"start": start}
                 ),
                 reps,
             )
-            ft = traj.fingers["index"]
-            frames = [f for f in ft.frames if f["method"] != "keyframe"]
-            q = np.degrees(ft.q_rad)
+            res = traj.result
+            solved = [fr.solver for fr in res.fingers["index"].frames if fr.solver is not None]
             rows[f"{method}@{start}"] = {
                 "method": method,
                 "start": start,
+                "status": res.status,
                 "grasp_time_s": t,
-                "time_per_frame_s": t / max(len(frames), 1),
-                "frames": len(frames),
-                "iterations_median": float(np.median([f["iterations"] for f in frames])),
-                "iterations_max": int(max(f["iterations"] for f in frames)),
-                "nfev_total": int(sum(f["nfev"] for f in frames)),
-                "residual_mm_max": float(max(f["residual_mm"] for f in frames)),
-                "residual_mm_median": float(np.median([f["residual_mm"] for f in frames])),
-                "statuses": traj.stats["statuses"],
-                "roughness_deg": float(np.abs(np.diff(q, 2, axis=0)).max()),
-                "non_descent_steps": int(
-                    sum(f["extra"].get("non_descent_steps", 0) for f in frames)
-                ),
+                "time_per_frame_s": t / max(len(solved), 1),
+                "frames": len(solved),
+                "iterations_median": float(np.median([r.iterations for r in solved])),
+                "iterations_max": int(max(r.iterations for r in solved)),
+                "nfev_total": int(sum(r.nfev for r in solved)),
+                "residual_mm_max": float(max(r.residual_mm for r in solved)),
+                "residual_mm_median": float(np.median([r.residual_mm for r in solved])),
+                "statuses": res.statuses,
+                "roughness_deg": res.roughness_deg,
+                "non_descent_steps": int(sum(r.extra.get("non_descent_steps", 0) for r in solved)),
             }
     base = rows["linear+sd@warm"]["grasp_time_s"]
     for r in rows.values():
         r["speedup_vs_linear_sd_warm"] = base / r["grasp_time_s"]
     return {
         "problem": problem.name,
+        "problem_source": source,
         "frames_per_grasp": 24,
         "notes": (
             "roughness_deg: largest second difference of any joint angle between consecutive "
-            "24 fps frames; residual: fingertip error to the interpolated target [mm]"
+            "24 fps frames; residual: fingertip error to the interpolated target [mm]; "
+            "status 'degraded': some frames did not converge (see statuses)"
         ),
         "results": rows,
     }
 
 
 def run_bench(
-    blocks: list[str] | None = None, out_dir: Path | None = None, repeats: int = 3
+    blocks: list[str] | None,
+    out_dir: Path,
+    ctx: BenchContext,
 ) -> dict[str, Path]:
-    """Run benchmark blocks and write one JSON file each; returns the paths written."""
-    from .errors import unknown_name
+    """Run benchmark blocks and write one JSON file each into ``out_dir``; returns the paths.
 
-    names = blocks or list(BLOCKS)
+    A block that fails is written as ``{"failed": reason}`` and the others still run.
+    """
+    names = blocks or list(BLOCKS.names())
     for n in names:
-        if n not in BLOCKS:
-            raise unknown_name("bench block", n, tuple(BLOCKS))
-    out = out_dir or Path("reports/bench")
-    out.mkdir(parents=True, exist_ok=True)
+        BLOCKS.entry(n)  # unknown names first, before any work
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise os_error(out_dir, "cannot create", exc) from None
     written = {}
     for n in names:
         t0 = time.perf_counter()
-        result = BLOCKS[n](repeats=repeats)
+        try:
+            result = BLOCKS.get(n)(ctx)
+        except OcpHandError as exc:
+            result = {"failed": str(exc)}
         doc = {"block": n, "machine": machine(), "elapsed_s": time.perf_counter() - t0, **result}
-        path = out / f"{n}.json"
+        path = out_dir / f"{n}.json"
         atomic_write_text(path, json.dumps(doc, indent=1, default=float) + "\n")
         written[n] = path
     return written
 
 
-def glove_noise(keyframes: Any, hand: Any, rng: np.random.Generator, sd_deg: float = 0.5) -> Any:
-    """Key frames with Gaussian glove noise on mcp, pip, dip [deg], clipped to the bounds."""
-    from dataclasses import replace as dc_replace
-
-    from .model import JOINTS
-
-    fingers = {}
-    for name, kf in keyframes.fingers.items():
-        a = kf.angles_deg.copy()
-        a[:, 1:] += rng.normal(0.0, sd_deg, a[:, 1:].shape)
-        fg = hand[name]
-        for j, joint in enumerate(JOINTS):
-            lo, hi = fg.bounds_deg[joint]
-            a[:, j] = np.clip(a[:, j], lo, hi)
-        fingers[name] = dc_replace(kf, angles_deg=a)
-    return dc_replace(keyframes, fingers=fingers, source=f"{keyframes.source} + noise")
-
-
 def _ocp_timings(
-    problem: Any, kf: Any, options: Any, grid: np.ndarray, repeats: int, seed: int = 0
+    problem: Problem,
+    kf: KeyFrames,
+    options: OcpOptions,
+    grid: np.ndarray,
+    repeats: int,
+    seed: int = 0,
 ) -> dict[str, Any]:
     """Build, cold and warm solve times of the OCP on noisy re-solves of one grasp."""
-    from .ocp import _CACHE, build, prepare, solve_ocp
-
-    _CACHE.clear()
+    cache = OcpCache()
     t0 = time.perf_counter()
-    ocp = build(problem, prepare(problem, kf, options, grid), options)
+    ocp = cache.build(problem, prepare(problem, kf, options, grid), options)
     build_s = time.perf_counter() - t0
-    sol, _, _ = solve_ocp(problem, kf, options, grid)  # first solve (cold)
+    sol, _, _ = solve_ocp(problem, kf, options, grid, cache=cache)  # first solve (cold)
     rng = np.random.default_rng(seed)
     cold, warm, it_c, it_w, kf_err, viol, agree, fallbacks = [], [], [], [], [], [], [], 0
     n = max(5, 5 * repeats)
     for _ in range(n):
         noisy = glove_noise(kf, problem.hand, rng)
-        s_w, _, o = solve_ocp(problem, noisy, options, grid, warm=True)
+        s_w, _, o = solve_ocp(problem, noisy, options, grid, warm=True, cache=cache)
         warm.append(s_w.stats["solve_time_s"])
         it_w.append(s_w.stats["iterations"])
-        o._last = None  # the next call is a cold solve of the same key frames
-        s_c, _, _ = solve_ocp(problem, noisy, options, grid, warm=False)
+        o.forget_warm_start()  # the next call is a cold solve of the same key frames
+        s_c, _, _ = solve_ocp(problem, noisy, options, grid, warm=False, cache=cache)
         cold.append(s_c.stats["solve_time_s"])
         it_c.append(s_c.stats["iterations"])
         fallbacks += int(bool(s_w.stats["fallback"])) + int(bool(s_c.stats["fallback"]))
-        for s in (s_w, s_c):
-            kf_err.append(s.stats["max_keyframe_error_mm"])
-            viol.append(s.stats["max_bound_violation_deg_nodes"])
+        for sv in (s_w, s_c):
+            kf_err.append(sv.stats["max_keyframe_error_mm"])
+            viol.append(sv.stats["max_bound_violation_deg_nodes"])
         agree.append(max(float(np.degrees(np.abs(s_w.q[f] - s_c.q[f])).max()) for f in s_w.q))
     return {
         "solver": sol.stats["solver"],
@@ -214,16 +269,12 @@ def _ocp_timings(
     }
 
 
-@block("ocp_paper")
-def bench_ocp_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[str, Any]:
+@block("ocp_paper", "OCP on the paper problem: build, cold, warm, against linear+sd and SLSQP")
+def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
     """OCP on the paper problem: build, cold and warm solve, against linear+sd and SLSQP."""
-    from .methods import sample_times
-    from .ocp import OcpOptions
-
-    pdir = problems_dir or _problem_dir()
-    problem = load_problem(pdir / "paper_single_finger.toml")
-    kf = read_keyframes(problem.keyframes_path)
-    grid = sample_times(problem, kf, "grid")["index"]
+    repeats = ctx.repeats
+    problem, kf, source = ctx.problem("paper_single_finger")
+    grid = problem_grid(problem, kf)
     variants = {
         "ocp (auto: sqpmethod+qrqp)": OcpOptions(),
         "ocp-ipopt": OcpOptions(solver="ipopt"),
@@ -233,11 +284,12 @@ def bench_ocp_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[
     base = {}
     for method in ("linear+sd", "linear+nlopt-slsqp"):
         reps = 1 if method == "linear+sd" else repeats
-        t, traj = median_time(lambda method=method: solve(problem, kf, method), reps)
+        t, traj = median_time(lambda method=method: quiet_solve(problem, kf, method), reps)
         base[method] = {
             "grasp_time_s": t,
-            "max_residual_mm": traj.stats["max_residual_mm"],
-            "statuses": traj.stats["statuses"],
+            "status": traj.result.status,
+            "max_residual_mm": traj.result.inbetween_error_mm,
+            "statuses": traj.result.statuses,
         }
     for r in rows.values():
         r["speedup_warm_vs_linear_sd"] = (
@@ -252,6 +304,7 @@ def bench_ocp_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[
     main = rows["ocp (auto: sqpmethod+qrqp)"]
     return {
         "problem": problem.name,
+        "problem_source": source,
         "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame "
         "angle, started from the previous solution (shifted by the change "
         "of the joint-space guess); cold: from the joint-space interpolation",
@@ -267,18 +320,13 @@ def bench_ocp_paper(repeats: int = 3, problems_dir: Path | None = None) -> dict[
     }
 
 
-@block("ocp_full_hand")
-def bench_ocp_full_hand(repeats: int = 3, problems_dir: Path | None = None) -> dict[str, Any]:
+@block("ocp_full_hand", "OCP on all five fingers, 1 s at 120 fps: median warm solve")
+def bench_ocp_full_hand(ctx: BenchContext) -> dict[str, Any]:
     """OCP on all five fingers, 1 s at 120 fps: median warm solve."""
-    from dataclasses import replace as dc_replace
-
-    from .methods import sample_times
-    from .ocp import OcpOptions
-
-    pdir = problems_dir or _problem_dir()
-    problem = dc_replace(load_problem(pdir / "full_hand_power_grasp.toml"), fps=120.0)
-    kf = read_keyframes(problem.keyframes_path)
-    grid = sample_times(problem, kf, "grid")["index"]
+    repeats = ctx.repeats
+    problem, kf, source = ctx.problem("full_hand_power_grasp")
+    problem = replace(problem, fps=120.0)
+    grid = problem_grid(problem, kf)
     variants = {
         "ocp (auto), nodes at 120 fps": OcpOptions(),
         "ocp (auto), nodes at 24 fps + 120 fps check points": OcpOptions(node_fps=24.0),
@@ -290,6 +338,7 @@ def bench_ocp_full_hand(repeats: int = 3, problems_dir: Path | None = None) -> d
     main = rows["ocp (auto), nodes at 120 fps"]
     return {
         "problem": problem.name,
+        "problem_source": source,
         "fps": 120.0,
         "targets": {"warm_median_le_10ms": main["warm_solve_median_s"] <= 1e-2},
         "ocp": rows,
@@ -308,27 +357,21 @@ REAL_METHODS = (
 PAPER_ON_REAL = (*PAPER_PIPELINES, "linear+nlopt-slsqp", "local-cubic+sd")
 
 
-def _cyberglove_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "shared" / "data" / "cyberglove-reach-to-grasp"
+def _cyberglove_problem(ctx: BenchContext) -> Problem | None:
+    if not (ctx.data_dir / X_FILE).exists():
+        return None
+    if ctx.problems_dir is None:
+        raise InputError("bench: the real-data blocks need --problems DIR (the CyberGlove problem)")
+    return load_problem(ctx.problems_dir / "cyberglove_reach_to_grasp.toml")
 
 
-@block("real_data")
-def bench_real_data(
-    repeats: int = 3,
-    problems_dir: Path | None = None,
-    paper_every: int = 7,
-    data_dir: Path | None = None,
-) -> dict[str, Any]:
+@block("real_data", "CyberGlove repetitions: joint and fingertip RMS between 80 ms key frames")
+def bench_real_data(ctx: BenchContext, paper_every: int = 7) -> dict[str, Any]:
     """CyberGlove repetitions: joint and fingertip RMS errors between 80 ms key frames."""
-    from .cyberglove import load_repetitions
-    from .scoring import score_repetition, summarise
-
-    d = data_dir or _cyberglove_dir()
-    if not (d / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
-        return {"skipped": f"{d} not present"}
-    pdir = problems_dir or _problem_dir()
-    problem = load_problem(pdir / "cyberglove_reach_to_grasp.toml")
-    reps = load_repetitions(d)
+    problem = _cyberglove_problem(ctx)
+    if problem is None:
+        return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
+    reps = load_repetitions(ctx.data_dir)
     per: dict[str, dict[str, list[float]]] = {}
 
     def add(scope: str, res: dict[str, dict[str, Any]]) -> None:
@@ -341,15 +384,17 @@ def bench_real_data(
                     "keyframe_tip_error_mm": [],
                     "time_s": [],
                     "failures": [],
+                    "degraded": [],
                 },
             )
             if "error" in r:
                 e["failures"].append(1.0)
                 continue
+            if r["status"] != "converged":  # marked, not averaged in
+                e["degraded"].append(1.0)
+                continue
             for k in ("joint_rms_deg", "tip_rms_mm", "keyframe_tip_error_mm", "time_s"):
                 e[k].append(r[k])
-
-    import sys
 
     t_start = time.perf_counter()
     for i, rep in enumerate(reps):
@@ -365,11 +410,12 @@ def bench_real_data(
         )
     summary = {}
     for key, e in per.items():
-        summary[key] = {k: summarise(v) for k, v in e.items() if k != "failures"}
+        summary[key] = {k: summarise(v) for k, v in e.items() if k not in ("failures", "degraded")}
         summary[key]["keyframe_tip_error_mm"]["max"] = float(
             max(e["keyframe_tip_error_mm"], default=float("nan"))
         )
         summary[key]["failures"] = len(e["failures"])
+        summary[key]["degraded"] = len(e["degraded"])
     splines = [f"index:{m}" for m in ("joint-linear", "joint-spline", "joint-pchip", "joint-akima")]
     best = min(splines, key=lambda k: summary[k]["joint_rms_deg"]["median"])
     ocp_med = summary["index:ocp"]["joint_rms_deg"]["median"]
@@ -381,7 +427,8 @@ def bench_real_data(
         f"({len(range(0, len(reps), paper_every))} of {len(reps)})",
         "scoring": "recorded samples strictly between 80 ms key frames; joint RMS over MCP, "
         "PIP, DIP [deg]; fingertip RMS [mm] with the problem's finger model; "
-        "median and 90th percentile over repetitions",
+        "median and 90th percentile over repetitions whose result converged; failed and "
+        "degraded runs are counted apart, not averaged in",
         "best_joint_spline": best,
         "ocp_vs_best_spline_ratio": ocp_med / best_med,
         "targets": {
@@ -390,6 +437,53 @@ def bench_real_data(
             <= 1e-6,
         },
         "summary": summary,
+    }
+
+
+CLI_COMMANDS: dict[str, list[str]] = {
+    "ocp-hand --help": ["--help"],
+    "ocp-hand methods": ["methods"],
+    "ocp-hand --version": ["--version"],
+}
+"""Whole-process commands the ``cli_startup`` block times against ``python -c pass``."""
+
+
+def _process_time(argv: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+    return time.perf_counter() - t0
+
+
+@block("cli_startup", "whole-process time of ocp-hand --help and methods vs python -c pass")
+def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
+    """Whole-process start-up of the CLI against ``python -c pass``, in the same run."""
+    entry = "import sys; from ocp_hand.cli import main; sys.exit(main(sys.argv[1:]))"
+    commands = {"python -c pass": [sys.executable, "-c", "pass"]} | {
+        k: [sys.executable, "-c", entry, *v] for k, v in CLI_COMMANDS.items()
+    }
+    for argv in commands.values():  # warm the file cache once
+        _process_time(argv)
+    times: dict[str, list[float]] = {k: [] for k in commands}
+    for _ in range(max(runs, ctx.repeats)):
+        for k, argv in commands.items():  # interleaved, so drift hits all alike
+            times[k].append(_process_time(argv))
+    base = statistics.median(times["python -c pass"])
+    rows = {
+        k: {
+            "median_s": statistics.median(v),
+            "p90_s": float(np.percentile(v, 90)),
+            "over_python_s": statistics.median(v) - base,
+        }
+        for k, v in times.items()
+    }
+    return {
+        "runs": len(times["python -c pass"]),
+        "baseline": "python -c pass",
+        "targets": {
+            "help_within_0.3s_of_python": rows["ocp-hand --help"]["over_python_s"] <= 0.3,
+            "methods_within_0.3s_of_python": rows["ocp-hand methods"]["over_python_s"] <= 0.3,
+        },
+        "results": rows,
     }
 
 
@@ -478,6 +572,21 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{s['time_s']['median']:.3f} |"
             )
         lines.append("")
+    cli = load("cli_startup")
+    if cli and "results" in cli:
+        lines += [
+            f"**CLI start-up** (`cli_startup`: whole processes, median of {cli['runs']}, "
+            "interleaved with `python -c pass`); targets: "
+            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in cli["targets"].items()),
+            "",
+            "| command | median [s] | p90 [s] | over `python -c pass` [s] |",
+            "|---|---|---|---|",
+        ]
+        for k, r in cli["results"].items():
+            lines.append(
+                f"| `{k}` | {r['median_s']:.3f} | {r['p90_s']:.3f} | {r['over_python_s']:.3f} |"
+            )
+        lines.append("")
     sweep = load("real_sweep")
     if sweep and "configs" in sweep:
         b = sweep["baseline_joint_linear_joint_rms_deg"]
@@ -515,22 +624,13 @@ SWEEP: dict[str, dict[str, Any]] = {
 """OCP configurations compared on real data by the ``real_sweep`` block."""
 
 
-@block("real_sweep")
-def bench_real_sweep(
-    repeats: int = 3,
-    problems_dir: Path | None = None,
-    every: int = 10,
-    data_dir: Path | None = None,
-) -> dict[str, Any]:
+@block("real_sweep", "OCP weights and key-frame modes on every 10th CyberGlove repetition")
+def bench_real_sweep(ctx: BenchContext, every: int = 10) -> dict[str, Any]:
     """OCP weights and key-frame modes on a subset of the CyberGlove repetitions."""
-    from .cyberglove import load_repetitions
-    from .scoring import score_repetition, summarise
-
-    d = data_dir or _cyberglove_dir()
-    if not (d / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
-        return {"skipped": f"{d} not present"}
-    problem = load_problem((problems_dir or _problem_dir()) / "cyberglove_reach_to_grasp.toml")
-    reps = load_repetitions(d)[::every]
+    problem = _cyberglove_problem(ctx)
+    if problem is None:
+        return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
+    reps = load_repetitions(ctx.data_dir)[::every]
     rows: dict[str, dict[str, list[float]]] = {
         k: {"joint_rms_deg": [], "tip_rms_mm": [], "keyframe_tip_error_mm": []} for k in SWEEP
     }
@@ -545,7 +645,7 @@ def bench_real_sweep(
             r = score_repetition(problem, rep, ["ocp"], fingers=["index"], options={"ocp": opts})[
                 "ocp"
             ]
-            if "error" in r:
+            if "error" in r or r["status"] != "converged":
                 continue
             for k in rows[name]:
                 rows[name][k].append(r[k])

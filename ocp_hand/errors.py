@@ -1,10 +1,15 @@
-"""Exception types shared by every module.
+"""Exception and warning types shared by every module.
 
 Every error a user can cause by bad input is an :class:`InputError`; the CLI
-prints its message as one line and exits with status 2.
+prints its message as one line and exits with status 2. Warnings that say a
+result is not what it looks like are :class:`QualityWarning` (``--strict``
+turns them into exit status 3); warnings about the input are
+:class:`InputWarning`.
 """
 
 from __future__ import annotations
+
+import difflib
 
 
 class OcpHandError(Exception):
@@ -22,7 +27,7 @@ class InputError(OcpHandError, ValueError):
 class UnknownNameError(InputError, KeyError):
     """A name looked up in a registry that does not hold it.
 
-    The message lists the known names.
+    The message suggests the closest known names.
     """
 
     def __str__(self) -> str:  # KeyError would quote the message otherwise
@@ -33,8 +38,29 @@ class SolverError(OcpHandError, RuntimeError):
     """A solver did not reach a usable answer; no trajectory is written."""
 
 
-def unknown_name(kind: str, name: str, known: list[str] | tuple[str, ...]) -> UnknownNameError:
-    """Build the error for an unknown registry name.
+class StrictError(OcpHandError):
+    """A quality warning under ``--strict``: the CLI exits with status 3, writing nothing."""
+
+
+class OcpHandWarning(UserWarning):
+    """Base class of ocp_hand's warnings."""
+
+
+class InputWarning(OcpHandWarning):
+    """The input is accepted but probably not what was meant (e.g. a column overridden)."""
+
+
+class QualityWarning(OcpHandWarning):
+    """The result is degraded: frames not converged, targets outside the workspace."""
+
+
+def unknown_name(
+    kind: str, name: str, known: list[str] | tuple[str, ...], hint: str = ""
+) -> UnknownNameError:
+    """The error for an unknown ``name`` among ``known``.
+
+    Up to 8 known names are listed in full; past that only the closest three
+    (by :func:`difflib.get_close_matches`) and ``hint``.
 
     Parameters
     ----------
@@ -44,5 +70,16 @@ def unknown_name(kind: str, name: str, known: list[str] | tuple[str, ...]) -> Un
         The name that was asked for.
     known : sequence of str
         The names that exist.
+    hint : str
+        Where to see them all, e.g. ``"see `ocp-hand methods`"``.
     """
-    return UnknownNameError(f"unknown {kind} {name!r}; known: {', '.join(sorted(known))}")
+    known = list(known)
+    if len(known) <= 8:
+        tail = f"known: {', '.join(known)}" if known else "none are registered"
+    else:
+        close = difflib.get_close_matches(str(name), known, n=3, cutoff=0.5)
+        tail = f"did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        if hint:
+            tail = f"{tail} ({hint})" if tail else hint
+        tail = tail or f"{len(known)} are registered"
+    return UnknownNameError(f"unknown {kind} {name!r}; {tail}")

@@ -27,18 +27,18 @@ interpolant of the key-frame points Y(X).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import interpolate as si
 
-from .errors import InputError, unknown_name
+from .errors import InputError
+from .registry import BASELINE, PAPER, RECOMMENDED, Registry
 
 Interpolant = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def _nodes(xk: np.ndarray, yk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def check_nodes(xk: np.ndarray, yk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and values as sorted float arrays; one-line errors for bad ones."""
     xk = np.asarray(xk, dtype=float).ravel()
     yk = np.asarray(yk, dtype=float).ravel()
     if xk.size != yk.size:
@@ -57,13 +57,13 @@ def _nodes(xk: np.ndarray, yk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def linear(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Piecewise-linear interpolation (paper eq. 1)."""
-    xs, ys = _nodes(xk, yk)
+    xs, ys = check_nodes(xk, yk)
     return np.interp(np.asarray(x, dtype=float), xs, ys)
 
 
 def lagrange(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Global Lagrange polynomial (paper eqs. 2-3), evaluated term by term."""
-    xs, ys = _nodes(xk, yk)
+    xs, ys = check_nodes(xk, yk)
     x = np.asarray(x, dtype=float)
     out = np.zeros_like(x, dtype=float)
     for k in range(xs.size):
@@ -95,7 +95,7 @@ def _newton_eval(xk: np.ndarray, coef: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def newton(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Global Newton polynomial with divided differences (paper eq. 4, any nodes)."""
-    xs, ys = _nodes(xk, yk)
+    xs, ys = check_nodes(xk, yk)
     return _newton_eval(xs, divided_differences(xs, ys), x)
 
 
@@ -107,7 +107,7 @@ def newton_forward(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     InputError
         If the nodes are not equidistant (relative tolerance 1e-9).
     """
-    xs, ys = _nodes(xk, yk)
+    xs, ys = check_nodes(xk, yk)
     x = np.asarray(x, dtype=float)
     if xs.size == 1:
         return np.full_like(x, ys[0])
@@ -172,7 +172,7 @@ class NewtonPolynomial:
 
 def _windowed(degree: int) -> Interpolant:
     def local(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
-        xs, ys = _nodes(xk, yk)
+        xs, ys = check_nodes(xk, yk)
         x = np.asarray(x, dtype=float)
         m = min(degree + 1, xs.size)
         seg = np.clip(
@@ -190,65 +190,47 @@ def _windowed(degree: int) -> Interpolant:
     return local
 
 
-def _scipy(kind: str) -> Interpolant:
-    def wrapped(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
-        xs, ys = _nodes(xk, yk)
-        x = np.asarray(x, dtype=float)
-        if xs.size < 3:
-            return np.interp(x, xs, ys)
-        if kind == "cubic-spline":
-            f = si.CubicSpline(xs, ys)
-        elif kind == "pchip":
-            f = si.PchipInterpolator(xs, ys)
-        else:
-            f = si.Akima1DInterpolator(xs, ys)
-        return np.asarray(f(x), dtype=float)
+REGISTRY: Registry[Interpolant] = Registry("interpolation")
+"""Interpolants by name (the scipy ones are imported on first use)."""
 
-    wrapped.__doc__ = f"scipy {kind} interpolation (linear for fewer than 3 nodes)."
-    return wrapped
-
-
-@dataclass(frozen=True)
-class InterpolationMethod:
-    """A registered interpolant: its name, one-line description and function."""
-
-    name: str
-    description: str
-    function: Interpolant
-
-
-_REGISTRY: dict[str, InterpolationMethod] = {}
-
-
-def register(name: str, description: str, function: Interpolant) -> None:
-    """Add an interpolant to the registry."""
-    _REGISTRY[name] = InterpolationMethod(name, description, function)
-
-
-register("linear", "piecewise linear (paper eq. 1)", linear)
-register("lagrange", "global Lagrange polynomial (paper eqs. 2-3)", lagrange)
-register("newton", "global Newton polynomial, divided differences (paper eq. 4)", newton)
-register(
-    "newton-forward", "Newton polynomial, forward differences (equidistant nodes)", newton_forward
+REGISTRY.add("linear", "piecewise linear (paper eq. 1)", PAPER, linear)
+REGISTRY.add("lagrange", "global Lagrange polynomial (paper eqs. 2-3)", PAPER, lagrange)
+REGISTRY.add("newton", "global Newton polynomial, divided differences (paper eq. 4)", PAPER, newton)
+REGISTRY.add(
+    "newton-forward",
+    "Newton polynomial, forward differences (equidistant nodes)",
+    PAPER,
+    newton_forward,
 )
-register(
-    "local-cubic", "windowed Newton polynomial of degree 3 (no Runge oscillation)", _windowed(3)
+REGISTRY.add(
+    "local-cubic",
+    "windowed Newton polynomial of degree 3 (no Runge oscillation)",
+    BASELINE,
+    _windowed(3),
 )
-register("cubic-spline", "cubic spline, not-a-knot (scipy CubicSpline)", _scipy("cubic-spline"))
-register("pchip", "monotone cubic Hermite (scipy PchipInterpolator)", _scipy("pchip"))
-register("akima", "Akima spline (scipy Akima1DInterpolator)", _scipy("akima"))
+REGISTRY.add(
+    "cubic-spline",
+    "cubic spline, not-a-knot (scipy CubicSpline)",
+    BASELINE,
+    "ocp_hand.interpolate_scipy:cubic_spline",
+)
+REGISTRY.add(
+    "pchip",
+    "monotone cubic Hermite, no overshoot (scipy PchipInterpolator)",
+    RECOMMENDED,
+    "ocp_hand.interpolate_scipy:pchip",
+)
+REGISTRY.add(
+    "akima",
+    "Akima spline (scipy Akima1DInterpolator)",
+    BASELINE,
+    "ocp_hand.interpolate_scipy:akima",
+)
 
 
 def names() -> tuple[str, ...]:
     """Names of the registered interpolants, in registration order."""
-    return tuple(_REGISTRY)
-
-
-def _lookup(name: str) -> InterpolationMethod:
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise unknown_name("interpolation", name, tuple(_REGISTRY)) from None
+    return REGISTRY.names()
 
 
 def get(name: str) -> Interpolant:
@@ -257,9 +239,9 @@ def get(name: str) -> Interpolant:
     Raises
     ------
     UnknownNameError
-        Listing the known names.
+        Suggesting the closest names.
     """
-    return _lookup(name).function
+    return REGISTRY.get(name)
 
 
 def interpolate_in_time(

@@ -32,8 +32,8 @@ import numpy as np
 
 from ._io import atomic_write_text, read_text
 from .anthropometry import FINGERS
-from .errors import InputError
-from .model import JOINTS, Hand
+from .errors import InputError, InputWarning
+from .model import JOINTS, REACH_TOLERANCE, Finger, Hand
 
 ANGLE_COLUMNS: tuple[str, ...] = ("mcp_deg", "pip_deg", "dip_deg")
 """Required joint-angle columns; ``cmc_deg`` is optional."""
@@ -69,6 +69,17 @@ class FingerKeyFrames:
 
     def __len__(self) -> int:
         return int(self.time_s.size)
+
+    def tips(self, finger: Finger) -> np.ndarray:
+        """Key-frame fingertip positions [mm], shape (n, 2): the file's targets, else FK of
+        its angles on ``finger``."""
+        if self.tip_mm is not None:
+            return self.tip_mm
+        return finger.tip(self.angles_rad(finger.fixed_deg))
+
+    def where(self, k: int, row_label: str = "row") -> str:
+        """``"line 12: "`` (or ``"index 3: "``) for key frame ``k``, for messages."""
+        return f"{row_label} {self.rows[k]}: " if self.rows else ""
 
     def angles_rad(self, fixed_deg: Mapping[str, float] | None = None) -> np.ndarray:
         """Joint angles [rad], shape (n, 4), with missing cmc (and fixed joints) filled.
@@ -362,7 +373,7 @@ def check_bounds(keyframes: KeyFrames, hand: Hand, clip: bool = False) -> KeyFra
                 bound = f"[{lo:g}, {hi:g}]"
                 msg = f"{name} at t={kf.time_s[k]:g} s: {joint}_deg = {v:g} outside bounds {bound}"
                 if not clip:
-                    row = f"{keyframes.row_label} {kf.rows[k]}: " if kf.rows else ""
+                    row = kf.where(k, keyframes.row_label)
                     raise InputError(f"{keyframes.source}: {row}{msg} (use --clip to clip)")
                 a[k, ji] = min(max(v, lo), hi)
                 clipped.append(f"{msg} -> {a[k, ji]:g}")
@@ -370,10 +381,96 @@ def check_bounds(keyframes: KeyFrames, hand: Hand, clip: bool = False) -> KeyFra
     if clipped:
         warnings.warn(
             f"{keyframes.source}: clipped {len(clipped)} value(s): " + "; ".join(clipped),
-            UserWarning,
+            InputWarning,
             stacklevel=2,
         )
     return replace(keyframes, fingers=fingers, notes=(*keyframes.notes, *clipped))
+
+
+def targets_at(t_key: np.ndarray, tips: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Fingertip targets at times ``t``: the key-frame tip where ``t`` is a key time, else NaN.
+
+    Parameters
+    ----------
+    t_key : ndarray, shape (n,)
+        Key-frame times [s].
+    tips : ndarray, shape (n, 2)
+        Key-frame fingertips [mm].
+    t : ndarray, shape (m,)
+        Times [s].
+    """
+    out = np.full((t.size, 2), np.nan)
+    if t_key.size == 0:
+        return out
+    idx = np.clip(np.searchsorted(t_key, t), 0, t_key.size - 1)
+    for i, k in enumerate(idx):
+        for kk in (k - 1, k):
+            if 0 <= kk < t_key.size and abs(t_key[kk] - t[i]) <= 1e-9:
+                out[i] = tips[kk]
+    return out
+
+
+def check_reach(keyframes: KeyFrames, hand: Hand) -> KeyFrames:
+    """Check fingertip targets against each finger's reach.
+
+    A target up to :data:`~ocp_hand.model.REACH_TOLERANCE` of the finger's length
+    past its reach (a stretched finger written with 3 or 6 decimals) is moved
+    onto the reach, noted; one farther out is an :class:`InputError` that says by
+    how much.
+    """
+    fingers = dict(keyframes.fingers)
+    notes: list[str] = []
+    for name in keyframes.names:
+        kf = fingers[name]
+        if kf.tip_mm is None:
+            continue
+        fg = hand[name]
+        cmc = np.radians(
+            kf.angles_deg[:, 0]
+            if kf.angles_deg is not None and "cmc" not in fg.fixed_deg
+            else np.full(len(kf), fg.cmc_deg)
+        )
+        cmc = np.where(np.isnan(cmc), np.radians(fg.cmc_deg), cmc)
+        tips = kf.tip_mm.copy()
+        tol = REACH_TOLERANCE * fg.reach_mm
+        for k in range(len(kf)):
+            past = float(fg.beyond_reach_mm(tips[k], float(cmc[k])))
+            if past <= 0:
+                continue
+            if past > tol:
+                raise InputError(
+                    f"{keyframes.source}: {kf.where(k, keyframes.row_label)}{name} at "
+                    f"t={kf.time_s[k]:g} s: fingertip target ({tips[k, 0]:.6g}, "
+                    f"{tips[k, 1]:.6g}) mm is {past:.3g} mm beyond the finger's reach "
+                    f"({fg.distal_reach_mm():.6g} mm from the mcp joint; rounding up to "
+                    f"{tol:.2g} mm is accepted)"
+                )
+            d = fg.mcp_position_mm(float(cmc[k]))
+            r = tips[k] - d
+            tips[k] = d + r * (fg.distal_reach_mm() / np.linalg.norm(r))
+            notes.append(f"{name} at t={kf.time_s[k]:g} s: target {past:.2g} mm past reach, moved")
+        fingers[name] = replace(kf, tip_mm=tips)
+    return replace(keyframes, fingers=fingers, notes=(*keyframes.notes, *notes))
+
+
+def check_cmc(keyframes: KeyFrames, hand: Hand) -> list[str]:
+    """Warnings for key-frame ``cmc_deg`` values that a fixed cmc overrides (one per finger)."""
+    out = []
+    for name in keyframes.names:
+        kf = keyframes[name]
+        fg = hand[name]
+        if kf.angles_deg is None or "cmc" not in fg.fixed_deg:
+            continue
+        given = kf.angles_deg[:, 0]
+        differ = np.flatnonzero(np.abs(given - fg.fixed_deg["cmc"]) > 1e-9)
+        if differ.size:
+            k = int(differ[0])
+            out.append(
+                f"{keyframes.source}: {kf.where(k, keyframes.row_label)}{name}: the key frames' "
+                f"cmc_deg ({given[k]:g} at t={kf.time_s[k]:g} s, {differ.size} value(s) in all) "
+                f"is overridden by the problem's fixed cmc = {fg.fixed_deg['cmc']:g} deg"
+            )
+    return out
 
 
 def keyframes_to_csv(keyframes: KeyFrames, header_comment: str = "") -> str:

@@ -1,248 +1,134 @@
-"""The methods registry: method name -> pipeline that turns key frames into a Trajectory.
+"""The method registry and :func:`solve`: method name -> a Trajectory with a typed result.
 
 Families:
 
-``joint-*``            interpolate the key-frame joint angles in time (no IK).
-``<interp>+<ik>``      the paper's pipeline: interpolate the fingertip between key
-                       frames, then solve each frame's angles by IK (see ``ocp_hand.ik``).
-``ocp*``               the whole grasp as one trajectory optimisation (``ocp_hand.ocp``).
+``joint``   interpolate the key-frame joint angles in time (no IK): ``joint-*``.
+``paper``   the paper's six pipelines: interpolate the fingertip, then IK per frame.
+``ik``      every other interpolation + IK pipeline (``<interp>+<ik>``).
+``ocp``     the whole grasp as one trajectory optimisation: ``ocp*``.
 
-Every method takes the same arguments and returns a :class:`~ocp_hand.trajectory.Trajectory`;
-:func:`solve` is the one entry point the CLI, the reports and the bench use.
+Each entry has a tag (recommended, paper, baseline, experimental), the options class
+of its family (:mod:`ocp_hand.options`) and a runner, imported on first use, so
+listing the methods loads no solver. :func:`solve` is the one entry point of the
+CLI, the reports, the bench and the scoring: it validates the key frames and the
+options, runs the method, and measures what came out (key-frame and in-between
+fingertip errors, bounds, roughness, frame statuses), warning when anything is
+not a usable answer.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
+from collections import Counter
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from . import interpolate
-from .errors import InputError, unknown_name
-from .keyframes import KeyFrames, check_bounds
+from . import ik, interpolate
+from .errors import InputError, InputWarning, QualityWarning
+from .keyframes import KeyFrames, check_bounds, check_cmc, check_reach, targets_at
+from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
+from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
-from .trajectory import FingerTrajectory, Trajectory, output_times
+from .registry import BASELINE, EXPERIMENTAL, PAPER, RECOMMENDED, Registry
+from .result import (
+    CONVERGED,
+    DEGRADED,
+    GOOD_FRAME_STATUSES,
+    INTERPOLATED,
+    KEYFRAME,
+    FingerResult,
+    FrameResult,
+    Timings,
+    TrajectoryResult,
+)
+from .timegrid import TIME_TOL_S, merge_times, problem_grid, sample_times
+from .trajectory import FingerTrajectory, MethodRun, Trajectory
 
-Runner = Callable[[Problem, KeyFrames, Mapping[str, np.ndarray], dict[str, Any]], Trajectory]
+Runner = Callable[..., MethodRun]
+"""``run(*entry.meta["args"], problem, keyframes, times, options, grid) -> MethodRun``."""
 
-
-@dataclass(frozen=True)
-class Method:
-    """A registered method.
-
-    Attributes
-    ----------
-    name : str
-        Registry name, e.g. ``joint-linear`` or ``linear+sd``.
-    description : str
-        One line for ``ocp-hand methods``.
-    family : str
-        ``joint``, ``paper``, ``ik`` or ``ocp``.
-    run : callable
-        ``run(problem, keyframes, times, options) -> Trajectory``; ``times``
-        maps each finger to the times to sample [s].
-    needs_angles : bool
-        Whether the key frames must carry joint angles.
-    """
-
-    name: str
-    description: str
-    family: str
-    run: Runner
-    needs_angles: bool = False
+REGISTRY: Registry[Runner] = Registry("method", hint="see `ocp-hand methods`")
+"""Every method by name."""
 
 
-_REGISTRY: dict[str, Method] = {}
-_LOADERS: list[Callable[[], None]] = []
+def _add(
+    name: str,
+    description: str,
+    tag: str,
+    family: str,
+    target: Runner | str,
+    *,
+    args: tuple[Any, ...] = (),
+    overrides: Mapping[str, Any] | None = None,
+    needs_angles: bool = False,
+) -> None:
+    REGISTRY.add(
+        name,
+        description,
+        tag,
+        target,
+        family=family,
+        args=args,
+        overrides=dict(overrides or {}),
+        needs_angles=needs_angles,
+        options=OPTION_CLASSES[{"paper": "ik"}.get(family, family)],
+    )
 
 
-def register(method: Method) -> None:
-    """Add a method to the registry."""
-    _REGISTRY[method.name] = method
-
-
-def _load_all() -> None:
-    while _LOADERS:
-        _LOADERS.pop(0)()
-
-
-def add_loader(loader: Callable[[], None]) -> None:
-    """Register a callable that registers more methods the first time the registry is read."""
-    _LOADERS.append(loader)
-
-
-def names() -> tuple[str, ...]:
-    """All registered method names."""
-    _load_all()
-    return tuple(_REGISTRY)
-
-
-def all_methods() -> tuple[Method, ...]:
-    """All registered methods."""
-    _load_all()
-    return tuple(_REGISTRY.values())
-
-
-def get(name: str) -> Method:
-    """The method registered as ``name``; an unknown name lists the known ones."""
-    _load_all()
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise unknown_name("method", name, tuple(_REGISTRY)) from None
-
-
-def sample_times(
-    problem: Problem, keyframes: KeyFrames, sample_at: str = "grid", fps: float | None = None
-) -> dict[str, np.ndarray]:
-    """Times to sample per finger [s].
-
-    Parameters
-    ----------
-    sample_at : {"grid", "keyframes"}
-        ``grid``: the output grid at ``fps`` over the key-frame span (or the
-        problem's ``start_s``/``end_s``); ``keyframes``: each finger's own
-        key-frame times.
-    """
-    if sample_at == "keyframes":
-        return {f: keyframes[f].time_s.copy() for f in problem.hand.names}
-    if sample_at != "grid":
-        raise unknown_name("sampling", sample_at, ("grid", "keyframes"))
-    t0, t1 = keyframes.span_s
-    start = t0 if problem.start_s is None else problem.start_s
-    end = t1 if problem.end_s is None else problem.end_s
-    grid = output_times(start, end, problem.fps if fps is None else fps, problem.include_end)
-    return dict.fromkeys(problem.hand.names, grid)
-
-
-def solve(
+# ----------------------------------------------------------------------------- joint
+def run_joint_space(
+    interp: str,
     problem: Problem,
     keyframes: KeyFrames,
-    method: str | None = None,
-    *,
-    fps: float | None = None,
-    sample_at: str = "grid",
-    clip: bool = False,
-    options: dict[str, Any] | None = None,
-    times: Mapping[str, np.ndarray] | None = None,
-) -> Trajectory:
-    """Run a method on a problem's key frames.
-
-    Parameters
-    ----------
-    problem : Problem
-        Hand, bounds and output grid.
-    keyframes : KeyFrames
-        Key frames (checked against the bounds here).
-    method : str, optional
-        Registered method name; the problem's default if None.
-    fps : float, optional
-        Output rate [1/s], overriding the problem's.
-    sample_at : {"grid", "keyframes"}
-        Where to sample the result.
-    clip : bool
-        Clip out-of-bound key-frame angles (with a warning) instead of failing.
-    options : dict, optional
-        Method options (e.g. ``{"start": "zero"}`` for IK).
-    times : dict, optional
-        ``finger -> times [s]`` to sample instead of ``sample_at`` (e.g. a glove's own
-        sample times, for scoring).
-
-    Returns
-    -------
-    Trajectory
-    """
-    for key, name in [("methods.default", problem.default_method)] + [
-        (f"methods.compare[{i}]", n) for i, n in enumerate(problem.compare)
-    ]:
-        if name not in names():
-            raise InputError(
-                f"{problem.source}: key {key}: unknown method {name!r} (see `ocp-hand methods`)"
-            )
-    m = get(method or problem.default_method)
-    for f in problem.hand.names:
-        keyframes[f]  # raises a clear error for a finger the file lacks
-    if m.needs_angles and not keyframes.has_angles:
-        raise InputError(
-            f"{keyframes.source}: method {m.name!r} needs key-frame joint angles "
-            "(mcp_deg, pip_deg, dip_deg); the file has fingertip targets only"
+    times: Mapping[str, np.ndarray],
+    options: JointOptions,
+    grid: np.ndarray,
+) -> MethodRun:
+    """Interpolate each finger's key-frame joint angles in time, clipped to the bounds."""
+    fingers: dict[str, FingerTrajectory] = {}
+    clipped: dict[str, int] = {}
+    for name in problem.hand.names:
+        fg = problem.hand[name]
+        kf = keyframes[name]
+        q_key = kf.angles_rad(fg.fixed_deg)
+        t = np.asarray(times[name], dtype=float)
+        tq = np.clip(t, kf.time_s[0], kf.time_s[-1])
+        q = interpolate.interpolate_in_time(interp, kf.time_s, q_key, tq)
+        q_clipped = np.clip(q, fg.lower_rad, fg.upper_rad)
+        clipped[name] = int(np.any(np.abs(q_clipped - q) > 1e-12, axis=1).sum())
+        on_key = np.isfinite(targets_at(kf.time_s, kf.time_s, t)[:, 0])
+        frames = tuple(
+            FrameResult(float(ti), KEYFRAME if k else INTERPOLATED)
+            for ti, k in zip(t, on_key, strict=True)
         )
-    kf = check_bounds(keyframes, problem.hand, clip=clip)
-    if times is None:
-        times = sample_times(problem, kf, sample_at, fps)
-    else:
-        sample_at = "given"
-    opts = dict(options or {})
-    if m.family == "ocp":  # the OCP's nodes include the output grid whatever is sampled
-        opts["output_grid"] = sample_times(problem, kf, "grid", fps)[problem.hand.names[0]]
-    t_start = time.perf_counter()
-    traj = m.run(problem, kf, times, opts)
-    traj.stats.setdefault("wall_time_s", time.perf_counter() - t_start)
-    traj.stats["sample_at"] = sample_at
-    traj.problem = problem.name
-    return traj
-
-
-def keyframe_tips(problem: Problem, keyframes: KeyFrames, finger: str) -> np.ndarray:
-    """Key-frame fingertip positions [mm]: the file's targets, or FK of its angles."""
-    kf = keyframes[finger]
-    if kf.tip_mm is not None:
-        return kf.tip_mm
-    fg = problem.hand[finger]
-    return fg.tip(kf.angles_rad(fg.fixed_deg))
-
-
-def targets_at(t_key: np.ndarray, tips: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Fingertip targets at times ``t``: the key-frame tip where ``t`` is a key time, else NaN."""
-    out = np.full((t.size, 2), np.nan)
-    idx = np.searchsorted(t_key, t)
-    for i, k in enumerate(idx):
-        for kk in (k - 1, k):
-            if 0 <= kk < t_key.size and abs(t_key[kk] - t[i]) <= 1e-9:
-                out[i] = tips[kk]
-    return out
-
-
-def _joint_space(method_name: str, interp: str) -> Runner:
-    def run(
-        problem: Problem,
-        keyframes: KeyFrames,
-        times: Mapping[str, np.ndarray],
-        options: dict[str, Any],
-    ) -> Trajectory:
-        fingers: dict[str, FingerTrajectory] = {}
-        clipped = 0
-        for name in problem.hand.names:
-            fg = problem.hand[name]
-            kf = keyframes[name]
-            q_key = kf.angles_rad(fg.fixed_deg)
-            t = np.asarray(times[name], dtype=float)
-            tq = np.clip(t, kf.time_s[0], kf.time_s[-1])
-            q = interpolate.interpolate_in_time(interp, kf.time_s, q_key, tq)
-            q_clipped = np.clip(q, fg.lower_rad, fg.upper_rad)
-            clipped += int(np.any(np.abs(q_clipped - q) > 1e-12, axis=1).sum())
-            tips = keyframe_tips(problem, keyframes, name)
-            fingers[name] = FingerTrajectory(fg, t, q_clipped, targets_at(kf.time_s, tips, t))
-        return Trajectory(
-            fingers, method_name, stats={"interpolation": interp, "clipped_frames": clipped}
+        fingers[name] = FingerTrajectory(
+            fg, t, q_clipped, targets_at(kf.time_s, kf.tips(fg), t), frames
         )
-
-    return run
+    return MethodRun(fingers, clipped_frames=clipped, details={"interpolation": interp})
 
 
 _JOINT_METHODS = {
-    "joint-linear": ("linear", "joint angles interpolated linearly in time (no IK)"),
-    "joint-spline": ("cubic-spline", "joint angles by cubic spline in time, clipped to bounds"),
-    "joint-pchip": ("pchip", "joint angles by PCHIP in time (monotone, no overshoot)"),
-    "joint-akima": ("akima", "joint angles by Akima spline in time, clipped to bounds"),
+    "joint-linear": ("linear", BASELINE, "joint angles interpolated linearly in time (no IK)"),
+    "joint-spline": (
+        "cubic-spline",
+        BASELINE,
+        "joint angles by cubic spline in time, clipped to the bounds",
+    ),
+    "joint-pchip": (
+        "pchip",
+        RECOMMENDED,
+        "joint angles by PCHIP in time (monotone, no overshoot); fastest, glove angles only",
+    ),
+    "joint-akima": ("akima", BASELINE, "joint angles by Akima spline in time, clipped"),
 }
-for _name, (_interp, _desc) in _JOINT_METHODS.items():
-    register(Method(_name, _desc, "joint", _joint_space(_name, _interp), needs_angles=True))
+for _name, (_interp, _tag, _desc) in _JOINT_METHODS.items():
+    _add(_name, _desc, _tag, "joint", run_joint_space, args=(_interp,), needs_angles=True)
 
 
+# ----------------------------------------------------------------------------- pipelines
 PAPER_PIPELINES = (
     "linear+sd",
     "newton+sd",
@@ -254,35 +140,320 @@ PAPER_PIPELINES = (
 """The paper's six pipelines (interpolation + IK)."""
 
 
-def _register_ik_pipelines() -> None:
-    from functools import partial
-
-    from . import ik
-    from .ik.pipeline import run_pipeline
-
-    for interp in interpolate.names():
-        for ik_name in ik.names():
-            name = f"{interp}+{ik_name}"
-            family = "paper" if name in PAPER_PIPELINES else "ik"
-            desc = (
-                f"fingertip by the paper's scheme with {interp} Y(X), "
-                f"then IK per frame: {ik.get(ik_name).description}"
+def _pipelines(registry: Registry[Runner]) -> None:
+    for interp_entry in interpolate.REGISTRY:
+        for ik_entry in ik.REGISTRY:
+            name = f"{interp_entry.name}+{ik_entry.name}"
+            if name in PAPER_PIPELINES:
+                tag, family = PAPER, "paper"
+            elif interp_entry.tag == PAPER or ik_entry.tag == PAPER:
+                tag, family = EXPERIMENTAL, "ik"
+            else:
+                tag, family = BASELINE, "ik"
+            _add(
+                name,
+                f"fingertip by the paper's scheme with {interp_entry.name} Y(X), then IK per "
+                f"frame: {ik_entry.description}",
+                tag,
+                family,
+                "ocp_hand.ik.pipeline:run_pipeline",
+                args=(interp_entry.name, ik_entry.name),
             )
-            register(Method(name, desc, family, partial(run_pipeline, interp, ik_name, name)))
 
 
-add_loader(_register_ik_pipelines)
+REGISTRY.add_provider(_pipelines)
 
 
-def _register_ocp() -> None:
-    from functools import partial
+# ----------------------------------------------------------------------------- ocp
+_OCP_METHODS: dict[str, tuple[dict[str, Any], str, str]] = {
+    "ocp": (
+        {},
+        RECOMMENDED,
+        "one CasADi trajectory optimisation: min jerk, fingertip equality at key frames, "
+        "glove angles as soft target",
+    ),
+    "ocp-joint": (
+        {"keyframe_mode": "joint"},
+        RECOMMENDED,
+        "trajectory optimisation with the key-frame joint angles as equalities",
+    ),
+    "ocp-tip": (
+        {"keyframe_mode": "tip"},
+        EXPERIMENTAL,
+        "trajectory optimisation with fingertip equality only (slides along the redundancy)",
+    ),
+    "ocp-coupled": (
+        {"couple_dip_pip": DEFAULT_DIP_PIP_RATIO},
+        EXPERIMENTAL,
+        "trajectory optimisation with DIP = 2/3 PIP coupling",
+    ),
+    "ocp-ipopt": ({"solver": "ipopt"}, BASELINE, "trajectory optimisation by IPOPT alone"),
+    "ocp-sqp": (
+        {"solver": "sqpmethod"},
+        BASELINE,
+        "trajectory optimisation by CasADi sqpmethod with qrqp alone",
+    ),
+}
+for _name, (_over, _tag, _desc) in _OCP_METHODS.items():
+    _add(_name, _desc, _tag, "ocp", "ocp_hand.ocp:run_ocp", overrides=_over)
 
-    from .ocp import OCP_METHODS, available_solvers, run_ocp
 
-    for name, (overrides, desc) in OCP_METHODS.items():
-        if overrides.get("solver", "ipopt") not in available_solvers():
-            continue
-        register(Method(name, desc, "ocp", partial(run_ocp, name, overrides), needs_angles=False))
+# ----------------------------------------------------------------------------- lookup
+def names() -> tuple[str, ...]:
+    """All registered method names."""
+    return REGISTRY.names()
 
 
-add_loader(_register_ocp)
+def get(name: str) -> Runner:
+    """The runner of the method ``name`` (imported on first use)."""
+    return REGISTRY.get(name)
+
+
+def check_problem_methods(problem: Problem) -> None:
+    """Every method a problem names (default, compare) must be registered."""
+    for key, name in [("methods.default", problem.default_method)] + [
+        (f"methods.compare[{i}]", n) for i, n in enumerate(problem.compare)
+    ]:
+        if name not in REGISTRY:
+            raise InputError(f"{problem.source}: key {key}: {REGISTRY.unknown(name)}")
+
+
+def method_options(
+    problem: Problem, method: str, options: Mapping[str, Any] | None = None, where: str = "option "
+) -> Any:
+    """The options a method runs with: its family's table of the problem, then the method's
+    own overrides, then ``options``; an option the method does not take is an error."""
+    entry = REGISTRY.entry(method)
+    cls = entry.meta["options"]
+    base = {"ik": problem.ik, "ocp": problem.ocp}.get(
+        {"paper": "ik"}.get(entry.family, entry.family), JointOptions()
+    )
+    opts = parse_options(cls, entry.meta["overrides"], f"method {method}: ", base)
+    values = dict(options or {})
+    unknown = [k for k in values if k not in option_names(cls)]
+    if unknown:
+        takes = ", ".join(option_names(cls)) or "none"
+        raise InputError(
+            f"{where}{unknown[0]!r}: method {method!r} ({entry.family} family) does not take "
+            f"it; its options: {takes}"
+        )
+    return parse_options(cls, values, where, opts)
+
+
+# ----------------------------------------------------------------------------- solve
+def _input_warnings(
+    problem: Problem, keyframes: KeyFrames, grid: np.ndarray, fps: float | None
+) -> list[str]:
+    out = check_cmc(keyframes, problem.hand)
+    rate = problem.fps if fps is None else fps
+    if grid.size < 2:
+        out.append(
+            f"{problem.source}: the output grid has {grid.size} frame(s) at {rate:g} fps over "
+            f"the span; fewer than two output frames"
+        )
+    steps = np.concatenate([np.diff(keyframes[f].time_s) for f in keyframes.names])
+    if steps.size and rate < 1.0 / float(np.median(steps)) - 1e-9:
+        out.append(
+            f"{problem.source}: output rate {rate:g} fps is below the key-frame rate "
+            f"{1.0 / float(np.median(steps)):.4g} per s: the output skips key frames"
+        )
+    t_last = keyframes.span_s[1]
+    if problem.end_s is not None and problem.end_s > t_last + TIME_TOL_S:
+        out.append(
+            f"{problem.source}: key output.end_s = {problem.end_s:g} s is past the last key "
+            f"frame ({t_last:g} s); frames after it hold the last key frame's pose"
+        )
+    if problem.start_s is not None and problem.start_s < keyframes.span_s[0] - TIME_TOL_S:
+        out.append(
+            f"{problem.source}: key output.start_s = {problem.start_s:g} s is before the first "
+            f"key frame ({keyframes.span_s[0]:g} s); frames before it hold the first pose"
+        )
+    return out
+
+
+def _finger_result(
+    ft_all: FingerTrajectory,
+    index_out: np.ndarray,
+    index_key: np.ndarray,
+    tips: np.ndarray,
+    run: MethodRun,
+) -> tuple[FingerTrajectory, FingerResult]:
+    fg = ft_all.finger
+    q_key = ft_all.q_rad[index_key]
+    key_err = float(np.max(np.linalg.norm(fg.tip(q_key) - tips, axis=1))) if tips.size else 0.0
+    ft = ft_all.subset(index_out)
+    on_key = np.isin(index_out, index_key)
+    res = ft.residual_mm
+    between = np.isfinite(res) & ~on_key
+    inbetween = float(res[between].max()) if between.any() else float("nan")
+    beyond_n, beyond_mm = 0, 0.0
+    if ft.target_mm is not None:
+        has = np.isfinite(ft.target_mm[:, 0]) & ~on_key
+        if has.any():
+            past = np.array(
+                [fg.beyond_reach_mm(ft.target_mm[i], ft.q_rad[i, 0]) for i in np.flatnonzero(has)]
+            )
+            over = past > REACH_TOLERANCE * fg.reach_mm
+            beyond_n = int(over.sum())
+            beyond_mm = float(past.max()) if beyond_n else 0.0
+    frames = ft.frames or tuple(FrameResult(float(t), CONVERGED) for t in ft.time_s)
+    result = FingerResult(
+        finger=fg.name,
+        statuses=dict(Counter(fr.status for fr in frames)),
+        keyframe_error_mm=key_err,
+        inbetween_error_mm=inbetween,
+        bound_violation_deg=ft.bound_violation_deg(),
+        roughness_deg=ft.roughness_deg(),
+        targets_beyond_reach=beyond_n,
+        beyond_reach_mm=beyond_mm,
+        inbetween_mode=run.inbetween_mode.get(fg.name),
+        clipped_frames=run.clipped_frames.get(fg.name, 0),
+        frames=frames,
+    )
+    return ft, result
+
+
+def _quality_warnings(method: str, fingers: Mapping[str, FingerResult]) -> list[str]:
+    out = []
+    for name, f in fingers.items():
+        if f.not_converged:
+            total = sum(f.statuses.values())
+            bad = ", ".join(
+                f"{s} {n}" for s, n in sorted(f.statuses.items()) if s not in GOOD_FRAME_STATUSES
+            )
+            out.append(
+                f"{method}: {name}: {f.not_converged} of {total} frames did not converge "
+                f"({bad}); their angles are the solver's last iterate"
+            )
+        if f.targets_beyond_reach:
+            out.append(
+                f"{method}: {name}: {f.targets_beyond_reach} in-between fingertip target(s) lie "
+                f"outside the finger's reach (up to {f.beyond_reach_mm:.3g} mm past it): the "
+                f"interpolant overshoots (a global polynomial through many key frames does; "
+                f"linear or pchip do not)"
+            )
+    return out
+
+
+def solve(
+    problem: Problem,
+    keyframes: KeyFrames,
+    method: str | None = None,
+    *,
+    fps: float | None = None,
+    sample_at: str = "grid",
+    clip: bool = False,
+    options: Mapping[str, Any] | None = None,
+    times: Mapping[str, np.ndarray] | None = None,
+) -> Trajectory:
+    """Run a method on a problem's key frames.
+
+    Parameters
+    ----------
+    problem : Problem
+        Hand, bounds and output grid.
+    keyframes : KeyFrames
+        Key frames (checked against the bounds and the reach here).
+    method : str, optional
+        Registered method name; the problem's default if None.
+    fps : float, optional
+        Output rate [1/s], overriding the problem's.
+    sample_at : {"grid", "keyframes"}
+        Where to sample the result.
+    clip : bool
+        Clip out-of-bound key-frame angles (with a warning) instead of failing.
+    options : mapping, optional
+        Options of the method's family (:mod:`ocp_hand.options`) over the problem's
+        table, e.g. ``{"start": "zero"}`` for a pipeline; one the method does not
+        take is an :class:`InputError`.
+    times : mapping, optional
+        ``finger -> times [s]`` to sample instead of ``sample_at`` (e.g. a glove's own
+        sample times, for scoring).
+
+    Returns
+    -------
+    Trajectory
+        With ``result``, a :class:`~ocp_hand.result.TrajectoryResult`. Every quality
+        warning in it is also issued as a :class:`~ocp_hand.errors.QualityWarning`.
+    """
+    t_start = time.perf_counter()
+    check_problem_methods(problem)
+    name = method or problem.default_method
+    entry = REGISTRY.entry(name)
+    for f in problem.hand.names:
+        keyframes[f]  # raises a clear error for a finger the file lacks
+    if entry.meta["needs_angles"] and not keyframes.has_angles:
+        raise InputError(
+            f"{keyframes.source}: method {name!r} needs key-frame joint angles "
+            "(mcp_deg, pip_deg, dip_deg); the file has fingertip targets only"
+        )
+    opts = method_options(problem, name, options)
+    kf = check_reach(check_bounds(keyframes, problem.hand, clip=clip), problem.hand)
+    grid = problem_grid(problem, kf, fps)
+    input_warnings = _input_warnings(problem, kf, grid, fps)
+    if times is None:
+        times = sample_times(problem, kf, sample_at, fps)
+    else:
+        sample_at = "given"
+    merged = {f: merge_times(np.asarray(times[f], dtype=float), kf[f].time_s) for f in times}
+    runner = entry.load()
+    run = runner(*entry.meta["args"], problem, kf, {f: m[0] for f, m in merged.items()}, opts, grid)
+    fingers: dict[str, FingerTrajectory] = {}
+    results: dict[str, FingerResult] = {}
+    for f in problem.hand.names:
+        _, index_out, index_key = merged[f]
+        fingers[f], results[f] = _finger_result(
+            run.fingers[f], index_out, index_key, kf[f].tips(problem.hand[f]), run
+        )
+    quality = _quality_warnings(name, results)
+    wall = time.perf_counter() - t_start
+    frame_solvers = [fr.solver for r in results.values() for fr in r.frames if fr.solver]
+    iterations = sum(s.iterations for s in frame_solvers) + (
+        run.solver.iterations if run.solver else 0
+    )
+    nfev = sum(s.nfev for s in frame_solvers) + (run.solver.nfev if run.solver else 0)
+    bad = sum(r.not_converged for r in results.values())
+    total = sum(sum(r.statuses.values()) for r in results.values())
+    message = (
+        f"{bad} of {total} frames not converged" if bad else f"all {total} frames usable"
+    ) + (f"; {run.solver.message}" if run.solver else "")
+    result = TrajectoryResult(
+        method=name,
+        status=DEGRADED if quality else CONVERGED,
+        message=message,
+        fingers=results,
+        solver=run.solver,
+        timings=Timings(
+            wall_s=wall,
+            solve_s=run.solve_time_s if np.isfinite(run.solve_time_s) else wall,
+            build_s=run.build_time_s,
+        ),
+        iterations=iterations,
+        nfev=nfev,
+        sample_at=sample_at,
+        fallback=run.fallback,
+        warnings=tuple(quality),
+        notes=tuple(kf.notes) + tuple(input_warnings),
+        details={"options": _options_record(opts), **run.details},
+    )
+    for w in input_warnings:
+        warnings.warn(w, InputWarning, stacklevel=2)
+    for w in quality:
+        warnings.warn(w, QualityWarning, stacklevel=2)
+    return Trajectory(fingers, name, result, problem.name)
+
+
+def _options_record(opts: Any) -> dict[str, Any]:
+    return {k: getattr(opts, k) for k in option_names(type(opts))}
+
+
+__all__ = [
+    "PAPER_PIPELINES",
+    "REGISTRY",
+    "check_problem_methods",
+    "get",
+    "method_options",
+    "names",
+    "run_joint_space",
+    "solve",
+]

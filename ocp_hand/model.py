@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .anthropometry import (
+    DEFAULT_FINGER_LENGTH_MM,
     DEFAULT_HAND_LENGTH_MM,
     FINGERS,
     LINKS,
@@ -44,12 +45,41 @@ POINTS: tuple[str, ...] = ("tip", "dip", "pip", "mcp")
 """Point names, distal to proximal (the paper's A, B, C, D)."""
 
 PAPER_BOUNDS_DEG: dict[str, tuple[float, float]] = {
-    "cmc": (45.0, 45.0),
+    "cmc": (45.0, 45.0),  # = DEFAULT_CMC_DEG
     "mcp": (0.0, 60.0),
     "pip": (0.0, 95.0),
     "dip": (0.0, 80.0),
 }
 """The paper's bounds [deg]: 0<=th1<=80, 0<=th2<=95, 0<=th3<=60, th4=45."""
+
+DEFAULT_CMC_DEG = 45.0
+"""The metacarpal angle [deg] when nothing else gives one (the paper's th4)."""
+
+DEFAULT_DIP_PIP_RATIO = 2.0 / 3.0
+"""The usual DIP/PIP coupling ratio k (dip = k * pip) when the coupling is switched on."""
+
+REACH_TOLERANCE = 1e-5
+"""Fingertip targets up to this fraction of the finger's length [1] past its reach are
+taken as rounding (a stretched finger written with 3 or 6 decimals) and projected
+onto the reach."""
+
+
+def coupling_ratio(value: bool | float | None) -> float | None:
+    """The DIP/PIP ratio an option value means: ``True`` the default k, a number k, else None.
+
+    Raises
+    ------
+    InputError
+        For a negative or non-finite ratio.
+    """
+    if value is None or value is False:
+        return None
+    if value is True:
+        return DEFAULT_DIP_PIP_RATIO
+    k = float(value)
+    if not (np.isfinite(k) and k >= 0):
+        raise InputError(f"couple_dip_pip must be true, false or a ratio >= 0, got {value!r}")
+    return k
 
 
 def fk_expression(q: ca.SX | ca.MX, lengths: ca.SX | ca.MX) -> ca.SX | ca.MX:
@@ -203,15 +233,66 @@ class Finger:
         return np.radians([self.fixed_deg.get(j, self.bounds_deg[j][1]) for j in JOINTS])
 
     @property
-    def free_joints(self) -> tuple[int, ...]:
-        """Indices into :data:`JOINTS` of the joints that are not fixed."""
-        return tuple(
-            i for i, j in enumerate(JOINTS) if j not in self.fixed_deg and self._range(i) > 0
-        )
+    def cmc_deg(self) -> float:
+        """The fixed cmc angle [deg], or :data:`DEFAULT_CMC_DEG` when cmc is not fixed."""
+        return float(self.fixed_deg.get("cmc", DEFAULT_CMC_DEG))
 
-    def _range(self, i: int) -> float:
-        lo, hi = self.bounds_deg[JOINTS[i]]
-        return hi - lo
+    def coupling(self, couple: float | None) -> float | None:
+        """The DIP/PIP ratio that applies: ``couple`` when both pip and dip are free, else None."""
+        lo, hi = self.lower_rad, self.upper_rad
+        if couple is None or not (hi[2] > lo[2] and hi[3] > lo[3]):
+            return None
+        return float(couple)
+
+    def free_joints(
+        self, couple: float | None = None, *, include_cmc: bool = True
+    ) -> tuple[int, ...]:
+        """Indices into :data:`JOINTS` of the unknowns of a solve.
+
+        A joint is free when it is not fixed and its range is not empty; with the
+        coupling (see :meth:`coupling`) dip is eliminated (dip = k pip). The
+        frame-wise IK leaves cmc out (``include_cmc=False``): it is given.
+        """
+        lo, hi = self.lower_rad, self.upper_rad
+        free = [i for i in range(4) if hi[i] > lo[i] and (include_cmc or i > 0)]
+        if self.coupling(couple) is not None:
+            free.remove(3)
+        return tuple(free)
+
+    def free_bounds_rad(
+        self, couple: float | None = None, *, include_cmc: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds [rad] of :meth:`free_joints`; with the coupling, pip's bounds are narrowed
+        so that ``k * pip`` stays inside dip's."""
+        free = list(self.free_joints(couple, include_cmc=include_cmc))
+        lo, hi = self.lower_rad[free].copy(), self.upper_rad[free].copy()
+        k = self.coupling(couple)
+        if k is not None and k > 0:
+            j = free.index(2)
+            lo[j] = max(lo[j], self.lower_rad[3] / k)
+            hi[j] = min(hi[j], self.upper_rad[3] / k)
+        return lo, hi
+
+    def distal_reach_mm(self) -> float:
+        """Reach of the chain beyond the mcp joint, proximal + middle + distal [mm]."""
+        return float(sum(self.lengths_mm[1:]))
+
+    def mcp_position_mm(self, cmc_rad: float) -> np.ndarray:
+        """Position of the mcp joint (point D) for a cmc angle [rad], shape (2,) [mm]."""
+        return self.lengths_mm[0] * np.array([np.sin(cmc_rad), np.cos(cmc_rad)])
+
+    def beyond_reach_mm(self, tip_mm: np.ndarray, cmc_rad: float) -> np.ndarray:
+        """How far fingertip targets lie past the finger's reach [mm] (<= 0 when within).
+
+        Parameters
+        ----------
+        tip_mm : ndarray, shape (n, 2) or (2,)
+            Targets [mm].
+        cmc_rad : float
+            The cmc angle [rad] (fixes the mcp joint's position).
+        """
+        d = np.linalg.norm(np.asarray(tip_mm) - self.mcp_position_mm(cmc_rad), axis=-1)
+        return d - self.distal_reach_mm()
 
     @property
     def reach_mm(self) -> float:
@@ -262,7 +343,7 @@ def make_finger(
     name: str,
     *,
     lengths: str | Sequence[float] = "paper",
-    total_mm: float = 90.0,
+    total_mm: float = DEFAULT_FINGER_LENGTH_MM,
     hand_length_mm: float = DEFAULT_HAND_LENGTH_MM,
     bounds_deg: Mapping[str, tuple[float, float]] | None = None,
     fixed_deg: Mapping[str, float] | None = None,
@@ -306,12 +387,16 @@ def make_finger(
 
 
 __all__ = [
+    "DEFAULT_CMC_DEG",
+    "DEFAULT_DIP_PIP_RATIO",
     "JOINTS",
     "LINKS",
     "PAPER_BOUNDS_DEG",
     "POINTS",
+    "REACH_TOLERANCE",
     "Finger",
     "Hand",
+    "coupling_ratio",
     "fk_expression",
     "fk_function",
     "forward_kinematics",

@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -70,19 +70,20 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from . import interpolate
-from .errors import InputError, SolverError, unknown_name
-from .keyframes import KeyFrames
+from .errors import InputError, SolverError
+from .ik import IKProblem, solve_ik
+from .ik.closed_form import closed_form
+from .keyframes import KeyFrames, targets_at
 from .model import Finger, Hand, fk_expression
+from .options import OCP_SOLVERS, OcpOptions
 from .problem import Problem
-from .result import CONVERGED, FAILED, SolverResult
-from .trajectory import FingerTrajectory, Trajectory
-from .trajectory import output_times as output_grid
+from .result import CONVERGED, FAILED, OPTIMISED, FrameResult, SolverResult
+from .timegrid import output_times as output_grid
+from .trajectory import FingerTrajectory, MethodRun
 
 TIME_SCALE_S = 0.1
 """Internal time unit [s]."""
 
-KEYFRAME_MODES = ("tip", "joint", "both")
-SOLVERS = ("auto", "ipopt", "sqpmethod")
 AUTO_SQP_MAX_VARIABLES = 1500
 """``auto`` uses sqpmethod up to this many variables and IPOPT above: qrqp's active-set
 QP cost grows quickly with size (1.1 s per QP at 2000 variables and 2900 rows, against
@@ -105,100 +106,10 @@ KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
 
 
-@dataclass(frozen=True)
-class OcpOptions:
-    """Options of the trajectory optimisation (``[ocp]`` in a problem file).
-
-    Attributes
-    ----------
-    keyframe_mode : {"tip", "joint", "both"}
-        How key frames constrain the trajectory (see the module docstring).
-    w_jerk : float
-        Weight of the integrated squared jerk [1 / (rad^2 s^-5)], in scaled units.
-    w_track : float
-        Weight of the fingertip tracking of the paper's in-between path.
-    w_angles : float
-        Weight of the soft key-frame angle target in mode ``both`` [1/rad^2].
-    w_reg : float
-        Weight of the pull toward the joint-space interpolation [1/(rad^2 s)].
-    solver : {"auto", "ipopt", "sqpmethod"}
-        NLP solver; ``auto``: sqpmethod (qrqp) for small problems, IPOPT for large ones
-        and whenever the SQP fails.
-    couple_dip_pip : float or None
-        k in dip = k * pip, or None.
-    max_velocity_deg_s, max_acceleration_deg_s2 : float or None
-        Optional symmetric bounds on joint velocity [deg/s] and acceleration [deg/s^2].
-    interpolation : str
-        Interpolant for the reference path, the tracking path and the cold start.
-    max_iter : int
-        Iteration cap of the solver.
-    node_fps : float
-        Rate of the node grid [1/s] (capped at the output rate); the nodes are that
-        grid plus every key frame. Output frames that are not nodes are check points:
-        the joint bounds and the tracking are imposed on the interval's cubic there.
-        (Key frames alone as nodes make the trajectory a C2 cubic spline through
-        them, too stiff to stay inside the bounds when key frames sit on a bound.)
-    """
-
-    keyframe_mode: str = "both"
-    w_jerk: float = 1.0
-    w_track: float = 0.0
-    w_angles: float = 1e4
-    w_reg: float = 1e-4
-    solver: str = "auto"
-    couple_dip_pip: float | None = None
-    max_velocity_deg_s: float | None = None
-    max_acceleration_deg_s2: float | None = None
-    interpolation: str = "pchip"
-    max_iter: int = 200
-    node_fps: float = 1000.0
-
-    def __post_init__(self) -> None:
-        if self.keyframe_mode not in KEYFRAME_MODES:
-            raise unknown_name("OCP key-frame mode", self.keyframe_mode, KEYFRAME_MODES)
-        if self.solver not in SOLVERS:
-            raise unknown_name("OCP solver", self.solver, SOLVERS)
-        if self.solver not in available_solvers():
-            raise InputError(
-                f"OCP solver {self.solver!r} is not in this casadi build; "
-                f"available: {', '.join(available_solvers())}"
-            )
-        for name in ("w_jerk", "w_track", "w_angles", "w_reg"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"OCP weight {name} must be >= 0, got {getattr(self, name)}")
-        if self.w_jerk + self.w_reg <= 0:
-            raise InputError("OCP needs w_jerk > 0 or w_reg > 0 to be well posed")
-        interpolate.get(self.interpolation)
-        if not self.node_fps > 0:
-            raise InputError(f"OCP node_fps must be > 0, got {self.node_fps}")
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> OcpOptions:
-        """Options from a ``[ocp]`` table / CLI options; unknown keys are errors."""
-        known = {f.name for f in fields(cls)}
-        kw: dict[str, Any] = {}
-        for k, v in values.items():
-            if k not in known:
-                raise unknown_name("OCP option", k, tuple(sorted(known)))
-            kw[k] = v
-        c = kw.get("couple_dip_pip")
-        if c is True:
-            kw["couple_dip_pip"] = 2.0 / 3.0
-        elif c is False:
-            kw["couple_dip_pip"] = None
-        return cls(**kw)
-
-    @property
-    def weights(self) -> np.ndarray:
-        """(w_jerk, w_track, w_angles, w_reg); the soft angle target only in mode ``both``."""
-        w_angles = self.w_angles if self.keyframe_mode == "both" else 0.0
-        return np.array([self.w_jerk, self.w_track, w_angles, self.w_reg], dtype=float)
-
-
 @lru_cache(maxsize=1)
 def available_solvers() -> tuple[str, ...]:
-    """The NLP solvers of :data:`SOLVERS` that this casadi build has."""
-    have = tuple(s for s in SOLVERS[1:] if ca.has_nlpsol(s))
+    """The NLP solvers of :data:`~ocp_hand.options.OCP_SOLVERS` that this casadi build has."""
+    have = tuple(s for s in OCP_SOLVERS[1:] if ca.has_nlpsol(s))
     return ("auto", *have) if {"ipopt", "sqpmethod"} <= set(have) else have
 
 
@@ -232,31 +143,6 @@ def node_grid(
     return nodes, key_index
 
 
-def free_joints(finger: Finger, couple: float | None) -> tuple[tuple[int, ...], float | None]:
-    """Indices (into JOINTS) of the OCP's free joints, and the coupling that applies.
-
-    A joint is free when its range is not empty; with coupling and both pip and dip
-    free, dip is eliminated (dip = k * pip).
-    """
-    lo, hi = finger.lower_rad, finger.upper_rad
-    free = [i for i in range(4) if hi[i] > lo[i]]
-    if couple is not None and 2 in free and 3 in free:
-        free.remove(3)
-        return tuple(free), float(couple)
-    return tuple(free), None
-
-
-def free_bounds(lay: _FingerLayout) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds [rad] of a finger's free joints (pip narrowed so that k * pip respects dip's)."""
-    lo = lay.finger.lower_rad[list(lay.free)].copy()
-    hi = lay.finger.upper_rad[list(lay.free)].copy()
-    if lay.couple is not None and lay.couple > 0:
-        j = lay.free.index(2)
-        lo[j] = max(lo[j], lay.finger.lower_rad[3] / lay.couple)
-        hi[j] = min(hi[j], lay.finger.upper_rad[3] / lay.couple)
-    return lo, hi
-
-
 @dataclass
 class _FingerLayout:
     finger: Finger
@@ -269,6 +155,10 @@ class _FingerLayout:
     @property
     def n(self) -> int:
         return len(self.free)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds [rad] of the free joints (the finger's one definition)."""
+        return self.finger.free_bounds_rad(self.couple)
 
     def full(self, z: Any, lib: Any = ca) -> list[Any]:
         """Full (cmc, mcp, pip, dip) from the free joints ``z`` (SX or numpy)."""
@@ -364,7 +254,8 @@ class GraspOCP:
         self.layout: dict[str, _FingerLayout] = {}
         offset = 0
         for f in hand.fingers:
-            free, couple = free_joints(f, options.couple_dip_pip)
+            couple = f.coupling(options.couple_dip_pip)
+            free = f.free_joints(couple)
             lo, hi = f.lower_rad, f.upper_rad
             fixed_q = np.where(hi > lo, 0.0, lo)
             self.layout[f.name] = _FingerLayout(
@@ -378,6 +269,10 @@ class GraspOCP:
         self.build_time_s = time.perf_counter() - t_build
         self._last: OcpSolution | None = None
         self._last_guess = np.zeros(0)
+
+    def forget_warm_start(self) -> None:
+        """Make the next :meth:`solve` cold even when ``warm=True``."""
+        self._last = None
 
     def _primary(self) -> str:
         if self.options.solver == "auto":
@@ -495,8 +390,8 @@ class GraspOCP:
         self._nw, self._ng = int(wv.numel()), int(gv.numel())
         self._eval_g = ca.Function("g", [wv, P], [gv])
         # base bounds
-        qlo = np.concatenate([free_bounds(lay)[0] for lay in self.layout.values()])
-        qhi = np.concatenate([free_bounds(lay)[1] for lay in self.layout.values()])
+        qlo = np.concatenate([lay.bounds()[0] for lay in self.layout.values()])
+        qhi = np.concatenate([lay.bounds()[1] for lay in self.layout.values()])
         self._qlo, self._qhi = qlo, qhi
         inf = np.full(n, np.inf)
         vb = (
@@ -619,7 +514,7 @@ class GraspOCP:
                 r = self._tip_rows[name][j]
                 if mode == "joint" or mask[j]:
                     i0 = self._q_pos[int(k)] + lay.offset
-                    lo, hi = free_bounds(lay)
+                    lo, hi = lay.bounds()
                     lbx[i0 : i0 + lay.n] = np.clip(qa[j], lo, hi)
                     ubx[i0 : i0 + lay.n] = np.clip(qa[j], lo, hi)
                     lbg[r : r + 2], ubg[r : r + 2] = -np.inf, np.inf
@@ -762,9 +657,7 @@ class OcpInputs:
 
 
 def _keyframe_angles(problem: Problem, keyframes: KeyFrames, name: str) -> np.ndarray:
-    """Key-frame angles [rad]: the glove's, or closed-form IK of fingertip-only key frames."""
-    from .ik import IKProblem, solve_ik
-
+    """Key-frame angles [rad]: the glove's, or IPOPT IK of fingertip-only key frames."""
     fg = problem.hand[name]
     kf = keyframes[name]
     if kf.angles_deg is not None:
@@ -780,7 +673,7 @@ def _keyframe_angles(problem: Problem, keyframes: KeyFrames, name: str) -> np.nd
             raise InputError(
                 f"{keyframes.source}: {name} key frame at t={kf.time_s[k]:g} s: fingertip target "
                 f"({kf.tip_mm[k, 0]:.3f}, {kf.tip_mm[k, 1]:.3f}) mm is not reachable within the "
-                f"joint bounds; the closest reachable point is {r.residual_mm:.3f} mm away"
+                f"joint bounds; the closest reachable point is {r.residual_mm:.3g} mm away"
             )
         q[k] = r.q
         x = r.x
@@ -800,9 +693,6 @@ def _coupled_keyframes(
     The closed form of the coupled chain, started from the measured angles; a key
     frame the coupled finger cannot reach within its bounds is an error.
     """
-    from .ik import IKProblem, solve_ik
-    from .ik.closed_form import closed_form
-
     prob = IKProblem(finger, couple=couple, cmc_rad=float(q_key[0, 0]))
     out = q_key.copy()
     for k in range(q_key.shape[0]):
@@ -819,7 +709,7 @@ def _coupled_keyframes(
                 f"{source}: {finger.name} key frame at t={times[k]:g} s: fingertip target "
                 f"({tips[k, 0]:.3f}, {tips[k, 1]:.3f}) mm is not reachable with dip = "
                 f"{couple:g} x pip inside the bounds; closest reachable point "
-                f"{min(best.residual_mm, r.residual_mm):.3f} mm away"
+                f"{min(best.residual_mm, r.residual_mm):.3g} mm away"
             )
         out[k] = r.q
     return out
@@ -843,8 +733,6 @@ def prepare(
     problem: Problem, keyframes: KeyFrames, options: OcpOptions, output_times: np.ndarray
 ) -> OcpInputs:
     """Nodes, parameters and the cold-start guess for a problem's key frames."""
-    from .methods import keyframe_tips
-
     key_times = {f: keyframes[f].time_s for f in problem.hand.names}
     t0, t1 = min(v[0] for v in key_times.values()), max(v[-1] for v in key_times.values())
     grid = np.asarray(output_times, dtype=float)
@@ -864,13 +752,13 @@ def prepare(
         fg = problem.hand[name]
         kf = keyframes[name]
         q_key = _keyframe_angles(problem, keyframes, name)
-        tips = keyframe_tips(problem, keyframes, name)
-        couple = free_joints(fg, options.couple_dip_pip)[1]
+        tips = kf.tips(fg)
+        couple = fg.coupling(options.couple_dip_pip)
         if couple is not None:
             q_key = _coupled_keyframes(fg, couple, kf.time_s, tips, q_key, keyframes.source)
         key_tips[name] = tips
         key_angles[name] = q_key
-        free = list(free_joints(fg, options.couple_dip_pip)[0])
+        free = list(fg.free_joints(couple))
         tc = np.clip(nodes, kf.time_s[0], kf.time_s[-1])
         q, v, a = _rates(options.interpolation, kf.time_s, q_key, tc)
         q = np.clip(q, fg.lower_rad, fg.upper_rad)
@@ -914,36 +802,63 @@ def _tip_jacobian(lengths: tuple[float, ...]) -> ca.Function:
     return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)])
 
 
-_CACHE: dict[tuple[Any, ...], GraspOCP] = {}
+class OcpCache:
+    """Built OCPs by problem shape, so that a new key-frame set of the same shape re-solves.
 
+    Each holder (the method registry's runner, a bench block, a test) owns one; nothing
+    is shared by accident.
 
-def build(problem: Problem, inputs: OcpInputs, options: OcpOptions) -> GraspOCP:
-    """The built OCP for this problem shape (cached: same shape, same object)."""
-    structural = replace(
-        options,
-        keyframe_mode="both",
-        w_jerk=1.0,
-        w_angles=1.0,
-        w_reg=1.0,
-        w_track=1.0 if options.w_track > 0 else 0.0,
-    )
-    key = (
-        tuple(
-            (f.name, tuple(f.lengths_mm), tuple(f.lower_rad), tuple(f.upper_rad))
-            for f in problem.hand.fingers
-        ),
-        tuple(np.round(inputs.nodes, 12)),
-        tuple(np.round(inputs.check_times, 12)),
-        tuple((f, tuple(v)) for f, v in inputs.key_index.items()),
-        structural,
-    )
-    if key not in _CACHE:
-        if len(_CACHE) > 16:
-            _CACHE.clear()
-        _CACHE[key] = GraspOCP(
-            problem.hand, inputs.nodes, inputs.key_index, options, inputs.check_times
+    Parameters
+    ----------
+    size : int
+        Shapes kept; the cache is emptied when it would grow past this.
+    """
+
+    def __init__(self, size: int = 16):
+        self.size = size
+        self._built: dict[tuple[Any, ...], GraspOCP] = {}
+        self.built_last = False
+        """Whether the last :meth:`build` built a new OCP (False: reused one)."""
+
+    def __len__(self) -> int:
+        return len(self._built)
+
+    def clear(self) -> None:
+        """Forget every built OCP."""
+        self._built.clear()
+
+    def build(self, problem: Problem, inputs: OcpInputs, options: OcpOptions) -> GraspOCP:
+        """The built OCP for this problem shape (same shape, same object)."""
+        structural = replace(
+            options,
+            keyframe_mode="both",
+            w_jerk=1.0,
+            w_angles=1.0,
+            w_reg=1.0,
+            w_track=1.0 if options.w_track > 0 else 0.0,
         )
-    return _CACHE[key]
+        key = (
+            tuple(
+                (f.name, tuple(f.lengths_mm), tuple(f.lower_rad), tuple(f.upper_rad))
+                for f in problem.hand.fingers
+            ),
+            tuple(np.round(inputs.nodes, 12)),
+            tuple(np.round(inputs.check_times, 12)),
+            tuple((f, tuple(v)) for f, v in inputs.key_index.items()),
+            structural,
+        )
+        self.built_last = key not in self._built
+        if self.built_last:
+            if len(self._built) >= self.size:
+                self._built.clear()
+            self._built[key] = GraspOCP(
+                problem.hand, inputs.nodes, inputs.key_index, options, inputs.check_times
+            )
+        return self._built[key]
+
+
+DEFAULT_CACHE = OcpCache()
+"""The cache of the ``ocp*`` methods of the registry (one CLI process, one cache)."""
 
 
 def keyframe_errors_mm(
@@ -969,14 +884,22 @@ def solve_ocp(
     options: OcpOptions,
     output_times: np.ndarray,
     warm: bool = False,
+    cache: OcpCache | None = None,
 ) -> tuple[OcpSolution, OcpInputs, GraspOCP]:
     """Prepare, build (or reuse) and solve; raises :class:`SolverError` on failure.
 
     With ``solver = "auto"`` the SQP (sqpmethod + qrqp) runs first and IPOPT, cold,
     takes over if it fails; ``stats["fallback"]`` records it.
     """
+    if options.solver not in available_solvers():
+        raise InputError(
+            f"OCP solver {options.solver!r} is not in this casadi build; "
+            f"available: {', '.join(available_solvers())}"
+        )
     inputs = prepare(problem, keyframes, options, output_times)
-    ocp = build(problem, inputs, options)
+    cache = cache or DEFAULT_CACHE
+    ocp = cache.build(problem, inputs, options)
+    built_now = cache.built_last
     p = ocp.parameters(
         inputs.key_tips, inputs.key_angles, inputs.q_ref, inputs.tip_ref, options.weights
     )
@@ -1007,7 +930,8 @@ def solve_ocp(
         wall_time_s=sol.stats["solve_time_s"],
         residual_mm=worst,
     )
-    sol.stats["result"] = record.as_dict()
+    sol.stats["record"] = record
+    sol.stats["build_time_s"] = ocp.build_time_s if built_now else 0.0
     sol.stats["fallback"] = fallback
     sol.stats["keyframe_mode"] = options.keyframe_mode
     sol.stats["max_keyframe_error_mm"] = worst
@@ -1025,48 +949,47 @@ def solve_ocp(
 
 
 def run_ocp(
-    name: str,
-    overrides: Mapping[str, Any],
     problem: Problem,
     keyframes: KeyFrames,
     times: Mapping[str, np.ndarray],
-    options: dict[str, Any],
-) -> Trajectory:
+    options: OcpOptions,
+    grid: np.ndarray,
+) -> MethodRun:
     """Method runner for the registry (``ocp``, ``ocp-joint``, ``ocp-tip``, ...)."""
-    from .methods import sample_times, targets_at
-
-    options = dict(options)
-    grid = options.pop("output_grid", None)
-    if grid is None:
-        grid = sample_times(problem, keyframes, "grid")[problem.hand.names[0]]
-    merged = {**problem.ocp, **overrides, **{k: v for k, v in options.items() if k != "start"}}
-    opts = OcpOptions.from_mapping(merged)
-    sol, inputs, _ = solve_ocp(problem, keyframes, opts, grid)
+    sol, inputs, _ = solve_ocp(problem, keyframes, options, grid)
     fingers = {}
     for fname in problem.hand.names:
         fg = problem.hand[fname]
         t = np.asarray(times[fname], dtype=float)
-        q = sol.sample(fname, t)
-        kf = keyframes[fname]
+        frames = tuple(FrameResult(float(ti), OPTIMISED) for ti in t)
         fingers[fname] = FingerTrajectory(
-            fg, t, q, targets_at(kf.time_s, inputs.key_tips[fname], t)
+            fg,
+            t,
+            sol.sample(fname, t),
+            targets_at(keyframes[fname].time_s, inputs.key_tips[fname], t),
+            frames,
         )
-    stats = dict(sol.stats)
-    stats["options"] = {f.name: getattr(opts, f.name) for f in fields(opts)}
-    stats["wall_time_s"] = stats["solve_time_s"]
-    return Trajectory(fingers, name, stats=stats)
-
-
-OCP_METHODS: dict[str, tuple[dict[str, Any], str]] = {
-    "ocp": (
-        {},
-        "one CasADi trajectory optimisation: min jerk, fingertip equality at key "
-        "frames, glove angles as soft target (default mode 'both')",
-    ),
-    "ocp-tip": ({"keyframe_mode": "tip"}, "OCP with fingertip equality only at key frames"),
-    "ocp-joint": ({"keyframe_mode": "joint"}, "OCP with the key-frame joint angles as equalities"),
-    "ocp-coupled": ({"couple_dip_pip": 2.0 / 3.0}, "OCP with DIP = 2/3 PIP coupling"),
-    "ocp-ipopt": ({"solver": "ipopt"}, "OCP solved by IPOPT alone"),
-    "ocp-sqp": ({"solver": "sqpmethod"}, "OCP solved by CasADi sqpmethod with qrqp"),
-}
-"""Registered OCP variants: name -> (option overrides, description)."""
+    st = sol.stats
+    record: SolverResult = st["record"]
+    details = {
+        k: st[k]
+        for k in (
+            "solver",
+            "return_status",
+            "variables",
+            "constraints",
+            "nodes",
+            "objective",
+            "keyframe_mode",
+            "pinned_keyframes",
+            "max_bound_violation_deg_nodes",
+        )
+    }
+    return MethodRun(
+        fingers,
+        solver=record,
+        solve_time_s=st["solve_time_s"],
+        build_time_s=st["build_time_s"],
+        fallback=st["fallback"],
+        details=details,
+    )

@@ -34,8 +34,8 @@ Schema (every key optional unless marked; unknown keys are errors)::
     default = "joint-linear"               # method `solve` uses without --method
     compare = ["joint-linear", "joint-spline"]   # methods the report compares
 
-    [ik]                                   # frame-wise IK options (see ocp_hand.ik)
-    [ocp]                                  # trajectory-optimisation options (see ocp_hand.ocp)
+    [ik]                                   # ocp_hand.options.IkOptions
+    [ocp]                                  # ocp_hand.options.OcpOptions
 """
 
 from __future__ import annotations
@@ -48,36 +48,10 @@ from pathlib import Path
 from typing import Any
 
 from ._io import read_text
-from .anthropometry import DEFAULT_HAND_LENGTH_MM, FINGERS
+from .anthropometry import DEFAULT_FINGER_LENGTH_MM, DEFAULT_HAND_LENGTH_MM, FINGERS
 from .errors import InputError
 from .model import JOINTS, PAPER_BOUNDS_DEG, Hand, make_finger
-
-IK_KEYS: dict[str, type | tuple[type, ...]] = {
-    "start": str,
-    "max_iter": int,
-    "tol_mm": (int, float),
-    "regularise": (int, float),
-    "couple_dip_pip": (bool, int, float),
-    "on_nonmonotonic": str,
-    "on_non_descent": str,
-}
-"""Keys of the ``[ik]`` table and their types."""
-
-OCP_KEYS: dict[str, type | tuple[type, ...]] = {
-    "keyframe_mode": str,
-    "w_jerk": (int, float),
-    "w_track": (int, float),
-    "w_angles": (int, float),
-    "w_reg": (int, float),
-    "solver": str,
-    "couple_dip_pip": (bool, int, float),
-    "max_velocity_deg_s": (int, float),
-    "max_acceleration_deg_s2": (int, float),
-    "interpolation": str,
-    "max_iter": int,
-    "node_fps": (int, float),
-}
-"""Keys of the ``[ocp]`` table and their types."""
+from .options import IkOptions, OcpOptions, parse_options
 
 
 @dataclass(frozen=True)
@@ -105,8 +79,10 @@ class Problem:
         Method used when none is named.
     compare : tuple of str
         Methods a report compares.
-    ik, ocp : dict
-        Options of the frame-wise IK and of the trajectory optimisation.
+    ik : IkOptions
+        Options of the paper's pipelines (``[ik]``).
+    ocp : OcpOptions
+        Options of the trajectory optimisation (``[ocp]``).
     source : str
         File the problem came from.
     """
@@ -119,10 +95,10 @@ class Problem:
     start_s: float | None = None
     end_s: float | None = None
     include_end: bool = False
-    default_method: str = "joint-linear"
+    default_method: str = "ocp"
     compare: tuple[str, ...] = ()
-    ik: dict[str, Any] = field(default_factory=dict)
-    ocp: dict[str, Any] = field(default_factory=dict)
+    ik: IkOptions = field(default_factory=IkOptions)
+    ocp: OcpOptions = field(default_factory=OcpOptions)
     description: str = ""
     source: str = "<memory>"
 
@@ -260,7 +236,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
                 make_finger(
                     f,
                     lengths=lengths,
-                    total_mm=float(hand_t.get("finger_length_mm", 90.0)),
+                    total_mm=float(hand_t.get("finger_length_mm", DEFAULT_FINGER_LENGTH_MM)),
                     hand_length_mm=float(hand_t.get("hand_length_mm", DEFAULT_HAND_LENGTH_MM)),
                     bounds_deg=b,
                     fixed_deg={k: float(v) for k, v in fixed.items()},
@@ -333,8 +309,8 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     meth_t = _check_keys(
         source, "methods", doc.get("methods", {}), {"default": str, "compare": list}
     )
-    ik = _check_keys(source, "ik", doc.get("ik", {}), IK_KEYS)
-    ocp = _check_keys(source, "ocp", doc.get("ocp", {}), OCP_KEYS)
+    ik = parse_options(IkOptions, doc.get("ik", {}), f"{source}: key ik.")
+    ocp = parse_options(OcpOptions, doc.get("ocp", {}), f"{source}: key ocp.")
     return Problem(
         name=doc.get("name", Path(source).stem),
         description=doc.get("description", ""),
@@ -345,10 +321,10 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         start_s=None if start is None else float(start),
         end_s=None if end is None else float(end),
         include_end=bool(out_t.get("include_end", False)),
-        default_method=meth_t.get("default", "joint-linear"),
+        default_method=meth_t.get("default", "ocp"),
         compare=tuple(str(m) for m in meth_t.get("compare", [])),
-        ik=dict(ik),
-        ocp=dict(ocp),
+        ik=ik,
+        ocp=ocp,
         source=source,
     )
 
@@ -358,21 +334,3 @@ def load_problem(path: str | os.PathLike[str]) -> Problem:
     p = Path(path)
     text = read_text(p, "problem file")
     return parse_problem(text, str(p), p.parent)
-
-
-def load_keyframes(problem: Problem, override: str | os.PathLike[str] | None = None) -> Any:
-    """The problem's key frames: ``override`` if given, else its file or CyberGlove source."""
-    from .keyframes import read_keyframes
-
-    if override is not None:
-        return read_keyframes(override)
-    if problem.keyframes_path is not None:
-        return read_keyframes(problem.keyframes_path)
-    if problem.cyberglove is not None:
-        from .cyberglove import find_repetition
-
-        cg = problem.cyberglove
-        rep = find_repetition(cg["directory"], cg["subject"], cg["object"], cg["repetition"])
-        cmc = problem.hand.fingers[0].fixed_deg.get("cmc", 45.0)
-        return rep.keyframes(cg["step_s"], problem.hand.names, cmc_deg=cmc)
-    raise InputError(f"{problem.source}: no [keyframes] source and no --keyframes given")

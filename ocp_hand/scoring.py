@@ -10,16 +10,17 @@ recorded angles against that of the reconstruction, same finger model).
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from .cyberglove import Repetition
 from .errors import OcpHandError
-from .methods import keyframe_tips, solve
+from .methods import solve
 from .problem import Problem
+from .sources.cyberglove import Repetition
 
 
 def score_repetition(
@@ -50,49 +51,50 @@ def score_repetition(
     Returns
     -------
     dict
-        ``method -> {joint_rms_deg, tip_rms_mm, keyframe_tip_error_mm, time_s, error}``.
+        ``method -> {joint_rms_deg, tip_rms_mm, keyframe_tip_error_mm, status, statuses,
+        time_s}``, or ``{error}`` for a method that failed. ``status`` is the result's
+        (``converged`` or ``degraded``).
     """
     names = tuple(fingers or problem.hand.names)
     prob = replace(problem, hand=type(problem.hand)(tuple(problem.hand[f] for f in names)))
-    cmc = prob.hand.fingers[0].fixed_deg.get("cmc", 45.0)
+    cmc = prob.hand.fingers[0].cmc_deg
     kf = rep.keyframes(step_s, names, cmc_deg=cmc)
     idx = rep.between(step_s)
     t_key = kf[names[0]].time_s
-    t_all = np.union1d(t_key, rep.time_s[idx])
-    is_key = np.isin(t_all, t_key)
-    key_tips = {f: keyframe_tips(prob, kf, f) for f in names}
+    t_between = rep.time_s[idx]
     out: dict[str, dict[str, Any]] = {}
     for m in methods:
         t0 = time.perf_counter()
         try:
-            traj = solve(
-                prob, kf, m, times=dict.fromkeys(names, t_all), options=(options or {}).get(m)
-            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the result carries them
+                traj = solve(
+                    prob,
+                    kf,
+                    m,
+                    times=dict.fromkeys(names, t_between),
+                    options=(options or {}).get(m),
+                )
         except OcpHandError as exc:
             out[m] = {"error": str(exc)}
             continue
         wall = time.perf_counter() - t0
-        jerr, terr, kf_err = [], [], 0.0
+        jerr, terr = [], []
         for f in names:
             fg = prob.hand[f]
             q_true = np.radians(np.column_stack([np.full(idx.size, cmc), rep.angles_deg[f][idx]]))
-            q_all = traj.fingers[f].q_rad
-            q = q_all[~is_key]
+            q = traj.fingers[f].q_rad
             jerr.append(np.degrees(q[:, 1:] - q_true[:, 1:]).ravel())
             terr.append(np.linalg.norm(fg.tip(q) - fg.tip(q_true), axis=1))
-            tip_key = key_tips[f]
-            kf_err = max(
-                kf_err, float(np.max(np.linalg.norm(fg.tip(q_all[is_key]) - tip_key, axis=1)))
-            )
+        r = traj.result
         out[m] = {
             "joint_rms_deg": float(np.sqrt(np.mean(np.concatenate(jerr) ** 2))),
             "tip_rms_mm": float(np.sqrt(np.mean(np.concatenate(terr) ** 2))),
-            "keyframe_tip_error_mm": kf_err,
-            "stats": {
-                k: traj.stats[k]
-                for k in ("solver", "iterations", "fallback", "statuses")
-                if k in traj.stats
-            },
+            "keyframe_tip_error_mm": r.keyframe_error_mm,
+            "status": r.status,
+            "statuses": r.statuses,
+            "fallback": r.fallback,
+            "keyframes": int(t_key.size),
             "time_s": wall,
         }
     return out

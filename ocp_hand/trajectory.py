@@ -17,7 +17,9 @@ import io
 import json
 import os
 import platform
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,8 @@ import numpy as np
 from ._io import atomic_write_text
 from .errors import InputError
 from .model import JOINTS, POINTS, Finger
+from .registry import RECOMMENDED, Registry
+from .result import FrameResult, SolverResult, TrajectoryResult
 
 CSV_COLUMNS: tuple[str, ...] = (
     "time_s",
@@ -34,34 +38,6 @@ CSV_COLUMNS: tuple[str, ...] = (
     *(f"{p}_{a}_mm" for p in POINTS for a in ("x", "y")),
 )
 """Trajectory CSV columns, in order."""
-
-
-def output_times(start_s: float, end_s: float, fps: float, include_end: bool = False) -> np.ndarray:
-    """The output grid ``start_s + k / fps`` for every ``k`` with the time ``<= end_s``.
-
-    Parameters
-    ----------
-    start_s, end_s : float
-        Span [s].
-    fps : float
-        Frame rate [1/s].
-    include_end : bool
-        Append ``end_s`` itself when it is not on the grid.
-
-    Returns
-    -------
-    ndarray
-        Frame times [s].
-    """
-    if not fps > 0:
-        raise InputError(f"fps must be > 0, got {fps}")
-    if not end_s >= start_s:
-        raise InputError(f"output span end {end_s} s is before its start {start_s} s")
-    n = int(np.floor((end_s - start_s) * fps + 1e-9)) + 1
-    t = start_s + np.arange(n) / fps
-    if include_end and end_s - t[-1] > 1e-9:
-        t = np.append(t, end_s)
-    return t
 
 
 @dataclass
@@ -78,19 +54,26 @@ class FingerTrajectory:
         Joint angles (cmc, mcp, pip, dip) [rad].
     target_mm : ndarray, shape (n, 2), optional
         Fingertip target of each frame [mm] (NaN where a frame has none).
-    frames : list of dict, optional
-        Per-frame solver records (method, status, iterations, evaluations,
-        wall time, residual).
-    info : dict
-        Method notes for this finger (e.g. which in-between scheme was used).
+    frames : tuple of FrameResult, optional
+        Per-frame status and solver record, one per time.
     """
 
     finger: Finger
     time_s: np.ndarray
     q_rad: np.ndarray
     target_mm: np.ndarray | None = None
-    frames: list[dict[str, Any]] | None = None
-    info: dict[str, Any] = field(default_factory=dict)
+    frames: tuple[FrameResult, ...] | None = None
+
+    def subset(self, index: np.ndarray) -> FingerTrajectory:
+        """The frames at positions ``index``."""
+        index = np.asarray(index, dtype=int)
+        return replace(
+            self,
+            time_s=self.time_s[index],
+            q_rad=self.q_rad[index],
+            target_mm=None if self.target_mm is None else self.target_mm[index],
+            frames=None if self.frames is None else tuple(self.frames[i] for i in index),
+        )
 
     @property
     def points_mm(self) -> np.ndarray:
@@ -110,6 +93,12 @@ class FingerTrajectory:
         v = np.maximum(lo - self.q_rad, 0) + np.maximum(self.q_rad - hi, 0)
         return float(np.degrees(v.max())) if v.size else 0.0
 
+    def roughness_deg(self) -> float:
+        """Largest second difference of any joint angle between consecutive frames [deg]."""
+        if self.time_s.size < 3:
+            return 0.0
+        return float(np.abs(np.diff(np.degrees(self.q_rad), 2, axis=0)).max())
+
 
 @dataclass
 class Trajectory:
@@ -121,20 +110,60 @@ class Trajectory:
         ``name -> FingerTrajectory`` in hand order.
     method : str
         Registered method name.
+    result : TrajectoryResult
+        What the solve achieved (statuses, errors, timings, warnings).
     problem : str
         Problem name.
-    stats : dict
-        Method-level record: wall time [s], solver status, iterations, ...
     """
 
     fingers: dict[str, FingerTrajectory]
     method: str
+    result: TrajectoryResult
     problem: str = ""
-    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def rows(self) -> int:
+        """Output rows: frames over every finger."""
+        return sum(len(ft.time_s) for ft in self.fingers.values())
 
     def max_bound_violation_deg(self) -> float:
         """Largest bound violation over all fingers and frames [deg]."""
         return max(ft.bound_violation_deg() for ft in self.fingers.values())
+
+
+@dataclass
+class MethodRun:
+    """What a method's runner returns to :func:`ocp_hand.methods.solve`.
+
+    ``solve`` turns it into a :class:`Trajectory` with a typed
+    :class:`~ocp_hand.result.TrajectoryResult`.
+
+    Attributes
+    ----------
+    fingers : dict
+        ``finger -> FingerTrajectory`` at the times asked for, with ``frames`` set.
+    solver : SolverResult or None
+        The whole-grasp solver record, if the method has one.
+    inbetween_mode : dict
+        ``finger -> "y-of-x" | "time"`` for the paper's pipelines.
+    clipped_frames : dict
+        ``finger -> frames clipped to the bounds``.
+    solve_time_s, build_time_s : float
+        Solver time and build time [s] (NaN: not measured apart from the wall time).
+    fallback : str or None
+        Why a fallback solver took over.
+    details : dict
+        Method-specific record for the JSON file.
+    """
+
+    fingers: dict[str, FingerTrajectory]
+    solver: SolverResult | None = None
+    inbetween_mode: dict[str, str] = field(default_factory=dict)
+    clipped_frames: dict[str, int] = field(default_factory=dict)
+    solve_time_s: float = float("nan")
+    build_time_s: float = 0.0
+    fallback: str | None = None
+    details: dict[str, Any] = field(default_factory=dict)
 
 
 def trajectory_to_csv(traj: Trajectory) -> str:
@@ -154,8 +183,6 @@ def trajectory_to_csv(traj: Trajectory) -> str:
 
 def package_versions() -> dict[str, str]:
     """Versions of Python, ocp-hand and its numerical dependencies."""
-    from importlib import metadata
-
     out = {"python": platform.python_version()}
     for pkg in ("ocp-hand", "casadi", "numpy", "scipy", "nlopt"):
         try:
@@ -196,13 +223,11 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
             "residual_mm": ft.residual_mm,
             "max_bound_violation_deg": ft.bound_violation_deg(),
         }
+        if ft.frames is not None:
+            entry["frames"] = [fr.as_dict() for fr in ft.frames]
         if ft.target_mm is not None:
             entry["target_x_mm"] = ft.target_mm[:, 0]
             entry["target_y_mm"] = ft.target_mm[:, 1]
-        if ft.frames is not None:
-            entry["frames"] = ft.frames
-        if ft.info:
-            entry["info"] = ft.info
         fingers[name] = entry
     doc = {
         "format": "ocp_hand.trajectory",
@@ -210,22 +235,44 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
         "problem": traj.problem,
         "method": traj.method,
         "versions": package_versions(),
-        "stats": traj.stats,
+        "result": traj.result.as_dict(frames=False),
         **(extra or {}),
         "fingers": fingers,
     }
     return _clean(doc)
 
 
+Writer = Callable[[Trajectory, dict[str, Any]], str]
+
+WRITERS: Registry[Writer] = Registry("trajectory format")
+"""Trajectory writers by file suffix (``.csv``, ``.json``)."""
+WRITERS.add(
+    ".csv",
+    "one row per frame per finger (see CSV_COLUMNS)",
+    RECOMMENDED,
+    lambda traj, extra: trajectory_to_csv(traj),
+)
+WRITERS.add(
+    ".json",
+    "frames, residuals, the typed result and metadata",
+    RECOMMENDED,
+    lambda traj, extra: json.dumps(trajectory_to_dict(traj, extra), indent=1) + "\n",
+)
+
+
+def check_output_path(path: str | os.PathLike[str]) -> Path:
+    """The output path, checked before any work: a known suffix (see :data:`WRITERS`)."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in WRITERS:
+        known = ", ".join(WRITERS.names())
+        raise InputError(f"{p}: unknown output format {p.suffix or '(none)'!r}; use {known}")
+    return p
+
+
 def write_trajectory(
     traj: Trajectory, path: str | os.PathLike[str], extra: dict[str, Any] | None = None
 ) -> None:
-    """Write a trajectory atomically, CSV or JSON by the file suffix."""
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix == ".json":
-        atomic_write_text(p, json.dumps(trajectory_to_dict(traj, extra), indent=1) + "\n")
-    elif suffix == ".csv":
-        atomic_write_text(p, trajectory_to_csv(traj))
-    else:
-        raise InputError(f"{p}: unknown output format {p.suffix!r}; use .csv or .json")
+    """Write a trajectory atomically, in the format of the file suffix (:data:`WRITERS`)."""
+    p = check_output_path(path)
+    atomic_write_text(p, WRITERS.get(p.suffix.lower())(traj, extra or {}))

@@ -1,13 +1,21 @@
-"""Every bad input: exit status 2, one line on stderr naming what is wrong, no output file."""
+"""Every error a user can cause: one line on stderr, exit 2 (3 under --strict), no traceback,
+no partial file, an existing output untouched. In-process through ``main``, except one
+subprocess test that the installed console script prints no traceback."""
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, ROOT
+
+from ocp_hand import _io
+from ocp_hand.cli import main
 
 GOOD = "time_s,finger,mcp_deg,pip_deg,dip_deg\n0.0,index,0,0,0\n0.08,index,10,10,10\n"
 
@@ -35,55 +43,66 @@ BAD_KEYFRAMES = {
     "header only": ("time_s,finger,mcp_deg,pip_deg,dip_deg\n", "header only"),
     "ragged row": (GOOD + "0.16,index,1,1\n", "fields"),
     "bad json": ('{"fingers": {"index": {"time_s": [0, 1], "mcp_deg": [0]}}}', "as long as"),
+    "tip far beyond reach": (
+        "time_s,finger,tip_x_mm,tip_y_mm\n0,index,0,180\n0.08,index,300,300\n",
+        "beyond the finger's reach",
+    ),
 }
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ocp_hand.cli", *args], capture_output=True, text=True, timeout=120
-    )
+def run(capsys, *argv: str) -> tuple[int, list[str], str]:
+    """``main(argv)``: status, the non-empty stderr lines, stdout."""
+    status = main(list(argv))
+    cap = capsys.readouterr()
+    return status, [ln for ln in cap.err.splitlines() if ln.strip()], cap.out
 
 
-def assert_clean_failure(proc: subprocess.CompletedProcess[str], needle: str) -> None:
-    assert proc.returncode == 2, proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert needle in lines[0], lines[0]
+def assert_one_line(status: int, err: list[str], needle: str, expected: int = 2) -> None:
+    assert status == expected, err
+    assert len(err) == 1, err
+    assert needle in err[0], err[0]
+    assert err[0].startswith("ocp-hand: error: ")
+
+
+def no_temporaries(directory: Path) -> bool:
+    return not [p for p in directory.iterdir() if p.name.startswith(".")]
 
 
 @pytest.mark.parametrize("case", list(BAD_KEYFRAMES))
-def test_bad_keyframes(tmp_path: Path, case: str):
+def test_bad_keyframes(tmp_path: Path, capsys, case: str):
     content, needle = BAD_KEYFRAMES[case]
     kf = tmp_path / ("kf.json" if case == "bad json" else "kf.csv")
     if content is not None:
         kf.write_bytes(content if isinstance(content, bytes) else content.encode())
     out = tmp_path / "out.csv"
-    proc = run_cli("solve", str(PAPER), "--keyframes", str(kf), "-o", str(out))
-    assert_clean_failure(proc, needle)
-    assert str(kf.name) in proc.stderr
+    status, err, _ = run(capsys, "solve", str(PAPER), "--keyframes", str(kf), "-o", str(out))
+    assert_one_line(status, err, needle)
+    assert kf.name in err[0]
     assert not out.exists()
-    assert not list(tmp_path.glob(".out.csv*"))  # no temporary left behind
+    assert no_temporaries(tmp_path)
 
 
-def test_existing_output_survives_a_failure(tmp_path: Path):
+def test_existing_output_survives_a_failure(tmp_path: Path, capsys):
     out = tmp_path / "out.csv"
     out.write_text("precious\n")
     kf = tmp_path / "kf.csv"
     kf.write_text(GOOD.replace("10,10,10", "10,ten,10"))
-    proc = run_cli("solve", str(PAPER), "--keyframes", str(kf), "-o", str(out))
-    assert proc.returncode == 2
+    status, _, _ = run(capsys, "solve", str(PAPER), "--keyframes", str(kf), "-o", str(out))
+    assert status == 2
     assert out.read_text() == "precious\n"
 
 
-def test_clip_clips_and_warns(tmp_path: Path):
+def test_clip_clips_and_warns(tmp_path: Path, capsys):
     kf = tmp_path / "kf.csv"
     kf.write_text(GOOD.replace("10,10,10", "70,10,99"))
     out = tmp_path / "out.csv"
-    proc = run_cli("solve", str(PAPER), "--keyframes", str(kf), "--clip", "-o", str(out))
-    assert proc.returncode == 0, proc.stderr
-    assert "mcp_deg = 70 outside bounds [0, 60] -> 60" in proc.stderr
-    assert "dip_deg = 99 outside bounds [0, 80] -> 80" in proc.stderr
+    status, err, _ = run(
+        capsys, "solve", str(PAPER), "--keyframes", str(kf), "--clip", "-o", str(out)
+    )
+    assert status == 0, err
+    text = "\n".join(err)
+    assert "mcp_deg = 70 outside bounds [0, 60] -> 60" in text
+    assert "dip_deg = 99 outside bounds [0, 80] -> 80" in text
     assert out.exists()
 
 
@@ -95,26 +114,190 @@ BAD_PROBLEMS = {
     "bad bounds": ("[hand]\nfingers=['index']\n[bounds_deg]\nmcp=[10, 0]\n", "bounds_deg.mcp"),
     "not toml": ("[hand\nfingers=", "not valid TOML"),
     "no hand": ("name='x'\n", "missing table [hand]"),
+    "unknown ocp key": (
+        "[hand]\nfingers=['index']\n[ocp]\nw_smooth=1\n",
+        "key ocp: unknown option",
+    ),
+    "ocp wrong type": ("[hand]\nfingers=['index']\n[ocp]\nw_jerk='big'\n", "key ocp.w_jerk"),
+    "ocp bad choice": (
+        "[hand]\nfingers=['index']\n[ocp]\nkeyframe_mode='tips'\n",
+        "key ocp.keyframe_mode: unknown keyframe_mode 'tips'",
+    ),
+    "ik negative": ("[hand]\nfingers=['index']\n[ik]\nregularise=-1\n", "key ik.regularise"),
+    "ocp interpolation": (
+        "[hand]\nfingers=['index']\n[ocp]\ninterpolation='pchp'\n",
+        "key ocp.interpolation: unknown interpolation 'pchp'",
+    ),
+    "default method": (
+        "[hand]\nfingers=['index']\n[methods]\ndefault='opc'\n",
+        "key methods.default: unknown method 'opc'; did you mean 'ocp'",
+    ),
 }
 
 
 @pytest.mark.parametrize("case", list(BAD_PROBLEMS))
-def test_bad_problem(tmp_path: Path, case: str):
+def test_bad_problem(tmp_path: Path, capsys, case: str):
     text, needle = BAD_PROBLEMS[case]
     prob = tmp_path / "p.toml"
     prob.write_text(text)
     out = tmp_path / "out.csv"
-    proc = run_cli("solve", str(prob), "--keyframes", str(PAPER), "-o", str(out))
-    assert_clean_failure(proc, needle)
+    kf = ROOT / "data" / "paper_grasp_keyframes.csv"
+    status, err, _ = run(capsys, "solve", str(prob), "--keyframes", str(kf), "-o", str(out))
+    assert_one_line(status, err, needle)
     assert not out.exists()
 
 
-def test_unknown_method_lists_known(tmp_path: Path):
-    proc = run_cli("solve", str(PAPER), "--method", "magic", "-o", str(tmp_path / "o.csv"))
-    assert_clean_failure(proc, "known:")
-    assert "joint-linear" in proc.stderr
+def test_unknown_method_suggests_the_closest(tmp_path: Path, capsys):
+    status, err, _ = run(
+        capsys, "solve", str(PAPER), "--method", "linear+sdd", "-o", str(tmp_path / "o.csv")
+    )
+    assert_one_line(status, err, "did you mean 'linear+sd'")
+    assert len(err[0]) < 200  # not a list of a hundred names
 
 
-def test_bad_output_suffix(tmp_path: Path):
-    proc = run_cli("solve", str(PAPER), "-o", str(tmp_path / "o.xlsx"))
-    assert_clean_failure(proc, "unknown output format")
+def test_bad_output_suffix(tmp_path: Path, capsys):
+    status, err, _ = run(capsys, "solve", str(PAPER), "-o", str(tmp_path / "o.xlsx"))
+    assert_one_line(status, err, "unknown output format '.xlsx'")
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--ik-start", "zero", "--method", "ocp"], "method 'ocp' (ocp family) does not take it"),
+        (["--option", "w_jerk=2", "--method", "linear+sd"], "'w_jerk': method 'linear+sd'"),
+        (["--option", "start=zero", "--method", "joint-linear"], "its options: none"),
+        (["--option", "w_jerk=-1", "--method", "ocp"], "option w_jerk: must be >= 0"),
+        (["--option", "nonsense"], "expected KEY=VALUE"),
+        (["--ik-start", "far", "--method", "linear+sd"], "unknown start 'far'"),
+    ],
+)
+def test_option_the_method_does_not_take(tmp_path: Path, capsys, argv, needle):
+    out = tmp_path / "o.csv"
+    status, err, _ = run(capsys, "solve", str(PAPER), *argv, "-o", str(out))
+    assert_one_line(status, err, needle)
+    assert not out.exists()
+
+
+def test_option_reaches_the_method(tmp_path: Path, capsys):
+    out = tmp_path / "o.json"
+    argv = ["solve", str(PAPER), "--method", "ocp", "-O", "keyframe_mode='joint'", "-o", str(out)]
+    status, err, _ = run(capsys, *argv)
+    assert status == 0, err
+    import json
+
+    assert json.loads(out.read_text())["result"]["details"]["options"]["keyframe_mode"] == "joint"
+
+
+# ----------------------------------------------------------------------------- OS failures
+def test_output_directory_missing(tmp_path: Path, capsys):
+    out = tmp_path / "nowhere" / "o.csv"
+    status, err, _ = run(capsys, "solve", str(PAPER), "--method", "joint-linear", "-o", str(out))
+    assert_one_line(status, err, "does not exist")
+
+
+def test_output_under_a_file(tmp_path: Path, capsys):
+    (tmp_path / "file").write_text("x")
+    out = tmp_path / "file" / "o.csv"
+    status, err, _ = run(capsys, "solve", str(PAPER), "--method", "joint-linear", "-o", str(out))
+    assert_one_line(status, err, "is not a directory")
+
+
+def test_output_is_a_directory(tmp_path: Path, capsys):
+    (tmp_path / "o.csv").mkdir()
+    status, err, _ = run(
+        capsys, "solve", str(PAPER), "--method", "joint-linear", "-o", str(tmp_path / "o.csv")
+    )
+    assert_one_line(status, err, "is a directory")
+
+
+@pytest.mark.parametrize(
+    ("code", "reason", "stage"),
+    [
+        (errno.EACCES, "permission denied", "create"),
+        (errno.EROFS, "read-only file system", "create"),
+        (errno.ENOSPC, "no space left on device", "write"),
+        (errno.EDQUOT, "disk quota exceeded", "write"),
+    ],
+)
+def test_write_failures(tmp_path: Path, capsys, monkeypatch, code, reason, stage):
+    """The OS refusing the temporary file, or the disk filling while writing (root ignores
+    permission bits, so the failures are injected where the OS would raise them)."""
+    out = tmp_path / "o.csv"
+    out.write_text("precious\n")
+
+    def refuse(*args, **kwargs):
+        raise OSError(code, os.strerror(code))
+
+    if stage == "create":
+        monkeypatch.setattr(_io.tempfile, "mkstemp", refuse)
+    else:
+        monkeypatch.setattr(_io, "_write_all", refuse)
+    status, err, _ = run(capsys, "solve", str(PAPER), "--method", "joint-linear", "-o", str(out))
+    assert_one_line(status, err, f"{out}: cannot write: {reason}")
+    assert out.read_text() == "precious\n"
+    assert no_temporaries(tmp_path)
+
+
+def test_unreadable_input(tmp_path: Path, capsys, monkeypatch):
+    real = Path.read_bytes
+
+    def denied(self):
+        if self.name == "paper_single_finger.toml":
+            raise PermissionError(errno.EACCES, "Permission denied", str(self))
+        return real(self)
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    status, err, _ = run(capsys, "solve", str(PAPER), "-o", str(tmp_path / "o.csv"))
+    assert_one_line(status, err, "cannot read problem file: permission denied")
+
+
+def test_interrupt_is_one_line(tmp_path: Path, capsys, monkeypatch):
+    from ocp_hand.cli import solve as cli_solve
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_solve, "solve", interrupted)
+    out = tmp_path / "o.csv"
+    status, err, _ = run(capsys, "solve", str(PAPER), "-o", str(out))
+    assert status == 130 and err == ["ocp-hand: interrupted"]
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- one real process
+def _script() -> list[str]:
+    exe = shutil.which("ocp-hand")
+    return [exe] if exe else [sys.executable, "-c", "from ocp_hand.cli import run; run()"]
+
+
+def test_console_script_no_traceback_and_closed_stdout(tmp_path: Path):
+    """The installed script, from outside the checkout: a bad input is one line; a reader
+    that closes the pipe early gets a quiet exit, as with Unix tools."""
+    proc = subprocess.run(
+        [*_script(), "solve", str(tmp_path / "missing.toml"), "-o", "o.csv"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"ocp-hand: error: {tmp_path / 'missing.toml'}: problem file does not exist"
+    ]
+    p = subprocess.Popen(
+        [*_script(), "methods"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path
+    )
+    assert p.stdout is not None and p.stderr is not None
+    p.stdout.close()  # the reader goes away before the first line, like `| head -0`
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141
+    assert err == ""
+    report = subprocess.run(
+        [*_script(), "report", str(PAPER), "--methods", "joint-linear"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    assert report.returncode == 0, report.stderr
+    assert (tmp_path / "paper_single_finger" / "report.md").exists()

@@ -7,7 +7,7 @@ import pytest
 from conftest import PROBLEMS
 
 from ocp_hand.cli import main
-from ocp_hand.cyberglove import angle_range_deg, find_repetition, load_repetitions
+from ocp_hand.sources.cyberglove import angle_range_deg, find_repetition, load_repetitions
 from ocp_hand.errors import InputError
 from ocp_hand.keyframes import read_keyframes
 from ocp_hand.problem import load_problem

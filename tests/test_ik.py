@@ -193,5 +193,5 @@ def test_newton_failure_mode_is_detected_and_recorded():
 
 
 def test_unknown_ik_method_lists_known():
-    with pytest.raises(KeyError, match="known: closed, dfp"):
-        ik.get("gauss")
+    with pytest.raises(KeyError, match="did you mean 'newton'"):
+        ik.REGISTRY.get("newtn")

@@ -121,7 +121,7 @@ def test_global_polynomial_oscillates_and_windowed_does_not():
 
 
 def test_unknown_name_lists_known():
-    with pytest.raises(UnknownNameError, match="known: akima, cubic-spline"):
+    with pytest.raises(UnknownNameError, match="known: linear, lagrange"):
         interpolate.get("quintic")
 
 

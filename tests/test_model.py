@@ -66,13 +66,13 @@ def test_anthropometric_lengths(finger):
     if finger == "thumb":
         assert f.lengths_mm[2] == 0.0
         assert f.fixed_deg["pip"] == 0.0
-        assert 2 not in f.free_joints
+        assert 2 not in f.free_joints()
     else:
         assert "pip" not in f.fixed_deg
 
 
 def test_finger_errors():
-    with pytest.raises(UnknownNameError, match="known: index"):
+    with pytest.raises(UnknownNameError, match="known: thumb, index"):
         make_finger("pinky")
     with pytest.raises(InputError, match="outside its bounds"):
         make_finger("index", fixed_deg={"mcp": 90.0})

@@ -11,15 +11,16 @@ import pytest
 from conftest import FULL_HAND, PAPER, closed_form_points
 
 from ocp_hand import methods
-from ocp_hand.bench import glove_noise
+from ocp_hand.synth import glove_noise
 from ocp_hand.cli import main
 from ocp_hand.errors import InputError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
-from ocp_hand.ocp import OcpOptions, node_grid, solve_ocp
+from ocp_hand.ocp import OcpCache, node_grid, solve_ocp
+from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
 from ocp_hand.trajectory import CSV_COLUMNS
 
-OCP_METHODS = [m.name for m in methods.all_methods() if m.family == "ocp"]
+OCP_METHODS = methods.REGISTRY.names(family="ocp")
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -56,7 +57,7 @@ def test_cli_ocp_valid_trajectory(tmp_path, problem_path, sample_at):
 
 
 def test_cli_ocp_cyberglove(tmp_path, cyberglove_dir):
-    from ocp_hand.problem import load_keyframes
+    from ocp_hand.sources import load_keyframes
 
     problem_path = PAPER.parent / "cyberglove_reach_to_grasp.toml"
     problem = load_problem(problem_path)
@@ -86,7 +87,8 @@ def test_every_ocp_variant_meets_keyframes_and_bounds(method, problem_path):
     for ft in traj.fingers.values():
         assert np.nanmax(ft.residual_mm) <= 1e-6
     assert traj.max_bound_violation_deg() == 0.0
-    assert traj.stats["max_bound_violation_deg_nodes"] == 0.0
+    assert traj.result.details["max_bound_violation_deg_nodes"] == 0.0
+    assert traj.result.success and traj.result.keyframe_error_mm <= 1e-6
 
 
 def test_keyframes_off_the_grid_are_nodes(paper_problem, paper_keyframes):
@@ -133,7 +135,27 @@ def test_unreachable_keyframe_is_a_clear_error(tmp_path, capsys, paper_problem):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert "index key frame at t=0.08 s" in err[0] and "(400.000, 0.000) mm" in err[0]
+    assert "line 3: index at t=0.08 s" in err[0] and "(400, 0) mm" in err[0]
+    assert "248 mm beyond the finger's reach" in err[0]
+    assert not out.exists()
+
+
+def test_keyframe_reachable_only_outside_bounds_is_a_clear_error(tmp_path, capsys):
+    """Within reach, but only with hyperextension the bounds forbid: the OCP says so."""
+    problem = load_problem(PAPER)
+    fg = problem.hand["index"]
+    a, b = fg.tip(np.radians([[45, 10, 10, 10], [45, 30, 30, 30]]))
+    bent_back = fg.tip(np.radians([45, -40, -10, 0]))
+    path = tmp_path / "tips.csv"
+    path.write_text(
+        f"time_s,finger,tip_x_mm,tip_y_mm\n0,index,{a[0]},{a[1]}\n"
+        f"0.08,index,{bent_back[0]},{bent_back[1]}\n0.16,index,{b[0]},{b[1]}\n"
+    )
+    out = tmp_path / "o.csv"
+    assert main(["solve", str(PAPER), "--keyframes", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "index key frame at t=0.08 s" in err[0] and "not reachable within the" in err[0]
     assert "closest reachable point" in err[0]
     assert not out.exists()
 
@@ -145,7 +167,7 @@ def test_warm_resolve_equals_cold(paper_problem, paper_keyframes):
     changed = glove_noise(paper_keyframes, paper_problem.hand, np.random.default_rng(3))
     warm, _, ocp = solve_ocp(paper_problem, changed, opts, grid, warm=True)
     assert warm.stats["warm"]
-    ocp._last = None
+    ocp.forget_warm_start()
     cold, _, _ = solve_ocp(paper_problem, changed, opts, grid, warm=False)
     assert not cold.stats["warm"]
     np.testing.assert_allclose(warm.q["index"], cold.q["index"], atol=1e-6)
@@ -191,11 +213,11 @@ def test_check_points_hold_bounds_between_nodes(paper_problem, paper_keyframes):
     prob = replace(paper_problem, fps=120.0)
     traj = methods.solve(prob, paper_keyframes, "ocp", options={"node_fps": 24.0})
     assert traj.max_bound_violation_deg() <= 1e-6
-    assert traj.stats["nodes"] < traj.fingers["index"].time_s.size
+    assert traj.result.details["nodes"] < traj.fingers["index"].time_s.size
 
 
 def test_bad_ocp_option(paper_problem, paper_keyframes):
-    with pytest.raises(InputError, match="known:"):
+    with pytest.raises(InputError, match="does not take it"):
         methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_smooth": 1.0})
     with pytest.raises(InputError, match="must be >= 0"):
         methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_jerk": -1.0})

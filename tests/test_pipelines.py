@@ -60,9 +60,11 @@ def test_json_has_per_frame_records(tmp_path: Path):
     doc = json.loads(out.read_text())
     frames = doc["fingers"]["index"]["frames"]
     assert len(frames) == 24
-    solved = [f for f in frames if f["method"] == "dfp"]
+    solved = [f["solver"] for f in frames if "solver" in f]
     assert len(solved) == 23  # 24 frames; only 0 s is also a key frame (80 ms vs 1/24 s)
+    assert [f["status"] for f in frames].count("keyframe") == 1
     for f in solved:
+        assert f["method"] == "dfp"
         for key in (
             "status",
             "iterations",
@@ -74,7 +76,10 @@ def test_json_has_per_frame_records(tmp_path: Path):
             "message",
         ):
             assert key in f
-    assert doc["stats"]["start"] == "zero"
+    assert doc["result"]["details"]["options"]["start"] == "zero"
+    assert doc["result"]["statuses"] == {
+        s: sum(1 for f in frames if f["status"] == s) for s in {f["status"] for f in frames}
+    }
 
 
 def test_far_start_makes_newton_rough_and_sd_smooth(paper_problem, paper_keyframes):
@@ -106,7 +111,7 @@ def test_bad_start_policy(tmp_path: Path, capsys):
         )
         == 2
     )
-    assert "known: keyframe, mid, warm, zero" in capsys.readouterr().err
+    assert "known: warm, keyframe, mid, zero" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
 
 

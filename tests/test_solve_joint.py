@@ -22,7 +22,7 @@ from ocp_hand.keyframes import (
 from ocp_hand.problem import load_problem
 from ocp_hand.trajectory import CSV_COLUMNS
 
-JOINT_METHODS = [m.name for m in methods.all_methods() if m.family == "joint"]
+JOINT_METHODS = methods.REGISTRY.names(family="joint")
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:

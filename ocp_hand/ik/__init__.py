@@ -1,100 +1,87 @@
 """Frame-wise inverse kinematics: the paper's methods, library baselines, closed form.
 
 Every method is ``solve(prob, x0, max_iter=..., tol_mm=...) -> IKResult`` and is
-registered by name; :func:`solve_ik` runs one by name, :func:`names` lists them.
+registered by name in :data:`REGISTRY` (imported on first use, so listing the
+methods imports neither nlopt nor scipy); :func:`solve_ik` runs one by name.
 See :mod:`ocp_hand.ik.problem` for the objective and the redundancy it has.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..errors import unknown_name
-from .closed_form import closed_form
-from .library_methods import NLOPT_ALGORITHMS, ipopt_solve, nlopt_solve
-from .paper_methods import dfp, newton, steepest_descent
-from .problem import DEFAULT_COUPLING, IKProblem
+from ..registry import BASELINE, PAPER, RECOMMENDED, Registry
+from .problem import IKProblem
 from .result import IKResult
 
 Solver = Callable[..., IKResult]
 
+REGISTRY: Registry[Solver] = Registry("IK method")
+"""IK methods by name; ``meta["max_iter"]`` is each one's default iteration cap."""
 
-@dataclass(frozen=True)
-class IKMethod:
-    """A registered IK method: name, description, solver, default iteration cap, family."""
-
-    name: str
-    description: str
-    solver: Solver
-    max_iter: int
-    family: str
-
-
-_REGISTRY: dict[str, IKMethod] = {}
-
-
-def register(method: IKMethod) -> None:
-    """Add an IK method to the registry."""
-    _REGISTRY[method.name] = method
-
-
-register(
-    IKMethod(
-        "sd",
-        "steepest descent, Armijo backtracking, projection (paper)",
-        steepest_descent,
-        20000,
-        "paper",
-    )
+REGISTRY.add(
+    "sd",
+    "steepest descent, Armijo backtracking, projection (paper)",
+    PAPER,
+    "ocp_hand.ik.paper_methods:steepest_descent",
+    max_iter=20000,
 )
-register(
-    IKMethod(
-        "newton",
-        "Newton d = -H^-1 g, exact Hessian, gradient fallback (paper)",
-        newton,
-        500,
-        "paper",
-    )
+REGISTRY.add(
+    "newton",
+    "Newton d = -H^-1 g, exact Hessian, gradient fallback (paper)",
+    PAPER,
+    "ocp_hand.ik.paper_methods:newton",
+    max_iter=500,
 )
-register(
-    IKMethod("dfp", "DFP quasi-Newton, Armijo backtracking, projection (paper)", dfp, 2000, "paper")
+REGISTRY.add(
+    "dfp",
+    "DFP quasi-Newton, Armijo backtracking, projection (paper)",
+    PAPER,
+    "ocp_hand.ik.paper_methods:dfp",
+    max_iter=2000,
 )
-for _name, (_alg, _desc) in NLOPT_ALGORITHMS.items():
-    register(
-        IKMethod(
-            _name,
-            f"nlopt {_desc}",
-            lambda prob, x0, _n=_name, **kw: nlopt_solve(_n, prob, x0, **kw),
-            5000,
-            "ik",
-        )
+NLOPT_DESCRIPTIONS: dict[str, str] = {
+    "nlopt-slsqp": "SLSQP, sequential quadratic programming (TRAC-IK's choice)",
+    "nlopt-lbfgs": "low-storage BFGS",
+    "nlopt-tnewton": "preconditioned truncated Newton with restarts (Newton family)",
+    "nlopt-var2": "shifted limited-memory variable metric, rank 2 (DFP family)",
+    "nlopt-mma": "method of moving asymptotes",
+    "nlopt-bobyqa": "BOBYQA, derivative-free quadratic model",
+    "nlopt-cobyla": "COBYLA, derivative-free linear approximations",
+}
+"""The nlopt algorithms registered as IK methods (``library_methods.NLOPT_ALGORITHMS``
+maps the same names to nlopt's constants)."""
+for _name, _desc in NLOPT_DESCRIPTIONS.items():
+    REGISTRY.add(
+        _name,
+        f"nlopt {_desc}",
+        BASELINE,
+        "ocp_hand.ik.library_methods:nlopt_solve",
+        max_iter=5000,
+        args=(_name,),
     )
-register(IKMethod("ipopt", "IPOPT through CasADi, exact Hessian", ipopt_solve, 200, "ik"))
-register(
-    IKMethod(
-        "closed", "closed form with dip held at its start value (or coupled)", closed_form, 0, "ik"
-    )
+REGISTRY.add(
+    "ipopt",
+    "IPOPT through CasADi, exact Hessian",
+    BASELINE,
+    "ocp_hand.ik.library_methods:ipopt_solve",
+    max_iter=200,
 )
-
-START_POLICIES = ("warm", "keyframe", "mid", "zero")
-"""Initial-point policies: previous frame, key frame before, mid-range of the bounds, zero."""
+REGISTRY.add(
+    "closed",
+    "closed form with dip held at its start value (or coupled); the accuracy oracle",
+    RECOMMENDED,
+    "ocp_hand.ik.closed_form:closed_form",
+    max_iter=0,
+)
 
 
 def names() -> tuple[str, ...]:
     """Registered IK method names."""
-    return tuple(_REGISTRY)
-
-
-def get(name: str) -> IKMethod:
-    """The IK method registered as ``name``; an unknown name lists the known ones."""
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise unknown_name("IK method", name, tuple(_REGISTRY)) from None
+    return REGISTRY.names()
 
 
 def solve_ik(
@@ -106,19 +93,25 @@ def solve_ik(
     tol_mm: float = 1e-7,
     **options: Any,
 ) -> IKResult:
-    """Run the IK method ``name`` on ``prob`` from ``x0`` [rad]."""
-    m = get(name)
-    cap = m.max_iter if max_iter is None else max_iter
-    return m.solver(prob, x0, max_iter=cap, tol_mm=tol_mm, **options)
+    """Run the IK method ``name`` on ``prob`` from ``x0`` [rad].
+
+    Parameters
+    ----------
+    name : str
+        Registered IK method.
+    prob : IKProblem
+        Finger, target and bounds.
+    x0 : ndarray
+        Start point (the free joints) [rad].
+    max_iter : int, optional
+        Iteration cap; the method's default if None.
+    tol_mm : float
+        Fingertip tolerance [mm].
+    """
+    entry = REGISTRY.entry(name)
+    cap = int(entry.meta["max_iter"]) if max_iter is None else max_iter
+    solver = entry.load()
+    return solver(*entry.meta.get("args", ()), prob, x0, max_iter=cap, tol_mm=tol_mm, **options)
 
 
-__all__ = [
-    "DEFAULT_COUPLING",
-    "START_POLICIES",
-    "IKMethod",
-    "IKProblem",
-    "IKResult",
-    "get",
-    "names",
-    "solve_ik",
-]
+__all__ = ["REGISTRY", "IKProblem", "IKResult", "names", "solve_ik"]

@@ -5,7 +5,7 @@ joint bounds as box bounds, ``stopval = tol_mm^2 / 2`` (stop once the fingertip
 is within tolerance), ``xtol_rel = 1e-14`` and an evaluation cap. Its result
 codes map onto the common statuses: ``SUCCESS``/``STOPVAL_REACHED`` ->
 converged; ``FTOL``/``XTOL_REACHED`` -> converged if the fingertip is within
-tolerance, else unreachable or saddle (see ``IKProblem.classify_stationary``);
+tolerance, else unreachable or saddle (see ``ocp_hand.ik.diagnose.classify_stationary``);
 ``MAXEVAL``/``MAXTIME`` ->
 max_iter; exceptions (``RoundoffLimited``, ``ForcedStop``, failure) -> the best
 point seen, converged if within tolerance, else failed.
@@ -21,22 +21,20 @@ import nlopt
 import numpy as np
 
 from ..result import CONVERGED, FAILED, MAX_ITER
+from .diagnose import classify_stationary
 from .problem import IKProblem
 from .result import IKResult
 
-NLOPT_ALGORITHMS: dict[str, tuple[int, str]] = {
-    "nlopt-slsqp": (nlopt.LD_SLSQP, "SLSQP, sequential quadratic programming (TRAC-IK's choice)"),
-    "nlopt-lbfgs": (nlopt.LD_LBFGS, "low-storage BFGS"),
-    "nlopt-tnewton": (
-        nlopt.LD_TNEWTON_PRECOND_RESTART,
-        "preconditioned truncated Newton with restarts (Newton family)",
-    ),
-    "nlopt-var2": (nlopt.LD_VAR2, "shifted limited-memory variable metric, rank 2 (DFP family)"),
-    "nlopt-mma": (nlopt.LD_MMA, "method of moving asymptotes"),
-    "nlopt-bobyqa": (nlopt.LN_BOBYQA, "BOBYQA, derivative-free quadratic model"),
-    "nlopt-cobyla": (nlopt.LN_COBYLA, "COBYLA, derivative-free linear approximations"),
+NLOPT_ALGORITHMS: dict[str, int] = {
+    "nlopt-slsqp": nlopt.LD_SLSQP,
+    "nlopt-lbfgs": nlopt.LD_LBFGS,
+    "nlopt-tnewton": nlopt.LD_TNEWTON_PRECOND_RESTART,
+    "nlopt-var2": nlopt.LD_VAR2,
+    "nlopt-mma": nlopt.LD_MMA,
+    "nlopt-bobyqa": nlopt.LN_BOBYQA,
+    "nlopt-cobyla": nlopt.LN_COBYLA,
 }
-"""nlopt algorithms registered as IK methods: name -> (algorithm, description)."""
+"""nlopt algorithms registered as IK methods (see ``ocp_hand.ik``): name -> algorithm."""
 
 
 def nlopt_solve(
@@ -46,7 +44,7 @@ def nlopt_solve(
 
     ``max_iter`` caps objective evaluations (nlopt counts evaluations, not iterations).
     """
-    algorithm, _ = NLOPT_ALGORITHMS[name]
+    algorithm = NLOPT_ALGORITHMS[name]
     t_start = time.perf_counter()
     prob.reset_counters()
     best = {"f": np.inf, "x": prob.project(np.asarray(x0, dtype=float))}
@@ -86,7 +84,7 @@ def nlopt_solve(
     if code in (nlopt.SUCCESS, nlopt.STOPVAL_REACHED, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED):
         status = CONVERGED
         if not within:
-            status, why = prob.classify_stationary(x)
+            status, why = classify_stationary(prob, x)
             message = f"nlopt result {code}: {why}"
     elif code in (nlopt.MAXEVAL_REACHED, nlopt.MAXTIME_REACHED):
         status = CONVERGED if res <= tol_mm else MAX_ITER
@@ -190,7 +188,7 @@ def ipopt_solve(
         "Solved_To_Acceptable_Level",
         "Search_Direction_Becomes_Too_Small",
     ):
-        status, why = prob.classify_stationary(x)
+        status, why = classify_stationary(prob, x)
     else:
         status = FAILED
     message = f"IPOPT: {ret}; fingertip error {res:.3g} mm"

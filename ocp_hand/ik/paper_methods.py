@@ -26,7 +26,7 @@ line search and one bound treatment, and they record what happens:
 Stopping: ``converged`` when the fingertip error is at most ``tol_mm`` (and, with
 a regulariser, when the projected gradient vanishes); ``unreachable`` at a
 stationary point that is a strict minimum short of the target, ``saddle`` at one
-that is not (see :meth:`IKProblem.classify_stationary`); ``max_iter`` at the cap;
+that is not (see :meth:`ocp_hand.ik.diagnose.classify_stationary`); ``max_iter`` at the cap;
 ``line_search_failed`` when no step decreases f.
 """
 
@@ -43,6 +43,7 @@ from ..result import (
     MAX_ITER,
     NON_DESCENT,
 )
+from .diagnose import classify_stationary
 from .problem import IKProblem
 from .result import IKResult
 
@@ -114,7 +115,7 @@ def _descend(
                     f"projected gradient {pg:.3g} at fingertip {res:.3g} mm",
                 )
             else:
-                status, message = prob.classify_stationary(x)
+                status, message = classify_stationary(prob, x)
             break
         if it == max_iter:
             break
@@ -135,7 +136,7 @@ def _descend(
                 status = CONVERGED
                 message = f"stationary to working precision at fingertip error {res:.3g} mm"
             elif pg <= 1e-7 * prob.finger.reach_mm * max(res, 1.0):
-                status, message = prob.classify_stationary(x)  # to working precision
+                status, message = classify_stationary(prob, x)  # to working precision
             else:
                 status = LINE_SEARCH_FAILED
                 message = f"line search found no decrease at fingertip error {res:.3g} mm"

@@ -30,10 +30,6 @@ import numpy as np
 
 from .._casadi import BufferedFunction
 from ..model import Finger, fk_expression
-from ..result import LOCAL_MINIMUM, SADDLE, UNREACHABLE
-
-DEFAULT_COUPLING = 2.0 / 3.0
-"""Default DIP/PIP coupling ratio k (dip = k * pip)."""
 
 
 class _Compiled(NamedTuple):
@@ -48,10 +44,12 @@ class _Compiled(NamedTuple):
 
 @lru_cache(maxsize=128)
 def _functions(
-    lengths: tuple[float, ...], fixed: tuple[tuple[int, float], ...], couple: float | None
+    lengths: tuple[float, ...],
+    fixed: tuple[tuple[int, float], ...],
+    couple: float | None,
+    free: tuple[int, ...],
 ) -> _Compiled:
     fixed_map = dict(fixed)
-    free = [i for i in (1, 2, 3) if i not in fixed_map and not (couple is not None and i == 3)]
     n = len(free)
     x = ca.SX.sym("x", n)
     p = ca.SX.sym("p", 2 + n + 1)  # target (2), x_ref (n), lambda
@@ -113,17 +111,14 @@ class IKProblem:
         cmc_rad: float | None = None,
     ):
         self.finger = finger
-        self.couple = couple
+        self.couple = finger.coupling(couple)
         self.regularise = float(regularise)
-        fixed = []
         lo, hi = finger.lower_rad, finger.upper_rad
+        free = finger.free_joints(self.couple, include_cmc=False)
         cmc = float(lo[0]) if cmc_rad is None or lo[0] == hi[0] else float(cmc_rad)
-        fixed.append((0, cmc))
-        for i in range(1, 4):
-            if lo[i] == hi[i]:
-                fixed.append((i, float(lo[i])))
+        fixed = [(0, cmc)] + [(i, float(lo[i])) for i in (1, 2, 3) if lo[i] == hi[i]]
         self._fixed = dict(fixed)
-        self.compiled = _functions(tuple(finger.lengths_mm), tuple(fixed), couple)
+        self.compiled = _functions(tuple(finger.lengths_mm), tuple(fixed), self.couple, free)
         c = self.compiled
         self._f, self._fg, self._fgh = (
             BufferedFunction(c.f),
@@ -131,14 +126,8 @@ class IKProblem:
             BufferedFunction(c.fgh),
         )
         self._q, self._r = BufferedFunction(c.q), BufferedFunction(c.residual)
-        free = c.free
         self.free = free
-        self.lb = lo[list(free)].copy()
-        self.ub = hi[list(free)].copy()
-        if couple is not None and 2 in free and 3 not in self._fixed:
-            if couple > 0:
-                self.lb[free.index(2)] = max(self.lb[free.index(2)], lo[3] / couple)
-                self.ub[free.index(2)] = min(self.ub[free.index(2)], hi[3] / couple)
+        self.lb, self.ub = finger.free_bounds_rad(self.couple, include_cmc=False)
         self._p = np.zeros(2 + len(free) + 1)
         self._p[-1] = self.regularise
         self.reset_counters()
@@ -195,57 +184,23 @@ class IKProblem:
         f, g, h = self._fgh(x, self._p)
         return float(f[0]), g, h
 
+    def fgh_uncounted(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Objective, gradient and Hessian, not counted (for diagnostics after a solve)."""
+        f, g, h = self._fgh(x, self._p)
+        return float(f[0]), g, h
+
     def residual_mm(self, x: np.ndarray) -> float:
         """Fingertip distance to the target [mm] (not counted as an evaluation)."""
         return float(self._r(x, self._p)[0][0])
 
+    @property
+    def cmc_rad(self) -> float:
+        """The cmc angle [rad] the problem holds."""
+        return float(self._fixed[0])
+
     def out_of_reach(self) -> bool:
         """True when the target is farther from the mcp joint than the chain from it can reach."""
-        l4, l3, l2, l1 = self.finger.lengths_mm
-        d_pos = l4 * np.array([np.sin(self.q_of(self.lb)[0]), np.cos(self.q_of(self.lb)[0])])
-        return bool(np.linalg.norm(self._p[0:2] - d_pos) > l3 + l2 + l1 + 1e-9)
-
-    def classify_stationary(self, x: np.ndarray) -> tuple[str, str]:
-        """Status and message for a stationary point that does not reach the target.
-
-        ``unreachable`` when the target is beyond reach, or when the closed form
-        finds no in-bounds solution at all (reachable only outside the bounds);
-        otherwise ``local_minimum`` when the reduced Hessian (joints not held at a
-        bound) is positive definite, and ``saddle`` when it is not (a saddle or a
-        singular configuration such as the stretched finger).
-        """
-        from .closed_form import reachable_in_bounds
-
-        res = self.residual_mm(x)
-        if self.out_of_reach():
-            return UNREACHABLE, (
-                f"target is beyond the finger's reach; closest point found is {res:.6g} mm away"
-            )
-        if not reachable_in_bounds(self):
-            return UNREACHABLE, (
-                f"target is reachable only outside the joint bounds; closest point found is "
-                f"{res:.6g} mm away"
-            )
-        _, g, h = self._fgh(x, self._p)
-        eps = 1e-9
-        held = ((x <= self.lb + eps) & (g > 0)) | ((x >= self.ub - eps) & (g < 0))
-        free = ~held
-        hf = h[np.ix_(free, free)]
-        if hf.size == 0:
-            eig_min, eig_max = 1.0, 1.0
-        else:
-            ev = np.linalg.eigvalsh(0.5 * (hf + hf.T))
-            eig_min, eig_max = float(ev[0]), float(abs(ev).max())
-        if eig_min > 1e-8 * max(eig_max, 1.0):
-            return LOCAL_MINIMUM, (
-                f"stuck {res:.6g} mm from the target at a strict local minimum of the error; "
-                "the target is reachable within the bounds from elsewhere"
-            )
-        return SADDLE, (
-            f"stuck {res:.6g} mm from the target at a stationary point that is not a strict "
-            f"minimum (smallest reduced Hessian eigenvalue {eig_min:.3g}: a saddle or a "
-            "singular configuration)"
-        )
+        return bool(self.finger.beyond_reach_mm(self._p[0:2], self.cmc_rad) > 1e-9)
 
     def projected_gradient_norm(self, x: np.ndarray, g: np.ndarray) -> float:
         """Norm of ``x - P(x - g)``: zero exactly at a stationary point of the box problem."""

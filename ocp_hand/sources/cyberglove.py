@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, unknown_name
-from .keyframes import FingerKeyFrames, KeyFrames
+from ..errors import InputError, unknown_name
+from ..keyframes import FingerKeyFrames, KeyFrames
+from ..model import DEFAULT_CMC_DEG
 
 OBJECTS: tuple[str, ...] = (
     "scissors",
@@ -89,7 +90,10 @@ class Repetition:
         return np.unique(pick)
 
     def keyframes(
-        self, step_s: float = 0.08, fingers: tuple[str, ...] | None = None, cmc_deg: float = 45.0
+        self,
+        step_s: float = 0.08,
+        fingers: tuple[str, ...] | None = None,
+        cmc_deg: float = DEFAULT_CMC_DEG,
     ) -> KeyFrames:
         """Key frames every ``step_s`` [s]: the samples nearest to those times."""
         idx = self.keyframe_indices(step_s)

@@ -1,4 +1,4 @@
-"""Synthetic grasps: the documented generators of the shipped key-frame files.
+"""Synthetic grasps and glove noise: the documented generators of the shipped key frames.
 
 ``data/paper_grasp_keyframes.csv`` and ``data/full_hand_power_grasp_keyframes.csv``
 are made by :func:`paper_grasp` and :func:`power_grasp` (``ocp-hand make-keyframes``).
@@ -11,9 +11,13 @@ with ``tau = (t - t_start) / duration`` clamped to [0, 1].
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .keyframes import FingerKeyFrames, KeyFrames
+from .model import DEFAULT_CMC_DEG, JOINTS, Hand
+from .problem import Problem, parse_problem
 
 PAPER_CLOSED_DEG: dict[str, float] = {"mcp": 54.0, "pip": 85.5, "dip": 72.0}
 """Closed pose of the paper grasp [deg]: 90 % of the paper's upper bounds."""
@@ -64,7 +68,7 @@ def paper_grasp(step_s: float = 0.08, duration_s: float = 1.0) -> KeyFrames:
     Key frames at ``0, 0.08, ..., 0.96`` s (13 frames); cmc at 45 deg.
     """
     times = np.round(np.arange(0.0, duration_s - 1e-9, step_s), 9)
-    kf = _closing("index", times, PAPER_CLOSED_DEG, 0.0, duration_s, 45.0)
+    kf = _closing("index", times, PAPER_CLOSED_DEG, 0.0, duration_s, DEFAULT_CMC_DEG)
     return KeyFrames({"index": kf}, "paper_grasp (minimum-jerk closing)")
 
 
@@ -72,7 +76,9 @@ def power_grasp(step_s: float = 0.08, duration_s: float = 1.0) -> KeyFrames:
     """All five fingers closing into a power grasp, staggered onsets, key frames every 80 ms."""
     times = np.round(np.arange(0.0, duration_s - 1e-9, step_s), 9)
     fingers = {
-        f: _closing(f, times, POWER_CLOSED_DEG[f], POWER_DELAY_S[f], duration_s - 0.12, 45.0)
+        f: _closing(
+            f, times, POWER_CLOSED_DEG[f], POWER_DELAY_S[f], duration_s - 0.12, DEFAULT_CMC_DEG
+        )
         for f in POWER_CLOSED_DEG
     }
     return KeyFrames(fingers, "power_grasp (minimum-jerk, staggered)")
@@ -80,3 +86,72 @@ def power_grasp(step_s: float = 0.08, duration_s: float = 1.0) -> KeyFrames:
 
 GENERATORS = {"paper": paper_grasp, "power": power_grasp}
 """Named generators for ``ocp-hand make-keyframes``."""
+
+
+def glove_noise(
+    keyframes: KeyFrames, hand: Hand, rng: np.random.Generator, sd_deg: float = 0.5
+) -> KeyFrames:
+    """Key frames with Gaussian glove noise on mcp, pip, dip [deg], clipped to the bounds."""
+    fingers = {}
+    for name, kf in keyframes.fingers.items():
+        if kf.angles_deg is None:
+            fingers[name] = kf
+            continue
+        a = kf.angles_deg.copy()
+        a[:, 1:] += rng.normal(0.0, sd_deg, a[:, 1:].shape)
+        fg = hand[name]
+        for j, joint in enumerate(JOINTS):
+            lo, hi = fg.bounds_deg[joint]
+            a[:, j] = np.clip(a[:, j], lo, hi)
+        fingers[name] = replace(kf, angles_deg=a)
+    return replace(keyframes, fingers=fingers, source=f"{keyframes.source} + noise")
+
+
+_PAPER_TOML = """
+name = "paper_single_finger"
+description = "Paper experiment: index finger, 2:3:5:8 links (180 mm), cmc fixed at 45 deg, \
+1 s grasp"
+[hand]
+fingers = ["index"]
+lengths = "paper"
+finger_length_mm = 180.0
+fixed_deg = { cmc = 45.0 }
+[bounds_deg]
+cmc = [45.0, 45.0]
+mcp = [0.0, 60.0]
+pip = [0.0, 95.0]
+dip = [0.0, 80.0]
+[output]
+fps = 24.0
+"""
+
+_POWER_TOML = """
+name = "full_hand_power_grasp"
+description = "Five-finger power grasp, Buchholz 1992 lengths for a 189 mm hand, paper bounds"
+[hand]
+fingers = ["thumb", "index", "middle", "ring", "little"]
+lengths = "anthropometric"
+hand_length_mm = 189.0
+fixed_deg = { cmc = 45.0 }
+[bounds_deg]
+cmc = [45.0, 45.0]
+mcp = [0.0, 60.0]
+pip = [0.0, 95.0]
+dip = [0.0, 80.0]
+[output]
+fps = 24.0
+"""
+
+BUILTIN_PROBLEMS: dict[str, tuple[str, str]] = {
+    "paper_single_finger": (_PAPER_TOML, "paper"),
+    "full_hand_power_grasp": (_POWER_TOML, "power"),
+}
+"""The synthetic shipped problems, built in (hand and output as in ``problems/``; key
+frames from the generators), for the bench when no problems directory is at hand.
+A test checks they equal the files."""
+
+
+def builtin_problem(name: str) -> tuple[Problem, KeyFrames]:
+    """A built-in synthetic problem and its key frames (see :data:`BUILTIN_PROBLEMS`)."""
+    text, grasp = BUILTIN_PROBLEMS[name]
+    return parse_problem(text, f"<built-in {name}>"), GENERATORS[grasp]()
