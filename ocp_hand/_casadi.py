@@ -8,8 +8,18 @@ hand-written iterative methods that evaluate the objective many thousand times.
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
+
+Symbolic = Any
+"""A CasADi symbolic expression (``SX`` or ``MX``).
+
+casadi's bundled SWIG annotations do not type symbolic arithmetic (an ``SX | MX``
+union has no ``+``; ``vertcat`` is declared to take ``Sparsity``), so expressions
+are typed through this one alias; Functions, DMs and numeric code keep casadi's own
+types."""
 
 
 class BufferedFunction:
@@ -32,10 +42,11 @@ class BufferedFunction:
         self._res = [np.zeros(fn.numel_out(i)) for i in range(fn.n_out())]
         self._shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
         self._buf, self._trigger = fn.buffer()
+        # casadi's stubs declare a third ``size`` argument the binding does not take
         for i, a in enumerate(self._args):
-            self._buf.set_arg(i, memoryview(a))
+            self._buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         for i, r in enumerate(self._res):
-            self._buf.set_res(i, memoryview(r))
+            self._buf.set_res(i, memoryview(r))  # type: ignore[call-arg, arg-type]
 
     def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
         for buf, a in zip(self._args, args, strict=True):

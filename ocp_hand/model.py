@@ -28,6 +28,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from ._casadi import Symbolic
 from .anthropometry import (
     DEFAULT_FINGER_LENGTH_MM,
     DEFAULT_HAND_LENGTH_MM,
@@ -82,7 +83,7 @@ def coupling_ratio(value: bool | float | None) -> float | None:
     return k
 
 
-def fk_expression(q: ca.SX | ca.MX, lengths: ca.SX | ca.MX) -> ca.SX | ca.MX:
+def fk_expression(q: Symbolic, lengths: Symbolic) -> Symbolic:
     """Forward kinematics of one finger as a CasADi expression.
 
     Parameters
@@ -376,14 +377,16 @@ def make_finger(
         else:
             raise unknown_name("length model", lengths, ("paper", "anthropometric"))
     else:
-        lens = tuple(float(v) for v in lengths)  # type: ignore[assignment]
+        if len(lengths) != 4:
+            raise InputError(f"{name}: expected 4 link lengths [mm], got {len(lengths)}")
+        lens = (float(lengths[0]), float(lengths[1]), float(lengths[2]), float(lengths[3]))
     bounds = dict(PAPER_BOUNDS_DEG if bounds_deg is None else bounds_deg)
     fixed = dict(fixed_deg or {})
     if lens[2] == 0.0:  # no middle phalanx (the thumb): the pip joint is fixed at 0
         fixed.setdefault("pip", 0.0)
         lo, hi = bounds["pip"]
         bounds["pip"] = (min(lo, 0.0), max(hi, 0.0))
-    return Finger(name, lens, bounds, fixed)  # type: ignore[arg-type]
+    return Finger(name, lens, bounds, fixed)
 
 
 __all__ = [

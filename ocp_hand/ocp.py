@@ -60,7 +60,7 @@ joints, optional velocity and acceleration bounds.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
@@ -424,9 +424,9 @@ class GraspOCP:
             return self._solvers[kind]
         opts = self.options
         base: dict[str, Any] = {"print_time": False, "expand": True}
-        nlp = self._nlp
+        nlp: Any = self._nlp  # an MX problem dict; casadi's stubs admit SX only
         if kind == "ipopt":
-            ip = {
+            ip: dict[str, Any] = {
                 "print_level": 0,
                 "sb": "yes",
                 "max_iter": opts.max_iter,
@@ -468,7 +468,7 @@ class GraspOCP:
         key_angles: Mapping[str, np.ndarray],
         q_ref: np.ndarray,
         tip_ref: Mapping[str, np.ndarray],
-        weights: np.ndarray,
+        weights: Sequence[float],
     ) -> np.ndarray:
         """Stack the parameter vector.
 
@@ -897,7 +897,7 @@ def solve_ocp(
             f"available: {', '.join(available_solvers())}"
         )
     inputs = prepare(problem, keyframes, options, output_times)
-    cache = cache or DEFAULT_CACHE
+    cache = cache if cache is not None else DEFAULT_CACHE
     ocp = cache.build(problem, inputs, options)
     built_now = cache.built_last
     p = ocp.parameters(

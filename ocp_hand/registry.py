@@ -74,7 +74,7 @@ class Entry(Generic[T]):
                 self._loaded = obj
             else:
                 self._loaded = self.target
-        return self._loaded  # type: ignore[no-any-return]
+        return self._loaded
 
 
 class Registry(Generic[T]):

@@ -7,11 +7,11 @@ import pytest
 from conftest import PROBLEMS
 
 from ocp_hand.cli import main
-from ocp_hand.sources.cyberglove import angle_range_deg, find_repetition, load_repetitions
 from ocp_hand.errors import InputError
 from ocp_hand.keyframes import read_keyframes
 from ocp_hand.problem import load_problem
 from ocp_hand.scoring import score_repetition
+from ocp_hand.sources.cyberglove import angle_range_deg, find_repetition, load_repetitions
 
 
 def test_repetitions(cyberglove_dir):

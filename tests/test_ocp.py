@@ -11,13 +11,13 @@ import pytest
 from conftest import FULL_HAND, PAPER, closed_form_points
 
 from ocp_hand import methods
-from ocp_hand.synth import glove_noise
 from ocp_hand.cli import main
 from ocp_hand.errors import InputError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import OcpCache, node_grid, solve_ocp
 from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
+from ocp_hand.synth import glove_noise
 from ocp_hand.trajectory import CSV_COLUMNS
 
 OCP_METHODS = methods.REGISTRY.names(family="ocp")
@@ -163,12 +163,14 @@ def test_keyframe_reachable_only_outside_bounds_is_a_clear_error(tmp_path, capsy
 def test_warm_resolve_equals_cold(paper_problem, paper_keyframes):
     grid = np.arange(24) / 24.0
     opts = OcpOptions()
-    solve_ocp(paper_problem, paper_keyframes, opts, grid)
+    cache = OcpCache()  # this test's own: nothing shared with other callers
+    solve_ocp(paper_problem, paper_keyframes, opts, grid, cache=cache)
+    assert len(cache) == 1 and cache.built_last
     changed = glove_noise(paper_keyframes, paper_problem.hand, np.random.default_rng(3))
-    warm, _, ocp = solve_ocp(paper_problem, changed, opts, grid, warm=True)
-    assert warm.stats["warm"]
+    warm, _, ocp = solve_ocp(paper_problem, changed, opts, grid, warm=True, cache=cache)
+    assert warm.stats["warm"] and not cache.built_last  # same shape: re-solved, not rebuilt
     ocp.forget_warm_start()
-    cold, _, _ = solve_ocp(paper_problem, changed, opts, grid, warm=False)
+    cold, _, _ = solve_ocp(paper_problem, changed, opts, grid, warm=False, cache=cache)
     assert not cold.stats["warm"]
     np.testing.assert_allclose(warm.q["index"], cold.q["index"], atol=1e-6)
     assert abs(warm.stats["objective"] - cold.stats["objective"]) <= 1e-8 * max(

@@ -13,8 +13,8 @@ from ..bench import (
     BenchContext,
     resolve_problems_dir,
     run_bench,
-    summary_markdown,
 )
+from ..bench.summary import summary_markdown
 from ..errors import InputError
 from ..methods import REGISTRY, check_problem_methods
 from ..problem import load_problem

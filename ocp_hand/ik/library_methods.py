@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import time
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import nlopt
 import numpy as np
 
+from .._casadi import Symbolic
 from ..result import CONVERGED, FAILED, MAX_ITER
 from .diagnose import classify_stationary
 from .problem import IKProblem
@@ -47,7 +49,7 @@ def nlopt_solve(
     algorithm = NLOPT_ALGORITHMS[name]
     t_start = time.perf_counter()
     prob.reset_counters()
-    best = {"f": np.inf, "x": prob.project(np.asarray(x0, dtype=float))}
+    best: dict[str, Any] = {"f": np.inf, "x": prob.project(np.asarray(x0, dtype=float))}
 
     def objective(x: np.ndarray, grad: np.ndarray) -> float:
         if grad.size > 0:
@@ -106,14 +108,19 @@ def nlopt_solve(
     )
 
 
+def _nlp(**parts: Symbolic) -> Any:
+    """An nlpsol problem dict (casadi's stubs do not admit MX values in it)."""
+    return parts
+
+
 @lru_cache(maxsize=64)
 def _ipopt_solvers(
     prob_key: object, n: int, n_p: int, max_iter: int, tip: ca.Function, f_fun: ca.Function
 ) -> tuple[ca.Function, ca.Function]:
     x = ca.MX.sym("x", n)
     p = ca.MX.sym("p", n_p)
-    base = {"print_time": False}
-    ipopt = {
+    base: dict[str, Any] = {"print_time": False}
+    ipopt: dict[str, Any] = {
         "print_level": 0,
         "sb": "yes",
         "max_iter": max_iter,
@@ -125,14 +132,14 @@ def _ipopt_solvers(
     constrained = ca.nlpsol(
         "ik_ipopt_eq",
         "ipopt",
-        {"x": x, "p": p, "f": 0.5 * ca.dot(dx, dx), "g": tip(x) - p[0:2]},
+        _nlp(x=x, p=p, f=0.5 * ca.dot(dx, dx), g=tip(x) - p[0:2]),
         {**base, "ipopt": {**ipopt, "tol": 1e-10, "constr_viol_tol": 1e-11}},
     )
     # least-squares form: the closest point when the target is out of reach
     least_squares = ca.nlpsol(
         "ik_ipopt_ls",
         "ipopt",
-        {"x": x, "p": p, "f": f_fun(x, p)},
+        _nlp(x=x, p=p, f=f_fun(x, p)),
         {**base, "ipopt": {**ipopt, "tol": 1e-12}},
     )
     return constrained, least_squares

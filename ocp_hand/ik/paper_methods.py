@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +83,11 @@ def _stationary_tol(prob: IKProblem, res: float) -> float:
     return 1e-12 * prob.finger.reach_mm * max(res, 1.0)
 
 
-Direction = Callable[[np.ndarray, float, np.ndarray, dict], tuple[np.ndarray, float] | None]
+Direction = Callable[
+    [np.ndarray, float, np.ndarray, dict[str, Any]], tuple[np.ndarray, float] | None
+]
+"""``direction(x, f, g, state) -> (d, first step)`` or None to stop; ``state`` is the
+method's working memory across iterations (counters, the DFP inverse Hessian)."""
 
 
 def _descend(
@@ -97,7 +102,7 @@ def _descend(
     t_start = time.perf_counter()
     prob.reset_counters()
     x = prob.project(np.asarray(x0, dtype=float))
-    state: dict = {"non_descent": 0, "singular": 0, "resets": 0, "alpha": None}
+    state: dict[str, Any] = {"non_descent": 0, "singular": 0, "resets": 0, "alpha": None}
     status, message = MAX_ITER, f"stopped at the cap of {max_iter} iterations"
     it = 0
     fx, g = prob.fg(x)
@@ -167,7 +172,7 @@ def _descend(
     )
 
 
-def _sd_first(prob: IKProblem, g: np.ndarray, state: dict) -> float:
+def _sd_first(prob: IKProblem, g: np.ndarray, state: dict[str, Any]) -> float:
     gn = float(np.linalg.norm(g))
     cap = SD_MAX_FIRST_STEP_RAD / gn if gn > 0 else 1.0
     a = state.get("alpha")
@@ -191,7 +196,9 @@ def steepest_descent(
         Fingertip tolerance [mm].
     """
 
-    def direction(x: np.ndarray, fx: float, g: np.ndarray, state: dict):
+    def direction(
+        x: np.ndarray, fx: float, g: np.ndarray, state: dict[str, Any]
+    ) -> tuple[np.ndarray, float] | None:
         d = -g.copy()
         d[_active(prob, x, g)] = 0.0
         return d, _sd_first(prob, g, state)
@@ -216,7 +223,9 @@ def newton(
         the Hessian is singular.
     """
 
-    def direction(x: np.ndarray, fx: float, g: np.ndarray, state: dict):
+    def direction(
+        x: np.ndarray, fx: float, g: np.ndarray, state: dict[str, Any]
+    ) -> tuple[np.ndarray, float] | None:
         _, _, h = prob.fgh(x)
         act = _active(prob, x, g)
         free = ~act
@@ -249,9 +258,12 @@ def newton(
 def dfp(prob: IKProblem, x0: np.ndarray, *, max_iter: int = 2000, tol_mm: float = 1e-7) -> IKResult:
     """Projected DFP quasi-Newton (see the module docstring)."""
 
-    def direction(x: np.ndarray, fx: float, g: np.ndarray, state: dict):
-        hinv = state.get("H")
-        s, y = state.get("s"), state.get("y")
+    def direction(
+        x: np.ndarray, fx: float, g: np.ndarray, state: dict[str, Any]
+    ) -> tuple[np.ndarray, float] | None:
+        hinv: np.ndarray | None = state.get("H")
+        s: Any = state.get("s")
+        y: Any = state.get("y")
         if hinv is None:
             hinv = np.eye(x.size)
         elif s is not None:

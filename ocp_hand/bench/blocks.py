@@ -1,126 +1,31 @@
-"""Benchmark harness: ``ocp-hand bench`` writes JSON under reports/bench/.
-
-Every timing block measures its methods in the same process, one after the
-other, and reports ratios against a baseline measured in that same run, since
-absolute times on shared machines are noisy. No test asserts a time.
-
-Blocks:
-
-``ik_paper``      every IK method in the paper pipeline (linear interpolation of the
-                  fingertip) on the paper problem: time per frame and per grasp,
-                  iterations, residuals, statuses, ratio to ``linear+sd``.
-``ocp_paper``     (from ``ocp_hand.ocp``) OCP warm/cold solve times vs ``linear+sd`` and
-                  ``linear+nlopt-slsqp`` on the paper grasp.
-``ocp_full_hand`` five fingers at 120 fps, OCP median warm solve.
-``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
-"""
+"""The benchmark blocks (registered in :mod:`ocp_hand.bench`, imported when one runs)."""
 
 from __future__ import annotations
 
-import json
-import os
-import platform
 import statistics
 import subprocess
 import sys
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from . import ik
-from ._io import atomic_write_text, os_error
-from .errors import InputError, OcpHandError
-from .keyframes import KeyFrames
-from .methods import PAPER_PIPELINES, solve
-from .ocp import OcpCache, prepare, solve_ocp
-from .options import OcpOptions
-from .problem import Problem, load_problem
-from .registry import RECOMMENDED, Registry
-from .scoring import score_repetition, summarise
-from .sources import load_keyframes
-from .sources.cyberglove import X_FILE, load_repetitions
-from .synth import BUILTIN_PROBLEMS, builtin_problem, glove_noise
-from .timegrid import problem_grid
-from .trajectory import Trajectory, package_versions
-
-Block = Callable[["BenchContext"], dict[str, Any]]
-
-BLOCKS: Registry[Block] = Registry("bench block", hint="see `ocp-hand bench --list`")
-"""Benchmark blocks by name."""
-
-DEFAULT_OUT = Path("reports/bench")
-"""Where results go by default, relative to the working directory."""
-DEFAULT_PROBLEMS = Path("problems")
-"""Where problems are looked for by default, relative to the working directory."""
-DEFAULT_DATA = Path("../shared/data/cyberglove-reach-to-grasp")
-"""Where the CyberGlove data is looked for by default, relative to the working directory."""
-
-
-@dataclass(frozen=True)
-class BenchContext:
-    """What every block gets: where problems and data are, and how often to repeat.
-
-    Attributes
-    ----------
-    problems_dir : Path or None
-        Directory of problem files; None: the built-in synthetic problems
-        (:data:`ocp_hand.synth.BUILTIN_PROBLEMS`), the same as the shipped files.
-    data_dir : Path
-        The CyberGlove data directory (blocks that need it say ``skipped`` without it).
-    repeats : int
-        Timed repeats per measurement.
-    """
-
-    problems_dir: Path | None
-    data_dir: Path
-    repeats: int = 3
-
-    def problem(self, name: str) -> tuple[Problem, KeyFrames, str]:
-        """A problem, its key frames, and where they came from."""
-        if self.problems_dir is not None:
-            path = self.problems_dir / f"{name}.toml"
-            problem = load_problem(path)
-            return problem, load_keyframes(problem), str(path)
-        if name not in BUILTIN_PROBLEMS:
-            raise InputError(f"bench: problem {name!r} needs --problems DIR (it is not built in)")
-        problem, kf = builtin_problem(name)
-        return problem, kf, f"built-in {name} (ocp_hand.synth)"
-
-
-def resolve_problems_dir(given: str | os.PathLike[str] | None) -> Path | None:
-    """``--problems`` if given (it must exist), else ./problems if present, else None."""
-    if given is not None:
-        p = Path(given)
-        if not p.is_dir():
-            raise InputError(f"{p}: --problems directory does not exist")
-        return p
-    return DEFAULT_PROBLEMS if (DEFAULT_PROBLEMS / "paper_single_finger.toml").exists() else None
-
-
-def block(name: str, description: str, tag: str = RECOMMENDED) -> Callable[[Block], Block]:
-    """Register a benchmark block under ``name``."""
-
-    def deco(fn: Block) -> Block:
-        BLOCKS.add(name, description, tag, fn)
-        return fn
-
-    return deco
-
-
-def machine() -> dict[str, Any]:
-    """What the numbers were measured on."""
-    return {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-        "versions": package_versions(),
-        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
+from .. import ik
+from ..errors import InputError
+from ..keyframes import KeyFrames
+from ..methods import PAPER_PIPELINES, solve
+from ..ocp import OcpCache, prepare, solve_ocp
+from ..options import OcpOptions
+from ..problem import Problem, load_problem
+from ..scoring import score_repetition, summarise
+from ..sources.cyberglove import X_FILE, load_repetitions
+from ..synth import glove_noise
+from ..timegrid import problem_grid
+from ..trajectory import Trajectory
+from . import BenchContext
 
 
 def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
@@ -141,7 +46,6 @@ def quiet_solve(*args: Any, **kwargs: Any) -> Trajectory:
         return solve(*args, **kwargs)
 
 
-@block("ik_paper", "every IK method in the linear+<ik> pipeline on the paper problem")
 def bench_ik_paper(ctx: BenchContext) -> dict[str, Any]:
     """Every IK method in the ``linear+<ik>`` pipeline on the paper problem."""
     problem, kf, source = ctx.problem("paper_single_finger")
@@ -150,12 +54,11 @@ def bench_ik_paper(ctx: BenchContext) -> dict[str, Any]:
         for name in ik.names():
             method = f"linear+{name}"
             reps = 1 if name in ("sd",) else ctx.repeats
-            t, traj = median_time(
-                lambda method=method, start=start: quiet_solve(
-                    problem, kf, method, options={"start": start}
-                ),
-                reps,
-            )
+
+            def run(method: str = method, start: str = start) -> Trajectory:
+                return quiet_solve(problem, kf, method, options={"start": start})
+
+            t, traj = median_time(run, reps)
             res = traj.result
             solved = [fr.solver for fr in res.fingers["index"].frames if fr.solver is not None]
             rows[f"{method}@{start}"] = {
@@ -188,36 +91,6 @@ def bench_ik_paper(ctx: BenchContext) -> dict[str, Any]:
         ),
         "results": rows,
     }
-
-
-def run_bench(
-    blocks: list[str] | None,
-    out_dir: Path,
-    ctx: BenchContext,
-) -> dict[str, Path]:
-    """Run benchmark blocks and write one JSON file each into ``out_dir``; returns the paths.
-
-    A block that fails is written as ``{"failed": reason}`` and the others still run.
-    """
-    names = blocks or list(BLOCKS.names())
-    for n in names:
-        BLOCKS.entry(n)  # unknown names first, before any work
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise os_error(out_dir, "cannot create", exc) from None
-    written = {}
-    for n in names:
-        t0 = time.perf_counter()
-        try:
-            result = BLOCKS.get(n)(ctx)
-        except OcpHandError as exc:
-            result = {"failed": str(exc)}
-        doc = {"block": n, "machine": machine(), "elapsed_s": time.perf_counter() - t0, **result}
-        path = out_dir / f"{n}.json"
-        atomic_write_text(path, json.dumps(doc, indent=1, default=float) + "\n")
-        written[n] = path
-    return written
 
 
 def _ocp_timings(
@@ -269,7 +142,6 @@ def _ocp_timings(
     }
 
 
-@block("ocp_paper", "OCP on the paper problem: build, cold, warm, against linear+sd and SLSQP")
 def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
     """OCP on the paper problem: build, cold and warm solve, against linear+sd and SLSQP."""
     repeats = ctx.repeats
@@ -281,10 +153,14 @@ def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
         "ocp-joint": OcpOptions(keyframe_mode="joint"),
     }
     rows = {name: _ocp_timings(problem, kf, o, grid, repeats) for name, o in variants.items()}
-    base = {}
+    base: dict[str, dict[str, Any]] = {}
     for method in ("linear+sd", "linear+nlopt-slsqp"):
         reps = 1 if method == "linear+sd" else repeats
-        t, traj = median_time(lambda method=method: quiet_solve(problem, kf, method), reps)
+
+        def run(method: str = method) -> Trajectory:
+            return quiet_solve(problem, kf, method)
+
+        t, traj = median_time(run, reps)
         base[method] = {
             "grasp_time_s": t,
             "status": traj.result.status,
@@ -320,7 +196,6 @@ def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
     }
 
 
-@block("ocp_full_hand", "OCP on all five fingers, 1 s at 120 fps: median warm solve")
 def bench_ocp_full_hand(ctx: BenchContext) -> dict[str, Any]:
     """OCP on all five fingers, 1 s at 120 fps: median warm solve."""
     repeats = ctx.repeats
@@ -365,7 +240,6 @@ def _cyberglove_problem(ctx: BenchContext) -> Problem | None:
     return load_problem(ctx.problems_dir / "cyberglove_reach_to_grasp.toml")
 
 
-@block("real_data", "CyberGlove repetitions: joint and fingertip RMS between 80 ms key frames")
 def bench_real_data(ctx: BenchContext, paper_every: int = 7) -> dict[str, Any]:
     """CyberGlove repetitions: joint and fingertip RMS errors between 80 ms key frames."""
     problem = _cyberglove_problem(ctx)
@@ -408,7 +282,7 @@ def bench_real_data(ctx: BenchContext, paper_every: int = 7) -> dict[str, Any]:
             file=sys.stderr,
             flush=True,
         )
-    summary = {}
+    summary: dict[str, dict[str, Any]] = {}
     for key, e in per.items():
         summary[key] = {k: summarise(v) for k, v in e.items() if k not in ("failures", "degraded")}
         summary[key]["keyframe_tip_error_mm"]["max"] = float(
@@ -454,7 +328,6 @@ def _process_time(argv: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-@block("cli_startup", "whole-process time of ocp-hand --help and methods vs python -c pass")
 def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
     """Whole-process start-up of the CLI against ``python -c pass``, in the same run."""
     entry = "import sys; from ocp_hand.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -487,129 +360,6 @@ def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
     }
 
 
-def summary_markdown(out_dir: Path) -> str:
-    """Markdown tables of the benchmark JSON files in ``out_dir`` (for the README)."""
-    lines: list[str] = []
-
-    def load(name: str) -> dict[str, Any] | None:
-        p = out_dir / f"{name}.json"
-        return json.loads(p.read_text()) if p.exists() else None
-
-    ik_doc = load("ik_paper")
-    if ik_doc:
-        lines += [
-            "**IK pipelines on the paper problem** (`ik_paper`: `linear+<ik>`, 23 solved "
-            "frames per grasp; roughness = largest second difference of a joint angle "
-            "between 24 fps frames)",
-            "",
-            "| pipeline | start | per grasp [ms] | per frame [ms] | median iterations | "
-            "max tip error [mm] | roughness [deg] | frame statuses |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for r in ik_doc["results"].values():
-            st = ", ".join(f"{a} {b}" for a, b in r["statuses"].items())
-            lines.append(
-                f"| {r['method']} | {r['start']} | {r['grasp_time_s'] * 1e3:.1f} | "
-                f"{r['time_per_frame_s'] * 1e3:.2f} | {r['iterations_median']:.0f} | "
-                f"{r['residual_mm_max']:.1e} | {r['roughness_deg']:.1f} | {st} |"
-            )
-        lines.append("")
-    for name, title in (
-        ("ocp_paper", "OCP on the paper problem (`ocp_paper`)"),
-        ("ocp_full_hand", "OCP, five fingers, 1 s at 120 fps (`ocp_full_hand`)"),
-    ):
-        doc = load(name)
-        if not doc:
-            continue
-        lines += [
-            f"**{title}**; targets: "
-            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items()),
-            "",
-            "| variant | solver | variables | build [ms] | cold median [ms] | "
-            "warm median [ms] | iterations cold/warm | max key-frame error [mm] |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for v, r in doc["ocp"].items():
-            lines.append(
-                f"| {v} | {r['solver']} | {r['variables']} | {r['build_s'] * 1e3:.0f} | "
-                f"{r['cold_solve_median_s'] * 1e3:.2f} | "
-                f"{r['warm_solve_median_s'] * 1e3:.2f} | "
-                f"{r['cold_iterations_median']:.0f}/{r['warm_iterations_median']:.0f} | "
-                f"{r['max_keyframe_error_mm']:.1e} |"
-            )
-        if "baselines" in doc:
-            b = doc["baselines"]
-            main = next(iter(doc["ocp"].values()))
-            lines += [
-                "",
-                f"Same grasp, same run: `linear+sd` {b['linear+sd']['grasp_time_s']:.2f} s "
-                f"per grasp ({main['speedup_warm_vs_linear_sd']:.0f}x the OCP's warm solve), "
-                f"`linear+nlopt-slsqp` {b['linear+nlopt-slsqp']['grasp_time_s'] * 1e3:.1f} ms "
-                f"({main['speedup_warm_vs_slsqp']:.1f}x).",
-            ]
-        lines.append("")
-    real = load("real_data")
-    if real and "summary" in real:
-        lines += [
-            f"**Real data** (`real_data`: {real['repetitions']} CyberGlove repetitions, "
-            f"key frames every 80 ms, scored at the recorded samples in between; paper "
-            f"pipelines on {real['paper_pipelines_on']}); targets: "
-            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in real["targets"].items())
-            + f"; OCP / best spline = {real['ocp_vs_best_spline_ratio']:.3f}",
-            "",
-            "| fingers:method | n | joint RMS median [deg] | p90 | fingertip RMS median [mm] "
-            "| p90 | max key-frame tip error [mm] | time median [s] |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for k, s in real["summary"].items():
-            j, t = s["joint_rms_deg"], s["tip_rms_mm"]
-            if not j.get("n"):
-                continue
-            lines.append(
-                f"| {k} | {j['n']} | {j['median']:.3f} | {j['p90']:.3f} | "
-                f"{t['median']:.3f} | {t['p90']:.3f} | "
-                f"{s['keyframe_tip_error_mm']['max']:.1e} | "
-                f"{s['time_s']['median']:.3f} |"
-            )
-        lines.append("")
-    cli = load("cli_startup")
-    if cli and "results" in cli:
-        lines += [
-            f"**CLI start-up** (`cli_startup`: whole processes, median of {cli['runs']}, "
-            "interleaved with `python -c pass`); targets: "
-            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in cli["targets"].items()),
-            "",
-            "| command | median [s] | p90 [s] | over `python -c pass` [s] |",
-            "|---|---|---|---|",
-        ]
-        for k, r in cli["results"].items():
-            lines.append(
-                f"| `{k}` | {r['median_s']:.3f} | {r['p90_s']:.3f} | {r['over_python_s']:.3f} |"
-            )
-        lines.append("")
-    sweep = load("real_sweep")
-    if sweep and "configs" in sweep:
-        b = sweep["baseline_joint_linear_joint_rms_deg"]
-        lines += [
-            f"**OCP defaults on real data** (`real_sweep`: index finger, "
-            f"{sweep['repetitions']} repetitions; `joint-linear` on the same: "
-            f"{b['median']:.3f} deg median joint RMS)",
-            "",
-            "| OCP configuration | joint RMS median [deg] | p90 | fingertip RMS median [mm] "
-            "| max key-frame tip error [mm] |",
-            "|---|---|---|---|---|",
-        ]
-        for k, c in sweep["configs"].items():
-            j, t = c["joint_rms_deg"], c["tip_rms_mm"]
-            if j.get("n"):
-                lines.append(
-                    f"| {k} | {j['median']:.3f} | {j['p90']:.3f} | {t['median']:.3f} | "
-                    f"{c['max_keyframe_tip_error_mm']:.1e} |"
-                )
-        lines.append("")
-    return "\n".join(lines)
-
-
 SWEEP: dict[str, dict[str, Any]] = {
     "default (both, w_angles 1e4, w_reg 1e-4)": {},
     "both, w_angles 1e2": {"w_angles": 1e2},
@@ -624,7 +374,6 @@ SWEEP: dict[str, dict[str, Any]] = {
 """OCP configurations compared on real data by the ``real_sweep`` block."""
 
 
-@block("real_sweep", "OCP weights and key-frame modes on every 10th CyberGlove repetition")
 def bench_real_sweep(ctx: BenchContext, every: int = 10) -> dict[str, Any]:
     """OCP weights and key-frame modes on a subset of the CyberGlove repetitions."""
     problem = _cyberglove_problem(ctx)

@@ -1,0 +1,166 @@
+"""Benchmark harness: ``ocp-hand bench`` writes JSON under reports/bench/.
+
+Every timing block measures its methods in the same process, one after the
+other, and reports ratios against a baseline measured in that same run, since
+absolute times on shared machines are noisy. No test asserts a time.
+
+Blocks:
+
+``ik_paper``      every IK method in the paper pipeline (linear interpolation of the
+                  fingertip) on the paper problem: time per frame and per grasp,
+                  iterations, residuals, statuses, ratio to ``linear+sd``.
+``ocp_paper``     OCP warm/cold solve times vs ``linear+sd`` and
+                  ``linear+nlopt-slsqp`` on the paper grasp.
+``ocp_full_hand`` five fingers at 120 fps, OCP median warm solve.
+``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_write_text, os_error
+from ..errors import InputError, OcpHandError
+from ..keyframes import KeyFrames
+from ..problem import Problem, load_problem
+from ..registry import BASELINE, RECOMMENDED, Registry
+from ..sources import load_keyframes
+from ..synth import BUILTIN_PROBLEMS, builtin_problem
+from ..trajectory import package_versions
+
+Block = Callable[["BenchContext"], dict[str, Any]]
+
+BLOCKS: Registry[Block] = Registry("bench block", hint="see `ocp-hand bench --list`")
+"""Benchmark blocks by name, imported from :mod:`ocp_hand.bench.blocks` when one runs."""
+BLOCKS.add(
+    "ik_paper",
+    "every IK method in the linear+<ik> pipeline on the paper problem",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ik_paper",
+)
+BLOCKS.add(
+    "ocp_paper",
+    "OCP on the paper problem: build, cold, warm, against linear+sd and SLSQP",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ocp_paper",
+)
+BLOCKS.add(
+    "ocp_full_hand",
+    "OCP on all five fingers, 1 s at 120 fps: median warm solve",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ocp_full_hand",
+)
+BLOCKS.add(
+    "real_data",
+    "CyberGlove repetitions: joint and fingertip RMS between 80 ms key frames",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_real_data",
+)
+BLOCKS.add(
+    "cli_startup",
+    "whole-process time of ocp-hand --help and methods vs python -c pass",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_cli_startup",
+)
+BLOCKS.add(
+    "real_sweep",
+    "OCP weights and key-frame modes on every 10th CyberGlove repetition",
+    BASELINE,
+    "ocp_hand.bench.blocks:bench_real_sweep",
+)
+
+DEFAULT_OUT = Path("reports/bench")
+"""Where results go by default, relative to the working directory."""
+DEFAULT_PROBLEMS = Path("problems")
+"""Where problems are looked for by default, relative to the working directory."""
+DEFAULT_DATA = Path("../shared/data/cyberglove-reach-to-grasp")
+"""Where the CyberGlove data is looked for by default, relative to the working directory."""
+
+
+@dataclass(frozen=True)
+class BenchContext:
+    """What every block gets: where problems and data are, and how often to repeat.
+
+    Attributes
+    ----------
+    problems_dir : Path or None
+        Directory of problem files; None: the built-in synthetic problems
+        (:data:`ocp_hand.synth.BUILTIN_PROBLEMS`), the same as the shipped files.
+    data_dir : Path
+        The CyberGlove data directory (blocks that need it say ``skipped`` without it).
+    repeats : int
+        Timed repeats per measurement.
+    """
+
+    problems_dir: Path | None
+    data_dir: Path
+    repeats: int = 3
+
+    def problem(self, name: str) -> tuple[Problem, KeyFrames, str]:
+        """A problem, its key frames, and where they came from."""
+        if self.problems_dir is not None:
+            path = self.problems_dir / f"{name}.toml"
+            problem = load_problem(path)
+            return problem, load_keyframes(problem), str(path)
+        if name not in BUILTIN_PROBLEMS:
+            raise InputError(f"bench: problem {name!r} needs --problems DIR (it is not built in)")
+        problem, kf = builtin_problem(name)
+        return problem, kf, f"built-in {name} (ocp_hand.synth)"
+
+
+def resolve_problems_dir(given: str | os.PathLike[str] | None) -> Path | None:
+    """``--problems`` if given (it must exist), else ./problems if present, else None."""
+    if given is not None:
+        p = Path(given)
+        if not p.is_dir():
+            raise InputError(f"{p}: --problems directory does not exist")
+        return p
+    return DEFAULT_PROBLEMS if (DEFAULT_PROBLEMS / "paper_single_finger.toml").exists() else None
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "versions": package_versions(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def run_bench(
+    blocks: list[str] | None,
+    out_dir: Path,
+    ctx: BenchContext,
+) -> dict[str, Path]:
+    """Run benchmark blocks and write one JSON file each into ``out_dir``; returns the paths.
+
+    A block that fails is written as ``{"failed": reason}`` and the others still run.
+    """
+    names = blocks or list(BLOCKS.names())
+    for n in names:
+        BLOCKS.entry(n)  # unknown names first, before any work
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise os_error(out_dir, "cannot create", exc) from None
+    written = {}
+    for n in names:
+        t0 = time.perf_counter()
+        try:
+            result = BLOCKS.get(n)(ctx)
+        except OcpHandError as exc:
+            result = {"failed": str(exc)}
+        doc = {"block": n, "machine": machine(), "elapsed_s": time.perf_counter() - t0, **result}
+        path = out_dir / f"{n}.json"
+        atomic_write_text(path, json.dumps(doc, indent=1, default=float) + "\n")
+        written[n] = path
+    return written

@@ -1,0 +1,134 @@
+"""Imports go one way: no cycles, no imports inside functions (but the heavy optional ones),
+and the CLI imports no solver, plotting or scipy module it does not use."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import ROOT
+
+PACKAGE = ROOT / "ocp_hand"
+
+LAZY_ALLOWED = {"matplotlib", "matplotlib.pyplot", "scipy.io"}
+"""Heavy optional dependencies that may be imported inside a function (plotting; the
+CyberGlove .mat reader)."""
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _resolve(module: str, node: ast.ImportFrom, is_package: bool) -> str:
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def import_graph() -> tuple[dict[str, set[str]], list[str]]:
+    """Static module-level import graph of ocp_hand, and the imports found inside functions."""
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    inside: list[str] = []
+    for mod, path in modules.items():
+        tree = ast.parse(path.read_text(), str(path))
+        is_pkg = path.name == "__init__.py"
+        funcs = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)]
+        nested = {
+            id(n) for f in funcs for n in ast.walk(f) if isinstance(n, ast.Import | ast.ImportFrom)
+        }
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(mod, node, is_pkg)
+                # `from pkg import sub` depends on the module pkg.sub; `from mod import name`
+                # on mod itself
+                subs = [f"{base}.{a.name}" for a in node.names]
+                targets = [t for t in subs if t in modules] or [base]
+                if not base.startswith("ocp_hand"):
+                    targets = [base]
+            else:
+                continue
+            if id(node) in nested:
+                names = [t for t in targets if not t.startswith("ocp_hand")] or targets
+                if not set(names) <= LAZY_ALLOWED:
+                    inside.append(f"{mod}: {', '.join(names)}")
+                continue
+            for t in targets:
+                if t in modules and t != mod:
+                    graph[mod].add(t)
+    return graph, inside
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    found, state, stack = [], {}, []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                found.append([*stack[stack.index(n) :], n])
+            elif n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    return found
+
+
+def test_no_import_cycles():
+    graph, _ = import_graph()
+    # a package importing its own submodules is not a cycle of concern; submodules importing
+    # their package's __init__ back is, and is caught here
+    assert _cycles(graph) == []
+
+
+def test_the_graph_sees_a_cycle():
+    """The checker itself: a made-up cycle is found."""
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+
+
+def test_no_imports_inside_functions():
+    _, inside = import_graph()
+    assert inside == []
+
+
+def test_cli_import_loads_no_scipy_interpolate_or_matplotlib():
+    code = (
+        "import sys, ocp_hand.cli\n"
+        "heavy = [m for m in ('scipy.interpolate', 'scipy.optimize', 'matplotlib', 'nlopt') "
+        "if m in sys.modules]\n"
+        "print(','.join(heavy))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""
+
+
+def test_listing_methods_imports_no_solver():
+    code = (
+        "import sys, io, contextlib\n"
+        "from ocp_hand.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main(['methods'])\n"
+        "heavy = [m for m in ('scipy.interpolate', 'scipy.optimize', 'matplotlib', 'nlopt', "
+        "'ocp_hand.ocp', 'ocp_hand.ik.paper_methods') if m in sys.modules]\n"
+        "print(','.join(heavy))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""
