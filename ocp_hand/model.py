@@ -45,16 +45,16 @@ JOINTS: tuple[str, ...] = ("cmc", "mcp", "pip", "dip")
 POINTS: tuple[str, ...] = ("tip", "dip", "pip", "mcp")
 """Point names, distal to proximal (the paper's A, B, C, D)."""
 
+DEFAULT_CMC_DEG = 45.0
+"""The metacarpal angle [deg] when nothing else gives one (the paper's th4)."""
+
 PAPER_BOUNDS_DEG: dict[str, tuple[float, float]] = {
-    "cmc": (45.0, 45.0),  # = DEFAULT_CMC_DEG
+    "cmc": (DEFAULT_CMC_DEG, DEFAULT_CMC_DEG),
     "mcp": (0.0, 60.0),
     "pip": (0.0, 95.0),
     "dip": (0.0, 80.0),
 }
 """The paper's bounds [deg]: 0<=th1<=80, 0<=th2<=95, 0<=th3<=60, th4=45."""
-
-DEFAULT_CMC_DEG = 45.0
-"""The metacarpal angle [deg] when nothing else gives one (the paper's th4)."""
 
 DEFAULT_DIP_PIP_RATIO = 2.0 / 3.0
 """The usual DIP/PIP coupling ratio k (dip = k * pip) when the coupling is switched on."""
