@@ -107,15 +107,7 @@ def glove_noise(
     return replace(keyframes, fingers=fingers, source=f"{keyframes.source} + noise")
 
 
-_PAPER_TOML = """
-name = "paper_single_finger"
-description = "Paper experiment: index finger, 2:3:5:8 links (180 mm), cmc fixed at 45 deg, \
-1 s grasp"
-[hand]
-fingers = ["index"]
-lengths = "paper"
-finger_length_mm = 180.0
-fixed_deg = { cmc = 45.0 }
+_PAPER_BOUNDS_AND_OUTPUT = """
 [bounds_deg]
 cmc = [45.0, 45.0]
 mcp = [0.0, 60.0]
@@ -125,7 +117,22 @@ dip = [0.0, 80.0]
 fps = 24.0
 """
 
-_POWER_TOML = """
+_PAPER_TOML = (
+    """
+name = "paper_single_finger"
+description = "Paper experiment: index finger, 2:3:5:8 links (180 mm), cmc fixed at 45 deg, \
+1 s grasp"
+[hand]
+fingers = ["index"]
+lengths = "paper"
+finger_length_mm = 180.0
+fixed_deg = { cmc = 45.0 }
+"""
+    + _PAPER_BOUNDS_AND_OUTPUT
+)
+
+_POWER_TOML = (
+    """
 name = "full_hand_power_grasp"
 description = "Five-finger power grasp, Buchholz 1992 lengths for a 189 mm hand, paper bounds"
 [hand]
@@ -133,14 +140,9 @@ fingers = ["thumb", "index", "middle", "ring", "little"]
 lengths = "anthropometric"
 hand_length_mm = 189.0
 fixed_deg = { cmc = 45.0 }
-[bounds_deg]
-cmc = [45.0, 45.0]
-mcp = [0.0, 60.0]
-pip = [0.0, 95.0]
-dip = [0.0, 80.0]
-[output]
-fps = 24.0
 """
+    + _PAPER_BOUNDS_AND_OUTPUT
+)
 
 BUILTIN_PROBLEMS: dict[str, tuple[str, str]] = {
     "paper_single_finger": (_PAPER_TOML, "paper"),

@@ -107,28 +107,26 @@ def test_no_imports_inside_functions():
     assert inside == []
 
 
-def test_cli_import_loads_no_scipy_interpolate_or_matplotlib():
-    code = (
-        "import sys, ocp_hand.cli\n"
-        "heavy = [m for m in ('scipy.interpolate', 'scipy.optimize', 'matplotlib', 'nlopt') "
-        "if m in sys.modules]\n"
-        "print(','.join(heavy))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+def _loaded_after(code: str, modules: tuple[str, ...]) -> list[str]:
+    """Which of ``modules`` a fresh interpreter has imported after running ``code``."""
+    probe = f"{code}\nimport sys\nprint(','.join(m for m in {modules!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == ""
+    return [m for m in out.stdout.strip().split(",") if m]
+
+
+HEAVY = ("scipy.interpolate", "scipy.optimize", "matplotlib", "nlopt")
+
+
+def test_cli_import_loads_no_scipy_interpolate_or_matplotlib():
+    assert _loaded_after("import ocp_hand.cli", HEAVY) == []
 
 
 def test_listing_methods_imports_no_solver():
     code = (
-        "import sys, io, contextlib\n"
+        "import io, contextlib\n"
         "from ocp_hand.cli import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
-        "    main(['methods'])\n"
-        "heavy = [m for m in ('scipy.interpolate', 'scipy.optimize', 'matplotlib', 'nlopt', "
-        "'ocp_hand.ocp', 'ocp_hand.ik.paper_methods') if m in sys.modules]\n"
-        "print(','.join(heavy))"
+        "    main(['methods'])"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == ""
+    assert _loaded_after(code, (*HEAVY, "ocp_hand.ocp", "ocp_hand.ik.paper_methods")) == []
