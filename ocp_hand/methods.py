@@ -187,11 +187,15 @@ _OCP_METHODS: dict[str, tuple[dict[str, Any], str, str]] = {
         EXPERIMENTAL,
         "trajectory optimisation with DIP = 2/3 PIP coupling",
     ),
-    "ocp-ipopt": ({"solver": "ipopt"}, BASELINE, "trajectory optimisation by IPOPT alone"),
-    "ocp-sqp": (
-        {"solver": "sqpmethod"},
+    "ocp-ipopt": (
+        {"solver": "ipopt"},
         BASELINE,
-        "trajectory optimisation by CasADi sqpmethod with qrqp alone",
+        "trajectory optimisation by IPOPT (CasADi nlpsol) on the same formulation",
+    ),
+    "ocp-fast": (
+        {"solver": "fast"},
+        BASELINE,
+        "trajectory optimisation by the structure-exploiting solver alone (no fallback)",
     ),
 }
 for _name, (_over, _tag, _desc) in _OCP_METHODS.items():

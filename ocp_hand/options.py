@@ -27,8 +27,9 @@ START_POLICIES: tuple[str, ...] = ("warm", "keyframe", "mid", "zero")
 """IK initial points: previous frame, key frame before, mid-range of the bounds, zero."""
 KEYFRAME_MODES: tuple[str, ...] = ("tip", "joint", "both")
 """How key frames constrain the trajectory optimisation."""
-OCP_SOLVERS: tuple[str, ...] = ("auto", "ipopt", "sqpmethod")
-"""NLP solvers of the trajectory optimisation."""
+OCP_SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
+"""Solvers of the trajectory optimisation: ``fast`` (structure-exploiting), ``ipopt``
+(CasADi nlpsol on the same formulation), ``auto`` (fast, IPOPT when it fails)."""
 
 
 def _opt(default: Any, doc: str, **checks: Any) -> Any:
@@ -92,20 +93,19 @@ class OcpOptions:
         Weight of the soft key-frame angle target in mode ``both`` [1/rad^2].
     w_reg : float
         Weight of the pull toward the joint-space interpolation [1/(rad^2 s)].
-    solver : {"auto", "ipopt", "sqpmethod"}
-        NLP solver; ``auto``: sqpmethod (qrqp) for small problems, IPOPT for large
-        ones and whenever the SQP fails.
+    solver : {"auto", "fast", "ipopt"}
+        ``auto`` (default): the structure-exploiting solver, IPOPT on the same
+        formulation when it fails (counted); ``fast`` alone; ``ipopt`` alone (also used
+        whenever ``w_track > 0``, which the fast solver does not take).
     couple_dip_pip : float or None
         k in dip = k * pip, or None.
     max_velocity_deg_s, max_acceleration_deg_s2 : float or None
         Symmetric bounds on joint velocity [deg/s] and acceleration [deg/s^2].
     interpolation : str
-        Interpolant of the reference path, the tracking path and the cold start.
+        Interpolant of the fingertip tracking path (``w_track``); the regulariser's
+        reference and the cold start are the PCHIP of the key-frame angles.
     max_iter : int
-        Iteration cap of the solver.
-    node_fps : float
-        Rate of the node grid [1/s] (capped at the output rate); the nodes are that
-        grid plus every key frame; output frames between nodes are check points.
+        Iteration cap of the solver (SQP iterations, or IPOPT's).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)
@@ -119,9 +119,8 @@ class OcpOptions:
     max_acceleration_deg_s2: float | None = _opt(
         None, "joint acceleration bound [deg/s^2]", positive=True
     )
-    interpolation: str = _opt("pchip", "reference path interpolant", registry="interpolation")
+    interpolation: str = _opt("pchip", "tracking path interpolant", registry="interpolation")
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
-    node_fps: float = _opt(1000.0, "node grid rate [1/s]", positive=True)
 
     def __post_init__(self) -> None:
         if self.w_jerk + self.w_reg <= 0:

@@ -1,8 +1,10 @@
-"""The whole-grasp trajectory optimisation: key frames, bounds, warm starts, diagnostics."""
+"""The whole-grasp trajectory optimisation: the formulation, the fast solver against IPOPT on
+the same formulation, bounds everywhere, warm starts, the sliding window, diagnostics."""
 
 from __future__ import annotations
 
 import csv
+import itertools
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,9 +14,11 @@ from conftest import FULL_HAND, PAPER, closed_form_points
 
 from ocp_hand import methods
 from ocp_hand.cli import main
-from ocp_hand.errors import InputError
+from ocp_hand.errors import InputError, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
-from ocp_hand.ocp import OcpCache, node_grid, solve_ocp
+from ocp_hand.ocp import build
+from ocp_hand.ocp import spline as sp
+from ocp_hand.ocp.formulation import FingerFormulation
 from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise
@@ -64,18 +68,44 @@ def test_cli_ocp_cyberglove(tmp_path, cyberglove_dir):
     keyframes = load_keyframes(problem)
     for sample_at in ("grid", "keyframes"):
         out = tmp_path / f"cg_{sample_at}.csv"
-        argv = [
-            "solve",
-            str(problem_path),
-            "--method",
-            "ocp",
-            "--sample-at",
-            sample_at,
-            "-o",
-            str(out),
-        ]
+        argv = ["solve", str(problem_path), "--sample-at", sample_at, "-o", str(out)]
         assert main(argv) == 0
         _check_csv(out, problem, keyframes, sample_at == "keyframes")
+    out = tmp_path / "cg_1000fps.csv"  # high rates are ordinary: the rate only sets sampling
+    assert main(["solve", str(problem_path), "--fps", "1000", "-o", str(out)]) == 0
+    assert len(_rows(out)) > 4 * 8000
+
+
+IPOPT = replace(OcpOptions(), solver="ipopt")
+
+
+def dense_violation_deg(problem, sol, keyframes) -> float:
+    """Largest bound violation on a dense resampling (50 points a key-frame interval)."""
+    worst = 0.0
+    for name in problem.hand.names:
+        t = keyframes[name].time_s
+        ts = np.unique(np.concatenate([np.linspace(a, b, 51) for a, b in itertools.pairwise(t)]))
+        q = sol.q_rad(name, ts)
+        fg = problem.hand[name]
+        v = np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)
+        worst = max(worst, float(np.degrees(v.max())))
+    return worst
+
+
+def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6) -> bool:
+    """The fast solution equals IPOPT's on the same formulation (IPOPT started cold, the
+    fast solver's bound points given as its first rows). False when IPOPT itself fails."""
+    try:
+        oracle = build(problem, replace(opts, solver="ipopt")).solve(keyframes, warm_start=fast_sol)
+    except SolverError:
+        return False
+    for name in problem.hand.names:
+        f, o = fast_sol.fingers[name], oracle.fingers[name]
+        assert f.solver == "fast" and o.solver == "ipopt"
+        assert f.objective <= o.objective + rel * max(abs(o.objective), 1e-12), name
+        t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
+        assert np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() <= deg, name
+    return True
 
 
 @pytest.mark.parametrize("method", OCP_METHODS)
@@ -87,17 +117,145 @@ def test_every_ocp_variant_meets_keyframes_and_bounds(method, problem_path):
     for ft in traj.fingers.values():
         assert np.nanmax(ft.residual_mm) <= 1e-6
     assert traj.max_bound_violation_deg() == 0.0
-    assert traj.result.details["max_bound_violation_deg_nodes"] == 0.0
+    assert traj.result.details["max_bound_violation_deg"] <= 1e-9
     assert traj.result.success and traj.result.keyframe_error_mm <= 1e-6
 
 
-def test_keyframes_off_the_grid_are_nodes(paper_problem, paper_keyframes):
+def test_spline_rows_are_the_casadi_basis():
+    basis = sp.hermite_basis()
+    tau, h = np.array([0.0, 0.31, 0.9, 1.0]), np.array([0.8, 0.4, 1.2, 0.6])
+    for order in range(sp.ORDERS):
+        ref = np.array([np.asarray(basis(a, b))[:, order] for a, b in zip(tau, h, strict=True)])
+        np.testing.assert_allclose(sp.rows(tau, h, order), ref, atol=1e-12)
+    # the jerk Gram matrix is the exact integral of the squared jerk
+    z = np.random.default_rng(1).normal(size=6)
+    ts = np.linspace(0, 1, 20001)
+    jerk = sp.rows(ts, np.full(ts.size, 0.8), 3) @ z
+    np.testing.assert_allclose(
+        z @ sp.gram(np.array([0.8]), 3)[0] @ z, np.trapezoid(jerk**2, ts * 0.8), rtol=1e-7
+    )
+
+
+def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
+    """Mode "tip" (no angle target): the fingers slide along the redundant family, the
+    fingertip rows' curvature matters, and both solvers can fail from a cold start; what
+    comes back is right, a failure is a SolverError."""
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(10):
+        kf, opts = random_grasp(rng, paper_problem, modes=("tip",))
+        try:
+            sol = build(paper_problem, opts).solve(kf)
+        except SolverError as exc:
+            assert "no trajectory written" in str(exc)
+            continue
+        solved += 1
+        assert sol.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+    assert solved >= 6
+
+
+@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+def test_fast_equals_ipopt_on_the_shipped_problems(problem_path):
+    problem = load_problem(problem_path)
+    keyframes = read_keyframes(problem.keyframes_path)
+    sol = build(problem).solve(keyframes)
+    assert sol.result.success and sol.fallbacks == 0
+    assert dense_violation_deg(problem, sol, keyframes) <= 1e-9
+    assert_same(problem, keyframes, sol, problem.ocp)
+
+
+def random_grasp(rng: np.random.Generator, problem, modes=("both", "both", "both", "joint")):
+    """A random grasp on the paper finger, as a glove records one: a minimum-jerk closing
+    from an open pose (often the stretched hand at 0 deg: pinned) to a closed one (often
+    on an upper bound), a random onset and duration, glove noise, uneven key-frame times;
+    a random key-frame mode, sometimes the coupling, sometimes an active rate bound."""
+    from ocp_hand.synth import minimum_jerk
+
+    fg = problem.hand["index"]
+    k = int(rng.integers(5, 14))
+    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.11, k - 1)]), 6)
+    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
+    closed = np.where(rng.random(3) < 0.3, hi, rng.uniform(0.5, 1.0, 3) * hi)
+    opened = np.zeros(3) if rng.random() < 0.5 else rng.uniform(0.0, 0.2, 3) * hi
+    onset = rng.uniform(0.0, 0.3) * t[-1]
+    s = minimum_jerk((t - onset) / (rng.uniform(0.6, 1.0) * t[-1]))
+    ang = opened + np.outer(s, closed - opened) + rng.normal(0.0, 0.5, (k, 3))
+    ang = np.clip(ang, lo, hi)
+    couple = 2 / 3 if rng.random() < 0.15 else None
+    if couple:
+        ang[:, 2] = np.clip(couple * ang[:, 1], lo[2], hi[2])
+    vmax = None
+    if rng.random() < 0.15:
+        need = np.abs(np.diff(ang, axis=0) / np.diff(t)[:, None]).max()
+        vmax = float(2.0 * need)  # a smoothstep between key frames peaks at 15/8 the chord
+    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
+    mode = str(rng.choice(modes))
+    return kf, OcpOptions(keyframe_mode=mode, couple_dip_pip=couple, max_velocity_deg_s=vmax)
+
+
+def wild_case(rng: np.random.Generator, problem):
+    """Key frames no hand makes: angles jumping across the whole range every 0.1 s."""
+    fg = problem.hand["index"]
+    k = int(rng.integers(4, 8))
+    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.12, k - 1)]), 6)
+    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
+    ang = np.where(rng.random((k, 3)) < 0.3, hi, rng.uniform(lo, hi, (k, 3)))
+    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
+    return kf, OcpOptions(keyframe_mode=str(rng.choice(["both", "tip"])))
+
+
+@pytest.mark.parametrize("block", range(4))
+def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
+    """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
+    key-frame mode, coupling and rate bounds."""
+    rng = np.random.default_rng(1000 + block)
+    fallbacks = compared = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem)
+        sol = build(paper_problem, opts).solve(kf)
+        assert sol.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+        fallbacks += sol.fallbacks
+        if sol.fallbacks == 0:
+            # IPOPT's own accuracy (tol 1e-12) limits the comparison: measured below 1e-5
+            # deg and 1e-7 relative on these (the README gives the figures)
+            compared += assert_same(paper_problem, kf, sol, opts, rel=1e-7, deg=1e-5)
+    assert fallbacks <= 1  # the fast solver is the one that answers
+    assert compared >= 45
+
+
+def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
+    """Angles jumping across the range every 0.1 s: the linearised fingertip rows and the
+    bounds can conflict (the SQP has no feasibility restoration), and IPOPT takes over; a
+    case neither solves is a SolverError. Whatever is returned is right."""
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        kf, opts = wild_case(rng, paper_problem)
+        try:
+            sol = build(paper_problem, opts).solve(kf)
+        except SolverError as exc:
+            assert "no trajectory written" in str(exc)
+            continue
+        assert sol.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+
+
+def test_bounds_hold_between_frames_everywhere(paper_problem, paper_keyframes):
+    """Key frames on the bounds: the spline between them stays inside, on a dense resampling."""
+    kf = paper_keyframes
+    a = kf["index"].angles_deg.copy()
+    a[4:7, 1] = 60.0  # mcp at its upper bound for three key frames
+    a[8:, 3] = 80.0  # dip at its upper bound to the end
+    kf = replace(kf, fingers={"index": replace(kf["index"], angles_deg=a)})
+    sol = build(paper_problem).solve(kf)
+    assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+    assert sol.bound_violation_deg <= 1e-9
+
+
+def test_keyframes_off_the_grid_are_knots(paper_problem, paper_keyframes):
     grid = np.arange(24) / 24.0
-    nodes, key_index = node_grid(grid, {"index": paper_keyframes["index"].time_s})
-    kt = paper_keyframes["index"].time_s
-    np.testing.assert_array_equal(nodes[key_index["index"]], kt)  # exact times, not rounded
-    # 0.08 s is not on the 24 fps grid, and yet the solution passes through it exactly
-    assert np.min(np.abs(grid - 0.08)) > 1e-3
+    assert np.min(np.abs(grid - 0.08)) > 1e-3  # 0.08 s is not on the 24 fps grid
     traj = methods.solve(
         paper_problem, paper_keyframes, "ocp", times={"index": np.array([0.08, 0.40, 0.88])}
     )
@@ -161,61 +319,71 @@ def test_keyframe_reachable_only_outside_bounds_is_a_clear_error(tmp_path, capsy
 
 
 def test_warm_resolve_equals_cold(paper_problem, paper_keyframes):
-    grid = np.arange(24) / 24.0
-    opts = OcpOptions()
-    cache = OcpCache()  # this test's own: nothing shared with other callers
-    solve_ocp(paper_problem, paper_keyframes, opts, grid, cache=cache)
-    assert len(cache) == 1 and cache.built_last
+    solver = build(paper_problem)
+    first = solver.solve(paper_keyframes)
     changed = glove_noise(paper_keyframes, paper_problem.hand, np.random.default_rng(3))
-    warm, _, ocp = solve_ocp(paper_problem, changed, opts, grid, warm=True, cache=cache)
-    assert warm.stats["warm"] and not cache.built_last  # same shape: re-solved, not rebuilt
-    ocp.forget_warm_start()
-    cold, _, _ = solve_ocp(paper_problem, changed, opts, grid, warm=False, cache=cache)
-    assert not cold.stats["warm"]
-    np.testing.assert_allclose(warm.q["index"], cold.q["index"], atol=1e-6)
-    assert abs(warm.stats["objective"] - cold.stats["objective"]) <= 1e-8 * max(
-        1.0, abs(cold.stats["objective"])
-    )
+    warm = solver.solve(changed, warm_start=first)
+    cold = solver.solve(changed)
+    t = np.linspace(0, 0.96, 500)
+    np.testing.assert_allclose(warm.sample("index", t), cold.sample("index", t), atol=1e-6)
+    assert abs(warm.objective - cold.objective) <= 1e-8 * abs(cold.objective)
+    assert warm.result.success and warm.result.method == "ocp/fast"
 
 
-def test_solvers_agree(paper_problem, paper_keyframes):
-    grid = np.arange(24) / 24.0
-    a, _, _ = solve_ocp(paper_problem, paper_keyframes, OcpOptions(solver="sqpmethod"), grid)
-    b, _, _ = solve_ocp(paper_problem, paper_keyframes, OcpOptions(solver="ipopt"), grid)
-    np.testing.assert_allclose(a.q["index"], b.q["index"], atol=1e-5)
+def test_sliding_window_equals_the_full_solve_of_its_keyframes(paper_problem, paper_keyframes):
+    """One key frame in, the oldest out, warm: each window equals a cold solve of the same
+    key frames (to 1e-6 deg)."""
+    solver = build(paper_problem)
+    win = solver.window(6)
+    kf = paper_keyframes["index"]
+    sol = None
+    for k in range(len(kf)):
+        sol = win.push(float(kf.time_s[k]), {"index": kf.angles_deg[k]})
+        if sol is None:
+            continue
+        cold = solver.solve(win.keyframes)
+        t = np.linspace(win.keyframes["index"].time_s[0], win.keyframes["index"].time_s[-1], 200)
+        np.testing.assert_allclose(sol.sample("index", t), cold.sample("index", t), atol=1e-6)
+    assert len(win.keyframes["index"]) == 6
+    with pytest.raises(InputError, match="is not after"):
+        win.push(0.5, {"index": kf.angles_deg[0]})
 
 
-def test_sampling_is_the_exact_cubic(paper_problem, paper_keyframes):
-    """Between nodes the solution is the triple integrator's cubic: check by integration."""
-    grid = np.arange(24) / 24.0
-    sol, _, _ = solve_ocp(paper_problem, paper_keyframes, OcpOptions(), grid)
-    k = 5
-    t0, t1 = sol.nodes[k], sol.nodes[k + 1]
-    h = t1 - t0
-    q, v, a, u = (sol.q["index"][k], sol.v["index"][k], sol.a["index"][k], sol.u["index"][k])
-    np.testing.assert_allclose(
-        q + h * v + h**2 / 2 * a + h**3 / 6 * u, sol.q["index"][k + 1], atol=1e-9
-    )
-    mid = sol.sample("index", np.array([0.5 * (t0 + t1)]))[0]
-    np.testing.assert_allclose(mid, q + h / 2 * v + h**2 / 8 * a + h**3 / 48 * u, atol=1e-12)
+def test_sampling_is_the_spline(paper_problem, paper_keyframes):
+    """Anywhere in time: the value rows of the knots' unknowns, C2 across the knots."""
+    sol = build(paper_problem).solve(paper_keyframes)
+    f = sol.fingers["index"]
+    form: FingerFormulation = f.form
+    knots = paper_keyframes["index"].time_s
+    eps = 1e-7
+    for order in (0, 1, 2):
+        left = form.sample(f.z, knots[1:-1] - eps, order)
+        right = form.sample(f.z, knots[1:-1] + eps, order)
+        assert np.abs(left - right).max() <= 1e-4 * (order + 1)
+    q_key = form.sample(f.z, knots)
+    np.testing.assert_allclose(q_key, f.z.reshape(form.K, form.nj, 3)[:, :, 0], atol=1e-12)
 
 
 def test_rate_bounds_and_coupling(paper_problem, paper_keyframes):
-    grid = np.arange(24) / 24.0
-    sol, _, _ = solve_ocp(
-        paper_problem, paper_keyframes, OcpOptions(max_velocity_deg_s=400.0), grid
-    )
-    assert np.degrees(np.abs(sol.v["index"])).max() <= 400.0 + 1e-6
-    sol, _, _ = solve_ocp(paper_problem, paper_keyframes, OcpOptions(couple_dip_pip=2 / 3), grid)
-    np.testing.assert_allclose(sol.q["index"][:, 3], 2 / 3 * sol.q["index"][:, 2], atol=1e-12)
+    sol = build(paper_problem, OcpOptions(max_velocity_deg_s=400.0)).solve(paper_keyframes)
+    f = sol.fingers["index"]
+    t = np.linspace(0, 0.96, 4001)
+    v = np.degrees(f.form.sample(f.z, t, 1)) / sp.TIME_SCALE_S
+    assert np.abs(v).max() <= 400.0 + 1e-6
+    sol = build(paper_problem, OcpOptions(couple_dip_pip=2 / 3)).solve(paper_keyframes)
+    q = sol.q_rad("index", t)
+    np.testing.assert_allclose(q[:, 3], 2 / 3 * q[:, 2], atol=1e-12)
 
 
-def test_check_points_hold_bounds_between_nodes(paper_problem, paper_keyframes):
-    """With coarse nodes, the output frames between them still respect the bounds."""
-    prob = replace(paper_problem, fps=120.0)
-    traj = methods.solve(prob, paper_keyframes, "ocp", options={"node_fps": 24.0})
-    assert traj.max_bound_violation_deg() <= 1e-6
-    assert traj.result.details["nodes"] < traj.fingers["index"].time_s.size
+def test_impossible_rate_bound_names_the_bound(paper_problem, paper_keyframes):
+    with pytest.raises(SolverError, match="max_velocity_deg_s = 50 cannot be met: index"):
+        build(paper_problem, OcpOptions(max_velocity_deg_s=50.0)).solve(paper_keyframes)
+
+
+def test_tracking_goes_to_ipopt(paper_problem, paper_keyframes):
+    traj = methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_track": 1.0})
+    assert traj.result.details["solvers"] == {"index": "ipopt"}
+    assert traj.result.keyframe_error_mm <= 1e-6
 
 
 def test_bad_ocp_option(paper_problem, paper_keyframes):
@@ -228,14 +396,12 @@ def test_bad_ocp_option(paper_problem, paper_keyframes):
 def test_keyframe_modes_trade_off(paper_problem, paper_keyframes):
     """joint pins the glove's angles; both stays within a hair of them; tip is free to move
     along the redundant family (smoothness decides), all with exact fingertips."""
-    grid = np.arange(24) / 24.0
     fg = paper_problem.hand["index"]
     measured = paper_keyframes["index"].angles_rad(fg.fixed_deg)
     dev = {}
     for mode in ("joint", "both", "tip"):
-        opts = OcpOptions(keyframe_mode=mode, w_reg=0.0)
-        sol, inputs, _ = solve_ocp(paper_problem, paper_keyframes, opts, grid)
-        q_key = sol.q["index"][inputs.key_index["index"]]
+        sol = build(paper_problem, OcpOptions(keyframe_mode=mode, w_reg=0.0)).solve(paper_keyframes)
+        q_key = sol.q_rad("index", paper_keyframes["index"].time_s)
         assert np.max(np.linalg.norm(fg.tip(q_key) - fg.tip(measured), axis=1)) <= 1e-6
         dev[mode] = float(np.degrees(np.abs(q_key - measured)).max())
     assert dev["joint"] <= 1e-9

@@ -26,7 +26,9 @@ def _rows(path: Path) -> list[dict[str, str]]:
 @pytest.mark.parametrize("method", PIPELINES)
 def test_pipeline_csv(tmp_path: Path, method: str, paper_problem, paper_keyframes):
     out = tmp_path / "t.csv"
-    assert main(["solve", str(PAPER), "--method", method, "-o", str(out)]) == 0
+    # steepest descent's cap is 20000 iterations; 3000 leaves the same 3 frames at the cap
+    cap = ["-O", "max_iter=3000"] if method.endswith("+sd") else []
+    assert main(["solve", str(PAPER), "--method", method, *cap, "-o", str(out)]) == 0
     rows = _rows(out)
     assert len(rows) == 24
     finger = paper_problem.hand["index"]
@@ -86,9 +88,9 @@ def test_far_start_makes_newton_rough_and_sd_smooth(paper_problem, paper_keyfram
     """The paper's finding: from a far start Newton fluctuates; steepest descent is smooth."""
 
     def roughness(method: str, start: str) -> float:
-        tr = methods.solve(paper_problem, paper_keyframes, method, options={"start": start})
-        q = np.degrees(tr.fingers["index"].q_rad)
-        return float(np.abs(np.diff(q, 2, axis=0)).max())  # largest second difference [deg]
+        opts = {"start": start, **({"max_iter": 3000} if method.endswith("+sd") else {})}
+        tr = methods.solve(paper_problem, paper_keyframes, method, options=opts)
+        return tr.result.roughness_deg  # largest second difference [deg]
 
     sd = roughness("linear+sd", "warm")
     assert roughness("linear+newton", "zero") > 5 * sd

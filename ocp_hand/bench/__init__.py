@@ -47,15 +47,27 @@ BLOCKS.add(
 )
 BLOCKS.add(
     "ocp_paper",
-    "OCP on the paper problem: build, cold, warm, against linear+sd and SLSQP",
+    "OCP on the paper problem: fast and IPOPT on one formulation, linear+sd, SLSQP",
     RECOMMENDED,
     "ocp_hand.bench.blocks:bench_ocp_paper",
 )
 BLOCKS.add(
     "ocp_full_hand",
-    "OCP on all five fingers, 1 s at 120 fps: median warm solve",
+    "OCP on all five fingers, 1 s at 120 fps: fast against IPOPT, same run",
     RECOMMENDED,
     "ocp_hand.bench.blocks:bench_ocp_full_hand",
+)
+BLOCKS.add(
+    "ocp_long",
+    "OCP on four fingers of the longest CyberGlove repetition, out at 24 and 1000 fps",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ocp_long",
+)
+BLOCKS.add(
+    "ocp_window",
+    "OCP sliding window: 1 s, five fingers, a key frame every 80 ms, 120 fps out",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ocp_window",
 )
 BLOCKS.add(
     "real_data",

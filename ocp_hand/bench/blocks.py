@@ -9,6 +9,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import replace
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -17,13 +18,13 @@ from .. import ik
 from ..errors import InputError
 from ..keyframes import KeyFrames
 from ..methods import PAPER_PIPELINES, solve
-from ..ocp import OcpCache, prepare, solve_ocp
+from ..ocp import build
+from ..ocp.solution import OcpSolution
 from ..options import OcpOptions
 from ..problem import Problem, load_problem
 from ..scoring import score_repetition, summarise
 from ..sources.cyberglove import X_FILE, load_repetitions
 from ..synth import glove_noise
-from ..timegrid import problem_grid
 from ..trajectory import Trajectory
 from . import BenchContext
 
@@ -93,130 +94,243 @@ def bench_ik_paper(ctx: BenchContext) -> dict[str, Any]:
     }
 
 
+def dense_violation_deg(problem: Problem, sol: OcpSolution, keyframes: KeyFrames) -> float:
+    """Largest bound violation on a dense resampling of the splines (50 points an interval)."""
+    worst = 0.0
+    for name in problem.hand.names:
+        t = keyframes[name].time_s
+        ts = np.unique(np.concatenate([np.linspace(a, b, 51) for a, b in pairwise(t)]))
+        q = sol.fingers[name].form.full_angles(
+            sol.fingers[name].form.sample(sol.fingers[name].z, ts)
+        )
+        fg = problem.hand[name]
+        v = np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)
+        worst = max(worst, float(np.degrees(v.max())))
+    return worst
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    v = np.asarray(values, dtype=float)
+    return {
+        "median": float(np.median(v)),
+        "p90": float(np.percentile(v, 90)),
+        "p99": float(np.percentile(v, 99)),
+        "n": int(v.size),
+    }
+
+
 def _ocp_timings(
     problem: Problem,
     kf: KeyFrames,
     options: OcpOptions,
-    grid: np.ndarray,
-    repeats: int,
+    resolves: int,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Build, cold and warm solve times of the OCP on noisy re-solves of one grasp."""
-    cache = OcpCache()
-    t0 = time.perf_counter()
-    ocp = cache.build(problem, prepare(problem, kf, options, grid), options)
-    build_s = time.perf_counter() - t0
-    sol, _, _ = solve_ocp(problem, kf, options, grid, cache=cache)  # first solve (cold)
+    """Cold and warm solve times of one solver on noisy re-solves of one grasp.
+
+    Cold: a new solver object and no warm start, so everything a new shape builds (the
+    formulation, CasADi's mapped fingertip functions on first use) is in the time.
+    Warm: the same key-frame times, new glove noise, from the previous solution.
+    """
     rng = np.random.default_rng(seed)
-    cold, warm, it_c, it_w, kf_err, viol, agree, fallbacks = [], [], [], [], [], [], [], 0
-    n = max(5, 5 * repeats)
-    for _ in range(n):
-        noisy = glove_noise(kf, problem.hand, rng)
-        s_w, _, o = solve_ocp(problem, noisy, options, grid, warm=True, cache=cache)
-        warm.append(s_w.stats["solve_time_s"])
-        it_w.append(s_w.stats["iterations"])
-        o.forget_warm_start()  # the next call is a cold solve of the same key frames
-        s_c, _, _ = solve_ocp(problem, noisy, options, grid, warm=False, cache=cache)
-        cold.append(s_c.stats["solve_time_s"])
-        it_c.append(s_c.stats["iterations"])
-        fallbacks += int(bool(s_w.stats["fallback"])) + int(bool(s_c.stats["fallback"]))
-        for sv in (s_w, s_c):
-            kf_err.append(sv.stats["max_keyframe_error_mm"])
-            viol.append(sv.stats["max_bound_violation_deg_nodes"])
-        agree.append(max(float(np.degrees(np.abs(s_w.q[f] - s_c.q[f])).max()) for f in s_w.q))
+    sets = [glove_noise(kf, problem.hand, rng) for _ in range(resolves)]
+    cold, warm, it_w, kf_err, viol, objective, fallbacks = [], [], [], [], [], [], 0
+    solver = build(problem, options)
+    prev = solver.solve(kf)
+    for noisy in sets:
+        t0 = time.perf_counter()
+        s_c = build(problem, options).solve(noisy)
+        cold.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        s_w = solver.solve(noisy, warm_start=prev)
+        warm.append(time.perf_counter() - t0)
+        it_w.append(s_w.result.iterations)
+        fallbacks += s_w.fallbacks + s_c.fallbacks
+        kf_err.append(max(s_w.keyframe_error_mm, s_c.keyframe_error_mm))
+        viol.append(max(dense_violation_deg(problem, s_w, noisy), s_w.bound_violation_deg))
+        objective.append(s_w.objective)
+        prev = s_w
     return {
-        "solver": sol.stats["solver"],
-        "variables": sol.stats["variables"],
-        "nodes": sol.stats["nodes"],
-        "build_s": build_s,
-        "build_s_reported": ocp.build_time_s,
-        "cold_solve_median_s": float(np.median(cold)),
-        "warm_solve_median_s": float(np.median(warm)),
-        "cold_iterations_median": float(np.median(it_c)),
+        "solver": options.solver,
+        "variables": int(sum(f.form.n for f in prev.fingers.values())),
+        "cold_s": _stats(cold),
+        "warm_s": _stats(warm),
         "warm_iterations_median": float(np.median(it_w)),
-        "resolves": n,
         "fallbacks_to_ipopt": fallbacks,
         "max_keyframe_error_mm": float(max(kf_err)),
-        "max_bound_violation_deg_nodes": float(max(viol)),
-        "max_warm_vs_cold_difference_deg": float(max(agree)),
+        "max_bound_violation_deg_dense": float(max(viol)),
+        "objectives": objective,
+        "sets": sets,
     }
+
+
+def _compare(fast_rows: dict[str, Any], ipopt_rows: dict[str, Any]) -> dict[str, float]:
+    n = min(len(ipopt_rows["objectives"]), len(fast_rows["objectives"]))
+    rel = [
+        (f - o) / abs(o)
+        for f, o in zip(fast_rows["objectives"][:n], ipopt_rows["objectives"][:n], strict=True)
+    ]
+    return {
+        "objective_fast_minus_ipopt_relative_max": float(max(rel)),
+        "speedup_warm_vs_ipopt": ipopt_rows["warm_s"]["median"] / fast_rows["warm_s"]["median"],
+    }
+
+
+def _clean(rows: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in rows.items() if k not in ("objectives", "sets")}
+
+
+def _fast_and_ipopt(
+    problem: Problem, kf: KeyFrames, resolves: int, ipopt_resolves: int
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
+    fast_rows = _ocp_timings(problem, kf, replace(problem.ocp, solver="auto"), resolves)
+    ipopt_rows = _ocp_timings(problem, kf, replace(problem.ocp, solver="ipopt"), ipopt_resolves)
+    return fast_rows, ipopt_rows, _compare(fast_rows, ipopt_rows)
 
 
 def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
-    """OCP on the paper problem: build, cold and warm solve, against linear+sd and SLSQP."""
-    repeats = ctx.repeats
+    """OCP on the paper problem: fast and IPOPT on the same formulation, and the baselines."""
     problem, kf, source = ctx.problem("paper_single_finger")
-    grid = problem_grid(problem, kf)
-    variants = {
-        "ocp (auto: sqpmethod+qrqp)": OcpOptions(),
-        "ocp-ipopt": OcpOptions(solver="ipopt"),
-        "ocp-joint": OcpOptions(keyframe_mode="joint"),
-    }
-    rows = {name: _ocp_timings(problem, kf, o, grid, repeats) for name, o in variants.items()}
+    fast_rows, ipopt_rows, cmp = _fast_and_ipopt(problem, kf, 20 * ctx.repeats, 5)
     base: dict[str, dict[str, Any]] = {}
     for method in ("linear+sd", "linear+nlopt-slsqp"):
-        reps = 1 if method == "linear+sd" else repeats
 
         def run(method: str = method) -> Trajectory:
             return quiet_solve(problem, kf, method)
 
-        t, traj = median_time(run, reps)
+        t, traj = median_time(run, 1 if method == "linear+sd" else ctx.repeats)
         base[method] = {
             "grasp_time_s": t,
             "status": traj.result.status,
-            "max_residual_mm": traj.result.inbetween_error_mm,
             "statuses": traj.result.statuses,
         }
-    for r in rows.values():
-        r["speedup_warm_vs_linear_sd"] = (
-            base["linear+sd"]["grasp_time_s"] / r["warm_solve_median_s"]
-        )
-        r["speedup_cold_vs_linear_sd"] = (
-            base["linear+sd"]["grasp_time_s"] / r["cold_solve_median_s"]
-        )
-        r["speedup_warm_vs_slsqp"] = (
-            base["linear+nlopt-slsqp"]["grasp_time_s"] / r["warm_solve_median_s"]
-        )
-    main = rows["ocp (auto: sqpmethod+qrqp)"]
+    warm, cold = fast_rows["warm_s"]["median"], fast_rows["cold_s"]["median"]
     return {
         "problem": problem.name,
         "problem_source": source,
-        "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame "
-        "angle, started from the previous solution (shifted by the change "
-        "of the joint-space guess); cold: from the joint-space interpolation",
-        "targets": {
-            "warm_median_le_1ms": main["warm_solve_median_s"] <= 1e-3,
-            "cold_median_le_10ms": main["cold_solve_median_s"] <= 1e-2,
-            "speedup_ge_20x_vs_linear_sd": main["speedup_warm_vs_linear_sd"] >= 20,
-            "keyframe_error_le_1e-6mm": main["max_keyframe_error_mm"] <= 1e-6,
-            "zero_bound_violations": main["max_bound_violation_deg_nodes"] == 0.0,
+        "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame angle "
+        "(same times), from the previous solution; cold: a new solver object, no warm start",
+        "figures": {
+            "warm_median_ms": 1e3 * warm,
+            "cold_median_ms": 1e3 * cold,
+            "max_keyframe_error_mm": fast_rows["max_keyframe_error_mm"],
+            "max_bound_violation_deg_dense": fast_rows["max_bound_violation_deg_dense"],
+            **cmp,
+            "speedup_warm_vs_linear_sd": base["linear+sd"]["grasp_time_s"] / warm,
         },
-        "ocp": rows,
+        "targets": {
+            "warm_median_le_0.25ms": warm <= 0.25e-3,
+            "cold_median_le_20ms": cold <= 20e-3,
+            "keyframe_error_le_1e-6mm": fast_rows["max_keyframe_error_mm"] <= 1e-6,
+            "bound_violation_le_1e-9deg": fast_rows["max_bound_violation_deg_dense"] <= 1e-9,
+            "objective_le_ipopt_plus_1e-8_relative": cmp["objective_fast_minus_ipopt_relative_max"]
+            <= 1e-8,
+        },
+        "fast": _clean(fast_rows),
+        "ipopt": _clean(ipopt_rows),
         "baselines": base,
     }
 
 
 def bench_ocp_full_hand(ctx: BenchContext) -> dict[str, Any]:
-    """OCP on all five fingers, 1 s at 120 fps: median warm solve."""
-    repeats = ctx.repeats
+    """OCP on all five fingers, 1 s, sampled at 120 fps: fast against IPOPT, same run."""
     problem, kf, source = ctx.problem("full_hand_power_grasp")
     problem = replace(problem, fps=120.0)
-    grid = problem_grid(problem, kf)
-    variants = {
-        "ocp (auto), nodes at 120 fps": OcpOptions(),
-        "ocp (auto), nodes at 24 fps + 120 fps check points": OcpOptions(node_fps=24.0),
-    }
-    rows = {
-        name: _ocp_timings(problem, kf, o, grid, max(1, repeats // 2))
-        for name, o in variants.items()
-    }
-    main = rows["ocp (auto), nodes at 120 fps"]
+    fast_rows, ipopt_rows, cmp = _fast_and_ipopt(problem, kf, 10 * ctx.repeats, 3)
+    warm = fast_rows["warm_s"]["median"]
+    t0 = time.perf_counter()
+    sol = build(problem).solve(kf)
+    sol.sample("index", np.arange(0, 0.96, 1 / 120.0))
     return {
         "problem": problem.name,
         "problem_source": source,
         "fps": 120.0,
-        "targets": {"warm_median_le_10ms": main["warm_solve_median_s"] <= 1e-2},
-        "ocp": rows,
+        "note": "the output rate only sets where the splines are sampled; sampling one finger "
+        f"at 120 fps took {1e3 * (time.perf_counter() - t0):.2f} ms with its solve",
+        "figures": {"warm_median_ms": 1e3 * warm, **cmp},
+        "targets": {
+            "warm_median_le_2.5ms": warm <= 2.5e-3,
+            "speedup_ge_50x_vs_ipopt": cmp["speedup_warm_vs_ipopt"] >= 50,
+            "objective_le_ipopt_plus_1e-8_relative": cmp["objective_fast_minus_ipopt_relative_max"]
+            <= 1e-8,
+        },
+        "fast": _clean(fast_rows),
+        "ipopt": _clean(ipopt_rows),
+    }
+
+
+def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
+    """Four fingers of an 11 s CyberGlove repetition, out at 24 and at 1000 fps."""
+    problem = _cyberglove_problem(ctx)
+    if problem is None:
+        return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
+    rep = max(load_repetitions(ctx.data_dir), key=lambda r: r.time_s[-1] - r.time_s[0])
+    kf = rep.keyframes(0.08, problem.hand.names, cmc_deg=problem.hand.fingers[0].cmc_deg)
+    rows: dict[str, Any] = {}
+    for fps in (24.0, 1000.0):
+        prob = replace(problem, fps=fps)
+        times, solve_s, iters = [], [], []
+        for _ in range(max(3, ctx.repeats)):
+            t0 = time.perf_counter()
+            traj = quiet_solve(prob, kf, "ocp")
+            times.append(time.perf_counter() - t0)
+            solve_s.append(traj.result.timings.solve_s)
+            iters.append(traj.result.iterations)
+        rows[f"{fps:g} fps"] = {
+            "frames_per_finger": int(traj.fingers["index"].time_s.size),
+            "wall_s": _stats(times),
+            "solve_s": _stats(solve_s),
+            "iterations_median": float(np.median(iters)),
+            "keyframe_error_mm": traj.result.keyframe_error_mm,
+            "bound_violation_deg": traj.result.details["max_bound_violation_deg"],
+            "fallbacks": traj.result.details["fallbacks_to_ipopt"],
+        }
+    return {
+        "repetition": rep.label,
+        "duration_s": float(rep.time_s[-1] - rep.time_s[0]),
+        "keyframes_per_finger": len(kf["index"]),
+        "results": rows,
+        "targets": {
+            "le_10ms_at_24fps": rows["24 fps"]["wall_s"]["median"] <= 10e-3,
+            "le_50ms_at_1000fps": rows["1000 fps"]["wall_s"]["median"] <= 50e-3,
+        },
+    }
+
+
+def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
+    """A 1 s sliding window, five fingers, a key frame every 80 ms, sampled at 120 fps."""
+    problem, kf, source = ctx.problem("full_hand_power_grasp")
+    rng = np.random.default_rng(5)
+    # a 6 s stream: the power grasp closing and opening again, with glove noise
+    cycles: list[tuple[int, str, np.ndarray]] = []
+    for c in range(3):
+        noisy = glove_noise(kf, problem.hand, rng)
+        for name in problem.hand.names:
+            a = noisy[name].angles_rad(problem.hand[name].fixed_deg) * 180.0 / np.pi
+            cycles.append((c, name, a if c % 2 == 0 else a[::-1]))
+    n = len(kf["index"])
+    stream = {
+        name: np.vstack([a for c, f, a in cycles if f == name]) for name in problem.hand.names
+    }
+    times = np.arange(stream["index"].shape[0]) * 0.08
+    window = build(problem).window(13)
+    per, fall = [], 0
+    for k, t in enumerate(times):
+        t0 = time.perf_counter()
+        sol = window.push(float(t), {f: stream[f][k] for f in problem.hand.names})
+        if sol is not None:
+            sol.sample("index", np.arange(max(0.0, t - 1.0), t, 1 / 120.0))
+            if k >= 13:
+                per.append(time.perf_counter() - t0)
+                fall += sol.fallbacks
+    st = _stats(per)
+    return {
+        "problem": problem.name,
+        "problem_source": source,
+        "stream": f"{times.size} key frames over {times[-1]:.2f} s ({n} a cycle)",
+        "per_keyframe_s": st,
+        "fallbacks_to_ipopt": fall,
+        "targets": {"median_le_1ms": st["median"] <= 1e-3, "p99_le_2ms": st["p99"] <= 2e-3},
     }
 
 

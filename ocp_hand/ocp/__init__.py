@@ -1,0 +1,380 @@
+"""The whole grasp as one trajectory optimisation: a reusable solver object.
+
+::
+
+    from ocp_hand import load_problem, read_keyframes
+    from ocp_hand.ocp import build
+    solver = build(load_problem("problems/paper_single_finger.toml"))   # its [ocp] options
+    sol = solver.solve(read_keyframes("a.csv"))                         # cold
+    sol = solver.solve(read_keyframes("b.csv"), warm_start=sol)         # warm
+    sol.result                # the common record (SolverResult)
+    sol.sample("index", t_s)  # (len(t_s), 4) angles [deg]: cmc, mcp, pip, dip
+
+Each free joint is a quintic C2 spline with knots at the key frames
+(:mod:`~ocp_hand.ocp.spline`); the problem of each finger is declared once
+(:mod:`~ocp_hand.ocp.formulation`) after its key frames are conditioned
+(:mod:`~ocp_hand.ocp.conditioning`), and solved by the structure-exploiting solver
+(:mod:`~ocp_hand.ocp.fast`: Gauss-Newton SQP, banded KKT, a dual active set over bound
+points) or by IPOPT on the same formulation (:mod:`~ocp_hand.ocp.ipopt`), which also
+takes over when the fast solver fails (counted). The solution (:mod:`~ocp_hand.ocp.solution`)
+is exact anywhere in time. Fingers are independent problems.
+
+A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
+warm, for a live loop. Nothing is cached between solver objects: a solver holds no
+state but its options; the warm start is the solution you pass back.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .. import interpolate
+from ..errors import InputError, SolverError
+from ..keyframes import FingerKeyFrames, KeyFrames, targets_at
+from ..model import JOINTS
+from ..options import OcpOptions
+from ..problem import Problem
+from ..result import CONVERGED, OPTIMISED, FrameResult, SolverResult
+from ..timegrid import TIME_TOL_S
+from ..trajectory import FingerTrajectory, MethodRun
+from . import fast, ipopt
+from .conditioning import condition
+from .formulation import FingerFormulation, Rows
+from .solution import FingerSolution, OcpSolution
+
+KEYFRAME_TOL_MM = 1e-6
+"""Largest key-frame fingertip error accepted from a solve [mm]."""
+
+
+def available_solvers() -> tuple[str, ...]:
+    """The solvers of the ``solver`` option this installation can run."""
+    return ("auto", "fast", "ipopt") if ca.has_nlpsol("ipopt") else ("fast",)
+
+
+class OcpSolver:
+    """The trajectory optimisation of one problem, solved many times.
+
+    Parameters
+    ----------
+    problem : Problem
+        Hand, bounds and the ``[ocp]`` options.
+    options : OcpOptions, optional
+        Options instead of the problem's.
+    """
+
+    def __init__(self, problem: Problem, options: OcpOptions | None = None):
+        self.problem = problem
+        self.options = options if options is not None else problem.ocp
+        if self.options.solver not in available_solvers():
+            raise InputError(
+                f"OCP solver {self.options.solver!r} is not available here; "
+                f"available: {', '.join(available_solvers())}"
+            )
+
+    # ------------------------------------------------------------------ solving
+    def solve(
+        self,
+        keyframes: KeyFrames,
+        warm_start: OcpSolution | None = None,
+        *,
+        track_times: np.ndarray | None = None,
+    ) -> OcpSolution:
+        """Solve for ``keyframes``; from ``warm_start`` (a previous solution) when given.
+
+        Parameters
+        ----------
+        keyframes : KeyFrames
+            Key frames of every finger of the problem.
+        warm_start : OcpSolution, optional
+            A previous solution: knots at the same times (or shifted, as in a sliding
+            window) start from its splines and its working set.
+        track_times : ndarray, optional
+            Times [s] at which the fingertip tracks the paper's in-between path when
+            ``w_track > 0`` (the output grid).
+
+        Raises
+        ------
+        SolverError
+            When neither solver reaches the key frames within the bounds.
+        """
+        t0 = time.perf_counter()
+        o = self.options
+        fingers: dict[str, FingerSolution] = {}
+        build_s = 0.0
+        fallbacks = 0
+        for fg in self.problem.hand.fingers:
+            couple = fg.coupling(o.couple_dip_pip)
+            keys = condition(fg, keyframes, couple, fg.free_joints(couple))
+            tb = time.perf_counter()
+            form = FingerFormulation(fg, keys, o)
+            build_s += time.perf_counter() - tb
+            prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
+            z0, working = _start(form, prev)
+            sol = self._solve_finger(form, z0, working, keyframes, track_times)
+            fallbacks += sol.fallback is not None
+            fingers[fg.name] = sol
+        names = {f.solver for f in fingers.values()}
+        worst = max(f.keyframe_error_mm for f in fingers.values())
+        msg = "; ".join(
+            f"{n}: {f.solver}, {f.iterations} iterations"
+            + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
+            for n, f in fingers.items()
+        )
+        record = SolverResult(
+            method="ocp/" + "+".join(sorted(names)),
+            status=CONVERGED,
+            message=msg,
+            iterations=int(sum(f.iterations for f in fingers.values())),
+            wall_time_s=time.perf_counter() - t0,
+            residual_mm=worst,
+            extra={
+                "fallbacks_to_ipopt": fallbacks,
+                "qp_solves": int(sum(f.qp_solves for f in fingers.values())),
+            },
+        )
+        return OcpSolution(fingers, record, build_s, fallbacks)
+
+    def _solve_finger(
+        self,
+        form: FingerFormulation,
+        z0: np.ndarray,
+        working: Rows,
+        keyframes: KeyFrames,
+        track_times: np.ndarray | None,
+    ) -> FingerSolution:
+        o = self.options
+        name = form.finger.name
+        use_ipopt = o.solver == "ipopt" or o.w_track > 0
+        fallback = None
+        if not use_ipopt:
+            z, w, st = fast.solve_finger(form, z0, fast.Working(working), o.max_iter)
+            sol = self._finish(form, z, w.rows, "fast", st.sqp_iterations, st.wall_s)
+            sol.qp_solves = st.qp_solves
+            if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
+                return sol
+            fallback = st.message or f"key-frame error {sol.keyframe_error_mm:.3g} mm"
+            if o.solver == "fast":
+                raise SolverError(f"OCP fast solver, {name}: {fallback}; no trajectory written")
+        track = None
+        if o.w_track > 0 and track_times is not None:
+            kf = keyframes[name]
+            t = np.asarray(track_times, dtype=float)
+            t = t[(t > kf.time_s[0]) & (t < kf.time_s[-1])]
+            path, _ = interpolate.paper_inbetween(kf.time_s, form.keys.tip_mm, t, o.interpolation)
+            track = (t, path)
+        z, pts, sti = ipopt.solve_finger(form, form.cold_start(rates=False), working, track)
+        sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
+        sol.fallback = fallback
+        if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
+            worst = _worst_key(form, z)
+            raise SolverError(
+                f"OCP solve failed ({sti.message}): largest key-frame fingertip error "
+                f"{sol.keyframe_error_mm:.3g} mm ({name} at t={worst:g} s)"
+                + self._rate_hint(form)
+                + "; no trajectory written"
+            )
+        return sol
+
+    def _finish(
+        self,
+        form: FingerFormulation,
+        z: np.ndarray,
+        working: Rows,
+        solver: str,
+        it: int,
+        solve_s: float,
+    ) -> FingerSolution:
+        if not np.all(np.isfinite(z)):
+            return FingerSolution(
+                form, z, working, solver, it, np.inf, np.inf, np.inf, solve_s=solve_s
+            )
+        q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
+        err = np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
+        return FingerSolution(
+            form,
+            z,
+            working,
+            solver,
+            it,
+            form.objective(z),
+            float(err.max()),
+            float(np.degrees(form.max_violation_rad(z))),
+            solve_s=solve_s,
+        )
+
+    def _rate_hint(self, form: FingerFormulation) -> str:
+        """Which rate bound cannot be met between key frames, if one cannot."""
+        o = self.options
+        if o.max_velocity_deg_s is None:
+            return ""
+        dq = np.degrees(np.abs(np.diff(form.q_glove, axis=0)))
+        dt = np.diff(form.keys.time_s)[:, None]
+        need = dq / dt
+        k, j = np.unravel_index(int(np.argmax(need)), need.shape)
+        if need[k, j] <= o.max_velocity_deg_s:
+            return ""
+        joint = JOINTS[form.free[j]]
+        t = form.keys.time_s
+        return (
+            f"; max_velocity_deg_s = {o.max_velocity_deg_s:g} cannot be met: {form.finger.name} "
+            f"{joint} moves {dq[k, j]:.3g} deg between the key frames at {t[k]:g} s and "
+            f"{t[k + 1]:g} s (at least {need[k, j]:.4g} deg/s)"
+        )
+
+    # ------------------------------------------------------------------ sliding window
+    def window(self, size: int) -> SlidingWindow:
+        """A sliding window over the last ``size`` key frames (see :class:`SlidingWindow`)."""
+        return SlidingWindow(self, size)
+
+
+def _worst_key(form: FingerFormulation, z: np.ndarray) -> float:
+    q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
+    err = np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
+    return float(form.keys.time_s[int(np.argmax(err))])
+
+
+def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.ndarray, Rows]:
+    """Start point and working set: the previous solution's knots where their times are this
+    solve's (shifted by how much the glove's angles moved), the cold start elsewhere."""
+    cold = form.cold_start()
+    if prev is None or prev.form.nj != form.nj:
+        return cold, Rows.empty()
+    old_t, new_t = prev.form.keys.time_s, form.keys.time_s
+    j = np.searchsorted(old_t, new_t)
+    j = np.clip(j, 0, old_t.size - 1)
+    match = np.abs(old_t[j] - new_t) <= TIME_TOL_S
+    if not match.any():
+        return cold, Rows.empty()
+    B = form.B
+    z = cold.reshape(form.K, B).copy()
+    old = prev.z.reshape(prev.form.K, B)
+    old_cold = prev.form.cold_start().reshape(prev.form.K, B)
+    z[match] = old[j[match]] + (z[match] - old_cold[j[match]])
+    # working rows: segments shift with the knots (a window drops its oldest key frames)
+    shift = int(j[match][0] - np.flatnonzero(match)[0])
+    rows = prev.working
+    if len(rows):
+        key = rows.key.copy()
+        key[:, 0] -= shift
+        ok = (key[:, 0] >= 0) & (key[:, 0] < form.K - 1)
+        rows = Rows(
+            rows.idx[ok], rows.coef[ok], rows.rhs[ok], rows.stage[ok], key[ok], rows.tau[ok]
+        )
+    return z.ravel(), rows
+
+
+class SlidingWindow:
+    """The last ``size`` key frames, re-solved warm as each new one arrives.
+
+    ``push`` appends one key frame (every finger's angles at one time), drops the oldest
+    beyond ``size``, and solves warm from the previous window's solution: its knots
+    keep their splines and the working set moves with them.
+
+    Parameters
+    ----------
+    solver : OcpSolver
+        The problem and options.
+    size : int
+        Key frames in the window (>= 2).
+    """
+
+    def __init__(self, solver: OcpSolver, size: int):
+        if size < 2:
+            raise InputError(f"a sliding window needs at least 2 key frames, got {size}")
+        self.solver = solver
+        self.size = int(size)
+        self._times: list[float] = []
+        self._angles: dict[str, list[Sequence[float]]] = {f: [] for f in solver.problem.hand.names}
+        self.solution: OcpSolution | None = None
+
+    def push(self, time_s: float, angles_deg: Mapping[str, Sequence[float]]) -> OcpSolution | None:
+        """Add a key frame: ``angles_deg[finger] = (cmc, mcp, pip, dip)`` [deg] at ``time_s``.
+
+        Returns the window's solution once it holds two key frames (None before).
+        """
+        if self._times and not time_s > self._times[-1]:
+            raise InputError(f"key frame at {time_s:g} s is not after {self._times[-1]:g} s")
+        self._times.append(float(time_s))
+        for f in self._angles:
+            self._angles[f].append(tuple(float(v) for v in angles_deg[f]))
+        if len(self._times) > self.size:
+            self._times.pop(0)
+            for f in self._angles:
+                self._angles[f].pop(0)
+        if len(self._times) < 2:
+            return None
+        t = np.array(self._times)
+        kf = KeyFrames(
+            {f: FingerKeyFrames(f, t, np.array(a, dtype=float)) for f, a in self._angles.items()},
+            "sliding window",
+        )
+        self.solution = self.solver.solve(kf, warm_start=self.solution)
+        return self.solution
+
+    @property
+    def keyframes(self) -> KeyFrames:
+        """The window's key frames."""
+        t = np.array(self._times)
+        return KeyFrames(
+            {f: FingerKeyFrames(f, t, np.array(a, dtype=float)) for f, a in self._angles.items()},
+            "sliding window",
+        )
+
+
+def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:
+    """The solver of a problem (options from its ``[ocp]`` table unless given)."""
+    return OcpSolver(problem, options)
+
+
+def run_ocp(
+    problem: Problem,
+    keyframes: KeyFrames,
+    times: Mapping[str, np.ndarray],
+    options: OcpOptions,
+    grid: np.ndarray,
+) -> MethodRun:
+    """Method runner for the registry (``ocp``, ``ocp-joint``, ``ocp-tip``, ...)."""
+    sol = OcpSolver(problem, options).solve(keyframes, track_times=grid)
+    fingers = {}
+    for fname in problem.hand.names:
+        fg = problem.hand[fname]
+        t = np.asarray(times[fname], dtype=float)
+        frames = tuple(FrameResult(float(ti), OPTIMISED) for ti in t)
+        tips = sol.fingers[fname].form.keys.tip_mm
+        fingers[fname] = FingerTrajectory(
+            fg, t, sol.q_rad(fname, t), targets_at(keyframes[fname].time_s, tips, t), frames
+        )
+    details = {
+        "solvers": {n: f.solver for n, f in sol.fingers.items()},
+        "iterations": {n: f.iterations for n, f in sol.fingers.items()},
+        "objective": sol.objective,
+        "max_bound_violation_deg": sol.bound_violation_deg,
+        "pinned_keyframes": {n: int(f.form.pinned.sum()) for n, f in sol.fingers.items()},
+        "keyframe_mode": options.keyframe_mode,
+        "variables": int(sum(f.form.n for f in sol.fingers.values())),
+        "fallbacks_to_ipopt": sol.fallbacks,
+    }
+    fallback = "; ".join(f"{n}: {f.fallback}" for n, f in sol.fingers.items() if f.fallback) or None
+    return MethodRun(
+        fingers,
+        solver=sol.result,
+        solve_time_s=float(sum(f.solve_s for f in sol.fingers.values())),
+        build_time_s=sol.build_s,
+        fallback=fallback,
+        details=details,
+    )
+
+
+__all__ = [
+    "KEYFRAME_TOL_MM",
+    "OcpSolution",
+    "OcpSolver",
+    "SlidingWindow",
+    "available_solvers",
+    "build",
+    "run_ocp",
+]

@@ -1,0 +1,142 @@
+"""Conditioning of the key frames for the trajectory optimisation.
+
+* Fingertip-only key frames get angles by IK (IPOPT), so that every key frame has a
+  pose to start from and a glove angle to aim at.
+* With the DIP/PIP coupling, key frames are mapped onto the coupled chain by its
+  closed form (the same fingertip); one the coupled finger cannot reach is an error.
+* A key frame whose fingertip Jacobian is (near) singular at its angles (the stretched
+  finger, the open hand at 0 deg) makes the fingertip equality degenerate: no
+  constraint qualification holds there. Such key frames are pinned to their angles,
+  which reach the same fingertip exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..ik import IKProblem, solve_ik
+from ..ik.closed_form import closed_form
+from ..keyframes import KeyFrames
+from ..model import Finger, fk_expression
+
+SINGULAR_RATIO = 1e-2
+"""A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
+a condition number above 1 / SINGULAR_RATIO (within about 1.5 deg of the stretched
+finger for the paper's index finger)."""
+
+
+@dataclass(frozen=True)
+class FingerKeys:
+    """One finger's key frames, conditioned for the optimisation.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (K,)
+        Key-frame times [s].
+    q_rad : ndarray, shape (K, 4)
+        Key-frame angles (cmc, mcp, pip, dip) [rad], on the coupled chain when coupled.
+    tip_mm : ndarray, shape (K, 2)
+        Key-frame fingertip targets [mm].
+    pinned : ndarray of bool, shape (K,)
+        Degenerate key frames, pinned to their angles.
+    """
+
+    time_s: np.ndarray
+    q_rad: np.ndarray
+    tip_mm: np.ndarray
+    pinned: np.ndarray
+
+
+def condition(
+    finger: Finger, keyframes: KeyFrames, couple: float | None, free: tuple[int, ...]
+) -> FingerKeys:
+    """Angles, targets and pinning of one finger's key frames (see the module docstring)."""
+    kf = keyframes[finger.name]
+    q = keyframe_angles(finger, keyframes)
+    tips = kf.tips(finger)
+    if couple is not None:
+        q = coupled_keyframes(finger, couple, kf.time_s, tips, q, keyframes.source)
+    return FingerKeys(kf.time_s.copy(), q, tips, degenerate_keyframes(finger, q, list(free)))
+
+
+def keyframe_angles(finger: Finger, keyframes: KeyFrames) -> np.ndarray:
+    """Key-frame angles [rad]: the glove's, or IPOPT IK of fingertip-only key frames."""
+    fg = finger
+    name = finger.name
+    kf = keyframes[name]
+    if kf.angles_deg is not None:
+        return kf.angles_rad(fg.fixed_deg)
+    assert kf.tip_mm is not None
+    prob = IKProblem(fg)
+    q = np.zeros((len(kf), 4))
+    x = 0.5 * (prob.lb + prob.ub)
+    for k in range(len(kf)):
+        prob.set_target(kf.tip_mm[k], x)
+        r = solve_ik("ipopt", prob, x)
+        if not r.success:
+            raise InputError(
+                f"{keyframes.source}: {name} key frame at t={kf.time_s[k]:g} s: fingertip target "
+                f"({kf.tip_mm[k, 0]:.3f}, {kf.tip_mm[k, 1]:.3f}) mm is not reachable within the "
+                f"joint bounds; the closest reachable point is {r.residual_mm:.3g} mm away"
+            )
+        q[k] = r.q
+        x = r.x
+    return q
+
+
+def coupled_keyframes(
+    finger: Finger,
+    couple: float,
+    times: np.ndarray,
+    tips: np.ndarray,
+    q_key: np.ndarray,
+    source: str,
+) -> np.ndarray:
+    """Key-frame angles on the coupled chain (dip = k pip) that reach the same fingertips.
+
+    The closed form of the coupled chain, started from the measured angles; a key
+    frame the coupled finger cannot reach within its bounds is an error.
+    """
+    prob = IKProblem(finger, couple=couple, cmc_rad=float(q_key[0, 0]))
+    out = q_key.copy()
+    for k in range(q_key.shape[0]):
+        prob.set_target(tips[k], prob.x_of(q_key[k]))
+        if abs(q_key[k, 3] - couple * q_key[k, 2]) <= 1e-12:  # already on the coupled chain
+            continue
+        r = closed_form(prob, prob.x_of(q_key[k]), tol_mm=1e-9)
+        if not r.success:
+            best = solve_ik("ipopt", prob, prob.x_of(q_key[k]), tol_mm=1e-9)
+            if best.success:
+                out[k] = best.q
+                continue
+            raise InputError(
+                f"{source}: {finger.name} key frame at t={times[k]:g} s: fingertip target "
+                f"({tips[k, 0]:.3f}, {tips[k, 1]:.3f}) mm is not reachable with dip = "
+                f"{couple:g} x pip inside the bounds; closest reachable point "
+                f"{min(best.residual_mm, r.residual_mm):.3g} mm away"
+            )
+        out[k] = r.q
+    return out
+
+
+def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
+    """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
+    out = np.zeros(q_key.shape[0], dtype=bool)
+    jac = _tip_jacobian(tuple(finger.lengths_mm))
+    for k in range(q_key.shape[0]):
+        jk = np.asarray(jac(q_key[k]))[:, free]
+        sv = np.linalg.svd(jk, compute_uv=False)
+        out[k] = sv.size < 2 or sv[1] < SINGULAR_RATIO * sv[0]
+    return out
+
+
+@lru_cache(maxsize=32)
+def _tip_jacobian(lengths: tuple[float, ...]) -> ca.Function:
+    q = ca.SX.sym("q", 4)
+    tip = fk_expression(q, ca.DM(lengths))[0:2]
+    return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)])

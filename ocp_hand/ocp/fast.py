@@ -1,0 +1,339 @@
+"""The structure-exploiting solver: Gauss-Newton SQP, banded KKT systems, a working set.
+
+Each SQP iteration linearises the fingertip equalities at the current point and
+solves the quadratic program ``min 1/2 z'Hz + g'z`` subject to the linearised
+fingertip rows, the pinned key frames and the bound rows of the working set. The
+Hessian is the objective's own, constant (Gauss-Newton: the fingertip rows'
+curvature is left out), so a fixed point of the iteration is a KKT point of the
+nonlinear problem.
+
+Every row touches one segment, and ``H`` couples a knot only with its neighbours, so
+ordered knot by knot, with each row's multiplier placed after the last knot it
+touches, the KKT matrix is banded: its bandwidth is set by one knot's unknowns and
+rows, not by the clip's length, and one solve costs time linear in the number of key
+frames (LAPACK ``gbsv`` through :func:`scipy.linalg.solve_banded`).
+
+Bounds hold everywhere on the spline by an exchange over points: after each solve,
+every segment's worst point for every joint, derivative and side is found
+(:meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations`); a violated one
+becomes a row (moving the segment's existing row of that kind, if it has one), a row
+whose multiplier turns negative leaves. The working set carries over to the next
+SQP iteration and, warm, to the next solve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import LinAlgError, lapack
+
+from .formulation import SIGN_ROW, FingerFormulation, Rows
+
+VIOLATION_ADD = 1e-12
+"""A point joins the working set when it violates its bound by more than this [rad]
+(scaled units for rates and accelerations)."""
+VIOLATION_TOL = 1e-11
+"""Largest violation accepted at the end [rad] (1e-11 rad = 6e-10 deg)."""
+MULTIPLIER_TOL = 1e-10
+"""A bound row leaves the working set when its multiplier is below minus this."""
+STEP_TOL = 1e-10
+"""SQP convergence: largest change of an unknown (scaled) between iterations."""
+TIP_TOL_MM = 1e-9
+"""SQP convergence: largest key-frame fingertip error [mm]."""
+MAX_EXCHANGES = 60
+"""Working-set changes allowed per QP, plus 10 per segment, joint and bounded derivative,
+before the solve counts as failed."""
+SEARCH_STEP = 1e-4
+"""SQP steps (largest change of an unknown) below which each QP searches the splines
+for new bound points; above it, the QP uses the working set's candidates only."""
+
+
+@dataclass
+class FastStats:
+    """What one fast solve did."""
+
+    sqp_iterations: int = 0
+    qp_solves: int = 0
+    working_rows: int = 0
+    converged: bool = False
+    message: str = ""
+    tip_error_mm: float = float("nan")
+    violation_rad: float = float("nan")
+    wall_s: float = 0.0
+
+
+@dataclass
+class Working:
+    """The working set of bound rows (carried between SQP iterations and warm solves)."""
+
+    rows: Rows = field(default_factory=Rows.empty)
+
+    def shifted(self, drop_first_segments: int) -> Working:
+        """The set after the oldest ``drop_first_segments`` segments left (a sliding window)."""
+        if len(self.rows) == 0 or drop_first_segments == 0:
+            return self
+        keep = self.rows.key[:, 0] >= drop_first_segments
+        r = self.rows.take(keep)
+        return Working(
+            Rows(
+                r.idx,  # idx and coef are re-made by the formulation on use
+                r.coef,
+                r.rhs,
+                r.stage - drop_first_segments,
+                r.key - np.array([drop_first_segments, 0, 0, 0, 0]),
+                r.tau,
+            )
+        )
+
+
+class KKT:
+    """The banded KKT matrix ``[H A'; A 0]`` of the rows ``A``, factored once.
+
+    Unknowns are ordered knot by knot, each row's multiplier after the last knot it
+    touches; the bandwidth is found from the entries. LAPACK's banded LU (``dgbtrf``);
+    every solve takes one step of iterative refinement, so rows hold to round-off.
+    """
+
+    def __init__(
+        self,
+        form: FingerFormulation,
+        rows: Rows,
+        extra: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ):
+        n, m, B = form.n, len(rows), form.B
+        self.n, self.m = n, m
+        order_key = np.concatenate([(np.arange(n) // B) * 2, rows.stage * 2 + 1])
+        perm = np.argsort(order_key, kind="stable")
+        self.pos = np.empty_like(perm)
+        self.pos[perm] = np.arange(n + m)
+        mask = rows.coef != 0.0
+        r_i = np.broadcast_to((n + np.arange(m))[:, None], rows.idx.shape)[mask]
+        r_j = rows.idx[mask]
+        r_v = rows.coef[mask]
+        er, ec, ev = extra if extra is not None else (np.zeros(0, int),) * 2 + (np.zeros(0),)
+        ii = np.concatenate([form.H_rows, er, r_i, r_j])
+        jj = np.concatenate([form.H_cols, ec, r_j, r_i])
+        self.vv = np.concatenate([form.H_vals, ev, r_v, r_v])
+        self.pi, self.pj = self.pos[ii], self.pos[jj]
+        d = self.pi - self.pj
+        self.kl = int(max(d.max(initial=0), 0))
+        self.ku = int(max((-d).max(initial=0), 0))
+        self.N = n + m
+        rows_ab = 2 * self.kl + self.ku + 1
+        flat = (self.kl + self.ku + self.pi - self.pj) * self.N + self.pj
+        ab = np.bincount(flat, weights=self.vv, minlength=rows_ab * self.N).reshape(rows_ab, self.N)
+        self.lu, self.piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+        if info != 0:
+            raise LinAlgError("singular KKT matrix (dependent rows)")
+
+    def solve(self, top: np.ndarray, bottom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(z, lam)`` with ``H z + A' lam = top``, ``A z = bottom``."""
+        rhs = np.empty(self.N)
+        rhs[self.pos[: self.n]] = top
+        rhs[self.pos[self.n :]] = bottom
+        x, _ = lapack.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
+        resid = rhs - np.bincount(self.pi, weights=self.vv * x[self.pj], minlength=self.N)
+        dx, _ = lapack.dgbtrs(self.lu, self.kl, self.ku, resid, self.piv)
+        x = x + dx
+        if not np.all(np.isfinite(x)):
+            raise LinAlgError("the KKT solution is not finite")
+        return x[self.pos[: self.n]], x[self.pos[self.n :]]
+
+
+def solve_qp(
+    form: FingerFormulation,
+    eq: Rows,
+    warm: Rows,
+    stats: FastStats,
+    search: bool = True,
+    curvature: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    z_now: np.ndarray | None = None,
+) -> tuple[np.ndarray, Rows, np.ndarray]:
+    """``min 1/2 z'Hz + g'z`` s.t. the equality rows ``eq`` and the bounds everywhere.
+
+    A dual active-set method (Goldfarb and Idnani 1983) over a growing set of candidate
+    points: from the equality-constrained minimum (with the warm working set, its
+    negative multipliers dropped first), the most violated candidate enters, by full
+    or partial steps that keep the multipliers of the inequality rows >= 0; when no
+    candidate is violated, the splines are searched for new points. Each step is one
+    banded KKT solve. With ``search=False`` only the given candidates are used (the
+    early, inexact QPs of the SQP, whose active set is still moving).
+
+    ``curvature`` (Hessian entries ``P``, with the point ``z_now``) adds the fingertip
+    rows' curvature: the QP's objective is then ``f(z) + 1/2 (z - z_now)' P (z - z_now)``.
+
+    Returns
+    -------
+    z : ndarray
+        The solution.
+    active : Rows
+        The bound rows active at it (the next warm working set).
+    lam_eq : ndarray
+        The multipliers of the equality rows.
+    """
+    ne = len(eq)
+    banned = Rows.empty()  # sign rows found stale once in this QP
+    g = form.g
+    if curvature is not None and curvature[2].size and z_now is not None:
+        pz = np.bincount(curvature[0], weights=curvature[2] * z_now[curvature[1]], minlength=form.n)
+        g = form.g - pz
+    cand = warm
+    active = np.arange(len(warm))
+
+    def factor(act: np.ndarray) -> KKT:
+        stats.qp_solves += 1
+        return KKT(form, eq.concat(cand.take(act)), curvature)
+
+    # a dual-feasible start: the warm set as equalities, negative multipliers dropped
+    while True:
+        kkt = factor(active)
+        z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
+        mu = lam[ne:]
+        if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:
+            break
+        active = np.delete(active, int(np.argmin(mu)))
+    lam_e, mu = lam[:ne], np.maximum(lam[ne:], 0.0)
+    budget = MAX_EXCHANGES + 10 * (form.K - 1) * form.nj * len(form.orders)
+    for _ in range(budget):
+        slack = cand.apply(z) - cand.rhs if len(cand) else np.zeros(0)
+        slack[active] = -np.inf
+        if slack.size == 0 or slack.max() <= VIOLATION_ADD:
+            stale = form.stale_sign_rows(z, cand.take(active))
+            if stale.any():  # a knot left its bound: its sign rows no longer apply
+                gone = active[stale]
+                banned = banned.concat(cand.take(gone))  # and are not tried again here
+                keep = np.setdiff1d(np.arange(len(cand)), gone)
+                remap = np.full(len(cand), -1)
+                remap[keep] = np.arange(keep.size)
+                cand = cand.take(keep)
+                active = remap[active[~stale]]
+                while True:  # dual feasibility again
+                    kkt = factor(active)
+                    z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
+                    lam_e, mu = lam[:ne], lam[ne:]
+                    if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:
+                        break
+                    active = np.delete(active, int(np.argmin(mu)))
+                mu = np.maximum(mu, 0.0)
+                continue
+            new = (
+                form.new_points(z, cand.take(active), cand.concat(banned), VIOLATION_ADD)
+                if search
+                else Rows.empty()
+            )
+            if len(new) == 0:
+                return z, cand.take(active), lam_e
+            cand = cand.concat(new)
+            continue
+        p = int(np.argmax(slack))
+        viol = float(slack[p])
+        n_p = np.zeros(form.n)
+        np.add.at(n_p, cand.idx[p], cand.coef[p])
+        mu_p = 0.0
+        while True:  # steps until p is active (full) or a blocking row leaves (partial)
+            dz, dlam = kkt.solve(-n_p, np.zeros(ne + active.size))
+            dmu = dlam[ne:]
+            drop = dmu < -1e-300
+            t1 = float(np.min(mu[drop] / -dmu[drop])) if drop.any() else np.inf
+            rate = -float(n_p @ dz)
+            t2 = viol / rate if rate > 1e-14 * max(1.0, float(n_p @ n_p)) else np.inf
+            if not np.isfinite(min(t1, t2)):
+                raise LinAlgError("the bounds cannot all be met (infeasible QP)")
+            t = min(t1, t2)
+            z = z + t * dz
+            lam_e = lam_e + t * dlam[:ne]
+            mu = mu + t * dmu
+            mu_p += t
+            viol -= t * rate
+            if t2 <= t1:
+                active = np.append(active, p)
+                mu = np.append(mu, mu_p)
+                kkt = factor(active)
+                break
+            k = int(np.argmin(np.where(drop, mu / np.where(drop, -dmu, 1.0), np.inf)))
+            active = np.delete(active, k)
+            mu = np.delete(mu, k)
+            kkt = factor(active)
+        # re-solve for round-off: the active rows hold exactly
+        z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
+        lam_e, mu = lam[:ne], lam[ne:]
+        stats.working_rows = max(stats.working_rows, active.size)
+    raise LinAlgError(f"working set did not settle in {budget} exchanges")
+
+
+def solve_finger(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    working: Working | None = None,
+    max_iter: int = 200,
+) -> tuple[np.ndarray, Working, FastStats]:
+    """Gauss-Newton SQP on one finger from ``z0`` (and a working set, when warm).
+
+    Returns
+    -------
+    z : ndarray
+        The unknowns at the end.
+    working : Working
+        The final working set (for the next, warm, solve).
+    stats : FastStats
+        Iterations, QP solves, convergence and why not.
+    """
+    t0 = time.perf_counter()
+    stats = FastStats()
+    w = working.rows if working is not None else Rows.empty()
+    w = _remake(form, w)
+    z = np.asarray(z0, dtype=float).copy()
+    try:
+        tip_rows, err = form.tip_rows(z)
+        step = np.inf
+        lam_tip = np.zeros(len(tip_rows))
+        ne_fixed = len(form.eq_fixed)
+        for it in range(1, max_iter + 1):
+            # the splines are searched for new bound points once the iterates settle (or
+            # when the working set is empty); the QP of the last iteration always searches
+            search = step <= SEARCH_STEP or len(w) == 0
+            # the fingertip rows' curvature matters where nothing else holds the knots: in
+            # mode "tip" (no angle target) the family of poses reaching a fingertip is curved
+            curv = form.curvature(z, lam_tip) if form.options.weights[2] == 0 else None
+            z_new, w, lam_eq = solve_qp(
+                form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z
+            )
+            lam_tip = lam_eq[ne_fixed:]
+            step = float(np.max(np.abs(z_new - z), initial=0.0))
+            z = z_new
+            stats.sqp_iterations = it
+            tip_rows, err = form.tip_rows(z)  # the next linearisation, and the error now
+            stats.tip_error_mm = float(err.max(initial=0.0))
+            if search and step <= STEP_TOL and stats.tip_error_mm <= TIP_TOL_MM:
+                stats.converged = True
+                break
+            if not np.all(np.isfinite(z)):
+                raise LinAlgError("the iterate is not finite")
+        else:
+            stats.message = f"stopped at the cap of {max_iter} SQP iterations"
+    except (LinAlgError, ValueError) as exc:
+        stats.converged = False
+        stats.message = f"fast solver failed: {exc}"
+    stats.violation_rad = form.max_violation_rad(z) if np.all(np.isfinite(z)) else np.inf
+    if stats.converged and stats.violation_rad > VIOLATION_TOL:
+        stats.converged = False
+        stats.message = f"bounds violated by {stats.violation_rad:.3g} rad at the end"
+    if stats.converged:
+        stats.message = (
+            f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
+        )
+    stats.working_rows = len(w)
+    stats.wall_s = time.perf_counter() - t0
+    return z, Working(w), stats
+
+
+def _remake(form: FingerFormulation, rows: Rows) -> Rows:
+    """Rows of a (possibly older) working set rebuilt on this formulation's segments."""
+    if len(rows) == 0:
+        return rows
+    ok = (rows.key[:, 0] >= 0) & (rows.key[:, 0] < form.K - 1) & (rows.key[:, 1] < form.nj)
+    ok &= np.isin(rows.key[:, 2] % SIGN_ROW, form.orders) | (rows.key[:, 2] >= SIGN_ROW)
+    r = rows.take(ok)
+    return form.point_rows(r.key[:, 0], r.key[:, 1], r.key[:, 2], r.key[:, 3], r.tau)

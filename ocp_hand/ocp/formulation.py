@@ -1,0 +1,695 @@
+"""The trajectory optimisation of one finger, declared once.
+
+Unknowns ``z``: for every knot (key frame) ``k`` and free joint ``j`` the value, rate and
+acceleration of the joint's quintic spline (:mod:`ocp_hand.ocp.spline`), knot-major:
+``z[k * B + 3 j + d]`` with ``B = 3 * n_free`` and ``d`` = 0 (q), 1 (v), 2 (a). Time is in
+units of :data:`~ocp_hand.ocp.spline.TIME_SCALE_S` inside.
+
+Objective, one constant quadratic form ``1/2 z'Hz + g'z + c``::
+
+    w_jerk  * sum_j integral (d^3 q_j / dt^3)^2 dt           (exact: Gauss-Legendre)
+  + w_reg   * sum_j integral (q_j - q_ref_j)^2 dt            (q_ref: the PCHIP of the key frames)
+  + w_angles * sum_k |q(t_k) - q_glove_k|^2                  (mode "both" only)
+
+Constraints, every one a row at one time except the fingertip:
+
+* fingertip equality ``tip(q(t_k)) = target_k`` at the key frames (modes ``tip`` and
+  ``both``): the only nonlinear rows, evaluated with the one FK expression
+  (:func:`ocp_hand.model.fk_expression`) through a CasADi Function;
+* pinned key frames (degenerate, or every key frame in mode ``joint``): ``q(t_k) = q_glove``;
+* DIP = k PIP and fixed joints by elimination (they are not unknowns);
+* joint bounds ``lo <= q_j(t) <= hi`` everywhere on the spline, and optional rate and
+  acceleration bounds: as rows at the points where a segment's extreme would violate
+  them (see :meth:`FingerFormulation.violations`), added until none is violated.
+
+Both solvers (:mod:`ocp_hand.ocp.fast`, :mod:`ocp_hand.ocp.ipopt`) solve this one
+formulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from math import comb
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..model import Finger, fk_expression
+from ..options import OcpOptions
+from . import spline
+from .conditioning import FingerKeys
+
+T = spline.TIME_SCALE_S
+SIGN_ROW = 10
+"""Row orders from this up are sign rows on a knot's rate or acceleration (see
+:meth:`FingerFormulation.point_rows`)."""
+VIOLATION_SCREEN = 1e-13
+"""A segment is searched for a violation only when its Bernstein hull passes a bound by
+more than this (scaled units); below it, round-off."""
+SAMPLES_PER_SEGMENT = 16
+"""Grid on which each segment's extremes are bracketed before Newton refinement."""
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Linear rows ``coef . z[idx] (<=|=) rhs``, each touching at most one segment.
+
+    Attributes
+    ----------
+    idx : ndarray of int, shape (m, 6)
+        Unknowns of each row (padded with repeats of the first and zero coefficients).
+    coef : ndarray, shape (m, 6)
+    rhs : ndarray, shape (m,)
+    stage : ndarray of int, shape (m,)
+        The last knot the row touches (where the banded solver places its multiplier).
+    key : ndarray of int, shape (m, 5)
+        For inequality rows: (segment, joint, order, side, 0); -1 for equality rows.
+    tau : ndarray, shape (m,)
+        For inequality rows, where in the segment the row sits.
+    """
+
+    idx: np.ndarray
+    coef: np.ndarray
+    rhs: np.ndarray
+    stage: np.ndarray
+    key: np.ndarray
+    tau: np.ndarray
+
+    @staticmethod
+    def empty() -> Rows:
+        return Rows(
+            np.zeros((0, 6), dtype=int),
+            np.zeros((0, 6)),
+            np.zeros(0),
+            np.zeros(0, dtype=int),
+            np.zeros((0, 5), dtype=int),
+            np.zeros(0),
+        )
+
+    def __len__(self) -> int:
+        return int(self.rhs.size)
+
+    def concat(self, other: Rows) -> Rows:
+        return Rows(
+            np.vstack([self.idx, other.idx]),
+            np.vstack([self.coef, other.coef]),
+            np.concatenate([self.rhs, other.rhs]),
+            np.concatenate([self.stage, other.stage]),
+            np.vstack([self.key, other.key]),
+            np.concatenate([self.tau, other.tau]),
+        )
+
+    def take(self, sel: np.ndarray) -> Rows:
+        return Rows(
+            self.idx[sel],
+            self.coef[sel],
+            self.rhs[sel],
+            self.stage[sel],
+            self.key[sel],
+            self.tau[sel],
+        )
+
+    def apply(self, z: np.ndarray) -> np.ndarray:
+        """``coef . z[idx]`` for every row."""
+        return np.einsum("mi,mi->m", self.coef, z[self.idx])
+
+
+@lru_cache(maxsize=64)
+def _tip_functions(
+    lengths: tuple[float, ...],
+    fixed_q: tuple[float, ...],
+    free: tuple[int, ...],
+    couple: float | None,
+    n_keys: int,
+) -> ca.Function:
+    """``tipjac(Q, L) -> (tips (2, K), jac (2 n_free, K), hess (n_free^2, K))``: fingertips,
+    their Jacobians and the Hessians of ``L . tip`` from the free joints ``Q`` (n_free, K)."""
+    x = ca.SX.sym("x", len(free))
+    q: list[Any] = [ca.SX(v) for v in fixed_q]
+    for j, i in enumerate(free):
+        q[i] = x[j]
+    if couple is not None:
+        q[3] = couple * q[2]
+    tip = fk_expression(ca.vertcat(*q), ca.DM(list(lengths)))[0:2]
+    jac = ca.jacobian(tip, x)
+    lam = ca.SX.sym("lam", 2)
+    hess = ca.hessian(ca.dot(lam, tip), x)[0]
+    f = ca.Function(
+        "tipjac", [x, lam], [tip, ca.reshape(jac, 2 * len(free), 1), ca.reshape(hess, -1, 1)]
+    )
+    return f.map(n_keys)
+
+
+@dataclass(frozen=True)
+class _Shape:
+    rows: np.ndarray
+    cols: np.ndarray
+    vals: np.ndarray
+    seg_idx: np.ndarray  # (S * nj, 6) unknowns of each (segment, joint)
+    weighted_rows: np.ndarray  # (S, G, 6): value rows at the Gauss points times weight * h
+    weights: np.ndarray  # (S, G): Gauss weights times h
+
+
+@lru_cache(maxsize=64)
+def _objective_shape(
+    h: tuple[float, ...], nj: int, w_jerk: float, w_reg: float, w_angles: float
+) -> _Shape:
+    """The constant part of the objective for knots spaced ``h`` (scaled): the Hessian's
+    entries (jerk, regulariser, angle target) and the quadrature of the linear term."""
+    hv = np.asarray(h)
+    S, K = hv.size, hv.size + 1
+    B = 3 * nj
+    seg = np.repeat(np.arange(S), nj)
+    jj = np.tile(np.arange(nj), S)
+    k = seg[:, None] + np.array([0, 0, 0, 1, 1, 1])[None, :]
+    seg_idx = k * B + 3 * jj[:, None] + np.array([0, 1, 2, 0, 1, 2])[None, :]
+    block = w_jerk * spline.gram(hv, 3)
+    if w_reg > 0:
+        block = block + w_reg * spline.gram(hv, 0)
+    block = np.repeat(block, nj, axis=0)
+    rows = np.repeat(seg_idx[:, :, None], 6, axis=2).ravel()
+    cols = np.repeat(seg_idx[:, None, :], 6, axis=1).ravel()
+    vals = 2.0 * block.ravel()
+    if w_angles > 0:
+        qi = (np.arange(K)[:, None] * B + 3 * np.arange(nj)[None, :]).ravel()
+        rows, cols = np.concatenate([rows, qi]), np.concatenate([cols, qi])
+        vals = np.concatenate([vals, np.full(qi.size, 2.0 * w_angles)])
+    n = K * B
+    key = rows * n + cols
+    uniq, inv = np.unique(key, return_inverse=True)
+    x, w = np.polynomial.legendre.leggauss(spline.GAUSS_POINTS)
+    tau = 0.5 * (x + 1.0)
+    weights = 0.5 * w[None, :] * hv[:, None]
+    r = spline.rows(np.tile(tau, (S, 1)), np.repeat(hv[:, None], tau.size, axis=1), 0)
+    return _Shape(
+        uniq // n,
+        uniq % n,
+        np.bincount(inv, weights=vals, minlength=uniq.size),
+        seg_idx,
+        r * weights[:, :, None],
+        weights,
+    )
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """PCHIP slopes at the knots (Fritsch and Carlson; scipy's ``PchipInterpolator``,
+    end conditions included), for ``y`` of shape (K, m)."""
+    h = np.diff(x)[:, None]
+    m = np.diff(y, axis=0) / h
+    if y.shape[0] == 2:
+        return np.vstack([m, m])
+    smk = np.sign(m)
+    cond = (smk[1:] != smk[:-1]) | (m[1:] == 0) | (m[:-1] == 0)
+    w1 = 2 * h[1:] + h[:-1]
+    w2 = h[1:] + 2 * h[:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        whmean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
+        inner = np.where(cond, 0.0, 1.0 / whmean)
+    d = np.zeros_like(y)
+    d[1:-1] = inner
+
+    def edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray) -> np.ndarray:
+        e = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+        e = np.where(np.sign(e) != np.sign(m0), 0.0, e)
+        return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(e) > 3 * np.abs(m0)), 3 * m0, e)
+
+    d[0] = edge(h[0], h[1], m[0], m[1])
+    d[-1] = edge(h[-1], h[-2], m[-1], m[-2])
+    return d
+
+
+def hermite3(x: np.ndarray, y: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of knots (x, y, slopes d) at times ``t`` (S, G) that lie
+    in segment s on row s: shape (S, G, m)."""
+    h = np.diff(x)[:, None, None]
+    u = ((t - x[:-1, None]) / h[:, :, 0])[:, :, None]
+    y0, y1 = y[:-1, None, :], y[1:, None, :]
+    d0, d1 = d[:-1, None, :], d[1:, None, :]
+    h00 = (1 + 2 * u) * (1 - u) ** 2
+    h10 = u * (1 - u) ** 2
+    h01 = u**2 * (3 - 2 * u)
+    h11 = u**2 * (u - 1)
+    return h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
+
+
+@dataclass
+class FingerFormulation:
+    """One finger's problem: the quadratic objective, the rows, the fingertip function.
+
+    Parameters
+    ----------
+    finger : Finger
+        Lengths, bounds, fixed joints.
+    keys : FingerKeys
+        Conditioned key frames (angles, targets, pinning).
+    options : OcpOptions
+        Weights, mode, coupling, rate bounds, interpolation of the reference.
+    """
+
+    finger: Finger
+    keys: FingerKeys
+    options: OcpOptions
+    couple: float | None = field(init=False)
+    free: tuple[int, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        fg, o = self.finger, self.options
+        self.couple = fg.coupling(o.couple_dip_pip)
+        self.free = fg.free_joints(self.couple)
+        self.nj = len(self.free)
+        self.B = 3 * self.nj
+        t = self.keys.time_s
+        self.K = t.size
+        self.n = self.K * self.B
+        self.ts = t / T
+        self.h = np.diff(self.ts)
+        self.lo, self.hi = fg.free_bounds_rad(self.couple)
+        lo_all, hi_all = fg.lower_rad, fg.upper_rad
+        self.fixed_q = np.where(hi_all > lo_all, 0.0, lo_all)
+        self.q_glove = self.keys.q_rad[:, list(self.free)]  # (K, nj)
+        mode = o.keyframe_mode
+        self.pinned = np.ones(self.K, bool) if mode == "joint" else self.keys.pinned.copy()
+        self.tip_keys = np.flatnonzero(~self.pinned)
+        self._build_objective()
+        self.eq_fixed = self._pinned_rows()
+        self._tipjac = (
+            _tip_functions(
+                tuple(fg.lengths_mm),
+                tuple(self.fixed_q),
+                self.free,
+                self.couple,
+                int(self.tip_keys.size),
+            )
+            if self.tip_keys.size
+            else None
+        )
+        self.orders = (
+            [0]
+            + [1] * (o.max_velocity_deg_s is not None)
+            + [2] * (o.max_acceleration_deg_s2 is not None)
+        )
+        self._limits = {
+            0: (self.lo, self.hi),
+            1: self._symmetric(o.max_velocity_deg_s, 1),
+            2: self._symmetric(o.max_acceleration_deg_s2, 2),
+        }
+
+    def _symmetric(self, limit_deg: float | None, order: int) -> tuple[np.ndarray, np.ndarray]:
+        if limit_deg is None:
+            return np.full(self.nj, -np.inf), np.full(self.nj, np.inf)
+        v = np.radians(limit_deg) * T**order  # in scaled time
+        return np.full(self.nj, -v), np.full(self.nj, v)
+
+    # ------------------------------------------------------------------ indexing
+    def var(self, k: np.ndarray | int, j: np.ndarray | int, d: int) -> np.ndarray:
+        """Index of unknown (knot k, joint j, derivative d)."""
+        return np.asarray(k) * self.B + 3 * np.asarray(j) + d
+
+    def segment_vars(self, s: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """``(m, 6)``: the unknowns (q0, v0, a0, q1, v1, a1) of joint j on segment s."""
+        s = np.asarray(s)[:, None]
+        j = np.asarray(j)[:, None]
+        d = np.array([0, 1, 2, 0, 1, 2])[None, :]
+        k = s + np.array([0, 0, 0, 1, 1, 1])[None, :]
+        return k * self.B + 3 * j + d
+
+    # ------------------------------------------------------------------ objective
+    def _build_objective(self) -> None:
+        o = self.options
+        w_jerk, _, w_angles, w_reg = o.weights
+        shape = _objective_shape(tuple(self.h.tolist()), self.nj, w_jerk, w_reg, w_angles)
+        self.H_rows, self.H_cols, self.H_vals = shape.rows, shape.cols, shape.vals
+        lin = np.zeros(self.n)
+        const = 0.0
+        self.slopes = pchip_slopes(self.ts, self.q_glove)
+        if w_reg > 0:
+            ref = hermite3(self.ts, self.q_glove, self.slopes, spline.gauss_times(self.ts))
+            # integral of r * ref per segment and joint: (S, nj, 6)
+            crossv = np.einsum("sgi,sgj->sji", shape.weighted_rows, ref).reshape(-1, 6)
+            np.add.at(lin, shape.seg_idx, -2.0 * w_reg * crossv)
+            const += float(w_reg * np.einsum("sg,sgj->", shape.weights, ref**2))
+        if w_angles > 0:
+            qi = self.var(
+                np.repeat(np.arange(self.K), self.nj), np.tile(np.arange(self.nj), self.K), 0
+            )
+            np.add.at(lin, qi, -2.0 * w_angles * self.q_glove.ravel())
+            const += float(w_angles * np.sum(self.q_glove**2))
+        self.g = lin
+        self.c = const
+
+    def H_dense(self) -> np.ndarray:
+        """The objective's Hessian as a dense matrix (small problems, tests)."""
+        out = np.zeros((self.n, self.n))
+        out[self.H_rows, self.H_cols] = self.H_vals
+        return out
+
+    def H_times(self, z: np.ndarray) -> np.ndarray:
+        """``H @ z`` from the sparse entries."""
+        return np.bincount(self.H_rows, weights=self.H_vals * z[self.H_cols], minlength=self.n)
+
+    def objective(self, z: np.ndarray) -> float:
+        """``1/2 z'Hz + g'z + c``: the weighted jerk, regulariser and angle target."""
+        return float(0.5 * z @ self.H_times(z) + self.g @ z + self.c)
+
+    # ------------------------------------------------------------------ rows
+    def _pinned_rows(self) -> Rows:
+        ks = np.flatnonzero(self.pinned)
+        if ks.size == 0:
+            return Rows.empty()
+        k = np.repeat(ks, self.nj)
+        j = np.tile(np.arange(self.nj), ks.size)
+        idx = np.repeat(self.var(k, j, 0)[:, None], 6, axis=1)
+        coef = np.zeros((k.size, 6))
+        coef[:, 0] = 1.0
+        rhs = np.clip(self.q_glove[k, j], self.lo[j], self.hi[j])
+        return Rows(idx, coef, rhs, k, np.full((k.size, 5), -1), np.zeros(k.size))
+
+    def tips_and_jacobians(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertips (K_tip, 2) [mm] and their Jacobians (K_tip, 2, n_free) at the
+        fingertip key frames."""
+        assert self._tipjac is not None
+        qk = z.reshape(self.K, self.nj, 3)[self.tip_keys, :, 0]  # (Kt, nj)
+        tips, jac, _ = self._tipjac(qk.T, np.zeros((2, qk.shape[0])))
+        tips = np.asarray(tips).T
+        jac = np.asarray(jac).T.reshape(-1, self.nj, 2).transpose(0, 2, 1)
+        return tips, jac
+
+    def curvature(
+        self, z: np.ndarray, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fingertip rows' curvature for the SQP: ``sum_a lam_ka d2 tip_a / dq2`` at each
+        fingertip key frame, made positive semidefinite (negative eigenvalues dropped), as
+        Hessian entries (rows, cols, values) on the knots' q unknowns.
+
+        Parameters
+        ----------
+        lam : ndarray, shape (2 K_tip,)
+            Multipliers of the fingertip rows from the last QP.
+        """
+        if self._tipjac is None or lam.size == 0:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+        qk = z.reshape(self.K, self.nj, 3)[self.tip_keys, :, 0]
+        _, _, hess = self._tipjac(qk.T, lam.reshape(-1, 2).T)
+        h = np.asarray(hess).T.reshape(-1, self.nj, self.nj)
+        h = 0.5 * (h + h.transpose(0, 2, 1))
+        w, v = np.linalg.eigh(h)
+        h = np.einsum("kij,kj,klj->kil", v, np.maximum(w, 0.0), v)
+        idx = self.var(self.tip_keys[:, None], np.arange(self.nj)[None, :], 0)  # (Kt, nj)
+        rows = np.repeat(idx[:, :, None], self.nj, axis=2).ravel()
+        cols = np.repeat(idx[:, None, :], self.nj, axis=1).ravel()
+        return rows, cols, h.ravel()
+
+    def tip_rows(self, z: np.ndarray) -> tuple[Rows, np.ndarray]:
+        """The fingertip equalities linearised at ``z``, and the current tip errors [mm]."""
+        if self._tipjac is None:
+            return Rows.empty(), np.zeros(0)
+        tips, jac = self.tips_and_jacobians(z)
+        err = tips - self.keys.tip_mm[self.tip_keys]
+        k = np.repeat(self.tip_keys, 2)
+        qk = z.reshape(self.K, self.nj, 3)[self.tip_keys, :, 0]
+        coef = jac.reshape(-1, self.nj)  # (2 Kt, nj)
+        rhs = np.einsum("mj,mj->m", coef, np.repeat(qk, 2, axis=0)) - err.ravel()
+        idx = self.var(k[:, None], np.arange(self.nj)[None, :], 0)
+        pad = np.zeros((k.size, 6))
+        pad[:, : self.nj] = coef
+        full_idx = np.repeat(idx[:, :1], 6, axis=1)
+        full_idx[:, : self.nj] = idx
+        return Rows(full_idx, pad, rhs, k, np.full((k.size, 5), -1), np.zeros(k.size)), (
+            np.linalg.norm(err, axis=1)
+        )
+
+    def point_rows(
+        self,
+        seg: np.ndarray,
+        joint: np.ndarray,
+        order: np.ndarray,
+        side: np.ndarray,
+        tau: np.ndarray,
+    ) -> Rows:
+        """Bound rows ``side * q_j^(order)(t) <= side * limit`` at points on segments.
+
+        Orders ``SIGN_ROW + d`` are sign rows ``side * q_j^(d)(t) <= 0`` at a knot
+        (tau 0 or 1): where a knot sits on a bound, the spline must leave it inward.
+        """
+        seg = np.asarray(seg, dtype=int)
+        joint = np.asarray(joint, dtype=int)
+        order = np.asarray(order, dtype=int)
+        side = np.asarray(side, dtype=int)
+        tau = np.asarray(tau, dtype=float)
+        idx = self.segment_vars(seg, joint)
+        coef = np.zeros((seg.size, 6))
+        rhs = np.zeros(seg.size)
+        for m in set(order.tolist()):
+            sel = order == m
+            coef[sel] = spline.rows(tau[sel], self.h[seg[sel]], m % SIGN_ROW)
+            if m < SIGN_ROW:
+                lo, hi = self._limits[m]
+                rhs[sel] = np.where(side[sel] > 0, hi[joint[sel]], -lo[joint[sel]])
+        coef *= side[:, None]
+        key = np.column_stack([seg, joint, order, side, np.zeros_like(seg)])
+        return Rows(idx, coef, rhs, seg + 1, key, tau)
+
+    # ------------------------------------------------------------------ bounds everywhere
+    def violations(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The worst point of every (segment, joint, order, side) that may violate its bound,
+        and by how much (scaled units; <= 0 where it does not).
+
+        A segment is screened by the Bernstein coefficients of its polynomial (their
+        range contains the polynomial's on the segment); only a segment whose hull
+        reaches past a bound is searched: sampled on :data:`SAMPLES_PER_SEGMENT` points,
+        each refined by Newton's method on the derivative, the best kept. That finds
+        a quintic's extremes to round-off.
+
+        Returns
+        -------
+        keys : ndarray of int, shape (m, 4)
+            (segment, joint, order, side), side +1 for the upper bound.
+        worst : ndarray, shape (m, 2)
+            (tau, violation) of the worst point of each.
+        """
+        nj = self.nj
+        zz = z.reshape(self.K, nj, 3)
+        zseg = np.concatenate([zz[:-1], zz[1:]], axis=2)  # (S, nj, 6)
+        coef = spline.monomials(zseg, self.h[:, None])  # (S, nj, 6) in tau
+        keys, worst = [], []
+        for m in self.orders:
+            c = coef
+            for _ in range(m):
+                c = c[..., 1:] * np.arange(1, c.shape[-1])
+            scale = self.h[:, None] ** (-m)
+            bern = (c @ _bernstein(c.shape[-1] - 1).T) * scale[..., None]
+            lo, hi = self._limits[m]
+            for side, lim in ((1, hi), (-1, lo)):
+                reach = bern.max(axis=-1) if side > 0 else bern.min(axis=-1)
+                flag = side * (reach - lim[None, :]) > VIOLATION_SCREEN
+                if not flag.any():
+                    continue
+                s_i, j_i = np.nonzero(flag)
+                tau, val = _extremes(c[s_i, j_i], side, _GRID)
+                viol = side * (val * scale[s_i, 0] - lim[j_i])
+                if m == 0:
+                    at_pin = ((tau <= 0.0) & self.pinned[s_i]) | (
+                        (tau >= 1.0) & self.pinned[s_i + 1]
+                    )
+                    viol = np.where(at_pin, -np.inf, viol)
+                keys.append(
+                    np.column_stack([s_i, j_i, np.full(s_i.size, m), np.full(s_i.size, side)])
+                )
+                worst.append(np.column_stack([tau, viol]))
+        if not keys:
+            return np.zeros((0, 4), dtype=int), np.zeros((0, 2))
+        return np.vstack(keys), np.vstack(worst)
+
+    def knots_on_bound(self, z: np.ndarray, active: Rows) -> np.ndarray:
+        """``(K, nj, 2)`` mask: knot k's joint j held on its upper (0) or lower (1) value bound,
+        by pinning or by an active value row at the knot."""
+        zz = z.reshape(self.K, self.nj, 3)
+        held = np.zeros((self.K, self.nj, 2), dtype=bool)
+        held[self.pinned] = True
+        if len(active):
+            at_knot = (active.key[:, 2] == 0) & ((active.tau <= 0.0) | (active.tau >= 1.0))
+            for (seg, j, _, side, _), tau in zip(
+                active.key[at_knot].tolist(), active.tau[at_knot].tolist(), strict=True
+            ):
+                k = seg if tau <= 0.0 else seg + 1
+                held[k, j, 0 if side > 0 else 1] = True
+        out = np.zeros_like(held)
+        for c, lim in ((0, self.hi), (1, self.lo)):
+            out[:, :, c] = held[:, :, c] & (np.abs(zz[:, :, 0] - lim[None, :]) <= 1e-12)
+        return out
+
+    def knot_sign_rows(self, z: np.ndarray, active: Rows, have: Rows, tol: float) -> Rows:
+        """Sign rows for knots held on a value bound whose spline leaves it outward.
+
+        A knot held at its lower bound (pinned, or by an active value row at the knot)
+        needs a rate >= 0 to its right and <= 0 to its left; at the upper bound the
+        opposite: the limit of ever closer points. Rows in ``have`` are not repeated;
+        :meth:`stale_sign_rows` says which ones no longer hold.
+        """
+        zz = z.reshape(self.K, self.nj, 3)
+        on = self.knots_on_bound(z, active)
+        out = []
+        keys = {tuple(k) for k in have.key[:, :4].tolist()} if len(have) else set()
+        for c, side in ((0, 1), (1, -1)):
+            for k, j in zip(*np.nonzero(on[:, :, c]), strict=True):
+                v = zz[k, j, 1]
+                for seg, tau, sgn in ((k, 0.0, side), (k - 1, 1.0, -side)):
+                    if not 0 <= seg < self.K - 1:
+                        continue
+                    vkey = (int(seg), int(j), SIGN_ROW + 1, int(sgn))
+                    if sgn * v > tol and vkey not in keys:
+                        out.append((seg, j, SIGN_ROW + 1, sgn, tau))
+        if not out:
+            return Rows.empty()
+        arr = np.array(out, dtype=float)
+        return self.point_rows(
+            arr[:, 0].astype(int),
+            arr[:, 1].astype(int),
+            arr[:, 2].astype(int),
+            arr[:, 3].astype(int),
+            arr[:, 4],
+        )
+
+    def stale_sign_rows(self, z: np.ndarray, active: Rows) -> np.ndarray:
+        """Mask of the active sign rows whose knot is no longer held on its bound."""
+        if len(active) == 0:
+            return np.zeros(0, dtype=bool)
+        on = self.knots_on_bound(z, active)
+        out = np.zeros(len(active), dtype=bool)
+        for r, ((seg, j, order, sgn, _), tau) in enumerate(
+            zip(active.key.tolist(), active.tau.tolist(), strict=True)
+        ):
+            if order < SIGN_ROW:
+                continue
+            k = seg if tau <= 0.0 else seg + 1
+            side = sgn if tau <= 0.0 else -sgn  # the bound the row protects
+            out[r] = not on[k, j, 0 if side > 0 else 1]
+        return out
+
+    def new_points(self, z: np.ndarray, active: Rows, have: Rows, tol: float) -> Rows:
+        """Bound rows to add at ``z``: sign rows for knots held on a bound that the spline
+        leaves outward, else the worst point of every (segment, joint, order, side) violated
+        by more than ``tol`` (a segment's end taken as the next one's start)."""
+        signs = self.knot_sign_rows(z, active, have, tol)
+        if len(signs):
+            return signs
+        keys, worst = self.violations(z)
+        viol = worst[:, 1] > tol
+        if not viol.any():
+            return Rows.empty()
+        seg, tau = keys[viol, 0].copy(), worst[viol, 0].copy()
+        end = (tau >= 1.0) & (seg < self.K - 2)
+        seg[end] += 1
+        tau[end] = 0.0
+        pts = np.unique(
+            np.column_stack([seg, keys[viol, 1], keys[viol, 2], keys[viol, 3], tau]), axis=0
+        )
+        return self.point_rows(
+            pts[:, 0].astype(int),
+            pts[:, 1].astype(int),
+            pts[:, 2].astype(int),
+            pts[:, 3].astype(int),
+            pts[:, 4],
+        )
+
+    def max_violation_rad(self, z: np.ndarray) -> float:
+        """Largest bound violation anywhere on the splines (value bounds) [rad]."""
+        keys, worst = self.violations(z)
+        sel = keys[:, 2] == 0
+        return float(max(worst[sel, 1].max(initial=0.0), 0.0)) if sel.any() else 0.0
+
+    # ------------------------------------------------------------------ start points
+    def cold_start(self, rates: bool = True) -> np.ndarray:
+        """Unknowns through the key-frame angles (clipped to the bounds) with the PCHIP's
+        rates, or (``rates=False``) at rest at every knot: then every segment is a monotone
+        smoothstep between its knots, inside the bounds: a feasible start."""
+        z = np.zeros((self.K, self.nj, 3))
+        z[:, :, 0] = np.clip(self.q_glove, self.lo, self.hi)
+        z[:, :, 1] = self.slopes if rates else 0.0
+        z[:, :, 2] = 0.0
+        return z.ravel()
+
+    def sample(self, z: np.ndarray, t_s: np.ndarray, order: int = 0) -> np.ndarray:
+        """The free joints' splines (or a derivative, per scaled time) at times ``t_s`` [s],
+        shape (len(t), n_free); held at the end values outside the key-frame span."""
+        ts = np.clip(np.asarray(t_s, dtype=float) / T, self.ts[0], self.ts[-1])
+        s = np.clip(np.searchsorted(self.ts, ts, side="right") - 1, 0, self.K - 2)
+        tau = (ts - self.ts[s]) / self.h[s]
+        r = spline.rows(tau, self.h[s], order)  # (n, 6)
+        out = np.empty((ts.size, self.nj))
+        for j in range(self.nj):
+            idx = self.segment_vars(s, np.full(s.size, j))
+            out[:, j] = np.einsum("mi,mi->m", r, z[idx])
+        return out
+
+    def sample_symbolic(self, x: Any, t_s: np.ndarray) -> list[Any]:
+        """The free joints at times ``t_s`` [s] as CasADi expressions of the unknowns ``x``."""
+        ts = np.clip(np.asarray(t_s, dtype=float) / T, self.ts[0], self.ts[-1])
+        s = np.clip(np.searchsorted(self.ts, ts, side="right") - 1, 0, self.K - 2)
+        tau = (ts - self.ts[s]) / self.h[s]
+        r = spline.rows(tau, self.h[s], 0)
+        out = []
+        for i in range(ts.size):
+            q = []
+            for j in range(self.nj):
+                idx = self.segment_vars(np.array([s[i]]), np.array([j]))[0]
+                q.append(sum(float(r[i, c]) * x[int(idx[c])] for c in range(6)))
+            out.append(ca.vertcat(*q))
+        return out
+
+    def full_angles(self, q_free: np.ndarray) -> np.ndarray:
+        """(n, 4) joint angles [rad] from the free joints (fixed joints and coupling filled)."""
+        q = np.tile(self.fixed_q, (q_free.shape[0], 1))
+        q[:, list(self.free)] = q_free
+        if self.couple is not None:
+            q[:, 3] = self.couple * q[:, 2]
+        return q
+
+
+_GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
+
+
+@lru_cache(maxsize=8)
+def _bernstein(degree: int) -> np.ndarray:
+    """``M`` with ``b = M c``: Bernstein coefficients on [0, 1] from monomial coefficients."""
+    out = np.zeros((degree + 1, degree + 1))
+    for k in range(degree + 1):
+        for i in range(k + 1):
+            out[k, i] = comb(k, i) / comb(degree, i)
+    return out
+
+
+def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``side * p(tau)`` is largest on [0, 1], and ``p`` there, for polynomials ``c``
+    (..., deg + 1), low to high.
+
+    Newton's method on ``p'`` from every grid point (steps capped at the grid spacing, so
+    each start finds the stationary point next to it); the best of the samples and the
+    refined points wins, so the result is never worse than the grid and, for a quintic
+    sampled 16 times a segment, is its true extreme to round-off.
+    """
+    deg = c.shape[-1] - 1
+    cc = c[..., None, :]
+    t = np.broadcast_to(grid, (*c.shape[:-1], grid.size)).copy()
+    if deg >= 2:
+        dc = cc[..., 1:] * np.arange(1, deg + 1)
+        ddc = dc[..., 1:] * np.arange(1, deg)
+        cap = 1.0 / (grid.size - 1)
+        for _ in range(5):
+            p1, p2 = _pv(dc, t), _pv(ddc, t)
+            step = np.divide(p1, p2, out=np.zeros_like(p1), where=np.abs(p2) > 1e-300)
+            t = np.clip(t - np.clip(step, -cap, cap), 0.0, 1.0)
+    cand = np.concatenate([np.broadcast_to(grid, t.shape), t], axis=-1)
+    vals = _pv(cc, cand)
+    best = np.argmax(side * vals, axis=-1)[..., None]
+    return np.take_along_axis(cand, best, -1)[..., 0], np.take_along_axis(vals, best, -1)[..., 0]
+
+
+def _pv(c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Polynomials ``c`` (..., 1, d + 1), low to high, at points ``t`` (..., G) (Horner)."""
+    out = c[..., -1] + 0.0 * t
+    for i in range(c.shape[-1] - 2, -1, -1):
+        out = out * t + c[..., i]
+    return out

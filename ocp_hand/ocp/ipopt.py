@@ -1,0 +1,164 @@
+"""The general solver: CasADi ``nlpsol`` (IPOPT) on the same formulation.
+
+The NLP is the formulation's own: the quadratic objective (its Hessian and linear
+term as CasADi constants), the fingertip equalities through the one FK expression,
+pinned key frames as fixed unknowns, and the bound rows at points. Bounds hold
+everywhere by the same exchange as the fast solver: solve, search the splines for
+violated points (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.new_points`), add
+them, solve again. It also takes what the fast solver does not: fingertip-path
+tracking (``w_track``). It is the tests' oracle for the fast solver.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..model import fk_expression
+from .formulation import FingerFormulation, Rows
+
+VIOLATION_ADD = 1e-12
+"""Points violated by more than this [rad] join the NLP's rows (IPOPT's own feasibility
+tolerance is 1e-10)."""
+MAX_ROUNDS = 30
+"""Exchange rounds before the solve counts as failed."""
+
+
+@dataclass
+class IpoptStats:
+    """What one IPOPT solve did."""
+
+    iterations: int = 0
+    rounds: int = 0
+    converged: bool = False
+    message: str = ""
+    solve_s: float = 0.0
+    build_s: float = 0.0
+    wall_s: float = 0.0
+
+
+def _nlp(
+    form: FingerFormulation, points: Rows, track: tuple[np.ndarray, np.ndarray] | None
+) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    x = ca.SX.sym("z", form.n)
+    H = ca.DM.triplet(
+        form.H_rows.tolist(), form.H_cols.tolist(), form.H_vals.tolist(), form.n, form.n
+    )
+    f = 0.5 * ca.dot(x, ca.mtimes(H, x)) + ca.dot(ca.DM(form.g), x) + form.c
+    g: list[Any] = []
+    lbg: list[np.ndarray] = []
+    ubg: list[np.ndarray] = []
+    zz = ca.reshape(x, 3 * form.nj, form.K)  # column k: knot k
+    lengths = ca.DM(list(form.finger.lengths_mm))
+
+    def angles(qfree: Any) -> Any:
+        q: list[Any] = [ca.SX(v) for v in form.fixed_q]
+        for j, i in enumerate(form.free):
+            q[i] = qfree[j]
+        if form.couple is not None:
+            q[3] = form.couple * q[2]
+        return ca.vertcat(*q)
+
+    for k in form.tip_keys:
+        qk = ca.vertcat(*[zz[3 * j, int(k)] for j in range(form.nj)])
+        g.append(fk_expression(angles(qk), lengths)[0:2] - ca.DM(form.keys.tip_mm[k]))
+        lbg.append(np.zeros(2))
+        ubg.append(np.zeros(2))
+    if len(points):
+        A = ca.DM.zeros(len(points), form.n)
+        for r in range(len(points)):
+            for c_i, v in zip(points.idx[r], points.coef[r], strict=True):
+                if v != 0.0:
+                    A[r, int(c_i)] += v
+        g.append(ca.mtimes(A, x))
+        lbg.append(np.full(len(points), -np.inf))
+        ubg.append(points.rhs)
+    if track is not None:  # squared fingertip distance to the path, normalised by the reach
+        t_s, path = track
+        w_track = form.options.w_track
+        q_t = form.sample_symbolic(x, t_s)
+        for i in range(t_s.size):
+            e = (
+                fk_expression(angles(q_t[i]), lengths)[0:2] - ca.DM(path[i])
+            ) / form.finger.reach_mm
+            f = f + w_track * ca.dot(e, e) / max(t_s.size, 1)
+    nlp = {"x": x, "f": f, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+    opts: dict[str, Any] = {
+        "print_time": False,
+        "ipopt": {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": form.options.max_iter,
+            "tol": 1e-12,
+            "constr_viol_tol": 1e-12,
+            "mu_strategy": "adaptive",
+            "bound_relax_factor": 0.0,
+            "honor_original_bounds": "yes",
+        },
+    }
+    solver = ca.nlpsol("finger_ocp_ipopt", "ipopt", nlp, opts)
+    return (
+        solver,
+        np.concatenate(lbg) if lbg else np.zeros(0),
+        np.concatenate(ubg) if ubg else np.zeros(0),
+    )
+
+
+def solve_finger(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows | None = None,
+    track: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, Rows, IpoptStats]:
+    """IPOPT on one finger from ``z0``, with the exchange over bound points.
+
+    Parameters
+    ----------
+    form : FingerFormulation
+        The finger's problem.
+    z0 : ndarray
+        Start point.
+    points : Rows, optional
+        Bound rows to start with (for example the fast solver's working set).
+    track : (times [s], path (n, 2) [mm]), optional
+        Fingertip path to track with weight ``w_track``.
+    """
+    t0 = time.perf_counter()
+    stats = IpoptStats()
+    pts = points if points is not None else Rows.empty()
+    lbx = np.full(form.n, -np.inf)
+    ubx = np.full(form.n, np.inf)
+    fixed = form.eq_fixed
+    lbx[fixed.idx[:, 0]] = fixed.rhs
+    ubx[fixed.idx[:, 0]] = fixed.rhs
+    z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
+    for rnd in range(1, MAX_ROUNDS + 1):
+        tb = time.perf_counter()
+        solver, lbg, ubg = _nlp(form, pts, track)
+        stats.build_s += time.perf_counter() - tb
+        ts = time.perf_counter()
+        sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats.solve_s += time.perf_counter() - ts
+        st = solver.stats()
+        stats.iterations += int(st.get("iter_count", 0))
+        stats.rounds = rnd
+        z = np.asarray(sol["x"], dtype=float).ravel()
+        status = str(st.get("return_status", ""))
+        if not st.get("success", False) and status != "Solved_To_Acceptable_Level":
+            stats.message = f"IPOPT: {status}"
+            break
+        act = pts.take(np.abs(pts.apply(z) - pts.rhs) <= 1e-9) if len(pts) else pts
+        new = form.new_points(z, act, pts, VIOLATION_ADD)
+        if len(new) == 0:
+            stats.converged = True
+            stats.message = f"IPOPT: {status} after {rnd} round(s)"
+            break
+        pts = pts.concat(new)
+    else:
+        stats.message = f"bound points did not settle in {MAX_ROUNDS} rounds"
+    stats.wall_s = time.perf_counter() - t0
+    return z, pts, stats

@@ -1,0 +1,110 @@
+"""A solved grasp: the splines of every finger, their diagnostics and the common record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..result import SolverResult
+from .formulation import FingerFormulation, Rows
+
+ROUNDOFF_RAD = 1e-12
+"""Bound violations up to this [rad] are round-off and are projected away when sampling."""
+
+
+@dataclass
+class FingerSolution:
+    """One finger's solved splines.
+
+    Attributes
+    ----------
+    form : FingerFormulation
+        The problem it solves (knots, bounds, the objective).
+    z : ndarray
+        The unknowns: value, rate and acceleration of every free joint at every knot.
+    working : Rows
+        The bound rows active at the solution (the next warm start's working set).
+    solver : str
+        ``fast`` or ``ipopt``.
+    iterations : int
+        SQP (fast) or IPOPT iterations.
+    objective : float
+        The formulation's objective at ``z``.
+    keyframe_error_mm : float
+        Largest fingertip distance to a key-frame target [mm].
+    bound_violation_deg : float
+        Largest violation of a joint bound anywhere on the splines [deg].
+    fallback : str or None
+        Why IPOPT took over from the fast solver, if it did.
+    solve_s : float
+        Solver time [s].
+    """
+
+    form: FingerFormulation
+    z: np.ndarray
+    working: Rows
+    solver: str
+    iterations: int
+    objective: float
+    keyframe_error_mm: float
+    bound_violation_deg: float
+    fallback: str | None = None
+    solve_s: float = 0.0
+    qp_solves: int = 0
+
+    def q_rad(self, t_s: np.ndarray) -> np.ndarray:
+        """Joint angles (cmc, mcp, pip, dip) [rad] at times ``t_s`` [s], shape (n, 4).
+
+        Values past a bound by round-off (up to :data:`ROUNDOFF_RAD`) are put on it;
+        anything larger is left for the diagnostics to report.
+        """
+        q = self.form.full_angles(self.form.sample(self.z, np.asarray(t_s, dtype=float)))
+        lo, hi = self.form.finger.lower_rad, self.form.finger.upper_rad
+        near = (q >= lo - ROUNDOFF_RAD) & (q <= hi + ROUNDOFF_RAD)
+        return np.where(near, np.clip(q, lo, hi), q)
+
+
+@dataclass
+class OcpSolution:
+    """A solved grasp.
+
+    Attributes
+    ----------
+    fingers : dict
+        ``finger -> FingerSolution``.
+    result : SolverResult
+        The common record: method, status, message, iterations, wall time, the largest
+        key-frame fingertip error as the residual.
+    build_s : float
+        Time spent building formulations for new key-frame shapes in this solve [s].
+    """
+
+    fingers: dict[str, FingerSolution]
+    result: SolverResult
+    build_s: float = 0.0
+    fallbacks: int = field(default=0)
+
+    def sample(self, finger: str, t_s: np.ndarray) -> np.ndarray:
+        """Joint angles [deg] of ``finger`` at times ``t_s`` [s], shape (len(t), 4):
+        cmc, mcp, pip, dip; held at the end values outside the key frames."""
+        return np.degrees(self.fingers[finger].q_rad(t_s))
+
+    def q_rad(self, finger: str, t_s: np.ndarray) -> np.ndarray:
+        """Joint angles [rad] of ``finger`` at times ``t_s`` [s], shape (len(t), 4)."""
+        return self.fingers[finger].q_rad(t_s)
+
+    @property
+    def objective(self) -> float:
+        """Sum of the fingers' objectives."""
+        return float(sum(f.objective for f in self.fingers.values()))
+
+    @property
+    def keyframe_error_mm(self) -> float:
+        """Largest key-frame fingertip error over the fingers [mm]."""
+        return float(max(f.keyframe_error_mm for f in self.fingers.values()))
+
+    @property
+    def bound_violation_deg(self) -> float:
+        """Largest bound violation anywhere on any finger's splines [deg]."""
+        return float(max(f.bound_violation_deg for f in self.fingers.values()))
