@@ -399,14 +399,15 @@ def targets_at(t_key: np.ndarray, tips: np.ndarray, t: np.ndarray) -> np.ndarray
     t : ndarray, shape (m,)
         Times [s].
     """
+    t = np.asarray(t, dtype=float)
     out = np.full((t.size, 2), np.nan)
     if t_key.size == 0:
         return out
-    idx = np.clip(np.searchsorted(t_key, t), 0, t_key.size - 1)
-    for i, k in enumerate(idx):
-        for kk in (k - 1, k):
-            if 0 <= kk < t_key.size and abs(t_key[kk] - t[i]) <= 1e-9:
-                out[i] = tips[kk]
+    hi = np.clip(np.searchsorted(t_key, t), 0, t_key.size - 1)
+    lo = np.clip(hi - 1, 0, t_key.size - 1)
+    near = np.where(np.abs(t_key[lo] - t) <= np.abs(t_key[hi] - t), lo, hi)
+    on = np.abs(t_key[near] - t) <= 1e-9
+    out[on] = tips[near[on]]
     return out
 
 

@@ -300,10 +300,15 @@ def _finger_result(
             over = past > REACH_TOLERANCE * fg.reach_mm
             beyond_n = int(over.sum())
             beyond_mm = float(past.max()) if beyond_n else 0.0
-    frames = ft.frames or tuple(FrameResult(float(t), CONVERGED) for t in ft.time_s)
+    frames = ft.frames or ()
+    statuses = (
+        dict(Counter(fr.status for fr in frames))
+        if ft.frames is not None
+        else {run.frame_status: int(ft.time_s.size)}
+    )
     result = FingerResult(
         finger=fg.name,
-        statuses=dict(Counter(fr.status for fr in frames)),
+        statuses=statuses,
         keyframe_error_mm=key_err,
         inbetween_error_mm=inbetween,
         bound_violation_deg=ft.bound_violation_deg(),

@@ -164,6 +164,8 @@ class MethodRun:
     build_time_s: float = 0.0
     fallback: str | None = None
     details: dict[str, Any] = field(default_factory=dict)
+    frame_status: str = "converged"
+    """The status of every frame of a finger whose trajectory has no per-frame records."""
 
 
 def trajectory_to_csv(traj: Trajectory) -> str:

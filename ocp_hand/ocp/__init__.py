@@ -38,7 +38,7 @@ from ..keyframes import FingerKeyFrames, KeyFrames, targets_at
 from ..model import JOINTS
 from ..options import OcpOptions
 from ..problem import Problem
-from ..result import CONVERGED, OPTIMISED, FrameResult, SolverResult
+from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import fast, ipopt
@@ -343,10 +343,9 @@ def run_ocp(
     for fname in problem.hand.names:
         fg = problem.hand[fname]
         t = np.asarray(times[fname], dtype=float)
-        frames = tuple(FrameResult(float(ti), OPTIMISED) for ti in t)
         tips = sol.fingers[fname].form.keys.tip_mm
         fingers[fname] = FingerTrajectory(
-            fg, t, sol.q_rad(fname, t), targets_at(keyframes[fname].time_s, tips, t), frames
+            fg, t, sol.q_rad(fname, t), targets_at(keyframes[fname].time_s, tips, t)
         )
     details = {
         "solvers": {n: f.solver for n, f in sol.fingers.items()},
@@ -366,6 +365,7 @@ def run_ocp(
         build_time_s=sol.build_s,
         fallback=fallback,
         details=details,
+        frame_status=OPTIMISED,
     )
 
 

@@ -126,13 +126,12 @@ def coupled_keyframes(
 
 def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
     """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
-    out = np.zeros(q_key.shape[0], dtype=bool)
-    jac = _tip_jacobian(tuple(finger.lengths_mm))
-    for k in range(q_key.shape[0]):
-        jk = np.asarray(jac(q_key[k]))[:, free]
-        sv = np.linalg.svd(jk, compute_uv=False)
-        out[k] = sv.size < 2 or sv[1] < SINGULAR_RATIO * sv[0]
-    return out
+    if len(free) < 2:
+        return np.ones(q_key.shape[0], dtype=bool)
+    jac = np.asarray(_tip_jacobian(tuple(finger.lengths_mm)).map(q_key.shape[0])(q_key.T))
+    jk = jac.T.reshape(q_key.shape[0], 4, 2).transpose(0, 2, 1)[:, :, free]  # (K, 2, n_free)
+    sv = np.linalg.svd(jk, compute_uv=False)
+    return sv[:, 1] < SINGULAR_RATIO * sv[:, 0]
 
 
 @lru_cache(maxsize=32)
