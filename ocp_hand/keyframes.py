@@ -400,7 +400,8 @@ def targets_at(t_key: np.ndarray, tips: np.ndarray, t: np.ndarray) -> np.ndarray
         Times [s].
     """
     t = np.asarray(t, dtype=float)
-    out = np.full((t.size, 2), np.nan)
+    tips = np.asarray(tips, dtype=float)
+    out = np.full((t.size, *tips.shape[1:]), np.nan)
     if t_key.size == 0:
         return out
     hi = np.clip(np.searchsorted(t_key, t), 0, t_key.size - 1)
