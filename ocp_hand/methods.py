@@ -99,7 +99,7 @@ def run_joint_space(
         q = interpolate.interpolate_in_time(interp, kf.time_s, q_key, tq)
         q_clipped = np.clip(q, fg.lower_rad, fg.upper_rad)
         clipped[name] = int(np.any(np.abs(q_clipped - q) > 1e-12, axis=1).sum())
-        on_key = np.isfinite(targets_at(kf.time_s, kf.time_s, t)[:, 0])
+        on_key = np.isfinite(targets_at(kf.time_s, kf.time_s, t))
         frames = tuple(
             FrameResult(float(ti), KEYFRAME if k else INTERPOLATED)
             for ti, k in zip(t, on_key, strict=True)
