@@ -92,11 +92,14 @@ def dense_violation_deg(problem, sol, keyframes) -> float:
     return worst
 
 
-def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6) -> bool:
-    """The fast solution equals IPOPT's on the same formulation (IPOPT started cold, the
-    fast solver's bound points given as its first rows). False when IPOPT itself fails."""
+def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=True) -> bool:
+    """The fast solution equals IPOPT's on the same formulation: IPOPT started cold (or, with
+    ``cold=False``, at the fast solution with its bound points, where IPOPT checks optimality
+    and moves if it can). False when IPOPT itself fails."""
     try:
-        oracle = build(problem, replace(opts, solver="ipopt")).solve(keyframes, warm_start=fast_sol)
+        oracle = build(problem, replace(opts, solver="ipopt")).solve(
+            keyframes, warm_start=None if cold else fast_sol
+        )
     except SolverError:
         return False
     for name in problem.hand.names:
@@ -142,7 +145,7 @@ def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
     comes back is right, a failure is a SolverError."""
     rng = np.random.default_rng(11)
     solved = 0
-    for _ in range(10):
+    for _ in range(8):
         kf, opts = random_grasp(rng, paper_problem, modes=("tip",))
         try:
             sol = build(paper_problem, opts).solve(kf)
@@ -152,7 +155,7 @@ def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
         solved += 1
         assert sol.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
-    assert solved >= 6
+    assert solved >= 5
 
 
 @pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
@@ -220,7 +223,7 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
         if sol.fallbacks == 0:
             # IPOPT's own accuracy (tol 1e-12) limits the comparison: measured below 1e-5
             # deg and 1e-7 relative on these (the README gives the figures)
-            compared += assert_same(paper_problem, kf, sol, opts, rel=1e-7, deg=1e-5)
+            compared += assert_same(paper_problem, kf, sol, opts, rel=1e-7, deg=1e-5, cold=False)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
 

@@ -99,7 +99,7 @@ def test_strict_passes_a_good_solve(tmp_path: Path, capsys):
     assert main(["solve", str(PAPER), "--strict", "-o", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["result"]["status"] == "converged" and doc["result"]["warnings"] == []
-    assert doc["fingers"]["index"]["frames"][0]["status"] == "optimised"
+    assert doc["result"]["statuses"] == {"optimised": 24}
 
 
 # ----------------------------------------------------------------------------- rounding

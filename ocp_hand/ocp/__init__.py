@@ -166,7 +166,10 @@ class OcpSolver:
             t = t[(t > kf.time_s[0]) & (t < kf.time_s[-1])]
             path, _ = interpolate.paper_inbetween(kf.time_s, form.keys.tip_mm, t, o.interpolation)
             track = (t, path)
-        z, pts, sti = ipopt.solve_finger(form, form.cold_start(rates=False), working, track)
+        # IPOPT alone starts where the warm start says; as the fast solver's fallback it
+        # starts cold, at rest on the key frames (a point inside the bounds)
+        start = z0 if (o.solver == "ipopt" and len(working)) else form.cold_start(rates=False)
+        z, pts, sti = ipopt.solve_finger(form, start, working, track)
         sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:

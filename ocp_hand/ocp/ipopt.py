@@ -69,11 +69,15 @@ def _nlp(
         lbg.append(np.zeros(2))
         ubg.append(np.zeros(2))
     if len(points):
-        A = ca.DM.zeros(len(points), form.n)
-        for r in range(len(points)):
-            for c_i, v in zip(points.idx[r], points.coef[r], strict=True):
-                if v != 0.0:
-                    A[r, int(c_i)] += v
+        nz = points.coef != 0.0
+        rr = np.broadcast_to(np.arange(len(points))[:, None], points.idx.shape)[nz]
+        key = rr * form.n + points.idx[nz]
+        uniq, inv = np.unique(key, return_inverse=True)
+        vals = np.bincount(inv, weights=points.coef[nz])
+        A = ca.DM.triplet(
+            (uniq // form.n).tolist(), (uniq % form.n).tolist(), vals.tolist(),
+            len(points), form.n,
+        )
         g.append(ca.mtimes(A, x))
         lbg.append(np.full(len(points), -np.inf))
         ubg.append(points.rhs)
