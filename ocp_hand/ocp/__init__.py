@@ -256,7 +256,12 @@ def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.nda
     z = cold.reshape(form.K, B).copy()
     old = prev.z.reshape(prev.form.K, B)
     old_cold = prev.form.cold_start().reshape(prev.form.K, B)
-    z[match] = old[j[match]] + (z[match] - old_cold[j[match]])
+    # the values move with the glove's angles; the rates and accelerations stay the old ones
+    # (the PCHIP's rates of noisy angles jump, the optimum's do not)
+    q_cols = np.arange(B) % 3 == 0
+    shifted = old[j[match]].copy()
+    shifted[:, q_cols] += z[match][:, q_cols] - old_cold[j[match]][:, q_cols]
+    z[match] = shifted
     # working rows: segments shift with the knots (a window drops its oldest key frames)
     shift = int(j[match][0] - np.flatnonzero(match)[0])
     rows = prev.working
