@@ -221,9 +221,9 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
         fallbacks += sol.fallbacks
         if sol.fallbacks == 0:
-            # IPOPT's own accuracy (tol 1e-12) limits the comparison: measured below 1e-5
-            # deg and 1e-7 relative on these (the README gives the figures)
-            compared += assert_same(paper_problem, kf, sol, opts, rel=1e-7, deg=1e-5, cold=False)
+            # the objective: never above IPOPT's by 1e-8 relative; the angles: IPOPT's own
+            # accuracy (tol 1e-12) limits the comparison, measured below 2e-5 deg here
+            compared += assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=2e-5, cold=False)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
 

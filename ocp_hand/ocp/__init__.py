@@ -43,7 +43,7 @@ from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import fast, ipopt
 from .conditioning import condition
-from .formulation import FingerFormulation, Rows
+from .formulation import SIGN_ROW, FingerFormulation, Rows
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -264,7 +264,10 @@ def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.nda
     z[match] = shifted
     # working rows: segments shift with the knots (a window drops its oldest key frames)
     shift = int(j[match][0] - np.flatnonzero(match)[0])
-    rows = prev.working
+    # sign rows hold only while their knot sits on its bound: they are not carried over
+    rows = prev.working.take(prev.working.key[:, 2] < SIGN_ROW) if len(prev.working) else (
+        prev.working
+    )
     if len(rows):
         key = rows.key.copy()
         key[:, 0] -= shift
