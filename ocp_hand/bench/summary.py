@@ -34,40 +34,75 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{r['residual_mm_max']:.1e} | {r['roughness_deg']:.1f} | {st} |"
             )
         lines.append("")
+    def targets(doc: dict[str, Any]) -> str:
+        return ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items())
+
     for name, title in (
         ("ocp_paper", "OCP on the paper problem (`ocp_paper`)"),
-        ("ocp_full_hand", "OCP, five fingers, 1 s at 120 fps (`ocp_full_hand`)"),
+        ("ocp_full_hand", "OCP, five fingers, 1 s, sampled at 120 fps (`ocp_full_hand`)"),
     ):
         doc = load(name)
-        if not doc:
+        if not doc or "fast" not in doc:
             continue
         lines += [
-            f"**{title}**; targets: "
-            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items()),
+            f"**{title}**; targets: {targets(doc)}",
             "",
-            "| variant | solver | variables | build [ms] | cold median [ms] | "
-            "warm median [ms] | iterations cold/warm | max key-frame error [mm] |",
-            "|---|---|---|---|---|---|---|---|",
+            "| solver | unknowns | cold median [ms] | cold p90 | warm median [ms] | warm p90 "
+            "| fallbacks | max key-frame error [mm] | max bound violation, dense [deg] |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
-        for v, r in doc["ocp"].items():
+        for label in ("fast", "ipopt"):
+            r = doc[label]
             lines.append(
-                f"| {v} | {r['solver']} | {r['variables']} | {r['build_s'] * 1e3:.0f} | "
-                f"{r['cold_solve_median_s'] * 1e3:.2f} | "
-                f"{r['warm_solve_median_s'] * 1e3:.2f} | "
-                f"{r['cold_iterations_median']:.0f}/{r['warm_iterations_median']:.0f} | "
-                f"{r['max_keyframe_error_mm']:.1e} |"
+                f"| {r['solver']} | {r['variables']} | {r['cold_s']['median'] * 1e3:.2f} | "
+                f"{r['cold_s']['p90'] * 1e3:.2f} | {r['warm_s']['median'] * 1e3:.2f} | "
+                f"{r['warm_s']['p90'] * 1e3:.2f} | {r['fallbacks_to_ipopt']} | "
+                f"{r['max_keyframe_error_mm']:.1e} | {r['max_bound_violation_deg_dense']:.1e} |"
             )
-        if "baselines" in doc:
-            b = doc["baselines"]
-            main = next(iter(doc["ocp"].values()))
-            lines += [
-                "",
-                f"Same grasp, same run: `linear+sd` {b['linear+sd']['grasp_time_s']:.2f} s "
-                f"per grasp ({main['speedup_warm_vs_linear_sd']:.0f}x the OCP's warm solve), "
-                f"`linear+nlopt-slsqp` {b['linear+nlopt-slsqp']['grasp_time_s'] * 1e3:.1f} ms "
-                f"({main['speedup_warm_vs_slsqp']:.1f}x).",
-            ]
+        f = doc["figures"]
+        lines += [
+            "",
+            f"Same run: the fast solver {f['speedup_warm_vs_ipopt']:.1f}x IPOPT warm; its "
+            f"objective minus IPOPT's, relative, at most "
+            f"{f['objective_fast_minus_ipopt_relative_max']:.1e}"
+            + (
+                f"; `linear+sd` {doc['baselines']['linear+sd']['grasp_time_s']:.2f} s per grasp "
+                f"({f['speedup_warm_vs_linear_sd']:.0f}x the warm OCP), `linear+nlopt-slsqp` "
+                f"{doc['baselines']['linear+nlopt-slsqp']['grasp_time_s'] * 1e3:.1f} ms"
+                if "baselines" in doc
+                else ""
+            )
+            + ".",
+            "",
+        ]
+    long = load("ocp_long")
+    if long and "results" in long:
+        lines += [
+            f"**Long clip** (`ocp_long`: {long['repetition']}, {long['duration_s']:.1f} s, "
+            f"{long['keyframes_per_finger']} key frames a finger, four fingers); targets: "
+            f"{targets(long)}",
+            "",
+            "| output | frames a finger | whole solve() median [ms] | solver median [ms] "
+            "| SQP iterations | fallbacks |",
+            "|---|---|---|---|---|---|",
+        ]
+        for k, r in long["results"].items():
+            lines.append(
+                f"| {k} | {r['frames_per_finger']} | {r['wall_s']['median'] * 1e3:.1f} | "
+                f"{r['solve_s']['median'] * 1e3:.1f} | {r['iterations_median']:.0f} | "
+                f"{r['fallbacks']} |"
+            )
         lines.append("")
+    win = load("ocp_window")
+    if win and "per_keyframe_s" in win:
+        w = win["per_keyframe_s"]
+        lines += [
+            f"**Sliding window** (`ocp_window`: 13 key frames, five fingers, {win['stream']}); "
+            f"targets: {targets(win)}: per new key frame median {w['median'] * 1e3:.1f} ms, "
+            f"p90 {w['p90'] * 1e3:.1f} ms, p99 {w['p99'] * 1e3:.1f} ms, "
+            f"{win['fallbacks_to_ipopt']} fallbacks.",
+            "",
+        ]
     real = load("real_data")
     if real and "summary" in real:
         lines += [
