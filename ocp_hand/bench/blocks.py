@@ -135,12 +135,14 @@ def _ocp_timings(
     rng = np.random.default_rng(seed)
     sets = [glove_noise(kf, problem.hand, rng) for _ in range(resolves)]
     cold, warm, it_w, kf_err, viol, objective, fallbacks = [], [], [], [], [], [], 0
+    builds: list[float] = []
     solver = build(problem, options)
     prev = solver.solve(kf)
     for noisy in sets:
         t0 = time.perf_counter()
         s_c = build(problem, options).solve(noisy)
         cold.append(time.perf_counter() - t0)
+        builds.append(s_c.build_s)
         t0 = time.perf_counter()
         s_w = solver.solve(noisy, warm_start=prev)
         warm.append(time.perf_counter() - t0)
@@ -154,6 +156,7 @@ def _ocp_timings(
         "solver": options.solver,
         "variables": int(sum(f.form.n for f in prev.fingers.values())),
         "cold_s": _stats(cold),
+        "build_for_new_shape_s": _stats(builds),
         "warm_s": _stats(warm),
         "warm_iterations_median": float(np.median(it_w)),
         "fallbacks_to_ipopt": fallbacks,
@@ -419,8 +422,12 @@ def bench_real_data(ctx: BenchContext, paper_every: int = 7) -> dict[str, Any]:
         "degraded runs are counted apart, not averaged in",
         "best_joint_spline": best,
         "ocp_vs_best_spline_ratio": ocp_med / best_med,
+        "ocp_vs_joint_pchip_ratio": ocp_med
+        / summary["index:joint-pchip"]["joint_rms_deg"]["median"],
         "targets": {
             "ocp_within_10pct_of_best_spline": ocp_med <= 1.1 * best_med,
+            "ocp_le_1.05x_joint_pchip": ocp_med
+            <= 1.05 * summary["index:joint-pchip"]["joint_rms_deg"]["median"],
             "ocp_keyframe_error_le_1e-6mm": summary["index:ocp"]["keyframe_tip_error_mm"]["max"]
             <= 1e-6,
         },

@@ -34,6 +34,7 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{r['residual_mm_max']:.1e} | {r['roughness_deg']:.1f} | {st} |"
             )
         lines.append("")
+
     def targets(doc: dict[str, Any]) -> str:
         return ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items())
 
