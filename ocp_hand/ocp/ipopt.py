@@ -24,6 +24,9 @@ from .formulation import FingerFormulation, Rows
 VIOLATION_ADD = 1e-12
 """Points violated by more than this [rad] join the NLP's rows (IPOPT's own feasibility
 tolerance is 1e-10)."""
+IPOPT_ITERATIONS_PER_CAP = 10
+"""IPOPT's iteration cap is this times ``max_iter`` (an interior-point iteration is cheaper
+and less decisive than an SQP one; the fallback must not give up early)."""
 MAX_ROUNDS = 30
 """Exchange rounds before the solve counts as failed."""
 
@@ -96,7 +99,7 @@ def _nlp(
         "ipopt": {
             "print_level": 0,
             "sb": "yes",
-            "max_iter": form.options.max_iter,
+            "max_iter": IPOPT_ITERATIONS_PER_CAP * form.options.max_iter,
             "tol": 1e-12,
             "constr_viol_tol": 1e-12,
             "mu_strategy": "adaptive",
