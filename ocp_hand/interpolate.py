@@ -36,6 +36,10 @@ from .registry import BASELINE, PAPER, RECOMMENDED, Registry
 
 Interpolant = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
+NODE_SPACING = 1e-12
+"""Nodes closer than this (relative to their span, at least 1) count as the same node: a
+slope across them would overflow."""
+
 
 def check_nodes(xk: np.ndarray, yk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and values as sorted float arrays; one-line errors for bad ones."""
@@ -49,9 +53,12 @@ def check_nodes(xk: np.ndarray, yk: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         raise InputError("interpolation: nodes and values must be finite")
     order = np.argsort(xk, kind="stable")
     xs, ys = xk[order], yk[order]
-    if xs.size > 1 and np.any(np.diff(xs) <= 0):
+    if xs.size > 1 and np.any(np.diff(xs) <= NODE_SPACING * max(1.0, float(np.ptp(xs)))):
         i = int(np.argmin(np.diff(xs)))
-        raise InputError(f"interpolation: nodes must be distinct; {xs[i]:g} appears twice")
+        raise InputError(
+            f"interpolation: nodes must be distinct; {xs[i]:g} and {xs[i + 1]:g} are "
+            f"{xs[i + 1] - xs[i]:.3g} apart"
+        )
     return xs, ys
 
 

@@ -76,6 +76,7 @@ def test_newton_equals_lagrange(xs, ys):
 )
 def test_linear_stays_within_node_bounds(xs, ys, q):
     x = np.array(xs)
+    assume(np.min(np.diff(np.sort(x))) > 1e-9)  # closer nodes are refused (NODE_SPACING)
     y = np.array(ys[: x.size])
     v = interpolate.get("linear")(x, y, np.array([q]))[0]
     assert y.min() - 1e-12 <= v <= y.max() + 1e-12
