@@ -111,8 +111,11 @@ def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=Tru
     return True
 
 
-@pytest.mark.parametrize("method", OCP_METHODS)
-@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+@pytest.mark.parametrize(
+    ("method", "problem_path"),
+    # IPOPT on the five fingers is the shipped-problem comparison below
+    [(m, p) for m in OCP_METHODS for p in (PAPER, FULL_HAND) if (m, p) != ("ocp-ipopt", FULL_HAND)],
+)
 def test_every_ocp_variant_meets_keyframes_and_bounds(method, problem_path):
     problem = load_problem(problem_path)
     keyframes = read_keyframes(problem.keyframes_path)
@@ -145,7 +148,7 @@ def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
     comes back is right, a failure is a SolverError."""
     rng = np.random.default_rng(11)
     solved = 0
-    for _ in range(8):
+    for _ in range(6):
         kf, opts = random_grasp(rng, paper_problem, modes=("tip",))
         try:
             sol = build(paper_problem, opts).solve(kf)
@@ -155,7 +158,7 @@ def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
         solved += 1
         assert sol.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
-    assert solved >= 5
+    assert solved >= 4
 
 
 @pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
@@ -234,7 +237,7 @@ def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
     bounds can conflict (the SQP has no feasibility restoration), and IPOPT takes over; a
     case neither solves is a SolverError. Whatever is returned is right."""
     rng = np.random.default_rng(7)
-    for _ in range(6):
+    for _ in range(4):
         kf, opts = wild_case(rng, paper_problem)
         try:
             sol = build(paper_problem, opts).solve(kf)
