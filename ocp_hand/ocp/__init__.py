@@ -170,6 +170,8 @@ class OcpSolver:
         # starts cold, at rest on the key frames (a point inside the bounds)
         start = z0 if (o.solver == "ipopt" and len(working)) else form.cold_start(rates=False)
         z, pts, sti = ipopt.solve_finger(form, start, working, track)
+        if len(pts):  # the rows active at IPOPT's solution are the next warm working set
+            pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= 1e-9)
         sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
@@ -264,14 +266,22 @@ def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.nda
     z[match] = shifted
     # working rows: segments shift with the knots (a window drops its oldest key frames)
     shift = int(j[match][0] - np.flatnonzero(match)[0])
-    # sign rows hold only while their knot sits on its bound: they are not carried over
-    rows = prev.working.take(prev.working.key[:, 2] < SIGN_ROW) if len(prev.working) else (
-        prev.working
-    )
+    rows = prev.working
     if len(rows):
         key = rows.key.copy()
         key[:, 0] -= shift
         ok = (key[:, 0] >= 0) & (key[:, 0] < form.K - 1)
+        # a sign row holds only while its knot is pinned on its bound: carried only then
+        sign = key[:, 2] >= SIGN_ROW
+        if sign.any():
+            k = np.clip(np.where(rows.tau <= 0.0, key[:, 0], key[:, 0] + 1), 0, form.K - 1)
+            j = np.clip(key[:, 1], 0, form.nj - 1)
+            side = np.where(rows.tau <= 0.0, key[:, 3], -key[:, 3])
+            lim = np.where(side > 0, form.hi[j], form.lo[j])
+            on = form.pinned[k] & (
+                np.abs(np.clip(form.q_glove[k, j], form.lo[j], form.hi[j]) - lim) <= 1e-12
+            )
+            ok &= ~sign | on
         rows = Rows(
             rows.idx[ok], rows.coef[ok], rows.rhs[ok], rows.stage[ok], key[ok], rows.tau[ok]
         )

@@ -128,14 +128,15 @@ def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> 
     """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
     if len(free) < 2:
         return np.ones(q_key.shape[0], dtype=bool)
-    jac = np.asarray(_tip_jacobian(tuple(finger.lengths_mm)).map(q_key.shape[0])(q_key.T))
+    jac = np.asarray(_tip_jacobian(tuple(finger.lengths_mm), q_key.shape[0])(q_key.T))
     jk = jac.T.reshape(q_key.shape[0], 4, 2).transpose(0, 2, 1)[:, :, free]  # (K, 2, n_free)
     sv = np.linalg.svd(jk, compute_uv=False)
     return sv[:, 1] < SINGULAR_RATIO * sv[:, 0]
 
 
-@lru_cache(maxsize=32)
-def _tip_jacobian(lengths: tuple[float, ...]) -> ca.Function:
+@lru_cache(maxsize=64)
+def _tip_jacobian(lengths: tuple[float, ...], n_keys: int) -> ca.Function:
+    """The fingertip Jacobian w.r.t. (cmc, mcp, pip, dip), mapped over ``n_keys`` key frames."""
     q = ca.SX.sym("q", 4)
     tip = fk_expression(q, ca.DM(lengths))[0:2]
-    return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)])
+    return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)]).map(n_keys)

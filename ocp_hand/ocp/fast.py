@@ -186,9 +186,16 @@ def solve_qp(
         stats.qp_solves += 1
         return KKT(form, eq.concat(cand.take(act)), curvature)
 
-    # a dual-feasible start: the warm set as equalities, negative multipliers dropped
+    # a dual-feasible start: the warm set as equalities, negative multipliers dropped (and
+    # the warm set forgotten if its rows are dependent)
     while True:
-        kkt = factor(active)
+        try:
+            kkt = factor(active)
+        except LinAlgError:
+            if active.size == 0:
+                raise
+            cand, active = Rows.empty(), np.zeros(0, dtype=int)
+            continue
         z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
         mu = lam[ne:]
         if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:

@@ -510,11 +510,10 @@ class FingerFormulation:
         held[self.pinned] = True
         if len(active):
             at_knot = (active.key[:, 2] == 0) & ((active.tau <= 0.0) | (active.tau >= 1.0))
-            for (seg, j, _, side, _), tau in zip(
-                active.key[at_knot].tolist(), active.tau[at_knot].tolist(), strict=True
-            ):
-                k = seg if tau <= 0.0 else seg + 1
-                held[k, j, 0 if side > 0 else 1] = True
+            if at_knot.any():
+                key, tau = active.key[at_knot], active.tau[at_knot]
+                k = np.where(tau <= 0.0, key[:, 0], key[:, 0] + 1)
+                held[k, key[:, 1], np.where(key[:, 3] > 0, 0, 1)] = True
         out = np.zeros_like(held)
         for c, lim in ((0, self.hi), (1, self.lo)):
             out[:, :, c] = held[:, :, c] & (np.abs(zz[:, :, 0] - lim[None, :]) <= 1e-12)
@@ -554,8 +553,8 @@ class FingerFormulation:
 
     def stale_sign_rows(self, z: np.ndarray, active: Rows) -> np.ndarray:
         """Mask of the active sign rows whose knot is no longer held on its bound."""
-        if len(active) == 0:
-            return np.zeros(0, dtype=bool)
+        if len(active) == 0 or not (active.key[:, 2] >= SIGN_ROW).any():
+            return np.zeros(len(active), dtype=bool)
         on = self.knots_on_bound(z, active)
         out = np.zeros(len(active), dtype=bool)
         for r, ((seg, j, order, sgn, _), tau) in enumerate(

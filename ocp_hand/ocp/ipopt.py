@@ -78,8 +78,11 @@ def _nlp(
         uniq, inv = np.unique(key, return_inverse=True)
         vals = np.bincount(inv, weights=points.coef[nz])
         A = ca.DM.triplet(
-            (uniq // form.n).tolist(), (uniq % form.n).tolist(), vals.tolist(),
-            len(points), form.n,
+            (uniq // form.n).tolist(),
+            (uniq % form.n).tolist(),
+            vals.tolist(),
+            len(points),
+            form.n,
         )
         g.append(ca.mtimes(A, x))
         lbg.append(np.full(len(points), -np.inf))
