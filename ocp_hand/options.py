@@ -14,7 +14,7 @@ import tomllib
 import types
 import typing
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, TypeVar
 
 from . import interpolate
@@ -142,15 +142,6 @@ def option_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls))
 
 
-def option_help(cls: type) -> list[tuple[str, str, Any]]:
-    """``(name, description, default)`` of each option of ``cls``."""
-    out = []
-    for f in fields(cls):
-        default = None if f.default is MISSING else f.default
-        out.append((f.name, str(f.metadata.get("doc", "")), default))
-    return out
-
-
 def _type_error(where: str, expected: str, value: Any) -> InputError:
     return InputError(f"{where}: expected {expected}, got {type(value).__name__} {value!r}")
 
@@ -262,7 +253,6 @@ __all__ = [
     "IkOptions",
     "JointOptions",
     "OcpOptions",
-    "option_help",
     "option_names",
     "parse_assignment",
     "parse_options",

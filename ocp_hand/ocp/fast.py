@@ -13,12 +13,14 @@ touches, the KKT matrix is banded: its bandwidth is set by one knot's unknowns a
 rows, not by the clip's length, and one solve costs time linear in the number of key
 frames (LAPACK ``gbsv`` through :func:`scipy.linalg.solve_banded`).
 
-Bounds hold everywhere on the spline by an exchange over points: after each solve,
-every segment's worst point for every joint, derivative and side is found
-(:meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations`); a violated one
-becomes a row (moving the segment's existing row of that kind, if it has one), a row
-whose multiplier turns negative leaves. The working set carries over to the next
-SQP iteration and, warm, to the next solve.
+Bounds hold everywhere on the spline by an exchange over points: each QP is solved by a
+dual active-set method (Goldfarb-Idnani) over a growing set of candidate rows; when no
+candidate is violated, every segment is searched for its worst point for every joint,
+derivative and side (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations`),
+and the violated ones become candidates. A pinned knot on a bound, or a free knot held
+on one, gets a sign row on its rate instead of points ever closer to it (dropped again
+when the knot leaves the bound). The working set carries over to the next SQP iteration
+and, warm, to the next solve.
 """
 
 from __future__ import annotations
@@ -69,23 +71,6 @@ class Working:
     """The working set of bound rows (carried between SQP iterations and warm solves)."""
 
     rows: Rows = field(default_factory=Rows.empty)
-
-    def shifted(self, drop_first_segments: int) -> Working:
-        """The set after the oldest ``drop_first_segments`` segments left (a sliding window)."""
-        if len(self.rows) == 0 or drop_first_segments == 0:
-            return self
-        keep = self.rows.key[:, 0] >= drop_first_segments
-        r = self.rows.take(keep)
-        return Working(
-            Rows(
-                r.idx,  # idx and coef are re-made by the formulation on use
-                r.coef,
-                r.rhs,
-                r.stage - drop_first_segments,
-                r.key - np.array([drop_first_segments, 0, 0, 0, 0]),
-                r.tau,
-            )
-        )
 
 
 class KKT:

@@ -339,12 +339,6 @@ class FingerFormulation:
         self.g = lin
         self.c = const
 
-    def H_dense(self) -> np.ndarray:
-        """The objective's Hessian as a dense matrix (small problems, tests)."""
-        out = np.zeros((self.n, self.n))
-        out[self.H_rows, self.H_cols] = self.H_vals
-        return out
-
     def H_times(self, z: np.ndarray) -> np.ndarray:
         """``H @ z`` from the sparse entries."""
         return np.bincount(self.H_rows, weights=self.H_vals * z[self.H_cols], minlength=self.n)

@@ -118,15 +118,6 @@ def gram(h: np.ndarray, order: int) -> np.ndarray:
     return np.einsum("sg,sgi,sgj->sij", w[None, :] * h[:, None], r, r)
 
 
-def cross(h: np.ndarray, ref_values: np.ndarray) -> np.ndarray:
-    """``(n_seg, 6)``: exact integral over each segment of ``r f`` where ``r`` is the value
-    row and ``f`` a reference given at the Gauss points (``ref_values``, (n_seg, GAUSS_POINTS))."""
-    x, w = _gauss()
-    h = np.asarray(h, dtype=float)
-    r = rows(np.tile(x, (h.size, 1)), np.repeat(h[:, None], x.size, axis=1), 0)
-    return np.einsum("sg,sgi,sg->si", w[None, :] * h[:, None], r, ref_values)
-
-
 def gauss_times(t_knots: np.ndarray) -> np.ndarray:
     """``(n_seg, GAUSS_POINTS)``: the Gauss points of every segment, in the knots' time."""
     x, _ = _gauss()
@@ -138,7 +129,6 @@ __all__ = [
     "GAUSS_POINTS",
     "ORDERS",
     "TIME_SCALE_S",
-    "cross",
     "gauss_times",
     "gram",
     "hermite_basis",
