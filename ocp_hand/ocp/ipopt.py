@@ -27,6 +27,8 @@ tolerance is 1e-10)."""
 IPOPT_ITERATIONS_PER_CAP = 10
 """IPOPT's iteration cap is this times ``max_iter`` (an interior-point iteration is cheaper
 and less decisive than an SQP one; the fallback must not give up early)."""
+STALL_STATUSES = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+"""IPOPT statuses taken as converged once the solution is checked feasible."""
 MAX_ROUNDS = 30
 """Exchange rounds before the solve counts as failed."""
 
@@ -158,7 +160,9 @@ def solve_finger(
         stats.rounds = rnd
         z = np.asarray(sol["x"], dtype=float).ravel()
         status = str(st.get("return_status", ""))
-        if not st.get("success", False) and status != "Solved_To_Acceptable_Level":
+        # a search direction too small to move is convergence when the point is feasible:
+        # the key-frame error and the bound points are checked next, as for any solution
+        if not st.get("success", False) and status not in STALL_STATUSES:
             stats.message = f"IPOPT: {status}"
             break
         act = pts.take(np.abs(pts.apply(z) - pts.rhs) <= 1e-9) if len(pts) else pts
