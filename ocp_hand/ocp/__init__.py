@@ -169,6 +169,8 @@ class OcpSolver:
         # IPOPT alone starts where the warm start says; as the fast solver's fallback it
         # starts cold, at rest on the key frames (a point inside the bounds)
         start = z0 if (o.solver == "ipopt" and len(working)) else form.cold_start(rates=False)
+        if fallback is not None:  # start clean: the failed attempt's rows can be degenerate
+            working = Rows.empty()
         z, pts, sti = ipopt.solve_finger(form, start, working, track)
         if len(pts):  # the rows active at IPOPT's solution are the next warm working set
             pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= 1e-9)

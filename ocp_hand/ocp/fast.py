@@ -17,10 +17,9 @@ Bounds hold everywhere on the spline by an exchange over points: each QP is solv
 dual active-set method (Goldfarb-Idnani) over a growing set of candidate rows; when no
 candidate is violated, every segment is searched for its worst point for every joint,
 derivative and side (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations`),
-and the violated ones become candidates. A pinned knot on a bound, or a free knot held
-on one, gets a sign row on its rate instead of points ever closer to it (dropped again
-when the knot leaves the bound). The working set carries over to the next SQP iteration
-and, warm, to the next solve.
+and the violated ones become candidates. A pinned knot on a bound gets a sign row on
+its rate instead of points ever closer to it. The working set carries over to the next
+SQP iteration and, warm, to the next solve.
 """
 
 from __future__ import annotations

@@ -48,6 +48,10 @@ SIGN_ROW = 10
 VIOLATION_SCREEN = 1e-13
 """A segment is searched for a violation only when its Bernstein hull passes a bound by
 more than this (scaled units); below it, round-off."""
+FREE_KNOT_SIGN_ROWS = False
+"""Whether a free knot held on a bound by an active value row also gets sign rows. Off:
+measured, they can hold the knot on the bound when the optimum leaves it (0.8 % worse
+objective on one of 200 random grasps), and the points converge without them."""
 SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
 
@@ -502,7 +506,7 @@ class FingerFormulation:
         zz = z.reshape(self.K, self.nj, 3)
         held = np.zeros((self.K, self.nj, 2), dtype=bool)
         held[self.pinned] = True
-        if len(active):
+        if len(active) and FREE_KNOT_SIGN_ROWS:
             at_knot = (active.key[:, 2] == 0) & ((active.tau <= 0.0) | (active.tau >= 1.0))
             if at_knot.any():
                 key, tau = active.key[at_knot], active.tau[at_knot]
