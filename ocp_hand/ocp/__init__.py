@@ -151,8 +151,8 @@ class OcpSolver:
         use_ipopt = o.solver == "ipopt" or o.w_track > 0
         fallback = None
         if not use_ipopt:
-            z, w, st = fast.solve_finger(form, z0, fast.Working(working), o.max_iter)
-            sol = self._finish(form, z, w.rows, "fast", st.sqp_iterations, st.wall_s)
+            z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
+            sol = self._finish(form, z, w, "fast", st.sqp_iterations, st.wall_s)
             sol.qp_solves = st.qp_solves
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
                 return sol

@@ -25,7 +25,7 @@ SQP iteration and, warm, to the next solve.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lapack
@@ -63,13 +63,6 @@ class FastStats:
     tip_error_mm: float = float("nan")
     violation_rad: float = float("nan")
     wall_s: float = 0.0
-
-
-@dataclass
-class Working:
-    """The working set of bound rows (carried between SQP iterations and warm solves)."""
-
-    rows: Rows = field(default_factory=Rows.empty)
 
 
 class KKT:
@@ -158,7 +151,6 @@ def solve_qp(
         The multipliers of the equality rows.
     """
     ne = len(eq)
-    banned = Rows.empty()  # sign rows found stale once in this QP
     g = form.g
     if curvature is not None and curvature[2].size and z_now is not None:
         pz = np.bincount(curvature[0], weights=curvature[2] * z_now[curvature[1]], minlength=form.n)
@@ -191,29 +183,7 @@ def solve_qp(
         slack = cand.apply(z) - cand.rhs if len(cand) else np.zeros(0)
         slack[active] = -np.inf
         if slack.size == 0 or slack.max() <= VIOLATION_ADD:
-            stale = form.stale_sign_rows(z, cand.take(active))
-            if stale.any():  # a knot left its bound: its sign rows no longer apply
-                gone = active[stale]
-                banned = banned.concat(cand.take(gone))  # and are not tried again here
-                keep = np.setdiff1d(np.arange(len(cand)), gone)
-                remap = np.full(len(cand), -1)
-                remap[keep] = np.arange(keep.size)
-                cand = cand.take(keep)
-                active = remap[active[~stale]]
-                while True:  # dual feasibility again
-                    kkt = factor(active)
-                    z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
-                    lam_e, mu = lam[:ne], lam[ne:]
-                    if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:
-                        break
-                    active = np.delete(active, int(np.argmin(mu)))
-                mu = np.maximum(mu, 0.0)
-                continue
-            new = (
-                form.new_points(z, cand.take(active), cand.concat(banned), VIOLATION_ADD)
-                if search
-                else Rows.empty()
-            )
+            new = form.new_points(z, cand, VIOLATION_ADD) if search else Rows.empty()
             if len(new) == 0:
                 return z, cand.take(active), lam_e
             cand = cand.concat(new)
@@ -257,23 +227,23 @@ def solve_qp(
 def solve_finger(
     form: FingerFormulation,
     z0: np.ndarray,
-    working: Working | None = None,
+    working: Rows | None = None,
     max_iter: int = 200,
-) -> tuple[np.ndarray, Working, FastStats]:
+) -> tuple[np.ndarray, Rows, FastStats]:
     """Gauss-Newton SQP on one finger from ``z0`` (and a working set, when warm).
 
     Returns
     -------
     z : ndarray
         The unknowns at the end.
-    working : Working
+    working : Rows
         The final working set (for the next, warm, solve).
     stats : FastStats
         Iterations, QP solves, convergence and why not.
     """
     t0 = time.perf_counter()
     stats = FastStats()
-    w = working.rows if working is not None else Rows.empty()
+    w = working if working is not None else Rows.empty()
     w = _remake(form, w)
     z = np.asarray(z0, dtype=float).copy()
     try:
@@ -317,7 +287,7 @@ def solve_finger(
         )
     stats.working_rows = len(w)
     stats.wall_s = time.perf_counter() - t0
-    return z, Working(w), stats
+    return z, w, stats
 
 
 def _remake(form: FingerFormulation, rows: Rows) -> Rows:

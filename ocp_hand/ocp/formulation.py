@@ -48,10 +48,6 @@ SIGN_ROW = 10
 VIOLATION_SCREEN = 1e-13
 """A segment is searched for a violation only when its Bernstein hull passes a bound by
 more than this (scaled units); below it, round-off."""
-FREE_KNOT_SIGN_ROWS = False
-"""Whether a free knot held on a bound by an active value row also gets sign rows. Off:
-measured, they can hold the knot on the bound when the optimum leaves it (0.8 % worse
-objective on one of 200 random grasps), and the points converge without them."""
 SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
 
@@ -500,37 +496,19 @@ class FingerFormulation:
             return np.zeros((0, 4), dtype=int), np.zeros((0, 2))
         return np.vstack(keys), np.vstack(worst)
 
-    def knots_on_bound(self, z: np.ndarray, active: Rows) -> np.ndarray:
-        """``(K, nj, 2)`` mask: knot k's joint j held on its upper (0) or lower (1) value bound,
-        by pinning or by an active value row at the knot."""
-        zz = z.reshape(self.K, self.nj, 3)
-        held = np.zeros((self.K, self.nj, 2), dtype=bool)
-        held[self.pinned] = True
-        if len(active) and FREE_KNOT_SIGN_ROWS:
-            at_knot = (active.key[:, 2] == 0) & ((active.tau <= 0.0) | (active.tau >= 1.0))
-            if at_knot.any():
-                key, tau = active.key[at_knot], active.tau[at_knot]
-                k = np.where(tau <= 0.0, key[:, 0], key[:, 0] + 1)
-                held[k, key[:, 1], np.where(key[:, 3] > 0, 0, 1)] = True
-        out = np.zeros_like(held)
-        for c, lim in ((0, self.hi), (1, self.lo)):
-            out[:, :, c] = held[:, :, c] & (np.abs(zz[:, :, 0] - lim[None, :]) <= 1e-12)
-        return out
+    def knot_sign_rows(self, z: np.ndarray, have: Rows, tol: float) -> Rows:
+        """Sign rows for pinned knots on a value bound whose spline leaves it outward.
 
-    def knot_sign_rows(self, z: np.ndarray, active: Rows, have: Rows, tol: float) -> Rows:
-        """Sign rows for knots held on a value bound whose spline leaves it outward.
-
-        A knot held at its lower bound (pinned, or by an active value row at the knot)
-        needs a rate >= 0 to its right and <= 0 to its left; at the upper bound the
-        opposite: the limit of ever closer points. Rows in ``have`` are not repeated;
-        :meth:`stale_sign_rows` says which ones no longer hold.
+        A pinned knot at its lower bound needs a rate >= 0 to its right and <= 0 to its
+        left; at the upper bound the opposite: the limit of ever closer points. Such a row
+        holds as long as the knot is pinned there. Rows in ``have`` are not repeated.
         """
         zz = z.reshape(self.K, self.nj, 3)
-        on = self.knots_on_bound(z, active)
         out = []
         keys = {tuple(k) for k in have.key[:, :4].tolist()} if len(have) else set()
-        for c, side in ((0, 1), (1, -1)):
-            for k, j in zip(*np.nonzero(on[:, :, c]), strict=True):
+        for side, lim in ((1, self.hi), (-1, self.lo)):
+            on = (np.abs(zz[:, :, 0] - lim[None, :]) <= 1e-12) & self.pinned[:, None]
+            for k, j in zip(*np.nonzero(on), strict=True):
                 v = zz[k, j, 1]
                 for seg, tau, sgn in ((k, 0.0, side), (k - 1, 1.0, -side)):
                     if not 0 <= seg < self.K - 1:
@@ -549,27 +527,15 @@ class FingerFormulation:
             arr[:, 4],
         )
 
-    def stale_sign_rows(self, z: np.ndarray, active: Rows) -> np.ndarray:
-        """Mask of the active sign rows whose knot is no longer held on its bound."""
-        if len(active) == 0 or not (active.key[:, 2] >= SIGN_ROW).any():
-            return np.zeros(len(active), dtype=bool)
-        on = self.knots_on_bound(z, active)
-        out = np.zeros(len(active), dtype=bool)
-        for r, ((seg, j, order, sgn, _), tau) in enumerate(
-            zip(active.key.tolist(), active.tau.tolist(), strict=True)
-        ):
-            if order < SIGN_ROW:
-                continue
-            k = seg if tau <= 0.0 else seg + 1
-            side = sgn if tau <= 0.0 else -sgn  # the bound the row protects
-            out[r] = not on[k, j, 0 if side > 0 else 1]
-        return out
-
-    def new_points(self, z: np.ndarray, active: Rows, have: Rows, tol: float) -> Rows:
-        """Bound rows to add at ``z``: sign rows for knots held on a bound that the spline
+    def new_points(self, z: np.ndarray, have: Rows, tol: float) -> Rows:
+        """Bound rows to add at ``z``: sign rows for pinned knots on a bound that the spline
         leaves outward, else the worst point of every (segment, joint, order, side) violated
-        by more than ``tol`` (a segment's end taken as the next one's start)."""
-        signs = self.knot_sign_rows(z, active, have, tol)
+        by more than ``tol`` (a segment's end taken as the next one's start).
+
+        Free knots get no sign rows: measured, they can hold a knot on its bound when the
+        optimum leaves it (0.8 % worse objective on one of 200 random grasps); the points
+        converge without them."""
+        signs = self.knot_sign_rows(z, have, tol)
         if len(signs):
             return signs
         keys, worst = self.violations(z)

@@ -165,10 +165,7 @@ def solve_finger(
         if not st.get("success", False) and status not in STALL_STATUSES:
             stats.message = f"IPOPT: {status}"
             break
-        # sign rows for pinned knots only (an empty active set): those always hold, while a
-        # free knot held on a bound may leave it in a later round (IPOPT has no way to drop
-        # a row that stopped holding)
-        new = form.new_points(z, Rows.empty(), pts, VIOLATION_ADD)
+        new = form.new_points(z, pts, VIOLATION_ADD)
         if len(new) == 0:
             stats.converged = True
             stats.message = f"IPOPT: {status} after {rnd} round(s)"
