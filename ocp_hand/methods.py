@@ -54,6 +54,10 @@ REGISTRY: Registry[Runner] = Registry("method", hint="see `ocp-hand methods`")
 """Every method by name."""
 
 
+_OPTION_TABLE = {"paper": "ik"}
+"""Families whose options live in another family's table (the paper's pipelines: ``[ik]``)."""
+
+
 def _add(
     name: str,
     description: str,
@@ -74,7 +78,7 @@ def _add(
         args=args,
         overrides=dict(overrides or {}),
         needs_angles=needs_angles,
-        options=OPTION_CLASSES[{"paper": "ik"}.get(family, family)],
+        options=OPTION_CLASSES[_OPTION_TABLE.get(family, family)],
     )
 
 
@@ -229,9 +233,8 @@ def method_options(
     own overrides, then ``options``; an option the method does not take is an error."""
     entry = REGISTRY.entry(method)
     cls = entry.meta["options"]
-    base = {"ik": problem.ik, "ocp": problem.ocp}.get(
-        {"paper": "ik"}.get(entry.family, entry.family), JointOptions()
-    )
+    table = _OPTION_TABLE.get(entry.family, entry.family)
+    base = {"ik": problem.ik, "ocp": problem.ocp}.get(table, JointOptions())
     opts = parse_options(cls, entry.meta["overrides"], f"method {method}: ", base)
     values = dict(options or {})
     unknown = [k for k in values if k not in option_names(cls)]
@@ -294,9 +297,7 @@ def _finger_result(
     if ft.target_mm is not None:
         has = np.isfinite(ft.target_mm[:, 0]) & ~on_key
         if has.any():
-            past = np.array(
-                [fg.beyond_reach_mm(ft.target_mm[i], ft.q_rad[i, 0]) for i in np.flatnonzero(has)]
-            )
+            past = fg.beyond_reach_mm(ft.target_mm[has], ft.q_rad[has, 0])
             over = past > REACH_TOLERANCE * fg.reach_mm
             beyond_n = int(over.sum())
             beyond_mm = float(past.max()) if beyond_n else 0.0

@@ -278,19 +278,20 @@ class Finger:
         """Reach of the chain beyond the mcp joint, proximal + middle + distal [mm]."""
         return float(sum(self.lengths_mm[1:]))
 
-    def mcp_position_mm(self, cmc_rad: float) -> np.ndarray:
-        """Position of the mcp joint (point D) for a cmc angle [rad], shape (2,) [mm]."""
-        return self.lengths_mm[0] * np.array([np.sin(cmc_rad), np.cos(cmc_rad)])
+    def mcp_position_mm(self, cmc_rad: float | np.ndarray) -> np.ndarray:
+        """Position of the mcp joint (point D) for cmc angles [rad], shape (..., 2) [mm]."""
+        c = np.asarray(cmc_rad, dtype=float)
+        return self.lengths_mm[0] * np.stack([np.sin(c), np.cos(c)], axis=-1)
 
-    def beyond_reach_mm(self, tip_mm: np.ndarray, cmc_rad: float) -> np.ndarray:
+    def beyond_reach_mm(self, tip_mm: np.ndarray, cmc_rad: float | np.ndarray) -> np.ndarray:
         """How far fingertip targets lie past the finger's reach [mm] (<= 0 when within).
 
         Parameters
         ----------
         tip_mm : ndarray, shape (n, 2) or (2,)
             Targets [mm].
-        cmc_rad : float
-            The cmc angle [rad] (fixes the mcp joint's position).
+        cmc_rad : float or ndarray, shape (n,)
+            The cmc angle [rad] (fixes the mcp joint's position), one or one per target.
         """
         d = np.linalg.norm(np.asarray(tip_mm) - self.mcp_position_mm(cmc_rad), axis=-1)
         return d - self.distal_reach_mm()

@@ -157,9 +157,7 @@ def _check_value(cls: type, name: str, value: Any, where: str) -> Any:
             return None
         raise _type_error(where, "a value", value)
     if meta.get("coupling"):
-        if isinstance(value, bool) or (
-            isinstance(value, int | float) and not isinstance(value, bool)
-        ):
+        if isinstance(value, bool | int | float):
             try:
                 return coupling_ratio(value)
             except InputError as exc:
@@ -217,7 +215,8 @@ def parse_options(
         if name not in known:
             if not known:
                 raise InputError(f"{where.rstrip('.: ')}: takes no options, got {name!r}")
-            raise InputError(f"{where.rstrip('.: ')}: {unknown_name('option', name, known)}")
+            hint = f"known: {', '.join(known)}"  # a short list: name them all
+            raise InputError(f"{where.rstrip('.: ')}: {unknown_name('option', name, known, hint)}")
         kw[name] = _check_value(cls, name, value, f"{where}{name}")
     try:
         return replace(base, **kw) if base is not None else cls(**kw)  # type: ignore[type-var]

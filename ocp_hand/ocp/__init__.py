@@ -177,7 +177,7 @@ class OcpSolver:
         sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
-            worst = _worst_key(form, z)
+            worst = float(form.keys.time_s[int(np.argmax(_keyframe_errors_mm(form, z)))])
             raise SolverError(
                 f"OCP solve failed ({sti.message}): largest key-frame fingertip error "
                 f"{sol.keyframe_error_mm:.3g} mm ({name} at t={worst:g} s)"
@@ -199,8 +199,7 @@ class OcpSolver:
             return FingerSolution(
                 form, z, working, solver, it, np.inf, np.inf, np.inf, solve_s=solve_s
             )
-        q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
-        err = np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
+        err = _keyframe_errors_mm(form, z)
         return FingerSolution(
             form,
             z,
@@ -238,10 +237,10 @@ class OcpSolver:
         return SlidingWindow(self, size)
 
 
-def _worst_key(form: FingerFormulation, z: np.ndarray) -> float:
+def _keyframe_errors_mm(form: FingerFormulation, z: np.ndarray) -> np.ndarray:
+    """Fingertip distance to each key-frame target at the knots of ``z`` [mm]."""
     q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
-    err = np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
-    return float(form.keys.time_s[int(np.argmax(err))])
+    return np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
 
 
 def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.ndarray, Rows]:
@@ -330,12 +329,7 @@ class SlidingWindow:
                 self._angles[f].pop(0)
         if len(self._times) < 2:
             return None
-        t = np.array(self._times)
-        kf = KeyFrames(
-            {f: FingerKeyFrames(f, t, np.array(a, dtype=float)) for f, a in self._angles.items()},
-            "sliding window",
-        )
-        self.solution = self.solver.solve(kf, warm_start=self.solution)
+        self.solution = self.solver.solve(self.keyframes, warm_start=self.solution)
         return self.solution
 
     @property
