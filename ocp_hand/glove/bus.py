@@ -1,0 +1,221 @@
+"""Where glove frames come from: a python-can bus, or a recorded log.
+
+* :func:`open_bus` opens any python-can interface (socketcan, pcan, kvaser, vector,
+  virtual, udp_multicast, ...). Arguments not given are left to python-can, so its
+  configuration file (``~/can.conf``, ``can.ini``) and ``CAN_INTERFACE``,
+  ``CAN_CHANNEL``, ``CAN_BITRATE`` environment variables fill them.
+* :func:`read_log` reads every format python-can reads (``.blf``, ``.asc``, candump
+  ``.log``, ``.csv``, ``.trc``, ``.mf4`` with asammdf) through ``can.LogReader``;
+  ASC timestamps are read as absolute. :func:`replay` paces a log as recorded
+  (``can.MessageSync``) or passes it on as fast as it is read.
+* :class:`LiveSource` receives through ``can.Notifier`` into listeners; a bus that
+  errors or disappears is shut down and reopened with exponential backoff, and each
+  gap is recorded.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+
+from ..errors import InputError, unknown_name
+
+LOG_SUFFIXES: tuple[str, ...] = (".asc", ".blf", ".csv", ".log", ".mf4", ".trc")
+"""Log formats python-can reads and writes, by suffix."""
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """How to open a bus; None leaves a setting to python-can's configuration."""
+
+    interface: str | None = None
+    channel: str | None = None
+    bitrate: int | None = None
+    fd: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        """``interface/channel`` for messages."""
+        return f"{self.interface or '<config>'}/{self.channel or '<config>'}"
+
+
+def open_bus(config: BusConfig) -> can.BusABC:
+    """Open the bus ``config`` names.
+
+    Raises
+    ------
+    InputError
+        An unknown interface name, or a channel that cannot be opened (one line).
+    """
+    kwargs: dict[str, Any] = dict(config.extra)
+    for key in ("interface", "channel", "bitrate"):
+        v = getattr(config, key)
+        if v is not None:
+            kwargs[key] = v
+    if config.fd:
+        kwargs["fd"] = True
+    if config.interface is not None and config.interface not in can.interfaces.VALID_INTERFACES:
+        raise unknown_name("CAN interface", config.interface, sorted(can.interfaces.VALID_INTERFACES))
+    try:
+        return can.Bus(**kwargs)
+    except can.CanInterfaceNotImplementedError as exc:
+        raise InputError(f"CAN interface {config.describe()}: {exc}") from None
+    except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"cannot open CAN bus {config.describe()}: {first}") from None
+
+
+def check_log_suffix(path: str | os.PathLike[str]) -> str:
+    """The log's suffix, or an :class:`InputError` naming the formats."""
+    suffixes = [s.lower() for s in Path(path).suffixes]
+    suffix = suffixes[-2] if suffixes[-1:] == [".gz"] and len(suffixes) >= 2 else Path(path).suffix.lower()
+    if suffix not in LOG_SUFFIXES:
+        raise InputError(
+            f"{path}: not a CAN log format python-can knows by its suffix "
+            f"(known: {', '.join(LOG_SUFFIXES)})"
+        )
+    return suffix
+
+
+def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
+    """Every frame of a recorded log, in file order.
+
+    Raises
+    ------
+    InputError
+        A missing file, an unknown suffix, or a log that is truncated or corrupted
+        (naming how many frames were read before it).
+    """
+    suffix = check_log_suffix(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such log file")
+    kwargs = {"relative_timestamp": False} if suffix == ".asc" else {}
+    n = 0
+    try:
+        with can.LogReader(path, **kwargs) as reader:
+            for msg in reader:
+                n += 1
+                yield msg
+    except InputError:
+        raise
+    except Exception as exc:  # every reader raises its own types on bad bytes
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(
+            f"{path}: log is truncated or corrupted after frame {n}: {first}"
+        ) from None
+
+
+def replay(messages: Iterable[can.Message], realtime: bool) -> Iterable[can.Message]:
+    """``messages`` at their recorded pace (``can.MessageSync``) or as they come."""
+    return can.MessageSync(messages, timestamps=True) if realtime else messages
+
+
+class LiveSource(can.Listener):
+    """A bus received through ``can.Notifier``, reopened with backoff when it fails.
+
+    Parameters
+    ----------
+    config : BusConfig
+        The bus to open.
+    listeners : list
+        python-can listeners (or callables) that get every frame.
+    opener : callable, optional
+        Opens the bus (tests pass a fault-injecting one); :func:`open_bus` by default.
+    backoff_s : tuple of float
+        First and largest wait between reopening attempts [s]; it doubles each time.
+    """
+
+    def __init__(
+        self,
+        config: BusConfig,
+        listeners: list[Any],
+        opener: Callable[[BusConfig], can.BusABC] = open_bus,
+        backoff_s: tuple[float, float] = (0.05, 2.0),
+    ):
+        self.config = config
+        self.listeners = listeners
+        self.opener = opener
+        self.backoff_s = backoff_s
+        self.gaps: list[tuple[float, float, str]] = []
+        """``(from_s, to_s, why)`` wall-clock spans with no bus (reopening)."""
+        self.reopens = 0
+        self._failed = threading.Event()
+        self._why = ""
+        self._lock = threading.Lock()
+        self.bus: can.BusABC | None = None
+        self.notifier: can.Notifier | None = None
+
+    def start(self) -> LiveSource:
+        """Open the bus and start receiving (raises :class:`InputError` if it cannot open)."""
+        self.bus = self.opener(self.config)
+        self.notifier = can.Notifier(self.bus, [*self.listeners, self], timeout=0.05)
+        return self
+
+    # can.Listener
+    def on_message_received(self, msg: can.Message) -> None:
+        """Frames go to the other listeners; nothing to do here."""
+
+    def on_error(self, exc: Exception) -> None:
+        """The notifier's receive thread hit an error: reopen from :meth:`supervise`."""
+        self._why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        self._failed.set()
+
+    def supervise(self, deadline_s: float | None = None) -> None:
+        """Reopen the bus if it failed, waiting with backoff (until ``deadline_s``,
+        a ``time.monotonic`` value, if given). Call it from the main loop."""
+        if not self._failed.is_set():
+            return
+        t_fail = time.time()
+        self._close()
+        wait = self.backoff_s[0]
+        while True:
+            try:
+                self.bus = self.opener(self.config)
+                break
+            except InputError as exc:
+                self._why = str(exc)
+                if deadline_s is not None and time.monotonic() + wait > deadline_s:
+                    self.gaps.append((t_fail, time.time(), self._why))
+                    raise
+                time.sleep(wait)
+                wait = min(2 * wait, self.backoff_s[1])
+        self._failed.clear()
+        self.reopens += 1
+        self.gaps.append((t_fail, time.time(), self._why))
+        self.notifier = can.Notifier(self.bus, [*self.listeners, self], timeout=0.05)
+
+    @property
+    def failed(self) -> bool:
+        """True while the bus has failed and not been reopened."""
+        return self._failed.is_set()
+
+    def _close(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop(timeout=1.0)
+            self.notifier = None
+        if self.bus is not None:
+            try:
+                self.bus.shutdown()
+            except Exception:  # a bus that is gone may fail to shut down; it is gone
+                pass
+            self.bus = None
+
+    def stop(self) -> None:
+        """Stop receiving and shut the bus down."""
+        self._close()
+
+    def __enter__(self) -> LiveSource:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+__all__ = ["LOG_SUFFIXES", "BusConfig", "LiveSource", "check_log_suffix", "open_bus", "read_log", "replay"]
