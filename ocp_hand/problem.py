@@ -22,6 +22,7 @@ Schema (every key optional unless marked; unknown keys are errors)::
     [keyframes]
     file = "../data/paper_grasp_keyframes.csv"   # relative to this file; or, instead:
     # cyberglove = "../../shared/data/cyberglove-reach-to-grasp"   # a recording as source
+    # can_log = "session.blf"   # a CAN log of the glove (with dbc, map, calibration, period_s)
     # subject = 1, object = "scissors", repetition = 1, step_s = 0.08
 
     [output]
@@ -69,6 +70,9 @@ class Problem:
     cyberglove : dict or None
         A CyberGlove recording as the key-frame source: ``directory``, ``subject``,
         ``object``, ``repetition``, ``step_s``.
+    can_log : dict or None
+        A CAN log of the glove as the key-frame source: ``log``, ``dbc``, ``map``,
+        ``calibration`` (paths or None) and ``period_s``.
     fps : float
         Output frame rate [1/s].
     start_s, end_s : float or None
@@ -91,6 +95,7 @@ class Problem:
     hand: Hand
     keyframes_path: Path | None
     cyberglove: dict[str, Any] | None = None
+    can_log: dict[str, Any] | None = None
     fps: float = 24.0
     start_s: float | None = None
     end_s: float | None = None
@@ -261,12 +266,41 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
             "object": str,
             "repetition": int,
             "step_s": (int, float),
+            "can_log": str,
+            "dbc": str,
+            "map": str,
+            "calibration": str,
+            "period_s": (int, float),
         },
     )
     kf_path = None
     cyberglove: dict[str, Any] | None = None
-    if "file" in kf_t and "cyberglove" in kf_t:
-        raise InputError(f"{source}: [keyframes] takes 'file' or 'cyberglove', not both")
+    given = [k for k in ("file", "cyberglove", "can_log") if k in kf_t]
+    if len(given) > 1:
+        raise InputError(
+            f"{source}: [keyframes] takes one of 'file', 'cyberglove', 'can_log', "
+            f"not {' and '.join(repr(g) for g in given)}"
+        )
+    can_log: dict[str, Any] | None = None
+    if "can_log" in kf_t:
+
+        def rel(key: str) -> Path | None:
+            if key not in kf_t:
+                return None
+            p = Path(kf_t[key])
+            return base_dir / p if not p.is_absolute() and base_dir is not None else p
+
+        can_log = {
+            "log": rel("can_log"),
+            "dbc": rel("dbc"),
+            "map": rel("map"),
+            "calibration": rel("calibration"),
+            "period_s": float(kf_t.get("period_s", 0.08)),
+        }
+        if not can_log["period_s"] > 0:
+            raise InputError(f"{source}: key keyframes.period_s: must be > 0")
+    elif any(k in kf_t for k in ("dbc", "map", "calibration", "period_s")):
+        raise InputError(f"{source}: [keyframes] dbc/map/calibration/period_s need 'can_log'")
     if "file" in kf_t:
         kf_path = Path(kf_t["file"])
         if not kf_path.is_absolute() and base_dir is not None:
@@ -317,6 +351,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         hand=hand,
         keyframes_path=kf_path,
         cyberglove=cyberglove,
+        can_log=can_log,
         fps=fps,
         start_s=None if start is None else float(start),
         end_s=None if end is None else float(end),

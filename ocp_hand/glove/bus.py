@@ -62,7 +62,9 @@ def open_bus(config: BusConfig) -> can.BusABC:
     if config.fd:
         kwargs["fd"] = True
     if config.interface is not None and config.interface not in can.interfaces.VALID_INTERFACES:
-        raise unknown_name("CAN interface", config.interface, sorted(can.interfaces.VALID_INTERFACES))
+        raise unknown_name(
+            "CAN interface", config.interface, sorted(can.interfaces.VALID_INTERFACES)
+        )
     try:
         return can.Bus(**kwargs)
     except can.CanInterfaceNotImplementedError as exc:
@@ -75,7 +77,11 @@ def open_bus(config: BusConfig) -> can.BusABC:
 def check_log_suffix(path: str | os.PathLike[str]) -> str:
     """The log's suffix, or an :class:`InputError` naming the formats."""
     suffixes = [s.lower() for s in Path(path).suffixes]
-    suffix = suffixes[-2] if suffixes[-1:] == [".gz"] and len(suffixes) >= 2 else Path(path).suffix.lower()
+    suffix = (
+        suffixes[-2]
+        if suffixes[-1:] == [".gz"] and len(suffixes) >= 2
+        else Path(path).suffix.lower()
+    )
     if suffix not in LOG_SUFFIXES:
         raise InputError(
             f"{path}: not a CAN log format python-can knows by its suffix "
@@ -130,6 +136,8 @@ class LiveSource(can.Listener):
         Opens the bus (tests pass a fault-injecting one); :func:`open_bus` by default.
     backoff_s : tuple of float
         First and largest wait between reopening attempts [s]; it doubles each time.
+    bus : can.BusABC, optional
+        A bus already open (the first one); it is shut down by :meth:`stop`.
     """
 
     def __init__(
@@ -138,6 +146,7 @@ class LiveSource(can.Listener):
         listeners: list[Any],
         opener: Callable[[BusConfig], can.BusABC] = open_bus,
         backoff_s: tuple[float, float] = (0.05, 2.0),
+        bus: can.BusABC | None = None,
     ):
         self.config = config
         self.listeners = listeners
@@ -149,12 +158,13 @@ class LiveSource(can.Listener):
         self._failed = threading.Event()
         self._why = ""
         self._lock = threading.Lock()
-        self.bus: can.BusABC | None = None
+        self.bus: can.BusABC | None = bus
         self.notifier: can.Notifier | None = None
 
     def start(self) -> LiveSource:
         """Open the bus and start receiving (raises :class:`InputError` if it cannot open)."""
-        self.bus = self.opener(self.config)
+        if self.bus is None:
+            self.bus = self.opener(self.config)
         self.notifier = can.Notifier(self.bus, [*self.listeners, self], timeout=0.05)
         return self
 
@@ -218,4 +228,12 @@ class LiveSource(can.Listener):
         self.stop()
 
 
-__all__ = ["LOG_SUFFIXES", "BusConfig", "LiveSource", "check_log_suffix", "open_bus", "read_log", "replay"]
+__all__ = [
+    "LOG_SUFFIXES",
+    "BusConfig",
+    "LiveSource",
+    "check_log_suffix",
+    "open_bus",
+    "read_log",
+    "replay",
+]

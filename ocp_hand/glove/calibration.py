@@ -126,7 +126,9 @@ def parse_poses(text: str, source: str, fingers: tuple[str, ...]) -> tuple[Pose,
             raise InputError(f"{w}: to_s {t1:g} must be after from_s {t0:g}")
         angles: dict[tuple[str, str], float] = {}
 
-        def take(d: Any, where: str, fs: tuple[str, ...]) -> None:
+        def take(
+            d: Any, where: str, fs: tuple[str, ...], angles: dict[tuple[str, str], float]
+        ) -> None:
             if not isinstance(d, dict):
                 raise InputError(f"{where}: must be a table of joint angles")
             for j, v in d.items():
@@ -137,14 +139,14 @@ def parse_poses(text: str, source: str, fingers: tuple[str, ...]) -> tuple[Pose,
                 for f in fs:
                     angles[(f, j)] = float(v)
 
-        take(spec.get("angles_deg", {}), f"{w}.angles_deg", fingers)
+        take(spec.get("angles_deg", {}), f"{w}.angles_deg", fingers, angles)
         per = spec.get("fingers", {})
         if not isinstance(per, dict):
             raise InputError(f"{w}.fingers: must be a table of fingers")
         for f, d in per.items():
             if f not in FINGERS:
                 raise InputError(f"{w}.fingers: unknown finger {f!r}")
-            take(d, f"{w}.fingers.{f}", (f,))
+            take(d, f"{w}.fingers.{f}", (f,), angles)
         out.append(Pose(name, t0, t1, angles))
     return tuple(out)
 
@@ -206,9 +208,7 @@ def fit_calibration(
             notes.append(f"{key[0]} {key[1]}: one pose angle only, offset fitted, gain 1")
         rms = float(np.sqrt(np.mean((gain * x + offset - y) ** 2)))
         joints[key] = JointCalibration(float(gain), float(offset), rms, n_poses)
-    return Calibration(
-        layout.fingerprint, layout.name, joints, serial, "<fitted>", tuple(notes)
-    )
+    return Calibration(layout.fingerprint, layout.name, joints, serial, "<fitted>", tuple(notes))
 
 
 def calibration_to_toml(cal: Calibration, comment: str = "") -> str:

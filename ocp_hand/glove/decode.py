@@ -26,12 +26,12 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import can
 
 from .calibration import Calibration
-from .layout import GloveLayout, MessageLayout, StatusLayout, crc8
+from .layout import GloveLayout, MessageLayout, StatusLayout, crc8_fast
 
 DROP_REASONS: tuple[str, ...] = (
     "error_frame",
@@ -232,12 +232,12 @@ class Decoder:
         if layout.crc_byte >= 0 and not _crc_ok(data, layout.crc_byte):
             return self._drop("crc")
         try:
-            values = layout.message.decode(data, decode_choices=False)
+            values = cast(dict[str, Any], layout.message.decode(data, decode_choices=False))
         except Exception:  # cantools: a payload it cannot read
             return self._drop("undecodable")
         angles = {}
         for j in layout.joints:
-            v = float(values[j.signal])  # type: ignore[arg-type]
+            v = float(values[j.signal])
             if not j.minimum <= v <= j.maximum:
                 return self._drop("out_of_range")
             gain, offset = self._gain[(j.finger, j.joint)]
@@ -251,7 +251,7 @@ class Decoder:
         if st.crc_byte >= 0 and not _crc_ok(data, st.crc_byte):
             return self._drop("crc")
         try:
-            values = st.message.decode(data, decode_choices=False)
+            values = cast(dict[str, Any], st.message.decode(data, decode_choices=False))
         except Exception:
             return self._drop("undecodable")
         self.counts.status += 1
@@ -260,11 +260,11 @@ class Decoder:
         for role, sig in st.signals.items():
             v = values[sig]
             if role == "sensor_faults":
-                s.sensor_faults = int(v)  # type: ignore[arg-type]
+                s.sensor_faults = int(v)
             elif role == "serial":
-                s.serial = int(v)  # type: ignore[arg-type]
+                s.serial = int(v)
             else:
-                setattr(s, role, float(v))  # type: ignore[arg-type]
+                setattr(s, role, float(v))
         return []
 
     def _order_frame(
@@ -273,7 +273,7 @@ class Decoder:
         order = self._order[layout.message.frame_id]
         key_signal = layout.sequence or layout.counter
         if key_signal is None:  # nothing to order by: accept as it comes
-            return self._accept([sample])
+            return self._accept([sample], layout.fingers)
         key = order.unwrap(int(values[key_signal]))
         if layout.sequence is not None and layout.counter is not None:
             c = int(values[layout.counter])
@@ -305,7 +305,7 @@ class Decoder:
                 out.append(self._release(order, first))
             else:
                 break
-        return self._accept(out)
+        return self._accept(out, layout.fingers)
 
     def _release(self, order: _Order, key: int) -> Sample:
         order.released = key
@@ -314,10 +314,12 @@ class Decoder:
             order.recent = {k for k in order.recent if k > key - RECENT}
         return order.pending.pop(key)
 
-    def _accept(self, samples: list[Sample]) -> list[Sample]:
+    def _accept(
+        self, samples: list[Sample], fingers: tuple[str, ...] | None = None
+    ) -> list[Sample]:
         for s in samples:
             self.counts.decoded += 1
-            for f in dict.fromkeys(f for f, _ in s.angles_deg):
+            for f in fingers or dict.fromkeys(f for f, _ in s.angles_deg):
                 last = self._finger_last.get(f)
                 limit = self.stale_cycles * self._finger_cycle[f]
                 if last is not None and s.t_s - last > limit + 1e-9:
@@ -352,7 +354,7 @@ class Decoder:
 
 
 def _crc_ok(data: bytes, crc_byte: int) -> bool:
-    return crc8(data[:crc_byte] + data[crc_byte + 1 :]) == data[crc_byte]
+    return crc8_fast(data[:crc_byte] + data[crc_byte + 1 :]) == data[crc_byte]
 
 
 __all__ = ["DROP_REASONS", "DecodeCounts", "Decoder", "GloveStatus", "Sample"]

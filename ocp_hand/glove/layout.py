@@ -41,9 +41,10 @@ import hashlib
 import os
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cantools
 from cantools.database.can import Database, Message
@@ -67,6 +68,28 @@ def protocol_path(name: str = "glove.dbc") -> Path:
 def crc8(data: bytes) -> int:
     """CRC-8 SAE J1850 of ``data`` (``crccheck.crc.Crc8SaeJ1850``)."""
     return int(Crc8SaeJ1850.calc(data))
+
+
+class _Crc8SaeJ1850Register(Crc8SaeJ1850):
+    """SAE J1850's polynomial with no initial value or final XOR: one table step."""
+
+    _initvalue = 0x00
+    _xor_output = 0x00
+
+
+CRC8_TABLE: bytes = bytes(_Crc8SaeJ1850Register.calc(bytes([x])) for x in range(256))
+"""``CRC8_TABLE[r ^ b]`` is the CRC register after byte ``b`` from register ``r``, made by
+crccheck itself: the decoder's hot path uses it (7 lookups a frame, a quarter of
+``Crc8SaeJ1850.calc``'s time), and the tests check it equals ``crc8`` on every input."""
+
+
+def crc8_fast(data: bytes) -> int:
+    """CRC-8 SAE J1850 of ``data`` by :data:`CRC8_TABLE` (equal to :func:`crc8`)."""
+    r = 0xFF
+    table = CRC8_TABLE
+    for b in data:
+        r = table[r ^ b]
+    return r ^ 0xFF
 
 
 @dataclass(frozen=True)
@@ -100,7 +123,7 @@ class MessageLayout:
     cycle_s: float = 0.0
     """Cycle time [s] from the DBC (``GenMsgCycleTime``), 0 when it has none."""
 
-    @property
+    @cached_property
     def fingers(self) -> tuple[str, ...]:
         """Fingers this message carries joints of."""
         return tuple(dict.fromkeys(j.finger for j in self.joints))
@@ -244,7 +267,7 @@ def parse_layout(dbc_text: str, map_text: str, source: str = "<layout>") -> Glov
         a joint given twice, a CRC signal not on a byte, an unknown key.
     """
     try:
-        db = cantools.database.load_string(dbc_text, database_format="dbc")
+        db = cast(Database, cantools.database.load_string(dbc_text, database_format="dbc"))
     except Exception as exc:  # cantools raises many types for a bad file
         raise InputError(f"{source}: DBC does not parse: {str(exc).splitlines()[0]}") from None
     try:
@@ -281,9 +304,7 @@ def parse_layout(dbc_text: str, map_text: str, source: str = "<layout>") -> Glov
         for j in joints:
             key = (j.finger, j.joint)
             if key in seen:
-                raise InputError(
-                    f"{where}: {j.finger} {j.joint} is already carried by {seen[key]}"
-                )
+                raise InputError(f"{where}: {j.finger} {j.joint} is already carried by {seen[key]}")
             seen[key] = f"{msg.name}.{j.signal}"
         seq = entry.get("sequence")
         cnt = entry.get("counter")

@@ -16,6 +16,7 @@ import os
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -47,7 +48,7 @@ class LogRecorder(can.Listener):
         self.path = Path(path)
         self.flush_s = float(flush_s)
         try:
-            self.writer = can.Logger(self.path)
+            self.writer: Any = can.Logger(self.path)
         except OSError as exc:
             raise os_error(self.path, "create the log", exc) from None
         self.frames = 0

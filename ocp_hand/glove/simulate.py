@@ -127,11 +127,15 @@ class Faults:
         for name in ("drop", "corrupt", "duplicate", "reorder", "error_frames"):
             p = getattr(self, name)
             if not 0.0 <= p <= 1.0:
-                raise InputError(f"--{name.replace('_', '-')} must be a probability in [0, 1], got {p:g}")
+                raise InputError(
+                    f"--{name.replace('_', '-')} must be a probability in [0, 1], got {p:g}"
+                )
         if self.drop + self.corrupt + self.duplicate + self.reorder > 1.0:
             raise InputError("--drop, --corrupt, --duplicate and --reorder add up to more than 1")
         if self.outage is not None and not (self.outage[0] >= 0 and self.outage[1] > 0):
-            raise InputError(f"--outage START:LENGTH needs START >= 0 and LENGTH > 0, got {self.outage}")
+            raise InputError(
+                f"--outage START:LENGTH needs START >= 0 and LENGTH > 0, got {self.outage}"
+            )
 
 
 @dataclass

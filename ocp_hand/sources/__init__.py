@@ -1,15 +1,16 @@
-"""Where key frames come from, by name: key-frame files and CyberGlove recordings.
+"""Where key frames come from, by name: key-frame files, CyberGlove recordings, glove CAN logs.
 
 A problem's ``[keyframes]`` table names one source; :func:`load_keyframes` reads
-it (or the file given on the command line). Sources are a
-:class:`~ocp_hand.registry.Registry`; the CAN-bus glove's logs and live bus will
-join it.
+it (or the file given on the command line: a key-frame file or a glove CAN log).
+Sources are a :class:`~ocp_hand.registry.Registry`.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
 
 from ..errors import InputError
 from ..keyframes import KeyFrames, read_keyframes
@@ -18,6 +19,24 @@ from ..registry import BASELINE, RECOMMENDED, Registry
 from .cyberglove import find_repetition
 
 Source = Callable[[Problem], KeyFrames]
+CAN_LOG_SUFFIXES: tuple[str, ...] = (".asc", ".blf", ".log", ".trc", ".mf4")
+"""Suffixes that are always CAN logs; a ``.csv`` is one when it is python-can's CSV."""
+CSV_LOG_HEADER = "timestamp,arbitration_id"
+"""How python-can's CSV logs begin (a key-frame CSV begins otherwise)."""
+
+
+def is_can_log(path: str | os.PathLike[str]) -> bool:
+    """True for a CAN log python-can reads (by suffix; a ``.csv`` by its first line)."""
+    suffix = Path(path).suffix.lower()
+    if suffix in CAN_LOG_SUFFIXES:
+        return True
+    if suffix == ".csv":
+        try:
+            with open(path, encoding="utf-8", errors="replace") as fh:
+                return fh.readline().startswith(CSV_LOG_HEADER)
+        except OSError:
+            return False
+    return False
 
 
 def _from_file(problem: Problem) -> KeyFrames:
@@ -36,6 +55,12 @@ SOURCES: Registry[Source] = Registry("key-frame source")
 """Key-frame sources by the ``[keyframes]`` key that selects them."""
 SOURCES.add("file", "a key-frame CSV or JSON file", RECOMMENDED, _from_file)
 SOURCES.add(
+    "can_log",
+    "a CAN log of the data glove (any python-can format), key frames every period_s",
+    RECOMMENDED,
+    "ocp_hand.sources.can_log:from_problem",
+)
+SOURCES.add(
     "cyberglove",
     "a CyberGlove reach-to-grasp repetition (West and Hogan), key frames every step_s",
     BASELINE,
@@ -52,12 +77,17 @@ def load_keyframes(problem: Problem, override: str | os.PathLike[str] | None = N
         When the problem names no source and none is given, or the source is bad.
     """
     if override is not None:
+        if is_can_log(override):
+            log = {"log": Path(override), "dbc": None, "map": None, "calibration": None}
+            return SOURCES.get("can_log")(replace(problem, can_log={**log, "period_s": 0.08}))
         return read_keyframes(override)
     if problem.keyframes_path is not None:
         return SOURCES.get("file")(problem)
     if problem.cyberglove is not None:
         return SOURCES.get("cyberglove")(problem)
+    if problem.can_log is not None:
+        return SOURCES.get("can_log")(problem)
     raise InputError(f"{problem.source}: no [keyframes] source and no --keyframes given")
 
 
-__all__ = ["SOURCES", "load_keyframes"]
+__all__ = ["SOURCES", "is_can_log", "load_keyframes"]

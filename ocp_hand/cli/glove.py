@@ -1,0 +1,105 @@
+"""The ``ocp-hand glove`` commands: record, keyframes, calibrate, simulate.
+
+Only the argument parser lives here; the commands (:mod:`ocp_hand.cli.glove_commands`)
+are imported when one runs, so that python-can and cantools cost nothing to the other
+commands' start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable
+from typing import Any
+
+COMMANDS = "ocp_hand.cli.glove_commands"
+
+
+def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module(COMMANDS), name)(args))
+
+    return run
+
+
+def _layout_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dbc", help="a lab's own glove DBC (with --map); default: data/glove.dbc")
+    p.add_argument("--map", help="the map of --dbc's messages and signals to fingers and joints")
+
+
+def _bus_args(p: argparse.ArgumentParser, required: bool = False) -> None:
+    p.add_argument(
+        "--interface",
+        required=required,
+        help="python-can interface (socketcan, pcan, kvaser, vector, virtual, udp_multicast, "
+        "...); unset: python-can's config file or CAN_INTERFACE",
+    )
+    p.add_argument("--channel", help="channel (can0, PCAN_USBBUS1, ...); unset: python-can's")
+    p.add_argument("--bitrate", type=int, help="bit rate [bit/s]; unset: python-can's")
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``glove`` and its subcommands to the ``ocp-hand`` subparsers ``sub``."""
+    g = sub.add_parser(
+        "glove", help="the CAN-bus data glove: record, key frames, calibrate, simulate"
+    )
+    gsub = g.add_subparsers(dest="glove_command", required=True, metavar="GLOVE_COMMAND")
+
+    r = gsub.add_parser("record", help="record every frame of a bus to a log (BLF, ASC, ...)")
+    _bus_args(r)
+    r.add_argument("-o", "--output", required=True, help="log file: .blf, .asc, .log, .csv, .trc")
+    r.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
+    r.add_argument("--quiet", action="store_true", help="no summary line")
+    r.set_defaults(func=_lazy("cmd_record"))
+
+    k = gsub.add_parser("keyframes", help="key frames from a glove log or a live bus")
+    k.add_argument("log", nargs="?", help="CAN log (.blf, .asc, .log, .csv, .trc); or --interface")
+    _bus_args(k)
+    k.add_argument("--duration", type=float, help="seconds to listen on a live bus")
+    k.add_argument("-o", "--output", required=True, help="key-frame file, .csv or .json")
+    k.add_argument("--period", type=float, default=0.08, help="key-frame period [s] (0.08)")
+    k.add_argument("--calibration", help="calibration file from `glove calibrate`")
+    k.add_argument("--summary-json", help="write the frame counts here as JSON")
+    _layout_args(k)
+    k.set_defaults(func=_lazy("cmd_keyframes"))
+
+    c = gsub.add_parser("calibrate", help="fit per-joint gain and offset from known poses")
+    c.add_argument("log", help="CAN log recorded while the poses were held")
+    c.add_argument("--poses", required=True, help="POSES.toml: each pose's time span and angles")
+    c.add_argument("-o", "--output", required=True, help="calibration file to write (.toml)")
+    _layout_args(c)
+    c.set_defaults(func=_lazy("cmd_calibrate"))
+
+    s = gsub.add_parser(
+        "simulate", help="play key frames, a problem or a recording as glove frames"
+    )
+    s.add_argument(
+        "source",
+        help="key-frame file, problem .toml, or cyberglove:SUBJECT:OBJECT:REPETITION",
+    )
+    s.add_argument("-o", "--output", help="write a log (.blf, .asc, .log, .csv, .trc)")
+    _bus_args(s)
+    s.add_argument("--rate", type=float, default=100.0, help="glove sample rate [Hz] (100)")
+    s.add_argument("--duration", type=float, help="seconds to play (the last pose is held)")
+    for name, what in (
+        ("drop", "dropped"),
+        ("corrupt", "corrupted (one bit flipped)"),
+        ("duplicate", "sent twice"),
+        ("reorder", "sent after the next one"),
+        ("error-frames", "followed by an error frame"),
+    ):
+        s.add_argument(
+            f"--{name}", type=float, default=0.0, metavar="P", help=f"P of a frame {what}"
+        )
+    s.add_argument("--outage", metavar="START_S:LENGTH_S", help="send nothing for this span")
+    s.add_argument("--seed", type=int, default=0, help="random seed of the faults (0)")
+    s.add_argument("--serial", type=int, default=1, help="the glove's serial number (1)")
+    s.add_argument("--fast", action="store_true", help="on a bus: do not pace in real time")
+    s.add_argument(
+        "--data",
+        default="../shared/data/cyberglove-reach-to-grasp",
+        help="CyberGlove data directory (for cyberglove:...)",
+    )
+    s.add_argument("--summary-json", help="write what was sent and injected here as JSON")
+    _layout_args(s)
+    s.set_defaults(func=_lazy("cmd_simulate"))

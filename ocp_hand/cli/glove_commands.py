@@ -1,0 +1,271 @@
+"""The ``ocp-hand glove`` commands (parsers in :mod:`ocp_hand.cli.glove`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import FrameType
+
+import can
+
+from .._io import atomic_write_text, os_error, read_text
+from ..errors import InputError
+from ..glove.bus import BusConfig, LiveSource, check_log_suffix, open_bus, read_log
+from ..glove.calibration import fit_calibration, parse_poses, read_calibration, write_calibration
+from ..glove.decode import Decoder
+from ..glove.keyframes import decode_all, joint_series, series_to_keyframes
+from ..glove.layout import GloveLayout, load_layout
+from ..glove.record import WRITE_SUFFIXES, LogRecorder
+from ..glove.simulate import (
+    Faults,
+    GloveSimulator,
+    Motion,
+    motion_from_keyframes,
+    motion_from_samples,
+    send_paced,
+)
+from ..keyframes import read_keyframes, write_keyframes
+from ..problem import load_problem
+from ..sources import load_keyframes
+from ..sources.cyberglove import find_repetition
+
+
+def _layout(args: argparse.Namespace) -> GloveLayout:
+    return load_layout(args.dbc, args.map)
+
+
+def _bus_config(args: argparse.Namespace) -> BusConfig:
+    return BusConfig(args.interface, args.channel, args.bitrate)
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM stops a recording the way Ctrl-C does (flush, finish the file)."""
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _write_json(path: str | None, doc: dict[str, object]) -> None:
+    if path:
+        atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+
+
+def _check_new_log(path: str) -> None:
+    suffix = check_log_suffix(path)
+    if suffix not in WRITE_SUFFIXES:
+        raise InputError(f"{path}: cannot write {suffix} logs (use {', '.join(WRITE_SUFFIXES)})")
+    parent = Path(path).parent
+    if not parent.is_dir():
+        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    """Record every frame of a bus until ``--duration`` or Ctrl-C / SIGTERM."""
+    _check_new_log(args.output)
+    config = _bus_config(args)
+    bus = open_bus(config)  # fail on a bad interface before a file is made
+    recorder = LogRecorder(args.output)
+    source = LiveSource(config, [recorder], bus=bus)
+    _terminate_as_interrupt()
+    t0 = time.monotonic()
+    source.start()
+    try:
+        while args.duration is None or time.monotonic() - t0 < args.duration:
+            time.sleep(0.02)
+            source.supervise()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        source.stop()
+        recorder.stop()
+    if not args.quiet:
+        gaps = f", bus reopened {source.reopens} times" if source.reopens else ""
+        print(
+            f"recorded {recorder.frames} frames in {time.monotonic() - t0:.1f} s from "
+            f"{config.describe()}{gaps} -> {args.output}"
+        )
+    return 0
+
+
+def _live_messages(config: BusConfig, duration_s: float) -> list[can.Message]:
+    got: list[can.Message] = []
+    source = LiveSource(config, [got.append])
+    _terminate_as_interrupt()
+    t0 = time.monotonic()
+    source.start()
+    try:
+        while time.monotonic() - t0 < duration_s:
+            time.sleep(0.02)
+            source.supervise()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        source.stop()
+    return got
+
+
+def cmd_keyframes(args: argparse.Namespace) -> int:
+    """Key frames from a glove log (or a live bus), with the frame counts."""
+    layout = _layout(args)
+    cal = read_calibration(args.calibration) if args.calibration else None
+    if args.log is not None and args.interface is not None:
+        raise InputError("glove keyframes: give a LOG or --interface, not both")
+    if args.log is not None:
+        messages: list[can.Message] | Iterator[can.Message] = read_log(args.log)
+        where = args.log
+    elif args.interface is not None or args.channel is not None:
+        if args.duration is None or not args.duration > 0:
+            raise InputError("glove keyframes: a live bus needs --duration SECONDS (> 0)")
+        config = _bus_config(args)
+        messages = _live_messages(config, args.duration)
+        where = config.describe()
+    else:
+        raise InputError("glove keyframes: give a LOG, or --interface/--channel and --duration")
+    decoded = decode_all(messages, Decoder(layout, cal))
+    counts = decoded.counts
+    summary: dict[str, object] = {"source": where, "layout": layout.name, **counts.as_dict()}
+    kf = series_to_keyframes(joint_series(decoded), args.period, decoded.sample_rate_hz, where)
+    n_key = {f: len(k) for f, k in kf.fingers.items()}
+    summary["keyframes"] = n_key
+    summary["notes"] = list(kf.notes)
+    comment = (
+        f"Key frames every {args.period * 1000:g} ms from the glove log {where}\n"
+        f"(layout {layout.name}{', calibration ' + args.calibration if cal else ''}); "
+        f"made by `ocp-hand glove keyframes`.\n{counts.line()}"
+    )
+    write_keyframes(kf, args.output, comment)
+    _write_json(args.summary_json, summary)
+    print(counts.line())
+    for note in kf.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(
+        f"{sum(n_key.values())} key frames ({', '.join(f'{f} {n}' for f, n in n_key.items())}) "
+        f"-> {args.output}"
+    )
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Fit gain and offset per joint from the poses held in a log."""
+    layout = _layout(args)
+    poses_text = read_text(args.poses, "poses file")
+    poses = parse_poses(poses_text, args.poses, layout.fingers)
+    decoded = decode_all(read_log(args.log), Decoder(layout))
+    series = joint_series(decoded)
+    if not series:
+        raise InputError(f"{args.log}: no glove samples decoded ({decoded.counts.line()})")
+    cal = fit_calibration(series, poses, layout, decoded.serial)
+    write_calibration(
+        cal,
+        args.output,
+        f"Glove calibration made by `ocp-hand glove calibrate {args.log} --poses {args.poses}`:\n"
+        f"anatomical angle = gain * reading + offset, per joint.",
+    )
+    for (f, j), c in sorted(cal.joints.items()):
+        print(f"{f} {j}: gain {c.gain:.5f}, offset {c.offset:+.3f} deg, rms {c.rms_deg:.3f} deg")
+    for note in cal.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"{len(cal.joints)} joints calibrated from {len(poses)} poses -> {args.output}")
+    return 0
+
+
+def _motion(args: argparse.Namespace) -> Motion:
+    src = args.source
+    if src.startswith("cyberglove:"):
+        parts = src.split(":")
+        if len(parts) != 4:
+            raise InputError(f"{src!r}: expected cyberglove:SUBJECT:OBJECT:REPETITION")
+        try:
+            subject, rep_no = int(parts[1]), int(parts[3])
+        except ValueError:
+            raise InputError(f"{src!r}: SUBJECT and REPETITION must be whole numbers") from None
+        rep = find_repetition(args.data, subject, parts[2], rep_no)
+        motion = motion_from_samples(
+            rep.time_s, rep.angles_deg, args.rate, f"cyberglove {rep.label}"
+        )
+        if args.duration is not None:
+            n = int(args.duration * args.rate) + 1
+            motion = Motion(
+                motion.rate_hz, {k: v[:n] for k, v in motion.angles_deg.items()}, motion.source
+            )
+        return motion
+    if src.endswith(".toml"):
+        problem = load_problem(src)
+        kf = load_keyframes(problem)
+    else:
+        kf = read_keyframes(src)
+    return motion_from_keyframes(kf, args.rate, args.duration)
+
+
+def _outage(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        a, b = text.split(":")
+        return float(a), float(b)
+    except ValueError:
+        raise InputError(f"--outage {text!r}: expected START_S:LENGTH_S, e.g. 0.4:0.2") from None
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Play a source as glove frames into a log or onto a bus, faults injected."""
+    if (args.output is None) == (args.interface is None and args.channel is None):
+        raise InputError("glove simulate: give -o LOG or --interface/--channel, one of them")
+    layout = _layout(args)
+    faults = Faults(
+        args.drop,
+        args.corrupt,
+        args.duplicate,
+        args.reorder,
+        args.error_frames,
+        _outage(args.outage),
+        args.seed,
+    )
+    motion = _motion(args)
+    sim = GloveSimulator(layout, motion, faults, serial=args.serial)
+    if args.output is not None:
+        _check_new_log(args.output)
+        out = Path(args.output)
+        tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
+        try:
+            writer = can.Logger(tmp)
+        except OSError as exc:
+            raise os_error(out, "write the log", exc) from None
+        try:
+            for msg in sim.frames():
+                writer.on_message_received(msg)
+            writer.stop()
+            os.replace(tmp, out)
+        except BaseException:
+            writer.stop()
+            tmp.unlink(missing_ok=True)
+            raise
+        where = str(out)
+    else:
+        bus = open_bus(_bus_config(args))
+        _terminate_as_interrupt()
+        try:
+            send_paced(sim.frames(), bus.send, realtime=not args.fast)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            bus.shutdown()
+        where = _bus_config(args).describe()
+    inj = sim.injected
+    summary = {"source": motion.source, "output": where, "rate_hz": motion.rate_hz, **inj.as_dict()}
+    _write_json(args.summary_json, summary)
+    print(
+        f"{motion.source}: {inj.samples} samples, {inj.sent} frames sent -> {where} "
+        f"(dropped {inj.dropped}, corrupted {inj.corrupted}, duplicated {inj.duplicated}, "
+        f"reordered {inj.reordered}, error frames {inj.error_frames}, "
+        f"outage {inj.outage_frames + inj.outage_status_frames})"
+    )
+    return 0
