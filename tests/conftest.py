@@ -51,3 +51,14 @@ def cyberglove_dir() -> Path:
     if not (CYBERGLOVE_DIR / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
         pytest.skip("../shared/data/cyberglove-reach-to-grasp is not present")
     return CYBERGLOVE_DIR
+
+
+@pytest.fixture
+def no_leaked_bus():
+    """Fails a test that leaves a python-can virtual bus open."""
+    from can.interfaces import virtual
+
+    before = set(virtual.channels)
+    yield
+    leaked = set(virtual.channels) - before
+    assert not leaked, f"virtual buses left open on channels {sorted(map(str, leaked))}"

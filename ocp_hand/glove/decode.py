@@ -12,7 +12,9 @@ Checks, in order, for each frame (:meth:`Decoder.feed`):
    the frame is dropped (``counter``);
 5. order: frames are put back in sequence order within a window of
    :attr:`Decoder.reorder_window` frames per message; a frame seen before is dropped
-   (``duplicate``), one older than the window (``late``); a gap in the sequence, once
+   (``duplicate``), one older than the window (``late``); the first frames of a message
+   are held until the window is full, so that a reordered start is put right too; a gap
+   in the sequence, once
    the window has passed it, counts its frames as ``lost``. With no sequence signal the
    rolling counter plays its part (gaps then only modulo the counter's range).
 
@@ -287,14 +289,16 @@ class Decoder:
             return self._drop("late")
         if layout.sequence is not None and layout.counter is not None:
             order.last_counter = (key, int(values[layout.counter]))
-        if order.released is None:
-            order.released = key - 1
         if order.newest is not None and key < order.newest:
             self.counts.reordered += 1
         order.newest = key if order.newest is None else max(order.newest, key)
         sample.sequence = key if layout.sequence is not None else -1
         order.pending[key] = sample
-        out = []
+        out: list[Sample] = []
+        if order.released is None:  # the start: wait for a window's worth to find the first
+            if len(order.pending) <= self.reorder_window:
+                return out
+            order.released = min(order.pending) - 1
         while order.pending:
             nxt = order.released + 1
             if nxt in order.pending:
@@ -334,6 +338,8 @@ class Decoder:
         """Release every held frame (at the end of a log); gaps still open count as lost."""
         out = []
         for order in self._order.values():
+            if order.pending and order.released is None:
+                order.released = min(order.pending) - 1
             while order.pending:
                 first = min(order.pending)
                 assert order.released is not None

@@ -2,7 +2,8 @@
 
 A sample's time is its sequence number over the glove's sample rate (the status
 message's, else the layout's), counted from the first sample: bus timestamps jitter,
-the glove's own clock does not. With no sequence signal, bus timestamps are used.
+the glove's own clock does not. With no sequence signal, bus timestamps are used,
+rounded to the sample grid of the layout's rate.
 
 Key frames are taken every ``period_s`` from the first sample: a sample at the key
 time (within a microsecond) is used as it is; otherwise each joint is interpolated
@@ -71,7 +72,8 @@ def joint_series(decoded: Decoded) -> Series:
         times = [(s.sequence - s0) / decoded.sample_rate_hz for s in samples]
     else:
         t0 = min(s.t_s for s in samples)
-        times = [s.t_s - t0 for s in samples]
+        rate = decoded.sample_rate_hz
+        times = [round((s.t_s - t0) * rate) / rate for s in samples]
     acc: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for t, s in zip(times, samples, strict=True):
         for key, v in s.angles_deg.items():

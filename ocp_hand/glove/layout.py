@@ -178,13 +178,14 @@ class GloveLayout:
 
 def _crc_byte(msg: Message, signal: str, where: str) -> int:
     sig = msg.get_signal_by_name(signal)
-    if sig.length != 8 or sig.start % 8 != 0 or sig.is_signed or sig.scale != 1 or sig.offset:
+    # one whole byte k starts at bit 8k (little endian) or 8k + 7 (big endian, MSB first)
+    aligned = sig.start % 8 == (7 if sig.byte_order == "big_endian" else 0)
+    if sig.length != 8 or not aligned or sig.is_signed or sig.scale != 1 or sig.offset:
         raise InputError(
             f"{where}: CRC signal {signal!r} of {msg.name} must be an unsigned, unscaled "
             f"8-bit signal on a byte boundary"
         )
-    # little and big endian agree for one whole byte: start bit 8k+7 (big) or 8k (little)
-    return sig.start // 8
+    return int(sig.start // 8)
 
 
 def _signal(msg: Message, name: Any, where: str) -> str:

@@ -1,0 +1,192 @@
+"""The glove protocol (data/glove.dbc and its map), the CRC, and a lab's own layout."""
+
+from __future__ import annotations
+
+import os
+
+import cantools
+import pytest
+from conftest import ROOT
+from crccheck.crc import Crc8SaeJ1850
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ocp_hand.errors import InputError
+from ocp_hand.glove.layout import CRC8_TABLE, crc8, crc8_fast, load_layout, parse_layout
+
+DBC = ROOT / "data" / "glove.dbc"
+MAP = ROOT / "data" / "glove_map.toml"
+FINGERS = ("Thumb", "Index", "Middle", "Ring", "Little")
+
+
+@pytest.fixture(scope="module")
+def db():
+    return cantools.database.load_file(DBC)
+
+
+def test_data_files_are_the_packaged_protocol():
+    from ocp_hand.glove.layout import protocol_path
+
+    assert DBC.read_bytes() == protocol_path("glove.dbc").read_bytes()
+    assert MAP.read_bytes() == protocol_path("glove_map.toml").read_bytes()
+
+
+def test_every_message_is_classic_standard_and_fits(db):
+    for m in db.messages:
+        assert not m.is_extended_frame and m.frame_id < 0x800, m.name
+        assert m.length == 8 and not m.is_fd
+        bits = sorted((s.start, s.start + s.length) for s in m.signals)
+        assert all(a[1] <= b[0] for a, b in zip(bits, bits[1:], strict=False)), m.name
+
+
+@pytest.mark.parametrize("finger", FINGERS)
+def test_joint_frames_carry_angles_sequence_counter_crc(db, finger):
+    a, b = db.get_message_by_name(f"Glove_{finger}_A"), db.get_message_by_name(f"Glove_{finger}_B")
+    names = {s.name for s in a.signals} | {s.name for s in b.signals}
+    assert {"MCP", "PIP", "DIP", "ABD", "Sequence", "Counter", "CRC"} <= names
+    for m in (a, b):
+        assert m.get_signal_by_name("Sequence").length == 16
+        assert m.get_signal_by_name("Counter").length == 4
+        assert m.get_signal_by_name("CRC").length == 8
+        assert m.cycle_time == 10
+    for m, j in ((a, "MCP"), (a, "PIP"), (b, "DIP"), (b, "ABD")):
+        s = m.get_signal_by_name(j)
+        assert s.is_signed and s.scale <= 0.01 and s.unit == "deg"
+
+
+def test_status_rig_and_estop_messages(db):
+    st_ = db.get_message_by_name("Glove_Status")
+    assert {"Battery", "SampleRate", "SensorFaults", "Serial", "Counter", "CRC"} <= {
+        s.name for s in st_.signals
+    }
+    assert st_.cycle_time == 100
+    for f in FINGERS:
+        for kind in ("Setpoint", "Feedback"):
+            m = db.get_message_by_name(f"Rig_{kind}_{f}")
+            assert {"MCP", "PIP", "DIP", "Counter", "CRC"} <= {s.name for s in m.signals}
+    assert db.get_message_by_name("Rig_Status").cycle_time == 100
+    estop = db.get_message_by_name("EStop")
+    assert estop.frame_id < min(m.frame_id for m in db.messages if m is not estop)
+
+
+def test_crc_check_value():
+    # the catalogue check value of CRC-8/SAE-J1850 over "123456789"
+    assert crc8(b"123456789") == 0x4B == crc8_fast(b"123456789")
+    assert len(CRC8_TABLE) == 256
+
+
+@given(st.binary(min_size=0, max_size=16))
+def test_fast_crc_equals_crccheck(data):
+    assert crc8_fast(data) == Crc8SaeJ1850.calc(data)
+
+
+@given(st.binary(min_size=7, max_size=7), st.integers(0, 55))
+def test_crc_detects_every_single_bit_error(data, bit):
+    flipped = bytearray(data)
+    flipped[bit // 8] ^= 1 << (bit % 8)
+    assert crc8(bytes(flipped)) != crc8(data)
+
+
+def test_own_layout_maps_every_joint():
+    layout = load_layout()
+    assert layout.fingers == ("thumb", "index", "middle", "ring", "little")
+    for f in layout.fingers:
+        assert layout.joints_of(f) == ("mcp", "pip", "dip", "abd")
+    assert layout.status is not None and layout.sample_rate_hz == 100.0
+    assert all(m.crc_byte == 7 for m in layout.messages.values())
+
+
+LAB_DBC = """VERSION ""
+
+NS_ :
+
+BS_:
+
+BU_: LabGlove Host
+
+BO_ 1280 HandFlex: 8 LabGlove
+ SG_ Chk : 7|8@0+ (1,0) [0|255] "" Host
+ SG_ Alive : 11|4@0+ (1,0) [0|15] "" Host
+ SG_ IdxMcpRaw : 23|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+ SG_ IdxPipRaw : 27|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+ SG_ IdxDipRaw : 47|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+
+BO_ 1281 HandFlex2: 8 LabGlove
+ SG_ Chk : 7|8@0+ (1,0) [0|255] "" Host
+ SG_ Alive : 11|4@0+ (1,0) [0|15] "" Host
+ SG_ MidMcp : 23|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+ SG_ MidPip : 27|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+ SG_ MidDip : 47|12@0+ (0.1,-100) [-100|309.5] "deg" Host
+
+BA_DEF_ BO_  "GenMsgCycleTime" INT 0 65535;
+BA_ "GenMsgCycleTime" BO_ 1280 20;
+BA_ "GenMsgCycleTime" BO_ 1281 20;
+"""
+"""A lab's glove, nothing like ours: big-endian 12-bit readings at 0.1 deg with an offset,
+flexion negative on the PIP joints, a counter but no sequence, the CRC in byte 0."""
+
+LAB_MAP = """
+[glove]
+name = "lab glove"
+sample_rate_hz = 50.0
+
+[[messages]]
+message = "HandFlex"
+counter = "Alive"
+crc = "Chk"
+signals.IdxMcpRaw = { finger = "index", joint = "mcp" }
+signals.IdxPipRaw = { finger = "index", joint = "pip", sign = -1 }
+signals.IdxDipRaw = { finger = "index", joint = "dip", scale = 1.0, offset = 0.0 }
+
+[[messages]]
+message = "HandFlex2"
+counter = "Alive"
+crc = "Chk"
+signals.MidMcp = { finger = "middle", joint = "mcp" }
+signals.MidPip = { finger = "middle", joint = "pip", sign = -1 }
+signals.MidDip = { finger = "middle", joint = "dip", offset = 2.0 }
+"""
+
+
+def lab_layout():
+    return parse_layout(LAB_DBC, LAB_MAP, "lab.dbc + lab_map.toml")
+
+
+def test_lab_layout_parses():
+    layout = lab_layout()
+    assert layout.fingers == ("index", "middle")
+    m = layout.message_named("HandFlex")
+    assert m.crc_byte == 0 and m.counter_modulus == 16 and m.sequence is None
+    assert m.cycle_s == pytest.approx(0.02)
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        (('message = "HandFlex2"', 'message = "HandFlex3"'), "unknown DBC message"),
+        (("signals.MidDip", "signals.MidDipp"), "unknown signal of HandFlex2 'MidDipp'"),
+        (('joint = "mcp" }\nsignals.MidPip', 'joint = "knuckle" }\nsignals.MidPip'), "glove joint"),
+        (('finger = "middle", joint = "mcp"', 'finger = "index", joint = "mcp"'), "already"),
+        (('sign = -1 }\nsignals.IdxDip', 'sign = 2 }\nsignals.IdxDip'), "must be 1 or -1"),
+        (('crc = "Chk"\nsignals.Mid', 'crc = "MidMcp"\nsignals.Mid'), "8-bit signal"),
+        (("[glove]", "[glovee]"), "unknown map table"),
+        (("sample_rate_hz = 50.0", "sample_rate_hz = -1"), "must be > 0"),
+    ],
+)
+def test_bad_map_is_one_clear_error(change, needle):
+    bad = LAB_MAP.replace(*change, 1)
+    assert bad != LAB_MAP
+    with pytest.raises(InputError) as exc:
+        parse_layout(LAB_DBC, bad, "lab")
+    assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_bad_dbc_and_half_a_layout(tmp_path):
+    with pytest.raises(InputError, match="DBC does not parse"):
+        parse_layout(LAB_DBC.replace("BO_ 1280", "BO_ twelve"), LAB_MAP, "broken.dbc")
+    (tmp_path / "lab.dbc").write_text(LAB_DBC)
+    with pytest.raises(InputError, match="go together"):
+        load_layout(tmp_path / "lab.dbc", None)
+    with pytest.raises(InputError, match="does not exist|no such|cannot"):
+        load_layout(tmp_path / "lab.dbc", tmp_path / "missing.toml")
+    assert os.path.exists(tmp_path / "lab.dbc")
