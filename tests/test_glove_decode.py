@@ -50,10 +50,18 @@ def run(frames, **kw):
 def test_in_order_frames_decode_to_their_angles():
     dec, out = run([frame(s, mcp=s * 0.5, pip=-s) for s in range(10)])
     assert [s.sequence for s in out] == list(range(10))
-    assert [s.angles_deg[("index", "mcp")] for s in out] == pytest.approx([s * 0.5 for s in range(10)])
+    assert [s.angles_deg[("index", "mcp")] for s in out] == pytest.approx(
+        [s * 0.5 for s in range(10)]
+    )
     assert out[3].angles_deg[("index", "pip")] == pytest.approx(-3.0)
     c = dec.counts
-    assert (c.received, c.decoded, c.lost, c.reordered, sum(c.dropped.values())) == (10, 10, 0, 0, 0)
+    assert (c.received, c.decoded, c.lost, c.reordered, sum(c.dropped.values())) == (
+        10,
+        10,
+        0,
+        0,
+        0,
+    )
 
 
 def test_bad_crc_is_dropped_before_it_touches_counter_state():

@@ -167,7 +167,7 @@ def test_lab_layout_parses():
         (("signals.MidDip", "signals.MidDipp"), "unknown signal of HandFlex2 'MidDipp'"),
         (('joint = "mcp" }\nsignals.MidPip', 'joint = "knuckle" }\nsignals.MidPip'), "glove joint"),
         (('finger = "middle", joint = "mcp"', 'finger = "index", joint = "mcp"'), "already"),
-        (('sign = -1 }\nsignals.IdxDip', 'sign = 2 }\nsignals.IdxDip'), "must be 1 or -1"),
+        (("sign = -1 }\nsignals.IdxDip", "sign = 2 }\nsignals.IdxDip"), "must be 1 or -1"),
         (('crc = "Chk"\nsignals.Mid', 'crc = "MidMcp"\nsignals.Mid'), "8-bit signal"),
         (("[glove]", "[glovee]"), "unknown map table"),
         (("sample_rate_hz = 50.0", "sample_rate_hz = -1"), "must be > 0"),

@@ -102,6 +102,8 @@ def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
     suffix = check_log_suffix(path)
     if not os.path.isfile(path):
         raise InputError(f"{path}: no such log file")
+    if suffix == ".blf":
+        check_blf(path)
     kwargs = {"relative_timestamp": False} if suffix == ".asc" else {}
     n = 0
     try:
@@ -116,6 +118,42 @@ def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
         raise InputError(
             f"{path}: log is truncated or corrupted after frame {n}: {first}"
         ) from None
+
+
+def check_blf(path: str | os.PathLike[str]) -> int:
+    """Walk a BLF file's object headers; the number of objects (log containers).
+
+    python-can's reader stops quietly at a cut-off object; this names it.
+
+    Raises
+    ------
+    InputError
+        Not a BLF file, an object header that is not one (corrupted), or a last object
+        that ends past the end of the file (truncated).
+    """
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+        if len(head) < 8 or head[:4] != b"LOGG":
+            raise InputError(f"{path}: not a BLF file (no LOGG header)")
+        pos = int.from_bytes(head[4:8], "little")
+        n = 0
+        while pos < size:
+            fh.seek(pos)
+            obj = fh.read(16)
+            if len(obj) < 16 or obj[:4] != b"LOBJ":
+                raise InputError(
+                    f"{path}: log is corrupted at byte {pos} (object {n + 1} has no LOBJ header)"
+                )
+            obj_size = int.from_bytes(obj[8:12], "little")
+            if obj_size < 16 or pos + obj_size > size:
+                raise InputError(
+                    f"{path}: log is truncated at byte {size}: object {n + 1} at byte {pos} "
+                    f"needs {obj_size} bytes"
+                )
+            pos += obj_size + obj_size % 4
+            n += 1
+    return n
 
 
 def replay(messages: Iterable[can.Message], realtime: bool) -> Iterable[can.Message]:
@@ -232,6 +270,7 @@ __all__ = [
     "LOG_SUFFIXES",
     "BusConfig",
     "LiveSource",
+    "check_blf",
     "check_log_suffix",
     "open_bus",
     "read_log",

@@ -180,7 +180,8 @@ def fit_calibration(
         A pose whose span holds fewer than ``min_samples`` samples of a joint it names.
     """
     joints: dict[tuple[str, str], JointCalibration] = {}
-    notes = []
+    uncalibrated: list[str] = []
+    offset_only: list[str] = []
     for key, (t, raw) in series.items():
         xs, ys, n_poses, targets = [], [], 0, set()
         for pose in poses:
@@ -198,16 +199,21 @@ def fit_calibration(
             n_poses += 1
             targets.add(pose.angles_deg[key])
         if not n_poses:
-            notes.append(f"{key[0]} {key[1]}: no pose gives it, left as read")
+            uncalibrated.append(f"{key[0]} {key[1]}")
             continue
         x, y = np.concatenate(xs), np.concatenate(ys)
         if len(targets) >= 2:
             gain, offset = np.polyfit(x, y, 1)
         else:
             gain, offset = 1.0, float(np.mean(y - x))
-            notes.append(f"{key[0]} {key[1]}: one pose angle only, offset fitted, gain 1")
+            offset_only.append(f"{key[0]} {key[1]}")
         rms = float(np.sqrt(np.mean((gain * x + offset - y) ** 2)))
         joints[key] = JointCalibration(float(gain), float(offset), rms, n_poses)
+    notes = []
+    if offset_only:
+        notes.append(f"one pose angle only, offset fitted, gain 1: {', '.join(offset_only)}")
+    if uncalibrated:
+        notes.append(f"no pose gives an angle, left as read: {', '.join(uncalibrated)}")
     return Calibration(layout.fingerprint, layout.name, joints, serial, "<fitted>", tuple(notes))
 
 

@@ -26,8 +26,18 @@ from .bus import check_log_suffix
 
 FLUSH_S = 0.05
 """Largest time a received frame waits in memory before it is handed to the OS [s]."""
-WRITE_SUFFIXES: tuple[str, ...] = (".asc", ".blf", ".csv", ".log", ".trc")
+WRITERS: dict[str, tuple[type[can.io.generic.MessageWriter], str]] = {
+    ".asc": (can.ASCWriter, "w"),
+    ".blf": (can.BLFWriter, "wb"),
+    ".csv": (can.CSVWriter, "w"),
+    ".log": (can.CanutilsLogWriter, "w"),
+    ".trc": (can.TRCWriter, "w"),
+}
+"""python-can's writer and file mode for each format the recorder writes."""
+WRITE_SUFFIXES: tuple[str, ...] = tuple(WRITERS)
 """Formats the recorder writes."""
+BUFFER_BYTES = 1 << 22
+"""File buffer [bytes]: 4 MiB, some 40 s of a busy 1 Mbit/s bus, far above one flush."""
 
 
 class LogRecorder(can.Listener):
@@ -47,10 +57,14 @@ class LogRecorder(can.Listener):
             raise InputError(f"{path}: cannot record to {suffix} (use {', '.join(WRITE_SUFFIXES)})")
         self.path = Path(path)
         self.flush_s = float(flush_s)
+        writer_type, mode = WRITERS[suffix]
         try:
-            self.writer: Any = can.Logger(self.path)
+            # a buffer larger than any flush interval's data: bytes reach the OS only at a
+            # flush, in one write, so a kill never leaves half a BLF container or a half line
+            fh = open(self.path, mode, buffering=BUFFER_BYTES)
         except OSError as exc:
             raise os_error(self.path, "create the log", exc) from None
+        self.writer: Any = writer_type(fh)
         self.frames = 0
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()

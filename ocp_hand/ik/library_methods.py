@@ -37,6 +37,11 @@ NLOPT_ALGORITHMS: dict[str, int] = {
     "nlopt-cobyla": nlopt.LN_COBYLA,
 }
 """nlopt algorithms registered as IK methods (see ``ocp_hand.ik``): name -> algorithm."""
+NLOPT_ERRORS: tuple[type[Exception], ...] = tuple(
+    e for e in (getattr(nlopt, "exception", None),) if isinstance(e, type)
+)
+"""nlopt's own exception base (2.8 and newer raise ``nlopt.runtime_error``, a SWIG class
+outside Python's hierarchy, for a generic "nlopt failure"); caught like RuntimeError."""
 
 
 def nlopt_solve(
@@ -76,7 +81,13 @@ def nlopt_solve(
     try:
         x = opt.optimize(best["x"])
         code = opt.last_optimize_result()
-    except (nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError) as exc:
+    except (
+        nlopt.RoundoffLimited,
+        nlopt.ForcedStop,
+        RuntimeError,
+        ValueError,
+        *NLOPT_ERRORS,
+    ) as exc:
         x, code = best["x"], type(exc).__name__
     if best["f"] < prob.f(x):
         x = best["x"]
