@@ -53,7 +53,7 @@ def cyberglove_dir() -> Path:
     return CYBERGLOVE_DIR
 
 
-@pytest.fixture
+@pytest.fixture(autouse=True)
 def no_leaked_bus():
     """Fails a test that leaves a python-can virtual bus open."""
     from can.interfaces import virtual

@@ -46,8 +46,10 @@ def main_ok(*argv: str) -> bool:
 
 
 def solve_or_refusal(problem, kf, method):
+    # a short iteration cap: this checks the glove's key frames are accepted, not accuracy
+    options = {"max_iter": 100} if "+" in method else None
     try:
-        return methods.solve(problem, kf, method)
+        return methods.solve(problem, kf, method, options=options)
     except InputError as exc:
         return str(exc).split(":")[-1]
 
@@ -180,7 +182,7 @@ def test_lab_dbc_from_the_command_line(tmp_path, capsys):
     lab = ["--dbc", str(tmp_path / "lab.dbc"), "--map", str(tmp_path / "lab.toml")]
     log = tmp_path / "lab.log"
     assert main_ok("glove", "simulate", str(POWER), "-o", str(log), "--rate", "50", *lab)
-    status, err, out = run(
+    status, err, _out = run(
         capsys, "glove", "keyframes", str(log), "-o", str(tmp_path / "k.csv"), *lab
     )
     assert status == 0, err

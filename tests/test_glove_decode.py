@@ -135,7 +135,7 @@ def test_timestamps_going_back_are_counted_not_dropped():
 
 def test_stale_spans_and_stale_fingers():
     times = [0.0, 0.01, 0.02, 0.2, 0.21]  # 180 ms with nothing: more than 3 cycles of 10 ms
-    dec, out = run([frame(s, t=t) for s, t in enumerate(times)])
+    dec, _out = run([frame(s, t=t) for s, t in enumerate(times)])
     assert dec.counts.stale_spans == [("index", 0.02, 0.2)]
     assert "index" not in dec.stale(0.22) and "index" in dec.stale(0.26)
     assert "thumb" in dec.stale(0.0)  # never heard from

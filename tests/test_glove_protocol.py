@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 
 import cantools
@@ -36,7 +37,7 @@ def test_every_message_is_classic_standard_and_fits(db):
         assert not m.is_extended_frame and m.frame_id < 0x800, m.name
         assert m.length == 8 and not m.is_fd
         bits = sorted((s.start, s.start + s.length) for s in m.signals)
-        assert all(a[1] <= b[0] for a, b in zip(bits, bits[1:], strict=False)), m.name
+        assert all(a[1] <= b[0] for a, b in itertools.pairwise(bits)), m.name
 
 
 @pytest.mark.parametrize("finger", FINGERS)
@@ -187,6 +188,6 @@ def test_bad_dbc_and_half_a_layout(tmp_path):
     (tmp_path / "lab.dbc").write_text(LAB_DBC)
     with pytest.raises(InputError, match="go together"):
         load_layout(tmp_path / "lab.dbc", None)
-    with pytest.raises(InputError, match="does not exist|no such|cannot"):
+    with pytest.raises(InputError, match=r"does not exist|no such|cannot"):
         load_layout(tmp_path / "lab.dbc", tmp_path / "missing.toml")
     assert os.path.exists(tmp_path / "lab.dbc")

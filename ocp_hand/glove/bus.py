@@ -161,8 +161,25 @@ def replay(messages: Iterable[can.Message], realtime: bool) -> Iterable[can.Mess
     return can.MessageSync(messages, timestamps=True) if realtime else messages
 
 
-class LiveSource(can.Listener):
+class _ErrorHook(can.Listener):
+    """Tells the :class:`LiveSource` when the notifier's receive thread hits an error."""
+
+    def __init__(self, source: LiveSource):
+        self.source = source
+
+    def on_message_received(self, msg: can.Message) -> None:
+        """Frames are forwarded elsewhere."""
+
+    def on_error(self, exc: Exception) -> None:
+        """Mark the bus failed; :meth:`LiveSource.supervise` reopens it."""
+        self.source._fail(exc)
+
+
+class LiveSource:
     """A bus received through ``can.Notifier``, reopened with backoff when it fails.
+
+    The listeners get every frame; they are not stopped when the bus is reopened or the
+    source stops (``can.Notifier.stop`` would stop them): their owner stops them.
 
     Parameters
     ----------
@@ -187,7 +204,6 @@ class LiveSource(can.Listener):
         bus: can.BusABC | None = None,
     ):
         self.config = config
-        self.listeners = listeners
         self.opener = opener
         self.backoff_s = backoff_s
         self.gaps: list[tuple[float, float, str]] = []
@@ -195,25 +211,31 @@ class LiveSource(can.Listener):
         self.reopens = 0
         self._failed = threading.Event()
         self._why = ""
-        self._lock = threading.Lock()
         self.bus: can.BusABC | None = bus
         self.notifier: can.Notifier | None = None
+        self._calls = [
+            getattr(x, "on_message_received", x) for x in listeners
+        ]  # bound methods or callables
+        self._hook = _ErrorHook(self)
+
+    def _forward(self, msg: can.Message) -> None:
+        for call in self._calls:
+            call(msg)
+
+    def _fail(self, exc: Exception) -> None:
+        self._why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        self._failed.set()
+
+    def _listen(self) -> None:
+        assert self.bus is not None
+        self.notifier = can.Notifier(self.bus, [self._forward, self._hook], timeout=0.05)
 
     def start(self) -> LiveSource:
         """Open the bus and start receiving (raises :class:`InputError` if it cannot open)."""
         if self.bus is None:
             self.bus = self.opener(self.config)
-        self.notifier = can.Notifier(self.bus, [*self.listeners, self], timeout=0.05)
+        self._listen()
         return self
-
-    # can.Listener
-    def on_message_received(self, msg: can.Message) -> None:
-        """Frames go to the other listeners; nothing to do here."""
-
-    def on_error(self, exc: Exception) -> None:
-        """The notifier's receive thread hit an error: reopen from :meth:`supervise`."""
-        self._why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        self._failed.set()
 
     def supervise(self, deadline_s: float | None = None) -> None:
         """Reopen the bus if it failed, waiting with backoff (until ``deadline_s``,
@@ -228,7 +250,7 @@ class LiveSource(can.Listener):
                 self.bus = self.opener(self.config)
                 break
             except InputError as exc:
-                self._why = str(exc)
+                self._why = f"{self._why}; reopening: {exc}"
                 if deadline_s is not None and time.monotonic() + wait > deadline_s:
                     self.gaps.append((t_fail, time.time(), self._why))
                     raise
@@ -237,7 +259,7 @@ class LiveSource(can.Listener):
         self._failed.clear()
         self.reopens += 1
         self.gaps.append((t_fail, time.time(), self._why))
-        self.notifier = can.Notifier(self.bus, [*self.listeners, self], timeout=0.05)
+        self._listen()
 
     @property
     def failed(self) -> bool:
@@ -256,7 +278,7 @@ class LiveSource(can.Listener):
             self.bus = None
 
     def stop(self) -> None:
-        """Stop receiving and shut the bus down."""
+        """Stop receiving and shut the bus down (the listeners are left to their owner)."""
         self._close()
 
     def __enter__(self) -> LiveSource:

@@ -26,7 +26,7 @@ from .bus import check_log_suffix
 
 FLUSH_S = 0.05
 """Largest time a received frame waits in memory before it is handed to the OS [s]."""
-WRITERS: dict[str, tuple[type[can.io.generic.MessageWriter], str]] = {
+WRITERS: dict[str, tuple[Any, str]] = {
     ".asc": (can.ASCWriter, "w"),
     ".blf": (can.BLFWriter, "wb"),
     ".csv": (can.CSVWriter, "w"),
@@ -64,7 +64,7 @@ class LogRecorder(can.Listener):
             fh = open(self.path, mode, buffering=BUFFER_BYTES)
         except OSError as exc:
             raise os_error(self.path, "create the log", exc) from None
-        self.writer: Any = writer_type(fh)
+        self.writer: Any = writer_type(fh)  # type: ignore[arg-type]  # python-can takes files too
         self.frames = 0
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
@@ -106,9 +106,11 @@ class LogRecorder(can.Listener):
     def stop(self) -> None:
         """Flush, finish the file (BLF header) and close it."""
         self._stop.set()
-        self._timer.join(timeout=1.0)
+        if self._timer.is_alive():
+            self._timer.join(timeout=1.0)
         with self._lock:
-            self.writer.stop()
+            if not self.writer.file.closed:
+                self.writer.stop()
 
 
 __all__ = ["FLUSH_S", "WRITE_SUFFIXES", "LogRecorder"]
