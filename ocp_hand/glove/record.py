@@ -64,7 +64,7 @@ class LogRecorder(can.Listener):
             fh = open(self.path, mode, buffering=BUFFER_BYTES)
         except OSError as exc:
             raise os_error(self.path, "create the log", exc) from None
-        self.writer: Any = writer_type(fh)  # type: ignore[arg-type]  # python-can takes files too
+        self.writer: Any = writer_type(fh)  # python-can writers take a path or an open file
         self.frames = 0
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
