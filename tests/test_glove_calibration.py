@@ -85,7 +85,9 @@ def test_known_gains_and_offsets_are_recovered():
 @given(
     st.floats(0.2, 5.0),
     st.floats(-50, 50),
-    st.lists(st.floats(-90, 120), min_size=2, max_size=5, unique=True),
+    st.lists(st.floats(-90, 120), min_size=2, max_size=5, unique=True).filter(
+        lambda a: max(a) - min(a) >= 1.0
+    ),
 )
 def test_a_line_through_two_or_more_poses_is_fitted_exactly(gain, offset, angles):
     poses = tuple(

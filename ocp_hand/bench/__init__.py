@@ -13,6 +13,7 @@ Blocks:
                   ``linear+nlopt-slsqp`` on the paper grasp.
 ``ocp_full_hand`` five fingers at 120 fps, OCP median warm solve.
 ``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
+``glove``         glove decoding throughput and a 60 s log replayed to key frames.
 """
 
 from __future__ import annotations
@@ -80,6 +81,12 @@ BLOCKS.add(
     "whole-process time of ocp-hand --help and methods vs python -c pass",
     RECOMMENDED,
     "ocp_hand.bench.blocks:bench_cli_startup",
+)
+BLOCKS.add(
+    "glove",
+    "glove decoding: frames a second (CRC, counters, order) and a 60 s log to key frames",
+    RECOMMENDED,
+    "ocp_hand.bench.glove:bench_glove",
 )
 BLOCKS.add(
     "real_sweep",

@@ -18,7 +18,8 @@ span in the log and its angles::
 
 For each joint, ``anatomical = gain * reading + offset`` is fitted by least squares
 over every sample inside the spans of the poses that give that joint an angle. Two
-poses with different angles fit both; one pose fits the offset only (gain 1); none
+poses with angles at least 1 deg apart fit both; one pose (or poses with nearly the
+same angle) fits the offset only (gain 1); none
 leaves the joint as read. The calibration file names the layout (and the glove's
 serial number, when its status message gives one) it was made for, and is refused
 for another.
@@ -40,6 +41,9 @@ from ..errors import InputError
 from .layout import GLOVE_JOINTS, GloveLayout
 
 FORMAT = "ocp_hand.glove.calibration"
+MIN_SPREAD_DEG = 1.0
+"""Poses must give a joint angles at least this far apart [deg] for its gain to be fitted
+(closer, the gain is ill-determined and only the offset is fitted)."""
 
 
 @dataclass(frozen=True)
@@ -202,7 +206,7 @@ def fit_calibration(
             uncalibrated.append(f"{key[0]} {key[1]}")
             continue
         x, y = np.concatenate(xs), np.concatenate(ys)
-        if len(targets) >= 2:
+        if max(targets) - min(targets) >= MIN_SPREAD_DEG:
             gain, offset = np.polyfit(x, y, 1)
         else:
             gain, offset = 1.0, float(np.mean(y - x))

@@ -194,13 +194,21 @@ class Decoder:
             )
             for f in layout.fingers
         }
-        self._gain = {
-            (j.finger, j.joint): calibration.gain_offset(j.finger, j.joint)
-            if calibration is not None
-            else (1.0, 0.0)
-            for m in layout.messages.values()
-            for j in m.joints
-        }
+        # per message, everything the hot path needs, looked up once
+        self._plan: dict[int, tuple[MessageLayout, tuple[tuple[Any, ...], ...]]] = {}
+        for fid, m in layout.messages.items():
+            joints = []
+            for j in m.joints:
+                gain, offset = (
+                    calibration.gain_offset(j.finger, j.joint)
+                    if calibration is not None
+                    else (1.0, 0.0)
+                )
+                # angle = gain * sign * (scale * v + offset_map) + offset = a * v + b
+                a = gain * j.sign * j.scale
+                b = gain * j.sign * j.offset + offset
+                joints.append((j.signal, (j.finger, j.joint), j.minimum, j.maximum, a, b))
+            self._plan[fid] = (m, tuple(joints))
 
     # -- the checks -----------------------------------------------------------------------
 
@@ -222,12 +230,13 @@ class Decoder:
         else:
             self._last_t = t
         fid = msg.arbitration_id
-        layout = self.layout.messages.get(fid)
-        if layout is None or msg.is_extended_id != layout.message.is_extended_frame:
+        plan = self._plan.get(fid)
+        if plan is None or msg.is_extended_id != plan[0].message.is_extended_frame:
             st = self.layout.status
             if st is not None and fid == st.message.frame_id:
                 return self._status(msg, st)
             return self._drop("unknown_id")
+        layout, joints = plan
         data = bytes(msg.data)
         if len(data) != layout.message.length:
             return self._drop("wrong_length")
@@ -238,12 +247,11 @@ class Decoder:
         except Exception:  # cantools: a payload it cannot read
             return self._drop("undecodable")
         angles = {}
-        for j in layout.joints:
-            v = float(values[j.signal])
-            if not j.minimum <= v <= j.maximum:
+        for signal, key, lo, hi, a, b in joints:
+            v = values[signal]
+            if not lo <= v <= hi:
                 return self._drop("out_of_range")
-            gain, offset = self._gain[(j.finger, j.joint)]
-            angles[(j.finger, j.joint)] = gain * (j.sign * (j.scale * v + j.offset)) + offset
+            angles[key] = a * v + b
         return self._order_frame(layout, values, Sample(t, -1, layout.message.name, angles))
 
     def _status(self, msg: can.Message, st: StatusLayout) -> list[Sample]:
@@ -360,7 +368,10 @@ class Decoder:
 
 
 def _crc_ok(data: bytes, crc_byte: int) -> bool:
-    return crc8_fast(data[:crc_byte] + data[crc_byte + 1 :]) == data[crc_byte]
+    covered = (
+        data[:crc_byte] if crc_byte == len(data) - 1 else data[:crc_byte] + data[crc_byte + 1 :]
+    )
+    return crc8_fast(covered) == data[crc_byte]
 
 
 __all__ = ["DROP_REASONS", "DecodeCounts", "Decoder", "GloveStatus", "Sample"]
