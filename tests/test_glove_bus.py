@@ -159,12 +159,15 @@ def in_netns(script: str, cwd: Path, timeout: float = 60) -> subprocess.Complete
 
 
 @needs_netns
-def test_a_recorder_killed_with_sigkill_keeps_all_but_the_last_100_ms(tmp_path):
+@pytest.mark.parametrize(
+    ("sig", "suffix"), [("KILL", ".blf"), ("KILL", ".asc"), ("TERM", ".blf"), ("INT", ".log")]
+)
+def test_a_killed_recorder_keeps_all_but_the_last_100_ms(tmp_path, sig, suffix):
     src = tmp_path / "paper.csv"
     src.write_text((ROOT / "data" / "paper_grasp_keyframes.csv").read_text())
     r = in_netns(
         f"""
-        {OCP} glove record --interface udp_multicast --channel {GROUP} -o rec.blf &
+        {OCP} glove record --interface udp_multicast --channel {GROUP} -o rec{suffix} &
         REC=$!
         sleep 1.0
         {OCP} glove simulate paper.csv --interface udp_multicast --channel {GROUP} \\
@@ -172,14 +175,14 @@ def test_a_recorder_killed_with_sigkill_keeps_all_but_the_last_100_ms(tmp_path):
         SIM=$!
         sleep 2.0
         python3 -c 'import time; print(repr(time.time()))' > kill_time
-        kill -9 $REC
+        kill -{sig} $REC
         wait $SIM
         """,
         tmp_path,
     )
     assert r.returncode == 0, r.stderr
     kill_time = float((tmp_path / "kill_time").read_text())
-    recorded = list(read_log(tmp_path / "rec.blf"))  # readable, no truncated container
+    recorded = list(read_log(tmp_path / f"rec{suffix}"))  # readable: no cut container or line
     assert recorded, "nothing recorded"
     motion = motion_from_keyframes(read_keyframes(src), 100.0, 4.0)
     expected = list(GloveSimulator(LAYOUT, motion, start_s=0.0).frames())
@@ -192,6 +195,8 @@ def test_a_recorder_killed_with_sigkill_keeps_all_but_the_last_100_ms(tmp_path):
     due = [m for m in expected if m.timestamp - expected[0].timestamp <= kill_time - t_first - 0.1]
     assert n >= len(due), (n, len(due))
     assert n < len(expected)  # the kill did cut the recording short
+    if sig != "KILL":  # a clean stop: everything received is in the file
+        assert (tmp_path / f"rec{suffix}").stat().st_size > 0
     sim = json.loads((tmp_path / "sim.json").read_text())
     assert sim["sent"] == len(expected)
 

@@ -163,4 +163,28 @@ def summary_markdown(out_dir: Path) -> str:
                     f"{c['max_keyframe_tip_error_mm']:.1e} |"
                 )
         lines.append("")
+    glove = load("glove")
+    if glove and "results" in glove:
+        r = glove["results"]
+        t = glove["targets"]["decode_frames_per_s"]
+        lines += [
+            f"**Glove decoding** (`glove`: a {r['log']['seconds']:g} s five-finger log at "
+            f"{r['log']['rate_hz']:g} Hz, {r['log']['frames']} frames, one core); target "
+            f">= {t['target']:,.0f} frames/s {'met' if t['met'] else 'NOT met'}",
+            "",
+            "| measurement | median [s] | frames/s |",
+            "|---|---|---|",
+            f"| decode, CRC + counters + order checked | {r['decode_clean']['median_s']:.3f} | "
+            f"{r['decode_clean']['frames_per_s']:,.0f} |",
+            f"| decode, with 5 % drop, 2 % corrupt, 1 % duplicate, 1 % reorder, 200 ms outage | "
+            f"{r['decode_with_faults']['median_s']:.3f} | "
+            f"{r['decode_with_faults']['frames_per_s']:,.0f} |",
+            f"| bare cantools decode of the same frames (baseline) | "
+            f"{r['bare_cantools_decode']['median_s']:.3f} | "
+            f"{r['bare_cantools_decode']['frames_per_s']:,.0f} |",
+            f"| BLF read + decode + key frames every 80 ms "
+            f"({r['replay_to_keyframes']['keyframes']} key frames) | "
+            f"{r['replay_to_keyframes']['median_s']:.3f} | |",
+            "",
+        ]
     return "\n".join(lines)

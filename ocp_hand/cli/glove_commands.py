@@ -45,12 +45,14 @@ def _bus_config(args: argparse.Namespace) -> BusConfig:
 
 
 def _terminate_as_interrupt() -> None:
-    """SIGTERM stops a recording the way Ctrl-C does (flush, finish the file)."""
+    """SIGTERM and SIGINT stop a recording the way Ctrl-C does (flush, finish the file),
+    also in a shell's background job (which starts with SIGINT ignored)."""
 
     def handler(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _write_json(path: str | None, doc: dict[str, object]) -> None:

@@ -64,7 +64,10 @@ class LogRecorder(can.Listener):
             fh = open(self.path, mode, buffering=BUFFER_BYTES)
         except OSError as exc:
             raise os_error(self.path, "create the log", exc) from None
-        self.writer: Any = writer_type(fh)  # python-can writers take a path or an open file
+        self._fh, self._writer_type = fh, writer_type
+        # python-can's ASC writer dates its header when it is made: made at the first frame,
+        # the file's absolute timestamps are the frames' own
+        self.writer: Any = None if suffix == ".asc" else writer_type(fh)
         self.frames = 0
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
@@ -75,6 +78,8 @@ class LogRecorder(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         """Write one frame (and flush when the last flush is ``flush_s`` old)."""
         with self._lock:
+            if self.writer is None:
+                self.writer = self._writer_type(self._fh)
             self.writer.on_message_received(msg)
             self.frames += 1
             if time.monotonic() - self._last_flush >= self.flush_s:
@@ -96,7 +101,7 @@ class LogRecorder(can.Listener):
     def flush(self) -> None:
         """Hand everything received so far to the operating system."""
         with self._lock:
-            if not self.writer.file.closed:
+            if self.writer is not None and not self.writer.file.closed:
                 self._flush_locked()
 
     def _flush_loop(self) -> None:
@@ -109,6 +114,8 @@ class LogRecorder(can.Listener):
         if self._timer.is_alive():
             self._timer.join(timeout=1.0)
         with self._lock:
+            if self.writer is None:
+                self.writer = self._writer_type(self._fh)
             if not self.writer.file.closed:
                 self.writer.stop()
 
