@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import signal
 import sys
@@ -34,6 +35,11 @@ from ..keyframes import read_keyframes, write_keyframes
 from ..problem import load_problem
 from ..sources import load_keyframes
 from ..sources.cyberglove import find_repetition
+
+
+# python-can's drivers log set-up chatter as warnings (a missing uptime library, ...); the
+# command's own one-line errors say what matters
+logging.getLogger("can").setLevel(logging.ERROR)
 
 
 def _layout(args: argparse.Namespace) -> GloveLayout:
