@@ -36,7 +36,6 @@ from ..problem import load_problem
 from ..sources import load_keyframes
 from ..sources.cyberglove import find_repetition
 
-
 # python-can's drivers log set-up chatter as warnings (a missing uptime library, ...); the
 # command's own one-line errors say what matters
 logging.getLogger("can").setLevel(logging.ERROR)
