@@ -79,7 +79,7 @@ def bench_glove(ctx: Any) -> dict[str, Any]:
 
         def bare() -> int:
             for f in frames:
-                by_id[f.arbitration_id].decode(f.data, decode_choices=False)
+                by_id[f.arbitration_id].decode(bytes(f.data), decode_choices=False)
             return len(frames)
 
         t_bare, _ = _median_s(bare, repeats)
