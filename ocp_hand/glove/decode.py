@@ -28,12 +28,12 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 import can
 
 from .calibration import Calibration
-from .layout import GloveLayout, MessageLayout, StatusLayout, crc8_fast
+from .layout import GloveLayout, MessageLayout, StatusLayout, crc_ok, decode_values
 
 DROP_REASONS: tuple[str, ...] = (
     "error_frame",
@@ -240,10 +240,10 @@ class Decoder:
         data = bytes(msg.data)
         if len(data) != layout.message.length:
             return self._drop("wrong_length")
-        if layout.crc_byte >= 0 and not _crc_ok(data, layout.crc_byte):
+        if layout.crc_byte >= 0 and not crc_ok(data, layout.crc_byte):
             return self._drop("crc")
         try:
-            values = cast(dict[str, Any], layout.message.decode(data, decode_choices=False))
+            values = decode_values(layout.message, data)
         except Exception:  # cantools: a payload it cannot read
             return self._drop("undecodable")
         angles = {}
@@ -258,10 +258,10 @@ class Decoder:
         data = bytes(msg.data)
         if len(data) != st.message.length:
             return self._drop("wrong_length")
-        if st.crc_byte >= 0 and not _crc_ok(data, st.crc_byte):
+        if st.crc_byte >= 0 and not crc_ok(data, st.crc_byte):
             return self._drop("crc")
         try:
-            values = cast(dict[str, Any], st.message.decode(data, decode_choices=False))
+            values = decode_values(st.message, data)
         except Exception:
             return self._drop("undecodable")
         self.counts.status += 1
@@ -365,13 +365,6 @@ class Decoder:
             if now_s - self._finger_last.get(f, float("-inf"))
             > self.stale_cycles * self._finger_cycle[f]
         )
-
-
-def _crc_ok(data: bytes, crc_byte: int) -> bool:
-    covered = (
-        data[:crc_byte] if crc_byte == len(data) - 1 else data[:crc_byte] + data[crc_byte + 1 :]
-    )
-    return crc8_fast(covered) == data[crc_byte]
 
 
 __all__ = ["DROP_REASONS", "DecodeCounts", "Decoder", "GloveStatus", "Sample"]

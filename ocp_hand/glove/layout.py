@@ -46,6 +46,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, cast
 
+import can
 import cantools
 from cantools.database.can import Database, Message
 from crccheck.crc import Crc8SaeJ1850
@@ -81,6 +82,42 @@ CRC8_TABLE: bytes = bytes(_Crc8SaeJ1850Register.calc(bytes([x])) for x in range(
 """``CRC8_TABLE[r ^ b]`` is the CRC register after byte ``b`` from register ``r``, made by
 crccheck itself: the decoder's hot path uses it (7 lookups a frame, a quarter of
 ``Crc8SaeJ1850.calc``'s time), and the tests check it equals ``crc8`` on every input."""
+
+
+def crc_ok(data: bytes, crc_byte: int) -> bool:
+    """True when byte ``crc_byte`` of ``data`` is the CRC-8 SAE J1850 of the other bytes."""
+    if crc_byte == len(data) - 1:
+        covered = data[:crc_byte]
+    else:
+        covered = data[:crc_byte] + data[crc_byte + 1 :]
+    return crc8_fast(covered) == data[crc_byte]
+
+
+def decode_values(message: Message, data: bytes) -> dict[str, Any]:
+    """Physical values of a payload (cantools; choices as numbers)."""
+    return cast(dict[str, Any], message.decode(data, decode_choices=False))
+
+
+def encode_frame(
+    message: Message,
+    values: dict[str, float],
+    crc: str | None,
+    crc_byte: int,
+    timestamp: float = 0.0,
+) -> can.Message:
+    """A frame of ``message`` (cantools), unset signals 0, the CRC (if any) filled in."""
+    values = {s.name: 0 for s in message.signals} | values
+    if crc is not None:
+        values[crc] = 0
+    data = bytearray(message.encode(values, strict=False))
+    if crc is not None:
+        data[crc_byte] = crc8_fast(bytes(data[:crc_byte] + data[crc_byte + 1 :]))
+    return can.Message(
+        timestamp=timestamp,
+        arbitration_id=message.frame_id,
+        is_extended_id=message.is_extended_frame,
+        data=bytes(data),
+    )
 
 
 def crc8_fast(data: bytes) -> int:
@@ -374,6 +411,9 @@ __all__ = [
     "MessageLayout",
     "StatusLayout",
     "crc8",
+    "crc_ok",
+    "decode_values",
+    "encode_frame",
     "load_layout",
     "parse_layout",
     "protocol_path",

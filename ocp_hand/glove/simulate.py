@@ -24,10 +24,11 @@ from dataclasses import asdict, dataclass, field
 
 import can
 import numpy as np
+from cantools.database.can import Message
 
 from ..errors import InputError
 from ..keyframes import KeyFrames
-from .layout import GloveLayout, crc8
+from .layout import GloveLayout, encode_frame
 
 STATUS_EVERY = 10
 """Samples between status frames (100 ms at 100 Hz)."""
@@ -236,22 +237,9 @@ class GloveSimulator:
         return out
 
     def _frame(
-        self, message: object, values: dict[str, float], crc: str | None, crc_byte: int, t: float
+        self, message: Message, values: dict[str, float], crc: str | None, crc_byte: int, t: float
     ) -> can.Message:
-        msg_def = message  # cantools Message
-        for s in msg_def.signals:  # type: ignore[attr-defined]
-            values.setdefault(s.name, 0)
-        if crc is not None:
-            values[crc] = 0
-        data = bytearray(msg_def.encode(values, strict=False))  # type: ignore[attr-defined]
-        if crc is not None:
-            data[crc_byte] = crc8(bytes(data[:crc_byte] + data[crc_byte + 1 :]))
-        return can.Message(
-            timestamp=t,
-            arbitration_id=msg_def.frame_id,  # type: ignore[attr-defined]
-            is_extended_id=msg_def.is_extended_frame,  # type: ignore[attr-defined]
-            data=bytes(data),
-        )
+        return encode_frame(message, values, crc, crc_byte, t)
 
     def _encode_status(self, i: int) -> can.Message | None:
         st = self.layout.status

@@ -313,10 +313,14 @@ class SlidingWindow:
         self._angles: dict[str, list[Sequence[float]]] = {f: [] for f in solver.problem.hand.names}
         self.solution: OcpSolution | None = None
 
-    def push(self, time_s: float, angles_deg: Mapping[str, Sequence[float]]) -> OcpSolution | None:
+    def push(
+        self, time_s: float, angles_deg: Mapping[str, Sequence[float]], solve: bool = True
+    ) -> OcpSolution | None:
         """Add a key frame: ``angles_deg[finger] = (cmc, mcp, pip, dip)`` [deg] at ``time_s``.
 
-        Returns the window's solution once it holds two key frames (None before).
+        Returns the window's solution once it holds two key frames (None before). With
+        ``solve=False`` the key frame is only added (to catch up on several at once, then
+        solve with the last); the returned solution is then the previous one.
         """
         if self._times and not time_s > self._times[-1]:
             raise InputError(f"key frame at {time_s:g} s is not after {self._times[-1]:g} s")
@@ -329,6 +333,8 @@ class SlidingWindow:
                 self._angles[f].pop(0)
         if len(self._times) < 2:
             return None
+        if not solve:
+            return self.solution
         self.solution = self.solver.solve(self.keyframes, warm_start=self.solution)
         return self.solution
 

@@ -1,0 +1,133 @@
+"""Demo mode: glove simulator, live loop and rig simulator on virtual buses, one process.
+
+So that a new user sees the whole chain work without hardware, and so that the tests can
+measure how well the rig follows: the rig simulator's joint positions against the glove
+motion played ``delay`` earlier.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from ..problem import Problem
+from ..rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits, send_estop
+from ..rig.servo import RIG_JOINTS
+from .layout import GloveLayout
+from .live import LiveConfig, LiveLoop, LiveStats
+from .simulate import Faults, GloveSimulator, Motion, send_paced
+
+GLOVE_CHANNEL = "ocp-hand-demo-glove"
+RIG_CHANNEL = "ocp-hand-demo-rig"
+
+
+@dataclass
+class DemoResult:
+    """What a demo run did and how well the rig followed."""
+
+    stats: LiveStats
+    injected: dict[str, Any]
+    follow_rms_deg: float
+    """RMS over every joint and rig sample of rig position minus the glove motion
+    ``delay`` earlier [deg], while tracking."""
+    follow_max_deg: float
+    rig_history: list[tuple[float, dict[str, np.ndarray]]] = field(repr=False, default_factory=list)
+    max_step_deg: float = 0.0
+    """Largest change of a rig joint between two rig samples [deg]."""
+    glove_counts: dict[str, Any] = field(default_factory=dict)
+
+
+def run_demo(
+    problem: Problem,
+    layout: GloveLayout,
+    motion: Motion,
+    config: LiveConfig,
+    faults: Faults | None = None,
+    rig_faults: RigFaults | None = None,
+    estop_at_s: float | None = None,
+    tag: str = "",
+) -> DemoResult:
+    """Play ``motion`` as a glove, run the live loop, drive a simulated ``dbc`` rig."""
+    gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
+    glove_rx = can.Bus(interface="virtual", channel=gch)
+    glove_tx = can.Bus(interface="virtual", channel=gch)
+    rig_sim = DbcRigSimulator(
+        can.Bus(interface="virtual", channel=rch),
+        rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers}),
+        faults=rig_faults or RigFaults(),
+    )
+    rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
+    sim = GloveSimulator(layout, motion, faults or Faults())
+    length = motion.n / motion.rate_hz
+    duration = config.duration_s if config.duration_s is not None else length + config.delay + 0.5
+    cfg = LiveConfig(**{**config.__dict__, "duration_s": duration})
+    loop = LiveLoop(problem, layout, glove_rx, rig, cfg)
+    t_start: list[float] = []
+
+    def play() -> None:
+        if not loop.ready.wait(timeout=120.0):
+            return
+        time.sleep(0.2)
+        t_start.append(time.time())
+        send_paced(sim.frames(), glove_tx.send, realtime=True)
+
+    player = threading.Thread(target=play, name="demo-glove", daemon=True)
+    estopper = None
+    if estop_at_s is not None:
+        estop_bus = can.Bus(interface="virtual", channel=rch)
+
+        def estop() -> None:
+            loop.ready.wait(timeout=120.0)
+            time.sleep(0.2 + estop_at_s)
+            send_estop(estop_bus, 1)
+
+        estopper = threading.Thread(target=estop, daemon=True)
+        estopper.start()
+    player.start()
+    try:
+        stats = loop.run()
+    finally:
+        player.join(timeout=length + 5)
+        rig_sim.stop()
+        glove_rx.shutdown()
+        glove_tx.shutdown()
+        if estopper is not None:
+            estopper.join()
+            estop_bus.shutdown()
+    rms, mx, step = _follow_error(rig_sim, motion, loop, cfg, t_start[0] if t_start else np.nan)
+    return DemoResult(
+        stats, sim.injected.as_dict(), rms, mx, rig_sim.history, step, loop.decoder.counts.as_dict()
+    )
+
+
+def _follow_error(
+    rig_sim: DbcRigSimulator, motion: Motion, loop: LiveLoop, cfg: LiveConfig, t_glove0: float
+) -> tuple[float, float, float]:
+    hist = rig_sim.history
+    if not hist:
+        return float("nan"), float("nan"), float("nan")
+    t = np.array([h[0] for h in hist])
+    tg = np.arange(motion.n) / motion.rate_hz
+    # the rig is expected to play glove time (wall - start of the glove) - delay; compare
+    # once the window has its first two key frames and the glove has not ended
+    played = t - t_glove0 - cfg.delay
+    ok = (played >= 2 * cfg.period_s) & (played <= tg[-1])
+    errs, steps = [], []
+    for f in loop.fingers:
+        pos = np.array([h[1][f] for h in hist])
+        steps.append(np.abs(np.diff(pos, axis=0)).max(initial=0.0))
+        for k, j in enumerate(RIG_JOINTS):
+            want = np.interp(played[ok], tg, motion.angles_deg[(f, j)])
+            errs.append(pos[ok, k] - want)
+    e = np.concatenate(errs) if errs else np.zeros(0)
+    if e.size == 0:
+        return float("nan"), float("nan"), float(max(steps, default=0.0))
+    return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max()), float(max(steps))
+
+
+__all__ = ["DemoResult", "run_demo"]

@@ -1,0 +1,455 @@
+"""Live: glove frames in, a receding-horizon trajectory optimisation, joint setpoints out.
+
+Three activities, each on its own thread:
+
+* **reception** (``can.Notifier`` on the glove bus): every frame is recorded (when a
+  recorder is given) and decoded (:class:`~ocp_hand.glove.decode.Decoder`: a frame
+  that fails its CRC or counter checks never reaches the solver). A key frame is the
+  glove sample whose number is a multiple of ``period * rate`` (every 80 ms by default;
+  every sample with ``every_frame``) once all its joints have arrived;
+* **solving**, in a process of its own (:mod:`~ocp_hand.glove.live_solver`): each key
+  frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
+  which re-solves warm. A solve longer than the deadline is counted as a miss; until it
+  ends the previous trajectory goes on;
+* **setpoints**, on the main thread, at a fixed rate from a schedule ``t0 + k / rate``
+  that does not drift: the current trajectory at glove time ``now - delay``, through the
+  :class:`~ocp_hand.rig.safety.SetpointLimiter` (bounds and rate limits, always), to the
+  rig back-end.
+
+**The delay.** The rig plays the person's motion ``delay_s`` late: the key frame that
+closes a stretch of trajectory arrives up to one key-frame period after the motion, and
+is solved within the deadline, so ``delay_s = period + deadline`` (0.08 + 0.08 s by
+default) is the least that keeps the played time inside the solved window. It is a
+parameter (``--delay``), and the loop measures what it achieves.
+
+**Safety.** A stale glove (no valid frame of a finger for 3 cycle times) makes the rig
+hold; after ``hold_s`` it ramps to the safe pose (the open hand, clipped to the bounds)
+within the rate limits; when the glove is back the rig resumes from where it is, within
+the rate limits. An emergency stop or a rig fault stops the stream at once (within one
+setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
+
+**Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
+the reception and solution threads cannot hold it off for the default 5 ms) and with the
+cyclic garbage collector off during the loop (``gc.freeze`` after set-up, ``gc.disable``
+until the end); the solver runs in its own process, on the other core; no CPU pinning.
+"""
+
+from __future__ import annotations
+
+import gc
+import queue
+import sys
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from ..errors import InputError
+from ..problem import Problem
+from ..rig.base import HOLD, RAMP, TRACK, RigBackend
+from ..rig.safety import SetpointLimiter, Setpoints
+from ..rig.servo import RIG_JOINTS
+from .decode import Decoder, Sample
+from .layout import GloveLayout
+from .live_solver import SolvedWindow, SolverProcess
+from .record import LogRecorder
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """Parameters of the live loop (times in s, rates in Hz and deg/s)."""
+
+    period_s: float = 0.08
+    """Key-frame period (a multiple of the glove's sample period)."""
+    every_frame: bool = False
+    """Every glove sample is a key frame."""
+    window: int = 13
+    """Key frames in the sliding window (13 = about 1 s)."""
+    rate_hz: float = 100.0
+    """Setpoint rate."""
+    deadline_s: float | None = None
+    """A solve longer than this is a miss (default: the key-frame period)."""
+    delay_s: float | None = None
+    """The rig's delay behind the person (default: period + deadline)."""
+    max_rate_deg_s: float = 300.0
+    """Largest setpoint speed of a joint."""
+    hold_s: float = 0.5
+    """A stale glove holds the rig this long, then it ramps to the safe pose."""
+    stale_cycles: float = 3.0
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("period_s", "rate_hz", "max_rate_deg_s"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"live: {name} must be > 0, got {getattr(self, name)}")
+        if self.window < 2:
+            raise InputError(f"live: the window needs at least 2 key frames, got {self.window}")
+
+    @property
+    def deadline(self) -> float:
+        """The solve deadline [s]."""
+        return self.deadline_s if self.deadline_s is not None else self.period_s
+
+    @property
+    def delay(self) -> float:
+        """The rig's delay behind the person [s]."""
+        return self.delay_s if self.delay_s is not None else self.period_s + self.deadline
+
+
+@dataclass
+class LiveStats:
+    """Counters and timings of one live run."""
+
+    keyframes: int = 0
+    incomplete_keyframes: int = 0
+    """Key-frame samples that never completed (a frame of theirs lost)."""
+    solves: int = 0
+    solve_failures: int = 0
+    deadline_misses: int = 0
+    setpoints_sent: int = 0
+    stale_holds: int = 0
+    ramps_to_safe: int = 0
+    rig_faults: list[str] = field(default_factory=list)
+    stopped_by: str = ""
+    solve_s: list[float] = field(default_factory=list)
+    latency_s: list[float] = field(default_factory=list)
+    """Per key frame: its reception to the first setpoint computed from it, handed to the bus."""
+    jitter_s: list[float] = field(default_factory=list)
+    """Per setpoint: when it was handed to the bus minus when it was due."""
+    played_delay_s: list[float] = field(default_factory=list)
+    """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
+    played_past_window: int = 0
+    """Setpoints whose glove time was past the solved window (held at its end)."""
+
+    def as_dict(self, decoder: Decoder | None = None) -> dict[str, Any]:
+        """Plain types for JSON, with percentiles [ms]."""
+
+        def pct(v: list[float]) -> dict[str, float | int]:
+            if not v:
+                return {"n": 0}
+            a = np.asarray(v) * 1e3
+            return {
+                "n": int(a.size),
+                "p50_ms": float(np.percentile(a, 50)),
+                "p90_ms": float(np.percentile(a, 90)),
+                "p99_ms": float(np.percentile(a, 99)),
+                "max_ms": float(a.max()),
+            }
+
+        out: dict[str, Any] = {
+            "keyframes": self.keyframes,
+            "incomplete_keyframes": self.incomplete_keyframes,
+            "solves": self.solves,
+            "solve_failures": self.solve_failures,
+            "deadline_misses": self.deadline_misses,
+            "setpoints_sent": self.setpoints_sent,
+            "stale_holds": self.stale_holds,
+            "ramps_to_safe": self.ramps_to_safe,
+            "rig_faults": list(self.rig_faults),
+            "stopped_by": self.stopped_by,
+            "solve": pct(self.solve_s),
+            "latency": pct(self.latency_s),
+            "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
+            "played_delay": pct(self.played_delay_s),
+            "played_past_window": self.played_past_window,
+        }
+        if decoder is not None:
+            out["glove"] = decoder.counts.as_dict()
+        return out
+
+    def line(self) -> str:
+        """One line for the terminal."""
+        d = self.as_dict()
+        lat = d["latency"]
+        lat_s = (
+            f"latency p50 {lat['p50_ms']:.1f} ms p99 {lat['p99_ms']:.1f} ms"
+            if lat["n"]
+            else "no latency"
+        )
+        return (
+            f"key frames {self.keyframes} (incomplete {self.incomplete_keyframes}), solves "
+            f"{self.solves}, deadline misses {self.deadline_misses}, setpoints "
+            f"{self.setpoints_sent}, stale holds {self.stale_holds}, rig faults "
+            f"{len(self.rig_faults)}; {lat_s}"
+        )
+
+
+class LiveLoop:
+    """The live loop (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        Hand, bounds and OCP options.
+    layout : GloveLayout
+        The glove's protocol.
+    glove_bus : can.BusABC
+        The glove's bus (the loop listens; the caller shuts it down).
+    rig : RigBackend
+        The rig (the loop starts it and stops it).
+    config : LiveConfig
+        Periods, rates, delay and limits.
+    recorder : LogRecorder, optional
+        Records every glove frame while live.
+    decoder : Decoder, optional
+        The glove decoder (default: one for ``layout``, no calibration).
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        layout: GloveLayout,
+        glove_bus: can.BusABC,
+        rig: RigBackend,
+        config: LiveConfig,
+        recorder: LogRecorder | None = None,
+        decoder: Decoder | None = None,
+    ):
+        self.problem = problem
+        self.layout = layout
+        self.config = config
+        self.rig = rig
+        self.recorder = recorder
+        self.decoder = (
+            decoder if decoder is not None else Decoder(layout, stale_cycles=config.stale_cycles)
+        )
+        self.fingers = problem.hand.names
+        missing = [f for f in self.fingers if f not in layout.fingers]
+        if missing:
+            raise InputError(
+                f"live: the glove layout has no {', '.join(missing)} (the problem's fingers)"
+            )
+        rate = layout.sample_rate_hz
+        self.step = 1 if config.every_frame else round(config.period_s * rate)
+        if not config.every_frame and abs(self.step / rate - config.period_s) > 1e-9:
+            raise InputError(
+                f"live: the key-frame period {config.period_s:g} s is not a whole number of "
+                f"glove samples ({1 / rate:g} s)"
+            )
+        self.sample_rate = rate
+        self.stats = LiveStats()
+        self.limiter = SetpointLimiter.for_problem(problem, config.max_rate_deg_s)
+        self.worker: SolverProcess | None = None
+        self._cmc = {f.name: f.cmc_deg for f in problem.hand.fingers}
+        self._partial: dict[int, dict[tuple[str, str], float]] = {}
+        self._seq0: int | None = None
+        self._offset = float("inf")
+        """``min(reception wall time - glove time)``: glove time = wall time - offset."""
+        self._keyframes: queue.Queue[tuple[int, float, dict[str, tuple[float, ...]]] | None] = (
+            queue.Queue()
+        )
+        self._solution: SolvedWindow | None = None
+        self._solution_key: int = -1
+        self._key_rx: dict[int, float] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.ready = threading.Event()
+        """Set when the solver is built, the rig started and setpoints begin."""
+        self.notifier = can.Notifier(glove_bus, [self._on_glove_frame], timeout=0.05)
+
+    # -- reception ------------------------------------------------------------------------
+
+    def _on_glove_frame(self, msg: can.Message) -> None:
+        t_rx = time.time()
+        if self.recorder is not None:
+            self.recorder.on_message_received(msg)
+        with self._lock:
+            for s in self.decoder.feed(msg):
+                self._take(s, t_rx)
+
+    def _take(self, s: Sample, t_rx: float) -> None:
+        if s.sequence < 0:
+            return
+        if self._seq0 is None:
+            self._seq0 = s.sequence - s.sequence % self.step
+        glove_t = (s.sequence - self._seq0) / self.sample_rate
+        self._offset = min(self._offset, t_rx - glove_t)
+        if (s.sequence - self._seq0) % self.step:
+            return
+        part = self._partial.setdefault(s.sequence, {})
+        part.update(s.angles_deg)
+        if all((f, j) in part for f in self.fingers for j in RIG_JOINTS):
+            del self._partial[s.sequence]
+            angles: dict[str, tuple[float, ...]] = {
+                f: (self._cmc[f], part[(f, "mcp")], part[(f, "pip")], part[(f, "dip")])
+                for f in self.fingers
+            }
+            self._keyframes.put((s.sequence, t_rx, angles))
+        for old in [q for q in self._partial if q < s.sequence - 2 * self.step]:
+            del self._partial[old]
+            self.stats.incomplete_keyframes += 1
+
+    def glove_time(self, wall_s: float) -> float:
+        """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
+        return wall_s - self._offset if np.isfinite(self._offset) else float("nan")
+
+    # -- solving (in a process of its own) ------------------------------------------------
+
+    def _feed_solver(self) -> None:
+        """Key frames from reception to the solver process (a thread: the pipe may block)."""
+        assert self.worker is not None
+        while not self._stop.is_set():
+            try:
+                item = self._keyframes.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if item is None:
+                return
+            seq, t_rx, angles = item
+            assert self._seq0 is not None
+            self._key_rx[seq] = t_rx
+            self.stats.keyframes += 1
+            self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
+
+    def _receive_solutions(self) -> None:
+        assert self.worker is not None
+        while not self._stop.is_set():
+            msg = self.worker.receive(0.05)
+            if msg is None:
+                continue
+            kind, seq = msg[0], msg[1]
+            if kind == "error":
+                self.stats.solve_failures += 1
+                self.stats.rig_faults.append(f"solve failed at key frame {seq}: {msg[2]}")
+                continue
+            if kind != "solution":
+                continue
+            _, seq, dt, t, table, caught_up = msg
+            self.stats.solves += 1
+            self.stats.solve_s.append(dt)
+            if dt > self.config.deadline or caught_up:
+                self.stats.deadline_misses += 1 + int(caught_up)
+            with self._lock:
+                self._solution = SolvedWindow(seq, dt, t, table)
+                self._solution_key = seq
+
+    # -- setpoints ------------------------------------------------------------------------
+
+    def _wanted(self, wall_s: float) -> Setpoints | None:
+        with self._lock:
+            sol = self._solution
+        if sol is None:
+            return None
+        tau = self.glove_time(wall_s) - self.config.delay
+        if tau > sol.time_s[-1] + 1e-9:  # past the solved window: the solve is late
+            self.stats.played_past_window += 1
+        self.stats.played_delay_s.append(wall_s - self._offset - min(tau, sol.time_s[-1]))
+        return sol.at(tau)
+
+    def run(self) -> LiveStats:
+        """Start the rig, stream setpoints until the duration, a stop, or Ctrl-C."""
+        cfg = self.config
+        period = 1.0 / cfg.rate_hz
+        period_s = self.step / self.sample_rate
+        self.worker = SolverProcess(self.problem, cfg.window, period_s)
+        try:
+            start = self.rig.start()
+        except BaseException:
+            self.worker.close()
+            raise
+        self.limiter.start_from(start)
+        safe = {
+            f: np.clip(np.zeros(3), self.limiter.lower_deg[f], self.limiter.upper_deg[f])
+            for f in self.fingers
+        }
+        threads = [
+            threading.Thread(target=self._feed_solver, name="live-feed", daemon=True),
+            threading.Thread(target=self._receive_solutions, name="live-solutions", daemon=True),
+        ]
+        old_switch = sys.getswitchinterval()
+        sys.setswitchinterval(0.0005)
+        gc.freeze()
+        gc_was = gc.isenabled()
+        gc.disable()
+        for th in threads:
+            th.start()
+        t0 = time.monotonic()
+        self.ready.set()
+        k = 0
+        stale_since: float | None = None
+        stale_ticks = 0
+        mode = HOLD
+        try:
+            while True:
+                due = t0 + k * period
+                if cfg.duration_s is not None and due - t0 >= cfg.duration_s:
+                    self.stats.stopped_by = "duration"
+                    break
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                reason = self.rig.check()
+                if reason:
+                    self.stats.rig_faults.append(reason)
+                    self.stats.stopped_by = reason
+                    break
+                now_wall = time.time()
+                with self._lock:  # frames carry their bus's wall-clock stamps
+                    stale = self.decoder.stale(now_wall)
+                    key = self._solution_key
+                # stale on two setpoint cycles in a row: a stall of the whole process (seen
+                # here: 20-40 ms on an idle loop) leaves frames queued, not lost
+                stale_ticks = stale_ticks + 1 if any(f in stale for f in self.fingers) else 0
+                stale_now = stale_ticks >= 2 and self._solution is not None
+                if stale_now:
+                    if stale_since is None:
+                        stale_since = time.monotonic()
+                        self.stats.stale_holds += 1
+                    if time.monotonic() - stale_since > cfg.hold_s:
+                        if mode != RAMP:
+                            self.stats.ramps_to_safe += 1
+                        wanted, mode = safe, RAMP
+                    else:
+                        wanted, mode = dict(self.limiter.last), HOLD
+                else:
+                    stale_since = None
+                    w = self._wanted(now_wall)
+                    wanted, mode = (w, TRACK) if w is not None else (dict(self.limiter.last), HOLD)
+                out = self.limiter.limit(wanted, period)
+                self.rig.send(out, mode)
+                sent = time.time()
+                self.stats.setpoints_sent += 1
+                self.stats.jitter_s.append(time.monotonic() - due)
+                if mode == TRACK and key in self._key_rx:
+                    self.stats.latency_s.append(sent - self._key_rx.pop(key))
+                    for old in [q for q in self._key_rx if q < key]:
+                        del self._key_rx[old]
+                k += 1
+        except KeyboardInterrupt:
+            self.stats.stopped_by = "interrupt"
+            self._ramp_to(safe, period)
+        finally:
+            self._stop.set()
+            self._keyframes.put(None)
+            for th in threads:
+                th.join(timeout=2.0)
+            self.worker.close()
+            self.notifier.stop(timeout=1.0)
+            sys.setswitchinterval(old_switch)
+            if gc_was:
+                gc.enable()
+            gc.unfreeze()
+            self.rig.stop()
+        return self.stats
+
+    def _ramp_to(self, pose: Mapping[str, np.ndarray], period: float) -> None:
+        """Setpoints toward ``pose`` within the rate limits until there (Ctrl-C, end)."""
+        self.stats.ramps_to_safe += 1
+        next_t = time.monotonic()
+        for _ in range(int(10.0 / period)):
+            if self.rig.check():
+                return
+            out = self.limiter.limit(dict(pose), period)
+            self.rig.send(out, RAMP)
+            self.stats.setpoints_sent += 1
+            if all(np.allclose(out[f], pose[f], atol=1e-9) for f in pose):
+                return
+            next_t += period
+            time.sleep(max(0.0, next_t - time.monotonic()))
+
+
+__all__ = ["LiveConfig", "LiveLoop", "LiveStats"]

@@ -1,0 +1,181 @@
+"""The live loop's solver in a process of its own.
+
+The trajectory optimisation is Python and NumPy: on a thread it would hold the
+interpreter lock for milliseconds at a time and delay the setpoints and the glove's
+reception. In its own process (``multiprocessing``, spawned) it has a core to itself.
+Key frames go to it through a pipe; each solve comes back as a table of the window's
+trajectory sampled every ``table_dt_s`` (the setpoint thread interpolates it linearly:
+for a C2 spline at 5 ms the error is below 0.01 deg at 1000 deg/s^2). When key frames
+queue up (a solve took longer than a key-frame period), the worker adds them all and
+solves once, with the newest. Before it says it is ready, the worker solves a still hand
+through every window size, so that no shape is built while the rig waits.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..ocp import OcpSolver
+from ..problem import Problem
+
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Environment variables that cap the worker's BLAS threads."""
+TABLE_DT_S = 0.005
+"""Spacing of the trajectory table a solve sends back [s]."""
+
+
+@dataclass(frozen=True)
+class SolvedWindow:
+    """One solve of the window, as the setpoint thread uses it."""
+
+    seq: int
+    """Sequence number of the newest key frame in it."""
+    solve_s: float
+    time_s: np.ndarray
+    """Glove times of the table [s]."""
+    angles_deg: dict[str, np.ndarray]
+    """``finger -> (n, 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+
+    def at(self, tau: float) -> dict[str, np.ndarray]:
+        """Angles at glove time ``tau`` (the ends held outside the table) [deg]."""
+        t = self.time_s
+        i = int(np.clip(np.searchsorted(t, tau) - 1, 0, max(t.size - 2, 0)))
+        if t.size < 2:
+            return {f: a[0].copy() for f, a in self.angles_deg.items()}
+        w = min(max((tau - t[i]) / (t[i + 1] - t[i]), 0.0), 1.0)
+        return {f: (1 - w) * a[i] + w * a[i + 1] for f, a in self.angles_deg.items()}
+
+
+def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
+    """Solve a still hand through windows of 2 .. ``window`` key frames ``period_s`` apart,
+    so that what each shape builds (CasADi functions, the objective's constant part) is
+    built before the glove's first key frame, not while the rig waits for it."""
+    pose = {
+        f.name: (
+            f.cmc_deg,
+            *(0.5 * (f.bounds_deg[j][0] + f.bounds_deg[j][1]) for j in ("mcp", "pip", "dip")),
+        )
+        for f in solver.problem.hand.fingers
+    }
+    win = solver.window(window)
+    for k in range(window):
+        win.push(k * period_s, pose)
+
+
+def _serve(
+    conn: Connection, problem: Problem, window: int, table_dt_s: float, period_s: float
+) -> None:
+    try:
+        solver = OcpSolver(problem)
+        _warm_up(solver, window, period_s)
+        win = solver.window(window)
+    except Exception as exc:
+        conn.send(("error", -1, str(exc).splitlines()[0]))
+        return
+    conn.send(("ready", -1, ""))
+    while True:
+        msgs = [conn.recv()]
+        while conn.poll():
+            msgs.append(conn.recv())
+        if any(m[0] == "stop" for m in msgs):
+            return
+        *older, last = msgs
+        t0 = time.perf_counter()
+        try:
+            for _, _seq, glove_t, angles in older:
+                win.push(glove_t, angles, solve=False)
+            _, seq, glove_t, angles = last
+            sol = win.push(glove_t, angles)
+        except Exception as exc:  # a failed solve: reported, the loop goes on
+            conn.send(("error", last[1], str(exc).splitlines()[0]))
+            continue
+        dt = time.perf_counter() - t0
+        if sol is None:
+            conn.send(("none", seq, dt))
+            continue
+        times = win.keyframes.fingers[problem.hand.names[0]].time_s
+        t = np.arange(times[0], times[-1] + table_dt_s / 2, table_dt_s)
+        table = {f: sol.sample(f, t)[:, 1:4] for f in problem.hand.names}
+        conn.send(("solution", seq, dt, t, table, len(older)))
+
+
+class SolverProcess:
+    """A worker process running the sliding window; see the module docstring.
+
+    Raises
+    ------
+    InputError
+        The worker could not build the solver (its one-line reason).
+    """
+
+    def __init__(
+        self, problem: Problem, window: int, period_s: float, table_dt_s: float = TABLE_DT_S
+    ):
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_serve,
+            args=(child, problem, window, table_dt_s, period_s),
+            name="live-solver",
+            daemon=True,
+        )
+        # one BLAS thread in the worker: a multi-threaded BLAS would spin on both cores
+        # and starve the setpoint thread (seen: 20-50 ms stalls on this 2-core machine)
+        saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARS}
+        os.environ.update(dict.fromkeys(BLAS_THREAD_VARS, "1"))
+        try:
+            self.proc.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        child.close()
+        if not self._conn.poll(60.0):
+            self.close()
+            raise InputError("live: the solver process did not start within 60 s")
+        try:
+            kind, _, why = self._conn.recv()
+        except EOFError:
+            kind, why = "error", f"the process exited with status {self.proc.exitcode}"
+        if kind != "ready":
+            self.close()
+            raise InputError(f"live: the solver could not be built: {why}")
+
+    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
+        """Send one key frame (solved as soon as the worker is free)."""
+        self._conn.send(("key", seq, glove_t, dict(angles)))
+
+    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
+        """The next message from the worker, or None after ``timeout_s``."""
+        if self._conn.poll(timeout_s):
+            try:
+                return tuple(self._conn.recv())
+            except EOFError:
+                return None
+        return None
+
+    def close(self) -> None:
+        """Stop the worker."""
+        try:
+            self._conn.send(("stop",))
+        except (BrokenPipeError, OSError):
+            pass
+        self.proc.join(timeout=2.0)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(timeout=1.0)
+        self._conn.close()
+
+
+__all__ = ["TABLE_DT_S", "SolvedWindow", "SolverProcess"]

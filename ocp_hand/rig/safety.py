@@ -1,0 +1,93 @@
+"""What may be sent to a rig: inside the joint bounds, within the rate limits, always.
+
+:class:`SetpointLimiter` holds the last setpoint sent per joint; every new one is
+clamped to the bounds, then moved at most ``max_rate * dt`` from the last. Both sets are
+convex, so the result stays inside the bounds too. A ramp to a safe pose is the same
+limiter with the safe pose as its target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..problem import Problem
+from .servo import RIG_JOINTS
+
+Setpoints = dict[str, np.ndarray]
+"""``finger -> (3,)`` MCP, PIP, DIP [deg]."""
+
+
+@dataclass
+class SetpointLimiter:
+    """Bounds and rate limits per finger joint.
+
+    Parameters
+    ----------
+    lower_deg, upper_deg : dict
+        ``finger -> (3,)`` bounds [deg].
+    max_rate_deg_s : float
+        Largest change of a setpoint per second [deg/s].
+    """
+
+    lower_deg: Mapping[str, np.ndarray]
+    upper_deg: Mapping[str, np.ndarray]
+    max_rate_deg_s: float
+    last: Setpoints = field(default_factory=dict)
+    clamped: int = 0
+    """Setpoints moved onto a bound."""
+    rate_limited: int = 0
+    """Setpoints held back by the rate limit."""
+
+    @classmethod
+    def for_problem(cls, problem: Problem, max_rate_deg_s: float) -> SetpointLimiter:
+        """The problem's joint bounds, for MCP, PIP, DIP of each of its fingers."""
+        if not max_rate_deg_s > 0:
+            raise InputError(f"rate limit must be > 0 deg/s, got {max_rate_deg_s:g}")
+        lo, hi = {}, {}
+        for f in problem.hand.fingers:
+            lo[f.name] = np.array([f.bounds_deg[j][0] for j in RIG_JOINTS], dtype=float)
+            hi[f.name] = np.array([f.bounds_deg[j][1] for j in RIG_JOINTS], dtype=float)
+        return cls(lo, hi, float(max_rate_deg_s))
+
+    def limit(self, wanted: Mapping[str, np.ndarray], dt_s: float) -> Setpoints:
+        """The setpoints to send for ``wanted`` after ``dt_s`` [s] since the last ones."""
+        out: Setpoints = {}
+        step = self.max_rate_deg_s * dt_s
+        for f, w in wanted.items():
+            target = np.clip(w, self.lower_deg[f], self.upper_deg[f])
+            if np.any(target != w):
+                self.clamped += 1
+            prev = self.last.get(f)
+            if prev is not None:
+                moved = np.clip(target, prev - step, prev + step)
+                if np.any(moved != target):
+                    self.rate_limited += 1
+                target = moved
+            out[f] = target
+        self.last = {f: v.copy() for f, v in out.items()}
+        return out
+
+    def start_from(self, positions: Mapping[str, np.ndarray]) -> None:
+        """Take the rig's measured positions as the last setpoints (so the first move is
+        rate limited from where the rig is)."""
+        self.last = {
+            f: np.clip(np.asarray(v, dtype=float), self.lower_deg[f], self.upper_deg[f])
+            for f, v in positions.items()
+        }
+
+    def within(
+        self, sent: Mapping[str, np.ndarray], prev: Mapping[str, np.ndarray] | None, dt_s: float
+    ) -> bool:
+        """True when ``sent`` is inside the bounds and, from ``prev``, within the rate."""
+        tol = 1e-9
+        for f, v in sent.items():
+            if np.any(v < self.lower_deg[f] - tol) or np.any(v > self.upper_deg[f] + tol):
+                return False
+            if prev is not None and f in prev:
+                if np.any(np.abs(v - prev[f]) > self.max_rate_deg_s * dt_s + tol):
+                    return False
+        return True
