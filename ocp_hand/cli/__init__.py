@@ -5,6 +5,7 @@
 ``data``       :mod:`ocp_hand.cli.data` (``make-keyframes``, ``keyframes-from-cyberglove``)
 ``report``     :mod:`ocp_hand.cli.report` (``report``, ``bench``)
 ``glove``      :mod:`ocp_hand.cli.glove` (``glove record|keyframes|calibrate|simulate``)
+``live``       :mod:`ocp_hand.cli.live` (``live``, ``rig simulate``)
 =============  =============================================================
 
 Exit status: 0 done; 1 a solver failed; 2 bad input or an OS error (one line on
@@ -23,9 +24,9 @@ from collections.abc import Sequence
 from .. import __version__
 from .._io import os_error
 from ..errors import OcpHandError, SolverError, StrictError
-from . import data, glove, report, solve
+from . import data, glove, live, report, solve
 
-GROUPS = (solve, data, report, glove)
+GROUPS = (solve, data, report, glove, live)
 """Command-group modules; each has ``add_commands(subparsers)``."""
 
 EXIT_SOLVER = 1

@@ -184,8 +184,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _motion(args: argparse.Namespace) -> Motion:
-    src = args.source
+def motion_from_source(src: str, rate_hz: float, duration_s: float | None, data_dir: str) -> Motion:
+    """The glove motion of SOURCE: a key-frame file, a problem, or cyberglove:S:O:R."""
     if src.startswith("cyberglove:"):
         parts = src.split(":")
         if len(parts) != 4:
@@ -194,22 +194,23 @@ def _motion(args: argparse.Namespace) -> Motion:
             subject, rep_no = int(parts[1]), int(parts[3])
         except ValueError:
             raise InputError(f"{src!r}: SUBJECT and REPETITION must be whole numbers") from None
-        rep = find_repetition(args.data, subject, parts[2], rep_no)
-        motion = motion_from_samples(
-            rep.time_s, rep.angles_deg, args.rate, f"cyberglove {rep.label}"
-        )
-        if args.duration is not None:
-            n = int(args.duration * args.rate) + 1
-            motion = Motion(
-                motion.rate_hz, {k: v[:n] for k, v in motion.angles_deg.items()}, motion.source
-            )
+        rep = find_repetition(data_dir, subject, parts[2], rep_no)
+        motion = motion_from_samples(rep.time_s, rep.angles_deg, rate_hz, f"cyberglove {rep.label}")
+        if duration_s is not None:
+            n = int(duration_s * rate_hz) + 1
+            cut = {k: v[:n] for k, v in motion.angles_deg.items()}
+            motion = Motion(motion.rate_hz, cut, motion.source)
         return motion
     if src.endswith(".toml"):
-        problem = load_problem(src)
-        kf = load_keyframes(problem)
+        kf = load_keyframes(load_problem(src))
     else:
         kf = read_keyframes(src)
-    return motion_from_keyframes(kf, args.rate, args.duration)
+    return motion_from_keyframes(kf, rate_hz, duration_s)
+
+
+def outage(text: str | None) -> tuple[float, float] | None:
+    """``START_S:LENGTH_S`` as two numbers (None stays None)."""
+    return _outage(text)
 
 
 def _outage(text: str | None) -> tuple[float, float] | None:
@@ -236,7 +237,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         _outage(args.outage),
         args.seed,
     )
-    motion = _motion(args)
+    motion = motion_from_source(args.source, args.rate, args.duration, args.data)
     sim = GloveSimulator(layout, motion, faults, serial=args.serial)
     if args.output is not None:
         _check_new_log(args.output)

@@ -56,9 +56,14 @@ def run_demo(
     gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
     glove_rx = can.Bus(interface="virtual", channel=gch)
     glove_tx = can.Bus(interface="virtual", channel=gch)
+    # the person starts in the rig's pose: the rig starts where the glove's motion does
+    start = {
+        f: np.array([motion.angles_deg[(f, j)][0] for j in RIG_JOINTS]) for f in problem.hand.names
+    }
     rig_sim = DbcRigSimulator(
         can.Bus(interface="virtual", channel=rch),
         rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers}),
+        start,
         faults=rig_faults or RigFaults(),
     )
     rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
@@ -66,7 +71,14 @@ def run_demo(
     length = motion.n / motion.rate_hz
     duration = config.duration_s if config.duration_s is not None else length + config.delay + 0.5
     cfg = LiveConfig(**{**config.__dict__, "duration_s": duration})
-    loop = LiveLoop(problem, layout, glove_rx, rig, cfg)
+    try:
+        loop = LiveLoop(problem, layout, glove_rx, rig, cfg)
+    except BaseException:
+        rig.stop()
+        rig_sim.stop()
+        glove_rx.shutdown()
+        glove_tx.shutdown()
+        raise
     t_start: list[float] = []
 
     def play() -> None:

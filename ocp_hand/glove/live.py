@@ -22,10 +22,12 @@ is solved within the deadline, so ``delay_s = period + deadline`` (0.08 + 0.08 s
 default) is the least that keeps the played time inside the solved window. It is a
 parameter (``--delay``), and the loop measures what it achieves.
 
-**Safety.** A stale glove (no valid frame of a finger for 3 cycle times) makes the rig
-hold; after ``hold_s`` it ramps to the safe pose (the open hand, clipped to the bounds)
-within the rate limits; when the glove is back the rig resumes from where it is, within
-the rate limits. An emergency stop or a rig fault stops the stream at once (within one
+**Safety.** A stale glove (no valid frame of a finger for 3 cycle times, seen on two
+setpoint cycles in a row) makes the rig hold: it plays no further than what was solved
+from valid frames (at most ``delay`` ahead of the last one) and then holds that pose, with
+``Mode`` hold; after ``hold_s`` of staleness it ramps to the safe pose (the open hand,
+clipped to the bounds) within the rate limits; when the glove is back the rig resumes from
+where it is, within the rate limits. An emergency stop or a rig fault stops the stream at once (within one
 setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
@@ -340,6 +342,10 @@ class LiveLoop:
         self.stats.played_delay_s.append(wall_s - self._offset - min(tau, sol.time_s[-1]))
         return sol.at(tau)
 
+    def _past_window(self, wall_s: float) -> bool:
+        sol = self._solution
+        return sol is None or self.glove_time(wall_s) - self.config.delay > sol.time_s[-1]
+
     def run(self) -> LiveStats:
         """Start the rig, stream setpoints until the duration, a stop, or Ctrl-C."""
         cfg = self.config
@@ -403,8 +409,11 @@ class LiveLoop:
                         if mode != RAMP:
                             self.stats.ramps_to_safe += 1
                         wanted, mode = safe, RAMP
-                    else:
-                        wanted, mode = dict(self.limiter.last), HOLD
+                    else:  # what was solved from valid frames, then its last pose held
+                        w = self._wanted(now_wall)
+                        past = self._past_window(now_wall)
+                        wanted = w if w is not None else dict(self.limiter.last)
+                        mode = HOLD if past or w is None else TRACK
                 else:
                     stale_since = None
                     w = self._wanted(now_wall)
@@ -429,6 +438,8 @@ class LiveLoop:
                 th.join(timeout=2.0)
             self.worker.close()
             self.notifier.stop(timeout=1.0)
+            with self._lock:  # frames still held for reordering: counted, not lost
+                self.decoder.flush()
             sys.setswitchinterval(old_switch)
             if gc_was:
                 gc.enable()

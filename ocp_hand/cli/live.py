@@ -1,0 +1,102 @@
+"""The ``ocp-hand live`` and ``ocp-hand rig simulate`` commands (parsers only; the commands,
+in :mod:`ocp_hand.cli.live_commands`, are imported when one runs)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable
+from typing import Any
+
+COMMANDS = "ocp_hand.cli.live_commands"
+
+
+def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module(COMMANDS), name)(args))
+
+    return run
+
+
+def _faults(p: argparse.ArgumentParser) -> None:
+    for name, what in (
+        ("drop", "dropped"),
+        ("corrupt", "corrupted"),
+        ("duplicate", "sent twice"),
+        ("reorder", "sent after the next one"),
+        ("error-frames", "followed by an error frame"),
+    ):
+        p.add_argument(
+            f"--{name}", type=float, default=0.0, metavar="P", help=f"demo glove: {what}"
+        )
+    p.add_argument("--outage", metavar="START_S:LENGTH_S", help="demo glove: send nothing")
+    p.add_argument("--seed", type=int, default=0, help="demo: random seed of the faults")
+
+
+def _rig_faults(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    p.add_argument(
+        f"--{prefix}joint-stops",
+        metavar="FINGER.JOINT@S",
+        help="that joint stops following at S s (a following-error fault)",
+    )
+    p.add_argument(f"--{prefix}drive-fault-at", type=float, metavar="S", help="a drive fault")
+    p.add_argument(f"--{prefix}silent-at", type=float, metavar="S", help="the rig goes silent")
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``live`` and ``rig`` to the ``ocp-hand`` subparsers ``sub``."""
+    lv = sub.add_parser("live", help="glove on CAN -> receding-horizon OCP -> rig on CAN")
+    lv.add_argument("problem", help="problem .toml (hand, bounds, [ocp] options)")
+    lv.add_argument("--glove-interface", help="python-can interface of the glove bus")
+    lv.add_argument("--glove-channel", help="glove bus channel")
+    lv.add_argument("--glove-bitrate", type=int)
+    lv.add_argument("--rig", default="dbc", help="rig back-end: dbc or canopen")
+    lv.add_argument("--rig-interface", help="python-can interface of the rig bus")
+    lv.add_argument("--rig-channel", help="rig bus channel")
+    lv.add_argument("--rig-bitrate", type=int)
+    lv.add_argument("--eds", help="canopen: the EDS file of the joint drives")
+    lv.add_argument("--node-ids", help="canopen: node IDs, finger.joint=ID,... (default 1..)")
+    lv.add_argument("--rate", type=float, default=100.0, help="setpoint rate [Hz] (100)")
+    lv.add_argument("--period", type=float, default=0.08, help="key-frame period [s] (0.08)")
+    lv.add_argument("--every-frame", action="store_true", help="every glove sample a key frame")
+    lv.add_argument("--window", type=int, default=13, help="key frames in the window (13)")
+    lv.add_argument("--delay", type=float, help="rig delay behind the glove [s] (period+deadline)")
+    lv.add_argument("--deadline", type=float, help="solve deadline [s] (the period)")
+    lv.add_argument("--max-rate", type=float, default=300.0, help="setpoint rate limit [deg/s]")
+    lv.add_argument("--hold", type=float, default=0.5, help="stale glove: hold [s], then ramp")
+    lv.add_argument("--record", help="record the glove bus to this log while live")
+    lv.add_argument("--duration", type=float, help="stop after this many seconds")
+    lv.add_argument("--stats-json", help="write the counters and latencies here")
+    lv.add_argument("--dbc", help="a lab's own glove DBC (with --map)")
+    lv.add_argument("--map", help="the map of --dbc")
+    lv.add_argument("--calibration", help="glove calibration from `glove calibrate`")
+    lv.add_argument("--demo", action="store_true", help="glove and rig simulated, one process")
+    lv.add_argument(
+        "--demo-source",
+        help="demo: key-frame file, problem, or cyberglove:S:O:R (default: the problem's)",
+    )
+    lv.add_argument(
+        "--data",
+        default="../shared/data/cyberglove-reach-to-grasp",
+        help="CyberGlove data directory (for cyberglove:...)",
+    )
+    lv.add_argument("--demo-estop-at", type=float, metavar="S", help="demo: an emergency stop")
+    _faults(lv)
+    _rig_faults(lv, "demo-")
+    lv.set_defaults(func=_lazy("cmd_live"))
+
+    rig = sub.add_parser("rig", help="rig tools: a rig simulator")
+    rsub = rig.add_subparsers(dest="rig_command", required=True, metavar="RIG_COMMAND")
+    rs = rsub.add_parser("simulate", help="a simulated rig that answers on a bus")
+    rs.add_argument("--rig", default="dbc", help="dbc or canopen")
+    rs.add_argument("--interface", required=True, help="python-can interface")
+    rs.add_argument("--channel", help="channel")
+    rs.add_argument("--bitrate", type=int)
+    rs.add_argument("--problem", help="problem .toml whose bounds are the joint limits")
+    rs.add_argument("--eds", help="canopen: the EDS file of the joint drives")
+    rs.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
+    rs.add_argument("--max-rate", type=float, default=400.0, help="servo speed limit [deg/s]")
+    rs.add_argument("--time-constant", type=float, default=0.01, help="servo time constant [s]")
+    rs.add_argument("--order", type=int, choices=(1, 2), default=1, help="servo response order")
+    _rig_faults(rs)
+    rs.set_defaults(func=_lazy("cmd_rig_simulate"))

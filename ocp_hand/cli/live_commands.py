@@ -1,0 +1,171 @@
+"""The ``ocp-hand live`` and ``ocp-hand rig simulate`` commands (parsers in
+:mod:`ocp_hand.cli.live`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import time
+from types import FrameType
+
+from .._io import atomic_write_text
+from ..errors import InputError
+from ..glove.bus import BusConfig, open_bus
+from ..glove.calibration import read_calibration
+from ..glove.decode import Decoder
+from ..glove.demo import run_demo
+from ..glove.layout import load_layout
+from ..glove.live import LiveConfig, LiveLoop
+from ..glove.record import LogRecorder
+from ..glove.simulate import Faults
+from ..problem import load_problem
+from ..rig import RIGS, make_rig
+from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
+from .glove_commands import motion_from_source, outage
+
+
+def _stop_on_term() -> None:
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _rig_faults(stops: str | None, drive: float | None, silent: float | None) -> RigFaults:
+    joint = None
+    if stops:
+        try:
+            where, at = stops.split("@")
+            finger, j = where.split(".")
+            joint = (finger, j, float(at))
+        except ValueError:
+            raise InputError(f"--joint-stops {stops!r}: expected FINGER.JOINT@SECONDS") from None
+        if j not in ("mcp", "pip", "dip"):
+            raise InputError(f"--joint-stops {stops!r}: joint must be mcp, pip or dip")
+    return RigFaults(joint, drive, silent)
+
+
+def _config(args: argparse.Namespace) -> LiveConfig:
+    return LiveConfig(
+        period_s=args.period,
+        every_frame=args.every_frame,
+        window=args.window,
+        rate_hz=args.rate,
+        deadline_s=args.deadline,
+        delay_s=args.delay,
+        max_rate_deg_s=args.max_rate,
+        hold_s=args.hold,
+        duration_s=args.duration,
+    )
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    """Stream setpoints to a rig from a glove (or, with ``--demo``, both simulated)."""
+    problem = load_problem(args.problem)
+    layout = load_layout(args.dbc, args.map)
+    config = _config(args)
+    RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
+    if args.demo:
+        if args.rig != "dbc":
+            raise InputError("--demo simulates the dbc rig; use `rig simulate --rig canopen`")
+        motion = motion_from_source(
+            args.demo_source or args.problem, layout.sample_rate_hz, None, args.data
+        )
+        faults = Faults(
+            args.drop,
+            args.corrupt,
+            args.duplicate,
+            args.reorder,
+            args.error_frames,
+            outage(args.outage),
+            args.seed,
+        )
+        rig_faults = _rig_faults(
+            args.demo_joint_stops, args.demo_drive_fault_at, args.demo_silent_at
+        )
+        _stop_on_term()
+        result = run_demo(problem, layout, motion, config, faults, rig_faults, args.demo_estop_at)
+        doc = result.stats.as_dict() | {
+            "glove": result.glove_counts,
+            "injected": result.injected,
+            "follow_rms_deg": result.follow_rms_deg,
+            "follow_max_deg": result.follow_max_deg,
+            "delay_s": config.delay,
+        }
+        print(result.stats.line())
+        print(
+            f"demo: {motion.source}; the rig followed the glove {config.delay * 1000:.0f} ms late "
+            f"within {result.follow_rms_deg:.2f} deg RMS (max {result.follow_max_deg:.2f} deg)"
+            + (f"; stopped by {result.stats.stopped_by}" if result.stats.stopped_by else "")
+        )
+    else:
+        if args.glove_interface is None and args.glove_channel is None:
+            raise InputError("live: give --glove-interface/--glove-channel, or --demo")
+        if args.rig_interface is None and args.rig_channel is None:
+            raise InputError("live: give --rig-interface/--rig-channel, or --demo")
+        cal = read_calibration(args.calibration) if args.calibration else None
+        decoder = Decoder(layout, cal)
+        glove_bus = open_bus(
+            BusConfig(args.glove_interface, args.glove_channel, args.glove_bitrate)
+        )
+        try:
+            rig_bus = open_bus(BusConfig(args.rig_interface, args.rig_channel, args.rig_bitrate))
+        except InputError:
+            glove_bus.shutdown()
+            raise
+        recorder = LogRecorder(args.record) if args.record else None
+        try:
+            options = {"eds": args.eds, "node_ids": args.node_ids} if args.rig == "canopen" else {}
+            rig = make_rig(args.rig, rig_bus, problem.hand.names, **options)
+            loop = LiveLoop(problem, layout, glove_bus, rig, config, recorder, decoder)
+            _stop_on_term()
+            stats = loop.run()
+        finally:
+            glove_bus.shutdown()
+            if recorder is not None:
+                recorder.stop()
+        doc = stats.as_dict(decoder) | {"delay_s": config.delay}
+        print(stats.line())
+        if stats.stopped_by and stats.stopped_by not in ("duration", "interrupt"):
+            print(f"ocp-hand: live stopped: {stats.stopped_by}")
+    if args.stats_json:
+        atomic_write_text(args.stats_json, json.dumps(doc, indent=2) + "\n")
+    return 0
+
+
+def cmd_rig_simulate(args: argparse.Namespace) -> int:
+    """A simulated rig answering on a bus until ``--duration`` or Ctrl-C."""
+    RIGS.entry(args.rig)
+    if args.problem:
+        problem = load_problem(args.problem)
+        limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+    else:
+        limits = rig_limits(
+            {
+                f: {"mcp": (-30, 90), "pip": (0, 110), "dip": (0, 90)}
+                for f in ("thumb", "index", "middle", "ring", "little")
+            }
+        )
+    faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at)
+    bus = open_bus(BusConfig(args.interface, args.channel, args.bitrate))
+    sim = DbcRigSimulator(
+        bus,
+        limits,
+        max_rate_deg_s=args.max_rate,
+        time_constant_s=args.time_constant,
+        order=args.order,
+        faults=faults,
+    )
+    _stop_on_term()
+    t0 = time.monotonic()
+    try:
+        while args.duration is None or time.monotonic() - t0 < args.duration:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sim.stop()
+    print(f"rig simulator ({args.rig}) stopped after {time.monotonic() - t0:.1f} s")
+    return 0

@@ -1,0 +1,227 @@
+"""The live loop in demo mode (glove simulator, live loop and dbc rig simulator on virtual
+buses): it follows, never sends a setpoint outside the bounds or rate limits, holds on a
+stale glove, stops on an emergency stop or a rig fault, and refuses bad configuration."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import can
+import numpy as np
+import pytest
+from conftest import FULL_HAND, PAPER
+
+from ocp_hand.cli import main
+from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
+from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
+from ocp_hand.glove.live import LiveConfig, LiveLoop
+from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
+from ocp_hand.problem import load_problem
+from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits
+from ocp_hand.sources import load_keyframes
+from ocp_hand.sources.cyberglove import find_repetition
+
+LAYOUT = load_layout()
+SETPOINTS = {m.frame_id: m for m in LAYOUT.dbc.messages if m.name.startswith("Rig_Setpoint_")}
+ESTOP_ID = LAYOUT.dbc.get_message_by_name("EStop").frame_id
+
+
+class RigBusTap:
+    """Every setpoint (and emergency stop) on a rig channel, decoded, with its time."""
+
+    def __init__(self, channel: str):
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.setpoints: list[tuple[float, str, np.ndarray]] = []
+        self.estops: list[float] = []
+        self.notifier = can.Notifier(self.bus, [self.on_frame], timeout=0.05)
+
+    def on_frame(self, msg: can.Message) -> None:
+        m = SETPOINTS.get(msg.arbitration_id)
+        if msg.arbitration_id == ESTOP_ID:
+            self.estops.append(msg.timestamp)
+        if m is None:
+            return
+        assert crc_ok(bytes(msg.data), 7)
+        v = decode_values(m, bytes(msg.data))
+        finger = m.name.removeprefix("Rig_Setpoint_").lower()
+        self.setpoints.append((msg.timestamp, finger, np.array([v["MCP"], v["PIP"], v["DIP"]])))
+
+    def close(self) -> None:
+        self.notifier.stop()
+        self.bus.shutdown()
+
+    def check_limits(self, problem, max_rate: float, rate_hz: float) -> None:
+        """Every setpoint inside the bounds; consecutive ones of a finger within the rate."""
+        last: dict[str, np.ndarray] = {}
+        res = 0.01 + 1e-9  # the DBC's resolution
+        for _, f, v in self.setpoints:
+            b = problem.hand[f].bounds_deg
+            lo = np.array([b[j][0] for j in ("mcp", "pip", "dip")])
+            hi = np.array([b[j][1] for j in ("mcp", "pip", "dip")])
+            assert np.all(v >= lo - res) and np.all(v <= hi + res), (f, v)
+            if f in last:
+                assert np.all(np.abs(v - last[f]) <= max_rate / rate_hz + 2 * res), (f, v, last[f])
+            last[f] = v
+
+
+def demo(problem, motion, tag, config=None, **kw):
+    tap = RigBusTap(RIG_CHANNEL + tag)
+    try:
+        r = run_demo(problem, LAYOUT, motion, config or LiveConfig(), tag=tag, **kw)
+    finally:
+        tap.close()
+    return r, tap
+
+
+@pytest.fixture(scope="module")
+def paper():
+    p = load_problem(PAPER)
+    return p, motion_from_keyframes(load_keyframes(p), 100.0)
+
+
+def test_the_rig_follows_the_glove_within_bounds_and_rates(paper):
+    problem, motion = paper
+    r, tap = demo(problem, motion, "-follow")
+    assert r.stats.stopped_by == "duration"
+    # a 1 s grasp at up to 190 deg/s: one stall of this shared machine (an idle 10 ms loop
+    # here wakes up to 40 ms late) weighs a lot on it; the acceptance figure (2 deg) is
+    # checked on the 11 s CyberGlove repetition below
+    assert r.follow_rms_deg <= 5.0, r.follow_rms_deg
+    assert r.stats.solves >= 10 and r.stats.setpoints_sent == len(tap.setpoints)
+    tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
+    assert r.glove_counts["lost"] == 0 and r.glove_counts["dropped_total"] == 0
+    lat = r.stats.as_dict()["latency"]
+    assert lat["n"] >= 10  # measured for every solved key frame
+
+
+def test_the_rig_follows_a_cyberglove_repetition(cyberglove_dir):
+    problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
+    rep = find_repetition(cyberglove_dir, 1, "scissors", 1)
+    motion = motion_from_samples(rep.time_s, rep.angles_deg, 100.0, rep.label)
+    r, tap = demo(problem, motion, "-cyberglove")
+    assert r.follow_rms_deg <= 2.0, r.follow_rms_deg
+    tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
+
+
+def test_faults_are_counted_and_an_outage_holds_then_resumes_smoothly():
+    problem = load_problem(FULL_HAND)
+    motion = motion_from_keyframes(load_keyframes(problem), 100.0, 2.0)
+    faults = Faults(
+        drop=0.05, corrupt=0.02, duplicate=0.01, reorder=0.01, outage=(0.7, 0.3), seed=4
+    )
+    r, tap = demo(problem, motion, "-faults", faults=faults)
+    exp = r.injected["expected_decoder"]
+    got = r.glove_counts
+    assert got["dropped"]["crc"] == exp["crc"] > 0
+    assert got["dropped"]["duplicate"] == exp["duplicate"]
+    assert got["reordered"] == exp["reordered"]
+    assert got["lost"] == exp["lost"] and got["decoded"] == exp["decoded"]
+    assert r.stats.stale_holds >= 1  # the outage
+    tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
+
+
+def test_an_emergency_stop_halts_the_stream_within_one_cycle(paper):
+    problem, motion = paper
+    r, tap = demo(problem, motion, "-estop", estop_at_s=0.5)
+    assert "emergency stop" in r.stats.stopped_by
+    assert tap.estops
+    after = [t for t, _, _ in tap.setpoints if t > tap.estops[0]]
+    assert len(after) <= len(problem.hand.names)  # at most the one cycle already under way
+
+
+@pytest.mark.parametrize(
+    ("faults", "needle"),
+    [
+        (RigFaults(drive_fault_s=0.6), "rig reports fault"),
+        (RigFaults(silent_s=0.6), "rig silent"),
+        (RigFaults(joint_stops=("index", "pip", 0.5)), "rig reports fault"),
+    ],
+)
+def test_a_rig_fault_stops_the_stream(paper, faults, needle):
+    problem, motion = paper
+    r, tap = demo(problem, motion, "-rigfault", rig_faults=faults)
+    assert needle in r.stats.stopped_by, r.stats.stopped_by
+    assert r.stats.rig_faults
+    t_end = max(t for t, _, _ in tap.setpoints)
+    assert t_end - tap.setpoints[0][0] < 0.6 + 0.5 + 0.35  # stopped soon after the fault
+
+
+def test_ctrl_c_ramps_to_the_safe_pose(paper):
+    problem, _ = paper
+    bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+    start = {"index": np.array([40.0, 50.0, 40.0])}
+    sim = DbcRigSimulator(can.Bus(interface="virtual", channel="ctrlc-rig"), bounds, start)
+    tap = RigBusTap("ctrlc-rig")
+    glove = can.Bus(interface="virtual", channel="ctrlc-glove")
+    rig = DbcRig(can.Bus(interface="virtual", channel="ctrlc-rig"), problem.hand.names)
+    loop = LiveLoop(problem, LAYOUT, glove, rig, LiveConfig(duration_s=30.0))
+    timer = threading.Thread(
+        target=lambda: (loop.ready.wait(60), time.sleep(0.3), os.kill(os.getpid(), signal.SIGINT))
+    )
+    timer.start()
+    try:
+        stats = loop.run()
+    finally:
+        timer.join()
+        sim.stop()
+        glove.shutdown()
+        tap.close()
+    assert stats.stopped_by == "interrupt" and stats.ramps_to_safe == 1
+    last = [v for _, f, v in tap.setpoints if f == "index"][-1]
+    assert np.allclose(last, [0.0, 0.0, 0.0], atol=0.011)
+    tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
+
+
+def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
+    tap = RigBusTap("nobody")
+    try:
+        status = main(
+            [
+                "live",
+                str(PAPER),
+                "--glove-interface",
+                "virtual",
+                "--glove-channel",
+                "g-none",
+                "--rig-interface",
+                "virtual",
+                "--rig-channel",
+                "nobody",
+                "--duration",
+                "1",
+            ]
+        )
+    finally:
+        tap.close()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "did not answer" in err[0], err
+    assert tap.setpoints == []
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--demo", "--rig", "dbcx"], "unknown rig back-end 'dbcx'"),
+        (["--glove-interface", "nosuch", "--rig-interface", "virtual"], "unknown CAN interface"),
+        (
+            [
+                "--glove-interface",
+                "socketcan",
+                "--glove-channel",
+                "nocan7",
+                "--rig-interface",
+                "virtual",
+            ],
+            "cannot open CAN bus socketcan/nocan7",
+        ),
+        (["--rig-interface", "virtual"], "--glove-interface"),
+        (["--demo", "--period", "0.085"], "whole number of glove samples"),
+    ],
+)
+def test_bad_live_configuration(capsys, argv, needle):
+    status = main(["live", str(PAPER), *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and needle in err[0], err
