@@ -27,8 +27,8 @@ setpoint cycles in a row) makes the rig hold: it plays no further than what was 
 from valid frames (at most ``delay`` ahead of the last one) and then holds that pose, with
 ``Mode`` hold; after ``hold_s`` of staleness it ramps to the safe pose (the open hand,
 clipped to the bounds) within the rate limits; when the glove is back the rig resumes from
-where it is, within the rate limits. An emergency stop or a rig fault stops the stream at once (within one
-setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
+where it is, within the rate limits. An emergency stop or a rig fault stops the stream at
+once (within one setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
 the reception and solution threads cannot hold it off for the default 5 ms) and with the
