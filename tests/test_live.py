@@ -15,6 +15,7 @@ import pytest
 from conftest import FULL_HAND, PAPER
 
 from ocp_hand.cli import main
+from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
 from ocp_hand.glove.live import LiveConfig, LiveLoop
@@ -225,3 +226,123 @@ def test_bad_live_configuration(capsys, argv, needle):
     status = main(["live", str(PAPER), *argv])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and needle in err[0], err
+
+
+# -- the canopen rig: CiA 402 drives on canopen.LocalNode ----------------------------------
+
+
+class RpdoTap:
+    """Every RPDO1 target position on a CANopen rig channel, as (time, finger, joint, deg)."""
+
+    def __init__(self, channel: str, fingers: tuple[str, ...]):
+        from ocp_hand.rig.cia402 import assign_node_ids
+
+        self.by_cob = {0x200 + nid: key for key, nid in assign_node_ids(fingers).items()}
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.targets: list[tuple[float, str, str, float]] = []
+        self.syncs = 0
+        self.notifier = can.Notifier(self.bus, [self.on_frame], timeout=0.05)
+
+    def on_frame(self, msg: can.Message) -> None:
+        if msg.arbitration_id == 0x80:
+            self.syncs += 1
+        key = self.by_cob.get(msg.arbitration_id)
+        if key is not None:
+            counts = int.from_bytes(bytes(msg.data[:4]), "little", signed=True)
+            self.targets.append((msg.timestamp, key[0], key[1], counts / 100.0))
+
+    def close(self) -> None:
+        self.notifier.stop()
+        self.bus.shutdown()
+
+
+def test_canopen_rig_follows_within_bounds_and_rates(paper):
+    problem, motion = paper
+    tap = RpdoTap(RIG_CHANNEL + "-co", problem.hand.names)
+    try:
+        r = run_demo(problem, LAYOUT, motion, LiveConfig(), tag="-co", rig_name="canopen")
+    finally:
+        tap.close()
+    assert r.stats.stopped_by == "duration"
+    assert r.follow_rms_deg <= 5.0, r.follow_rms_deg
+    assert tap.syncs >= r.stats.setpoints_sent  # one SYNC per setpoint cycle
+    last: dict[tuple[str, str], float] = {}
+    step = LiveConfig().max_rate_deg_s / LiveConfig().rate_hz + 0.02
+    for _, f, j, v in tap.targets:
+        lo, hi = problem.hand[f].bounds_deg[j]
+        assert lo - 0.011 <= v <= hi + 0.011
+        if (f, j) in last:
+            assert abs(v - last[(f, j)]) <= step
+        last[(f, j)] = v
+
+
+def test_canopen_drive_fault_is_reported_and_stops_the_stream(paper):
+    problem, motion = paper
+    r = run_demo(
+        problem,
+        LAYOUT,
+        motion,
+        LiveConfig(),
+        tag="-cofault",
+        rig_name="canopen",
+        rig_faults=RigFaults(drive_fault_s=0.4),
+    )
+    assert "EMCY 0x5441" in r.stats.stopped_by or "reports a fault" in r.stats.stopped_by
+    assert r.stats.setpoints_sent < 100
+
+
+def test_canopen_drive_that_never_enables_gets_no_setpoint(monkeypatch):
+    from ocp_hand.rig import cia402
+
+    original = cia402._Drive._write
+
+    def refuse_enable(self, index, subindex, od, data):
+        if index == 0x6040 and int.from_bytes(data, "little") & 0x8F == cia402.ENABLE:
+            return  # stays Switched On
+        original(self, index, subindex, od, data)
+
+    monkeypatch.setattr(cia402._Drive, "_write", refuse_enable)
+    limits = rig_limits({"index": {"mcp": (0, 60), "pip": (0, 95), "dip": (0, 80)}})
+    sim = cia402.Cia402RigSimulator(can.Bus(interface="virtual", channel="co-never"), limits)
+    tap = RpdoTap("co-never", ("index",))
+    rig = cia402.Cia402Rig(
+        can.Bus(interface="virtual", channel="co-never"), ("index",), sdo_timeout_s=0.2
+    )
+    try:
+        with pytest.raises(InputError, match="did not reach Operation Enabled"):
+            rig.start(timeout_s=0.3)
+    finally:
+        sim.stop()
+        tap.close()
+    assert tap.targets == [] and tap.syncs == 0
+
+
+def test_eds_without_the_needed_objects(tmp_path, capsys):
+    from ocp_hand.rig.cia402 import eds_path
+
+    text = eds_path().read_text()
+    start = text.index("[607A]")
+    end = text.index("[607D]")
+    bad = tmp_path / "bad.eds"
+    bad.write_text(text[:start] + text[end:])
+    status = main(
+        [
+            "live",
+            str(PAPER),
+            "--rig",
+            "canopen",
+            "--eds",
+            str(bad),
+            "--glove-interface",
+            "virtual",
+            "--glove-channel",
+            "g-eds",
+            "--rig-interface",
+            "virtual",
+            "--rig-channel",
+            "r-eds",
+        ]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1, err
+    assert "0x607A (target position)" in err[0]

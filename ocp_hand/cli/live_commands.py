@@ -21,6 +21,7 @@ from ..glove.record import LogRecorder
 from ..glove.simulate import Faults
 from ..problem import load_problem
 from ..rig import RIGS, make_rig
+from ..rig.cia402 import Cia402RigSimulator
 from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
 from .glove_commands import motion_from_source, outage
 
@@ -68,8 +69,6 @@ def cmd_live(args: argparse.Namespace) -> int:
     config = _config(args)
     RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
     if args.demo:
-        if args.rig != "dbc":
-            raise InputError("--demo simulates the dbc rig; use `rig simulate --rig canopen`")
         motion = motion_from_source(
             args.demo_source or args.problem, layout.sample_rate_hz, None, args.data
         )
@@ -86,7 +85,17 @@ def cmd_live(args: argparse.Namespace) -> int:
             args.demo_joint_stops, args.demo_drive_fault_at, args.demo_silent_at
         )
         _stop_on_term()
-        result = run_demo(problem, layout, motion, config, faults, rig_faults, args.demo_estop_at)
+        result = run_demo(
+            problem,
+            layout,
+            motion,
+            config,
+            faults,
+            rig_faults,
+            args.demo_estop_at,
+            rig_name=args.rig,
+            eds=args.eds,
+        )
         doc = result.stats.as_dict() | {
             "glove": result.glove_counts,
             "injected": result.injected,
@@ -118,8 +127,16 @@ def cmd_live(args: argparse.Namespace) -> int:
         recorder = LogRecorder(args.record) if args.record else None
         try:
             options = {"eds": args.eds, "node_ids": args.node_ids} if args.rig == "canopen" else {}
-            rig = make_rig(args.rig, rig_bus, problem.hand.names, **options)
-            loop = LiveLoop(problem, layout, glove_bus, rig, config, recorder, decoder)
+            try:
+                rig = make_rig(args.rig, rig_bus, problem.hand.names, **options)
+            except BaseException:
+                rig_bus.shutdown()
+                raise
+            try:
+                loop = LiveLoop(problem, layout, glove_bus, rig, config, recorder, decoder)
+            except BaseException:
+                rig.stop()
+                raise
             _stop_on_term()
             stats = loop.run()
         finally:
@@ -150,14 +167,25 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
         )
     faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at)
     bus = open_bus(BusConfig(args.interface, args.channel, args.bitrate))
-    sim = DbcRigSimulator(
-        bus,
-        limits,
-        max_rate_deg_s=args.max_rate,
-        time_constant_s=args.time_constant,
-        order=args.order,
-        faults=faults,
-    )
+    sim: DbcRigSimulator | Cia402RigSimulator
+    if args.rig == "canopen":
+        sim = Cia402RigSimulator(
+            bus,
+            limits,
+            args.eds,
+            faults=faults,
+            max_rate_deg_s=args.max_rate,
+            time_constant_s=args.time_constant,
+        )
+    else:
+        sim = DbcRigSimulator(
+            bus,
+            limits,
+            max_rate_deg_s=args.max_rate,
+            time_constant_s=args.time_constant,
+            order=args.order,
+            faults=faults,
+        )
     _stop_on_term()
     t0 = time.monotonic()
     try:

@@ -16,6 +16,8 @@ import can
 import numpy as np
 
 from ..problem import Problem
+from ..rig.base import RigBackend
+from ..rig.cia402 import Cia402Rig, Cia402RigSimulator
 from ..rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits, send_estop
 from ..rig.servo import RIG_JOINTS
 from .layout import GloveLayout
@@ -51,8 +53,11 @@ def run_demo(
     rig_faults: RigFaults | None = None,
     estop_at_s: float | None = None,
     tag: str = "",
+    rig_name: str = "dbc",
+    eds: str | None = None,
 ) -> DemoResult:
-    """Play ``motion`` as a glove, run the live loop, drive a simulated ``dbc`` rig."""
+    """Play ``motion`` as a glove, run the live loop, drive a simulated rig (``dbc``, or
+    ``canopen``: CiA 402 drives on ``canopen.LocalNode``)."""
     gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
     glove_rx = can.Bus(interface="virtual", channel=gch)
     glove_tx = can.Bus(interface="virtual", channel=gch)
@@ -60,13 +65,22 @@ def run_demo(
     start = {
         f: np.array([motion.angles_deg[(f, j)][0] for j in RIG_JOINTS]) for f in problem.hand.names
     }
-    rig_sim = DbcRigSimulator(
-        can.Bus(interface="virtual", channel=rch),
-        rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers}),
-        start,
-        faults=rig_faults or RigFaults(),
-    )
-    rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
+    limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+    rig_sim: DbcRigSimulator | Cia402RigSimulator
+    rig: RigBackend
+    if rig_name == "canopen":
+        rig_sim = Cia402RigSimulator(
+            can.Bus(interface="virtual", channel=rch), limits, eds, start, rig_faults
+        )
+        rig = Cia402Rig(can.Bus(interface="virtual", channel=rch), problem.hand.names, eds)
+    else:
+        rig_sim = DbcRigSimulator(
+            can.Bus(interface="virtual", channel=rch),
+            limits,
+            start,
+            faults=rig_faults or RigFaults(),
+        )
+        rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
     sim = GloveSimulator(layout, motion, faults or Faults())
     length = motion.n / motion.rate_hz
     duration = config.duration_s if config.duration_s is not None else length + config.delay + 0.5
@@ -118,7 +132,11 @@ def run_demo(
 
 
 def _follow_error(
-    rig_sim: DbcRigSimulator, motion: Motion, loop: LiveLoop, cfg: LiveConfig, t_glove0: float
+    rig_sim: DbcRigSimulator | Cia402RigSimulator,
+    motion: Motion,
+    loop: LiveLoop,
+    cfg: LiveConfig,
+    t_glove0: float,
 ) -> tuple[float, float, float]:
     hist = rig_sim.history
     if not hist:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from ..registry import RECOMMENDED, Registry
+from ..registry import EXPERIMENTAL, RECOMMENDED, Registry
 from .base import RigBackend
 
 RigFactory = Callable[..., RigBackend]
@@ -26,6 +26,13 @@ RIGS.add(
     "setpoints, feedback, status and emergency stop of data/glove.dbc",
     RECOMMENDED,
     "ocp_hand.rig.dbc:DbcRig",
+)
+
+RIGS.add(
+    "canopen",
+    "CiA 402 drives (one node per joint) in cyclic synchronous position mode",
+    EXPERIMENTAL,
+    "ocp_hand.rig.cia402:Cia402Rig",
 )
 
 

@@ -159,7 +159,8 @@ class DbcRig(RigBackend):
 
 @dataclass
 class RigFaults:
-    """Faults the simulator injects, at times [s from its start]."""
+    """Faults a rig simulator injects, at times [s] from the start of the stream (the first
+    setpoint, or for CANopen the first SYNC once operational)."""
 
     joint_stops: tuple[str, str, float] | None = None
     """``(finger, joint, at_s)``: that joint stops following (a following-error fault)."""
@@ -183,7 +184,7 @@ class DbcRigSimulator:
         Start positions (default: the lower limits clipped to 0 where allowed).
     max_rate_deg_s, time_constant_s, order : servo parameters (see ServoJoint).
     faults : RigFaults
-        What goes wrong, and when.
+        What goes wrong, and when (timed from the first setpoint received).
     tick_s : float
         Servo step and feedback period [s].
     """
@@ -234,6 +235,7 @@ class DbcRigSimulator:
         self.bad_setpoints = 0
         self._counters: dict[str, int] = {}
         self._last_setpoint = float("-inf")
+        self._first_setpoint: float | None = None
         self._following_since: dict[tuple[str, int], float] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -268,6 +270,8 @@ class DbcRigSimulator:
                 self.bad_setpoints += 1  # a lost or repeated setpoint: used, and counted
             self.setpoints_received += 1
             self._last_setpoint = time.monotonic()
+            if self._first_setpoint is None:
+                self._first_setpoint = self._last_setpoint
             if self.state in ("ready", "holding", "tracking"):
                 if int(v["Mode"]) != HOLD:
                     self.state = "tracking"
@@ -286,12 +290,16 @@ class DbcRigSimulator:
             if delay > 0:
                 time.sleep(delay)
             now = time.monotonic()
-            t = now - self._t0
+            t = now - self._first_setpoint if self._first_setpoint is not None else -1.0
             fx = self.faults
             with self._lock:
-                if fx.drive_fault_s is not None and t >= fx.drive_fault_s and self.state != "estop":
+                if (
+                    fx.drive_fault_s is not None
+                    and 0 <= fx.drive_fault_s <= t
+                    and self.state != "estop"
+                ):
                     self.state, self.fault_bits = "fault", self.fault_bits | FAULT_DRIVE
-                if fx.joint_stops is not None and t >= fx.joint_stops[2]:
+                if fx.joint_stops is not None and 0 <= fx.joint_stops[2] <= t:
                     f, j, _ = fx.joint_stops
                     self.joints[f][RIG_JOINTS.index(j)].following = False
                 if self.state == "tracking" and now - self._last_setpoint > SETPOINT_TIMEOUT_S:
@@ -316,7 +324,7 @@ class DbcRigSimulator:
                     positions[f] = np.array([j.position_deg for j in js])
                 state, bits = self.state, self.fault_bits
             self.history.append((time.time(), positions))
-            if fx.silent_s is not None and t >= fx.silent_s:
+            if fx.silent_s is not None and 0 <= fx.silent_s <= t:
                 k += 1
                 continue
             try:
