@@ -14,6 +14,7 @@ Blocks:
 ``ocp_full_hand`` five fingers at 120 fps, OCP median warm solve.
 ``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
 ``glove``         glove decoding throughput and a 60 s log replayed to key frames.
+``live``          the live loop across three processes: latency, jitter, losses.
 """
 
 from __future__ import annotations
@@ -87,6 +88,12 @@ BLOCKS.add(
     "glove decoding: frames a second (CRC, counters, order) and a 60 s log to key frames",
     RECOMMENDED,
     "ocp_hand.bench.glove:bench_glove",
+)
+BLOCKS.add(
+    "live",
+    "glove simulator, live loop, rig simulator: three processes, 30 s, five fingers, 100 Hz",
+    RECOMMENDED,
+    "ocp_hand.bench.live:bench_live",
 )
 BLOCKS.add(
     "real_sweep",

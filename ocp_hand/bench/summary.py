@@ -187,4 +187,47 @@ def summary_markdown(out_dir: Path) -> str:
             f"{r['replay_to_keyframes']['median_s']:.3f} | |",
             "",
         ]
+    live = load("live")
+    if live and "live" in live:
+        lv, t = live["live"], live["targets"]
+
+        def met(k: str) -> str:
+            return "met" if t[k]["met"] else "NOT met"
+
+        tr, idle = live["transport_one_way"], live["idle_10ms_loop_lateness"]
+        lines += [
+            f"**Live loop** (`live`: {live['processes']}; {live['played_s']:g} s of five-finger "
+            f"grasps at 100 Hz, {live['glove_sent']} glove frames); targets: latency p50 <= 1 ms "
+            f"{met('latency_p50_ms')}, p99 <= 5 ms {met('latency_p99_ms')}, setpoint jitter "
+            f"p99 <= 2 ms {met('setpoint_jitter_p99_ms')}, zero frames lost "
+            f"{met('zero_frames_lost')}",
+            "",
+            "| measurement | p50 [ms] | p90 [ms] | p99 [ms] | max [ms] |",
+            "|---|---|---|---|---|",
+        ]
+        for label, key in (
+            ("latency: key frame received -> first setpoint from it on the rig bus", "latency"),
+            ("solve (sliding window, 13 key frames, five fingers)", "solve"),
+            ("setpoint jitter (sent - due)", "setpoint_jitter"),
+        ):
+            r = lv[key]
+            lines.append(
+                f"| {label} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['p99_ms']:.2f} | "
+                f"{r['max_ms']:.2f} |"
+            )
+        lines += [
+            f"| transport, one way, loopback multicast between two processes | {tr['p50_ms']:.2f} "
+            f"| | {tr['p99_ms']:.2f} | {tr['max_ms']:.2f} |",
+            f"| an idle 10 ms sleep loop's lateness, this machine, same run (before) | "
+            f"{idle['before']['p50_ms']:.2f} | | {idle['before']['p99_ms']:.2f} | "
+            f"{idle['before']['max_ms']:.2f} |",
+            f"| the same, after | {idle['after']['p50_ms']:.2f} | | "
+            f"{idle['after']['p99_ms']:.2f} | {idle['after']['max_ms']:.2f} |",
+            "",
+            f"Counters: key frames {lv['keyframes']}, solves {lv['solves']}, deadline misses "
+            f"{lv['deadline_misses']}, setpoints {lv['setpoints_sent']}, stale holds "
+            f"{lv['stale_holds']}, glove frames lost {lv['glove']['lost']}, dropped "
+            f"{lv['glove']['dropped_total']}.",
+            "",
+        ]
     return "\n".join(lines)

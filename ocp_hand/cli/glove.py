@@ -36,6 +36,12 @@ def _bus_args(p: argparse.ArgumentParser, required: bool = False) -> None:
     )
     p.add_argument("--channel", help="channel (can0, PCAN_USBBUS1, ...); unset: python-can's")
     p.add_argument("--bitrate", type=int, help="bit rate [bit/s]; unset: python-can's")
+    p.add_argument(
+        "--bus-option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="another keyword of can.Bus (e.g. port=43114 for udp_multicast); repeatable",
+    )
 
 
 def add_commands(sub: Any) -> None:

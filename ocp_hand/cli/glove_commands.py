@@ -17,7 +17,14 @@ import can
 
 from .._io import atomic_write_text, os_error, read_text
 from ..errors import InputError
-from ..glove.bus import BusConfig, LiveSource, check_log_suffix, open_bus, read_log
+from ..glove.bus import (
+    BusConfig,
+    LiveSource,
+    check_log_suffix,
+    open_bus,
+    parse_bus_options,
+    read_log,
+)
 from ..glove.calibration import fit_calibration, parse_poses, read_calibration, write_calibration
 from ..glove.decode import Decoder
 from ..glove.keyframes import decode_all, joint_series, series_to_keyframes
@@ -46,7 +53,9 @@ def _layout(args: argparse.Namespace) -> GloveLayout:
 
 
 def _bus_config(args: argparse.Namespace) -> BusConfig:
-    return BusConfig(args.interface, args.channel, args.bitrate)
+    return BusConfig(
+        args.interface, args.channel, args.bitrate, extra=parse_bus_options(args.bus_option)
+    )
 
 
 def _terminate_as_interrupt() -> None:

@@ -50,10 +50,22 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--glove-interface", help="python-can interface of the glove bus")
     lv.add_argument("--glove-channel", help="glove bus channel")
     lv.add_argument("--glove-bitrate", type=int)
+    lv.add_argument(
+        "--glove-bus-option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="another keyword of the glove's can.Bus; repeatable",
+    )
     lv.add_argument("--rig", default="dbc", help="rig back-end: dbc or canopen")
     lv.add_argument("--rig-interface", help="python-can interface of the rig bus")
     lv.add_argument("--rig-channel", help="rig bus channel")
     lv.add_argument("--rig-bitrate", type=int)
+    lv.add_argument(
+        "--rig-bus-option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="another keyword of the rig's can.Bus (e.g. port=43114); repeatable",
+    )
     lv.add_argument("--eds", help="canopen: the EDS file of the joint drives")
     lv.add_argument("--node-ids", help="canopen: node IDs, finger.joint=ID,... (default 1..)")
     lv.add_argument("--rate", type=float, default=100.0, help="setpoint rate [Hz] (100)")
@@ -92,6 +104,12 @@ def add_commands(sub: Any) -> None:
     rs.add_argument("--interface", required=True, help="python-can interface")
     rs.add_argument("--channel", help="channel")
     rs.add_argument("--bitrate", type=int)
+    rs.add_argument(
+        "--bus-option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="another keyword of can.Bus; repeatable",
+    )
     rs.add_argument("--problem", help="problem .toml whose bounds are the joint limits")
     rs.add_argument("--eds", help="canopen: the EDS file of the joint drives")
     rs.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")

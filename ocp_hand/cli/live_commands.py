@@ -11,7 +11,7 @@ from types import FrameType
 
 from .._io import atomic_write_text
 from ..errors import InputError
-from ..glove.bus import BusConfig, open_bus
+from ..glove.bus import BusConfig, open_bus, parse_bus_options
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
 from ..glove.demo import run_demo
@@ -117,10 +117,22 @@ def cmd_live(args: argparse.Namespace) -> int:
         cal = read_calibration(args.calibration) if args.calibration else None
         decoder = Decoder(layout, cal)
         glove_bus = open_bus(
-            BusConfig(args.glove_interface, args.glove_channel, args.glove_bitrate)
+            BusConfig(
+                args.glove_interface,
+                args.glove_channel,
+                args.glove_bitrate,
+                extra=parse_bus_options(args.glove_bus_option, "--glove-bus-option"),
+            )
         )
         try:
-            rig_bus = open_bus(BusConfig(args.rig_interface, args.rig_channel, args.rig_bitrate))
+            rig_bus = open_bus(
+                BusConfig(
+                    args.rig_interface,
+                    args.rig_channel,
+                    args.rig_bitrate,
+                    extra=parse_bus_options(args.rig_bus_option, "--rig-bus-option"),
+                )
+            )
         except InputError:
             glove_bus.shutdown()
             raise
@@ -166,7 +178,11 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
             }
         )
     faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at)
-    bus = open_bus(BusConfig(args.interface, args.channel, args.bitrate))
+    bus = open_bus(
+        BusConfig(
+            args.interface, args.channel, args.bitrate, extra=parse_bus_options(args.bus_option)
+        )
+    )
     sim: DbcRigSimulator | Cia402RigSimulator
     if args.rig == "canopen":
         sim = Cia402RigSimulator(

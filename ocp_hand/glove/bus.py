@@ -46,6 +46,26 @@ class BusConfig:
         return f"{self.interface or '<config>'}/{self.channel or '<config>'}"
 
 
+def parse_bus_options(items: list[str] | None, flag: str = "--bus-option") -> dict[str, Any]:
+    """``["port=43114", "fd=false"]`` as keyword arguments of ``can.Bus`` (whole numbers as
+    int, true/false as bool, the rest as text)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{flag} {item!r}: expected KEY=VALUE")
+        v: Any = value.strip()
+        if v.lower() in ("true", "false"):
+            v = v.lower() == "true"
+        else:
+            try:
+                v = int(v, 0)
+            except ValueError:
+                pass
+        out[key.strip()] = v
+    return out
+
+
 def open_bus(config: BusConfig) -> can.BusABC:
     """Open the bus ``config`` names.
 
@@ -295,6 +315,7 @@ __all__ = [
     "check_blf",
     "check_log_suffix",
     "open_bus",
+    "parse_bus_options",
     "read_log",
     "replay",
 ]
