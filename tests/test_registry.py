@@ -10,6 +10,7 @@ from ocp_hand import ik, interpolate, methods
 from ocp_hand.bench import BLOCKS
 from ocp_hand.errors import UnknownNameError
 from ocp_hand.registry import TAGS, Registry
+from ocp_hand.rig import RIGS
 from ocp_hand.sources import SOURCES
 from ocp_hand.trajectory import WRITERS
 
@@ -20,6 +21,7 @@ REGISTRIES = {
     "bench": BLOCKS,
     "writers": WRITERS,
     "sources": SOURCES,
+    "rigs": RIGS,
 }
 
 
