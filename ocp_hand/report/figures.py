@@ -1,0 +1,319 @@
+"""The report's figures (matplotlib, Agg), each saved as PNG and SVG with a caption.
+
+Each function draws one figure into ``out_dir`` and returns a :class:`Figure` (file stem,
+title, caption) or None when the problem gives it nothing to show.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..keyframes import KeyFrames
+from ..model import JOINTS, Finger
+from ..problem import Problem
+from ..trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure: ``stem.png`` and ``stem.svg`` in the report's folder."""
+
+    stem: str
+    title: str
+    caption: str
+
+
+def _plt() -> Any:
+    import matplotlib  # plotting only when a report is drawn
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, out_dir: Path, stem: str) -> None:
+    fig.tight_layout()
+    fig.savefig(out_dir / f"{stem}.png", dpi=90)
+    fig.savefig(out_dir / f"{stem}.svg")
+    _plt().close(fig)
+
+
+def _pipelines(runs: dict[str, Trajectory]) -> dict[str, Trajectory]:
+    return {m: t for m, t in runs.items() if "+" in m}
+
+
+def interpolation_points(
+    problem: Problem, keyframes: KeyFrames, runs: dict[str, Trajectory], out_dir: Path
+) -> Figure | None:
+    """Key-frame fingertip points and each interpolation's in-between points (Fig. 3-5, 18)."""
+    by_interp: dict[str, Trajectory] = {}
+    for m, t in _pipelines(runs).items():
+        by_interp.setdefault(m.split("+")[0], t)
+    if not by_interp:
+        return None
+    plt = _plt()
+    names = problem.hand.names
+    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4.2), squeeze=False)
+    for ax, f in zip(axes[0], names, strict=True):
+        tips = keyframes[f].tips(problem.hand[f])
+        for interp, t in by_interp.items():
+            target = t.fingers[f].target_mm
+            if target is not None:
+                ax.plot(target[:, 0], target[:, 1], ".-", ms=4, lw=0.8, label=interp)
+        ax.plot(tips[:, 0], tips[:, 1], "ko", ms=5, label="key frames")
+        ax.set_title(f"{f}: fingertip targets [mm]")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[0, 0].legend(fontsize=7)
+    _save(fig, out_dir, "interpolation_points")
+    return Figure(
+        "interpolation_points",
+        "Key frames and in-between fingertip points per interpolation",
+        "The key-frame fingertip points (black) and the in-between points each interpolation "
+        "makes at the output frames (the paper's Fig. 3-5 and 18): x at the output times, y "
+        "from the interpolant of y(x). Where the curves lie on top of each other, the choice "
+        "of interpolation does not matter.",
+    )
+
+
+def ik_points_and_angles(
+    problem: Problem, runs: dict[str, Trajectory], out_dir: Path
+) -> Figure | None:
+    """B (DIP) and C (PIP) positions and the joint angles over the frames, per IK method
+    (Fig. 6-17, 19-22): the first finger, the linear-interpolation pipelines first."""
+    pipes = _pipelines(runs)
+    if not pipes:
+        return None
+    f = problem.hand.names[0]
+    plt = _plt()
+    n = len(pipes)
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False)
+    for row, (m, t) in zip(axes, sorted(pipes.items()), strict=True):
+        ft = t.fingers[f]
+        pts = ft.points_mm
+        row[0].plot(pts[:, 1, 0], pts[:, 1, 1], "o-", ms=3, lw=0.8, label="B (DIP)")
+        row[0].plot(pts[:, 2, 0], pts[:, 2, 1], "s-", ms=3, lw=0.8, label="C (PIP)")
+        row[0].set_title(f"{m}: B and C positions [mm]")
+        row[0].set_aspect("equal", adjustable="datalim")
+        q = np.degrees(ft.q_rad)
+        for j in (1, 2, 3):
+            row[1].plot(ft.time_s, q[:, j], ".-", ms=3, lw=0.8, label=JOINTS[j])
+        row[1].set_title(f"{m}: joint angles [deg]")
+        row[1].set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 1].legend(fontsize=7)
+    _save(fig, out_dir, "ik_points_angles")
+    return Figure(
+        "ik_points_angles",
+        f"B and C positions and joint angles per IK method ({f})",
+        "For each interpolation + IK pipeline, the positions of B (the DIP joint) and C (the "
+        "PIP joint) over the frames and the three joint angles (the paper's Fig. 6-17 and "
+        "19-22). Zig-zags are the IK jumping along the family of poses that reach the same "
+        "fingertip point.",
+    )
+
+
+def _draw_finger(ax: Any, finger: Finger, q_rad: np.ndarray, color: Any, alpha: float) -> None:
+    pts = finger.points(q_rad[None, :])[0]  # tip, dip, pip, mcp
+    chain = np.vstack([[0.0, 0.0], pts[3], pts[2], pts[1], pts[0]])
+    ax.plot(chain[:, 0], chain[:, 1], "-o", color=color, alpha=alpha, ms=2.5, lw=1.5)
+
+
+def grasp_sequence(
+    problem: Problem, runs: dict[str, Trajectory], method: str, out_dir: Path
+) -> Figure | None:
+    """The poses of the whole grasp as a sequence, every finger, one method."""
+    t = runs.get(method)
+    if t is None:
+        return None
+    plt = _plt()
+    names = problem.hand.names
+    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 4), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for ax, f in zip(axes[0], names, strict=True):
+        ft = t.fingers[f]
+        k = max(1, ft.time_s.size // 8)
+        idx = list(range(0, ft.time_s.size, k))
+        if idx[-1] != ft.time_s.size - 1:
+            idx.append(ft.time_s.size - 1)
+        for n, i in enumerate(idx):
+            _draw_finger(ax, ft.finger, ft.q_rad[i], cmap(n / max(1, len(idx) - 1)), 0.9)
+        ax.set_title(f"{f}: {ft.time_s[idx[0]]:.2f}-{ft.time_s[idx[-1]]:.2f} s")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [mm]")
+    _save(fig, out_dir, "grasp_sequence")
+    return Figure(
+        "grasp_sequence",
+        f"The grasp as a sequence of poses ({method})",
+        f"Every finger's links (metacarpal, proximal, middle, distal) at evenly spaced frames "
+        f"of the {method} trajectory, dark to light in time (the paper's final grasp picture).",
+    )
+
+
+def ground_truth(
+    problem: Problem,
+    runs: dict[str, Trajectory],
+    truth_t: np.ndarray | None,
+    truth_deg: dict[str, np.ndarray] | None,
+    out_dir: Path,
+) -> Figure | None:
+    """Joint angles of every method against the recorded ones (a CyberGlove problem)."""
+    if truth_t is None or truth_deg is None:
+        return None
+    plt = _plt()
+    f = problem.hand.names[0]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8), squeeze=False)
+    for j, ax in enumerate(axes[0]):
+        ax.plot(truth_t, truth_deg[f][:, j], "k-", lw=2.5, alpha=0.35, label="recorded")
+        for m, t in runs.items():
+            ft = t.fingers[f]
+            ax.plot(ft.time_s, np.degrees(ft.q_rad[:, j + 1]), lw=0.9, label=m)
+        ax.set_title(f"{f} {JOINTS[j + 1]} [deg]")
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7)
+    _save(fig, out_dir, "ground_truth")
+    return Figure(
+        "ground_truth",
+        f"Joint angles against the recording ({f})",
+        "Each method's joint angles (from the key frames every 80 ms only) against every "
+        "recorded sample of the glove (grey): the samples between key frames are the ground "
+        "truth the joint errors in the table are measured on.",
+    )
+
+
+def solve_time(runs: dict[str, Trajectory], out_dir: Path) -> Figure | None:
+    """Solve time and iterations per method."""
+    if not runs:
+        return None
+    plt = _plt()
+    names = list(runs)
+    wall = [max(runs[m].result.timings.wall_s, 1e-6) * 1e3 for m in names]
+    its = [max(runs[m].result.iterations, 0) for m in names]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 1.5), squeeze=False)
+    axes[0, 0].barh(names, wall)
+    axes[0, 0].set_xscale("log")
+    axes[0, 0].set_xlabel("solve time [ms]")
+    axes[0, 1].barh(names, [max(i, 0.5) for i in its])
+    axes[0, 1].set_xscale("log")
+    axes[0, 1].set_xlabel("iterations")
+    for ax in axes[0]:
+        ax.invert_yaxis()
+    _save(fig, out_dir, "solve_time")
+    return Figure(
+        "solve_time",
+        "Solve time and iterations per method",
+        "Wall time of each method on the whole problem (log scale) and its iterations summed "
+        "over frames and fingers (the joint-space methods have none).",
+    )
+
+
+def family_of_poses(finger: Finger, tip_mm: np.ndarray, samples: int = 721) -> np.ndarray:
+    """The poses (cmc fixed, mcp free) whose fingertip is ``tip_mm``, within the bounds:
+    rows (mcp, pip, dip) [deg]; for each mcp the DIP-PIP pair closes the two-link chain
+    from the PIP joint (both elbow solutions)."""
+    lengths = finger.lengths_mm  # metacarpal, proximal, middle, distal
+    cmc = np.radians(finger.cmc_deg)
+    lo, hi = np.degrees(finger.lower_rad), np.degrees(finger.upper_rad)
+    out = []
+    for mcp in np.linspace(lo[1], hi[1], samples):
+        a = cmc + np.radians(mcp)
+        d = np.array([lengths[0] * np.sin(cmc), lengths[0] * np.cos(cmc)])
+        c = d + lengths[1] * np.array([np.sin(a), np.cos(a)])
+        r = tip_mm - c
+        dist = np.hypot(*r)
+        l2, l1 = lengths[2], lengths[3]
+        cos_dip = (dist**2 - l2**2 - l1**2) / (2 * l2 * l1)
+        if abs(cos_dip) > 1:
+            continue
+        for dip in (np.arccos(cos_dip), -np.arccos(cos_dip)):
+            # direction of the middle link: angle of r minus the triangle's angle
+            phi = np.arctan2(r[0], r[1]) - np.arctan2(l1 * np.sin(dip), l2 + l1 * np.cos(dip))
+            pip = phi - a
+            q = np.array([mcp, *np.degrees([(pip + np.pi) % (2 * np.pi) - np.pi, dip])])
+            if np.all(q >= lo[1:] - 1e-9) and np.all(q <= hi[1:] + 1e-9):
+                out.append(q)
+    return np.array(out).reshape(-1, 3)
+
+
+def redundancy(
+    problem: Problem, runs: dict[str, Trajectory], out_dir: Path, tol_mm: float = 0.05
+) -> tuple[Figure | None, dict[str, Any]]:
+    """The one-parameter family of poses reaching one fingertip point, and where each method
+    landed on it; the point is the linear-interpolation target at the middle frame."""
+    ref = next((t for m, t in runs.items() if m.startswith("linear+")), None)
+    if ref is None:
+        return None, {}
+    f = problem.hand.names[0]
+    ft = ref.fingers[f]
+    k = ft.time_s.size // 2
+    if ft.target_mm is None:
+        return None, {}
+    target = ft.target_mm[k]
+    fam = family_of_poses(ft.finger, target)
+    if fam.size == 0:
+        return None, {}
+    landed: dict[str, list[float]] = {}
+    for m, t in runs.items():
+        g = t.fingers[f]
+        i = int(np.argmin(np.abs(g.time_s - ft.time_s[k])))
+        if np.linalg.norm(g.points_mm[i, 0] - target) <= tol_mm:
+            landed[m] = np.degrees(g.q_rad[i, 1:]).tolist()
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), squeeze=False)
+    for ax, j, name in ((axes[0, 0], 1, "pip"), (axes[0, 1], 2, "dip")):
+        ax.plot(fam[:, 0], fam[:, j], "k.", ms=1.5, alpha=0.5, label="all poses reaching it")
+        for m, q in landed.items():
+            ax.plot(q[0], q[j], "o", ms=7, label=m)
+        ax.set_xlabel("mcp [deg]")
+        ax.set_ylabel(f"{name} [deg]")
+    axes[0, 0].legend(fontsize=7)
+    _save(fig, out_dir, "redundancy")
+    info = {
+        "finger": f,
+        "time_s": float(ft.time_s[k]),
+        "tip_mm": target.tolist(),
+        "mcp_range_deg": [float(fam[:, 0].min()), float(fam[:, 0].max())],
+        "landed": landed,
+    }
+    return (
+        Figure(
+            "redundancy",
+            "The redundancy: every pose that reaches one fingertip point",
+            f"Three angles, two fingertip coordinates: at t = {ft.time_s[k]:.3f} s the "
+            f"{f} fingertip target ({target[0]:.1f}, {target[1]:.1f}) mm is reached by a "
+            f"one-parameter family of poses within the bounds (mcp from "
+            f"{fam[:, 0].min():.1f} to {fam[:, 0].max():.1f} deg). Dots: where each method "
+            f"whose fingertip is on that point landed. Nothing in the frame-wise IK chooses "
+            f"among them; the trajectory optimisation chooses by smoothness and the glove's "
+            f"angles.",
+        ),
+        info,
+    )
+
+
+def figures_for(
+    problem: Problem,
+    keyframes: KeyFrames,
+    runs: dict[str, Trajectory],
+    out_dir: Path,
+    truth: tuple[np.ndarray, dict[str, np.ndarray]] | None = None,
+    sequence_method: str | None = None,
+) -> tuple[list[Figure], dict[str, Any]]:
+    """Every figure the runs give (and the redundancy figure's numbers)."""
+    method = sequence_method or next((m for m in ("ocp", *runs) if m in runs), next(iter(runs), ""))
+    figs: Sequence[Figure | None] = [
+        interpolation_points(problem, keyframes, runs, out_dir),
+        ik_points_and_angles(problem, runs, out_dir),
+        grasp_sequence(problem, runs, method, out_dir),
+        ground_truth(problem, runs, *(truth if truth else (None, None)), out_dir),
+        solve_time(runs, out_dir),
+    ]
+    red, info = redundancy(problem, runs, out_dir)
+    return [f for f in [*figs, red] if f is not None], info
