@@ -12,7 +12,7 @@ from conftest import ROOT
 
 PACKAGE = ROOT / "ocp_hand"
 
-LAZY_ALLOWED = {"matplotlib", "matplotlib.pyplot", "scipy.io"}
+LAZY_ALLOWED = {"matplotlib", "matplotlib.pyplot", "matplotlib.animation", "scipy.io"}
 """Heavy optional dependencies that may be imported inside a function (plotting; the
 CyberGlove .mat reader)."""
 

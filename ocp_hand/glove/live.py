@@ -251,7 +251,8 @@ class LiveLoop:
         self._stop = threading.Event()
         self.ready = threading.Event()
         """Set when the solver is built, the rig started and setpoints begin."""
-        self.notifier = can.Notifier(glove_bus, [self._on_glove_frame], timeout=0.05)
+        self.glove_bus = glove_bus
+        self.notifier: can.Notifier | None = None
 
     # -- reception ------------------------------------------------------------------------
 
@@ -351,11 +352,17 @@ class LiveLoop:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
         period_s = self.step / self.sample_rate
-        self.worker = SolverProcess(self.problem, cfg.window, period_s)
+        self.notifier = can.Notifier(self.glove_bus, [self._on_glove_frame], timeout=0.05)
+        try:
+            self.worker = SolverProcess(self.problem, cfg.window, period_s)
+        except BaseException:
+            self.notifier.stop(timeout=1.0)
+            raise
         try:
             start = self.rig.start()
         except BaseException:
             self.worker.close()
+            self.notifier.stop(timeout=1.0)
             raise
         self.limiter.start_from(start)
         safe = {

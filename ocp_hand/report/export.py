@@ -28,6 +28,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -216,7 +217,7 @@ def write_gif(
         (ln,) = ax.plot(pts[0, :, 0], pts[0, :, 1], "-o", lw=3, ms=4)
         lines.append((ln, pts))
 
-    def draw(i: int) -> list[object]:
+    def draw(i: int) -> list[Any]:
         for ln, pts in lines:
             ln.set_data(pts[i, :, 0], pts[i, :, 1])
         return [ln for ln, _ in lines]
@@ -225,7 +226,7 @@ def write_gif(
     target = Path(path)
     tmp = target.with_name(f".{target.stem}.partial.gif")
     try:
-        anim.save(tmp, writer=PillowWriter(fps=fps or 1.0 / dt))
+        anim.save(tmp, writer=PillowWriter(fps=max(1, round(fps or 1.0 / dt))))
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)

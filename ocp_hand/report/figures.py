@@ -312,7 +312,9 @@ def figures_for(
         interpolation_points(problem, keyframes, runs, out_dir),
         ik_points_and_angles(problem, runs, out_dir),
         grasp_sequence(problem, runs, method, out_dir),
-        ground_truth(problem, runs, *(truth if truth else (None, None)), out_dir),
+        ground_truth(
+            problem, runs, truth[0] if truth else None, truth[1] if truth else None, out_dir
+        ),
         solve_time(runs, out_dir),
     ]
     red, info = redundancy(problem, runs, out_dir)

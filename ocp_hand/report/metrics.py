@@ -20,7 +20,7 @@ from ..trajectory import Trajectory
 METRICS: dict[str, str] = {
     "keyframe_tip_error_mm": "largest fingertip error at the key frames [mm]",
     "inbetween_tip_error_mm": "largest fingertip error to the interpolated in-between targets [mm]",
-    "joint_rms_vs_truth_deg": "joint RMS error against the recorded samples between key frames [deg]",
+    "joint_rms_vs_truth_deg": "joint RMS error against the recorded samples [deg]",
     "tip_rms_vs_truth_mm": "fingertip RMS error against the recorded samples [mm]",
     "jerk_rms_deg_s3": "RMS jerk of the joint angles over the output frames [deg/s^3]",
     "jerk_max_deg_s3": "largest jerk of a joint angle [deg/s^3]",
