@@ -12,7 +12,13 @@ from conftest import ROOT
 
 PACKAGE = ROOT / "ocp_hand"
 
-LAZY_ALLOWED = {"matplotlib", "matplotlib.pyplot", "matplotlib.animation", "scipy.io"}
+LAZY_ALLOWED = {
+    "matplotlib",
+    "matplotlib.pyplot",
+    "matplotlib.animation",
+    "scipy.io",
+    "dask.distributed",  # the optional dask extra, imported only for its executor
+}
 """Heavy optional dependencies that may be imported inside a function (plotting; the
 CyberGlove .mat reader)."""
 

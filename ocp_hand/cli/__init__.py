@@ -6,6 +6,7 @@
 ``report``     :mod:`ocp_hand.cli.report` (``report``, ``bench``)
 ``glove``      :mod:`ocp_hand.cli.glove` (``glove record|keyframes|calibrate|simulate``)
 ``live``       :mod:`ocp_hand.cli.live` (``live``, ``rig simulate``)
+``batch``      :mod:`ocp_hand.cli.batch` (``batch``)
 =============  =============================================================
 
 Exit status: 0 done; 1 a solver failed; 2 bad input or an OS error (one line on
@@ -24,9 +25,9 @@ from collections.abc import Sequence
 from .. import __version__
 from .._io import os_error
 from ..errors import OcpHandError, SolverError, StrictError
-from . import data, glove, live, report, solve
+from . import batch, data, glove, live, report, solve
 
-GROUPS = (solve, data, report, glove, live)
+GROUPS = (solve, data, report, glove, live, batch)
 """Command-group modules; each has ``add_commands(subparsers)``."""
 
 EXIT_SOLVER = 1
