@@ -6,7 +6,8 @@ CyberGlove data), and writes ``OUT_DIR/<input name>.csv`` (or ``--format json``)
 
 * **Executors**: local processes (``concurrent.futures.ProcessPoolExecutor``) by default;
   ``--scheduler tcp://HOST:PORT`` sends the same work to a Dask cluster
-  (``dask.distributed.Client``), ``--dask-local N`` starts a ``LocalCluster``. Every input
+  (``dask.distributed.Client``), ``--dask-local N`` starts a ``LocalCluster``; Dask gets the
+  inputs in chunks (about eight a worker), so its cost per task does not show. Every input
   is solved cold: a warm start from whichever input a worker happened to solve before
   would make the result depend on the scheduling, and the outputs are the same bytes
   whichever executor ran them. Each worker process keeps what a problem shape builds
@@ -175,6 +176,18 @@ def process_one(
         return Outcome(inp.name, "failed", time.perf_counter() - t0, str(exc).splitlines()[0])
 
 
+def process_many(tasks: list[tuple[Any, ...]]) -> list[Outcome]:
+    """:func:`process_one` over a chunk of inputs (one Dask task: less scheduling per input)."""
+    return [process_one(*t) for t in tasks]
+
+
+def _chunks(tasks: list[tuple[Any, ...]], workers: int) -> list[list[tuple[Any, ...]]]:
+    """About eight chunks per worker: few enough tasks that the scheduler's cost per task
+    does not show, enough that the workers stay busy to the end."""
+    size = max(1, len(tasks) // (8 * max(workers, 1)))
+    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
+
+
 def _is_current(out_dir: Path, inp: BatchInput, suffix: str, record: dict[str, str]) -> bool:
     rec = out_dir / f"{inp.name}{RECORD_SUFFIX}"
     if not (out_dir / f"{inp.name}{suffix}").exists() or not rec.exists():
@@ -249,9 +262,11 @@ def _run_dask(
     except OSError as exc:
         raise InputError(f"cannot reach the Dask scheduler {ex.address}: {exc}") from None
     try:
-        futures = [client.submit(process_one, *t, pure=False) for t in tasks]
+        workers = max(1, len(client.scheduler_info().get("workers", {})) or ex.workers)
+        futures = [client.submit(process_many, c, pure=False) for c in _chunks(tasks, workers)]
         for fut in as_completed(futures):
-            on_done(fut.result())
+            for outcome in fut.result():
+                on_done(outcome)
     finally:
         client.close()
         if cluster is not None:

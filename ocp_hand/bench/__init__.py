@@ -15,6 +15,7 @@ Blocks:
 ``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
 ``glove``         glove decoding throughput and a 60 s log replayed to key frames.
 ``live``          the live loop across three processes: latency, jitter, losses.
+``batch``         grasps a second through the batch's executors.
 """
 
 from __future__ import annotations
@@ -94,6 +95,12 @@ BLOCKS.add(
     "glove simulator, live loop, rig simulator: three processes, 30 s, five fingers, 100 Hz",
     RECOMMENDED,
     "ocp_hand.bench.live:bench_live",
+)
+BLOCKS.add(
+    "batch",
+    "1,000 five-finger grasps through 1 and 2 local workers and a Dask LocalCluster",
+    RECOMMENDED,
+    "ocp_hand.bench.batch:bench_batch",
 )
 BLOCKS.add(
     "real_sweep",

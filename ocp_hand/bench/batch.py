@@ -1,0 +1,102 @@
+"""Bench block ``batch``: grasps a second through ``ocp-hand batch``'s executors.
+
+1,000 synthetic five-finger grasps (the power grasp with glove noise: 1 s, key frames
+every 80 ms, 24 fps out), files in and out, through 1 and 2 local worker processes and a
+Dask LocalCluster of 2 workers, in the same run; and every CyberGlove repetition (four
+fingers, ``ocp``) with 2 local workers, when the data is there.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..batch import Executor, expand_inputs, run_batch
+from ..keyframes import write_keyframes
+from ..synth import BUILTIN_PROBLEMS, builtin_problem, glove_noise
+
+GRASPS = 1000
+TARGETS = {"grasps_per_s_2_workers": 300.0, "scaling_1_to_2": 0.85, "dask_within": 0.20}
+CYBERGLOVE_TARGET_S = 10.0
+
+
+def bench_batch(ctx: Any) -> dict[str, Any]:
+    """Grasps a second by executor (see the module docstring)."""
+    problem, kf = builtin_problem("full_hand_power_grasp")
+    text, _ = BUILTIN_PROBLEMS["full_hand_power_grasp"]
+    rng = np.random.default_rng(0)
+    rows: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "in").mkdir()
+        for i in range(GRASPS):
+            write_keyframes(glove_noise(kf, problem.hand, rng), d / "in" / f"grasp{i:04d}.csv")
+        (d / "hand.toml").write_text(text)
+        inputs = expand_inputs([str(d / "in")], "")
+        runs = [
+            ("local, 1 worker", Executor("local", 1)),
+            ("local, 2 workers", Executor("local", 2)),
+        ]
+        if importlib.util.find_spec("distributed") is not None:
+            runs.append(("dask LocalCluster, 2 workers", Executor("dask", 2)))
+        for k, (label, ex) in enumerate(runs):
+            s = run_batch(d / "hand.toml", inputs, d / f"out{k}", "ocp", ex)
+            rows[label] = {
+                "done": s["done"],
+                "failed": s["failed"],
+                "wall_s": s["wall_s"],
+                "grasps_per_s": s["inputs_per_s"],
+            }
+        cg = None
+        if (ctx.data_dir / "X_R2G_SUBJECTbyOBJECT_raw.mat").exists():
+            cg_text = (
+                'name = "cyberglove_all"\n[hand]\nfingers = ["index", "middle", "ring", '
+                '"little"]\nlengths = "anthropometric"\nhand_length_mm = 189.0\n'
+                "fixed_deg = { cmc = 45.0 }\n[bounds_deg]\ncmc = [45.0, 45.0]\n"
+                "mcp = [-90.0, 150.0]\npip = [-40.0, 130.0]\ndip = [-20.0, 75.0]\n"
+            )
+            (d / "cg.toml").write_text(cg_text)
+            reps = expand_inputs(["cyberglove:all"], str(ctx.data_dir))
+            s = run_batch(d / "cg.toml", reps, d / "cg_out", "ocp", Executor("local", 2))
+            cg = {
+                "repetitions": len(reps),
+                "done": s["done"],
+                "failed": s["failed"],
+                "wall_s": s["wall_s"],
+            }
+    one = rows["local, 1 worker"]["grasps_per_s"]
+    two = rows["local, 2 workers"]["grasps_per_s"]
+    scaling = two / (2 * one) if one else float("nan")
+    targets: dict[str, Any] = {
+        "grasps_per_s_2_workers": {
+            "target": TARGETS["grasps_per_s_2_workers"],
+            "measured": two,
+            "met": two >= TARGETS["grasps_per_s_2_workers"],
+        },
+        "scaling_1_to_2": {
+            "target": TARGETS["scaling_1_to_2"],
+            "measured": scaling,
+            "met": scaling >= TARGETS["scaling_1_to_2"],
+        },
+    }
+    if "dask LocalCluster, 2 workers" in rows:
+        dask_rate = rows["dask LocalCluster, 2 workers"]["grasps_per_s"]
+        rel = abs(dask_rate - two) / two if two else float("nan")
+        targets["dask_within_20pct_of_local"] = {"target": 0.2, "measured": rel, "met": rel <= 0.2}
+    if cg is not None:
+        targets["cyberglove_all_2_workers_s"] = {
+            "target": CYBERGLOVE_TARGET_S,
+            "measured": cg["wall_s"],
+            "met": cg["wall_s"] <= CYBERGLOVE_TARGET_S and not cg["failed"],
+        }
+    return {
+        "grasps": GRASPS,
+        "method": "ocp",
+        "targets": targets,
+        "results": rows,
+        "cyberglove_all": cg,
+    }
