@@ -230,4 +230,32 @@ def summary_markdown(out_dir: Path) -> str:
             f"{lv['glove']['dropped_total']}.",
             "",
         ]
+    batch = load("batch")
+    if batch and "results" in batch:
+        t = batch["targets"]
+
+        def met_b(k: str) -> str:
+            return "met" if k in t and t[k]["met"] else "NOT met" if k in t else "not measured"
+
+        lines += [
+            f"**Batch** (`batch`: {batch['grasps']} five-finger grasps, 1 s, key frames every "
+            f"80 ms, 24 fps out, `{batch['method']}`, files in and out); targets: >= 300 grasps/s "
+            f"with 2 workers {met_b('grasps_per_s_2_workers')}, scaling 1 -> 2 workers >= 0.85 "
+            f"{met_b('scaling_1_to_2')}, Dask within 20 % of local "
+            f"{met_b('dask_within_20pct_of_local')}, all CyberGlove repetitions in <= 10 s "
+            f"{met_b('cyberglove_all_2_workers_s')}",
+            "",
+            "| executor | grasps | wall [s] | grasps/s |",
+            "|---|---|---|---|",
+        ]
+        for label, r in batch["results"].items():
+            lines.append(f"| {label} | {r['done']} | {r['wall_s']:.1f} | {r['grasps_per_s']:.1f} |")
+        cg = batch.get("cyberglove_all")
+        if cg:
+            lines.append(
+                f"| every CyberGlove repetition, four fingers, 2 local workers | {cg['done']} of "
+                f"{cg['repetitions']} | {cg['wall_s']:.1f} | {cg['done'] / cg['wall_s']:.1f} |"
+            )
+        sc = t["scaling_1_to_2"]["measured"]
+        lines += ["", f"Scaling efficiency 1 -> 2 workers: {sc:.2f}.", ""]
     return "\n".join(lines)
