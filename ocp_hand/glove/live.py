@@ -282,7 +282,8 @@ class LiveLoop:
                 for f in self.fingers
             }
             self._keyframes.put((s.sequence, t_rx, angles))
-        for old in [q for q in self._partial if q < s.sequence - 2 * self.step]:
+        horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
+        for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
             self.stats.incomplete_keyframes += 1
 
