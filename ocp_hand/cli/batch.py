@@ -1,53 +1,20 @@
-"""``ocp-hand batch``: many inputs, one trajectory each (:mod:`ocp_hand.batch`)."""
+"""``ocp-hand batch``: many inputs, one trajectory each (:mod:`ocp_hand.batch`).
+
+Only the parser lives here; the command (:mod:`ocp_hand.cli.batch_commands`) is imported
+when it runs, so that the batch machinery and tqdm cost the other commands nothing.
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
+import importlib
 from typing import Any
 
-from tqdm import tqdm
-
-from ..batch import Executor, Outcome, expand_inputs, run_batch, summary_table
-from ..errors import InputError
 from .data import DEFAULT_CYBERGLOVE_DIR
 
 
-def cmd_batch(args: argparse.Namespace) -> int:
-    """Run the batch; exit 0 when every input succeeded, 1 when some failed."""
-    if args.scheduler and args.dask_local:
-        raise InputError("batch: --scheduler and --dask-local exclude each other")
-    if args.workers < 1 or (args.dask_local is not None and args.dask_local < 1):
-        raise InputError("batch: the number of workers must be >= 1")
-    if args.scheduler:
-        executor = Executor("dask", args.workers, args.scheduler)
-    elif args.dask_local:
-        executor = Executor("dask", args.dask_local)
-    else:
-        executor = Executor("local", args.workers)
-    inputs = expand_inputs(args.inputs, args.data)
-    # rate and ETA on a terminal; nothing in a log (tqdm's disable=None) or with --quiet
-    bar = tqdm(
-        total=len(inputs),
-        unit="input",
-        file=sys.stderr,
-        leave=False,
-        disable=True if args.quiet else None,
-    )
-
-    def progress(o: Outcome) -> None:
-        bar.update(1)
-        if o.status == "failed":
-            bar.set_postfix_str(f"failed: {o.name}", refresh=False)
-
-    try:
-        summary = run_batch(
-            args.problem, inputs, args.output, args.method, executor, args.format, progress
-        )
-    finally:
-        bar.close()
-    print(summary_table(summary), file=sys.stderr)
-    return 1 if summary["failed"] else 0
+def _run(args: argparse.Namespace) -> int:
+    return int(importlib.import_module("ocp_hand.cli.batch_commands").cmd_batch(args))
 
 
 def add_commands(sub: Any) -> None:
@@ -69,4 +36,4 @@ def add_commands(sub: Any) -> None:
         "--data", default=DEFAULT_CYBERGLOVE_DIR, help="CyberGlove data (cyberglove:all)"
     )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
-    b.set_defaults(func=cmd_batch)
+    b.set_defaults(func=_run)

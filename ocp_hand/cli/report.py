@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
+import importlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_text
 from ..bench import (
     BLOCKS,
     DEFAULT_DATA,
@@ -18,77 +18,16 @@ from ..bench import (
 )
 from ..bench.summary import summary_markdown
 from ..errors import InputError
-from ..methods import REGISTRY, check_problem_methods
-from ..problem import load_problem
-from ..report import INDEX, write_report
-from ..report.export import player_html, read_trajectory, write_bvh, write_gif
-from ..sources import load_keyframes
 
 
-def new_directory_name(name: str, where: Path = Path(".")) -> Path:
-    """``where/name``, or ``name-2``, ``name-3``, ... : the first that does not exist."""
-    candidate = where / name
-    k = 2
-    while candidate.exists():
-        candidate = where / f"{name}-{k}"
-        k += 1
-    return candidate
+def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
+    """A command of :mod:`ocp_hand.cli.report_commands`, imported when it runs (the report
+    machinery costs the other commands nothing)."""
 
+    def run(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module("ocp_hand.cli.report_commands"), name)(args))
 
-def cmd_report(args: argparse.Namespace) -> int:
-    """Write a method-comparison report into a directory."""
-    problem = load_problem(args.problem)
-    check_problem_methods(problem)
-    methods = args.methods.split(",") if args.methods else list(problem.compare)
-    if not methods:  # every recommended and paper method
-        methods = [*REGISTRY.names(tag="recommended"), *REGISTRY.names(tag="paper")]
-    for m in methods:
-        if m not in REGISTRY:
-            raise InputError(f"--methods: {REGISTRY.unknown(m)}")
-    if args.output is not None:
-        out = Path(args.output)
-        if out.exists() and not out.is_dir():
-            raise InputError(f"{out}: -o must name a directory; it is a file")
-    else:
-        out = new_directory_name(problem.name)
-    keyframes = load_keyframes(problem)
-    progress = None if args.quiet or not sys.stderr.isatty() else _progress_bar
-    outcomes = write_report(problem, keyframes, methods, out, progress=progress)
-    failed = [o.method for o in outcomes if o.failed]
-    degraded = [o.method for o in outcomes if o.trajectory and not o.trajectory.result.success]
-    print(
-        f"{problem.name}: {len(methods)} method(s)"
-        + (f", {len(failed)} failed ({', '.join(failed)})" if failed else "")
-        + (f", {len(degraded)} degraded ({', '.join(degraded)})" if degraded else "")
-        + f" -> {out / INDEX}"
-    )
-    return 0
-
-
-def _progress_bar(done: int, total: int, method: str) -> None:
-    """``report [=====     ] 3/8 linear+sd`` on one line of stderr (a terminal only)."""
-    width = 24
-    filled = int(width * done / max(total, 1))
-    end = "\n" if done == total else ""
-    sys.stderr.write(
-        f"\rreport [{'=' * filled}{' ' * (width - filled)}] {done}/{total} {method:30s}{end}"
-    )
-    sys.stderr.flush()
-
-
-def cmd_export(args: argparse.Namespace) -> int:
-    """Write a trajectory that ``solve`` wrote as BVH, an animated GIF or an HTML player."""
-    motion = read_trajectory(args.trajectory)
-    out = Path(args.output)
-    if args.format == "bvh":
-        write_bvh(motion, out)
-    elif args.format == "gif":
-        write_gif(motion, out)
-    else:
-        atomic_write_text(out, player_html(motion, Path(args.trajectory).stem))
-    n = next(iter(motion.values())).time_s.size
-    print(f"{args.trajectory}: {len(motion)} finger(s), {n} frames -> {out} ({args.format})")
-    return 0
+    return run
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -122,13 +61,13 @@ def add_commands(sub: Any) -> None:
         "problem in the current directory)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
-    r.set_defaults(func=cmd_report)
+    r.set_defaults(func=_lazy("cmd_report"))
 
     e = sub.add_parser("export", help="a trajectory from `solve` as BVH, GIF or an HTML player")
     e.add_argument("trajectory", help="trajectory CSV or JSON written by `ocp-hand solve`")
     e.add_argument("--format", choices=("bvh", "gif", "html"), required=True)
     e.add_argument("-o", "--output", required=True, help="file to write")
-    e.set_defaults(func=cmd_export)
+    e.set_defaults(func=_lazy("cmd_export"))
 
     b = sub.add_parser("bench", help="run benchmarks, one JSON file per block")
     b.add_argument("blocks", nargs="*", help="blocks to run (default: all; --list shows them)")
