@@ -6,15 +6,10 @@ when it runs, so that the batch machinery and tqdm cost the other commands nothi
 
 from __future__ import annotations
 
-import argparse
-import importlib
 from typing import Any
 
 from .data import DEFAULT_CYBERGLOVE_DIR
-
-
-def _run(args: argparse.Namespace) -> int:
-    return int(importlib.import_module("ocp_hand.cli.batch_commands").cmd_batch(args))
+from .lazy import lazy
 
 
 def add_commands(sub: Any) -> None:
@@ -36,4 +31,4 @@ def add_commands(sub: Any) -> None:
         "--data", default=DEFAULT_CYBERGLOVE_DIR, help="CyberGlove data (cyberglove:all)"
     )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
-    b.set_defaults(func=_run)
+    b.set_defaults(func=lazy("ocp_hand.cli.batch_commands", "cmd_batch"))

@@ -8,18 +8,11 @@ commands' start-up.
 from __future__ import annotations
 
 import argparse
-import importlib
-from collections.abc import Callable
 from typing import Any
 
+from .lazy import lazy
+
 COMMANDS = "ocp_hand.cli.glove_commands"
-
-
-def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        return int(getattr(importlib.import_module(COMMANDS), name)(args))
-
-    return run
 
 
 def _layout_args(p: argparse.ArgumentParser) -> None:
@@ -56,7 +49,7 @@ def add_commands(sub: Any) -> None:
     r.add_argument("-o", "--output", required=True, help="log file: .blf, .asc, .log, .csv, .trc")
     r.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
     r.add_argument("--quiet", action="store_true", help="no summary line")
-    r.set_defaults(func=_lazy("cmd_record"))
+    r.set_defaults(func=lazy(COMMANDS, "cmd_record"))
 
     k = gsub.add_parser("keyframes", help="key frames from a glove log or a live bus")
     k.add_argument("log", nargs="?", help="CAN log (.blf, .asc, .log, .csv, .trc); or --interface")
@@ -67,14 +60,14 @@ def add_commands(sub: Any) -> None:
     k.add_argument("--calibration", help="calibration file from `glove calibrate`")
     k.add_argument("--summary-json", help="write the frame counts here as JSON")
     _layout_args(k)
-    k.set_defaults(func=_lazy("cmd_keyframes"))
+    k.set_defaults(func=lazy(COMMANDS, "cmd_keyframes"))
 
     c = gsub.add_parser("calibrate", help="fit per-joint gain and offset from known poses")
     c.add_argument("log", help="CAN log recorded while the poses were held")
     c.add_argument("--poses", required=True, help="POSES.toml: each pose's time span and angles")
     c.add_argument("-o", "--output", required=True, help="calibration file to write (.toml)")
     _layout_args(c)
-    c.set_defaults(func=_lazy("cmd_calibrate"))
+    c.set_defaults(func=lazy(COMMANDS, "cmd_calibrate"))
 
     s = gsub.add_parser(
         "simulate", help="play key frames, a problem or a recording as glove frames"
@@ -108,4 +101,4 @@ def add_commands(sub: Any) -> None:
     )
     s.add_argument("--summary-json", help="write what was sent and injected here as JSON")
     _layout_args(s)
-    s.set_defaults(func=_lazy("cmd_simulate"))
+    s.set_defaults(func=lazy(COMMANDS, "cmd_simulate"))

@@ -4,18 +4,11 @@ in :mod:`ocp_hand.cli.live_commands`, are imported when one runs)."""
 from __future__ import annotations
 
 import argparse
-import importlib
-from collections.abc import Callable
 from typing import Any
 
+from .lazy import lazy
+
 COMMANDS = "ocp_hand.cli.live_commands"
-
-
-def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        return int(getattr(importlib.import_module(COMMANDS), name)(args))
-
-    return run
 
 
 def _faults(p: argparse.ArgumentParser) -> None:
@@ -95,7 +88,7 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--demo-estop-at", type=float, metavar="S", help="demo: an emergency stop")
     _faults(lv)
     _rig_faults(lv, "demo-")
-    lv.set_defaults(func=_lazy("cmd_live"))
+    lv.set_defaults(func=lazy(COMMANDS, "cmd_live"))
 
     rig = sub.add_parser("rig", help="rig tools: a rig simulator")
     rsub = rig.add_subparsers(dest="rig_command", required=True, metavar="RIG_COMMAND")
@@ -117,4 +110,4 @@ def add_commands(sub: Any) -> None:
     rs.add_argument("--time-constant", type=float, default=0.01, help="servo time constant [s]")
     rs.add_argument("--order", type=int, choices=(1, 2), default=1, help="servo response order")
     _rig_faults(rs)
-    rs.set_defaults(func=_lazy("cmd_rig_simulate"))
+    rs.set_defaults(func=lazy(COMMANDS, "cmd_rig_simulate"))

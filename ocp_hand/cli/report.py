@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,16 +16,9 @@ from ..bench import (
 )
 from ..bench.summary import summary_markdown
 from ..errors import InputError
+from .lazy import lazy
 
-
-def _lazy(name: str) -> Callable[[argparse.Namespace], int]:
-    """A command of :mod:`ocp_hand.cli.report_commands`, imported when it runs (the report
-    machinery costs the other commands nothing)."""
-
-    def run(args: argparse.Namespace) -> int:
-        return int(getattr(importlib.import_module("ocp_hand.cli.report_commands"), name)(args))
-
-    return run
+COMMANDS = "ocp_hand.cli.report_commands"
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -61,13 +52,13 @@ def add_commands(sub: Any) -> None:
         "problem in the current directory)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
-    r.set_defaults(func=_lazy("cmd_report"))
+    r.set_defaults(func=lazy(COMMANDS, "cmd_report"))
 
     e = sub.add_parser("export", help="a trajectory from `solve` as BVH, GIF or an HTML player")
     e.add_argument("trajectory", help="trajectory CSV or JSON written by `ocp-hand solve`")
     e.add_argument("--format", choices=("bvh", "gif", "html"), required=True)
     e.add_argument("-o", "--output", required=True, help="file to write")
-    e.set_defaults(func=_lazy("cmd_export"))
+    e.set_defaults(func=lazy(COMMANDS, "cmd_export"))
 
     b = sub.add_parser("bench", help="run benchmarks, one JSON file per block")
     b.add_argument("blocks", nargs="*", help="blocks to run (default: all; --list shows them)")
