@@ -367,3 +367,13 @@ def test_record_refuses_an_unknown_suffix(tmp_path, capsys):
     )
     assert_one_line(status, err, "cannot write .mf4")
     assert Path(tmp_path).exists()
+
+
+def test_record_keeps_an_existing_log(tmp_path, capsys):
+    old = tmp_path / "session.blf"
+    old.write_bytes(b"precious")
+    status, err, _ = run(
+        capsys, "glove", "record", "--interface", "virtual", "--channel", "keep", "-o", str(old)
+    )
+    assert_one_line(status, err, "exists")
+    assert old.read_bytes() == b"precious"

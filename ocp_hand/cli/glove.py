@@ -49,6 +49,7 @@ def add_commands(sub: Any) -> None:
     r.add_argument("-o", "--output", required=True, help="log file: .blf, .asc, .log, .csv, .trc")
     r.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
     r.add_argument("--quiet", action="store_true", help="no summary line")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing log")
     r.set_defaults(func=lazy(COMMANDS, "cmd_record"))
 
     k = gsub.add_parser("keyframes", help="key frames from a glove log or a live bus")

@@ -86,6 +86,11 @@ def _check_new_log(path: str) -> None:
 def cmd_record(args: argparse.Namespace) -> int:
     """Record every frame of a bus until ``--duration`` or Ctrl-C / SIGTERM."""
     _check_new_log(args.output)
+    if Path(args.output).exists() and not args.overwrite:
+        raise InputError(
+            f"{args.output}: exists; a recording is written as it arrives, so it would be "
+            f"lost: give another name, or --overwrite"
+        )
     config = _bus_config(args)
     bus = open_bus(config)  # fail on a bad interface before a file is made
     recorder = LogRecorder(args.output)
