@@ -7,6 +7,7 @@ import argparse
 import json
 import signal
 import time
+from pathlib import Path
 from types import FrameType
 
 from .._io import atomic_write_text
@@ -114,6 +115,8 @@ def cmd_live(args: argparse.Namespace) -> int:
             raise InputError("live: give --glove-interface/--glove-channel, or --demo")
         if args.rig_interface is None and args.rig_channel is None:
             raise InputError("live: give --rig-interface/--rig-channel, or --demo")
+        if args.record and Path(args.record).exists():
+            raise InputError(f"--record {args.record}: exists; give a new name for the recording")
         cal = read_calibration(args.calibration) if args.calibration else None
         decoder = Decoder(layout, cal)
         glove_bus = open_bus(
