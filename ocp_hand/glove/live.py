@@ -225,6 +225,12 @@ class LiveLoop:
             raise InputError(
                 f"live: the glove layout has no {', '.join(missing)} (the problem's fingers)"
             )
+        no_seq = [m.message.name for m in layout.messages.values() if m.sequence is None]
+        if no_seq:
+            raise InputError(
+                f"live: glove message {no_seq[0]} has no sequence signal; the live loop times "
+                f"samples by their sequence number (name it in the map's 'sequence')"
+            )
         rate = layout.sample_rate_hz
         self.step = 1 if config.every_frame else round(config.period_s * rate)
         if not config.every_frame and abs(self.step / rate - config.period_s) > 1e-9:
@@ -239,6 +245,14 @@ class LiveLoop:
         self._cmc = {f.name: f.cmc_deg for f in problem.hand.fingers}
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
         self._seq0: int | None = None
+        self._finger_rx: dict[str, float] = {}
+        self._cycle = {
+            f: min(
+                (m.cycle_s for m in layout.messages.values() if f in m.fingers and m.cycle_s),
+                default=1.0 / layout.sample_rate_hz,
+            )
+            for f in self.fingers
+        }
         self._offset = float("inf")
         """``min(reception wall time - glove time)``: glove time = wall time - offset."""
         self._keyframes: queue.Queue[tuple[int, float, dict[str, tuple[float, ...]]] | None] = (
@@ -271,6 +285,8 @@ class LiveLoop:
             self._seq0 = s.sequence - s.sequence % self.step
         glove_t = (s.sequence - self._seq0) / self.sample_rate
         self._offset = min(self._offset, t_rx - glove_t)
+        for f, _ in s.angles_deg:
+            self._finger_rx[f] = t_rx
         if (s.sequence - self._seq0) % self.step:
             return
         part = self._partial.setdefault(s.sequence, {})
@@ -286,6 +302,12 @@ class LiveLoop:
         for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
             self.stats.incomplete_keyframes += 1
+
+    def _stale(self, wall_s: float) -> tuple[str, ...]:
+        """Fingers with no accepted frame for ``stale_cycles`` cycle times, by reception
+        time here (bus timestamps may count from the adapter's boot, not the epoch)."""
+        limit = {f: self.config.stale_cycles * c for f, c in self._cycle.items()}
+        return tuple(f for f in self.fingers if wall_s - self._finger_rx.get(f, -np.inf) > limit[f])
 
     def glove_time(self, wall_s: float) -> float:
         """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
@@ -402,8 +424,8 @@ class LiveLoop:
                     self.stats.stopped_by = reason
                     break
                 now_wall = time.time()
-                with self._lock:  # frames carry their bus's wall-clock stamps
-                    stale = self.decoder.stale(now_wall)
+                with self._lock:
+                    stale = self._stale(now_wall)
                     key = self._solution_key
                 # stale on two setpoint cycles in a row: a stall of the whole process (seen
                 # here: 20-40 ms on an idle loop) leaves frames queued, not lost
