@@ -124,6 +124,8 @@ class LiveStats:
     """Per setpoint: when it was handed to the bus minus when it was due."""
     played_delay_s: list[float] = field(default_factory=list)
     """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
+    cycles_skipped: int = 0
+    """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
     played_past_window: int = 0
     """Setpoints whose glove time was past the solved window (held at its end)."""
 
@@ -158,6 +160,7 @@ class LiveStats:
             "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
+            "cycles_skipped": self.cycles_skipped,
         }
         if decoder is not None:
             out["glove"] = decoder.counts.as_dict()
@@ -408,6 +411,7 @@ class LiveLoop:
         k = 0
         stale_since: float | None = None
         stale_ticks = 0
+        last_send: float | None = None
         mode = HOLD
         try:
             while True:
@@ -418,6 +422,11 @@ class LiveLoop:
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+                elif -delay > period:  # a stall: skip the cycles it swallowed, no burst
+                    skipped = int(-delay / period)
+                    self.stats.cycles_skipped += skipped
+                    k += skipped
+                    due = t0 + k * period
                 reason = self.rig.check()
                 if reason:
                     self.stats.rig_faults.append(reason)
@@ -448,8 +457,13 @@ class LiveLoop:
                     stale_since = None
                     w = self._wanted(now_wall)
                     wanted, mode = (w, TRACK) if w is not None else (dict(self.limiter.last), HOLD)
-                out = self.limiter.limit(wanted, period)
+                # the step allowed is the rate limit times the time since the last send (at
+                # most one period): the speed never exceeds the limit, even after a stall
+                now_mono = time.monotonic()
+                dt = period if last_send is None else min(max(now_mono - last_send, 0.0), period)
+                out = self.limiter.limit(wanted, dt)
                 self.rig.send(out, mode)
+                last_send = now_mono
                 sent = time.time()
                 self.stats.setpoints_sent += 1
                 self.stats.jitter_s.append(time.monotonic() - due)
@@ -478,18 +492,21 @@ class LiveLoop:
         return self.stats
 
     def _ramp_to(self, pose: Mapping[str, np.ndarray], period: float) -> None:
-        """Setpoints toward ``pose`` within the rate limits until there (Ctrl-C, end)."""
+        """Setpoints toward ``pose`` within the rate limits until there (Ctrl-C, end); the
+        step is the rate limit times the time since the last send, at most one period."""
         self.stats.ramps_to_safe += 1
-        next_t = time.monotonic()
+        next_t = last = time.monotonic()
         for _ in range(int(10.0 / period)):
             if self.rig.check():
                 return
-            out = self.limiter.limit(dict(pose), period)
+            now = time.monotonic()
+            out = self.limiter.limit(dict(pose), min(max(now - last, 0.0), period) or period)
             self.rig.send(out, RAMP)
+            last = now
             self.stats.setpoints_sent += 1
             if all(np.allclose(out[f], pose[f], atol=1e-9) for f in pose):
                 return
-            next_t += period
+            next_t = max(next_t + period, time.monotonic())
             time.sleep(max(0.0, next_t - time.monotonic()))
 
 
