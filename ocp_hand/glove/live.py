@@ -266,6 +266,7 @@ class LiveLoop:
         self._key_rx: dict[int, float] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._last_send: float | None = None
         self.ready = threading.Event()
         """Set when the solver is built, the rig started and setpoints begin."""
         self.glove_bus = glove_bus
@@ -463,7 +464,7 @@ class LiveLoop:
                 dt = period if last_send is None else min(max(now_mono - last_send, 0.0), period)
                 out = self.limiter.limit(wanted, dt)
                 self.rig.send(out, mode)
-                last_send = now_mono
+                last_send = self._last_send = now_mono
                 sent = time.time()
                 self.stats.setpoints_sent += 1
                 self.stats.jitter_s.append(time.monotonic() - due)
@@ -495,12 +496,13 @@ class LiveLoop:
         """Setpoints toward ``pose`` within the rate limits until there (Ctrl-C, end); the
         step is the rate limit times the time since the last send, at most one period."""
         self.stats.ramps_to_safe += 1
-        next_t = last = time.monotonic()
+        next_t = time.monotonic()
+        last = self._last_send if self._last_send is not None else next_t - period
         for _ in range(int(10.0 / period)):
             if self.rig.check():
                 return
             now = time.monotonic()
-            out = self.limiter.limit(dict(pose), min(max(now - last, 0.0), period) or period)
+            out = self.limiter.limit(dict(pose), min(max(now - last, 0.0), period))
             self.rig.send(out, RAMP)
             last = now
             self.stats.setpoints_sent += 1
