@@ -24,7 +24,7 @@ from .._io import os_error
 from ..errors import InputError
 from .bus import check_log_suffix
 
-FLUSH_S = 0.05
+FLUSH_S = 0.02
 """Largest time a received frame waits in memory before it is handed to the OS [s]."""
 WRITERS: dict[str, tuple[Any, str]] = {
     ".asc": (can.ASCWriter, "w"),
