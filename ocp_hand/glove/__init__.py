@@ -7,7 +7,9 @@
 * :mod:`.calibration`: gain and offset per joint from known poses;
 * :mod:`.bus`: python-can buses and logs; a live source that reopens a failed bus;
 * :mod:`.record`: a recorder that loses at most the last 100 ms when killed;
-* :mod:`.simulate`: a glove simulator with fault injection.
+* :mod:`.simulate`: a glove simulator with fault injection;
+* :mod:`.live`: the live loop (glove -> sliding-window optimisation -> rig), its solver
+  process :mod:`.live_solver`, and :mod:`.demo` (everything simulated, one process).
 
-Decoding is pure: only :mod:`.bus` and :mod:`.record` touch buses and files.
+Decoding is pure: only :mod:`.bus`, :mod:`.record` and the live loop touch buses and files.
 """

@@ -124,6 +124,10 @@ class LiveStats:
     """Per setpoint: when it was handed to the bus minus when it was due."""
     played_delay_s: list[float] = field(default_factory=list)
     """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
+    clamped: int = 0
+    """Setpoints the limiter moved onto a joint bound."""
+    rate_limited: int = 0
+    """Setpoints the limiter held back to the rate limit."""
     cycles_skipped: int = 0
     """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
     played_past_window: int = 0
@@ -161,6 +165,8 @@ class LiveStats:
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
             "cycles_skipped": self.cycles_skipped,
+            "setpoints_clamped_to_bounds": self.clamped,
+            "setpoints_rate_limited": self.rate_limited,
         }
         if decoder is not None:
             out["glove"] = decoder.counts.as_dict()
@@ -490,6 +496,8 @@ class LiveLoop:
                 gc.enable()
             gc.unfreeze()
             self.rig.stop()
+            self.stats.clamped = self.limiter.clamped
+            self.stats.rate_limited = self.limiter.rate_limited
         return self.stats
 
     def _ramp_to(self, pose: Mapping[str, np.ndarray], period: float) -> None:

@@ -78,16 +78,3 @@ class SetpointLimiter:
             f: np.clip(np.asarray(v, dtype=float), self.lower_deg[f], self.upper_deg[f])
             for f, v in positions.items()
         }
-
-    def within(
-        self, sent: Mapping[str, np.ndarray], prev: Mapping[str, np.ndarray] | None, dt_s: float
-    ) -> bool:
-        """True when ``sent`` is inside the bounds and, from ``prev``, within the rate."""
-        tol = 1e-9
-        for f, v in sent.items():
-            if np.any(v < self.lower_deg[f] - tol) or np.any(v > self.upper_deg[f] + tol):
-                return False
-            if prev is not None and f in prev:
-                if np.any(np.abs(v - prev[f]) > self.max_rate_deg_s * dt_s + tol):
-                    return False
-        return True
