@@ -350,3 +350,47 @@ def test_eds_without_the_needed_objects(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1, err
     assert "0x607A (target position)" in err[0]
+
+
+def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
+    from test_glove_bus import FailingOnceBus
+
+    from ocp_hand.glove.bus import BusConfig, LiveSource, open_bus
+    from ocp_hand.glove.simulate import GloveSimulator, send_paced
+
+    problem, motion = paper
+    opened: list[can.BusABC] = []
+
+    def opener(config):
+        bus = (
+            FailingOnceBus(channel=config.channel, fail_after=40)
+            if not opened
+            else open_bus(config)
+        )
+        opened.append(bus)
+        return bus
+
+    bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+    sim = DbcRigSimulator(can.Bus(interface="virtual", channel="reopen-rig"), bounds)
+    rig = DbcRig(can.Bus(interface="virtual", channel="reopen-rig"), problem.hand.names)
+    source = LiveSource(
+        BusConfig("virtual", "reopen-glove"), [], opener=opener, backoff_s=(0.01, 0.05)
+    )
+    loop = LiveLoop(problem, LAYOUT, source, rig, LiveConfig(duration_s=1.6))
+    tx = can.Bus(interface="virtual", channel="reopen-glove")
+
+    def play():
+        loop.ready.wait(60)
+        send_paced(GloveSimulator(LAYOUT, motion).frames(), tx.send, realtime=True)
+
+    player = threading.Thread(target=play)
+    player.start()
+    try:
+        stats = loop.run()
+    finally:
+        player.join()
+        tx.shutdown()
+        sim.stop()
+    assert stats.stopped_by == "duration"
+    assert stats.glove_bus_reopens == 1 and len(stats.glove_bus_gaps_s) == 1
+    assert stats.solves > 3  # key frames kept coming after the reopening

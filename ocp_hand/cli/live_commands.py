@@ -12,7 +12,7 @@ from types import FrameType
 
 from .._io import atomic_write_text
 from ..errors import InputError
-from ..glove.bus import BusConfig, open_bus, parse_bus_options
+from ..glove.bus import BusConfig, LiveSource, open_bus, parse_bus_options
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
 from ..glove.demo import run_demo
@@ -148,7 +148,14 @@ def cmd_live(args: argparse.Namespace) -> int:
                 rig_bus.shutdown()
                 raise
             try:
-                loop = LiveLoop(problem, layout, glove_bus, rig, config, recorder, decoder)
+                glove_config = BusConfig(
+                    args.glove_interface,
+                    args.glove_channel,
+                    args.glove_bitrate,
+                    extra=parse_bus_options(args.glove_bus_option, "--glove-bus-option"),
+                )
+                source = LiveSource(glove_config, [], bus=glove_bus)  # reopened if it fails
+                loop = LiveLoop(problem, layout, source, rig, config, recorder, decoder)
             except BaseException:
                 rig.stop()
                 raise

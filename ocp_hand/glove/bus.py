@@ -238,6 +238,10 @@ class LiveSource:
         ]  # bound methods or callables
         self._hook = _ErrorHook(self)
 
+    def add_listener(self, listener: Any) -> None:
+        """Also give every frame to ``listener`` (a python-can listener or a callable)."""
+        self._calls.append(getattr(listener, "on_message_received", listener))
+
     def _forward(self, msg: can.Message) -> None:
         for call in self._calls:
             call(msg)

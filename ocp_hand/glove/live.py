@@ -55,6 +55,7 @@ from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
 from ..rig.safety import SetpointLimiter, Setpoints
 from ..rig.servo import RIG_JOINTS
+from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
 from .live_solver import SolvedWindow, SolverProcess
@@ -130,6 +131,9 @@ class LiveStats:
     """Setpoints the limiter held back to the rate limit."""
     cycles_skipped: int = 0
     """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
+    glove_bus_reopens: int = 0
+    glove_bus_gaps_s: list[float] = field(default_factory=list)
+    """Spans without a glove bus (it failed and was reopened) [s]."""
     played_past_window: int = 0
     """Setpoints whose glove time was past the solved window (held at its end)."""
 
@@ -164,6 +168,8 @@ class LiveStats:
             "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
+            "glove_bus_reopens": self.glove_bus_reopens,
+            "glove_bus_gaps_s": [round(g, 3) for g in self.glove_bus_gaps_s],
             "cycles_skipped": self.cycles_skipped,
             "setpoints_clamped_to_bounds": self.clamped,
             "setpoints_rate_limited": self.rate_limited,
@@ -189,6 +195,10 @@ class LiveStats:
         )
 
 
+def _cannot_reopen(config: BusConfig) -> can.BusABC:
+    raise InputError("the glove bus was given open, without a configuration to reopen it")
+
+
 class LiveLoop:
     """The live loop (see the module docstring).
 
@@ -198,8 +208,10 @@ class LiveLoop:
         Hand, bounds and OCP options.
     layout : GloveLayout
         The glove's protocol.
-    glove_bus : can.BusABC
-        The glove's bus (the loop listens; the caller shuts it down).
+    glove_bus : can.BusABC or LiveSource
+        The glove's bus: a :class:`~ocp_hand.glove.bus.LiveSource` is reopened with backoff
+        when it fails (the gaps are counted); a plain bus is listened to as it is. The
+        caller shuts a plain bus down; a LiveSource is stopped here.
     rig : RigBackend
         The rig (the loop starts it and stops it).
     config : LiveConfig
@@ -214,7 +226,7 @@ class LiveLoop:
         self,
         problem: Problem,
         layout: GloveLayout,
-        glove_bus: can.BusABC,
+        glove_bus: can.BusABC | LiveSource,
         rig: RigBackend,
         config: LiveConfig,
         recorder: LogRecorder | None = None,
@@ -275,8 +287,12 @@ class LiveLoop:
         self._last_send: float | None = None
         self.ready = threading.Event()
         """Set when the solver is built, the rig started and setpoints begin."""
-        self.glove_bus = glove_bus
-        self.notifier: can.Notifier | None = None
+        self.source = (
+            glove_bus
+            if isinstance(glove_bus, LiveSource)
+            else LiveSource(BusConfig(), [], opener=_cannot_reopen, bus=glove_bus)
+        )
+        self._owns_bus = isinstance(glove_bus, LiveSource)
 
     # -- reception ------------------------------------------------------------------------
 
@@ -376,6 +392,22 @@ class LiveLoop:
         self.stats.played_delay_s.append(wall_s - self._offset - min(tau, sol.time_s[-1]))
         return sol.at(tau)
 
+    def _supervise(self) -> None:
+        """Reopen the glove's bus when it fails (with backoff; on its own thread, so that
+        the setpoints go on: the glove is stale meanwhile and the rig holds)."""
+        while not self._stop.wait(0.05):
+            try:
+                self.source.supervise()
+            except InputError:
+                continue
+
+    def _stop_source(self) -> None:
+        if self._owns_bus:
+            self.source.stop()
+        elif self.source.notifier is not None:  # a plain bus: stop listening, leave it open
+            self.source.notifier.stop(timeout=1.0)
+            self.source.notifier = None
+
     def _past_window(self, wall_s: float) -> bool:
         sol = self._solution
         return sol is None or self.glove_time(wall_s) - self.config.delay > sol.time_s[-1]
@@ -385,17 +417,18 @@ class LiveLoop:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
         period_s = self.step / self.sample_rate
-        self.notifier = can.Notifier(self.glove_bus, [self._on_glove_frame], timeout=0.05)
+        self.source.add_listener(self._on_glove_frame)
+        self.source.start()
         try:
             self.worker = SolverProcess(self.problem, cfg.window, period_s)
         except BaseException:
-            self.notifier.stop(timeout=1.0)
+            self._stop_source()
             raise
         try:
             start = self.rig.start()
         except BaseException:
             self.worker.close()
-            self.notifier.stop(timeout=1.0)
+            self._stop_source()
             raise
         self.limiter.start_from(start)
         safe = {
@@ -405,6 +438,7 @@ class LiveLoop:
         threads = [
             threading.Thread(target=self._feed_solver, name="live-feed", daemon=True),
             threading.Thread(target=self._receive_solutions, name="live-solutions", daemon=True),
+            threading.Thread(target=self._supervise, name="live-glove-bus", daemon=True),
         ]
         old_switch = sys.getswitchinterval()
         sys.setswitchinterval(0.0005)
@@ -488,7 +522,9 @@ class LiveLoop:
             for th in threads:
                 th.join(timeout=2.0)
             self.worker.close()
-            self.notifier.stop(timeout=1.0)
+            self._stop_source()
+            self.stats.glove_bus_reopens = self.source.reopens
+            self.stats.glove_bus_gaps_s = [b - a for a, b, _ in self.source.gaps]
             with self._lock:  # frames still held for reordering: counted, not lost
                 self.decoder.flush()
             sys.setswitchinterval(old_switch)
