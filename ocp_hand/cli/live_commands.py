@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import signal
 import time
 from pathlib import Path
@@ -25,6 +26,10 @@ from ..rig import RIGS, make_rig
 from ..rig.cia402 import Cia402RigSimulator
 from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
 from .glove_commands import motion_from_source, outage
+
+# canopen logs an EDS's missing optional sections as warnings; the one-line errors say
+# what matters (python-can's logger is quietened by glove_commands, imported above)
+logging.getLogger("canopen").setLevel(logging.ERROR)
 
 
 def _stop_on_term() -> None:

@@ -83,7 +83,10 @@ def open_bus(config: BusConfig) -> can.BusABC:
         kwargs["fd"] = True
     if config.interface is not None and config.interface not in can.interfaces.VALID_INTERFACES:
         raise unknown_name(
-            "CAN interface", config.interface, sorted(can.interfaces.VALID_INTERFACES)
+            "CAN interface",
+            config.interface,
+            sorted(can.interfaces.VALID_INTERFACES),
+            "python-can's interfaces: python -c 'import can; print(can.VALID_INTERFACES)'",
         )
     try:
         return can.Bus(**kwargs)

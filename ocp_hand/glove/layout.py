@@ -253,7 +253,12 @@ def _message(db: Database, name: Any, where: str) -> Message:
     try:
         return db.get_message_by_name(name)
     except KeyError:
-        raise unknown_name(f"DBC message ({where})", name, [m.name for m in db.messages]) from None
+        raise unknown_name(
+            f"DBC message ({where})",
+            name,
+            [m.name for m in db.messages],
+            "the DBC's messages: python -m cantools dump DBC",
+        ) from None
 
 
 def _joint_signals(msg: Message, table: Any, where: str) -> tuple[JointSignal, ...]:
