@@ -32,7 +32,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -40,10 +40,10 @@ from typing import Any
 from . import __version__
 from ._io import atomic_write_text, read_bytes
 from .errors import InputError, OcpHandError
-from .keyframes import KeyFrames, read_keyframes
+from .keyframes import KeyFrames
 from .methods import solve
 from .problem import Problem, parse_problem
-from .sources import CAN_LOG_SUFFIXES, SOURCES, is_can_log
+from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
 from .sources.cyberglove import load_repetitions
 from .trajectory import WRITERS, write_trajectory
 
@@ -140,11 +140,8 @@ def _problem(text: str, source: str) -> Problem:
 
 
 def _keyframes(problem: Problem, inp: BatchInput) -> KeyFrames:
-    if inp.kind == "file":
-        return read_keyframes(inp.path)
-    if inp.kind == "can_log":
-        log = {"log": Path(inp.path), "dbc": None, "map": None, "calibration": None}
-        return SOURCES.get("can_log")(replace(problem, can_log={**log, "period_s": 0.08}))
+    if inp.kind != "cyberglove":  # a key-frame file or a glove log, as `solve --keyframes`
+        return load_keyframes(problem, inp.path)
     reps = {r.label: r for r in load_repetitions(inp.path)}
     cmc = problem.hand.fingers[0].cmc_deg
     return reps[inp.label].keyframes(0.08, problem.hand.names, cmc_deg=cmc)

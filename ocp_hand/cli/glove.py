@@ -20,21 +20,41 @@ def _layout_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", help="the map of --dbc's messages and signals to fingers and joints")
 
 
-def _bus_args(p: argparse.ArgumentParser, required: bool = False) -> None:
+def add_bus_args(p: argparse.ArgumentParser, prefix: str = "", required: bool = False) -> None:
+    """``--[PREFIX]interface``, ``channel``, ``bitrate``, ``bus-option``: one python-can bus
+    (``prefix`` ``glove-`` or ``rig-`` where a command has two)."""
     p.add_argument(
-        "--interface",
+        f"--{prefix}interface",
         required=required,
         help="python-can interface (socketcan, pcan, kvaser, vector, virtual, udp_multicast, "
         "...); unset: python-can's config file or CAN_INTERFACE",
     )
-    p.add_argument("--channel", help="channel (can0, PCAN_USBBUS1, ...); unset: python-can's")
-    p.add_argument("--bitrate", type=int, help="bit rate [bit/s]; unset: python-can's")
     p.add_argument(
-        "--bus-option",
+        f"--{prefix}channel", help="channel (can0, PCAN_USBBUS1, ...); unset: python-can's"
+    )
+    p.add_argument(f"--{prefix}bitrate", type=int, help="bit rate [bit/s]; unset: python-can's")
+    p.add_argument(
+        f"--{prefix}bus-option",
         action="append",
         metavar="KEY=VALUE",
         help="another keyword of can.Bus (e.g. port=43114 for udp_multicast); repeatable",
     )
+
+
+def add_fault_args(p: argparse.ArgumentParser, who: str = "") -> None:
+    """The glove simulator's fault options (``glove simulate``, ``live --demo``)."""
+    for name, what in (
+        ("drop", "dropped"),
+        ("corrupt", "corrupted (one bit flipped)"),
+        ("duplicate", "sent twice"),
+        ("reorder", "sent after the next one"),
+        ("error-frames", "followed by an error frame"),
+    ):
+        p.add_argument(
+            f"--{name}", type=float, default=0.0, metavar="P", help=f"{who}P of a frame {what}"
+        )
+    p.add_argument("--outage", metavar="START_S:LENGTH_S", help=f"{who}send nothing then")
+    p.add_argument("--seed", type=int, default=0, help=f"{who}random seed of the faults (0)")
 
 
 def add_commands(sub: Any) -> None:
@@ -45,7 +65,7 @@ def add_commands(sub: Any) -> None:
     gsub = g.add_subparsers(dest="glove_command", required=True, metavar="GLOVE_COMMAND")
 
     r = gsub.add_parser("record", help="record every frame of a bus to a log (BLF, ASC, ...)")
-    _bus_args(r)
+    add_bus_args(r)
     r.add_argument("-o", "--output", required=True, help="log file: .blf, .asc, .log, .csv, .trc")
     r.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
     r.add_argument("--quiet", action="store_true", help="no summary line")
@@ -54,7 +74,7 @@ def add_commands(sub: Any) -> None:
 
     k = gsub.add_parser("keyframes", help="key frames from a glove log or a live bus")
     k.add_argument("log", nargs="?", help="CAN log (.blf, .asc, .log, .csv, .trc); or --interface")
-    _bus_args(k)
+    add_bus_args(k)
     k.add_argument("--duration", type=float, help="seconds to listen on a live bus")
     k.add_argument("-o", "--output", required=True, help="key-frame file, .csv or .json")
     k.add_argument("--period", type=float, default=0.08, help="key-frame period [s] (0.08)")
@@ -78,21 +98,10 @@ def add_commands(sub: Any) -> None:
         help="key-frame file, problem .toml, or cyberglove:SUBJECT:OBJECT:REPETITION",
     )
     s.add_argument("-o", "--output", help="write a log (.blf, .asc, .log, .csv, .trc)")
-    _bus_args(s)
+    add_bus_args(s)
     s.add_argument("--rate", type=float, default=100.0, help="glove sample rate [Hz] (100)")
     s.add_argument("--duration", type=float, help="seconds to play (the last pose is held)")
-    for name, what in (
-        ("drop", "dropped"),
-        ("corrupt", "corrupted (one bit flipped)"),
-        ("duplicate", "sent twice"),
-        ("reorder", "sent after the next one"),
-        ("error-frames", "followed by an error frame"),
-    ):
-        s.add_argument(
-            f"--{name}", type=float, default=0.0, metavar="P", help=f"P of a frame {what}"
-        )
-    s.add_argument("--outage", metavar="START_S:LENGTH_S", help="send nothing for this span")
-    s.add_argument("--seed", type=int, default=0, help="random seed of the faults (0)")
+    add_fault_args(s)
     s.add_argument("--serial", type=int, default=1, help="the glove's serial number (1)")
     s.add_argument("--fast", action="store_true", help="on a bus: do not pace in real time")
     s.add_argument(

@@ -52,15 +52,21 @@ def _layout(args: argparse.Namespace) -> GloveLayout:
     return load_layout(args.dbc, args.map)
 
 
-def _bus_config(args: argparse.Namespace) -> BusConfig:
+def bus_config(args: argparse.Namespace, prefix: str = "") -> BusConfig:
+    """The bus of ``--[PREFIX]interface`` and the rest (see ``cli.glove.add_bus_args``)."""
+    key = prefix.replace("-", "_")
     return BusConfig(
-        args.interface, args.channel, args.bitrate, extra=parse_bus_options(args.bus_option)
+        getattr(args, f"{key}interface"),
+        getattr(args, f"{key}channel"),
+        getattr(args, f"{key}bitrate"),
+        extra=parse_bus_options(getattr(args, f"{key}bus_option"), f"--{prefix}bus-option"),
     )
 
 
-def _terminate_as_interrupt() -> None:
-    """SIGTERM and SIGINT stop a recording the way Ctrl-C does (flush, finish the file),
-    also in a shell's background job (which starts with SIGINT ignored)."""
+def stop_on_signals() -> None:
+    """SIGTERM and SIGINT stop a command the way Ctrl-C does (flush, finish the file, ramp
+    the rig to its safe pose), also in a shell's background job (where SIGINT starts
+    ignored)."""
 
     def handler(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
@@ -91,21 +97,15 @@ def cmd_record(args: argparse.Namespace) -> int:
             f"{args.output}: exists; a recording is written as it arrives, so it would be "
             f"lost: give another name, or --overwrite"
         )
-    config = _bus_config(args)
+    config = bus_config(args)
     bus = open_bus(config)  # fail on a bad interface before a file is made
     recorder = LogRecorder(args.output)
     source = LiveSource(config, [recorder], bus=bus)
-    _terminate_as_interrupt()
+    stop_on_signals()
     t0 = time.monotonic()
-    source.start()
     try:
-        while args.duration is None or time.monotonic() - t0 < args.duration:
-            time.sleep(0.02)
-            source.supervise()
-    except KeyboardInterrupt:
-        pass
+        source.listen(args.duration)
     finally:
-        source.stop()
         recorder.stop()
     if not args.quiet:
         gaps = f", bus reopened {source.reopens} times" if source.reopens else ""
@@ -118,18 +118,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def _live_messages(config: BusConfig, duration_s: float) -> list[can.Message]:
     got: list[can.Message] = []
-    source = LiveSource(config, [got.append])
-    _terminate_as_interrupt()
-    t0 = time.monotonic()
-    source.start()
-    try:
-        while time.monotonic() - t0 < duration_s:
-            time.sleep(0.02)
-            source.supervise()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        source.stop()
+    stop_on_signals()
+    LiveSource(config, [got.append]).listen(duration_s)
     return got
 
 
@@ -145,7 +135,7 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
     elif args.interface is not None or args.channel is not None:
         if args.duration is None or not args.duration > 0:
             raise InputError("glove keyframes: a live bus needs --duration SECONDS (> 0)")
-        config = _bus_config(args)
+        config = bus_config(args)
         messages = _live_messages(config, args.duration)
         where = config.describe()
     else:
@@ -222,11 +212,6 @@ def motion_from_source(src: str, rate_hz: float, duration_s: float | None, data_
     return motion_from_keyframes(kf, rate_hz, duration_s)
 
 
-def outage(text: str | None) -> tuple[float, float] | None:
-    """``START_S:LENGTH_S`` as two numbers (None stays None)."""
-    return _outage(text)
-
-
 def _outage(text: str | None) -> tuple[float, float] | None:
     if text is None:
         return None
@@ -237,12 +222,9 @@ def _outage(text: str | None) -> tuple[float, float] | None:
         raise InputError(f"--outage {text!r}: expected START_S:LENGTH_S, e.g. 0.4:0.2") from None
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
-    """Play a source as glove frames into a log or onto a bus, faults injected."""
-    if (args.output is None) == (args.interface is None and args.channel is None):
-        raise InputError("glove simulate: give -o LOG or --interface/--channel, one of them")
-    layout = _layout(args)
-    faults = Faults(
+def faults_from_args(args: argparse.Namespace) -> Faults:
+    """The simulator's faults from ``--drop`` ... ``--seed`` (``cli.glove.add_fault_args``)."""
+    return Faults(
         args.drop,
         args.corrupt,
         args.duplicate,
@@ -251,6 +233,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         _outage(args.outage),
         args.seed,
     )
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Play a source as glove frames into a log or onto a bus, faults injected."""
+    if (args.output is None) == (args.interface is None and args.channel is None):
+        raise InputError("glove simulate: give -o LOG or --interface/--channel, one of them")
+    layout = _layout(args)
+    faults = faults_from_args(args)
     motion = motion_from_source(args.source, args.rate, args.duration, args.data)
     sim = GloveSimulator(layout, motion, faults, serial=args.serial)
     if args.output is not None:
@@ -272,15 +262,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise
         where = str(out)
     else:
-        bus = open_bus(_bus_config(args))
-        _terminate_as_interrupt()
+        bus = open_bus(bus_config(args))
+        stop_on_signals()
         try:
             send_paced(sim.frames(), bus.send, realtime=not args.fast)
         except KeyboardInterrupt:
             pass
         finally:
             bus.shutdown()
-        where = _bus_config(args).describe()
+        where = bus_config(args).describe()
     inj = sim.injected
     summary = {"source": motion.source, "output": where, "rate_hz": motion.rate_hz, **inj.as_dict()}
     _write_json(args.summary_json, summary)

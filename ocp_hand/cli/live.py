@@ -6,24 +6,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from .glove import add_bus_args, add_fault_args
 from .lazy import lazy
 
 COMMANDS = "ocp_hand.cli.live_commands"
-
-
-def _faults(p: argparse.ArgumentParser) -> None:
-    for name, what in (
-        ("drop", "dropped"),
-        ("corrupt", "corrupted"),
-        ("duplicate", "sent twice"),
-        ("reorder", "sent after the next one"),
-        ("error-frames", "followed by an error frame"),
-    ):
-        p.add_argument(
-            f"--{name}", type=float, default=0.0, metavar="P", help=f"demo glove: {what}"
-        )
-    p.add_argument("--outage", metavar="START_S:LENGTH_S", help="demo glove: send nothing")
-    p.add_argument("--seed", type=int, default=0, help="demo: random seed of the faults")
 
 
 def _rig_faults(p: argparse.ArgumentParser, prefix: str = "") -> None:
@@ -40,25 +26,9 @@ def add_commands(sub: Any) -> None:
     """Add ``live`` and ``rig`` to the ``ocp-hand`` subparsers ``sub``."""
     lv = sub.add_parser("live", help="glove on CAN -> receding-horizon OCP -> rig on CAN")
     lv.add_argument("problem", help="problem .toml (hand, bounds, [ocp] options)")
-    lv.add_argument("--glove-interface", help="python-can interface of the glove bus")
-    lv.add_argument("--glove-channel", help="glove bus channel")
-    lv.add_argument("--glove-bitrate", type=int)
-    lv.add_argument(
-        "--glove-bus-option",
-        action="append",
-        metavar="KEY=VALUE",
-        help="another keyword of the glove's can.Bus; repeatable",
-    )
+    add_bus_args(lv, "glove-")
     lv.add_argument("--rig", default="dbc", help="rig back-end: dbc or canopen")
-    lv.add_argument("--rig-interface", help="python-can interface of the rig bus")
-    lv.add_argument("--rig-channel", help="rig bus channel")
-    lv.add_argument("--rig-bitrate", type=int)
-    lv.add_argument(
-        "--rig-bus-option",
-        action="append",
-        metavar="KEY=VALUE",
-        help="another keyword of the rig's can.Bus (e.g. port=43114); repeatable",
-    )
+    add_bus_args(lv, "rig-")
     lv.add_argument("--eds", help="canopen: the EDS file of the joint drives")
     lv.add_argument("--node-ids", help="canopen: node IDs, finger.joint=ID,... (default 1..)")
     lv.add_argument("--rate", type=float, default=100.0, help="setpoint rate [Hz] (100)")
@@ -86,7 +56,7 @@ def add_commands(sub: Any) -> None:
         help="CyberGlove data directory (for cyberglove:...)",
     )
     lv.add_argument("--demo-estop-at", type=float, metavar="S", help="demo: an emergency stop")
-    _faults(lv)
+    add_fault_args(lv, "demo glove: ")
     _rig_faults(lv, "demo-")
     lv.set_defaults(func=lazy(COMMANDS, "cmd_live"))
 
@@ -94,15 +64,7 @@ def add_commands(sub: Any) -> None:
     rsub = rig.add_subparsers(dest="rig_command", required=True, metavar="RIG_COMMAND")
     rs = rsub.add_parser("simulate", help="a simulated rig that answers on a bus")
     rs.add_argument("--rig", default="dbc", help="dbc or canopen")
-    rs.add_argument("--interface", required=True, help="python-can interface")
-    rs.add_argument("--channel", help="channel")
-    rs.add_argument("--bitrate", type=int)
-    rs.add_argument(
-        "--bus-option",
-        action="append",
-        metavar="KEY=VALUE",
-        help="another keyword of can.Bus; repeatable",
-    )
+    add_bus_args(rs, required=True)
     rs.add_argument("--problem", help="problem .toml whose bounds are the joint limits")
     rs.add_argument("--eds", help="canopen: the EDS file of the joint drives")
     rs.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")

@@ -6,38 +6,27 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import time
 from pathlib import Path
-from types import FrameType
 
 from .._io import atomic_write_text
 from ..errors import InputError
-from ..glove.bus import BusConfig, LiveSource, open_bus, parse_bus_options
+from ..glove.bus import LiveSource, open_bus
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
 from ..glove.demo import run_demo
 from ..glove.layout import load_layout
 from ..glove.live import LiveConfig, LiveLoop
 from ..glove.record import LogRecorder
-from ..glove.simulate import Faults
 from ..problem import load_problem
 from ..rig import RIGS, make_rig
 from ..rig.cia402 import Cia402RigSimulator
 from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
-from .glove_commands import motion_from_source, outage
+from .glove_commands import bus_config, faults_from_args, motion_from_source, stop_on_signals
 
 # canopen logs an EDS's missing optional sections as warnings; the one-line errors say
 # what matters (python-can's logger is quietened by glove_commands, imported above)
 logging.getLogger("canopen").setLevel(logging.ERROR)
-
-
-def _stop_on_term() -> None:
-    def handler(signum: int, frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _rig_faults(stops: str | None, drive: float | None, silent: float | None) -> RigFaults:
@@ -78,19 +67,11 @@ def cmd_live(args: argparse.Namespace) -> int:
         motion = motion_from_source(
             args.demo_source or args.problem, layout.sample_rate_hz, None, args.data
         )
-        faults = Faults(
-            args.drop,
-            args.corrupt,
-            args.duplicate,
-            args.reorder,
-            args.error_frames,
-            outage(args.outage),
-            args.seed,
-        )
+        faults = faults_from_args(args)
         rig_faults = _rig_faults(
             args.demo_joint_stops, args.demo_drive_fault_at, args.demo_silent_at
         )
-        _stop_on_term()
+        stop_on_signals()
         result = run_demo(
             problem,
             layout,
@@ -124,23 +105,10 @@ def cmd_live(args: argparse.Namespace) -> int:
             raise InputError(f"--record {args.record}: exists; give a new name for the recording")
         cal = read_calibration(args.calibration) if args.calibration else None
         decoder = Decoder(layout, cal)
-        glove_bus = open_bus(
-            BusConfig(
-                args.glove_interface,
-                args.glove_channel,
-                args.glove_bitrate,
-                extra=parse_bus_options(args.glove_bus_option, "--glove-bus-option"),
-            )
-        )
+        glove_config = bus_config(args, "glove-")
+        glove_bus = open_bus(glove_config)
         try:
-            rig_bus = open_bus(
-                BusConfig(
-                    args.rig_interface,
-                    args.rig_channel,
-                    args.rig_bitrate,
-                    extra=parse_bus_options(args.rig_bus_option, "--rig-bus-option"),
-                )
-            )
+            rig_bus = open_bus(bus_config(args, "rig-"))
         except InputError:
             glove_bus.shutdown()
             raise
@@ -153,18 +121,12 @@ def cmd_live(args: argparse.Namespace) -> int:
                 rig_bus.shutdown()
                 raise
             try:
-                glove_config = BusConfig(
-                    args.glove_interface,
-                    args.glove_channel,
-                    args.glove_bitrate,
-                    extra=parse_bus_options(args.glove_bus_option, "--glove-bus-option"),
-                )
                 source = LiveSource(glove_config, [], bus=glove_bus)  # reopened if it fails
                 loop = LiveLoop(problem, layout, source, rig, config, recorder, decoder)
             except BaseException:
                 rig.stop()
                 raise
-            _stop_on_term()
+            stop_on_signals()
             stats = loop.run()
         finally:
             glove_bus.shutdown()
@@ -193,11 +155,7 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
             }
         )
     faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at)
-    bus = open_bus(
-        BusConfig(
-            args.interface, args.channel, args.bitrate, extra=parse_bus_options(args.bus_option)
-        )
-    )
+    bus = open_bus(bus_config(args))
     sim: DbcRigSimulator | Cia402RigSimulator
     if args.rig == "canopen":
         sim = Cia402RigSimulator(
@@ -217,7 +175,7 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
             order=args.order,
             faults=faults,
         )
-    _stop_on_term()
+    stop_on_signals()
     t0 = time.monotonic()
     try:
         while args.duration is None or time.monotonic() - t0 < args.duration:

@@ -288,6 +288,20 @@ class LiveSource:
         self.gaps.append((t_fail, time.time(), self._why))
         self._listen()
 
+    def listen(self, duration_s: float | None = None) -> None:
+        """Start, receive (reopening the bus when it fails) until ``duration_s`` has passed
+        or Ctrl-C, then stop."""
+        t0 = time.monotonic()
+        self.start()
+        try:
+            while duration_s is None or time.monotonic() - t0 < duration_s:
+                time.sleep(0.02)
+                self.supervise()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+
     @property
     def failed(self) -> bool:
         """True while the bus has failed and not been reopened."""

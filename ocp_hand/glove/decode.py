@@ -187,7 +187,8 @@ class Decoder:
         }
         self._last_t = float("-inf")
         self._finger_last: dict[str, float] = {}
-        self._finger_cycle = {
+        # each finger's shortest message cycle [s] (the DBC's, else the sample period)
+        self.cycle_s: dict[str, float] = {
             f: min(
                 (m.cycle_s for m in layout.messages.values() if f in m.fingers and m.cycle_s),
                 default=1.0 / layout.sample_rate_hz,
@@ -333,7 +334,7 @@ class Decoder:
             self.counts.decoded += 1
             for f in fingers or dict.fromkeys(f for f, _ in s.angles_deg):
                 last = self._finger_last.get(f)
-                limit = self.stale_cycles * self._finger_cycle[f]
+                limit = self.stale_cycles * self.cycle_s[f]
                 if last is not None and s.t_s - last > limit + 1e-9:
                     self.counts.stale_spans.append((f, last, s.t_s))
                 if last is None or s.t_s > last:
@@ -362,8 +363,7 @@ class Decoder:
         return tuple(
             f
             for f in self.layout.fingers
-            if now_s - self._finger_last.get(f, float("-inf"))
-            > self.stale_cycles * self._finger_cycle[f]
+            if now_s - self._finger_last.get(f, float("-inf")) > self.stale_cycles * self.cycle_s[f]
         )
 
 

@@ -267,13 +267,6 @@ class LiveLoop:
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
         self._seq0: int | None = None
         self._finger_rx: dict[str, float] = {}
-        self._cycle = {
-            f: min(
-                (m.cycle_s for m in layout.messages.values() if f in m.fingers and m.cycle_s),
-                default=1.0 / layout.sample_rate_hz,
-            )
-            for f in self.fingers
-        }
         self._offset = float("inf")
         """``min(reception wall time - glove time)``: glove time = wall time - offset."""
         self._keyframes: queue.Queue[tuple[int, float, dict[str, tuple[float, ...]]] | None] = (
@@ -332,8 +325,12 @@ class LiveLoop:
     def _stale(self, wall_s: float) -> tuple[str, ...]:
         """Fingers with no accepted frame for ``stale_cycles`` cycle times, by reception
         time here (bus timestamps may count from the adapter's boot, not the epoch)."""
-        limit = {f: self.config.stale_cycles * c for f, c in self._cycle.items()}
-        return tuple(f for f in self.fingers if wall_s - self._finger_rx.get(f, -np.inf) > limit[f])
+        cycles = self.config.stale_cycles
+        return tuple(
+            f
+            for f in self.fingers
+            if wall_s - self._finger_rx.get(f, -np.inf) > cycles * self.decoder.cycle_s[f]
+        )
 
     def glove_time(self, wall_s: float) -> float:
         """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
