@@ -24,7 +24,6 @@ from dataclasses import asdict, dataclass, field
 
 import can
 import numpy as np
-from cantools.database.can import Message
 
 from ..errors import InputError
 from ..keyframes import KeyFrames
@@ -233,13 +232,8 @@ class GloveSimulator:
                 values[m.sequence] = i % m.sequence_modulus
             if m.counter is not None:
                 values[m.counter] = i % m.counter_modulus
-            out.append(self._frame(m.message, values, m.crc, m.crc_byte, t + k * FRAME_SPACING_S))
+            out.append(encode_frame(m.message, values, m.crc, m.crc_byte, t + k * FRAME_SPACING_S))
         return out
-
-    def _frame(
-        self, message: Message, values: dict[str, float], crc: str | None, crc_byte: int, t: float
-    ) -> can.Message:
-        return encode_frame(message, values, crc, crc_byte, t)
 
     def _encode_status(self, i: int) -> can.Message | None:
         st = self.layout.status
@@ -257,7 +251,7 @@ class GloveSimulator:
         if st.counter is not None:
             values[st.counter] = (i // STATUS_EVERY) % st.counter_modulus
         t = self._t0 + i / self.motion.rate_hz + len(self.layout.messages) * FRAME_SPACING_S
-        return self._frame(st.message, values, st.crc, st.crc_byte, t)
+        return encode_frame(st.message, values, st.crc, st.crc_byte, t)
 
     def frames(self) -> Iterator[can.Message]:
         """Every frame in bus order, faults injected; :attr:`injected` counts them."""
