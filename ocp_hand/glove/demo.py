@@ -39,8 +39,6 @@ class DemoResult:
     ``delay`` earlier [deg], while tracking."""
     follow_max_deg: float
     rig_history: list[tuple[float, dict[str, np.ndarray]]] = field(repr=False, default_factory=list)
-    max_step_deg: float = 0.0
-    """Largest change of a rig joint between two rig samples [deg]."""
     glove_counts: dict[str, Any] = field(default_factory=dict)
 
 
@@ -125,9 +123,9 @@ def run_demo(
         if estopper is not None:
             estopper.join()
             estop_bus.shutdown()
-    rms, mx, step = _follow_error(rig_sim, motion, loop, cfg, t_start[0] if t_start else np.nan)
+    rms, mx = _follow_error(rig_sim, motion, loop, cfg, t_start[0] if t_start else np.nan)
     return DemoResult(
-        stats, sim.injected.as_dict(), rms, mx, rig_sim.history, step, loop.decoder.counts.as_dict()
+        stats, sim.injected.as_dict(), rms, mx, rig_sim.history, loop.decoder.counts.as_dict()
     )
 
 
@@ -137,27 +135,26 @@ def _follow_error(
     loop: LiveLoop,
     cfg: LiveConfig,
     t_glove0: float,
-) -> tuple[float, float, float]:
+) -> tuple[float, float]:
     hist = rig_sim.history
     if not hist:
-        return float("nan"), float("nan"), float("nan")
+        return float("nan"), float("nan")
     t = np.array([h[0] for h in hist])
     tg = np.arange(motion.n) / motion.rate_hz
     # the rig is expected to play glove time (wall - start of the glove) - delay; compare
     # once the window has its first two key frames and the glove has not ended
     played = t - t_glove0 - cfg.delay
     ok = (played >= 2 * cfg.period_s) & (played <= tg[-1])
-    errs, steps = [], []
+    errs = []
     for f in loop.fingers:
         pos = np.array([h[1][f] for h in hist])
-        steps.append(np.abs(np.diff(pos, axis=0)).max(initial=0.0))
         for k, j in enumerate(RIG_JOINTS):
             want = np.interp(played[ok], tg, motion.angles_deg[(f, j)])
             errs.append(pos[ok, k] - want)
     e = np.concatenate(errs) if errs else np.zeros(0)
     if e.size == 0:
-        return float("nan"), float("nan"), float(max(steps, default=0.0))
-    return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max()), float(max(steps))
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max())
 
 
 __all__ = ["DemoResult", "run_demo"]
