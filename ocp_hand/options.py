@@ -28,6 +28,7 @@ START_POLICIES: tuple[str, ...] = ("warm", "keyframe", "mid", "zero")
 KEYFRAME_MODES: tuple[str, ...] = ("tip", "joint", "both")
 """How key frames constrain the trajectory optimisation."""
 OCP_SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
+OCP_KERNELS: tuple[str, ...] = ("auto", "numba", "numpy")
 """Solvers of the trajectory optimisation: ``fast`` (structure-exploiting), ``ipopt``
 (CasADi nlpsol on the same formulation), ``auto`` (fast, IPOPT when it fails)."""
 
@@ -106,6 +107,12 @@ class OcpOptions:
         reference and the cold start are the PCHIP of the key-frame angles.
     max_iter : int
         Iteration cap of the solver (SQP iterations, or IPOPT's).
+    kernel : {"auto", "numba", "numpy"}
+        How the fast solver runs: ``numba``, its compiled kernel (key-frame shapes of
+        up to 40 key frames in mode ``both``; the numpy solver otherwise);
+        ``numpy``, the numpy solver always; ``auto`` (default), the compiled kernel
+        from a solver object's second solve on when numba is installed (importing it
+        costs more than one solve saves), the numpy solver before.
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)
@@ -121,6 +128,7 @@ class OcpOptions:
     )
     interpolation: str = _opt("pchip", "tracking path interpolant", registry="interpolation")
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
+    kernel: str = _opt("auto", "fast solver's kernel", choices=OCP_KERNELS)
 
     def __post_init__(self) -> None:
         if self.w_jerk + self.w_reg <= 0:
@@ -246,6 +254,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 __all__ = [
     "KEYFRAME_MODES",
+    "OCP_KERNELS",
     "OCP_SOLVERS",
     "OPTION_CLASSES",
     "START_POLICIES",

@@ -41,7 +41,7 @@ from ..problem import Problem
 from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
-from . import fast, ipopt
+from . import compiled, fast, ipopt
 from .conditioning import condition
 from .formulation import SIGN_ROW, FingerFormulation, Rows
 from .solution import FingerSolution, OcpSolution
@@ -74,6 +74,20 @@ class OcpSolver:
                 f"OCP solver {self.options.solver!r} is not available here; "
                 f"available: {', '.join(available_solvers())}"
             )
+        if self.options.kernel == "numba" and not compiled.numba_installed():
+            raise InputError(
+                "OCP kernel 'numba' needs numba, which is not installed "
+                "(pip install numba, or kernel = 'numpy')"
+            )
+        self._shapes = compiled.ShapeCache()
+        self._solves = 0
+
+    def _use_kernel(self) -> bool:
+        """Whether this solve runs the compiled kernel (see the ``kernel`` option)."""
+        k = self.options.kernel
+        if k == "auto":
+            return self._solves > 0 and compiled.numba_installed()
+        return k == "numba"
 
     # ------------------------------------------------------------------ solving
     def solve(
@@ -106,6 +120,8 @@ class OcpSolver:
         fingers: dict[str, FingerSolution] = {}
         build_s = 0.0
         fallbacks = 0
+        use_kernel = self._use_kernel()
+        self._solves += 1
         for fg in self.problem.hand.fingers:
             couple = fg.coupling(o.couple_dip_pip)
             keys = condition(fg, keyframes, couple, fg.free_joints(couple))
@@ -114,13 +130,13 @@ class OcpSolver:
             build_s += time.perf_counter() - tb
             prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
             z0, working = _start(form, prev)
-            sol = self._solve_finger(form, z0, working, keyframes, track_times)
+            sol = self._solve_finger(form, z0, working, keyframes, track_times, use_kernel)
             fallbacks += sol.fallback is not None
             fingers[fg.name] = sol
         names = {f.solver for f in fingers.values()}
         worst = max(f.keyframe_error_mm for f in fingers.values())
         msg = "; ".join(
-            f"{n}: {f.solver}, {f.iterations} iterations"
+            f"{n}: {f.solver}{f' ({f.kernel})' if f.kernel else ''}, {f.iterations} iterations"
             + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
             for n, f in fingers.items()
         )
@@ -134,6 +150,7 @@ class OcpSolver:
             extra={
                 "fallbacks_to_ipopt": fallbacks,
                 "qp_solves": int(sum(f.qp_solves for f in fingers.values())),
+                "compiled_kernel": sum(f.kernel == "numba" for f in fingers.values()),
             },
         )
         return OcpSolution(fingers, record, build_s, fallbacks)
@@ -145,14 +162,33 @@ class OcpSolver:
         working: Rows,
         keyframes: KeyFrames,
         track_times: np.ndarray | None,
+        use_kernel: bool = False,
     ) -> FingerSolution:
         o = self.options
         name = form.finger.name
         use_ipopt = o.solver == "ipopt" or o.w_track > 0
         fallback = None
         if not use_ipopt:
-            z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
-            sol = self._finish(form, z, w, "fast", st.sqp_iterations, st.wall_s)
+            shape = self._shapes.get(form) if use_kernel else None
+            if shape is not None:
+                r = compiled.solve_finger(form, shape, z0, working, o.max_iter)
+                st = r.stats
+                sol = FingerSolution(
+                    form,
+                    r.z,
+                    r.working,
+                    "fast",
+                    st.sqp_iterations,
+                    r.objective,
+                    r.keyframe_error_mm,
+                    float(np.degrees(r.violation_rad)),
+                    solve_s=st.wall_s,
+                    kernel="numba",
+                )
+            else:
+                z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
+                sol = self._finish(form, z, w, "fast", st.sqp_iterations, st.wall_s)
+                sol.kernel = "numpy"
             sol.qp_solves = st.qp_solves
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
                 return sol

@@ -39,6 +39,11 @@ class FingerSolution:
         Why IPOPT took over from the fast solver, if it did.
     solve_s : float
         Solver time [s].
+    qp_solves : int
+        KKT factorisations of the fast solver.
+    kernel : str
+        How the fast solver ran: ``numba`` (the compiled kernel) or ``numpy``; empty
+        when IPOPT answered.
     """
 
     form: FingerFormulation
@@ -52,6 +57,7 @@ class FingerSolution:
     fallback: str | None = None
     solve_s: float = 0.0
     qp_solves: int = 0
+    kernel: str = ""
 
     def q_rad(self, t_s: np.ndarray) -> np.ndarray:
         """Joint angles (cmc, mcp, pip, dip) [rad] at times ``t_s`` [s], shape (n, 4).

@@ -1,0 +1,175 @@
+"""The fast solver through its compiled kernel (:mod:`ocp_hand.ocp.kernel`, numba).
+
+What a key-frame shape fixes (the Hessian and its inverse) is computed once per shape
+and kept in a :class:`ShapeCache` that belongs to one solver object; what a solve
+changes (glove angles, fingertip targets, the start, the working set) goes to the
+kernel as arrays. numba is imported only when this path first runs.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import lru_cache
+from types import ModuleType
+
+import numpy as np
+from scipy.linalg import LinAlgError, cho_factor, cho_solve
+
+from .fast import FastStats
+from .formulation import FingerFormulation, Rows
+from .spline import _unit_coefficients
+
+MAX_CONDITION = 1e8
+"""Largest condition number of the Hessian this path takes (it works with ``H^-1``);
+beyond it the banded solver runs (measured: 1.1e4 with the default weights)."""
+
+SHAPES_KEPT = 32
+"""Key-frame shapes a solver object keeps the Hessian's inverse of."""
+
+
+def numba_installed() -> bool:
+    """Whether numba can be imported (without importing it)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+@lru_cache(maxsize=1)
+def _kernel() -> ModuleType:
+    from . import kernel
+
+    return kernel
+
+
+@dataclass(frozen=True)
+class ShapeData:
+    """What one key-frame shape fixes: the Hessian ``H`` (dense) and ``H^-1``."""
+
+    H: np.ndarray
+    hinv: np.ndarray
+
+
+class ShapeCache:
+    """Per-shape data of one solver object, the most recent :data:`SHAPES_KEPT` shapes."""
+
+    def __init__(self) -> None:
+        self._data: OrderedDict[tuple[object, ...], ShapeData | None] = OrderedDict()
+
+    def get(self, form: FingerFormulation) -> ShapeData | None:
+        """The shape data of ``form``, or None when this path does not take it."""
+        if form.K > _kernel().MAX_KNOTS:
+            return None
+        if form.options.weights[2] <= 0:
+            # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
+            # the dual method then fails on one in four random grasps in mode "joint"),
+            # and in mode "tip" the fingertip rows' curvature changes it every iteration
+            return None
+        key = (form.nj, form.options.weights, form.h.tobytes())
+        if key in self._data:
+            self._data.move_to_end(key)
+            return self._data[key]
+        H = np.zeros((form.n, form.n))
+        np.add.at(H, (form.H_rows, form.H_cols), form.H_vals)
+        data: ShapeData | None
+        try:
+            w = np.linalg.eigvalsh(H)
+            if w[0] <= 0 or w[-1] / w[0] > MAX_CONDITION:
+                raise LinAlgError("ill-conditioned")
+            hinv = cho_solve(cho_factor(H), np.eye(form.n))
+            data = ShapeData(H, 0.5 * (hinv + hinv.T))
+        except LinAlgError:
+            data = None
+        self._data[key] = data
+        if len(self._data) > SHAPES_KEPT:
+            self._data.popitem(last=False)
+        return data
+
+
+@lru_cache(maxsize=1)
+def _constants() -> tuple[np.ndarray, np.ndarray]:
+    return _unit_coefficients().copy(), _kernel().bernstein_tables()
+
+
+MESSAGES = {
+    1: "stopped at the cap of {max_iter} SQP iterations",
+    2: "fast solver failed: singular KKT matrix (dependent rows)",
+    3: "fast solver failed: working set did not settle",
+    4: "fast solver failed: the iterate is not finite",
+    5: "bounds violated by {viol:.3g} rad at the end",
+}
+
+
+@dataclass
+class CompiledResult:
+    """A compiled solve: the unknowns, the working set, statistics and diagnostics."""
+
+    z: np.ndarray
+    working: Rows
+    stats: FastStats
+    objective: float
+    keyframe_error_mm: float
+    violation_rad: float
+
+
+def solve_finger(
+    form: FingerFormulation,
+    shape: ShapeData,
+    z0: np.ndarray,
+    working: Rows,
+    max_iter: int,
+) -> CompiledResult:
+    """One finger by the compiled kernel, from ``z0`` and the working set ``working``."""
+    t0 = time.perf_counter()
+    k = _kernel()
+    unit, bern = _constants()
+    lim = np.empty((3, 2, form.nj))
+    for m in range(3):
+        lim[m, 0], lim[m, 1] = form._limits[m]
+    orders = np.array([m in form.orders for m in range(3)])
+    eq = form.eq_fixed
+    z, w_int, w_tau, info_i, info_f = k.solve_finger(
+        np.ascontiguousarray(z0, dtype=float),
+        shape.hinv,
+        -(shape.hinv @ form.g),
+        eq.idx[:, 0].astype(np.int64),
+        eq.rhs.astype(float),
+        form.tip_keys.astype(np.int64),
+        np.ascontiguousarray(form.keys.tip_mm[form.tip_keys], dtype=float),
+        np.ascontiguousarray(form.keys.tip_mm, dtype=float),
+        np.asarray(form.finger.lengths_mm, dtype=float),
+        form.fixed_q.astype(float),
+        np.asarray(form.free, dtype=np.int64),
+        np.nan if form.couple is None else float(form.couple),
+        form.h,
+        form.pinned,
+        lim,
+        orders,
+        unit,
+        bern,
+        np.ascontiguousarray(working.key[:, :4], dtype=np.int64),
+        working.tau.astype(float),
+        int(max_iter),
+    )
+    status = int(info_i[0])
+    stats = FastStats(
+        sqp_iterations=int(info_i[1]),
+        qp_solves=int(info_i[2]),
+        working_rows=int(w_int.shape[0]),
+        converged=status == 0,
+        tip_error_mm=float(info_f[0]),
+        violation_rad=float(info_f[1]),
+    )
+    stats.message = (
+        f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
+        if status == 0
+        else MESSAGES[status].format(max_iter=max_iter, viol=info_f[1])
+    )
+    rows = (
+        form.point_rows(w_int[:, 0], w_int[:, 1], w_int[:, 2], w_int[:, 3], w_tau)
+        if w_int.shape[0]
+        else Rows.empty()
+    )
+    objective = float(0.5 * z @ (shape.H @ z) + form.g @ z + form.c)
+    stats.wall_s = time.perf_counter() - t0
+    return CompiledResult(z, rows, stats, objective, float(info_f[2]), float(info_f[1]))

@@ -1,0 +1,854 @@
+"""The fast solver's inner loop, compiled: SQP over a dual active set, in the space of
+the active rows' multipliers.
+
+The same algorithm as :mod:`ocp_hand.ocp.fast` (Gauss-Newton SQP with the objective's
+constant Hessian; every QP by a dual active-set method (Goldfarb and Idnani 1983) over
+a growing set of bound points, found by searching each segment's extremes), written
+as loops over plain arrays so that numba compiles it (:mod:`ocp_hand.ocp.accelerate`).
+The difference is the linear algebra: the Hessian ``H`` is positive definite in mode
+``both`` (the angle target) and constant for a key-frame shape, so its inverse is
+computed once per shape and each QP works with the active rows' Gram matrix
+``M = A H^-1 A'``: every row touches at most six unknowns, so an entry of ``M`` costs
+at most 36 products, and ``M`` is as small as the working set (tens of rows). One
+SQP iteration of the paper problem is then tens of microseconds.
+
+The cost grows with the cube of the working set (the dense ``M``) and the square of
+the unknowns (``H^-1``), so :mod:`ocp_hand.ocp` uses this path for windows and grasps
+of up to :data:`MAX_KNOTS` key frames and the banded solver of
+:mod:`ocp_hand.ocp.fast` beyond.
+
+Everything here runs uncompiled as well (the tests compare the two).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from math import cos, inf, isfinite, sin, sqrt
+from typing import Any, TypeVar, cast
+
+import numpy as np
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _jit(fn: F) -> F:
+    """Compiled by numba (cached on disk) when it is installed; else plain Python."""
+    if importlib.util.find_spec("numba") is None:
+        return fn
+    import numba
+
+    return cast(F, numba.njit(cache=True, nogil=True)(fn))
+
+
+MAX_KNOTS = 40
+"""Largest number of key frames a finger may have for this path (the dense ``H^-1``)."""
+
+SIGN_ROW = 10
+VIOLATION_ADD = 1e-12
+VIOLATION_TOL = 1e-11
+MULTIPLIER_TOL = 1e-10
+STEP_TOL = 1e-10
+TIP_TOL_MM = 1e-9
+MAX_EXCHANGES = 60
+SEARCH_STEP = 1e-4
+VIOLATION_SCREEN = 1e-13
+SAMPLES_PER_SEGMENT = 16
+
+# status codes of solve_finger
+CONVERGED = 0
+MAX_ITER = 1
+SINGULAR = 2
+NO_SETTLE = 3
+NOT_FINITE = 4
+BOUNDS_LEFT = 5
+
+# columns of the int row table: 6 unknowns, then segment, joint, order, side (-1 for equalities);
+# of the float table: 6 coefficients, then the right-hand side, tau, and BANNED
+SEG, JOINT, ORDER, SIDE = 6, 7, 8, 9
+RHS, TAU, BANNED = 6, 7, 8
+
+
+@_jit
+def _grow(ri: np.ndarray, rf: np.ndarray, need: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row tables with room for ``need`` rows (doubled when full)."""
+    if need <= ri.shape[0]:
+        return ri, rf
+    cap = max(need, 2 * ri.shape[0])
+    ri2 = np.zeros((cap, 10), dtype=np.int64)
+    rf2 = np.zeros((cap, 9))
+    ri2[: ri.shape[0]] = ri
+    rf2[: rf.shape[0]] = rf
+    return ri2, rf2
+
+
+@_jit
+def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarray) -> None:
+    """``out[0:6]``: weights of (q0, v0, a0, q1, v1, a1) in the ``order``-th derivative
+    (segment time) at ``tau`` on a segment of length ``h`` (as :func:`spline.rows`)."""
+    for i in range(6):
+        out[i] = 0.0
+    for p in range(order, 6):
+        f = 1.0
+        for k in range(p - order + 1, p + 1):
+            f *= k
+        tp = f * tau ** (p - order)
+        for i in range(6):
+            out[i] += unit[i, p] * tp
+    scale = h**order
+    out[0] /= scale
+    out[1] *= h / scale
+    out[2] *= h * h / scale
+    out[3] /= scale
+    out[4] *= h / scale
+    out[5] *= h * h / scale
+
+
+@_jit
+def _set_point_row(
+    ri: np.ndarray,
+    rf: np.ndarray,
+    r: int,
+    seg: int,
+    joint: int,
+    order: int,
+    side: int,
+    tau: float,
+    B: int,
+    h: np.ndarray,
+    lim: np.ndarray,
+    unit: np.ndarray,
+) -> None:
+    """Row ``r``: ``side * q_joint^(order)(tau) <= side * limit`` on segment ``seg``; orders
+    from :data:`SIGN_ROW` up are sign rows ``side * q^(order - SIGN_ROW) <= 0``."""
+    for d in range(3):
+        ri[r, d] = seg * B + 3 * joint + d
+        ri[r, 3 + d] = (seg + 1) * B + 3 * joint + d
+    ri[r, SEG] = seg
+    ri[r, JOINT] = joint
+    ri[r, ORDER] = order
+    ri[r, SIDE] = side
+    _basis_row(tau, h[seg], order % SIGN_ROW, unit, rf[r, :6])
+    for i in range(6):
+        rf[r, i] *= side
+    if order < SIGN_ROW:
+        rf[r, 6] = lim[order, 1, joint] if side > 0 else -lim[order, 0, joint]
+    else:
+        rf[r, 6] = 0.0
+    rf[r, 7] = tau
+
+
+@_jit
+def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
+    acc = 0.0
+    for a in range(6):
+        acc += rf[r, a] * z[ri[r, a]]
+    return acc
+
+
+@_jit
+def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, hinv: np.ndarray) -> float:
+    """``a_r H^-1 a_s``."""
+    acc = 0.0
+    for a in range(6):
+        ca = rf[r, a]
+        if ca == 0.0:
+            continue
+        ia = ri[r, a]
+        for b in range(6):
+            cb = rf[s, b]
+            if cb != 0.0:
+                acc += ca * cb * hinv[ia, ri[s, b]]
+    return acc
+
+
+@_jit
+def _factor(
+    act: np.ndarray, na: int, ri: np.ndarray, rf: np.ndarray, hinv: np.ndarray, L: np.ndarray
+) -> bool:
+    """Cholesky factor ``L`` (lower, in place) of the Gram matrix of the active rows;
+    False when a row is dependent on the ones before it to working precision (its pivot
+    below 1e-12 of its own diagonal: within about 1e-6 rad of their span)."""
+    for i in range(na):
+        for j in range(i + 1):
+            L[i, j] = _gram(ri, rf, act[i], act[j], hinv)
+    for j in range(na):
+        own = L[j, j]
+        d = own
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 1e-12 * own:
+            return False
+        d = sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, na):
+            s = L[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    return True
+
+
+@_jit
+def _chol_solve(L: np.ndarray, na: int, y: np.ndarray, out: np.ndarray) -> None:
+    """``out = M^-1 y`` with ``M = L L'``."""
+    for i in range(na):
+        s = y[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(na - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, na):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@_jit
+def _primal(
+    act: np.ndarray,
+    na: int,
+    lam: np.ndarray,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    hinv: np.ndarray,
+    zu: np.ndarray,
+    z: np.ndarray,
+) -> None:
+    """``z = zu - H^-1 A' lam`` over the active rows."""
+    z[:] = zu
+    for i in range(na):
+        r = act[i]
+        for a in range(6):
+            c = rf[r, a] * lam[i]
+            if c != 0.0:
+                row = ri[r, a]
+                for q in range(z.size):
+                    z[q] -= c * hinv[row, q]
+
+
+@_jit
+def _multipliers(
+    act: np.ndarray,
+    na: int,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    hinv: np.ndarray,
+    zu: np.ndarray,
+    L: np.ndarray,
+    lam: np.ndarray,
+    z: np.ndarray,
+    work: np.ndarray,
+    work2: np.ndarray,
+) -> None:
+    """The multipliers of the active rows as equalities, and ``z``; one step of
+    iterative refinement, so the rows hold to round-off."""
+    for i in range(na):
+        work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], 6]
+    _chol_solve(L, na, work, lam)
+    _primal(act, na, lam, ri, rf, hinv, zu, z)
+    for i in range(na):
+        work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], 6]
+    _chol_solve(L, na, work, work2)
+    for i in range(na):
+        lam[i] += work2[i]
+    _primal(act, na, lam, ri, rf, hinv, zu, z)
+
+
+@_jit
+def _dual_start(
+    act: np.ndarray,
+    na: int,
+    ne: int,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    hinv: np.ndarray,
+    zu: np.ndarray,
+    L: np.ndarray,
+    lam: np.ndarray,
+    z: np.ndarray,
+    work: np.ndarray,
+    work2: np.ndarray,
+    info_int: np.ndarray,
+) -> tuple[int, int]:
+    """A dual-feasible start: the active rows as equalities, the most negative inequality
+    multiplier dropped until none is (all inequality rows dropped if they are dependent).
+    Returns the active count and CONVERGED or SINGULAR."""
+    while True:
+        info_int[2] += 1
+        if not _factor(act, na, ri, rf, hinv, L):
+            if na == ne:
+                return na, SINGULAR
+            na = ne
+            continue
+        _multipliers(act, na, ri, rf, hinv, zu, L, lam, z, work, work2)
+        worst, where = -MULTIPLIER_TOL, -1
+        for i in range(ne, na):
+            if lam[i] < worst:
+                worst, where = lam[i], i
+        if where < 0:
+            break
+        for i in range(where, na - 1):
+            act[i] = act[i + 1]
+        na -= 1
+    for i in range(ne, na):
+        lam[i] = max(lam[i], 0.0)
+    return na, CONVERGED
+
+
+@_jit
+def _poly(c: np.ndarray, deg: int, t: float) -> float:
+    out = c[deg]
+    for i in range(deg - 1, -1, -1):
+        out = out * t + c[i]
+    return out
+
+
+@_jit
+def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
+    """Where ``side * p(tau)`` is largest on [0, 1] and ``p`` there (as
+    :func:`formulation._extremes`: a grid, Newton on ``p'`` from every grid point with
+    steps capped at the spacing, the best of all)."""
+    dc = np.zeros(6)
+    ddc = np.zeros(6)
+    for i in range(1, deg + 1):
+        dc[i - 1] = i * c[i]
+    for i in range(1, deg):
+        ddc[i - 1] = i * dc[i]
+    n = SAMPLES_PER_SEGMENT
+    cap = 1.0 / n
+    best_t, best_v = 0.0, c[0]
+    best_s = side * best_v
+    for g in range(n + 1):
+        t0 = g / n
+        v0 = _poly(c, deg, t0)
+        if side * v0 > best_s:
+            best_s, best_t, best_v = side * v0, t0, v0
+        if deg >= 2:
+            t = t0
+            for _ in range(5):
+                p1 = _poly(dc, deg - 1, t)
+                p2 = _poly(ddc, deg - 2, t)
+                step = p1 / p2 if abs(p2) > 1e-300 else 0.0
+                step = min(max(step, -cap), cap)
+                t = min(max(t - step, 0.0), 1.0)
+            v = _poly(c, deg, t)
+            if side * v > best_s:
+                best_s, best_t, best_v = side * v, t, v
+    return best_t, best_v
+
+
+@_jit
+def _violations(
+    z: np.ndarray,
+    K: int,
+    nj: int,
+    h: np.ndarray,
+    pinned: np.ndarray,
+    lim: np.ndarray,
+    orders: np.ndarray,
+    unit: np.ndarray,
+    bern: np.ndarray,
+    out: np.ndarray,
+    only_values: bool,
+) -> int:
+    """The worst point of every (segment, joint, order, side) whose Bernstein hull passes
+    its bound: rows ``(seg, joint, order, side, tau, violation)`` in ``out``; their count.
+    As :meth:`FingerFormulation.violations`."""
+    B = 3 * nj
+    n_out = 0
+    c = np.zeros(6)
+    cm = np.zeros(6)
+    zs = np.zeros(6)
+    for s in range(K - 1):
+        hs = h[s]
+        sc = (1.0, hs, hs * hs, 1.0, hs, hs * hs)
+        for j in range(nj):
+            for d in range(3):
+                zs[d] = z[s * B + 3 * j + d] * sc[d]
+                zs[3 + d] = z[(s + 1) * B + 3 * j + d] * sc[3 + d]
+            for p in range(6):
+                acc = 0.0
+                for i in range(6):
+                    acc += zs[i] * unit[i, p]
+                c[p] = acc
+            for m in range(3):
+                if not orders[m] or (only_values and m > 0):
+                    continue
+                deg = 5 - m
+                for p in range(deg + 1):
+                    f = 1.0
+                    for k in range(p + 1, p + m + 1):
+                        f *= k
+                    cm[p] = c[p + m] * f
+                scale = hs ** (-m)
+                lo_b, hi_b = inf, -inf
+                for k in range(deg + 1):
+                    acc = 0.0
+                    for i in range(k + 1):
+                        acc += bern[deg, k, i] * cm[i]
+                    acc *= scale
+                    lo_b = min(lo_b, acc)
+                    hi_b = max(hi_b, acc)
+                for side in (1, -1):
+                    limit = lim[m, 1, j] if side > 0 else lim[m, 0, j]
+                    reach = hi_b if side > 0 else lo_b
+                    if not side * (reach - limit) > VIOLATION_SCREEN:
+                        continue
+                    tau, val = _worst_point(cm, deg, side)
+                    viol = side * (val * scale - limit)
+                    if m == 0 and ((tau <= 0.0 and pinned[s]) or (tau >= 1.0 and pinned[s + 1])):
+                        viol = -inf
+                    out[n_out, 0] = s
+                    out[n_out, 1] = j
+                    out[n_out, 2] = m
+                    out[n_out, 3] = side
+                    out[n_out, 4] = tau
+                    out[n_out, 5] = viol
+                    n_out += 1
+    return n_out
+
+
+@_jit
+def _new_points(
+    z: np.ndarray,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    n_rows: int,
+    first_bound: int,
+    K: int,
+    nj: int,
+    h: np.ndarray,
+    pinned: np.ndarray,
+    lim: np.ndarray,
+    orders: np.ndarray,
+    unit: np.ndarray,
+    bern: np.ndarray,
+    vbuf: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Bound rows appended after row ``n_rows`` at ``z``: sign rows for pinned knots on a
+    value bound that the spline leaves outward, else the worst violated point of every
+    (segment, joint, order, side) (as :meth:`FingerFormulation.new_points`). Returns the
+    tables and the new row count."""
+    B = 3 * nj
+    n_new = n_rows
+    for side in (1, -1):
+        for k in range(K):
+            if not pinned[k]:
+                continue
+            for j in range(nj):
+                limit = lim[0, 1, j] if side > 0 else lim[0, 0, j]
+                if abs(z[k * B + 3 * j] - limit) > 1e-12:
+                    continue
+                v = z[k * B + 3 * j + 1]
+                for which in range(2):
+                    seg = k if which == 0 else k - 1
+                    tau = 0.0 if which == 0 else 1.0
+                    sgn = side if which == 0 else -side
+                    if seg < 0 or seg >= K - 1 or not sgn * v > VIOLATION_ADD:
+                        continue
+                    have = False
+                    for r in range(first_bound, n_new):
+                        if (
+                            ri[r, SEG] == seg
+                            and ri[r, JOINT] == j
+                            and ri[r, ORDER] == SIGN_ROW + 1
+                            and ri[r, SIDE] == sgn
+                        ):
+                            have = True
+                            break
+                    if have:
+                        continue
+                    ri, rf = _grow(ri, rf, n_new + 1)
+                    _set_point_row(ri, rf, n_new, seg, j, SIGN_ROW + 1, sgn, tau, B, h, lim, unit)
+                    n_new += 1
+    if n_new > n_rows:
+        return ri, rf, n_new
+    n_v = _violations(z, K, nj, h, pinned, lim, orders, unit, bern, vbuf, False)
+    for i in range(n_v):
+        if not vbuf[i, 5] > VIOLATION_ADD:
+            continue
+        seg = int(vbuf[i, 0])
+        tau = vbuf[i, 4]
+        if tau >= 1.0 and seg < K - 2:
+            seg += 1
+            tau = 0.0
+        j, m, side = int(vbuf[i, 1]), int(vbuf[i, 2]), int(vbuf[i, 3])
+        dup = False
+        for r in range(n_rows, n_new):
+            if (
+                ri[r, SEG] == seg
+                and ri[r, JOINT] == j
+                and ri[r, ORDER] == m
+                and ri[r, SIDE] == side
+                and rf[r, 7] == tau
+            ):
+                dup = True
+                break
+        if dup:
+            continue
+        ri, rf = _grow(ri, rf, n_new + 1)
+        _set_point_row(ri, rf, n_new, seg, j, m, side, tau, B, h, lim, unit)
+        n_new += 1
+    return ri, rf, n_new
+
+
+@_jit
+def _fk(
+    z: np.ndarray,
+    k: int,
+    B: int,
+    nj: int,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    lengths: np.ndarray,
+    jac: np.ndarray,
+) -> tuple[float, float]:
+    """Fingertip (x, y) [mm] at knot ``k`` and its Jacobian ``jac`` (2, nj) in the free
+    joints (as :func:`ocp_hand.model.fk_expression`: angles accumulate from cmc)."""
+    q = fixed_q.copy()
+    for j in range(nj):
+        q[free[j]] = z[k * B + 3 * j]
+    coupled = couple == couple  # not NaN
+    if coupled:
+        q[3] = couple * q[2]
+    a = 0.0
+    x = 0.0
+    y = 0.0
+    sx = np.zeros(4)
+    sy = np.zeros(4)
+    for i in range(4):
+        a += q[i]
+        sx[i] = lengths[i] * sin(a)
+        sy[i] = lengths[i] * cos(a)
+        x += sx[i]
+        y += sy[i]
+    dx = np.zeros(4)  # d tip / d q_i: the links from i outward turn
+    dy = np.zeros(4)
+    accx, accy = 0.0, 0.0
+    for i in range(3, -1, -1):
+        accx += sy[i]
+        accy -= sx[i]
+        dx[i] = accx
+        dy[i] = accy
+    for j in range(nj):
+        i = free[j]
+        jac[0, j] = dx[i]
+        jac[1, j] = dy[i]
+        if coupled and i == 2:
+            jac[0, j] += couple * dx[3]
+            jac[1, j] += couple * dy[3]
+    return x, y
+
+
+@_jit
+def solve_finger(
+    z0: np.ndarray,
+    hinv: np.ndarray,
+    zu: np.ndarray,
+    pin_keys: np.ndarray,
+    pin_rhs: np.ndarray,
+    tip_keys: np.ndarray,
+    tip_target: np.ndarray,
+    all_target: np.ndarray,
+    lengths: np.ndarray,
+    fixed_q: np.ndarray,
+    free: np.ndarray,
+    couple: float,
+    h: np.ndarray,
+    pinned: np.ndarray,
+    lim: np.ndarray,
+    orders: np.ndarray,
+    unit: np.ndarray,
+    bern: np.ndarray,
+    warm_int: np.ndarray,
+    warm_tau: np.ndarray,
+    max_iter: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gauss-Newton SQP on one finger (see the module docstring).
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (n,)
+        Start point.
+    hinv, zu : ndarray
+        ``H^-1`` (n, n) and the unconstrained minimum ``-H^-1 g`` (n,).
+    pin_keys, pin_rhs : ndarray
+        Pinned rows: ``z[pin_keys[i]] = pin_rhs[i]`` (value unknowns).
+    tip_keys, tip_target : ndarray
+        Fingertip key frames (Kt,) and their targets (Kt, 2) [mm].
+    all_target : ndarray, shape (K, 2)
+        Every key frame's fingertip target [mm] (for the final error, pinned ones too).
+    lengths, fixed_q, free, couple
+        The finger: link lengths [mm], angles of fixed joints [rad], the free joints'
+        indices into (cmc, mcp, pip, dip), dip = couple * pip (NaN: not coupled).
+    h, pinned : ndarray
+        Segment lengths (scaled time) and pinned knots.
+    lim : ndarray, shape (3, 2, nj)
+        Lower and upper bounds of value, rate and acceleration (scaled units; inf: none).
+    orders : ndarray of bool, shape (3,)
+        Which derivatives are bounded.
+    unit, bern : ndarray
+        The unit-segment basis coefficients and Bernstein conversion matrices.
+    warm_int, warm_tau : ndarray
+        Warm working set: (segment, joint, order, side) and tau of each row.
+
+    Returns
+    -------
+    z : ndarray
+    working_int, working_tau : ndarray
+        The final working set.
+    info_int : ndarray of int
+        (status, SQP iterations, QP solves, largest working set).
+    info_f : ndarray
+        (largest error at the fingertip key frames [mm], largest value-bound violation
+        [rad], largest error at any key frame [mm]).
+    """
+    n = z0.size
+    K = pinned.size
+    nj = free.size
+    B = 3 * nj
+    n_pin = pin_keys.size
+    n_tip = 2 * tip_keys.size
+    ne = n_pin + n_tip
+    cap = ne + warm_int.shape[0] + 64
+    ri = np.zeros((cap, 10), dtype=np.int64)
+    rf = np.zeros((cap, 9))
+    for i in range(n_pin):
+        for a in range(6):
+            ri[i, a] = pin_keys[i]
+        rf[i, 0] = 1.0
+        rf[i, 6] = pin_rhs[i]
+        ri[i, SEG] = -1
+    for i in range(n_tip):
+        ri[n_pin + i, SEG] = -1
+    n_rows = ne
+    for w in range(warm_int.shape[0]):
+        _set_point_row(
+            ri,
+            rf,
+            n_rows,
+            warm_int[w, 0],
+            warm_int[w, 1],
+            warm_int[w, 2],
+            warm_int[w, 3],
+            warm_tau[w],
+            B,
+            h,
+            lim,
+            unit,
+        )
+        n_rows += 1
+    z = z0.copy()
+    z_new = np.zeros(n)
+    jac = np.zeros((2, nj))
+    info_int = np.zeros(4, dtype=np.int64)
+    info_f = np.zeros(3)
+    vbuf = np.zeros((6 * K * nj + 6, 6))
+    budget = MAX_EXCHANGES + 10 * (K - 1) * nj * (1 + int(orders[1]) + int(orders[2]))
+    # the working set: rows ne .. ne + n_w - 1 of the table are its candidates
+    status = MAX_ITER
+    step = inf
+    tip_err = 0.0
+    work_lo = ne  # first candidate row of this QP
+    for it in range(1, max_iter + 1):
+        # linearise the fingertip rows at z
+        for t in range(tip_keys.size):
+            k = tip_keys[t]
+            x, y = _fk(z, k, B, nj, free, fixed_q, couple, lengths, jac)
+            for a in range(2):
+                r = n_pin + 2 * t + a
+                rhs = -(x - tip_target[t, 0]) if a == 0 else -(y - tip_target[t, 1])
+                for j in range(6):
+                    jj = j if j < nj else 0
+                    ri[r, j] = k * B + 3 * jj
+                    rf[r, j] = jac[a, j] if j < nj else 0.0
+                    if j < nj:
+                        rhs += jac[a, j] * z[k * B + 3 * j]
+                rf[r, 6] = rhs
+        search = step <= SEARCH_STEP or n_rows == ne
+        # ---- the QP, by the dual active-set method
+        na_cap = n_rows + 8
+        act = np.zeros(na_cap, dtype=np.int64)
+        for i in range(ne):
+            act[i] = i
+        na = ne
+        for r in range(work_lo, n_rows):
+            act[na] = r
+            na += 1
+        L = np.zeros((na_cap, na_cap))
+        lam = np.zeros(na_cap)
+        work = np.zeros(na_cap)
+        work2 = np.zeros(na_cap)
+        for r in range(ne, n_rows):
+            rf[r, BANNED] = 0.0
+        na, qp_status = _dual_start(
+            act, na, ne, ri, rf, hinv, zu, L, lam, z_new, work, work2, info_int
+        )
+        if qp_status == CONVERGED:
+            qp_status = NO_SETTLE
+            for _ in range(budget):
+                # the most violated candidate that is not active
+                p, viol = -1, VIOLATION_ADD
+                for r in range(ne, n_rows):
+                    if rf[r, BANNED] != 0.0:
+                        continue
+                    s = _row_dot(ri, rf, r, z_new) - rf[r, 6]
+                    if s > viol:
+                        inact = True
+                        for i in range(ne, na):
+                            if act[i] == r:
+                                inact = False
+                                break
+                        if inact:
+                            p, viol = r, s
+                if p < 0:
+                    if not search:
+                        qp_status = CONVERGED
+                        break
+                    before = n_rows
+                    ri, rf, n_rows = _new_points(
+                        z_new, ri, rf, n_rows, ne, K, nj, h, pinned, lim, orders, unit, bern, vbuf
+                    )
+                    if n_rows == before:
+                        qp_status = CONVERGED
+                        break
+                    if n_rows + 8 > act.size:
+                        act2 = np.zeros(2 * n_rows + 8, dtype=np.int64)
+                        act2[:na] = act[:na]
+                        act = act2
+                        m2 = act.size
+                        L2 = np.zeros((m2, m2))
+                        L2[:na, :na] = L[:na, :na]
+                        L = L2
+                        lam2 = np.zeros(m2)
+                        lam2[:na] = lam[:na]
+                        lam = lam2
+                        work = np.zeros(m2)
+                        work2 = np.zeros(m2)
+                    continue
+                mu_p = 0.0
+                dependent = False
+                while True:  # steps until p is active (full) or a blocking row leaves
+                    for i in range(na):
+                        work[i] = _gram(ri, rf, act[i], p, hinv)
+                    _chol_solve(L, na, work, work2)  # M^-1 v; the dual direction is -work2
+                    gpp = _gram(ri, rf, p, p, hinv)
+                    schur = gpp
+                    for i in range(na):
+                        schur -= work[i] * work2[i]
+                    t1, blocking = inf, -1
+                    for i in range(ne, na):
+                        if work2[i] > 1e-300:
+                            ratio = lam[i] / work2[i]
+                            if ratio < t1:
+                                t1, blocking = ratio, i
+                    t2 = viol / schur if schur > 1e-12 * gpp else inf
+                    if t1 == inf and t2 == inf:
+                        dependent = True
+                        break
+                    step_t = min(t1, t2)
+                    for i in range(na):
+                        lam[i] -= step_t * work2[i]
+                    mu_p += step_t
+                    viol -= step_t * schur
+                    if t2 <= t1:
+                        act[na] = p
+                        lam[na] = mu_p
+                        na += 1
+                        info_int[2] += 1
+                        if not _factor(act, na, ri, rf, hinv, L):
+                            na -= 1
+                            dependent = True
+                        break
+                    for i in range(blocking, na - 1):
+                        act[i] = act[i + 1]
+                        lam[i] = lam[i + 1]
+                    na -= 1
+                    info_int[2] += 1
+                    if not _factor(act, na, ri, rf, hinv, L):
+                        dependent = True
+                        break
+                if dependent:
+                    # p depends on the active rows to working precision: it is left out of
+                    # this QP (the final check of the bounds everywhere still judges the
+                    # result) and the active set is made dual feasible again
+                    rf[p, BANNED] = 1.0
+                    na, qp_status = _dual_start(
+                        act, na, ne, ri, rf, hinv, zu, L, lam, z_new, work, work2, info_int
+                    )
+                    if qp_status != CONVERGED:
+                        break
+                    qp_status = NO_SETTLE
+                    continue
+                _multipliers(act, na, ri, rf, hinv, zu, L, lam, z_new, work, work2)
+                info_int[3] = max(info_int[3], na - ne)
+        if qp_status != CONVERGED:
+            status = qp_status
+            break
+        # the active bound rows become the working set: move them to the front
+        n_keep = na - ne
+        tmp_i = np.zeros((max(n_keep, 1), 10), dtype=np.int64)
+        tmp_f = np.zeros((max(n_keep, 1), 9))
+        for i in range(n_keep):
+            tmp_i[i] = ri[act[ne + i]]
+            tmp_f[i] = rf[act[ne + i]]
+        for i in range(n_keep):
+            ri[ne + i] = tmp_i[i]
+            rf[ne + i] = tmp_f[i]
+        n_rows = ne + n_keep
+        step = 0.0
+        for i in range(n):
+            step = max(step, abs(z_new[i] - z[i]))
+        z[:] = z_new
+        info_int[1] = it
+        tip_err = 0.0
+        for t in range(tip_keys.size):
+            x, y = _fk(z, tip_keys[t], B, nj, free, fixed_q, couple, lengths, jac)
+            tip_err = max(tip_err, sqrt((x - tip_target[t, 0]) ** 2 + (y - tip_target[t, 1]) ** 2))
+        finite = True
+        for i in range(n):
+            if not isfinite(z[i]):
+                finite = False
+        if not finite:
+            status = NOT_FINITE
+            break
+        if search and step <= STEP_TOL and tip_err <= TIP_TOL_MM:
+            status = CONVERGED
+            break
+    info_f[0] = tip_err
+    viol_max = 0.0
+    n_v = _violations(z, K, nj, h, pinned, lim, orders, unit, bern, vbuf, True)
+    for i in range(n_v):
+        viol_max = max(viol_max, vbuf[i, 5])
+    info_f[1] = viol_max
+    worst_key = 0.0
+    for k in range(K):
+        x, y = _fk(z, k, B, nj, free, fixed_q, couple, lengths, jac)
+        worst_key = max(worst_key, sqrt((x - all_target[k, 0]) ** 2 + (y - all_target[k, 1]) ** 2))
+    info_f[2] = worst_key
+    if status == CONVERGED and viol_max > VIOLATION_TOL:
+        status = BOUNDS_LEFT
+    info_int[0] = status
+    n_w = n_rows - ne
+    w_int = np.zeros((n_w, 4), dtype=np.int64)
+    w_tau = np.zeros(n_w)
+    for i in range(n_w):
+        for c in range(4):
+            w_int[i, c] = ri[ne + i, SEG + c]
+        w_tau[i] = rf[ne + i, 7]
+    return z, w_int, w_tau, info_int, info_f
+
+
+def bernstein_tables() -> np.ndarray:
+    """``bern[deg, k, i]``: Bernstein coefficient k on [0, 1] of a degree-``deg`` polynomial
+    from its monomial coefficient i (degrees 0 to 5)."""
+    from math import comb
+
+    out = np.zeros((6, 6, 6))
+    for deg in range(6):
+        for k in range(deg + 1):
+            for i in range(k + 1):
+                out[deg, k, i] = comb(k, i) / comb(deg, i)
+    return out

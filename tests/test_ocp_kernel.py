@@ -1,0 +1,159 @@
+"""The fast solver's compiled kernel (numba) against its numpy path and IPOPT: the same
+answers on the shipped problems and random grasps, warm equals cold, the sliding window,
+the ``kernel`` option, and the kernel run uncompiled equals the compiled one."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import FULL_HAND, PAPER
+from test_ocp import assert_same, dense_violation_deg, random_grasp
+
+from ocp_hand.errors import InputError
+from ocp_hand.keyframes import read_keyframes
+from ocp_hand.ocp import build, compiled
+from ocp_hand.problem import load_problem
+from ocp_hand.synth import glove_noise
+
+pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
+
+NUMBA = {"kernel": "numba"}
+NUMPY = {"kernel": "numpy"}
+
+
+def _pair(problem, keyframes, opts):
+    """The same solve by the compiled kernel and by the numpy path."""
+    a = build(problem, replace(opts, **NUMBA)).solve(keyframes)
+    b = build(problem, replace(opts, **NUMPY)).solve(keyframes)
+    return a, b
+
+
+def _max_deg(a, b, problem, keyframes) -> float:
+    worst = 0.0
+    for name in problem.hand.names:
+        t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
+        worst = max(worst, float(np.abs(a.sample(name, t) - b.sample(name, t)).max()))
+    return worst
+
+
+@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
+    problem = load_problem(problem_path)
+    keyframes = read_keyframes(problem.keyframes_path)
+    a, b = _pair(problem, keyframes, problem.ocp)
+    assert all(f.kernel == "numba" for f in a.fingers.values())
+    assert all(f.kernel == "numpy" for f in b.fingers.values())
+    assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
+    assert dense_violation_deg(problem, a, keyframes) <= 1e-9
+    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
+    assert _max_deg(a, b, problem, keyframes) <= 1e-6
+    assert_same(problem, keyframes, a, replace(problem.ocp, **NUMBA))
+
+
+@pytest.mark.parametrize("block", range(4))
+def test_kernel_equals_numpy_on_random_grasps(paper_problem, block):
+    """200 random grasps in mode ``both`` (4 blocks of 50: active bounds, pinned key frames,
+    coupling, rate bounds): the kernel answers, and as the numpy path does."""
+    rng = np.random.default_rng(2000 + block)
+    kernel_failed = compared = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem, modes=("both",))
+        a = build(paper_problem, replace(opts, **NUMBA)).solve(kf)
+        assert a.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, a, kf) <= 1e-9
+        if a.fallbacks:
+            kernel_failed += 1
+            continue
+        try:
+            b = build(paper_problem, replace(opts, **NUMPY, solver="fast")).solve(kf)
+        except Exception:  # the numpy path fails where the kernel did not: nothing to compare
+            continue
+        # a knot touching its bound makes the bound points cluster; the two paths then
+        # stop at different point sets: measured up to 1.5e-6 relative on 1 of 200
+        assert abs(a.objective - b.objective) <= 2e-6 * abs(b.objective)
+        assert _max_deg(a, b, paper_problem, kf) <= 1e-4
+        compared += 1
+    assert kernel_failed <= 1
+    assert compared >= 45
+
+
+def test_kernel_warm_equals_cold_and_the_window(paper_problem, paper_keyframes):
+    solver = build(paper_problem, replace(paper_problem.ocp, **NUMBA))
+    first = solver.solve(paper_keyframes)
+    changed = glove_noise(paper_keyframes, paper_problem.hand, np.random.default_rng(3))
+    warm = solver.solve(changed, warm_start=first)
+    cold = build(paper_problem, replace(paper_problem.ocp, **NUMPY)).solve(changed)
+    assert warm.fingers["index"].kernel == "numba"
+    t = np.linspace(0, 0.96, 500)
+    np.testing.assert_allclose(warm.sample("index", t), cold.sample("index", t), atol=1e-6)
+    assert abs(warm.objective - cold.objective) <= 1e-8 * abs(cold.objective)
+    win = solver.window(6)
+    kf = paper_keyframes["index"]
+    for k in range(len(kf)):
+        sol = win.push(float(kf.time_s[k]), {"index": kf.angles_deg[k]})
+        if sol is None:
+            continue
+        ref = build(paper_problem, replace(paper_problem.ocp, **NUMPY)).solve(win.keyframes)
+        tw = np.linspace(win.keyframes["index"].time_s[0], win.keyframes["index"].time_s[-1], 200)
+        np.testing.assert_allclose(sol.sample("index", tw), ref.sample("index", tw), atol=1e-6)
+        # two key frames: H is too ill-conditioned for the kernel, the numpy path answers
+        assert sol.fingers["index"].kernel == ("numba" if k >= 2 else "numpy")
+
+
+def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
+    """``auto``: numpy on a solver object's first solve (one-shot commands do not import
+    numba), the kernel from the second; ``numpy`` never; ``numba`` without numba: an error."""
+    auto = build(paper_problem)
+    assert auto.solve(paper_keyframes).fingers["index"].kernel == "numpy"
+    second = auto.solve(paper_keyframes)
+    assert second.fingers["index"].kernel == "numba"
+    assert second.result.extra["compiled_kernel"] == 1
+    assert "fast (numba)" in second.result.message
+    only = build(paper_problem, replace(paper_problem.ocp, **NUMPY))
+    for _ in range(2):
+        assert only.solve(paper_keyframes).fingers["index"].kernel == "numpy"
+    tip = build(paper_problem, replace(paper_problem.ocp, keyframe_mode="tip", **NUMBA))
+    assert tip.solve(paper_keyframes).fingers["index"].kernel == "numpy"  # not its mode
+    monkeypatch.setattr(compiled, "numba_installed", lambda: False)
+    with pytest.raises(InputError, match="needs numba"):
+        build(paper_problem, replace(paper_problem.ocp, **NUMBA))
+    assert build(paper_problem).solve(paper_keyframes).fingers["index"].kernel == "numpy"
+
+
+UNCOMPILED = """
+import json, sys
+from dataclasses import replace
+from ocp_hand.keyframes import read_keyframes
+from ocp_hand.ocp import build
+from ocp_hand.problem import load_problem
+p = load_problem(sys.argv[1])
+s = build(p, replace(p.ocp, kernel="numba")).solve(read_keyframes(p.keyframes_path))
+f = s.fingers["index"]
+print(json.dumps({"kernel": f.kernel, "z": f.z.tolist(), "objective": f.objective}))
+"""
+
+
+def test_kernel_uncompiled_equals_compiled():
+    """The kernel's Python source, run by the interpreter (NUMBA_DISABLE_JIT), gives the
+    compiled kernel's answer: what numba compiles is what the source says."""
+    out = {}
+    for disable in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
+        run = subprocess.run(
+            [sys.executable, "-c", UNCOMPILED, str(PAPER)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+            timeout=600,
+        )
+        out[disable] = json.loads(run.stdout.strip().splitlines()[-1])
+    assert out["0"]["kernel"] == out["1"]["kernel"] == "numba"
+    np.testing.assert_allclose(out["0"]["z"], out["1"]["z"], rtol=0, atol=1e-12)
+    assert abs(out["0"]["objective"] - out["1"]["objective"]) <= 1e-12 * abs(out["1"]["objective"])
