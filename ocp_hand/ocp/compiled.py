@@ -128,7 +128,7 @@ def solve_finger(
         lim[m, 0], lim[m, 1] = form._limits[m]
     orders = np.array([m in form.orders for m in range(3)])
     eq = form.eq_fixed
-    z, w_int, w_tau, info_i, info_f = k.solve_finger(
+    z, w_int, w_f, info_i, info_f = k.solve_finger(
         np.ascontiguousarray(z0, dtype=float),
         shape.hinv,
         -(shape.hinv @ form.g),
@@ -165,10 +165,14 @@ def solve_finger(
         if status == 0
         else MESSAGES[status].format(max_iter=max_iter, viol=info_f[1])
     )
-    rows = (
-        form.point_rows(w_int[:, 0], w_int[:, 1], w_int[:, 2], w_int[:, 3], w_tau)
-        if w_int.shape[0]
-        else Rows.empty()
+    seg = w_int[:, k.SEG]
+    rows = Rows(
+        w_int[:, :6],
+        w_f[:, :6],
+        w_f[:, k.RHS],
+        seg + 1,
+        np.column_stack([w_int[:, k.SEG : k.SIDE + 1], np.zeros_like(seg)]),
+        w_f[:, k.TAU],
     )
     objective = float(0.5 * z @ (shape.H @ z) + form.g @ z + form.c)
     stats.wall_s = time.perf_counter() - t0

@@ -58,9 +58,13 @@ def condition(
     """Angles, targets and pinning of one finger's key frames (see the module docstring)."""
     kf = keyframes[finger.name]
     q = keyframe_angles(finger, keyframes)
+    if couple is None:  # one FK call gives the glove's fingertips and the Jacobians
+        tips, jac = _tips_and_jacobians(finger, q)
+        if kf.tip_mm is not None:
+            tips = kf.tip_mm
+        return FingerKeys(kf.time_s.copy(), q, tips, _degenerate(jac, list(free)))
     tips = kf.tips(finger)
-    if couple is not None:
-        q = coupled_keyframes(finger, couple, kf.time_s, tips, q, keyframes.source)
+    q = coupled_keyframes(finger, couple, kf.time_s, tips, q, keyframes.source)
     return FingerKeys(kf.time_s.copy(), q, tips, degenerate_keyframes(finger, q, list(free)))
 
 
@@ -126,17 +130,28 @@ def coupled_keyframes(
 
 def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
     """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
+    return _degenerate(_tips_and_jacobians(finger, q_key)[1], free)
+
+
+def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
+    """Mask of key frames whose Jacobians ``jac`` (K, 2, 4) are near singular in ``free``."""
     if len(free) < 2:
-        return np.ones(q_key.shape[0], dtype=bool)
-    jac = np.asarray(_tip_jacobian(tuple(finger.lengths_mm), q_key.shape[0])(q_key.T))
-    jk = jac.T.reshape(q_key.shape[0], 4, 2).transpose(0, 2, 1)[:, :, free]  # (K, 2, n_free)
-    sv = np.linalg.svd(jk, compute_uv=False)
+        return np.ones(jac.shape[0], dtype=bool)
+    sv = np.linalg.svd(jac[:, :, free], compute_uv=False)
     return sv[:, 1] < SINGULAR_RATIO * sv[:, 0]
+
+
+def _tips_and_jacobians(finger: Finger, q_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fingertips (K, 2) [mm] and their Jacobians (K, 2, 4) w.r.t. (cmc, mcp, pip, dip)."""
+    tips, jac = _tip_jacobian(tuple(finger.lengths_mm), q_key.shape[0])(q_key.T)
+    K = q_key.shape[0]
+    return np.asarray(tips).T, np.asarray(jac).T.reshape(K, 4, 2).transpose(0, 2, 1)
 
 
 @lru_cache(maxsize=64)
 def _tip_jacobian(lengths: tuple[float, ...], n_keys: int) -> ca.Function:
-    """The fingertip Jacobian w.r.t. (cmc, mcp, pip, dip), mapped over ``n_keys`` key frames."""
+    """The fingertip and its Jacobian w.r.t. (cmc, mcp, pip, dip), mapped over ``n_keys``
+    key frames."""
     q = ca.SX.sym("q", 4)
     tip = fk_expression(q, ca.DM(lengths))[0:2]
-    return ca.Function("tip_jac", [q], [ca.jacobian(tip, q)]).map(n_keys)
+    return ca.Function("tip_jac", [q], [tip, ca.jacobian(tip, q)]).map(n_keys)

@@ -148,8 +148,9 @@ class _Shape:
     cols: np.ndarray
     vals: np.ndarray
     seg_idx: np.ndarray  # (S * nj, 6) unknowns of each (segment, joint)
-    weighted_rows: np.ndarray  # (S, G, 6): value rows at the Gauss points times weight * h
     weights: np.ndarray  # (S, G): Gauss weights times h
+    hermite: np.ndarray  # (S, G, 4): the cubic Hermite weights of (y0, d0, y1, d1) there
+    projection: np.ndarray  # (S, 4, 6): integral of value row i times Hermite weight b
 
 
 @lru_cache(maxsize=64)
@@ -183,13 +184,26 @@ def _objective_shape(
     tau = 0.5 * (x + 1.0)
     weights = 0.5 * w[None, :] * hv[:, None]
     r = spline.rows(np.tile(tau, (S, 1)), np.repeat(hv[:, None], tau.size, axis=1), 0)
+    u = tau[None, :]
+    hs = hv[:, None]
+    herm = np.stack(
+        np.broadcast_arrays(
+            (1 + 2 * u) * (1 - u) ** 2,
+            hs * u * (1 - u) ** 2,
+            u**2 * (3 - 2 * u),
+            hs * u**2 * (u - 1),
+        ),
+        axis=-1,
+    )
+    proj = np.einsum("sgi,sgb->sbi", r * weights[:, :, None], herm)
     return _Shape(
         uniq // n,
         uniq % n,
         np.bincount(inv, weights=vals, minlength=uniq.size),
         seg_idx,
-        r * weights[:, :, None],
         weights,
+        herm,
+        proj,
     )
 
 
@@ -218,20 +232,6 @@ def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     d[0] = edge(h[0], h[1], m[0], m[1])
     d[-1] = edge(h[-1], h[-2], m[-1], m[-2])
     return d
-
-
-def hermite3(x: np.ndarray, y: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Cubic Hermite interpolation of knots (x, y, slopes d) at times ``t`` (S, G) that lie
-    in segment s on row s: shape (S, G, m)."""
-    h = np.diff(x)[:, None, None]
-    u = ((t - x[:-1, None]) / h[:, :, 0])[:, :, None]
-    y0, y1 = y[:-1, None, :], y[1:, None, :]
-    d0, d1 = d[:-1, None, :], d[1:, None, :]
-    h00 = (1 + 2 * u) * (1 - u) ** 2
-    h10 = u * (1 - u) ** 2
-    h01 = u**2 * (3 - 2 * u)
-    h11 = u**2 * (u - 1)
-    return h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
 
 
 @dataclass
@@ -321,22 +321,23 @@ class FingerFormulation:
         w_jerk, _, w_angles, w_reg = o.weights
         shape = _objective_shape(tuple(self.h.tolist()), self.nj, w_jerk, w_reg, w_angles)
         self.H_rows, self.H_cols, self.H_vals = shape.rows, shape.cols, shape.vals
-        lin = np.zeros(self.n)
+        lin = np.zeros((self.K, self.nj, 3))
         const = 0.0
         self.slopes = pchip_slopes(self.ts, self.q_glove)
         if w_reg > 0:
-            ref = hermite3(self.ts, self.q_glove, self.slopes, spline.gauss_times(self.ts))
-            # integral of r * ref per segment and joint: (S, nj, 6)
-            crossv = np.einsum("sgi,sgj->sji", shape.weighted_rows, ref).reshape(-1, 6)
-            np.add.at(lin, shape.seg_idx, -2.0 * w_reg * crossv)
+            # the reference (the PCHIP, a cubic Hermite spline) per segment and joint:
+            # y = (y0, d0, y1, d1), (S, nj, 4); the objective's cross term is linear in it
+            y, d = self.q_glove, self.slopes
+            ends = np.stack([y[:-1], d[:-1], y[1:], d[1:]], axis=-1)
+            crossv = np.einsum("sbi,sjb->sji", shape.projection, ends)  # (S, nj, 6)
+            lin[:-1] -= 2.0 * w_reg * crossv[:, :, :3]
+            lin[1:] -= 2.0 * w_reg * crossv[:, :, 3:]
+            ref = np.einsum("sgb,sjb->sgj", shape.hermite, ends)
             const += float(w_reg * np.einsum("sg,sgj->", shape.weights, ref**2))
         if w_angles > 0:
-            qi = self.var(
-                np.repeat(np.arange(self.K), self.nj), np.tile(np.arange(self.nj), self.K), 0
-            )
-            np.add.at(lin, qi, -2.0 * w_angles * self.q_glove.ravel())
+            lin[:, :, 0] -= 2.0 * w_angles * self.q_glove
             const += float(w_angles * np.sum(self.q_glove**2))
-        self.g = lin
+        self.g = lin.ravel()
         self.c = const
 
     def H_times(self, z: np.ndarray) -> np.ndarray:

@@ -147,31 +147,44 @@ def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
 
 
 @_jit
-def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, hinv: np.ndarray) -> float:
-    """``a_r H^-1 a_s``."""
+def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> float:
+    """``a_s H^-1 a_r`` from row r's column ``H^-1 a_r`` (see :func:`_fill_columns`)."""
     acc = 0.0
-    for a in range(6):
-        ca = rf[r, a]
-        if ca == 0.0:
-            continue
-        ia = ri[r, a]
-        for b in range(6):
-            cb = rf[s, b]
-            if cb != 0.0:
-                acc += ca * cb * hinv[ia, ri[s, b]]
+    for b in range(6):
+        cb = rf[s, b]
+        if cb != 0.0:
+            acc += cb * cols[r, ri[s, b]]
     return acc
 
 
 @_jit
+def _fill_columns(
+    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, hinv: np.ndarray
+) -> None:
+    """``cols[r] = H^-1 a_r`` for rows ``lo`` to ``hi - 1``: with them an entry of the Gram
+    matrix costs six products and the primal point one pass per active row."""
+    n = hinv.shape[0]
+    for r in range(lo, hi):
+        for q in range(n):
+            cols[r, q] = 0.0
+        for a in range(6):
+            c = rf[r, a]
+            if c != 0.0:
+                row = ri[r, a]
+                for q in range(n):
+                    cols[r, q] += c * hinv[row, q]
+
+
+@_jit
 def _factor(
-    act: np.ndarray, na: int, ri: np.ndarray, rf: np.ndarray, hinv: np.ndarray, L: np.ndarray
+    act: np.ndarray, na: int, ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, L: np.ndarray
 ) -> bool:
     """Cholesky factor ``L`` (lower, in place) of the Gram matrix of the active rows;
     False when a row is dependent on the ones before it to working precision (its pivot
     below 1e-12 of its own diagonal: within about 1e-6 rad of their span)."""
     for i in range(na):
         for j in range(i + 1):
-            L[i, j] = _gram(ri, rf, act[i], act[j], hinv)
+            L[i, j] = _gram(ri, rf, act[i], act[j], cols)
     for j in range(na):
         own = L[j, j]
         d = own
@@ -209,22 +222,18 @@ def _primal(
     act: np.ndarray,
     na: int,
     lam: np.ndarray,
-    ri: np.ndarray,
-    rf: np.ndarray,
-    hinv: np.ndarray,
+    cols: np.ndarray,
     zu: np.ndarray,
     z: np.ndarray,
 ) -> None:
     """``z = zu - H^-1 A' lam`` over the active rows."""
     z[:] = zu
     for i in range(na):
-        r = act[i]
-        for a in range(6):
-            c = rf[r, a] * lam[i]
-            if c != 0.0:
-                row = ri[r, a]
-                for q in range(z.size):
-                    z[q] -= c * hinv[row, q]
+        c = lam[i]
+        if c != 0.0:
+            row = act[i]
+            for q in range(z.size):
+                z[q] -= c * cols[row, q]
 
 
 @_jit
@@ -233,7 +242,7 @@ def _multipliers(
     na: int,
     ri: np.ndarray,
     rf: np.ndarray,
-    hinv: np.ndarray,
+    cols: np.ndarray,
     zu: np.ndarray,
     L: np.ndarray,
     lam: np.ndarray,
@@ -246,13 +255,13 @@ def _multipliers(
     for i in range(na):
         work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], 6]
     _chol_solve(L, na, work, lam)
-    _primal(act, na, lam, ri, rf, hinv, zu, z)
+    _primal(act, na, lam, cols, zu, z)
     for i in range(na):
         work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], 6]
     _chol_solve(L, na, work, work2)
     for i in range(na):
         lam[i] += work2[i]
-    _primal(act, na, lam, ri, rf, hinv, zu, z)
+    _primal(act, na, lam, cols, zu, z)
 
 
 @_jit
@@ -262,7 +271,7 @@ def _dual_start(
     ne: int,
     ri: np.ndarray,
     rf: np.ndarray,
-    hinv: np.ndarray,
+    cols: np.ndarray,
     zu: np.ndarray,
     L: np.ndarray,
     lam: np.ndarray,
@@ -276,12 +285,12 @@ def _dual_start(
     Returns the active count and CONVERGED or SINGULAR."""
     while True:
         info_int[2] += 1
-        if not _factor(act, na, ri, rf, hinv, L):
+        if not _factor(act, na, ri, rf, cols, L):
             if na == ne:
                 return na, SINGULAR
             na = ne
             continue
-        _multipliers(act, na, ri, rf, hinv, zu, L, lam, z, work, work2)
+        _multipliers(act, na, ri, rf, cols, zu, L, lam, z, work, work2)
         worst, where = -MULTIPLIER_TOL, -1
         for i in range(ne, na):
             if lam[i] < worst:
@@ -597,8 +606,9 @@ def solve_finger(
     Returns
     -------
     z : ndarray
-    working_int, working_tau : ndarray
-        The final working set.
+    working_int, working_float : ndarray
+        The final working set: its rows of the int and float tables (unknowns, then
+        segment, joint, order, side; coefficients, then right-hand side and tau).
     info_int : ndarray of int
         (status, SQP iterations, QP solves, largest working set).
     info_f : ndarray
@@ -640,6 +650,9 @@ def solve_finger(
             unit,
         )
         n_rows += 1
+    cols = np.zeros((ri.shape[0], n))
+    _fill_columns(ri, rf, cols, 0, n_pin, hinv)
+    _fill_columns(ri, rf, cols, ne, n_rows, hinv)
     z = z0.copy()
     z_new = np.zeros(n)
     jac = np.zeros((2, nj))
@@ -667,6 +680,7 @@ def solve_finger(
                     if j < nj:
                         rhs += jac[a, j] * z[k * B + 3 * j]
                 rf[r, 6] = rhs
+        _fill_columns(ri, rf, cols, n_pin, ne, hinv)
         search = step <= SEARCH_STEP or n_rows == ne
         # ---- the QP, by the dual active-set method
         na_cap = n_rows + 8
@@ -684,7 +698,7 @@ def solve_finger(
         for r in range(ne, n_rows):
             rf[r, BANNED] = 0.0
         na, qp_status = _dual_start(
-            act, na, ne, ri, rf, hinv, zu, L, lam, z_new, work, work2, info_int
+            act, na, ne, ri, rf, cols, zu, L, lam, z_new, work, work2, info_int
         )
         if qp_status == CONVERGED:
             qp_status = NO_SETTLE
@@ -714,6 +728,11 @@ def solve_finger(
                     if n_rows == before:
                         qp_status = CONVERGED
                         break
+                    if cols.shape[0] < ri.shape[0]:
+                        cols2 = np.zeros((ri.shape[0], n))
+                        cols2[:before] = cols[:before]
+                        cols = cols2
+                    _fill_columns(ri, rf, cols, before, n_rows, hinv)
                     if n_rows + 8 > act.size:
                         act2 = np.zeros(2 * n_rows + 8, dtype=np.int64)
                         act2[:na] = act[:na]
@@ -732,9 +751,9 @@ def solve_finger(
                 dependent = False
                 while True:  # steps until p is active (full) or a blocking row leaves
                     for i in range(na):
-                        work[i] = _gram(ri, rf, act[i], p, hinv)
+                        work[i] = _gram(ri, rf, act[i], p, cols)
                     _chol_solve(L, na, work, work2)  # M^-1 v; the dual direction is -work2
-                    gpp = _gram(ri, rf, p, p, hinv)
+                    gpp = _gram(ri, rf, p, p, cols)
                     schur = gpp
                     for i in range(na):
                         schur -= work[i] * work2[i]
@@ -754,20 +773,29 @@ def solve_finger(
                     mu_p += step_t
                     viol -= step_t * schur
                     if t2 <= t1:
+                        # p joins the factor: its row is L^-1 v, its pivot the Schur complement
+                        d = gpp
+                        for i in range(na):
+                            acc = work[i]
+                            for k in range(i):
+                                acc -= L[i, k] * L[na, k]
+                            L[na, i] = acc / L[i, i]
+                            d -= L[na, i] * L[na, i]
+                        if not d > 1e-12 * gpp:
+                            dependent = True
+                            break
+                        L[na, na] = sqrt(d)
                         act[na] = p
                         lam[na] = mu_p
                         na += 1
                         info_int[2] += 1
-                        if not _factor(act, na, ri, rf, hinv, L):
-                            na -= 1
-                            dependent = True
                         break
                     for i in range(blocking, na - 1):
                         act[i] = act[i + 1]
                         lam[i] = lam[i + 1]
                     na -= 1
                     info_int[2] += 1
-                    if not _factor(act, na, ri, rf, hinv, L):
+                    if not _factor(act, na, ri, rf, cols, L):
                         dependent = True
                         break
                 if dependent:
@@ -776,13 +804,13 @@ def solve_finger(
                     # result) and the active set is made dual feasible again
                     rf[p, BANNED] = 1.0
                     na, qp_status = _dual_start(
-                        act, na, ne, ri, rf, hinv, zu, L, lam, z_new, work, work2, info_int
+                        act, na, ne, ri, rf, cols, zu, L, lam, z_new, work, work2, info_int
                     )
                     if qp_status != CONVERGED:
                         break
                     qp_status = NO_SETTLE
                     continue
-                _multipliers(act, na, ri, rf, hinv, zu, L, lam, z_new, work, work2)
+                _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2)
                 info_int[3] = max(info_int[3], na - ne)
         if qp_status != CONVERGED:
             status = qp_status
@@ -791,12 +819,15 @@ def solve_finger(
         n_keep = na - ne
         tmp_i = np.zeros((max(n_keep, 1), 10), dtype=np.int64)
         tmp_f = np.zeros((max(n_keep, 1), 9))
+        tmp_c = np.zeros((max(n_keep, 1), n))
         for i in range(n_keep):
             tmp_i[i] = ri[act[ne + i]]
             tmp_f[i] = rf[act[ne + i]]
+            tmp_c[i] = cols[act[ne + i]]
         for i in range(n_keep):
             ri[ne + i] = tmp_i[i]
             rf[ne + i] = tmp_f[i]
+            cols[ne + i] = tmp_c[i]
         n_rows = ne + n_keep
         step = 0.0
         for i in range(n):
@@ -832,13 +863,7 @@ def solve_finger(
         status = BOUNDS_LEFT
     info_int[0] = status
     n_w = n_rows - ne
-    w_int = np.zeros((n_w, 4), dtype=np.int64)
-    w_tau = np.zeros(n_w)
-    for i in range(n_w):
-        for c in range(4):
-            w_int[i, c] = ri[ne + i, SEG + c]
-        w_tau[i] = rf[ne + i, 7]
-    return z, w_int, w_tau, info_int, info_f
+    return z, ri[ne : ne + n_w].copy(), rf[ne : ne + n_w].copy(), info_int, info_f
 
 
 def bernstein_tables() -> np.ndarray:

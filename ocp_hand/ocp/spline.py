@@ -118,18 +118,10 @@ def gram(h: np.ndarray, order: int) -> np.ndarray:
     return np.einsum("sg,sgi,sgj->sij", w[None, :] * h[:, None], r, r)
 
 
-def gauss_times(t_knots: np.ndarray) -> np.ndarray:
-    """``(n_seg, GAUSS_POINTS)``: the Gauss points of every segment, in the knots' time."""
-    x, _ = _gauss()
-    t = np.asarray(t_knots, dtype=float)
-    return t[:-1, None] + np.diff(t)[:, None] * x[None, :]
-
-
 __all__ = [
     "GAUSS_POINTS",
     "ORDERS",
     "TIME_SCALE_S",
-    "gauss_times",
     "gram",
     "hermite_basis",
     "monomials",
