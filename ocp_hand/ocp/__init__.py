@@ -185,9 +185,10 @@ class OcpSolver:
                     solve_s=st.wall_s,
                     kernel="numba",
                 )
-            else:
+            if shape is None or not st.converged:  # the numpy path, also when the kernel fails
+                spent = st.wall_s if shape is not None else 0.0
                 z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
-                sol = self._finish(form, z, w, "fast", st.sqp_iterations, st.wall_s)
+                sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent + st.wall_s)
                 sol.kernel = "numpy"
             sol.qp_solves = st.qp_solves
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:

@@ -1,7 +1,7 @@
 """The fast solver through its compiled kernel (:mod:`ocp_hand.ocp.kernel`, numba).
 
-What a key-frame shape fixes (the Hessian and its inverse) is computed once per shape
-and kept in a :class:`ShapeCache` that belongs to one solver object; what a solve
+What a key-frame shape fixes (the Hessian's banded Cholesky factor) is computed once per
+shape and kept in a :class:`ShapeCache` that belongs to one solver object; what a solve
 changes (glove angles, fingertip targets, the start, the working set) goes to the
 kernel as arrays. numba is imported only when this path first runs.
 """
@@ -16,15 +16,16 @@ from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
+from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
 from .fast import FastStats
 from .formulation import FingerFormulation, Rows
 from .spline import _unit_coefficients
 
 MAX_CONDITION = 1e8
-"""Largest condition number of the Hessian this path takes (it works with ``H^-1``);
-beyond it the banded solver runs (measured: 1.1e4 with the default weights)."""
+"""Largest squared ratio of the Hessian's Cholesky pivots (a lower bound on its condition
+number) this path takes: it works in the metric of ``H^-1``. Beyond it the numpy solver
+runs (measured: about 1e4 with the default weights)."""
 
 SHAPES_KEPT = 32
 """Key-frame shapes a solver object keeps the Hessian's inverse of."""
@@ -44,10 +45,10 @@ def _kernel() -> ModuleType:
 
 @dataclass(frozen=True)
 class ShapeData:
-    """What one key-frame shape fixes: the Hessian ``H`` (dense) and ``H^-1``."""
+    """What one key-frame shape fixes: the Cholesky factor of the Hessian, banded (LAPACK's
+    lower band storage, ``(bandwidth + 1, n)``)."""
 
-    H: np.ndarray
-    hinv: np.ndarray
+    factor: np.ndarray
 
 
 class ShapeCache:
@@ -69,15 +70,17 @@ class ShapeCache:
         if key in self._data:
             self._data.move_to_end(key)
             return self._data[key]
-        H = np.zeros((form.n, form.n))
-        np.add.at(H, (form.H_rows, form.H_cols), form.H_vals)
+        low = form.H_rows >= form.H_cols
+        r, c = form.H_rows[low], form.H_cols[low]
+        band = np.zeros((int((r - c).max()) + 1, form.n))
+        band[r - c, c] = form.H_vals[low]
         data: ShapeData | None
         try:
-            w = np.linalg.eigvalsh(H)
-            if w[0] <= 0 or w[-1] / w[0] > MAX_CONDITION:
-                raise LinAlgError("ill-conditioned")
-            hinv = cho_solve(cho_factor(H), np.eye(form.n))
-            data = ShapeData(H, 0.5 * (hinv + hinv.T))
+            factor = cholesky_banded(band, lower=True, check_finite=False)
+            pivots = factor[0]
+            data = (
+                ShapeData(factor) if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION else None
+            )
         except LinAlgError:
             data = None
         self._data[key] = data
@@ -130,8 +133,8 @@ def solve_finger(
     eq = form.eq_fixed
     z, w_int, w_f, info_i, info_f = k.solve_finger(
         np.ascontiguousarray(z0, dtype=float),
-        shape.hinv,
-        -(shape.hinv @ form.g),
+        shape.factor,
+        cho_solve_banded((shape.factor, True), -form.g, check_finite=False),
         eq.idx[:, 0].astype(np.int64),
         eq.rhs.astype(float),
         form.tip_keys.astype(np.int64),
@@ -174,6 +177,6 @@ def solve_finger(
         np.column_stack([w_int[:, k.SEG : k.SIDE + 1], np.zeros_like(seg)]),
         w_f[:, k.TAU],
     )
-    objective = float(0.5 * z @ (shape.H @ z) + form.g @ z + form.c)
+    objective = form.objective(z)
     stats.wall_s = time.perf_counter() - t0
     return CompiledResult(z, rows, stats, objective, float(info_f[2]), float(info_f[1]))

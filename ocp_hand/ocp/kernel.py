@@ -6,16 +6,18 @@ constant Hessian; every QP by a dual active-set method (Goldfarb and Idnani 1983
 a growing set of bound points, found by searching each segment's extremes), written
 as loops over plain arrays so that numba compiles it (:mod:`ocp_hand.ocp.accelerate`).
 The difference is the linear algebra: the Hessian ``H`` is positive definite in mode
-``both`` (the angle target) and constant for a key-frame shape, so its inverse is
-computed once per shape and each QP works with the active rows' Gram matrix
+``both`` (the angle target) and constant for a key-frame shape, so each QP works with
+the active rows' Gram matrix
 ``M = A H^-1 A'``: every row touches at most six unknowns, so an entry of ``M`` costs
 at most 36 products, and ``M`` is as small as the working set (tens of rows). One
 SQP iteration of the paper problem is then tens of microseconds.
 
-The cost grows with the cube of the working set (the dense ``M``) and the square of
-the unknowns (``H^-1``), so :mod:`ocp_hand.ocp` uses this path for windows and grasps
-of up to :data:`MAX_KNOTS` key frames and the banded solver of
-:mod:`ocp_hand.ocp.fast` beyond.
+``H^-1 a_r`` is kept per row (banded solves with the Cholesky factor of ``H``, which
+the solver object keeps per shape). The cost grows with the cube of the working set
+(the dense ``M``), so :mod:`ocp_hand.ocp` uses this path for windows and grasps of up
+to :data:`MAX_KNOTS` key frames and the banded KKT solver of :mod:`ocp_hand.ocp.fast`
+beyond. Unlike the numpy path, every QP searches the splines for bound points (the
+search costs microseconds here, and it saves SQP iterations).
 
 Everything here runs uncompiled as well (the tests compare the two).
 """
@@ -42,7 +44,7 @@ def _jit(fn: F) -> F:
 
 
 MAX_KNOTS = 40
-"""Largest number of key frames a finger may have for this path (the dense ``H^-1``)."""
+"""Largest number of key frames a finger may have for this path (the dense Gram matrix)."""
 
 SIGN_ROW = 10
 VIOLATION_ADD = 1e-12
@@ -51,7 +53,6 @@ MULTIPLIER_TOL = 1e-10
 STEP_TOL = 1e-10
 TIP_TOL_MM = 1e-9
 MAX_EXCHANGES = 60
-SEARCH_STEP = 1e-4
 VIOLATION_SCREEN = 1e-13
 SAMPLES_PER_SEGMENT = 16
 
@@ -158,21 +159,41 @@ def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> f
 
 
 @_jit
+def _band_solve(lb: np.ndarray, x: np.ndarray, first: int) -> None:
+    """``x = H^-1 x`` in place with ``H = L L'`` banded (``lb``, LAPACK's lower band
+    storage: ``lb[i - j, j] = L[i, j]``); ``x`` is zero before index ``first``."""
+    bw = lb.shape[0] - 1
+    n = x.size
+    for i in range(first, n):
+        acc = x[i]
+        for j in range(max(first, i - bw), i):
+            acc -= lb[i - j, j] * x[j]
+        x[i] = acc / lb[0, i]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, min(n, i + bw + 1)):
+            acc -= lb[k - i, i] * x[k]
+        x[i] = acc / lb[0, i]
+
+
+@_jit
 def _fill_columns(
-    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, hinv: np.ndarray
+    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, lb: np.ndarray
 ) -> None:
-    """``cols[r] = H^-1 a_r`` for rows ``lo`` to ``hi - 1``: with them an entry of the Gram
-    matrix costs six products and the primal point one pass per active row."""
-    n = hinv.shape[0]
+    """``cols[r] = H^-1 a_r`` for rows ``lo`` to ``hi - 1`` (banded solves with the
+    Cholesky factor ``lb``): with them an entry of the Gram matrix costs six products and
+    the primal point one pass per active row."""
     for r in range(lo, hi):
-        for q in range(n):
-            cols[r, q] = 0.0
+        col = cols[r]
+        col[:] = 0.0
+        first = col.size
         for a in range(6):
             c = rf[r, a]
             if c != 0.0:
-                row = ri[r, a]
-                for q in range(n):
-                    cols[r, q] += c * hinv[row, q]
+                col[ri[r, a]] += c
+                first = min(first, ri[r, a])
+        if first < col.size:
+            _band_solve(lb, col, first)
 
 
 @_jit
@@ -554,7 +575,7 @@ def _fk(
 @_jit
 def solve_finger(
     z0: np.ndarray,
-    hinv: np.ndarray,
+    lb: np.ndarray,
     zu: np.ndarray,
     pin_keys: np.ndarray,
     pin_rhs: np.ndarray,
@@ -581,8 +602,9 @@ def solve_finger(
     ----------
     z0 : ndarray, shape (n,)
         Start point.
-    hinv, zu : ndarray
-        ``H^-1`` (n, n) and the unconstrained minimum ``-H^-1 g`` (n,).
+    lb, zu : ndarray
+        The Cholesky factor of ``H`` in LAPACK's lower band storage (bw + 1, n), and the
+        unconstrained minimum ``-H^-1 g`` (n,).
     pin_keys, pin_rhs : ndarray
         Pinned rows: ``z[pin_keys[i]] = pin_rhs[i]`` (value unknowns).
     tip_keys, tip_target : ndarray
@@ -651,8 +673,8 @@ def solve_finger(
         )
         n_rows += 1
     cols = np.zeros((ri.shape[0], n))
-    _fill_columns(ri, rf, cols, 0, n_pin, hinv)
-    _fill_columns(ri, rf, cols, ne, n_rows, hinv)
+    _fill_columns(ri, rf, cols, 0, n_pin, lb)
+    _fill_columns(ri, rf, cols, ne, n_rows, lb)
     z = z0.copy()
     z_new = np.zeros(n)
     jac = np.zeros((2, nj))
@@ -680,8 +702,8 @@ def solve_finger(
                     if j < nj:
                         rhs += jac[a, j] * z[k * B + 3 * j]
                 rf[r, 6] = rhs
-        _fill_columns(ri, rf, cols, n_pin, ne, hinv)
-        search = step <= SEARCH_STEP or n_rows == ne
+        _fill_columns(ri, rf, cols, n_pin, ne, lb)
+        search = True  # a search costs microseconds here: every QP searches (fewer SQP steps)
         # ---- the QP, by the dual active-set method
         na_cap = n_rows + 8
         act = np.zeros(na_cap, dtype=np.int64)
@@ -732,7 +754,7 @@ def solve_finger(
                         cols2 = np.zeros((ri.shape[0], n))
                         cols2[:before] = cols[:before]
                         cols = cols2
-                    _fill_columns(ri, rf, cols, before, n_rows, hinv)
+                    _fill_columns(ri, rf, cols, before, n_rows, lb)
                     if n_rows + 8 > act.size:
                         act2 = np.zeros(2 * n_rows + 8, dtype=np.int64)
                         act2[:na] = act[:na]
