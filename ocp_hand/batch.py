@@ -32,7 +32,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ from ._io import atomic_write_text, read_bytes
 from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
 from .methods import solve
+from .ocp.compiled import numba_installed
 from .problem import Problem, parse_problem
 from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
 from .sources.cyberglove import load_repetitions
@@ -135,8 +136,14 @@ def input_hash(inp: BatchInput) -> str:
 
 @lru_cache(maxsize=8)
 def _problem(text: str, source: str) -> Problem:
-    """The problem, parsed once per worker process."""
-    return parse_problem(text, source, Path(source).parent)
+    """The problem, parsed once per worker process. The OCP's ``kernel = "auto"`` becomes
+    the compiled kernel when numba is installed (else numpy) for every input alike, so
+    that no input's bytes depend on which worker solved it first."""
+    problem = parse_problem(text, source, Path(source).parent)
+    if problem.ocp.kernel == "auto":
+        kernel = "numba" if numba_installed() else "numpy"
+        problem = replace(problem, ocp=replace(problem.ocp, kernel=kernel))
+    return problem
 
 
 def _keyframes(problem: Problem, inp: BatchInput) -> KeyFrames:

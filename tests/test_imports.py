@@ -18,6 +18,10 @@ LAZY_ALLOWED = {
     "matplotlib.animation",
     "scipy.io",
     "dask.distributed",  # the optional dask extra, imported only for its executor
+    # the OCP's compiled kernel and numba, imported when the kernel first runs (numba's
+    # import costs about 0.35 s, more than a one-shot solve gains)
+    "numba",
+    "ocp_hand.ocp.kernel",
 }
 """Heavy optional dependencies that may be imported inside a function (plotting; the
 CyberGlove .mat reader)."""

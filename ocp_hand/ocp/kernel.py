@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable
-from math import cos, inf, isfinite, sin, sqrt
+from math import comb, cos, inf, isfinite, sin, sqrt
 from typing import Any, TypeVar, cast
 
 import numpy as np
@@ -891,8 +891,6 @@ def solve_finger(
 def bernstein_tables() -> np.ndarray:
     """``bern[deg, k, i]``: Bernstein coefficient k on [0, 1] of a degree-``deg`` polynomial
     from its monomial coefficient i (degrees 0 to 5)."""
-    from math import comb
-
     out = np.zeros((6, 6, 6))
     for deg in range(6):
         for k in range(deg + 1):
