@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -223,15 +223,21 @@ class Finger:
                     f"{self.name}: fixed {j} = {v} deg is outside its bounds [{lo}, {hi}] deg"
                 )
 
+    @cached_property
+    def _bounds_rad(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.radians([self.fixed_deg.get(j, self.bounds_deg[j][0]) for j in JOINTS])
+        hi = np.radians([self.fixed_deg.get(j, self.bounds_deg[j][1]) for j in JOINTS])
+        return lo, hi
+
     @property
     def lower_rad(self) -> np.ndarray:
-        """Lower joint bounds [rad], fixed joints at their value, shape (4,)."""
-        return np.radians([self.fixed_deg.get(j, self.bounds_deg[j][0]) for j in JOINTS])
+        """Lower joint bounds [rad], fixed joints at their value, shape (4,) (a copy)."""
+        return self._bounds_rad[0].copy()
 
     @property
     def upper_rad(self) -> np.ndarray:
-        """Upper joint bounds [rad], fixed joints at their value, shape (4,)."""
-        return np.radians([self.fixed_deg.get(j, self.bounds_deg[j][1]) for j in JOINTS])
+        """Upper joint bounds [rad], fixed joints at their value, shape (4,) (a copy)."""
+        return self._bounds_rad[1].copy()
 
     @property
     def cmc_deg(self) -> float:

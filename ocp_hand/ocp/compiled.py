@@ -46,9 +46,11 @@ def _kernel() -> ModuleType:
 @dataclass(frozen=True)
 class ShapeData:
     """What one key-frame shape fixes: the Cholesky factor of the Hessian, banded (LAPACK's
-    lower band storage, ``(bandwidth + 1, n)``)."""
+    lower band storage, ``(bandwidth + 1, n)``), and the columns of ``H^-1`` of the knots'
+    values (the fingertip and pinned rows are made of them)."""
 
     factor: np.ndarray
+    value_columns: np.ndarray
 
 
 class ShapeCache:
@@ -78,9 +80,9 @@ class ShapeCache:
         try:
             factor = cholesky_banded(band, lower=True, check_finite=False)
             pivots = factor[0]
-            data = (
-                ShapeData(factor) if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION else None
-            )
+            data = None
+            if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION:
+                data = ShapeData(factor, _kernel().value_columns(factor, form.K, form.nj))
         except LinAlgError:
             data = None
         self._data[key] = data
@@ -134,6 +136,7 @@ def solve_finger(
     z, w_int, w_f, info_i, info_f = k.solve_finger(
         np.ascontiguousarray(z0, dtype=float),
         shape.factor,
+        shape.value_columns,
         cho_solve_banded((shape.factor, True), -form.g, check_finite=False),
         eq.idx[:, 0].astype(np.int64),
         eq.rhs.astype(float),

@@ -137,8 +137,14 @@ def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
     """Mask of key frames whose Jacobians ``jac`` (K, 2, 4) are near singular in ``free``."""
     if len(free) < 2:
         return np.ones(jac.shape[0], dtype=bool)
-    sv = np.linalg.svd(jac[:, :, free], compute_uv=False)
-    return sv[:, 1] < SINGULAR_RATIO * sv[:, 0]
+    j = jac[:, :, free]
+    # the singular values of a 2 x n matrix: square roots of the eigenvalues of J J'
+    a = np.einsum("ki,ki->k", j[:, 0], j[:, 0])
+    b = np.einsum("ki,ki->k", j[:, 0], j[:, 1])
+    c = np.einsum("ki,ki->k", j[:, 1], j[:, 1])
+    mid, rad = 0.5 * (a + c), np.sqrt(0.25 * (a - c) ** 2 + b**2)
+    s_max, s_min = np.sqrt(mid + rad), np.sqrt(np.maximum(mid - rad, 0.0))
+    return s_min < SINGULAR_RATIO * s_max
 
 
 def _tips_and_jacobians(finger: Finger, q_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

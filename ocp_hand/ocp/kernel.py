@@ -197,6 +197,40 @@ def _fill_columns(
 
 
 @_jit
+def _fill_value_columns(
+    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, qcols: np.ndarray, B: int
+) -> None:
+    """As :func:`_fill_columns` for rows on the knots' values only (fingertip and pinned
+    rows), from the value columns of ``H^-1`` (:func:`value_columns`): no banded solves."""
+    nj = B // 3
+    for r in range(lo, hi):
+        col = cols[r]
+        col[:] = 0.0
+        for a in range(6):
+            c = rf[r, a]
+            if c != 0.0:
+                u = ri[r, a]
+                src = qcols[(u // B) * nj + (u % B) // 3]
+                for q in range(col.size):
+                    col[q] += c * src[q]
+
+
+@_jit
+def value_columns(lb: np.ndarray, K: int, nj: int) -> np.ndarray:
+    """``H^-1 e_u`` for every value unknown ``u`` (knot k, joint j), row ``k nj + j``."""
+    B = 3 * nj
+    n = K * B
+    out = np.zeros((K * nj, n))
+    for k in range(K):
+        for j in range(nj):
+            u = k * B + 3 * j
+            col = out[k * nj + j]
+            col[u] = 1.0
+            _band_solve(lb, col, u)
+    return out
+
+
+@_jit
 def _factor(
     act: np.ndarray, na: int, ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, L: np.ndarray
 ) -> bool:
@@ -576,6 +610,7 @@ def _fk(
 def solve_finger(
     z0: np.ndarray,
     lb: np.ndarray,
+    qcols: np.ndarray,
     zu: np.ndarray,
     pin_keys: np.ndarray,
     pin_rhs: np.ndarray,
@@ -605,6 +640,8 @@ def solve_finger(
     lb, zu : ndarray
         The Cholesky factor of ``H`` in LAPACK's lower band storage (bw + 1, n), and the
         unconstrained minimum ``-H^-1 g`` (n,).
+    qcols : ndarray, shape (K nj, n)
+        The value columns of ``H^-1`` (:func:`value_columns`).
     pin_keys, pin_rhs : ndarray
         Pinned rows: ``z[pin_keys[i]] = pin_rhs[i]`` (value unknowns).
     tip_keys, tip_target : ndarray
@@ -673,7 +710,7 @@ def solve_finger(
         )
         n_rows += 1
     cols = np.zeros((ri.shape[0], n))
-    _fill_columns(ri, rf, cols, 0, n_pin, lb)
+    _fill_value_columns(ri, rf, cols, 0, n_pin, qcols, B)
     _fill_columns(ri, rf, cols, ne, n_rows, lb)
     z = z0.copy()
     z_new = np.zeros(n)
@@ -702,7 +739,7 @@ def solve_finger(
                     if j < nj:
                         rhs += jac[a, j] * z[k * B + 3 * j]
                 rf[r, 6] = rhs
-        _fill_columns(ri, rf, cols, n_pin, ne, lb)
+        _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, B)
         search = True  # a search costs microseconds here: every QP searches (fewer SQP steps)
         # ---- the QP, by the dual active-set method
         na_cap = n_rows + 8
