@@ -128,18 +128,13 @@ def solve_finger(
     t0 = time.perf_counter()
     k = _kernel()
     unit, bern = _constants()
-    lim = np.empty((3, 2, form.nj))
-    for m in range(3):
-        lim[m, 0], lim[m, 1] = form._limits[m]
-    orders = np.array([m in form.orders for m in range(3)])
-    eq = form.eq_fixed
     z, w_int, w_f, info_i, info_f = k.solve_finger(
         np.ascontiguousarray(z0, dtype=float),
         shape.factor,
         shape.value_columns,
         cho_solve_banded((shape.factor, True), -form.g, check_finite=False),
-        eq.idx[:, 0].astype(np.int64),
-        eq.rhs.astype(float),
+        form.pin_index,
+        form.pin_value,
         form.tip_keys.astype(np.int64),
         np.ascontiguousarray(form.keys.tip_mm[form.tip_keys], dtype=float),
         np.ascontiguousarray(form.keys.tip_mm, dtype=float),
@@ -149,8 +144,8 @@ def solve_finger(
         np.nan if form.couple is None else float(form.couple),
         form.h,
         form.pinned,
-        lim,
-        orders,
+        form.limit_table,
+        form.orders_mask,
         unit,
         bern,
         np.ascontiguousarray(working.key[:, :4], dtype=np.int64),

@@ -29,7 +29,7 @@ formulation.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from math import comb
 from typing import Any
 
@@ -273,18 +273,6 @@ class FingerFormulation:
         self.pinned = np.ones(self.K, bool) if mode == "joint" else self.keys.pinned.copy()
         self.tip_keys = np.flatnonzero(~self.pinned)
         self._build_objective()
-        self.eq_fixed = self._pinned_rows()
-        self._tipjac = (
-            _tip_functions(
-                tuple(fg.lengths_mm),
-                tuple(self.fixed_q),
-                self.free,
-                self.couple,
-                int(self.tip_keys.size),
-            )
-            if self.tip_keys.size
-            else None
-        )
         self.orders = (
             [0]
             + [1] * (o.max_velocity_deg_s is not None)
@@ -295,6 +283,31 @@ class FingerFormulation:
             1: self._symmetric(o.max_velocity_deg_s, 1),
             2: self._symmetric(o.max_acceleration_deg_s2, 2),
         }
+        self.limit_table = np.array([self._limits[m] for m in range(3)])  # (3, 2, nj)
+        self.orders_mask = np.array([m in self.orders for m in range(3)])
+        ks = np.flatnonzero(self.pinned)
+        k, j = np.repeat(ks, self.nj), np.tile(np.arange(self.nj), ks.size)
+        # the value unknowns that pinned key frames fix, and their values
+        self.pin_index = k * self.B + 3 * j
+        self.pin_value = np.clip(self.q_glove[k, j], self.lo[j], self.hi[j])
+
+    @cached_property
+    def eq_fixed(self) -> Rows:
+        """The pinned key frames' rows."""
+        return self._pinned_rows()
+
+    @cached_property
+    def _tipjac(self) -> ca.Function | None:
+        if not self.tip_keys.size:
+            return None
+        fg = self.finger
+        return _tip_functions(
+            tuple(fg.lengths_mm),
+            tuple(self.fixed_q),
+            self.free,
+            self.couple,
+            int(self.tip_keys.size),
+        )
 
     def _symmetric(self, limit_deg: float | None, order: int) -> tuple[np.ndarray, np.ndarray]:
         if limit_deg is None:
@@ -350,16 +363,14 @@ class FingerFormulation:
 
     # ------------------------------------------------------------------ rows
     def _pinned_rows(self) -> Rows:
-        ks = np.flatnonzero(self.pinned)
-        if ks.size == 0:
+        m = self.pin_index.size
+        if m == 0:
             return Rows.empty()
-        k = np.repeat(ks, self.nj)
-        j = np.tile(np.arange(self.nj), ks.size)
-        idx = np.repeat(self.var(k, j, 0)[:, None], 6, axis=1)
-        coef = np.zeros((k.size, 6))
+        idx = np.repeat(self.pin_index[:, None], 6, axis=1)
+        coef = np.zeros((m, 6))
         coef[:, 0] = 1.0
-        rhs = np.clip(self.q_glove[k, j], self.lo[j], self.hi[j])
-        return Rows(idx, coef, rhs, k, np.full((k.size, 5), -1), np.zeros(k.size))
+        stage = self.pin_index // self.B
+        return Rows(idx, coef, self.pin_value, stage, np.full((m, 5), -1), np.zeros(m))
 
     def tips_and_jacobians(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fingertips (K_tip, 2) [mm] and their Jacobians (K_tip, 2, n_free) at the
@@ -568,11 +579,17 @@ class FingerFormulation:
     def cold_start(self, rates: bool = True) -> np.ndarray:
         """Unknowns through the key-frame angles (clipped to the bounds) with the PCHIP's
         rates, or (``rates=False``) at rest at every knot: then every segment is a monotone
-        smoothstep between its knots, inside the bounds: a feasible start."""
+        smoothstep between its knots, inside the bounds: a feasible start (a new array)."""
+        z = self._cold.copy()
+        if not rates:
+            z.reshape(self.K, self.nj, 3)[:, :, 1] = 0.0
+        return z
+
+    @cached_property
+    def _cold(self) -> np.ndarray:
         z = np.zeros((self.K, self.nj, 3))
         z[:, :, 0] = np.clip(self.q_glove, self.lo, self.hi)
-        z[:, :, 1] = self.slopes if rates else 0.0
-        z[:, :, 2] = 0.0
+        z[:, :, 1] = self.slopes
         return z.ravel()
 
     def sample(self, z: np.ndarray, t_s: np.ndarray, order: int = 0) -> np.ndarray:
