@@ -150,6 +150,35 @@ def forward_kinematics(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray
     return pts[0] if single else pts
 
 
+def tips_and_jacobians(q: np.ndarray, lengths_mm: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Fingertips and their Jacobians for many frames: the closed form of
+    :func:`fk_expression` (angles accumulate from cmc), vectorised in numpy for the
+    per-solve conditioning of key frames (the tests check it against the expression).
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4)
+        Joint angles (cmc, mcp, pip, dip) [rad].
+    lengths_mm : sequence of 4 float
+        Link lengths [mm].
+
+    Returns
+    -------
+    tips : ndarray, shape (n, 2)
+        ``(tip_x, tip_y)`` [mm].
+    jacobians : ndarray, shape (n, 2, 4)
+        ``d tip / d q`` [mm/rad].
+    """
+    a = np.cumsum(np.asarray(q, dtype=float), axis=1)
+    lx = np.asarray(lengths_mm, dtype=float) * np.sin(a)
+    ly = np.asarray(lengths_mm, dtype=float) * np.cos(a)
+    tips = np.column_stack([lx.sum(axis=1), ly.sum(axis=1)])
+    # joint i turns the links from i outward
+    jx = np.cumsum(ly[:, ::-1], axis=1)[:, ::-1]
+    jy = -np.cumsum(lx[:, ::-1], axis=1)[:, ::-1]
+    return tips, np.stack([jx, jy], axis=1)
+
+
 def paper_matrix_product_tip(th_rad: Sequence[float], lengths_mm: Sequence[float]) -> np.ndarray:
     """The fingertip as the paper's printed 4x4 matrix product gives it.
 
@@ -412,4 +441,5 @@ __all__ = [
     "forward_kinematics",
     "make_finger",
     "paper_matrix_product_tip",
+    "tips_and_jacobians",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 from conftest import closed_form_points
@@ -10,7 +11,13 @@ from hypothesis import strategies as st
 
 from ocp_hand.anthropometry import BUCHHOLZ_1992, FINGERS, paper_lengths
 from ocp_hand.errors import InputError, UnknownNameError
-from ocp_hand.model import forward_kinematics, make_finger, paper_matrix_product_tip
+from ocp_hand.model import (
+    fk_expression,
+    forward_kinematics,
+    make_finger,
+    paper_matrix_product_tip,
+    tips_and_jacobians,
+)
 
 LENGTHS = paper_lengths(180.0)
 
@@ -78,3 +85,17 @@ def test_finger_errors():
         make_finger("index", fixed_deg={"mcp": 90.0})
     with pytest.raises(UnknownNameError, match="length model"):
         make_finger("index", lengths="giant")
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4))
+def test_numpy_tips_and_jacobians_are_the_casadi_expression(q):
+    """The vectorised closed form equals the FK expression and its CasADi Jacobian."""
+    lengths = (80.0, 50.0, 30.0, 20.0)
+    x = ca.SX.sym("q", 4)
+    tip = fk_expression(x, ca.DM(list(lengths)))[0:2]
+    f = ca.Function("f", [x], [tip, ca.jacobian(tip, x)])
+    ref_tip, ref_jac = (np.asarray(v) for v in f(q))
+    tips, jac = tips_and_jacobians(np.array([q]), lengths)
+    np.testing.assert_allclose(tips[0], ref_tip.ravel(), atol=1e-10)
+    np.testing.assert_allclose(jac[0], ref_jac, atol=1e-10)

@@ -415,3 +415,23 @@ def test_keyframe_modes_trade_off(paper_problem, paper_keyframes):
     assert dev["both"] < 0.05
     assert dev["tip"] > dev["both"]
     assert OcpOptions(keyframe_mode="tip").weights[2] == 0.0
+
+
+def test_pchip_slopes_are_scipys():
+    """The regulariser's reference: scipy's PCHIP slopes at the knots, flat pieces, sign
+    changes and two-knot clips included."""
+    from scipy.interpolate import PchipInterpolator
+
+    from ocp_hand.ocp.formulation import pchip_slopes
+
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        k = int(rng.integers(2, 15))
+        x = np.cumsum(rng.uniform(0.01, 1.0, k))
+        y = rng.normal(size=(k, 3))
+        if rng.random() < 0.3:
+            y[rng.integers(0, k, 3)] = y[0]
+        if rng.random() < 0.3:
+            y = np.round(y, 1)
+        ref = PchipInterpolator(x, y, axis=0).derivative()(x)
+        np.testing.assert_allclose(pchip_slopes(x, y), ref, rtol=1e-12, atol=1e-12)

@@ -43,7 +43,7 @@ from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
 from .conditioning import condition
-from .formulation import SIGN_ROW, FingerFormulation, Rows
+from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -80,6 +80,9 @@ class OcpSolver:
                 "(pip install numba, or kernel = 'numpy')"
             )
         self._shapes = compiled.ShapeCache()
+        self._static = {
+            fg.name: FingerStatic.of(fg, self.options) for fg in self.problem.hand.fingers
+        }
         self._solves = 0
 
     def _use_kernel(self) -> bool:
@@ -123,10 +126,10 @@ class OcpSolver:
         use_kernel = self._use_kernel()
         self._solves += 1
         for fg in self.problem.hand.fingers:
-            couple = fg.coupling(o.couple_dip_pip)
-            keys = condition(fg, keyframes, couple, fg.free_joints(couple))
+            static = self._static[fg.name]
+            keys = condition(fg, keyframes, static.couple, static.free)
             tb = time.perf_counter()
-            form = FingerFormulation(fg, keys, o)
+            form = FingerFormulation(fg, keys, o, static)
             build_s += time.perf_counter() - tb
             prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
             z0, working = _start(form, prev)

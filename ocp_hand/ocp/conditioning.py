@@ -13,16 +13,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from ..errors import InputError
 from ..ik import IKProblem, solve_ik
 from ..ik.closed_form import closed_form
 from ..keyframes import KeyFrames
-from ..model import Finger, fk_expression
+from ..model import Finger, tips_and_jacobians
 
 SINGULAR_RATIO = 1e-2
 """A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
@@ -149,15 +147,4 @@ def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
 
 def _tips_and_jacobians(finger: Finger, q_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Fingertips (K, 2) [mm] and their Jacobians (K, 2, 4) w.r.t. (cmc, mcp, pip, dip)."""
-    tips, jac = _tip_jacobian(tuple(finger.lengths_mm), q_key.shape[0])(q_key.T)
-    K = q_key.shape[0]
-    return np.asarray(tips).T, np.asarray(jac).T.reshape(K, 4, 2).transpose(0, 2, 1)
-
-
-@lru_cache(maxsize=64)
-def _tip_jacobian(lengths: tuple[float, ...], n_keys: int) -> ca.Function:
-    """The fingertip and its Jacobian w.r.t. (cmc, mcp, pip, dip), mapped over ``n_keys``
-    key frames."""
-    q = ca.SX.sym("q", 4)
-    tip = fk_expression(q, ca.DM(lengths))[0:2]
-    return ca.Function("tip_jac", [q], [tip, ca.jacobian(tip, q)]).map(n_keys)
+    return tips_and_jacobians(q_key, finger.lengths_mm)

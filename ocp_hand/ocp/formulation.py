@@ -148,9 +148,12 @@ class _Shape:
     cols: np.ndarray
     vals: np.ndarray
     seg_idx: np.ndarray  # (S * nj, 6) unknowns of each (segment, joint)
-    weights: np.ndarray  # (S, G): Gauss weights times h
-    hermite: np.ndarray  # (S, G, 4): the cubic Hermite weights of (y0, d0, y1, d1) there
-    projection: np.ndarray  # (S, 4, 6): integral of value row i times Hermite weight b
+    # the regulariser's reference is the PCHIP of the key frames, a cubic Hermite spline
+    # of v = (y_0 .. y_K-1, d_0 .. d_K-1) per joint (values and slopes at the knots): the
+    # objective's linear term is ``cross @ v`` (rows: knot-major (q, v, a) of the knots)
+    # and its constant ``v' gram v``
+    cross: np.ndarray  # (3 K, 2 K)
+    gram: np.ndarray  # (2 K, 2 K)
 
 
 @lru_cache(maxsize=64)
@@ -195,43 +198,108 @@ def _objective_shape(
         ),
         axis=-1,
     )
-    proj = np.einsum("sgi,sgb->sbi", r * weights[:, :, None], herm)
+    proj = np.einsum("sgi,sgb->sbi", r * weights[:, :, None], herm)  # (S, 4, 6)
+    # where (y0, d0, y1, d1) of segment s sit in v, and where its end values sit in z
+    seg = np.arange(S)
+    v_col = np.stack([seg, K + seg, seg + 1, K + seg + 1], axis=1)  # (S, 4)
+    z_row = np.concatenate(
+        [3 * seg[:, None] + np.arange(3), 3 * (seg[:, None] + 1) + np.arange(3)], axis=1
+    )
+    cross = np.zeros((3 * K, 2 * K))
+    np.add.at(cross, (z_row[:, None, :], v_col[:, :, None]), proj)
+    at_gauss = np.zeros((S, herm.shape[1], 2 * K))  # the reference at the Gauss points
+    at_gauss[seg[:, None, None], np.arange(herm.shape[1])[None, :, None], v_col[:, None, :]] = herm
+    ref_rows = at_gauss.reshape(-1, 2 * K)
+    gram = ref_rows.T @ (ref_rows * weights.reshape(-1)[:, None])
     return _Shape(
         uniq // n,
         uniq % n,
         np.bincount(inv, weights=vals, minlength=uniq.size),
         seg_idx,
-        weights,
-        herm,
-        proj,
+        cross,
+        gram,
     )
 
 
 def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """PCHIP slopes at the knots (Fritsch and Carlson; scipy's ``PchipInterpolator``,
-    end conditions included), for ``y`` of shape (K, m)."""
+    end conditions included), for ``y`` of shape (K, m).
+
+    Inside, the weighted harmonic mean of the neighbouring secants where they have the
+    same sign (zero elsewhere), written ``(w1 + w2) m0 m1 / (w1 m1 + w2 m0)`` so that no
+    division by a zero secant happens; at the ends scipy's three-point formula, limited.
+    """
     h = np.diff(x)[:, None]
     m = np.diff(y, axis=0) / h
     if y.shape[0] == 2:
         return np.vstack([m, m])
-    smk = np.sign(m)
-    cond = (smk[1:] != smk[:-1]) | (m[1:] == 0) | (m[:-1] == 0)
+    m0, m1 = m[:-1], m[1:]
     w1 = 2 * h[1:] + h[:-1]
     w2 = h[1:] + 2 * h[:-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        whmean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
-        inner = np.where(cond, 0.0, 1.0 / whmean)
-    d = np.zeros_like(y)
-    d[1:-1] = inner
-
-    def edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray) -> np.ndarray:
-        e = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-        e = np.where(np.sign(e) != np.sign(m0), 0.0, e)
-        return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(e) > 3 * np.abs(m0)), 3 * m0, e)
-
-    d[0] = edge(h[0], h[1], m[0], m[1])
-    d[-1] = edge(h[-1], h[-2], m[-1], m[-2])
+    same = m0 * m1 > 0
+    d = np.empty_like(y)
+    d[1:-1] = np.where(same, (w1 + w2) * m0 * m1 / np.where(same, w1 * m1 + w2 * m0, 1.0), 0.0)
+    # both ends at once: (first, last) secant, the next one in, and their intervals
+    h0, h1 = h[[0, -1]], h[[1, -2]]
+    s0, s1 = m[[0, -1]], m[[1, -2]]
+    e = ((2 * h0 + h1) * s0 - h0 * s1) / (h0 + h1)
+    e = np.where(np.sign(e) != np.sign(s0), 0.0, e)
+    e = np.where((np.sign(s0) != np.sign(s1)) & (np.abs(e) > 3 * np.abs(s0)), 3 * s0, e)
+    d[0], d[-1] = e[0], e[1]
     return d
+
+
+@dataclass(frozen=True)
+class FingerStatic:
+    """What a finger and the options fix for every solve: the free joints, their bounds
+    (value, rate, acceleration, in scaled units), the fixed joints' angles."""
+
+    couple: float | None
+    free: tuple[int, ...]
+    lo: np.ndarray
+    hi: np.ndarray
+    fixed_q: np.ndarray
+    orders: list[int]
+    limits: dict[int, tuple[np.ndarray, np.ndarray]]
+    limit_table: np.ndarray  # (3, 2, nj)
+    orders_mask: np.ndarray  # (3,) which derivatives are bounded
+
+    @staticmethod
+    def of(finger: Finger, options: OcpOptions) -> FingerStatic:
+        """The static part of ``finger``'s problem under ``options``."""
+        couple = finger.coupling(options.couple_dip_pip)
+        free = finger.free_joints(couple)
+        lo, hi = finger.free_bounds_rad(couple)
+        lo_all, hi_all = finger.lower_rad, finger.upper_rad
+        nj = len(free)
+
+        def symmetric(limit_deg: float | None, order: int) -> tuple[np.ndarray, np.ndarray]:
+            if limit_deg is None:
+                return np.full(nj, -np.inf), np.full(nj, np.inf)
+            v = np.radians(limit_deg) * T**order  # in scaled time
+            return np.full(nj, -v), np.full(nj, v)
+
+        orders = (
+            [0]
+            + [1] * (options.max_velocity_deg_s is not None)
+            + [2] * (options.max_acceleration_deg_s2 is not None)
+        )
+        limits = {
+            0: (lo, hi),
+            1: symmetric(options.max_velocity_deg_s, 1),
+            2: symmetric(options.max_acceleration_deg_s2, 2),
+        }
+        return FingerStatic(
+            couple,
+            free,
+            lo,
+            hi,
+            np.where(hi_all > lo_all, 0.0, lo_all),
+            orders,
+            limits,
+            np.array([limits[m] for m in range(3)]),
+            np.array([m in orders for m in range(3)]),
+        )
 
 
 @dataclass
@@ -246,18 +314,24 @@ class FingerFormulation:
         Conditioned key frames (angles, targets, pinning).
     options : OcpOptions
         Weights, mode, coupling, rate bounds, interpolation of the reference.
+    static : FingerStatic, optional
+        The finger's static part under ``options`` (made here when not given; a solver
+        object makes it once).
     """
 
     finger: Finger
     keys: FingerKeys
     options: OcpOptions
+    static: FingerStatic | None = None
     couple: float | None = field(init=False)
     free: tuple[int, ...] = field(init=False)
 
     def __post_init__(self) -> None:
-        fg, o = self.finger, self.options
-        self.couple = fg.coupling(o.couple_dip_pip)
-        self.free = fg.free_joints(self.couple)
+        if self.static is None:
+            self.static = FingerStatic.of(self.finger, self.options)
+        st = self.static
+        self.couple = st.couple
+        self.free = st.free
         self.nj = len(self.free)
         self.B = 3 * self.nj
         t = self.keys.time_s
@@ -265,26 +339,20 @@ class FingerFormulation:
         self.n = self.K * self.B
         self.ts = t / T
         self.h = np.diff(self.ts)
-        self.lo, self.hi = fg.free_bounds_rad(self.couple)
-        lo_all, hi_all = fg.lower_rad, fg.upper_rad
-        self.fixed_q = np.where(hi_all > lo_all, 0.0, lo_all)
+        self.lo, self.hi = st.lo, st.hi
+        self.fixed_q = st.fixed_q
         self.q_glove = self.keys.q_rad[:, list(self.free)]  # (K, nj)
-        mode = o.keyframe_mode
-        self.pinned = np.ones(self.K, bool) if mode == "joint" else self.keys.pinned.copy()
+        self.pinned = (
+            np.ones(self.K, bool)
+            if self.options.keyframe_mode == "joint"
+            else self.keys.pinned.copy()
+        )
         self.tip_keys = np.flatnonzero(~self.pinned)
         self._build_objective()
-        self.orders = (
-            [0]
-            + [1] * (o.max_velocity_deg_s is not None)
-            + [2] * (o.max_acceleration_deg_s2 is not None)
-        )
-        self._limits = {
-            0: (self.lo, self.hi),
-            1: self._symmetric(o.max_velocity_deg_s, 1),
-            2: self._symmetric(o.max_acceleration_deg_s2, 2),
-        }
-        self.limit_table = np.array([self._limits[m] for m in range(3)])  # (3, 2, nj)
-        self.orders_mask = np.array([m in self.orders for m in range(3)])
+        self.orders = st.orders
+        self._limits = st.limits
+        self.limit_table = st.limit_table
+        self.orders_mask = st.orders_mask
         ks = np.flatnonzero(self.pinned)
         k, j = np.repeat(ks, self.nj), np.tile(np.arange(self.nj), ks.size)
         # the value unknowns that pinned key frames fix, and their values
@@ -309,12 +377,6 @@ class FingerFormulation:
             int(self.tip_keys.size),
         )
 
-    def _symmetric(self, limit_deg: float | None, order: int) -> tuple[np.ndarray, np.ndarray]:
-        if limit_deg is None:
-            return np.full(self.nj, -np.inf), np.full(self.nj, np.inf)
-        v = np.radians(limit_deg) * T**order  # in scaled time
-        return np.full(self.nj, -v), np.full(self.nj, v)
-
     # ------------------------------------------------------------------ indexing
     def var(self, k: np.ndarray | int, j: np.ndarray | int, d: int) -> np.ndarray:
         """Index of unknown (knot k, joint j, derivative d)."""
@@ -338,15 +400,9 @@ class FingerFormulation:
         const = 0.0
         self.slopes = pchip_slopes(self.ts, self.q_glove)
         if w_reg > 0:
-            # the reference (the PCHIP, a cubic Hermite spline) per segment and joint:
-            # y = (y0, d0, y1, d1), (S, nj, 4); the objective's cross term is linear in it
-            y, d = self.q_glove, self.slopes
-            ends = np.stack([y[:-1], d[:-1], y[1:], d[1:]], axis=-1)
-            crossv = np.einsum("sbi,sjb->sji", shape.projection, ends)  # (S, nj, 6)
-            lin[:-1] -= 2.0 * w_reg * crossv[:, :, :3]
-            lin[1:] -= 2.0 * w_reg * crossv[:, :, 3:]
-            ref = np.einsum("sgb,sjb->sgj", shape.hermite, ends)
-            const += float(w_reg * np.einsum("sg,sgj->", shape.weights, ref**2))
+            v = np.concatenate([self.q_glove, self.slopes])  # (2 K, nj)
+            lin -= 2.0 * w_reg * (shape.cross @ v).reshape(self.K, 3, self.nj).transpose(0, 2, 1)
+            const += float(w_reg * np.sum(v * (shape.gram @ v)))
         if w_angles > 0:
             lin[:, :, 0] -= 2.0 * w_angles * self.q_glove
             const += float(w_angles * np.sum(self.q_glove**2))
