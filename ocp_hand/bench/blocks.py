@@ -129,7 +129,8 @@ def _ocp_timings(
     """Cold and warm solve times of one solver on noisy re-solves of one grasp.
 
     Cold: a new solver object and no warm start, so everything a new shape builds (the
-    formulation, CasADi's mapped fingertip functions on first use) is in the time.
+    formulation, CasADi's mapped fingertip functions on first use) is in the time; a new
+    object's first solve runs the numpy path (``kernel = "auto"``).
     Warm: the same key-frame times, new glove noise, from the previous solution.
     """
     rng = np.random.default_rng(seed)
@@ -138,6 +139,8 @@ def _ocp_timings(
     builds: list[float] = []
     solver = build(problem, options)
     prev = solver.solve(kf)
+    # the second solve loads the compiled kernel (option kernel "auto"): not timed
+    prev = solver.solve(kf, warm_start=prev)
     for noisy in sets:
         t0 = time.perf_counter()
         s_c = build(problem, options).solve(noisy)

@@ -16,7 +16,7 @@ from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+from scipy.linalg import LinAlgError, cholesky_banded
 
 from .fast import FastStats
 from .formulation import FingerFormulation, Rows
@@ -132,7 +132,7 @@ def solve_finger(
         np.ascontiguousarray(z0, dtype=float),
         shape.factor,
         shape.value_columns,
-        cho_solve_banded((shape.factor, True), -form.g, check_finite=False),
+        form.g,
         form.pin_index,
         form.pin_value,
         form.tip_keys.astype(np.int64),

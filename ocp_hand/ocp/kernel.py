@@ -611,7 +611,7 @@ def solve_finger(
     z0: np.ndarray,
     lb: np.ndarray,
     qcols: np.ndarray,
-    zu: np.ndarray,
+    g: np.ndarray,
     pin_keys: np.ndarray,
     pin_rhs: np.ndarray,
     tip_keys: np.ndarray,
@@ -637,9 +637,9 @@ def solve_finger(
     ----------
     z0 : ndarray, shape (n,)
         Start point.
-    lb, zu : ndarray
+    lb, g : ndarray
         The Cholesky factor of ``H`` in LAPACK's lower band storage (bw + 1, n), and the
-        unconstrained minimum ``-H^-1 g`` (n,).
+        objective's linear term (n,).
     qcols : ndarray, shape (K nj, n)
         The value columns of ``H^-1`` (:func:`value_columns`).
     pin_keys, pin_rhs : ndarray
@@ -709,6 +709,8 @@ def solve_finger(
             unit,
         )
         n_rows += 1
+    zu = -g  # the unconstrained minimum -H^-1 g
+    _band_solve(lb, zu, 0)
     cols = np.zeros((ri.shape[0], n))
     _fill_value_columns(ri, rf, cols, 0, n_pin, qcols, B)
     _fill_columns(ri, rf, cols, ne, n_rows, lb)
