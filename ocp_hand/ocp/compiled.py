@@ -68,7 +68,7 @@ class ShapeCache:
             # the dual method then fails on one in four random grasps in mode "joint"),
             # and in mode "tip" the fingertip rows' curvature changes it every iteration
             return None
-        key = (form.nj, form.options.weights, form.h.tobytes())
+        key = (form.nj, form.options.weights, form.shape_key)
         if key in self._data:
             self._data.move_to_end(key)
             return self._data[key]

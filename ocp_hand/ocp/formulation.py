@@ -339,6 +339,9 @@ class FingerFormulation:
         self.n = self.K * self.B
         self.ts = t / T
         self.h = np.diff(self.ts)
+        # the knot spacing as the key of what a shape builds: rounded to 1e-12 (1e-13 s),
+        # so that key frames every 80 ms give one shape wherever the window starts
+        self.shape_key = tuple(np.round(self.h, 12).tolist())
         self.lo, self.hi = st.lo, st.hi
         self.fixed_q = st.fixed_q
         self.q_glove = self.keys.q_rad[:, list(self.free)]  # (K, nj)
@@ -394,7 +397,7 @@ class FingerFormulation:
     def _build_objective(self) -> None:
         o = self.options
         w_jerk, _, w_angles, w_reg = o.weights
-        shape = _objective_shape(tuple(self.h.tolist()), self.nj, w_jerk, w_reg, w_angles)
+        shape = _objective_shape(self.shape_key, self.nj, w_jerk, w_reg, w_angles)
         self.H_rows, self.H_cols, self.H_vals = shape.rows, shape.cols, shape.vals
         lin = np.zeros((self.K, self.nj, 3))
         const = 0.0
