@@ -38,17 +38,22 @@ def os_error(path: str | os.PathLike[str], action: str, exc: OSError) -> InputEr
     return InputError(f"{path}: {action}: {reason}")
 
 
-def _write_all(fh: object, text: str) -> None:
+def _write_all(fh: object, text: str, durable: bool = True) -> None:
     fh.write(text)  # type: ignore[attr-defined]
     fh.flush()  # type: ignore[attr-defined]
-    os.fsync(fh.fileno())  # type: ignore[attr-defined]
+    if durable:
+        os.fsync(fh.fileno())  # type: ignore[attr-defined]
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+def atomic_write_text(path: str | os.PathLike[str], text: str, durable: bool = True) -> None:
     """Write ``text`` to ``path`` through a temporary file and a rename.
 
     A reader never sees a half-written file, and an existing file is left as
-    it was if anything fails before the rename (full disk included).
+    it was if anything fails before the rename (full disk included). With
+    ``durable`` (default) the file is on disk (fsync) before the rename, so that
+    not even a power cut leaves an empty file under the name; without it, a
+    caller that writes many files checks them another way (``ocp-hand batch``
+    keeps each output's hash in its record, and syncs once at the end).
 
     Raises
     ------
@@ -70,7 +75,7 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
         raise os_error(target, "cannot write", exc) from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            _write_all(fh, text)
+            _write_all(fh, text, durable)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual file mode
         os.replace(tmp, target)
     except OSError as exc:

@@ -46,7 +46,7 @@ from .ocp.compiled import numba_installed
 from .problem import Problem, parse_problem
 from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
 from .sources.cyberglove import load_repetitions
-from .trajectory import WRITERS, write_trajectory
+from .trajectory import WRITERS
 
 KEYFRAME_SUFFIXES = (".csv", ".json")
 INPUT_SUFFIXES = (*KEYFRAME_SUFFIXES, *CAN_LOG_SUFFIXES)
@@ -171,10 +171,20 @@ def process_one(
             warnings.simplefilter("ignore")  # the result carries them
             traj = solve(problem, _keyframes(problem, inp), method)
         out = Path(out_dir) / f"{inp.name}{suffix}"
-        write_trajectory(traj, out)
+        text = WRITERS.get(suffix)(traj, {})
+        # no fsync per file (it cost 2.4 ms a grasp here): the record holds the output's
+        # hash, a rerun checks it, and the run syncs once at the end
+        atomic_write_text(out, text, durable=False)
         r = traj.result
-        doc = {**record, "status": r.status, "frame_statuses": r.statuses}
-        atomic_write_text(Path(out_dir) / f"{inp.name}{RECORD_SUFFIX}", json.dumps(doc, indent=1))
+        doc = {
+            **record,
+            "output_sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "status": r.status,
+            "frame_statuses": r.statuses,
+        }
+        atomic_write_text(
+            Path(out_dir) / f"{inp.name}{RECORD_SUFFIX}", json.dumps(doc, indent=1), durable=False
+        )
         return Outcome(inp.name, "done", time.perf_counter() - t0, "", r.statuses, r.status)
     except OcpHandError as exc:
         return Outcome(inp.name, "failed", time.perf_counter() - t0, str(exc).splitlines()[0])
@@ -193,14 +203,15 @@ def _chunks(tasks: list[tuple[Any, ...]], workers: int) -> list[list[tuple[Any, 
 
 
 def _is_current(out_dir: Path, inp: BatchInput, suffix: str, record: dict[str, str]) -> bool:
+    """Whether the input's output is there, whole, and made as ``record`` says."""
     rec = out_dir / f"{inp.name}{RECORD_SUFFIX}"
-    if not (out_dir / f"{inp.name}{suffix}").exists() or not rec.exists():
-        return False
+    out = out_dir / f"{inp.name}{suffix}"
     try:
         doc = json.loads(rec.read_text())
+        digest = hashlib.sha256(out.read_bytes()).hexdigest()
     except (OSError, ValueError):
         return False
-    return all(doc.get(k) == v for k, v in record.items())
+    return doc.get("output_sha256") == digest and all(doc.get(k) == v for k, v in record.items())
 
 
 def sweep_temporaries(out_dir: Path) -> int:
@@ -333,6 +344,8 @@ def run_batch(
             _run_dask(tasks, executor, done)
     finally:
         sweep_temporaries(out)
+        if hasattr(os, "sync"):
+            os.sync()  # the outputs on disk, once for the run (they are written without fsync)
     wall = time.perf_counter() - t0
     counts = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed")}
     summary = {

@@ -19,6 +19,7 @@ import os
 import platform
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -75,9 +76,10 @@ class FingerTrajectory:
             frames=None if self.frames is None else tuple(self.frames[i] for i in index),
         )
 
-    @property
+    @cached_property
     def points_mm(self) -> np.ndarray:
-        """Positions of tip, dip, pip, mcp [mm], shape (n, 4, 2)."""
+        """Positions of tip, dip, pip, mcp [mm], shape (n, 4, 2) (computed once: the
+        angles of a trajectory are not changed after it is made)."""
         return self.finger.points(self.q_rad)
 
     @property

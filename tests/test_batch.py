@@ -64,6 +64,13 @@ def test_broken_inputs_are_reported_and_a_rerun_retries_only_them(tmp_path, caps
     (tmp_path / "in" / "grasp000.csv").write_text((tmp_path / "in" / "grasp001.csv").read_text())
     assert main(argv) == 1
     assert json.loads((out / "batch_summary.json").read_text())["done"] == 1
+    # an output that is not what its record says (cut short, as a power cut may leave a
+    # file written without fsync) is redone, whole
+    whole = (out / "grasp005.csv").read_bytes()
+    (out / "grasp005.csv").write_bytes(whole[: len(whole) // 2])
+    assert main(argv) == 1
+    assert json.loads((out / "batch_summary.json").read_text())["done"] == 1
+    assert (out / "grasp005.csv").read_bytes() == whole
 
 
 def test_ctrl_c_halfway_then_a_rerun_equals_an_uninterrupted_run(tmp_path):
