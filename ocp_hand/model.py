@@ -119,13 +119,10 @@ def fk_function() -> ca.Function:
     )
 
 
-@lru_cache(maxsize=64)
-def _fk_mapped(n: int) -> ca.Function:
-    return fk_function().map(n)
-
-
 def forward_kinematics(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray:
-    """Positions of tip, dip, pip and mcp for many frames.
+    """Positions of tip, dip, pip and mcp for many frames: the closed form of
+    :func:`fk_expression` (angles accumulate from cmc, each link adds its vector),
+    vectorised in numpy (the tests check it against the expression).
 
     Parameters
     ----------
@@ -142,12 +139,13 @@ def forward_kinematics(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray
     q = np.asarray(q, dtype=float)
     single = q.ndim == 1
     q2 = np.atleast_2d(q)
-    n = q2.shape[0]
-    if n == 0:
+    if q2.shape[0] == 0:
         return np.zeros((0, 4, 2))
-    out = np.asarray(_fk_mapped(n)(q2.T, np.asarray(lengths_mm, dtype=float)))
-    pts = out.T.reshape(n, 4, 2)
-    return pts[0] if single else pts
+    a = np.cumsum(q2, axis=1)
+    lengths = np.asarray(lengths_mm, dtype=float)
+    links = np.stack([lengths * np.sin(a), lengths * np.cos(a)], axis=-1)  # (n, 4, 2)
+    pts = np.cumsum(links, axis=1)[:, ::-1]  # mcp, pip, dip, tip -> tip, dip, pip, mcp
+    return pts[0] if single else np.ascontiguousarray(pts)
 
 
 def tips_and_jacobians(q: np.ndarray, lengths_mm: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:

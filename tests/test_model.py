@@ -99,3 +99,17 @@ def test_numpy_tips_and_jacobians_are_the_casadi_expression(q):
     tips, jac = tips_and_jacobians(np.array([q]), lengths)
     np.testing.assert_allclose(tips[0], ref_tip.ravel(), atol=1e-10)
     np.testing.assert_allclose(jac[0], ref_jac, atol=1e-10)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4))
+def test_numpy_forward_kinematics_is_the_casadi_expression(q):
+    lengths = (80.0, 50.0, 30.0, 20.0)
+    x = ca.SX.sym("q", 4)
+    ref = np.asarray(ca.Function("f", [x], [fk_expression(x, ca.DM(list(lengths)))])(q))
+    np.testing.assert_allclose(
+        forward_kinematics(np.array(q), lengths), ref.reshape(4, 2), atol=1e-10
+    )
+    np.testing.assert_allclose(
+        forward_kinematics(np.array([q, q]), lengths)[1], ref.reshape(4, 2), atol=1e-10
+    )
