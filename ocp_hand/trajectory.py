@@ -12,8 +12,6 @@ residuals and solver records.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import os
 import platform
@@ -171,18 +169,17 @@ class MethodRun:
 
 
 def trajectory_to_csv(traj: Trajectory) -> str:
-    """Render a trajectory as CSV text."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_COLUMNS)
+    """Render a trajectory as CSV text (times to 1 ns, the rest to 12 significant digits)."""
+    lines = [",".join(CSV_COLUMNS)]
     for name, ft in traj.fingers.items():
-        deg = np.degrees(ft.q_rad)
-        pts = ft.points_mm.reshape(len(ft.time_s), 8)
-        for i, t in enumerate(ft.time_s):
-            w.writerow(
-                [f"{t:.9f}", name] + [f"{v:.12g}" for v in deg[i]] + [f"{v:.12g}" for v in pts[i]]
-            )
-    return buf.getvalue()
+        # one %-format a row (the finger names are plain identifiers: no CSV quoting)
+        fmt = "%.9f," + name + "," + ",".join(["%.12g"] * 12)
+        table = np.column_stack(
+            [ft.time_s, np.degrees(ft.q_rad), ft.points_mm.reshape(len(ft.time_s), 8)]
+        )
+        lines.extend(fmt % tuple(row) for row in table.tolist())
+    lines.append("")
+    return "\n".join(lines)
 
 
 def package_versions() -> dict[str, str]:
