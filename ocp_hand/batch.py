@@ -31,7 +31,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -195,10 +195,12 @@ def process_many(tasks: list[tuple[Any, ...]]) -> list[Outcome]:
     return [process_one(*t) for t in tasks]
 
 
-def _chunks(tasks: list[tuple[Any, ...]], workers: int) -> list[list[tuple[Any, ...]]]:
-    """About eight chunks per worker: few enough tasks that the scheduler's cost per task
-    does not show, enough that the workers stay busy to the end."""
-    size = max(1, len(tasks) // (8 * max(workers, 1)))
+def _chunks(
+    tasks: list[tuple[Any, ...]], workers: int, per_worker: int = 8
+) -> list[list[tuple[Any, ...]]]:
+    """About ``per_worker`` chunks per worker: few enough tasks that the scheduler's cost
+    per task does not show, enough that the workers stay busy to the end."""
+    size = max(1, len(tasks) // (per_worker * max(workers, 1)))
     return [tasks[i : i + size] for i in range(0, len(tasks), size)]
 
 
@@ -238,13 +240,15 @@ class Executor:
 def _run_local(
     tasks: list[tuple[Any, ...]], workers: int, on_done: Callable[[Outcome], None]
 ) -> None:
+    """The tasks on a local process pool, in chunks (:func:`_chunks`: a future per input
+    cost the parent more than a solve, measured), each outcome reported as it comes."""
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending: set[Future[Outcome]] = {pool.submit(process_one, *t) for t in tasks}
+        chunks = _chunks(tasks, workers, per_worker=32)
+        pending = [pool.submit(process_many, chunk) for chunk in chunks]
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    on_done(f.result())
+            for f in as_completed(pending):
+                for o in f.result():
+                    on_done(o)
         except BaseException:
             for f in pending:
                 f.cancel()
