@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -50,6 +51,7 @@ KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
 
 
+@lru_cache(maxsize=1)
 def available_solvers() -> tuple[str, ...]:
     """The solvers of the ``solver`` option this installation can run."""
     return ("auto", "fast", "ipopt") if ca.has_nlpsol("ipopt") else ("fast",)

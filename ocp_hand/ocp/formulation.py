@@ -658,11 +658,9 @@ class FingerFormulation:
         s = np.clip(np.searchsorted(self.ts, ts, side="right") - 1, 0, self.K - 2)
         tau = (ts - self.ts[s]) / self.h[s]
         r = spline.rows(tau, self.h[s], order)  # (n, 6)
-        out = np.empty((ts.size, self.nj))
-        for j in range(self.nj):
-            idx = self.segment_vars(s, np.full(s.size, j))
-            out[:, j] = np.einsum("mi,mi->m", r, z[idx])
-        return out
+        zz = z.reshape(self.K, self.nj, 3)
+        ends = np.concatenate([zz[s], zz[s + 1]], axis=2)  # (n, nj, 6): (q0, v0, a0, q1, ...)
+        return np.einsum("mi,mji->mj", r, ends)
 
     def sample_symbolic(self, x: Any, t_s: np.ndarray) -> list[Any]:
         """The free joints at times ``t_s`` [s] as CasADi expressions of the unknowns ``x``."""

@@ -81,13 +81,19 @@ def rows(tau: np.ndarray, h: np.ndarray, order: int = 0) -> np.ndarray:
     ``order``-th derivative (segment time) at ``tau`` on segments of length ``h``."""
     tau = np.asarray(tau, dtype=float)
     h = np.asarray(h, dtype=float)
-    c = _unit_coefficients()  # (6, 6) in tau^p for h = 1
-    p = np.arange(6)
-    # d^m/dtau^m tau^p = p!/(p-m)! tau^(p-m)
-    fall = np.array([np.prod(np.arange(k - order + 1, k + 1)) if k >= order else 0.0 for k in p])
-    powers = np.where(p >= order, np.power.outer(tau, np.maximum(p - order, 0)), 0.0)
-    weights = (powers * fall) @ c.T  # (n, 6) in the unit-h parametrisation
+    ct, shift = _derivative_basis(order)  # (6 - order, 6), exponents 0 .. 5 - order
+    weights = np.power.outer(tau, shift) @ ct  # (n, 6) in the unit-h parametrisation
     return weights * scale_vector(h) / h[..., None] ** order
+
+
+@lru_cache(maxsize=ORDERS)
+def _derivative_basis(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(C_m, p)``: the unit-segment basis of the ``order``-th derivative as
+    ``tau^p @ C_m`` (``d^m/dtau^m tau^k = k! / (k - m)! tau^(k - m)``)."""
+    c = _unit_coefficients()  # (6, 6) in tau^k for h = 1
+    k = np.arange(order, 6)
+    fall = np.array([np.prod(np.arange(j - order + 1, j + 1)) for j in k], dtype=float)
+    return (c[:, order:] * fall).T.copy(), (k - order).astype(float)
 
 
 def monomials(z_seg: np.ndarray, h: np.ndarray) -> np.ndarray:
