@@ -724,6 +724,7 @@ def solve_finger(
     # the working set: rows ne .. ne + n_w - 1 of the table are its candidates
     status = MAX_ITER
     step = inf
+    prev_step = inf
     tip_err = 0.0
     work_lo = ne  # first candidate row of this QP
     for it in range(1, max_iter + 1):
@@ -906,7 +907,13 @@ def solve_finger(
         if not finite:
             status = NOT_FINITE
             break
-        if search and step <= STEP_TOL and tip_err <= TIP_TOL_MM:
+        # converged when the step is below STEP_TOL, or when the linear rate seen so far
+        # says the steps still to come add up to less than it (the Gauss-Newton rate here
+        # is about 1e-3 a step: this saves the last, confirming, iteration)
+        rate = step / prev_step if 0.0 < prev_step < inf else 1.0
+        to_come = step * rate / (1.0 - rate) if rate < 0.5 else inf
+        prev_step = step
+        if search and min(step, to_come) <= STEP_TOL and tip_err <= TIP_TOL_MM:
             status = CONVERGED
             break
     info_f[0] = tip_err
