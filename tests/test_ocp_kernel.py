@@ -157,3 +157,24 @@ def test_kernel_uncompiled_equals_compiled():
     assert out["0"]["kernel"] == out["1"]["kernel"] == "numba"
     np.testing.assert_allclose(out["0"]["z"], out["1"]["z"], rtol=0, atol=1e-12)
     assert abs(out["0"]["objective"] - out["1"]["objective"]) <= 1e-12 * abs(out["1"]["objective"])
+
+
+ONE_SHOT = """
+import sys
+from ocp_hand.cli import main
+assert main(["solve", sys.argv[1], "-o", sys.argv[2]]) == 0
+print("numba" in sys.modules, "ocp_hand.ocp.kernel" in sys.modules)
+"""
+
+
+def test_a_one_shot_solve_does_not_import_numba(tmp_path):
+    """The CLI's whole-process time: a single ``solve`` runs the numpy path and never
+    imports numba (0.35 s here), so the compiled kernel costs it nothing."""
+    run = subprocess.run(
+        [sys.executable, "-c", ONE_SHOT, str(PAPER), str(tmp_path / "out.csv")],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    assert run.stdout.split() == ["False", "False"]
