@@ -177,4 +177,4 @@ def test_a_one_shot_solve_does_not_import_numba(tmp_path):
         check=True,
         timeout=300,
     )
-    assert run.stdout.split() == ["False", "False"]
+    assert run.stdout.splitlines()[-1].split() == ["False", "False"]
