@@ -282,7 +282,8 @@ def _run_dask(
         raise InputError(f"cannot reach the Dask scheduler {ex.address}: {exc}") from None
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})) or ex.workers)
-        futures = [client.submit(process_many, c, pure=False) for c in _chunks(tasks, workers)]
+        chunks = _chunks(tasks, workers, per_worker=32)
+        futures = [client.submit(process_many, c, pure=False) for c in chunks]
         for fut in as_completed(futures):
             for outcome in fut.result():
                 on_done(outcome)
