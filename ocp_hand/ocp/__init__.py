@@ -14,14 +14,16 @@ Each free joint is a quintic C2 spline with knots at the key frames
 (:mod:`~ocp_hand.ocp.spline`); the problem of each finger is declared once
 (:mod:`~ocp_hand.ocp.formulation`) after its key frames are conditioned
 (:mod:`~ocp_hand.ocp.conditioning`), and solved by the structure-exploiting solver
-(:mod:`~ocp_hand.ocp.fast`: Gauss-Newton SQP, banded KKT, a dual active set over bound
-points) or by IPOPT on the same formulation (:mod:`~ocp_hand.ocp.ipopt`), which also
-takes over when the fast solver fails (counted). The solution (:mod:`~ocp_hand.ocp.solution`)
+(Gauss-Newton SQP, a dual active set over bound points: compiled by numba in
+:mod:`~ocp_hand.ocp.kernel` for windows and grasps, banded KKT systems in numpy in
+:mod:`~ocp_hand.ocp.fast`; the ``kernel`` option) or by IPOPT on the same formulation
+(:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted). The solution (:mod:`~ocp_hand.ocp.solution`)
 is exact anywhere in time. Fingers are independent problems.
 
 A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
-warm, for a live loop. Nothing is cached between solver objects: a solver holds no
-state but its options; the warm start is the solution you pass back.
+warm, for a live loop. Nothing is shared between solver objects: a solver keeps its
+options and what each key-frame shape builds for the compiled kernel (the Hessian's
+factor); the warm start is the solution you pass back.
 """
 
 from __future__ import annotations

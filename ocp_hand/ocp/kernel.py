@@ -4,7 +4,7 @@ the active rows' multipliers.
 The same algorithm as :mod:`ocp_hand.ocp.fast` (Gauss-Newton SQP with the objective's
 constant Hessian; every QP by a dual active-set method (Goldfarb and Idnani 1983) over
 a growing set of bound points, found by searching each segment's extremes), written
-as loops over plain arrays so that numba compiles it (:mod:`ocp_hand.ocp.accelerate`).
+as loops over plain arrays so that numba compiles it (called through :mod:`ocp_hand.ocp.compiled`).
 The difference is the linear algebra: the Hessian ``H`` is positive definite in mode
 ``both`` (the angle target) and constant for a key-frame shape, so each QP works with
 the active rows' Gram matrix
@@ -31,6 +31,11 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 
+# the numpy path's tolerances and the formulation's constants, the same here (numba reads
+# them when it compiles)
+from .fast import MAX_EXCHANGES, MULTIPLIER_TOL, STEP_TOL, TIP_TOL_MM, VIOLATION_ADD, VIOLATION_TOL
+from .formulation import SAMPLES_PER_SEGMENT, SIGN_ROW, VIOLATION_SCREEN
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -46,15 +51,6 @@ def _jit(fn: F) -> F:
 MAX_KNOTS = 40
 """Largest number of key frames a finger may have for this path (the dense Gram matrix)."""
 
-SIGN_ROW = 10
-VIOLATION_ADD = 1e-12
-VIOLATION_TOL = 1e-11
-MULTIPLIER_TOL = 1e-10
-STEP_TOL = 1e-10
-TIP_TOL_MM = 1e-9
-MAX_EXCHANGES = 60
-VIOLATION_SCREEN = 1e-13
-SAMPLES_PER_SEGMENT = 16
 
 # status codes of solve_finger
 CONVERGED = 0
@@ -133,10 +129,10 @@ def _set_point_row(
     for i in range(6):
         rf[r, i] *= side
     if order < SIGN_ROW:
-        rf[r, 6] = lim[order, 1, joint] if side > 0 else -lim[order, 0, joint]
+        rf[r, RHS] = lim[order, 1, joint] if side > 0 else -lim[order, 0, joint]
     else:
-        rf[r, 6] = 0.0
-    rf[r, 7] = tau
+        rf[r, RHS] = 0.0
+    rf[r, TAU] = tau
 
 
 @_jit
@@ -308,11 +304,11 @@ def _multipliers(
     """The multipliers of the active rows as equalities, and ``z``; one step of
     iterative refinement, so the rows hold to round-off."""
     for i in range(na):
-        work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], 6]
+        work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], RHS]
     _chol_solve(L, na, work, lam)
     _primal(act, na, lam, cols, zu, z)
     for i in range(na):
-        work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], 6]
+        work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
     _chol_solve(L, na, work, work2)
     for i in range(na):
         lam[i] += work2[i]
@@ -545,7 +541,7 @@ def _new_points(
                 and ri[r, JOINT] == j
                 and ri[r, ORDER] == m
                 and ri[r, SIDE] == side
-                and rf[r, 7] == tau
+                and rf[r, TAU] == tau
             ):
                 dup = True
                 break
@@ -688,7 +684,7 @@ def solve_finger(
         for a in range(6):
             ri[i, a] = pin_keys[i]
         rf[i, 0] = 1.0
-        rf[i, 6] = pin_rhs[i]
+        rf[i, RHS] = pin_rhs[i]
         ri[i, SEG] = -1
     for i in range(n_tip):
         ri[n_pin + i, SEG] = -1
@@ -741,7 +737,7 @@ def solve_finger(
                     rf[r, j] = jac[a, j] if j < nj else 0.0
                     if j < nj:
                         rhs += jac[a, j] * z[k * B + 3 * j]
-                rf[r, 6] = rhs
+                rf[r, RHS] = rhs
         _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, B)
         search = True  # a search costs microseconds here: every QP searches (fewer SQP steps)
         # ---- the QP, by the dual active-set method
@@ -770,7 +766,7 @@ def solve_finger(
                 for r in range(ne, n_rows):
                     if rf[r, BANNED] != 0.0:
                         continue
-                    s = _row_dot(ri, rf, r, z_new) - rf[r, 6]
+                    s = _row_dot(ri, rf, r, z_new) - rf[r, RHS]
                     if s > viol:
                         inact = True
                         for i in range(ne, na):
