@@ -17,8 +17,9 @@ Each free joint is a quintic C2 spline with knots at the key frames
 (Gauss-Newton SQP, a dual active set over bound points: compiled by numba in
 :mod:`~ocp_hand.ocp.kernel` for windows and grasps, banded KKT systems in numpy in
 :mod:`~ocp_hand.ocp.fast`; the ``kernel`` option) or by IPOPT on the same formulation
-(:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted). The solution (:mod:`~ocp_hand.ocp.solution`)
-is exact anywhere in time. Fingers are independent problems.
+(:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted).
+The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
+independent problems.
 
 A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
 warm, for a live loop. Nothing is shared between solver objects: a solver keeps its
