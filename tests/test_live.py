@@ -13,12 +13,14 @@ import can
 import numpy as np
 import pytest
 from conftest import FULL_HAND, PAPER
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ocp_hand.cli import main
 from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
-from ocp_hand.glove.live import LiveConfig, LiveLoop
+from ocp_hand.glove.live import LiveConfig, LiveLoop, tick_shift
 from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
 from ocp_hand.problem import load_problem
 from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits
@@ -97,6 +99,32 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper):
     assert r.glove_counts["lost"] == 0 and r.glove_counts["dropped_total"] == 0
     lat = r.stats.as_dict()["latency"]
     assert lat["n"] >= 10  # measured for every solved key frame
+    assert r.stats.as_dict()["tick_shifts"] == r.stats.tick_shifts >= 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=40))
+def test_the_tick_shift_puts_nine_in_ten_solutions_just_before_a_tick(waits):
+    """The law of the schedule's phase: the shift is less than a period (the rate stays),
+    and every solution that waited at least the waits' first decile now waits less, but
+    still arrives the margin before its tick."""
+    period, margin = 0.01, 0.0005
+    shift = tick_shift(waits, period)
+    assert 0.0 <= shift < period
+    q10 = float(np.quantile(waits, 0.1))
+    if shift == 0.0:
+        assert q10 <= 2 * margin + 1e-12  # nothing worth gaining
+        return
+    for w in waits:
+        if w >= q10:
+            after = (w + shift) % period
+            assert margin - 1e-9 <= after <= w + 1e-9
+
+
+def test_the_tick_shift_examples():
+    assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.0025)  # waits 8 ms -> 0.5 ms
+    assert tick_shift([0.0004] * 12, 0.01) == 0.0  # already just before a tick
+    assert tick_shift([], 0.01) == 0.0
 
 
 def test_the_rig_follows_a_cyberglove_repetition(cyberglove_dir):

@@ -30,6 +30,12 @@ clipped to the bounds) within the rate limits; when the glove is back the rig re
 where it is, within the rate limits. An emergency stop or a rig fault stops the stream at
 once (within one setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
 
+**Phase.** The setpoints keep their rate, but their schedule's phase follows the
+solutions: every :data:`ALIGN_SOLUTIONS` solutions, the ticks move so that nine in ten
+solutions arrive just (:data:`TICK_MARGIN_S`) before a tick rather than anywhere in the
+period before it (:func:`tick_shift`); that takes up to a period off the latency, and
+follows a glove clock that drifts against this one.
+
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
 the reception and solution threads cannot hold it off for the default 5 ms) and with the
 cyclic garbage collector off during the loop (``gc.freeze`` after set-up, ``gc.disable``
@@ -131,6 +137,8 @@ class LiveStats:
     """Setpoints the limiter held back to the rate limit."""
     cycles_skipped: int = 0
     """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
+    tick_shifts: int = 0
+    """Times the setpoint schedule's phase was moved to follow the solutions' arrival."""
     glove_bus_reopens: int = 0
     glove_bus_gaps_s: list[float] = field(default_factory=list)
     """Spans without a glove bus (it failed and was reopened) [s]."""
@@ -171,6 +179,7 @@ class LiveStats:
             "glove_bus_reopens": self.glove_bus_reopens,
             "glove_bus_gaps_s": [round(g, 3) for g in self.glove_bus_gaps_s],
             "cycles_skipped": self.cycles_skipped,
+            "tick_shifts": self.tick_shifts,
             "setpoints_clamped_to_bounds": self.clamped,
             "setpoints_rate_limited": self.rate_limited,
         }
@@ -193,6 +202,38 @@ class LiveStats:
             f"{self.setpoints_sent}, stale holds {self.stale_holds}, rig faults "
             f"{len(self.rig_faults)}; {lat_s}"
         )
+
+
+ALIGN_SOLUTIONS = 12
+"""Solutions (about 1 s of key frames) over which the schedule's phase is judged."""
+TICK_MARGIN_S = 0.0005
+"""How long before a setpoint tick a solution should have arrived [s]."""
+
+
+def tick_shift(
+    waits_s: list[float], period_s: float, quantile: float = 0.1, margin_s: float = TICK_MARGIN_S
+) -> float:
+    """How much later to put the setpoint ticks (same rate) so that solutions arrive just
+    before one, not just after.
+
+    Parameters
+    ----------
+    waits_s : list of float
+        For recent solutions, the time from arrival to the next tick [s], in [0, period).
+    period_s : float
+        The setpoint period [s].
+
+    Returns
+    -------
+    float
+        The shift [s] in [0, period): ticks later by ``period - d`` are ticks earlier by
+        ``d``, the ``quantile`` of the waits less the margin, so that all but that share of
+        the solutions wait ``d`` less; 0 when that would gain less than the margin.
+    """
+    if not waits_s:
+        return 0.0
+    d = float(np.quantile(waits_s, quantile)) - margin_s
+    return period_s - d if d > margin_s else 0.0
 
 
 def _cannot_reopen(config: BusConfig) -> can.BusABC:
@@ -275,6 +316,8 @@ class LiveLoop:
         self._solution: SolvedWindow | None = None
         self._solution_key: int = -1
         self._key_rx: dict[int, float] = {}
+        self._arrivals: list[float] = []
+        """Monotonic times solutions arrived since the schedule's phase was last set."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._last_send: float | None = None
@@ -375,6 +418,7 @@ class LiveLoop:
             with self._lock:
                 self._solution = SolvedWindow(seq, dt, t, table)
                 self._solution_key = seq
+                self._arrivals.append(time.monotonic())
 
     # -- setpoints ------------------------------------------------------------------------
 
@@ -510,6 +554,16 @@ class LiveLoop:
                     for old in [q for q in self._key_rx if q < key]:
                         del self._key_rx[old]
                 k += 1
+                # the schedule's phase follows the solutions' arrival (the rate stays)
+                with self._lock:
+                    arrivals = self._arrivals if len(self._arrivals) >= ALIGN_SOLUTIONS else []
+                    if arrivals:
+                        self._arrivals = []
+                if arrivals:
+                    shift = tick_shift([(t0 - a) % period for a in arrivals], period)
+                    if shift > 0.0:
+                        t0 += shift
+                        self.stats.tick_shifts += 1
         except KeyboardInterrupt:
             self.stats.stopped_by = "interrupt"
             self._ramp_to(safe, period)
