@@ -207,10 +207,13 @@ def summary_markdown(out_dir: Path) -> str:
         ]
         for label, key in (
             ("latency: key frame received -> first setpoint from it on the rig bus", "latency"),
+            ("of it, the round trip: key frame received -> its solution back", "round_trip"),
             ("solve (sliding window, 13 key frames, five fingers)", "solve"),
             ("setpoint jitter (sent - due)", "setpoint_jitter"),
         ):
-            r = lv[key]
+            r = lv.get(key)
+            if not r or not r.get("n"):  # not measured (an older run)
+                continue
             lines.append(
                 f"| {label} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['p99_ms']:.2f} | "
                 f"{r['max_ms']:.2f} |"

@@ -127,6 +127,9 @@ class LiveStats:
     solve_s: list[float] = field(default_factory=list)
     latency_s: list[float] = field(default_factory=list)
     """Per key frame: its reception to the first setpoint computed from it, handed to the bus."""
+    round_trip_s: list[float] = field(default_factory=list)
+    """Per key frame: its reception to its solution back here (the solve, both pipes and the
+    trajectory table); the rest of the latency is the wait for the next setpoint tick."""
     jitter_s: list[float] = field(default_factory=list)
     """Per setpoint: when it was handed to the bus minus when it was due."""
     played_delay_s: list[float] = field(default_factory=list)
@@ -173,6 +176,7 @@ class LiveStats:
             "stopped_by": self.stopped_by,
             "solve": pct(self.solve_s),
             "latency": pct(self.latency_s),
+            "round_trip": pct(self.round_trip_s),
             "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
@@ -419,6 +423,8 @@ class LiveLoop:
                 self._solution = SolvedWindow(seq, dt, t, table)
                 self._solution_key = seq
                 self._arrivals.append(time.monotonic())
+                if seq in self._key_rx:
+                    self.stats.round_trip_s.append(time.time() - self._key_rx[seq])
 
     # -- setpoints ------------------------------------------------------------------------
 
@@ -551,8 +557,9 @@ class LiveLoop:
                 self.stats.jitter_s.append(time.monotonic() - due)
                 if mode == TRACK and key in self._key_rx:
                     self.stats.latency_s.append(sent - self._key_rx.pop(key))
-                    for old in [q for q in self._key_rx if q < key]:
-                        del self._key_rx[old]
+                    # over a snapshot: the feed thread adds key frames meanwhile
+                    for old in [q for q in list(self._key_rx) if q < key]:
+                        self._key_rx.pop(old, None)
                 k += 1
                 # the schedule's phase follows the solutions' arrival (the rate stays)
                 with self._lock:
