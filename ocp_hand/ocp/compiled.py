@@ -28,7 +28,7 @@ number) this path takes: it works in the metric of ``H^-1``. Beyond it the numpy
 runs (measured: about 1e4 with the default weights)."""
 
 SHAPES_KEPT = 32
-"""Key-frame shapes a solver object keeps the Hessian's inverse of."""
+"""Key-frame shapes a solver object keeps the factor and value columns of."""
 
 
 def numba_installed() -> bool:
