@@ -46,7 +46,7 @@ from .ocp.compiled import numba_installed
 from .problem import Problem, parse_problem
 from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
 from .sources.cyberglove import load_repetitions
-from .trajectory import WRITERS
+from .trajectory import WRITERS, write_trajectory
 
 KEYFRAME_SUFFIXES = (".csv", ".json")
 INPUT_SUFFIXES = (*KEYFRAME_SUFFIXES, *CAN_LOG_SUFFIXES)
@@ -171,10 +171,9 @@ def process_one(
             warnings.simplefilter("ignore")  # the result carries them
             traj = solve(problem, _keyframes(problem, inp), method)
         out = Path(out_dir) / f"{inp.name}{suffix}"
-        text = WRITERS.get(suffix)(traj, {})
         # no fsync per file (it cost 2.4 ms a grasp here): the record holds the output's
         # hash, a rerun checks it, and the run syncs once at the end
-        atomic_write_text(out, text, durable=False)
+        text = write_trajectory(traj, out, durable=False)
         r = traj.result
         doc = {
             **record,

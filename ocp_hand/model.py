@@ -141,11 +141,16 @@ def forward_kinematics(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray
     q2 = np.atleast_2d(q)
     if q2.shape[0] == 0:
         return np.zeros((0, 4, 2))
-    a = np.cumsum(q2, axis=1)
-    lengths = np.asarray(lengths_mm, dtype=float)
-    links = np.stack([lengths * np.sin(a), lengths * np.cos(a)], axis=-1)  # (n, 4, 2)
+    links = _link_vectors(q2, lengths_mm)
     pts = np.cumsum(links, axis=1)[:, ::-1]  # mcp, pip, dip, tip -> tip, dip, pip, mcp
     return pts[0] if single else np.ascontiguousarray(pts)
+
+
+def _link_vectors(q: np.ndarray, lengths_mm: Sequence[float]) -> np.ndarray:
+    """``(n, 4, 2)``: each link's (x, y) vector [mm] (angles accumulate from cmc)."""
+    a = np.cumsum(q, axis=1)
+    lengths = np.asarray(lengths_mm, dtype=float)
+    return np.stack([lengths * np.sin(a), lengths * np.cos(a)], axis=-1)
 
 
 def tips_and_jacobians(q: np.ndarray, lengths_mm: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
@@ -167,10 +172,9 @@ def tips_and_jacobians(q: np.ndarray, lengths_mm: Sequence[float]) -> tuple[np.n
     jacobians : ndarray, shape (n, 2, 4)
         ``d tip / d q`` [mm/rad].
     """
-    a = np.cumsum(np.asarray(q, dtype=float), axis=1)
-    lx = np.asarray(lengths_mm, dtype=float) * np.sin(a)
-    ly = np.asarray(lengths_mm, dtype=float) * np.cos(a)
-    tips = np.column_stack([lx.sum(axis=1), ly.sum(axis=1)])
+    links = _link_vectors(np.asarray(q, dtype=float), lengths_mm)
+    lx, ly = links[..., 0], links[..., 1]
+    tips = links.sum(axis=1)
     # joint i turns the links from i outward
     jx = np.cumsum(ly[:, ::-1], axis=1)[:, ::-1]
     jy = -np.cumsum(lx[:, ::-1], axis=1)[:, ::-1]

@@ -272,8 +272,14 @@ def check_output_path(path: str | os.PathLike[str]) -> Path:
 
 
 def write_trajectory(
-    traj: Trajectory, path: str | os.PathLike[str], extra: dict[str, Any] | None = None
-) -> None:
-    """Write a trajectory atomically, in the format of the file suffix (:data:`WRITERS`)."""
+    traj: Trajectory,
+    path: str | os.PathLike[str],
+    extra: dict[str, Any] | None = None,
+    durable: bool = True,
+) -> str:
+    """Write a trajectory atomically, in the format of the file suffix (:data:`WRITERS`);
+    ``durable`` as in :func:`~ocp_hand._io.atomic_write_text`. Returns the text written."""
     p = check_output_path(path)
-    atomic_write_text(p, WRITERS.get(p.suffix.lower())(traj, extra or {}))
+    text = WRITERS.get(p.suffix.lower())(traj, extra or {})
+    atomic_write_text(p, text, durable=durable)
+    return text

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -39,18 +40,24 @@ def bench_batch(ctx: Any) -> dict[str, Any]:
             write_keyframes(glove_noise(kf, problem.hand, rng), d / "in" / f"grasp{i:04d}.csv")
         (d / "hand.toml").write_text(text)
         inputs = expand_inputs([str(d / "in")], "")
-        runs = [
-            ("local, 1 worker", Executor("local", 1)),
-            ("local, 2 workers", Executor("local", 2)),
+
+        def on(ex: Executor) -> Callable[[Path], dict[str, Any]]:
+            return lambda out: run_batch(d / "hand.toml", inputs, out, "ocp", ex)
+
+        runs: list[tuple[str, Callable[[Path], dict[str, Any]]]] = [
+            ("local, 1 worker", on(Executor("local", 1))),
+            ("local, 2 workers", on(Executor("local", 2))),
         ]
         if importlib.util.find_spec("distributed") is not None:
-            runs.append(("dask LocalCluster, 2 workers", Executor("dask", 2)))
-            runs.append(("dask, running cluster of 2 workers", Executor("dask", 2, "running")))
-        for k, (label, ex) in enumerate(runs):
-            if ex.address == "running":
-                s = _on_running_cluster(d / "hand.toml", inputs, d / f"out{k}")
-            else:
-                s = run_batch(d / "hand.toml", inputs, d / f"out{k}", "ocp", ex)
+            runs.append(("dask LocalCluster, 2 workers", on(Executor("dask", 2))))
+            runs.append(
+                (
+                    "dask, running cluster of 2 workers",
+                    lambda out: _on_running_cluster(d / "hand.toml", inputs, out),
+                )
+            )
+        for k, (label, run) in enumerate(runs):
+            s = run(d / f"out{k}")
             rows[label] = {
                 "done": s["done"],
                 "failed": s["failed"],

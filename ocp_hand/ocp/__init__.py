@@ -295,21 +295,22 @@ def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.nda
     if prev is None or prev.form.nj != form.nj:
         return cold, Rows.empty()
     old_t, new_t = prev.form.keys.time_s, form.keys.time_s
+    same = old_t.size == new_t.size and np.array_equal(old_t, new_t)  # a re-solve
+    if not same:
+        j = np.clip(np.searchsorted(old_t, new_t), 0, old_t.size - 1)
+        match = np.abs(old_t[j] - new_t) <= TIME_TOL_S
+        if not match.any():
+            return cold, Rows.empty()
     B = form.B
     q_cols = np.arange(B) % 3 == 0
     old = prev.z.reshape(prev.form.K, B)
     old_cold = prev.form.cold_start().reshape(prev.form.K, B)
     # the values move with the glove's angles; the rates and accelerations stay the old ones
     # (the PCHIP's rates of noisy angles jump, the optimum's do not)
-    if old_t.size == new_t.size and np.array_equal(old_t, new_t):  # a re-solve, same knots
+    if same:
         z = old.copy()
         z[:, q_cols] += cold.reshape(form.K, B)[:, q_cols] - old_cold[:, q_cols]
         return z.ravel(), _carried_rows(form, prev.working, 0)
-    j = np.searchsorted(old_t, new_t)
-    j = np.clip(j, 0, old_t.size - 1)
-    match = np.abs(old_t[j] - new_t) <= TIME_TOL_S
-    if not match.any():
-        return cold, Rows.empty()
     z = cold.reshape(form.K, B).copy()
     shifted = old[j[match]].copy()
     shifted[:, q_cols] += z[match][:, q_cols] - old_cold[j[match]][:, q_cols]

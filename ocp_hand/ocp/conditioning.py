@@ -57,7 +57,7 @@ def condition(
     kf = keyframes[finger.name]
     q = keyframe_angles(finger, keyframes)
     if couple is None:  # one FK call gives the glove's fingertips and the Jacobians
-        tips, jac = _tips_and_jacobians(finger, q)
+        tips, jac = tips_and_jacobians(q, finger.lengths_mm)
         if kf.tip_mm is not None:
             tips = kf.tip_mm
         return FingerKeys(kf.time_s.copy(), q, tips, _degenerate(jac, list(free)))
@@ -128,7 +128,7 @@ def coupled_keyframes(
 
 def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
     """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
-    return _degenerate(_tips_and_jacobians(finger, q_key)[1], free)
+    return _degenerate(tips_and_jacobians(q_key, finger.lengths_mm)[1], free)
 
 
 def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
@@ -143,8 +143,3 @@ def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
     mid, rad = 0.5 * (a + c), np.sqrt(0.25 * (a - c) ** 2 + b**2)
     s_max, s_min = np.sqrt(mid + rad), np.sqrt(np.maximum(mid - rad, 0.0))
     return s_min < SINGULAR_RATIO * s_max
-
-
-def _tips_and_jacobians(finger: Finger, q_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Fingertips (K, 2) [mm] and their Jacobians (K, 2, 4) w.r.t. (cmc, mcp, pip, dip)."""
-    return tips_and_jacobians(q_key, finger.lengths_mm)

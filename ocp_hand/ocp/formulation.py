@@ -147,7 +147,6 @@ class _Shape:
     rows: np.ndarray
     cols: np.ndarray
     vals: np.ndarray
-    seg_idx: np.ndarray  # (S * nj, 6) unknowns of each (segment, joint)
     # the regulariser's reference is the PCHIP of the key frames, a cubic Hermite spline
     # of v = (y_0 .. y_K-1, d_0 .. d_K-1) per joint (values and slopes at the knots): the
     # objective's linear term is ``cross @ v`` (rows: knot-major (q, v, a) of the knots)
@@ -215,7 +214,6 @@ def _objective_shape(
         uniq // n,
         uniq % n,
         np.bincount(inv, weights=vals, minlength=uniq.size),
-        seg_idx,
         cross,
         gram,
     )

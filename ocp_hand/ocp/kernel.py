@@ -722,7 +722,6 @@ def solve_finger(
     step = inf
     prev_step = inf
     tip_err = 0.0
-    work_lo = ne  # first candidate row of this QP
     for it in range(1, max_iter + 1):
         # linearise the fingertip rows at z
         for t in range(tip_keys.size):
@@ -746,7 +745,7 @@ def solve_finger(
         for i in range(ne):
             act[i] = i
         na = ne
-        for r in range(work_lo, n_rows):
+        for r in range(ne, n_rows):  # the working set: the candidates after the equalities
             act[na] = r
             na += 1
         L = np.zeros((na_cap, na_cap))
