@@ -39,7 +39,7 @@ import numpy as np
 from .. import interpolate
 from ..errors import InputError, SolverError
 from ..keyframes import FingerKeyFrames, KeyFrames, targets_at
-from ..model import JOINTS
+from ..model import JOINTS, Finger
 from ..options import OcpOptions
 from ..problem import Problem
 from ..result import CONVERGED, OPTIMISED, SolverResult
@@ -47,7 +47,7 @@ from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
 from .conditioning import condition
-from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows
+from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -124,21 +124,15 @@ class OcpSolver:
             When neither solver reaches the key frames within the bounds.
         """
         t0 = time.perf_counter()
-        o = self.options
         fingers: dict[str, FingerSolution] = {}
         build_s = 0.0
         fallbacks = 0
         use_kernel = self._use_kernel()
         self._solves += 1
         for fg in self.problem.hand.fingers:
-            static = self._static[fg.name]
-            keys = condition(fg, keyframes, static.couple, static.free)
-            tb = time.perf_counter()
-            form = FingerFormulation(fg, keys, o, static)
-            build_s += time.perf_counter() - tb
             prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
-            z0, working = _start(form, prev)
-            sol = self._solve_finger(form, z0, working, keyframes, track_times, use_kernel)
+            sol, built_s = self._solve_one(fg, keyframes, prev, track_times, use_kernel)
+            build_s += built_s
             fallbacks += sol.fallback is not None
             fingers[fg.name] = sol
         names = {f.solver for f in fingers.values()}
@@ -163,6 +157,54 @@ class OcpSolver:
         )
         return OcpSolution(fingers, record, build_s, fallbacks)
 
+    def _solve_one(
+        self,
+        fg: Finger,
+        keyframes: KeyFrames,
+        prev: FingerSolution | None,
+        track_times: np.ndarray | None,
+        use_kernel: bool,
+    ) -> tuple[FingerSolution, float]:
+        """One finger: by the compiled kernel when this solve uses it and it takes the
+        problem; else (or when it fails) the numpy path, then IPOPT. Returns the solution
+        and the time spent building formulations and shapes [s]."""
+        o = self.options
+        static = self._static[fg.name]
+        form, spent, build_s = None, 0.0, 0.0
+        if use_kernel and o.solver != "ipopt" and o.w_track <= 0:
+            kf = keyframes[fg.name]
+            tb = time.perf_counter()
+            shape = self._shapes.get(len(static.free), o.weights, knot_spacing(kf.time_s)[2])
+            build_s = time.perf_counter() - tb
+            if shape is not None:
+                # glove angles of an uncoupled finger are conditioned in the kernel
+                plain = static.couple is None and kf.angles_deg is not None and kf.tip_mm is None
+                keys = None if plain else condition(fg, keyframes, static.couple, static.free)
+                r = compiled.solve_finger(fg, static, o, kf, shape, prev, keys)
+                if r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM:
+                    sol = FingerSolution(
+                        r.form,
+                        r.z,
+                        r.working,
+                        "fast",
+                        r.stats.sqp_iterations,
+                        r.objective,
+                        r.keyframe_error_mm,
+                        float(np.degrees(r.violation_rad)),
+                        solve_s=r.stats.wall_s,
+                        qp_solves=r.stats.qp_solves,
+                        kernel="numba",
+                    )
+                    return sol, build_s
+                form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
+        tb = time.perf_counter()
+        if form is None:
+            keys = condition(fg, keyframes, static.couple, static.free)
+            form = FingerFormulation(fg, keys, o, static)
+        build_s += time.perf_counter() - tb
+        z0, working = _start(form, prev)
+        return self._solve_finger(form, z0, working, keyframes, track_times, spent), build_s
+
     def _solve_finger(
         self,
         form: FingerFormulation,
@@ -170,34 +212,18 @@ class OcpSolver:
         working: Rows,
         keyframes: KeyFrames,
         track_times: np.ndarray | None,
-        use_kernel: bool = False,
+        spent_s: float = 0.0,
     ) -> FingerSolution:
+        """The numpy path of the fast solver (``spent_s``: time the kernel spent first),
+        then IPOPT when it fails or when the options ask for IPOPT."""
         o = self.options
         name = form.finger.name
         use_ipopt = o.solver == "ipopt" or o.w_track > 0
         fallback = None
         if not use_ipopt:
-            shape = self._shapes.get(form) if use_kernel else None
-            if shape is not None:
-                r = compiled.solve_finger(form, shape, z0, working, o.max_iter)
-                st = r.stats
-                sol = FingerSolution(
-                    form,
-                    r.z,
-                    r.working,
-                    "fast",
-                    st.sqp_iterations,
-                    r.objective,
-                    r.keyframe_error_mm,
-                    float(np.degrees(r.violation_rad)),
-                    solve_s=st.wall_s,
-                    kernel="numba",
-                )
-            if shape is None or not st.converged:  # the numpy path, also when the kernel fails
-                spent = st.wall_s if shape is not None else 0.0
-                z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
-                sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent + st.wall_s)
-                sol.kernel = "numpy"
+            z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
+            sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent_s + st.wall_s)
+            sol.kernel = "numpy"
             sol.qp_solves = st.qp_solves
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
                 return sol

@@ -1,9 +1,12 @@
 """The fast solver through its compiled kernel (:mod:`ocp_hand.ocp.kernel`, numba).
 
-What a key-frame shape fixes (the Hessian's banded Cholesky factor) is computed once per
-shape and kept in a :class:`ShapeCache` that belongs to one solver object; what a solve
-changes (glove angles, fingertip targets, the start, the working set) goes to the
-kernel as arrays. numba is imported only when this path first runs.
+What a key-frame shape fixes (the Hessian's banded Cholesky factor, its value columns,
+the quadrature of the objective's linear term) is computed once per shape and kept in a
+:class:`ShapeCache` that belongs to one solver object. What a solve changes (the glove's
+angles, the previous solution) goes to the kernel as arrays, and the kernel does the
+rest in one call (:mod:`ocp_hand.ocp.kernel_prep`): conditioning, the objective's linear
+term, the warm start, the SQP, the objective at the answer. numba is imported only when
+this path first runs.
 """
 
 from __future__ import annotations
@@ -18,8 +21,13 @@ from types import ModuleType
 import numpy as np
 from scipy.linalg import LinAlgError, cholesky_banded
 
+from ..keyframes import FingerKeyFrames
+from ..model import Finger
+from ..options import OcpOptions
+from .conditioning import SINGULAR_RATIO, FingerKeys
 from .fast import FastStats
-from .formulation import FingerFormulation, Rows
+from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows, objective_shape
+from .solution import FingerSolution
 from .spline import _unit_coefficients
 
 MAX_CONDITION = 1e8
@@ -46,11 +54,14 @@ def _kernel() -> ModuleType:
 @dataclass(frozen=True)
 class ShapeData:
     """What one key-frame shape fixes: the Cholesky factor of the Hessian, banded (LAPACK's
-    lower band storage, ``(bandwidth + 1, n)``), and the columns of ``H^-1`` of the knots'
-    values (the fingertip and pinned rows are made of them)."""
+    lower band storage, ``(bandwidth + 1, n)``), the columns of ``H^-1`` of the knots'
+    values (the fingertip and pinned rows are made of them), and the quadrature matrices
+    of the objective's linear term and constant (``cross``, ``gram``)."""
 
     factor: np.ndarray
     value_columns: np.ndarray
+    cross: np.ndarray
+    gram: np.ndarray
 
 
 class ShapeCache:
@@ -59,30 +70,42 @@ class ShapeCache:
     def __init__(self) -> None:
         self._data: OrderedDict[tuple[object, ...], ShapeData | None] = OrderedDict()
 
-    def get(self, form: FingerFormulation) -> ShapeData | None:
-        """The shape data of ``form``, or None when this path does not take it."""
-        if form.K > _kernel().MAX_KNOTS:
+    def get(
+        self, nj: int, weights: tuple[float, ...], shape_key: tuple[float, ...]
+    ) -> ShapeData | None:
+        """The shape data of ``nj`` free joints, objective ``weights`` and knots spaced
+        ``shape_key`` (:func:`~ocp_hand.ocp.formulation.knot_spacing`), or None when this
+        path does not take it."""
+        if len(shape_key) + 1 > _kernel().MAX_KNOTS:
             return None
-        if form.options.weights[2] <= 0:
+        if weights[2] <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
             # the dual method then fails on one in four random grasps in mode "joint"),
             # and in mode "tip" the fingertip rows' curvature changes it every iteration
             return None
-        key = (form.nj, form.options.weights, form.shape_key)
+        key = (nj, weights, shape_key)
         if key in self._data:
             self._data.move_to_end(key)
             return self._data[key]
-        low = form.H_rows >= form.H_cols
-        r, c = form.H_rows[low], form.H_cols[low]
-        band = np.zeros((int((r - c).max()) + 1, form.n))
-        band[r - c, c] = form.H_vals[low]
+        w_jerk, _, w_angles, w_reg = weights
+        shape = objective_shape(shape_key, nj, w_jerk, w_reg, w_angles)
+        low = shape.rows >= shape.cols
+        r, c = shape.rows[low], shape.cols[low]
+        n = (len(shape_key) + 1) * 3 * nj
+        band = np.zeros((int((r - c).max()) + 1, n))
+        band[r - c, c] = shape.vals[low]
         data: ShapeData | None
         try:
             factor = cholesky_banded(band, lower=True, check_finite=False)
             pivots = factor[0]
             data = None
             if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION:
-                data = ShapeData(factor, _kernel().value_columns(factor, form.K, form.nj))
+                data = ShapeData(
+                    factor,
+                    _kernel().value_columns(factor, len(shape_key) + 1, nj),
+                    np.ascontiguousarray(shape.cross),
+                    np.ascontiguousarray(shape.gram),
+                )
         except LinAlgError:
             data = None
         self._data[key] = data
@@ -96,6 +119,13 @@ def _constants() -> tuple[np.ndarray, np.ndarray]:
     return _unit_coefficients().copy(), _kernel().bernstein_tables()
 
 
+@lru_cache(maxsize=1)
+def _prep() -> ModuleType:
+    from . import kernel_prep
+
+    return kernel_prep
+
+
 MESSAGES = {
     1: "stopped at the cap of {max_iter} SQP iterations",
     2: "fast solver failed: singular KKT matrix (dependent rows)",
@@ -104,11 +134,15 @@ MESSAGES = {
     5: "bounds violated by {viol:.3g} rad at the end",
 }
 
+_NO_PREVIOUS = (np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros((0, 4), np.int64), np.zeros(0))
+
 
 @dataclass
 class CompiledResult:
-    """A compiled solve: the unknowns, the working set, statistics and diagnostics."""
+    """A compiled solve: its formulation, the unknowns, the working set, statistics and
+    diagnostics."""
 
+    form: FingerFormulation
     z: np.ndarray
     working: Rows
     stats: FastStats
@@ -118,39 +152,70 @@ class CompiledResult:
 
 
 def solve_finger(
-    form: FingerFormulation,
+    finger: Finger,
+    static: FingerStatic,
+    options: OcpOptions,
+    kf: FingerKeyFrames,
     shape: ShapeData,
-    z0: np.ndarray,
-    working: Rows,
-    max_iter: int,
+    prev: FingerSolution | None,
+    keys: FingerKeys | None = None,
 ) -> CompiledResult:
-    """One finger by the compiled kernel, from ``z0`` and the working set ``working``."""
+    """One finger by the compiled kernel, from its key frames ``kf`` to its solution, warm
+    from ``prev`` (a previous solution of this finger) when given.
+
+    ``keys`` are the key frames conditioned in Python (:func:`~ocp_hand.ocp.conditioning.
+    condition`), needed for coupled fingers and fingertip targets; glove angles of an
+    uncoupled finger are conditioned in the kernel.
+    """
     t0 = time.perf_counter()
     k = _kernel()
     unit, bern = _constants()
-    z, w_int, w_f, info_i, info_f = k.solve_finger(
-        np.ascontiguousarray(z0, dtype=float),
+    time_s = kf.time_s if keys is None else keys.time_s
+    q_key = kf.angles_rad(finger.fixed_deg) if keys is None else keys.q_rad
+    K = time_s.size
+    tips = np.empty((K, 2)) if keys is None else np.ascontiguousarray(keys.tip_mm, dtype=float)
+    pinned = np.empty(K, dtype=bool) if keys is None else keys.pinned.copy()
+    if prev is not None:
+        w = prev.working
+        previous = (
+            prev.form.keys.time_s,
+            prev.z,
+            np.ascontiguousarray(prev.form.q_glove),
+            np.ascontiguousarray(w.key[:, :4], dtype=np.int64),
+            np.ascontiguousarray(w.tau, dtype=float),
+        )
+    else:
+        previous = _NO_PREVIOUS
+    z, w_int, w_f, info_i, info_f, slopes, g, const, objective = _prep().solve_glove(
+        time_s,
+        q_key,
+        keys is not None,
+        tips,
+        pinned,
+        static.lengths,
+        static.fixed_q,
+        static.free_index,
+        np.nan if static.couple is None else float(static.couple),
+        SINGULAR_RATIO,
+        static.limit_table,
+        static.orders_mask,
+        options.weights[3],
+        options.weights[2],
         shape.factor,
         shape.value_columns,
-        form.g,
-        form.pin_index,
-        form.pin_value,
-        form.tip_keys.astype(np.int64),
-        np.ascontiguousarray(form.keys.tip_mm[form.tip_keys], dtype=float),
-        np.ascontiguousarray(form.keys.tip_mm, dtype=float),
-        np.asarray(form.finger.lengths_mm, dtype=float),
-        form.fixed_q.astype(float),
-        np.asarray(form.free, dtype=np.int64),
-        np.nan if form.couple is None else float(form.couple),
-        form.h,
-        form.pinned,
-        form.limit_table,
-        form.orders_mask,
+        shape.cross,
+        shape.gram,
+        *previous,
         unit,
         bern,
-        np.ascontiguousarray(working.key[:, :4], dtype=np.int64),
-        working.tau.astype(float),
-        int(max_iter),
+        int(options.max_iter),
+    )
+    form = FingerFormulation(
+        finger,
+        keys if keys is not None else FingerKeys(time_s, q_key, tips, pinned),
+        options,
+        static,
+        LinearTerm(slopes, g, const),
     )
     status = int(info_i[0])
     stats = FastStats(
@@ -164,17 +229,12 @@ def solve_finger(
     stats.message = (
         f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
         if status == 0
-        else MESSAGES[status].format(max_iter=max_iter, viol=info_f[1])
+        else MESSAGES[status].format(max_iter=options.max_iter, viol=info_f[1])
     )
-    seg = w_int[:, k.SEG]
-    rows = Rows(
-        w_int[:, :6],
-        w_f[:, :6],
-        w_f[:, k.RHS],
-        seg + 1,
-        np.column_stack([w_int[:, k.SEG : k.SIDE + 1], np.zeros_like(seg)]),
-        w_f[:, k.TAU],
-    )
-    objective = form.objective(z)
+    key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
+    key[:, :4] = w_int[:, k.SEG : k.SIDE + 1]
+    rows = Rows(w_int[:, :6], w_f[:, :6], w_f[:, k.RHS], w_int[:, k.SEG] + 1, key, w_f[:, k.TAU])
     stats.wall_s = time.perf_counter() - t0
-    return CompiledResult(z, rows, stats, objective, float(info_f[2]), float(info_f[1]))
+    return CompiledResult(
+        form, z, rows, stats, float(objective), float(info_f[2]), float(info_f[1])
+    )

@@ -156,7 +156,7 @@ class _Shape:
 
 
 @lru_cache(maxsize=64)
-def _objective_shape(
+def objective_shape(
     h: tuple[float, ...], nj: int, w_jerk: float, w_reg: float, w_angles: float
 ) -> _Shape:
     """The constant part of the objective for knots spaced ``h`` (scaled): the Hessian's
@@ -219,6 +219,25 @@ def _objective_shape(
     )
 
 
+def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """Knot times and segment lengths in scaled time, and the key of what a key-frame
+    shape builds: the lengths rounded to 1e-12 (1e-13 s), so that key frames every 80 ms
+    give one shape wherever a window starts."""
+    ts = time_s / T
+    h = ts[1:] - ts[:-1]
+    return ts, h, tuple(np.round(h, 12).tolist())
+
+
+@dataclass(frozen=True)
+class LinearTerm:
+    """The objective's part that depends on the glove's angles: the reference's slopes at
+    the knots (K, n_free) (scaled time), the linear term ``g`` (n,) and the constant ``c``."""
+
+    slopes: np.ndarray
+    g: np.ndarray
+    c: float
+
+
 def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """PCHIP slopes at the knots (Fritsch and Carlson; scipy's ``PchipInterpolator``,
     end conditions included), for ``y`` of shape (K, m).
@@ -250,7 +269,7 @@ def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class FingerStatic:
     """What a finger and the options fix for every solve: the free joints, their bounds
-    (value, rate, acceleration, in scaled units), the fixed joints' angles."""
+    (value, rate, acceleration, in scaled units), the fixed joints' angles, the links."""
 
     couple: float | None
     free: tuple[int, ...]
@@ -261,6 +280,8 @@ class FingerStatic:
     limits: dict[int, tuple[np.ndarray, np.ndarray]]
     limit_table: np.ndarray  # (3, 2, nj)
     orders_mask: np.ndarray  # (3,) which derivatives are bounded
+    free_index: np.ndarray  # the free joints as an int64 array
+    lengths: np.ndarray  # link lengths [mm]
 
     @staticmethod
     def of(finger: Finger, options: OcpOptions) -> FingerStatic:
@@ -297,6 +318,8 @@ class FingerStatic:
             limits,
             np.array([limits[m] for m in range(3)]),
             np.array([m in orders for m in range(3)]),
+            np.asarray(free, dtype=np.int64),
+            np.asarray(finger.lengths_mm, dtype=float),
         )
 
 
@@ -315,12 +338,16 @@ class FingerFormulation:
     static : FingerStatic, optional
         The finger's static part under ``options`` (made here when not given; a solver
         object makes it once).
+    linear : LinearTerm, optional
+        The objective's data-dependent part, when already computed (by the compiled
+        kernel, :mod:`ocp_hand.ocp.kernel_prep`); else computed here.
     """
 
     finger: Finger
     keys: FingerKeys
     options: OcpOptions
     static: FingerStatic | None = None
+    linear: LinearTerm | None = None
     couple: float | None = field(init=False)
     free: tuple[int, ...] = field(init=False)
 
@@ -335,11 +362,7 @@ class FingerFormulation:
         t = self.keys.time_s
         self.K = t.size
         self.n = self.K * self.B
-        self.ts = t / T
-        self.h = np.diff(self.ts)
-        # the knot spacing as the key of what a shape builds: rounded to 1e-12 (1e-13 s),
-        # so that key frames every 80 ms give one shape wherever the window starts
-        self.shape_key = tuple(np.round(self.h, 12).tolist())
+        self.ts, self.h, self.shape_key = knot_spacing(t)
         self.lo, self.hi = st.lo, st.hi
         self.fixed_q = st.fixed_q
         self.q_glove = self.keys.q_rad[:, list(self.free)]  # (K, nj)
@@ -354,11 +377,22 @@ class FingerFormulation:
         self._limits = st.limits
         self.limit_table = st.limit_table
         self.orders_mask = st.orders_mask
+
+    @cached_property
+    def _pins(self) -> tuple[np.ndarray, np.ndarray]:
         ks = np.flatnonzero(self.pinned)
         k, j = np.repeat(ks, self.nj), np.tile(np.arange(self.nj), ks.size)
-        # the value unknowns that pinned key frames fix, and their values
-        self.pin_index = k * self.B + 3 * j
-        self.pin_value = np.clip(self.q_glove[k, j], self.lo[j], self.hi[j])
+        return k * self.B + 3 * j, np.clip(self.q_glove[k, j], self.lo[j], self.hi[j])
+
+    @property
+    def pin_index(self) -> np.ndarray:
+        """The value unknowns that pinned key frames fix."""
+        return self._pins[0]
+
+    @property
+    def pin_value(self) -> np.ndarray:
+        """The values pinned key frames fix them to [rad] (the glove's, clipped)."""
+        return self._pins[1]
 
     @cached_property
     def eq_fixed(self) -> Rows:
@@ -395,8 +429,11 @@ class FingerFormulation:
     def _build_objective(self) -> None:
         o = self.options
         w_jerk, _, w_angles, w_reg = o.weights
-        shape = _objective_shape(self.shape_key, self.nj, w_jerk, w_reg, w_angles)
+        shape = objective_shape(self.shape_key, self.nj, w_jerk, w_reg, w_angles)
         self.H_rows, self.H_cols, self.H_vals = shape.rows, shape.cols, shape.vals
+        if self.linear is not None:  # computed by the compiled kernel
+            self.slopes, self.g, self.c = self.linear.slopes, self.linear.g, self.linear.c
+            return
         lin = np.zeros((self.K, self.nj, 3))
         const = 0.0
         self.slopes = pchip_slopes(self.ts, self.q_glove)

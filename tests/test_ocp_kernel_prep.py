@@ -1,0 +1,168 @@
+"""The compiled kernel's per-solve preparation (:mod:`ocp_hand.ocp.kernel_prep`) against
+the numpy code it mirrors: conditioning, PCHIP slopes (and scipy's), the objective's
+linear term, and the warm start of re-solves and sliding windows."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import FULL_HAND
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.interpolate import PchipInterpolator
+from test_ocp import random_grasp
+
+from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
+from ocp_hand.ocp import _start, build, compiled
+from ocp_hand.ocp.conditioning import SINGULAR_RATIO, condition
+from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slopes
+from ocp_hand.problem import load_problem
+from ocp_hand.synth import glove_noise
+
+pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
+
+
+def _prep():
+    from ocp_hand.ocp import kernel_prep
+
+    return kernel_prep
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    k=st.integers(2, 14),
+    seed=st.integers(0, 2**32 - 1),
+    flat=st.booleans(),
+    rounded=st.booleans(),
+)
+def test_compiled_pchip_slopes_are_numpys_and_scipys(k, seed, flat, rounded):
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.uniform(0.01, 1.0, k))
+    y = rng.normal(size=(k, 3))
+    if flat:
+        y[rng.integers(0, k, 3)] = y[0]
+    if rounded:
+        y = np.round(y, 1)
+    out = np.empty_like(y)
+    _prep().pchip_slopes(x, y, out)
+    np.testing.assert_allclose(out, pchip_slopes(x, y), rtol=1e-13, atol=1e-13)
+    ref = PchipInterpolator(x, y, axis=0).derivative()(x)
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
+    """Fingertips, pinned key frames, slopes, linear term and constant: as the numpy
+    formulation computes them, on random grasps (stretched, pinned key frames included)."""
+    rng = np.random.default_rng(seed)
+    prep = _prep()
+    fg = paper_problem.hand["index"]
+    for _ in range(30):
+        kf, opts = random_grasp(rng, paper_problem, modes=("both",))
+        opts = replace(opts, couple_dip_pip=None)
+        static = FingerStatic.of(fg, opts)
+        keys = condition(fg, kf, static.couple, static.free)
+        form = FingerFormulation(fg, keys, opts, static)
+        q = kf["index"].angles_rad(fg.fixed_deg)
+        tips, pinned = np.empty((len(q), 2)), np.empty(len(q), dtype=bool)
+        prep.condition_keys(q, static.lengths, static.free_index, SINGULAR_RATIO, tips, pinned)
+        np.testing.assert_allclose(tips, keys.tip_mm, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(pinned, keys.pinned)
+        shape = compiled.ShapeCache().get(form.nj, opts.weights, form.shape_key)
+        assert shape is not None
+        slopes = np.empty_like(form.q_glove)
+        prep.pchip_slopes(form.ts, np.ascontiguousarray(form.q_glove), slopes)
+        g = np.empty(form.n)
+        w_reg, w_angles = opts.weights[3], opts.weights[2]
+        c = prep.linear_term(form.q_glove, slopes, shape.cross, shape.gram, w_reg, w_angles, g)
+        np.testing.assert_allclose(slopes, form.slopes, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(g, form.g, rtol=1e-12, atol=1e-12 * np.abs(form.g).max())
+        assert c == pytest.approx(form.c, rel=1e-12)
+
+
+def _check_start(prep, solver, keyframes, before) -> int:
+    """The kernel's warm start against ``_start`` for every finger; rows carried."""
+    carried = 0
+    for name in solver.problem.hand.names:
+        fg = solver.problem.hand[name]
+        static = FingerStatic.of(fg, solver.options)
+        p = before.fingers[name]
+        form = FingerFormulation(
+            fg, condition(fg, keyframes, static.couple, static.free), solver.options, static
+        )
+        z_ref, rows_ref = _start(form, p)
+        z = form.cold_start()
+        lo, hi = static.limit_table[0]
+        w_int, w_tau = prep.warm_start(
+            z,
+            form.keys.time_s,
+            np.clip(form.q_glove, lo, hi),
+            form.pinned,
+            lo,
+            hi,
+            p.form.keys.time_s,
+            p.z,
+            np.clip(p.form.q_glove, lo, hi),
+            np.ascontiguousarray(p.working.key[:, :4], dtype=np.int64),
+            p.working.tau.astype(float),
+        )
+        np.testing.assert_array_equal(z, z_ref)
+        np.testing.assert_array_equal(w_int, rows_ref.key[:, :4])
+        np.testing.assert_array_equal(w_tau, rows_ref.tau)
+        carried += len(rows_ref)
+    return carried
+
+
+def test_compiled_warm_start_is_numpys():
+    """Re-solves (same times) and a sliding window (shifted knots, rows carried and
+    dropped): the kernel's start point and working set are :func:`ocp_hand.ocp._start`'s."""
+    prep = _prep()
+    problem = load_problem(FULL_HAND)
+    kf = read_keyframes(problem.keyframes_path)
+    rng = np.random.default_rng(7)
+    solver = build(problem, replace(problem.ocp, kernel="numba"))
+    prev = solver.solve(kf)
+    carried = 0
+    for _ in range(5):  # re-solves
+        noisy = glove_noise(kf, problem.hand, rng)
+        carried += _check_start(prep, solver, noisy, prev)
+        prev = solver.solve(noisy, warm_start=prev)
+    window = solver.window(6)
+    pushes = 0
+    for c in range(3):  # a stream: the grasp, back and forth, through a window of six
+        s = glove_noise(kf, problem.hand, rng)
+        n = len(kf["index"])
+        for k in range(n):
+            kk = k if c % 2 == 0 else n - 1 - k
+            t = 1.2 * c + float(kf["index"].time_s[k])
+            window.push(t, {f: s[f].angles_deg[kk] for f in problem.hand.names}, solve=False)
+            if window.solution is not None:
+                carried += _check_start(prep, solver, window.keyframes, window.solution)
+                pushes += 1
+            if len(window.keyframes["index"]) >= 2:
+                window.solution = solver.solve(window.keyframes, warm_start=window.solution)
+    assert pushes > 20 and carried > 0
+
+
+def test_kernel_conditions_fingertip_key_frames_in_python(paper_problem):
+    """Key frames given as fingertips (and coupled fingers) are conditioned in Python and
+    then solved by the kernel: the same answer as the numpy path."""
+    fg = paper_problem.hand["index"]
+    t = np.arange(6) * 0.08
+    q = np.radians(
+        np.column_stack(
+            [np.full(6, 45.0), np.linspace(5, 60, 6), np.linspace(5, 70, 6), np.linspace(5, 50, 6)]
+        )
+    )
+    kf = KeyFrames({"index": FingerKeyFrames("index", t, tip_mm=fg.tip(q))})
+    a = build(paper_problem, replace(paper_problem.ocp, kernel="numba")).solve(kf)
+    b = build(paper_problem, replace(paper_problem.ocp, kernel="numpy")).solve(kf)
+    assert a.fingers["index"].kernel == "numba"
+    # the objective is nearly zero here, below its constant (7.7e4) by nine digits: it
+    # agrees to the round-off of that cancellation
+    c = b.fingers["index"].form.c
+    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective) + 1e-15 * abs(c)
+    tt = np.linspace(0, t[-1], 300)
+    np.testing.assert_allclose(a.sample("index", tt), b.sample("index", tt), atol=1e-6)
