@@ -174,13 +174,14 @@ class OcpSolver:
         if use_kernel and o.solver != "ipopt" and o.w_track <= 0:
             kf = keyframes[fg.name]
             tb = time.perf_counter()
-            shape = self._shapes.get(len(static.free), o.weights, knot_spacing(kf.time_s)[2])
+            spacing = knot_spacing(kf.time_s)
+            shape = self._shapes.get(len(static.free), o.weights, spacing[2])
             build_s = time.perf_counter() - tb
             if shape is not None:
                 # glove angles of an uncoupled finger are conditioned in the kernel
                 plain = static.couple is None and kf.angles_deg is not None and kf.tip_mm is None
                 keys = None if plain else condition(fg, keyframes, static.couple, static.free)
-                r = compiled.solve_finger(fg, static, o, kf, shape, prev, keys)
+                r = compiled.solve_finger(fg, static, o, kf, shape, spacing, prev, keys)
                 if r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM:
                     sol = FingerSolution(
                         r.form,

@@ -157,11 +157,13 @@ def solve_finger(
     options: OcpOptions,
     kf: FingerKeyFrames,
     shape: ShapeData,
+    spacing: tuple[np.ndarray, np.ndarray, tuple[float, ...]],
     prev: FingerSolution | None,
     keys: FingerKeys | None = None,
 ) -> CompiledResult:
-    """One finger by the compiled kernel, from its key frames ``kf`` to its solution, warm
-    from ``prev`` (a previous solution of this finger) when given.
+    """One finger by the compiled kernel, from its key frames ``kf`` (knots ``spacing``:
+    :func:`~ocp_hand.ocp.formulation.knot_spacing`) to its solution, warm from ``prev`` (a
+    previous solution of this finger) when given.
 
     ``keys`` are the key frames conditioned in Python (:func:`~ocp_hand.ocp.conditioning.
     condition`), needed for coupled fingers and fingertip targets; glove angles of an
@@ -216,6 +218,7 @@ def solve_finger(
         options,
         static,
         LinearTerm(slopes, g, const),
+        spacing,
     )
     status = int(info_i[0])
     stats = FastStats(

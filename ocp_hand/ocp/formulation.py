@@ -341,6 +341,8 @@ class FingerFormulation:
     linear : LinearTerm, optional
         The objective's data-dependent part, when already computed (by the compiled
         kernel, :mod:`ocp_hand.ocp.kernel_prep`); else computed here.
+    spacing : tuple, optional
+        :func:`knot_spacing` of the key frames' times, when already computed.
     """
 
     finger: Finger
@@ -348,6 +350,7 @@ class FingerFormulation:
     options: OcpOptions
     static: FingerStatic | None = None
     linear: LinearTerm | None = None
+    spacing: tuple[np.ndarray, np.ndarray, tuple[float, ...]] | None = None
     couple: float | None = field(init=False)
     free: tuple[int, ...] = field(init=False)
 
@@ -362,10 +365,10 @@ class FingerFormulation:
         t = self.keys.time_s
         self.K = t.size
         self.n = self.K * self.B
-        self.ts, self.h, self.shape_key = knot_spacing(t)
+        self.ts, self.h, self.shape_key = self.spacing or knot_spacing(t)
         self.lo, self.hi = st.lo, st.hi
         self.fixed_q = st.fixed_q
-        self.q_glove = self.keys.q_rad[:, list(self.free)]  # (K, nj)
+        self.q_glove = self.keys.q_rad[:, st.free_index]  # (K, nj)
         self.pinned = (
             np.ones(self.K, bool)
             if self.options.keyframe_mode == "joint"

@@ -677,7 +677,7 @@ def solve_finger(
     n_pin = pin_keys.size
     n_tip = 2 * tip_keys.size
     ne = n_pin + n_tip
-    cap = ne + warm_int.shape[0] + 64
+    cap = ne + warm_int.shape[0] + 16
     ri = np.zeros((cap, 10), dtype=np.int64)
     rf = np.zeros((cap, 9))
     for i in range(n_pin):
