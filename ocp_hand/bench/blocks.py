@@ -131,36 +131,52 @@ def _ocp_timings(
     Cold: a new solver object and no warm start, so everything a new shape builds (the
     formulation, CasADi's mapped fingertip functions on first use) is in the time; a new
     object's first solve runs the numpy path (``kernel = "auto"``).
-    Warm: the same key-frame times, new glove noise, from the previous solution.
+    Warm: the same key-frame times, new glove noise, from the previous solution; the warm
+    solves run one after the other (the cold ones before them), as a live loop or a study
+    re-solves. ``warm_after_a_cold_solve_s`` times each warm solve right after a cold one
+    (other work in between: the caches are cold).
     """
     rng = np.random.default_rng(seed)
     sets = [glove_noise(kf, problem.hand, rng) for _ in range(resolves)]
     cold, warm, it_w, kf_err, viol, objective, fallbacks = [], [], [], [], [], [], 0
     builds: list[float] = []
-    solver = build(problem, options)
-    prev = solver.solve(kf)
-    # the second solve loads the compiled kernel (option kernel "auto"): not timed
-    prev = solver.solve(kf, warm_start=prev)
+    colds = []
     for noisy in sets:
         t0 = time.perf_counter()
         s_c = build(problem, options).solve(noisy)
         cold.append(time.perf_counter() - t0)
         builds.append(s_c.build_s)
+        colds.append(s_c)
+    solver = build(problem, options)
+    prev = solver.solve(kf)
+    # the second solve loads the compiled kernel (option kernel "auto"): not timed
+    prev = solver.solve(kf, warm_start=prev)
+    warms = []
+    for noisy in sets:  # one after the other, as a live loop or a study re-solves
         t0 = time.perf_counter()
         s_w = solver.solve(noisy, warm_start=prev)
         warm.append(time.perf_counter() - t0)
+        warms.append(s_w)
+        prev = s_w
+    interleaved = []  # each warm solve right after a cold one of another solver object
+    for noisy in sets:
+        build(problem, options).solve(noisy)
+        t0 = time.perf_counter()
+        prev = solver.solve(noisy, warm_start=prev)
+        interleaved.append(time.perf_counter() - t0)
+    for noisy, s_w, s_c in zip(sets, warms, colds, strict=True):
         it_w.append(s_w.result.iterations)
         fallbacks += s_w.fallbacks + s_c.fallbacks
         kf_err.append(max(s_w.keyframe_error_mm, s_c.keyframe_error_mm))
         viol.append(max(dense_violation_deg(problem, s_w, noisy), s_w.bound_violation_deg))
         objective.append(s_w.objective)
-        prev = s_w
     return {
         "solver": options.solver,
         "variables": int(sum(f.form.n for f in prev.fingers.values())),
         "cold_s": _stats(cold),
         "build_for_new_shape_s": _stats(builds),
         "warm_s": _stats(warm),
+        "warm_after_a_cold_solve_s": _stats(interleaved),
         "warm_iterations_median": float(np.median(it_w)),
         "fallbacks_to_ipopt": fallbacks,
         "max_keyframe_error_mm": float(max(kf_err)),
@@ -215,7 +231,8 @@ def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
         "problem": problem.name,
         "problem_source": source,
         "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame angle "
-        "(same times), from the previous solution; cold: a new solver object, no warm start",
+        "(same times), from the previous solution, the warm solves one after the other; cold: "
+        "a new solver object, no warm start",
         "figures": {
             "warm_median_ms": 1e3 * warm,
             "cold_median_ms": 1e3 * cold,

@@ -70,13 +70,12 @@ class ShapeCache:
     def __init__(self) -> None:
         self._data: OrderedDict[tuple[object, ...], ShapeData | None] = OrderedDict()
 
-    def get(
-        self, nj: int, weights: tuple[float, ...], shape_key: tuple[float, ...]
-    ) -> ShapeData | None:
+    def get(self, nj: int, weights: tuple[float, ...], shape_key: bytes) -> ShapeData | None:
         """The shape data of ``nj`` free joints, objective ``weights`` and knots spaced
         ``shape_key`` (:func:`~ocp_hand.ocp.formulation.knot_spacing`), or None when this
         path does not take it."""
-        if len(shape_key) + 1 > _kernel().MAX_KNOTS:
+        K = len(shape_key) // 8 + 1
+        if K > _kernel().MAX_KNOTS:
             return None
         if weights[2] <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
@@ -91,7 +90,7 @@ class ShapeCache:
         shape = objective_shape(shape_key, nj, w_jerk, w_reg, w_angles)
         low = shape.rows >= shape.cols
         r, c = shape.rows[low], shape.cols[low]
-        n = (len(shape_key) + 1) * 3 * nj
+        n = K * 3 * nj
         band = np.zeros((int((r - c).max()) + 1, n))
         band[r - c, c] = shape.vals[low]
         data: ShapeData | None
@@ -102,7 +101,7 @@ class ShapeCache:
             if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION:
                 data = ShapeData(
                     factor,
-                    _kernel().value_columns(factor, len(shape_key) + 1, nj),
+                    _kernel().value_columns(factor, K, nj),
                     np.ascontiguousarray(shape.cross),
                     np.ascontiguousarray(shape.gram),
                 )
@@ -157,7 +156,7 @@ def solve_finger(
     options: OcpOptions,
     kf: FingerKeyFrames,
     shape: ShapeData,
-    spacing: tuple[np.ndarray, np.ndarray, tuple[float, ...]],
+    spacing: tuple[np.ndarray, np.ndarray, bytes],
     prev: FingerSolution | None,
     keys: FingerKeys | None = None,
 ) -> CompiledResult:

@@ -156,12 +156,11 @@ class _Shape:
 
 
 @lru_cache(maxsize=64)
-def objective_shape(
-    h: tuple[float, ...], nj: int, w_jerk: float, w_reg: float, w_angles: float
-) -> _Shape:
-    """The constant part of the objective for knots spaced ``h`` (scaled): the Hessian's
-    entries (jerk, regulariser, angle target) and the quadrature of the linear term."""
-    hv = np.asarray(h)
+def objective_shape(h_key: bytes, nj: int, w_jerk: float, w_reg: float, w_angles: float) -> _Shape:
+    """The constant part of the objective for knots spaced ``h_key`` (scaled, as
+    :func:`knot_spacing` gives it): the Hessian's entries (jerk, regulariser, angle
+    target) and the quadrature of the linear term."""
+    hv = np.frombuffer(h_key)
     S, K = hv.size, hv.size + 1
     B = 3 * nj
     seg = np.repeat(np.arange(S), nj)
@@ -219,13 +218,13 @@ def objective_shape(
     )
 
 
-def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bytes]:
     """Knot times and segment lengths in scaled time, and the key of what a key-frame
     shape builds: the lengths rounded to 1e-12 (1e-13 s), so that key frames every 80 ms
-    give one shape wherever a window starts."""
+    give one shape wherever a window starts, as bytes (which keep their hash)."""
     ts = time_s / T
     h = ts[1:] - ts[:-1]
-    return ts, h, tuple(np.round(h, 12).tolist())
+    return ts, h, np.round(h, 12).tobytes()
 
 
 @dataclass(frozen=True)
@@ -350,7 +349,7 @@ class FingerFormulation:
     options: OcpOptions
     static: FingerStatic | None = None
     linear: LinearTerm | None = None
-    spacing: tuple[np.ndarray, np.ndarray, tuple[float, ...]] | None = None
+    spacing: tuple[np.ndarray, np.ndarray, bytes] | None = None
     couple: float | None = field(init=False)
     free: tuple[int, ...] = field(init=False)
 

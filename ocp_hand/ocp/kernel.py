@@ -254,6 +254,28 @@ def _factor(
 
 
 @_jit
+def _delete(L: np.ndarray, na: int, pos: int) -> None:
+    """The Cholesky factor ``L`` of ``M`` (``na`` rows) made that of ``M`` without row and
+    column ``pos``, in place (rows ``0 .. na - 2``): the rows below ``pos`` move up, and
+    Givens rotations of neighbouring columns make the factor lower triangular again.
+    ``O(na^2)`` instead of a new factorisation; the pivots only grow (a row fewer)."""
+    for i in range(pos, na - 1):
+        for k in range(i + 2):
+            L[i, k] = L[i + 1, k]
+    for j in range(pos, na - 1):
+        x, y = L[j, j], L[j, j + 1]
+        r = sqrt(x * x + y * y)
+        c, s = x / r, y / r
+        for i in range(j, na - 1):
+            a, b = L[i, j], L[i, j + 1]
+            L[i, j] = c * a + s * b
+            L[i, j + 1] = c * b - s * a
+        L[j, j + 1] = 0.0
+    for i in range(na - 1):
+        L[i, na - 1] = 0.0
+
+
+@_jit
 def _chol_solve(L: np.ndarray, na: int, y: np.ndarray, out: np.ndarray) -> None:
     """``out = M^-1 y`` with ``M = L L'``."""
     for i in range(na):
@@ -334,13 +356,15 @@ def _dual_start(
     """A dual-feasible start: the active rows as equalities, the most negative inequality
     multiplier dropped until none is (all inequality rows dropped if they are dependent).
     Returns the active count and CONVERGED or SINGULAR."""
-    while True:
+    info_int[2] += 1
+    if not _factor(act, na, ri, rf, cols, L):
+        if na == ne:
+            return na, SINGULAR
+        na = ne
         info_int[2] += 1
         if not _factor(act, na, ri, rf, cols, L):
-            if na == ne:
-                return na, SINGULAR
-            na = ne
-            continue
+            return na, SINGULAR
+    while True:
         _multipliers(act, na, ri, rf, cols, zu, L, lam, z, work, work2)
         worst, where = -MULTIPLIER_TOL, -1
         for i in range(ne, na):
@@ -348,6 +372,8 @@ def _dual_start(
                 worst, where = lam[i], i
         if where < 0:
             break
+        info_int[2] += 1
+        _delete(L, na, where)
         for i in range(where, na - 1):
             act[i] = act[i + 1]
         na -= 1
@@ -847,14 +873,12 @@ def solve_finger(
                         na += 1
                         info_int[2] += 1
                         break
+                    _delete(L, na, blocking)
                     for i in range(blocking, na - 1):
                         act[i] = act[i + 1]
                         lam[i] = lam[i + 1]
                     na -= 1
                     info_int[2] += 1
-                    if not _factor(act, na, ri, rf, cols, L):
-                        dependent = True
-                        break
                 if dependent:
                     # p depends on the active rows to working precision: it is left out of
                     # this QP (the final check of the bounds everywhere still judges the
