@@ -322,13 +322,33 @@ def _multipliers(
     z: np.ndarray,
     work: np.ndarray,
     work2: np.ndarray,
+    refine: bool = True,
 ) -> None:
-    """The multipliers of the active rows as equalities, and ``z``; one step of
-    iterative refinement, so the rows hold to round-off."""
+    """The multipliers of the active rows as equalities, and ``z``; with ``refine``, one
+    step of iterative refinement, so the rows hold to round-off."""
     for i in range(na):
         work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], RHS]
     _chol_solve(L, na, work, lam)
     _primal(act, na, lam, cols, zu, z)
+    if refine:
+        _refine(act, na, ri, rf, cols, zu, L, lam, z, work, work2)
+
+
+@_jit
+def _refine(
+    act: np.ndarray,
+    na: int,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    cols: np.ndarray,
+    zu: np.ndarray,
+    L: np.ndarray,
+    lam: np.ndarray,
+    z: np.ndarray,
+    work: np.ndarray,
+    work2: np.ndarray,
+) -> None:
+    """One step of iterative refinement of the multipliers ``lam`` and ``z``."""
     for i in range(na):
         work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
     _chol_solve(L, na, work, work2)
@@ -785,6 +805,7 @@ def solve_finger(
         )
         if qp_status == CONVERGED:
             qp_status = NO_SETTLE
+            refined = True
             for _ in range(budget):
                 # the most violated candidate that is not active
                 p, viol = -1, VIOLATION_ADD
@@ -800,6 +821,10 @@ def solve_finger(
                                 break
                         if inact:
                             p, viol = r, s
+                if p < 0 and not refined:  # the rows hold to round-off, then search again
+                    _refine(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2)
+                    refined = True
+                    continue
                 if p < 0:
                     if not search:
                         qp_status = CONVERGED
@@ -890,8 +915,11 @@ def solve_finger(
                     if qp_status != CONVERGED:
                         break
                     qp_status = NO_SETTLE
+                    refined = True
                     continue
-                _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2)
+                # refined once the QP ends: the exchanges in between need no more
+                _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2, False)
+                refined = False
                 info_int[3] = max(info_int[3], na - ne)
         if qp_status != CONVERGED:
             status = qp_status
