@@ -467,7 +467,11 @@ class LiveLoop:
         self.source.add_listener(self._on_glove_frame)
         self.source.start()
         try:
-            self.worker = SolverProcess(self.problem, cfg.window, period_s)
+            # the table covers what the setpoints play until the next solve: glove times
+            # from ``delay`` before the newest key frame on, and a key-frame period more
+            self.worker = SolverProcess(
+                self.problem, cfg.window, period_s, table_span_s=cfg.delay + period_s
+            )
         except BaseException:
             self._stop_source()
             raise

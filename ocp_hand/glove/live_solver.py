@@ -4,8 +4,9 @@ The trajectory optimisation is Python and NumPy: on a thread it would hold the
 interpreter lock for milliseconds at a time and delay the setpoints and the glove's
 reception. In its own process (``multiprocessing``, spawned) it has a core to itself.
 Key frames go to it through a pipe; each solve comes back as a table of the window's
-trajectory sampled every ``table_dt_s`` (the setpoint thread interpolates it linearly:
-for a C2 spline at 5 ms the error is below 0.01 deg at 1000 deg/s^2). When key frames
+trajectory (its last ``table_span_s``) sampled every ``table_dt_s`` (the setpoint thread
+interpolates it linearly: for a C2 spline at 5 ms the error is below 0.01 deg at
+1000 deg/s^2). When key frames
 queue up (a solve took longer than a key-frame period), the worker adds them all and
 solves once, with the newest. Before it says it is ready, the worker solves a still hand
 through every window size, so that no shape is built while the rig waits.
@@ -72,7 +73,12 @@ def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
 
 
 def _serve(
-    conn: Connection, problem: Problem, window: int, table_dt_s: float, period_s: float
+    conn: Connection,
+    problem: Problem,
+    window: int,
+    table_dt_s: float,
+    period_s: float,
+    table_span_s: float | None,
 ) -> None:
     try:
         solver = OcpSolver(problem)
@@ -103,13 +109,18 @@ def _serve(
             conn.send(("none", seq, dt))
             continue
         times = win.keyframes.fingers[problem.hand.names[0]].time_s
-        t = np.arange(times[0], times[-1] + table_dt_s / 2, table_dt_s)
+        start = times[0] if table_span_s is None else max(times[0], times[-1] - table_span_s)
+        t = np.arange(start, times[-1] + table_dt_s / 2, table_dt_s)
         table = {f: sol.sample(f, t)[:, 1:4] for f in problem.hand.names}
         conn.send(("solution", seq, dt, t, table, len(older)))
 
 
 class SolverProcess:
     """A worker process running the sliding window; see the module docstring.
+
+    ``table_span_s`` limits each solve's table to the last stretch of the window (what the
+    setpoints can still play before the next solve: the delay and a margin); None sends
+    the whole window.
 
     Raises
     ------
@@ -118,13 +129,18 @@ class SolverProcess:
     """
 
     def __init__(
-        self, problem: Problem, window: int, period_s: float, table_dt_s: float = TABLE_DT_S
+        self,
+        problem: Problem,
+        window: int,
+        period_s: float,
+        table_dt_s: float = TABLE_DT_S,
+        table_span_s: float | None = None,
     ):
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self.proc = ctx.Process(
             target=_serve,
-            args=(child, problem, window, table_dt_s, period_s),
+            args=(child, problem, window, table_dt_s, period_s, table_span_s),
             name="live-solver",
             daemon=True,
         )
