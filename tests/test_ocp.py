@@ -18,7 +18,8 @@ from ocp_hand.errors import InputError, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import build
 from ocp_hand.ocp import spline as sp
-from ocp_hand.ocp.formulation import FingerFormulation
+from ocp_hand.ocp.conditioning import condition
+from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic
 from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise
@@ -437,3 +438,29 @@ def test_pchip_slopes_are_scipys():
             y = np.round(y, 1)
         ref = PchipInterpolator(x, y, axis=0).derivative()(x)
         np.testing.assert_allclose(pchip_slopes(x, y), ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("couple", [None, 2 / 3])
+def test_formulation_fingertip_jacobians_are_the_casadi_expression(paper_problem, couple):
+    """The fingertip rows' closed form (free joints, fixed cmc, dip = k pip) against the
+    CasADi expression's mapped function, at random knots."""
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(300):
+        kf, opts = random_grasp(rng, paper_problem, modes=("both",))
+        if opts.couple_dip_pip != couple or checked == 10:
+            continue
+        fg = paper_problem.hand["index"]
+        static = FingerStatic.of(fg, opts)
+        form = FingerFormulation(fg, condition(fg, kf, static.couple, static.free), opts, static)
+        if not form.tip_keys.size:
+            continue
+        z = form.cold_start() + rng.normal(0.0, 0.05, form.n)
+        tips, jac = form.tips_and_jacobians(z)
+        qk = z.reshape(form.K, form.nj, 3)[form.tip_keys, :, 0]
+        ref_t, ref_j, _ = form._tipjac(qk.T, np.zeros((2, qk.shape[0])))
+        np.testing.assert_allclose(tips, np.asarray(ref_t).T, rtol=0, atol=1e-10)
+        ref_j = np.asarray(ref_j).T.reshape(-1, form.nj, 2).transpose(0, 2, 1)
+        np.testing.assert_allclose(jac, ref_j, rtol=0, atol=1e-10)
+        checked += 1
+    assert checked == 10

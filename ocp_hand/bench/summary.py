@@ -73,7 +73,14 @@ def summary_markdown(out_dir: Path) -> str:
                 if "baselines" in doc
                 else ""
             )
-            + ".",
+            + "."
+            + (
+                f" Warm solves run one after the other; each right after a cold solve of "
+                f"another solver object (cold caches): median "
+                f"{doc['fast']['warm_after_a_cold_solve_s']['median'] * 1e3:.2f} ms."
+                if "warm_after_a_cold_solve_s" in doc["fast"]
+                else ""
+            ),
             "",
         ]
     long = load("ocp_long")

@@ -36,7 +36,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..model import Finger, fk_expression
+from ..model import Finger, fk_expression, tips_and_jacobians
 from ..options import OcpOptions
 from . import spline
 from .conditioning import FingerKeys
@@ -359,6 +359,7 @@ class FingerFormulation:
         st = self.static
         self.couple = st.couple
         self.free = st.free
+        self.free_index = st.free_index
         self.nj = len(self.free)
         self.B = 3 * self.nj
         t = self.keys.time_s
@@ -471,12 +472,14 @@ class FingerFormulation:
     def tips_and_jacobians(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fingertips (K_tip, 2) [mm] and their Jacobians (K_tip, 2, n_free) at the
         fingertip key frames."""
-        assert self._tipjac is not None
         qk = z.reshape(self.K, self.nj, 3)[self.tip_keys, :, 0]  # (Kt, nj)
-        tips, jac, _ = self._tipjac(qk.T, np.zeros((2, qk.shape[0])))
-        tips = np.asarray(tips).T
-        jac = np.asarray(jac).T.reshape(-1, self.nj, 2).transpose(0, 2, 1)
-        return tips, jac
+        # the closed form of the FK expression (the tests hold it to CasADi's), in all four
+        # joints, then the chain rule onto the free ones (dip = k pip: pip's column gains
+        # k times dip's)
+        tips, jac = tips_and_jacobians(self.full_angles(qk), self.finger.lengths_mm)
+        if self.couple is not None:
+            jac[:, :, 2] += self.couple * jac[:, :, 3]
+        return tips, jac[:, :, self.free_index]
 
     def curvature(
         self, z: np.ndarray, lam: np.ndarray
@@ -505,7 +508,7 @@ class FingerFormulation:
 
     def tip_rows(self, z: np.ndarray) -> tuple[Rows, np.ndarray]:
         """The fingertip equalities linearised at ``z``, and the current tip errors [mm]."""
-        if self._tipjac is None:
+        if not self.tip_keys.size:
             return Rows.empty(), np.zeros(0)
         tips, jac = self.tips_and_jacobians(z)
         err = tips - self.keys.tip_mm[self.tip_keys]
