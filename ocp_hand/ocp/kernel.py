@@ -322,39 +322,24 @@ def _multipliers(
     z: np.ndarray,
     work: np.ndarray,
     work2: np.ndarray,
-    refine: bool = True,
+    passes: int = 2,
+    fresh: bool = True,
 ) -> None:
-    """The multipliers of the active rows as equalities, and ``z``; with ``refine``, one
-    step of iterative refinement, so the rows hold to round-off."""
-    for i in range(na):
-        work[i] = _row_dot(ri, rf, act[i], zu) - rf[act[i], RHS]
-    _chol_solve(L, na, work, lam)
-    _primal(act, na, lam, cols, zu, z)
-    if refine:
-        _refine(act, na, ri, rf, cols, zu, L, lam, z, work, work2)
-
-
-@_jit
-def _refine(
-    act: np.ndarray,
-    na: int,
-    ri: np.ndarray,
-    rf: np.ndarray,
-    cols: np.ndarray,
-    zu: np.ndarray,
-    L: np.ndarray,
-    lam: np.ndarray,
-    z: np.ndarray,
-    work: np.ndarray,
-    work2: np.ndarray,
-) -> None:
-    """One step of iterative refinement of the multipliers ``lam`` and ``z``."""
-    for i in range(na):
-        work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
-    _chol_solve(L, na, work, work2)
-    for i in range(na):
-        lam[i] += work2[i]
-    _primal(act, na, lam, cols, zu, z)
+    """The multipliers of the active rows as equalities, and ``z``: from ``lam = 0``
+    (``fresh``) or the current ``lam``, ``passes`` times the residual of the active rows at
+    ``z``, ``lam += M^-1`` residual, ``z = zu - H^-1 A' lam``. Two passes (one step of
+    iterative refinement) make the rows hold to round-off."""
+    if fresh:
+        for i in range(na):
+            lam[i] = 0.0
+        z[:] = zu
+    for _ in range(passes):
+        for i in range(na):
+            work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
+        _chol_solve(L, na, work, work2)
+        for i in range(na):
+            lam[i] += work2[i]
+        _primal(act, na, lam, cols, zu, z)
 
 
 @_jit
@@ -822,7 +807,7 @@ def solve_finger(
                         if inact:
                             p, viol = r, s
                 if p < 0 and not refined:  # the rows hold to round-off, then search again
-                    _refine(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2)
+                    _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2, 1, False)
                     refined = True
                     continue
                 if p < 0:
@@ -918,7 +903,7 @@ def solve_finger(
                     refined = True
                     continue
                 # refined once the QP ends: the exchanges in between need no more
-                _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2, False)
+                _multipliers(act, na, ri, rf, cols, zu, L, lam, z_new, work, work2, 1)
                 refined = False
                 info_int[3] = max(info_int[3], na - ne)
         if qp_status != CONVERGED:
