@@ -21,6 +21,7 @@ from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
 from ocp_hand.glove.live import LiveConfig, LiveLoop, tick_shift
+from ocp_hand.glove.live_solver import SOLVERS
 from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
 from ocp_hand.problem import load_problem
 from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits
@@ -85,9 +86,11 @@ def paper():
     return p, motion_from_keyframes(load_keyframes(p), 100.0)
 
 
-def test_the_rig_follows_the_glove_within_bounds_and_rates(paper):
+@pytest.mark.parametrize("solver_in", sorted(SOLVERS))
+def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
+    """The solver on a thread of the live process and in a process of its own."""
     problem, motion = paper
-    r, tap = demo(problem, motion, "-follow")
+    r, tap = demo(problem, motion, f"-follow-{solver_in}", LiveConfig(solver_in=solver_in))
     assert r.stats.stopped_by == "duration"
     # a 1 s grasp at up to 190 deg/s: one stall of this shared machine (an idle 10 ms loop
     # here wakes up to 40 ms late) weighs a lot on it (7 deg RMS seen with the other core

@@ -81,10 +81,27 @@ def _netns_ok() -> str:
 
 
 def bench_live(ctx: Any) -> dict[str, Any]:
-    """Three processes in a private network namespace (see the module docstring)."""
+    """Three processes in a private network namespace (see the module docstring), once
+    with the live loop's solver on a thread (the default, judged against the targets) and
+    once in a process of its own."""
     why = _netns_ok()
     if why:
         return {"skipped": why}
+    out = _run_live("thread")
+    if "live" in out:
+        other = _run_live("process")
+        out["solver_in_process"] = (
+            {k: v["measured"] for k, v in other["targets"].items()}
+            | {k: other["live"][k] for k in ("solve", "round_trip", "latency", "setpoint_jitter")}
+            | {"idle_10ms_loop_lateness": other["idle_10ms_loop_lateness"]}
+            if "live" in other
+            else other
+        )
+    return out
+
+
+def _run_live(solver_in: str) -> dict[str, Any]:
+    """One run of the three processes, the live loop's solver on a thread or a process."""
     py = sys.executable
     ocp = f"{py} -m ocp_hand"
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,7 +125,7 @@ def bench_live(ctx: Any) -> dict[str, Any]:
         {ocp} live hand.toml --glove-interface udp_multicast --glove-channel {GLOVE_GROUP} \\
             --rig-interface udp_multicast --rig-channel {RIG_GROUP} --duration {PLAY_S + 4} \\
             --rig-bus-option port={RIG_PORT} \\
-            --stats-json live.json > live.out 2>&1 &
+            --solver-in {solver_in} --stats-json live.json > live.out 2>&1 &
         LIVE=$!
         sleep 8.0
         {ocp} glove simulate grasps.csv --interface udp_multicast --channel {GLOVE_GROUP} \\
@@ -146,6 +163,7 @@ def bench_live(ctx: Any) -> dict[str, Any]:
     }
     return {
         "processes": "glove simulator, live loop, dbc rig simulator (udp_multicast, own loopback)",
+        "solver_in": solver_in,
         "played_s": PLAY_S,
         "wall_s": wall,
         "targets": {

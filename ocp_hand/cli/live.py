@@ -37,6 +37,12 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--window", type=int, default=13, help="key frames in the window (13)")
     lv.add_argument("--delay", type=float, help="rig delay behind the glove [s] (period+deadline)")
     lv.add_argument("--deadline", type=float, help="solve deadline [s] (the period)")
+    lv.add_argument(
+        "--solver-in",
+        choices=("thread", "process"),
+        default="thread",
+        help="where the solver runs: a thread of the live process (default) or its own process",
+    )
     lv.add_argument("--max-rate", type=float, default=300.0, help="setpoint rate limit [deg/s]")
     lv.add_argument("--hold", type=float, default=0.5, help="stale glove: hold [s], then ramp")
     lv.add_argument("--record", help="record the glove bus to this log while live")

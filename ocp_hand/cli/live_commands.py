@@ -54,6 +54,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         max_rate_deg_s=args.max_rate,
         hold_s=args.hold,
         duration_s=args.duration,
+        solver_in=args.solver_in,
     )
 
 

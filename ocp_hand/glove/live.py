@@ -7,7 +7,8 @@ Three activities, each on its own thread:
   that fails its CRC or counter checks never reaches the solver). A key frame is the
   glove sample whose number is a multiple of ``period * rate`` (every 80 ms by default;
   every sample with ``every_frame``) once all its joints have arrived;
-* **solving**, in a process of its own (:mod:`~ocp_hand.glove.live_solver`): each key
+* **solving**, on a thread of its own (or, with ``solver_in = "process"``, in a process
+  of its own: :mod:`~ocp_hand.glove.live_solver`): each key
   frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
   which re-solves warm. A solve longer than the deadline is counted as a miss; until it
   ends the previous trajectory goes on;
@@ -39,7 +40,9 @@ follows a glove clock that drifts against this one.
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
 the reception and solution threads cannot hold it off for the default 5 ms) and with the
 cyclic garbage collector off during the loop (``gc.freeze`` after set-up, ``gc.disable``
-until the end); the solver runs in its own process, on the other core; no CPU pinning.
+until the end); the solver's compiled kernel releases the interpreter lock while it
+solves, so on its thread it holds the setpoints off for at most the switch interval; no
+CPU pinning.
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ from ..rig.servo import RIG_JOINTS
 from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
-from .live_solver import SolvedWindow, SolverProcess
+from .live_solver import SOLVERS, SolvedWindow, SolverWorker
 from .record import LogRecorder
 
 
@@ -90,8 +93,14 @@ class LiveConfig:
     """A stale glove holds the rig this long, then it ramps to the safe pose."""
     stale_cycles: float = 3.0
     duration_s: float | None = None
+    solver_in: str = "thread"
+    """Where the solver runs: ``thread`` (of the live process) or ``process`` (its own)."""
 
     def __post_init__(self) -> None:
+        if self.solver_in not in SOLVERS:
+            raise InputError(
+                f"live: solver_in must be one of {', '.join(SOLVERS)}, got {self.solver_in!r}"
+            )
         for name in ("period_s", "rate_hz", "max_rate_deg_s"):
             if not getattr(self, name) > 0:
                 raise InputError(f"live: {name} must be > 0, got {getattr(self, name)}")
@@ -307,7 +316,7 @@ class LiveLoop:
         self.sample_rate = rate
         self.stats = LiveStats()
         self.limiter = SetpointLimiter.for_problem(problem, config.max_rate_deg_s)
-        self.worker: SolverProcess | None = None
+        self.worker: SolverWorker | None = None
         self._cmc = {f.name: f.cmc_deg for f in problem.hand.fingers}
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
         self._seq0: int | None = None
@@ -469,7 +478,7 @@ class LiveLoop:
         try:
             # the table covers what the setpoints play until the next solve: glove times
             # from ``delay`` before the newest key frame on, and a key-frame period more
-            self.worker = SolverProcess(
+            self.worker = SOLVERS[cfg.solver_in](
                 self.problem, cfg.window, period_s, table_span_s=cfg.delay + period_s
             )
         except BaseException:

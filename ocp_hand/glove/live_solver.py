@@ -1,8 +1,11 @@
-"""The live loop's solver in a process of its own.
+"""The live loop's solver: on a thread of the live process, or in a process of its own.
 
-The trajectory optimisation is Python and NumPy: on a thread it would hold the
-interpreter lock for milliseconds at a time and delay the setpoints and the glove's
-reception. In its own process (``multiprocessing``, spawned) it has a core to itself.
+The compiled kernel (:mod:`ocp_hand.ocp.kernel`) releases the interpreter lock while it
+solves; the Python around it holds it for tens of microseconds a finger, so on a thread
+(:class:`SolverThread`) the setpoint thread waits at most Python's switch interval for
+it, and nothing is pickled between a key frame and its solution. In its own process
+(:class:`SolverProcess`, ``multiprocessing``, spawned) it has a core to itself, at the
+cost of a pipe each way.
 Key frames go to it through a pipe; each solve comes back as a table of the window's
 trajectory (its last ``table_span_s``) sampled every ``table_dt_s`` (the setpoint thread
 interpolates it linearly: for a C2 spline at 5 ms the error is below 0.01 deg at
@@ -16,11 +19,12 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import queue
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -72,8 +76,46 @@ def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
         win.push(k * period_s, pose)
 
 
+class _Channel(Protocol):
+    """What the worker loop needs of its end of the channel (a pipe's ``Connection``, or
+    :class:`_QueueEnd` in a thread)."""
+
+    def send(self, obj: Any) -> None: ...
+    def recv(self) -> Any: ...
+    def poll(self, timeout: float | None = 0.0) -> bool: ...
+
+
+class _QueueEnd:
+    """One end of a two-way channel of queues: a pipe's ``send``, ``recv`` and ``poll``
+    for a worker thread (nothing is pickled)."""
+
+    def __init__(self, inbox: queue.Queue[Any], outbox: queue.Queue[Any]):
+        self._in, self._out = inbox, outbox
+        self._held: list[Any] = []
+
+    def send(self, obj: Any) -> None:
+        self._out.put(obj)
+
+    def recv(self) -> Any:
+        return self._held.pop() if self._held else self._in.get()
+
+    def poll(self, timeout: float | None = 0.0) -> bool:
+        if self._held:
+            return True
+        try:
+            if timeout is None:
+                self._held.append(self._in.get())
+            elif timeout > 0:
+                self._held.append(self._in.get(timeout=timeout))
+            else:
+                self._held.append(self._in.get_nowait())
+        except queue.Empty:
+            return False
+        return True
+
+
 def _serve(
-    conn: Connection,
+    conn: _Channel,
     problem: Problem,
     window: int,
     table_dt_s: float,
@@ -115,7 +157,41 @@ def _serve(
         conn.send(("solution", seq, dt, t, table, len(older)))
 
 
-class SolverProcess:
+class SolverWorker:
+    """Where the sliding window runs: key frames in (:meth:`push`), messages out
+    (:meth:`receive`: ``("solution", seq, solve_s, t, table, caught_up)``, ``("error", seq,
+    why)``, ``("none", seq, solve_s)``)."""
+
+    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
+        """Send one key frame (solved as soon as the worker is free)."""
+        raise NotImplementedError
+
+    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
+        """The next message from the worker, or None after ``timeout_s``."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Stop the worker."""
+        raise NotImplementedError
+
+    def _exit_reason(self) -> str:
+        return "the worker ended"
+
+    def _handshake(self, conn: _Channel) -> None:
+        """Wait for the worker's "ready" (it builds the solver and every window shape)."""
+        if not conn.poll(60.0):
+            self.close()
+            raise InputError("live: the solver did not start within 60 s")
+        try:
+            kind, _, why = conn.recv()
+        except EOFError:
+            kind, why = "error", self._exit_reason()
+        if kind != "ready":
+            self.close()
+            raise InputError(f"live: the solver could not be built: {why}")
+
+
+class SolverProcess(SolverWorker):
     """A worker process running the sliding window; see the module docstring.
 
     ``table_span_s`` limits each solve's table to the last stretch of the window (what the
@@ -157,23 +233,15 @@ class SolverProcess:
                 else:
                     os.environ[k] = v
         child.close()
-        if not self._conn.poll(60.0):
-            self.close()
-            raise InputError("live: the solver process did not start within 60 s")
-        try:
-            kind, _, why = self._conn.recv()
-        except EOFError:
-            kind, why = "error", f"the process exited with status {self.proc.exitcode}"
-        if kind != "ready":
-            self.close()
-            raise InputError(f"live: the solver could not be built: {why}")
+        self._handshake(self._conn)
+
+    def _exit_reason(self) -> str:
+        return f"the process exited with status {self.proc.exitcode}"
 
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
-        """Send one key frame (solved as soon as the worker is free)."""
         self._conn.send(("key", seq, glove_t, dict(angles)))
 
     def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
-        """The next message from the worker, or None after ``timeout_s``."""
         if self._conn.poll(timeout_s):
             try:
                 return tuple(self._conn.recv())
@@ -182,7 +250,6 @@ class SolverProcess:
         return None
 
     def close(self) -> None:
-        """Stop the worker."""
         try:
             self._conn.send(("stop",))
         except (BrokenPipeError, OSError):
@@ -194,4 +261,58 @@ class SolverProcess:
         self._conn.close()
 
 
-__all__ = ["TABLE_DT_S", "SolvedWindow", "SolverProcess"]
+class SolverThread(SolverWorker):
+    """The same worker on a thread of the calling process: no pipe and no pickling between
+    a key frame and its solution. The compiled kernel releases the interpreter lock while
+    it solves, so the setpoint thread waits at most Python's switch interval for it.
+
+    Raises
+    ------
+    InputError
+        The solver could not be built (its one-line reason).
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        window: int,
+        period_s: float,
+        table_dt_s: float = TABLE_DT_S,
+        table_span_s: float | None = None,
+    ):
+        to_worker: queue.Queue[Any] = queue.Queue()
+        from_worker: queue.Queue[Any] = queue.Queue()
+        child = _QueueEnd(to_worker, from_worker)
+        self._end = _QueueEnd(from_worker, to_worker)
+        self.thread = threading.Thread(
+            target=_serve,
+            args=(child, problem, window, table_dt_s, period_s, table_span_s),
+            name="live-solver",
+            daemon=True,
+        )
+        self.thread.start()
+        self._handshake(self._end)
+
+    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
+        self._end.send(("key", seq, glove_t, dict(angles)))
+
+    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
+        return tuple(self._end.recv()) if self._end.poll(timeout_s) else None
+
+    def close(self) -> None:
+        self._end.send(("stop",))
+        self.thread.join(timeout=2.0)
+
+
+SOLVERS = {"thread": SolverThread, "process": SolverProcess}
+"""Where the live loop's solver runs (``--solver-in``)."""
+
+
+__all__ = [
+    "SOLVERS",
+    "TABLE_DT_S",
+    "SolvedWindow",
+    "SolverProcess",
+    "SolverThread",
+    "SolverWorker",
+]
