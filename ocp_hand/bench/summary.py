@@ -237,7 +237,17 @@ def summary_markdown(out_dir: Path) -> str:
             f"Counters: key frames {lv['keyframes']}, solves {lv['solves']}, deadline misses "
             f"{lv['deadline_misses']}, setpoints {lv['setpoints_sent']}, stale holds "
             f"{lv['stale_holds']}, glove frames lost {lv['glove']['lost']}, dropped "
-            f"{lv['glove']['dropped_total']}.",
+            f"{lv['glove']['dropped_total']}."
+            + (
+                f" Solver {live.get('solver_in', 'process')}; the same run with the solver "
+                f"on a {live['other_solver_in']['solver_in']}: latency p50 "
+                f"{live['other_solver_in']['latency']['p50_ms']:.2f} ms, p99 "
+                f"{live['other_solver_in']['latency']['p99_ms']:.2f} ms, round trip p50 "
+                f"{live['other_solver_in']['round_trip']['p50_ms']:.2f} ms, setpoint jitter p99 "
+                f"{live['other_solver_in']['setpoint_jitter']['p99_ms']:.2f} ms."
+                if "latency" in live.get("other_solver_in", {})
+                else ""
+            ),
             "",
         ]
     batch = load("batch")

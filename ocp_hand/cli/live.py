@@ -39,9 +39,9 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--deadline", type=float, help="solve deadline [s] (the period)")
     lv.add_argument(
         "--solver-in",
-        choices=("thread", "process"),
-        default="thread",
-        help="where the solver runs: a thread of the live process (default) or its own process",
+        choices=("process", "thread"),
+        default="process",
+        help="where the solver runs: its own process (default) or a thread of the live one",
     )
     lv.add_argument("--max-rate", type=float, default=300.0, help="setpoint rate limit [deg/s]")
     lv.add_argument("--hold", type=float, default=0.5, help="stale glove: hold [s], then ramp")

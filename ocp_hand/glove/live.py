@@ -7,8 +7,8 @@ Three activities, each on its own thread:
   that fails its CRC or counter checks never reaches the solver). A key frame is the
   glove sample whose number is a multiple of ``period * rate`` (every 80 ms by default;
   every sample with ``every_frame``) once all its joints have arrived;
-* **solving**, on a thread of its own (or, with ``solver_in = "process"``, in a process
-  of its own: :mod:`~ocp_hand.glove.live_solver`): each key
+* **solving**, in a process of its own (or, with ``solver_in = "thread"``, on a thread:
+  :mod:`~ocp_hand.glove.live_solver`): each key
   frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
   which re-solves warm. A solve longer than the deadline is counted as a miss; until it
   ends the previous trajectory goes on;
@@ -40,9 +40,8 @@ follows a glove clock that drifts against this one.
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
 the reception and solution threads cannot hold it off for the default 5 ms) and with the
 cyclic garbage collector off during the loop (``gc.freeze`` after set-up, ``gc.disable``
-until the end); the solver's compiled kernel releases the interpreter lock while it
-solves, so on its thread it holds the setpoints off for at most the switch interval; no
-CPU pinning.
+until the end); the solver runs in its own process, on the other core (on a thread, its
+compiled kernel releases the interpreter lock while it solves); no CPU pinning.
 """
 
 from __future__ import annotations
@@ -93,8 +92,11 @@ class LiveConfig:
     """A stale glove holds the rig this long, then it ramps to the safe pose."""
     stale_cycles: float = 3.0
     duration_s: float | None = None
-    solver_in: str = "thread"
-    """Where the solver runs: ``thread`` (of the live process) or ``process`` (its own)."""
+    solver_in: str = "process"
+    """Where the solver runs: ``process`` (its own) or ``thread`` (of the live process).
+    Measured here, both give the same round trip (p50 1.8-1.9 ms); a process keeps a solve
+    that falls back to IPOPT (Python holding the interpreter lock for tens of ms) away
+    from the setpoint thread."""
 
     def __post_init__(self) -> None:
         if self.solver_in not in SOLVERS:
