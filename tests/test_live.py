@@ -20,7 +20,7 @@ from ocp_hand.cli import main
 from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
-from ocp_hand.glove.live import LiveConfig, LiveLoop, tick_shift
+from ocp_hand.glove.live import TICK_QUANTILE, LiveConfig, LiveLoop, tick_shift
 from ocp_hand.glove.live_solver import SOLVERS
 from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
 from ocp_hand.problem import load_problem
@@ -106,15 +106,18 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=40))
-def test_the_tick_shift_puts_nine_in_ten_solutions_just_before_a_tick(waits):
+@given(
+    st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=100),
+    st.sampled_from([TICK_QUANTILE, 0.1, 0.0]),
+)
+def test_the_tick_shift_puts_the_solutions_just_before_a_tick(waits, quantile):
     """The law of the schedule's phase: the shift is less than a period (the rate stays),
-    and every solution that waited at least the waits' first decile now waits less, but
+    and every solution that waited at least the waits' ``quantile`` now waits less, but
     still arrives the margin before its tick."""
     period, margin = 0.01, 0.0005
-    shift = tick_shift(waits, period)
+    shift = tick_shift(waits, period, quantile)
     assert 0.0 <= shift < period
-    q10 = float(np.quantile(waits, 0.1))
+    q10 = float(np.quantile(waits, quantile))
     if shift == 0.0:
         assert q10 <= 2 * margin + 1e-12  # nothing worth gaining
         return
@@ -126,6 +129,11 @@ def test_the_tick_shift_puts_nine_in_ten_solutions_just_before_a_tick(waits):
 
 def test_the_tick_shift_examples():
     assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.0025)  # waits 8 ms -> 0.5 ms
+    # five solutions in a hundred that would land after the moved tick: allowed with the
+    # quantile 0.1 (they then wait a period more), not with the default (one in fifty)
+    waits = [0.0002] * 5 + [0.006] * 95
+    assert tick_shift(waits, 0.01, 0.1) == pytest.approx(0.0045)
+    assert tick_shift(waits, 0.01) == 0.0
     assert tick_shift([0.0004] * 12, 0.01) == 0.0  # already just before a tick
     assert tick_shift([], 0.01) == 0.0
 

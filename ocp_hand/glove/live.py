@@ -32,10 +32,12 @@ where it is, within the rate limits. An emergency stop or a rig fault stops the 
 once (within one setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
 
 **Phase.** The setpoints keep their rate, but their schedule's phase follows the
-solutions: every :data:`ALIGN_SOLUTIONS` solutions, the ticks move so that nine in ten
-solutions arrive just (:data:`TICK_MARGIN_S`) before a tick rather than anywhere in the
-period before it (:func:`tick_shift`); that takes up to a period off the latency, and
-follows a glove clock that drifts against this one.
+solutions: every :data:`ALIGN_SOLUTIONS` solutions, the ticks move so that all but one in
+fifty (:data:`TICK_QUANTILE`) of the last :data:`ARRIVALS_KEPT` solutions would have
+arrived just (:data:`TICK_MARGIN_S`) before a tick rather than anywhere in the period
+before it (:func:`tick_shift`); that takes up to a period off the latency, keeps the
+tail short (a solution after its tick waits a period more), and follows a glove clock
+that drifts against this one.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
 the reception and solution threads cannot hold it off for the default 5 ms) and with the
@@ -51,6 +53,7 @@ import queue
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -220,13 +223,22 @@ class LiveStats:
 
 
 ALIGN_SOLUTIONS = 12
-"""Solutions (about 1 s of key frames) over which the schedule's phase is judged."""
+"""Solutions (about 1 s of key frames) between two judgements of the schedule's phase."""
+ARRIVALS_KEPT = 100
+"""Solutions (about 8 s of key frames) whose arrival times the phase is judged on."""
+TICK_QUANTILE = 0.02
+"""Share of the solutions allowed to arrive after the tick they aim at (and wait a period
+more). Measured here: with one in ten (the quantile 0.1), latency p50 3.4 ms and p99
+13 ms; the tail is the solutions that wait a whole period."""
 TICK_MARGIN_S = 0.0005
 """How long before a setpoint tick a solution should have arrived [s]."""
 
 
 def tick_shift(
-    waits_s: list[float], period_s: float, quantile: float = 0.1, margin_s: float = TICK_MARGIN_S
+    waits_s: list[float],
+    period_s: float,
+    quantile: float = TICK_QUANTILE,
+    margin_s: float = TICK_MARGIN_S,
 ) -> float:
     """How much later to put the setpoint ticks (same rate) so that solutions arrive just
     before one, not just after.
@@ -331,8 +343,10 @@ class LiveLoop:
         self._solution: SolvedWindow | None = None
         self._solution_key: int = -1
         self._key_rx: dict[int, float] = {}
-        self._arrivals: list[float] = []
-        """Monotonic times solutions arrived since the schedule's phase was last set."""
+        self._arrivals: deque[float] = deque(maxlen=ARRIVALS_KEPT)
+        """Monotonic times the last solutions arrived (the schedule's phase follows them)."""
+        self._new_arrivals = 0
+        """Solutions since the schedule's phase was last judged."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._last_send: float | None = None
@@ -434,6 +448,7 @@ class LiveLoop:
                 self._solution = SolvedWindow(seq, dt, t, table)
                 self._solution_key = seq
                 self._arrivals.append(time.monotonic())
+                self._new_arrivals += 1
                 if seq in self._key_rx:
                     self.stats.round_trip_s.append(time.time() - self._key_rx[seq])
 
@@ -578,9 +593,9 @@ class LiveLoop:
                 k += 1
                 # the schedule's phase follows the solutions' arrival (the rate stays)
                 with self._lock:
-                    arrivals = self._arrivals if len(self._arrivals) >= ALIGN_SOLUTIONS else []
+                    arrivals = list(self._arrivals) if self._new_arrivals >= ALIGN_SOLUTIONS else []
                     if arrivals:
-                        self._arrivals = []
+                        self._new_arrivals = 0
                 if arrivals:
                     shift = tick_shift([(t0 - a) % period for a in arrivals], period)
                     if shift > 0.0:
