@@ -130,7 +130,7 @@ def test_the_tick_shift_puts_the_solutions_just_before_a_tick(waits, quantile):
 def test_the_tick_shift_examples():
     assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.0025)  # waits 8 ms -> 0.5 ms
     # five solutions in a hundred that would land after the moved tick: allowed with the
-    # quantile 0.1 (they then wait a period more), not with the default (one in fifty)
+    # quantile 0.1 (they then wait a period more), not with the default (one in a hundred)
     waits = [0.0002] * 5 + [0.006] * 95
     assert tick_shift(waits, 0.01, 0.1) == pytest.approx(0.0045)
     assert tick_shift(waits, 0.01) == 0.0

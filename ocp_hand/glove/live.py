@@ -33,7 +33,7 @@ once (within one setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, t
 
 **Phase.** The setpoints keep their rate, but their schedule's phase follows the
 solutions: every :data:`ALIGN_SOLUTIONS` solutions, the ticks move so that all but one in
-fifty (:data:`TICK_QUANTILE`) of the last :data:`ARRIVALS_KEPT` solutions would have
+a hundred (:data:`TICK_QUANTILE`) of the last :data:`ARRIVALS_KEPT` solutions would have
 arrived just (:data:`TICK_MARGIN_S`) before a tick rather than anywhere in the period
 before it (:func:`tick_shift`); that takes up to a period off the latency, keeps the
 tail short (a solution after its tick waits a period more), and follows a glove clock
@@ -226,10 +226,11 @@ ALIGN_SOLUTIONS = 12
 """Solutions (about 1 s of key frames) between two judgements of the schedule's phase."""
 ARRIVALS_KEPT = 100
 """Solutions (about 8 s of key frames) whose arrival times the phase is judged on."""
-TICK_QUANTILE = 0.02
+TICK_QUANTILE = 0.01
 """Share of the solutions allowed to arrive after the tick they aim at (and wait a period
-more). Measured here: with one in ten (the quantile 0.1), latency p50 3.4 ms and p99
-13 ms; the tail is the solutions that wait a whole period."""
+more). Measured here (``ocp-hand bench live``, a quiet machine): with one in ten of the
+last 12, latency p50 3.4 ms, p90 12.9 ms, p99 13.0 ms (the tail: the solutions that wait a
+whole period); with one in a hundred of the last 100, p50 4.3 ms, p90 4.9 ms, p99 6.5 ms."""
 TICK_MARGIN_S = 0.0005
 """How long before a setpoint tick a solution should have arrived [s]."""
 
