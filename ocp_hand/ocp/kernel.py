@@ -398,35 +398,43 @@ def _poly(c: np.ndarray, deg: int, t: float) -> float:
 @_jit
 def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
     """Where ``side * p(tau)`` is largest on [0, 1] and ``p`` there (as
-    :func:`formulation._extremes`: a grid, Newton on ``p'`` from every grid point with
-    steps capped at the spacing, the best of all)."""
+    :func:`formulation._extremes`: a grid, Newton on ``p'`` with steps capped at the
+    spacing, the best of the samples and the refined points). Newton starts only from the
+    samples that are local maxima of ``side * p`` among their neighbours: the largest
+    stationary point lies within a grid step of one (the other starts find the same
+    points, or minima), so this costs a fifth of refining every sample."""
+    n = SAMPLES_PER_SEGMENT
+    vals = np.empty(n + 1)
+    for g in range(n + 1):
+        vals[g] = side * _poly(c, deg, g / n)
+    best_g = 0
+    for g in range(1, n + 1):
+        if vals[g] > vals[best_g]:
+            best_g = g
+    best_t, best_s = best_g / n, vals[best_g]
+    if deg < 2:
+        return best_t, side * best_s
     dc = np.zeros(6)
     ddc = np.zeros(6)
     for i in range(1, deg + 1):
         dc[i - 1] = i * c[i]
     for i in range(1, deg):
         ddc[i - 1] = i * dc[i]
-    n = SAMPLES_PER_SEGMENT
     cap = 1.0 / n
-    best_t, best_v = 0.0, c[0]
-    best_s = side * best_v
     for g in range(n + 1):
-        t0 = g / n
-        v0 = _poly(c, deg, t0)
-        if side * v0 > best_s:
-            best_s, best_t, best_v = side * v0, t0, v0
-        if deg >= 2:
-            t = t0
-            for _ in range(5):
-                p1 = _poly(dc, deg - 1, t)
-                p2 = _poly(ddc, deg - 2, t)
-                step = p1 / p2 if abs(p2) > 1e-300 else 0.0
-                step = min(max(step, -cap), cap)
-                t = min(max(t - step, 0.0), 1.0)
-            v = _poly(c, deg, t)
-            if side * v > best_s:
-                best_s, best_t, best_v = side * v, t, v
-    return best_t, best_v
+        if (g > 0 and vals[g - 1] > vals[g]) or (g < n and vals[g + 1] > vals[g]):
+            continue  # not a local maximum of the samples
+        t = g / n
+        for _ in range(5):
+            p1 = _poly(dc, deg - 1, t)
+            p2 = _poly(ddc, deg - 2, t)
+            step = p1 / p2 if abs(p2) > 1e-300 else 0.0
+            step = min(max(step, -cap), cap)
+            t = min(max(t - step, 0.0), 1.0)
+        v = side * _poly(c, deg, t)
+        if v > best_s:
+            best_s, best_t = v, t
+    return best_t, side * best_s
 
 
 @_jit
