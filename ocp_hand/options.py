@@ -108,10 +108,10 @@ class OcpOptions:
     max_iter : int
         Iteration cap of the solver (SQP iterations, or IPOPT's).
     kernel : {"auto", "numba", "numpy"}
-        How the fast solver runs: ``numba``, its compiled kernel (key-frame shapes of
-        up to 40 key frames in mode ``both``; the numpy solver otherwise);
-        ``numpy``, the numpy solver always; ``auto`` (default), the compiled kernel
-        from a solver object's second solve on when numba is installed (importing it
+        How the fast solver runs: ``numba``, its compiled kernel (mode ``both``; the
+        numpy solver otherwise); ``numpy``, the numpy solver always; ``auto`` (default),
+        the compiled kernel when numba is installed, from a solver object's second solve
+        on or from its first when the process has loaded numba already (importing it
         costs more than one solve saves), the numpy solver before.
     """
 

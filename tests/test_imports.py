@@ -22,7 +22,6 @@ LAZY_ALLOWED = {
     # import costs about 0.35 s, more than a one-shot solve gains)
     "numba",
     "ocp_hand.ocp.kernel",
-    "ocp_hand.ocp.kernel_prep",
 }
 """Heavy optional dependencies that may be imported inside a function (plotting; the
 CyberGlove .mat reader)."""

@@ -12,11 +12,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import FULL_HAND, PAPER
+from conftest import FULL_HAND, PAPER, ROOT
 from test_ocp import assert_same, dense_violation_deg, random_grasp
 
 from ocp_hand.errors import InputError
-from ocp_hand.keyframes import read_keyframes
+from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import build, compiled
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise
@@ -107,10 +107,17 @@ def test_kernel_warm_equals_cold_and_the_window(paper_problem, paper_keyframes):
 
 
 def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
-    """``auto``: numpy on a solver object's first solve (one-shot commands do not import
-    numba), the kernel from the second; ``numpy`` never; ``numba`` without numba: an error."""
+    """``auto``: numpy on a solver object's first solve unless the process has loaded
+    numba (one-shot commands do not import it), the kernel from the second; ``numpy``
+    never; ``numba`` without numba: an error."""
+    import sys
+
     auto = build(paper_problem)
-    assert auto.solve(paper_keyframes).fingers["index"].kernel == "numpy"
+    pytest.importorskip("numba")  # the process has loaded numba
+    assert auto.solve(paper_keyframes).fingers["index"].kernel == "numba"
+    with monkeypatch.context() as m:
+        m.delitem(sys.modules, "numba")
+        assert build(paper_problem).solve(paper_keyframes).fingers["index"].kernel == "numpy"
     second = auto.solve(paper_keyframes)
     assert second.fingers["index"].kernel == "numba"
     assert second.result.extra["compiled_kernel"] == 1
@@ -129,9 +136,12 @@ def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
 UNCOMPILED = """
 import json, sys
 from dataclasses import replace
-from ocp_hand.keyframes import read_keyframes
+from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import build
 from ocp_hand.problem import load_problem
+from ocp_hand.ocp import kernel
+if sys.argv[2] == "stagewise":
+    kernel.MAX_KNOTS = 1
 p = load_problem(sys.argv[1])
 s = build(p, replace(p.ocp, kernel="numba")).solve(read_keyframes(p.keyframes_path))
 f = s.fingers["index"]
@@ -139,14 +149,15 @@ print(json.dumps({"kernel": f.kernel, "z": f.z.tolist(), "objective": f.objectiv
 """
 
 
-def test_kernel_uncompiled_equals_compiled():
+@pytest.mark.parametrize("view", ["multiplier", "stagewise"])
+def test_kernel_uncompiled_equals_compiled(view):
     """The kernel's Python source, run by the interpreter (NUMBA_DISABLE_JIT), gives the
-    compiled kernel's answer: what numba compiles is what the source says."""
+    compiled kernel's answer, in both views: what numba compiles is what the source says."""
     out = {}
     for disable in ("0", "1"):
         env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
         run = subprocess.run(
-            [sys.executable, "-c", UNCOMPILED, str(PAPER)],
+            [sys.executable, "-c", UNCOMPILED, str(PAPER), view],
             capture_output=True,
             text=True,
             env=env,
@@ -178,3 +189,78 @@ def test_a_one_shot_solve_does_not_import_numba(tmp_path):
         timeout=300,
     )
     assert run.stdout.splitlines()[-1].split() == ["False", "False"]
+
+
+def _stagewise(monkeypatch) -> None:
+    from ocp_hand.ocp import kernel
+
+    monkeypatch.setattr(kernel, "MAX_KNOTS", 1)  # every clip in the stagewise view
+
+
+@pytest.mark.parametrize("block", range(2))
+def test_the_stagewise_view_equals_the_multiplier_view_and_numpy(paper_problem, block, monkeypatch):
+    """100 random grasps (active bounds, pinned key frames, coupling, rate bounds) in the
+    kernel's stagewise view (the long clips' path): the multiplier view's answer and the
+    numpy path's."""
+    rng = np.random.default_rng(4000 + block)
+    grasps = [random_grasp(rng, paper_problem, modes=("both",)) for _ in range(50)]
+    dense = [build(paper_problem, replace(o, **NUMBA)).solve(kf) for kf, o in grasps]
+    _stagewise(monkeypatch)
+    compared = 0
+    for (kf, opts), a in zip(grasps, dense, strict=True):
+        b = build(paper_problem, replace(opts, **NUMBA)).solve(kf)
+        assert b.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, b, kf) <= 1e-9
+        if a.fallbacks or b.fallbacks:
+            continue
+        assert b.fingers["index"].kernel == "numba"
+        # never worse; where a knot touches its bound the points cluster and the views
+        # can stop at different point sets (seen: the multiplier view 6.4e-6 above the
+        # stagewise one, which IPOPT confirmed), else the same answer
+        assert b.objective - a.objective <= 2e-6 * abs(a.objective)
+        if abs(a.objective - b.objective) <= 1e-8 * abs(a.objective):
+            assert _max_deg(a, b, paper_problem, kf) <= 1e-4
+            compared += 1
+    assert compared >= 40
+
+
+def test_a_long_clip_is_solved_stagewise_as_the_numpy_path_solves_it():
+    """Five fingers, 120 key frames each (the power grasp closed and opened ten times, with
+    glove noise): the kernel's stagewise view answers, as the numpy path does."""
+    problem = load_problem(FULL_HAND)
+    kf = read_keyframes(problem.keyframes_path)
+    rng = np.random.default_rng(9)
+    n = len(kf["index"])
+    fingers = {}
+    for name in problem.hand.names:
+        blocks = []
+        for c in range(10):
+            a = glove_noise(kf, problem.hand, rng)[name].angles_deg
+            blocks.append(a if c % 2 == 0 else a[::-1])
+        angles = np.vstack(blocks)
+        fingers[name] = FingerKeyFrames(name, np.arange(angles.shape[0]) * 0.08, angles)
+    long = KeyFrames(fingers, "ten grasps")
+    assert len(long["index"]) == 10 * n > 100
+    a, b = _pair(problem, long, problem.ocp)
+    assert all(f.kernel == "numba" for f in a.fingers.values())
+    assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
+    assert dense_violation_deg(problem, a, long) <= 1e-9
+    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
+    assert _max_deg(a, b, problem, long) <= 1e-6
+
+
+def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
+    """Four fingers of the longest recorded repetition (150 key frames a finger): the
+    kernel's stagewise view answers as the numpy path does."""
+    from ocp_hand.sources.cyberglove import load_repetitions
+
+    problem = load_problem(ROOT / "problems" / "cyberglove_reach_to_grasp.toml")
+    rep = max(load_repetitions(cyberglove_dir), key=lambda r: r.time_s[-1] - r.time_s[0])
+    kf = rep.keyframes(0.08, problem.hand.names, cmc_deg=problem.hand.fingers[0].cmc_deg)
+    assert len(kf["index"]) > 100
+    a, b = _pair(problem, kf, problem.ocp)
+    assert all(f.kernel == "numba" for f in a.fingers.values())
+    assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
+    assert dense_violation_deg(problem, a, kf) <= 1e-9
+    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
+    assert _max_deg(a, b, problem, kf) <= 1e-6

@@ -1,4 +1,4 @@
-"""The compiled kernel's per-solve preparation (:mod:`ocp_hand.ocp.kernel_prep`) against
+"""The compiled kernel's per-solve preparation (:func:`ocp_hand.ocp.kernel.solve_glove`) against
 the numpy code it mirrors: conditioning, PCHIP slopes (and scipy's), the objective's
 linear term, and the warm start of re-solves and sliding windows."""
 
@@ -25,9 +25,9 @@ pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba no
 
 
 def _prep():
-    from ocp_hand.ocp import kernel_prep
+    from ocp_hand.ocp import kernel
 
-    return kernel_prep
+    return kernel
 
 
 @settings(max_examples=200, deadline=None)

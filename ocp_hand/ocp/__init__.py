@@ -29,6 +29,7 @@ factor); the warm start is the solution you pass back.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
@@ -91,10 +92,13 @@ class OcpSolver:
         self._solves = 0
 
     def _use_kernel(self) -> bool:
-        """Whether this solve runs the compiled kernel (see the ``kernel`` option)."""
+        """Whether this solve runs the compiled kernel (see the ``kernel`` option): with
+        ``auto``, from a solver object's second solve on, or from its first when this
+        process has loaded numba already (a one-shot command never loads it: its import
+        costs more than the kernel saves there)."""
         k = self.options.kernel
         if k == "auto":
-            return self._solves > 0 and compiled.numba_installed()
+            return (self._solves > 0 or "numba" in sys.modules) and compiled.numba_installed()
         return k == "numba"
 
     # ------------------------------------------------------------------ solving

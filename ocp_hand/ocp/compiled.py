@@ -4,7 +4,7 @@ What a key-frame shape fixes (the Hessian's banded Cholesky factor, its value co
 the quadrature of the objective's linear term) is computed once per shape and kept in a
 :class:`ShapeCache` that belongs to one solver object. What a solve changes (the glove's
 angles, the previous solution) goes to the kernel as arrays, and the kernel does the
-rest in one call (:mod:`ocp_hand.ocp.kernel_prep`): conditioning, the objective's linear
+rest in one call (:func:`ocp_hand.ocp.kernel.solve_glove`): conditioning, the objective's linear
 term, the warm start, the SQP, the objective at the answer. numba is imported only when
 this path first runs.
 """
@@ -62,6 +62,11 @@ class ShapeData:
     value_columns: np.ndarray
     cross: np.ndarray
     gram: np.ndarray
+    diagonal_blocks: np.ndarray
+    """For the kernel's stagewise view (clips longer than :data:`~ocp_hand.ocp.kernel.
+    MAX_KNOTS`): the Hessian's blocks of each knot (K, B, B); empty otherwise."""
+    lower_blocks: np.ndarray
+    """The blocks of each knot against the one before (K - 1, B, B); empty otherwise."""
 
 
 class ShapeCache:
@@ -75,8 +80,6 @@ class ShapeCache:
         ``shape_key`` (:func:`~ocp_hand.ocp.formulation.knot_spacing`), or None when this
         path does not take it."""
         K = len(shape_key) // 8 + 1
-        if K > _kernel().MAX_KNOTS:
-            return None
         if weights[2] <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
             # the dual method then fails on one in four random grasps in mode "joint"),
@@ -99,11 +102,28 @@ class ShapeCache:
             pivots = factor[0]
             data = None
             if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION:
+                B = 3 * nj
+                if K > _kernel().MAX_KNOTS:  # the stagewise view: H by blocks
+                    diag = np.zeros((K, B, B))
+                    lower = np.zeros((K - 1, B, B))
+                    kr, kc = shape.rows // B, shape.cols // B
+                    same = kr == kc
+                    diag[kr[same], shape.rows[same] % B, shape.cols[same] % B] = shape.vals[same]
+                    below = kr == kc + 1
+                    lower[kc[below], shape.rows[below] % B, shape.cols[below] % B] = shape.vals[
+                        below
+                    ]
+                    columns = np.zeros((0, n))
+                else:
+                    diag = lower = np.zeros((0, B, B))
+                    columns = _kernel().value_columns(factor, K, nj)
                 data = ShapeData(
                     factor,
-                    _kernel().value_columns(factor, K, nj),
+                    columns,
                     np.ascontiguousarray(shape.cross),
                     np.ascontiguousarray(shape.gram),
+                    diag,
+                    lower,
                 )
         except LinAlgError:
             data = None
@@ -116,13 +136,6 @@ class ShapeCache:
 @lru_cache(maxsize=1)
 def _constants() -> tuple[np.ndarray, np.ndarray]:
     return _unit_coefficients().copy(), _kernel().bernstein_tables()
-
-
-@lru_cache(maxsize=1)
-def _prep() -> ModuleType:
-    from . import kernel_prep
-
-    return kernel_prep
 
 
 MESSAGES = {
@@ -187,7 +200,7 @@ def solve_finger(
         )
     else:
         previous = _NO_PREVIOUS
-    z, w_int, w_f, info_i, info_f, slopes, g, const, objective = _prep().solve_glove(
+    z, w_int, w_f, info_i, info_f, slopes, g, const, objective = k.solve_glove(
         time_s,
         q_key,
         keys is not None,
@@ -210,6 +223,8 @@ def solve_finger(
         unit,
         bern,
         int(options.max_iter),
+        shape.diagonal_blocks,
+        shape.lower_blocks,
     )
     form = FingerFormulation(
         finger,

@@ -339,7 +339,7 @@ class FingerFormulation:
         object makes it once).
     linear : LinearTerm, optional
         The objective's data-dependent part, when already computed (by the compiled
-        kernel, :mod:`ocp_hand.ocp.kernel_prep`); else computed here.
+        kernel, :func:`ocp_hand.ocp.kernel.solve_glove`); else computed here.
     spacing : tuple, optional
         :func:`knot_spacing` of the key frames' times, when already computed.
     """

@@ -1,25 +1,34 @@
 """The fast solver's inner loop, compiled: SQP over a dual active set, in the space of
-the active rows' multipliers.
+the active rows' multipliers, and the per-solve preparation before it.
 
 The same algorithm as :mod:`ocp_hand.ocp.fast` (Gauss-Newton SQP with the objective's
 constant Hessian; every QP by a dual active-set method (Goldfarb and Idnani 1983) over
 a growing set of bound points, found by searching each segment's extremes), written
-as loops over plain arrays so that numba compiles it (called through :mod:`ocp_hand.ocp.compiled`).
-The difference is the linear algebra: the Hessian ``H`` is positive definite in mode
-``both`` (the angle target) and constant for a key-frame shape, so each QP works with
-the active rows' Gram matrix
-``M = A H^-1 A'``: every row touches at most six unknowns, so an entry of ``M`` costs
-at most 36 products, and ``M`` is as small as the working set (tens of rows). One
-SQP iteration of the paper problem is then tens of microseconds.
+as loops over plain arrays so that numba compiles it (called through
+:mod:`ocp_hand.ocp.compiled`). The difference is the linear algebra: the Hessian ``H`` is
+positive definite in mode ``both`` (the angle target) and constant for a key-frame shape.
 
-``H^-1 a_r`` is kept per row (banded solves with the Cholesky factor of ``H``, which
-the solver object keeps per shape). The cost grows with the cube of the working set
-(the dense ``M``), so :mod:`ocp_hand.ocp` uses this path for windows and grasps of up
-to :data:`MAX_KNOTS` key frames and the banded KKT solver of :mod:`ocp_hand.ocp.fast`
-beyond. Unlike the numpy path, every QP searches the splines for bound points (the
-search costs microseconds here, and it saves SQP iterations).
+* **Multiplier view** (up to :data:`MAX_KNOTS` key frames): each QP works with the active
+  rows' Gram matrix ``M = A H^-1 A'``; every row touches at most six unknowns, so an entry
+  costs six products given ``H^-1 a_r`` (banded solves with the Cholesky factor of ``H``,
+  which the solver object keeps per shape). A joining row is appended to the factor of
+  ``M``, a leaving one removed by Givens rotations. The cost grows with the cube of the
+  rows (the fingertip rows of every key frame among them).
+* **Stagewise view** (longer clips): the equality rows (fingertips linearised, pinned
+  knots) are eliminated knot by knot (an orthonormal basis of the directions each
+  knot's rows leave free), the reduced Hessian is block tridiagonal and factored block
+  by block, and only bound rows enter the multiplier space; cost linear in the clip.
 
-Everything here runs uncompiled as well (the tests compare the two).
+Unlike the numpy path, every QP searches the splines for bound points (the search costs
+microseconds here, and it saves SQP iterations).
+
+:func:`solve_glove` does a whole solve in one call: the conditioning of glove angles, the
+objective's linear term, the warm start, the SQP and the objective at its answer. The
+numpy code each part mirrors stays the reference, and the tests hold each to it.
+
+Everything here runs uncompiled as well (the tests compare the two). It is one module on
+purpose: numba's disk cache follows each file's own time stamp, so a compiled caller in
+another file would go on calling an older compile of what it calls here.
 """
 
 from __future__ import annotations
@@ -31,10 +40,13 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 
+from ..timegrid import TIME_TOL_S
+
 # the numpy path's tolerances and the formulation's constants, the same here (numba reads
 # them when it compiles)
 from .fast import MAX_EXCHANGES, MULTIPLIER_TOL, STEP_TOL, TIP_TOL_MM, VIOLATION_ADD, VIOLATION_TOL
 from .formulation import SAMPLES_PER_SEGMENT, SIGN_ROW, VIOLATION_SCREEN
+from .spline import TIME_SCALE_S
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -48,8 +60,12 @@ def _jit(fn: F) -> F:
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
 
 
-MAX_KNOTS = 40
-"""Largest number of key frames a finger may have for this path (the dense Gram matrix)."""
+MAX_KNOTS = 32
+"""Largest number of key frames a finger may have for the multiplier view (every row in
+the dense Gram matrix, cubic in the clip); longer clips take the stagewise view (the
+equality rows eliminated knot by knot, linear in the clip). Measured here, four fingers of
+a CyberGlove clip: 30 key frames 0.46 ms against 0.50 ms stagewise, 40 key frames 0.82 ms
+against 0.57 ms, 150 key frames 30 ms against 4.5 ms."""
 
 
 # status codes of solve_finger
@@ -398,43 +414,35 @@ def _poly(c: np.ndarray, deg: int, t: float) -> float:
 @_jit
 def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
     """Where ``side * p(tau)`` is largest on [0, 1] and ``p`` there (as
-    :func:`formulation._extremes`: a grid, Newton on ``p'`` with steps capped at the
-    spacing, the best of the samples and the refined points). Newton starts only from the
-    samples that are local maxima of ``side * p`` among their neighbours: the largest
-    stationary point lies within a grid step of one (the other starts find the same
-    points, or minima), so this costs a fifth of refining every sample."""
-    n = SAMPLES_PER_SEGMENT
-    vals = np.empty(n + 1)
-    for g in range(n + 1):
-        vals[g] = side * _poly(c, deg, g / n)
-    best_g = 0
-    for g in range(1, n + 1):
-        if vals[g] > vals[best_g]:
-            best_g = g
-    best_t, best_s = best_g / n, vals[best_g]
-    if deg < 2:
-        return best_t, side * best_s
+    :func:`formulation._extremes`: a grid, Newton on ``p'`` from every grid point with
+    steps capped at the spacing, the best of all)."""
     dc = np.zeros(6)
     ddc = np.zeros(6)
     for i in range(1, deg + 1):
         dc[i - 1] = i * c[i]
     for i in range(1, deg):
         ddc[i - 1] = i * dc[i]
+    n = SAMPLES_PER_SEGMENT
     cap = 1.0 / n
+    best_t, best_v = 0.0, c[0]
+    best_s = side * best_v
     for g in range(n + 1):
-        if (g > 0 and vals[g - 1] > vals[g]) or (g < n and vals[g + 1] > vals[g]):
-            continue  # not a local maximum of the samples
-        t = g / n
-        for _ in range(5):
-            p1 = _poly(dc, deg - 1, t)
-            p2 = _poly(ddc, deg - 2, t)
-            step = p1 / p2 if abs(p2) > 1e-300 else 0.0
-            step = min(max(step, -cap), cap)
-            t = min(max(t - step, 0.0), 1.0)
-        v = side * _poly(c, deg, t)
-        if v > best_s:
-            best_s, best_t = v, t
-    return best_t, side * best_s
+        t0 = g / n
+        v0 = _poly(c, deg, t0)
+        if side * v0 > best_s:
+            best_s, best_t, best_v = side * v0, t0, v0
+        if deg >= 2:
+            t = t0
+            for _ in range(5):
+                p1 = _poly(dc, deg - 1, t)
+                p2 = _poly(ddc, deg - 2, t)
+                step = p1 / p2 if abs(p2) > 1e-300 else 0.0
+                step = min(max(step, -cap), cap)
+                t = min(max(t - step, 0.0), 1.0)
+            v = _poly(c, deg, t)
+            if side * v > best_s:
+                best_s, best_t, best_v = side * v, t, v
+    return best_t, best_v
 
 
 @_jit
@@ -642,6 +650,250 @@ def _fk(
 
 
 @_jit
+def _stage_setup(
+    z: np.ndarray,
+    K: int,
+    nj: int,
+    pinned: np.ndarray,
+    pin_val: np.ndarray,
+    tip_of: np.ndarray,
+    tip_target: np.ndarray,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    lengths: np.ndarray,
+    jac: np.ndarray,
+    Nb: np.ndarray,
+    dims: np.ndarray,
+    xp: np.ndarray,
+) -> None:
+    """The stagewise view of a knot's equality rows (linearised at ``z``): an orthonormal
+    basis ``Nb[k]`` (B, d_k) of the directions they leave free, ``dims[k] = d_k``, and a
+    point ``xp`` on them (the fingertip rows' least-norm solution in the values, rates and
+    accelerations zero; a pinned knot's values)."""
+    B = 3 * nj
+    xp[:] = 0.0
+    Nb[:] = 0.0
+    basis = np.zeros((nj, nj))
+    for k in range(K):
+        col = 0
+        if pinned[k]:
+            for j in range(nj):
+                xp[k * B + 3 * j] = pin_val[k, j]
+        else:
+            t = tip_of[k]
+            x, y = _fk(z, k, B, nj, free, fixed_q, couple, lengths, jac)
+            b0 = tip_target[t, 0] - x
+            b1 = tip_target[t, 1] - y
+            for j in range(nj):
+                b0 += jac[0, j] * z[k * B + 3 * j]
+                b1 += jac[1, j] * z[k * B + 3 * j]
+            # J' = [u1 u2] R (Gram-Schmidt), then the rest of an orthonormal basis
+            r00 = 0.0
+            for j in range(nj):
+                r00 += jac[0, j] ** 2
+            r00 = sqrt(r00)
+            r01 = 0.0
+            for j in range(nj):
+                basis[0, j] = jac[0, j] / r00
+                r01 += jac[1, j] * basis[0, j]
+            r11 = 0.0
+            for j in range(nj):
+                basis[1, j] = jac[1, j] - r01 * basis[0, j]
+                r11 += basis[1, j] ** 2
+            r11 = sqrt(r11)
+            for j in range(nj):
+                basis[1, j] /= r11
+            w0 = b0 / r00
+            w1 = (b1 - r01 * w0) / r11
+            for j in range(nj):
+                xp[k * B + 3 * j] = w0 * basis[0, j] + w1 * basis[1, j]
+            m = 2
+            for e in range(nj):
+                if m == nj:
+                    break
+                v = np.zeros(nj)
+                v[e] = 1.0
+                for _ in range(2):  # twice: orthogonal to round-off
+                    for i in range(m):
+                        d = 0.0
+                        for j in range(nj):
+                            d += basis[i, j] * v[j]
+                        for j in range(nj):
+                            v[j] -= d * basis[i, j]
+                nv = 0.0
+                for j in range(nj):
+                    nv += v[j] ** 2
+                if nv < 0.1:
+                    continue
+                nv = sqrt(nv)
+                for j in range(nj):
+                    basis[m, j] = v[j] / nv
+                for j in range(nj):
+                    Nb[k, 3 * j, col] = basis[m, j]
+                col += 1
+                m += 1
+        for j in range(nj):
+            Nb[k, 3 * j + 1, col] = 1.0
+            Nb[k, 3 * j + 2, col + 1] = 1.0
+            col += 2
+        dims[k] = col
+
+
+@_jit
+def _stage_factor(
+    Hd: np.ndarray, Ho: np.ndarray, Nb: np.ndarray, dims: np.ndarray, Ld: np.ndarray, Lo: np.ndarray
+) -> bool:
+    """Block Cholesky factor of the reduced Hessian ``N'HN`` (block tridiagonal: ``H``
+    couples a knot with its neighbours only): ``Ld[k]`` lower, ``Lo[k]`` the block of knot
+    ``k + 1`` against knot ``k``. False when it is not positive definite."""
+    K, B = Hd.shape[0], Hd.shape[1]
+    T = np.zeros((B, Nb.shape[2]))
+    for k in range(K):
+        d = dims[k]
+        for a in range(B):
+            for c in range(d):
+                acc = 0.0
+                for b in range(B):
+                    acc += Hd[k, a, b] * Nb[k, b, c]
+                T[a, c] = acc
+        for i in range(d):
+            for c in range(i + 1):
+                acc = 0.0
+                for a in range(B):
+                    acc += Nb[k, a, i] * T[a, c]
+                if k > 0:
+                    for q in range(dims[k - 1]):
+                        acc -= Lo[k - 1, i, q] * Lo[k - 1, c, q]
+                Ld[k, i, c] = acc
+        for c in range(d):  # Cholesky of the block, in place
+            v = Ld[k, c, c]
+            for q in range(c):
+                v -= Ld[k, c, q] ** 2
+            if not v > 0.0:
+                return False
+            v = sqrt(v)
+            Ld[k, c, c] = v
+            for i in range(c + 1, d):
+                acc = Ld[k, i, c]
+                for q in range(c):
+                    acc -= Ld[k, i, q] * Ld[k, c, q]
+                Ld[k, i, c] = acc / v
+        if k + 1 < K:
+            d1 = dims[k + 1]
+            for a in range(B):  # Ho[k] Nb[k]
+                for c in range(d):
+                    acc = 0.0
+                    for b in range(B):
+                        acc += Ho[k, a, b] * Nb[k, b, c]
+                    T[a, c] = acc
+            for i in range(d1):
+                for c in range(d):
+                    acc = 0.0
+                    for a in range(B):
+                        acc += Nb[k + 1, a, i] * T[a, c]
+                    Lo[k, i, c] = acc
+                # Lo[k] = R_{k+1,k} Ld[k]^-T: forward substitution along the row
+                for c in range(d):
+                    acc = Lo[k, i, c]
+                    for q in range(c):
+                        acc -= Lo[k, i, q] * Ld[k, c, q]
+                    Lo[k, i, c] = acc / Ld[k, c, c]
+    return True
+
+
+@_jit
+def _stage_solve(
+    Ld: np.ndarray,
+    Lo: np.ndarray,
+    Nb: np.ndarray,
+    dims: np.ndarray,
+    s: np.ndarray,
+    out: np.ndarray,
+    first: int,
+    w: np.ndarray,
+) -> None:
+    """``out = N (N'HN)^-1 N' s`` (the step of the equality-constrained QP along ``s``);
+    ``s`` is zero before knot ``first``. ``w`` (K, d) is work space."""
+    K, B = Nb.shape[0], Nb.shape[1]
+    for k in range(first):
+        for c in range(dims[k]):
+            w[k, c] = 0.0
+    for k in range(first, K):
+        d = dims[k]
+        for c in range(d):
+            acc = 0.0
+            for a in range(B):
+                acc += Nb[k, a, c] * s[k * B + a]
+            if k > 0:
+                for q in range(dims[k - 1]):
+                    acc -= Lo[k - 1, c, q] * w[k - 1, q]
+            for q in range(c):
+                acc -= Ld[k, c, q] * w[k, q]
+            w[k, c] = acc / Ld[k, c, c]
+    for k in range(K - 1, -1, -1):
+        d = dims[k]
+        for c in range(d - 1, -1, -1):
+            acc = w[k, c]
+            if k + 1 < K:
+                for q in range(dims[k + 1]):
+                    acc -= Lo[k, q, c] * w[k + 1, q]
+            for q in range(c + 1, d):
+                acc -= Ld[k, q, c] * w[k, q]
+            w[k, c] = acc / Ld[k, c, c]
+        for a in range(B):
+            acc = 0.0
+            for c in range(d):
+                acc += Nb[k, a, c] * w[k, c]
+            out[k * B + a] = acc
+
+
+@_jit
+def _stage_hx(Hd: np.ndarray, Ho: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``out = H x`` from the Hessian's blocks."""
+    K, B = Hd.shape[0], Hd.shape[1]
+    for k in range(K):
+        for a in range(B):
+            acc = 0.0
+            for b in range(B):
+                acc += Hd[k, a, b] * x[k * B + b]
+            if k > 0:
+                for b in range(B):
+                    acc += Ho[k - 1, a, b] * x[(k - 1) * B + b]
+            if k + 1 < K:
+                for b in range(B):
+                    acc += Ho[k, b, a] * x[(k + 1) * B + b]
+            out[k * B + a] = acc
+
+
+@_jit
+def _stage_columns(
+    ri: np.ndarray,
+    rf: np.ndarray,
+    cols: np.ndarray,
+    lo: int,
+    hi: int,
+    Ld: np.ndarray,
+    Lo: np.ndarray,
+    Nb: np.ndarray,
+    dims: np.ndarray,
+    w: np.ndarray,
+    s: np.ndarray,
+) -> None:
+    """As :func:`_fill_columns` in the stagewise view: ``cols[r] = N (N'HN)^-1 N' a_r``."""
+    B = Nb.shape[1]
+    for r in range(lo, hi):
+        s[:] = 0.0
+        first = s.size
+        for a in range(6):
+            c = rf[r, a]
+            if c != 0.0:
+                s[ri[r, a]] += c
+                first = min(first, ri[r, a])
+        _stage_solve(Ld, Lo, Nb, dims, s, cols[r], first // B if first < s.size else 0, w)
+
+
+@_jit
 def solve_finger(
     z0: np.ndarray,
     lb: np.ndarray,
@@ -665,6 +917,8 @@ def solve_finger(
     warm_int: np.ndarray,
     warm_tau: np.ndarray,
     max_iter: int,
+    Hd: np.ndarray,
+    Ho: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Gauss-Newton SQP on one finger (see the module docstring).
 
@@ -696,6 +950,10 @@ def solve_finger(
         The unit-segment basis coefficients and Bernstein conversion matrices.
     warm_int, warm_tau : ndarray
         Warm working set: (segment, joint, order, side) and tau of each row.
+    Hd, Ho : ndarray
+        For the stagewise view (long clips): the Hessian's diagonal blocks (K, B, B) and the
+        blocks of each knot against the one before (K - 1, B, B); empty (0, B, B) for the
+        multiplier view, which then takes ``qcols``.
 
     Returns
     -------
@@ -713,9 +971,29 @@ def solve_finger(
     K = pinned.size
     nj = free.size
     B = 3 * nj
-    n_pin = pin_keys.size
-    n_tip = 2 * tip_keys.size
+    # the stagewise view (Hd given): the equality rows (fingertips, pinned knots) are
+    # eliminated knot by knot and only bound rows go to the multiplier space; else every
+    # row does (the dense Gram matrix of the fingertip rows is then cubic in the clip)
+    stagewise = Hd.shape[0] > 0
+    n_pin = 0 if stagewise else pin_keys.size
+    n_tip = 0 if stagewise else 2 * tip_keys.size
     ne = n_pin + n_tip
+    dmax = B
+    Nb = np.zeros((K if stagewise else 0, B, dmax))
+    dims = np.zeros(K, dtype=np.int64)
+    xp = np.zeros(n)
+    Ld = np.zeros((K if stagewise else 0, dmax, dmax))
+    Lo = np.zeros((max(K - 1, 0) if stagewise else 0, dmax, dmax))
+    wst = np.zeros((K, dmax))
+    sbuf = np.zeros(n)
+    pin_val = np.zeros((K, nj))
+    tip_of = np.zeros(K, dtype=np.int64)
+    if stagewise:
+        for i in range(pin_keys.size):
+            u = pin_keys[i]
+            pin_val[u // B, (u % B) // 3] = pin_rhs[i]
+        for t in range(tip_keys.size):
+            tip_of[tip_keys[t]] = t
     cap = ne + warm_int.shape[0] + 16
     ri = np.zeros((cap, 10), dtype=np.int64)
     rf = np.zeros((cap, 9))
@@ -745,10 +1023,11 @@ def solve_finger(
         )
         n_rows += 1
     zu = -g  # the unconstrained minimum -H^-1 g
-    _band_solve(lb, zu, 0)
     cols = np.zeros((ri.shape[0], n))
-    _fill_value_columns(ri, rf, cols, 0, n_pin, qcols, B)
-    _fill_columns(ri, rf, cols, ne, n_rows, lb)
+    if not stagewise:
+        _band_solve(lb, zu, 0)
+        _fill_value_columns(ri, rf, cols, 0, n_pin, qcols, B)
+        _fill_columns(ri, rf, cols, ne, n_rows, lb)
     z = z0.copy()
     z_new = np.zeros(n)
     jac = np.zeros((2, nj))
@@ -763,7 +1042,7 @@ def solve_finger(
     tip_err = 0.0
     for it in range(1, max_iter + 1):
         # linearise the fingertip rows at z
-        for t in range(tip_keys.size):
+        for t in range(n_tip // 2):
             k = tip_keys[t]
             x, y = _fk(z, k, B, nj, free, fixed_q, couple, lengths, jac)
             for a in range(2):
@@ -776,7 +1055,38 @@ def solve_finger(
                     if j < nj:
                         rhs += jac[a, j] * z[k * B + 3 * j]
                 rf[r, RHS] = rhs
-        _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, B)
+        if stagewise:
+            # the equality rows at z, eliminated: the QP's minimum on them (zu) and each
+            # candidate row's step on them (its column)
+            _stage_setup(
+                z,
+                K,
+                nj,
+                pinned,
+                pin_val,
+                tip_of,
+                tip_target,
+                free,
+                fixed_q,
+                couple,
+                lengths,
+                jac,
+                Nb,
+                dims,
+                xp,
+            )
+            if not _stage_factor(Hd, Ho, Nb, dims, Ld, Lo):
+                status = SINGULAR
+                break
+            _stage_hx(Hd, Ho, xp, sbuf)
+            for i in range(n):
+                sbuf[i] = -(sbuf[i] + g[i])
+            _stage_solve(Ld, Lo, Nb, dims, sbuf, zu, 0, wst)
+            for i in range(n):
+                zu[i] += xp[i]
+            _stage_columns(ri, rf, cols, 0, n_rows, Ld, Lo, Nb, dims, wst, sbuf)
+        else:
+            _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, B)
         search = True  # a search costs microseconds here: every QP searches (fewer SQP steps)
         # ---- the QP, by the dual active-set method
         na_cap = n_rows + 8
@@ -833,7 +1143,10 @@ def solve_finger(
                         cols2 = np.zeros((ri.shape[0], n))
                         cols2[:before] = cols[:before]
                         cols = cols2
-                    _fill_columns(ri, rf, cols, before, n_rows, lb)
+                    if stagewise:
+                        _stage_columns(ri, rf, cols, before, n_rows, Ld, Lo, Nb, dims, wst, sbuf)
+                    else:
+                        _fill_columns(ri, rf, cols, before, n_rows, lb)
                     if n_rows + 8 > act.size:
                         act2 = np.zeros(2 * n_rows + 8, dtype=np.int64)
                         act2[:na] = act[:na]
@@ -983,3 +1296,381 @@ def bernstein_tables() -> np.ndarray:
             for i in range(k + 1):
                 out[deg, k, i] = comb(k, i) / comb(deg, i)
     return out
+
+
+# ---------------------------------------------------------------- per-solve preparation
+# (in this module, so that numba's disk cache, which follows each file's own timestamp,
+# never pairs this driver with an older compile of the SQP it calls)
+
+
+@_jit
+def condition_keys(
+    q_key: np.ndarray,
+    lengths: np.ndarray,
+    free: np.ndarray,
+    ratio: float,
+    tips: np.ndarray,
+    pinned: np.ndarray,
+) -> None:
+    """Fingertips ``tips`` (K, 2) [mm] of the key-frame angles ``q_key`` (K, 4) [rad], and
+    ``pinned`` (K,): key frames whose fingertip Jacobian in the ``free`` joints has a
+    singular-value ratio below ``ratio`` (as :func:`ocp_hand.ocp.conditioning._degenerate`)."""
+    K = q_key.shape[0]
+    nj = free.size
+    sx = np.zeros(4)
+    sy = np.zeros(4)
+    jx = np.zeros(4)
+    jy = np.zeros(4)
+    for k in range(K):
+        a = 0.0
+        for i in range(4):
+            a += q_key[k, i]
+            sx[i] = lengths[i] * np.sin(a)
+            sy[i] = lengths[i] * np.cos(a)
+        tips[k, 0] = sx[0] + sx[1] + sx[2] + sx[3]
+        tips[k, 1] = sy[0] + sy[1] + sy[2] + sy[3]
+        if nj < 2:
+            pinned[k] = True
+            continue
+        accx, accy = 0.0, 0.0
+        for i in range(3, -1, -1):  # joint i turns the links from i outward
+            accx += sy[i]
+            accy -= sx[i]
+            jx[i] = accx
+            jy[i] = accy
+        aa, bb, cc = 0.0, 0.0, 0.0
+        for j in range(nj):
+            aa += jx[free[j]] * jx[free[j]]
+            bb += jx[free[j]] * jy[free[j]]
+            cc += jy[free[j]] * jy[free[j]]
+        mid = 0.5 * (aa + cc)
+        rad = sqrt(0.25 * (aa - cc) ** 2 + bb * bb)
+        pinned[k] = sqrt(max(mid - rad, 0.0)) < ratio * sqrt(mid + rad)
+
+
+@_jit
+def _sign(v: float) -> float:
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+@_jit
+def _end_slope(h0: float, h1: float, s0: float, s1: float) -> float:
+    """scipy's three-point end slope of a PCHIP, limited (see :func:`pchip_slopes`)."""
+    e = ((2.0 * h0 + h1) * s0 - h0 * s1) / (h0 + h1)
+    if _sign(e) != _sign(s0):
+        return 0.0
+    if _sign(s0) != _sign(s1) and abs(e) > 3.0 * abs(s0):
+        return 3.0 * s0
+    return e
+
+
+@_jit
+def pchip_slopes(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> None:
+    """PCHIP slopes ``d`` (K, m) at the knots ``x`` of ``y`` (K, m): the loops of
+    :func:`ocp_hand.ocp.formulation.pchip_slopes` (Fritsch and Carlson, scipy's ends)."""
+    K, m = y.shape
+    for c in range(m):
+        if K == 2:
+            s = (y[1, c] - y[0, c]) / (x[1] - x[0])
+            d[0, c] = s
+            d[1, c] = s
+            continue
+        for k in range(1, K - 1):
+            h0, h1 = x[k] - x[k - 1], x[k + 1] - x[k]
+            m0, m1 = (y[k, c] - y[k - 1, c]) / h0, (y[k + 1, c] - y[k, c]) / h1
+            if m0 * m1 > 0.0:
+                w1, w2 = 2.0 * h1 + h0, h1 + 2.0 * h0
+                d[k, c] = (w1 + w2) * m0 * m1 / (w1 * m1 + w2 * m0)
+            else:
+                d[k, c] = 0.0
+        h0, h1 = x[1] - x[0], x[2] - x[1]
+        d[0, c] = _end_slope(h0, h1, (y[1, c] - y[0, c]) / h0, (y[2, c] - y[1, c]) / h1)
+        h0, h1 = x[K - 1] - x[K - 2], x[K - 2] - x[K - 3]
+        d[K - 1, c] = _end_slope(
+            h0, h1, (y[K - 1, c] - y[K - 2, c]) / h0, (y[K - 2, c] - y[K - 3, c]) / h1
+        )
+
+
+@_jit
+def linear_term(
+    q_glove: np.ndarray,
+    slopes: np.ndarray,
+    cross: np.ndarray,
+    gram: np.ndarray,
+    w_reg: float,
+    w_angles: float,
+    g: np.ndarray,
+) -> float:
+    """The objective's linear term ``g`` (n,) and its constant (returned) for the glove's
+    angles ``q_glove`` (K, nj) [rad] and the reference's slopes, from the shape's
+    quadrature matrices ``cross`` (3K, 2K) and ``gram`` (2K, 2K) (as
+    :meth:`~ocp_hand.ocp.formulation.FingerFormulation._build_objective`)."""
+    K, nj = q_glove.shape
+    B = 3 * nj
+    g[:] = 0.0
+    const = 0.0
+    if w_reg > 0.0:
+        v = np.empty((2 * K, nj))
+        v[:K] = q_glove
+        v[K:] = slopes
+        for r in range(3 * K):
+            k, d = r // 3, r % 3
+            for j in range(nj):
+                acc = 0.0
+                for c in range(2 * K):
+                    acc += cross[r, c] * v[c, j]
+                g[k * B + 3 * j + d] = -2.0 * w_reg * acc
+        quad = 0.0
+        for c in range(2 * K):
+            for j in range(nj):
+                acc = 0.0
+                for e in range(2 * K):
+                    acc += gram[c, e] * v[e, j]
+                quad += v[c, j] * acc
+        const += w_reg * quad
+    if w_angles > 0.0:
+        sq = 0.0
+        for k in range(K):
+            for j in range(nj):
+                g[k * B + 3 * j] -= 2.0 * w_angles * q_glove[k, j]
+                sq += q_glove[k, j] ** 2
+        const += w_angles * sq
+    return const
+
+
+@_jit
+def warm_start(
+    z: np.ndarray,
+    time_s: np.ndarray,
+    q_clip: np.ndarray,
+    pinned: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    prev_time_s: np.ndarray,
+    prev_z: np.ndarray,
+    prev_clip: np.ndarray,
+    prev_int: np.ndarray,
+    prev_tau: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The start ``z`` (the cold start on entry) moved onto the previous solution, and the
+    previous working set carried over (as :func:`ocp_hand.ocp._start` and
+    :func:`ocp_hand.ocp._carried_rows`).
+
+    Knots whose time matches one of the previous solve's take its values, rates and
+    accelerations, the values shifted by how much the glove's (clipped) angles moved
+    (``q_clip``, ``prev_clip``: (K, nj) [rad]). Working rows shift with the knots; rows
+    off the segments, and sign rows whose knot is no longer pinned on its bound, are left
+    out. Returns the carried rows' (segment, joint, order, side) and tau.
+    """
+    K, nj = q_clip.shape
+    B = 3 * nj
+    Kp = prev_time_s.size
+    shift = -1
+    for k in range(K):
+        j = np.searchsorted(prev_time_s, time_s[k])
+        j = min(max(j, 0), Kp - 1)
+        if abs(prev_time_s[j] - time_s[k]) > TIME_TOL_S:
+            continue
+        if shift < 0:
+            shift = j - k
+        for i in range(B):
+            z[k * B + i] = prev_z[j * B + i]
+        for c in range(nj):
+            z[k * B + 3 * c] += q_clip[k, c] - prev_clip[j, c]
+    m = prev_int.shape[0]
+    keep = np.zeros(m, dtype=np.bool_)
+    if shift < 0:
+        return prev_int[:0].copy(), prev_tau[:0].copy()
+    for r in range(m):
+        seg = prev_int[r, 0] - shift
+        if seg < 0 or seg >= K - 1:
+            continue
+        if prev_int[r, 2] >= SIGN_ROW:
+            k = seg if prev_tau[r] <= 0.0 else seg + 1
+            j = min(max(prev_int[r, 1], 0), nj - 1)
+            side = prev_int[r, 3] if prev_tau[r] <= 0.0 else -prev_int[r, 3]
+            lim = hi[j] if side > 0 else lo[j]
+            if not (pinned[k] and abs(q_clip[k, j] - lim) <= 1e-12):
+                continue
+        keep[r] = True
+    out_i = prev_int[keep].copy()
+    out_i[:, 0] -= shift
+    return out_i, prev_tau[keep].copy()
+
+
+@_jit
+def solve_glove(
+    time_s: np.ndarray,
+    q_key: np.ndarray,
+    given: bool,
+    tips: np.ndarray,
+    pinned: np.ndarray,
+    lengths: np.ndarray,
+    fixed_q: np.ndarray,
+    free: np.ndarray,
+    couple: float,
+    ratio: float,
+    lim: np.ndarray,
+    orders: np.ndarray,
+    w_reg: float,
+    w_angles: float,
+    lb: np.ndarray,
+    qcols: np.ndarray,
+    cross: np.ndarray,
+    gram: np.ndarray,
+    prev_time_s: np.ndarray,
+    prev_z: np.ndarray,
+    prev_glove: np.ndarray,
+    prev_int: np.ndarray,
+    prev_tau: np.ndarray,
+    unit: np.ndarray,
+    bern: np.ndarray,
+    max_iter: int,
+    Hd: np.ndarray,
+    Ho: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float
+]:
+    """One finger from its key frames to its solution, warm from the previous one.
+
+    Parameters
+    ----------
+    time_s, q_key : ndarray
+        Key-frame times (K,) [s] and angles (K, 4) (cmc, mcp, pip, dip) [rad].
+    given : bool
+        Whether ``tips`` (K, 2) [mm] and ``pinned`` (K,) are given (conditioned in Python:
+        coupled fingers, fingertip targets); else they are filled here.
+    lengths, fixed_q, free, couple, lim, orders
+        The finger and its bounds (see :func:`ocp_hand.ocp.kernel.solve_finger`); ``lim``
+        also gives the value bounds the glove's angles are clipped to.
+    ratio : float
+        Singular-value ratio below which a key frame is degenerate (pinned).
+    w_reg, w_angles : float
+        Weights of the regulariser and the angle target.
+    lb, qcols, cross, gram : ndarray
+        What the key-frame shape fixes: the Hessian's banded Cholesky factor, its value
+        columns, and the quadrature of the objective's linear term and constant.
+    prev_time_s, prev_z, prev_glove, prev_int, prev_tau : ndarray
+        The previous solution: key-frame times [s], unknowns, the free joints' glove angles
+        (Kp, nj) [rad], its working set ((segment, joint, order, side), tau); empty times
+        for a cold solve.
+    unit, bern : ndarray
+        The spline's unit-segment basis and the Bernstein tables.
+    max_iter : int
+        SQP iteration cap.
+    Hd, Ho : ndarray
+        The Hessian's blocks for the kernel's stagewise view (long clips), else empty.
+
+    Returns
+    -------
+    z, working_int, working_float, info_int, info_f
+        As :func:`ocp_hand.ocp.kernel.solve_finger`.
+    slopes : ndarray, shape (K, nj)
+        The reference's slopes (scaled time).
+    g : ndarray, shape (n,)
+        The objective's linear term.
+    const : float
+        The objective's constant.
+    objective : float
+        The objective at ``z``.
+    """
+    K = time_s.size
+    nj = free.size
+    B = 3 * nj
+    n = K * B
+    if not given:
+        condition_keys(q_key, lengths, free, ratio, tips, pinned)
+    ts = time_s / TIME_SCALE_S
+    h = ts[1:] - ts[:-1]
+    q_glove = np.empty((K, nj))
+    q_clip = np.empty((K, nj))
+    for k in range(K):
+        for j in range(nj):
+            q_glove[k, j] = q_key[k, free[j]]
+            q_clip[k, j] = min(max(q_glove[k, j], lim[0, 0, j]), lim[0, 1, j])
+    slopes = np.empty((K, nj))
+    pchip_slopes(ts, q_glove, slopes)
+    g = np.empty(n)
+    const = linear_term(q_glove, slopes, cross, gram, w_reg, w_angles, g)
+    n_pin = 0
+    for k in range(K):
+        n_pin += pinned[k]
+    pin_index = np.empty(n_pin * nj, dtype=np.int64)
+    pin_value = np.empty(n_pin * nj)
+    tip_keys = np.empty(K - n_pin, dtype=np.int64)
+    p, t = 0, 0
+    for k in range(K):
+        if pinned[k]:
+            for j in range(nj):
+                pin_index[p] = k * B + 3 * j
+                pin_value[p] = q_clip[k, j]
+                p += 1
+        else:
+            tip_keys[t] = k
+            t += 1
+    tip_target = np.empty((tip_keys.size, 2))
+    for i in range(tip_keys.size):
+        tip_target[i] = tips[tip_keys[i]]
+    z0 = np.zeros(n)  # the cold start: the clipped glove angles with the PCHIP's rates
+    for k in range(K):
+        for j in range(nj):
+            z0[k * B + 3 * j] = q_clip[k, j]
+            z0[k * B + 3 * j + 1] = slopes[k, j]
+    warm_int = prev_int[:0].copy()
+    warm_tau = prev_tau[:0].copy()
+    if prev_time_s.size > 0 and prev_glove.shape[1] == nj:
+        prev_clip = np.empty_like(prev_glove)
+        for k in range(prev_glove.shape[0]):
+            for j in range(nj):
+                prev_clip[k, j] = min(max(prev_glove[k, j], lim[0, 0, j]), lim[0, 1, j])
+        warm_int, warm_tau = warm_start(
+            z0,
+            time_s,
+            q_clip,
+            pinned,
+            lim[0, 0],
+            lim[0, 1],
+            prev_time_s,
+            prev_z,
+            prev_clip,
+            prev_int,
+            prev_tau,
+        )
+    z, w_int, w_f, info_i, info_f = solve_finger(
+        z0,
+        lb,
+        qcols,
+        g,
+        pin_index,
+        pin_value,
+        tip_keys,
+        tip_target,
+        tips,
+        lengths,
+        fixed_q,
+        free,
+        couple,
+        h,
+        pinned,
+        lim,
+        orders,
+        unit,
+        bern,
+        warm_int,
+        warm_tau,
+        max_iter,
+        Hd,
+        Ho,
+    )
+    # 1/2 z'Hz = 1/2 |L'z|^2 with H = L L' (lb: LAPACK's lower band storage)
+    bw = lb.shape[0] - 1
+    quad = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(j, min(n, j + bw + 1)):
+            acc += lb[i - j, j] * z[i]
+        quad += acc * acc
+    lin = 0.0
+    for i in range(n):
+        lin += g[i] * z[i]
+    return z, w_int, w_f, info_i, info_f, slopes, g, const, 0.5 * quad + lin + const
