@@ -42,17 +42,24 @@ def _max_deg(a, b, problem, keyframes) -> float:
     return worst
 
 
-@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
-def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
-    problem = load_problem(problem_path)
-    keyframes = read_keyframes(problem.keyframes_path)
-    a, b = _pair(problem, keyframes, problem.ocp)
+def _assert_kernel_is_numpy(problem, keyframes, opts):
+    """The kernel answers (no fallback, key frames and bounds held) as the numpy path does
+    (objective 1e-8 relative, angles 1e-6 deg)."""
+    a, b = _pair(problem, keyframes, opts)
     assert all(f.kernel == "numba" for f in a.fingers.values())
     assert all(f.kernel == "numpy" for f in b.fingers.values())
     assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
     assert dense_violation_deg(problem, a, keyframes) <= 1e-9
     assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
     assert _max_deg(a, b, problem, keyframes) <= 1e-6
+    return a
+
+
+@pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
+    problem = load_problem(problem_path)
+    keyframes = read_keyframes(problem.keyframes_path)
+    a = _assert_kernel_is_numpy(problem, keyframes, problem.ocp)
     assert_same(problem, keyframes, a, replace(problem.ocp, **NUMBA))
 
 
@@ -241,12 +248,7 @@ def test_a_long_clip_is_solved_stagewise_as_the_numpy_path_solves_it():
         fingers[name] = FingerKeyFrames(name, np.arange(angles.shape[0]) * 0.08, angles)
     long = KeyFrames(fingers, "ten grasps")
     assert len(long["index"]) == 10 * n > 100
-    a, b = _pair(problem, long, problem.ocp)
-    assert all(f.kernel == "numba" for f in a.fingers.values())
-    assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
-    assert dense_violation_deg(problem, a, long) <= 1e-9
-    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
-    assert _max_deg(a, b, problem, long) <= 1e-6
+    _assert_kernel_is_numpy(problem, long, problem.ocp)
 
 
 def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
@@ -258,9 +260,4 @@ def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
     rep = max(load_repetitions(cyberglove_dir), key=lambda r: r.time_s[-1] - r.time_s[0])
     kf = rep.keyframes(0.08, problem.hand.names, cmc_deg=problem.hand.fingers[0].cmc_deg)
     assert len(kf["index"]) > 100
-    a, b = _pair(problem, kf, problem.ocp)
-    assert all(f.kernel == "numba" for f in a.fingers.values())
-    assert a.fallbacks == 0 and a.keyframe_error_mm <= 1e-6
-    assert dense_violation_deg(problem, a, kf) <= 1e-9
-    assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
-    assert _max_deg(a, b, problem, kf) <= 1e-6
+    _assert_kernel_is_numpy(problem, kf, problem.ocp)

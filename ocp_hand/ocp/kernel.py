@@ -197,15 +197,23 @@ def _fill_columns(
     the primal point one pass per active row."""
     for r in range(lo, hi):
         col = cols[r]
-        col[:] = 0.0
-        first = col.size
-        for a in range(6):
-            c = rf[r, a]
-            if c != 0.0:
-                col[ri[r, a]] += c
-                first = min(first, ri[r, a])
+        first = _scatter_row(ri, rf, r, col)
         if first < col.size:
             _band_solve(lb, col, first)
+
+
+@_jit
+def _scatter_row(ri: np.ndarray, rf: np.ndarray, r: int, out: np.ndarray) -> int:
+    """``out = a_r`` (zero but for row ``r``'s unknowns); returns its first unknown
+    (``out.size`` for an empty row)."""
+    out[:] = 0.0
+    first = out.size
+    for a in range(6):
+        c = rf[r, a]
+        if c != 0.0:
+            out[ri[r, a]] += c
+            first = min(first, ri[r, a])
+    return first
 
 
 @_jit
@@ -883,13 +891,7 @@ def _stage_columns(
     """As :func:`_fill_columns` in the stagewise view: ``cols[r] = N (N'HN)^-1 N' a_r``."""
     B = Nb.shape[1]
     for r in range(lo, hi):
-        s[:] = 0.0
-        first = s.size
-        for a in range(6):
-            c = rf[r, a]
-            if c != 0.0:
-                s[ri[r, a]] += c
-                first = min(first, ri[r, a])
+        first = _scatter_row(ri, rf, r, s)
         _stage_solve(Ld, Lo, Nb, dims, s, cols[r], first // B if first < s.size else 0, w)
 
 
