@@ -749,6 +749,18 @@ def _stage_setup(
 
 
 @_jit
+def _block_times_basis(Hb: np.ndarray, Nk: np.ndarray, d: int, out: np.ndarray) -> None:
+    """``out[:, :d] = Hb @ Nk[:, :d]``: a Hessian block times a knot's basis."""
+    B = Hb.shape[0]
+    for a in range(B):
+        for c in range(d):
+            acc = 0.0
+            for b in range(B):
+                acc += Hb[a, b] * Nk[b, c]
+            out[a, c] = acc
+
+
+@_jit
 def _stage_factor(
     Hd: np.ndarray, Ho: np.ndarray, Nb: np.ndarray, dims: np.ndarray, Ld: np.ndarray, Lo: np.ndarray
 ) -> bool:
@@ -759,12 +771,7 @@ def _stage_factor(
     T = np.zeros((B, Nb.shape[2]))
     for k in range(K):
         d = dims[k]
-        for a in range(B):
-            for c in range(d):
-                acc = 0.0
-                for b in range(B):
-                    acc += Hd[k, a, b] * Nb[k, b, c]
-                T[a, c] = acc
+        _block_times_basis(Hd[k], Nb[k], d, T)
         for i in range(d):
             for c in range(i + 1):
                 acc = 0.0
@@ -789,12 +796,7 @@ def _stage_factor(
                 Ld[k, i, c] = acc / v
         if k + 1 < K:
             d1 = dims[k + 1]
-            for a in range(B):  # Ho[k] Nb[k]
-                for c in range(d):
-                    acc = 0.0
-                    for b in range(B):
-                        acc += Ho[k, a, b] * Nb[k, b, c]
-                    T[a, c] = acc
+            _block_times_basis(Ho[k], Nb[k], d, T)
             for i in range(d1):
                 for c in range(d):
                     acc = 0.0
