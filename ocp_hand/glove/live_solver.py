@@ -160,7 +160,33 @@ def _serve(
 class SolverWorker:
     """Where the sliding window runs: key frames in (:meth:`push`), messages out
     (:meth:`receive`: ``("solution", seq, solve_s, t, table, caught_up)``, ``("error", seq,
-    why)``, ``("none", seq, solve_s)``)."""
+    why)``, ``("none", seq, solve_s)``).
+
+    ``table_span_s`` limits each solve's table to the last stretch of the window (what the
+    setpoints can still play before the next solve: the delay and a margin); None sends
+    the whole window.
+
+    Raises
+    ------
+    InputError
+        The worker could not build the solver (its one-line reason).
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        window: int,
+        period_s: float,
+        table_dt_s: float = TABLE_DT_S,
+        table_span_s: float | None = None,
+    ):
+        conn = self._start((problem, window, table_dt_s, period_s, table_span_s))
+        self._handshake(conn)
+
+    def _start(self, args: tuple[Any, ...]) -> _Channel:
+        """Start the worker on ``_serve``'s arguments (after its channel end); return this
+        side's end of the channel."""
+        raise NotImplementedError
 
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
         """Send one key frame (solved as soon as the worker is free)."""
@@ -192,31 +218,14 @@ class SolverWorker:
 
 
 class SolverProcess(SolverWorker):
-    """A worker process running the sliding window; see the module docstring.
+    """A worker process running the sliding window; see the module docstring."""
 
-    ``table_span_s`` limits each solve's table to the last stretch of the window (what the
-    setpoints can still play before the next solve: the delay and a margin); None sends
-    the whole window.
-
-    Raises
-    ------
-    InputError
-        The worker could not build the solver (its one-line reason).
-    """
-
-    def __init__(
-        self,
-        problem: Problem,
-        window: int,
-        period_s: float,
-        table_dt_s: float = TABLE_DT_S,
-        table_span_s: float | None = None,
-    ):
+    def _start(self, args: tuple[Any, ...]) -> _Channel:
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self.proc = ctx.Process(
             target=_serve,
-            args=(child, problem, window, table_dt_s, period_s, table_span_s),
+            args=(child, *args),
             name="live-solver",
             daemon=True,
         )
@@ -233,7 +242,7 @@ class SolverProcess(SolverWorker):
                 else:
                     os.environ[k] = v
         child.close()
-        self._handshake(self._conn)
+        return self._conn
 
     def _exit_reason(self) -> str:
         return f"the process exited with status {self.proc.exitcode}"
@@ -264,34 +273,21 @@ class SolverProcess(SolverWorker):
 class SolverThread(SolverWorker):
     """The same worker on a thread of the calling process: no pipe and no pickling between
     a key frame and its solution. The compiled kernel releases the interpreter lock while
-    it solves, so the setpoint thread waits at most Python's switch interval for it.
+    it solves, so the setpoint thread waits at most Python's switch interval for it."""
 
-    Raises
-    ------
-    InputError
-        The solver could not be built (its one-line reason).
-    """
-
-    def __init__(
-        self,
-        problem: Problem,
-        window: int,
-        period_s: float,
-        table_dt_s: float = TABLE_DT_S,
-        table_span_s: float | None = None,
-    ):
+    def _start(self, args: tuple[Any, ...]) -> _Channel:
         to_worker: queue.Queue[Any] = queue.Queue()
         from_worker: queue.Queue[Any] = queue.Queue()
         child = _QueueEnd(to_worker, from_worker)
         self._end = _QueueEnd(from_worker, to_worker)
         self.thread = threading.Thread(
             target=_serve,
-            args=(child, problem, window, table_dt_s, period_s, table_span_s),
+            args=(child, *args),
             name="live-solver",
             daemon=True,
         )
         self.thread.start()
-        self._handshake(self._end)
+        return self._end
 
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
         self._end.send(("key", seq, glove_t, dict(angles)))
