@@ -230,7 +230,8 @@ TICK_QUANTILE = 0.01
 """Share of the solutions allowed to arrive after the tick they aim at (and wait a period
 more). Measured here (``ocp-hand bench live``, a quiet machine): with one in ten of the
 last 12, latency p50 3.4 ms, p90 12.9 ms, p99 13.0 ms (the tail: the solutions that wait a
-whole period); with one in a hundred of the last 100, p50 4.3 ms, p90 4.9 ms, p99 6.5 ms."""
+whole period); with one in a hundred of the last 100, over three runs, p50 2.6-4.3 ms, p99
+6.5-13.3 ms."""
 TICK_MARGIN_S = 0.0005
 """How long before a setpoint tick a solution should have arrived [s]."""
 
