@@ -15,8 +15,9 @@ Each free joint is a quintic C2 spline with knots at the key frames
 (:mod:`~ocp_hand.ocp.formulation`) after its key frames are conditioned
 (:mod:`~ocp_hand.ocp.conditioning`), and solved by the structure-exploiting solver
 (Gauss-Newton SQP, a dual active set over bound points: compiled by numba in
-:mod:`~ocp_hand.ocp.kernel` for windows and grasps, banded KKT systems in numpy in
-:mod:`~ocp_hand.ocp.fast`; the ``kernel`` option) or by IPOPT on the same formulation
+:mod:`~ocp_hand.ocp.kernel`, in the multiplier space for windows and grasps and stagewise
+for long clips; banded KKT systems in numpy in :mod:`~ocp_hand.ocp.fast`; the ``kernel``
+option) or by IPOPT on the same formulation
 (:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted).
 The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
 independent problems.
