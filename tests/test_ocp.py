@@ -225,11 +225,13 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
         fallbacks += sol.fallbacks
         if sol.fallbacks == 0:
-            # the objective: never above IPOPT's by 2e-6 relative (where the spline touches a
-            # bound at a free knot, the bound points converge toward the knot and stop short:
-            # measured 1.0e-6 on one grasp of 200, both kernels and IPOPT started cold alike,
-            # against IPOPT started at the fast solution; see the README); the angles:
-            # IPOPT's own accuracy (tol 1e-12) limits the comparison: up to 5e-5 deg here
+            # the objective: never above IPOPT's by 2e-6 relative. Where a free end knot sits
+            # on a bound, the bound points cluster toward it and the spline may run into the
+            # bound from above within the 1e-12 rad tolerance; IPOPT (16 clustered points, rows
+            # held to 1e-12) uses more of that slack (end rate -5.2e-7 against the fast
+            # solver's -1.3e-7, scaled) and ends 4.5e-7 to 1.0e-6 lower on 2 grasps of 200;
+            # the exact constraint (rate >= 0 there) would raise both. The angles: IPOPT's
+            # own accuracy (tol 1e-12) limits the comparison: up to 8e-6 deg here
             compared += assert_same(paper_problem, kf, sol, opts, rel=2e-6, deg=1e-4, cold=False)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
