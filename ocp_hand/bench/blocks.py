@@ -129,8 +129,9 @@ def _ocp_timings(
     """Cold and warm solve times of one solver on noisy re-solves of one grasp.
 
     Cold: a new solver object and no warm start, so everything a new shape builds (the
-    formulation, CasADi's mapped fingertip functions on first use) is in the time; a new
-    object's first solve runs the numpy path (``kernel = "auto"``).
+    formulation, the kernel's per-shape factor and columns) is in the time; numba is loaded
+    by then, so ``kernel = "auto"`` runs the kernel on that first solve (a one-shot CLI
+    process, which never loads numba, runs the numpy path: ``cli_startup`` times it).
     Warm: the same key-frame times, new glove noise, from the previous solution; the warm
     solves run one after the other (the cold ones before them), as a live loop or a study
     re-solves. ``warm_after_a_cold_solve_s`` times each warm solve right after a cold one
@@ -140,6 +141,11 @@ def _ocp_timings(
     sets = [glove_noise(kf, problem.hand, rng) for _ in range(resolves)]
     cold, warm, it_w, kf_err, viol, objective, fallbacks = [], [], [], [], [], [], 0
     builds: list[float] = []
+    solver = build(problem, options)
+    prev = solver.solve(kf)
+    # the second solve loads the compiled kernel (option kernel "auto"): not timed; from
+    # then on a new solver object's first solve runs it too (numba is loaded)
+    prev = solver.solve(kf, warm_start=prev)
     colds = []
     for noisy in sets:
         t0 = time.perf_counter()
@@ -147,10 +153,20 @@ def _ocp_timings(
         cold.append(time.perf_counter() - t0)
         builds.append(s_c.build_s)
         colds.append(s_c)
-    solver = build(problem, options)
-    prev = solver.solve(kf)
-    # the second solve loads the compiled kernel (option kernel "auto"): not timed
-    prev = solver.solve(kf, warm_start=prev)
+    # a shape never seen in this process: the key-frame times stretched a little, so that
+    # the objective's constant part (memoised per shape) is built too
+    cold_new = []
+    for i, noisy in enumerate(sets[:10]):
+        stretched = KeyFrames(
+            {
+                n: replace(f, time_s=f.time_s * (1.0 + 1e-6 * (i + 1)))
+                for n, f in noisy.fingers.items()
+            },
+            noisy.source,
+        )
+        t0 = time.perf_counter()
+        build(problem, options).solve(stretched)
+        cold_new.append(time.perf_counter() - t0)
     warms = []
     for noisy in sets:  # one after the other, as a live loop or a study re-solves
         t0 = time.perf_counter()
@@ -174,6 +190,7 @@ def _ocp_timings(
         "solver": options.solver,
         "variables": int(sum(f.form.n for f in prev.fingers.values())),
         "cold_s": _stats(cold),
+        "cold_new_shape_s": _stats(cold_new),
         "build_for_new_shape_s": _stats(builds),
         "warm_s": _stats(warm),
         "warm_after_a_cold_solve_s": _stats(interleaved),
@@ -227,15 +244,18 @@ def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
             "statuses": traj.result.statuses,
         }
     warm, cold = fast_rows["warm_s"]["median"], fast_rows["cold_s"]["median"]
+    cold_new = fast_rows["cold_new_shape_s"]["median"]
     return {
         "problem": problem.name,
         "problem_source": source,
         "warm_definition": "re-solve after 0.5 deg Gaussian glove noise on every key-frame angle "
         "(same times), from the previous solution, the warm solves one after the other; cold: "
-        "a new solver object, no warm start",
+        "a new solver object, no warm start; cold, new shape: also key-frame times never "
+        "seen in the process (everything a shape builds)",
         "figures": {
             "warm_median_ms": 1e3 * warm,
             "cold_median_ms": 1e3 * cold,
+            "cold_new_shape_median_ms": 1e3 * cold_new,
             "max_keyframe_error_mm": fast_rows["max_keyframe_error_mm"],
             "max_bound_violation_deg_dense": fast_rows["max_bound_violation_deg_dense"],
             **cmp,
@@ -243,7 +263,7 @@ def bench_ocp_paper(ctx: BenchContext) -> dict[str, Any]:
         },
         "targets": {
             "warm_median_le_0.25ms": warm <= 0.25e-3,
-            "cold_median_le_20ms": cold <= 20e-3,
+            "cold_median_le_20ms": max(cold, cold_new) <= 20e-3,
             "keyframe_error_le_1e-6mm": fast_rows["max_keyframe_error_mm"] <= 1e-6,
             "bound_violation_le_1e-9deg": fast_rows["max_bound_violation_deg_dense"] <= 1e-9,
             "objective_le_ipopt_plus_1e-8_relative": cmp["objective_fast_minus_ipopt_relative_max"]
@@ -290,8 +310,15 @@ def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
     rep = max(load_repetitions(ctx.data_dir), key=lambda r: r.time_s[-1] - r.time_s[0])
     kf = rep.keyframes(0.08, problem.hand.names, cmc_deg=problem.hand.fingers[0].cmc_deg)
     rows: dict[str, Any] = {}
-    for fps in (24.0, 1000.0):
-        prob = replace(problem, fps=fps)
+    # the compiled kernel (what `auto` runs in a process that has loaded numba: a library
+    # user's, the batch, the live loop), and the numpy path that a one-shot `ocp-hand solve`
+    # runs (it does not load numba); explicit, so that the order of the blocks cannot matter
+    for label, fps, kernel in (
+        ("24 fps", 24.0, "numba"),
+        ("1000 fps", 1000.0, "numba"),
+        ("24 fps, numpy path (one-shot CLI)", 24.0, "numpy"),
+    ):
+        prob = replace(problem, fps=fps, ocp=replace(problem.ocp, kernel=kernel))
         times, solve_s, iters = [], [], []
         for _ in range(max(3, ctx.repeats)):
             t0 = time.perf_counter()
@@ -299,7 +326,7 @@ def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
             times.append(time.perf_counter() - t0)
             solve_s.append(traj.result.timings.solve_s)
             iters.append(traj.result.iterations)
-        rows[f"{fps:g} fps"] = {
+        rows[label] = {
             "frames_per_finger": int(traj.fingers["index"].time_s.size),
             "wall_s": _stats(times),
             "solve_s": _stats(solve_s),

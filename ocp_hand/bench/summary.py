@@ -80,6 +80,12 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{doc['fast']['warm_after_a_cold_solve_s']['median'] * 1e3:.2f} ms."
                 if "warm_after_a_cold_solve_s" in doc["fast"]
                 else ""
+            )
+            + (
+                f" Cold with key-frame times never seen in the process (everything a shape "
+                f"builds): median {doc['fast']['cold_new_shape_s']['median'] * 1e3:.2f} ms."
+                if "cold_new_shape_s" in doc["fast"]
+                else ""
             ),
             "",
         ]
