@@ -196,7 +196,7 @@ class OcpSolver:
                         r.stats.sqp_iterations,
                         r.objective,
                         r.keyframe_error_mm,
-                        float(np.degrees(r.violation_rad)),
+                        float(np.degrees(r.stats.violation_rad)),
                         solve_s=r.stats.wall_s,
                         qp_solves=r.stats.qp_solves,
                         kernel="numba",

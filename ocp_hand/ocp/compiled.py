@@ -25,7 +25,7 @@ from ..keyframes import FingerKeyFrames
 from ..model import Finger
 from ..options import OcpOptions
 from .conditioning import SINGULAR_RATIO, FingerKeys
-from .fast import FastStats
+from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
 from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows, objective_shape
 from .solution import FingerSolution
 from .spline import _unit_coefficients
@@ -139,11 +139,11 @@ def _constants() -> tuple[np.ndarray, np.ndarray]:
 
 
 MESSAGES = {
-    1: "stopped at the cap of {max_iter} SQP iterations",
+    1: MAX_ITER_MESSAGE,
     2: "fast solver failed: singular KKT matrix (dependent rows)",
     3: "fast solver failed: working set did not settle",
     4: "fast solver failed: the iterate is not finite",
-    5: "bounds violated by {viol:.3g} rad at the end",
+    5: BOUNDS_LEFT_MESSAGE,
 }
 
 _NO_PREVIOUS = (np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros((0, 4), np.int64), np.zeros(0))
@@ -160,7 +160,6 @@ class CompiledResult:
     stats: FastStats
     objective: float
     keyframe_error_mm: float
-    violation_rad: float
 
 
 def solve_finger(
@@ -252,6 +251,4 @@ def solve_finger(
     key[:, :4] = w_int[:, k.SEG : k.SIDE + 1]
     rows = Rows(w_int[:, :6], w_f[:, :6], w_f[:, k.RHS], w_int[:, k.SEG] + 1, key, w_f[:, k.TAU])
     stats.wall_s = time.perf_counter() - t0
-    return CompiledResult(
-        form, z, rows, stats, float(objective), float(info_f[2]), float(info_f[1])
-    )
+    return CompiledResult(form, z, rows, stats, float(objective), float(info_f[2]))

@@ -46,6 +46,10 @@ TIP_TOL_MM = 1e-9
 MAX_EXCHANGES = 60
 """Working-set changes allowed per QP, plus 10 per segment, joint and bounded derivative,
 before the solve counts as failed."""
+MAX_ITER_MESSAGE = "stopped at the cap of {max_iter} SQP iterations"
+BOUNDS_LEFT_MESSAGE = "bounds violated by {viol:.3g} rad at the end"
+"""How a solve that ran out of iterations, or ended with a bound violated, says so (the
+numpy path and the compiled kernel alike)."""
 SEARCH_STEP = 1e-4
 """SQP steps (largest change of an unknown) below which each QP searches the splines
 for new bound points; above it, the QP uses the working set's candidates only."""
@@ -273,14 +277,14 @@ def solve_finger(
             if not np.all(np.isfinite(z)):
                 raise LinAlgError("the iterate is not finite")
         else:
-            stats.message = f"stopped at the cap of {max_iter} SQP iterations"
+            stats.message = MAX_ITER_MESSAGE.format(max_iter=max_iter)
     except (LinAlgError, ValueError) as exc:
         stats.converged = False
         stats.message = f"fast solver failed: {exc}"
     stats.violation_rad = form.max_violation_rad(z) if np.all(np.isfinite(z)) else np.inf
     if stats.converged and stats.violation_rad > VIOLATION_TOL:
         stats.converged = False
-        stats.message = f"bounds violated by {stats.violation_rad:.3g} rad at the end"
+        stats.message = BOUNDS_LEFT_MESSAGE.format(viol=stats.violation_rad)
     if stats.converged:
         stats.message = (
             f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"

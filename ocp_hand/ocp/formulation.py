@@ -276,8 +276,7 @@ class FingerStatic:
     hi: np.ndarray
     fixed_q: np.ndarray
     orders: list[int]
-    limits: dict[int, tuple[np.ndarray, np.ndarray]]
-    limit_table: np.ndarray  # (3, 2, nj)
+    limit_table: np.ndarray  # (3, 2, nj): (lower, upper) of value, rate, acceleration
     orders_mask: np.ndarray  # (3,) which derivatives are bounded
     free_index: np.ndarray  # the free joints as an int64 array
     lengths: np.ndarray  # link lengths [mm]
@@ -302,11 +301,11 @@ class FingerStatic:
             + [1] * (options.max_velocity_deg_s is not None)
             + [2] * (options.max_acceleration_deg_s2 is not None)
         )
-        limits = {
-            0: (lo, hi),
-            1: symmetric(options.max_velocity_deg_s, 1),
-            2: symmetric(options.max_acceleration_deg_s2, 2),
-        }
+        limits = [
+            (lo, hi),
+            symmetric(options.max_velocity_deg_s, 1),
+            symmetric(options.max_acceleration_deg_s2, 2),
+        ]
         return FingerStatic(
             couple,
             free,
@@ -314,8 +313,7 @@ class FingerStatic:
             hi,
             np.where(hi_all > lo_all, 0.0, lo_all),
             orders,
-            limits,
-            np.array([limits[m] for m in range(3)]),
+            np.array(limits),
             np.array([m in orders for m in range(3)]),
             np.asarray(free, dtype=np.int64),
             np.asarray(finger.lengths_mm, dtype=float),
@@ -377,7 +375,6 @@ class FingerFormulation:
         self.tip_keys = np.flatnonzero(~self.pinned)
         self._build_objective()
         self.orders = st.orders
-        self._limits = st.limits
         self.limit_table = st.limit_table
         self.orders_mask = st.orders_mask
 
@@ -550,7 +547,7 @@ class FingerFormulation:
             sel = order == m
             coef[sel] = spline.rows(tau[sel], self.h[seg[sel]], m % SIGN_ROW)
             if m < SIGN_ROW:
-                lo, hi = self._limits[m]
+                lo, hi = self.limit_table[m]
                 rhs[sel] = np.where(side[sel] > 0, hi[joint[sel]], -lo[joint[sel]])
         coef *= side[:, None]
         key = np.column_stack([seg, joint, order, side, np.zeros_like(seg)])
@@ -585,7 +582,7 @@ class FingerFormulation:
                 c = c[..., 1:] * np.arange(1, c.shape[-1])
             scale = self.h[:, None] ** (-m)
             bern = (c @ _bernstein(c.shape[-1] - 1).T) * scale[..., None]
-            lo, hi = self._limits[m]
+            lo, hi = self.limit_table[m]
             for side, lim in ((1, hi), (-1, lo)):
                 reach = bern.max(axis=-1) if side > 0 else bern.min(axis=-1)
                 flag = side * (reach - lim[None, :]) > VIOLATION_SCREEN

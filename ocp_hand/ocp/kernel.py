@@ -982,16 +982,18 @@ def solve_finger(
     n_pin = 0 if stagewise else pin_keys.size
     n_tip = 0 if stagewise else 2 * tip_keys.size
     ne = n_pin + n_tip
-    dmax = B
-    Nb = np.zeros((K if stagewise else 0, B, dmax))
-    dims = np.zeros(K, dtype=np.int64)
-    xp = np.zeros(n)
-    Ld = np.zeros((K if stagewise else 0, dmax, dmax))
-    Lo = np.zeros((max(K - 1, 0) if stagewise else 0, dmax, dmax))
-    wst = np.zeros((K, dmax))
-    sbuf = np.zeros(n)
-    pin_val = np.zeros((K, nj))
-    tip_of = np.zeros(K, dtype=np.int64)
+    # the stagewise view's work space (a knot's basis has at most B columns); empty in the
+    # multiplier view
+    Ks = K if stagewise else 0
+    Nb = np.zeros((Ks, B, B))
+    dims = np.zeros(Ks, dtype=np.int64)
+    xp = np.zeros(n if stagewise else 0)
+    Ld = np.zeros((Ks, B, B))
+    Lo = np.zeros((max(Ks - 1, 0), B, B))
+    wst = np.zeros((Ks, B))
+    sbuf = np.zeros(n if stagewise else 0)
+    pin_val = np.zeros((Ks, nj))
+    tip_of = np.zeros(Ks, dtype=np.int64)
     if stagewise:
         for i in range(pin_keys.size):
             u = pin_keys[i]
