@@ -20,7 +20,13 @@ from ocp_hand.cli import main
 from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
-from ocp_hand.glove.live import TICK_QUANTILE, LiveConfig, LiveLoop, tick_shift
+from ocp_hand.glove.live import (
+    TICK_MIN_GAIN_S,
+    TICK_QUANTILE,
+    LiveConfig,
+    LiveLoop,
+    tick_shift,
+)
 from ocp_hand.glove.live_solver import SOLVERS
 from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
 from ocp_hand.problem import load_problem
@@ -105,36 +111,59 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     assert r.stats.as_dict()["tick_shifts"] == r.stats.tick_shifts >= 0
 
 
-@settings(max_examples=200, deadline=None)
+def _after_shift(waits, shift, period, early, quantile, margin):
+    """Mean wait after the shift (solutions within ``early`` of a tick go at once) and
+    whether it keeps the limits (at most ``quantile`` of them, and one of ten or more,
+    nearer a tick than the margin; as many just after one)."""
+    after = (np.asarray(waits) + shift) % period
+    wait = float(np.maximum(after - early, 0.0).mean())
+    allowed = max(float(after.size >= 10), quantile * after.size)
+    ok = (after < margin - 1e-12).sum() <= allowed and (after > period / 2).sum() <= allowed
+    return wait, bool(ok)
+
+
+@settings(max_examples=150, deadline=None)
 @given(
-    st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=100),
+    st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=60),
     st.sampled_from([TICK_QUANTILE, 0.1, 0.0]),
+    st.sampled_from([0.0, 0.0015]),
 )
-def test_the_tick_shift_puts_the_solutions_just_before_a_tick(waits, quantile):
-    """The law of the schedule's phase: the shift is less than a period (the rate stays),
-    and every solution that waited at least the waits' ``quantile`` now waits less, but
-    still arrives the margin before its tick."""
+def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, early):
+    """The law of the schedule's phase, against every shift on a 1 us grid: the shift is
+    less than a period (the rate stays), keeps the limits, and no shift that keeps them
+    waits less on average (none by more than the least gain, when it does not move)."""
     period, margin = 0.01, 0.0005
-    shift = tick_shift(waits, period, quantile)
+    shift = tick_shift(waits, period, early, quantile, margin)
     assert 0.0 <= shift < period
-    q10 = float(np.quantile(waits, quantile))
-    if shift == 0.0:
-        assert q10 <= 2 * margin + 1e-12  # nothing worth gaining
+    grid = [
+        _after_shift(waits, s, period, early, quantile, margin) for s in np.arange(0, period, 1e-6)
+    ]
+    feasible = [w for w, ok in grid if ok]
+    best = min(feasible, default=np.inf)
+    wait, ok = _after_shift(waits, shift, period, early, quantile, margin)
+    if not feasible:
         return
-    for w in waits:
-        if w >= q10:
-            after = (w + shift) % period
-            assert margin - 1e-9 <= after <= w + 1e-9
+    if shift > 0.0:
+        assert ok and wait <= best + 1e-9
+    else:
+        assert ok and wait <= best + TICK_MIN_GAIN_S + 1e-9
 
 
 def test_the_tick_shift_examples():
     assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.0025)  # waits 8 ms -> 0.5 ms
-    # five solutions in a hundred that would land after the moved tick: allowed with the
-    # quantile 0.1 (they then wait a period more), not with the default (one in a hundred)
-    waits = [0.0002] * 5 + [0.006] * 95
-    assert tick_shift(waits, 0.01, 0.1) == pytest.approx(0.0045)
-    assert tick_shift(waits, 0.01) == 0.0
-    assert tick_shift([0.0004] * 12, 0.01) == 0.0  # already just before a tick
+    # with early sends the same: the margin still keeps them off the tick
+    assert tick_shift([0.008] * 12, 0.01, 0.0015) == pytest.approx(0.0025)
+    # one in ten just missed its tick (waits a period): the ticks move 0.7 ms later
+    waits = [0.0098] * 10 + [0.001] * 90
+    assert tick_shift(waits, 0.01) == pytest.approx(0.0007)
+    # five solutions in a hundred 0.8 ms later than the rest: the quantile 0.1 lets them
+    # arrive closer to the tick than the margin (on it), the default (one in a hundred)
+    # puts them the margin before it
+    waits = [0.0052] * 5 + [0.006] * 95
+    assert tick_shift(waits, 0.01, 0.0, 0.1) == pytest.approx(0.0048)
+    assert tick_shift(waits, 0.01) == pytest.approx(0.0053)
+    assert tick_shift([0.0005] * 12, 0.01) == 0.0  # already the margin before a tick
+    assert tick_shift([0.0006] * 12, 0.01, 0.0015) == 0.0  # sent at once, early
     assert tick_shift([], 0.01) == 0.0
 
 

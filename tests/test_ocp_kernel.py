@@ -261,3 +261,29 @@ def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
     kf = rep.keyframes(0.08, problem.hand.names, cmc_deg=problem.hand.fingers[0].cmc_deg)
     assert len(kf["index"]) > 100
     _assert_kernel_is_numpy(problem, kf, problem.ocp)
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
+    """``sample_hand`` (the compiled sampler for the kernel's solutions, the shared knot
+    basis for the numpy path's) gives each finger's ``sample``, coupling, fixed joints and
+    times outside the key frames included, on the shipped hand and 30 random grasps."""
+    full = load_problem(FULL_HAND)
+    cases = [(full, read_keyframes(full.keyframes_path), full.ocp)]
+    rng = np.random.default_rng(77)
+    cases += [
+        (paper_problem, *random_grasp(rng, paper_problem, modes=("both",))) for _ in range(30)
+    ]
+    coupled = 0
+    for problem, kf, opts in cases:
+        sol = build(problem, replace(opts, kernel=kernel)).solve(kf)
+        coupled += opts.couple_dip_pip is not None
+        name = problem.hand.names[0]
+        t = np.linspace(kf[name].time_s[0] - 0.2, kf[name].time_s[-1] + 0.2, 97)
+        hand = sol.sample_hand(t)
+        assert set(hand) == set(problem.hand.names)
+        for f in problem.hand.names:
+            if not sol.fingers[f].fallback:
+                assert sol.fingers[f].kernel == kernel
+            np.testing.assert_allclose(hand[f], sol.sample(f, t), rtol=0, atol=1e-11)
+    assert coupled > 0

@@ -117,7 +117,7 @@ def _run_live(solver_in: str) -> dict[str, Any]:
         sleep 1.0
         {py} -m ocp_hand.bench.live probe send {PROBE_GROUP} 1000
         wait $PROBE
-        {ocp} rig simulate --rig dbc --interface udp_multicast --channel {RIG_GROUP} \\
+        nice -n 10 {ocp} rig simulate --rig dbc --interface udp_multicast --channel {RIG_GROUP} \\
             --bus-option port={RIG_PORT} \\
             --problem hand.toml --duration {PLAY_S + 40} > rig.out 2>&1 &
         RIG=$!

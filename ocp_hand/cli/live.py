@@ -34,7 +34,7 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--rate", type=float, default=100.0, help="setpoint rate [Hz] (100)")
     lv.add_argument("--period", type=float, default=0.08, help="key-frame period [s] (0.08)")
     lv.add_argument("--every-frame", action="store_true", help="every glove sample a key frame")
-    lv.add_argument("--window", type=int, default=13, help="key frames in the window (13)")
+    lv.add_argument("--window", type=int, default=7, help="key frames in the window (7)")
     lv.add_argument("--delay", type=float, help="rig delay behind the glove [s] (period+deadline)")
     lv.add_argument("--deadline", type=float, help="solve deadline [s] (the period)")
     lv.add_argument(

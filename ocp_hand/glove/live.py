@@ -81,8 +81,14 @@ class LiveConfig:
     """Key-frame period (a multiple of the glove's sample period)."""
     every_frame: bool = False
     """Every glove sample is a key frame."""
-    window: int = 13
-    """Key frames in the sliding window (13 = about 1 s)."""
+    window: int = 7
+    """Key frames in the sliding window (7: 0.48 s at 80 ms). The setpoints play only its
+    newest stretch (``delay`` behind its last key frame), which the window's length hardly
+    moves: measured on 40 s of five-finger grasps (``full_hand_power_grasp`` closing and
+    opening), the stretch played differs from the solve of the whole clip by at most
+    0.045 deg for windows of 5, 7, 9 and 13 key frames, while a warm solve takes (p50)
+    0.28, 0.33, 0.41 and 0.80 ms; on a CyberGlove repetition (``--demo``) the rig follows
+    within 0.31 deg RMS with 7 and 0.35 deg with 13."""
     rate_hz: float = 100.0
     """Setpoint rate."""
     deadline_s: float | None = None
@@ -95,6 +101,11 @@ class LiveConfig:
     """A stale glove holds the rig this long, then it ramps to the safe pose."""
     stale_cycles: float = 3.0
     duration_s: float | None = None
+    early_s: float = 0.0015
+    """A setpoint whose tick is due within this time [s] goes out as soon as a new solution
+    has arrived, instead of at the tick (0: every setpoint at its tick). The schedule
+    stays ``t0 + k / rate``; only setpoints that carry a new solution go early, so the
+    period jitter this spends is at most ``early_s``."""
     solver_in: str = "process"
     """Where the solver runs: ``process`` (its own) or ``thread`` (of the live process).
     Measured here, both give the same round trip (p50 1.8-1.9 ms); a process keeps a solve
@@ -109,6 +120,10 @@ class LiveConfig:
         for name in ("period_s", "rate_hz", "max_rate_deg_s"):
             if not getattr(self, name) > 0:
                 raise InputError(f"live: {name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.early_s < 1.0 / self.rate_hz:
+            raise InputError(
+                f"live: early_s must be in [0, the setpoint period), got {self.early_s:g}"
+            )
         if self.window < 2:
             raise InputError(f"live: the window needs at least 2 key frames, got {self.window}")
 
@@ -146,6 +161,9 @@ class LiveStats:
     trajectory table); the rest of the latency is the wait for the next setpoint tick."""
     jitter_s: list[float] = field(default_factory=list)
     """Per setpoint: when it was handed to the bus minus when it was due."""
+    setpoint_work_s: list[float] = field(default_factory=list)
+    """Per setpoint: from the setpoint thread's wake-up to the setpoint handed to the bus
+    (checks, the trajectory, the limiter, encoding and sending)."""
     played_delay_s: list[float] = field(default_factory=list)
     """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
     clamped: int = 0
@@ -156,6 +174,9 @@ class LiveStats:
     """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
     tick_shifts: int = 0
     """Times the setpoint schedule's phase was moved to follow the solutions' arrival."""
+    early_sends: int = 0
+    """Setpoints sent before their tick (up to ``early_s``) because a new solution had
+    arrived."""
     glove_bus_reopens: int = 0
     glove_bus_gaps_s: list[float] = field(default_factory=list)
     """Spans without a glove bus (it failed and was reopened) [s]."""
@@ -192,12 +213,14 @@ class LiveStats:
             "latency": pct(self.latency_s),
             "round_trip": pct(self.round_trip_s),
             "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
+            "setpoint_work": pct(self.setpoint_work_s),
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
             "glove_bus_reopens": self.glove_bus_reopens,
             "glove_bus_gaps_s": [round(g, 3) for g in self.glove_bus_gaps_s],
             "cycles_skipped": self.cycles_skipped,
             "tick_shifts": self.tick_shifts,
+            "early_sends": self.early_sends,
             "setpoints_clamped_to_bounds": self.clamped,
             "setpoints_rate_limited": self.rate_limited,
         }
@@ -224,26 +247,37 @@ class LiveStats:
 
 ALIGN_SOLUTIONS = 12
 """Solutions (about 1 s of key frames) between two judgements of the schedule's phase."""
+ALIGN_FIRST = 3
+"""Solutions between judgements while fewer than :data:`ALIGN_SOLUTIONS` have arrived (the
+phase is found within the first quarter second of key frames)."""
 ARRIVALS_KEPT = 100
 """Solutions (about 8 s of key frames) whose arrival times the phase is judged on."""
 TICK_QUANTILE = 0.01
 """Share of the solutions allowed to arrive after the tick they aim at (and wait a period
-more). Measured here (``ocp-hand bench live``, a quiet machine): with one in ten of the
-last 12, latency p50 3.4 ms, p90 12.9 ms, p99 13.0 ms (the tail: the solutions that wait a
-whole period); with one in a hundred of the last 100, over three runs, p50 2.6-4.3 ms, p99
-6.5-13.3 ms."""
+more), and share allowed closer to a tick than :data:`TICK_MARGIN_S` (at least one of
+the solutions judged: a single stall does not hold the phase)."""
 TICK_MARGIN_S = 0.0005
 """How long before a setpoint tick a solution should have arrived [s]."""
+TICK_MIN_GAIN_S = 0.0001
+"""The schedule's phase moves only when that shortens the mean wait of the recent
+solutions by more than this [s]."""
+RIG_POLL_AHEAD_S = 0.002
+"""The setpoint thread reads the rig's frames this long before the early window of a tick
+[s], and again right after each send (:meth:`~ocp_hand.rig.base.RigBackend.poll`)."""
+SWITCH_INTERVAL_S = 0.0001
+"""Python's thread switch interval while live [s]: how long a thread that wants the
+interpreter lock waits for one that holds it before it is made to let go."""
 
 
 def tick_shift(
     waits_s: list[float],
     period_s: float,
+    early_s: float = 0.0,
     quantile: float = TICK_QUANTILE,
     margin_s: float = TICK_MARGIN_S,
 ) -> float:
     """How much later to put the setpoint ticks (same rate) so that solutions arrive just
-    before one, not just after.
+    before one, not anywhere in the period before it, nor just after.
 
     Parameters
     ----------
@@ -251,18 +285,44 @@ def tick_shift(
         For recent solutions, the time from arrival to the next tick [s], in [0, period).
     period_s : float
         The setpoint period [s].
+    early_s : float
+        A solution that arrives within this of its tick goes out at once (``early_s`` of
+        :class:`LiveConfig`): it waits ``max(0, wait - early_s)``.
 
     Returns
     -------
     float
-        The shift [s] in [0, period): ticks later by ``period - d`` are ticks earlier by
-        ``d``, the ``quantile`` of the waits less the margin, so that all but that share of
-        the solutions wait ``d`` less; 0 when that would gain less than the margin.
+        The shift [s] in [0, period): the ticks move later by it, so every wait ``w``
+        becomes ``(w + shift) mod period``. It is the shift with the least mean wait
+        among those that leave at most ``quantile`` of the solutions (and at least one
+        of ten or more) closer to a tick than the margin, and as many waiting more than
+        half a period (those arrived just after a tick: a miss); 0 when none is shorter
+        by :data:`TICK_MIN_GAIN_S` than no shift (unless no shift breaks those limits).
     """
     if not waits_s:
         return 0.0
-    d = float(np.quantile(waits_s, quantile)) - margin_s
-    return period_s - d if d > margin_s else 0.0
+    w = np.asarray(waits_s, dtype=float)
+    # the mean wait grows with the shift except where a solution's wait wraps round (from
+    # a period to 0): its least, under the limits, is at a shift that puts a solution on
+    # its tick or the margin before it
+    shifts = np.concatenate([[0.0], (margin_s - w) % period_s, (1e-9 - w) % period_s])
+    after = (w[None, :] + shifts[:, None]) % period_s  # (shifts, solutions)
+    wait = np.maximum(after - early_s, 0.0).mean(axis=1)
+    # of ten or more, one outlier (a stall) may not hold the phase
+    allowed = max(float(w.size >= 10), quantile * w.size)
+    ok = ((after < margin_s - 1e-12).sum(axis=1) <= allowed) & (
+        (after > period_s / 2).sum(axis=1) <= allowed
+    )
+    now_ok = bool(ok[0])
+    if not ok.any():  # arrivals spread over the period: just the least mean wait
+        ok[:] = True
+    # the least mean wait, and of equal ones the solutions nearest their ticks
+    score = np.where(ok, wait + 1e-6 * after.mean(axis=1), np.inf)
+    best = int(np.argmin(score))
+    shift = float(shifts[best]) % period_s
+    if best == 0 or (now_ok and wait[best] >= wait[0] - TICK_MIN_GAIN_S):
+        return 0.0
+    return shift if 1e-7 < shift < period_s - 1e-7 else 0.0  # not a round-off of none
 
 
 def _cannot_reopen(config: BusConfig) -> can.BusABC:
@@ -351,6 +411,11 @@ class LiveLoop:
         """Solutions since the schedule's phase was last judged."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._fresh = threading.Event()
+        """Set when a solution arrives; cleared when a setpoint reads the current one."""
+        self._direct = False
+        """Key frames go from reception straight to a worker whose push never waits (set
+        once the key frames queued before it started are fed, so that order holds)."""
         self._last_send: float | None = None
         self.ready = threading.Event()
         """Set when the solver is built, the rig started and setpoints begin."""
@@ -390,7 +455,10 @@ class LiveLoop:
                 f: (self._cmc[f], part[(f, "mcp")], part[(f, "pip")], part[(f, "dip")])
                 for f in self.fingers
             }
-            self._keyframes.put((s.sequence, t_rx, angles))
+            if self._direct:
+                self._submit(s.sequence, t_rx, angles)
+            else:
+                self._keyframes.put((s.sequence, t_rx, angles))
         horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
         for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
@@ -412,47 +480,68 @@ class LiveLoop:
 
     # -- solving (in a process of its own) ------------------------------------------------
 
+    def _submit(self, seq: int, t_rx: float, angles: dict[str, tuple[float, ...]]) -> None:
+        """One key frame to the solver."""
+        assert self.worker is not None and self._seq0 is not None
+        self._key_rx[seq] = t_rx
+        self.stats.keyframes += 1
+        self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
+
     def _feed_solver(self) -> None:
-        """Key frames from reception to the solver process (a thread: the pipe may block)."""
+        """Key frames from reception to the solver, on a thread of their own while the
+        worker's push may wait (a pipe); for one whose push never waits, only those queued
+        before the loop started, and then reception pushes them itself."""
         assert self.worker is not None
         while not self._stop.is_set():
             try:
                 item = self._keyframes.get(timeout=0.05)
+                got = True
             except queue.Empty:
-                continue
-            if item is None:
+                got = False
+            if got and item is None:
                 return
-            seq, t_rx, angles = item
-            assert self._seq0 is not None
-            self._key_rx[seq] = t_rx
-            self.stats.keyframes += 1
-            self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
+            if self.worker.push_may_block:
+                if got and item is not None:
+                    self._submit(*item)
+                continue
+            with self._lock:  # reception holds it too: no key frame overtakes these
+                if got and item is not None:
+                    self._submit(*item)
+                if self._keyframes.empty():
+                    self._direct = True
+                    return
 
     def _receive_solutions(self) -> None:
+        """Messages from a worker that does not deliver them itself."""
         assert self.worker is not None
         while not self._stop.is_set():
             msg = self.worker.receive(0.05)
-            if msg is None:
-                continue
-            kind, seq = msg[0], msg[1]
-            if kind == "error":
-                self.stats.solve_failures += 1
-                self.stats.rig_faults.append(f"solve failed at key frame {seq}: {msg[2]}")
-                continue
-            if kind != "solution":
-                continue
-            _, seq, dt, t, table, caught_up = msg
-            self.stats.solves += 1
-            self.stats.solve_s.append(dt)
-            if dt > self.config.deadline or caught_up:
-                self.stats.deadline_misses += 1 + int(caught_up)
-            with self._lock:
-                self._solution = SolvedWindow(seq, dt, t, table)
-                self._solution_key = seq
-                self._arrivals.append(time.monotonic())
-                self._new_arrivals += 1
-                if seq in self._key_rx:
-                    self.stats.round_trip_s.append(time.time() - self._key_rx[seq])
+            if msg is not None:
+                self._on_solution(msg)
+
+    def _on_solution(self, msg: tuple[Any, ...]) -> None:
+        """A message from the solver: a solution becomes the one the setpoints play."""
+        kind, seq = msg[0], msg[1]
+        if kind == "error":
+            self.stats.solve_failures += 1
+            self.stats.rig_faults.append(f"solve failed at key frame {seq}: {msg[2]}")
+            return
+        if kind != "solution":
+            return
+        _, seq, dt, t, table, caught_up = msg
+        arrived = time.monotonic()
+        with self._lock:
+            self._solution = SolvedWindow(seq, dt, t, table)
+            self._solution_key = seq
+            self._arrivals.append(arrived)
+            self._new_arrivals += 1
+            self._fresh.set()
+            if seq in self._key_rx:
+                self.stats.round_trip_s.append(time.time() - self._key_rx[seq])
+        self.stats.solves += 1
+        self.stats.solve_s.append(dt)
+        if dt > self.config.deadline or caught_up:
+            self.stats.deadline_misses += 1 + int(caught_up)
 
     # -- setpoints ------------------------------------------------------------------------
 
@@ -516,11 +605,16 @@ class LiveLoop:
         }
         threads = [
             threading.Thread(target=self._feed_solver, name="live-feed", daemon=True),
-            threading.Thread(target=self._receive_solutions, name="live-solutions", daemon=True),
             threading.Thread(target=self._supervise, name="live-glove-bus", daemon=True),
         ]
+        if self.worker.delivers:  # solutions handed over on the solver's thread
+            self.worker.listen(self._on_solution)
+        else:
+            threads.append(
+                threading.Thread(target=self._receive_solutions, name="live-solutions", daemon=True)
+            )
         old_switch = sys.getswitchinterval()
-        sys.setswitchinterval(0.0005)
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         gc.freeze()
         gc_was = gc.isenabled()
         gc.disable()
@@ -541,12 +635,25 @@ class LiveLoop:
                     break
                 delay = due - time.monotonic()
                 if delay > 0:
-                    time.sleep(delay)
+                    # what the rig sent, read a little before the tick (then the check at
+                    # the tick has little left to read); then until the tick, or a new
+                    # solution within early_s of it
+                    if delay > cfg.early_s + RIG_POLL_AHEAD_S:
+                        time.sleep(delay - cfg.early_s - RIG_POLL_AHEAD_S)
+                        self.rig.poll()
+                    wake = due - cfg.early_s - time.monotonic()
+                    if wake > 0:
+                        time.sleep(wake)
+                    if cfg.early_s > 0:
+                        self._fresh.wait(max(due - time.monotonic(), 0.0))
+                    else:
+                        time.sleep(max(due - time.monotonic(), 0.0))
                 elif -delay > period:  # a stall: skip the cycles it swallowed, no burst
                     skipped = int(-delay / period)
                     self.stats.cycles_skipped += skipped
                     k += skipped
                     due = t0 + k * period
+                woke = time.monotonic()
                 reason = self.rig.check()
                 if reason:
                     self.stats.rig_faults.append(reason)
@@ -556,6 +663,7 @@ class LiveLoop:
                 with self._lock:
                     stale = self._stale(now_wall)
                     key = self._solution_key
+                    self._fresh.clear()
                 # stale on two setpoint cycles in a row: a stall of the whole process (seen
                 # here: 20-40 ms on an idle loop) leaves frames queued, not lost
                 stale_ticks = stale_ticks + 1 if any(f in stale for f in self.fingers) else 0
@@ -584,9 +692,14 @@ class LiveLoop:
                 out = self.limiter.limit(wanted, dt)
                 self.rig.send(out, mode)
                 last_send = self._last_send = now_mono
+                self.rig.poll()  # the frames that came meanwhile (echoes of ours included)
                 sent = time.time()
                 self.stats.setpoints_sent += 1
-                self.stats.jitter_s.append(time.monotonic() - due)
+                done = time.monotonic()
+                late = done - due
+                self.stats.setpoint_work_s.append(done - woke)
+                self.stats.jitter_s.append(late)
+                self.stats.early_sends += late < 0.0
                 if mode == TRACK and key in self._key_rx:
                     self.stats.latency_s.append(sent - self._key_rx.pop(key))
                     # over a snapshot: the feed thread adds key frames meanwhile
@@ -595,11 +708,15 @@ class LiveLoop:
                 k += 1
                 # the schedule's phase follows the solutions' arrival (the rate stays)
                 with self._lock:
-                    arrivals = list(self._arrivals) if self._new_arrivals >= ALIGN_SOLUTIONS else []
+                    every = (
+                        ALIGN_FIRST if len(self._arrivals) < ALIGN_SOLUTIONS else ALIGN_SOLUTIONS
+                    )
+                    arrivals = list(self._arrivals) if self._new_arrivals >= every else []
                     if arrivals:
                         self._new_arrivals = 0
                 if arrivals:
-                    shift = tick_shift([(t0 - a) % period for a in arrivals], period)
+                    waits = [(t0 - a) % period for a in arrivals]
+                    shift = tick_shift(waits, period, cfg.early_s)
                     if shift > 0.0:
                         t0 += shift
                         self.stats.tick_shifts += 1

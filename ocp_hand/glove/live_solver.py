@@ -22,7 +22,7 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -62,8 +62,9 @@ class SolvedWindow:
 
 def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
     """Solve a still hand through windows of 2 .. ``window`` key frames ``period_s`` apart,
-    so that what each shape builds (CasADi functions, the objective's constant part) is
-    built before the glove's first key frame, not while the rig waits for it."""
+    and sample each solution, so that what each shape builds (CasADi functions, the
+    objective's constant part) is built, and each compiled function loaded, before the
+    glove's first key frame, not while the rig waits for it."""
     pose = {
         f.name: (
             f.cmc_deg,
@@ -73,7 +74,9 @@ def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
     }
     win = solver.window(window)
     for k in range(window):
-        win.push(k * period_s, pose)
+        sol = win.push(k * period_s, pose)
+        if sol is not None:  # the sampler too (the compiled one loads on its first call)
+            sol.sample_hand(np.array([0.0, k * period_s]))
 
 
 class _Channel(Protocol):
@@ -153,7 +156,7 @@ def _serve(
         times = win.keyframes.fingers[problem.hand.names[0]].time_s
         start = times[0] if table_span_s is None else max(times[0], times[-1] - table_span_s)
         t = np.arange(start, times[-1] + table_dt_s / 2, table_dt_s)
-        table = {f: sol.sample(f, t)[:, 1:4] for f in problem.hand.names}
+        table = {f: a[:, 1:4] for f, a in sol.sample_hand(t).items()}
         conn.send(("solution", seq, dt, t, table, len(older)))
 
 
@@ -161,6 +164,12 @@ class SolverWorker:
     """Where the sliding window runs: key frames in (:meth:`push`), messages out
     (:meth:`receive`: ``("solution", seq, solve_s, t, table, caught_up)``, ``("error", seq,
     why)``, ``("none", seq, solve_s)``).
+
+    A worker whose :attr:`delivers` is true hands its messages, once :meth:`listen` is
+    given a listener, to that listener on its own thread as each solve ends (no thread
+    between it and the caller wakes up for them); the others are read with
+    :meth:`receive`. :attr:`push_may_block` says whether :meth:`push` can wait (a pipe that
+    is full), so that the caller keeps it off a thread that must not wait.
 
     ``table_span_s`` limits each solve's table to the last stretch of the window (what the
     setpoints can still play before the next solve: the delay and a margin); None sends
@@ -183,9 +192,17 @@ class SolverWorker:
         conn = self._start((problem, window, table_dt_s, period_s, table_span_s))
         self._handshake(conn)
 
+    delivers = False
+    push_may_block = True
+
     def _start(self, args: tuple[Any, ...]) -> _Channel:
         """Start the worker on ``_serve``'s arguments (after its channel end); return this
         side's end of the channel."""
+        raise NotImplementedError
+
+    def listen(self, listener: Callable[[tuple[Any, ...]], None]) -> None:
+        """Hand the worker's messages to ``listener`` as they are sent (workers that
+        :attr:`delivers`)."""
         raise NotImplementedError
 
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
@@ -270,15 +287,35 @@ class SolverProcess(SolverWorker):
         self._conn.close()
 
 
+class _DeliveringEnd(_QueueEnd):
+    """The worker thread's end: once a listener is set, messages go to it, called on the
+    worker's thread, instead of into the queue."""
+
+    listener: Callable[[tuple[Any, ...]], None] | None = None
+
+    def send(self, obj: Any) -> None:
+        if self.listener is None:
+            self._out.put(obj)
+        else:
+            self.listener(tuple(obj))
+
+
 class SolverThread(SolverWorker):
     """The same worker on a thread of the calling process: no pipe and no pickling between
-    a key frame and its solution. The compiled kernel releases the interpreter lock while
+    a key frame and its solution, and (:meth:`listen`) each solution handed over on the
+    solver's thread as it ends. The compiled kernel releases the interpreter lock while
     it solves, so the setpoint thread waits at most Python's switch interval for it."""
+
+    delivers = True
+    push_may_block = False
+
+    def listen(self, listener: Callable[[tuple[Any, ...]], None]) -> None:
+        self._child.listener = listener
 
     def _start(self, args: tuple[Any, ...]) -> _Channel:
         to_worker: queue.Queue[Any] = queue.Queue()
         from_worker: queue.Queue[Any] = queue.Queue()
-        child = _QueueEnd(to_worker, from_worker)
+        child = self._child = _DeliveringEnd(to_worker, from_worker)
         self._end = _QueueEnd(from_worker, to_worker)
         self.thread = threading.Thread(
             target=_serve,

@@ -691,10 +691,20 @@ class FingerFormulation:
     def sample(self, z: np.ndarray, t_s: np.ndarray, order: int = 0) -> np.ndarray:
         """The free joints' splines (or a derivative, per scaled time) at times ``t_s`` [s],
         shape (len(t), n_free); held at the end values outside the key-frame span."""
+        return self.sample_on(z, *self.sample_basis(t_s, order))
+
+    def sample_basis(self, t_s: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Where times ``t_s`` [s] fall on the knots: their segments (n,) and the rows
+        (n, 6) weighting the segments' end values (:meth:`sample_on`); the same for every
+        formulation on these knots."""
         ts = np.clip(np.asarray(t_s, dtype=float) / T, self.ts[0], self.ts[-1])
         s = np.clip(np.searchsorted(self.ts, ts, side="right") - 1, 0, self.K - 2)
         tau = (ts - self.ts[s]) / self.h[s]
-        r = spline.rows(tau, self.h[s], order)  # (n, 6)
+        return s, spline.rows(tau, self.h[s], order)
+
+    def sample_on(self, z: np.ndarray, s: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The free joints' splines on segments ``s`` with rows ``r`` (:meth:`sample_basis`),
+        shape (len(s), n_free)."""
         zz = z.reshape(self.K, self.nj, 3)
         ends = np.concatenate([zz[s], zz[s + 1]], axis=2)  # (n, nj, 6): (q0, v0, a0, q1, ...)
         return np.einsum("mi,mji->mj", r, ends)

@@ -118,6 +118,53 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
 
 
 @_jit
+def sample_degrees(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    t_s: np.ndarray,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    roundoff: float,
+    unit: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``out[i]``: the joint angles (cmc, mcp, pip, dip) [deg] at time ``t_s[i]`` [s] of the
+    splines ``z`` on knots ``ts`` (scaled time, segment lengths ``h``), held at the ends
+    outside them, fixed joints and the coupling ``dip = couple * pip`` (NaN: none) filled
+    in, and values past a bound by at most ``roundoff`` [rad] put on it (as
+    :meth:`~ocp_hand.ocp.solution.FingerSolution.q_rad`)."""
+    K = ts.size
+    nj = free.size
+    B = 3 * nj
+    row = np.zeros(6)
+    q = np.zeros(4)
+    for i in range(t_s.size):
+        x = min(max(t_s[i] / TIME_SCALE_S, ts[0]), ts[K - 1])
+        s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
+        _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
+        for c in range(4):
+            q[c] = fixed_q[c]
+        for j in range(nj):
+            a = s * B + 3 * j
+            b = a + B
+            v = 0.0
+            for d in range(3):
+                v += row[d] * z[a + d] + row[3 + d] * z[b + d]
+            q[free[j]] = v
+        if couple == couple:
+            q[3] = couple * q[2]
+        for c in range(4):
+            v = q[c]
+            if lower[c] - roundoff <= v <= upper[c] + roundoff:
+                v = min(max(v, lower[c]), upper[c])
+            out[i, c] = v * (180.0 / np.pi)
+
+
+@_jit
 def _set_point_row(
     ri: np.ndarray,
     rf: np.ndarray,

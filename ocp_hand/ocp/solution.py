@@ -8,6 +8,7 @@ import numpy as np
 
 from ..result import SolverResult
 from .formulation import FingerFormulation, Rows
+from .spline import _unit_coefficients
 
 ROUNDOFF_RAD = 1e-12
 """Bound violations up to this [rad] are round-off and are projected away when sampling."""
@@ -59,13 +60,41 @@ class FingerSolution:
     qp_solves: int = 0
     kernel: str = ""
 
-    def q_rad(self, t_s: np.ndarray) -> np.ndarray:
+    def degrees_compiled(self, t_s: np.ndarray) -> np.ndarray:
+        """``np.degrees(q_rad(t_s))`` by the compiled kernel (numba imported on first use:
+        for solutions of the kernel, which has loaded it)."""
+        from . import kernel  # not at import: a one-shot command never loads numba
+
+        form = self.form
+        t = np.ascontiguousarray(t_s, dtype=float)
+        out = np.empty((t.size, 4))
+        kernel.sample_degrees(
+            np.ascontiguousarray(self.z, dtype=float),
+            form.ts,
+            form.h,
+            t,
+            form.free_index,
+            np.asarray(form.fixed_q, dtype=float),
+            np.nan if form.couple is None else float(form.couple),
+            form.finger.lower_rad,
+            form.finger.upper_rad,
+            ROUNDOFF_RAD,
+            _unit_coefficients(),
+            out,
+        )
+        return out
+
+    def q_rad(
+        self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
         """Joint angles (cmc, mcp, pip, dip) [rad] at times ``t_s`` [s], shape (n, 4).
 
-        Values past a bound by round-off (up to :data:`ROUNDOFF_RAD`) are put on it;
-        anything larger is left for the diagnostics to report.
+        ``basis`` is ``form.sample_basis(t_s)`` when the caller has it (fingers on the same
+        knots share it). Values past a bound by round-off (up to :data:`ROUNDOFF_RAD`) are
+        put on it; anything larger is left for the diagnostics to report.
         """
-        q = self.form.full_angles(self.form.sample(self.z, np.asarray(t_s, dtype=float)))
+        s, r = self.form.sample_basis(t_s) if basis is None else basis
+        q = self.form.full_angles(self.form.sample_on(self.z, s, r))
         lo, hi = self.form.finger.lower_rad, self.form.finger.upper_rad
         near = (q >= lo - ROUNDOFF_RAD) & (q <= hi + ROUNDOFF_RAD)
         return np.where(near, np.clip(q, lo, hi), q)
@@ -95,6 +124,23 @@ class OcpSolution:
         """Joint angles [deg] of ``finger`` at times ``t_s`` [s], shape (len(t), 4):
         cmc, mcp, pip, dip; held at the end values outside the key frames."""
         return np.degrees(self.fingers[finger].q_rad(t_s))
+
+    def sample_hand(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
+        """Every finger's joint angles [deg] at times ``t_s`` [s]: ``finger -> (len(t), 4)``
+        as :meth:`sample` gives them, with where the times fall on the knots found once for
+        the fingers that share their knots (a sliding window's do)."""
+        t = np.asarray(t_s, dtype=float)
+        out: dict[str, np.ndarray] = {}
+        knots: np.ndarray | None = None
+        basis: tuple[np.ndarray, np.ndarray] | None = None
+        for name, f in self.fingers.items():
+            if f.kernel == "numba":  # numba is loaded: the compiled sampler
+                out[name] = f.degrees_compiled(t)
+                continue
+            if basis is None or knots is None or not np.array_equal(f.form.ts, knots):
+                knots, basis = f.form.ts, f.form.sample_basis(t)
+            out[name] = np.degrees(f.q_rad(t, basis))
+        return out
 
     def q_rad(self, finger: str, t_s: np.ndarray) -> np.ndarray:
         """Joint angles [rad] of ``finger`` at times ``t_s`` [s], shape (len(t), 4)."""

@@ -42,7 +42,8 @@ class RigBackend:
     :mod:`ocp_hand.rig.cia402`).
 
     Subclasses implement :meth:`start`, :meth:`send` and :meth:`stop`; :attr:`state` is
-    kept current from the bus.
+    kept current from the bus, by a bus thread of the back-end's own or by :meth:`poll`
+    on the caller's thread.
     """
 
     name = "rig"
@@ -72,8 +73,14 @@ class RigBackend:
         """Stop streaming (the rig holds) and release the bus."""
         raise NotImplementedError
 
+    def poll(self) -> None:
+        """Read what the rig has sent since the last call, on the caller's thread (a
+        back-end with a bus thread of its own has nothing to do here)."""
+
     def check(self) -> str:
-        """Why the stream must stop now (fault, emergency stop, silent rig), or ``""``."""
+        """Why the stream must stop now (fault, emergency stop, silent rig), or ``""``;
+        what the rig has sent is read first (:meth:`poll`)."""
+        self.poll()
         st = self.state
         if not st.fault_reason and time.monotonic() - st.last_heard_s > self.silent_after_s:
             st.fail(f"rig silent for more than {self.silent_after_s * 1000:.0f} ms")

@@ -36,6 +36,8 @@ FAULT_DRIVE, FAULT_FOLLOWING, FAULT_LIMIT, FAULT_TIMEOUT, FAULT_SETPOINT = (1, 2
 FOLLOWING_ERROR_DEG = 10.0
 """A joint further than this from its setpoint for :data:`FOLLOWING_TIME_S` is a fault."""
 FOLLOWING_TIME_S = 0.1
+POLL_FRAMES = 1000
+"""Most frames one :meth:`DbcRig.poll` reads (a flooded bus cannot hold the caller)."""
 SETPOINT_TIMEOUT_S = 0.1
 """Tracking without a setpoint for this long makes the rig hold (and say so)."""
 
@@ -78,7 +80,22 @@ class DbcRig(RigBackend):
         self._status = msgs["Rig_Status"]
         self._estop = msgs["EStop"]
         self._counter = dict.fromkeys(fingers, 0)
-        self.notifier = can.Notifier(bus, [self._on_frame], timeout=0.05)
+
+    def poll(self) -> None:
+        """Read the rig's frames since the last call (at most :data:`POLL_FRAMES`).
+
+        The host reads its bus on the caller's thread, between setpoints, rather than on a
+        bus thread of its own: on a bus that echoes a sender's own frames back to it (the
+        ``udp_multicast`` interface), a bus thread woke up for each setpoint frame sent and
+        took the interpreter lock from the sending thread; measured in ``ocp-hand bench
+        live``, handing the five setpoint frames to the bus took 0.27 ms (p50) so, against
+        0.06 ms without anyone listening.
+        """
+        for _ in range(POLL_FRAMES):
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                return
+            self._on_frame(msg)
 
     def _on_frame(self, msg: can.Message) -> None:
         if msg.is_error_frame or msg.is_remote_frame or len(msg.data) != 8:
@@ -121,6 +138,7 @@ class DbcRig(RigBackend):
         """Wait for the rig's status and every finger's feedback; their positions."""
         t_end = time.monotonic() + timeout_s
         while time.monotonic() < t_end:
+            self.poll()
             with self.state.lock:
                 have = self.state.state != "unknown" and all(
                     f in self.state.positions_deg for f in self.fingers
@@ -152,8 +170,7 @@ class DbcRig(RigBackend):
             self.sent += 1
 
     def stop(self) -> None:
-        """Stop listening and shut the bus down."""
-        self.notifier.stop(timeout=1.0)
+        """Shut the bus down."""
         self.bus.shutdown()
 
 

@@ -41,6 +41,10 @@ class SetpointLimiter:
     """Setpoints moved onto a bound."""
     rate_limited: int = 0
     """Setpoints held back by the rate limit."""
+    _bounds_of: tuple[str, ...] = field(default=(), init=False, repr=False)
+    _stacked: tuple[np.ndarray, np.ndarray] = field(
+        default=(np.zeros((0, 3)), np.zeros((0, 3))), init=False, repr=False
+    )
 
     @classmethod
     def for_problem(cls, problem: Problem, max_rate_deg_s: float) -> SetpointLimiter:
@@ -54,22 +58,35 @@ class SetpointLimiter:
         return cls(lo, hi, float(max_rate_deg_s))
 
     def limit(self, wanted: Mapping[str, np.ndarray], dt_s: float) -> Setpoints:
-        """The setpoints to send for ``wanted`` after ``dt_s`` [s] since the last ones."""
-        out: Setpoints = {}
-        step = self.max_rate_deg_s * dt_s
-        for f, w in wanted.items():
-            target = np.clip(w, self.lower_deg[f], self.upper_deg[f])
-            if np.any(target != w):
-                self.clamped += 1
-            prev = self.last.get(f)
-            if prev is not None:
-                moved = np.clip(target, prev - step, prev + step)
-                if np.any(moved != target):
-                    self.rate_limited += 1
-                target = moved
-            out[f] = target
-        self.last = {f: v.copy() for f, v in out.items()}
+        """The setpoints to send for ``wanted`` after ``dt_s`` [s] since the last ones
+        (all fingers at once, as one array: this runs on every setpoint)."""
+        names = tuple(wanted)
+        lo, hi = self._bounds(names)
+        w = np.array([wanted[f] for f in names], dtype=float)
+        target = np.minimum(np.maximum(w, lo), hi)
+        self.clamped += int(np.count_nonzero((target != w).any(axis=1)))
+        known = [f in self.last for f in names]
+        if any(known):
+            step = self.max_rate_deg_s * dt_s
+            prev = np.array(
+                [self.last[f] if k else t for f, k, t in zip(names, known, target, strict=True)]
+            )
+            moved = np.minimum(np.maximum(target, prev - step), prev + step)
+            self.rate_limited += int(np.count_nonzero((moved != target).any(axis=1)))
+            target = moved
+        out = dict(zip(names, target, strict=True))
+        self.last = dict(zip(names, target.copy(), strict=True))
         return out
+
+    def _bounds(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds of ``names`` as (n, 3) arrays (kept for the last finger order)."""
+        if self._bounds_of != names:
+            self._bounds_of = names
+            self._stacked = (
+                np.array([self.lower_deg[f] for f in names], dtype=float),
+                np.array([self.upper_deg[f] for f in names], dtype=float),
+            )
+        return self._stacked
 
     def start_from(self, positions: Mapping[str, np.ndarray]) -> None:
         """Take the rig's measured positions as the last setpoints (so the first move is
