@@ -38,6 +38,13 @@ def add_commands(sub: Any) -> None:
     lv.add_argument("--delay", type=float, help="rig delay behind the glove [s] (period+deadline)")
     lv.add_argument("--deadline", type=float, help="solve deadline [s] (the period)")
     lv.add_argument(
+        "--send-early",
+        type=float,
+        default=0.0015,
+        metavar="S",
+        help="a setpoint with a new solution may go this long before its tick [s] (0.0015)",
+    )
+    lv.add_argument(
         "--solver-in",
         choices=("process", "thread"),
         default="process",

@@ -55,6 +55,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         hold_s=args.hold,
         duration_s=args.duration,
         solver_in=args.solver_in,
+        early_s=args.send_early,
     )
 
 

@@ -32,18 +32,27 @@ where it is, within the rate limits. An emergency stop or a rig fault stops the 
 once (within one setpoint cycle) and is logged. Ctrl-C ramps to the safe pose, then returns.
 
 **Phase.** The setpoints keep their rate, but their schedule's phase follows the
-solutions: every :data:`ALIGN_SOLUTIONS` solutions, the ticks move so that all but one in
-a hundred (:data:`TICK_QUANTILE`) of the last :data:`ARRIVALS_KEPT` solutions would have
-arrived just (:data:`TICK_MARGIN_S`) before a tick rather than anywhere in the period
-before it (:func:`tick_shift`); that takes up to a period off the latency, keeps the
-tail short (a solution after its tick waits a period more), and follows a glove clock
-that drifts against this one.
+solutions: every :data:`ALIGN_SOLUTIONS` solutions (every :data:`ALIGN_FIRST` at first),
+the ticks move to the phase with the least mean wait of the last :data:`ARRIVALS_KEPT`
+solutions among those that leave all but one in a hundred (:data:`TICK_QUANTILE`) of them
+arriving at least :data:`TICK_MARGIN_S` before a tick, not just after one
+(:func:`tick_shift`). That takes up to a period off the latency, keeps the tail short (a
+solution after its tick waits a period more), and follows a glove clock that drifts
+against this one. A setpoint whose tick is due within ``early_s`` (1.5 ms) when a new
+solution arrives goes out at once, early, instead of at its tick: only those setpoints
+(one in eight at the defaults) leave the schedule, by at most ``early_s``, inside the
+period jitter allowed.
 
-**Timing.** The setpoint thread runs with Python's thread switch interval at 0.5 ms (so
-the reception and solution threads cannot hold it off for the default 5 ms) and with the
-cyclic garbage collector off during the loop (``gc.freeze`` after set-up, ``gc.disable``
-until the end); the solver runs in its own process, on the other core (on a thread, its
-compiled kernel releases the interpreter lock while it solves); no CPU pinning.
+**Timing.** The setpoint thread runs with Python's thread switch interval at 0.1 ms
+(:data:`SWITCH_INTERVAL_S`: the other threads cannot hold it off for the default 5 ms)
+and with the cyclic garbage collector off during the loop (``gc.freeze`` after set-up,
+``gc.disable`` until the end); it reads the rig's frames itself, between setpoints
+(:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread takes the interpreter
+lock from it while it sends. The solver runs in its own process, on the other core (on a
+thread, its compiled kernel releases the interpreter lock while it solves; its solutions
+are then handed over on its thread, and key frames pushed to it from reception); it
+warms its caches just before each key frame is due
+(:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning.
 """
 
 from __future__ import annotations

@@ -36,6 +36,12 @@ BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"
 """Environment variables that cap the worker's BLAS threads."""
 TABLE_DT_S = 0.005
 """Spacing of the trajectory table a solve sends back [s]."""
+PREWARM_LEAD_S = 0.002
+"""This long before the next key frame is due (a key-frame period after the last one
+came), the worker solves its current window again and drops the answer, so that the
+real solve finds the code and data in the caches. Measured here, five fingers, a window
+of 7, one solve every 80 ms: 1.23 and 1.40 ms (p50) without, 0.89 and 1.05 ms with a
+re-solve 2 ms before; 0.40 ms back to back."""
 
 
 @dataclass(frozen=True)
@@ -133,8 +139,18 @@ def _serve(
         conn.send(("error", -1, str(exc).splitlines()[0]))
         return
     conn.send(("ready", -1, ""))
+    last_rx: float | None = None
     while True:
+        if last_rx is not None and win.solution is not None:
+            # the caches warmed just before the next key frame is due (see PREWARM_LEAD_S)
+            wait = last_rx + period_s - PREWARM_LEAD_S - time.monotonic()
+            if wait > 0 and not conn.poll(wait):
+                try:
+                    solver.solve(win.keyframes, warm_start=win.solution)
+                except Exception:  # only a warm-up: the real solve reports its failure
+                    pass
         msgs = [conn.recv()]
+        last_rx = time.monotonic()
         while conn.poll():
             msgs.append(conn.recv())
         if any(m[0] == "stop" for m in msgs):
