@@ -109,6 +109,10 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     lat = r.stats.as_dict()["latency"]
     assert lat["n"] >= 10  # measured for every solved key frame
     assert r.stats.as_dict()["tick_shifts"] == r.stats.tick_shifts >= 0
+    # only setpoints that carry a new solution leave the schedule, by at most early_s
+    early = [j for j in r.stats.jitter_s if j < 0.0]
+    assert len(early) == r.stats.early_sends <= r.stats.solves
+    assert min(r.stats.jitter_s) >= -LiveConfig().early_s - 1e-9
 
 
 def _after_shift(waits, shift, period, early, quantile, margin):
@@ -292,6 +296,7 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
         ),
         (["--rig-interface", "virtual"], "--glove-interface"),
         (["--demo", "--period", "0.085"], "whole number of glove samples"),
+        (["--demo", "--send-early", "0.01"], "early_s must be in [0, the setpoint period)"),
     ],
 )
 def test_bad_live_configuration(capsys, argv, needle):
