@@ -40,8 +40,8 @@ PREWARM_LEAD_S = 0.002
 """This long before the next key frame is due (a key-frame period after the last one
 came), the worker solves its current window again and drops the answer, so that the
 real solve finds the code and data in the caches. Measured here, five fingers, a window
-of 7, one solve every 80 ms: 1.23 and 1.40 ms (p50) without, 0.89 and 1.05 ms with a
-re-solve 2 ms before; 0.40 ms back to back."""
+of 7, one solve (and its table) every 80 ms, over four runs each: 1.23-1.43 ms (p50)
+without, 0.77-1.05 ms with a re-solve 2 ms before; 0.40 ms back to back."""
 
 
 @dataclass(frozen=True)
