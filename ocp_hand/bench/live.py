@@ -28,6 +28,7 @@ from typing import Any
 import can
 import numpy as np
 
+from ..glove.live import LiveConfig
 from ..keyframes import FingerKeyFrames, KeyFrames, write_keyframes
 from ..synth import BUILTIN_PROBLEMS, builtin_problem
 
@@ -164,6 +165,7 @@ def _run_live(solver_in: str) -> dict[str, Any]:
     return {
         "processes": "glove simulator, live loop, dbc rig simulator (udp_multicast, own loopback)",
         "solver_in": solver_in,
+        "window": LiveConfig().window,
         "played_s": PLAY_S,
         "wall_s": wall,
         "targets": {

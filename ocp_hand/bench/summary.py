@@ -221,7 +221,8 @@ def summary_markdown(out_dir: Path) -> str:
         for label, key in (
             ("latency: key frame received -> first setpoint from it on the rig bus", "latency"),
             ("of it, the round trip: key frame received -> its solution back", "round_trip"),
-            ("solve (sliding window, 13 key frames, five fingers)", "solve"),
+            (f"solve (sliding window, {live.get('window', 13)} key frames, five fingers)", "solve"),
+            ("setpoint work: wake-up -> setpoint handed to the rig bus", "setpoint_work"),
             ("setpoint jitter (sent - due)", "setpoint_jitter"),
         ):
             r = lv.get(key)
@@ -243,7 +244,9 @@ def summary_markdown(out_dir: Path) -> str:
             f"Counters: key frames {lv['keyframes']}, solves {lv['solves']}, deadline misses "
             f"{lv['deadline_misses']}, setpoints {lv['setpoints_sent']}, stale holds "
             f"{lv['stale_holds']}, glove frames lost {lv['glove']['lost']}, dropped "
-            f"{lv['glove']['dropped_total']}."
+            f"{lv['glove']['dropped_total']}, setpoint cycles a stall swallowed "
+            f"{lv['cycles_skipped']}, setpoints sent early with a new solution "
+            f"{lv.get('early_sends', 0)}."
             + (
                 f" Solver {live.get('solver_in', 'process')}; the same run with the solver "
                 f"on a {live['other_solver_in']['solver_in']}: latency p50 "
