@@ -9,7 +9,9 @@ the setpoint period jitter, lost frames and deadline misses. Measured in the sam
 for comparison: the one-way transport between two processes over the same loopback
 multicast, and how late an idle 10 ms sleep loop wakes up on this machine.
 
-Run as ``python -m ocp_hand.bench.live probe send|recv GROUP N`` it is the transport probe.
+The rig simulator runs at ``nice 10``: it stands in for hardware on a bus of its own, and
+its servo model should not take the core from the live loop. Run as
+``python -m ocp_hand.bench.live probe send|recv GROUP N`` it is the transport probe.
 """
 
 from __future__ import annotations
