@@ -87,9 +87,10 @@ class DbcRig(RigBackend):
         The host reads its bus on the caller's thread, between setpoints, rather than on a
         bus thread of its own: on a bus that echoes a sender's own frames back to it (the
         ``udp_multicast`` interface), a bus thread woke up for each setpoint frame sent and
-        took the interpreter lock from the sending thread; measured in ``ocp-hand bench
-        live``, handing the five setpoint frames to the bus took 0.27 ms (p50) so, against
-        0.06 ms without anyone listening.
+        took the interpreter lock from the sending thread. Measured in the live bench's
+        runner, handing the five setpoint frames to the bus took 0.26-0.27 ms (p50) with
+        that thread and 0.20 ms without it; the rest is the loopback multicast itself (0.06
+        ms with no other process listening, 0.10 ms with one).
         """
         for _ in range(POLL_FRAMES):
             msg = self.bus.recv(0.0)
