@@ -131,7 +131,8 @@ class LiveConfig:
                 raise InputError(f"live: {name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.early_s < 1.0 / self.rate_hz:
             raise InputError(
-                f"live: early_s must be in [0, the setpoint period), got {self.early_s:g}"
+                f"live: early_s must be in [0, the setpoint period) (--send-early), "
+                f"got {self.early_s:g}"
             )
         if self.window < 2:
             raise InputError(f"live: the window needs at least 2 key frames, got {self.window}")
