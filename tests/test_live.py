@@ -113,6 +113,13 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     early = [j for j in r.stats.jitter_s if j < 0.0]
     assert len(early) == r.stats.early_sends <= r.stats.solves
     assert min(r.stats.jitter_s) >= -LiveConfig().early_s - 1e-9
+    # the latency's parts: one of each per solved key frame, in time order
+    st = r.stats
+    assert len(st.to_bus_s) == len(st.latency_s)
+    assert len(st.to_solver_s) == len(st.in_solver_s) == len(st.from_solver_s) == st.solves
+    for part in (st.to_solver_s, st.in_solver_s, st.from_solver_s, st.to_bus_s):
+        assert min(part) >= 0.0
+    assert r.stats.as_dict()["latency_parts"]["to_bus"]["n"] == lat["n"]
 
 
 def _after_shift(waits, shift, period, early, quantile, margin):

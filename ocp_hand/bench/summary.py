@@ -218,14 +218,24 @@ def summary_markdown(out_dir: Path) -> str:
             "| measurement | p50 [ms] | p90 [ms] | p99 [ms] | max [ms] |",
             "|---|---|---|---|---|",
         ]
-        for label, key in (
-            ("latency: key frame received -> first setpoint from it on the rig bus", "latency"),
-            ("of it, the round trip: key frame received -> its solution back", "round_trip"),
-            (f"solve (sliding window, {live.get('window', 13)} key frames, five fingers)", "solve"),
-            ("setpoint work: wake-up -> setpoint handed to the rig bus", "setpoint_work"),
-            ("setpoint jitter (sent - due)", "setpoint_jitter"),
+        parts = lv.get("latency_parts", {})
+        for label, r in (
+            ("latency: key frame received -> first setpoint from it on the rig bus", lv["latency"]),
+            ("part: received -> taken by the solver worker", parts.get("to_solver")),
+            ("part: taken -> its reply sent (solve and table)", parts.get("in_solver")),
+            ("part: reply sent -> back in the live loop", parts.get("from_solver")),
+            ("part: back -> setpoint on the rig bus (wait and work)", parts.get("to_bus")),
+            ("the round trip: key frame received -> its solution back", lv.get("round_trip")),
+            (
+                f"solve (sliding window, {live.get('window', 13)} key frames, five fingers)",
+                lv["solve"],
+            ),
+            (
+                "setpoint work: the trajectory at its time -> setpoint on the bus",
+                lv["setpoint_work"],
+            ),
+            ("setpoint jitter (sent - due)", lv["setpoint_jitter"]),
         ):
-            r = lv.get(key)
             if not r or not r.get("n"):  # not measured (an older run)
                 continue
             lines.append(

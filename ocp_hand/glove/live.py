@@ -6,16 +6,20 @@ Three activities, each on its own thread:
   recorder is given) and decoded (:class:`~ocp_hand.glove.decode.Decoder`: a frame
   that fails its CRC or counter checks never reaches the solver). A key frame is the
   glove sample whose number is a multiple of ``period * rate`` (every 80 ms by default;
-  every sample with ``every_frame``) once all its joints have arrived;
+  every sample with ``every_frame``) once all its joints have arrived; reception hands
+  it to the solver at once (a push that never waits);
 * **solving**, in a process of its own (or, with ``solver_in = "thread"``, on a thread:
   :mod:`~ocp_hand.glove.live_solver`): each key
   frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
   which re-solves warm. A solve longer than the deadline is counted as a miss; until it
-  ends the previous trajectory goes on;
+  ends the previous trajectory goes on. Its reply comes back on a thread of the worker's
+  (the solver thread itself, or the one reading the worker process's pipe);
 * **setpoints**, on the main thread, at a fixed rate from a schedule ``t0 + k / rate``
   that does not drift: the current trajectory at glove time ``now - delay``, through the
   :class:`~ocp_hand.rig.safety.SetpointLimiter` (bounds and rate limits, always), to the
-  rig back-end.
+  rig back-end. The rig's and the glove's checks for a tick are made ``early_s`` before
+  it; a solution that arrives from then on sends the tick's setpoint at once, on the
+  thread it arrived on (no thread wakes up in between).
 
 **The delay.** The rig plays the person's motion ``delay_s`` late: the key frame that
 closes a stretch of trajectory arrives up to one key-frame period after the motion, and
@@ -46,19 +50,19 @@ period jitter allowed.
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.1 ms
 (:data:`SWITCH_INTERVAL_S`: the other threads cannot hold it off for the default 5 ms)
 and with the cyclic garbage collector off during the loop (``gc.freeze`` after set-up,
-``gc.disable`` until the end); it reads the rig's frames itself, between setpoints
-(:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread takes the interpreter
-lock from it while it sends. The solver runs in its own process, on the other core (on a
-thread, its compiled kernel releases the interpreter lock while it solves; its solutions
-are then handed over on its thread, and key frames pushed to it from reception); it
-warms its caches just before each key frame is due
-(:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning.
+``gc.disable`` until the end); the rig's frames are read between setpoints, on the
+thread that sends (:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread takes
+the interpreter lock from it while it sends. The solver runs in its own process, on the
+other core (on a thread, its compiled kernel releases the interpreter lock while it
+solves); it warms its caches just before each key frame is due
+(:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. The stats split
+each key frame's latency into its parts (``latency_parts``): reception to the worker,
+the solve and its table, the reply's way back, and the wait and work to the bus.
 """
 
 from __future__ import annotations
 
 import gc
-import queue
 import sys
 import threading
 import time
@@ -78,7 +82,7 @@ from ..rig.servo import RIG_JOINTS
 from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
-from .live_solver import SOLVERS, SolvedWindow, SolverWorker
+from .live_solver import SOLVERS, Reply, SolvedWindow, SolverWorker
 from .record import LogRecorder
 
 
@@ -172,8 +176,22 @@ class LiveStats:
     jitter_s: list[float] = field(default_factory=list)
     """Per setpoint: when it was handed to the bus minus when it was due."""
     setpoint_work_s: list[float] = field(default_factory=list)
-    """Per setpoint: from the setpoint thread's wake-up to the setpoint handed to the bus
-    (checks, the trajectory, the limiter, encoding and sending)."""
+    """Per setpoint: the work between the decision to send it and its hand-over to the bus
+    (the trajectory at its time, the limiter, encoding and sending; the checks of the rig
+    and the glove are made before, off this path)."""
+    to_solver_s: list[float] = field(default_factory=list)
+    """Per solved key frame, the parts of its latency: its reception to the worker taking
+    it (the hand-over to the solver) ..."""
+    in_solver_s: list[float] = field(default_factory=list)
+    """... the worker taking it to its reply sent (the solve and the trajectory table) ..."""
+    from_solver_s: list[float] = field(default_factory=list)
+    """... the reply sent to its arrival at the loop ..."""
+    to_bus_s: list[float] = field(default_factory=list)
+    """... and its arrival to the first setpoint from it handed to the bus (the wait for a
+    tick and the setpoint work)."""
+    solver_drops: int = 0
+    """Key frames not given to a solver process that was too far behind
+    (:data:`~ocp_hand.glove.live_solver.IN_FLIGHT_MAX`)."""
     played_delay_s: list[float] = field(default_factory=list)
     """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
     clamped: int = 0
@@ -224,6 +242,13 @@ class LiveStats:
             "round_trip": pct(self.round_trip_s),
             "setpoint_jitter": pct([abs(j) for j in self.jitter_s]),
             "setpoint_work": pct(self.setpoint_work_s),
+            "latency_parts": {
+                "to_solver": pct(self.to_solver_s),
+                "in_solver": pct(self.in_solver_s),
+                "from_solver": pct(self.from_solver_s),
+                "to_bus": pct(self.to_bus_s),
+            },
+            "solver_drops": self.solver_drops,
             "played_delay": pct(self.played_delay_s),
             "played_past_window": self.played_past_window,
             "glove_bus_reopens": self.glove_bus_reopens,
@@ -335,6 +360,16 @@ def tick_shift(
     return shift if 1e-7 < shift < period_s - 1e-7 else 0.0  # not a round-off of none
 
 
+@dataclass(frozen=True)
+class _Tick:
+    """One setpoint cycle as the setpoint thread decided it before its time: when it is
+    due (``time.monotonic()``) and what it plays (``TRACK``; ``HOLD``: a stale glove, what
+    valid frames solved, then its last pose; ``RAMP``: to the safe pose)."""
+
+    due: float
+    plan: int
+
+
 def _cannot_reopen(config: BusConfig) -> can.BusABC:
     raise InputError("the glove bus was given open, without a configuration to reopen it")
 
@@ -409,11 +444,9 @@ class LiveLoop:
         self._finger_rx: dict[str, float] = {}
         self._offset = float("inf")
         """``min(reception wall time - glove time)``: glove time = wall time - offset."""
-        self._keyframes: queue.Queue[tuple[int, float, dict[str, tuple[float, ...]]] | None] = (
-            queue.Queue()
-        )
+        self._pending_keys: list[tuple[int, float, dict[str, tuple[float, ...]]]] = []
+        """Key frames completed before the worker was ready (given to it when it is)."""
         self._solution: SolvedWindow | None = None
-        self._solution_key: int = -1
         self._key_rx: dict[int, float] = {}
         self._arrivals: deque[float] = deque(maxlen=ARRIVALS_KEPT)
         """Monotonic times the last solutions arrived (the schedule's phase follows them)."""
@@ -421,11 +454,19 @@ class LiveLoop:
         """Solutions since the schedule's phase was last judged."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._fresh = threading.Event()
-        """Set when a solution arrives; cleared when a setpoint reads the current one."""
-        self._direct = False
-        """Key frames go from reception straight to a worker whose push never waits (set
-        once the key frames queued before it started are fed, so that order holds)."""
+        self._emit_lock = threading.Lock()
+        self._pending_tick: _Tick | None = None
+        """The tick the setpoint thread waits on, early_s before it is due: the thread a
+        new solution arrives on takes it and sends its setpoint at once."""
+        self._emitted = threading.Event()
+        """Set when another thread has sent the pending tick's setpoint."""
+        self._emit_error: BaseException | None = None
+        self._sent_seq = -1
+        """Sequence number of the solution the last setpoint came from."""
+        self._stale_ticks = 0
+        self._stale_since: float | None = None
+        self._mode = HOLD
+        self._safe: Setpoints = {}
         self._last_send: float | None = None
         self.ready = threading.Event()
         """Set when the solver is built, the rig started and setpoints begin."""
@@ -465,10 +506,7 @@ class LiveLoop:
                 f: (self._cmc[f], part[(f, "mcp")], part[(f, "pip")], part[(f, "dip")])
                 for f in self.fingers
             }
-            if self._direct:
-                self._submit(s.sequence, t_rx, angles)
-            else:
-                self._keyframes.put((s.sequence, t_rx, angles))
+            self._submit(s.sequence, t_rx, angles)
         horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
         for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
@@ -488,76 +526,59 @@ class LiveLoop:
         """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
         return wall_s - self._offset if np.isfinite(self._offset) else float("nan")
 
-    # -- solving (in a process of its own) ------------------------------------------------
+    # -- solving (in a process of its own, or on a thread) ----------------------------------
 
     def _submit(self, seq: int, t_rx: float, angles: dict[str, tuple[float, ...]]) -> None:
-        """One key frame to the solver."""
-        assert self.worker is not None and self._seq0 is not None
+        """One key frame to the solver (called with ``_lock`` held)."""
+        if self.worker is None:  # still being built: given to it when it is ready
+            self._pending_keys.append((seq, t_rx, angles))
+            return
+        assert self._seq0 is not None
         self._key_rx[seq] = t_rx
         self.stats.keyframes += 1
         self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
 
-    def _feed_solver(self) -> None:
-        """Key frames from reception to the solver, on a thread of their own while the
-        worker's push may wait (a pipe); for one whose push never waits, only those queued
-        before the loop started, and then reception pushes them itself."""
-        assert self.worker is not None
-        while not self._stop.is_set():
-            try:
-                item = self._keyframes.get(timeout=0.05)
-                got = True
-            except queue.Empty:
-                got = False
-            if got and item is None:
-                return
-            if self.worker.push_may_block:
-                if got and item is not None:
-                    self._submit(*item)
-                continue
-            with self._lock:  # reception holds it too: no key frame overtakes these
-                if got and item is not None:
-                    self._submit(*item)
-                if self._keyframes.empty():
-                    self._direct = True
-                    return
-
-    def _receive_solutions(self) -> None:
-        """Messages from a worker that does not deliver them itself."""
-        assert self.worker is not None
-        while not self._stop.is_set():
-            msg = self.worker.receive(0.05)
-            if msg is not None:
-                self._on_solution(msg)
-
-    def _on_solution(self, msg: tuple[Any, ...]) -> None:
-        """A message from the solver: a solution becomes the one the setpoints play."""
-        kind, seq = msg[0], msg[1]
-        if kind == "error":
+    def _on_reply(self, r: Reply) -> None:
+        """A reply from the solver (on the worker's thread): a solution becomes the one
+        the setpoints play, and the setpoint waiting early for its tick goes out now."""
+        if r.kind == "error":
             self.stats.solve_failures += 1
-            self.stats.rig_faults.append(f"solve failed at key frame {seq}: {msg[2]}")
+            self.stats.rig_faults.append(f"solve failed at key frame {r.seq}: {r.why}")
             return
-        if kind != "solution":
+        if r.kind != "solution" or r.time_s is None or r.angles_deg is None:
             return
-        _, seq, dt, t, table, caught_up = msg
         arrived = time.monotonic()
+        now = time.time()
+        sol = SolvedWindow(r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now)
         with self._lock:
-            self._solution = SolvedWindow(seq, dt, t, table)
-            self._solution_key = seq
+            self._solution = sol
             self._arrivals.append(arrived)
             self._new_arrivals += 1
-            self._fresh.set()
-            if seq in self._key_rx:
-                self.stats.round_trip_s.append(time.time() - self._key_rx[seq])
-        self.stats.solves += 1
-        self.stats.solve_s.append(dt)
-        if dt > self.config.deadline or caught_up:
-            self.stats.deadline_misses += 1 + int(caught_up)
+            rx = self._key_rx.get(r.seq)
+        st = self.stats
+        if rx is not None:
+            got, _, sent = r.stamps
+            st.round_trip_s.append(now - rx)
+            st.to_solver_s.append(got - rx)
+            st.in_solver_s.append(sent - got)
+            st.from_solver_s.append(now - sent)
+        st.solves += 1
+        st.solve_s.append(r.solve_s)
+        # key frames that queued behind a long solve were never solved on their own
+        st.deadline_misses += int(r.solve_s > self.config.deadline) + r.consumed - 1
+        with self._emit_lock:
+            tick, self._pending_tick = self._pending_tick, None
+        if tick is not None:
+            try:
+                self._emit(tick)
+            except BaseException as exc:  # raised again on the setpoint thread
+                self._emit_error = exc
+            finally:
+                self._emitted.set()
 
     # -- setpoints ------------------------------------------------------------------------
 
-    def _wanted(self, wall_s: float) -> Setpoints | None:
-        with self._lock:
-            sol = self._solution
+    def _wanted(self, sol: SolvedWindow | None, wall_s: float) -> Setpoints | None:
         if sol is None:
             return None
         tau = self.glove_time(wall_s) - self.config.delay
@@ -565,6 +586,113 @@ class LiveLoop:
             self.stats.played_past_window += 1
         self.stats.played_delay_s.append(wall_s - self._offset - min(tau, sol.time_s[-1]))
         return sol.at(tau)
+
+    def _prepare(self, due: float) -> _Tick | None:
+        """What a tick will send, decided before it is due (the rig's and the glove's
+        checks): None when the stream must stop (the reason in the stats)."""
+        cfg = self.config
+        reason = self.rig.check()
+        if reason:
+            self.stats.rig_faults.append(reason)
+            self.stats.stopped_by = reason
+            return None
+        with self._lock:
+            stale = self._stale(time.time())
+            has_solution = self._solution is not None
+        # stale on two setpoint cycles in a row: a stall of the whole process (seen
+        # here: 20-40 ms on an idle loop) leaves frames queued, not lost
+        self._stale_ticks = self._stale_ticks + 1 if stale else 0
+        if not (self._stale_ticks >= 2 and has_solution):
+            self._stale_since = None
+            return _Tick(due, TRACK)
+        now = time.monotonic()
+        if self._stale_since is None:
+            self._stale_since = now
+            self.stats.stale_holds += 1
+        if now - self._stale_since > cfg.hold_s:
+            if self._mode != RAMP:
+                self.stats.ramps_to_safe += 1
+            return _Tick(due, RAMP)
+        return _Tick(due, HOLD)  # what was solved from valid frames, then its last pose
+
+    def _emit(self, tick: _Tick) -> None:
+        """Send the setpoint of ``tick`` (on the setpoint thread at the tick, or on the
+        worker's thread when a solution arrives within ``early_s`` before it)."""
+        start = time.monotonic()
+        if self.rig.state.fault_reason:  # came since the check: the next check stops
+            return
+        now_wall = time.time()
+        with self._lock:
+            sol = self._solution
+        if tick.plan == RAMP:
+            wanted, mode = self._safe, RAMP
+        else:
+            w = self._wanted(sol, now_wall)
+            if w is None:
+                wanted, mode = dict(self.limiter.last), HOLD
+            elif tick.plan == HOLD:  # stale: play on to the end of what was solved, hold
+                wanted, mode = w, HOLD if self._past_window(sol, now_wall) else TRACK
+            else:
+                wanted, mode = w, TRACK
+        # the step allowed is the rate limit times the time since the last send (at most
+        # one period): the speed never exceeds the limit, even after a stall
+        period = 1.0 / self.config.rate_hz
+        last = self._last_send
+        dt = period if last is None else min(max(time.monotonic() - last, 0.0), period)
+        out = self.limiter.limit(wanted, dt)
+        self.rig.send(out, mode)
+        handed = time.monotonic()
+        sent_wall = time.time()
+        self._last_send = handed
+        self._mode = mode
+        if sol is not None:
+            self._sent_seq = sol.seq
+        st = self.stats
+        st.setpoints_sent += 1
+        st.setpoint_work_s.append(handed - start)
+        st.jitter_s.append(handed - tick.due)
+        st.early_sends += handed < tick.due
+        if mode == TRACK and sol is not None:
+            rx = self._key_rx.pop(sol.seq, None)
+            if rx is not None:
+                st.latency_s.append(sent_wall - rx)
+                st.to_bus_s.append(sent_wall - sol.arrived_wall_s)
+                # over a snapshot: reception adds key frames meanwhile
+                for old in [q for q in list(self._key_rx) if q < sol.seq]:
+                    self._key_rx.pop(old, None)
+        self.rig.poll()  # the frames that came meanwhile (echoes of ours included)
+
+    def _send_at(self, tick: _Tick) -> None:
+        """Wait for ``tick``'s time and send its setpoint; a solution arriving meanwhile
+        (within ``early_s`` of it) sends it at once, on the solution's thread."""
+        if self.config.early_s <= 0 or tick.due <= time.monotonic():
+            time.sleep(max(tick.due - time.monotonic(), 0.0))
+            self._emit(tick)
+            return
+        self._emitted.clear()
+        with self._emit_lock:
+            sol = self._solution
+            if sol is not None and sol.seq != self._sent_seq:  # a new one came: now
+                mine = True
+            else:
+                self._pending_tick = tick
+                mine = False
+        if mine:
+            self._emit(tick)
+            return
+        try:
+            self._emitted.wait(max(tick.due - time.monotonic(), 0.0))
+        finally:  # (Ctrl-C included) the tick withdrawn, or its send waited for
+            with self._emit_lock:
+                mine = self._pending_tick is tick
+                self._pending_tick = None
+            if not mine:
+                self._emitted.wait(1.0)
+        if mine:
+            self._emit(tick)
+        elif self._emit_error is not None:
+            err, self._emit_error = self._emit_error, None
+            raise err
 
     def _supervise(self) -> None:
         """Reopen the glove's bus when it fails (with backoff; on its own thread, so that
@@ -582,8 +710,7 @@ class LiveLoop:
             self.source.notifier.stop(timeout=1.0)
             self.source.notifier = None
 
-    def _past_window(self, wall_s: float) -> bool:
-        sol = self._solution
+    def _past_window(self, sol: SolvedWindow | None, wall_s: float) -> bool:
         return sol is None or self.glove_time(wall_s) - self.config.delay > sol.time_s[-1]
 
     def run(self) -> LiveStats:
@@ -596,7 +723,7 @@ class LiveLoop:
         try:
             # the table covers what the setpoints play until the next solve: glove times
             # from ``delay`` before the newest key frame on, and a key-frame period more
-            self.worker = SOLVERS[cfg.solver_in](
+            worker = SOLVERS[cfg.solver_in](
                 self.problem, cfg.window, period_s, table_span_s=cfg.delay + period_s
             )
         except BaseException:
@@ -605,38 +732,30 @@ class LiveLoop:
         try:
             start = self.rig.start()
         except BaseException:
-            self.worker.close()
+            worker.close()
             self._stop_source()
             raise
         self.limiter.start_from(start)
-        safe = {
+        self._safe = {
             f: np.clip(np.zeros(3), self.limiter.lower_deg[f], self.limiter.upper_deg[f])
             for f in self.fingers
         }
-        threads = [
-            threading.Thread(target=self._feed_solver, name="live-feed", daemon=True),
-            threading.Thread(target=self._supervise, name="live-glove-bus", daemon=True),
-        ]
-        if self.worker.delivers:  # solutions handed over on the solver's thread
-            self.worker.listen(self._on_solution)
-        else:
-            threads.append(
-                threading.Thread(target=self._receive_solutions, name="live-solutions", daemon=True)
-            )
+        worker.listen(self._on_reply)
+        with self._lock:  # key frames that came while it was built, in order, then live
+            self.worker = worker
+            for item in self._pending_keys:
+                self._submit(*item)
+            self._pending_keys.clear()
+        supervisor = threading.Thread(target=self._supervise, name="live-glove-bus", daemon=True)
         old_switch = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         gc.freeze()
         gc_was = gc.isenabled()
         gc.disable()
-        for th in threads:
-            th.start()
+        supervisor.start()
         t0 = time.monotonic()
         self.ready.set()
         k = 0
-        stale_since: float | None = None
-        stale_ticks = 0
-        last_send: float | None = None
-        mode = HOLD
         try:
             while True:
                 due = t0 + k * period
@@ -645,76 +764,21 @@ class LiveLoop:
                     break
                 delay = due - time.monotonic()
                 if delay > 0:
-                    # what the rig sent, read a little before the tick (then the check at
-                    # the tick has little left to read); then until the tick, or a new
-                    # solution within early_s of it
+                    # what the rig sent, read a little before the tick (then the check
+                    # before it has little left to read); then until early_s before it
                     if delay > cfg.early_s + RIG_POLL_AHEAD_S:
                         time.sleep(delay - cfg.early_s - RIG_POLL_AHEAD_S)
                         self.rig.poll()
-                    wake = due - cfg.early_s - time.monotonic()
-                    if wake > 0:
-                        time.sleep(wake)
-                    if cfg.early_s > 0:
-                        self._fresh.wait(max(due - time.monotonic(), 0.0))
-                    else:
-                        time.sleep(max(due - time.monotonic(), 0.0))
+                    time.sleep(max(due - cfg.early_s - time.monotonic(), 0.0))
                 elif -delay > period:  # a stall: skip the cycles it swallowed, no burst
                     skipped = int(-delay / period)
                     self.stats.cycles_skipped += skipped
                     k += skipped
                     due = t0 + k * period
-                woke = time.monotonic()
-                reason = self.rig.check()
-                if reason:
-                    self.stats.rig_faults.append(reason)
-                    self.stats.stopped_by = reason
+                tick = self._prepare(due)
+                if tick is None:
                     break
-                now_wall = time.time()
-                with self._lock:
-                    stale = self._stale(now_wall)
-                    key = self._solution_key
-                    self._fresh.clear()
-                # stale on two setpoint cycles in a row: a stall of the whole process (seen
-                # here: 20-40 ms on an idle loop) leaves frames queued, not lost
-                stale_ticks = stale_ticks + 1 if any(f in stale for f in self.fingers) else 0
-                stale_now = stale_ticks >= 2 and self._solution is not None
-                if stale_now:
-                    if stale_since is None:
-                        stale_since = time.monotonic()
-                        self.stats.stale_holds += 1
-                    if time.monotonic() - stale_since > cfg.hold_s:
-                        if mode != RAMP:
-                            self.stats.ramps_to_safe += 1
-                        wanted, mode = safe, RAMP
-                    else:  # what was solved from valid frames, then its last pose held
-                        w = self._wanted(now_wall)
-                        past = self._past_window(now_wall)
-                        wanted = w if w is not None else dict(self.limiter.last)
-                        mode = HOLD if past or w is None else TRACK
-                else:
-                    stale_since = None
-                    w = self._wanted(now_wall)
-                    wanted, mode = (w, TRACK) if w is not None else (dict(self.limiter.last), HOLD)
-                # the step allowed is the rate limit times the time since the last send (at
-                # most one period): the speed never exceeds the limit, even after a stall
-                now_mono = time.monotonic()
-                dt = period if last_send is None else min(max(now_mono - last_send, 0.0), period)
-                out = self.limiter.limit(wanted, dt)
-                self.rig.send(out, mode)
-                last_send = self._last_send = now_mono
-                self.rig.poll()  # the frames that came meanwhile (echoes of ours included)
-                sent = time.time()
-                self.stats.setpoints_sent += 1
-                done = time.monotonic()
-                late = done - due
-                self.stats.setpoint_work_s.append(done - woke)
-                self.stats.jitter_s.append(late)
-                self.stats.early_sends += late < 0.0
-                if mode == TRACK and key in self._key_rx:
-                    self.stats.latency_s.append(sent - self._key_rx.pop(key))
-                    # over a snapshot: the feed thread adds key frames meanwhile
-                    for old in [q for q in list(self._key_rx) if q < key]:
-                        self._key_rx.pop(old, None)
+                self._send_at(tick)
                 k += 1
                 # the schedule's phase follows the solutions' arrival (the rate stays)
                 with self._lock:
@@ -732,16 +796,15 @@ class LiveLoop:
                         self.stats.tick_shifts += 1
         except KeyboardInterrupt:
             self.stats.stopped_by = "interrupt"
-            self._ramp_to(safe, period)
+            self._ramp_to(self._safe, period)
         finally:
             self._stop.set()
-            self._keyframes.put(None)
-            for th in threads:
-                th.join(timeout=2.0)
-            self.worker.close()
+            supervisor.join(timeout=2.0)
+            worker.close()
             self._stop_source()
             self.stats.glove_bus_reopens = self.source.reopens
             self.stats.glove_bus_gaps_s = [b - a for a, b, _ in self.source.gaps]
+            self.stats.solver_drops = worker.dropped
             with self._lock:  # frames still held for reordering: counted, not lost
                 self.decoder.flush()
             sys.setswitchinterval(old_switch)

@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -44,26 +44,48 @@ of 7, one solve (and its table) every 80 ms, over four runs each: 1.23-1.43 ms (
 without, 0.77-1.05 ms with a re-solve 2 ms before; 0.40 ms back to back."""
 
 
+class Reply(NamedTuple):
+    """A message from the worker: ``kind`` is ``"ready"`` (built), ``"solution"``,
+    ``"none"`` (fewer than two key frames yet) or ``"error"`` (``why``)."""
+
+    kind: str
+    seq: int = -1
+    """Sequence number of the newest key frame the reply is for (-1: none)."""
+    consumed: int = 0
+    """Key frames the worker took for this reply (several when they queued up)."""
+    solve_s: float = 0.0
+    time_s: np.ndarray | None = None
+    """Glove times of the trajectory table [s]."""
+    angles_deg: np.ndarray | None = None
+    """``(len(time_s), fingers, 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+    why: str = ""
+    stamps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Wall times [s] the worker got the key frame, finished the solve, and sent this."""
+
+
 @dataclass(frozen=True)
 class SolvedWindow:
-    """One solve of the window, as the setpoint thread uses it."""
+    """One solve of the window, as the setpoints use it."""
 
     seq: int
     """Sequence number of the newest key frame in it."""
     solve_s: float
     time_s: np.ndarray
     """Glove times of the table [s]."""
-    angles_deg: dict[str, np.ndarray]
-    """``finger -> (n, 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+    fingers: tuple[str, ...]
+    angles_deg: np.ndarray
+    """``(len(time_s), len(fingers), 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+    arrived_wall_s: float = float("nan")
+    """Wall time it arrived at the live loop [s]."""
 
     def at(self, tau: float) -> dict[str, np.ndarray]:
         """Angles at glove time ``tau`` (the ends held outside the table) [deg]."""
-        t = self.time_s
-        i = int(np.clip(np.searchsorted(t, tau) - 1, 0, max(t.size - 2, 0)))
+        t, a = self.time_s, self.angles_deg
         if t.size < 2:
-            return {f: a[0].copy() for f, a in self.angles_deg.items()}
+            return dict(zip(self.fingers, a[0].copy(), strict=True))
+        i = min(max(int(np.searchsorted(t, tau)) - 1, 0), t.size - 2)
         w = min(max((tau - t[i]) / (t[i + 1] - t[i]), 0.0), 1.0)
-        return {f: (1 - w) * a[i] + w * a[i + 1] for f, a in self.angles_deg.items()}
+        return dict(zip(self.fingers, (1 - w) * a[i] + w * a[i + 1], strict=True))
 
 
 def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
@@ -136,9 +158,10 @@ def _serve(
         _warm_up(solver, window, period_s)
         win = solver.window(window)
     except Exception as exc:
-        conn.send(("error", -1, str(exc).splitlines()[0]))
+        conn.send(Reply("error", why=str(exc).splitlines()[0]))
         return
-    conn.send(("ready", -1, ""))
+    conn.send(Reply("ready"))
+    names = problem.hand.names
     last_rx: float | None = None
     while True:
         if last_rx is not None and win.solution is not None:
@@ -151,11 +174,13 @@ def _serve(
                     pass
         msgs = [conn.recv()]
         last_rx = time.monotonic()
+        got = time.time()
         while conn.poll():
             msgs.append(conn.recv())
         if any(m[0] == "stop" for m in msgs):
             return
         *older, last = msgs
+        seq = last[1]
         t0 = time.perf_counter()
         try:
             for _, _seq, glove_t, angles in older:
@@ -163,29 +188,33 @@ def _serve(
             _, seq, glove_t, angles = last
             sol = win.push(glove_t, angles)
         except Exception as exc:  # a failed solve: reported, the loop goes on
-            conn.send(("error", last[1], str(exc).splitlines()[0]))
+            conn.send(Reply("error", seq, len(msgs), why=str(exc).splitlines()[0]))
             continue
         dt = time.perf_counter() - t0
         if sol is None:
-            conn.send(("none", seq, dt))
+            conn.send(Reply("none", seq, len(msgs), dt))
             continue
-        times = win.keyframes.fingers[problem.hand.names[0]].time_s
+        solved = time.time()
+        times = win.keyframes.fingers[names[0]].time_s
         start = times[0] if table_span_s is None else max(times[0], times[-1] - table_span_s)
         t = np.arange(start, times[-1] + table_dt_s / 2, table_dt_s)
-        table = {f: a[:, 1:4] for f, a in sol.sample_hand(t).items()}
-        conn.send(("solution", seq, dt, t, table, len(older)))
+        hand = sol.sample_hand(t)
+        table = np.stack([hand[f][:, 1:4] for f in names], axis=1)
+        conn.send(
+            Reply("solution", seq, len(msgs), dt, t, table, stamps=(got, solved, time.time()))
+        )
+
+
+IN_FLIGHT_MAX = 64
+"""Key frames a worker process may have unanswered in its pipe: at about 0.4 kB each, far
+less than the pipe holds, so that :meth:`SolverProcess.push` never waits. Beyond it (a
+worker five seconds behind) a key frame is dropped, and counted, rather than wait."""
 
 
 class SolverWorker:
-    """Where the sliding window runs: key frames in (:meth:`push`), messages out
-    (:meth:`receive`: ``("solution", seq, solve_s, t, table, caught_up)``, ``("error", seq,
-    why)``, ``("none", seq, solve_s)``).
-
-    A worker whose :attr:`delivers` is true hands its messages, once :meth:`listen` is
-    given a listener, to that listener on its own thread as each solve ends (no thread
-    between it and the caller wakes up for them); the others are read with
-    :meth:`receive`. :attr:`push_may_block` says whether :meth:`push` can wait (a pipe that
-    is full), so that the caller keeps it off a thread that must not wait.
+    """Where the sliding window runs: key frames in (:meth:`push`, which never waits),
+    replies (:class:`Reply`) out to a listener (:meth:`listen`), called on a thread of the
+    worker's own as each solve ends.
 
     ``table_span_s`` limits each solve's table to the last stretch of the window (what the
     setpoints can still play before the next solve: the delay and a margin); None sends
@@ -196,6 +225,9 @@ class SolverWorker:
     InputError
         The worker could not build the solver (its one-line reason).
     """
+
+    dropped = 0
+    """Key frames :meth:`push` dropped because the worker was :data:`IN_FLIGHT_MAX` behind."""
 
     def __init__(
         self,
@@ -208,25 +240,18 @@ class SolverWorker:
         conn = self._start((problem, window, table_dt_s, period_s, table_span_s))
         self._handshake(conn)
 
-    delivers = False
-    push_may_block = True
-
     def _start(self, args: tuple[Any, ...]) -> _Channel:
         """Start the worker on ``_serve``'s arguments (after its channel end); return this
         side's end of the channel."""
         raise NotImplementedError
 
-    def listen(self, listener: Callable[[tuple[Any, ...]], None]) -> None:
-        """Hand the worker's messages to ``listener`` as they are sent (workers that
-        :attr:`delivers`)."""
+    def listen(self, listener: Callable[[Reply], None]) -> None:
+        """From now on, hand each reply to ``listener``, on the worker's thread (the solver
+        thread, or the thread reading the worker process's pipe)."""
         raise NotImplementedError
 
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
-        """Send one key frame (solved as soon as the worker is free)."""
-        raise NotImplementedError
-
-    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
-        """The next message from the worker, or None after ``timeout_s``."""
+        """Send one key frame (solved as soon as the worker is free); never waits."""
         raise NotImplementedError
 
     def close(self) -> None:
@@ -242,20 +267,25 @@ class SolverWorker:
             self.close()
             raise InputError("live: the solver did not start within 60 s")
         try:
-            kind, _, why = conn.recv()
+            reply = conn.recv()
         except EOFError:
-            kind, why = "error", self._exit_reason()
-        if kind != "ready":
+            reply = Reply("error", why=self._exit_reason())
+        if reply.kind != "ready":
             self.close()
-            raise InputError(f"live: the solver could not be built: {why}")
+            raise InputError(f"live: the solver could not be built: {reply.why}")
 
 
 class SolverProcess(SolverWorker):
-    """A worker process running the sliding window; see the module docstring."""
+    """A worker process running the sliding window; see the module docstring. Its replies
+    are read by a thread of this process (started by :meth:`listen`)."""
 
     def _start(self, args: tuple[Any, ...]) -> _Channel:
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
+        self._in_flight = 0
+        self._count_lock = threading.Lock()
+        self._reader: threading.Thread | None = None
+        self._closing = threading.Event()
         self.proc = ctx.Process(
             target=_serve,
             args=(child, *args),
@@ -280,16 +310,29 @@ class SolverProcess(SolverWorker):
     def _exit_reason(self) -> str:
         return f"the process exited with status {self.proc.exitcode}"
 
-    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
-        self._conn.send(("key", seq, glove_t, dict(angles)))
+    def listen(self, listener: Callable[[Reply], None]) -> None:
+        def read() -> None:
+            while not self._closing.is_set():
+                try:
+                    if not self._conn.poll(0.05):
+                        continue
+                    reply = self._conn.recv()
+                except (EOFError, OSError):
+                    return
+                with self._count_lock:
+                    self._in_flight -= reply.consumed
+                listener(reply)
 
-    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
-        if self._conn.poll(timeout_s):
-            try:
-                return tuple(self._conn.recv())
-            except EOFError:
-                return None
-        return None
+        self._reader = threading.Thread(target=read, name="live-solutions", daemon=True)
+        self._reader.start()
+
+    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
+        with self._count_lock:
+            if self._in_flight >= IN_FLIGHT_MAX:
+                self.dropped += 1
+                return
+            self._in_flight += 1
+        self._conn.send(("key", seq, glove_t, dict(angles)))
 
     def close(self) -> None:
         try:
@@ -300,32 +343,33 @@ class SolverProcess(SolverWorker):
         if self.proc.is_alive():
             self.proc.kill()
             self.proc.join(timeout=1.0)
+        self._closing.set()
+        if self._reader is not None:
+            self._reader.join(timeout=1.0)
         self._conn.close()
 
 
 class _DeliveringEnd(_QueueEnd):
-    """The worker thread's end: once a listener is set, messages go to it, called on the
+    """The worker thread's end: once a listener is set, replies go to it, called on the
     worker's thread, instead of into the queue."""
 
-    listener: Callable[[tuple[Any, ...]], None] | None = None
+    listener: Callable[[Reply], None] | None = None
 
     def send(self, obj: Any) -> None:
         if self.listener is None:
             self._out.put(obj)
         else:
-            self.listener(tuple(obj))
+            self.listener(obj)
 
 
 class SolverThread(SolverWorker):
     """The same worker on a thread of the calling process: no pipe and no pickling between
-    a key frame and its solution, and (:meth:`listen`) each solution handed over on the
-    solver's thread as it ends. The compiled kernel releases the interpreter lock while
-    it solves, so the setpoint thread waits at most Python's switch interval for it."""
+    a key frame and its solution, and each reply handed over on the solver's thread as it
+    ends. The compiled kernel releases the interpreter lock while it solves (and so does
+    CasADi while IPOPT runs), so the setpoint thread waits at most Python's switch
+    interval for it."""
 
-    delivers = True
-    push_may_block = False
-
-    def listen(self, listener: Callable[[tuple[Any, ...]], None]) -> None:
+    def listen(self, listener: Callable[[Reply], None]) -> None:
         self._child.listener = listener
 
     def _start(self, args: tuple[Any, ...]) -> _Channel:
@@ -345,9 +389,6 @@ class SolverThread(SolverWorker):
     def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
         self._end.send(("key", seq, glove_t, dict(angles)))
 
-    def receive(self, timeout_s: float) -> tuple[Any, ...] | None:
-        return tuple(self._end.recv()) if self._end.poll(timeout_s) else None
-
     def close(self) -> None:
         self._end.send(("stop",))
         self.thread.join(timeout=2.0)
@@ -358,8 +399,10 @@ SOLVERS = {"thread": SolverThread, "process": SolverProcess}
 
 
 __all__ = [
+    "IN_FLIGHT_MAX",
     "SOLVERS",
     "TABLE_DT_S",
+    "Reply",
     "SolvedWindow",
     "SolverProcess",
     "SolverThread",
