@@ -237,6 +237,31 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     assert compared >= 45
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+@pytest.mark.parametrize("k", [2, 3, 7])
+def test_a_still_hand_is_solved_by_the_fast_solver(paper_problem, kernel, k):
+    """Key frames of a hand that does not move (the first window of a live session): with
+    two of them the objective leaves directions it hardly sees (a quadratic in time through
+    both knots has no jerk) and the steps along them stay at round-off; the fast solver
+    settles there (``FLAT_STEP_TOL``) instead of running to its iteration cap and IPOPT."""
+    pose = np.array([45.0, 24.23, 14.4, 1.29])
+    kf = KeyFrames({"index": FingerKeyFrames("index", np.arange(k) * 0.08, np.tile(pose, (k, 1)))})
+    opts = replace(paper_problem.ocp, kernel=kernel)
+    solver = build(paper_problem, opts)
+    solver.solve(kf)  # the kernel runs from a solver object's second solve
+    sol = solver.solve(kf)
+    assert sol.fallbacks == 0, sol.result.message
+    assert sol.fingers["index"].iterations <= 5
+    # staying put costs nothing: the objective is 0 up to the round-off of its terms (its
+    # constant alone is about 1e4 here), and so is IPOPT's
+    oracle = build(paper_problem, replace(opts, solver="ipopt")).solve(kf)
+    assert abs(sol.fingers["index"].objective) <= 1e-9
+    assert abs(oracle.fingers["index"].objective) <= 1e-9
+    t = np.linspace(0.0, (k - 1) * 0.08, 50)
+    np.testing.assert_allclose(sol.sample("index", t), np.tile(pose, (50, 1)), atol=1e-6)
+    np.testing.assert_allclose(sol.sample("index", t), oracle.sample("index", t), atol=1e-6)
+
+
 def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
     """Angles jumping across the range every 0.1 s: the linearised fingertip rows and the
     bounds can conflict (the SQP has no feasibility restoration), and IPOPT takes over; a

@@ -85,15 +85,17 @@ def _netns_ok() -> str:
 
 def bench_live(ctx: Any) -> dict[str, Any]:
     """Three processes in a private network namespace (see the module docstring), once
-    with the live loop's solver in a process of its own (the default, judged against the
-    targets) and once on a thread of the live process (``other_solver_in``)."""
+    with the live loop's solver on a thread of the live process (the default, judged
+    against the targets) and once in a process of its own (``other_solver_in``)."""
     why = _netns_ok()
     if why:
         return {"skipped": why}
-    out = _run_live("process")
+    default = LiveConfig().solver_in
+    out = _run_live(default)
     if "live" in out:
-        other = _run_live("thread")
-        out["other_solver_in"] = {"solver_in": "thread"} | (
+        other_in = next(s for s in ("thread", "process") if s != default)
+        other = _run_live(other_in)
+        out["other_solver_in"] = {"solver_in": other_in} | (
             {k: v["measured"] for k, v in other["targets"].items()}
             | {k: other["live"][k] for k in ("solve", "round_trip", "latency", "setpoint_jitter")}
             | {"idle_10ms_loop_lateness": other["idle_10ms_loop_lateness"]}

@@ -46,9 +46,9 @@ def add_commands(sub: Any) -> None:
     )
     lv.add_argument(
         "--solver-in",
-        choices=("process", "thread"),
-        default="process",
-        help="where the solver runs: its own process (default) or a thread of the live one",
+        choices=("thread", "process"),
+        default="thread",
+        help="where the solver runs: a thread of the live process (default) or its own",
     )
     lv.add_argument("--max-rate", type=float, default=300.0, help="setpoint rate limit [deg/s]")
     lv.add_argument("--hold", type=float, default=0.5, help="stale glove: hold [s], then ramp")

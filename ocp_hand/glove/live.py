@@ -119,11 +119,14 @@ class LiveConfig:
     has arrived, instead of at the tick (0: every setpoint at its tick). The schedule
     stays ``t0 + k / rate``; only setpoints that carry a new solution go early, so the
     period jitter this spends is at most ``early_s``."""
-    solver_in: str = "process"
-    """Where the solver runs: ``process`` (its own) or ``thread`` (of the live process).
-    Measured here, both give the same round trip (p50 1.8-1.9 ms); a process keeps a solve
-    that falls back to IPOPT (Python holding the interpreter lock for tens of ms) away
-    from the setpoint thread."""
+    solver_in: str = "thread"
+    """Where the solver runs: ``thread`` (of the live process) or ``process`` (its own).
+    Measured here (``ocp-hand bench live``'s runner, 20 s runs, a noisy period), the thread
+    saves the pipes: the reply's way back 0.01 against 0.33 ms (p50), the key frame's
+    0.10 against 0.23 ms. With IPOPT on every solve (130-160 ms each), the setpoint jitter
+    on a thread was p50 0.63, p90 1.56 ms, and in a process 0.76 and 1.37 ms: CasADi lets
+    go of the interpreter lock while IPOPT runs, so a fallback does not stall the
+    setpoints on a thread."""
 
     def __post_init__(self) -> None:
         if self.solver_in not in SOLVERS:

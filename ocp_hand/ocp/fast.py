@@ -43,6 +43,15 @@ STEP_TOL = 1e-10
 """SQP convergence: largest change of an unknown (scaled) between iterations."""
 TIP_TOL_MM = 1e-9
 """SQP convergence: largest key-frame fingertip error [mm]."""
+FLAT_STEP_TOL = 1e-18
+"""SQP convergence at the round-off floor: a step whose quadratic form ``dz' H dz / 2``
+is below this, on :data:`FLAT_STEPS` iterations in a row, moves only along directions the
+objective hardly sees, and is round-off. Two key frames of a still hand leave such
+directions: ``H``'s smallest eigenvalues are then 2e-7 against 3e4 (a quadratic in time
+through both knots has no jerk), and the steps along them stay at 1e-7 (scaled) for ever,
+above :data:`STEP_TOL`; their effect on the angles is below 1e-8 rad. At 1e-18 a step
+along a direction with eigenvalue 0.01 or more is below 1.5e-8 (scaled)."""
+FLAT_STEPS = 3
 MAX_EXCHANGES = 60
 """Working-set changes allowed per QP, plus 10 per segment, joint and bounded derivative,
 before the solve counts as failed."""
@@ -255,6 +264,7 @@ def solve_finger(
         step = np.inf
         lam_tip = np.zeros(len(tip_rows))
         ne_fixed = len(form.eq_fixed)
+        flat = 0
         for it in range(1, max_iter + 1):
             # the splines are searched for new bound points once the iterates settle (or
             # when the working set is empty); the QP of the last iteration always searches
@@ -266,12 +276,15 @@ def solve_finger(
                 form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z
             )
             lam_tip = lam_eq[ne_fixed:]
-            step = float(np.max(np.abs(z_new - z), initial=0.0))
+            dz = z_new - z
+            step = float(np.max(np.abs(dz), initial=0.0))
+            flat = flat + 1 if 0.5 * form.quadratic(dz) <= FLAT_STEP_TOL else 0
             z = z_new
             stats.sqp_iterations = it
             tip_rows, err = form.tip_rows(z)  # the next linearisation, and the error now
             stats.tip_error_mm = float(err.max(initial=0.0))
-            if search and step <= STEP_TOL and stats.tip_error_mm <= TIP_TOL_MM:
+            settled = step <= STEP_TOL or flat >= FLAT_STEPS
+            if search and settled and stats.tip_error_mm <= TIP_TOL_MM:
                 stats.converged = True
                 break
             if not np.all(np.isfinite(z)):

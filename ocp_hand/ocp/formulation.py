@@ -451,6 +451,10 @@ class FingerFormulation:
         """``H @ z`` from the sparse entries."""
         return np.bincount(self.H_rows, weights=self.H_vals * z[self.H_cols], minlength=self.n)
 
+    def quadratic(self, dz: np.ndarray) -> float:
+        """``dz' H dz``, the objective's curvature along a step ``dz``."""
+        return float(dz @ self.H_times(dz))
+
     def objective(self, z: np.ndarray) -> float:
         """``1/2 z'Hz + g'z + c``: the weighted jerk, regulariser and angle target."""
         return float(0.5 * z @ self.H_times(z) + self.g @ z + self.c)

@@ -44,7 +44,16 @@ from ..timegrid import TIME_TOL_S
 
 # the numpy path's tolerances and the formulation's constants, the same here (numba reads
 # them when it compiles)
-from .fast import MAX_EXCHANGES, MULTIPLIER_TOL, STEP_TOL, TIP_TOL_MM, VIOLATION_ADD, VIOLATION_TOL
+from .fast import (
+    FLAT_STEP_TOL,
+    FLAT_STEPS,
+    MAX_EXCHANGES,
+    MULTIPLIER_TOL,
+    STEP_TOL,
+    TIP_TOL_MM,
+    VIOLATION_ADD,
+    VIOLATION_TOL,
+)
 from .formulation import SAMPLES_PER_SEGMENT, SIGN_ROW, VIOLATION_SCREEN
 from .spline import TIME_SCALE_S
 
@@ -1092,6 +1101,8 @@ def solve_finger(
     status = MAX_ITER
     step = inf
     prev_step = inf
+    flat = 0
+    bw = lb.shape[0] - 1
     tip_err = 0.0
     for it in range(1, max_iter + 1):
         # linearise the fingertip rows at z
@@ -1300,6 +1311,14 @@ def solve_finger(
         step = 0.0
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
+        # dz' H dz = |L' dz|^2 (see fast.FLAT_STEP_TOL)
+        quad = 0.0
+        for j in range(n):
+            acc = 0.0
+            for i in range(j, min(n, j + bw + 1)):
+                acc += lb[i - j, j] * (z_new[i] - z[i])
+            quad += acc * acc
+        flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
         z[:] = z_new
         info_int[1] = it
         tip_err = 0.0
@@ -1319,7 +1338,8 @@ def solve_finger(
         rate = step / prev_step if 0.0 < prev_step < inf else 1.0
         to_come = step * rate / (1.0 - rate) if rate < 0.5 else inf
         prev_step = step
-        if search and min(step, to_come) <= STEP_TOL and tip_err <= TIP_TOL_MM:
+        settled = min(step, to_come) <= STEP_TOL or flat >= FLAT_STEPS
+        if search and settled and tip_err <= TIP_TOL_MM:
             status = CONVERGED
             break
     info_f[0] = tip_err
