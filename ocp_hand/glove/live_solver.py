@@ -42,6 +42,13 @@ came), the worker solves its current window again and drops the answer, so that 
 real solve finds the code and data in the caches. Measured here, five fingers, a window
 of 7, one solve (and its table) every 80 ms, over four runs each: 1.23-1.43 ms (p50)
 without, 0.77-1.05 ms with a re-solve 2 ms before; 0.40 ms back to back."""
+SPIN_AFTER_S = 0.002
+"""After that re-solve the worker spins (``sched_yield``, which lets go of the core and
+of the interpreter lock) rather than sleeps until the key frame comes, or until this long
+after it was due: a core that sleeps for those 2 ms comes back with colder caches.
+Measured with the live bench's runner (15-20 s runs, a noisy period), the solve's p50 on
+a thread went from 0.98, 1.18 and 1.11 ms to 0.88, 0.92 and 0.85 ms; in a process from
+0.94, 0.78 and 0.91 ms to 0.73, 0.64 and 0.95 ms. It costs about 2 % of a core."""
 
 
 class Reply(NamedTuple):
@@ -172,6 +179,11 @@ def _serve(
                     solver.solve(win.keyframes, warm_start=win.solution)
                 except Exception:  # only a warm-up: the real solve reports its failure
                     pass
+                # then spin (yielding the core and the interpreter lock) rather than sleep
+                # until the key frame comes (see SPIN_AFTER_S)
+                spin_until = last_rx + period_s + SPIN_AFTER_S
+                while not conn.poll(0) and time.monotonic() < spin_until:
+                    os.sched_yield()
         msgs = [conn.recv()]
         last_rx = time.monotonic()
         got = time.time()
