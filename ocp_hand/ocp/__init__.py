@@ -134,9 +134,11 @@ class OcpSolver:
         fallbacks = 0
         use_kernel = self._use_kernel()
         self._solves += 1
+        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
+        """Knot spacing per key-frame time array (fingers often share one)."""
         for fg in self.problem.hand.fingers:
             prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
-            sol, built_s = self._solve_one(fg, keyframes, prev, track_times, use_kernel)
+            sol, built_s = self._solve_one(fg, keyframes, prev, track_times, use_kernel, spacings)
             build_s += built_s
             fallbacks += sol.fallback is not None
             fingers[fg.name] = sol
@@ -169,6 +171,7 @@ class OcpSolver:
         prev: FingerSolution | None,
         track_times: np.ndarray | None,
         use_kernel: bool,
+        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] | None = None,
     ) -> tuple[FingerSolution, float]:
         """One finger: by the compiled kernel when this solve uses it and it takes the
         problem; else (or when it fails) the numpy path, then IPOPT. Returns the solution
@@ -179,7 +182,9 @@ class OcpSolver:
         if use_kernel and o.solver != "ipopt" and o.w_track <= 0:
             kf = keyframes[fg.name]
             tb = time.perf_counter()
-            spacing = knot_spacing(kf.time_s)
+            spacing = (spacings or {}).get(id(kf.time_s)) or knot_spacing(kf.time_s)
+            if spacings is not None:
+                spacings[id(kf.time_s)] = spacing
             shape = self._shapes.get(len(static.free), o.weights, spacing[2])
             build_s = time.perf_counter() - tb
             if shape is not None:
@@ -400,6 +405,8 @@ class SlidingWindow:
         self._times: list[float] = []
         self._angles: dict[str, list[Sequence[float]]] = {f: [] for f in solver.problem.hand.names}
         self.solution: OcpSolution | None = None
+        self._keyframes: KeyFrames | None = None
+        """The window's key frames, made once per push (a solve and its table read them)."""
 
     def push(
         self, time_s: float, angles_deg: Mapping[str, Sequence[float]], solve: bool = True
@@ -412,6 +419,7 @@ class SlidingWindow:
         """
         if self._times and not time_s > self._times[-1]:
             raise InputError(f"key frame at {time_s:g} s is not after {self._times[-1]:g} s")
+        self._keyframes = None
         self._times.append(float(time_s))
         for f in self._angles:
             self._angles[f].append(tuple(float(v) for v in angles_deg[f]))
@@ -429,11 +437,16 @@ class SlidingWindow:
     @property
     def keyframes(self) -> KeyFrames:
         """The window's key frames."""
-        t = np.array(self._times)
-        return KeyFrames(
-            {f: FingerKeyFrames(f, t, np.array(a, dtype=float)) for f, a in self._angles.items()},
-            "sliding window",
-        )
+        if self._keyframes is None:
+            t = np.array(self._times)
+            self._keyframes = KeyFrames(
+                {
+                    f: FingerKeyFrames(f, t, np.array(a, dtype=float))
+                    for f, a in self._angles.items()
+                },
+                "sliding window",
+            )
+        return self._keyframes
 
 
 def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:
