@@ -52,6 +52,10 @@ through both knots has no jerk), and the steps along them stay at 1e-7 (scaled) 
 above :data:`STEP_TOL`; their effect on the angles is below 1e-8 rad. At 1e-18 a step
 along a direction with eigenvalue 0.01 or more is below 1.5e-8 (scaled)."""
 FLAT_STEPS = 3
+FLAT_GATE = 1e-6
+"""Only steps smaller than this (largest change of an unknown, scaled) are tested for it:
+the test costs a banded product a step, measured at about 1 ms of the 4-finger 12 s
+clip's 6 ms solve when made on every step."""
 MAX_EXCHANGES = 60
 """Working-set changes allowed per QP, plus 10 per segment, joint and bounded derivative,
 before the solve counts as failed."""
@@ -278,7 +282,8 @@ def solve_finger(
             lam_tip = lam_eq[ne_fixed:]
             dz = z_new - z
             step = float(np.max(np.abs(dz), initial=0.0))
-            flat = flat + 1 if 0.5 * form.quadratic(dz) <= FLAT_STEP_TOL else 0
+            small = step < FLAT_GATE
+            flat = flat + 1 if small and 0.5 * form.quadratic(dz) <= FLAT_STEP_TOL else 0
             z = z_new
             stats.sqp_iterations = it
             tip_rows, err = form.tip_rows(z)  # the next linearisation, and the error now

@@ -45,6 +45,7 @@ from ..timegrid import TIME_TOL_S
 # the numpy path's tolerances and the formulation's constants, the same here (numba reads
 # them when it compiles)
 from .fast import (
+    FLAT_GATE,
     FLAT_STEP_TOL,
     FLAT_STEPS,
     MAX_EXCHANGES,
@@ -1311,13 +1312,15 @@ def solve_finger(
         step = 0.0
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
-        # dz' H dz = |L' dz|^2 (see fast.FLAT_STEP_TOL)
-        quad = 0.0
-        for j in range(n):
-            acc = 0.0
-            for i in range(j, min(n, j + bw + 1)):
-                acc += lb[i - j, j] * (z_new[i] - z[i])
-            quad += acc * acc
+        # dz' H dz = |L' dz|^2 (see fast.FLAT_STEP_TOL), for small steps only
+        quad = inf
+        if step < FLAT_GATE:
+            quad = 0.0
+            for j in range(n):
+                acc = 0.0
+                for i in range(j, min(n, j + bw + 1)):
+                    acc += lb[i - j, j] * (z_new[i] - z[i])
+                quad += acc * acc
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
         z[:] = z_new
         info_int[1] = it
