@@ -8,8 +8,8 @@ Three activities, each on its own thread:
   glove sample whose number is a multiple of ``period * rate`` (every 80 ms by default;
   every sample with ``every_frame``) once all its joints have arrived; reception hands
   it to the solver at once (a push that never waits);
-* **solving**, in a process of its own (or, with ``solver_in = "thread"``, on a thread:
-  :mod:`~ocp_hand.glove.live_solver`): each key
+* **solving**, on a thread of the live process (or, with ``solver_in = "process"``, in a
+  process of its own: :mod:`~ocp_hand.glove.live_solver`): each key
   frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
   which re-solves warm. A solve longer than the deadline is counted as a miss; until it
   ends the previous trajectory goes on. Its reply comes back on a thread of the worker's
@@ -52,12 +52,12 @@ period jitter allowed.
 and with the cyclic garbage collector off during the loop (``gc.freeze`` after set-up,
 ``gc.disable`` until the end); the rig's frames are read between setpoints, on the
 thread that sends (:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread takes
-the interpreter lock from it while it sends. The solver runs in its own process, on the
-other core (on a thread, its compiled kernel releases the interpreter lock while it
-solves); it warms its caches just before each key frame is due
-(:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. The stats split
-each key frame's latency into its parts (``latency_parts``): reception to the worker,
-the solve and its table, the reply's way back, and the wait and work to the bus.
+the interpreter lock from it while it sends. The solver runs on a thread (its compiled
+kernel releases the interpreter lock while it solves, and CasADi does while IPOPT runs),
+or in a process of its own on the other core; it warms its caches just before each key
+frame is due (:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. The
+stats split each key frame's latency into its parts (``latency_parts``): reception to the
+worker, the solve and its table, the reply's way back, and the wait and work to the bus.
 """
 
 from __future__ import annotations
@@ -529,7 +529,7 @@ class LiveLoop:
         """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
         return wall_s - self._offset if np.isfinite(self._offset) else float("nan")
 
-    # -- solving (in a process of its own, or on a thread) ----------------------------------
+    # -- solving (on a thread, or in a process of its own) ----------------------------------
 
     def _submit(self, seq: int, t_rx: float, angles: dict[str, tuple[float, ...]]) -> None:
         """One key frame to the solver (called with ``_lock`` held)."""

@@ -5,11 +5,10 @@ solves; the Python around it holds it for tens of microseconds a finger, so on a
 (:class:`SolverThread`) the setpoint thread waits at most Python's switch interval for
 it, and nothing is pickled between a key frame and its solution. In its own process
 (:class:`SolverProcess`, ``multiprocessing``, spawned) it has a core to itself, at the
-cost of a pipe each way.
-Key frames go to it through a pipe; each solve comes back as a table of the window's
-trajectory (its last ``table_span_s``) sampled every ``table_dt_s`` (the setpoint thread
-interpolates it linearly: for a C2 spline at 5 ms the error is below 0.01 deg at
-1000 deg/s^2). When key frames
+cost of a pipe each way. Key frames go to it through a queue (or that pipe); each solve
+comes back (:class:`Reply`) as a table of the window's trajectory (its last
+``table_span_s``) sampled every ``table_dt_s`` (the setpoints interpolate it linearly: for
+a C2 spline at 5 ms the error is below 0.01 deg at 1000 deg/s^2). When key frames
 queue up (a solve took longer than a key-frame period), the worker adds them all and
 solves once, with the newest. Before it says it is ready, the worker solves a still hand
 through every window size, so that no shape is built while the rig waits.
