@@ -474,3 +474,31 @@ def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
     assert stats.stopped_by == "duration"
     assert stats.glove_bus_reopens == 1 and len(stats.glove_bus_gaps_s) == 1
     assert stats.solves > 3  # key frames kept coming after the reopening
+
+
+def test_a_solver_process_far_behind_has_key_frames_dropped_not_waited_for(monkeypatch, paper):
+    """A worker process's push never waits: beyond IN_FLIGHT_MAX key frames unanswered
+    (here no reply is read, so none is answered) the next ones are dropped and counted;
+    once replies are read, pushes go through again."""
+    import ocp_hand.glove.live_solver as ls
+
+    problem, _ = paper
+    monkeypatch.setattr(ls, "IN_FLIGHT_MAX", 3)
+    worker = ls.SolverProcess(problem, 4, 0.08)
+    try:
+        pose = {f.name: (f.cmc_deg, 10.0, 20.0, 10.0) for f in problem.hand.fingers}
+        t0 = time.perf_counter()
+        for k in range(5):
+            worker.push(k, 0.08 * k, pose)
+        assert time.perf_counter() - t0 < 1.0  # nothing waited
+        assert worker.dropped == 2
+        replies: list[ls.Reply] = []
+        worker.listen(replies.append)
+        deadline = time.monotonic() + 20.0
+        while sum(r.consumed for r in replies) < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sum(r.consumed for r in replies) == 3
+        worker.push(5, 0.4, pose)
+        assert worker.dropped == 2
+    finally:
+        worker.close()
