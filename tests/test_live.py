@@ -502,3 +502,43 @@ def test_a_solver_process_far_behind_has_key_frames_dropped_not_waited_for(monke
         assert worker.dropped == 2
     finally:
         worker.close()
+
+
+class _FailingBus(can.BusABC):
+    """A rig bus whose sends fail after ``good`` of them (an adapter unplugged)."""
+
+    def __init__(self, channel: str, good: int):
+        self.inner = can.Bus(interface="virtual", channel=channel)
+        self.good = good
+        super().__init__(channel=channel)
+
+    def send(self, msg, timeout=None):
+        if self.good <= 0:
+            raise can.CanOperationError("adapter gone")
+        self.good -= 1
+        self.inner.send(msg, timeout)
+
+    def _recv_internal(self, timeout):
+        return self.inner.recv(timeout), False
+
+    def shutdown(self):
+        self.inner.shutdown()
+        super().shutdown()
+
+
+def test_a_rig_bus_that_fails_stops_the_stream_as_a_rig_fault(paper):
+    problem, _ = paper
+    bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+    sim = DbcRigSimulator(can.Bus(interface="virtual", channel="sendfail-rig"), bounds)
+    glove = can.Bus(interface="virtual", channel="sendfail-glove")
+    n_fingers = len(problem.hand.names)
+    rig = DbcRig(_FailingBus("sendfail-rig", good=10 * n_fingers), problem.hand.names)
+    loop = LiveLoop(problem, LAYOUT, glove, rig, LiveConfig(duration_s=30.0))
+    try:
+        stats = loop.run()
+    finally:
+        sim.stop()
+        glove.shutdown()
+    assert stats.stopped_by.startswith("rig bus: a setpoint could not be sent (adapter gone")
+    assert stats.rig_faults == [stats.stopped_by]
+    assert stats.setpoints_sent == 10

@@ -643,7 +643,11 @@ class LiveLoop:
         last = self._last_send
         dt = period if last is None else min(max(time.monotonic() - last, 0.0), period)
         out = self.limiter.limit(wanted, dt)
-        self.rig.send(out, mode)
+        try:
+            self.rig.send(out, mode)
+        except can.CanError as exc:  # a rig fault: the next check stops the stream
+            self.rig.state.fail(f"rig bus: a setpoint could not be sent ({exc})")
+            return
         handed = time.monotonic()
         sent_wall = time.time()
         self._last_send = handed
