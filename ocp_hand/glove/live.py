@@ -533,6 +533,8 @@ class LiveLoop:
 
     def _submit(self, seq: int, t_rx: float, angles: dict[str, tuple[float, ...]]) -> None:
         """One key frame to the solver (called with ``_lock`` held)."""
+        if self._stop.is_set():
+            return
         if self.worker is None:  # still being built: given to it when it is ready
             self._pending_keys.append((seq, t_rx, angles))
             return
@@ -807,8 +809,8 @@ class LiveLoop:
         finally:
             self._stop.set()
             supervisor.join(timeout=2.0)
+            self._stop_source()  # no key frame reaches the worker once it is closed
             worker.close()
-            self._stop_source()
             self.stats.glove_bus_reopens = self.source.reopens
             self.stats.glove_bus_gaps_s = [b - a for a, b, _ in self.source.gaps]
             self.stats.solver_drops = worker.dropped
