@@ -21,6 +21,7 @@ from ocp_hand.errors import InputError
 from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
 from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
 from ocp_hand.glove.live import (
+    TICK_MARGIN_S,
     TICK_MIN_GAIN_S,
     TICK_QUANTILE,
     LiveConfig,
@@ -161,21 +162,27 @@ def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, ear
 
 
 def test_the_tick_shift_examples():
-    assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.0025)  # waits 8 ms -> 0.5 ms
+    """Worked examples, with a margin of 0.5 ms."""
+    m = 0.0005
+    assert tick_shift([0.008] * 12, 0.01, margin_s=m) == pytest.approx(
+        0.0025
+    )  # waits 8 ms -> 0.5 ms
     # with early sends the same: the margin still keeps them off the tick
-    assert tick_shift([0.008] * 12, 0.01, 0.0015) == pytest.approx(0.0025)
+    assert tick_shift([0.008] * 12, 0.01, 0.0015, margin_s=m) == pytest.approx(0.0025)
     # one in ten just missed its tick (waits a period): the ticks move 0.7 ms later
     waits = [0.0098] * 10 + [0.001] * 90
-    assert tick_shift(waits, 0.01) == pytest.approx(0.0007)
+    assert tick_shift(waits, 0.01, margin_s=m) == pytest.approx(0.0007)
     # five solutions in a hundred 0.8 ms later than the rest: the quantile 0.1 lets them
     # arrive closer to the tick than the margin (on it), the default (one in a hundred)
     # puts them the margin before it
     waits = [0.0052] * 5 + [0.006] * 95
-    assert tick_shift(waits, 0.01, 0.0, 0.1) == pytest.approx(0.0048)
-    assert tick_shift(waits, 0.01) == pytest.approx(0.0053)
-    assert tick_shift([0.0005] * 12, 0.01) == 0.0  # already the margin before a tick
-    assert tick_shift([0.0006] * 12, 0.01, 0.0015) == 0.0  # sent at once, early
-    assert tick_shift([], 0.01) == 0.0
+    assert tick_shift(waits, 0.01, 0.0, 0.1, margin_s=m) == pytest.approx(0.0048)
+    assert tick_shift(waits, 0.01, margin_s=m) == pytest.approx(0.0053)
+    assert tick_shift([0.0005] * 12, 0.01, margin_s=m) == 0.0  # already the margin before a tick
+    assert tick_shift([0.0006] * 12, 0.01, 0.0015, margin_s=m) == 0.0  # sent at once, early
+    assert tick_shift([], 0.01, margin_s=m) == 0.0
+    # the default margin (a solution in the early window sends at once on its own thread)
+    assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.01 - 0.008 + TICK_MARGIN_S)
 
 
 def test_the_rig_follows_a_cyberglove_repetition(cyberglove_dir):

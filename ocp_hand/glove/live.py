@@ -294,8 +294,13 @@ TICK_QUANTILE = 0.01
 """Share of the solutions allowed to arrive after the tick they aim at (and wait a period
 more), and share allowed closer to a tick than :data:`TICK_MARGIN_S` (at least one of
 the solutions judged: a single stall does not hold the phase)."""
-TICK_MARGIN_S = 0.0005
-"""How long before a setpoint tick a solution should have arrived [s]."""
+TICK_MARGIN_S = 0.0002
+"""How long before a setpoint tick a solution should have arrived [s]. A solution inside
+the early window sends the setpoint on its own thread at once, so only one that comes
+just before the tick can lose the race to the setpoint thread's own send. Measured with
+the live bench's runner (20 s, thread, an idle loop's p99 0.3-0.8 ms), latency p50 3.33
+and 3.55 ms with 0.5 ms, 2.94 and 2.42 ms with 0.2 ms, p99 alike; the code before this
+change gave 3.5 ms in the same period."""
 TICK_MIN_GAIN_S = 0.0001
 """The schedule's phase moves only when that shortens the mean wait of the recent
 solutions by more than this [s]."""
