@@ -171,7 +171,7 @@ class OcpSolver:
         prev: FingerSolution | None,
         track_times: np.ndarray | None,
         use_kernel: bool,
-        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] | None = None,
+        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]],
     ) -> tuple[FingerSolution, float]:
         """One finger: by the compiled kernel when this solve uses it and it takes the
         problem; else (or when it fails) the numpy path, then IPOPT. Returns the solution
@@ -182,9 +182,8 @@ class OcpSolver:
         if use_kernel and o.solver != "ipopt" and o.w_track <= 0:
             kf = keyframes[fg.name]
             tb = time.perf_counter()
-            spacing = (spacings or {}).get(id(kf.time_s)) or knot_spacing(kf.time_s)
-            if spacings is not None:
-                spacings[id(kf.time_s)] = spacing
+            spacing = spacings.get(id(kf.time_s)) or knot_spacing(kf.time_s)
+            spacings[id(kf.time_s)] = spacing
             shape = self._shapes.get(len(static.free), o.weights, spacing[2])
             build_s = time.perf_counter() - tb
             if shape is not None:

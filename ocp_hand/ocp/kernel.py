@@ -228,6 +228,21 @@ def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> f
 
 
 @_jit
+def _band_quadratic(lb: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
+    """``d' H d = |L' d|^2`` for ``d = x - y``, with ``H = L L'`` banded (``lb``, LAPACK's
+    lower band storage)."""
+    bw = lb.shape[0] - 1
+    n = x.size
+    quad = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(j, min(n, j + bw + 1)):
+            acc += lb[i - j, j] * (x[i] - y[i])
+        quad += acc * acc
+    return quad
+
+
+@_jit
 def _band_solve(lb: np.ndarray, x: np.ndarray, first: int) -> None:
     """``x = H^-1 x`` in place with ``H = L L'`` banded (``lb``, LAPACK's lower band
     storage: ``lb[i - j, j] = L[i, j]``); ``x`` is zero before index ``first``."""
@@ -1103,7 +1118,6 @@ def solve_finger(
     step = inf
     prev_step = inf
     flat = 0
-    bw = lb.shape[0] - 1
     tip_err = 0.0
     for it in range(1, max_iter + 1):
         # linearise the fingertip rows at z
@@ -1312,15 +1326,8 @@ def solve_finger(
         step = 0.0
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
-        # dz' H dz = |L' dz|^2 (see fast.FLAT_STEP_TOL), for small steps only
-        quad = inf
-        if step < FLAT_GATE:
-            quad = 0.0
-            for j in range(n):
-                acc = 0.0
-                for i in range(j, min(n, j + bw + 1)):
-                    acc += lb[i - j, j] * (z_new[i] - z[i])
-                quad += acc * acc
+        # the step's dz' H dz (see fast.FLAT_STEP_TOL), for small steps only
+        quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
         z[:] = z_new
         info_int[1] = it
@@ -1738,14 +1745,7 @@ def solve_glove(
         Hd,
         Ho,
     )
-    # 1/2 z'Hz = 1/2 |L'z|^2 with H = L L' (lb: LAPACK's lower band storage)
-    bw = lb.shape[0] - 1
-    quad = 0.0
-    for j in range(n):
-        acc = 0.0
-        for i in range(j, min(n, j + bw + 1)):
-            acc += lb[i - j, j] * z[i]
-        quad += acc * acc
+    quad = _band_quadratic(lb, z, np.zeros(n))  # z'Hz
     lin = 0.0
     for i in range(n):
         lin += g[i] * z[i]
