@@ -12,6 +12,7 @@ tracking (``w_track``). It is the tests' oracle for the fast solver.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import fk_expression
-from .formulation import FingerFormulation, Rows
+from .formulation import FingerFormulation, Rows, settle
 
 VIOLATION_ADD = 1e-12
 """Points violated by more than this [rad] join the NLP's rows (IPOPT's own feasibility
@@ -31,6 +32,15 @@ STALL_STATUSES = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Sm
 """IPOPT statuses taken as converged once the solution is checked feasible."""
 MAX_ROUNDS = 30
 """Exchange rounds before the solve counts as failed."""
+DUAL_INF_TOL = 1e-10
+"""IPOPT's own test on the unscaled dual infeasibility. Its ``tol`` (1e-12) is on the
+dual infeasibility divided by the mean multiplier over 100, so with the fingertip rows'
+large multipliers it stopped early: 7.8e-6 above the optimum in objective and 2.5e-3 deg
+off in angles on one random grasp, 49 of 191 grasps more than 1e-6 deg off the fast
+solver (whose answer IPOPT confirmed, started there). At 1e-10: none of those gaps above
+1.2e-5 deg, and no grasp that converged before fails."""
+ACTIVE_TOL = 1e-9
+"""A bound row holds with equality within this (scaled units)."""
 
 
 @dataclass
@@ -108,6 +118,7 @@ def _nlp(
             "tol": 1e-12,
             "constr_viol_tol": 1e-12,
             "mu_strategy": "adaptive",
+            "dual_inf_tol": DUAL_INF_TOL,
             "bound_relax_factor": 0.0,
             "honor_original_bounds": "yes",
         },
@@ -125,8 +136,11 @@ def solve_finger(
     z0: np.ndarray,
     points: Rows | None = None,
     track: tuple[np.ndarray, np.ndarray] | None = None,
+    settle_rows: bool = True,
 ) -> tuple[np.ndarray, Rows, IpoptStats]:
-    """IPOPT on one finger from ``z0``, with the exchange over bound points.
+    """IPOPT on one finger from ``z0``, with the exchange over bound points, then (with
+    ``settle_rows``, without ``track``) the bound rows settled on the touches
+    (:func:`~ocp_hand.ocp.formulation.settle`), as the fast solver's are.
 
     Parameters
     ----------
@@ -173,5 +187,30 @@ def solve_finger(
         pts = pts.concat(new)
     else:
         stats.message = f"bound points did not settle in {MAX_ROUNDS} rounds"
+    if stats.converged and settle_rows and track is None:
+        z, pts, _ = settle(form, z, pts.take(_active(pts, z)), _resolver(form, stats))
     stats.wall_s = time.perf_counter() - t0
     return z, pts, stats
+
+
+def _active(rows: Rows, z: np.ndarray) -> np.ndarray:
+    """Mask of the rows that hold with equality at ``z`` (to 1e-9)."""
+    return np.abs(rows.apply(z) - rows.rhs) <= ACTIVE_TOL
+
+
+def _resolver(
+    form: FingerFormulation, stats: IpoptStats
+) -> Callable[[np.ndarray, Rows], tuple[np.ndarray, Rows] | None]:
+    """A warm IPOPT re-solve on given bound rows, with the exchange, for
+    :func:`~ocp_hand.ocp.formulation.settle` (its work added to ``stats``)."""
+
+    def resolve(z: np.ndarray, rows: Rows) -> tuple[np.ndarray, Rows] | None:
+        z_new, pts, st = solve_finger(form, z, rows, settle_rows=False)
+        stats.iterations += st.iterations
+        stats.solve_s += st.solve_s
+        stats.build_s += st.build_s
+        if not st.converged:
+            return None
+        return z_new, pts.take(_active(pts, z_new))
+
+    return resolve
