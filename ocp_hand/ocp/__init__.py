@@ -19,9 +19,6 @@ Each free joint is a quintic C2 spline with knots at the key frames
 for long clips; banded KKT systems in numpy in :mod:`~ocp_hand.ocp.fast`; the ``kernel``
 option) or by IPOPT on the same formulation
 (:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted).
-Both end the same way: their bound rows are moved onto the touches of the bounds and
-the finger re-solved, warm, until they settle (:func:`~ocp_hand.ocp.formulation.settle`),
-so that the answer does not depend on where the exchange's points fell.
 The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
 independent problems.
 
@@ -36,7 +33,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from functools import lru_cache
 
 import casadi as ca
@@ -52,15 +48,8 @@ from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
-from .conditioning import FingerKeys, condition
-from .formulation import (
-    SIGN_ROW,
-    FingerFormulation,
-    FingerStatic,
-    Rows,
-    knot_spacing,
-    settle,
-)
+from .conditioning import condition
+from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -216,7 +205,7 @@ class OcpSolver:
                         qp_solves=r.stats.qp_solves,
                         kernel="numba",
                     )
-                    return self._settle_kernel(sol, fg, static, kf, shape, spacing, keys), build_s
+                    return sol, build_s
                 form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
         tb = time.perf_counter()
         if form is None:
@@ -243,8 +232,6 @@ class OcpSolver:
         fallback = None
         if not use_ipopt:
             z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
-            if st.converged:
-                z, w, st = _settle_fast(form, z, w, st, o.max_iter)
             sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent_s + st.wall_s)
             sol.kernel = "numpy"
             sol.qp_solves = st.qp_solves
@@ -279,46 +266,6 @@ class OcpSolver:
                 + "; no trajectory written"
             )
         return sol
-
-    def _settle_kernel(
-        self,
-        sol: FingerSolution,
-        fg: Finger,
-        static: FingerStatic,
-        kf: FingerKeyFrames,
-        shape: compiled.ShapeData,
-        spacing: tuple[np.ndarray, np.ndarray, bytes],
-        keys: FingerKeys | None,
-    ) -> FingerSolution:
-        """The kernel's solution with its bound rows settled on the touches
-        (:func:`~ocp_hand.ocp.formulation.settle`), each re-solve warm in the kernel."""
-        o = self.options
-        state = [sol]
-
-        def resolve(z: np.ndarray, rows: Rows) -> tuple[np.ndarray, Rows] | None:
-            prev = state[-1]
-            r = compiled.solve_finger(
-                fg, static, o, kf, shape, spacing, replace(prev, z=z, working=rows), keys
-            )
-            if not (r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM):
-                return None
-            state.append(
-                replace(
-                    prev,
-                    z=r.z,
-                    working=r.working,
-                    iterations=prev.iterations + r.stats.sqp_iterations,
-                    objective=r.objective,
-                    keyframe_error_mm=r.keyframe_error_mm,
-                    bound_violation_deg=float(np.degrees(r.stats.violation_rad)),
-                    solve_s=prev.solve_s + r.stats.wall_s,
-                    qp_solves=prev.qp_solves + r.stats.qp_solves,
-                )
-            )
-            return r.z, r.working
-
-        z, _, _ = settle(sol.form, sol.z, sol.working, resolve)
-        return next(s for s in reversed(state) if s.z is z)
 
     def _finish(
         self,
@@ -369,28 +316,6 @@ class OcpSolver:
     def window(self, size: int) -> SlidingWindow:
         """A sliding window over the last ``size`` key frames (see :class:`SlidingWindow`)."""
         return SlidingWindow(self, size)
-
-
-def _settle_fast(
-    form: FingerFormulation, z: np.ndarray, w: Rows, st: fast.FastStats, max_iter: int
-) -> tuple[np.ndarray, Rows, fast.FastStats]:
-    """The numpy path's solution with its bound rows settled on the touches
-    (:func:`~ocp_hand.ocp.formulation.settle`), the re-solves' work added to ``st``."""
-    total = st
-
-    def resolve(z_now: np.ndarray, rows: Rows) -> tuple[np.ndarray, Rows] | None:
-        z_new, w_new, st_new = fast.solve_finger(form, z_now, rows, max_iter)
-        if not st_new.converged:
-            return None
-        total.sqp_iterations += st_new.sqp_iterations
-        total.qp_solves += st_new.qp_solves
-        total.wall_s += st_new.wall_s
-        total.working_rows = st_new.working_rows
-        total.tip_error_mm, total.violation_rad = st_new.tip_error_mm, st_new.violation_rad
-        return z_new, w_new
-
-    z, w, _ = settle(form, z, w, resolve)
-    return z, w, total
 
 
 def _keyframe_errors_mm(form: FingerFormulation, z: np.ndarray) -> np.ndarray:

@@ -28,7 +28,6 @@ formulation.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from math import comb
@@ -51,19 +50,6 @@ VIOLATION_SCREEN = 1e-13
 more than this (scaled units); below it, round-off."""
 SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
-SETTLE_EDGE = 1e-3
-"""A bound point is moved onto its segment's extreme only when that extreme lies this far
-(in segment time) from both knots: a touch that runs into a knot converges toward it by
-halves, re-solve after re-solve, and is left to the exchange."""
-SETTLE_REACH = 0.05
-"""The farthest (in segment time) a bound point is moved onto an extreme."""
-SETTLE_MERGE = 1e-6
-"""Bound points of one segment, joint, derivative and side closer than this (in segment
-time) once moved are one point."""
-SETTLE_TOL = 1e-9
-"""Bound points that move less than this (segment time) have settled."""
-SETTLE_ROUNDS = 6
-"""Re-solves allowed for the bound points to settle."""
 
 
 @dataclass(frozen=True)
@@ -683,67 +669,6 @@ class FingerFormulation:
             pts[:, 4],
         )
 
-    def settle_points(self, z: np.ndarray, rows: Rows) -> tuple[Rows, float]:
-        """Bound rows moved onto the exact extremes of the splines at ``z``, and how far.
-
-        The exchange leaves each touch of a bound as a cluster of points near it, held to
-        1e-12 rad; the answer then depends (by up to 1e-5 deg) on where those points fell.
-        Here each interior point of ``rows`` is moved by Newton's method on the spline's
-        derivative to the extreme next to it (:data:`SETTLE_REACH`, :data:`SETTLE_EDGE`),
-        and the points of a cluster that land together (:data:`SETTLE_MERGE`) become one.
-        Re-solved on the moved rows until they stop moving, the solution holds each touch
-        by one row at the touch itself: the local reduction of the semi-infinite bound.
-
-        Returns
-        -------
-        rows : Rows
-            The rows, moved (points at knots and sign rows unchanged).
-        moved : float
-            The largest move (segment time); ``inf`` when points were merged.
-        """
-        if len(rows) == 0:
-            return rows, 0.0
-        key = rows.key
-        inner = (key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0)
-        if not inner.any():
-            return rows, 0.0
-        seg, j, m, side = (key[inner, c] for c in range(4))
-        zz = z.reshape(self.K, self.nj, 3)
-        coef = spline.monomials(np.concatenate([zz[seg, j], zz[seg + 1, j]], axis=1), self.h[seg])
-        c = np.zeros_like(coef)
-        for order in set(m.tolist()):  # the row's derivative, padded to the quintic's length
-            sel = m == order
-            ci = coef[sel]
-            for _ in range(order):
-                ci = ci[:, 1:] * np.arange(1, ci.shape[1])
-            c[sel, : ci.shape[1]] = ci
-        dc = (c[:, 1:] * np.arange(1, 6))[:, None, :]
-        ddc = (c[:, 2:] * np.arange(2, 6) * np.arange(1, 5))[:, None, :]
-        tau0 = rows.tau[inner]
-        t = tau0.copy()
-        for _ in range(8):
-            p1, p2 = _pv(dc, t[:, None])[:, 0], _pv(ddc, t[:, None])[:, 0]
-            peak = side * p2 < 0.0  # Newton toward a maximum of side * p only
-            t = np.clip(t - np.where(peak, p1 / np.where(peak, p2, 1.0), 0.0), 0.0, 1.0)
-        stay = (np.abs(t - tau0) > SETTLE_REACH) | (t < SETTLE_EDGE) | (t > 1.0 - SETTLE_EDGE)
-        t = np.where(stay, tau0, t)
-        order_ = np.lexsort((t, side, m, j, seg))
-        same = np.zeros(t.size, dtype=bool)
-        a, b = order_[:-1], order_[1:]
-        same[b] = (
-            (seg[a] == seg[b])
-            & (j[a] == j[b])
-            & (m[a] == m[b])
-            & (side[a] == side[b])
-            & (np.abs(t[b] - t[a]) < SETTLE_MERGE)
-            & ~stay[a]
-            & ~stay[b]
-        )
-        moved = np.inf if same.any() else float(np.abs(t - tau0).max(initial=0.0))
-        keep = ~same
-        settled = self.point_rows(seg[keep], j[keep], m[keep], side[keep], t[keep])
-        return rows.take(~inner).concat(settled), moved
-
     def max_violation_rad(self, z: np.ndarray) -> float:
         """Largest bound violation anywhere on the splines (value bounds) [rad]."""
         keys, worst = self.violations(z)
@@ -810,39 +735,6 @@ class FingerFormulation:
         if self.couple is not None:
             q[:, 3] = self.couple * q[:, 2]
         return q
-
-
-def settle(
-    form: FingerFormulation,
-    z: np.ndarray,
-    rows: Rows,
-    resolve: Callable[[np.ndarray, Rows], tuple[np.ndarray, Rows] | None],
-) -> tuple[np.ndarray, Rows, int]:
-    """A solution whose bound rows sit on the touches themselves
-    (:meth:`FingerFormulation.settle_points`): moved and re-solved, warm, by ``resolve``
-    (``None`` when a re-solve fails), until the points move less than :data:`SETTLE_TOL`,
-    for at most :data:`SETTLE_ROUNDS` re-solves. A round whose points move farther than
-    the round before (a touch on a flat stretch of spline, whose place the optimum hardly
-    fixes) or whose re-solve fails ends it with the last good solution.
-
-    Returns
-    -------
-    z, rows
-        The solution and its bound rows.
-    rounds : int
-        The re-solves made.
-    """
-    last = np.inf
-    for rounds in range(SETTLE_ROUNDS):
-        moved_rows, moved = form.settle_points(z, rows)
-        if moved <= SETTLE_TOL or moved > last:
-            return z, rows, rounds
-        last = moved if np.isfinite(moved) else last
-        out = resolve(z, moved_rows)
-        if out is None:
-            return z, rows, rounds + 1
-        z, rows = out
-    return z, rows, SETTLE_ROUNDS
 
 
 _GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)

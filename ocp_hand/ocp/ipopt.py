@@ -12,7 +12,6 @@ tracking (``w_track``). It is the tests' oracle for the fast solver.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import fk_expression
-from .formulation import FingerFormulation, Rows, settle
+from .formulation import FingerFormulation, Rows
 
 VIOLATION_ADD = 1e-12
 """Points violated by more than this [rad] join the NLP's rows (IPOPT's own feasibility
@@ -35,10 +34,12 @@ MAX_ROUNDS = 30
 DUAL_INF_TOL = 1e-10
 """IPOPT's own test on the unscaled dual infeasibility. Its ``tol`` (1e-12) is on the
 dual infeasibility divided by the mean multiplier over 100, so with the fingertip rows'
-large multipliers it stopped early: 7.8e-6 above the optimum in objective and 2.5e-3 deg
-off in angles on one random grasp, 49 of 191 grasps more than 1e-6 deg off the fast
-solver (whose answer IPOPT confirmed, started there). At 1e-10: none of those gaps above
-1.2e-5 deg, and no grasp that converged before fails."""
+large multipliers it stopped early, started cold: 7.8e-6 above the optimum in objective and
+2.5e-3 deg off in angles on one random grasp of the tests' 200, and 49 of the 191 that both
+solvers solve more than 1e-6 deg off the fast solver's answer (which IPOPT confirmed when
+started there). At 1e-10: at most 1.2e-5 deg apart (32 grasps over 1e-6 deg) and at most
+8.9e-8 above in objective; the 8 grasps IPOPT could not solve within its iteration cap
+before are the 8 it cannot solve now."""
 ACTIVE_TOL = 1e-9
 """A bound row holds with equality within this (scaled units)."""
 
@@ -136,11 +137,8 @@ def solve_finger(
     z0: np.ndarray,
     points: Rows | None = None,
     track: tuple[np.ndarray, np.ndarray] | None = None,
-    settle_rows: bool = True,
 ) -> tuple[np.ndarray, Rows, IpoptStats]:
-    """IPOPT on one finger from ``z0``, with the exchange over bound points, then (with
-    ``settle_rows``, without ``track``) the bound rows settled on the touches
-    (:func:`~ocp_hand.ocp.formulation.settle`), as the fast solver's are.
+    """IPOPT on one finger from ``z0``, with the exchange over bound points.
 
     Parameters
     ----------
@@ -187,30 +185,5 @@ def solve_finger(
         pts = pts.concat(new)
     else:
         stats.message = f"bound points did not settle in {MAX_ROUNDS} rounds"
-    if stats.converged and settle_rows and track is None:
-        z, pts, _ = settle(form, z, pts.take(_active(pts, z)), _resolver(form, stats))
     stats.wall_s = time.perf_counter() - t0
     return z, pts, stats
-
-
-def _active(rows: Rows, z: np.ndarray) -> np.ndarray:
-    """Mask of the rows that hold with equality at ``z`` (to 1e-9)."""
-    return np.abs(rows.apply(z) - rows.rhs) <= ACTIVE_TOL
-
-
-def _resolver(
-    form: FingerFormulation, stats: IpoptStats
-) -> Callable[[np.ndarray, Rows], tuple[np.ndarray, Rows] | None]:
-    """A warm IPOPT re-solve on given bound rows, with the exchange, for
-    :func:`~ocp_hand.ocp.formulation.settle` (its work added to ``stats``)."""
-
-    def resolve(z: np.ndarray, rows: Rows) -> tuple[np.ndarray, Rows] | None:
-        z_new, pts, st = solve_finger(form, z, rows, settle_rows=False)
-        stats.iterations += st.iterations
-        stats.solve_s += st.solve_s
-        stats.build_s += st.build_s
-        if not st.converged:
-            return None
-        return z_new, pts.take(_active(pts, z_new))
-
-    return resolve
