@@ -366,10 +366,10 @@ def check_bounds(keyframes: KeyFrames, hand: Hand, clip: bool = False) -> KeyFra
             if joint in finger.fixed_deg:
                 continue
             lo, hi = finger.bounds_deg[joint]
-            for k in range(len(kf)):
+            col = a[:, ji]
+            outside = (col < lo - 1e-9) | (col > hi + 1e-9)  # NaN (a gap) is neither
+            for k in map(int, np.flatnonzero(outside)):
                 v = a[k, ji]
-                if np.isnan(v) or lo - 1e-9 <= v <= hi + 1e-9:
-                    continue
                 bound = f"[{lo:g}, {hi:g}]"
                 msg = f"{name} at t={kf.time_s[k]:g} s: {joint}_deg = {v:g} outside bounds {bound}"
                 if not clip:
