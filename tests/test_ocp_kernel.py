@@ -265,9 +265,10 @@ def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
 def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
-    """``sample_hand`` (the compiled sampler for the kernel's solutions, the shared knot
-    basis for the numpy path's) gives each finger's ``sample``, coupling, fixed joints and
-    times outside the key frames included, on the shipped hand and 30 random grasps."""
+    """``sample_hand`` and ``sample`` (the compiled sampler for the kernel's solutions, the
+    shared knot basis for the numpy path's) give each finger's numpy ``q_rad``, coupling,
+    fixed joints and times outside the key frames included, on the shipped hand and 30
+    random grasps."""
     full = load_problem(FULL_HAND)
     cases = [(full, read_keyframes(full.keyframes_path), full.ocp)]
     rng = np.random.default_rng(77)
@@ -286,4 +287,7 @@ def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
             if not sol.fingers[f].fallback:
                 assert sol.fingers[f].kernel == kernel
             np.testing.assert_allclose(hand[f], sol.sample(f, t), rtol=0, atol=1e-11)
+            # and the numpy sampler, the reference for both
+            ref = np.degrees(sol.fingers[f].q_rad(t))
+            np.testing.assert_allclose(hand[f], ref, rtol=0, atol=1e-11)
     assert coupled > 0

@@ -122,8 +122,12 @@ class OcpSolution:
 
     def sample(self, finger: str, t_s: np.ndarray) -> np.ndarray:
         """Joint angles [deg] of ``finger`` at times ``t_s`` [s], shape (len(t), 4):
-        cmc, mcp, pip, dip; held at the end values outside the key frames."""
-        return np.degrees(self.fingers[finger].q_rad(t_s))
+        cmc, mcp, pip, dip; held at the end values outside the key frames. The kernel's
+        solutions are sampled by its compiled sampler (equal to 1e-11 deg)."""
+        f = self.fingers[finger]
+        if f.kernel == "numba":
+            return f.degrees_compiled(np.atleast_1d(np.asarray(t_s, dtype=float)))
+        return np.degrees(f.q_rad(t_s))
 
     def sample_hand(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
         """Every finger's joint angles [deg] at times ``t_s`` [s]: ``finger -> (len(t), 4)``
