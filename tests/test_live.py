@@ -113,6 +113,8 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     # only setpoints that carry a new solution leave the schedule, by at most early_s
     early = [j for j in r.stats.jitter_s if j < 0.0]
     assert len(early) == r.stats.early_sends <= r.stats.solves
+    # ticks held for a solution on its way: at most one a key frame, and only while solving
+    assert r.stats.late_sends <= r.stats.late_holds <= r.stats.keyframes
     assert min(r.stats.jitter_s) >= -LiveConfig().early_s - 1e-9
     # the latency's parts: one of each per solved key frame, in time order
     st = r.stats
@@ -123,44 +125,45 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     assert r.stats.as_dict()["latency_parts"]["to_bus"]["n"] == lat["n"]
 
 
-def _after_shift(waits, shift, period, early, quantile, margin):
-    """Mean wait after the shift (solutions within ``early`` of a tick go at once) and
-    whether it keeps the limits (at most ``quantile`` of them, and one of ten or more,
-    nearer a tick than the margin; as many just after one)."""
-    after = (np.asarray(waits) + shift) % period
-    wait = float(np.maximum(after - early, 0.0).mean())
-    allowed = max(float(after.size >= 10), quantile * after.size)
-    ok = (after < margin - 1e-12).sum() <= allowed and (after > period / 2).sum() <= allowed
+def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
+    """Mean wait after the shift (solutions within ``early`` before a tick, or ``late``
+    after one, go at once) and whether it keeps the limits (at most ``quantile`` of them,
+    and one of ten or more, nearer than the margin to the edge ``late`` after a tick; as
+    many just after that edge)."""
+    to_tick = (np.asarray(waits) + shift) % period
+    held = to_tick > period - late  # came within ``late`` after a tick: it waited for it
+    wait = float(np.where(held, 0.0, np.maximum(to_tick - early, 0.0)).mean())
+    to_edge = (to_tick + late) % period
+    allowed = max(float(to_edge.size >= 10), quantile * to_edge.size)
+    ok = (to_edge < margin - 1e-12).sum() <= allowed and (to_edge > period / 2).sum() <= allowed
     return wait, bool(ok)
 
 
 @settings(max_examples=150, deadline=None)
-@example([0.0] * 8 + [0.005859375, 0.005], TICK_QUANTILE, 0.0)
+@example([0.0] * 8 + [0.005859375, 0.005], TICK_QUANTILE, 0.0, 0.0)
 @given(
     st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=60),
     st.sampled_from([TICK_QUANTILE, 0.1, 0.0]),
     st.sampled_from([0.0, 0.0015]),
+    st.sampled_from([0.0, 0.002]),
 )
-def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, early):
+def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, early, late):
     """The law of the schedule's phase, against every shift on a 1 us grid: the shift is
     less than a period (the rate stays), keeps the limits, and no shift that keeps them
-    waits less on average (none by more than the least gain, when it does not move)."""
+    waits less on average (none by more than the least gain, when it does not move); with
+    late holds, waits and limits as the oracle counts them from what the loop does."""
     period, margin = 0.01, 0.0005
-    shift = tick_shift(waits, period, early, quantile, margin)
+    shift = tick_shift(waits, period, early, quantile, margin, late_s=late)
     assert 0.0 <= shift < period
     # a grid shift counts when the limits also hold 1 ns after it: a lone feasible point
     # (eight solutions exactly half a period before their tick, none past it) is an edge
     # of float arithmetic, not a phase the schedule could hold
-    at = [
-        _after_shift(waits, s, period, early, quantile, margin) for s in np.arange(0, period, 1e-6)
-    ]
-    beyond = [
-        _after_shift(waits, s + 1e-9, period, early, quantile, margin)[1]
-        for s in np.arange(0, period, 1e-6)
-    ]
+    grid = np.arange(0, period, 1e-6)
+    at = [_after_shift(waits, s, period, early, quantile, margin, late) for s in grid]
+    beyond = [_after_shift(waits, s + 1e-9, period, early, quantile, margin, late)[1] for s in grid]
     feasible = [w for (w, ok), ok_after in zip(at, beyond, strict=True) if ok and ok_after]
     best = min(feasible, default=np.inf)
-    wait, ok = _after_shift(waits, shift, period, early, quantile, margin)
+    wait, ok = _after_shift(waits, shift, period, early, quantile, margin, late)
     if not feasible:
         return
     if shift > 0.0:
@@ -172,6 +175,12 @@ def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, ear
 def test_the_tick_shift_examples():
     """Worked examples, with a margin of 0.5 ms."""
     m = 0.0005
+    # solutions 0.5 ms after their tick, which waits 2 ms for them: no need to move
+    assert tick_shift([0.0095] * 12, 0.01, 0.0015, margin_s=m, late_s=0.002) == 0.0
+    # 1.8 ms after it: 0.2 ms before the held tick gives up, under the margin: 0.3 ms later
+    assert tick_shift([0.0082] * 12, 0.01, 0.0015, margin_s=m, late_s=0.002) == pytest.approx(
+        0.0003
+    )
     assert tick_shift([0.008] * 12, 0.01, margin_s=m) == pytest.approx(
         0.0025
     )  # waits 8 ms -> 0.5 ms
@@ -319,6 +328,7 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
         (["--rig-interface", "virtual"], "--glove-interface"),
         (["--demo", "--period", "0.085"], "whole number of glove samples"),
         (["--demo", "--send-early", "0.01"], "early_s must be in [0, the setpoint period)"),
+        (["--demo", "--send-late", "0.004"], "early_s + late_s under half the setpoint period"),
     ],
 )
 def test_bad_live_configuration(capsys, argv, needle):

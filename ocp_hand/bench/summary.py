@@ -256,7 +256,8 @@ def summary_markdown(out_dir: Path) -> str:
             f"{lv['stale_holds']}, glove frames lost {lv['glove']['lost']}, dropped "
             f"{lv['glove']['dropped_total']}, setpoint cycles a stall swallowed "
             f"{lv['cycles_skipped']}, setpoints sent early with a new solution "
-            f"{lv.get('early_sends', 0)}."
+            f"{lv.get('early_sends', 0)}, ticks held for a solution on its way "
+            f"{lv.get('late_holds', 0)} (it came in time: {lv.get('late_sends', 0)})."
             + (
                 f" Solver {live.get('solver_in', 'process')}; the same run with the solver "
                 f"on a {live['other_solver_in']['solver_in']}: latency p50 "

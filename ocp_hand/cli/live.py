@@ -45,6 +45,13 @@ def add_commands(sub: Any) -> None:
         help="a setpoint with a new solution may go this long before its tick [s] (0.0015)",
     )
     lv.add_argument(
+        "--send-late",
+        type=float,
+        default=0.002,
+        metavar="S",
+        help="a tick may wait this long for a key frame being solved [s] (0.002)",
+    )
+    lv.add_argument(
         "--solver-in",
         choices=("thread", "process"),
         default="thread",

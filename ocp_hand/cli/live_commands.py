@@ -56,6 +56,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         duration_s=args.duration,
         solver_in=args.solver_in,
         early_s=args.send_early,
+        late_s=args.send_late,
     )
 
 

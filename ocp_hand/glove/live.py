@@ -43,9 +43,12 @@ arriving at least :data:`TICK_MARGIN_S` before a tick, not just after one
 (:func:`tick_shift`). That takes up to a period off the latency, keeps the tail short (a
 solution after its tick waits a period more), and follows a glove clock that drifts
 against this one. A setpoint whose tick is due within ``early_s`` (1.5 ms) when a new
-solution arrives goes out at once, early, instead of at its tick: only those setpoints
-(one in eight at the defaults) leave the schedule, by at most ``early_s``, inside the
-period jitter allowed.
+solution arrives goes out at once, early, instead of at its tick; and a tick that comes
+while a key frame is being solved waits up to ``late_s`` (2 ms) for its solution, which
+then goes out as soon as it arrives. Only those setpoints (one in eight at the defaults)
+leave the schedule, by at most ``early_s`` before and ``late_s`` after, inside the period
+jitter allowed; the phase rule then judges the margin and the misses at ``late_s`` after
+the tick, the edge that matters.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.1 ms
 (:data:`SWITCH_INTERVAL_S`: the other threads cannot hold it off for the default 5 ms)
@@ -119,6 +122,14 @@ class LiveConfig:
     has arrived, instead of at the tick (0: every setpoint at its tick). The schedule
     stays ``t0 + k / rate``; only setpoints that carry a new solution go early, so the
     period jitter this spends is at most ``early_s``."""
+    late_s: float = 0.002
+    """A tick that comes while a key frame is being solved waits up to this time [s] for
+    its solution (0: never). With ``early_s`` the window in which a solution goes out as
+    soon as it arrives is ``early_s + late_s`` wide around each tick; the schedule stays,
+    and a setpoint held so leaves it by at most ``late_s`` (one in eight at the defaults).
+    Measured (``ocp-hand bench live``'s runner, 20 s runs, solver on a thread), latency p50
+    2.95, 3.33 and 2.52 ms without it, 1.82, 2.09 and 2.07 ms at 1.5 ms, 1.52 and 1.90 ms at
+    2 ms; setpoint jitter p99 1.1-1.6 ms without it, 1.55 ms at 2 ms, up to 1.92 ms at 2.5."""
     solver_in: str = "thread"
     """Where the solver runs: ``thread`` (of the live process) or ``process`` (its own).
     Measured here (``ocp-hand bench live``'s runner, 20 s runs, a noisy period), the thread
@@ -140,6 +151,11 @@ class LiveConfig:
             raise InputError(
                 f"live: early_s must be in [0, the setpoint period) (--send-early), "
                 f"got {self.early_s:g}"
+            )
+        if not 0.0 <= self.late_s or not self.early_s + self.late_s < 0.5 / self.rate_hz:
+            raise InputError(
+                f"live: late_s must be >= 0 and early_s + late_s under half the setpoint "
+                f"period (--send-late, --send-early), got {self.late_s:g} and {self.early_s:g}"
             )
         if self.window < 2:
             raise InputError(f"live: the window needs at least 2 key frames, got {self.window}")
@@ -205,6 +221,10 @@ class LiveStats:
     """Setpoint cycles a stall of the process swallowed (skipped, not sent in a burst)."""
     tick_shifts: int = 0
     """Times the setpoint schedule's phase was moved to follow the solutions' arrival."""
+    late_holds: int = 0
+    """Ticks that waited (up to ``late_s``) for a key frame being solved."""
+    late_sends: int = 0
+    """Of those, the ones whose solution came in time and went out with them."""
     early_sends: int = 0
     """Setpoints sent before their tick (up to ``early_s``) because a new solution had
     arrived."""
@@ -259,6 +279,8 @@ class LiveStats:
             "cycles_skipped": self.cycles_skipped,
             "tick_shifts": self.tick_shifts,
             "early_sends": self.early_sends,
+            "late_holds": self.late_holds,
+            "late_sends": self.late_sends,
             "setpoints_clamped_to_bounds": self.clamped,
             "setpoints_rate_limited": self.rate_limited,
         }
@@ -318,6 +340,7 @@ def tick_shift(
     early_s: float = 0.0,
     quantile: float = TICK_QUANTILE,
     margin_s: float = TICK_MARGIN_S,
+    late_s: float = 0.0,
 ) -> float:
     """How much later to put the setpoint ticks (same rate) so that solutions arrive just
     before one, not anywhere in the period before it, nor just after.
@@ -331,6 +354,12 @@ def tick_shift(
     early_s : float
         A solution that arrives within this of its tick goes out at once (``early_s`` of
         :class:`LiveConfig`): it waits ``max(0, wait - early_s)``.
+    late_s : float
+        A tick waits up to this for a solution on its way (``late_s`` of
+        :class:`LiveConfig`): one arriving within it after a tick waits 0, and the edge
+        that matters (for the margin and for a miss) is ``late_s`` after the tick. The
+        rule is the one below on the waits to that edge, ``wait + late_s``, with the early
+        window ``early_s + late_s`` wide.
 
     Returns
     -------
@@ -344,7 +373,8 @@ def tick_shift(
     """
     if not waits_s:
         return 0.0
-    w = np.asarray(waits_s, dtype=float)
+    w = (np.asarray(waits_s, dtype=float) + late_s) % period_s
+    early_s = early_s + late_s
     # the mean wait grows with the shift except where a solution's wait wraps round (from
     # a period to 0): its least, under the limits, is at a shift that puts a solution on
     # its tick or the margin before it
@@ -464,6 +494,10 @@ class LiveLoop:
         self._stop = threading.Event()
         self._emit_lock = threading.Lock()
         self._pending_tick: _Tick | None = None
+        self._submitted: tuple[int, float] = (-1, -np.inf)
+        """The last key frame given to the solver and when (``time.monotonic()``)."""
+        self._replied = -1
+        """The newest key frame the solver has answered for."""
         """The tick the setpoint thread waits on, early_s before it is due: the thread a
         new solution arrives on takes it and sends its setpoint at once."""
         self._emitted = threading.Event()
@@ -545,12 +579,14 @@ class LiveLoop:
             return
         assert self._seq0 is not None
         self._key_rx[seq] = t_rx
+        self._submitted = (seq, time.monotonic())
         self.stats.keyframes += 1
         self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
 
     def _on_reply(self, r: Reply) -> None:
         """A reply from the solver (on the worker's thread): a solution becomes the one
         the setpoints play, and the setpoint waiting early for its tick goes out now."""
+        self._replied = max(self._replied, r.seq)
         if r.kind == "error":
             self.stats.solve_failures += 1
             self.stats.rig_faults.append(f"solve failed at key frame {r.seq}: {r.why}")
@@ -676,10 +712,17 @@ class LiveLoop:
                     self._key_rx.pop(old, None)
         self.rig.poll()  # the frames that came meanwhile (echoes of ours included)
 
+    def _solve_in_flight(self) -> bool:
+        """A key frame is with the solver, given to it within the deadline, unanswered."""
+        seq, at = self._submitted
+        return seq > self._replied and time.monotonic() - at < self.config.deadline
+
     def _send_at(self, tick: _Tick) -> None:
         """Wait for ``tick``'s time and send its setpoint; a solution arriving meanwhile
-        (within ``early_s`` of it) sends it at once, on the solution's thread."""
-        if self.config.early_s <= 0 or tick.due <= time.monotonic():
+        (within ``early_s`` before it, or ``late_s`` after it while a key frame is being
+        solved) sends it at once, on the solution's thread."""
+        cfg = self.config
+        if (cfg.early_s <= 0 and cfg.late_s <= 0) or tick.due <= time.monotonic():
             time.sleep(max(tick.due - time.monotonic(), 0.0))
             self._emit(tick)
             return
@@ -694,14 +737,22 @@ class LiveLoop:
         if mine:
             self._emit(tick)
             return
+        held = False
         try:
-            self._emitted.wait(max(tick.due - time.monotonic(), 0.0))
+            if not self._emitted.wait(max(tick.due - time.monotonic(), 0.0)) and (
+                cfg.late_s > 0 and self._solve_in_flight()
+            ):
+                held = True
+                self._emitted.wait(max(tick.due + cfg.late_s - time.monotonic(), 0.0))
         finally:  # (Ctrl-C included) the tick withdrawn, or its send waited for
             with self._emit_lock:
                 mine = self._pending_tick is tick
                 self._pending_tick = None
             if not mine:
                 self._emitted.wait(1.0)
+        if held:
+            self.stats.late_holds += 1
+            self.stats.late_sends += not mine
         if mine:
             self._emit(tick)
         elif self._emit_error is not None:
@@ -804,7 +855,7 @@ class LiveLoop:
                         self._new_arrivals = 0
                 if arrivals:
                     waits = [(t0 - a) % period for a in arrivals]
-                    shift = tick_shift(waits, period, cfg.early_s)
+                    shift = tick_shift(waits, period, cfg.early_s, late_s=cfg.late_s)
                     if shift > 0.0:
                         t0 += shift
                         self.stats.tick_shifts += 1
