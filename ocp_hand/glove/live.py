@@ -494,12 +494,12 @@ class LiveLoop:
         self._stop = threading.Event()
         self._emit_lock = threading.Lock()
         self._pending_tick: _Tick | None = None
+        """The tick the setpoint thread waits on, early_s before it is due: the thread a
+        new solution arrives on takes it and sends its setpoint at once."""
         self._submitted: tuple[int, float] = (-1, -np.inf)
         """The last key frame given to the solver and when (``time.monotonic()``)."""
         self._replied = -1
         """The newest key frame the solver has answered for."""
-        """The tick the setpoint thread waits on, early_s before it is due: the thread a
-        new solution arrives on takes it and sends its setpoint at once."""
         self._emitted = threading.Event()
         """Set when another thread has sent the pending tick's setpoint."""
         self._emit_error: BaseException | None = None
@@ -722,7 +722,7 @@ class LiveLoop:
         (within ``early_s`` before it, or ``late_s`` after it while a key frame is being
         solved) sends it at once, on the solution's thread."""
         cfg = self.config
-        if (cfg.early_s <= 0 and cfg.late_s <= 0) or tick.due <= time.monotonic():
+        if (cfg.early_s <= 0 and cfg.late_s <= 0) or tick.due + cfg.late_s <= time.monotonic():
             time.sleep(max(tick.due - time.monotonic(), 0.0))
             self._emit(tick)
             return
