@@ -127,7 +127,8 @@ class LiveConfig:
     its solution (0: never). With ``early_s`` the window in which a solution goes out as
     soon as it arrives is ``early_s + late_s`` wide around each tick; the schedule stays,
     and a setpoint held so leaves it by at most ``late_s`` (one in eight at the defaults).
-    Measured (``ocp-hand bench live``'s runner, 20 s runs, solver on a thread), latency p50
+    Measured (``ocp-hand bench live``'s runner, 20 s runs, solver on a thread; the latency then
+    counted from the frame's callback, not its bus time stamp), latency p50
     2.95, 3.33 and 2.52 ms without it, 1.82, 2.09 and 2.07 ms at 1.5 ms, 1.52 and 1.90 ms at
     2 ms; setpoint jitter p99 1.1-1.6 ms without it, 1.55 ms at 2 ms, up to 1.92 ms at 2.5."""
     solver_in: str = "thread"
@@ -188,7 +189,10 @@ class LiveStats:
     stopped_by: str = ""
     solve_s: list[float] = field(default_factory=list)
     latency_s: list[float] = field(default_factory=list)
-    """Per key frame: its reception to the first setpoint computed from it, handed to the bus."""
+    """Per key frame: its reception to the first setpoint computed from it, handed to the bus.
+    Its reception is the bus's time stamp of the frame that completed it, where that is on
+    the wall clock (the kernel's, on socketcan and udp_multicast; see
+    :data:`BUS_STAMP_MAX_AGE_S`), else the time the frame reached this loop."""
     round_trip_s: list[float] = field(default_factory=list)
     """Per key frame: its reception to its solution back here (the solve, both pipes and the
     trajectory table); the rest of the latency is the wait for the next setpoint tick."""
@@ -200,7 +204,8 @@ class LiveStats:
     and the glove are made before, off this path)."""
     to_solver_s: list[float] = field(default_factory=list)
     """Per solved key frame, the parts of its latency: its reception to the worker taking
-    it (the hand-over to the solver) ..."""
+    it (this process reading the frame and those before it off the bus, decoding them, and
+    the hand-over to the solver) ..."""
     in_solver_s: list[float] = field(default_factory=list)
     """... the worker taking it to its reply sent (the solve and the trajectory table) ..."""
     from_solver_s: list[float] = field(default_factory=list)
@@ -329,6 +334,9 @@ solutions by more than this [s]."""
 RIG_POLL_AHEAD_S = 0.002
 """The setpoint thread reads the rig's frames this long before the early window of a tick
 [s], and again right after each send (:meth:`~ocp_hand.rig.base.RigBackend.poll`)."""
+BUS_STAMP_MAX_AGE_S = 1.0
+"""A glove frame's bus time stamp is its reception time when it lies at most this far
+before the time here [s] (a kernel stamp on the wall clock); else the frame is stamped here."""
 SWITCH_INTERVAL_S = 0.0001
 """Python's thread switch interval while live [s]: how long a thread that wants the
 interpreter lock waits for one that holds it before it is made to let go."""
@@ -522,7 +530,12 @@ class LiveLoop:
     # -- reception ------------------------------------------------------------------------
 
     def _on_glove_frame(self, msg: can.Message) -> None:
-        t_rx = time.time()
+        now = time.time()
+        # the bus's own reception stamp when it is on this clock (socketcan's and
+        # udp_multicast's come from the kernel): it leaves out the wait for this thread;
+        # else (an adapter counting from its boot) the time here
+        stamp = float(msg.timestamp or 0.0)
+        t_rx = stamp if 0.0 <= now - stamp < BUS_STAMP_MAX_AGE_S else now
         if self.recorder is not None:
             self.recorder.on_message_received(msg)
         with self._lock:
