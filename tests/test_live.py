@@ -26,6 +26,7 @@ from ocp_hand.glove.live import (
     TICK_QUANTILE,
     LiveConfig,
     LiveLoop,
+    reception_time,
     tick_shift,
 )
 from ocp_hand.glove.live_solver import SOLVERS
@@ -170,6 +171,22 @@ def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, ear
         assert ok and wait <= best + 1e-9
     else:
         assert ok and wait <= best + TICK_MIN_GAIN_S + 1e-9
+
+
+@pytest.mark.parametrize(
+    ("stamp", "expected"),
+    [
+        (1_800_000_000.0 - 0.0004, 1_800_000_000.0 - 0.0004),  # a kernel stamp: kept
+        (1_800_000_000.0, 1_800_000_000.0),  # this instant
+        (12_345.6, 1_800_000_000.0),  # an adapter counting from its boot: the time here
+        (1_800_000_000.0 + 0.01, 1_800_000_000.0),  # from the future: the time here
+        (1_800_000_000.0 - 5.0, 1_800_000_000.0),  # too old to be this frame's reception
+        (None, 1_800_000_000.0),
+        (0.0, 1_800_000_000.0),
+    ],
+)
+def test_a_frame_is_stamped_by_its_bus_when_the_stamp_is_on_the_wall_clock(stamp, expected):
+    assert reception_time(stamp, 1_800_000_000.0) == expected
 
 
 def test_the_tick_shift_examples():

@@ -406,6 +406,15 @@ def tick_shift(
     return shift if 1e-7 < shift < period_s - 1e-7 else 0.0  # not a round-off of none
 
 
+def reception_time(bus_stamp_s: float | None, now_s: float) -> float:
+    """When a glove frame was received [s, wall clock]: the bus's own stamp when it is on
+    this clock (socketcan's and udp_multicast's come from the kernel, so the wait for the
+    receiving thread is counted), at most :data:`BUS_STAMP_MAX_AGE_S` before ``now_s``;
+    else (an adapter that counts from its own boot, a stamp from the future) ``now_s``."""
+    stamp = float(bus_stamp_s or 0.0)
+    return stamp if 0.0 <= now_s - stamp < BUS_STAMP_MAX_AGE_S else now_s
+
+
 @dataclass(frozen=True)
 class _Tick:
     """One setpoint cycle as the setpoint thread decided it before its time: when it is
@@ -530,12 +539,7 @@ class LiveLoop:
     # -- reception ------------------------------------------------------------------------
 
     def _on_glove_frame(self, msg: can.Message) -> None:
-        now = time.time()
-        # the bus's own reception stamp when it is on this clock (socketcan's and
-        # udp_multicast's come from the kernel): it leaves out the wait for this thread;
-        # else (an adapter counting from its boot) the time here
-        stamp = float(msg.timestamp or 0.0)
-        t_rx = stamp if 0.0 <= now - stamp < BUS_STAMP_MAX_AGE_S else now
+        t_rx = reception_time(msg.timestamp, time.time())
         if self.recorder is not None:
             self.recorder.on_message_received(msg)
         with self._lock:
