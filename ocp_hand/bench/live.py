@@ -31,6 +31,7 @@ import can
 import numpy as np
 
 from ..glove.live import LiveConfig
+from ..glove.live_solver import SOLVERS
 from ..keyframes import FingerKeyFrames, KeyFrames, write_keyframes
 from ..synth import BUILTIN_PROBLEMS, builtin_problem
 
@@ -93,7 +94,7 @@ def bench_live(ctx: Any) -> dict[str, Any]:
     default = LiveConfig().solver_in
     out = _run_live(default)
     if "live" in out:
-        other_in = next(s for s in ("thread", "process") if s != default)
+        other_in = next(s for s in SOLVERS if s != default)
         other = _run_live(other_in)
         out["other_solver_in"] = {"solver_in": other_in} | (
             {k: v["measured"] for k, v in other["targets"].items()}

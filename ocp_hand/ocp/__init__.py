@@ -468,7 +468,7 @@ def run_ocp(
         t = np.asarray(times[fname], dtype=float)
         fs = sol.fingers[fname]
         # the kernel's solutions by its compiled sampler (0.2 ms a finger less on a long clip)
-        q = np.radians(fs.degrees_compiled(t)) if fs.kernel == "numba" else fs.q_rad(t)
+        q = np.radians(fs.degrees(t)) if fs.kernel == "numba" else fs.q_rad(t)
         tips = fs.form.keys.tip_mm
         fingers[fname] = FingerTrajectory(fg, t, q, targets_at(keyframes[fname].time_s, tips, t))
     details = {

@@ -60,6 +60,16 @@ class FingerSolution:
     qp_solves: int = 0
     kernel: str = ""
 
+    def degrees(
+        self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
+        """Joint angles [deg] at times ``t_s`` [s], shape (n, 4): the kernel's solutions by
+        its compiled sampler (equal to 1e-11 deg), the others by :meth:`q_rad` (``basis``
+        as there)."""
+        if self.kernel == "numba":
+            return self.degrees_compiled(np.atleast_1d(np.asarray(t_s, dtype=float)))
+        return np.degrees(self.q_rad(t_s, basis))
+
     def degrees_compiled(self, t_s: np.ndarray) -> np.ndarray:
         """``np.degrees(q_rad(t_s))`` by the compiled kernel (numba imported on first use:
         for solutions of the kernel, which has loaded it)."""
@@ -124,10 +134,7 @@ class OcpSolution:
         """Joint angles [deg] of ``finger`` at times ``t_s`` [s], shape (len(t), 4):
         cmc, mcp, pip, dip; held at the end values outside the key frames. The kernel's
         solutions are sampled by its compiled sampler (equal to 1e-11 deg)."""
-        f = self.fingers[finger]
-        if f.kernel == "numba":
-            return f.degrees_compiled(np.atleast_1d(np.asarray(t_s, dtype=float)))
-        return np.degrees(f.q_rad(t_s))
+        return self.fingers[finger].degrees(t_s)
 
     def sample_hand(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
         """Every finger's joint angles [deg] at times ``t_s`` [s]: ``finger -> (len(t), 4)``
@@ -138,12 +145,11 @@ class OcpSolution:
         knots: np.ndarray | None = None
         basis: tuple[np.ndarray, np.ndarray] | None = None
         for name, f in self.fingers.items():
-            if f.kernel == "numba":  # numba is loaded: the compiled sampler
-                out[name] = f.degrees_compiled(t)
-                continue
-            if basis is None or knots is None or not np.array_equal(f.form.ts, knots):
+            if f.kernel != "numba" and (
+                basis is None or knots is None or not np.array_equal(f.form.ts, knots)
+            ):
                 knots, basis = f.form.ts, f.form.sample_basis(t)
-            out[name] = np.degrees(f.q_rad(t, basis))
+            out[name] = f.degrees(t, basis)  # the kernel's by its compiled sampler
         return out
 
     def q_rad(self, finger: str, t_s: np.ndarray) -> np.ndarray:
