@@ -346,6 +346,7 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
         (["--demo", "--period", "0.085"], "whole number of glove samples"),
         (["--demo", "--send-early", "0.01"], "early_s must be in [0, the setpoint period)"),
         (["--demo", "--send-late", "0.004"], "early_s + late_s under half the setpoint period"),
+        (["--demo", "--record", "demo.blf"], "--record records a real glove bus"),
     ],
 )
 def test_bad_live_configuration(capsys, argv, needle):

@@ -67,6 +67,11 @@ def cmd_live(args: argparse.Namespace) -> int:
     config = _config(args)
     RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
     if args.demo:
+        if args.record:  # the demo's glove is simulated in-process: nothing would be recorded
+            raise InputError(
+                "live --demo: --record records a real glove bus; the demo's glove frames are "
+                "simulated (record a simulated glove with `ocp-hand glove record`)"
+            )
         motion = motion_from_source(
             args.demo_source or args.problem, layout.sample_rate_hz, None, args.data
         )
