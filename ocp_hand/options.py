@@ -113,6 +113,14 @@ class OcpOptions:
         the compiled kernel when numba is installed, from a solver object's second solve
         on or from its first when the process has loaded numba already (importing it
         costs more than one solve saves), the numpy solver before.
+    exact_touches : bool
+        Where a spline touches a bound inside a segment, move the bound's row onto the
+        touch itself and solve again until it stays (both solvers; the fast solver then
+        runs its numpy path). Without it (default) the exchange leaves each touch held
+        by a cluster of points, each violation under 1e-12 rad, and the answer is off
+        the exact one by up to about 1e-5 deg. Measured on the tests' 200 random grasps,
+        the two solvers more than 1e-6 deg apart on 8 of 191 with it, 32 without; it
+        costs the numpy path's warm solve about 10 % (see the README).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)
@@ -129,6 +137,7 @@ class OcpOptions:
     interpolation: str = _opt("pchip", "tracking path interpolant", registry="interpolation")
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
     kernel: str = _opt("auto", "fast solver's kernel", choices=OCP_KERNELS)
+    exact_touches: bool = _opt(False, "bound rows moved onto the touches themselves")
 
     def __post_init__(self) -> None:
         if self.w_jerk + self.w_reg <= 0:

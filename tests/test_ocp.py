@@ -93,10 +93,13 @@ def dense_violation_deg(problem, sol, keyframes) -> float:
     return worst
 
 
-def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=True) -> bool:
+def assert_same(
+    problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=True, strict=True
+) -> bool:
     """The fast solution equals IPOPT's on the same formulation: IPOPT started cold (or, with
     ``cold=False``, at the fast solution with its bound points, where IPOPT checks optimality
-    and moves if it can). False when IPOPT itself fails."""
+    and moves if it can). False when IPOPT itself fails (or, with ``strict=False``, when
+    the two differ by more than the tolerances, instead of failing the test)."""
     try:
         oracle = build(problem, replace(opts, solver="ipopt")).solve(
             keyframes, warm_start=None if cold else fast_sol
@@ -106,9 +109,13 @@ def assert_same(problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=Tru
     for name in problem.hand.names:
         f, o = fast_sol.fingers[name], oracle.fingers[name]
         assert f.solver == "fast" and o.solver == "ipopt"
-        assert f.objective <= o.objective + rel * max(abs(o.objective), 1e-12), name
         t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
-        assert np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() <= deg, name
+        above = f.objective > o.objective + rel * max(abs(o.objective), 1e-12)
+        apart = np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() > deg
+        if not strict and (above or apart):
+            return False
+        assert not above, name
+        assert not apart, name
     return True
 
 
@@ -234,6 +241,57 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
             compared += assert_same(paper_problem, kf, sol, opts, rel=2e-7, deg=2e-5)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
+
+
+def _grasp(problem, block: int, index: int):
+    rng = np.random.default_rng(1000 + block)
+    for _ in range(index + 1):
+        kf, opts = random_grasp(rng, problem)
+    return kf, opts
+
+
+def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
+    """A grasp whose PIP spline touches its upper bound inside a segment (block 0, grasp 7
+    of the random set; without ``exact_touches`` the two solvers part there by 1.3e-5 deg):
+    each interior bound row of the fast solution sits where its spline's derivative is 0,
+    and the fast solver and IPOPT agree to the issue's tolerances (measured: 3e-12 deg)."""
+    kf, opts = _grasp(paper_problem, 0, 7)
+    opts = replace(opts, exact_touches=True)
+    sol = build(paper_problem, opts).solve(kf)
+    f = sol.fingers["index"]
+    assert sol.fallbacks == 0 and f.kernel == "numpy"
+    form, rows = f.form, f.working
+    inner = (rows.key[:, 2] == 0) & (rows.tau > 0.0) & (rows.tau < 1.0)
+    assert inner.sum() >= 1
+    seg, joint = rows.key[inner, 0], rows.key[inner, 1]
+    zv = f.z[form.segment_vars(seg, joint)]
+    slope = np.einsum("ij,ij->i", sp.rows(rows.tau[inner], form.h[seg], 1), zv)
+    assert np.abs(slope).max() <= 1e-9  # rad per scaled time: on the extremes
+    assert assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6)
+
+
+def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
+    """The first block (50) of the random key-frame sets with ``exact_touches``: against
+    IPOPT, also with it, started cold. Measured over all 200: 8 of 191 compared more than
+    1e-6 deg apart (worst 1.2e-5: touches that do not settle, solved as without the
+    option, and one where IPOPT is the one off), 1 objective above IPOPT's by more than
+    1e-8 relative (1.4e-7); without the option 32 and 2."""
+    rng = np.random.default_rng(1000)
+    compared = apart = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem)
+        opts = replace(opts, exact_touches=True)
+        sol = build(paper_problem, opts).solve(kf)
+        assert sol.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+        if sol.fallbacks or opts.w_track > 0:
+            continue
+        if not assert_same(paper_problem, kf, sol, opts, rel=2e-7, deg=2e-5):
+            continue
+        compared += 1
+        apart += not assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6, strict=False)
+    assert compared >= 45
+    assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 4.0e-6, (0, 44) 1.2e-5)
 
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])

@@ -98,6 +98,8 @@ class OcpSolver:
         process has loaded numba already (a one-shot command never loads it: its import
         costs more than the kernel saves there)."""
         k = self.options.kernel
+        if self.options.exact_touches:  # the kernel does not move rows onto the touches
+            return False
         if k == "auto":
             return (self._solves > 0 or "numba" in sys.modules) and compiled.numba_installed()
         return k == "numba"

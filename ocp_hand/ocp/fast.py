@@ -63,6 +63,9 @@ MAX_ITER_MESSAGE = "stopped at the cap of {max_iter} SQP iterations"
 BOUNDS_LEFT_MESSAGE = "bounds violated by {viol:.3g} rad at the end"
 """How a solve that ran out of iterations, or ended with a bound violated, says so (the
 numpy path and the compiled kernel alike)."""
+MAX_MOVES = 20
+"""With ``exact_touches``: moves of the bound rows onto the touches allowed per QP; beyond
+them the QP keeps its last solution before a move."""
 SEARCH_STEP = 1e-4
 """SQP steps (largest change of an unknown) below which each QP searches the splines
 for new bound points; above it, the QP uses the working set's candidates only."""
@@ -144,6 +147,7 @@ def solve_qp(
     search: bool = True,
     curvature: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     z_now: np.ndarray | None = None,
+    exact: bool = False,
 ) -> tuple[np.ndarray, Rows, np.ndarray]:
     """``min 1/2 z'Hz + g'z`` s.t. the equality rows ``eq`` and the bounds everywhere.
 
@@ -157,6 +161,12 @@ def solve_qp(
 
     ``curvature`` (Hessian entries ``P``, with the point ``z_now``) adds the fingertip
     rows' curvature: the QP's objective is then ``f(z) + 1/2 (z - z_now)' P (z - z_now)``.
+
+    With ``exact`` (the ``exact_touches`` option), once no point is violated the active
+    bound rows inside segments are moved onto their splines' extremes
+    (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.settled_rows`) and the QP goes
+    on from them as its working set, until they stay (at most :data:`MAX_MOVES` moves;
+    then the last solution before a move).
 
     Returns
     -------
@@ -179,30 +189,51 @@ def solve_qp(
         stats.qp_solves += 1
         return KKT(form, eq.concat(cand.take(act)), curvature)
 
-    # a dual-feasible start: the warm set as equalities, negative multipliers dropped (and
-    # the warm set forgotten if its rows are dependent)
-    while True:
-        try:
-            kkt = factor(active)
-        except LinAlgError:
-            if active.size == 0:
-                raise
-            cand, active = Rows.empty(), np.zeros(0, dtype=int)
-            continue
-        z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
-        mu = lam[ne:]
-        if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:
-            break
-        active = np.delete(active, int(np.argmin(mu)))
+    def start(active: np.ndarray) -> tuple[KKT, np.ndarray, np.ndarray, np.ndarray]:
+        # a dual-feasible start: the set as equalities, negative multipliers dropped (and
+        # the warm set forgotten if its rows are dependent)
+        nonlocal cand
+        while True:
+            try:
+                kkt = factor(active)
+            except LinAlgError:
+                if active.size == 0:
+                    raise
+                cand, active = Rows.empty(), np.zeros(0, dtype=int)
+                continue
+            z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
+            mu = lam[ne:]
+            if mu.size == 0 or mu.min() >= -MULTIPLIER_TOL:
+                return kkt, z, lam, active
+            active = np.delete(active, int(np.argmin(mu)))
+
+    kkt, z, lam, active = start(active)
     lam_e, mu = lam[:ne], np.maximum(lam[ne:], 0.0)
     budget = MAX_EXCHANGES + 10 * (form.K - 1) * form.nj * len(form.orders)
+    history: dict[tuple[int, ...], tuple[float, float]] = {}
+    moves = 0
+    last_ok: tuple[np.ndarray, Rows, np.ndarray] | None = None
     for _ in range(budget):
         slack = cand.apply(z) - cand.rhs if len(cand) else np.zeros(0)
         slack[active] = -np.inf
         if slack.size == 0 or slack.max() <= VIOLATION_ADD:
             new = form.new_points(z, cand, VIOLATION_ADD) if search else Rows.empty()
             if len(new) == 0:
-                return z, cand.take(active), lam_e
+                if not (search and exact) or moves >= MAX_MOVES:
+                    return z, cand.take(active), lam_e
+                last_ok = (z, cand.take(active), lam_e)
+                settled = form.settled_rows(z, cand.take(active), history)
+                if settled is None:
+                    return last_ok
+                moves += 1
+                others = np.ones(len(cand), dtype=bool)
+                others[active] = False
+                cand = cand.take(others)
+                active = len(cand) + np.arange(len(settled))
+                cand = cand.concat(settled)
+                kkt, z, lam, active = start(active)
+                lam_e, mu = lam[:ne], np.maximum(lam[ne:], 0.0)
+                continue
             cand = cand.concat(new)
             continue
         p = int(np.argmax(slack))
@@ -238,6 +269,8 @@ def solve_qp(
         z, lam = kkt.solve(-g, np.concatenate([eq.rhs, cand.rhs[active]]))
         lam_e, mu = lam[:ne], lam[ne:]
         stats.working_rows = max(stats.working_rows, active.size)
+    if last_ok is not None:  # the rows moved onto the touches did not settle: as before
+        return last_ok
     raise LinAlgError(f"working set did not settle in {budget} exchanges")
 
 
@@ -246,8 +279,12 @@ def solve_finger(
     z0: np.ndarray,
     working: Rows | None = None,
     max_iter: int = 200,
+    exact: bool | None = None,
 ) -> tuple[np.ndarray, Rows, FastStats]:
     """Gauss-Newton SQP on one finger from ``z0`` (and a working set, when warm).
+
+    ``exact`` (default: the ``exact_touches`` option) moves the bound rows onto the touches
+    (:func:`solve_qp`); a solve that fails with it is made again without.
 
     Returns
     -------
@@ -259,6 +296,8 @@ def solve_finger(
         Iterations, QP solves, convergence and why not.
     """
     t0 = time.perf_counter()
+    if exact is None:
+        exact = form.options.exact_touches
     stats = FastStats()
     w = working if working is not None else Rows.empty()
     w = _remake(form, w)
@@ -277,7 +316,7 @@ def solve_finger(
             # mode "tip" (no angle target) the family of poses reaching a fingertip is curved
             curv = form.curvature(z, lam_tip) if form.options.weights[2] == 0 else None
             z_new, w, lam_eq = solve_qp(
-                form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z
+                form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z, exact
             )
             lam_tip = lam_eq[ne_fixed:]
             dz = z_new - z
@@ -309,6 +348,11 @@ def solve_finger(
         )
     stats.working_rows = len(w)
     stats.wall_s = time.perf_counter() - t0
+    if exact and not stats.converged:  # the moved rows did not settle: solve as without
+        z, w, plain = solve_finger(form, z0, working, max_iter, exact=False)
+        plain.message += f" (the touches not settled: {stats.message})"
+        plain.wall_s += stats.wall_s
+        return z, w, plain
     return z, w, stats
 
 

@@ -45,6 +45,14 @@ T = spline.TIME_SCALE_S
 SIGN_ROW = 10
 """Row orders from this up are sign rows on a knot's rate or acceleration (see
 :meth:`FingerFormulation.point_rows`)."""
+TOUCH_TAU_TOL = 1e-11
+"""A bound row inside a segment is moved onto its spline's extreme when it is farther from
+it than this (segment time)."""
+TOUCH_NEWTON = 8
+TOUCH_REACH = 0.05
+"""The farthest (segment time) a bound row is moved onto an extreme."""
+TOUCH_MERGE = 1e-9
+"""Bound rows of one joint, order and side closer than this (segment time) are one."""
 VIOLATION_SCREEN = 1e-13
 """A segment is searched for a violation only when its Bernstein hull passes a bound by
 more than this (scaled units); below it, round-off."""
@@ -668,6 +676,80 @@ class FingerFormulation:
             pts[:, 3].astype(int),
             pts[:, 4],
         )
+
+    def settled_rows(
+        self, z: np.ndarray, rows: Rows, history: dict[tuple[int, ...], tuple[float, float]]
+    ) -> Rows | None:
+        """``rows`` with each interior point row moved onto the extreme of its spline next
+        to it at ``z``, or None when none is farther from it than :data:`TOUCH_TAU_TOL`.
+
+        The exchange over points leaves a touch of a bound as a cluster of rows near it,
+        each violation under 1e-12 rad; but the answer depends to first order on where the
+        rows hold the spline (by up to 1e-5 deg on random grasps). Moved onto the extreme
+        (Newton's method on the derivative, within :data:`TOUCH_REACH`) and re-solved
+        until they stop moving, the rows hold each touch at the touch itself, the local
+        reduction of the bound everywhere. A row's touch moves re-solve after re-solve by
+        a fixed fraction of the row's last move, so a row seen in ``history`` (its last
+        place and peak, kept by the caller) moves to the fixed point of the map row ->
+        peak that a secant through the two estimates. Rows that land together (within
+        :data:`TOUCH_MERGE`, a segment's end taken as the next one's start) become one.
+        """
+        key = rows.key
+        inner = np.nonzero((key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0))[0]
+        if inner.size == 0:
+            return None
+        seg, j, m, side = (key[inner, c] for c in range(4))
+        zv = z[self.segment_vars(seg, j)]
+        hs = self.h[seg]
+        tau0 = rows.tau[inner]
+        t = tau0.copy()
+        ok = np.ones(t.size, dtype=bool)
+        for _ in range(TOUCH_NEWTON):
+            p1, p2 = np.empty(t.size), np.empty(t.size)
+            for order in set(m.tolist()):
+                sel = m == order
+                p1[sel] = np.einsum("ij,ij->i", spline.rows(t[sel], hs[sel], order + 1), zv[sel])
+                p2[sel] = np.einsum("ij,ij->i", spline.rows(t[sel], hs[sel], order + 2), zv[sel])
+            ok &= side * p2 < 0.0  # a maximum of side * q^(m)
+            step = np.where(ok, p1 / np.where(ok, hs * p2, 1.0), 0.0)
+            t = np.clip(t - step, 0.0, 1.0)
+            if np.abs(step).max() <= 1e-3 * TOUCH_TAU_TOL:
+                break
+        ok &= np.abs(t - tau0) <= TOUCH_REACH
+        out = t.copy()
+        for i in np.nonzero(ok)[0]:
+            k = (int(seg[i]), int(j[i]), int(m[i]), int(side[i]))
+            last = history.get(k)
+            history[k] = (float(tau0[i]), float(t[i]))
+            if last is None or abs(tau0[i] - last[0]) <= 1e-15:
+                continue
+            slope = (t[i] - last[1]) / (tau0[i] - last[0])
+            if -1.0 < slope < 0.9:
+                out[i] = min(max(tau0[i] + (t[i] - tau0[i]) / (1.0 - slope), 0.0), 1.0)
+        move = ok & (np.abs(out - tau0) > TOUCH_TAU_TOL)
+        if not move.any():
+            return None
+        new_seg, new_tau = key[:, 0].copy(), rows.tau.copy()
+        new_seg[inner[move]], new_tau[inner[move]] = seg[move], out[move]
+        end = (new_tau >= 1.0) & (new_seg < self.K - 2) & (key[:, 2] < SIGN_ROW)
+        new_seg[end] += 1
+        new_tau[end] = 0.0
+        # rows that land on one another: the first kept
+        keep = np.ones(len(rows), dtype=bool)
+        pos = new_seg + new_tau
+        code = (key[:, 1] * 4 * SIGN_ROW + key[:, 2]) * 2 + (key[:, 3] > 0)
+        order_ = np.lexsort((pos, code))
+        a, b = order_[:-1], order_[1:]
+        dup = (code[a] == code[b]) & (np.abs(pos[b] - pos[a]) < TOUCH_MERGE)
+        dup &= key[b, 2] < SIGN_ROW
+        keep[b[dup]] = False
+        changed = np.zeros(len(rows), dtype=bool)
+        changed[inner[move]] = True
+        changed |= end
+        stay = keep & ~changed
+        go = keep & changed
+        moved = self.point_rows(new_seg[go], key[go, 1], key[go, 2], key[go, 3], new_tau[go])
+        return rows.take(stay).concat(moved)
 
     def max_violation_rad(self, z: np.ndarray) -> float:
         """Largest bound violation anywhere on the splines (value bounds) [rad]."""

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import fk_expression
+from .fast import MAX_MOVES
 from .formulation import FingerFormulation, Rows
 
 VIOLATION_ADD = 1e-12
@@ -138,7 +139,9 @@ def solve_finger(
     points: Rows | None = None,
     track: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, Rows, IpoptStats]:
-    """IPOPT on one finger from ``z0``, with the exchange over bound points.
+    """IPOPT on one finger from ``z0``, with the exchange over bound points (and, with the
+    ``exact_touches`` option, the active rows inside segments moved onto the touches and
+    solved again until they stay, as the fast solver does; at most ``MAX_MOVES`` times).
 
     Parameters
     ----------
@@ -160,6 +163,9 @@ def solve_finger(
     lbx[fixed.idx[:, 0]] = fixed.rhs
     ubx[fixed.idx[:, 0]] = fixed.rhs
     z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
+    history: dict[tuple[int, ...], tuple[float, float]] = {}
+    moves = 0
+    last_ok: tuple[np.ndarray, Rows, str, int] | None = None
     for rnd in range(1, MAX_ROUNDS + 1):
         tb = time.perf_counter()
         solver, lbg, ubg = _nlp(form, pts, track)
@@ -178,6 +184,14 @@ def solve_finger(
             stats.message = f"IPOPT: {status}"
             break
         new = form.new_points(z, pts, VIOLATION_ADD)
+        if len(new) == 0 and form.options.exact_touches and len(pts) and moves < MAX_MOVES:
+            moves += 1
+            last_ok = (z, pts, status, rnd)
+            on = np.abs(pts.apply(z) - pts.rhs) <= ACTIVE_TOL
+            settled = form.settled_rows(z, pts.take(on), history)
+            if settled is not None:
+                pts = pts.take(~on).concat(settled)
+                continue
         if len(new) == 0:
             stats.converged = True
             stats.message = f"IPOPT: {status} after {rnd} round(s)"
@@ -185,5 +199,9 @@ def solve_finger(
         pts = pts.concat(new)
     else:
         stats.message = f"bound points did not settle in {MAX_ROUNDS} rounds"
+    if not stats.converged and last_ok is not None:  # the moved rows did not settle
+        z, pts, status, rnd = last_ok
+        stats.converged = True
+        stats.message = f"IPOPT: {status} after {rnd} round(s)"
     stats.wall_s = time.perf_counter() - t0
     return z, pts, stats
