@@ -119,7 +119,7 @@ class OcpOptions:
         runs its numpy path). Without it (default) the exchange leaves each touch held
         by a cluster of points, each violation under 1e-12 rad, and the answer is off
         the exact one by up to about 1e-5 deg. Measured on the tests' 200 random grasps,
-        the two solvers more than 1e-6 deg apart on 8 of 191 with it, 32 without; it
+        the two solvers more than 1e-6 deg apart on 5 of 191 with it, 32 without; it
         costs the numpy path's warm solve about 10 % (see the README).
     """
 

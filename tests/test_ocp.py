@@ -272,10 +272,10 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
 
 def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
     """The first block (50) of the random key-frame sets with ``exact_touches``: against
-    IPOPT, also with it, started cold. Measured over all 200: 8 of 191 compared more than
+    IPOPT, also with it, started cold. Measured over all 200: 5 of 191 compared more than
     1e-6 deg apart (worst 1.2e-5: touches that do not settle, solved as without the
-    option, and one where IPOPT is the one off), 1 objective above IPOPT's by more than
-    1e-8 relative (1.4e-7); without the option 32 and 2."""
+    option; the fast objective below IPOPT's on all 5), no objective above IPOPT's by
+    more than 1e-8 relative (worst 5.9e-10); without the option 32 and 2."""
     rng = np.random.default_rng(1000)
     compared = apart = 0
     for _ in range(50):
@@ -291,7 +291,7 @@ def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
         compared += 1
         apart += not assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6, strict=False)
     assert compared >= 45
-    assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 4.0e-6, (0, 44) 1.2e-5)
+    assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 1.3e-6, (0, 44) 1.2e-5)
 
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])

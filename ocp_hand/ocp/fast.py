@@ -249,6 +249,12 @@ def solve_qp(
             rate = -float(n_p @ dz)
             t2 = viol / rate if rate > 1e-14 * max(1.0, float(n_p @ n_p)) else np.inf
             if not np.isfinite(min(t1, t2)):
+                if exact and mu_p == 0.0:  # p, next to a moved row, adds nothing: dropped
+                    keep = np.ones(len(cand), dtype=bool)
+                    keep[p] = False
+                    active = (np.cumsum(keep) - 1)[active]
+                    cand = cand.take(keep)
+                    break
                 raise LinAlgError("the bounds cannot all be met (infeasible QP)")
             t = min(t1, t2)
             z = z + t * dz

@@ -686,51 +686,60 @@ class FingerFormulation:
         The exchange over points leaves a touch of a bound as a cluster of rows near it,
         each violation under 1e-12 rad; but the answer depends to first order on where the
         rows hold the spline (by up to 1e-5 deg on random grasps). Moved onto the extreme
-        (Newton's method on the derivative, within :data:`TOUCH_REACH`) and re-solved
+        (Newton's method on the derivative of the whole spline, so that a touch next to a
+        knot may lie in the neighbouring segment; within :data:`TOUCH_REACH`) and re-solved
         until they stop moving, the rows hold each touch at the touch itself, the local
         reduction of the bound everywhere. A row's touch moves re-solve after re-solve by
         a fixed fraction of the row's last move, so a row seen in ``history`` (its last
         place and peak, kept by the caller) moves to the fixed point of the map row ->
-        peak that a secant through the two estimates. Rows that land together (within
-        :data:`TOUCH_MERGE`, a segment's end taken as the next one's start) become one.
+        peak that a secant through the two estimates (also where the map's slope is
+        below -1, a touch on a flat stretch, where plain moves would swing ever wider).
+        Rows that land together (within :data:`TOUCH_MERGE`, a segment's end taken as the
+        next one's start) become one.
         """
         key = rows.key
         inner = np.nonzero((key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0))[0]
         if inner.size == 0:
             return None
-        seg, j, m, side = (key[inner, c] for c in range(4))
-        zv = z[self.segment_vars(seg, j)]
-        hs = self.h[seg]
-        tau0 = rows.tau[inner]
-        t = tau0.copy()
-        ok = np.ones(t.size, dtype=bool)
+        seg0, j, m, side = (key[inner, c] for c in range(4))
+        ts, h, last_seg = self.ts, self.h, self.K - 2
+        u0 = ts[seg0] + rows.tau[inner] * h[seg0]  # global (scaled) time: Newton may cross
+        u = u0.copy()  # a knot, where a touch next to it lies in the neighbouring segment
+        ok = np.ones(u.size, dtype=bool)
+        zz = z.reshape(self.K, self.nj, 3)
         for _ in range(TOUCH_NEWTON):
-            p1, p2 = np.empty(t.size), np.empty(t.size)
+            seg = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last_seg)
+            tau = (u - ts[seg]) / h[seg]
+            zv = np.concatenate([zz[seg, j], zz[seg + 1, j]], axis=1)
+            p1, p2 = np.empty(u.size), np.empty(u.size)
             for order in set(m.tolist()):
                 sel = m == order
-                p1[sel] = np.einsum("ij,ij->i", spline.rows(t[sel], hs[sel], order + 1), zv[sel])
-                p2[sel] = np.einsum("ij,ij->i", spline.rows(t[sel], hs[sel], order + 2), zv[sel])
+                hs = h[seg[sel]]
+                p1[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, order + 1), zv[sel])
+                p2[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, order + 2), zv[sel])
             ok &= side * p2 < 0.0  # a maximum of side * q^(m)
-            step = np.where(ok, p1 / np.where(ok, hs * p2, 1.0), 0.0)
-            t = np.clip(t - step, 0.0, 1.0)
-            if np.abs(step).max() <= 1e-3 * TOUCH_TAU_TOL:
+            step = np.where(ok, p1 / np.where(ok, p2, 1.0), 0.0)
+            u = np.clip(u - step, ts[0], ts[-1])
+            if np.abs(step / h[seg]).max() <= 1e-3 * TOUCH_TAU_TOL:
                 break
-        ok &= np.abs(t - tau0) <= TOUCH_REACH
-        out = t.copy()
+        ok &= np.abs(u - u0) <= TOUCH_REACH * h[seg0]
+        out = u.copy()
         for i in np.nonzero(ok)[0]:
-            k = (int(seg[i]), int(j[i]), int(m[i]), int(side[i]))
+            k = (int(j[i]), int(m[i]), int(side[i]), int(np.rint(u[i] * 1e4)))
             last = history.get(k)
-            history[k] = (float(tau0[i]), float(t[i]))
-            if last is None or abs(tau0[i] - last[0]) <= 1e-15:
+            history[k] = (float(u0[i]), float(u[i]))
+            if last is None or abs(u0[i] - last[0]) <= 1e-15:
                 continue
-            slope = (t[i] - last[1]) / (tau0[i] - last[0])
-            if -1.0 < slope < 0.9:
-                out[i] = min(max(tau0[i] + (t[i] - tau0[i]) / (1.0 - slope), 0.0), 1.0)
-        move = ok & (np.abs(out - tau0) > TOUCH_TAU_TOL)
+            slope = (u[i] - last[1]) / (u0[i] - last[0])
+            if slope < 0.9 or slope > 1.1:  # the fixed point of a linear map
+                out[i] = min(max(u0[i] + (u[i] - u0[i]) / (1.0 - slope), ts[0]), ts[-1])
+        move = ok & (np.abs(out - u0) > TOUCH_TAU_TOL * h[seg0])
         if not move.any():
             return None
+        seg = np.clip(np.searchsorted(ts, out, side="right") - 1, 0, last_seg)
         new_seg, new_tau = key[:, 0].copy(), rows.tau.copy()
-        new_seg[inner[move]], new_tau[inner[move]] = seg[move], out[move]
+        new_seg[inner[move]] = seg[move]
+        new_tau[inner[move]] = np.clip((out[move] - ts[seg[move]]) / h[seg[move]], 0.0, 1.0)
         end = (new_tau >= 1.0) & (new_seg < self.K - 2) & (key[:, 2] < SIGN_ROW)
         new_seg[end] += 1
         new_tau[end] = 0.0
