@@ -294,6 +294,31 @@ def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
     assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 1.3e-6, (0, 44) 1.2e-5)
 
 
+@pytest.mark.parametrize("block", range(4))
+def test_exact_touches_never_cost_more(paper_problem, block):
+    """A law: a cluster of rows around a touch holds the spline at several points where one
+    touch is all the bound asks, so the rows moved onto the touches can only lower the
+    objective, to the solvers' tolerance (measured over the 199 random grasps both solve,
+    numpy path: at most 1.6e-10 relative above, never more), and the result still meets
+    the key frames and the bounds everywhere."""
+    rng = np.random.default_rng(1000 + block)
+    checked = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem)
+        if opts.w_track > 0:
+            continue
+        plain = build(paper_problem, replace(opts, kernel="numpy")).solve(kf)
+        exact = build(paper_problem, replace(opts, exact_touches=True)).solve(kf)
+        assert exact.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, exact, kf) <= 1e-9
+        if plain.fallbacks or exact.fallbacks:
+            continue
+        o_plain, o_exact = plain.fingers["index"].objective, exact.fingers["index"].objective
+        assert o_exact <= o_plain + 1e-9 * abs(o_plain)
+        checked += 1
+    assert checked >= 45
+
+
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("k", [2, 3, 7])
 def test_a_still_hand_is_solved_by_the_fast_solver(paper_problem, kernel, k):
