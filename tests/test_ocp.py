@@ -259,7 +259,7 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     opts = replace(opts, exact_touches=True)
     sol = build(paper_problem, opts).solve(kf)
     f = sol.fingers["index"]
-    assert sol.fallbacks == 0 and f.kernel == "numpy"
+    assert sol.fallbacks == 0 and f.kernel == "numpy"  # the numpy path moves the rows
     form, rows = f.form, f.working
     inner = (rows.key[:, 2] == 0) & (rows.tau > 0.0) & (rows.tau < 1.0)
     assert inner.sum() >= 1
@@ -268,6 +268,10 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     slope = np.einsum("ij,ij->i", sp.rows(rows.tau[inner], form.h[seg], 1), zv)
     assert np.abs(slope).max() <= 1e-9  # rad per scaled time: on the extremes
     assert assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6)
+    # from the compiled kernel's answer, the numpy path moves the rows to the same place
+    via_kernel = build(paper_problem, replace(opts, kernel="numba")).solve(kf)
+    t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
+    assert np.abs(via_kernel.sample("index", t) - sol.sample("index", t)).max() <= 1e-6
 
 
 def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
