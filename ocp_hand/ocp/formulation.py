@@ -696,6 +696,21 @@ class FingerFormulation:
         below -1, a touch on a flat stretch, where plain moves would swing ever wider).
         Rows that land together (within :data:`TOUCH_MERGE`, a segment's end taken as the
         next one's start) become one.
+
+        Parameters
+        ----------
+        z : ndarray
+            The unknowns the splines are read from.
+        rows : Rows
+            Bound rows (the active ones); sign rows and rows at knots stay where they are.
+        history : dict
+            Kept by the caller between the calls of one settling: each touch's last row and
+            peak (scaled time), by joint, order, side and peak to 1e-4 (scaled time).
+
+        Returns
+        -------
+        Rows or None
+            The rows, moved and merged; None when none moves.
         """
         key = rows.key
         inner = np.nonzero((key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0))[0]
@@ -725,6 +740,8 @@ class FingerFormulation:
         ok &= np.abs(u - u0) <= TOUCH_REACH * h[seg0]
         out = u.copy()
         for i in np.nonzero(ok)[0]:
+            # a touch is known by where its peak is (to 1e-4), so that two touches of one
+            # joint keep their own histories; one that moves farther starts afresh
             k = (int(j[i]), int(m[i]), int(side[i]), int(np.rint(u[i] * 1e4)))
             last = history.get(k)
             history[k] = (float(u0[i]), float(u[i]))
