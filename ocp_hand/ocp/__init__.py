@@ -192,7 +192,7 @@ class OcpSolver:
                 keys = None if plain else condition(fg, keyframes, static.couple, static.free)
                 r = compiled.solve_finger(fg, static, o, kf, shape, spacing, prev, keys)
                 if r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM:
-                    if o.exact_touches and _inner_rows(r.working):
+                    if o.exact_touches and r.working.inside_segments().any():
                         # the kernel does not move rows onto the touches: the numpy path
                         # does, from the kernel's solution and working set
                         return self._solve_finger(
@@ -328,12 +328,6 @@ def _keyframe_errors_mm(form: FingerFormulation, z: np.ndarray) -> np.ndarray:
     """Fingertip distance to each key-frame target at the knots of ``z`` [mm]."""
     q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
     return np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
-
-
-def _inner_rows(rows: Rows) -> bool:
-    """Whether ``rows`` hold bound points inside segments (touches the kernel leaves as
-    clusters)."""
-    return bool(np.any((rows.key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0)))
 
 
 def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.ndarray, Rows]:

@@ -222,7 +222,7 @@ def solve_qp(
                 if not (search and exact) or moves >= MAX_MOVES:
                     return z, cand.take(active), lam_e
                 last_ok = (z, cand.take(active), lam_e)
-                settled = form.settled_rows(z, cand.take(active), history)
+                settled = form.settled_rows(z, last_ok[1], history)
                 if settled is None:
                     return last_ok
                 moves += 1

@@ -123,6 +123,10 @@ class Rows:
         """``coef . z[idx]`` for every row."""
         return np.einsum("mi,mi->m", self.coef, z[self.idx])
 
+    def inside_segments(self) -> np.ndarray:
+        """Which rows are bound points inside a segment (not at a knot, not sign rows)."""
+        return (self.key[:, 2] < SIGN_ROW) & (self.tau > 0.0) & (self.tau < 1.0)
+
 
 @lru_cache(maxsize=64)
 def _tip_functions(
@@ -713,7 +717,7 @@ class FingerFormulation:
             The rows, moved and merged; None when none moves.
         """
         key = rows.key
-        inner = np.nonzero((key[:, 2] < SIGN_ROW) & (rows.tau > 0.0) & (rows.tau < 1.0))[0]
+        inner = np.nonzero(rows.inside_segments())[0]
         if inner.size == 0:
             return None
         seg0, j, m, side = (key[inner, c] for c in range(4))
