@@ -126,6 +126,24 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     assert r.stats.as_dict()["latency_parts"]["to_bus"]["n"] == lat["n"]
 
 
+def test_the_loop_applies_its_real_time_settings_and_gives_them_back(paper):
+    """Asked for a SCHED_FIFO priority and a CPU latency request, the loop says what it was
+    granted, runs as before, and leaves the caller's thread as it found it."""
+    problem, motion = paper
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    config = LiveConfig(rt_priority=3, cpu_latency_us=0)
+    r, tap = demo(problem, motion, "-realtime", config)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    granted = r.stats.as_dict()["realtime"]
+    assert granted["scheduler"] == "SCHED_FIFO 3" or granted["scheduler"].startswith(
+        "not permitted"
+    ), granted
+    assert granted["cpu_latency"] == "0 us" or granted["cpu_latency"].startswith("not made")
+    assert r.stats.stopped_by == "duration" and r.stats.solves >= 10
+    assert r.stats.setpoints_sent == len(tap.setpoints)
+    tap.check_limits(problem, config.max_rate_deg_s, config.rate_hz)
+
+
 def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
     """Mean wait after the shift (solutions within ``early`` before a tick, or ``late``
     after one, go at once) and whether it keeps the limits (at most ``quantile`` of them,
@@ -347,6 +365,8 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
         (["--demo", "--send-early", "0.01"], "early_s must be in [0, the setpoint period)"),
         (["--demo", "--send-late", "0.004"], "early_s + late_s under half the setpoint period"),
         (["--demo", "--record", "demo.blf"], "--record records a real glove bus"),
+        (["--demo", "--rt-priority", "120"], "rt_priority must be in 0..99"),
+        (["--demo", "--cpu-latency", "-3"], "cpu_latency_us must be >= 0"),
     ],
 )
 def test_bad_live_configuration(capsys, argv, needle):

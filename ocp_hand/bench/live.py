@@ -1,13 +1,16 @@
 """Bench block ``live``: glove simulator, live loop and rig simulator as three processes.
 
-They run inside a private network namespace this block makes (``unshare -rn``, loopback
-up with a multicast route), talking over python-can's ``udp_multicast`` interface: the
-glove on one group, the rig on another. The glove plays 30 s of five-finger grasps at
-100 Hz; the live loop's own counters (``--stats-json``) give the latency from a glove
-frame's reception to the first setpoint computed from it being handed to the rig bus,
-the setpoint period jitter, lost frames and deadline misses. Measured in the same run,
-for comparison: the one-way transport between two processes over the same loopback
-multicast, and how late an idle 10 ms sleep loop wakes up on this machine.
+They run inside a private network namespace this block makes (loopback up with a
+multicast route): ``unshare -n`` where this process may (root), so that the live loop keeps
+the right to its real-time settings (:mod:`~ocp_hand.glove.realtime`; a user namespace
+has no ``CAP_SYS_NICE`` outside itself), else ``unshare -rn``. They talk over
+python-can's ``udp_multicast`` interface: the glove on one group, the rig on another.
+The glove plays 30 s of five-finger grasps at 100 Hz; the live loop's own counters
+(``--stats-json``) give the latency from a glove frame's reception to the first setpoint
+computed from it being handed to the rig bus, the setpoint period jitter, lost frames and
+deadline misses. Measured in the same run, for comparison: the one-way transport between
+two processes over the same loopback multicast, and how late an idle 10 ms sleep loop
+wakes up on this machine.
 
 The rig simulator runs at ``nice 10``: it stands in for hardware on a bus of its own, and
 its servo model should not take the core from the live loop. Run as
@@ -80,8 +83,17 @@ def _netns_ok() -> str:
         return "no unshare or ip command"
     if importlib.util.find_spec("msgpack") is None:
         return "msgpack is not installed (python-can's udp_multicast needs it)"
-    r = subprocess.run(["unshare", "-rn", "true"], capture_output=True)
-    return "" if r.returncode == 0 else "cannot make a network namespace (unshare -rn)"
+    return "" if _netns_command() else "cannot make a network namespace (unshare -n or -rn)"
+
+
+def _netns_command() -> list[str]:
+    """``unshare`` with a private network namespace: without a user namespace where this
+    process may make one (the live loop's real-time settings need the caller's rights),
+    else inside one; empty when neither can be made."""
+    for flags in ("-n", "-rn"):
+        if subprocess.run(["unshare", flags, "true"], capture_output=True).returncode == 0:
+            return ["unshare", flags]
+    return []
 
 
 def bench_live(ctx: Any) -> dict[str, Any]:
@@ -142,8 +154,9 @@ def _run_live(solver_in: str) -> dict[str, Any]:
         """
         idle_before = _idle_loop_lateness()
         t0 = time.perf_counter()
+        netns = _netns_command()
         r = subprocess.run(
-            ["unshare", "-rn", "sh", "-c", textwrap.dedent(script)],
+            [*netns, "sh", "-c", textwrap.dedent(script)],
             cwd=d,
             capture_output=True,
             text=True,
@@ -169,6 +182,8 @@ def _run_live(solver_in: str) -> dict[str, Any]:
     }
     return {
         "processes": "glove simulator, live loop, dbc rig simulator (udp_multicast, own loopback)",
+        "namespace": " ".join(netns),
+        "realtime": live.get("realtime", {}),
         "solver_in": solver_in,
         "window": LiveConfig().window,
         "played_s": PLAY_S,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..glove.realtime import DEFAULT_PRIORITY
 from .glove import add_bus_args, add_fault_args
 from .lazy import lazy
 
@@ -20,6 +21,16 @@ def _rig_faults(p: argparse.ArgumentParser, prefix: str = "") -> None:
     )
     p.add_argument(f"--{prefix}drive-fault-at", type=float, metavar="S", help="a drive fault")
     p.add_argument(f"--{prefix}silent-at", type=float, metavar="S", help="the rig goes silent")
+
+
+def _latency(text: str) -> int | None:
+    """``--cpu-latency``: microseconds, or ``none`` for no request."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number of us or 'none': {text!r}") from None
 
 
 def add_commands(sub: Any) -> None:
@@ -56,6 +67,21 @@ def add_commands(sub: Any) -> None:
         choices=("thread", "process"),
         default="thread",
         help="where the solver runs: a thread of the live process (default) or its own",
+    )
+    lv.add_argument(
+        "--rt-priority",
+        type=int,
+        default=DEFAULT_PRIORITY,
+        metavar="N",
+        help=f"SCHED_FIFO priority of the loop's threads, when permitted; 0: none "
+        f"({DEFAULT_PRIORITY})",
+    )
+    lv.add_argument(
+        "--cpu-latency",
+        type=_latency,
+        default=0,
+        metavar="US|none",
+        help="hold a CPU wake-up latency request [us] while live, when permitted (0)",
     )
     lv.add_argument("--max-rate", type=float, default=300.0, help="setpoint rate limit [deg/s]")
     lv.add_argument("--hold", type=float, default=0.5, help="stale glove: hold [s], then ramp")

@@ -58,9 +58,14 @@ thread that sends (:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread
 the interpreter lock from it while it sends. The solver runs on a thread (its compiled
 kernel releases the interpreter lock while it solves, and CasADi does while IPOPT runs),
 or in a process of its own on the other core; it warms its caches just before each key
-frame is due (:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. The
-stats split each key frame's latency into its parts (``latency_parts``): reception to the
-worker, the solve and its table, the reply's way back, and the wait and work to the bus.
+frame is due (:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. With
+``rt_priority`` the loop's threads run at that ``SCHED_FIFO`` priority, and with
+``cpu_latency_us`` the loop holds a CPU latency request (:mod:`~ocp_hand.glove.realtime`;
+``ocp-hand live`` asks for both, and the stats say what was granted): measured with the
+live bench's runner (20 s runs), latency p50 1.18-1.53 ms and p99 4.8-5.7 ms with both,
+against 1.9-2.4 ms and 6.8-9.7 ms with neither. The stats split each key frame's latency
+into its parts (``latency_parts``): reception to the worker, the solve and its table, the
+reply's way back, and the wait and work to the bus.
 """
 
 from __future__ import annotations
@@ -85,7 +90,8 @@ from ..rig.servo import RIG_JOINTS
 from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
-from .live_solver import SOLVERS, Reply, SolvedWindow, SolverWorker
+from .live_solver import SOLVERS, SPIN_AFTER_S, Reply, SolvedWindow, SolverWorker
+from .realtime import MAX_RT_PRIORITY, Realtime
 from .record import LogRecorder
 
 
@@ -140,7 +146,24 @@ class LiveConfig:
     go of the interpreter lock while IPOPT runs, so a fallback does not stall the
     setpoints on a thread."""
 
+    rt_priority: int = 0
+    """``SCHED_FIFO`` priority of the loop's threads (1-99; 0: ordinary scheduling). The
+    command line asks for :data:`~ocp_hand.glove.realtime.DEFAULT_PRIORITY`. See
+    :mod:`~ocp_hand.glove.realtime`."""
+    cpu_latency_us: int | None = None
+    """The CPU wake-up latency to ask for while live [us] (0: idle CPUs poll; None: no
+    request). The command line asks for 0. See :mod:`~ocp_hand.glove.realtime`."""
+
     def __post_init__(self) -> None:
+        if not 0 <= self.rt_priority <= MAX_RT_PRIORITY:
+            raise InputError(
+                f"live: rt_priority must be in 0..{MAX_RT_PRIORITY} (--rt-priority), "
+                f"got {self.rt_priority}"
+            )
+        if self.cpu_latency_us is not None and self.cpu_latency_us < 0:
+            raise InputError(
+                f"live: cpu_latency_us must be >= 0 (--cpu-latency), got {self.cpu_latency_us}"
+            )
         if self.solver_in not in SOLVERS:
             raise InputError(
                 f"live: solver_in must be one of {', '.join(SOLVERS)}, got {self.solver_in!r}"
@@ -238,6 +261,8 @@ class LiveStats:
     """Spans without a glove bus (it failed and was reopened) [s]."""
     played_past_window: int = 0
     """Setpoints whose glove time was past the solved window (held at its end)."""
+    realtime: dict[str, str] = field(default_factory=dict)
+    """What the real-time settings applied (:meth:`~ocp_hand.glove.realtime.Realtime.as_dict`)."""
 
     def as_dict(self, decoder: Decoder | None = None) -> dict[str, Any]:
         """Plain types for JSON, with percentiles [ms]."""
@@ -288,6 +313,7 @@ class LiveStats:
             "late_sends": self.late_sends,
             "setpoints_clamped_to_bounds": self.clamped,
             "setpoints_rate_limited": self.rate_limited,
+            "realtime": dict(self.realtime),
         }
         if decoder is not None:
             out["glove"] = decoder.counts.as_dict()
@@ -796,7 +822,17 @@ class LiveLoop:
         return sol is None or self.glove_time(wall_s) - self.config.delay > sol.time_s[-1]
 
     def run(self) -> LiveStats:
-        """Start the rig, stream setpoints until the duration, a stop, or Ctrl-C."""
+        """Start the rig, stream setpoints until the duration, a stop, or Ctrl-C (with the
+        real-time settings of the config applied meanwhile: the threads the loop starts
+        inherit the priority)."""
+        cfg = self.config
+        with Realtime(cfg.rt_priority, cfg.cpu_latency_us) as rt:
+            self.stats.realtime = rt.as_dict()
+            # the solver spins before a key frame only to keep its core awake (see
+            # SPIN_AFTER_S), which a CPU latency request does instead
+            return self._run(spin_after_s=0.0 if rt.latency_held else SPIN_AFTER_S)
+
+    def _run(self, spin_after_s: float) -> LiveStats:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
         period_s = self.step / self.sample_rate
@@ -806,7 +842,11 @@ class LiveLoop:
             # the table covers what the setpoints play until the next solve: glove times
             # from ``delay`` before the newest key frame on, and a key-frame period more
             worker = SOLVERS[cfg.solver_in](
-                self.problem, cfg.window, period_s, table_span_s=cfg.delay + period_s
+                self.problem,
+                cfg.window,
+                period_s,
+                table_span_s=cfg.delay + period_s,
+                spin_after_s=spin_after_s,
             )
         except BaseException:
             self._stop_source()

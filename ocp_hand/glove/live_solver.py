@@ -47,7 +47,12 @@ of the interpreter lock) rather than sleeps until the key frame comes, or until 
 after it was due: a core that sleeps for those 2 ms comes back with colder caches.
 Measured with the live bench's runner (15-20 s runs, a noisy period), the solve's p50 on
 a thread went from 0.98, 1.18 and 1.11 ms to 0.88, 0.92 and 0.85 ms; in a process from
-0.94, 0.78 and 0.91 ms to 0.73, 0.64 and 0.95 ms. It costs about 2 % of a core."""
+0.94, 0.78 and 0.91 ms to 0.73, 0.64 and 0.95 ms. It costs about 2 % of a core. With a
+CPU latency request held (:mod:`~ocp_hand.glove.realtime`) the cores do not sleep, and the
+spin only takes the interpreter lock from the glove's reader: with ``SCHED_FIFO`` and the
+request, two 20 s runs each gave latency p50 1.53 and 1.18 ms without the spin, 1.94 and
+1.79 ms with it (reception to the worker 0.32 and 0.14 ms against 0.64 and 0.36 ms), so
+the live loop spins only without the request."""
 
 
 class Reply(NamedTuple):
@@ -158,6 +163,7 @@ def _serve(
     table_dt_s: float,
     period_s: float,
     table_span_s: float | None,
+    spin_after_s: float = SPIN_AFTER_S,
 ) -> None:
     try:
         solver = OcpSolver(problem)
@@ -180,8 +186,8 @@ def _serve(
                     pass
                 # then spin (yielding the core and the interpreter lock) rather than sleep
                 # until the key frame comes (see SPIN_AFTER_S)
-                spin_until = last_rx + period_s + SPIN_AFTER_S
-                while not conn.poll(0) and time.monotonic() < spin_until:
+                spin_until = last_rx + period_s + spin_after_s
+                while spin_after_s > 0 and not conn.poll(0) and time.monotonic() < spin_until:
                     os.sched_yield()
         msgs = [conn.recv()]
         last_rx = time.monotonic()
@@ -229,7 +235,8 @@ class SolverWorker:
 
     ``table_span_s`` limits each solve's table to the last stretch of the window (what the
     setpoints can still play before the next solve: the delay and a margin); None sends
-    the whole window.
+    the whole window. ``spin_after_s`` is :data:`SPIN_AFTER_S`, or 0 for no spin (when a
+    CPU latency request keeps the cores awake: :mod:`~ocp_hand.glove.realtime`).
 
     Raises
     ------
@@ -247,8 +254,9 @@ class SolverWorker:
         period_s: float,
         table_dt_s: float = TABLE_DT_S,
         table_span_s: float | None = None,
+        spin_after_s: float = SPIN_AFTER_S,
     ):
-        conn = self._start((problem, window, table_dt_s, period_s, table_span_s))
+        conn = self._start((problem, window, table_dt_s, period_s, table_span_s, spin_after_s))
         self._handshake(conn)
 
     def _start(self, args: tuple[Any, ...]) -> _Channel:
