@@ -365,6 +365,7 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
         (["--demo", "--send-early", "0.01"], "early_s must be in [0, the setpoint period)"),
         (["--demo", "--send-late", "0.004"], "early_s + late_s under half the setpoint period"),
         (["--demo", "--record", "demo.blf"], "--record records a real glove bus"),
+        (["--demo", "--send-late-max", "0.001"], "late_max_s must be at least late_s"),
         (["--demo", "--rt-priority", "120"], "rt_priority must be in 0..99"),
         (["--demo", "--cpu-latency", "-3"], "cpu_latency_us must be >= 0"),
     ],

@@ -63,6 +63,13 @@ def add_commands(sub: Any) -> None:
         help="a tick may wait this long for a key frame being solved [s] (0.002)",
     )
     lv.add_argument(
+        "--send-late-max",
+        type=float,
+        default=0.004,
+        metavar="S",
+        help="... and at most this long when its solve is slow (the tail) [s] (0.004)",
+    )
+    lv.add_argument(
         "--solver-in",
         choices=("thread", "process"),
         default="thread",

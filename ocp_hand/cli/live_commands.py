@@ -57,6 +57,7 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         solver_in=args.solver_in,
         early_s=args.send_early,
         late_s=args.send_late,
+        late_max_s=args.send_late_max,
         rt_priority=args.rt_priority,
         cpu_latency_us=args.cpu_latency,
     )

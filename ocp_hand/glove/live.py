@@ -44,11 +44,12 @@ arriving at least :data:`TICK_MARGIN_S` before a tick, not just after one
 solution after its tick waits a period more), and follows a glove clock that drifts
 against this one. A setpoint whose tick is due within ``early_s`` (1.5 ms) when a new
 solution arrives goes out at once, early, instead of at its tick; and a tick that comes
-while a key frame is being solved waits up to ``late_s`` (2 ms) for its solution, which
-then goes out as soon as it arrives. Only those setpoints (one in eight at the defaults)
-leave the schedule, by at most ``early_s`` before and ``late_s`` after, inside the period
-jitter allowed; the phase rule then judges the margin and the misses at ``late_s`` after
-the tick, the edge that matters.
+while a key frame is being solved waits for its solution, which then goes out as soon as
+it arrives. Only those setpoints (one in eight at the defaults) leave the schedule, by at
+most ``early_s`` before and ``late_s`` (2 ms) after, inside the period jitter allowed; the
+phase rule then judges the margin and the misses at ``late_s`` after the tick, the edge
+that matters. A solve slower than that (the tail) holds its tick up to ``late_max_s`` (4 ms)
+rather than wait for the next tick.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.1 ms
 (:data:`SWITCH_INTERVAL_S`: the other threads cannot hold it off for the default 5 ms)
@@ -137,6 +138,13 @@ class LiveConfig:
     counted from the frame's callback, not its bus time stamp), latency p50
     2.95, 3.33 and 2.52 ms without it, 1.82, 2.09 and 2.07 ms at 1.5 ms, 1.52 and 1.90 ms at
     2 ms; setpoint jitter p99 1.1-1.6 ms without it, 1.55 ms at 2 ms, up to 1.92 ms at 2.5."""
+    late_max_s: float = 0.004
+    """A tick held for a key frame being solved waits at most this long [s] (at least
+    ``late_s``). The phase rule aims the solutions at ``late_s`` after a tick; a rare solve
+    slower than that (the tail) still goes out with its tick, up to this late, rather than
+    a period later with the next one. Measured (``ocp-hand bench live``, solver on a thread,
+    with the real-time settings), the latency's p99 was 8.9 ms with holds of at most 2 ms,
+    the round trip's only 3.1 ms: the tail was the few holds that ran out."""
     solver_in: str = "thread"
     """Where the solver runs: ``thread`` (of the live process) or ``process`` (its own).
     Measured here (``ocp-hand bench live``'s runner, 20 s runs, a noisy period), the thread
@@ -180,6 +188,11 @@ class LiveConfig:
             raise InputError(
                 f"live: late_s must be >= 0 and early_s + late_s under half the setpoint "
                 f"period (--send-late, --send-early), got {self.late_s:g} and {self.early_s:g}"
+            )
+        if not self.late_s <= self.late_max_s < 1.0 / self.rate_hz - self.early_s:
+            raise InputError(
+                f"live: late_max_s must be at least late_s and under the setpoint period less "
+                f"early_s (--send-late-max, --send-late, --send-early), got {self.late_max_s:g}"
             )
         if self.window < 2:
             raise InputError(f"live: the window needs at least 2 key frames, got {self.window}")
@@ -250,7 +263,7 @@ class LiveStats:
     tick_shifts: int = 0
     """Times the setpoint schedule's phase was moved to follow the solutions' arrival."""
     late_holds: int = 0
-    """Ticks that waited (up to ``late_s``) for a key frame being solved."""
+    """Ticks that waited (up to ``late_max_s``) for a key frame being solved."""
     late_sends: int = 0
     """Of those, the ones whose solution came in time and went out with them."""
     early_sends: int = 0
@@ -624,7 +637,10 @@ class LiveLoop:
         self._key_rx[seq] = t_rx
         self._submitted = (seq, time.monotonic())
         self.stats.keyframes += 1
-        self.worker.push(seq, (seq - self._seq0) / self.sample_rate, angles)
+        glove_t = (seq - self._seq0) / self.sample_rate
+        # the next key frame's first glove frame, by the least delay seen (see _offset)
+        next_due = self._offset + glove_t + self.step / self.sample_rate
+        self.worker.push(seq, glove_t, angles, next_due if np.isfinite(next_due) else None)
 
     def _on_reply(self, r: Reply) -> None:
         """A reply from the solver (on the worker's thread): a solution becomes the one
@@ -762,8 +778,8 @@ class LiveLoop:
 
     def _send_at(self, tick: _Tick) -> None:
         """Wait for ``tick``'s time and send its setpoint; a solution arriving meanwhile
-        (within ``early_s`` before it, or ``late_s`` after it while a key frame is being
-        solved) sends it at once, on the solution's thread."""
+        (within ``early_s`` before it, or up to ``late_max_s`` after it while a key frame is
+        being solved) sends it at once, on the solution's thread."""
         cfg = self.config
         if (cfg.early_s <= 0 and cfg.late_s <= 0) or tick.due + cfg.late_s <= time.monotonic():
             time.sleep(max(tick.due - time.monotonic(), 0.0))
@@ -786,7 +802,7 @@ class LiveLoop:
                 cfg.late_s > 0 and self._solve_in_flight()
             ):
                 held = True
-                self._emitted.wait(max(tick.due + cfg.late_s - time.monotonic(), 0.0))
+                self._emitted.wait(max(tick.due + cfg.late_max_s - time.monotonic(), 0.0))
         finally:  # (Ctrl-C included) the tick withdrawn, or its send waited for
             with self._emit_lock:
                 mine = self._pending_tick is tick

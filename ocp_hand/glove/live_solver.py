@@ -36,9 +36,10 @@ BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"
 TABLE_DT_S = 0.005
 """Spacing of the trajectory table a solve sends back [s]."""
 PREWARM_LEAD_S = 0.002
-"""This long before the next key frame is due (a key-frame period after the last one
-came), the worker solves its current window again and drops the answer, so that the
-real solve finds the code and data in the caches. Measured here, five fingers, a window
+"""This long before the next key frame is due (when the live loop expects it from the
+glove's clock: it does not move when one key frame reaches the worker late), the worker
+solves its current window again and drops the answer, so that the real solve finds the
+code and data in the caches. Measured here, five fingers, a window
 of 7, one solve (and its table) every 80 ms, over four runs each: 1.23-1.43 ms (p50)
 without, 0.77-1.05 ms with a re-solve 2 ms before; 0.40 ms back to back."""
 SPIN_AFTER_S = 0.002
@@ -174,11 +175,12 @@ def _serve(
         return
     conn.send(Reply("ready"))
     names = problem.hand.names
-    last_rx: float | None = None
+    next_due: float | None = None
+    """When the next key frame is expected (``time.monotonic()``)."""
     while True:
-        if last_rx is not None and win.solution is not None:
+        if next_due is not None and win.solution is not None:
             # the caches warmed just before the next key frame is due (see PREWARM_LEAD_S)
-            wait = last_rx + period_s - PREWARM_LEAD_S - time.monotonic()
+            wait = next_due - PREWARM_LEAD_S - time.monotonic()
             if wait > 0 and not conn.poll(wait):
                 try:
                     solver.solve(win.keyframes, warm_start=win.solution)
@@ -186,23 +188,25 @@ def _serve(
                     pass
                 # then spin (yielding the core and the interpreter lock) rather than sleep
                 # until the key frame comes (see SPIN_AFTER_S)
-                spin_until = last_rx + period_s + spin_after_s
+                spin_until = next_due + spin_after_s
                 while spin_after_s > 0 and not conn.poll(0) and time.monotonic() < spin_until:
                     os.sched_yield()
         msgs = [conn.recv()]
-        last_rx = time.monotonic()
+        got_mono = time.monotonic()
         got = time.time()
         while conn.poll():
             msgs.append(conn.recv())
         if any(m[0] == "stop" for m in msgs):
             return
         *older, last = msgs
-        seq = last[1]
+        seq, due_wall = last[1], last[4]
+        # the next key frame: when the loop expects it, else a period after this one came
+        next_due = got_mono + (period_s if due_wall is None else due_wall - got)
         t0 = time.perf_counter()
         try:
-            for _, _seq, glove_t, angles in older:
+            for _, _seq, glove_t, angles, _due in older:
                 win.push(glove_t, angles, solve=False)
-            _, seq, glove_t, angles = last
+            _, seq, glove_t, angles, _ = last
             sol = win.push(glove_t, angles)
         except Exception as exc:  # a failed solve: reported, the loop goes on
             conn.send(Reply("error", seq, len(msgs), why=str(exc).splitlines()[0]))
@@ -269,8 +273,17 @@ class SolverWorker:
         thread, or the thread reading the worker process's pipe)."""
         raise NotImplementedError
 
-    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
-        """Send one key frame (solved as soon as the worker is free); never waits."""
+    def push(
+        self,
+        seq: int,
+        glove_t: float,
+        angles: Mapping[str, tuple[float, ...]],
+        next_due_wall_s: float | None = None,
+    ) -> None:
+        """Send one key frame (solved as soon as the worker is free); never waits.
+        ``next_due_wall_s`` is when the key frame after it is expected (wall clock [s]):
+        the worker warms its caches :data:`PREWARM_LEAD_S` before it (None: a key-frame
+        period after this one reached the worker)."""
         raise NotImplementedError
 
     def close(self) -> None:
@@ -345,13 +358,19 @@ class SolverProcess(SolverWorker):
         self._reader = threading.Thread(target=read, name="live-solutions", daemon=True)
         self._reader.start()
 
-    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
+    def push(
+        self,
+        seq: int,
+        glove_t: float,
+        angles: Mapping[str, tuple[float, ...]],
+        next_due_wall_s: float | None = None,
+    ) -> None:
         with self._count_lock:
             if self._in_flight >= IN_FLIGHT_MAX:
                 self.dropped += 1
                 return
             self._in_flight += 1
-        self._conn.send(("key", seq, glove_t, dict(angles)))
+        self._conn.send(("key", seq, glove_t, dict(angles), next_due_wall_s))
 
     def close(self) -> None:
         try:
@@ -405,8 +424,14 @@ class SolverThread(SolverWorker):
         self.thread.start()
         return self._end
 
-    def push(self, seq: int, glove_t: float, angles: Mapping[str, tuple[float, ...]]) -> None:
-        self._end.send(("key", seq, glove_t, dict(angles)))
+    def push(
+        self,
+        seq: int,
+        glove_t: float,
+        angles: Mapping[str, tuple[float, ...]],
+        next_due_wall_s: float | None = None,
+    ) -> None:
+        self._end.send(("key", seq, glove_t, dict(angles), next_due_wall_s))
 
     def close(self) -> None:
         self._end.send(("stop",))
