@@ -267,6 +267,14 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{live['other_solver_in']['setpoint_jitter']['p99_ms']:.2f} ms."
                 if "latency" in live.get("other_solver_in", {})
                 else ""
+            )
+            + (
+                f" Real-time settings of the live process: scheduler "
+                f"{live['realtime'].get('scheduler', '?')}, CPU latency request "
+                f"{live['realtime'].get('cpu_latency', '?')} (namespace: "
+                f"`{live.get('namespace', '?')}`)."
+                if live.get("realtime")
+                else ""
             ),
             "",
         ]
