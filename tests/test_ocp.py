@@ -259,7 +259,7 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     opts = replace(opts, exact_touches=True)
     sol = build(paper_problem, opts).solve(kf)
     f = sol.fingers["index"]
-    assert sol.fallbacks == 0 and f.kernel == "numpy"  # the numpy path moves the rows
+    assert sol.fallbacks == 0 and f.kernel == "numpy"  # opts ask for the numpy path
     form, rows = f.form, f.working
     inner = (rows.key[:, 2] == 0) & (rows.tau > 0.0) & (rows.tau < 1.0)
     assert inner.sum() >= 1
@@ -268,10 +268,43 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     slope = np.einsum("ij,ij->i", sp.rows(rows.tau[inner], form.h[seg], 1), zv)
     assert np.abs(slope).max() <= 1e-9  # rad per scaled time: on the extremes
     assert assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6)
-    # from the compiled kernel's answer, the numpy path moves the rows to the same place
+    # the compiled kernel, its rows moved between its re-solves, settles at the same place
     via_kernel = build(paper_problem, replace(opts, kernel="numba")).solve(kf)
+    assert via_kernel.fingers["index"].kernel == "numba"
     t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
     assert np.abs(via_kernel.sample("index", t) - sol.sample("index", t)).max() <= 1e-6
+
+
+def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
+    """The first block (50) of the random grasps with ``exact_touches``: the compiled kernel
+    (its rows moved onto the touches between its own re-solves; where they do not settle
+    in :data:`~ocp_hand.ocp.fast.MAX_MOVES`, the numpy path goes on from its answer)
+    against the numpy path (rows moved inside the QP's exchange). Measured over all 200:
+    one grasp more than 1e-6 deg apart (2.4e-6, one the numpy path went on from), the
+    kernel's objective at most 9e-10 relative above the numpy path's."""
+    rng = np.random.default_rng(1000)
+    compared = on_kernel = takes = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem)
+        opts = replace(opts, exact_touches=True)
+        try:
+            a = build(paper_problem, replace(opts, kernel="numpy")).solve(kf)
+            b = build(paper_problem, replace(opts, kernel="numba")).solve(kf)
+        except SolverError:
+            continue
+        if a.fallbacks or b.fallbacks:
+            continue
+        plain = build(paper_problem, replace(opts, kernel="numba", exact_touches=False)).solve(kf)
+        compared += 1
+        takes += plain.fingers["index"].kernel == "numba"  # the kernel takes these options
+        on_kernel += b.fingers["index"].kernel == "numba"
+        t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
+        assert np.abs(a.sample("index", t) - b.sample("index", t)).max() <= 1e-6
+        assert b.objective <= a.objective * (1 + 1e-8) + 1e-12
+        assert b.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, b, kf) <= 1e-9
+    # of the grasps the kernel takes, it settles nearly all itself (measured 35 of 37 here)
+    assert compared >= 45 and on_kernel >= 0.9 * takes, (compared, takes, on_kernel)
 
 
 def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):

@@ -48,7 +48,7 @@ from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
-from .conditioning import condition
+from .conditioning import FingerKeys, condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution
 
@@ -193,11 +193,12 @@ class OcpSolver:
                 r = compiled.solve_finger(fg, static, o, kf, shape, spacing, prev, keys)
                 if r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM:
                     if o.exact_touches and r.working.inside_segments().any():
-                        # the kernel does not move rows onto the touches: the numpy path
-                        # does, from the kernel's solution and working set
-                        return self._solve_finger(
-                            r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
-                        ), build_s
+                        settled = _settle_by_kernel(fg, static, o, kf, shape, spacing, keys, r)
+                        if settled is None:  # the numpy path goes on from the kernel's
+                            return self._solve_finger(  # solution and working set
+                                r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
+                            ), build_s
+                        r = settled
                     sol = FingerSolution(
                         r.form,
                         r.z,
@@ -452,6 +453,43 @@ class SlidingWindow:
                 "sliding window",
             )
         return self._keyframes
+
+
+def _settle_by_kernel(
+    fg: Finger,
+    static: FingerStatic,
+    options: OcpOptions,
+    kf: FingerKeyFrames,
+    shape: compiled.ShapeData,
+    spacing: tuple[np.ndarray, np.ndarray, bytes],
+    keys: FingerKeys | None,
+    first: compiled.CompiledResult,
+) -> compiled.CompiledResult | None:
+    """``exact_touches`` on the compiled kernel: the kernel's active bound rows inside
+    segments moved onto their touches (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
+    settled_rows`) and the kernel's solve made again from its answer with them, until no
+    row moves (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` times), as IPOPT's rounds do.
+    None when the rows do not settle, or a solve fails (the numpy path then goes on)."""
+    r = first
+    history: dict[tuple[int, ...], tuple[float, float]] = {}
+    wall, sqp, qps = r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves
+    for _ in range(fast.MAX_MOVES):
+        t0 = time.perf_counter()
+        settled = r.form.settled_rows(r.z, r.working, history)
+        wall += time.perf_counter() - t0
+        if settled is None:
+            r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves = wall, sqp, qps
+            return r
+        prev = FingerSolution(
+            r.form, r.z, settled, "fast", 0, r.objective, r.keyframe_error_mm, 0.0
+        )
+        r = compiled.solve_finger(fg, static, options, kf, shape, spacing, prev, keys)
+        wall += r.stats.wall_s
+        sqp += r.stats.sqp_iterations
+        qps += r.stats.qp_solves
+        if not (r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM):
+            return None
+    return None
 
 
 def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:
