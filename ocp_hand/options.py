@@ -115,14 +115,15 @@ class OcpOptions:
         costs more than one solve saves), the numpy solver before.
     exact_touches : bool
         Where a spline touches a bound inside a segment, move the bound's row onto the
-        touch itself and solve again until it stays (both solvers; in the fast solver's
-        numpy path, which goes on from the compiled kernel's answer where that has such
-        rows). Without it (default) the exchange leaves each touch held
+        touch itself and solve again until it stays (both solvers; the compiled kernel
+        between re-solves of its own, the numpy path inside its exchange). Without it
+        (default) the exchange leaves each touch held
         by a cluster of points, each violation under 1e-12 rad, and the answer is off
         the exact one by up to about 1e-5 deg. Measured on the tests' 200 random grasps,
         the two solvers more than 1e-6 deg apart on 5 of 191 with it, 32 without. It
         costs the numpy path's warm solve about 10 %, and the shipped five-finger
-        problem's warm solve goes from 0.43 to 6.5 ms (see the README).
+        problem's warm solve goes from 0.84 to 3.9 ms (bench block ``ocp_exact``; see the
+        README).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)

@@ -25,7 +25,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,12 @@ BLOCKS.add(
     "OCP sliding window: 1 s, five fingers, a key frame every 80 ms, 120 fps out",
     RECOMMENDED,
     "ocp_hand.bench.blocks:bench_ocp_window",
+)
+BLOCKS.add(
+    "ocp_exact",
+    "the OCP blocks' speed targets again with exact_touches on (whether it could be the default)",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_ocp_exact",
 )
 BLOCKS.add(
     "real_data",
@@ -130,22 +136,31 @@ class BenchContext:
         The CyberGlove data directory (blocks that need it say ``skipped`` without it).
     repeats : int
         Timed repeats per measurement.
+    exact_touches : bool
+        The problems' OCP option ``exact_touches`` set (block ``ocp_exact``).
     """
 
     problems_dir: Path | None
     data_dir: Path
     repeats: int = 3
+    exact_touches: bool = False
 
     def problem(self, name: str) -> tuple[Problem, KeyFrames, str]:
         """A problem, its key frames, and where they came from."""
         if self.problems_dir is not None:
             path = self.problems_dir / f"{name}.toml"
-            problem = load_problem(path)
+            problem = self.tuned(load_problem(path))
             return problem, load_keyframes(problem), str(path)
         if name not in BUILTIN_PROBLEMS:
             raise InputError(f"bench: problem {name!r} needs --problems DIR (it is not built in)")
         problem, kf = builtin_problem(name)
-        return problem, kf, f"built-in {name} (ocp_hand.synth)"
+        return self.tuned(problem), kf, f"built-in {name} (ocp_hand.synth)"
+
+    def tuned(self, problem: Problem) -> Problem:
+        """``problem`` with this context's OCP options set."""
+        if not self.exact_touches:
+            return problem
+        return replace(problem, ocp=replace(problem.ocp, exact_touches=True))
 
 
 def resolve_problems_dir(given: str | os.PathLike[str] | None) -> Path | None:

@@ -401,7 +401,30 @@ def _cyberglove_problem(ctx: BenchContext) -> Problem | None:
         return None
     if ctx.problems_dir is None:
         raise InputError("bench: the real-data blocks need --problems DIR (the CyberGlove problem)")
-    return load_problem(ctx.problems_dir / "cyberglove_reach_to_grasp.toml")
+    return ctx.tuned(load_problem(ctx.problems_dir / "cyberglove_reach_to_grasp.toml"))
+
+
+def bench_ocp_exact(ctx: BenchContext) -> dict[str, Any]:
+    """The OCP blocks (paper, five fingers, long clip, window) again with the OCP option
+    ``exact_touches`` on: their figures and targets, to judge whether it could be the
+    default. The fast solver and IPOPT both run with it, as in the tests' comparison."""
+    exact = replace(ctx, exact_touches=True)
+    out: dict[str, Any] = {"option": "exact_touches = true"}
+    targets: dict[str, bool] = {}
+    for name, block in (
+        ("ocp_paper", bench_ocp_paper),
+        ("ocp_full_hand", bench_ocp_full_hand),
+        ("ocp_long", bench_ocp_long),
+        ("ocp_window", bench_ocp_window),
+    ):
+        r = block(exact)
+        if "skipped" in r:
+            out[name] = r
+            continue
+        out[name] = {k: r[k] for k in ("figures", "results", "per_keyframe_s", "targets") if k in r}
+        targets |= {f"{name}: {k}": bool(v) for k, v in r["targets"].items()}
+    out["targets"] = targets
+    return out
 
 
 def bench_real_data(ctx: BenchContext, paper_every: int = 7) -> dict[str, Any]:

@@ -117,6 +117,34 @@ def summary_markdown(out_dir: Path) -> str:
             f"{win['fallbacks_to_ipopt']} fallbacks.",
             "",
         ]
+    ex = load("ocp_exact")
+    if ex and "targets" in ex:
+        fig = {k: ex.get(k, {}) for k in ("ocp_paper", "ocp_full_hand", "ocp_long", "ocp_window")}
+        row = []
+        if "figures" in fig["ocp_paper"]:
+            row.append(f"paper warm {fig['ocp_paper']['figures']['warm_median_ms']:.2f} ms")
+        if "figures" in fig["ocp_full_hand"]:
+            row.append(
+                f"five fingers warm {fig['ocp_full_hand']['figures']['warm_median_ms']:.2f} ms"
+            )
+        if "results" in fig["ocp_long"]:
+            r = fig["ocp_long"]["results"]
+            row.append(
+                f"long clip {r['24 fps']['wall_s']['median'] * 1e3:.1f} ms at 24 fps, "
+                f"{r['1000 fps']['wall_s']['median'] * 1e3:.1f} ms at 1000 fps"
+            )
+        if "per_keyframe_s" in fig["ocp_window"]:
+            w = fig["ocp_window"]["per_keyframe_s"]
+            row.append(f"window median {w['median'] * 1e3:.1f} ms, p99 {w['p99'] * 1e3:.1f} ms")
+        missed = [k for k, v in ex["targets"].items() if not v]
+        lines += [
+            "**With `exact_touches` on** (`ocp_exact`: the four OCP blocks again): "
+            + "; ".join(row)
+            + ". Targets not met with it: "
+            + (", ".join(missed) if missed else "none")
+            + ".",
+            "",
+        ]
     real = load("real_data")
     if real and "summary" in real:
         lines += [
