@@ -331,6 +331,67 @@ def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
     assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 1.3e-6, (0, 44) 1.2e-5)
 
 
+def _moved_by_a_nudge(problem, kf, opts, fast_sol, oracle, nudge_deg=1e-10) -> float:
+    """How far [deg] either solver's answer moves when every key-frame angle moves by
+    ``nudge_deg`` (two sign patterns); inf when either then fails."""
+    f = kf["index"]
+    t = np.linspace(f.time_s[0], f.time_s[-1], 400)
+    worst = 0.0
+    for seed in range(2):
+        signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=f.angles_deg.shape)
+        nudged = KeyFrames(
+            {
+                "index": FingerKeyFrames(
+                    "index", f.time_s, f.angles_deg + nudge_deg * signs, f.tip_mm
+                )
+            },
+            "nudged",
+        )
+        try:
+            a = build(problem, opts).solve(nudged)
+            b = build(problem, replace(opts, solver="ipopt")).solve(nudged)
+        except SolverError:
+            return float("inf")
+        if a.fallbacks:
+            return float("inf")
+        worst = max(
+            worst,
+            float(np.abs(a.sample("index", t) - fast_sol.sample("index", t)).max()),
+            float(np.abs(b.sample("index", t) - oracle.sample("index", t)).max()),
+        )
+    return worst
+
+
+def test_exact_touches_equal_ipopt_on_every_well_posed_grasp(paper_problem):
+    """The first block (50) of the random grasps with ``exact_touches``: on every grasp whose
+    answer is determined to 1e-6 deg by its key frames (neither solver's answer moves by
+    more than that when every key-frame angle moves by 1e-10 deg), the fast solver equals
+    IPOPT to the issue's tolerances. Measured over all 200 (191 both solve): those 104
+    grasps agree to 1.4e-9 deg and 1.7e-10 relative; the 5 grasps more than 1e-6 deg apart
+    are all among the other 87, and on 4 of them that nudge makes the key frames
+    unreachable within the bounds or leaves a solver unsettled (their key frames put the
+    fingertip on the edge of what the bounds allow)."""
+    rng = np.random.default_rng(1000)
+    posed = 0
+    for _ in range(50):
+        kf, opts = random_grasp(rng, paper_problem)
+        if opts.w_track > 0:
+            continue
+        opts = replace(opts, exact_touches=True, kernel="numpy")
+        try:
+            sol = build(paper_problem, opts).solve(kf)
+            oracle = build(paper_problem, replace(opts, solver="ipopt")).solve(kf)
+        except SolverError:
+            continue
+        if sol.fallbacks or _moved_by_a_nudge(paper_problem, kf, opts, sol, oracle) > 1e-6:
+            continue
+        posed += 1
+        t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
+        assert np.abs(sol.sample("index", t) - oracle.sample("index", t)).max() <= 1e-6
+        assert sol.objective <= oracle.objective + 1e-8 * max(abs(oracle.objective), 1e-12)
+    assert posed >= 20, posed  # measured 26 on this block
+
+
 @pytest.mark.parametrize("block", range(4))
 def test_exact_touches_never_cost_more(paper_problem, block):
     """A law: a cluster of rows around a touch holds the spline at several points where one

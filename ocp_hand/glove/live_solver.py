@@ -284,6 +284,10 @@ class SolverWorker:
         ``next_due_wall_s`` is when the key frame after it is expected (wall clock [s]):
         the worker warms its caches :data:`PREWARM_LEAD_S` before it (None: a key-frame
         period after this one reached the worker)."""
+        self._send_key(("key", seq, glove_t, dict(angles), next_due_wall_s))
+
+    def _send_key(self, message: tuple[Any, ...]) -> None:
+        """Hand a key frame's message to the worker (never waits)."""
         raise NotImplementedError
 
     def close(self) -> None:
@@ -358,19 +362,13 @@ class SolverProcess(SolverWorker):
         self._reader = threading.Thread(target=read, name="live-solutions", daemon=True)
         self._reader.start()
 
-    def push(
-        self,
-        seq: int,
-        glove_t: float,
-        angles: Mapping[str, tuple[float, ...]],
-        next_due_wall_s: float | None = None,
-    ) -> None:
+    def _send_key(self, message: tuple[Any, ...]) -> None:
         with self._count_lock:
             if self._in_flight >= IN_FLIGHT_MAX:
                 self.dropped += 1
                 return
             self._in_flight += 1
-        self._conn.send(("key", seq, glove_t, dict(angles), next_due_wall_s))
+        self._conn.send(message)
 
     def close(self) -> None:
         try:
@@ -424,14 +422,8 @@ class SolverThread(SolverWorker):
         self.thread.start()
         return self._end
 
-    def push(
-        self,
-        seq: int,
-        glove_t: float,
-        angles: Mapping[str, tuple[float, ...]],
-        next_due_wall_s: float | None = None,
-    ) -> None:
-        self._end.send(("key", seq, glove_t, dict(angles), next_due_wall_s))
+    def _send_key(self, message: tuple[Any, ...]) -> None:
+        self._end.send(message)
 
     def close(self) -> None:
         self._end.send(("stop",))
