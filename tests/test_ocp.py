@@ -256,10 +256,10 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     each interior bound row of the fast solution sits where its spline's derivative is 0,
     and the fast solver and IPOPT agree to the issue's tolerances (measured: 3e-12 deg)."""
     kf, opts = _grasp(paper_problem, 0, 7)
-    opts = replace(opts, exact_touches=True)
+    opts = replace(opts, exact_touches=True, kernel="numpy")  # first the numpy path
     sol = build(paper_problem, opts).solve(kf)
     f = sol.fingers["index"]
-    assert sol.fallbacks == 0 and f.kernel == "numpy"  # opts ask for the numpy path
+    assert sol.fallbacks == 0 and f.kernel == "numpy"
     form, rows = f.form, f.working
     inner = (rows.key[:, 2] == 0) & (rows.tau > 0.0) & (rows.tau < 1.0)
     assert inner.sum() >= 1
