@@ -139,6 +139,7 @@ def test_the_loop_applies_its_real_time_settings_and_gives_them_back(paper):
         "not permitted"
     ), granted
     assert granted["cpu_latency"] == "0 us" or granted["cpu_latency"].startswith("not made")
+    assert granted["scheduler"] in r.stats.line() and granted["cpu_latency"] in r.stats.line()
     assert r.stats.stopped_by == "duration" and r.stats.solves >= 10
     assert r.stats.setpoints_sent == len(tap.setpoints)
     tap.check_limits(problem, config.max_rate_deg_s, config.rate_hz)

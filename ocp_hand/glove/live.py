@@ -341,11 +341,18 @@ class LiveStats:
             if lat["n"]
             else "no latency"
         )
+        rt = self.realtime
+        rt_s = (
+            f"; scheduler {rt.get('scheduler', '?')}, CPU latency request "
+            f"{rt.get('cpu_latency', '?')}"
+            if rt
+            else ""
+        )
         return (
             f"key frames {self.keyframes} (incomplete {self.incomplete_keyframes}), solves "
             f"{self.solves}, deadline misses {self.deadline_misses}, setpoints "
             f"{self.setpoints_sent}, stale holds {self.stale_holds}, rig faults "
-            f"{len(self.rig_faults)}; {lat_s}"
+            f"{len(self.rig_faults)}; {lat_s}{rt_s}"
         )
 
 
