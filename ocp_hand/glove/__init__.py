@@ -9,7 +9,9 @@
 * :mod:`.record`: a recorder that loses at most the last 100 ms when killed;
 * :mod:`.simulate`: a glove simulator with fault injection;
 * :mod:`.live`: the live loop (glove -> sliding-window optimisation -> rig), its solver
-  (a thread or a process) :mod:`.live_solver`, and :mod:`.demo` (everything simulated).
+  (a thread or a process) :mod:`.live_solver`, its real-time settings (a ``SCHED_FIFO``
+  priority, a CPU latency request) :mod:`.realtime`, and :mod:`.demo` (everything
+  simulated).
 
 Decoding is pure: only :mod:`.bus`, :mod:`.record` and the live loop touch buses and files.
 """
