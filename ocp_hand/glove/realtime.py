@@ -60,10 +60,10 @@ class Realtime:
 
     priority: int = 0
     cpu_latency_us: int | None = None
-    scheduler: str = "not requested"
-    cpu_latency: str = "not requested"
-    _old_policy: tuple[int, int] | None = field(default=None, repr=False)
-    _fd: int | None = field(default=None, repr=False)
+    scheduler: str = field(default="not requested", init=False)
+    cpu_latency: str = field(default="not requested", init=False)
+    _old_policy: tuple[int, int] | None = field(default=None, init=False, repr=False)
+    _fd: int | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not 0 <= self.priority <= MAX_RT_PRIORITY:
