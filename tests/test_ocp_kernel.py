@@ -18,6 +18,7 @@ from test_ocp import assert_same, dense_violation_deg, random_grasp
 from ocp_hand.errors import InputError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import build, compiled
+from ocp_hand.ocp import spline as sp
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise
 
@@ -291,3 +292,78 @@ def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
             ref = np.degrees(sol.fingers[f].q_rad(t))
             np.testing.assert_allclose(hand[f], ref, rtol=0, atol=1e-11)
     assert coupled > 0
+
+
+@pytest.mark.parametrize("block", range(2))
+def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
+    """Newton's method on the splines' derivatives (values, rates and accelerations, either
+    side) on random grasps' solutions, from points near the peaks (as the settling's rows
+    are: found from random points, then started 1e-4 of a segment off): the compiled
+    ``touch_peaks`` finds the numpy one's peaks (their values to 1e-12) and says the same
+    of which are maxima within reach."""
+    from ocp_hand.ocp import kernel
+    from ocp_hand.ocp.formulation import TOUCH_NEWTON, TOUCH_REACH, TOUCH_TAU_TOL
+
+    def compiled_peaks(form, z, seg0, joint, order, side, tau0):
+        return kernel.touch_peaks(
+            np.ascontiguousarray(z),
+            form.ts,
+            form.h,
+            form.nj,
+            seg0,
+            joint,
+            order,
+            side,
+            tau0,
+            compiled.unit_coefficients(),
+            TOUCH_NEWTON,
+            1e-3 * TOUCH_TAU_TOL,
+            TOUCH_REACH,
+        )
+
+    def peak_value(form, z, u, seg0, joint, order, side, tau0):
+        """``q^(order)`` of each row's joint at ``u`` (scaled time)."""
+        seg = np.clip(np.searchsorted(form.ts, u, side="right") - 1, 0, form.K - 2)
+        tau = (u - form.ts[seg]) / form.h[seg]
+        zz = z.reshape(form.K, form.nj, 3)
+        zv = np.concatenate([zz[seg, joint], zz[seg + 1, joint]], axis=1)
+        out = np.empty(u.size)
+        for m in set(order.tolist()):
+            sel = order == m
+            out[sel] = np.einsum("ij,ij->i", sp.rows(tau[sel], form.h[seg[sel]], m), zv[sel])
+        return out
+
+    problem = load_problem(PAPER)
+    rng = np.random.default_rng(1000 + block)
+    pick = np.random.default_rng(block)
+    checked = 0
+    for _ in range(20):
+        kf, opts = random_grasp(rng, problem)
+        try:
+            sol = build(problem, replace(opts, **NUMPY)).solve(kf)
+        except Exception:  # a grasp neither solver takes: nothing to compare on
+            continue
+        f = sol.fingers["index"]
+        form, n = f.form, 200
+        seg0 = pick.integers(0, form.K - 1, n)
+        joint = pick.integers(0, form.nj, n)
+        order = pick.integers(0, 3, n)
+        side = pick.choice([-1, 1], n)
+        tau0 = pick.uniform(0.0, 1.0, n)
+        u, ok = form.touch_peaks(f.z, seg0, joint, order, side, tau0)
+        if not ok.any():
+            continue
+        # from the peaks found, 1e-4 of a segment off
+        seg = np.clip(np.searchsorted(form.ts, u, side="right") - 1, 0, form.K - 2)
+        tau = np.clip((u - form.ts[seg]) / form.h[seg] + pick.choice([-1e-4, 1e-4], n), 0, 1)
+        args = (seg[ok], joint[ok], order[ok], side[ok], tau[ok])
+        u_np, ok_np = form.touch_peaks(f.z, *args)
+        u_nb, ok_nb = compiled_peaks(form, f.z, *args)
+        assert np.array_equal(ok_np, ok_nb)
+        # the same peaks: where one is flat (its curvature near 0) round-off moves the
+        # place more than the value (measured up to 2e-9 scaled time), so the values
+        assert np.abs(u_np - u_nb)[ok_np].max(initial=0.0) <= 1e-6
+        v_np, v_nb = (peak_value(form, f.z, uu, *args) for uu in (u_np, u_nb))
+        assert np.abs(v_np - v_nb)[ok_np].max(initial=0.0) <= 1e-12
+        checked += int(ok_np.sum())
+    assert checked >= 50, checked  # peaks compared: measured 92 and more

@@ -49,7 +49,16 @@ from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
 from .conditioning import FingerKeys, condition
-from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
+from .formulation import (
+    SIGN_ROW,
+    TOUCH_NEWTON,
+    TOUCH_REACH,
+    TOUCH_TAU_TOL,
+    FingerFormulation,
+    FingerStatic,
+    Rows,
+    knot_spacing,
+)
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -470,12 +479,37 @@ def _settle_by_kernel(
     settled_rows`) and the kernel's solve made again from its answer with them, until no
     row moves (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` times), as IPOPT's rounds do.
     None when the rows do not settle, or a solve fails (the numpy path then goes on)."""
+    from . import kernel  # loaded: the kernel has just run
+
     r = first
     history: dict[tuple[int, ...], tuple[float, float]] = {}
     wall, sqp, qps = r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves
+    unit = compiled.unit_coefficients()
     for _ in range(fast.MAX_MOVES):
         t0 = time.perf_counter()
-        settled = r.form.settled_rows(r.z, r.working, history)
+        form = r.form
+
+        def peaks(
+            z: np.ndarray, *rows: np.ndarray, form: FingerFormulation = form
+        ) -> tuple[np.ndarray, np.ndarray]:
+            seg0, joint, order, side, tau0 = (np.ascontiguousarray(a) for a in rows)
+            return kernel.touch_peaks(  # the compiled twin of form.touch_peaks
+                np.ascontiguousarray(z, dtype=float),
+                form.ts,
+                form.h,
+                form.nj,
+                seg0.astype(np.int64),
+                joint.astype(np.int64),
+                order.astype(np.int64),
+                side.astype(np.int64),
+                tau0.astype(float),
+                unit,
+                TOUCH_NEWTON,
+                1e-3 * TOUCH_TAU_TOL,
+                TOUCH_REACH,
+            )
+
+        settled = form.settled_rows(r.z, r.working, history, peaks)
         wall += time.perf_counter() - t0
         if settled is None:
             r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves = wall, sqp, qps

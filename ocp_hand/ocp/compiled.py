@@ -138,6 +138,11 @@ def _constants() -> tuple[np.ndarray, np.ndarray]:
     return _unit_coefficients().copy(), _kernel().bernstein_tables()
 
 
+def unit_coefficients() -> np.ndarray:
+    """The spline's unit-segment basis, as the kernel takes it."""
+    return _constants()[0]
+
+
 MESSAGES = {
     1: MAX_ITER_MESSAGE,
     2: "fast solver failed: singular KKT matrix (dependent rows)",

@@ -28,6 +28,7 @@ formulation.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from math import comb
@@ -681,8 +682,56 @@ class FingerFormulation:
             pts[:, 4],
         )
 
+    def touch_peaks(
+        self,
+        z: np.ndarray,
+        seg0: np.ndarray,
+        joint: np.ndarray,
+        order: np.ndarray,
+        side: np.ndarray,
+        tau0: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Where each bound row's spline peaks next to it: Newton's method on the
+        derivative of the whole spline from the row's place (so a peak next to a knot may
+        lie in the neighbouring segment), at most :data:`TOUCH_NEWTON` steps.
+
+        Returns
+        -------
+        u : ndarray
+            The peaks (scaled time, global).
+        ok : ndarray of bool
+            Whether each is a maximum of ``side * q^(order)`` within :data:`TOUCH_REACH`
+            (segment time) of the row.
+        """
+        ts, h, last_seg = self.ts, self.h, self.K - 2
+        u0 = ts[seg0] + tau0 * h[seg0]
+        u = u0.copy()
+        ok = np.ones(u.size, dtype=bool)
+        zz = z.reshape(self.K, self.nj, 3)
+        for _ in range(TOUCH_NEWTON):
+            seg = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last_seg)
+            tau = (u - ts[seg]) / h[seg]
+            zv = np.concatenate([zz[seg, joint], zz[seg + 1, joint]], axis=1)
+            p1, p2 = np.empty(u.size), np.empty(u.size)
+            for m in set(order.tolist()):
+                sel = order == m
+                hs = h[seg[sel]]
+                p1[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, m + 1), zv[sel])
+                p2[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, m + 2), zv[sel])
+            ok &= side * p2 < 0.0  # a maximum of side * q^(m)
+            step = np.where(ok, p1 / np.where(ok, p2, 1.0), 0.0)
+            u = np.clip(u - step, ts[0], ts[-1])
+            if np.abs(step / h[seg]).max() <= 1e-3 * TOUCH_TAU_TOL:
+                break
+        ok &= np.abs(u - u0) <= TOUCH_REACH * h[seg0]
+        return u, ok
+
     def settled_rows(
-        self, z: np.ndarray, rows: Rows, history: dict[tuple[int, ...], tuple[float, float]]
+        self,
+        z: np.ndarray,
+        rows: Rows,
+        history: dict[tuple[int, ...], tuple[float, float]],
+        peaks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> Rows | None:
         """``rows`` with each interior point row moved onto the extreme of its spline next
         to it at ``z``, or None when none is farther from it than :data:`TOUCH_TAU_TOL`.
@@ -710,6 +759,8 @@ class FingerFormulation:
         history : dict
             Kept by the caller between the calls of one settling: each touch's last row and
             peak (scaled time), by joint, order, side and peak to 1e-4 (scaled time).
+        peaks : callable, optional
+            :meth:`touch_peaks` or an equal one (the compiled kernel's, from its path).
 
         Returns
         -------
@@ -723,25 +774,8 @@ class FingerFormulation:
         seg0, j, m, side = (key[inner, c] for c in range(4))
         ts, h, last_seg = self.ts, self.h, self.K - 2
         u0 = ts[seg0] + rows.tau[inner] * h[seg0]  # global (scaled) time: Newton may cross
-        u = u0.copy()  # a knot, where a touch next to it lies in the neighbouring segment
-        ok = np.ones(u.size, dtype=bool)
-        zz = z.reshape(self.K, self.nj, 3)
-        for _ in range(TOUCH_NEWTON):
-            seg = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last_seg)
-            tau = (u - ts[seg]) / h[seg]
-            zv = np.concatenate([zz[seg, j], zz[seg + 1, j]], axis=1)
-            p1, p2 = np.empty(u.size), np.empty(u.size)
-            for order in set(m.tolist()):
-                sel = m == order
-                hs = h[seg[sel]]
-                p1[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, order + 1), zv[sel])
-                p2[sel] = np.einsum("ij,ij->i", spline.rows(tau[sel], hs, order + 2), zv[sel])
-            ok &= side * p2 < 0.0  # a maximum of side * q^(m)
-            step = np.where(ok, p1 / np.where(ok, p2, 1.0), 0.0)
-            u = np.clip(u - step, ts[0], ts[-1])
-            if np.abs(step / h[seg]).max() <= 1e-3 * TOUCH_TAU_TOL:
-                break
-        ok &= np.abs(u - u0) <= TOUCH_REACH * h[seg0]
+        # a knot, where a touch next to it lies in the neighbouring segment
+        u, ok = (peaks or self.touch_peaks)(z, seg0, j, m, side, rows.tau[inner])
         out = u.copy()
         for i in np.nonzero(ok)[0]:
             # a touch is known by where its peak is (to 1e-4), so that two touches of one

@@ -128,6 +128,62 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
 
 
 @_jit
+def touch_peaks(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    nj: int,
+    seg0: np.ndarray,
+    joint: np.ndarray,
+    order: np.ndarray,
+    side: np.ndarray,
+    tau0: np.ndarray,
+    unit: np.ndarray,
+    newton: int,
+    tol: float,
+    reach: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """As :meth:`ocp_hand.ocp.formulation.FingerFormulation.touch_peaks`: from each bound
+    row's place, Newton's method on the derivative of the whole spline (at most ``newton``
+    steps, a row's own steps below ``tol`` segment time ending them); the peaks (scaled
+    time) and whether each is a maximum of ``side * q^(order)`` within ``reach``."""
+    n = seg0.size
+    K = ts.size
+    B = 3 * nj
+    u = np.empty(n)
+    ok = np.ones(n, dtype=np.bool_)
+    r1 = np.empty(6)
+    r2 = np.empty(6)
+    for i in range(n):
+        u0 = ts[seg0[i]] + tau0[i] * h[seg0[i]]
+        ui = u0
+        for _ in range(newton):
+            seg = 0
+            while seg < K - 2 and ts[seg + 1] <= ui:  # the segment holding ui
+                seg += 1
+            tau = (ui - ts[seg]) / h[seg]
+            _basis_row(tau, h[seg], order[i] + 1, unit, r1)
+            _basis_row(tau, h[seg], order[i] + 2, unit, r2)
+            a = seg * B + 3 * joint[i]
+            p1 = 0.0
+            p2 = 0.0
+            for d in range(3):
+                p1 += r1[d] * z[a + d] + r1[3 + d] * z[a + B + d]
+                p2 += r2[d] * z[a + d] + r2[3 + d] * z[a + B + d]
+            if not side[i] * p2 < 0.0:
+                ok[i] = False
+                break
+            step = p1 / p2
+            ui = min(max(ui - step, ts[0]), ts[K - 1])
+            if abs(step / h[seg]) <= tol:
+                break
+        if abs(ui - u0) > reach * h[seg0[i]]:
+            ok[i] = False
+        u[i] = ui
+    return u, ok
+
+
+@_jit
 def sample_degrees(
     z: np.ndarray,
     ts: np.ndarray,
