@@ -122,7 +122,7 @@ class OcpOptions:
         the exact one by up to about 1e-5 deg. Measured on the tests' 200 random grasps,
         the two solvers more than 1e-6 deg apart on 5 of 191 with it, 32 without. It
         costs the numpy path's warm solve about 10 %, and the shipped five-finger
-        problem's warm solve goes from 0.84 to 3.9 ms (bench block ``ocp_exact``; see the
+        problem's warm solve goes from 0.84 to 2.6 ms (bench block ``ocp_exact``; see the
         README).
     """
 
