@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import lru_cache
 
 import casadi as ca
@@ -479,37 +479,12 @@ def _settle_by_kernel(
     settled_rows`) and the kernel's solve made again from its answer with them, until no
     row moves (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` times), as IPOPT's rounds do.
     None when the rows do not settle, or a solve fails (the numpy path then goes on)."""
-    from . import kernel  # loaded: the kernel has just run
-
     r = first
     history: dict[tuple[int, ...], tuple[float, float]] = {}
     wall, sqp, qps = r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves
-    unit = compiled.unit_coefficients()
     for _ in range(fast.MAX_MOVES):
         t0 = time.perf_counter()
-        form = r.form
-
-        def peaks(
-            z: np.ndarray, *rows: np.ndarray, form: FingerFormulation = form
-        ) -> tuple[np.ndarray, np.ndarray]:
-            seg0, joint, order, side, tau0 = (np.ascontiguousarray(a) for a in rows)
-            return kernel.touch_peaks(  # the compiled twin of form.touch_peaks
-                np.ascontiguousarray(z, dtype=float),
-                form.ts,
-                form.h,
-                form.nj,
-                seg0.astype(np.int64),
-                joint.astype(np.int64),
-                order.astype(np.int64),
-                side.astype(np.int64),
-                tau0.astype(float),
-                unit,
-                TOUCH_NEWTON,
-                1e-3 * TOUCH_TAU_TOL,
-                TOUCH_REACH,
-            )
-
-        settled = form.settled_rows(r.z, r.working, history, peaks)
+        settled = r.form.settled_rows(r.z, r.working, history, _compiled_peaks(r.form))
         wall += time.perf_counter() - t0
         if settled is None:
             r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves = wall, sqp, qps
@@ -524,6 +499,34 @@ def _settle_by_kernel(
         if not (r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM):
             return None
     return None
+
+
+def _compiled_peaks(form: FingerFormulation) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+    """``form.touch_peaks`` by the compiled kernel (:func:`~ocp_hand.ocp.kernel.touch_peaks`,
+    its twin; numba is loaded on this path)."""
+    from . import kernel
+
+    unit = compiled.unit_coefficients()
+
+    def peaks(z: np.ndarray, *rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        seg0, joint, order, side = (np.ascontiguousarray(a, dtype=np.int64) for a in rows[:4])
+        return kernel.touch_peaks(
+            np.ascontiguousarray(z, dtype=float),
+            form.ts,
+            form.h,
+            form.nj,
+            seg0,
+            joint,
+            order,
+            side,
+            np.ascontiguousarray(rows[4], dtype=float),
+            unit,
+            TOUCH_NEWTON,
+            1e-3 * TOUCH_TAU_TOL,
+            TOUCH_REACH,
+        )
+
+    return peaks
 
 
 def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:
