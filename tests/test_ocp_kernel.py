@@ -301,25 +301,6 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
     are: found from random points, then started 1e-4 of a segment off): the compiled
     ``touch_peaks`` finds the numpy one's peaks (their values to 1e-12) and says the same
     of which are maxima within reach."""
-    from ocp_hand.ocp import kernel
-    from ocp_hand.ocp.formulation import TOUCH_NEWTON, TOUCH_REACH, TOUCH_TAU_TOL
-
-    def compiled_peaks(form, z, seg0, joint, order, side, tau0):
-        return kernel.touch_peaks(
-            np.ascontiguousarray(z),
-            form.ts,
-            form.h,
-            form.nj,
-            seg0,
-            joint,
-            order,
-            side,
-            tau0,
-            compiled.unit_coefficients(),
-            TOUCH_NEWTON,
-            1e-3 * TOUCH_TAU_TOL,
-            TOUCH_REACH,
-        )
 
     def peak_value(form, z, u, seg0, joint, order, side, tau0):
         """``q^(order)`` of each row's joint at ``u`` (scaled time)."""
@@ -358,7 +339,7 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
         tau = np.clip((u - form.ts[seg]) / form.h[seg] + pick.choice([-1e-4, 1e-4], n), 0, 1)
         args = (seg[ok], joint[ok], order[ok], side[ok], tau[ok])
         u_np, ok_np = form.touch_peaks(f.z, *args)
-        u_nb, ok_nb = compiled_peaks(form, f.z, *args)
+        u_nb, ok_nb = compiled.touch_peaks(form, f.z, *args)
         assert np.array_equal(ok_np, ok_nb)
         # the same peaks: where one is flat (its curvature near 0) round-off moves the
         # place more than the value (measured up to 2e-9 scaled time), so the values

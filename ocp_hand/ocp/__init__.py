@@ -32,8 +32,8 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
-from functools import lru_cache
+from collections.abc import Mapping, Sequence
+from functools import lru_cache, partial
 
 import casadi as ca
 import numpy as np
@@ -49,16 +49,7 @@ from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
 from .conditioning import FingerKeys, condition
-from .formulation import (
-    SIGN_ROW,
-    TOUCH_NEWTON,
-    TOUCH_REACH,
-    TOUCH_TAU_TOL,
-    FingerFormulation,
-    FingerStatic,
-    Rows,
-    knot_spacing,
-)
+from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution
 
 KEYFRAME_TOL_MM = 1e-6
@@ -484,7 +475,8 @@ def _settle_by_kernel(
     wall, sqp, qps = r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves
     for _ in range(fast.MAX_MOVES):
         t0 = time.perf_counter()
-        settled = r.form.settled_rows(r.z, r.working, history, _compiled_peaks(r.form))
+        peaks = partial(compiled.touch_peaks, r.form)  # the numpy path's, compiled
+        settled = r.form.settled_rows(r.z, r.working, history, peaks)
         wall += time.perf_counter() - t0
         if settled is None:
             r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves = wall, sqp, qps
@@ -499,34 +491,6 @@ def _settle_by_kernel(
         if not (r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM):
             return None
     return None
-
-
-def _compiled_peaks(form: FingerFormulation) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    """``form.touch_peaks`` by the compiled kernel (:func:`~ocp_hand.ocp.kernel.touch_peaks`,
-    its twin; numba is loaded on this path)."""
-    from . import kernel
-
-    unit = compiled.unit_coefficients()
-
-    def peaks(z: np.ndarray, *rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        seg0, joint, order, side = (np.ascontiguousarray(a, dtype=np.int64) for a in rows[:4])
-        return kernel.touch_peaks(
-            np.ascontiguousarray(z, dtype=float),
-            form.ts,
-            form.h,
-            form.nj,
-            seg0,
-            joint,
-            order,
-            side,
-            np.ascontiguousarray(rows[4], dtype=float),
-            unit,
-            TOUCH_NEWTON,
-            1e-3 * TOUCH_TAU_TOL,
-            TOUCH_REACH,
-        )
-
-    return peaks
 
 
 def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:

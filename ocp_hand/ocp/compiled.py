@@ -26,7 +26,16 @@ from ..model import Finger
 from ..options import OcpOptions
 from .conditioning import SINGULAR_RATIO, FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
-from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows, objective_shape
+from .formulation import (
+    TOUCH_NEWTON,
+    TOUCH_REACH,
+    TOUCH_TAU_TOL,
+    FingerFormulation,
+    FingerStatic,
+    LinearTerm,
+    Rows,
+    objective_shape,
+)
 from .solution import FingerSolution
 from .spline import _unit_coefficients
 
@@ -138,9 +147,30 @@ def _constants() -> tuple[np.ndarray, np.ndarray]:
     return _unit_coefficients().copy(), _kernel().bernstein_tables()
 
 
-def unit_coefficients() -> np.ndarray:
-    """The spline's unit-segment basis, as the kernel takes it."""
-    return _constants()[0]
+def touch_peaks(
+    form: FingerFormulation,
+    z: np.ndarray,
+    seg0: np.ndarray,
+    joint: np.ndarray,
+    order: np.ndarray,
+    side: np.ndarray,
+    tau0: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`~ocp_hand.ocp.formulation.FingerFormulation.touch_peaks` of ``form`` by the
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.touch_peaks`): the same peaks."""
+    ints = (np.ascontiguousarray(a, dtype=np.int64) for a in (seg0, joint, order, side))
+    return _kernel().touch_peaks(
+        np.ascontiguousarray(z, dtype=float),
+        form.ts,
+        form.h,
+        form.nj,
+        *ints,
+        np.ascontiguousarray(tau0, dtype=float),
+        _constants()[0],
+        TOUCH_NEWTON,
+        1e-3 * TOUCH_TAU_TOL,
+        TOUCH_REACH,
+    )
 
 
 MESSAGES = {
