@@ -92,7 +92,7 @@ from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
 from .live_solver import SOLVERS, SPIN_AFTER_S, Reply, SolvedWindow, SolverWorker
-from .realtime import MAX_RT_PRIORITY, Realtime
+from .realtime import Realtime, check_settings
 from .record import LogRecorder
 
 
@@ -163,15 +163,7 @@ class LiveConfig:
     request). The command line asks for 0. See :mod:`~ocp_hand.glove.realtime`."""
 
     def __post_init__(self) -> None:
-        if not 0 <= self.rt_priority <= MAX_RT_PRIORITY:
-            raise InputError(
-                f"live: rt_priority must be in 0..{MAX_RT_PRIORITY} (--rt-priority), "
-                f"got {self.rt_priority}"
-            )
-        if self.cpu_latency_us is not None and self.cpu_latency_us < 0:
-            raise InputError(
-                f"live: cpu_latency_us must be >= 0 (--cpu-latency), got {self.cpu_latency_us}"
-            )
+        check_settings(self.rt_priority, self.cpu_latency_us)
         if self.solver_in not in SOLVERS:
             raise InputError(
                 f"live: solver_in must be one of {', '.join(SOLVERS)}, got {self.solver_in!r}"

@@ -28,6 +28,8 @@ import struct
 from dataclasses import dataclass, field
 from types import TracebackType
 
+from ..errors import InputError
+
 CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
 """The PM QoS device of the CPU wake-up latency (Linux)."""
 MAX_RT_PRIORITY = 99
@@ -36,6 +38,19 @@ DEFAULT_PRIORITY = 20
 """The ``SCHED_FIFO`` priority ``ocp-hand live`` asks for (``--rt-priority``): above every
 ordinary process, below the kernel's threaded interrupt handlers (50), which deliver the
 frames."""
+
+
+def check_settings(priority: int, cpu_latency_us: int | None) -> None:
+    """Raise :class:`~ocp_hand.errors.InputError` (one line, naming the option) unless
+    ``priority`` is a ``SCHED_FIFO`` priority or 0 and ``cpu_latency_us`` is >= 0 or None."""
+    if not 0 <= priority <= MAX_RT_PRIORITY:
+        raise InputError(
+            f"live: rt_priority must be in 0..{MAX_RT_PRIORITY} (--rt-priority), got {priority}"
+        )
+    if cpu_latency_us is not None and cpu_latency_us < 0:
+        raise InputError(
+            f"live: cpu_latency_us must be >= 0 us (--cpu-latency), got {cpu_latency_us}"
+        )
 
 
 @dataclass
@@ -66,12 +81,7 @@ class Realtime:
     _fd: int | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if not 0 <= self.priority <= MAX_RT_PRIORITY:
-            raise ValueError(
-                f"real-time priority must be in 0..{MAX_RT_PRIORITY}, got {self.priority}"
-            )
-        if self.cpu_latency_us is not None and self.cpu_latency_us < 0:
-            raise ValueError(f"CPU latency must be >= 0 us, got {self.cpu_latency_us}")
+        check_settings(self.priority, self.cpu_latency_us)
 
     def __enter__(self) -> Realtime:
         if self.priority > 0:
@@ -141,4 +151,10 @@ class Realtime:
         return {"scheduler": self.scheduler, "cpu_latency": self.cpu_latency}
 
 
-__all__ = ["CPU_LATENCY_DEVICE", "DEFAULT_PRIORITY", "MAX_RT_PRIORITY", "Realtime"]
+__all__ = [
+    "CPU_LATENCY_DEVICE",
+    "DEFAULT_PRIORITY",
+    "MAX_RT_PRIORITY",
+    "Realtime",
+    "check_settings",
+]
