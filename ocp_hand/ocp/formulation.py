@@ -50,6 +50,7 @@ TOUCH_TAU_TOL = 1e-11
 """A bound row inside a segment is moved onto its spline's extreme when it is farther from
 it than this (segment time)."""
 TOUCH_NEWTON = 8
+"""Newton steps at most, from a bound row's place to its spline's peak."""
 TOUCH_REACH = 0.05
 """The farthest (segment time) a bound row is moved onto an extreme."""
 TOUCH_MERGE = 1e-9
