@@ -9,7 +9,7 @@ import cantools
 import pytest
 from conftest import ROOT
 from crccheck.crc import Crc8SaeJ1850
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ocp_hand.errors import InputError
@@ -191,3 +191,37 @@ def test_bad_dbc_and_half_a_layout(tmp_path):
     with pytest.raises(InputError, match=r"does not exist|no such|cannot"):
         load_layout(tmp_path / "lab.dbc", tmp_path / "missing.toml")
     assert os.path.exists(tmp_path / "lab.dbc")
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_the_frame_encoder_equals_encode_frame(data):
+    """The precompiled encoder of the messages sent on every setpoint gives cantools'
+    bytes (through :func:`encode_frame`) for any values in the signals' ranges, and what
+    cantools refuses (a raw value past its signal's width) it refuses alike."""
+    from ocp_hand.glove.layout import FrameEncoder, encode_frame
+
+    db = cantools.database.load_file(DBC)
+    m = data.draw(st.sampled_from(db.messages))
+    crc = "CRC" if any(s.name == "CRC" for s in m.signals) else None
+    enc = FrameEncoder(m, crc, 7)
+    assert enc.packs
+    values = {}
+    for s in m.signals:
+        if s.name == crc or not data.draw(st.booleans()):
+            continue  # unset signals are 0
+        lo = s.minimum if s.minimum is not None else 0
+        hi = s.maximum if s.maximum is not None else (1 << s.length) - 1
+        if s.scale == 1 and s.offset == 0:
+            values[s.name] = data.draw(st.integers(int(lo), int(hi)))
+        else:
+            values[s.name] = data.draw(st.floats(lo, hi, allow_nan=False))
+    a, b = encode_frame(m, values, crc, 7), enc.encode(values)
+    assert a.data == b.data
+    assert (a.arbitration_id, a.is_extended_id) == (b.arbitration_id, b.is_extended_id)
+    wide = next(s for s in m.signals if s.name != crc)
+    too_big = {wide.name: (float(1 << wide.length) * wide.scale) + wide.offset + 10 * wide.scale}
+    with pytest.raises(OverflowError):
+        encode_frame(m, too_big, crc, 7)
+    with pytest.raises(OverflowError):
+        enc.encode(too_big)

@@ -348,3 +348,44 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
         assert np.abs(v_np - v_nb)[ok_np].max(initial=0.0) <= 1e-12
         checked += int(ok_np.sum())
     assert checked >= 50, checked  # peaks compared: measured 92 and more
+
+
+def test_the_kernels_raw_answers_are_its_records():
+    """The kernel's answers stay raw (:class:`~ocp_hand.ocp.compiled.KernelRun`) until their
+    records are asked for: a five-finger window warm from raw answers gives exactly what a
+    window whose records are made after every push gives, and a raw answer samples as its
+    finished record does."""
+    from ocp_hand.ocp.solution import FingerSolution
+
+    problem = load_problem(FULL_HAND)
+    opts = replace(problem.ocp, **NUMBA)
+    raw_win = build(problem, opts).window(7)
+    made_win = build(problem, opts).window(7)
+    rng = np.random.default_rng(11)
+    names = problem.hand.names
+    pose = {f.name: np.array([f.cmc_deg, 20.0, 30.0, 20.0]) for f in problem.hand.fingers}
+    raw_seen = 0
+    for k in range(20):
+        angles = {f: pose[f] + np.r_[0.0, rng.normal(0, 6, 3)] * (k % 5 != 0) for f in names}
+        a = raw_win.push(0.08 * k, angles)
+        b = made_win.push(0.08 * k, angles)
+        if a is None:
+            continue
+        assert b is not None
+        t = np.linspace(0.08 * max(k - 6, 0), 0.08 * k, 57)
+        parts = {f: a.part(f) for f in names}
+        raw_seen += sum(isinstance(p, compiled.KernelRun) for p in parts.values())
+        hand = a.sample_hand(t)
+        done = b.fingers  # the records made: the next push warms from them
+        for f in names:
+            assert isinstance(done[f], FingerSolution)
+            assert not isinstance(b.part(f), compiled.KernelRun)
+            np.testing.assert_array_equal(hand[f], b.sample(f, t))
+            np.testing.assert_array_equal(hand[f], done[f].degrees(t))
+    assert raw_seen >= 5 * 12  # the kernel answered from the third key frame on
+    last = raw_win.solution
+    assert last is not None and isinstance(last.part("index"), compiled.KernelRun)
+    record = last.result  # made now, from the finished fingers
+    assert record.extra["compiled_kernel"] == 5 and "fast (numba)" in record.message
+    assert isinstance(last.part("index"), FingerSolution)
+    assert last.fingers["index"].kernel == "numba" and last.fingers["index"].solver == "fast"

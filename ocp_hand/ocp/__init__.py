@@ -50,7 +50,7 @@ from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
 from .conditioning import FingerKeys, condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
-from .solution import FingerSolution, OcpSolution
+from .solution import FingerSolution, OcpSolution, PendingFinger
 
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
@@ -129,7 +129,7 @@ class OcpSolver:
             When neither solver reaches the key frames within the bounds.
         """
         t0 = time.perf_counter()
-        fingers: dict[str, FingerSolution] = {}
+        fingers: dict[str, FingerSolution | compiled.KernelRun] = {}
         build_s = 0.0
         fallbacks = 0
         use_kernel = self._use_kernel()
@@ -137,45 +137,50 @@ class OcpSolver:
         spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
         """Knot spacing per key-frame time array (fingers often share one)."""
         for fg in self.problem.hand.fingers:
-            prev = warm_start.fingers.get(fg.name) if warm_start is not None else None
+            prev = warm_start.part(fg.name) if warm_start is not None else None
             sol, built_s = self._solve_one(fg, keyframes, prev, track_times, use_kernel, spacings)
             build_s += built_s
-            fallbacks += sol.fallback is not None
+            fallbacks += isinstance(sol, FingerSolution) and sol.fallback is not None
             fingers[fg.name] = sol
-        names = {f.solver for f in fingers.values()}
-        worst = max(f.keyframe_error_mm for f in fingers.values())
-        msg = "; ".join(
-            f"{n}: {f.solver}{f' ({f.kernel})' if f.kernel else ''}, {f.iterations} iterations"
-            + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
-            for n, f in fingers.items()
-        )
-        record = SolverResult(
-            method="ocp/" + "+".join(sorted(names)),
-            status=CONVERGED,
-            message=msg,
-            iterations=int(sum(f.iterations for f in fingers.values())),
-            wall_time_s=time.perf_counter() - t0,
-            residual_mm=worst,
-            extra={
-                "fallbacks_to_ipopt": fallbacks,
-                "qp_solves": int(sum(f.qp_solves for f in fingers.values())),
-                "compiled_kernel": sum(f.kernel == "numba" for f in fingers.values()),
-            },
-        )
+        wall_s = time.perf_counter() - t0
+
+        def record(done: dict[str, FingerSolution]) -> SolverResult:
+            names = {f.solver for f in done.values()}
+            msg = "; ".join(
+                f"{n}: {f.solver}{f' ({f.kernel})' if f.kernel else ''}, {f.iterations} "
+                "iterations" + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
+                for n, f in done.items()
+            )
+            return SolverResult(
+                method="ocp/" + "+".join(sorted(names)),
+                status=CONVERGED,
+                message=msg,
+                iterations=int(sum(f.iterations for f in done.values())),
+                wall_time_s=wall_s,
+                residual_mm=max(f.keyframe_error_mm for f in done.values()),
+                extra={
+                    "fallbacks_to_ipopt": fallbacks,
+                    "qp_solves": int(sum(f.qp_solves for f in done.values())),
+                    "compiled_kernel": sum(f.kernel == "numba" for f in done.values()),
+                },
+            )
+
+        # the compiled kernel's answers stay raw until their records are asked for
         return OcpSolution(fingers, record, build_s, fallbacks)
 
     def _solve_one(
         self,
         fg: Finger,
         keyframes: KeyFrames,
-        prev: FingerSolution | None,
+        prev: FingerSolution | PendingFinger | None,
         track_times: np.ndarray | None,
         use_kernel: bool,
         spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]],
-    ) -> tuple[FingerSolution, float]:
+    ) -> tuple[FingerSolution | compiled.KernelRun, float]:
         """One finger: by the compiled kernel when this solve uses it and it takes the
-        problem; else (or when it fails) the numpy path, then IPOPT. Returns the solution
-        and the time spent building formulations and shapes [s]."""
+        problem (its raw answer, :class:`~ocp_hand.ocp.compiled.KernelRun`, when it
+        converges); else (or when it fails) the numpy path, then IPOPT. Returns the
+        solution and the time spent building formulations and shapes [s]."""
         o = self.options
         static = self._static[fg.name]
         form, spent, build_s = None, 0.0, 0.0
@@ -190,36 +195,29 @@ class OcpSolver:
                 # glove angles of an uncoupled finger are conditioned in the kernel
                 plain = static.couple is None and kf.angles_deg is not None and kf.tip_mm is None
                 keys = None if plain else condition(fg, keyframes, static.couple, static.free)
-                r = compiled.solve_finger(fg, static, o, kf, shape, spacing, prev, keys)
-                if r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM:
-                    if o.exact_touches and r.working.inside_segments().any():
+                warm = prev if isinstance(prev, (FingerSolution, compiled.KernelRun)) else None
+                run = compiled.run_kernel(fg, static, o, kf, shape, spacing, warm, keys)
+                if run.converged and run.keyframe_error_mm <= KEYFRAME_TOL_MM:
+                    if not o.exact_touches:
+                        return run, build_s
+                    r = run.finish()
+                    if r.working.inside_segments().any():
                         settled = _settle_by_kernel(fg, static, o, kf, shape, spacing, keys, r)
                         if settled is None:  # the numpy path goes on from the kernel's
                             return self._solve_finger(  # solution and working set
                                 r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
                             ), build_s
                         r = settled
-                    sol = FingerSolution(
-                        r.form,
-                        r.z,
-                        r.working,
-                        "fast",
-                        r.stats.sqp_iterations,
-                        r.objective,
-                        r.keyframe_error_mm,
-                        float(np.degrees(r.stats.violation_rad)),
-                        solve_s=r.stats.wall_s,
-                        qp_solves=r.stats.qp_solves,
-                        kernel="numba",
-                    )
-                    return sol, build_s
+                    return r.solution(), build_s
+                r = run.finish()
                 form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
         tb = time.perf_counter()
         if form is None:
             keys = condition(fg, keyframes, static.couple, static.free)
             form = FingerFormulation(fg, keys, o, static)
         build_s += time.perf_counter() - tb
-        z0, working = _start(form, prev)
+        done = prev if prev is None or isinstance(prev, FingerSolution) else prev.solution()
+        z0, working = _start(form, done)
         return self._solve_finger(form, z0, working, keyframes, track_times, spent), build_s
 
     def _solve_finger(

@@ -36,7 +36,7 @@ from .formulation import (
     Rows,
     objective_shape,
 )
-from .solution import FingerSolution
+from .solution import FingerSolution, sample_compiled
 from .spline import _unit_coefficients
 
 MAX_CONDITION = 1e8
@@ -196,19 +196,159 @@ class CompiledResult:
     objective: float
     keyframe_error_mm: float
 
+    def solution(self) -> FingerSolution:
+        """As the solver object's answer for the finger."""
+        return FingerSolution(
+            self.form,
+            self.z,
+            self.working,
+            "fast",
+            self.stats.sqp_iterations,
+            self.objective,
+            self.keyframe_error_mm,
+            float(np.degrees(self.stats.violation_rad)),
+            solve_s=self.stats.wall_s,
+            qp_solves=self.stats.qp_solves,
+            kernel="numba",
+        )
 
-def solve_finger(
+
+@dataclass
+class KernelRun:
+    """The compiled kernel's raw answer for one finger, before its records are made
+    (:meth:`finish`): what a warm start (:meth:`warm_arrays`) and the sampler
+    (:meth:`degrees`) need, at once. A live loop's window takes its table from these and
+    never makes the records (measured: 20-25 us a finger of Python, a third of a warm
+    five-finger window solve)."""
+
+    finger: Finger
+    static: FingerStatic
+    options: OcpOptions
+    spacing: tuple[np.ndarray, np.ndarray, bytes]
+    keys: FingerKeys | None
+    """The key frames conditioned in Python (None: in the kernel)."""
+    time_s: np.ndarray
+    q_key: np.ndarray
+    tips: np.ndarray
+    pinned: np.ndarray
+    z: np.ndarray
+    w_int: np.ndarray
+    w_f: np.ndarray
+    info_i: np.ndarray
+    info_f: np.ndarray
+    slopes: np.ndarray
+    g: np.ndarray
+    const: float
+    objective: float
+    wall_s: float
+    kernel: str = "numba"
+
+    @property
+    def converged(self) -> bool:
+        """Whether the SQP converged."""
+        return int(self.info_i[0]) == 0
+
+    @property
+    def keyframe_error_mm(self) -> float:
+        """Largest fingertip distance to a key-frame target [mm]."""
+        return float(self.info_f[2])
+
+    def warm_arrays(self) -> tuple[np.ndarray, ...]:
+        """What the kernel's next warm start takes (see :func:`previous_arrays`)."""
+        k = _kernel()
+        return (
+            self.time_s,
+            self.z,
+            np.ascontiguousarray(self.q_key[:, self.static.free_index]),
+            np.ascontiguousarray(self.w_int[:, k.SEG : k.SIDE + 1], dtype=np.int64),
+            np.ascontiguousarray(self.w_f[:, k.TAU], dtype=float),
+        )
+
+    def degrees(self, t_s: np.ndarray) -> np.ndarray:
+        """Joint angles [deg] at times ``t_s`` [s], shape (n, 4), by the compiled sampler
+        (what :meth:`FingerSolution.degrees` gives for the finished solution)."""
+        st = self.static
+        return sample_compiled(
+            self.z,
+            self.spacing[0],
+            self.spacing[1],
+            t_s,
+            st.free_index,
+            st.fixed_q,
+            st.couple,
+            self.finger,
+        )
+
+    def finish(self) -> CompiledResult:
+        """The records: the formulation, the working set, the statistics."""
+        k = _kernel()
+        form = FingerFormulation(
+            self.finger,
+            self.keys
+            if self.keys is not None
+            else FingerKeys(self.time_s, self.q_key, self.tips, self.pinned),
+            self.options,
+            self.static,
+            LinearTerm(self.slopes, self.g, self.const),
+            self.spacing,
+        )
+        info_i, info_f, w_int, w_f = self.info_i, self.info_f, self.w_int, self.w_f
+        status = int(info_i[0])
+        stats = FastStats(
+            sqp_iterations=int(info_i[1]),
+            qp_solves=int(info_i[2]),
+            working_rows=int(w_int.shape[0]),
+            converged=status == 0,
+            tip_error_mm=float(info_f[0]),
+            violation_rad=float(info_f[1]),
+        )
+        stats.message = (
+            f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
+            if status == 0
+            else MESSAGES[status].format(max_iter=self.options.max_iter, viol=info_f[1])
+        )
+        key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
+        key[:, :4] = w_int[:, k.SEG : k.SIDE + 1]
+        rows = Rows(
+            w_int[:, :6], w_f[:, :6], w_f[:, k.RHS], w_int[:, k.SEG] + 1, key, w_f[:, k.TAU]
+        )
+        stats.wall_s = self.wall_s
+        return CompiledResult(form, self.z, rows, stats, float(self.objective), float(info_f[2]))
+
+    def solution(self) -> FingerSolution:
+        """The finished :class:`~ocp_hand.ocp.solution.FingerSolution` (of a converged
+        run)."""
+        return self.finish().solution()
+
+
+def previous_arrays(prev: FingerSolution | KernelRun) -> tuple[np.ndarray, ...]:
+    """The previous solution as the kernel's warm start takes it: key-frame times [s],
+    unknowns, the free joints' glove angles [rad], the working set's (segment, joint,
+    order, side) and where in its segment each row sits."""
+    if isinstance(prev, KernelRun):
+        return prev.warm_arrays()
+    w = prev.working
+    return (
+        prev.form.keys.time_s,
+        prev.z,
+        np.ascontiguousarray(prev.form.q_glove),
+        np.ascontiguousarray(w.key[:, :4], dtype=np.int64),
+        np.ascontiguousarray(w.tau, dtype=float),
+    )
+
+
+def run_kernel(
     finger: Finger,
     static: FingerStatic,
     options: OcpOptions,
     kf: FingerKeyFrames,
     shape: ShapeData,
     spacing: tuple[np.ndarray, np.ndarray, bytes],
-    prev: FingerSolution | None,
+    prev: FingerSolution | KernelRun | None,
     keys: FingerKeys | None = None,
-) -> CompiledResult:
+) -> KernelRun:
     """One finger by the compiled kernel, from its key frames ``kf`` (knots ``spacing``:
-    :func:`~ocp_hand.ocp.formulation.knot_spacing`) to its solution, warm from ``prev`` (a
+    :func:`~ocp_hand.ocp.formulation.knot_spacing`) to its raw answer, warm from ``prev`` (a
     previous solution of this finger) when given.
 
     ``keys`` are the key frames conditioned in Python (:func:`~ocp_hand.ocp.conditioning.
@@ -223,17 +363,7 @@ def solve_finger(
     K = time_s.size
     tips = np.empty((K, 2)) if keys is None else np.ascontiguousarray(keys.tip_mm, dtype=float)
     pinned = np.empty(K, dtype=bool) if keys is None else keys.pinned.copy()
-    if prev is not None:
-        w = prev.working
-        previous = (
-            prev.form.keys.time_s,
-            prev.z,
-            np.ascontiguousarray(prev.form.q_glove),
-            np.ascontiguousarray(w.key[:, :4], dtype=np.int64),
-            np.ascontiguousarray(w.tau, dtype=float),
-        )
-    else:
-        previous = _NO_PREVIOUS
+    previous = _NO_PREVIOUS if prev is None else previous_arrays(prev)
     z, w_int, w_f, info_i, info_f, slopes, g, const, objective = k.solve_glove(
         time_s,
         q_key,
@@ -260,30 +390,38 @@ def solve_finger(
         shape.diagonal_blocks,
         shape.lower_blocks,
     )
-    form = FingerFormulation(
+    return KernelRun(
         finger,
-        keys if keys is not None else FingerKeys(time_s, q_key, tips, pinned),
-        options,
         static,
-        LinearTerm(slopes, g, const),
+        options,
         spacing,
+        keys,
+        time_s,
+        q_key,
+        tips,
+        pinned,
+        z,
+        w_int,
+        w_f,
+        info_i,
+        info_f,
+        slopes,
+        g,
+        float(const),
+        float(objective),
+        time.perf_counter() - t0,
     )
-    status = int(info_i[0])
-    stats = FastStats(
-        sqp_iterations=int(info_i[1]),
-        qp_solves=int(info_i[2]),
-        working_rows=int(w_int.shape[0]),
-        converged=status == 0,
-        tip_error_mm=float(info_f[0]),
-        violation_rad=float(info_f[1]),
-    )
-    stats.message = (
-        f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
-        if status == 0
-        else MESSAGES[status].format(max_iter=options.max_iter, viol=info_f[1])
-    )
-    key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
-    key[:, :4] = w_int[:, k.SEG : k.SIDE + 1]
-    rows = Rows(w_int[:, :6], w_f[:, :6], w_f[:, k.RHS], w_int[:, k.SEG] + 1, key, w_f[:, k.TAU])
-    stats.wall_s = time.perf_counter() - t0
-    return CompiledResult(form, z, rows, stats, float(objective), float(info_f[2]))
+
+
+def solve_finger(
+    finger: Finger,
+    static: FingerStatic,
+    options: OcpOptions,
+    kf: FingerKeyFrames,
+    shape: ShapeData,
+    spacing: tuple[np.ndarray, np.ndarray, bytes],
+    prev: FingerSolution | KernelRun | None,
+    keys: FingerKeys | None = None,
+) -> CompiledResult:
+    """:func:`run_kernel`, and its records made (:meth:`KernelRun.finish`)."""
+    return run_kernel(finger, static, options, kf, shape, spacing, prev, keys).finish()

@@ -2,16 +2,54 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from ..model import Finger
 from ..result import SolverResult
 from .formulation import FingerFormulation, Rows
 from .spline import _unit_coefficients
 
 ROUNDOFF_RAD = 1e-12
 """Bound violations up to this [rad] are round-off and are projected away when sampling."""
+
+
+def sample_compiled(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    t_s: np.ndarray,
+    free_index: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float | None,
+    finger: Finger,
+) -> np.ndarray:
+    """Joint angles [deg] at times ``t_s`` [s], shape (n, 4), of the splines ``z`` on knots
+    ``ts`` (scaled time, segments ``h``) by the compiled sampler (numba imported on first
+    use: for solutions of the kernel, which has loaded it); round-off past a bound (up to
+    :data:`ROUNDOFF_RAD`) put on it."""
+    from . import kernel  # not at import: a one-shot command never loads numba
+
+    t = np.ascontiguousarray(np.atleast_1d(t_s), dtype=float)
+    out = np.empty((t.size, 4))
+    kernel.sample_degrees(
+        np.ascontiguousarray(z, dtype=float),
+        ts,
+        h,
+        t,
+        free_index,
+        np.asarray(fixed_q, dtype=float),
+        np.nan if couple is None else float(couple),
+        finger.lower_rad,
+        finger.upper_rad,
+        ROUNDOFF_RAD,
+        _unit_coefficients(),
+        out,
+    )
+    return out
 
 
 @dataclass
@@ -73,26 +111,10 @@ class FingerSolution:
     def degrees_compiled(self, t_s: np.ndarray) -> np.ndarray:
         """``np.degrees(q_rad(t_s))`` by the compiled kernel (numba imported on first use:
         for solutions of the kernel, which has loaded it)."""
-        from . import kernel  # not at import: a one-shot command never loads numba
-
         form = self.form
-        t = np.ascontiguousarray(t_s, dtype=float)
-        out = np.empty((t.size, 4))
-        kernel.sample_degrees(
-            np.ascontiguousarray(self.z, dtype=float),
-            form.ts,
-            form.h,
-            t,
-            form.free_index,
-            np.asarray(form.fixed_q, dtype=float),
-            np.nan if form.couple is None else float(form.couple),
-            form.finger.lower_rad,
-            form.finger.upper_rad,
-            ROUNDOFF_RAD,
-            _unit_coefficients(),
-            out,
+        return sample_compiled(
+            self.z, form.ts, form.h, t_s, form.free_index, form.fixed_q, form.couple, form.finger
         )
-        return out
 
     def q_rad(
         self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
@@ -110,31 +132,75 @@ class FingerSolution:
         return np.where(near, np.clip(q, lo, hi), q)
 
 
-@dataclass
+class PendingFinger(Protocol):
+    """A finger's answer whose records are made only when asked for (the compiled
+    kernel's :class:`~ocp_hand.ocp.compiled.KernelRun`): it samples, and warm-starts the
+    next solve, as it is."""
+
+    kernel: str
+
+    def degrees(self, t_s: np.ndarray) -> np.ndarray: ...
+    def solution(self) -> FingerSolution: ...
+
+
 class OcpSolution:
     """A solved grasp.
 
-    Attributes
+    Parameters
     ----------
     fingers : dict
-        ``finger -> FingerSolution``.
-    result : SolverResult
-        The common record: method, status, message, iterations, wall time, the largest
-        key-frame fingertip error as the residual.
+        ``finger -> FingerSolution``, or a :class:`PendingFinger` whose records are made
+        on first use of :attr:`fingers`.
+    record : callable
+        Makes the common record from the finished fingers (on first use of :attr:`result`).
     build_s : float
         Time spent building formulations for new key-frame shapes in this solve [s].
+    fallbacks : int
+        Fingers IPOPT answered after the fast solver failed.
     """
 
-    fingers: dict[str, FingerSolution]
-    result: SolverResult
-    build_s: float = 0.0
-    fallbacks: int = field(default=0)
+    def __init__(
+        self,
+        fingers: Mapping[str, FingerSolution | PendingFinger],
+        record: Callable[[dict[str, FingerSolution]], SolverResult],
+        build_s: float = 0.0,
+        fallbacks: int = 0,
+    ):
+        self._parts = dict(fingers)
+        self._finished: dict[str, FingerSolution] | None = None
+        self._record = record
+        self._result: SolverResult | None = None
+        self.build_s = build_s
+        self.fallbacks = fallbacks
+
+    @property
+    def fingers(self) -> dict[str, FingerSolution]:
+        """``finger -> FingerSolution`` (the pending ones finished on first use)."""
+        if self._finished is None:
+            self._finished = {
+                n: p if isinstance(p, FingerSolution) else p.solution()
+                for n, p in self._parts.items()
+            }
+            self._parts = dict(self._finished)
+        return self._finished
+
+    @property
+    def result(self) -> SolverResult:
+        """The common record: method, status, message, iterations, wall time, the largest
+        key-frame fingertip error as the residual."""
+        if self._result is None:
+            self._result = self._record(self.fingers)
+        return self._result
+
+    def part(self, finger: str) -> FingerSolution | PendingFinger | None:
+        """``finger``'s answer as it stands (finished or not): what a warm start takes."""
+        return self._parts.get(finger)
 
     def sample(self, finger: str, t_s: np.ndarray) -> np.ndarray:
         """Joint angles [deg] of ``finger`` at times ``t_s`` [s], shape (len(t), 4):
         cmc, mcp, pip, dip; held at the end values outside the key frames. The kernel's
         solutions are sampled by its compiled sampler (equal to 1e-11 deg)."""
-        return self.fingers[finger].degrees(t_s)
+        return self._parts[finger].degrees(t_s)
 
     def sample_hand(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
         """Every finger's joint angles [deg] at times ``t_s`` [s]: ``finger -> (len(t), 4)``
@@ -144,7 +210,10 @@ class OcpSolution:
         out: dict[str, np.ndarray] = {}
         knots: np.ndarray | None = None
         basis: tuple[np.ndarray, np.ndarray] | None = None
-        for name, f in self.fingers.items():
+        for name, f in self._parts.items():
+            if not isinstance(f, FingerSolution):  # pending: the compiled sampler
+                out[name] = f.degrees(t)
+                continue
             if f.kernel != "numba" and (
                 basis is None or knots is None or not np.array_equal(f.form.ts, knots)
             ):

@@ -24,7 +24,7 @@ from cantools.database.can import Message
 
 from ..anthropometry import FINGERS
 from ..errors import InputError
-from ..glove.layout import crc_ok, decode_values, encode_frame, load_layout
+from ..glove.layout import FrameEncoder, crc_ok, decode_values, encode_frame, load_layout
 from .base import HOLD, TRACK, RigBackend
 from .safety import Setpoints
 from .servo import RIG_JOINTS, ServoJoint
@@ -69,7 +69,9 @@ class DbcRig(RigBackend):
         self.bus = bus
         self.fingers = fingers
         msgs = _messages()
-        self._setpoint = {f: msgs[f"Rig_Setpoint_{_finger_title(f)}"] for f in fingers}
+        self._setpoint = {
+            f: FrameEncoder(msgs[f"Rig_Setpoint_{_finger_title(f)}"], "CRC", 7) for f in fingers
+        }
         self._feedback = {
             msgs[f"Rig_Feedback_{_finger_title(f)}"].frame_id: (
                 f,
@@ -165,9 +167,9 @@ class DbcRig(RigBackend):
         for f, v in setpoints.items():
             c = self._counter[f]
             self._counter[f] = (c + 1) % 16
-            values = {"MCP": float(v[0]), "PIP": float(v[1]), "DIP": float(v[2])}
-            frame = encode_frame(self._setpoint[f], values | {"Counter": c, "Mode": mode}, "CRC", 7)
-            self.bus.send(frame)
+            mcp, pip, dip = np.asarray(v, dtype=float).tolist()
+            values = {"MCP": mcp, "PIP": pip, "DIP": dip, "Counter": c, "Mode": mode}
+            self.bus.send(self._setpoint[f].encode(values))
             self.sent += 1
 
     def stop(self) -> None:

@@ -62,21 +62,23 @@ class SetpointLimiter:
         (all fingers at once, as one array: this runs on every setpoint)."""
         names = tuple(wanted)
         lo, hi = self._bounds(names)
-        w = np.array([wanted[f] for f in names], dtype=float)
+        w = np.array(list(wanted.values()), dtype=float)
         target = np.minimum(np.maximum(w, lo), hi)
-        self.clamped += int(np.count_nonzero((target != w).any(axis=1)))
-        known = [f in self.last for f in names]
-        if any(known):
+        if (target != w).any():
+            self.clamped += int(np.count_nonzero((target != w).any(axis=1)))
+        last = self.last
+        if last:
             step = self.max_rate_deg_s * dt_s
-            prev = np.array(
-                [self.last[f] if k else t for f, k, t in zip(names, known, target, strict=True)]
-            )
+            if len(last) == len(names) and all(f in last for f in names):
+                prev = np.array([last[f] for f in names])
+            else:
+                prev = np.array([last.get(f, t) for f, t in zip(names, target, strict=True)])
             moved = np.minimum(np.maximum(target, prev - step), prev + step)
-            self.rate_limited += int(np.count_nonzero((moved != target).any(axis=1)))
+            if (moved != target).any():
+                self.rate_limited += int(np.count_nonzero((moved != target).any(axis=1)))
             target = moved
-        out = dict(zip(names, target, strict=True))
-        self.last = dict(zip(names, target.copy(), strict=True))
-        return out
+        self.last = dict(zip(names, target.copy(), strict=True))  # its own copy
+        return dict(zip(names, target, strict=True))
 
     def _bounds(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
         """The bounds of ``names`` as (n, 3) arrays (kept for the last finger order)."""
