@@ -65,7 +65,7 @@ frame is due (:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinnin
 ``ocp-hand live`` asks for both, and the stats say what was granted): measured with the
 live bench's runner (20 s runs), latency p50 1.18-1.53 ms and p99 4.8-5.7 ms with both,
 against 1.9-2.4 ms and 6.8-9.7 ms with neither. The stats split each key frame's latency
-into its parts (``latency_parts``): reception to the worker, the solve and its table, the
+into its parts (``latency_parts``): reception to the worker, the solve (and its table), the
 reply's way back, and the wait and work to the bus.
 """
 
@@ -222,8 +222,9 @@ class LiveStats:
     the wall clock (the kernel's, on socketcan and udp_multicast; see
     :data:`BUS_STAMP_MAX_AGE_S`), else the time the frame reached this loop."""
     round_trip_s: list[float] = field(default_factory=list)
-    """Per key frame: its reception to its solution back here (the solve, both pipes and the
-    trajectory table); the rest of the latency is the wait for the next setpoint tick."""
+    """Per key frame: its reception to its solution back here (the solve, both pipes and,
+    from a process, the trajectory table); the rest of the latency is the wait for the next
+    setpoint tick."""
     jitter_s: list[float] = field(default_factory=list)
     """Per setpoint: when it was handed to the bus minus when it was due."""
     setpoint_work_s: list[float] = field(default_factory=list)
@@ -235,7 +236,8 @@ class LiveStats:
     it (this process reading the frame and those before it off the bus, decoding them, and
     the hand-over to the solver) ..."""
     in_solver_s: list[float] = field(default_factory=list)
-    """... the worker taking it to its reply sent (the solve and the trajectory table) ..."""
+    """... the worker taking it to its reply sent (the solve, and from a process the
+    trajectory table) ..."""
     from_solver_s: list[float] = field(default_factory=list)
     """... the reply sent to its arrival at the loop ..."""
     to_bus_s: list[float] = field(default_factory=list)
@@ -649,11 +651,11 @@ class LiveLoop:
             self.stats.solve_failures += 1
             self.stats.rig_faults.append(f"solve failed at key frame {r.seq}: {r.why}")
             return
-        if r.kind != "solution" or r.time_s is None or r.angles_deg is None:
+        if r.kind != "solution" or r.time_s is None or (r.angles_deg is None and r.sampler is None):
             return
         arrived = time.monotonic()
         now = time.time()
-        sol = SolvedWindow(r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now)
+        sol = SolvedWindow(r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now, r.sampler)
         with self._lock:
             self._solution = sol
             self._arrivals.append(arrived)

@@ -6,9 +6,13 @@ solves; the Python around it holds it for tens of microseconds a finger, so on a
 it, and nothing is pickled between a key frame and its solution. In its own process
 (:class:`SolverProcess`, ``multiprocessing``, spawned) it has a core to itself, at the
 cost of a pipe each way. Key frames go to it through a queue (or that pipe); each solve
-comes back (:class:`Reply`) as a table of the window's trajectory (its last
-``table_span_s``) sampled every ``table_dt_s`` (the setpoints interpolate it linearly: for
-a C2 spline at 5 ms the error is below 0.01 deg at 1000 deg/s^2). When key frames
+comes back (:class:`Reply`): on a thread as the solution itself, which the setpoints
+sample where they need it (:meth:`~ocp_hand.ocp.OcpSolution.point_sampler`, 1.5 us a
+finger; measured with the live bench's runner, two 20 s runs: the solve's reply 0.06 ms
+after the solve at p50, against 0.13 ms with the table), from a process as a table of the
+window's trajectory (its last ``table_span_s``) sampled every ``table_dt_s`` (the
+setpoints interpolate it linearly: for a C2 spline at 5 ms the error is below 0.01 deg at
+1000 deg/s^2). When key frames
 queue up (a solve took longer than a key-frame period), the worker adds them all and
 solves once, with the newest. Before it says it is ready, the worker solves a still hand
 through every window size, so that no shape is built while the rig waits.
@@ -73,6 +77,10 @@ class Reply(NamedTuple):
     why: str = ""
     stamps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Wall times [s] the worker got the key frame, finished the solve, and sent this."""
+    sampler: Callable[[float], np.ndarray] | None = None
+    """On a thread: the solution itself, ``tau -> (fingers, 3)`` MCP, PIP, DIP [deg] at
+    glove time ``tau`` (held at the ends of ``time_s``, then the window's first and last
+    key frame), instead of a table."""
 
 
 @dataclass(frozen=True)
@@ -85,14 +93,20 @@ class SolvedWindow:
     time_s: np.ndarray
     """Glove times of the table [s]."""
     fingers: tuple[str, ...]
-    angles_deg: np.ndarray
-    """``(len(time_s), len(fingers), 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+    angles_deg: np.ndarray | None
+    """``(len(time_s), len(fingers), 3)`` MCP, PIP, DIP [deg] at ``time_s`` (None: by
+    ``sampler``)."""
     arrived_wall_s: float = float("nan")
     """Wall time it arrived at the live loop [s]."""
+    sampler: Callable[[float], np.ndarray] | None = None
+    """The solution itself (see :attr:`Reply.sampler`)."""
 
     def at(self, tau: float) -> dict[str, np.ndarray]:
         """Angles at glove time ``tau`` (the ends held outside the table) [deg]."""
+        if self.sampler is not None:
+            return dict(zip(self.fingers, self.sampler(tau), strict=True))
         t, a = self.time_s, self.angles_deg
+        assert a is not None
         if t.size < 2:
             return dict(zip(self.fingers, a[0].copy(), strict=True))
         i = min(max(int(np.searchsorted(t, tau)) - 1, 0), t.size - 2)
@@ -165,6 +179,7 @@ def _serve(
     period_s: float,
     table_span_s: float | None,
     spin_after_s: float = SPIN_AFTER_S,
+    direct: bool = False,
 ) -> None:
     try:
         solver = OcpSolver(problem)
@@ -217,6 +232,12 @@ def _serve(
             continue
         solved = time.time()
         times = win.keyframes.fingers[names[0]].time_s
+        if direct:  # the solution itself, sampled where the setpoints need it
+            ends = np.array([times[0], times[-1]])
+            at = sol.point_sampler(slice(1, 4))
+            stamps = (got, solved, time.time())
+            conn.send(Reply("solution", seq, len(msgs), dt, ends, None, stamps=stamps, sampler=at))
+            continue
         start = times[0] if table_span_s is None else max(times[0], times[-1] - table_span_s)
         t = np.arange(start, times[-1] + table_dt_s / 2, table_dt_s)
         hand = sol.sample_hand(t)
@@ -415,7 +436,7 @@ class SolverThread(SolverWorker):
         self._end = _QueueEnd(from_worker, to_worker)
         self.thread = threading.Thread(
             target=_serve,
-            args=(child, *args),
+            args=(child, *args, True),  # replies carry the solution, not a table
             name="live-solver",
             daemon=True,
         )

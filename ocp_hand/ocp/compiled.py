@@ -36,7 +36,7 @@ from .formulation import (
     Rows,
     objective_shape,
 )
-from .solution import FingerSolution, sample_compiled
+from .solution import FingerSolution, SplineArgs, sample_compiled
 from .spline import _unit_coefficients
 
 MAX_CONDITION = 1e8
@@ -262,6 +262,19 @@ class KernelRun:
             np.ascontiguousarray(self.q_key[:, self.static.free_index]),
             np.ascontiguousarray(self.w_int[:, k.SEG : k.SIDE + 1], dtype=np.int64),
             np.ascontiguousarray(self.w_f[:, k.TAU], dtype=float),
+        )
+
+    def spline_args(self) -> SplineArgs:
+        """What the compiled sampler takes of this answer (:func:`sample_compiled`)."""
+        st = self.static
+        return SplineArgs(
+            self.z,
+            self.spacing[0],
+            self.spacing[1],
+            st.free_index,
+            np.asarray(st.fixed_q, dtype=float),
+            st.couple,
+            self.finger,
         )
 
     def degrees(self, t_s: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -15,6 +15,20 @@ from .spline import _unit_coefficients
 
 ROUNDOFF_RAD = 1e-12
 """Bound violations up to this [rad] are round-off and are projected away when sampling."""
+
+
+class SplineArgs(NamedTuple):
+    """A solution's splines as the compiled sampler takes them: unknowns, knots (scaled
+    time) and segment lengths, the free joints, fixed joints' angles [rad], the coupling
+    and the finger (its bounds)."""
+
+    z: np.ndarray
+    ts: np.ndarray
+    h: np.ndarray
+    free_index: np.ndarray
+    fixed_q: np.ndarray
+    couple: float | None
+    finger: Finger
 
 
 def sample_compiled(
@@ -108,6 +122,19 @@ class FingerSolution:
             return self.degrees_compiled(np.atleast_1d(np.asarray(t_s, dtype=float)))
         return np.degrees(self.q_rad(t_s, basis))
 
+    def spline_args(self) -> SplineArgs:
+        """What the compiled sampler takes of this solution (:func:`sample_compiled`)."""
+        f = self.form
+        return SplineArgs(
+            np.ascontiguousarray(self.z, dtype=float),
+            f.ts,
+            f.h,
+            f.free_index,
+            np.asarray(f.fixed_q, dtype=float),
+            f.couple,
+            f.finger,
+        )
+
     def degrees_compiled(self, t_s: np.ndarray) -> np.ndarray:
         """``np.degrees(q_rad(t_s))`` by the compiled kernel (numba imported on first use:
         for solutions of the kernel, which has loaded it)."""
@@ -141,6 +168,7 @@ class PendingFinger(Protocol):
 
     def degrees(self, t_s: np.ndarray) -> np.ndarray: ...
     def solution(self) -> FingerSolution: ...
+    def spline_args(self) -> SplineArgs: ...
 
 
 class OcpSolution:
@@ -220,6 +248,43 @@ class OcpSolution:
                 knots, basis = f.form.ts, f.form.sample_basis(t)
             out[name] = f.degrees(t, basis)  # the kernel's by its compiled sampler
         return out
+
+    def point_sampler(self, joints: slice = slice(0, 4)) -> Callable[[float], np.ndarray]:
+        """``tau -> (fingers, n)``: every finger's angles [deg] at one time ``tau`` [s] (the
+        ``joints`` columns of :meth:`sample`), each call a fresh array: for a loop that
+        samples the hand once a cycle. The kernel's solutions go straight to its compiled
+        sampler (about 1.5 us a finger here); others through :meth:`sample`."""
+        parts = list(self._parts.values())
+        if not all(p.kernel == "numba" for p in parts):
+            names = list(self._parts)
+
+            def generic(tau: float) -> np.ndarray:
+                t = np.array([tau])
+                return np.array([self.sample(n, t)[0, joints] for n in names])
+
+            return generic
+        from . import kernel  # the kernel has loaded numba
+
+        unit = _unit_coefficients()
+        calls = []
+        for p in parts:
+            a = p.spline_args()
+            fg = a.finger
+            couple = np.nan if a.couple is None else float(a.couple)
+            calls.append(
+                (a.z, a.ts, a.h, a.free_index, a.fixed_q, couple, fg.lower_rad, fg.upper_rad)
+            )
+        sample = kernel.sample_degrees
+        t = np.empty(1)
+
+        def compiled(tau: float) -> np.ndarray:
+            t[0] = tau
+            out = np.empty((len(calls), 4))
+            for i, (z, ts, h, free, fixed, couple, lo, hi) in enumerate(calls):
+                sample(z, ts, h, t, free, fixed, couple, lo, hi, ROUNDOFF_RAD, unit, out[i : i + 1])
+            return out[:, joints]
+
+        return compiled
 
     def q_rad(self, finger: str, t_s: np.ndarray) -> np.ndarray:
         """Joint angles [rad] of ``finger`` at times ``t_s`` [s], shape (len(t), 4)."""
