@@ -150,6 +150,7 @@ def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
     after one, go at once) and whether it keeps the limits (at most ``quantile`` of them,
     and one of ten or more, nearer than the margin to the edge ``late`` after a tick; as
     many just after that edge)."""
+    late = np.broadcast_to(np.asarray(late, dtype=float), (len(waits),))
     to_tick = (np.asarray(waits) + shift) % period
     held = to_tick > period - late  # came within ``late`` after a tick: it waited for it
     wait = float(np.where(held, 0.0, np.maximum(to_tick - early, 0.0)).mean())
@@ -165,7 +166,10 @@ def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
     st.lists(st.floats(0.0, 0.00999), min_size=1, max_size=60),
     st.sampled_from([TICK_QUANTILE, 0.1, 0.0]),
     st.sampled_from([0.0, 0.0015]),
-    st.sampled_from([0.0, 0.002]),
+    st.one_of(
+        st.sampled_from([0.0, 0.002]),
+        st.lists(st.floats(0.0, 0.002), min_size=60, max_size=60),
+    ),
 )
 def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, early, late):
     """The law of the schedule's phase, against every shift on a 1 us grid: the shift is
@@ -173,6 +177,8 @@ def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, ear
     waits less on average (none by more than the least gain, when it does not move); with
     late holds, waits and limits as the oracle counts them from what the loop does."""
     period, margin = 0.01, 0.0005
+    if isinstance(late, list):  # each solution its own allowance (its time with the solver)
+        late = np.array(late[: len(waits)])
     shift = tick_shift(waits, period, early, quantile, margin, late_s=late)
     assert 0.0 <= shift < period
     # a grid shift counts when the limits also hold 1 ns after it: a lone feasible point
@@ -225,6 +231,11 @@ def test_the_tick_shift_examples():
     # one in ten just missed its tick (waits a period): the ticks move 0.7 ms later
     waits = [0.0098] * 10 + [0.001] * 90
     assert tick_shift(waits, 0.01, margin_s=m) == pytest.approx(0.0007)
+    # a held tick waits only for a key frame already with the solver: the same solutions,
+    # 0.6 ms after their key frame's hand-over, are not held by a tick 0.3 ms later (0.9 ms
+    # before the hand-over); the ticks move to the margin after the hand-over, 1.7 ms later
+    late = np.full(12, 0.0006)
+    assert tick_shift([0.0082] * 12, 0.01, 0.0015, margin_s=m, late_s=late) == pytest.approx(0.0017)
     # five solutions in a hundred 0.8 ms later than the rest: the quantile 0.1 lets them
     # arrive closer to the tick than the margin (on it), the default (one in a hundred)
     # puts them the margin before it

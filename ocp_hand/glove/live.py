@@ -388,7 +388,7 @@ def tick_shift(
     early_s: float = 0.0,
     quantile: float = TICK_QUANTILE,
     margin_s: float = TICK_MARGIN_S,
-    late_s: float = 0.0,
+    late_s: float | np.ndarray = 0.0,
 ) -> float:
     """How much later to put the setpoint ticks (same rate) so that solutions arrive just
     before one, not anywhere in the period before it, nor just after.
@@ -402,12 +402,14 @@ def tick_shift(
     early_s : float
         A solution that arrives within this of its tick goes out at once (``early_s`` of
         :class:`LiveConfig`): it waits ``max(0, wait - early_s)``.
-    late_s : float
+    late_s : float or ndarray
         A tick waits up to this for a solution on its way (``late_s`` of
         :class:`LiveConfig`): one arriving within it after a tick waits 0, and the edge
         that matters (for the margin and for a miss) is ``late_s`` after the tick. The
         rule is the one below on the waits to that edge, ``wait + late_s``, with the early
-        window ``early_s + late_s`` wide.
+        window ``early_s + late_s`` wide. Per solution (an array like ``waits_s``): a tick
+        waits only for a key frame already with the solver, so a solution's allowance is
+        at most the time from its key frame's hand-over to its arrival.
 
     Returns
     -------
@@ -421,14 +423,15 @@ def tick_shift(
     """
     if not waits_s:
         return 0.0
-    w = (np.asarray(waits_s, dtype=float) + late_s) % period_s
-    early_s = early_s + late_s
+    late = np.broadcast_to(np.asarray(late_s, dtype=float), (len(waits_s),))
+    w = (np.asarray(waits_s, dtype=float) + late) % period_s
+    early = early_s + late
     # the mean wait grows with the shift except where a solution's wait wraps round (from
     # a period to 0): its least, under the limits, is at a shift that puts a solution on
     # its tick or the margin before it
     shifts = np.concatenate([[0.0], (margin_s - w) % period_s, (1e-9 - w) % period_s])
     after = (w[None, :] + shifts[:, None]) % period_s  # (shifts, solutions)
-    wait = np.maximum(after - early_s, 0.0).mean(axis=1)
+    wait = np.maximum(after - early, 0.0).mean(axis=1)
     # of ten or more, one outlier (a stall) may not hold the phase
     allowed = max(float(w.size >= 10), quantile * w.size)
     ok = ((after < margin_s - 1e-12).sum(axis=1) <= allowed) & (
@@ -543,8 +546,11 @@ class LiveLoop:
         """Key frames completed before the worker was ready (given to it when it is)."""
         self._solution: SolvedWindow | None = None
         self._key_rx: dict[int, float] = {}
-        self._arrivals: deque[float] = deque(maxlen=ARRIVALS_KEPT)
-        """Monotonic times the last solutions arrived (the schedule's phase follows them)."""
+        self._arrivals: deque[tuple[float, float]] = deque(maxlen=ARRIVALS_KEPT)
+        """Monotonic times the last solutions arrived (the schedule's phase follows them),
+        and how long after their key frame's hand-over to the solver (inf: not known)."""
+        self._key_sent: dict[int, float] = {}
+        """Monotonic time each key frame went to the solver."""
         self._new_arrivals = 0
         """Solutions since the schedule's phase was last judged."""
         self._lock = threading.Lock()
@@ -637,6 +643,7 @@ class LiveLoop:
         assert self._seq0 is not None
         self._key_rx[seq] = t_rx
         self._submitted = (seq, time.monotonic())
+        self._key_sent[seq] = self._submitted[1]
         self.stats.keyframes += 1
         glove_t = (seq - self._seq0) / self.sample_rate
         # the next key frame's first glove frame, by the least delay seen (see _offset)
@@ -658,7 +665,10 @@ class LiveLoop:
         sol = SolvedWindow(r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now, r.sampler)
         with self._lock:
             self._solution = sol
-            self._arrivals.append(arrived)
+            sent_at = self._key_sent.pop(r.seq, -np.inf)
+            for old in [q for q in self._key_sent if q < r.seq]:  # consumed with it
+                del self._key_sent[old]
+            self._arrivals.append((arrived, arrived - sent_at))
             self._new_arrivals += 1
             rx = self._key_rx.get(r.seq)
         st = self.stats
@@ -928,8 +938,10 @@ class LiveLoop:
                     if arrivals:
                         self._new_arrivals = 0
                 if arrivals:
-                    waits = [(t0 - a) % period for a in arrivals]
-                    shift = tick_shift(waits, period, cfg.early_s, late_s=cfg.late_s)
+                    waits = [(t0 - a) % period for a, _ in arrivals]
+                    # a tick waits only for a key frame already with the solver
+                    late = np.minimum(cfg.late_s, [reach for _, reach in arrivals])
+                    shift = tick_shift(waits, period, cfg.early_s, late_s=late)
                     if shift > 0.0:
                         t0 += shift
                         self.stats.tick_shifts += 1
