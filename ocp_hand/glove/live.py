@@ -48,8 +48,12 @@ while a key frame is being solved waits for its solution, which then goes out as
 it arrives. Only those setpoints (one in eight at the defaults) leave the schedule, by at
 most ``early_s`` before and ``late_s`` (2 ms) after, inside the period jitter allowed; the
 phase rule then judges the margin and the misses at ``late_s`` after the tick, the edge
-that matters. A solve slower than that (the tail) holds its tick up to ``late_max_s`` (4 ms)
-rather than wait for the next tick.
+that matters, or at the key frame's hand-over to the solver when that is later (a tick
+holds only for a key frame the solver has: placed before the hand-over it sends the old
+trajectory, and the solution waits a period; measured, two 20 s runs each, latency p50
+0.95 and 1.05 ms with this, p90 1.5 and 1.8 ms, against runs with p90 7.3-8.7 ms when
+a tenth of the solutions missed so). A solve slower than that (the tail) holds its tick up
+to ``late_max_s`` (4 ms) rather than wait for the next tick.
 
 **Timing.** The setpoint thread runs with Python's thread switch interval at 0.1 ms
 (:data:`SWITCH_INTERVAL_S`: the other threads cannot hold it off for the default 5 ms)
