@@ -250,7 +250,10 @@ def summary_markdown(out_dir: Path) -> str:
         for label, r in (
             ("latency: key frame received -> first setpoint from it on the rig bus", lv["latency"]),
             ("part: received -> taken by the solver worker", parts.get("to_solver")),
-            ("part: taken -> its reply sent (solve and table)", parts.get("in_solver")),
+            (
+                "part: taken -> its reply sent (the solve; a process: its table)",
+                parts.get("in_solver"),
+            ),
             ("part: reply sent -> back in the live loop", parts.get("from_solver")),
             ("part: back -> setpoint on the rig bus (wait and work)", parts.get("to_bus")),
             ("the round trip: key frame received -> its solution back", lv.get("round_trip")),
