@@ -198,17 +198,15 @@ class OcpSolver:
                 warm = prev if isinstance(prev, (FingerSolution, compiled.KernelRun)) else None
                 run = compiled.run_kernel(fg, static, o, kf, shape, spacing, warm, keys)
                 if run.converged and run.keyframe_error_mm <= KEYFRAME_TOL_MM:
-                    if not o.exact_touches:
+                    if not (o.exact_touches and run.inside_segments().any()):
                         return run, build_s
                     r = run.finish()
-                    if r.working.inside_segments().any():
-                        settled = _settle_by_kernel(fg, static, o, kf, shape, spacing, keys, r)
-                        if settled is None:  # the numpy path goes on from the kernel's
-                            return self._solve_finger(  # solution and working set
-                                r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
-                            ), build_s
-                        r = settled
-                    return r.solution(), build_s
+                    settled = _settle_by_kernel(fg, static, o, kf, shape, spacing, keys, r)
+                    if settled is None:  # the numpy path goes on from the kernel's
+                        return self._solve_finger(  # solution and working set
+                            r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
+                        ), build_s
+                    return settled.solution(), build_s
                 r = run.finish()
                 form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
         tb = time.perf_counter()

@@ -27,6 +27,7 @@ from ..options import OcpOptions
 from .conditioning import SINGULAR_RATIO, FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
 from .formulation import (
+    SIGN_ROW,
     TOUCH_NEWTON,
     TOUCH_REACH,
     TOUCH_TAU_TOL,
@@ -252,6 +253,13 @@ class KernelRun:
     def keyframe_error_mm(self) -> float:
         """Largest fingertip distance to a key-frame target [mm]."""
         return float(self.info_f[2])
+
+    def inside_segments(self) -> np.ndarray:
+        """Which working rows are bound points inside a segment (see
+        :meth:`~ocp_hand.ocp.formulation.Rows.inside_segments`)."""
+        k = _kernel()
+        tau = self.w_f[:, k.TAU]
+        return (self.w_int[:, k.ORDER] < SIGN_ROW) & (tau > 0.0) & (tau < 1.0)
 
     def warm_arrays(self) -> tuple[np.ndarray, ...]:
         """What the kernel's next warm start takes (see :func:`previous_arrays`)."""
