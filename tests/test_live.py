@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -48,9 +50,12 @@ class RigBusTap:
         self.bus = can.Bus(interface="virtual", channel=channel)
         self.setpoints: list[tuple[float, str, np.ndarray]] = []
         self.estops: list[float] = []
+        self.ids: list[int] = []
+        """Every frame's identifier."""
         self.notifier = can.Notifier(self.bus, [self.on_frame], timeout=0.05)
 
     def on_frame(self, msg: can.Message) -> None:
+        self.ids.append(msg.arbitration_id)
         m = SETPOINTS.get(msg.arbitration_id)
         if msg.arbitration_id == ESTOP_ID:
             self.estops.append(msg.timestamp)
@@ -330,13 +335,19 @@ def test_ctrl_c_ramps_to_the_safe_pose(paper):
     tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
 
 
-def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("rig", "needle"), [("dbc", "did not answer"), ("canopen", "does not answer SDO")]
+)
+def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys, rig, needle):
+    """One line and status 2 (for CANopen not the library's log of each SDO abort too)."""
     tap = RigBusTap("nobody")
     try:
         status = main(
             [
                 "live",
                 str(PAPER),
+                "--rig",
+                rig,
                 "--glove-interface",
                 "virtual",
                 "--glove-channel",
@@ -352,8 +363,41 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys):
     finally:
         tap.close()
     err = capsys.readouterr().err.strip().splitlines()
-    assert status == 2 and len(err) == 1 and "did not answer" in err[0], err
+    assert status == 2 and len(err) == 1 and needle in err[0], err
     assert tap.setpoints == []
+    # nor a CANopen target position (RPDO1), a SYNC or an NMT start
+    assert not [i for i in tap.ids if 0x200 <= i < 0x280 or i in (0x80, 0x000)], tap.ids
+
+
+def test_a_canopen_rig_that_does_not_answer_is_one_line_from_the_command():
+    """The command as a user runs it (no test harness holding the log records): the
+    canopen library's log of each SDO abort does not reach the terminal."""
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ocp_hand",
+            "live",
+            str(PAPER),
+            "--rig",
+            "canopen",
+            "--glove-interface",
+            "virtual",
+            "--glove-channel",
+            "g",
+            "--rig-interface",
+            "virtual",
+            "--rig-channel",
+            "r",
+            "--duration",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(err) == 1 and "does not answer SDO" in err[0], err
 
 
 @pytest.mark.parametrize(

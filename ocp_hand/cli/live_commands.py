@@ -24,9 +24,10 @@ from ..rig.cia402 import Cia402RigSimulator
 from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
 from .glove_commands import bus_config, faults_from_args, motion_from_source, stop_on_signals
 
-# canopen logs an EDS's missing optional sections as warnings; the one-line errors say
+# canopen logs an EDS's missing optional sections as warnings, and each SDO abort to a
+# node that does not answer as an error (16 lines before our one); the one-line errors say
 # what matters (python-can's logger is quietened by glove_commands, imported above)
-logging.getLogger("canopen").setLevel(logging.ERROR)
+logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
 def _rig_faults(stops: str | None, drive: float | None, silent: float | None) -> RigFaults:
