@@ -288,17 +288,7 @@ class KernelRun:
     def degrees(self, t_s: np.ndarray) -> np.ndarray:
         """Joint angles [deg] at times ``t_s`` [s], shape (n, 4), by the compiled sampler
         (what :meth:`FingerSolution.degrees` gives for the finished solution)."""
-        st = self.static
-        return sample_compiled(
-            self.z,
-            self.spacing[0],
-            self.spacing[1],
-            t_s,
-            st.free_index,
-            st.fixed_q,
-            st.couple,
-            self.finger,
-        )
+        return sample_compiled(self.spline_args(), t_s)
 
     def finish(self) -> CompiledResult:
         """The records: the formulation, the working set, the statistics."""

@@ -31,22 +31,13 @@ class SplineArgs(NamedTuple):
     finger: Finger
 
 
-def sample_compiled(
-    z: np.ndarray,
-    ts: np.ndarray,
-    h: np.ndarray,
-    t_s: np.ndarray,
-    free_index: np.ndarray,
-    fixed_q: np.ndarray,
-    couple: float | None,
-    finger: Finger,
-) -> np.ndarray:
-    """Joint angles [deg] at times ``t_s`` [s], shape (n, 4), of the splines ``z`` on knots
-    ``ts`` (scaled time, segments ``h``) by the compiled sampler (numba imported on first
-    use: for solutions of the kernel, which has loaded it); round-off past a bound (up to
-    :data:`ROUNDOFF_RAD`) put on it."""
+def sample_compiled(spline: SplineArgs, t_s: np.ndarray) -> np.ndarray:
+    """Joint angles [deg] at times ``t_s`` [s], shape (n, 4), of ``spline`` by the compiled
+    sampler (numba imported on first use: for solutions of the kernel, which has loaded
+    it); round-off past a bound (up to :data:`ROUNDOFF_RAD`) put on it."""
     from . import kernel  # not at import: a one-shot command never loads numba
 
+    z, ts, h, free_index, fixed_q, couple, finger = spline
     t = np.ascontiguousarray(np.atleast_1d(t_s), dtype=float)
     out = np.empty((t.size, 4))
     kernel.sample_degrees(
@@ -138,10 +129,7 @@ class FingerSolution:
     def degrees_compiled(self, t_s: np.ndarray) -> np.ndarray:
         """``np.degrees(q_rad(t_s))`` by the compiled kernel (numba imported on first use:
         for solutions of the kernel, which has loaded it)."""
-        form = self.form
-        return sample_compiled(
-            self.z, form.ts, form.h, t_s, form.free_index, form.fixed_q, form.couple, form.finger
-        )
+        return sample_compiled(self.spline_args(), t_s)
 
     def q_rad(
         self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
