@@ -480,7 +480,7 @@ def _settle_by_kernel(
         prev = FingerSolution(
             r.form, r.z, settled, "fast", 0, r.objective, r.keyframe_error_mm, 0.0
         )
-        r = compiled.solve_finger(fg, static, options, kf, shape, spacing, prev, keys)
+        r = compiled.run_kernel(fg, static, options, kf, shape, spacing, prev, keys).finish()
         wall += r.stats.wall_s
         sqp += r.stats.sqp_iterations
         qps += r.stats.qp_solves

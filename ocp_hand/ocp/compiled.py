@@ -422,17 +422,3 @@ def run_kernel(
         float(objective),
         time.perf_counter() - t0,
     )
-
-
-def solve_finger(
-    finger: Finger,
-    static: FingerStatic,
-    options: OcpOptions,
-    kf: FingerKeyFrames,
-    shape: ShapeData,
-    spacing: tuple[np.ndarray, np.ndarray, bytes],
-    prev: FingerSolution | KernelRun | None,
-    keys: FingerKeys | None = None,
-) -> CompiledResult:
-    """:func:`run_kernel`, and its records made (:meth:`KernelRun.finish`)."""
-    return run_kernel(finger, static, options, kf, shape, spacing, prev, keys).finish()
