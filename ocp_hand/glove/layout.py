@@ -122,7 +122,7 @@ def encode_frame(
 
 class FrameEncoder:
     """:func:`encode_frame` for one message, its layout worked out once: the same bytes,
-    a third of the time (measured: 1.6 us a frame against 5 us), for the messages sent on
+    in less time (measured: 3.1 us a frame against 5.2 us), for the messages sent on
     every setpoint. The values go to raw by cantools' own conversion of each signal; the
     packing is done here when every signal is a little-endian integer, else (and for a
     raw value out of its signal's range) by :func:`encode_frame`.

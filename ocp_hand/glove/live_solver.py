@@ -91,7 +91,8 @@ class SolvedWindow:
     """Sequence number of the newest key frame in it."""
     solve_s: float
     time_s: np.ndarray
-    """Glove times of the table [s]."""
+    """Glove times of the table [s] (with ``sampler``: the window's first and last key
+    frame)."""
     fingers: tuple[str, ...]
     angles_deg: np.ndarray | None
     """``(len(time_s), len(fingers), 3)`` MCP, PIP, DIP [deg] at ``time_s`` (None: by

@@ -69,9 +69,9 @@ class SetpointLimiter:
         last = self.last
         if last:
             step = self.max_rate_deg_s * dt_s
-            if len(last) == len(names) and all(f in last for f in names):
+            if all(f in last for f in names):  # the usual case, without a row per finger
                 prev = np.array([last[f] for f in names])
-            else:
+            else:  # fingers not sent yet start from their target
                 prev = np.array([last.get(f, t) for f, t in zip(names, target, strict=True)])
             moved = np.minimum(np.maximum(target, prev - step), prev + step)
             if (moved != target).any():
