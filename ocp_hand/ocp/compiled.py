@@ -27,7 +27,6 @@ from ..options import OcpOptions
 from .conditioning import SINGULAR_RATIO, FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
 from .formulation import (
-    SIGN_ROW,
     TOUCH_NEWTON,
     TOUCH_REACH,
     TOUCH_TAU_TOL,
@@ -35,6 +34,7 @@ from .formulation import (
     FingerStatic,
     LinearTerm,
     Rows,
+    inside_segment,
     objective_shape,
 )
 from .solution import FingerSolution, SplineArgs, sample_compiled
@@ -218,8 +218,8 @@ class CompiledResult:
 class KernelRun:
     """The compiled kernel's raw answer for one finger, before its records are made
     (:meth:`finish`): what a warm start (:meth:`warm_arrays`) and the sampler
-    (:meth:`degrees`) need, at once. A live loop's window takes its table from these and
-    never makes the records (measured: 20-25 us a finger of Python, a third of a warm
+    (:meth:`degrees`) need, at once. A live loop's window samples these and never makes
+    the records (measured: 20-25 us a finger of Python, a third of a warm
     five-finger window solve)."""
 
     finger: Finger
@@ -258,8 +258,7 @@ class KernelRun:
         """Which working rows are bound points inside a segment (see
         :meth:`~ocp_hand.ocp.formulation.Rows.inside_segments`)."""
         k = _kernel()
-        tau = self.w_f[:, k.TAU]
-        return (self.w_int[:, k.ORDER] < SIGN_ROW) & (tau > 0.0) & (tau < 1.0)
+        return inside_segment(self.w_int[:, k.ORDER], self.w_f[:, k.TAU])
 
     def warm_arrays(self) -> tuple[np.ndarray, ...]:
         """What the kernel's next warm start takes (see :func:`previous_arrays`)."""

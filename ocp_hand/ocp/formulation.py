@@ -62,6 +62,12 @@ SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
 
 
+def inside_segment(order: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Which bound rows, by their order column and place ``tau`` in their segment, are
+    points inside a segment (not at a knot, not sign rows)."""
+    return (order < SIGN_ROW) & (tau > 0.0) & (tau < 1.0)
+
+
 @dataclass(frozen=True)
 class Rows:
     """Linear rows ``coef . z[idx] (<=|=) rhs``, each touching at most one segment.
@@ -127,7 +133,7 @@ class Rows:
 
     def inside_segments(self) -> np.ndarray:
         """Which rows are bound points inside a segment (not at a knot, not sign rows)."""
-        return (self.key[:, 2] < SIGN_ROW) & (self.tau > 0.0) & (self.tau < 1.0)
+        return inside_segment(self.key[:, 2], self.tau)
 
 
 @lru_cache(maxsize=64)
