@@ -115,15 +115,15 @@ class OcpOptions:
         costs more than one solve saves), the numpy solver before.
     exact_touches : bool
         Where a spline touches a bound inside a segment, move the bound's row onto the
-        touch itself and solve again until it stays (both solvers; the compiled kernel
-        between re-solves of its own, the numpy path inside its exchange). Without it
-        (default) the exchange leaves each touch held
-        by a cluster of points, each violation under 1e-12 rad, and the answer is off
-        the exact one by up to about 1e-5 deg. Measured on the tests' 200 random grasps,
-        the two solvers more than 1e-6 deg apart on 5 of 191 with it, 32 without. It
-        costs the numpy path's warm solve about 10 %, and the shipped five-finger
-        problem's warm solve goes from 0.84 to 2.6 ms (bench block ``ocp_exact``; see the
-        README).
+        touch itself and solve on until it stays (default; both solvers: the compiled
+        kernel after each QP of its SQP, the numpy path inside its QP's exchange, IPOPT
+        between its rounds). Without it the exchange leaves each touch held by a cluster
+        of points, each violation under 1e-12 rad, and the answer is off the exact one by
+        up to about 1e-5 deg. Measured on the tests' 200 random grasps, the fast solver
+        and IPOPT more than 1e-6 deg apart on 5 with it, 32 without. It costs the
+        solves where a joint touches a bound a few SQP iterations (bench blocks
+        ``ocp_*`` with it, ``ocp_touches_off`` without; see the README); the live loop keeps
+        it off (:data:`ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)
@@ -140,7 +140,7 @@ class OcpOptions:
     interpolation: str = _opt("pchip", "tracking path interpolant", registry="interpolation")
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
     kernel: str = _opt("auto", "fast solver's kernel", choices=OCP_KERNELS)
-    exact_touches: bool = _opt(False, "bound rows moved onto the touches themselves")
+    exact_touches: bool = _opt(True, "bound rows moved onto the touches themselves")
 
     def __post_init__(self) -> None:
         if self.w_jerk + self.w_reg <= 0:

@@ -219,28 +219,57 @@ def wild_case(rng: np.random.Generator, problem):
     return kf, OcpOptions(keyframe_mode=str(rng.choice(["both", "tip"])))
 
 
+def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
+    """How far [deg] the fast solution's angles are from IPOPT's (started cold, same
+    options) at most, and how far its objective is above IPOPT's (relative); None when
+    IPOPT fails."""
+    try:
+        oracle = build(problem, replace(opts, solver="ipopt")).solve(keyframes)
+    except SolverError:
+        return None
+    deg, rel = 0.0, -np.inf
+    for name in problem.hand.names:
+        f, o = fast_sol.fingers[name], oracle.fingers[name]
+        assert f.solver == "fast" and o.solver == "ipopt"
+        t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
+        deg = max(deg, float(np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max()))
+        rel = max(rel, (f.objective - o.objective) / max(abs(o.objective), 1e-12))
+    return deg, rel
+
+
 @pytest.mark.parametrize("block", range(4))
 def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
-    key-frame mode, coupling and rate bounds."""
+    key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
+    against IPOPT on the same formulation, started cold. The objective is never above
+    IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 3
+    grasps a block, and where they part the fast objective is above IPOPT's by 1e-9 at
+    most. Measured over all 200: 7 more than 1e-6 deg apart (2, 3, 2 and 0 a block; 1.1e-6
+    to 1.2e-5 deg), on 6 of them the fast objective below IPOPT's (by 1.8e-9 to 4.3e-6
+    relative: touches next to a knot, where the rows of one solver or both do not settle
+    in ``MAX_MOVES`` moves), on one above by 5.8e-10; the objective never above by more
+    than 8e-10. Without ``exact_touches``, 32 of the 200 apart."""
     rng = np.random.default_rng(1000 + block)
-    fallbacks = compared = 0
+    fallbacks = compared = apart = 0
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
+        assert opts.exact_touches  # the default
         sol = build(paper_problem, opts).solve(kf)
         assert sol.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
         fallbacks += sol.fallbacks
-        if sol.fallbacks == 0:
-            # against IPOPT started cold. The objective: never above IPOPT's by 2e-7 relative;
-            # the angles: 2e-5 deg. Where the splines touch a bound, the exchange leaves a
-            # cluster of points near each touch, held to 1e-12 rad, and the two solvers' points
-            # fall apart: measured, 32 grasps of 191 (numpy path; kernel 34 of 192) more than
-            # 1e-6 deg apart, worst 1.2e-5, and the fast objective above IPOPT's by more than
-            # 1e-8 on 2, worst 8.9e-8 (both paths)
-            compared += assert_same(paper_problem, kf, sol, opts, rel=2e-7, deg=2e-5)
+        gap = ipopt_gap(paper_problem, kf, sol, opts) if sol.fallbacks == 0 else None
+        if gap is None:
+            continue
+        compared += 1
+        deg, rel = gap
+        assert rel <= 1e-8
+        if deg > 1e-6:
+            apart += 1
+            assert rel <= 1e-9, (deg, rel)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
+    assert apart <= 3, apart
 
 
 def _grasp(problem, block: int, index: int):
@@ -268,7 +297,7 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     slope = np.einsum("ij,ij->i", sp.rows(rows.tau[inner], form.h[seg], 1), zv)
     assert np.abs(slope).max() <= 1e-9  # rad per scaled time: on the extremes
     assert assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6)
-    # the compiled kernel, its rows moved between its re-solves, settles at the same place
+    # the compiled kernel, its rows moved after each QP of its SQP, settles at the same place
     via_kernel = build(paper_problem, replace(opts, kernel="numba")).solve(kf)
     assert via_kernel.fingers["index"].kernel == "numba"
     t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
@@ -277,13 +306,14 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
 
 def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
     """The first block (50) of the random grasps with ``exact_touches``: the compiled kernel
-    (its rows moved onto the touches between its own re-solves; where they do not settle
-    in :data:`~ocp_hand.ocp.fast.MAX_MOVES`, the numpy path goes on from its answer)
-    against the numpy path (rows moved inside the QP's exchange). Measured over all 200:
-    one grasp more than 1e-6 deg apart (2.4e-6, one the numpy path went on from), the
-    kernel's objective at most 9e-10 relative above the numpy path's."""
+    (its rows moved onto the touches after each QP of its SQP) against the numpy path (rows
+    moved inside the QP's exchange), on every grasp where both settled their rows; the
+    kernel answers every grasp it takes, settled or not. Measured on this block: 3 grasps
+    where one of the two left its rows unsettled in :data:`~ocp_hand.ocp.fast.MAX_MOVES`
+    moves (the kernel's answers up to 2.1e-6 deg from the numpy path's there); the settled
+    ones agree to 1.3e-7 deg."""
     rng = np.random.default_rng(1000)
-    compared = on_kernel = takes = 0
+    compared = unsettled = on_kernel = takes = 0
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
         opts = replace(opts, exact_touches=True)
@@ -295,40 +325,19 @@ def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
         if a.fallbacks or b.fallbacks:
             continue
         plain = build(paper_problem, replace(opts, kernel="numba", exact_touches=False)).solve(kf)
-        compared += 1
         takes += plain.fingers["index"].kernel == "numba"  # the kernel takes these options
         on_kernel += b.fingers["index"].kernel == "numba"
+        assert b.keyframe_error_mm <= 1e-6
+        assert dense_violation_deg(paper_problem, b, kf) <= 1e-9
+        if not (a.fingers["index"].touches_settled and b.fingers["index"].touches_settled):
+            unsettled += 1
+            continue
+        compared += 1
         t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
         assert np.abs(a.sample("index", t) - b.sample("index", t)).max() <= 1e-6
         assert b.objective <= a.objective * (1 + 1e-8) + 1e-12
-        assert b.keyframe_error_mm <= 1e-6
-        assert dense_violation_deg(paper_problem, b, kf) <= 1e-9
-    # of the grasps the kernel takes, it settles nearly all itself (measured 35 of 37 here)
-    assert compared >= 45 and on_kernel >= 0.9 * takes, (compared, takes, on_kernel)
-
-
-def test_exact_touches_agree_with_ipopt_on_random_keyframes(paper_problem):
-    """The first block (50) of the random key-frame sets with ``exact_touches``: against
-    IPOPT, also with it, started cold. Measured over all 200: 5 of 191 compared more than
-    1e-6 deg apart (worst 1.2e-5: touches that do not settle, solved as without the
-    option; the fast objective below IPOPT's on all 5), no objective above IPOPT's by
-    more than 1e-8 relative (worst 5.9e-10); without the option 32 and 2."""
-    rng = np.random.default_rng(1000)
-    compared = apart = 0
-    for _ in range(50):
-        kf, opts = random_grasp(rng, paper_problem)
-        opts = replace(opts, exact_touches=True)
-        sol = build(paper_problem, opts).solve(kf)
-        assert sol.keyframe_error_mm <= 1e-6
-        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
-        if sol.fallbacks or opts.w_track > 0:
-            continue
-        if not assert_same(paper_problem, kf, sol, opts, rel=2e-7, deg=2e-5):
-            continue
-        compared += 1
-        apart += not assert_same(paper_problem, kf, sol, opts, rel=1e-8, deg=1e-6, strict=False)
-    assert compared >= 45
-    assert apart <= 2, apart  # measured on this block: 2 ((0, 42) 1.3e-6, (0, 44) 1.2e-5)
+    assert compared >= 44 and unsettled <= 4, (compared, unsettled)
+    assert on_kernel == takes, (takes, on_kernel)
 
 
 def _moved_by_a_nudge(problem, kf, opts, fast_sol, oracle, nudge_deg=1e-10) -> float:
@@ -398,14 +407,16 @@ def test_exact_touches_never_cost_more(paper_problem, block):
     touch is all the bound asks, so the rows moved onto the touches can only lower the
     objective, to the solvers' tolerance (measured over the 199 random grasps both solve,
     numpy path: at most 1.6e-10 relative above, never more), and the result still meets
-    the key frames and the bounds everywhere."""
+    the key frames and the bounds everywhere. Where the rows do not settle in
+    ``MAX_MOVES`` moves, both paths answer with no more than the solve without the moves
+    (rows held near, not on, their touches cost up to 2e-6 relative more, measured)."""
     rng = np.random.default_rng(1000 + block)
     checked = 0
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
         if opts.w_track > 0:
             continue
-        plain = build(paper_problem, replace(opts, kernel="numpy")).solve(kf)
+        plain = build(paper_problem, replace(opts, kernel="numpy", exact_touches=False)).solve(kf)
         exact = build(paper_problem, replace(opts, exact_touches=True)).solve(kf)
         assert exact.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, exact, kf) <= 1e-9

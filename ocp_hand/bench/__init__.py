@@ -73,10 +73,10 @@ BLOCKS.add(
     "ocp_hand.bench.blocks:bench_ocp_window",
 )
 BLOCKS.add(
-    "ocp_exact",
-    "the OCP blocks' speed targets again with exact_touches on (whether it could be the default)",
+    "ocp_touches_off",
+    "the OCP blocks' speed targets again with exact_touches off (what the default's costs)",
     RECOMMENDED,
-    "ocp_hand.bench.blocks:bench_ocp_exact",
+    "ocp_hand.bench.blocks:bench_ocp_touches_off",
 )
 BLOCKS.add(
     "real_data",
@@ -136,14 +136,15 @@ class BenchContext:
         The CyberGlove data directory (blocks that need it say ``skipped`` without it).
     repeats : int
         Timed repeats per measurement.
-    exact_touches : bool
-        The problems' OCP option ``exact_touches`` set (block ``ocp_exact``).
+    exact_touches : bool or None
+        The problems' OCP option ``exact_touches`` set to this (block ``ocp_touches_off``);
+        None: as the problems say.
     """
 
     problems_dir: Path | None
     data_dir: Path
     repeats: int = 3
-    exact_touches: bool = False
+    exact_touches: bool | None = None
 
     def problem(self, name: str) -> tuple[Problem, KeyFrames, str]:
         """A problem, its key frames, and where they came from."""
@@ -158,9 +159,9 @@ class BenchContext:
 
     def tuned(self, problem: Problem) -> Problem:
         """``problem`` with this context's OCP options set."""
-        if not self.exact_touches:
+        if self.exact_touches is None:
             return problem
-        return replace(problem, ocp=replace(problem.ocp, exact_touches=True))
+        return replace(problem, ocp=replace(problem.ocp, exact_touches=self.exact_touches))
 
 
 def resolve_problems_dir(given: str | os.PathLike[str] | None) -> Path | None:

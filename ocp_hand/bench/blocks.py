@@ -404,12 +404,12 @@ def _cyberglove_problem(ctx: BenchContext) -> Problem | None:
     return ctx.tuned(load_problem(ctx.problems_dir / "cyberglove_reach_to_grasp.toml"))
 
 
-def bench_ocp_exact(ctx: BenchContext) -> dict[str, Any]:
+def bench_ocp_touches_off(ctx: BenchContext) -> dict[str, Any]:
     """The OCP blocks (paper, five fingers, long clip, window) again with the OCP option
-    ``exact_touches`` on: their figures and targets, to judge whether it could be the
-    default. The fast solver and IPOPT both run with it, as in the tests' comparison."""
-    exact = replace(ctx, exact_touches=True)
-    out: dict[str, Any] = {"option": "exact_touches = true"}
+    ``exact_touches`` off: their figures and targets, to show what the default's exact
+    touches cost. The fast solver and IPOPT both run without it."""
+    exact = replace(ctx, exact_touches=False)
+    out: dict[str, Any] = {"option": "exact_touches = false"}
     targets: dict[str, bool] = {}
     for name, block in (
         ("ocp_paper", bench_ocp_paper),

@@ -117,7 +117,7 @@ def summary_markdown(out_dir: Path) -> str:
             f"{win['fallbacks_to_ipopt']} fallbacks.",
             "",
         ]
-    ex = load("ocp_exact")
+    ex = load("ocp_touches_off")
     if ex and "targets" in ex:
         fig = {k: ex.get(k, {}) for k in ("ocp_paper", "ocp_full_hand", "ocp_long", "ocp_window")}
         row = []
@@ -138,9 +138,9 @@ def summary_markdown(out_dir: Path) -> str:
             row.append(f"window median {w['median'] * 1e3:.1f} ms, p99 {w['p99'] * 1e3:.1f} ms")
         missed = [k for k, v in ex["targets"].items() if not v]
         lines += [
-            "**With `exact_touches` on** (`ocp_exact`: the four OCP blocks again): "
+            "**With `exact_touches` off** (`ocp_touches_off`: the four OCP blocks again): "
             + "; ".join(row)
-            + ". Targets not met with it: "
+            + ". Targets not met without it: "
             + (", ".join(missed) if missed else "none")
             + ".",
             "",

@@ -26,7 +26,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -35,6 +35,14 @@ from ..errors import InputError
 from ..ocp import OcpSolver
 from ..problem import Problem
 
+LIVE_EXACT_TOUCHES = False
+"""The live loop's solver keeps the OCP option ``exact_touches`` off, whatever the problem
+says: moving the bound rows onto their touches takes a few more SQP iterations on the
+solves where a joint touches a bound (up to :data:`~ocp_hand.ocp.fast.MAX_MOVES`), and a
+deadline cannot wait for them. Measured with ``ocp-hand bench live`` (30 s), latency p50
+1.21 ms and p99 6.4 ms with it (the solve's p99 2.4 ms), against the committed run
+without it (0.81 and 2.07 ms); the answers differ by at most about 1e-5 deg, far below
+what a rig follows."""
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables that cap the worker's BLAS threads."""
 TABLE_DT_S = 0.005
@@ -183,7 +191,8 @@ def _serve(
     direct: bool = False,
 ) -> None:
     try:
-        solver = OcpSolver(problem)
+        options = replace(problem.ocp, exact_touches=LIVE_EXACT_TOUCHES)
+        solver = OcpSolver(problem, options)
         _warm_up(solver, window, period_s)
         win = solver.window(window)
     except Exception as exc:

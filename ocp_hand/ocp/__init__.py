@@ -33,7 +33,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from functools import lru_cache, partial
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -48,7 +48,7 @@ from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
 from . import compiled, fast, ipopt
-from .conditioning import FingerKeys, condition
+from .conditioning import condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution, PendingFinger
 
@@ -196,17 +196,12 @@ class OcpSolver:
                 plain = static.couple is None and kf.angles_deg is not None and kf.tip_mm is None
                 keys = None if plain else condition(fg, keyframes, static.couple, static.free)
                 warm = prev if isinstance(prev, (FingerSolution, compiled.KernelRun)) else None
-                run = compiled.run_kernel(fg, static, o, kf, shape, spacing, warm, keys)
+                args = (fg, static, o, kf, shape, spacing, warm, keys)
+                run = compiled.run_kernel(*args)
                 if run.converged and run.keyframe_error_mm <= KEYFRAME_TOL_MM:
-                    if not (o.exact_touches and run.inside_segments().any()):
+                    if run.settled:
                         return run, build_s
-                    r = run.finish()
-                    settled = _settle_by_kernel(fg, static, o, kf, shape, spacing, keys, r)
-                    if settled is None:  # the numpy path goes on from the kernel's
-                        return self._solve_finger(  # solution and working set
-                            r.form, r.z, r.working, keyframes, track_times, r.stats.wall_s
-                        ), build_s
-                    return settled.solution(), build_s
+                    return _unsettled(run, compiled.run_kernel(*args, exact=False)), build_s
                 r = run.finish()
                 form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
         tb = time.perf_counter()
@@ -238,6 +233,7 @@ class OcpSolver:
             sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent_s + st.wall_s)
             sol.kernel = "numpy"
             sol.qp_solves = st.qp_solves
+            sol.touches_settled = st.touches_settled
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
                 return sol
             fallback = st.message or f"key-frame error {sol.keyframe_error_mm:.3g} mm"
@@ -451,42 +447,26 @@ class SlidingWindow:
         return self._keyframes
 
 
-def _settle_by_kernel(
-    fg: Finger,
-    static: FingerStatic,
-    options: OcpOptions,
-    kf: FingerKeyFrames,
-    shape: compiled.ShapeData,
-    spacing: tuple[np.ndarray, np.ndarray, bytes],
-    keys: FingerKeys | None,
-    first: compiled.CompiledResult,
-) -> compiled.CompiledResult | None:
-    """``exact_touches`` on the compiled kernel: the kernel's active bound rows inside
-    segments moved onto their touches (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
-    settled_rows`) and the kernel's solve made again from its answer with them, until no
-    row moves (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` times), as IPOPT's rounds do.
-    None when the rows do not settle, or a solve fails (the numpy path then goes on)."""
-    r = first
-    history: dict[tuple[int, ...], tuple[float, float]] = {}
-    wall, sqp, qps = r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves
-    for _ in range(fast.MAX_MOVES):
-        t0 = time.perf_counter()
-        peaks = partial(compiled.touch_peaks, r.form)  # the numpy path's, compiled
-        settled = r.form.settled_rows(r.z, r.working, history, peaks)
-        wall += time.perf_counter() - t0
-        if settled is None:
-            r.stats.wall_s, r.stats.sqp_iterations, r.stats.qp_solves = wall, sqp, qps
-            return r
-        prev = FingerSolution(
-            r.form, r.z, settled, "fast", 0, r.objective, r.keyframe_error_mm, 0.0
-        )
-        r = compiled.run_kernel(fg, static, options, kf, shape, spacing, prev, keys).finish()
-        wall += r.stats.wall_s
-        sqp += r.stats.sqp_iterations
-        qps += r.stats.qp_solves
-        if not (r.stats.converged and r.keyframe_error_mm <= KEYFRAME_TOL_MM):
-            return None
-    return None
+UNSETTLED_TIE = 1e-10
+"""Relative objective difference below which two answers of one solve tie
+(:func:`_unsettled`)."""
+
+
+def _unsettled(run: compiled.KernelRun, plain: compiled.KernelRun) -> compiled.KernelRun:
+    """With ``exact_touches``, a kernel answer whose rows did not settle on their touches in
+    :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves (``run``) against the kernel's answer without
+    the moves (``plain``): ``plain`` where its objective is lower by more than
+    :data:`UNSETTLED_TIE` relative, else ``run``, said unsettled either way. The rows held
+    near but not on their touches can cost more than the cluster of points the exchange
+    leaves (measured, two of the tests' 200 random grasps: 2e-6 and 9e-9 relative more);
+    where the two tie, the moved rows are the nearer to the touches (on two grasps, the
+    objectives 5e-12 apart, ``plain`` 2e-6 deg from IPOPT's answer, ``run`` within 1e-6)."""
+    ok = plain.converged and plain.keyframe_error_mm <= KEYFRAME_TOL_MM
+    lower = plain.objective < run.objective - UNSETTLED_TIE * abs(run.objective)
+    best = plain if ok and lower else run
+    best.info_i[5] = 0  # what the answer says of its touches
+    best.wall_s = run.wall_s + plain.wall_s
+    return best
 
 
 def build(problem: Problem, options: OcpOptions | None = None) -> OcpSolver:

@@ -211,6 +211,7 @@ class CompiledResult:
             solve_s=self.stats.wall_s,
             qp_solves=self.stats.qp_solves,
             kernel="numba",
+            touches_settled=self.stats.touches_settled,
         )
 
 
@@ -253,6 +254,12 @@ class KernelRun:
     def keyframe_error_mm(self) -> float:
         """Largest fingertip distance to a key-frame target [mm]."""
         return float(self.info_f[2])
+
+    @property
+    def settled(self) -> bool:
+        """Whether the working rows sit on their touches (always, without the
+        ``exact_touches`` option)."""
+        return int(self.info_i[5]) == 1
 
     def inside_segments(self) -> np.ndarray:
         """Which working rows are bound points inside a segment (see
@@ -311,6 +318,7 @@ class KernelRun:
             converged=status == 0,
             tip_error_mm=float(info_f[0]),
             violation_rad=float(info_f[1]),
+            touches_settled=bool(info_i[5]),
         )
         stats.message = (
             f"converged in {stats.sqp_iterations} SQP iterations, {stats.qp_solves} QP solves"
@@ -356,6 +364,7 @@ def run_kernel(
     spacing: tuple[np.ndarray, np.ndarray, bytes],
     prev: FingerSolution | KernelRun | None,
     keys: FingerKeys | None = None,
+    exact: bool | None = None,
 ) -> KernelRun:
     """One finger by the compiled kernel, from its key frames ``kf`` (knots ``spacing``:
     :func:`~ocp_hand.ocp.formulation.knot_spacing`) to its raw answer, warm from ``prev`` (a
@@ -363,7 +372,8 @@ def run_kernel(
 
     ``keys`` are the key frames conditioned in Python (:func:`~ocp_hand.ocp.conditioning.
     condition`), needed for coupled fingers and fingertip targets; glove angles of an
-    uncoupled finger are conditioned in the kernel.
+    uncoupled finger are conditioned in the kernel. ``exact`` overrides the
+    ``exact_touches`` option.
     """
     t0 = time.perf_counter()
     k = _kernel()
@@ -399,6 +409,7 @@ def run_kernel(
         int(options.max_iter),
         shape.diagonal_blocks,
         shape.lower_blocks,
+        bool(options.exact_touches if exact is None else exact),
     )
     return KernelRun(
         finger,

@@ -63,9 +63,13 @@ MAX_ITER_MESSAGE = "stopped at the cap of {max_iter} SQP iterations"
 BOUNDS_LEFT_MESSAGE = "bounds violated by {viol:.3g} rad at the end"
 """How a solve that ran out of iterations, or ended with a bound violated, says so (the
 numpy path and the compiled kernel alike)."""
-MAX_MOVES = 20
-"""With ``exact_touches``: moves of the bound rows onto the touches allowed per QP; beyond
-them the QP keeps its last solution before a move."""
+MAX_MOVES = 12
+"""With ``exact_touches``: moves of the bound rows onto the touches allowed per QP (numpy
+path), per solve (compiled kernel) and per IPOPT solve; beyond them the rows stay where
+they are. Measured on the tests' 200 random grasps and the bench's sliding window: most
+touches settle in 2-5 moves; those that do not settle in 12 did not in 20 either (the
+fast solver and IPOPT more than 1e-6 deg apart on 5 grasps with 12 or 20, 7 with 8), and
+the window's p99 went from 2.2 ms with 20 to 1.9 ms."""
 SEARCH_STEP = 1e-4
 """SQP steps (largest change of an unknown) below which each QP searches the splines
 for new bound points; above it, the QP uses the working set's candidates only."""
@@ -83,6 +87,7 @@ class FastStats:
     tip_error_mm: float = float("nan")
     violation_rad: float = float("nan")
     wall_s: float = 0.0
+    touches_settled: bool = True
 
 
 class KKT:
@@ -220,10 +225,12 @@ def solve_qp(
             new = form.new_points(z, cand, VIOLATION_ADD) if search else Rows.empty()
             if len(new) == 0:
                 if not (search and exact) or moves >= MAX_MOVES:
+                    stats.touches_settled = not (search and exact)  # moves ran out
                     return z, cand.take(active), lam_e
                 last_ok = (z, cand.take(active), lam_e)
                 settled = form.settled_rows(z, last_ok[1], history)
                 if settled is None:
+                    stats.touches_settled = True
                     return last_ok
                 moves += 1
                 others = np.ones(len(cand), dtype=bool)
@@ -276,6 +283,7 @@ def solve_qp(
         lam_e, mu = lam[:ne], lam[ne:]
         stats.working_rows = max(stats.working_rows, active.size)
     if last_ok is not None:  # the rows moved onto the touches did not settle: as before
+        stats.touches_settled = False
         return last_ok
     raise LinAlgError(f"working set did not settle in {budget} exchanges")
 
@@ -357,6 +365,7 @@ def solve_finger(
     if exact and not stats.converged:  # the moved rows did not settle: solve as without
         z, w, plain = solve_finger(form, z0, working, max_iter, exact=False)
         plain.message += f" (the touches not settled: {stats.message})"
+        plain.touches_settled = False
         plain.wall_s += stats.wall_s
         return z, w, plain
     return z, w, stats

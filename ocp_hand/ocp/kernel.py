@@ -20,7 +20,10 @@ positive definite in mode ``both`` (the angle target) and constant for a key-fra
   by block, and only bound rows enter the multiplier space; cost linear in the clip.
 
 Unlike the numpy path, every QP searches the splines for bound points (the search costs
-microseconds here, and it saves SQP iterations).
+microseconds here, and it saves SQP iterations), and with ``exact_touches`` the rows move
+onto their touches between the SQP's QPs (:func:`settle_rows`), not inside each QP's
+exchange: each move then costs one SQP iteration, and the moves ride along with the
+iterations the fingertip rows need anyway.
 
 :func:`solve_glove` does a whole solve in one call: the conditioning of glove angles, the
 objective's linear term, the warm start, the SQP and the objective at its answer. The
@@ -49,13 +52,22 @@ from .fast import (
     FLAT_STEP_TOL,
     FLAT_STEPS,
     MAX_EXCHANGES,
+    MAX_MOVES,
     MULTIPLIER_TOL,
     STEP_TOL,
     TIP_TOL_MM,
     VIOLATION_ADD,
     VIOLATION_TOL,
 )
-from .formulation import SAMPLES_PER_SEGMENT, SIGN_ROW, VIOLATION_SCREEN
+from .formulation import (
+    SAMPLES_PER_SEGMENT,
+    SIGN_ROW,
+    TOUCH_MERGE,
+    TOUCH_NEWTON,
+    TOUCH_REACH,
+    TOUCH_TAU_TOL,
+    VIOLATION_SCREEN,
+)
 from .spline import TIME_SCALE_S
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -181,6 +193,151 @@ def touch_peaks(
             ok[i] = False
         u[i] = ui
     return u, ok
+
+
+@_jit
+def settle_rows(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    nj: int,
+    w_int: np.ndarray,
+    w_f: np.ndarray,
+    hist_i: np.ndarray,
+    hist_f: np.ndarray,
+    n_hist: int,
+    unit: np.ndarray,
+) -> tuple[bool, np.ndarray, np.ndarray, int]:
+    """As :meth:`ocp_hand.ocp.formulation.FingerFormulation.settled_rows`, on the kernel's
+    row tables: the working rows ``w_int`` / ``w_f`` with each point inside a segment moved
+    onto its spline's extreme next to it (by the secant through its last two places where
+    ``hist_i`` / ``hist_f`` hold them: (joint, order, side, peak code) and (place, peak),
+    ``n_hist`` of them, updated here), rows that land together merged.
+
+    Returns
+    -------
+    moved : bool
+        Whether any row moved (else the rows are returned as they were).
+    rows_int, rows_tau : ndarray
+        The rows' (segment, joint, order, side) and places, as a warm working set.
+    n_hist : int
+        Entries of the history now.
+    """
+    n = w_int.shape[0]
+    K = ts.size
+    rows_int = np.empty((n, 4), dtype=np.int64)
+    rows_tau = np.empty(n)
+    for r in range(n):
+        for c in range(4):
+            rows_int[r, c] = w_int[r, SEG + c]
+        rows_tau[r] = w_f[r, TAU]
+    inner = np.empty(n, dtype=np.int64)
+    m = 0
+    for r in range(n):
+        if rows_int[r, 2] < SIGN_ROW and 0.0 < rows_tau[r] < 1.0:
+            inner[m] = r
+            m += 1
+    if m == 0:
+        return False, rows_int, rows_tau, n_hist
+    inner = inner[:m]
+    seg0 = rows_int[inner, 0].copy()
+    joint = rows_int[inner, 1].copy()
+    order = rows_int[inner, 2].copy()
+    side = rows_int[inner, 3].copy()
+    tau0 = rows_tau[inner].copy()
+    u, ok = touch_peaks(
+        z,
+        ts,
+        h,
+        nj,
+        seg0,
+        joint,
+        order,
+        side,
+        tau0,
+        unit,
+        TOUCH_NEWTON,
+        1e-3 * TOUCH_TAU_TOL,
+        TOUCH_REACH,
+    )
+    changed = np.zeros(n, dtype=np.bool_)
+    any_move = False
+    for i in range(m):
+        if not ok[i]:
+            continue
+        u0 = ts[seg0[i]] + tau0[i] * h[seg0[i]]
+        out = u[i]
+        code = np.int64(np.rint(u[i] * 1e4))
+        found = -1
+        for e in range(n_hist):
+            if (
+                hist_i[e, 0] == joint[i]
+                and hist_i[e, 1] == order[i]
+                and hist_i[e, 2] == side[i]
+                and hist_i[e, 3] == code
+            ):
+                found = e
+                break
+        if found >= 0 and abs(u0 - hist_f[found, 0]) > 1e-15:
+            slope = (u[i] - hist_f[found, 1]) / (u0 - hist_f[found, 0])
+            if slope < 0.9 or slope > 1.1:  # the fixed point of a linear map
+                out = min(max(u0 + (u[i] - u0) / (1.0 - slope), ts[0]), ts[K - 1])
+        e = found
+        if e < 0 and n_hist < hist_i.shape[0]:
+            e = n_hist
+            n_hist += 1
+            hist_i[e, 0] = joint[i]
+            hist_i[e, 1] = order[i]
+            hist_i[e, 2] = side[i]
+            hist_i[e, 3] = code
+        if e >= 0:
+            hist_f[e, 0] = u0
+            hist_f[e, 1] = u[i]
+        if abs(out - u0) > TOUCH_TAU_TOL * h[seg0[i]]:
+            r = inner[i]
+            seg = 0
+            while seg < K - 2 and ts[seg + 1] <= out:
+                seg += 1
+            rows_int[r, 0] = seg
+            rows_tau[r] = min(max((out - ts[seg]) / h[seg], 0.0), 1.0)
+            changed[r] = True
+            any_move = True
+    if not any_move:
+        for r in range(n):  # as they were
+            rows_int[r, 0] = w_int[r, SEG]
+            rows_tau[r] = w_f[r, TAU]
+        return False, rows_int, rows_tau, n_hist
+    for r in range(n):  # a segment's end as the next one's start
+        if rows_tau[r] >= 1.0 and rows_int[r, 0] < K - 2 and rows_int[r, 2] < SIGN_ROW:
+            rows_int[r, 0] += 1
+            rows_tau[r] = 0.0
+            changed[r] = True
+    # rows that land on one another: the first kept
+    keep = np.ones(n, dtype=np.bool_)
+    for b in range(n):
+        if rows_int[b, 2] >= SIGN_ROW:
+            continue
+        for a in range(n):
+            if a == b or not keep[a]:
+                continue
+            if rows_int[a, 1] != rows_int[b, 1] or rows_int[a, 2] != rows_int[b, 2]:
+                continue
+            if rows_int[a, 3] != rows_int[b, 3]:
+                continue
+            d = (rows_int[b, 0] + rows_tau[b]) - (rows_int[a, 0] + rows_tau[a])
+            if abs(d) < TOUCH_MERGE and (d > 0.0 or (d == 0.0 and a < b)):
+                keep[b] = False
+                break
+    out_int = np.empty((n, 4), dtype=np.int64)
+    out_tau = np.empty(n)
+    c = 0
+    for pass_changed in (False, True):  # the rows that stay, then the moved ones
+        for r in range(n):
+            if keep[r] and changed[r] == pass_changed:
+                out_int[c] = rows_int[r]
+                out_tau[c] = rows_tau[r]
+                c += 1
+    return True, out_int[:c].copy(), out_tau[:c].copy(), n_hist
 
 
 @_jit
@@ -1051,6 +1208,7 @@ def solve_finger(
     max_iter: int,
     Hd: np.ndarray,
     Ho: np.ndarray,
+    exact: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Gauss-Newton SQP on one finger (see the module docstring).
 
@@ -1086,6 +1244,11 @@ def solve_finger(
         For the stagewise view (long clips): the Hessian's diagonal blocks (K, B, B) and the
         blocks of each knot against the one before (K - 1, B, B); empty (0, B, B) for the
         multiplier view, which then takes ``qcols``.
+    exact : bool
+        The ``exact_touches`` option: after each QP the working rows inside segments are
+        moved onto their touches (:func:`settle_rows`), and the SQP converges only on an
+        iteration that moves none (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves;
+        then the rows stay, and the answer says so).
 
     Returns
     -------
@@ -1094,7 +1257,8 @@ def solve_finger(
         The final working set: its rows of the int and float tables (unknowns, then
         segment, joint, order, side; coefficients, then right-hand side and tau).
     info_int : ndarray of int
-        (status, SQP iterations, QP solves, largest working set).
+        (status, SQP iterations, QP solves, largest working set, moves of the rows onto
+        the touches, whether they settled: 1, or 0 when the moves ran out).
     info_f : ndarray
         (largest error at the fingertip key frames [mm], largest value-bound violation
         [rad], largest error at any key frame [mm]).
@@ -1165,8 +1329,16 @@ def solve_finger(
     z = z0.copy()
     z_new = np.zeros(n)
     jac = np.zeros((2, nj))
-    info_int = np.zeros(4, dtype=np.int64)
+    info_int = np.zeros(6, dtype=np.int64)
+    info_int[5] = 1
     info_f = np.zeros(3)
+    # exact_touches: the knots' times (from 0), and each touch's last place and peak
+    ts_local = np.zeros(K)
+    for k in range(1, K):
+        ts_local[k] = ts_local[k - 1] + h[k - 1]
+    hist_i = np.zeros((64, 4), dtype=np.int64)
+    hist_f = np.zeros((64, 2))
+    n_hist = 0
     vbuf = np.zeros((6 * K * nj + 6, 6))
     budget = MAX_EXCHANGES + 10 * (K - 1) * nj * (1 + int(orders[1]) + int(orders[2]))
     # the working set: rows ne .. ne + n_w - 1 of the table are its candidates
@@ -1382,6 +1554,43 @@ def solve_finger(
         step = 0.0
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
+        moved = False
+        if exact and n_keep > 0:
+            if info_int[4] < MAX_MOVES:
+                moved, r_int, r_tau, n_hist = settle_rows(
+                    z_new,
+                    ts_local,
+                    h,
+                    nj,
+                    ri[ne:n_rows],
+                    rf[ne:n_rows],
+                    hist_i,
+                    hist_f,
+                    n_hist,
+                    unit,
+                )
+                if moved:
+                    for i in range(r_int.shape[0]):
+                        _set_point_row(
+                            ri,
+                            rf,
+                            ne + i,
+                            r_int[i, 0],
+                            r_int[i, 1],
+                            r_int[i, 2],
+                            r_int[i, 3],
+                            r_tau[i],
+                            B,
+                            h,
+                            lim,
+                            unit,
+                        )
+                    n_rows = ne + r_int.shape[0]
+                    if not stagewise:
+                        _fill_columns(ri, rf, cols, ne, n_rows, lb)
+                    info_int[4] += 1
+            else:
+                info_int[5] = 0
         # the step's dz' H dz (see fast.FLAT_STEP_TOL), for small steps only
         quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
@@ -1405,7 +1614,7 @@ def solve_finger(
         to_come = step * rate / (1.0 - rate) if rate < 0.5 else inf
         prev_step = step
         settled = min(step, to_come) <= STEP_TOL or flat >= FLAT_STEPS
-        if search and settled and tip_err <= TIP_TOL_MM:
+        if search and settled and tip_err <= TIP_TOL_MM and not moved:
             status = CONVERGED
             break
     info_f[0] = tip_err
@@ -1667,6 +1876,7 @@ def solve_glove(
     max_iter: int,
     Hd: np.ndarray,
     Ho: np.ndarray,
+    exact: bool,
 ) -> tuple[
     np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float
 ]:
@@ -1699,6 +1909,8 @@ def solve_glove(
         SQP iteration cap.
     Hd, Ho : ndarray
         The Hessian's blocks for the kernel's stagewise view (long clips), else empty.
+    exact : bool
+        The ``exact_touches`` option (see :func:`solve_finger`).
 
     Returns
     -------
@@ -1800,6 +2012,7 @@ def solve_glove(
         max_iter,
         Hd,
         Ho,
+        exact,
     )
     quad = _band_quadratic(lb, z, np.zeros(n))  # z'Hz
     lin = 0.0

@@ -88,6 +88,10 @@ class FingerSolution:
     kernel : str
         How the fast solver ran: ``numba`` (the compiled kernel) or ``numpy``; empty
         when IPOPT answered.
+    touches_settled : bool
+        With the ``exact_touches`` option: whether the fast solver's bound rows settled on
+        their touches (False when :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves left them
+        short of it; the answer still meets the key frames and the bounds everywhere).
     """
 
     form: FingerFormulation
@@ -102,6 +106,7 @@ class FingerSolution:
     solve_s: float = 0.0
     qp_solves: int = 0
     kernel: str = ""
+    touches_settled: bool = True
 
     def degrees(
         self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
