@@ -244,11 +244,11 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     against IPOPT on the same formulation, started cold. The objective is never above
     IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 3
     grasps a block, and where they part the fast objective is above IPOPT's by 1e-9 at
-    most. Measured over all 200: 7 more than 1e-6 deg apart (2, 3, 2 and 0 a block; 1.1e-6
-    to 1.2e-5 deg), on 6 of them the fast objective below IPOPT's (by 1.8e-9 to 4.3e-6
-    relative: touches next to a knot, where the rows of one solver or both do not settle
-    in ``MAX_MOVES`` moves), on one above by 5.8e-10; the objective never above by more
-    than 8e-10. Without ``exact_touches``, 32 of the 200 apart."""
+    most. Measured over all 200: 8 more than 1e-6 deg apart (2, 3, 3 and 0 a block; 1.1e-6
+    to 1.2e-5 deg), on 7 of them the fast objective below IPOPT's (by 1.1e-10 to 4.3e-6
+    relative: touches next to a knot, where the rows of one solver or both do not settle),
+    on one above by 4.4e-10; the objective never above by more than 8e-10. Without
+    ``exact_touches``, 32 of the 200 apart."""
     rng = np.random.default_rng(1000 + block)
     fallbacks = compared = apart = 0
     for _ in range(50):

@@ -70,6 +70,15 @@ they are. Measured on the tests' 200 random grasps and the bench's sliding windo
 touches settle in 2-5 moves; those that do not settle in 12 did not in 20 either (the
 fast solver and IPOPT more than 1e-6 deg apart on 5 grasps with 12 or 20, 7 with 8), and
 the window's p99 went from 2.2 ms with 20 to 1.9 ms."""
+STALL_AFTER = 5
+STALL_RATIO = 0.5
+"""The compiled kernel gives up moving its rows onto the touches (the answer unsettled) when,
+after :data:`STALL_AFTER` moves, a move is larger than :data:`STALL_RATIO` of the one
+before: rows that settle shrink their moves tenfold and more a move once the secant has
+two places (measured: 3.8e-5, 1.9e-5, 1.4e-7, 2.9e-10 segment time; 2-5 moves on the
+bench's sliding window), and the ones that do not settle swing between places for all
+:data:`MAX_MOVES`. Measured on the window: p99 3.0 ms without the rule, 1.8 ms with it;
+after 3 moves instead of 5, one more of the tests' 200 random grasps is left unsettled."""
 SEARCH_STEP = 1e-4
 """SQP steps (largest change of an unknown) below which each QP searches the splines
 for new bound points; above it, the QP uses the working set's candidates only."""

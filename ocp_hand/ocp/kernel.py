@@ -54,6 +54,8 @@ from .fast import (
     MAX_EXCHANGES,
     MAX_MOVES,
     MULTIPLIER_TOL,
+    STALL_AFTER,
+    STALL_RATIO,
     STEP_TOL,
     TIP_TOL_MM,
     VIOLATION_ADD,
@@ -207,7 +209,7 @@ def settle_rows(
     hist_f: np.ndarray,
     n_hist: int,
     unit: np.ndarray,
-) -> tuple[bool, np.ndarray, np.ndarray, int]:
+) -> tuple[bool, np.ndarray, np.ndarray, int, float]:
     """As :meth:`ocp_hand.ocp.formulation.FingerFormulation.settled_rows`, on the kernel's
     row tables: the working rows ``w_int`` / ``w_f`` with each point inside a segment moved
     onto its spline's extreme next to it (by the secant through its last two places where
@@ -222,6 +224,8 @@ def settle_rows(
         The rows' (segment, joint, order, side) and places, as a warm working set.
     n_hist : int
         Entries of the history now.
+    largest : float
+        The largest move (segment time).
     """
     n = w_int.shape[0]
     K = ts.size
@@ -238,7 +242,7 @@ def settle_rows(
             inner[m] = r
             m += 1
     if m == 0:
-        return False, rows_int, rows_tau, n_hist
+        return False, rows_int, rows_tau, n_hist, 0.0
     inner = inner[:m]
     seg0 = rows_int[inner, 0].copy()
     joint = rows_int[inner, 1].copy()
@@ -262,6 +266,7 @@ def settle_rows(
     )
     changed = np.zeros(n, dtype=np.bool_)
     any_move = False
+    largest = 0.0
     for i in range(m):
         if not ok[i]:
             continue
@@ -294,6 +299,7 @@ def settle_rows(
             hist_f[e, 0] = u0
             hist_f[e, 1] = u[i]
         if abs(out - u0) > TOUCH_TAU_TOL * h[seg0[i]]:
+            largest = max(largest, abs(out - u0) / h[seg0[i]])
             r = inner[i]
             seg = 0
             while seg < K - 2 and ts[seg + 1] <= out:
@@ -306,7 +312,7 @@ def settle_rows(
         for r in range(n):  # as they were
             rows_int[r, 0] = w_int[r, SEG]
             rows_tau[r] = w_f[r, TAU]
-        return False, rows_int, rows_tau, n_hist
+        return False, rows_int, rows_tau, n_hist, 0.0
     for r in range(n):  # a segment's end as the next one's start
         if rows_tau[r] >= 1.0 and rows_int[r, 0] < K - 2 and rows_int[r, 2] < SIGN_ROW:
             rows_int[r, 0] += 1
@@ -337,7 +343,7 @@ def settle_rows(
                 out_int[c] = rows_int[r]
                 out_tau[c] = rows_tau[r]
                 c += 1
-    return True, out_int[:c].copy(), out_tau[:c].copy(), n_hist
+    return True, out_int[:c].copy(), out_tau[:c].copy(), n_hist, largest
 
 
 @_jit
@@ -1339,6 +1345,7 @@ def solve_finger(
     hist_i = np.zeros((64, 4), dtype=np.int64)
     hist_f = np.zeros((64, 2))
     n_hist = 0
+    last_move = inf
     vbuf = np.zeros((6 * K * nj + 6, 6))
     budget = MAX_EXCHANGES + 10 * (K - 1) * nj * (1 + int(orders[1]) + int(orders[2]))
     # the working set: rows ne .. ne + n_w - 1 of the table are its candidates
@@ -1555,9 +1562,11 @@ def solve_finger(
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
         moved = False
-        if exact and n_keep > 0:
-            if info_int[4] < MAX_MOVES:
-                moved, r_int, r_tau, n_hist = settle_rows(
+        if exact and n_keep > 0 and info_int[5] == 1:
+            if info_int[4] >= MAX_MOVES:
+                info_int[5] = 0
+            else:
+                moved, r_int, r_tau, n_hist, largest = settle_rows(
                     z_new,
                     ts_local,
                     h,
@@ -1569,6 +1578,11 @@ def solve_finger(
                     n_hist,
                     unit,
                 )
+                # moves that stopped shrinking will not settle (the settling ones
+                # shrink tenfold and more a move once the secant has two places)
+                if moved and info_int[4] >= STALL_AFTER and largest > STALL_RATIO * last_move:
+                    moved = False
+                    info_int[5] = 0
                 if moved:
                     for i in range(r_int.shape[0]):
                         _set_point_row(
@@ -1589,8 +1603,7 @@ def solve_finger(
                     if not stagewise:
                         _fill_columns(ri, rf, cols, ne, n_rows, lb)
                     info_int[4] += 1
-            else:
-                info_int[5] = 0
+                    last_move = largest
         # the step's dz' H dz (see fast.FLAT_STEP_TOL), for small steps only
         quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
