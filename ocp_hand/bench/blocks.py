@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import ik
 from ..errors import InputError
+from ..glove.live_solver import LIVE_EXACT_TOUCHES
 from ..keyframes import KeyFrames
 from ..methods import PAPER_PIPELINES, solve
 from ..ocp import build
@@ -348,8 +349,39 @@ def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
 
 
 def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
-    """A 1 s sliding window, five fingers, a key frame every 80 ms, sampled at 120 fps."""
+    """A 1 s sliding window, five fingers, a key frame every 80 ms, sampled at 120 fps, with
+    the live loop's OCP options (``exact_touches`` as
+    :data:`~ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`, unless the context sets it): the
+    targets are the live loop's. With the problem's own options as well, when they differ
+    (``with_problem_options``)."""
     problem, kf, source = ctx.problem("full_hand_power_grasp")
+    live = problem
+    if ctx.exact_touches is None:
+        live = replace(problem, ocp=replace(problem.ocp, exact_touches=LIVE_EXACT_TOUCHES))
+    per, fall, n, times = _window_run(live, kf)
+    st = _stats(per)
+    out: dict[str, Any] = {
+        "problem": problem.name,
+        "problem_source": source,
+        "stream": f"{times.size} key frames over {times[-1]:.2f} s ({n} a cycle)",
+        "exact_touches": live.ocp.exact_touches,
+        "per_keyframe_s": st,
+        "fallbacks_to_ipopt": fall,
+        "targets": {"median_le_1ms": st["median"] <= 1e-3, "p99_le_2ms": st["p99"] <= 2e-3},
+    }
+    if live.ocp != problem.ocp:
+        per2, fall2, _, _ = _window_run(problem, kf)
+        out["with_problem_options"] = {
+            "exact_touches": problem.ocp.exact_touches,
+            "per_keyframe_s": _stats(per2),
+            "fallbacks_to_ipopt": fall2,
+        }
+    return out
+
+
+def _window_run(problem: Problem, kf: KeyFrames) -> tuple[list[float], int, int, np.ndarray]:
+    """The window block's stream through ``problem``'s solver: the time of each push after
+    the window is full [s], the fallbacks, key frames a cycle, the key-frame times."""
     rng = np.random.default_rng(5)
     # a 6 s stream: the power grasp closing and opening again, with glove noise
     cycles: list[tuple[int, str, np.ndarray]] = []
@@ -373,15 +405,7 @@ def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
             if k >= 13:
                 per.append(time.perf_counter() - t0)
                 fall += sol.fallbacks
-    st = _stats(per)
-    return {
-        "problem": problem.name,
-        "problem_source": source,
-        "stream": f"{times.size} key frames over {times[-1]:.2f} s ({n} a cycle)",
-        "per_keyframe_s": st,
-        "fallbacks_to_ipopt": fall,
-        "targets": {"median_le_1ms": st["median"] <= 1e-3, "p99_le_2ms": st["p99"] <= 2e-3},
-    }
+    return per, fall, n, times
 
 
 REAL_METHODS = (

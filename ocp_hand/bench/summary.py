@@ -110,11 +110,20 @@ def summary_markdown(out_dir: Path) -> str:
     win = load("ocp_window")
     if win and "per_keyframe_s" in win:
         w = win["per_keyframe_s"]
+        other = win.get("with_problem_options")
+        also = ""
+        if other:
+            o = other["per_keyframe_s"]
+            also = (
+                f" With the problem's own `exact_touches = {str(other['exact_touches']).lower()}`"
+                f": median {o['median'] * 1e3:.2f} ms, p99 {o['p99'] * 1e3:.2f} ms."
+            )
         lines += [
-            f"**Sliding window** (`ocp_window`: 13 key frames, five fingers, {win['stream']}); "
-            f"targets: {targets(win)}: per new key frame median {w['median'] * 1e3:.1f} ms, "
-            f"p90 {w['p90'] * 1e3:.1f} ms, p99 {w['p99'] * 1e3:.1f} ms, "
-            f"{win['fallbacks_to_ipopt']} fallbacks.",
+            f"**Sliding window** (`ocp_window`: 13 key frames, five fingers, {win['stream']}; "
+            f"the live loop's `exact_touches = {str(win.get('exact_touches', '?')).lower()}`); "
+            f"targets: {targets(win)}: per new key frame median {w['median'] * 1e3:.2f} ms, "
+            f"p90 {w['p90'] * 1e3:.2f} ms, p99 {w['p99'] * 1e3:.2f} ms, "
+            f"{win['fallbacks_to_ipopt']} fallbacks." + also,
             "",
         ]
     ex = load("ocp_touches_off")

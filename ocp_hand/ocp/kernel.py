@@ -1189,6 +1189,78 @@ def _stage_columns(
 
 
 @_jit
+def _move_onto_touches(
+    z_new: np.ndarray,
+    ts_local: np.ndarray,
+    h: np.ndarray,
+    nj: int,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    cols: np.ndarray,
+    ne: int,
+    n_rows: int,
+    hist_i: np.ndarray,
+    hist_f: np.ndarray,
+    n_hist: int,
+    unit: np.ndarray,
+    lim: np.ndarray,
+    lb: np.ndarray,
+    stagewise: bool,
+    info_int: np.ndarray,
+    last_move: float,
+) -> tuple[bool, int, int, float]:
+    """``exact_touches``, one step of :func:`solve_finger`: the working rows (table rows
+    ``ne`` .. ``n_rows``) moved onto their touches at ``z_new`` (:func:`settle_rows`), their
+    columns made again (multiplier view), the moves counted in ``info_int[4]``; the rows
+    said unsettled (``info_int[5] = 0``) when the moves run out or stop shrinking. Returns
+    whether any row moved, the rows now, the history's entries and the largest move."""
+    B = 3 * nj
+    moved = False
+    if info_int[4] >= MAX_MOVES:
+        info_int[5] = 0
+    else:
+        moved, r_int, r_tau, n_hist, largest = settle_rows(
+            z_new,
+            ts_local,
+            h,
+            nj,
+            ri[ne:n_rows],
+            rf[ne:n_rows],
+            hist_i,
+            hist_f,
+            n_hist,
+            unit,
+        )
+        # moves that stopped shrinking will not settle (the settling ones
+        # shrink tenfold and more a move once the secant has two places)
+        if moved and info_int[4] >= STALL_AFTER and largest > STALL_RATIO * last_move:
+            moved = False
+            info_int[5] = 0
+        if moved:
+            for i in range(r_int.shape[0]):
+                _set_point_row(
+                    ri,
+                    rf,
+                    ne + i,
+                    r_int[i, 0],
+                    r_int[i, 1],
+                    r_int[i, 2],
+                    r_int[i, 3],
+                    r_tau[i],
+                    B,
+                    h,
+                    lim,
+                    unit,
+                )
+            n_rows = ne + r_int.shape[0]
+            if not stagewise:
+                _fill_columns(ri, rf, cols, ne, n_rows, lb)
+            info_int[4] += 1
+            last_move = largest
+    return moved, n_rows, n_hist, last_move
+
+
+@_jit
 def solve_finger(
     z0: np.ndarray,
     lb: np.ndarray,
@@ -1342,8 +1414,8 @@ def solve_finger(
     ts_local = np.zeros(K)
     for k in range(1, K):
         ts_local[k] = ts_local[k - 1] + h[k - 1]
-    hist_i = np.zeros((64, 4), dtype=np.int64)
-    hist_f = np.zeros((64, 2))
+    hist_i = np.zeros((64 if exact else 0, 4), dtype=np.int64)
+    hist_f = np.zeros((64 if exact else 0, 2))
     n_hist = 0
     last_move = inf
     vbuf = np.zeros((6 * K * nj + 6, 6))
@@ -1563,47 +1635,26 @@ def solve_finger(
             step = max(step, abs(z_new[i] - z[i]))
         moved = False
         if exact and n_keep > 0 and info_int[5] == 1:
-            if info_int[4] >= MAX_MOVES:
-                info_int[5] = 0
-            else:
-                moved, r_int, r_tau, n_hist, largest = settle_rows(
-                    z_new,
-                    ts_local,
-                    h,
-                    nj,
-                    ri[ne:n_rows],
-                    rf[ne:n_rows],
-                    hist_i,
-                    hist_f,
-                    n_hist,
-                    unit,
-                )
-                # moves that stopped shrinking will not settle (the settling ones
-                # shrink tenfold and more a move once the secant has two places)
-                if moved and info_int[4] >= STALL_AFTER and largest > STALL_RATIO * last_move:
-                    moved = False
-                    info_int[5] = 0
-                if moved:
-                    for i in range(r_int.shape[0]):
-                        _set_point_row(
-                            ri,
-                            rf,
-                            ne + i,
-                            r_int[i, 0],
-                            r_int[i, 1],
-                            r_int[i, 2],
-                            r_int[i, 3],
-                            r_tau[i],
-                            B,
-                            h,
-                            lim,
-                            unit,
-                        )
-                    n_rows = ne + r_int.shape[0]
-                    if not stagewise:
-                        _fill_columns(ri, rf, cols, ne, n_rows, lb)
-                    info_int[4] += 1
-                    last_move = largest
+            moved, n_rows, n_hist, last_move = _move_onto_touches(
+                z_new,
+                ts_local,
+                h,
+                nj,
+                ri,
+                rf,
+                cols,
+                ne,
+                n_rows,
+                hist_i,
+                hist_f,
+                n_hist,
+                unit,
+                lim,
+                lb,
+                stagewise,
+                info_int,
+                last_move,
+            )
         # the step's dz' H dz (see fast.FLAT_STEP_TOL), for small steps only
         quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
