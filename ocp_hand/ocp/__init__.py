@@ -454,9 +454,10 @@ UNSETTLED_TIE = 1e-10
 
 def _unsettled(run: compiled.KernelRun, plain: compiled.KernelRun) -> compiled.KernelRun:
     """With ``exact_touches``, a kernel answer whose rows did not settle on their touches in
-    :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves (``run``) against the kernel's answer without
-    the moves (``plain``): ``plain`` where its objective is lower by more than
-    :data:`UNSETTLED_TIE` relative, else ``run``, said unsettled either way. The rows held
+    the moves allowed (:data:`~ocp_hand.ocp.fast.MAX_MOVES`, :data:`~ocp_hand.ocp.fast.
+    STALL_AFTER`; ``run``) against the kernel's answer without the moves (``plain``):
+    ``plain`` where its objective is lower by more than :data:`UNSETTLED_TIE` relative, else
+    ``run``, said unsettled either way. The rows held
     near but not on their touches can cost more than the cluster of points the exchange
     leaves (measured, two of the tests' 200 random grasps: 2e-6 and 9e-9 relative more);
     where the two tie, the moved rows are the nearer to the touches (on two grasps, the
