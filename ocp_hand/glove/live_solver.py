@@ -40,8 +40,8 @@ LIVE_EXACT_TOUCHES = False
 says: moving the bound rows onto their touches takes a few more SQP iterations on the
 solves where a joint touches a bound (up to :data:`~ocp_hand.ocp.fast.MAX_MOVES`), and a
 deadline cannot wait for them. Measured with ``ocp-hand bench live`` (30 s), latency p50
-1.21 ms and p99 6.4 ms with it (the solve's p99 2.4 ms), against the committed run
-without it (0.81 and 2.07 ms); the answers differ by at most about 1e-5 deg, far below
+1.21 ms and p99 6.4 ms with it (the solve's p99 2.4 ms), against the run committed
+before it, without it (0.81 and 2.07 ms); the answers differ by at most about 1e-5 deg, far below
 what a rig follows."""
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables that cap the worker's BLAS threads."""

@@ -34,7 +34,6 @@ from .formulation import (
     FingerStatic,
     LinearTerm,
     Rows,
-    inside_segment,
     objective_shape,
 )
 from .solution import FingerSolution, SplineArgs, sample_compiled
@@ -260,12 +259,6 @@ class KernelRun:
         """Whether the working rows sit on their touches (always, without the
         ``exact_touches`` option)."""
         return int(self.info_i[5]) == 1
-
-    def inside_segments(self) -> np.ndarray:
-        """Which working rows are bound points inside a segment (see
-        :meth:`~ocp_hand.ocp.formulation.Rows.inside_segments`)."""
-        k = _kernel()
-        return inside_segment(self.w_int[:, k.ORDER], self.w_f[:, k.TAU])
 
     def warm_arrays(self) -> tuple[np.ndarray, ...]:
         """What the kernel's next warm start takes (see :func:`previous_arrays`)."""

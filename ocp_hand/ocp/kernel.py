@@ -308,10 +308,7 @@ def settle_rows(
             rows_tau[r] = min(max((out - ts[seg]) / h[seg], 0.0), 1.0)
             changed[r] = True
             any_move = True
-    if not any_move:
-        for r in range(n):  # as they were
-            rows_int[r, 0] = w_int[r, SEG]
-            rows_tau[r] = w_f[r, TAU]
+    if not any_move:  # nothing was written to the rows
         return False, rows_int, rows_tau, n_hist, 0.0
     for r in range(n):  # a segment's end as the next one's start
         if rows_tau[r] >= 1.0 and rows_int[r, 0] < K - 2 and rows_int[r, 2] < SIGN_ROW:
@@ -1411,8 +1408,8 @@ def solve_finger(
     info_int[5] = 1
     info_f = np.zeros(3)
     # exact_touches: the knots' times (from 0), and each touch's last place and peak
-    ts_local = np.zeros(K)
-    for k in range(1, K):
+    ts_local = np.zeros(K if exact else 0)
+    for k in range(1, ts_local.size):
         ts_local[k] = ts_local[k - 1] + h[k - 1]
     hist_i = np.zeros((64 if exact else 0, 4), dtype=np.int64)
     hist_f = np.zeros((64 if exact else 0, 2))
