@@ -12,11 +12,13 @@ from conftest import FULL_HAND
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PchipInterpolator
+from scipy.optimize import linprog
 from test_ocp import random_grasp
 
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
+from ocp_hand.model import tips_and_jacobians
 from ocp_hand.ocp import _start, build, compiled
-from ocp_hand.ocp.conditioning import SINGULAR_RATIO, condition
+from ocp_hand.ocp.conditioning import SINGULAR_RATIO, condition, held_keyframes
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slopes
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise
@@ -55,10 +57,12 @@ def test_compiled_pchip_slopes_are_numpys_and_scipys(k, seed, flat, rounded):
 @pytest.mark.parametrize("seed", range(3))
 def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
     """Fingertips, pinned key frames, slopes, linear term and constant: as the numpy
-    formulation computes them, on random grasps (stretched, pinned key frames included)."""
+    formulation computes them, on random grasps (stretched, pinned key frames included, and
+    key frames held in place by two bounds)."""
     rng = np.random.default_rng(seed)
     prep = _prep()
     fg = paper_problem.hand["index"]
+    held = 0
     for _ in range(30):
         kf, opts = random_grasp(rng, paper_problem, modes=("both",))
         opts = replace(opts, couple_dip_pip=None)
@@ -67,9 +71,13 @@ def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
         form = FingerFormulation(fg, keys, opts, static)
         q = kf["index"].angles_rad(fg.fixed_deg)
         tips, pinned = np.empty((len(q), 2)), np.empty(len(q), dtype=bool)
-        prep.condition_keys(q, static.lengths, static.free_index, SINGULAR_RATIO, tips, pinned)
+        prep.condition_keys(
+            q, static.lengths, static.free_index, SINGULAR_RATIO, static.lo, static.hi, tips, pinned
+        )
         np.testing.assert_allclose(tips, keys.tip_mm, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(pinned, keys.pinned)
+        jac = tips_and_jacobians(q, fg.lengths_mm)[1]
+        held += int(held_keyframes(fg, q, jac, None, static.free).sum())
         shape = compiled.ShapeCache().get(form.nj, opts.weights, form.shape_key)
         assert shape is not None
         slopes = np.empty_like(form.q_glove)
@@ -80,6 +88,79 @@ def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
         np.testing.assert_allclose(slopes, form.slopes, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(g, form.g, rtol=1e-12, atol=1e-12 * np.abs(form.g).max())
         assert c == pytest.approx(form.c, rel=1e-12)
+    assert held > 0  # the held branch ran
+
+
+def _held_by_lp(jac: np.ndarray, side: np.ndarray) -> bool:
+    """Whether no direction ``d`` (|d_j| <= 1) keeps the fingertip (``jac d = 0``) and moves
+    no joint on a bound outward (``side_j d_j <= 0``): scipy's LP, each joint's direction
+    maximised and minimised."""
+    nj = jac.shape[1]
+    a_ub = np.diag(side.astype(float))[side != 0]
+    for j in range(nj):
+        for sense in (1.0, -1.0):
+            c = np.zeros(nj)
+            c[j] = -sense
+            r = linprog(
+                c,
+                A_ub=a_ub if a_ub.size else None,
+                b_ub=np.zeros(len(a_ub)) if a_ub.size else None,
+                A_eq=jac,
+                b_eq=np.zeros(2),
+                bounds=[(-1, 1)] * nj,
+                method="highs",
+            )
+            assert r.status == 0
+            if -r.fun > 1e-7:
+                return False
+    return True
+
+
+@pytest.mark.parametrize("couple", [None, 2 / 3])
+def test_held_key_frames_are_the_ones_no_direction_leaves(paper_problem, couple):
+    """A key frame is held (pinned by the conditioning) exactly when it has angles on bounds
+    and no direction keeps its fingertip and moves no joint on a bound outward: against scipy's LP on random regular
+    poses with one, two or three angles on bounds; the compiled conditioning pins the same
+    key frames as numpy's."""
+    fg = paper_problem.hand["index"]
+    opts = replace(paper_problem.ocp, couple_dip_pip=couple)
+    static = FingerStatic.of(fg, opts)
+    free = list(static.free)
+    lo, hi = static.lo, static.hi
+    rng = np.random.default_rng(7)
+    q = np.zeros((300, 4))
+    q[:, 0] = np.radians(45.0)
+    q[:, free] = rng.uniform(lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo), (300, len(free)))
+    on = rng.random((300, len(free))) < 0.5
+    q[:, free] = np.where(on, np.where(rng.random((300, len(free))) < 0.5, lo, hi), q[:, free])
+    if couple is not None:
+        q[:, 3] = couple * q[:, 2]
+    jac = tips_and_jacobians(q, fg.lengths_mm)[1]
+    got = held_keyframes(fg, q, jac, static.couple, static.free)
+    jf = jac.copy()
+    if couple is not None:
+        jf[:, :, 2] += couple * jf[:, :, 3]
+    jf = jf[:, :, free]
+    side = np.where(on, np.where(np.isclose(q[:, free], hi), 1, -1), 0)
+    sv = np.linalg.svd(jf, compute_uv=False)
+    regular = sv[:, -1] >= SINGULAR_RATIO * sv[:, 0]  # degenerate ones are pinned anyway
+    want = np.array([side[k].any() and _held_by_lp(jf[k], side[k]) for k in range(300)])
+    np.testing.assert_array_equal(got[regular], want[regular])
+    assert 0 < got[regular].sum() < regular.sum()
+    t = np.arange(300) * 0.08
+    keys = condition(
+        fg,
+        KeyFrames({"index": FingerKeyFrames("index", t, np.degrees(q))}),
+        static.couple,
+        static.free,
+    )
+    assert not (got & ~keys.pinned).any()  # the conditioning pins every held key frame
+    if couple is None:
+        tips, pinned = np.empty((300, 2)), np.empty(300, dtype=bool)
+        _prep().condition_keys(
+            q, static.lengths, static.free_index, SINGULAR_RATIO, lo, hi, tips, pinned
+        )
+        np.testing.assert_array_equal(pinned, keys.pinned)
 
 
 def _check_start(prep, solver, keyframes, before) -> int:

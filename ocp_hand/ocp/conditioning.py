@@ -8,6 +8,9 @@
   finger, the open hand at 0 deg) makes the fingertip equality degenerate: no
   constraint qualification holds there. Such key frames are pinned to their angles,
   which reach the same fingertip exactly.
+* So is a key frame whose angles sit on joint bounds that, with its fingertip equality,
+  leave them no way to move (glove angles clipped on two bounds at once): no constraint
+  qualification holds there either (:func:`held_keyframes`).
 """
 
 from __future__ import annotations
@@ -26,6 +29,11 @@ SINGULAR_RATIO = 1e-2
 """A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
 a condition number above 1 / SINGULAR_RATIO (within about 1.5 deg of the stretched
 finger for the paper's index finger)."""
+ON_BOUND_RAD = 1e-12
+"""A key-frame angle this close to a joint bound [rad] sits on it (a clipped glove angle)."""
+HELD_TOL = 1e-9
+"""A joint on its bound forbids a way along the fingertip equality's free direction when
+its component of the unit direction is beyond this (:func:`held_keyframes`)."""
 
 
 @dataclass(frozen=True)
@@ -60,10 +68,13 @@ def condition(
         tips, jac = tips_and_jacobians(q, finger.lengths_mm)
         if kf.tip_mm is not None:
             tips = kf.tip_mm
-        return FingerKeys(kf.time_s.copy(), q, tips, _degenerate(jac, list(free)))
+        pinned = _degenerate(jac, list(free)) | held_keyframes(finger, q, jac, couple, free)
+        return FingerKeys(kf.time_s.copy(), q, tips, pinned)
     tips = kf.tips(finger)
     q = coupled_keyframes(finger, couple, kf.time_s, tips, q, keyframes.source)
-    return FingerKeys(kf.time_s.copy(), q, tips, degenerate_keyframes(finger, q, list(free)))
+    jac = tips_and_jacobians(q, finger.lengths_mm)[1]
+    pinned = _degenerate(jac, list(free)) | held_keyframes(finger, q, jac, couple, free)
+    return FingerKeys(kf.time_s.copy(), q, tips, pinned)
 
 
 def keyframe_angles(finger: Finger, keyframes: KeyFrames) -> np.ndarray:
@@ -126,11 +137,6 @@ def coupled_keyframes(
     return out
 
 
-def degenerate_keyframes(finger: Finger, q_key: np.ndarray, free: list[int]) -> np.ndarray:
-    """Mask of key frames whose fingertip Jacobian (free joints) is near singular."""
-    return _degenerate(tips_and_jacobians(q_key, finger.lengths_mm)[1], free)
-
-
 def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
     """Mask of key frames whose Jacobians ``jac`` (K, 2, 4) are near singular in ``free``."""
     if len(free) < 2:
@@ -143,3 +149,59 @@ def _degenerate(jac: np.ndarray, free: list[int]) -> np.ndarray:
     mid, rad = 0.5 * (a + c), np.sqrt(0.25 * (a - c) ** 2 + b**2)
     s_max, s_min = np.sqrt(mid + rad), np.sqrt(np.maximum(mid - rad, 0.0))
     return s_min < SINGULAR_RATIO * s_max
+
+
+def held_keyframes(
+    finger: Finger,
+    q_key: np.ndarray,
+    jac: np.ndarray,
+    couple: float | None,
+    free: tuple[int, ...],
+) -> np.ndarray:
+    """Mask of key frames whose fingertip equality and the joint bounds their angles sit on
+    leave the angles no way to move: the only pose near them that reaches the fingertip.
+
+    With two free joints the fingertip equality alone fixes the pose (its Jacobian is
+    regular where the key frame is not degenerate), so one angle on its bound holds it.
+    With three it leaves one direction ``n`` (the cross product of the Jacobian's rows);
+    two angles on bounds ``s_j q_j <= s_j lim_j`` hold the pose when they forbid both ways
+    along it (``s_j n_j`` of both signs). No constraint qualification holds at such a key
+    frame: its bound rows and fingertip rows are dependent, and their multipliers are not
+    bounded. Left to the fingertip equality, the exchange holds the knot's rate at zero by
+    pairs of point rows ever closer to it, with multipliers growing as one over their
+    distance (1e7 to 1e9 measured), and IPOPT and the fast solver stopped up to 1.2e-5 deg
+    apart (4 of the tests' 200 random grasps). Pinned to its angles, the knot gets sign
+    rows on its rate, as any pinned knot on a bound. Four free joints, or a singular
+    Jacobian (a degenerate key frame, pinned anyway): none is held.
+
+    Parameters
+    ----------
+    q_key : ndarray, shape (K, 4)
+        Key-frame angles [rad] (on the coupled chain when coupled).
+    jac : ndarray, shape (K, 2, 4)
+        Their fingertip Jacobians in all four joints [mm/rad].
+    couple : float or None
+        dip = couple * pip.
+    free : tuple of int
+        The free joints' indices into (cmc, mcp, pip, dip).
+    """
+    nj = len(free)
+    held = np.zeros(q_key.shape[0], dtype=bool)
+    if nj not in (2, 3):
+        return held
+    lo, hi = finger.free_bounds_rad(couple)
+    q = q_key[:, list(free)]
+    side = np.where(
+        np.abs(q - hi) <= ON_BOUND_RAD, 1, np.where(np.abs(q - lo) <= ON_BOUND_RAD, -1, 0)
+    )
+    if nj == 2:
+        return (side != 0).any(axis=1)
+    j = jac.copy()
+    if couple is not None:  # dip = k pip: pip's column gains k times dip's
+        j[:, :, 2] += couple * j[:, :, 3]
+    rows = j[:, :, list(free)]
+    n = np.cross(rows[:, 0], rows[:, 1])
+    size = np.linalg.norm(n, axis=1, keepdims=True)
+    regular = size[:, 0] > HELD_TOL * np.prod(np.linalg.norm(rows, axis=2), axis=1)
+    way = side * n / np.where(regular[:, None], size, 1.0)
+    return regular & (way > HELD_TOL).any(axis=1) & (way < -HELD_TOL).any(axis=1)

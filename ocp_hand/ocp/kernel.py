@@ -44,6 +44,7 @@ from typing import Any, TypeVar, cast
 import numpy as np
 
 from ..timegrid import TIME_TOL_S
+from .conditioning import HELD_TOL, ON_BOUND_RAD
 
 # the numpy path's tolerances and the formulation's constants, the same here (numba reads
 # them when it compiles)
@@ -1718,18 +1719,23 @@ def condition_keys(
     lengths: np.ndarray,
     free: np.ndarray,
     ratio: float,
+    lo: np.ndarray,
+    hi: np.ndarray,
     tips: np.ndarray,
     pinned: np.ndarray,
 ) -> None:
     """Fingertips ``tips`` (K, 2) [mm] of the key-frame angles ``q_key`` (K, 4) [rad], and
     ``pinned`` (K,): key frames whose fingertip Jacobian in the ``free`` joints has a
-    singular-value ratio below ``ratio`` (as :func:`ocp_hand.ocp.conditioning._degenerate`)."""
+    singular-value ratio below ``ratio`` (as :func:`ocp_hand.ocp.conditioning._degenerate`),
+    or whose angles the fingertip and the bounds ``lo``, ``hi`` (nj,) [rad] they sit on hold
+    in place (as :func:`ocp_hand.ocp.conditioning.held_keyframes`, uncoupled)."""
     K = q_key.shape[0]
     nj = free.size
     sx = np.zeros(4)
     sy = np.zeros(4)
     jx = np.zeros(4)
     jy = np.zeros(4)
+    nx = np.zeros(3)
     for k in range(K):
         a = 0.0
         for i in range(4):
@@ -1755,6 +1761,32 @@ def condition_keys(
         mid = 0.5 * (aa + cc)
         rad = sqrt(0.25 * (aa - cc) ** 2 + bb * bb)
         pinned[k] = sqrt(max(mid - rad, 0.0)) < ratio * sqrt(mid + rad)
+        if pinned[k] or nj > 3:
+            continue
+        # held in place: two free joints, one on a bound; three, two on bounds that forbid
+        # both ways along the direction nx the fingertip equality leaves
+        if nj == 3:
+            a0, a1, a2 = free[0], free[1], free[2]
+            nx[0] = jx[a1] * jy[a2] - jx[a2] * jy[a1]
+            nx[1] = jx[a2] * jy[a0] - jx[a0] * jy[a2]
+            nx[2] = jx[a0] * jy[a1] - jx[a1] * jy[a0]
+            norm = sqrt(nx[0] ** 2 + nx[1] ** 2 + nx[2] ** 2)
+            if not norm > HELD_TOL * sqrt(aa * cc):  # |J0| |J1|: a singular Jacobian
+                continue
+            nx /= norm
+        pos, neg = False, False
+        for j in range(nj):
+            q = q_key[k, free[j]]
+            side = 1.0 if abs(q - hi[j]) <= ON_BOUND_RAD else 0.0
+            if side == 0.0 and abs(q - lo[j]) <= ON_BOUND_RAD:
+                side = -1.0
+            if nj == 2:  # the fingertip equality alone holds the pose
+                pos = pos or side != 0.0
+                neg = pos
+            else:
+                pos = pos or side * nx[j] > HELD_TOL
+                neg = neg or side * nx[j] < -HELD_TOL
+        pinned[k] = pos and neg
 
 
 @_jit
@@ -1991,7 +2023,7 @@ def solve_glove(
     B = 3 * nj
     n = K * B
     if not given:
-        condition_keys(q_key, lengths, free, ratio, tips, pinned)
+        condition_keys(q_key, lengths, free, ratio, lim[0, 0], lim[0, 1], tips, pinned)
     ts = time_s / TIME_SCALE_S
     h = ts[1:] - ts[:-1]
     q_glove = np.empty((K, nj))
