@@ -242,13 +242,14 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
     key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
     against IPOPT on the same formulation, started cold. The objective is never above
-    IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 3
+    IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 2
     grasps a block, and where they part the fast objective is above IPOPT's by 1e-9 at
-    most. Measured over all 200: 8 more than 1e-6 deg apart (2, 3, 3 and 0 a block; 1.1e-6
-    to 1.2e-5 deg), on 7 of them the fast objective below IPOPT's (by 1.1e-10 to 4.3e-6
-    relative: touches next to a knot, where the rows of one solver or both do not settle),
-    on one above by 4.4e-10; the objective never above by more than 8e-10. Without
-    ``exact_touches``, 32 of the 200 apart."""
+    most. Measured over all 200: 4 more than 1e-6 deg apart (1, 2, 1 and 0 a block; 1.2e-6
+    to 4.0e-6 deg), on 3 of them the fast objective below IPOPT's (by 1.1e-10 to 1.4e-8
+    relative: touches on a flat stretch next to a pinned knot, where the rows of one solver
+    or both do not settle), on one above by 4.4e-10. Before key frames held by two bounds
+    were pinned (:func:`~ocp_hand.ocp.conditioning.held_keyframes`), 8 apart; without
+    ``exact_touches`` as well, 32."""
     rng = np.random.default_rng(1000 + block)
     fallbacks = compared = apart = 0
     for _ in range(50):
@@ -269,7 +270,7 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
             assert rel <= 1e-9, (deg, rel)
     assert fallbacks <= 1  # the fast solver is the one that answers
     assert compared >= 45
-    assert apart <= 3, apart
+    assert apart <= 2, apart
 
 
 def _grasp(problem, block: int, index: int):
