@@ -81,8 +81,9 @@ IPOPT = replace(OcpOptions(), solver="ipopt")
 
 
 def dense_violation_deg(problem, sol, keyframes) -> float:
-    """Largest bound violation on a dense resampling (50 points a key-frame interval)."""
-    worst = 0.0
+    """Largest bound violation on a dense resampling (50 points a key-frame interval) and at
+    every stationary point of the splines (:func:`exact_violation_deg`)."""
+    worst = exact_violation_deg(sol, keyframes)
     for name in problem.hand.names:
         t = keyframes[name].time_s
         ts = np.unique(np.concatenate([np.linspace(a, b, 51) for a, b in itertools.pairwise(t)]))
@@ -90,6 +91,30 @@ def dense_violation_deg(problem, sol, keyframes) -> float:
         fg = problem.hand[name]
         v = np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)
         worst = max(worst, float(np.degrees(v.max())))
+    return worst
+
+
+def exact_violation_deg(sol, keyframes) -> float:
+    """Largest bound violation anywhere on the solution's splines [deg], by an oracle of its
+    own: each free joint's quintic Hermite spline rebuilt by scipy
+    (``BPoly.from_derivatives`` from the knots' values, rates and accelerations), its
+    stationary points as the roots of its derivative (``PPoly.roots``), the knots added."""
+    from scipy.interpolate import BPoly, PPoly
+
+    worst = 0.0
+    for name, f in sol.fingers.items():
+        form = f.form
+        t = keyframes[name].time_s
+        zz = f.z.reshape(form.K, form.nj, 3)
+        T = sp.TIME_SCALE_S
+        for j in range(form.nj):
+            derivs = np.stack([zz[:, j, 0], zz[:, j, 1] / T, zz[:, j, 2] / T**2], axis=1)
+            pp = PPoly.from_bernstein_basis(BPoly.from_derivatives(t, derivs))
+            at = np.concatenate([t, pp.derivative().roots(extrapolate=False)])
+            at = at[np.isfinite(at)]
+            q = pp(at)
+            v = max(float((form.lo[j] - q).max()), float((q - form.hi[j]).max()), 0.0)
+            worst = max(worst, float(np.degrees(v)))
     return worst
 
 

@@ -119,9 +119,9 @@ def _held_by_lp(jac: np.ndarray, side: np.ndarray) -> bool:
 @pytest.mark.parametrize("couple", [None, 2 / 3])
 def test_held_key_frames_are_the_ones_no_direction_leaves(paper_problem, couple):
     """A key frame is held (pinned by the conditioning) exactly when it has angles on bounds
-    and no direction keeps its fingertip and moves no joint on a bound outward: against scipy's LP on random regular
-    poses with one, two or three angles on bounds; the compiled conditioning pins the same
-    key frames as numpy's."""
+    and no direction keeps its fingertip and moves no joint on a bound outward: against
+    scipy's LP on random regular poses with one, two or three angles on bounds; the
+    compiled conditioning pins the same key frames as numpy's."""
     fg = paper_problem.hand["index"]
     opts = replace(paper_problem.ocp, couple_dip_pip=couple)
     static = FingerStatic.of(fg, opts)
@@ -247,3 +247,56 @@ def test_kernel_conditions_fingertip_key_frames_in_python(paper_problem):
     assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective) + 1e-15 * abs(c)
     tt = np.linspace(0, t[-1], 300)
     np.testing.assert_allclose(a.sample("index", tt), b.sample("index", tt), atol=1e-6)
+
+
+def _true_extreme(c: np.ndarray, side: int) -> float:
+    """The largest ``side * p`` on [0, 1] of the polynomial ``c`` (low to high): at the ends
+    and at the real roots of ``p'`` inside (numpy's companion-matrix roots)."""
+    dc = np.polynomial.polynomial.polyder(c)
+    r = np.polynomial.polynomial.polyroots(dc) if np.any(dc) else np.zeros(0)
+    r = r.real[(np.abs(r.imag) <= 1e-9) & (r.real >= 0.0) & (r.real <= 1.0)]
+    at = np.concatenate([[0.0, 1.0], r])
+    return float((side * np.polynomial.polynomial.polyval(at, c)).max())
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    roots=st.lists(st.floats(-0.2, 1.2), min_size=2, max_size=2),
+    simple=st.floats(-2.0, 3.0),
+    scale=st.floats(1e-3, 10.0),
+    tilt=st.floats(-1e-9, 1e-9),
+    side=st.sampled_from([1, -1]),
+)
+def test_worst_point_of_a_segment_is_the_true_extreme(roots, simple, scale, tilt, side):
+    """The search for a segment's worst point (numpy's and the compiled twin) finds the true
+    extreme of a quintic to round-off, also for the shapes that hug a bound: two double
+    roots (a touch of the bound and a dip just past it, as next to a pinned knot), a
+    simple one, a tilt of 1e-9. Oracle: the roots of the derivative (numpy's
+    ``polyroots``)."""
+    from ocp_hand.ocp.formulation import _GRID, _extremes
+
+    r1, r2 = roots
+    c = scale * np.polynomial.polynomial.polyfromroots([r1, r1, r2, r2, simple])
+    c[1] += tilt
+    want = _true_extreme(c, side)
+    tol = 1e-12 * max(1.0, float(np.abs(c).sum()))
+    _, val = _extremes(c[None], side, _GRID)
+    assert side * val[0] >= want - tol
+    _, val_k = _prep()._worst_point(np.ascontiguousarray(c), 5, side)
+    assert side * val_k >= want - tol
+
+
+def test_worst_point_finds_the_dip_next_to_a_pinned_knot():
+    """The segment of a random grasp (block 0, grasp 42) where five Newton steps a start
+    missed a dip of 6.9e-11 rad below the bound, 0.014 of a segment past a pinned knot."""
+    from ocp_hand.ocp.formulation import _GRID, _extremes
+
+    c = np.array(
+        [-1.73e-18, 6.71e-18, 1.25726991e-05, -1.89172691e-03, 6.95079660e-02, -2.38210329e-02]
+    )
+    want = -_true_extreme(c, -1)
+    assert want < -6e-11
+    tau, val = _extremes(c[None], -1, _GRID)
+    assert val[0] == pytest.approx(want, rel=1e-6) and 0.013 < tau[0] < 0.015
+    _, val_k = _prep()._worst_point(c, 5, -1)
+    assert val_k == pytest.approx(want, rel=1e-6)

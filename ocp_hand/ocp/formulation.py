@@ -60,6 +60,15 @@ VIOLATION_SCREEN = 1e-13
 more than this (scaled units); below it, round-off."""
 SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
+EXTREME_NEWTON = 40
+"""Newton steps at most from each grid point to the stationary point next to it (each step
+capped at the grid spacing; a start stops once its step is below
+:data:`EXTREME_STEP_TOL`). Five steps, as before, missed a dip of 6.9e-11 rad (4e-9 deg)
+below a bound 0.014 of a segment from a pinned knot on one of the tests' 200 random grasps:
+the start that heads for it needs eight."""
+EXTREME_STEP_TOL = 1e-12
+"""A Newton start whose step (segment time) is below this has converged (the value there is
+then off by the square of it). 1e-15 cost 1.5 % more of the window's kernel time."""
 
 
 def inside_segment(order: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -908,9 +917,10 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
     (..., deg + 1), low to high.
 
     Newton's method on ``p'`` from every grid point (steps capped at the grid spacing, so
-    each start finds the stationary point next to it); the best of the samples and the
-    refined points wins, so the result is never worse than the grid and, for a quintic
-    sampled 16 times a segment, is its true extreme to round-off.
+    each start finds the stationary point next to it), until every start has converged
+    (at most :data:`EXTREME_NEWTON` steps); the best of the samples and the refined points
+    wins, so the result is never worse than the grid and, for a quintic sampled 16 times a
+    segment, is its true extreme to round-off.
     """
     deg = c.shape[-1] - 1
     cc = c[..., None, :]
@@ -919,10 +929,14 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
         dc = cc[..., 1:] * np.arange(1, deg + 1)
         ddc = dc[..., 1:] * np.arange(1, deg)
         cap = 1.0 / (grid.size - 1)
-        for _ in range(5):
+        for _ in range(EXTREME_NEWTON):
             p1, p2 = _pv(dc, t), _pv(ddc, t)
             step = np.divide(p1, p2, out=np.zeros_like(p1), where=np.abs(p2) > 1e-300)
-            t = np.clip(t - np.clip(step, -cap, cap), 0.0, 1.0)
+            t_new = np.clip(t - np.clip(step, -cap, cap), 0.0, 1.0)
+            moved = np.abs(t_new - t).max(initial=0.0)
+            t = t_new
+            if moved <= EXTREME_STEP_TOL:
+                break
     cand = np.concatenate([np.broadcast_to(grid, t.shape), t], axis=-1)
     vals = _pv(cc, cand)
     best = np.argmax(side * vals, axis=-1)[..., None]

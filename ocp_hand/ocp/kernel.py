@@ -63,6 +63,8 @@ from .fast import (
     VIOLATION_TOL,
 )
 from .formulation import (
+    EXTREME_NEWTON,
+    EXTREME_STEP_TOL,
     SAMPLES_PER_SEGMENT,
     SIGN_ROW,
     TOUCH_MERGE,
@@ -712,7 +714,7 @@ def _poly(c: np.ndarray, deg: int, t: float) -> float:
 def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
     """Where ``side * p(tau)`` is largest on [0, 1] and ``p`` there (as
     :func:`formulation._extremes`: a grid, Newton on ``p'`` from every grid point with
-    steps capped at the spacing, the best of all)."""
+    steps capped at the spacing until it converges, the best of all)."""
     dc = np.zeros(6)
     ddc = np.zeros(6)
     for i in range(1, deg + 1):
@@ -730,12 +732,16 @@ def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
             best_s, best_t, best_v = side * v0, t0, v0
         if deg >= 2:
             t = t0
-            for _ in range(5):
+            for _ in range(EXTREME_NEWTON):
                 p1 = _poly(dc, deg - 1, t)
                 p2 = _poly(ddc, deg - 2, t)
                 step = p1 / p2 if abs(p2) > 1e-300 else 0.0
                 step = min(max(step, -cap), cap)
-                t = min(max(t - step, 0.0), 1.0)
+                t_new = min(max(t - step, 0.0), 1.0)
+                moved = abs(t_new - t)
+                t = t_new
+                if moved <= EXTREME_STEP_TOL:
+                    break
             v = _poly(c, deg, t)
             if side * v > best_s:
                 best_s, best_t, best_v = side * v, t, v
