@@ -268,13 +268,15 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
     against IPOPT on the same formulation, started cold. The objective is never above
     IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 2
-    grasps a block, and where they part the fast objective is above IPOPT's by 1e-9 at
-    most. Measured over all 200: 4 more than 1e-6 deg apart (1, 2, 1 and 0 a block; 1.2e-6
-    to 4.0e-6 deg), on 3 of them the fast objective below IPOPT's (by 1.1e-10 to 1.4e-8
-    relative: touches on a flat stretch next to a pinned knot, where the rows of one solver
-    or both do not settle), on one above by 4.4e-10. Before key frames held by two bounds
-    were pinned (:func:`~ocp_hand.ocp.conditioning.held_keyframes`), 8 apart; without
-    ``exact_touches`` as well, 32."""
+    grasps a block, and where they part the objectives agree to 1e-10 relative. Measured
+    over all 200 (IPOPT fails on one, 199 compared): 4 more than 1e-6 deg apart (0, 1, 2 and
+    1 a block; 1.5e-6 to 6.0e-6 deg) with objectives within 3.6e-11 relative of each other:
+    a valley the objective cannot tell apart at either solver's tolerance; the objective
+    never above IPOPT's by more than 4.1e-10. Before this check found every stationary
+    point of the splines, 3 answers broke a bound by up to 4e-9 deg, IPOPT failed on 8
+    (a cluster of rows next to a touch, :data:`~ocp_hand.ocp.ipopt.CLUSTER_ROUNDS`), and
+    key frames held by two bounds (:func:`~ocp_hand.ocp.conditioning.held_keyframes`) made
+    4 more apart; without ``exact_touches`` as well, 32."""
     rng = np.random.default_rng(1000 + block)
     fallbacks = compared = apart = 0
     for _ in range(50):
@@ -292,9 +294,9 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
         assert rel <= 1e-8
         if deg > 1e-6:
             apart += 1
-            assert rel <= 1e-9, (deg, rel)
+            assert abs(rel) <= 1e-10, (deg, rel)
     assert fallbacks <= 1  # the fast solver is the one that answers
-    assert compared >= 45
+    assert compared >= 48
     assert apart <= 2, apart
 
 

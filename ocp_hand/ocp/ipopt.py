@@ -43,6 +43,11 @@ started there). At 1e-10: at most 1.2e-5 deg apart (32 grasps over 1e-6 deg) and
 before are the 8 it cannot solve now."""
 ACTIVE_TOL = 1e-9
 """A bound row holds with equality within this (scaled units)."""
+CLUSTER_ROUNDS = 6
+"""With ``exact_touches``: from this exchange round on, the active rows move onto their
+touches before new points join (:func:`solve_finger`). Points converging on a touch leave a
+cluster of rows, one more each round, and IPOPT stalls on one: measured, 2000 iterations on
+the 15th row of one random grasp's cluster, after 20-30 on each before."""
 
 
 @dataclass
@@ -184,12 +189,18 @@ def solve_finger(
             stats.message = f"IPOPT: {status}"
             break
         new = form.new_points(z, pts, VIOLATION_ADD)
-        if len(new) == 0 and form.options.exact_touches and len(pts) and moves < MAX_MOVES:
-            moves += 1
-            last_ok = (z, pts, status, rnd)
+        # from round CLUSTER_ROUNDS on, the active rows move onto their touches before new
+        # points join, as once none is violated: by then the new points are the ones a
+        # cluster of rows next to a touch leaves, and IPOPT stalls on a cluster
+        late = rnd >= CLUSTER_ROUNDS
+        exact = form.options.exact_touches and len(pts) and moves < MAX_MOVES
+        if exact and (len(new) == 0 or late):
+            if len(new) == 0:
+                last_ok = (z, pts, status, rnd)
             on = np.abs(pts.apply(z) - pts.rhs) <= ACTIVE_TOL
             settled = form.settled_rows(z, pts.take(on), history)
             if settled is not None:
+                moves += 1
                 pts = pts.take(~on).concat(settled)
                 continue
         if len(new) == 0:
