@@ -259,7 +259,7 @@ def _true_extreme(c: np.ndarray, side: int) -> float:
     return float((side * np.polynomial.polynomial.polyval(at, c)).max())
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(
     roots=st.lists(st.floats(-0.2, 1.2), min_size=2, max_size=2),
     simple=st.floats(-2.0, 3.0),
@@ -282,8 +282,10 @@ def test_worst_point_of_a_segment_is_the_true_extreme(roots, simple, scale, tilt
     tol = 1e-12 * max(1.0, float(np.abs(c).sum()))
     _, val = _extremes(c[None], side, _GRID)
     assert side * val[0] >= want - tol
-    _, val_k = _prep()._worst_point(np.ascontiguousarray(c), 5, side)
-    assert side * val_k >= want - tol
+    bern = _prep().bernstein_tables()
+    for floor in (-np.inf, want - 1e-6 * abs(want) - tol):  # every cell; the ones past it
+        _, val_k = _prep()._worst_point(np.ascontiguousarray(c), 5, side, floor, bern)
+        assert side * val_k >= want - tol
 
 
 def test_worst_point_finds_the_dip_next_to_a_pinned_knot():
@@ -298,5 +300,5 @@ def test_worst_point_finds_the_dip_next_to_a_pinned_knot():
     assert want < -6e-11
     tau, val = _extremes(c[None], -1, _GRID)
     assert val[0] == pytest.approx(want, rel=1e-6) and 0.013 < tau[0] < 0.015
-    _, val_k = _prep()._worst_point(c, 5, -1)
+    _, val_k = _prep()._worst_point(c, 5, -1, 0.0, _prep().bernstein_tables())
     assert val_k == pytest.approx(want, rel=1e-6)

@@ -61,11 +61,16 @@ more than this (scaled units); below it, round-off."""
 SAMPLES_PER_SEGMENT = 16
 """Grid on which each segment's extremes are bracketed before Newton refinement."""
 EXTREME_NEWTON = 40
-"""Newton steps at most from each grid point to the stationary point next to it (each step
-capped at the grid spacing; a start stops once its step is below
-:data:`EXTREME_STEP_TOL`). Five steps, as before, missed a dip of 6.9e-11 rad (4e-9 deg)
-below a bound 0.014 of a segment from a pinned knot on one of the tests' 200 random grasps:
-the start that heads for it needs eight."""
+"""Steps at most of the ascent from each grid point to the local maximum next to it (see
+``_extremes``; a start stops once its step is below :data:`EXTREME_STEP_TOL`). Five Newton
+steps, as before, missed a dip of 6.9e-11 rad (4e-9 deg) below a bound 0.014 of a segment
+from a pinned knot on 3 of the tests' 200 random grasps: the start that heads for it needs
+eight."""
+EXTREME_HALVINGS = 40
+"""Halvings at most of an uphill step of the ascent that lands lower than it started."""
+EXTREME_NUDGES = 24
+"""A start of the ascent stuck where ``side * p`` is not concave looks at 1/2, 1/4, ...,
+2^-24 of its step cap each way (``_extremes``)."""
 EXTREME_STEP_TOL = 1e-12
 """A Newton start whose step (segment time) is below this has converged (the value there is
 then off by the square of it). 1e-15 cost 1.5 % more of the window's kernel time."""
@@ -900,6 +905,8 @@ class FingerFormulation:
 
 
 _GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
+_NUDGES = 0.5 ** np.arange(1, EXTREME_NUDGES + 1)
+"""Where a stuck start of the ascent looks, in units of its step cap (``_extremes``)."""
 
 
 @lru_cache(maxsize=8)
@@ -916,11 +923,19 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
     """Where ``side * p(tau)`` is largest on [0, 1], and ``p`` there, for polynomials ``c``
     (..., deg + 1), low to high.
 
-    Newton's method on ``p'`` from every grid point (steps capped at the grid spacing, so
-    each start finds the stationary point next to it), until every start has converged
-    (at most :data:`EXTREME_NEWTON` steps); the best of the samples and the refined points
-    wins, so the result is never worse than the grid and, for a quintic sampled 16 times a
-    segment, is its true extreme to round-off.
+    From every grid point, an ascent of ``side * p`` to the local maximum next to it:
+    Newton's method on ``p'`` where ``side * p`` is concave, else a step uphill, each step
+    halved until it lands higher (an uphill one, still facing uphill) and capped at the grid
+    spacing,
+    the cap halved whenever the step turns back (so a start cannot swing across a narrow
+    peak), a start stuck where ``side * p`` is not concave moved to the highest of the
+    points at 1/2, 1/4, ... of its cap each way when that is higher, until every start has
+    converged (at most
+    :data:`EXTREME_NEWTON` steps). The best of the samples and the refined points wins, so
+    the result is never worse than the grid. Plain Newton on ``p'`` goes to whichever
+    stationary point is next, a minimum as readily as a maximum: from a grid point on a
+    root of ``tau^2 (tau - 1/8)^2 (tau - 1/16)`` it found the maximum of ``p`` at 0.1 and
+    missed the dip at 0.03 that breaks a lower bound.
     """
     deg = c.shape[-1] - 1
     cc = c[..., None, :]
@@ -928,13 +943,41 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
     if deg >= 2:
         dc = cc[..., 1:] * np.arange(1, deg + 1)
         ddc = dc[..., 1:] * np.arange(1, deg)
-        cap = 1.0 / (grid.size - 1)
+        cap = np.full(t.shape, 1.0 / (grid.size - 1))
+        last = np.zeros(t.shape)
         for _ in range(EXTREME_NEWTON):
-            p1, p2 = _pv(dc, t), _pv(ddc, t)
-            step = np.divide(p1, p2, out=np.zeros_like(p1), where=np.abs(p2) > 1e-300)
-            t_new = np.clip(t - np.clip(step, -cap, cap), 0.0, 1.0)
+            g, hh = side * _pv(dc, t), side * _pv(ddc, t)
+            concave = hh < 0.0
+            step = np.where(concave, -g / np.where(concave, hh, -1.0), np.sign(g) * cap)
+            cap = np.where(step * last < 0.0, 0.5 * cap, cap)  # turned back: a bracket
+            step = np.clip(step, -cap, cap)
+            # a step that lands lower (or, uphill, where the slope no longer faces uphill)
+            # went past a peak: halved until it climbs
+            here = side * _pv(cc, t)
+            for _ in range(EXTREME_HALVINGS):
+                land = np.clip(t + step, 0.0, 1.0)
+                there, g_there = side * _pv(cc, land), side * _pv(dc, land)
+                past = (there <= here) | (~concave & (g_there * g <= 0.0))
+                back = past & (np.abs(step) > EXTREME_STEP_TOL)
+                if not back.any():
+                    break
+                step = np.where(back, 0.5 * step, step)
+            t_new = np.clip(t + step, 0.0, 1.0)
+            # a start stuck where side * p is not concave (a minimum, a flat inflection, or
+            # uphill out of [0, 1], as at a knot a sign row holds flat) looks each way at
+            # half, a quarter, ... of its cap (a dip next to it is found at any width) and
+            # goes on from the highest, if higher
+            stuck = ~concave & (np.abs(t_new - t) <= EXTREME_STEP_TOL)
+            if stuck.any():
+                near = np.concatenate([_NUDGES, -_NUDGES])
+                look = np.clip(t[..., None] + cap[..., None] * near, 0.0, 1.0)
+                f_look = side * _pv(cc, look.reshape(*t.shape[:-1], -1)).reshape(look.shape)
+                pick = np.argmax(f_look, axis=-1)[..., None]
+                to = np.take_along_axis(look, pick, -1)[..., 0]
+                higher = np.take_along_axis(f_look, pick, -1)[..., 0] > here
+                t_new = np.where(stuck & higher, to, t_new)
             moved = np.abs(t_new - t).max(initial=0.0)
-            t = t_new
+            last, t = step, t_new
             if moved <= EXTREME_STEP_TOL:
                 break
     cand = np.concatenate([np.broadcast_to(grid, t.shape), t], axis=-1)

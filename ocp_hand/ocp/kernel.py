@@ -63,7 +63,9 @@ from .fast import (
     VIOLATION_TOL,
 )
 from .formulation import (
+    EXTREME_HALVINGS,
     EXTREME_NEWTON,
+    EXTREME_NUDGES,
     EXTREME_STEP_TOL,
     SAMPLES_PER_SEGMENT,
     SIGN_ROW,
@@ -710,11 +712,23 @@ def _poly(c: np.ndarray, deg: int, t: float) -> float:
     return out
 
 
+_BINOMIAL = np.array([[comb(i, j) for j in range(6)] for i in range(6)], dtype=np.float64)
+
+
 @_jit
-def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
+def _worst_point(
+    c: np.ndarray, deg: int, side: int, floor: float, bern: np.ndarray
+) -> tuple[float, float]:
     """Where ``side * p(tau)`` is largest on [0, 1] and ``p`` there (as
-    :func:`formulation._extremes`: a grid, Newton on ``p'`` from every grid point with
-    steps capped at the spacing until it converges, the best of all)."""
+    :func:`formulation._extremes`: a grid, from every grid point an ascent of ``side * p``,
+    Newton where it is concave, else uphill, steps capped at the spacing and the cap halved
+    when a step turns back, until it converges; the best of all).
+
+    Only from grid points next to a cell whose Bernstein hull of ``side * p`` passes
+    ``floor`` (the bound, in the polynomial's units; ``-inf``: every cell): where the hull
+    stays below, no point breaks the bound, and the grid's best is answer enough. Measured
+    on the sliding window: the ascent from every grid point cost 10 % more kernel time than
+    five Newton steps from each, the cells' hulls took that back."""
     dc = np.zeros(6)
     ddc = np.zeros(6)
     for i in range(1, deg + 1):
@@ -723,6 +737,26 @@ def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
         ddc[i - 1] = i * dc[i]
     n = SAMPLES_PER_SEGMENT
     cap = 1.0 / n
+    live = np.zeros(n, dtype=np.bool_)
+    shifted = np.zeros(6)
+    for k in range(n):
+        a = k * cap
+        wj = 1.0
+        for j in range(deg + 1):  # p(a + cap s) in s
+            acc = 0.0
+            ai = 1.0
+            for i in range(j, deg + 1):
+                acc += _BINOMIAL[i, j] * c[i] * ai
+                ai *= a
+            shifted[j] = acc * wj
+            wj *= cap
+        top = -inf
+        for q in range(deg + 1):
+            acc = 0.0
+            for i in range(q + 1):
+                acc += bern[deg, q, i] * shifted[i]
+            top = max(top, side * acc)
+        live[k] = top > floor
     best_t, best_v = 0.0, c[0]
     best_s = side * best_v
     for g in range(n + 1):
@@ -730,15 +764,49 @@ def _worst_point(c: np.ndarray, deg: int, side: int) -> tuple[float, float]:
         v0 = _poly(c, deg, t0)
         if side * v0 > best_s:
             best_s, best_t, best_v = side * v0, t0, v0
+        if not ((g > 0 and live[g - 1]) or (g < n and live[g])):
+            continue
         if deg >= 2:
             t = t0
+            cap_g = cap
+            last = 0.0
             for _ in range(EXTREME_NEWTON):
-                p1 = _poly(dc, deg - 1, t)
-                p2 = _poly(ddc, deg - 2, t)
-                step = p1 / p2 if abs(p2) > 1e-300 else 0.0
-                step = min(max(step, -cap), cap)
-                t_new = min(max(t - step, 0.0), 1.0)
+                gr = side * _poly(dc, deg - 1, t)
+                cu = side * _poly(ddc, deg - 2, t)
+                if cu < 0.0:
+                    step = -gr / cu
+                elif gr > 0.0:
+                    step = cap_g
+                elif gr < 0.0:
+                    step = -cap_g
+                else:
+                    step = 0.0
+                if step * last < 0.0:  # turned back: a bracket
+                    cap_g *= 0.5
+                step = min(max(step, -cap_g), cap_g)
+                # halved until it lands higher (uphill, still facing uphill)
+                here = side * _poly(c, deg, t)
+                for _ in range(EXTREME_HALVINGS):
+                    if abs(step) <= EXTREME_STEP_TOL:
+                        break
+                    land = min(max(t + step, 0.0), 1.0)
+                    there = side * _poly(c, deg, land)
+                    if there > here and (cu < 0.0 or side * _poly(dc, deg - 1, land) * gr > 0.0):
+                        break
+                    step *= 0.5
+                t_new = min(max(t + step, 0.0), 1.0)
+                if not cu < 0.0 and abs(t_new - t) <= EXTREME_STEP_TOL:
+                    # stuck where side * p is not concave: 1/2, 1/4, ... of the cap each way
+                    best_look = here
+                    d = cap_g
+                    for _ in range(EXTREME_NUDGES):
+                        d *= 0.5
+                        for at in (min(t + d, 1.0), max(t - d, 0.0)):
+                            f_at = side * _poly(c, deg, at)
+                            if f_at > best_look:
+                                best_look, t_new = f_at, at
                 moved = abs(t_new - t)
+                last = step
                 t = t_new
                 if moved <= EXTREME_STEP_TOL:
                     break
@@ -805,7 +873,7 @@ def _violations(
                     reach = hi_b if side > 0 else lo_b
                     if not side * (reach - limit) > VIOLATION_SCREEN:
                         continue
-                    tau, val = _worst_point(cm, deg, side)
+                    tau, val = _worst_point(cm, deg, side, side * limit / scale, bern)
                     viol = side * (val * scale - limit)
                     if m == 0 and ((tau <= 0.0 and pinned[s]) or (tau >= 1.0 and pinned[s + 1])):
                         viol = -inf
