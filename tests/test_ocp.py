@@ -269,8 +269,8 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     against IPOPT on the same formulation, started cold. The objective is never above
     IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 2
     grasps a block, and where they part the objectives agree to 1e-10 relative. Measured
-    over all 200 (IPOPT fails on one, 199 compared): 4 more than 1e-6 deg apart (0, 1, 2 and
-    1 a block; 1.5e-6 to 6.0e-6 deg) with objectives within 3.6e-11 relative of each other:
+    over all 200 (IPOPT fails on 2, 198 compared): 4 more than 1e-6 deg apart (0, 1, 2 and
+    1 a block; 1.6e-6 to 4.3e-6 deg) with objectives within 3.8e-11 relative of each other:
     a valley the objective cannot tell apart at either solver's tolerance; the objective
     never above IPOPT's by more than 4.1e-10. Before this check found every stationary
     point of the splines, 3 answers broke a bound by up to 4e-9 deg, IPOPT failed on 8

@@ -627,7 +627,8 @@ class FingerFormulation:
                 if not flag.any():
                     continue
                 s_i, j_i = np.nonzero(flag)
-                tau, val = _extremes(c[s_i, j_i], side, _GRID)
+                floor = side * lim[j_i] / scale[s_i, 0]
+                tau, val = _extremes(c[s_i, j_i], side, _GRID, floor)
                 viol = side * (val * scale[s_i, 0] - lim[j_i])
                 if m == 0:
                     at_pin = ((tau <= 0.0) & self.pinned[s_i]) | (
@@ -919,7 +920,25 @@ def _bernstein(degree: int) -> np.ndarray:
     return out
 
 
-def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@lru_cache(maxsize=8)
+def _cell_bernstein(degree: int, cells: int) -> np.ndarray:
+    """``M[k]`` with ``b = M[k] c``: Bernstein coefficients on cell ``k`` of ``cells`` equal
+    cells of [0, 1] from monomial coefficients on [0, 1]."""
+    out = np.zeros((cells, degree + 1, degree + 1))
+    w = 1.0 / cells
+    for k in range(cells):
+        a = k * w
+        shift = np.zeros((degree + 1, degree + 1))  # p(a + w s) in s
+        for j in range(degree + 1):
+            for i in range(j, degree + 1):
+                shift[j, i] = comb(i, j) * a ** (i - j) * w**j
+        out[k] = _bernstein(degree) @ shift
+    return out
+
+
+def _extremes(
+    c: np.ndarray, side: int, grid: np.ndarray, floor: np.ndarray | float = -np.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """Where ``side * p(tau)`` is largest on [0, 1], and ``p`` there, for polynomials ``c``
     (..., deg + 1), low to high.
 
@@ -940,7 +959,13 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
     deg = c.shape[-1] - 1
     cc = c[..., None, :]
     t = np.broadcast_to(grid, (*c.shape[:-1], grid.size)).copy()
-    if deg >= 2:
+    # only from grid points next to a cell whose Bernstein hull of side * p passes floor
+    hull = (side * np.einsum("kij,...j->...ki", _cell_bernstein(deg, grid.size - 1), c)).max(-1)
+    live_cell = hull > np.asarray(floor)[..., None]
+    live = np.zeros(t.shape, dtype=bool)
+    live[..., :-1] |= live_cell
+    live[..., 1:] |= live_cell
+    if deg >= 2 and live.any():
         dc = cc[..., 1:] * np.arange(1, deg + 1)
         ddc = dc[..., 1:] * np.arange(1, deg)
         cap = np.full(t.shape, 1.0 / (grid.size - 1))
@@ -950,7 +975,7 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
             concave = hh < 0.0
             step = np.where(concave, -g / np.where(concave, hh, -1.0), np.sign(g) * cap)
             cap = np.where(step * last < 0.0, 0.5 * cap, cap)  # turned back: a bracket
-            step = np.clip(step, -cap, cap)
+            step = np.where(live, np.clip(step, -cap, cap), 0.0)
             # a step that lands lower (or, uphill, where the slope no longer faces uphill)
             # went past a peak: halved until it climbs
             here = side * _pv(cc, t)
@@ -967,7 +992,7 @@ def _extremes(c: np.ndarray, side: int, grid: np.ndarray) -> tuple[np.ndarray, n
             # uphill out of [0, 1], as at a knot a sign row holds flat) looks each way at
             # half, a quarter, ... of its cap (a dip next to it is found at any width) and
             # goes on from the highest, if higher
-            stuck = ~concave & (np.abs(t_new - t) <= EXTREME_STEP_TOL)
+            stuck = live & ~concave & (np.abs(t_new - t) <= EXTREME_STEP_TOL)
             if stuck.any():
                 near = np.concatenate([_NUDGES, -_NUDGES])
                 look = np.clip(t[..., None] + cap[..., None] * near, 0.0, 1.0)
