@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import fk_expression
-from .fast import MAX_MOVES
+from .fast import MAX_MOVES, VIOLATION_TOL
 from .formulation import FingerFormulation, Rows
 
 VIOLATION_ADD = 1e-12
@@ -171,6 +171,7 @@ def solve_finger(
     history: dict[tuple[int, ...], tuple[float, float]] = {}
     moves = 0
     last_ok: tuple[np.ndarray, Rows, str, int] | None = None
+    prev_ok: tuple[np.ndarray, Rows, str] | None = None
     for rnd in range(1, MAX_ROUNDS + 1):
         tb = time.perf_counter()
         solver, lbg, ubg = _nlp(form, pts, track)
@@ -187,7 +188,18 @@ def solve_finger(
         # the key-frame error and the bound points are checked next, as for any solution
         if not st.get("success", False) and status not in STALL_STATUSES:
             stats.message = f"IPOPT: {status}"
+            # IPOPT could not take in the last points: the round before stands when it
+            # violates no bound by more than the fast solver accepts (6e-10 deg); measured,
+            # Restoration_Failed on the five-finger problem's middle finger once the search
+            # for violated points found every dip
+            if rnd > 1 and prev_ok is not None:
+                z_prev, pts_prev, status_prev = prev_ok
+                if form.max_violation_rad(z_prev) <= VIOLATION_TOL:
+                    z, pts = z_prev, pts_prev
+                    stats.converged = True
+                    stats.message = f"IPOPT: {status_prev} after {rnd - 1} round(s)"
             break
+        prev_ok = (z, pts, status)
         new = form.new_points(z, pts, VIOLATION_ADD)
         # from round CLUSTER_ROUNDS on, the active rows move onto their touches before new
         # points join, as once none is violated: by then the new points are the ones a
