@@ -175,6 +175,50 @@ def test_spline_rows_are_the_casadi_basis():
     )
 
 
+def _squared_jerk(u: float, form: FingerFormulation, z: np.ndarray, ref, j: int) -> float:
+    """Joint ``j``'s squared jerk at scaled time ``u``."""
+    return float(form.sample(z, np.array([u * sp.TIME_SCALE_S]), 3)[0, j] ** 2)
+
+
+def _squared_distance(u: float, form: FingerFormulation, z: np.ndarray, ref, j: int) -> float:
+    """Joint ``j``'s squared distance to the reference ``ref`` at scaled time ``u``."""
+    return float((form.sample(z, np.array([u * sp.TIME_SCALE_S]))[0, j] - ref(u)[j]) ** 2)
+
+
+@pytest.mark.parametrize("k", [3, 9, 40])
+@pytest.mark.parametrize("weights", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.3, 1e4)])
+def test_objective_is_its_integrals(paper_problem, k, weights):
+    """The constant quadratic form is the objective it stands for, on uneven knots and a
+    random z, term by term and together (``weights``: w_jerk, w_reg, w_angles): w_jerk *
+    integral of the squared jerk + w_reg * integral of the squared distance to the glove
+    angles' PCHIP + w_angles * the key frames' squared angle errors, by scipy's adaptive
+    quadrature and PchipInterpolator (the form's regulariser terms are stored by bands)."""
+    from scipy.integrate import quad
+    from scipy.interpolate import PchipInterpolator
+
+    rng = np.random.default_rng(k)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.04, 0.12, k - 1))])
+    fg = paper_problem.hand.fingers[0]
+    angles = np.degrees(rng.uniform(0.2, 1.0, (k, 4)))
+    angles[:, 0] = fg.cmc_deg
+    kf = KeyFrames({fg.name: FingerKeyFrames(fg.name, t, angles)}, "random")
+    opts = replace(paper_problem.ocp, w_jerk=weights[0], w_reg=weights[1], w_angles=weights[2])
+    static = FingerStatic.of(fg, opts)
+    form = FingerFormulation(fg, condition(fg, kf, static.couple, static.free), opts, static)
+    z = form.cold_start() + 0.1 * rng.normal(size=form.n)
+    w_jerk, _, w_angles, w_reg = opts.weights
+    ref = PchipInterpolator(form.ts, form.q_glove, axis=0)
+    total = w_angles * float(np.sum((z.reshape(form.K, form.nj, 3)[:, :, 0] - form.q_glove) ** 2))
+    for s in range(form.K - 1):
+        a, b = form.ts[s], form.ts[s + 1]  # scaled time
+        for j in range(form.nj):
+            args = (form, z, ref, j)
+            jerk = quad(_squared_jerk, a, b, args=args, epsabs=0, epsrel=1e-12)[0]
+            reg = quad(_squared_distance, a, b, args=args, epsabs=0, epsrel=1e-12)[0]
+            total += w_jerk * jerk + w_reg * reg
+    assert form.objective(z) == pytest.approx(total, rel=1e-9)
+
+
 def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
     """Mode "tip" (no angle target): the fingers slide along the redundant family, the
     fingertip rows' curvature matters, and both solvers can fail from a cold start; what

@@ -84,7 +84,9 @@ def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
         prep.pchip_slopes(form.ts, np.ascontiguousarray(form.q_glove), slopes)
         g = np.empty(form.n)
         w_reg, w_angles = opts.weights[3], opts.weights[2]
-        c = prep.linear_term(form.q_glove, slopes, shape.cross, shape.gram, w_reg, w_angles, g)
+        c = prep.linear_term(
+            form.q_glove, slopes, shape.cross_band, shape.gram_band, w_reg, w_angles, g
+        )
         np.testing.assert_allclose(slopes, form.slopes, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(g, form.g, rtol=1e-12, atol=1e-12 * np.abs(form.g).max())
         assert c == pytest.approx(form.c, rel=1e-12)

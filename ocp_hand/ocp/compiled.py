@@ -65,12 +65,12 @@ class ShapeData:
     """What one key-frame shape fixes: the Cholesky factor of the Hessian, banded (LAPACK's
     lower band storage, ``(bandwidth + 1, n)``), the columns of ``H^-1`` of the knots'
     values (the fingertip and pinned rows are made of them), and the quadrature matrices
-    of the objective's linear term and constant (``cross``, ``gram``)."""
+    of the objective's linear term and constant, by bands (``cross_band``, ``gram_band``)."""
 
     factor: np.ndarray
     value_columns: np.ndarray
-    cross: np.ndarray
-    gram: np.ndarray
+    cross_band: np.ndarray
+    gram_band: np.ndarray
     diagonal_blocks: np.ndarray
     """For the kernel's stagewise view (clips longer than :data:`~ocp_hand.ocp.kernel.
     MAX_KNOTS`): the Hessian's blocks of each knot (K, B, B); empty otherwise."""
@@ -129,8 +129,8 @@ class ShapeCache:
                 data = ShapeData(
                     factor,
                     columns,
-                    np.ascontiguousarray(shape.cross),
-                    np.ascontiguousarray(shape.gram),
+                    shape.cross_band,
+                    shape.gram_band,
                     diag,
                     lower,
                 )
@@ -394,8 +394,8 @@ def run_kernel(
         options.weights[2],
         shape.factor,
         shape.value_columns,
-        shape.cross,
-        shape.gram,
+        shape.cross_band,
+        shape.gram_band,
         *previous,
         unit,
         bern,

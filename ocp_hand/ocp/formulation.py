@@ -36,6 +36,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy import sparse
 
 from ..model import Finger, fk_expression, tips_and_jacobians
 from ..options import OcpOptions
@@ -184,9 +185,14 @@ class _Shape:
     # the regulariser's reference is the PCHIP of the key frames, a cubic Hermite spline
     # of v = (y_0 .. y_K-1, d_0 .. d_K-1) per joint (values and slopes at the knots): the
     # objective's linear term is ``cross @ v`` (rows: knot-major (q, v, a) of the knots)
-    # and its constant ``v' gram v``
-    cross: np.ndarray  # (3 K, 2 K)
-    gram: np.ndarray  # (2 K, 2 K)
+    # and its constant ``v' gram v``; both sparse (a knot meets its neighbours only)
+    cross: sparse.csr_array  # (3 K, 2 K)
+    gram: sparse.csr_array  # (2 K, 2 K)
+    # the same by bands, for the compiled kernel: ``cross_band[k, d, t, m]`` is the entry of
+    # row (knot k, order d) and column (knot k + t - 1, value m = 0 or slope m = 1);
+    # ``gram_band[k, m, t, m2]`` that of (knot k, m) and (knot k + t - 1, m2)
+    cross_band: np.ndarray  # (K, 3, 3, 2)
+    gram_band: np.ndarray  # (K, 2, 3, 2)
 
 
 @lru_cache(maxsize=64)
@@ -237,19 +243,57 @@ def objective_shape(h_key: bytes, nj: int, w_jerk: float, w_reg: float, w_angles
     z_row = np.concatenate(
         [3 * seg[:, None] + np.arange(3), 3 * (seg[:, None] + 1) + np.arange(3)], axis=1
     )
-    cross = np.zeros((3 * K, 2 * K))
-    np.add.at(cross, (z_row[:, None, :], v_col[:, :, None]), proj)
-    at_gauss = np.zeros((S, herm.shape[1], 2 * K))  # the reference at the Gauss points
-    at_gauss[seg[:, None, None], np.arange(herm.shape[1])[None, :, None], v_col[:, None, :]] = herm
-    ref_rows = at_gauss.reshape(-1, 2 * K)
-    gram = ref_rows.T @ (ref_rows * weights.reshape(-1)[:, None])
+    # by bands: segment s joins knots s and s + 1, so every entry is of a knot and itself
+    # or a neighbour (measured, the dense (3K, 2K) product took 0.7 of a 1.7 ms kernel
+    # solve of an 11 s clip, and a 10 min clip's matrices would need gigabytes)
+    z_knot, z_order = np.divmod(z_row, 3)  # (S, 6)
+    v_knot, v_kind = v_col % K, v_col // K  # (S, 4)
+    cross_band = np.zeros((K, 3, 3, 2))
+    np.add.at(
+        cross_band,
+        (
+            z_knot[:, None, :],
+            z_order[:, None, :],
+            (v_knot[:, :, None] - z_knot[:, None, :] + 1),
+            v_kind[:, :, None],
+        ),
+        proj,
+    )
+    pair = np.einsum("sgb,sgc,sg->sbc", herm, herm, weights)  # (S, 4, 4)
+    gram_band = np.zeros((K, 2, 3, 2))
+    np.add.at(
+        gram_band,
+        (
+            v_knot[:, :, None],
+            v_kind[:, :, None],
+            (v_knot[:, None, :] - v_knot[:, :, None] + 1),
+            v_kind[:, None, :],
+        ),
+        pair,
+    )
     return _Shape(
         uniq // n,
         uniq % n,
         np.bincount(inv, weights=vals, minlength=uniq.size),
-        cross,
-        gram,
+        _band_matrix(cross_band, knot_major=True),
+        _band_matrix(gram_band, knot_major=False),
+        cross_band,
+        gram_band,
     )
+
+
+def _band_matrix(band: np.ndarray, knot_major: bool) -> sparse.csr_array:
+    """The sparse matrix of a quadrature band (``cross_band`` or ``gram_band`` of
+    :class:`_Shape`): its rows knot-major (``cross``: row ``3 k + d``) or as its columns
+    (``gram``: row ``m K + k``); its columns the K values, then the K slopes."""
+    K, per = band.shape[0], band.shape[1]
+    k, d, t, m = np.meshgrid(
+        np.arange(K), np.arange(per), np.arange(3), np.arange(2), indexing="ij"
+    )
+    col_knot = k + t - 1
+    ok = (col_knot >= 0) & (col_knot < K)
+    row = k * per + d if knot_major else d * K + k
+    return sparse.csr_array((band[ok], (row[ok], (m * K + col_knot)[ok])), shape=(per * K, 2 * K))
 
 
 def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bytes]:

@@ -1910,38 +1910,36 @@ def pchip_slopes(x: np.ndarray, y: np.ndarray, d: np.ndarray) -> None:
 def linear_term(
     q_glove: np.ndarray,
     slopes: np.ndarray,
-    cross: np.ndarray,
-    gram: np.ndarray,
+    cross_band: np.ndarray,
+    gram_band: np.ndarray,
     w_reg: float,
     w_angles: float,
     g: np.ndarray,
 ) -> float:
     """The objective's linear term ``g`` (n,) and its constant (returned) for the glove's
     angles ``q_glove`` (K, nj) [rad] and the reference's slopes, from the shape's
-    quadrature matrices ``cross`` (3K, 2K) and ``gram`` (2K, 2K) (as
-    :meth:`~ocp_hand.ocp.formulation.FingerFormulation._build_objective`)."""
+    quadrature bands ``cross_band`` (K, 3, 3, 2) and ``gram_band`` (K, 2, 3, 2) (as
+    :meth:`~ocp_hand.ocp.formulation.FingerFormulation._build_objective`; the bands are
+    :class:`~ocp_hand.ocp.formulation._Shape`'s): linear in the clip."""
     K, nj = q_glove.shape
     B = 3 * nj
     g[:] = 0.0
     const = 0.0
     if w_reg > 0.0:
-        v = np.empty((2 * K, nj))
-        v[:K] = q_glove
-        v[K:] = slopes
-        for r in range(3 * K):
-            k, d = r // 3, r % 3
-            for j in range(nj):
-                acc = 0.0
-                for c in range(2 * K):
-                    acc += cross[r, c] * v[c, j]
-                g[k * B + 3 * j + d] = -2.0 * w_reg * acc
         quad = 0.0
-        for c in range(2 * K):
-            for j in range(nj):
-                acc = 0.0
-                for e in range(2 * K):
-                    acc += gram[c, e] * v[e, j]
-                quad += v[c, j] * acc
+        for k in range(K):
+            for t in range(3):
+                kk = k + t - 1
+                if kk < 0 or kk >= K:
+                    continue
+                for j in range(nj):
+                    v0, v1 = q_glove[kk, j], slopes[kk, j]
+                    for d in range(3):
+                        c0, c1 = cross_band[k, d, t, 0], cross_band[k, d, t, 1]
+                        g[k * B + 3 * j + d] -= 2.0 * w_reg * (c0 * v0 + c1 * v1)
+                    u0, u1 = q_glove[k, j], slopes[k, j]
+                    quad += u0 * (gram_band[k, 0, t, 0] * v0 + gram_band[k, 0, t, 1] * v1)
+                    quad += u1 * (gram_band[k, 1, t, 0] * v0 + gram_band[k, 1, t, 1] * v1)
         const += w_reg * quad
     if w_angles > 0.0:
         sq = 0.0
@@ -2031,8 +2029,8 @@ def solve_glove(
     w_angles: float,
     lb: np.ndarray,
     qcols: np.ndarray,
-    cross: np.ndarray,
-    gram: np.ndarray,
+    cross_band: np.ndarray,
+    gram_band: np.ndarray,
     prev_time_s: np.ndarray,
     prev_z: np.ndarray,
     prev_glove: np.ndarray,
@@ -2063,9 +2061,9 @@ def solve_glove(
         Singular-value ratio below which a key frame is degenerate (pinned).
     w_reg, w_angles : float
         Weights of the regulariser and the angle target.
-    lb, qcols, cross, gram : ndarray
+    lb, qcols, cross_band, gram_band : ndarray
         What the key-frame shape fixes: the Hessian's banded Cholesky factor, its value
-        columns, and the quadrature of the objective's linear term and constant.
+        columns, and the quadrature bands of the objective's linear term and constant.
     prev_time_s, prev_z, prev_glove, prev_int, prev_tau : ndarray
         The previous solution: key-frame times [s], unknowns, the free joints' glove angles
         (Kp, nj) [rad], its working set ((segment, joint, order, side), tau); empty times
@@ -2109,7 +2107,7 @@ def solve_glove(
     slopes = np.empty((K, nj))
     pchip_slopes(ts, q_glove, slopes)
     g = np.empty(n)
-    const = linear_term(q_glove, slopes, cross, gram, w_reg, w_angles, g)
+    const = linear_term(q_glove, slopes, cross_band, gram_band, w_reg, w_angles, g)
     n_pin = 0
     for k in range(K):
         n_pin += pinned[k]
