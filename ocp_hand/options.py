@@ -124,6 +124,11 @@ class OcpOptions:
         solves where a joint touches a bound a few SQP iterations (bench blocks
         ``ocp_*`` with it, ``ocp_touches_off`` without; see the README); the live loop keeps
         it off (:data:`ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`).
+    threads : int
+        Threads the fingers are solved on at once (default 1; fingers are independent
+        problems, and the compiled kernel runs without Python's interpreter lock). The
+        answers are the same on any number. The live loop takes two where the machine
+        has two cores (:data:`ocp_hand.glove.live_solver.LIVE_THREADS`).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)
@@ -141,6 +146,7 @@ class OcpOptions:
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
     kernel: str = _opt("auto", "fast solver's kernel", choices=OCP_KERNELS)
     exact_touches: bool = _opt(True, "bound rows moved onto the touches themselves")
+    threads: int = _opt(1, "threads the fingers are solved on at once", minimum=1)
 
     def __post_init__(self) -> None:
         if self.w_jerk + self.w_reg <= 0:

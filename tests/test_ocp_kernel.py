@@ -15,7 +15,7 @@ import pytest
 from conftest import FULL_HAND, PAPER, ROOT
 from test_ocp import assert_same, dense_violation_deg, random_grasp
 
-from ocp_hand.errors import InputError
+from ocp_hand.errors import InputError, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.ocp import build, compiled
 from ocp_hand.ocp import spline as sp
@@ -392,3 +392,59 @@ def test_the_kernels_raw_answers_are_its_records():
     assert record.extra["compiled_kernel"] == 5 and "fast (numba)" in record.message
     assert isinstance(last.part("index"), FingerSolution)
     assert last.fingers["index"].kernel == "numba" and last.fingers["index"].solver == "fast"
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_fingers_on_two_threads_give_the_same_answers(kernel):
+    """The ``threads`` option: the five fingers solved two at a time answer exactly as one
+    at a time, cold, warm and in a sliding window (fingers are independent problems)."""
+    problem = load_problem(FULL_HAND)
+    kf = read_keyframes(problem.keyframes_path)
+    rng = np.random.default_rng(8)
+    stream = [glove_noise(kf, problem.hand, rng) for _ in range(2)]
+    answers = []
+    for threads in (1, 2):
+        solver = build(problem, replace(problem.ocp, kernel=kernel, threads=threads))
+        cold = solver.solve(stream[0])
+        warm = solver.solve(stream[1], warm_start=cold)
+        win = solver.window(5)
+        pushed = []
+        for k in range(8):
+            frame = {f: stream[k % 2][f].angles_deg[k] for f in problem.hand.names}
+            sol = win.push(0.08 * k, frame)
+            if sol is not None:
+                pushed.append(sol)
+        t = np.linspace(0.0, 0.96, 97)
+        answers.append(
+            [np.stack([s.sample(f, t) for f in problem.hand.names]) for s in (cold, warm)]
+            + [np.stack([s.sample(f, t[t <= 0.56]) for f in problem.hand.names]) for s in pushed]
+            + [np.array([s.objective for s in (cold, warm, *pushed)])]
+        )
+        assert cold.fallbacks == 0 and warm.fallbacks == 0
+    assert len(answers[0]) == len(answers[1])
+    for one, two in zip(*answers, strict=True):
+        np.testing.assert_array_equal(one, two)
+
+
+def test_a_failure_on_a_thread_is_the_same_error():
+    """A finger that fails on the solver's second thread (the index finger, the second of
+    the hand's order: threads take every other finger; the others stand still, within the
+    rate bound) fails the solve as on one thread: the same one-line error, naming it.
+    (Before, IPOPT's fallback kept its first round, from before the rate bound's rows, as
+    the answer when it could not meet them: 443 deg/s against a bound of 1, unsaid.)"""
+    problem = load_problem(FULL_HAND)
+    kf = read_keyframes(problem.keyframes_path)
+    still = {
+        f: FingerKeyFrames(f, kf[f].time_s, np.repeat(kf[f].angles_deg[:1], len(kf[f]), axis=0))
+        for f in problem.hand.names
+    }
+    still["index"] = kf["index"]
+    keyframes = KeyFrames(still, "index moving")
+    messages = []
+    for threads in (1, 2):
+        opts = replace(problem.ocp, max_velocity_deg_s=1.0, threads=threads)
+        with pytest.raises(SolverError) as err:
+            build(problem, opts).solve(keyframes)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]
+    assert "max_velocity_deg_s = 1 cannot be met: index" in messages[0]

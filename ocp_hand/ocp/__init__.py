@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Mapping, Sequence
+import weakref
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import casadi as ca
@@ -54,6 +56,7 @@ from .solution import FingerSolution, OcpSolution, PendingFinger
 
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
+_Solved = FingerSolution | compiled.KernelRun
 
 
 @lru_cache(maxsize=1)
@@ -91,6 +94,13 @@ class OcpSolver:
             fg.name: FingerStatic.of(fg, self.options) for fg in self.problem.hand.fingers
         }
         self._solves = 0
+        fingers = self.problem.hand.fingers
+        n_groups = max(1, min(int(self.options.threads), len(fingers)))
+        self._groups = [fingers[i::n_groups] for i in range(n_groups)]
+        """The fingers each thread solves, every n-th: the calling thread the first group
+        (the largest: the pool's thread starts later, woken; measured on the window bench,
+        0.75-0.77 ms a key frame against 0.80-0.82 with the groups the other way round)."""
+        self._pool: ThreadPoolExecutor | None = None
 
     def _use_kernel(self) -> bool:
         """Whether this solve runs the compiled kernel (see the ``kernel`` option): with
@@ -129,19 +139,31 @@ class OcpSolver:
             When neither solver reaches the key frames within the bounds.
         """
         t0 = time.perf_counter()
-        fingers: dict[str, FingerSolution | compiled.KernelRun] = {}
-        build_s = 0.0
-        fallbacks = 0
         use_kernel = self._use_kernel()
         self._solves += 1
-        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
-        """Knot spacing per key-frame time array (fingers often share one)."""
-        for fg in self.problem.hand.fingers:
-            prev = warm_start.part(fg.name) if warm_start is not None else None
-            sol, built_s = self._solve_one(fg, keyframes, prev, track_times, use_kernel, spacings)
-            build_s += built_s
-            fallbacks += isinstance(sol, FingerSolution) and sol.fallback is not None
-            fingers[fg.name] = sol
+
+        def solve_group(group: Sequence[Finger]) -> list[tuple[str, _Solved, float]]:
+            spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
+            """Knot spacing per key-frame time array (fingers often share one)."""
+            out = []
+            for fg in group:
+                prev = warm_start.part(fg.name) if warm_start is not None else None
+                try:
+                    sol, built_s = self._solve_one(
+                        fg, keyframes, prev, track_times, use_kernel, spacings
+                    )
+                except Exception as exc:
+                    exc.add_note(f"finger {fg.name}")
+                    raise
+                out.append((fg.name, sol, built_s))
+            return out
+
+        done = self._solve_groups(solve_group)
+        fingers = {name: done[name][0] for name in self.problem.hand.names}
+        build_s = sum(b for _, b in done.values())
+        fallbacks = sum(
+            isinstance(sol, FingerSolution) and sol.fallback is not None for sol in fingers.values()
+        )
         wall_s = time.perf_counter() - t0
 
         def record(done: dict[str, FingerSolution]) -> SolverResult:
@@ -167,6 +189,34 @@ class OcpSolver:
 
         # the compiled kernel's answers stay raw until their records are asked for
         return OcpSolution(fingers, record, build_s, fallbacks)
+
+    def _solve_groups(
+        self, solve_group: Callable[[Sequence[Finger]], list[tuple[str, _Solved, float]]]
+    ) -> dict[str, tuple[_Solved, float]]:
+        """Each group of fingers by ``solve_group``, the first in this thread and the others
+        on the solver's threads (the ``threads`` option) at once. Every group finishes
+        before a failure is raised, and the failure raised is the one of the first finger
+        that fails in the hand's order, as on one thread."""
+        if len(self._groups) == 1:
+            return {name: (sol, b) for name, sol, b in solve_group(self._groups[0])}
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(len(self._groups) - 1, thread_name_prefix="ocp-fingers")
+            weakref.finalize(self, self._pool.shutdown, wait=False)
+        others = [self._pool.submit(solve_group, g) for g in self._groups[1:]]
+        parts, failures = [], []
+        try:
+            parts.append(solve_group(self._groups[0]))
+        except Exception as exc:
+            failures.append(exc)
+        for f in others:
+            try:
+                parts.append(f.result())
+            except Exception as exc:
+                failures.append(exc)
+        if failures:
+            order = {name: i for i, name in enumerate(self.problem.hand.names)}
+            raise min(failures, key=lambda e: order[_failed_finger(e)])
+        return {name: (sol, b) for part in parts for name, sol, b in part}
 
     def _solve_one(
         self,
@@ -256,6 +306,9 @@ class OcpSolver:
             pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ipopt.ACTIVE_TOL)
         sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
+        if sti.converged and form.max_violation_scaled(z) > fast.VIOLATION_TOL:
+            sti.converged = False  # the last check: no answer breaks a bound unsaid
+            sti.message = f"bounds violated by {form.max_violation_scaled(z):.3g} at the end"
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
             worst = float(form.keys.time_s[int(np.argmax(_keyframe_errors_mm(form, z)))])
             raise SolverError(
@@ -315,6 +368,12 @@ class OcpSolver:
     def window(self, size: int) -> SlidingWindow:
         """A sliding window over the last ``size`` key frames (see :class:`SlidingWindow`)."""
         return SlidingWindow(self, size)
+
+
+def _failed_finger(exc: BaseException) -> str:
+    """The finger a solve failed on (the note :meth:`OcpSolver.solve` adds)."""
+    notes = [n for n in getattr(exc, "__notes__", ()) if n.startswith("finger ")]
+    return notes[-1].removeprefix("finger ")
 
 
 def _keyframe_errors_mm(form: FingerFormulation, z: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ this path first runs.
 from __future__ import annotations
 
 import importlib.util
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -83,11 +84,17 @@ class ShapeCache:
 
     def __init__(self) -> None:
         self._data: OrderedDict[tuple[object, ...], ShapeData | None] = OrderedDict()
+        self._lock = threading.Lock()
+        """One thread at a time (a solver's fingers may be solved on several)."""
 
     def get(self, nj: int, weights: tuple[float, ...], shape_key: bytes) -> ShapeData | None:
         """The shape data of ``nj`` free joints, objective ``weights`` and knots spaced
         ``shape_key`` (:func:`~ocp_hand.ocp.formulation.knot_spacing`), or None when this
         path does not take it."""
+        with self._lock:
+            return self._get(nj, weights, shape_key)
+
+    def _get(self, nj: int, weights: tuple[float, ...], shape_key: bytes) -> ShapeData | None:
         K = len(shape_key) // 8 + 1
         if weights[2] <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:

@@ -887,6 +887,12 @@ class FingerFormulation:
         sel = keys[:, 2] == 0
         return float(max(worst[sel, 1].max(initial=0.0), 0.0)) if sel.any() else 0.0
 
+    def max_violation_scaled(self, z: np.ndarray) -> float:
+        """Largest violation of any bound anywhere on the splines, value, rate or
+        acceleration, in the rows' units (rad, and rad per scaled time or its square)."""
+        _, worst = self.violations(z)
+        return float(max(worst[:, 1].max(initial=0.0), 0.0))
+
     # ------------------------------------------------------------------ start points
     def cold_start(self, rates: bool = True) -> np.ndarray:
         """Unknowns through the key-frame angles (clipped to the bounds) with the PCHIP's

@@ -189,12 +189,14 @@ def solve_finger(
         if not st.get("success", False) and status not in STALL_STATUSES:
             stats.message = f"IPOPT: {status}"
             # IPOPT could not take in the last points: the round before stands when it
-            # violates no bound by more than the fast solver accepts (6e-10 deg); measured,
-            # Restoration_Failed on the five-finger problem's middle finger once the search
-            # for violated points found every dip
+            # violates no bound, value, rate or acceleration, by more than the fast solver
+            # accepts (6e-10 deg); measured, Restoration_Failed on the five-finger problem's
+            # middle finger once the search for violated points found every dip (and a
+            # rate bound that cannot be met must not pass for one: the round before its
+            # rows broke it)
             if rnd > 1 and prev_ok is not None:
                 z_prev, pts_prev, status_prev = prev_ok
-                if form.max_violation_rad(z_prev) <= VIOLATION_TOL:
+                if form.max_violation_scaled(z_prev) <= VIOLATION_TOL:
                     z, pts = z_prev, pts_prev
                     stats.converged = True
                     stats.message = f"IPOPT: {status_prev} after {rnd - 1} round(s)"
