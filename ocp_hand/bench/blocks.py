@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import ik
 from ..errors import InputError
-from ..glove.live_solver import LIVE_EXACT_TOUCHES
+from ..glove.live_solver import live_options
 from ..keyframes import KeyFrames
 from ..methods import PAPER_PIPELINES, solve
 from ..ocp import build
@@ -350,14 +350,16 @@ def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
 
 def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
     """A 1 s sliding window, five fingers, a key frame every 80 ms, sampled at 120 fps, with
-    the live loop's OCP options (``exact_touches`` as
-    :data:`~ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`, unless the context sets it): the
-    targets are the live loop's. With the problem's own options as well, when they differ
-    (``with_problem_options``)."""
+    the live loop's OCP options (:func:`~ocp_hand.glove.live_solver.live_options`:
+    ``exact_touches`` off, unless the context sets it, and the fingers on
+    :data:`~ocp_hand.glove.live_solver.LIVE_THREADS` threads): the targets are the live
+    loop's. Also on one thread (``one_thread``), and with the problem's own options
+    (``with_problem_options``), when they differ."""
     problem, kf, source = ctx.problem("full_hand_power_grasp")
-    live = problem
-    if ctx.exact_touches is None:
-        live = replace(problem, ocp=replace(problem.ocp, exact_touches=LIVE_EXACT_TOUCHES))
+    ocp = live_options(problem.ocp)
+    if ctx.exact_touches is not None:
+        ocp = replace(ocp, exact_touches=ctx.exact_touches)
+    live = replace(problem, ocp=ocp)
     per, fall, n, times = _window_run(live, kf)
     st = _stats(per)
     out: dict[str, Any] = {
@@ -365,14 +367,19 @@ def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
         "problem_source": source,
         "stream": f"{times.size} key frames over {times[-1]:.2f} s ({n} a cycle)",
         "exact_touches": live.ocp.exact_touches,
+        "threads": live.ocp.threads,
         "per_keyframe_s": st,
         "fallbacks_to_ipopt": fall,
         "targets": {"median_le_1ms": st["median"] <= 1e-3, "p99_le_2ms": st["p99"] <= 2e-3},
     }
+    if live.ocp.threads > 1:
+        per1, fall1, _, _ = _window_run(replace(live, ocp=replace(live.ocp, threads=1)), kf)
+        out["one_thread"] = {"per_keyframe_s": _stats(per1), "fallbacks_to_ipopt": fall1}
     if live.ocp != problem.ocp:
         per2, fall2, _, _ = _window_run(problem, kf)
         out["with_problem_options"] = {
             "exact_touches": problem.ocp.exact_touches,
+            "threads": problem.ocp.threads,
             "per_keyframe_s": _stats(per2),
             "fallbacks_to_ipopt": fall2,
         }

@@ -107,19 +107,28 @@ def bench_live(ctx: Any) -> dict[str, Any]:
     out = _run_live(default)
     if "live" in out:
         other_in = next(s for s in SOLVERS if s != default)
-        other = _run_live(other_in)
-        out["other_solver_in"] = {"solver_in": other_in} | (
-            {k: v["measured"] for k, v in other["targets"].items()}
-            | {k: other["live"][k] for k in ("solve", "round_trip", "latency", "setpoint_jitter")}
-            | {"idle_10ms_loop_lateness": other["idle_10ms_loop_lateness"]}
-            if "live" in other
-            else other
-        )
+        out["other_solver_in"] = {"solver_in": other_in} | _brief(_run_live(other_in))
+        if LiveConfig().solver_threads > 1:
+            out["one_solver_thread"] = {"solver_threads": 1} | _brief(_run_live(default, 1))
     return out
 
 
-def _run_live(solver_in: str) -> dict[str, Any]:
-    """One run of the three processes, the live loop's solver on a thread or a process."""
+def _brief(run: dict[str, Any]) -> dict[str, Any]:
+    """A further run's figures beside the main one's: its measured targets, solve, round
+    trip, latency, jitter and the idle loop's lateness (or why it failed)."""
+    if "live" not in run:
+        return run
+    return (
+        {k: v["measured"] for k, v in run["targets"].items()}
+        | {k: run["live"][k] for k in ("solve", "round_trip", "latency", "setpoint_jitter")}
+        | {"idle_10ms_loop_lateness": run["idle_10ms_loop_lateness"]}
+    )
+
+
+def _run_live(solver_in: str, threads: int | None = None) -> dict[str, Any]:
+    """One run of the three processes, the live loop's solver on a thread or a process (on
+    ``threads`` threads; default the live loop's)."""
+    threads_arg = "" if threads is None else f"--solver-threads {threads}"
     py = sys.executable
     ocp = f"{py} -m ocp_hand"
     with tempfile.TemporaryDirectory() as tmp:
@@ -143,7 +152,7 @@ def _run_live(solver_in: str) -> dict[str, Any]:
         {ocp} live hand.toml --glove-interface udp_multicast --glove-channel {GLOVE_GROUP} \\
             --rig-interface udp_multicast --rig-channel {RIG_GROUP} --duration {PLAY_S + 4} \\
             --rig-bus-option port={RIG_PORT} \\
-            --solver-in {solver_in} --stats-json live.json > live.out 2>&1 &
+            --solver-in {solver_in} {threads_arg} --stats-json live.json > live.out 2>&1 &
         LIVE=$!
         sleep 8.0
         {ocp} glove simulate grasps.csv --interface udp_multicast --channel {GLOVE_GROUP} \\
@@ -185,6 +194,7 @@ def _run_live(solver_in: str) -> dict[str, Any]:
         "namespace": " ".join(netns),
         "realtime": live.get("realtime", {}),
         "solver_in": solver_in,
+        "solver_threads": LiveConfig().solver_threads if threads is None else threads,
         "window": LiveConfig().window,
         "played_s": PLAY_S,
         "wall_s": wall,

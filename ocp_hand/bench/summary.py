@@ -112,15 +112,23 @@ def summary_markdown(out_dir: Path) -> str:
         w = win["per_keyframe_s"]
         other = win.get("with_problem_options")
         also = ""
+        one = win.get("one_thread")
+        if one:
+            o = one["per_keyframe_s"]
+            also += (
+                f" On one thread: median {o['median'] * 1e3:.2f} ms, p99 {o['p99'] * 1e3:.2f} ms."
+            )
         if other:
             o = other["per_keyframe_s"]
-            also = (
+            also += (
                 f" With the problem's own `exact_touches = {str(other['exact_touches']).lower()}`"
+                f", `threads = {other.get('threads', 1)}`"
                 f": median {o['median'] * 1e3:.2f} ms, p99 {o['p99'] * 1e3:.2f} ms."
             )
         lines += [
             f"**Sliding window** (`ocp_window`: 13 key frames, five fingers, {win['stream']}; "
-            f"the live loop's `exact_touches = {str(win.get('exact_touches', '?')).lower()}`); "
+            f"the live loop's `exact_touches = {str(win.get('exact_touches', '?')).lower()}`, "
+            f"`threads = {win.get('threads', 1)}`); "
             f"targets: {targets(win)}: per new key frame median {w['median'] * 1e3:.2f} ms, "
             f"p90 {w['p90'] * 1e3:.2f} ms, p99 {w['p99'] * 1e3:.2f} ms, "
             f"{win['fallbacks_to_ipopt']} fallbacks." + also,
@@ -306,6 +314,15 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{live['other_solver_in']['round_trip']['p50_ms']:.2f} ms, setpoint jitter p99 "
                 f"{live['other_solver_in']['setpoint_jitter']['p99_ms']:.2f} ms."
                 if "latency" in live.get("other_solver_in", {})
+                else ""
+            )
+            + (
+                f" The solver's fingers on {live.get('solver_threads', 1)} threads; on one: "
+                f"latency p50 {live['one_solver_thread']['latency']['p50_ms']:.2f} ms, p99 "
+                f"{live['one_solver_thread']['latency']['p99_ms']:.2f} ms, solve p50 "
+                f"{live['one_solver_thread']['solve']['p50_ms']:.2f} ms, p99 "
+                f"{live['one_solver_thread']['solve']['p99_ms']:.2f} ms."
+                if "latency" in live.get("one_solver_thread", {})
                 else ""
             )
             + (

@@ -76,6 +76,14 @@ def add_commands(sub: Any) -> None:
         help="where the solver runs: a thread of the live process (default) or its own",
     )
     lv.add_argument(
+        "--solver-threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="threads the solver puts the fingers on (default: 2 where the machine has "
+        "two cores, else 1)",
+    )
+    lv.add_argument(
         "--rt-priority",
         type=int,
         default=DEFAULT_PRIORITY,

@@ -45,7 +45,9 @@ def _rig_faults(stops: str | None, drive: float | None, silent: float | None) ->
 
 
 def _config(args: argparse.Namespace) -> LiveConfig:
+    threads = {} if args.solver_threads is None else {"solver_threads": args.solver_threads}
     return LiveConfig(
+        **threads,
         period_s=args.period,
         every_frame=args.every_frame,
         window=args.window,

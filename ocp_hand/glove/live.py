@@ -95,7 +95,14 @@ from ..rig.servo import RIG_JOINTS
 from .bus import BusConfig, LiveSource
 from .decode import Decoder, Sample
 from .layout import GloveLayout
-from .live_solver import SOLVERS, SPIN_AFTER_S, Reply, SolvedWindow, SolverWorker
+from .live_solver import (
+    LIVE_THREADS,
+    SOLVERS,
+    SPIN_AFTER_S,
+    Reply,
+    SolvedWindow,
+    SolverWorker,
+)
 from .realtime import Realtime, check_settings
 from .record import LogRecorder
 
@@ -158,6 +165,9 @@ class LiveConfig:
     go of the interpreter lock while IPOPT runs, so a fallback does not stall the
     setpoints on a thread."""
 
+    solver_threads: int = LIVE_THREADS
+    """Threads the solver puts the fingers on (the OCP option ``threads``; default two
+    where the machine has two cores, :data:`~ocp_hand.glove.live_solver.LIVE_THREADS`)."""
     rt_priority: int = 0
     """``SCHED_FIFO`` priority of the loop's threads (1-99; 0: ordinary scheduling). The
     command line asks for :data:`~ocp_hand.glove.realtime.DEFAULT_PRIORITY`. See
@@ -171,6 +181,10 @@ class LiveConfig:
         if self.solver_in not in SOLVERS:
             raise InputError(
                 f"live: solver_in must be one of {', '.join(SOLVERS)}, got {self.solver_in!r}"
+            )
+        if self.solver_threads < 1:
+            raise InputError(
+                f"live: solver_threads must be >= 1 (--solver-threads), got {self.solver_threads}"
             )
         for name in ("period_s", "rate_hz", "max_rate_deg_s"):
             if not getattr(self, name) > 0:
@@ -878,6 +892,7 @@ class LiveLoop:
                 period_s,
                 table_span_s=cfg.delay + period_s,
                 spin_after_s=spin_after_s,
+                threads=cfg.solver_threads,
             )
         except BaseException:
             self._stop_source()

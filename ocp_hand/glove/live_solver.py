@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..ocp import OcpSolver
+from ..options import OcpOptions
 from ..problem import Problem
 
 LIVE_EXACT_TOUCHES = False
@@ -43,6 +44,18 @@ deadline cannot wait for them. Measured with ``ocp-hand bench live`` (30 s), lat
 1.21 ms and p99 6.4 ms with it (the solve's p99 2.4 ms), against the run committed
 before it, without it (0.81 and 2.07 ms); the answers differ by at most about 1e-5 deg, far below
 what a rig follows."""
+LIVE_THREADS = min(2, os.cpu_count() or 1)
+"""Threads the live loop's solver puts the fingers on (the OCP option ``threads``): two
+where the machine has two cores. Measured on the window bench (``ocp_window``), a key
+frame's solve 0.75-0.77 ms median on two against 1.05-1.14 ms on one."""
+
+
+def live_options(options: OcpOptions, threads: int = LIVE_THREADS) -> OcpOptions:
+    """The live loop's OCP options: a problem's own with :data:`LIVE_EXACT_TOUCHES`, the
+    fingers on ``threads`` threads."""
+    return replace(options, exact_touches=LIVE_EXACT_TOUCHES, threads=threads)
+
+
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables that cap the worker's BLAS threads."""
 TABLE_DT_S = 0.005
@@ -191,8 +204,7 @@ def _serve(
     direct: bool = False,
 ) -> None:
     try:
-        options = replace(problem.ocp, exact_touches=LIVE_EXACT_TOUCHES)
-        solver = OcpSolver(problem, options)
+        solver = OcpSolver(problem)  # the live options (SolverWorker)
         _warm_up(solver, window, period_s)
         win = solver.window(window)
     except Exception as exc:
@@ -290,7 +302,11 @@ class SolverWorker:
         table_dt_s: float = TABLE_DT_S,
         table_span_s: float | None = None,
         spin_after_s: float = SPIN_AFTER_S,
+        threads: int = LIVE_THREADS,
     ):
+        if threads < 1:
+            raise InputError(f"live: the solver needs at least 1 thread, got {threads}")
+        problem = replace(problem, ocp=live_options(problem.ocp, threads))
         conn = self._start((problem, window, table_dt_s, period_s, table_span_s, spin_after_s))
         self._handshake(conn)
 
