@@ -124,6 +124,11 @@ class OcpOptions:
         solves where a joint touches a bound a few SQP iterations (bench blocks
         ``ocp_*`` with it, ``ocp_touches_off`` without; see the README); the live loop keeps
         it off (:data:`ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`).
+    long_clip_keyframes : int
+        A finger with more key frames than this is solved in overlapping windows and
+        stitched (:mod:`ocp_hand.ocp.windows`: the whole clip's solution to round-off, at a
+        cost linear in the clip); 0: every clip in one solve. Default 256 (an 11 s
+        CyberGlove repetition, 150 key frames, is one solve).
     threads : int
         Threads the fingers are solved on at once (default 1; fingers are independent
         problems, and the compiled kernel runs without Python's interpreter lock). The
@@ -146,6 +151,9 @@ class OcpOptions:
     max_iter: int = _opt(200, "solver iteration cap", minimum=1)
     kernel: str = _opt("auto", "fast solver's kernel", choices=OCP_KERNELS)
     exact_touches: bool = _opt(True, "bound rows moved onto the touches themselves")
+    long_clip_keyframes: int = _opt(
+        256, "key frames beyond which a finger is solved in windows (0: never)", minimum=0
+    )
     threads: int = _opt(1, "threads the fingers are solved on at once", minimum=1)
 
     def __post_init__(self) -> None:

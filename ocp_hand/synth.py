@@ -107,6 +107,28 @@ def glove_noise(
     return replace(keyframes, fingers=fingers, source=f"{keyframes.source} + noise")
 
 
+def grasp_stream(
+    keyframes: KeyFrames, hand: Hand, rng: np.random.Generator, seconds: float
+) -> KeyFrames:
+    """A grasp's key frames closing, opening, closing ... for ``seconds``, each pass with
+    its own glove noise (:func:`glove_noise`), at the grasp's own key-frame spacing (its
+    first step): a long clip whose joints reach their bounds every pass."""
+    step = float(np.diff(keyframes[keyframes.names[0]].time_s)[0])
+    parts: dict[str, list[np.ndarray]] = {f: [] for f in keyframes.names}
+    span = keyframes.span_s[1] - keyframes.span_s[0]
+    for c in range(max(1, int(seconds / span))):
+        noisy = glove_noise(keyframes, hand, rng)
+        for f in keyframes.names:
+            a = noisy[f].angles_deg
+            assert a is not None
+            parts[f].append((a if c % 2 == 0 else a[::-1])[:-1])  # the turn once
+    fingers = {}
+    for f, p in parts.items():
+        a = np.vstack(p)
+        fingers[f] = FingerKeyFrames(f, np.arange(len(a)) * step, a)
+    return KeyFrames(fingers, f"{keyframes.source}, back and forth for {seconds:g} s")
+
+
 _PAPER_BOUNDS_AND_OUTPUT = """
 [bounds_deg]
 cmc = [45.0, 45.0]

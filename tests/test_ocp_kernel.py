@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -15,12 +16,12 @@ import pytest
 from conftest import FULL_HAND, PAPER, ROOT
 from test_ocp import assert_same, dense_violation_deg, random_grasp
 
-from ocp_hand.errors import InputError, SolverError
+from ocp_hand.errors import InputError, OcpHandWarning, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
-from ocp_hand.ocp import build, compiled
+from ocp_hand.ocp import build, compiled, windows
 from ocp_hand.ocp import spline as sp
 from ocp_hand.problem import load_problem
-from ocp_hand.synth import glove_noise
+from ocp_hand.synth import glove_noise, grasp_stream
 
 pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
 
@@ -448,3 +449,71 @@ def test_a_failure_on_a_thread_is_the_same_error():
         messages.append(str(err.value))
     assert messages[0] == messages[1]
     assert "max_velocity_deg_s = 1 cannot be met: index" in messages[0]
+
+
+def _grasp_stream(problem, seconds: float, seed: int) -> KeyFrames:
+    """The shipped power grasp closing and opening again for ``seconds``, with glove noise,
+    a key frame every 80 ms: joints on their bounds every pass."""
+    kf = read_keyframes(problem.keyframes_path)
+    return grasp_stream(kf, problem.hand, np.random.default_rng(seed), seconds)
+
+
+@pytest.mark.parametrize("n_knots", [2, 3, 63, 64, 65, 95, 96, 97, 128, 150, 257, 1000])
+def test_windows_cover_the_clip_once(n_knots):
+    """Every knot is owned by one window, the cores in order, each window its core with
+    at most the margin more on each side, and no core shorter than half the rest."""
+    ws = windows.windows(n_knots)
+    owned = np.concatenate([np.arange(w.core_start, w.core_stop) for w in ws])
+    np.testing.assert_array_equal(owned, np.arange(n_knots))
+    for w in ws:
+        assert 0 <= w.start <= w.core_start < w.core_stop <= w.stop <= n_knots
+        assert w.core_start - w.start == min(windows.WINDOW_MARGIN, w.core_start)
+        assert w.stop - w.core_stop == min(windows.WINDOW_MARGIN, n_knots - w.core_stop)
+        assert w.core_stop - w.core_start >= min(n_knots, windows.WINDOW_CORE // 2)
+
+
+def test_a_long_stream_in_windows_is_its_whole_solve():
+    """A 30 s five-finger stream (372 key frames a finger, bounds touched every cycle)
+    solved in overlapping windows (the default beyond 256 key frames) is the whole clip's
+    solve: angles within 1e-6 deg (measured 6.2e-7; the windows' and the whole solve's
+    rows settle on the touches to the solvers' own tolerance, the seams agree to 1e-12
+    rad), objectives within 1e-8 relative (measured 1.2e-9); key frames and bounds
+    everywhere held; no warning (the seams met)."""
+    problem = load_problem(FULL_HAND)
+    kf = _grasp_stream(problem, 30.0, 5)
+    assert len(kf["index"]) == 372
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OcpHandWarning)
+        split = build(problem, replace(problem.ocp, **NUMBA)).solve(kf)
+    whole = build(problem, replace(problem.ocp, long_clip_keyframes=0, **NUMBA)).solve(kf)
+    t = np.linspace(0.0, kf.span_s[1], 20001)
+    for f in problem.hand.names:
+        a, b = split.fingers[f], whole.fingers[f]
+        assert a.windows == 6 and b.windows == 1
+        assert np.abs(split.sample(f, t) - whole.sample(f, t)).max() <= 1e-6
+        assert abs(a.objective - b.objective) <= 1e-8 * abs(b.objective)
+    assert split.fallbacks == 0 and split.keyframe_error_mm <= 1e-6
+    assert dense_violation_deg(problem, split, kf) <= 1e-9
+    assert "in 6 windows" in split.result.message
+
+
+def test_windows_by_the_numpy_path_and_a_seam_that_does_not_meet(monkeypatch):
+    """The numpy path in windows (a 15 s stream, windows beyond 100 key frames) equals the
+    kernel's whole solve to 1e-6 deg; with margins of 2 knots the windows disagree where
+    they meet, which is said (a warning), and such a finger is solved whole: the same
+    answer (a finger whose windows still meet to 1e-9 rad keeps them)."""
+    problem = load_problem(FULL_HAND)
+    kf = _grasp_stream(problem, 15.0, 6)
+    whole = build(problem, replace(problem.ocp, long_clip_keyframes=0, **NUMBA)).solve(kf)
+    t = np.linspace(0.0, kf.span_s[1], 5001)
+    opts = replace(problem.ocp, long_clip_keyframes=100, **NUMPY)
+    split = build(problem, opts).solve(kf)
+    for f in problem.hand.names:
+        assert split.fingers[f].windows == 3 and split.fingers[f].kernel == "numpy"
+        assert np.abs(split.sample(f, t) - whole.sample(f, t)).max() <= 1e-6
+    monkeypatch.setattr(windows, "WINDOW_MARGIN", 2)
+    with pytest.warns(OcpHandWarning, match="solved whole instead"):
+        again = build(problem, replace(opts, **NUMBA)).solve(kf)
+    assert any(again.fingers[f].windows == 1 for f in problem.hand.names)
+    for f in problem.hand.names:  # whole, or windows whose seams met to 1e-9 rad
+        assert np.abs(again.sample(f, t) - whole.sample(f, t)).max() <= 1e-6

@@ -25,7 +25,7 @@ from ..options import OcpOptions
 from ..problem import Problem, load_problem
 from ..scoring import score_repetition, summarise
 from ..sources.cyberglove import X_FILE, load_repetitions
-from ..synth import glove_noise
+from ..synth import glove_noise, grasp_stream
 from ..trajectory import Trajectory
 from . import BenchContext
 
@@ -304,7 +304,10 @@ def bench_ocp_full_hand(ctx: BenchContext) -> dict[str, Any]:
 
 
 def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
-    """Four fingers of an 11 s CyberGlove repetition, out at 24 and at 1000 fps."""
+    """Four fingers of an 11 s CyberGlove repetition, out at 24 and at 1000 fps; and the
+    five-finger power grasp streamed back and forth for 1 and 5 minutes (its joints on
+    their bounds every pass), solved in windows (the default past 256 key frames a
+    finger) and, for 1 minute, whole."""
     problem = _cyberglove_problem(ctx)
     if problem is None:
         return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
@@ -320,31 +323,54 @@ def bench_ocp_long(ctx: BenchContext) -> dict[str, Any]:
         ("24 fps, numpy path (one-shot CLI)", 24.0, "numpy"),
     ):
         prob = replace(problem, fps=fps, ocp=replace(problem.ocp, kernel=kernel))
-        times, solve_s, iters = [], [], []
-        for _ in range(max(3, ctx.repeats)):
-            t0 = time.perf_counter()
-            traj = quiet_solve(prob, kf, "ocp")
-            times.append(time.perf_counter() - t0)
-            solve_s.append(traj.result.timings.solve_s)
-            iters.append(traj.result.iterations)
-        rows[label] = {
-            "frames_per_finger": int(traj.fingers["index"].time_s.size),
-            "wall_s": _stats(times),
-            "solve_s": _stats(solve_s),
-            "iterations_median": float(np.median(iters)),
-            "keyframe_error_mm": traj.result.keyframe_error_mm,
-            "bound_violation_deg": traj.result.details["max_bound_violation_deg"],
-            "fallbacks": traj.result.details["fallbacks_to_ipopt"],
-        }
+        rows[label] = _long_row(prob, kf, max(3, ctx.repeats))
+    grasp, grasp_kf, _ = ctx.problem("full_hand_power_grasp")
+    streams: dict[str, Any] = {}
+    per_min: dict[str, float] = {}
+    for label, seconds, whole, repeats in (
+        ("1 min, in windows", 60.0, False, 3),
+        ("5 min, in windows", 300.0, False, 3),
+        ("1 min, whole", 60.0, True, 1),
+    ):
+        stream = grasp_stream(grasp_kf, grasp.hand, np.random.default_rng(5), seconds)
+        ocp = replace(grasp.ocp, kernel="numba", long_clip_keyframes=0 if whole else 256)
+        streams[label] = _long_row(replace(grasp, ocp=ocp), stream, repeats)
+        per_min[label] = streams[label]["wall_s"]["median"] / (seconds / 60.0)
     return {
         "repetition": rep.label,
         "duration_s": float(rep.time_s[-1] - rep.time_s[0]),
         "keyframes_per_finger": len(kf["index"]),
         "results": rows,
+        "streams": streams,
+        "stream_seconds_per_minute": per_min,
         "targets": {
             "le_10ms_at_24fps": rows["24 fps"]["wall_s"]["median"] <= 10e-3,
             "le_50ms_at_1000fps": rows["1000 fps"]["wall_s"]["median"] <= 50e-3,
         },
+    }
+
+
+def _long_row(problem: Problem, kf: KeyFrames, repeats: int) -> dict[str, Any]:
+    """``repeats`` whole ``ocp`` solves of ``kf`` (a new solver object each): wall and
+    solver time, iterations, key-frame error, bound violation, fallbacks, windows."""
+    times, solve_s, iters = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        traj = quiet_solve(problem, kf, "ocp")
+        times.append(time.perf_counter() - t0)
+        solve_s.append(traj.result.timings.solve_s)
+        iters.append(traj.result.iterations)
+    message = traj.result.solver.message if traj.result.solver else ""
+    return {
+        "frames_per_finger": int(traj.fingers["index"].time_s.size),
+        "keyframes_per_finger": len(kf["index"]),
+        "wall_s": _stats(times),
+        "solve_s": _stats(solve_s),
+        "iterations_median": float(np.median(iters)),
+        "keyframe_error_mm": traj.result.keyframe_error_mm,
+        "bound_violation_deg": traj.result.details["max_bound_violation_deg"],
+        "fallbacks": traj.result.details["fallbacks_to_ipopt"],
+        "in_windows": "windows" in message,
     }
 
 

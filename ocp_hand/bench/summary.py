@@ -107,6 +107,23 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{r['fallbacks']} |"
             )
         lines.append("")
+        if "streams" in long:
+            lines += [
+                "The power grasp streamed back and forth (five fingers, 24 fps out, a key frame "
+                "every 80 ms, joints on their bounds every pass): in windows past 256 key frames "
+                "a finger (the default), and whole.",
+                "",
+                "| stream | key frames a finger | whole solve() median [s] | s per minute of "
+                "clip | fallbacks | largest key-frame error [mm] | bound violation [deg] |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for k, r in long["streams"].items():
+                lines.append(
+                    f"| {k} | {r['keyframes_per_finger']} | {r['wall_s']['median']:.2f} | "
+                    f"{long['stream_seconds_per_minute'][k]:.2f} | {r['fallbacks']} | "
+                    f"{r['keyframe_error_mm']:.1e} | {r['bound_violation_deg']:.1e} |"
+                )
+            lines.append("")
     win = load("ocp_window")
     if win and "per_keyframe_s" in win:
         w = win["per_keyframe_s"]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 import weakref
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -41,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from .. import interpolate
-from ..errors import InputError, SolverError
+from ..errors import InputError, OcpHandWarning, SolverError
 from ..keyframes import FingerKeyFrames, KeyFrames, targets_at
 from ..model import JOINTS, Finger
 from ..options import OcpOptions
@@ -49,13 +50,19 @@ from ..problem import Problem
 from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
-from . import compiled, fast, ipopt
+from . import compiled, fast, ipopt, windows
 from .conditioning import condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution, PendingFinger
 
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""
+KERNEL_FIRST_KEYFRAMES = 256
+"""With the ``kernel`` option ``auto``, a clip with a finger of more key frames than this
+runs the compiled kernel from a solver object's first solve (numba's import, about 0.35 s,
+is then less than the kernel saves: measured, a 30 s five-finger power-grasp stream, 372
+key frames a finger, 3.9 s by the numpy path against 0.24 s by the kernel; an 11 s
+CyberGlove repetition, 150, 34 against 9 ms)."""
 _Solved = FingerSolution | compiled.KernelRun
 
 
@@ -102,14 +109,17 @@ class OcpSolver:
         0.75-0.77 ms a key frame against 0.80-0.82 with the groups the other way round)."""
         self._pool: ThreadPoolExecutor | None = None
 
-    def _use_kernel(self) -> bool:
+    def _use_kernel(self, keyframes: KeyFrames) -> bool:
         """Whether this solve runs the compiled kernel (see the ``kernel`` option): with
         ``auto``, from a solver object's second solve on, or from its first when this
-        process has loaded numba already (a one-shot command never loads it: its import
-        costs more than the kernel saves there)."""
+        process has loaded numba already or a finger has more than
+        :data:`KERNEL_FIRST_KEYFRAMES` key frames (a one-shot command of a short clip never
+        loads it: its import costs more than the kernel saves there)."""
         k = self.options.kernel
         if k == "auto":
-            return (self._solves > 0 or "numba" in sys.modules) and compiled.numba_installed()
+            long = max(len(keyframes[f]) for f in self.problem.hand.names) > KERNEL_FIRST_KEYFRAMES
+            first = self._solves > 0 or "numba" in sys.modules or long
+            return first and compiled.numba_installed()
         return k == "numba"
 
     # ------------------------------------------------------------------ solving
@@ -139,7 +149,7 @@ class OcpSolver:
             When neither solver reaches the key frames within the bounds.
         """
         t0 = time.perf_counter()
-        use_kernel = self._use_kernel()
+        use_kernel = self._use_kernel(keyframes)
         self._solves += 1
 
         def solve_group(group: Sequence[Finger]) -> list[tuple[str, _Solved, float]]:
@@ -170,7 +180,9 @@ class OcpSolver:
             names = {f.solver for f in done.values()}
             msg = "; ".join(
                 f"{n}: {f.solver}{f' ({f.kernel})' if f.kernel else ''}, {f.iterations} "
-                "iterations" + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
+                "iterations"
+                + (f" in {f.windows} windows" if f.windows > 1 else "")
+                + (f" (fast solver failed: {f.fallback})" if f.fallback else "")
                 for n, f in done.items()
             )
             return SolverResult(
@@ -226,13 +238,23 @@ class OcpSolver:
         track_times: np.ndarray | None,
         use_kernel: bool,
         spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]],
+        whole: bool = False,
     ) -> tuple[FingerSolution | compiled.KernelRun, float]:
         """One finger: by the compiled kernel when this solve uses it and it takes the
         problem (its raw answer, :class:`~ocp_hand.ocp.compiled.KernelRun`, when it
-        converges); else (or when it fails) the numpy path, then IPOPT. Returns the
-        solution and the time spent building formulations and shapes [s]."""
+        converges); else (or when it fails) the numpy path, then IPOPT; a long clip in
+        windows (:meth:`_solve_windowed`) unless ``whole``. Returns the solution and the
+        time spent building formulations and shapes [s]."""
         o = self.options
         static = self._static[fg.name]
+        n_keys = len(keyframes[fg.name])
+        if (
+            not whole
+            and 0 < o.long_clip_keyframes < n_keys
+            and o.solver != "ipopt"
+            and o.w_track <= 0
+        ):
+            return self._solve_windowed(fg, keyframes, use_kernel)
         form, spent, build_s = None, 0.0, 0.0
         if use_kernel and o.solver != "ipopt" and o.w_track <= 0:
             kf = keyframes[fg.name]
@@ -262,6 +284,62 @@ class OcpSolver:
         done = prev if prev is None or isinstance(prev, FingerSolution) else prev.solution()
         z0, working = _start(form, done)
         return self._solve_finger(form, z0, working, keyframes, track_times, spent), build_s
+
+    def _solve_windowed(
+        self, fg: Finger, keyframes: KeyFrames, use_kernel: bool
+    ) -> tuple[FingerSolution, float]:
+        """A long clip of one finger in overlapping windows (:mod:`~ocp_hand.ocp.windows`),
+        each warm from the one before, stitched and checked as a whole: where the stitched
+        clip misses a key frame or breaks a bound (a window's answer that its margin did not
+        make the clip's), the finger is solved whole, from it."""
+        static = self._static[fg.name]
+        raw = keyframes[fg.name]
+        tb = time.perf_counter()
+        keys = condition(fg, keyframes, static.couple, static.free)
+        form = FingerFormulation(fg, keys, self.options, static)
+        build_s = time.perf_counter() - tb
+        plain = static.couple is None and raw.angles_deg is not None and raw.tip_mm is None
+        parts: list[tuple[windows.Window, FingerSolution]] = []
+        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
+        prev: _Solved | None = None
+        for w in windows.windows(form.K):
+            part = windows.window_keyframes(fg.name, raw, None if plain else keys, w)
+            sub = KeyFrames({fg.name: part}, keyframes.source)
+            sol, built_s = self._solve_one(fg, sub, prev, None, use_kernel, spacings, whole=True)
+            build_s += built_s
+            parts.append((w, sol if isinstance(sol, FingerSolution) else sol.solution()))
+            prev = sol
+        z, rows, seam = windows.stitch(form, parts)
+        done = [s for _, s in parts]
+        err = float(_keyframe_errors_mm(form, z).max())
+        viol = form.max_violation_scaled(z)
+        if seam > windows.SEAM_TOL or err > KEYFRAME_TOL_MM or viol > fast.VIOLATION_TOL:
+            warnings.warn(
+                f"OCP, {fg.name}: the {len(parts)} windows of its long clip do not make one "
+                f"(unknowns {seam:.3g} apart where they meet, key-frame error {err:.3g} mm, "
+                f"bounds broken by {viol:.3g}); solved whole instead (slower)",
+                OcpHandWarning,
+                stacklevel=2,
+            )
+            return self._solve_finger(form, z, rows, keyframes, None), build_s
+        fallbacks = [s.fallback for s in done if s.fallback]
+        out = FingerSolution(
+            form,
+            z,
+            rows,
+            "ipopt" if any(s.solver == "ipopt" for s in done) else "fast",
+            int(sum(s.iterations for s in done)),
+            form.objective(z),
+            err,
+            float(np.degrees(form.max_violation_rad(z))),
+            fallback=fallbacks[0] if fallbacks else None,
+            solve_s=float(sum(s.solve_s for s in done)),
+            qp_solves=int(sum(s.qp_solves for s in done)),
+            kernel=done[0].kernel if all(s.kernel == done[0].kernel for s in done) else "",
+            touches_settled=all(s.touches_settled for s in done),
+            windows=len(parts),
+        )
+        return out, build_s
 
     def _solve_finger(
         self,

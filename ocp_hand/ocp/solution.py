@@ -92,6 +92,9 @@ class FingerSolution:
         With the ``exact_touches`` option: whether the fast solver's bound rows settled on
         their touches (False when :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves left them
         short of it; the answer still meets the key frames and the bounds everywhere).
+    windows : int
+        Overlapping windows a long clip was solved in (:mod:`~ocp_hand.ocp.windows`; 1:
+        the clip in one solve).
     """
 
     form: FingerFormulation
@@ -107,6 +110,7 @@ class FingerSolution:
     qp_solves: int = 0
     kernel: str = ""
     touches_settled: bool = True
+    windows: int = 1
 
     def degrees(
         self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
