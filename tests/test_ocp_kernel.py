@@ -17,7 +17,7 @@ from conftest import FULL_HAND, PAPER, ROOT
 from test_ocp import assert_same, dense_violation_deg, random_grasp
 
 from ocp_hand.errors import InputError, OcpHandWarning, SolverError
-from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
+from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes, write_keyframes
 from ocp_hand.ocp import build, compiled, windows
 from ocp_hand.ocp import spline as sp
 from ocp_hand.problem import load_problem
@@ -145,7 +145,7 @@ def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
 UNCOMPILED = """
 import json, sys
 from dataclasses import replace
-from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
+from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes, write_keyframes
 from ocp_hand.ocp import build
 from ocp_hand.problem import load_problem
 from ocp_hand.ocp import kernel
@@ -182,7 +182,7 @@ def test_kernel_uncompiled_equals_compiled(view):
 ONE_SHOT = """
 import sys
 from ocp_hand.cli import main
-assert main(["solve", sys.argv[1], "-o", sys.argv[2]]) == 0
+assert main(["solve", *sys.argv[1:]]) == 0
 print("numba" in sys.modules, "ocp_hand.ocp.kernel" in sys.modules)
 """
 
@@ -191,13 +191,32 @@ def test_a_one_shot_solve_does_not_import_numba(tmp_path):
     """The CLI's whole-process time: a single ``solve`` runs the numpy path and never
     imports numba (0.35 s here), so the compiled kernel costs it nothing."""
     run = subprocess.run(
-        [sys.executable, "-c", ONE_SHOT, str(PAPER), str(tmp_path / "out.csv")],
+        [sys.executable, "-c", ONE_SHOT, str(PAPER), "-o", str(tmp_path / "out.csv")],
         capture_output=True,
         text=True,
         check=True,
         timeout=300,
     )
     assert run.stdout.splitlines()[-1].split() == ["False", "False"]
+
+
+def test_a_one_shot_solve_of_a_long_clip_runs_the_kernel(tmp_path):
+    """Past 256 key frames a finger the kernel saves far more than numba's import: a
+    single ``solve`` of a 30 s stream runs it (in windows) from its first solve."""
+    problem = load_problem(FULL_HAND)
+    write_keyframes(_grasp_stream(problem, 30.0, 7), tmp_path / "long.csv")
+    out = tmp_path / "out.json"
+    args = [str(FULL_HAND), "--keyframes", str(tmp_path / "long.csv"), "-o", str(out)]
+    run = subprocess.run(
+        [sys.executable, "-c", ONE_SHOT, *args],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    assert run.stdout.splitlines()[-1].split() == ["True", "True"]
+    message = json.loads(out.read_text())["result"]["solver"]["message"]
+    assert message.count("(numba)") == 5 and message.count("in 6 windows") == 5
 
 
 def _stagewise(monkeypatch) -> None:
