@@ -8,12 +8,16 @@ segments. The optimum's dependence on far key frames decays geometrically along 
 spline (measured on a 30 s five-finger power-grasp stream, the largest change of a core
 knot's value against the whole clip's solve: 3e-5 rad with 4 knots of margin, 3e-7 with
 8, 4e-10 with 16, 7e-14 with 24, 4e-15 with 32), so the stitched clip is the whole
-clip's solution to round-off, at a cost linear in the clip: the whole solve's active
-bound rows grow with it, and its multiplier space with them (the whole clip of a power
-grasp streamed 2 minutes took 34 s, a minute 3.5 s, 30 s 0.46 s).
+clip's solution, to round-off away from the bounds and to the solvers' own tolerance
+where a bound is touched (stated: 1e-6 deg; measured 6.2e-7 deg on that stream), at a
+cost linear in the clip. The whole solve's active bound rows grow with the clip, and its
+multiplier space with them: the whole power grasp streamed for 30 s took 0.46 s, for
+1 minute 2.3-3.5 s, for 2 minutes 34 s.
 
-The stitched clip is checked as a whole (key-frame fingertips, every bound everywhere);
-where it fails, the finger is solved whole from it (see :meth:`~ocp_hand.ocp.OcpSolver.
+Where one window hands over to the next is chosen off any bound row (:func:`hand_over`),
+and the stitched clip is checked as a whole (the neighbours' agreement there,
+:data:`SEAM_TOL`; key-frame fingertips; every bound everywhere); where it fails, the
+finger is solved whole from it, with a warning (see :meth:`~ocp_hand.ocp.OcpSolver.
 solve`).
 """
 
