@@ -312,7 +312,7 @@ class OcpSolver:
         z, rows, seam = windows.stitch(form, parts)
         done = [s for _, s in parts]
         err = float(_keyframe_errors_mm(form, z).max())
-        viol = form.max_violation_scaled(z)
+        value_rad, viol = form.max_violations(z)
         if seam > windows.SEAM_TOL or err > KEYFRAME_TOL_MM or viol > fast.VIOLATION_TOL:
             warnings.warn(
                 f"OCP, {fg.name}: the {len(parts)} windows of its long clip do not make one "
@@ -331,7 +331,7 @@ class OcpSolver:
             int(sum(s.iterations for s in done)),
             form.objective(z),
             err,
-            float(np.degrees(form.max_violation_rad(z))),
+            float(np.degrees(value_rad)),
             fallback=fallbacks[0] if fallbacks else None,
             solve_s=float(sum(s.solve_s for s in done)),
             qp_solves=int(sum(s.qp_solves for s in done)),
@@ -384,9 +384,10 @@ class OcpSolver:
             pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ipopt.ACTIVE_TOL)
         sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
-        if sti.converged and form.max_violation_scaled(z) > fast.VIOLATION_TOL:
+        broken = form.max_violation_scaled(z) if sti.converged else 0.0
+        if broken > fast.VIOLATION_TOL:
             sti.converged = False  # the last check: no answer breaks a bound unsaid
-            sti.message = f"bounds violated by {form.max_violation_scaled(z):.3g} at the end"
+            sti.message = f"bounds violated by {broken:.3g} at the end"
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
             worst = float(form.keys.time_s[int(np.argmax(_keyframe_errors_mm(form, z)))])
             raise SolverError(

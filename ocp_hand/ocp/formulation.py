@@ -883,15 +883,21 @@ class FingerFormulation:
 
     def max_violation_rad(self, z: np.ndarray) -> float:
         """Largest bound violation anywhere on the splines (value bounds) [rad]."""
-        keys, worst = self.violations(z)
-        sel = keys[:, 2] == 0
-        return float(max(worst[sel, 1].max(initial=0.0), 0.0)) if sel.any() else 0.0
+        return self.max_violations(z)[0]
 
     def max_violation_scaled(self, z: np.ndarray) -> float:
         """Largest violation of any bound anywhere on the splines, value, rate or
         acceleration, in the rows' units (rad, and rad per scaled time or its square)."""
-        _, worst = self.violations(z)
-        return float(max(worst[:, 1].max(initial=0.0), 0.0))
+        return self.max_violations(z)[1]
+
+    def max_violations(self, z: np.ndarray) -> tuple[float, float]:
+        """:meth:`max_violation_rad` and :meth:`max_violation_scaled`, by one search."""
+        keys, worst = self.violations(z)
+        value = worst[keys[:, 2] == 0, 1]
+        return (
+            float(max(value.max(initial=0.0), 0.0)),
+            float(max(worst[:, 1].max(initial=0.0), 0.0)),
+        )
 
     # ------------------------------------------------------------------ start points
     def cold_start(self, rates: bool = True) -> np.ndarray:
