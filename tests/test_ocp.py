@@ -306,27 +306,33 @@ def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
     return deg, rel
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("block", range(4))
-def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
+def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block, kernel):
     """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
     key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
-    against IPOPT on the same formulation, started cold. The objective is never above
-    IPOPT's by more than 1e-8 relative; the angles agree to 1e-6 deg on all but at most 2
-    grasps a block, and where they part the objectives agree to 1e-9 relative. Measured
-    over all 200 (IPOPT fails on 2, 198 compared): 4 more than 1e-6 deg apart (0, 1, 2 and
-    1 a block; 1.6e-6 to 4.3e-6 deg) with objectives within 3.8e-11 relative of each other
-    (and 1.2e-10 on one more, 1.5e-6 deg, that IPOPT answers from the round before its last):
-    a valley the objective cannot tell apart at either solver's tolerance; the objective
-    never above IPOPT's by more than 4.1e-10. Before this check found every stationary
-    point of the splines, 3 answers broke a bound by up to 4e-9 deg, IPOPT failed on 8
-    (a cluster of rows next to a touch, :data:`~ocp_hand.ocp.ipopt.CLUSTER_ROUNDS`), and
-    key frames held by two bounds (:func:`~ocp_hand.ocp.conditioning.held_keyframes`) made
-    4 more apart; without ``exact_touches`` as well, 32."""
+    against IPOPT on the same formulation, started cold; the numpy path and the compiled
+    kernel. On every grasp both answer, the objective is never above IPOPT's by more than
+    1e-8 relative and the angles agree to 1e-6 deg. Measured over all 200: the kernel
+    answers all 200, within 2.9e-7 deg of IPOPT and at most 4.1e-10 relative above it; the
+    numpy path 199 (it falls back to IPOPT on one), within 1.3e-7 deg and 1.1e-10.
+
+    Before the touches were settled by Newton's method on the local reduction
+    (:func:`~ocp_hand.ocp.touches.settle`, for both solvers), 4 grasps were 1.5e-6 to 4.3e-6
+    deg apart with objectives within 4e-11 relative: the kernel's moves of its rows onto
+    the touches did not settle (two touches close together, a touch on a flat stretch),
+    and IPOPT's exchange left each touch as a cluster of rows, each held to 1e-12 rad
+    (``tests/test_ocp_touches.py``). Before this check found every stationary point of the
+    splines, 3 answers broke a bound by up to 4e-9 deg, IPOPT failed on 8 (a cluster of
+    rows next to a touch, :data:`~ocp_hand.ocp.ipopt.CLUSTER_ROUNDS`), and key frames held
+    by two bounds (:func:`~ocp_hand.ocp.conditioning.held_keyframes`) made 4 more apart;
+    without ``exact_touches`` as well, 32."""
     rng = np.random.default_rng(1000 + block)
-    fallbacks = compared = apart = 0
+    fallbacks = compared = 0
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
         assert opts.exact_touches  # the default
+        opts = replace(opts, kernel=kernel)
         sol = build(paper_problem, opts).solve(kf)
         assert sol.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
@@ -337,12 +343,9 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
         compared += 1
         deg, rel = gap
         assert rel <= 1e-8
-        if deg > 1e-6:
-            apart += 1
-            assert abs(rel) <= 1e-9, (deg, rel)
+        assert deg <= 1e-6, (deg, rel)
     assert fallbacks <= 1  # the fast solver is the one that answers
-    assert compared >= 48
-    assert apart <= 2, apart
+    assert compared >= 49
 
 
 def _grasp(problem, block: int, index: int):
@@ -380,11 +383,12 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
 def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
     """The first block (50) of the random grasps with ``exact_touches``: the compiled kernel
     (its rows moved onto the touches after each QP of its SQP) against the numpy path (rows
-    moved inside the QP's exchange), on every grasp where both settled their rows; the
-    kernel answers every grasp it takes, settled or not. Measured on this block: 3 grasps
-    where one of the two left its rows unsettled in :data:`~ocp_hand.ocp.fast.MAX_MOVES`
-    moves (the kernel's answers up to 2.1e-6 deg from the numpy path's there); the settled
-    ones agree to 1.3e-7 deg."""
+    moved inside the QP's exchange), each settled by Newton's method where its moves were
+    not (:func:`~ocp_hand.ocp.touches.settle`), on every grasp where both settled their
+    rows; the kernel answers every grasp it takes, settled or not. Measured on this block:
+    all 50 settled by both, agreeing to 1.3e-7 deg (before Newton's method, 3 grasps were
+    left unsettled by one of the two, the kernel's answers up to 2.1e-6 deg from the numpy
+    path's there)."""
     rng = np.random.default_rng(1000)
     compared = unsettled = on_kernel = takes = 0
     for _ in range(50):
@@ -409,69 +413,8 @@ def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
         t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
         assert np.abs(a.sample("index", t) - b.sample("index", t)).max() <= 1e-6
         assert b.objective <= a.objective * (1 + 1e-8) + 1e-12
-    assert compared >= 44 and unsettled <= 4, (compared, unsettled)
+    assert compared >= 48 and unsettled <= 1, (compared, unsettled)
     assert on_kernel == takes, (takes, on_kernel)
-
-
-def _moved_by_a_nudge(problem, kf, opts, fast_sol, oracle, nudge_deg=1e-10) -> float:
-    """How far [deg] either solver's answer moves when every key-frame angle moves by
-    ``nudge_deg`` (two sign patterns); inf when either then fails."""
-    f = kf["index"]
-    t = np.linspace(f.time_s[0], f.time_s[-1], 400)
-    worst = 0.0
-    for seed in range(2):
-        signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=f.angles_deg.shape)
-        nudged = KeyFrames(
-            {
-                "index": FingerKeyFrames(
-                    "index", f.time_s, f.angles_deg + nudge_deg * signs, f.tip_mm
-                )
-            },
-            "nudged",
-        )
-        try:
-            a = build(problem, opts).solve(nudged)
-            b = build(problem, replace(opts, solver="ipopt")).solve(nudged)
-        except SolverError:
-            return float("inf")
-        if a.fallbacks:
-            return float("inf")
-        worst = max(
-            worst,
-            float(np.abs(a.sample("index", t) - fast_sol.sample("index", t)).max()),
-            float(np.abs(b.sample("index", t) - oracle.sample("index", t)).max()),
-        )
-    return worst
-
-
-def test_exact_touches_equal_ipopt_on_every_well_posed_grasp(paper_problem):
-    """The first block (50) of the random grasps with ``exact_touches``: on every grasp whose
-    answer is determined to 1e-6 deg by its key frames (neither solver's answer moves by
-    more than that when every key-frame angle moves by 1e-10 deg), the fast solver equals
-    IPOPT to the issue's tolerances. Measured over all 200 (191 both solve): those 104
-    grasps agree to 1.4e-9 deg and 1.7e-10 relative; the 5 grasps more than 1e-6 deg apart
-    are all among the other 87, and on 4 of them that nudge makes the key frames
-    unreachable within the bounds or leaves a solver unsettled (their key frames put the
-    fingertip on the edge of what the bounds allow)."""
-    rng = np.random.default_rng(1000)
-    posed = 0
-    for _ in range(50):
-        kf, opts = random_grasp(rng, paper_problem)
-        if opts.w_track > 0:
-            continue
-        opts = replace(opts, exact_touches=True, kernel="numpy")
-        try:
-            sol = build(paper_problem, opts).solve(kf)
-            oracle = build(paper_problem, replace(opts, solver="ipopt")).solve(kf)
-        except SolverError:
-            continue
-        if sol.fallbacks or _moved_by_a_nudge(paper_problem, kf, opts, sol, oracle) > 1e-6:
-            continue
-        posed += 1
-        t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
-        assert np.abs(sol.sample("index", t) - oracle.sample("index", t)).max() <= 1e-6
-        assert sol.objective <= oracle.objective + 1e-8 * max(abs(oracle.objective), 1e-12)
-    assert posed >= 20, posed  # measured 26 on this block
 
 
 @pytest.mark.parametrize("block", range(4))

@@ -19,6 +19,8 @@ Each free joint is a quintic C2 spline with knots at the key frames
 for long clips; banded KKT systems in numpy in :mod:`~ocp_hand.ocp.fast`; the ``kernel``
 option) or by IPOPT on the same formulation
 (:mod:`~ocp_hand.ocp.ipopt`), which also takes over when the fast solver fails (counted).
+With ``exact_touches``, a solver's rows left near, not on, the touches of the bounds are
+settled by Newton's method on the local reduction (:mod:`~ocp_hand.ocp.touches`).
 The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
 independent problems.
 
@@ -50,7 +52,7 @@ from ..problem import Problem
 from ..result import CONVERGED, OPTIMISED, SolverResult
 from ..timegrid import TIME_TOL_S
 from ..trajectory import FingerTrajectory, MethodRun
-from . import compiled, fast, ipopt, windows
+from . import compiled, fast, ipopt, touches, windows
 from .conditioning import condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution, PendingFinger
@@ -273,6 +275,16 @@ class OcpSolver:
                 if run.converged and run.keyframe_error_mm <= KEYFRAME_TOL_MM:
                     if run.settled:
                         return run, build_s
+                    # rows near, not on, their touches: settled by Newton's method
+                    near = run.finish()
+                    st = near.stats
+                    settled = self._settle(
+                        near.form, near.z, near.working, "fast", st.sqp_iterations, run.wall_s
+                    )
+                    if settled is not None:
+                        settled.kernel = "numba"
+                        settled.qp_solves += st.qp_solves
+                        return settled, build_s
                     return _unsettled(run, compiled.run_kernel(*args, exact=False)), build_s
                 r = run.finish()
                 form, spent = r.form, r.stats.wall_s  # the numpy path next, on its formulation
@@ -358,10 +370,14 @@ class OcpSolver:
         fallback = None
         if not use_ipopt:
             z, w, st = fast.solve_finger(form, z0, working, o.max_iter)
-            sol = self._finish(form, z, w, "fast", st.sqp_iterations, spent_s + st.wall_s)
+            solve_s = spent_s + st.wall_s
+            settled = None
+            if st.converged and not st.touches_settled:
+                settled = self._settle(form, z, w, "fast", st.sqp_iterations, solve_s)
+            sol = settled or self._finish(form, z, w, "fast", st.sqp_iterations, solve_s)
             sol.kernel = "numpy"
-            sol.qp_solves = st.qp_solves
-            sol.touches_settled = st.touches_settled
+            sol.qp_solves += st.qp_solves
+            sol.touches_settled = st.touches_settled or settled is not None
             if st.converged and sol.keyframe_error_mm <= KEYFRAME_TOL_MM:
                 return sol
             fallback = st.message or f"key-frame error {sol.keyframe_error_mm:.3g} mm"
@@ -382,7 +398,12 @@ class OcpSolver:
         z, pts, sti = ipopt.solve_finger(form, start, working, track)
         if len(pts):  # the rows active at IPOPT's solution are the next warm working set
             pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ipopt.ACTIVE_TOL)
-        sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
+        # the exchange leaves each touch as a cluster of rows, each point's violation under
+        # 1e-12 rad, and the answer up to 3e-6 deg from the touches' (tests' random grasps)
+        settled = None
+        if sti.converged and o.exact_touches:
+            settled = self._settle(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
+        sol = settled or self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
         broken = form.max_violation_scaled(z) if sti.converged else 0.0
         if broken > fast.VIOLATION_TOL:
@@ -423,6 +444,30 @@ class OcpSolver:
             float(np.degrees(form.max_violation_rad(z))),
             solve_s=solve_s,
         )
+
+    def _settle(
+        self,
+        form: FingerFormulation,
+        z: np.ndarray,
+        working: Rows,
+        solver: str,
+        it: int,
+        solve_s: float,
+    ) -> FingerSolution | None:
+        """A converged answer whose rows are near, not on, their touches, settled by Newton's
+        method (:func:`~ocp_hand.ocp.touches.settle`); None when that fails or costs more
+        than :data:`SETTLE_TIE` relative (the caller's answer then stands)."""
+        t0 = time.perf_counter()
+        done = touches.settle(form, z, working)
+        if done is None:
+            return None
+        before = form.objective(z)
+        if form.objective(done.z) > before + SETTLE_TIE * max(abs(before), 1e-12):
+            return None
+        solve_s += time.perf_counter() - t0
+        sol = self._finish(form, done.z, done.working, solver, it, solve_s)
+        sol.qp_solves = done.steps
+        return sol
 
     def _rate_hint(self, form: FingerFormulation) -> str:
         """Which rate bound cannot be met between key frames, if one cannot."""
@@ -585,6 +630,12 @@ class SlidingWindow:
         return self._keyframes
 
 
+SETTLE_TIE = 1e-8
+"""Relative objective rise allowed to an answer settled on its touches (:meth:`OcpSolver.
+_settle`): IPOPT's cluster of rows next to a touch lets the spline past the bound by up to
+1e-12 rad between them, so its objective lies below the touches' (measured, up to 1e-10
+relative on the tests' random grasps); a rise beyond the issue's tolerance is another
+answer, not this one settled."""
 UNSETTLED_TIE = 1e-10
 """Relative objective difference below which two answers of one solve tie
 (:func:`_unsettled`)."""

@@ -90,8 +90,9 @@ class FingerSolution:
         when IPOPT answered.
     touches_settled : bool
         With the ``exact_touches`` option: whether the fast solver's bound rows settled on
-        their touches (False when :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves left them
-        short of it; the answer still meets the key frames and the bounds everywhere).
+        their touches (False when neither :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves nor
+        Newton's method, :func:`~ocp_hand.ocp.touches.settle`, put them there; the answer
+        still meets the key frames and the bounds everywhere).
     windows : int
         Overlapping windows a long clip was solved in (:mod:`~ocp_hand.ocp.windows`; 1:
         the clip in one solve).
