@@ -370,6 +370,40 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
     assert checked >= 50, checked  # peaks compared: measured 92 and more
 
 
+@pytest.mark.parametrize("block", range(2))
+def test_the_kernels_violation_search_equals_the_numpy_one(block):
+    """The violation search (every joint, order and side whose Bernstein hull passes its
+    bound, and its worst point) by the compiled kernel equals the numpy one on random
+    grasps' solutions, with velocity bounds active on some and the splines pushed past
+    their bounds by random perturbations: the same (segment, joint, order, side) keys,
+    their violations to 1e-12 (both below 1e-14 counting as none)."""
+    problem = load_problem(PAPER)
+    rng = np.random.default_rng(1000 + block)
+    push = np.random.default_rng(block)
+    checked = 0
+    for _ in range(20):
+        kf, opts = random_grasp(rng, problem)
+        try:
+            sol = build(problem, replace(opts, **NUMPY)).solve(kf)
+        except Exception:  # a grasp neither solver takes: nothing to compare on
+            continue
+        f = sol.fingers["index"]
+        for scale in (0.0, 1e-6, 1e-2):
+            z = f.z + scale * push.normal(size=f.z.size)
+            k_np, w_np = f.form.violations(z)
+            k_nb, w_nb = compiled.violations(f.form, z)
+            o_np, o_nb = np.lexsort(k_np.T[::-1]), np.lexsort(k_nb.T[::-1])
+            assert np.array_equal(k_np[o_np], k_nb[o_nb])
+            # violations; below 1e-14, round-off (a tie between a pinned knot, not
+            # searched, and a point next to it, at 1e-19: either may be the worst)
+            v_np, v_nb = (
+                np.where(w[o, 1] > 1e-14, w[o, 1], 0.0) for w, o in ((w_np, o_np), (w_nb, o_nb))
+            )
+            np.testing.assert_allclose(v_nb, v_np, rtol=0, atol=1e-12)
+            checked += int((v_np > 0).sum())
+    assert checked >= 20, checked  # violated points compared
+
+
 def test_the_kernels_raw_answers_are_its_records():
     """The kernel's answers stay raw (:class:`~ocp_hand.ocp.compiled.KernelRun`) until their
     records are asked for: a five-finger window warm from raw answers gives exactly what a

@@ -110,6 +110,8 @@ class OcpSolver:
         (the largest: the pool's thread starts later, woken; measured on the window bench,
         0.75-0.77 ms a key frame against 0.80-0.82 with the groups the other way round)."""
         self._pool: ThreadPoolExecutor | None = None
+        self._compiled_checks = False
+        """Whether this solve's touches are settled with the kernel's searches."""
 
     def _use_kernel(self, keyframes: KeyFrames) -> bool:
         """Whether this solve runs the compiled kernel (see the ``kernel`` option): with
@@ -152,6 +154,7 @@ class OcpSolver:
         """
         t0 = time.perf_counter()
         use_kernel = self._use_kernel(keyframes)
+        self._compiled_checks = use_kernel
         self._solves += 1
 
         def solve_group(group: Sequence[Finger]) -> list[tuple[str, _Solved, float]]:
@@ -427,7 +430,10 @@ class OcpSolver:
         solver: str,
         it: int,
         solve_s: float,
+        violation_rad: float | None = None,
     ) -> FingerSolution:
+        """The solution record (``violation_rad``: the value bounds' largest violation when
+        the caller has searched for it already)."""
         if not np.all(np.isfinite(z)):
             return FingerSolution(
                 form, z, working, solver, it, np.inf, np.inf, np.inf, solve_s=solve_s
@@ -441,7 +447,9 @@ class OcpSolver:
             it,
             form.objective(z),
             float(err.max()),
-            float(np.degrees(form.max_violation_rad(z))),
+            float(
+                np.degrees(form.max_violation_rad(z) if violation_rad is None else violation_rad)
+            ),
             solve_s=solve_s,
         )
 
@@ -458,14 +466,17 @@ class OcpSolver:
         method (:func:`~ocp_hand.ocp.touches.settle`); None when that fails or costs more
         than :data:`SETTLE_TIE` relative (the caller's answer then stands)."""
         t0 = time.perf_counter()
-        done = touches.settle(form, z, working)
+        if self._compiled_checks:
+            done = touches.settle(form, z, working, compiled.touch_peaks, compiled.violations)
+        else:
+            done = touches.settle(form, z, working)
         if done is None:
             return None
         before = form.objective(z)
         if form.objective(done.z) > before + SETTLE_TIE * max(abs(before), 1e-12):
             return None
         solve_s += time.perf_counter() - t0
-        sol = self._finish(form, done.z, done.working, solver, it, solve_s)
+        sol = self._finish(form, done.z, done.working, solver, it, solve_s, done.violation_rad)
         sol.qp_solves = done.steps
         return sol
 

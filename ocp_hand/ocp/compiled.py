@@ -180,6 +180,27 @@ def touch_peaks(
     )
 
 
+def violations(form: FingerFormulation, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations` of ``form`` by the
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.violations`): the same points."""
+    unit, bern = _constants()
+    out = np.empty(((form.K - 1) * form.nj * 6, 6))
+    n = _kernel().violations(
+        np.ascontiguousarray(z, dtype=float),
+        form.K,
+        form.nj,
+        form.h,
+        np.ascontiguousarray(form.pinned, dtype=np.bool_),
+        form.limit_table,
+        form.orders_mask,
+        unit,
+        bern,
+        out,
+        False,
+    )
+    return out[:n, :4].astype(np.int64), out[:n, 4:6].copy()
+
+
 MESSAGES = {
     1: MAX_ITER_MESSAGE,
     2: "fast solver failed: singular KKT matrix (dependent rows)",

@@ -887,6 +887,10 @@ def _violations(
     return n_out
 
 
+violations = _violations
+"""The violation search by itself (what :func:`~ocp_hand.ocp.compiled.violations` calls)."""
+
+
 @_jit
 def _new_points(
     z: np.ndarray,

@@ -21,6 +21,7 @@ the new peaks converges quadratically where the moves alone swing.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -50,11 +51,29 @@ class Settled(NamedTuple):
     z: np.ndarray
     working: Rows
     steps: int
+    """Newton steps taken."""
+    violation_rad: float
+    """The value bounds' largest violation anywhere on the splines [rad] (<= 0: none)."""
 
 
-def settle(form: FingerFormulation, z: np.ndarray, working: Rows) -> Settled | None:
+Peaks = Callable[..., tuple[np.ndarray, np.ndarray]]
+Violations = Callable[[FingerFormulation, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def settle(
+    form: FingerFormulation,
+    z: np.ndarray,
+    working: Rows,
+    peaks: Peaks | None = None,
+    violations: Violations | None = None,
+) -> Settled | None:
     """Newton's method on the locally reduced problem from a converged answer ``z`` and its
     active rows ``working``, holding that active set (see the module docstring).
+
+    ``peaks`` (``form``, then the arguments of :meth:`~ocp_hand.ocp.formulation.
+    FingerFormulation.touch_peaks`) and ``violations`` (``form``, ``z``: as
+    :meth:`~ocp_hand.ocp.formulation.FingerFormulation.violations`) may be the compiled
+    kernel's (:mod:`~ocp_hand.ocp.compiled`): the same answers, faster.
 
     Returns None when the active set does not hold (a multiplier turns negative, a bound
     is violated away from the rows, the Newton steps do not converge, a touch leaves its
@@ -63,10 +82,14 @@ def settle(form: FingerFormulation, z: np.ndarray, working: Rows) -> Settled | N
     inner = working.inside_segments()
     if not inner.any():
         return None
+
+    def peak(zv: np.ndarray, *where: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return peaks(form, zv, *where) if peaks is not None else form.touch_peaks(zv, *where)
+
     held, free_sign = _one_row_an_unknown(working.take(~inner))  # rows at knots stay
     rows = working.take(inner)
     seg, joint, order, side = (rows.key[:, c] for c in range(4))
-    u, ok = form.touch_peaks(z, seg, joint, order, side, rows.tau)
+    u, ok = peak(z, seg, joint, order, side, rows.tau)
     if not ok.all():
         return None
     # one row per touch: the clusters the exchange leaves become one
@@ -102,12 +125,12 @@ def settle(form: FingerFormulation, z: np.ndarray, working: Rows) -> Settled | N
             return None
         lam_tip = lam[n_fixed : len(eq)]
         mu_held, mu = lam[len(eq) : len(eq) + len(held)], lam[len(eq) + len(held) :]
-        u_new, ok = form.touch_peaks(z_new, s, joint, order, side, tau)
+        u_new, ok = peak(z_new, s, joint, order, side, tau)
         for _ in range(HALVINGS):  # a step that takes a touch's peak away: shorter
             if ok.all():
                 break
             z_new = 0.5 * (z + z_new)
-            u_new, ok = form.touch_peaks(z_new, s, joint, order, side, tau)
+            u_new, ok = peak(z_new, s, joint, order, side, tau)
         if not ok.all():
             return None
         dz = float(np.abs(z_new - z).max(initial=0.0))
@@ -125,9 +148,13 @@ def settle(form: FingerFormulation, z: np.ndarray, working: Rows) -> Settled | N
     out = held.concat(touch)
     if float(form.tip_rows(z)[1].max(initial=0.0)) > TIP_TOL_MM:
         return None
-    if len(form.new_points(z, out, VIOLATION_ADD)):
+    if len(form.knot_sign_rows(z, out, VIOLATION_ADD)):
+        return None  # a pinned knot on a bound that the spline leaves outward
+    keys, worst = violations(form, z) if violations is not None else form.violations(z)
+    if worst[:, 1].max(initial=-np.inf) > VIOLATION_ADD:
         return None
-    return Settled(z, out, steps)
+    value = float(max(worst[keys[:, 2] == 0, 1].max(initial=0.0), 0.0))
+    return Settled(z, out, steps, value)
 
 
 def _one_row_an_unknown(rows: Rows) -> tuple[Rows, np.ndarray]:
