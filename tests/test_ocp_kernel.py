@@ -314,6 +314,20 @@ def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
     assert coupled > 0
 
 
+def _solved_random_grasps(block: int, count: int = 20):
+    """The numpy path's answers (the index finger's) to ``count`` random grasps of the
+    tests' block ``block``, skipping any neither solver takes."""
+    problem = load_problem(PAPER)
+    rng = np.random.default_rng(1000 + block)
+    for _ in range(count):
+        kf, opts = random_grasp(rng, problem)
+        try:
+            sol = build(problem, replace(opts, **NUMPY)).solve(kf)
+        except Exception:  # a grasp neither solver takes: nothing to compare on
+            continue
+        yield sol.fingers["index"]
+
+
 @pytest.mark.parametrize("block", range(2))
 def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
     """Newton's method on the splines' derivatives (values, rates and accelerations, either
@@ -334,17 +348,9 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
             out[sel] = np.einsum("ij,ij->i", sp.rows(tau[sel], form.h[seg[sel]], m), zv[sel])
         return out
 
-    problem = load_problem(PAPER)
-    rng = np.random.default_rng(1000 + block)
     pick = np.random.default_rng(block)
     checked = 0
-    for _ in range(20):
-        kf, opts = random_grasp(rng, problem)
-        try:
-            sol = build(problem, replace(opts, **NUMPY)).solve(kf)
-        except Exception:  # a grasp neither solver takes: nothing to compare on
-            continue
-        f = sol.fingers["index"]
+    for f in _solved_random_grasps(block):
         form, n = f.form, 200
         seg0 = pick.integers(0, form.K - 1, n)
         joint = pick.integers(0, form.nj, n)
@@ -377,17 +383,9 @@ def test_the_kernels_violation_search_equals_the_numpy_one(block):
     grasps' solutions, with velocity bounds active on some and the splines pushed past
     their bounds by random perturbations: the same (segment, joint, order, side) keys,
     their violations to 1e-12 (both below 1e-14 counting as none)."""
-    problem = load_problem(PAPER)
-    rng = np.random.default_rng(1000 + block)
     push = np.random.default_rng(block)
     checked = 0
-    for _ in range(20):
-        kf, opts = random_grasp(rng, problem)
-        try:
-            sol = build(problem, replace(opts, **NUMPY)).solve(kf)
-        except Exception:  # a grasp neither solver takes: nothing to compare on
-            continue
-        f = sol.fingers["index"]
+    for f in _solved_random_grasps(block):
         for scale in (0.0, 1e-6, 1e-2):
             z = f.z + scale * push.normal(size=f.z.size)
             k_np, w_np = f.form.violations(z)
