@@ -189,10 +189,16 @@ def _curvature(
     tau: np.ndarray,
     mu: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Hessian entries (rows, cols, values): the fingertip rows' curvature
+    """Hessian entries (rows, cols, values): the fingertip rows' curvature in mode ``tip``
     (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.curvature`) and each touch's,
     ``mu r r' / |q^(m+2)|``."""
-    tr, tc, tv = form.curvature(z, lam_tip)
+    # the fingertip rows' curvature where nothing else holds the knots (mode "tip", as the
+    # fast solver's SQP): elsewhere the key frames' own rows hold them, and the steps
+    # converge as fast without it
+    if form.options.weights[2] == 0:
+        tr, tc, tv = form.curvature(z, lam_tip)
+    else:
+        tr, tc, tv = np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     idx = form.segment_vars(seg, joint)  # (t, 6)
     r1 = np.zeros((seg.size, 6))
     p2 = np.zeros(seg.size)
