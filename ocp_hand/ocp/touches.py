@@ -38,6 +38,8 @@ STEP_TOL = 1e-13
 moves by more than :data:`PEAK_TOL`."""
 PEAK_TOL = 1e-12
 """Largest move of a touch (scaled time) at convergence."""
+MAX_DROPS = 2
+"""Rows that may leave the active set (their multipliers negative once settled) per call."""
 HALVINGS = 6
 """A Newton step after which a touch has no peak within reach is halved, at most this often."""
 SAME_TOUCH = 1e-7
@@ -103,7 +105,7 @@ def settle(
     n_fixed = len(form.eq_fixed)
     mu = np.zeros(u.size)
     lam_tip = np.zeros(0)
-    steps = 0
+    steps = drops = 0
     for steps in range(1, NEWTON_STEPS + 1):  # noqa: B007 (the count is returned)
         s = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last)
         tau = (u - ts[s]) / h[s]
@@ -137,11 +139,29 @@ def settle(
         z = z_new
         du = float(np.abs(u_new - u).max(initial=0.0))
         u = u_new
-        if dz <= STEP_TOL and du <= PEAK_TOL:
+        if dz > STEP_TOL or du > PEAK_TOL:
+            continue
+        # converged on this active set: a row whose multiplier is negative leaves it (the
+        # most negative), and the steps go on without it
+        signed = np.where(free_sign, np.inf, mu_held)
+        worst_held = int(np.argmin(signed)) if signed.size else -1
+        worst_touch = int(np.argmin(mu)) if mu.size else -1
+        low_held = signed[worst_held] if worst_held >= 0 else np.inf
+        low_touch = mu[worst_touch] if worst_touch >= 0 else np.inf
+        if min(low_held, low_touch) >= -MULTIPLIER_TOL:
             break
+        if drops == MAX_DROPS:
+            return None
+        drops += 1
+        if low_held < low_touch:
+            keep_held = np.arange(len(held)) != worst_held
+            held, free_sign = held.take(keep_held), free_sign[keep_held]
+        else:
+            stay = np.arange(u.size) != worst_touch
+            joint, order, side, u, mu = joint[stay], order[stay], side[stay], u[stay], mu[stay]
+            if not u.size:
+                return None  # no touch left to settle: the answer as it was
     else:
-        return None
-    if min(mu.min(initial=0.0), mu_held[~free_sign].min(initial=0.0)) < -MULTIPLIER_TOL:
         return None
     s = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last)
     touch = form.point_rows(s, joint, order, side, np.clip((u - ts[s]) / h[s], 0.0, 1.0))
