@@ -315,7 +315,7 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block, kernel):
     kernel. On every grasp both answer, the objective is never above IPOPT's by more than
     1e-8 relative and the angles agree to 1e-6 deg. Measured over all 200: the kernel
     answers all 200, within 2.9e-7 deg of IPOPT and at most 4.1e-10 relative above it; the
-    numpy path 199 (it falls back to IPOPT on one), within 1.3e-7 deg and 1.1e-10.
+    numpy path 199 (it falls back to IPOPT on one), within 2.5e-10 deg and 1.1e-10.
 
     Before the touches were settled by Newton's method on the local reduction
     (:func:`~ocp_hand.ocp.touches.settle`, for both solvers), 4 grasps were 1.5e-6 to 4.3e-6
