@@ -161,3 +161,18 @@ def test_a_touch_bends_as_its_peak(paper_problem, seed):
     assert side[0] * bend < 0.0  # a peak
     law = float(rows_at @ d[idx]) ** 2 / abs(bend)
     assert second == pytest.approx(law, rel=1e-4, abs=1e-8)
+
+
+@pytest.mark.parametrize(("block", "index"), [(1, 2), (2, 34)])
+def test_tracking_is_not_settled_away(paper_problem, block, index):
+    """With fingertip-path tracking (``w_track``, IPOPT) the touches are not settled: the
+    settling's objective has no tracking term, and from the tracked answer it lands on the
+    untracked one (measured: 1e-13 deg from it), undoing the tracking (3e-5 and 4e-5 deg
+    on these grasps, whose key frames hold the fingertip in mode ``both``)."""
+    kf, opts = _grasp(paper_problem, block, index)
+    t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 400)
+    grid = np.arange(kf["index"].time_s[0], kf["index"].time_s[-1], 1 / 24)
+    tracked = build(paper_problem, replace(opts, w_track=1.0)).solve(kf, track_times=grid)
+    plain = build(paper_problem, opts).solve(kf)
+    assert tracked.fingers["index"].solver == "ipopt"
+    assert np.abs(tracked.sample("index", t) - plain.sample("index", t)).max() > 1e-5

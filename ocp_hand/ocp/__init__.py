@@ -402,12 +402,14 @@ class OcpSolver:
         if len(pts):  # the rows active at IPOPT's solution are the next warm working set
             pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ipopt.ACTIVE_TOL)
         # the exchange leaves each touch as a cluster of rows, each point's violation under
-        # 1e-12 rad, and the answer up to 3e-6 deg from the touches' (tests' random grasps)
+        # 1e-12 rad, and the answer up to 3e-6 deg from the touches' (tests' random grasps);
+        # not with fingertip-path tracking, whose term the settling's objective lacks
         settled = None
-        if sti.converged and o.exact_touches:
+        if sti.converged and o.exact_touches and track is None:
             settled = self._settle(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol = settled or self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
+        z = sol.z
         broken = form.max_violation_scaled(z) if sti.converged else 0.0
         if broken > fast.VIOLATION_TOL:
             sti.converged = False  # the last check: no answer breaks a bound unsaid
