@@ -407,10 +407,16 @@ class OcpSolver:
         settled = None
         if sti.converged and o.exact_touches and track is None:
             settled = self._settle(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
-        sol = settled or self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
+        broken = 0.0  # a settled answer's bounds, every order, were checked by the settling
+        if settled is not None:
+            sol, z = settled, settled.z
+        elif sti.converged and np.all(np.isfinite(z)):
+            # the last check: every bound order, by the search that gives the record's figure
+            value_rad, broken = form.max_violations(z)
+            sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s, value_rad)
+        else:
+            sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
-        z = sol.z
-        broken = form.max_violation_scaled(z) if sti.converged else 0.0
         if broken > fast.VIOLATION_TOL:
             sti.converged = False  # the last check: no answer breaks a bound unsaid
             sti.message = f"bounds violated by {broken:.3g} at the end"

@@ -890,9 +890,16 @@ class FingerFormulation:
         acceleration, in the rows' units (rad, and rad per scaled time or its square)."""
         return self.max_violations(z)[1]
 
-    def max_violations(self, z: np.ndarray) -> tuple[float, float]:
-        """:meth:`max_violation_rad` and :meth:`max_violation_scaled`, by one search."""
-        keys, worst = self.violations(z)
+    def max_violations(
+        self,
+        z: np.ndarray,
+        search: Callable[[FingerFormulation, np.ndarray], tuple[np.ndarray, np.ndarray]]
+        | None = None,
+    ) -> tuple[float, float]:
+        """:meth:`max_violation_rad` and :meth:`max_violation_scaled`, by one search
+        (:meth:`violations`, or ``search(self, z)``: the compiled kernel's, the same
+        points)."""
+        keys, worst = self.violations(z) if search is None else search(self, z)
         value = worst[keys[:, 2] == 0, 1]
         return (
             float(max(value.max(initial=0.0), 0.0)),

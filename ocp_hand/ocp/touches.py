@@ -55,7 +55,8 @@ class Settled(NamedTuple):
     steps: int
     """Newton steps taken."""
     violation_rad: float
-    """The value bounds' largest violation anywhere on the splines [rad] (<= 0: none)."""
+    """The value bounds' largest violation anywhere on the splines [rad] (0: none); every
+    bound, value, rate and acceleration, holds to 1e-12 (scaled units)."""
 
 
 Peaks = Callable[..., tuple[np.ndarray, np.ndarray]]
@@ -170,10 +171,9 @@ def settle(
         return None
     if len(form.knot_sign_rows(z, out, VIOLATION_ADD)):
         return None  # a pinned knot on a bound that the spline leaves outward
-    keys, worst = violations(form, z) if violations is not None else form.violations(z)
-    if worst[:, 1].max(initial=-np.inf) > VIOLATION_ADD:
+    value, every = form.max_violations(z, violations)
+    if every > VIOLATION_ADD:
         return None
-    value = float(max(worst[keys[:, 2] == 0, 1].max(initial=0.0), 0.0))
     return Settled(z, out, steps, value)
 
 
