@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from ._io import atomic_write_text, read_bytes
+from ._io import TEMP_SUFFIX, atomic_write_text, json_text, read_bytes
 from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
 from .methods import solve
@@ -182,7 +182,7 @@ def process_one(
             "frame_statuses": r.statuses,
         }
         atomic_write_text(
-            Path(out_dir) / f"{inp.name}{RECORD_SUFFIX}", json.dumps(doc, indent=1), durable=False
+            Path(out_dir) / f"{inp.name}{RECORD_SUFFIX}", json_text(doc), durable=False
         )
         return Outcome(inp.name, "done", time.perf_counter() - t0, "", r.statuses, r.status)
     except OcpHandError as exc:
@@ -216,9 +216,9 @@ def _is_current(out_dir: Path, inp: BatchInput, suffix: str, record: dict[str, s
 
 
 def sweep_temporaries(out_dir: Path) -> int:
-    """Remove temporary files an interrupted run left (``.<name>.*.tmp``); how many."""
+    """Remove temporary files an interrupted run left (``.<name>.*.tmp<suffix>``); how many."""
     n = 0
-    for p in out_dir.glob(".*.tmp"):
+    for p in out_dir.glob(f".*{TEMP_SUFFIX}*"):
         try:
             p.unlink()
             n += 1
@@ -362,7 +362,7 @@ def run_batch(
         "inputs_per_s": counts["done"] / wall if wall > 0 and counts["done"] else 0.0,
         "outcomes": [asdict(o) for o in sorted(outcomes, key=lambda o: o.name)],
     }
-    atomic_write_text(out / SUMMARY, json.dumps(summary, indent=1) + "\n")
+    atomic_write_text(out / SUMMARY, json_text(summary))
     return summary
 
 

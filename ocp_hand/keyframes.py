@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_text, read_text
+from ._io import atomic_write_text, json_text, read_text
 from .anthropometry import FINGERS
 from .errors import InputError, InputWarning
 from .model import JOINTS, REACH_TOLERANCE, Finger, Hand
@@ -521,7 +521,7 @@ def keyframes_to_json(keyframes: KeyFrames) -> str:
             cols["tip_y_mm"] = kf.tip_mm[:, 1].tolist()
         fingers[kf.finger] = cols
     doc = {"format": "ocp_hand.keyframes", "version": 1, "fingers": fingers}
-    return json.dumps(doc, indent=1) + "\n"
+    return json_text(doc)
 
 
 def write_keyframes(keyframes: KeyFrames, path: str | os.PathLike[str], comment: str = "") -> None:

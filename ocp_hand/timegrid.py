@@ -8,6 +8,8 @@ key-frame times, or at times the caller gives), so it is defined here once.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InputError, unknown_name
@@ -38,15 +40,29 @@ def output_times(start_s: float, end_s: float, fps: float, include_end: bool = F
     ndarray
         Frame times [s].
     """
-    if not fps > 0:
-        raise InputError(f"fps must be > 0, got {fps}")
-    if not end_s >= start_s:
-        raise InputError(f"output span end {end_s} s is before its start {start_s} s")
-    n = int(np.floor((end_s - start_s) * fps + TIME_TOL_S)) + 1
+    n = frame_count(start_s, end_s, fps)
     t = start_s + np.arange(n) / fps
     if include_end and end_s - t[-1] > TIME_TOL_S:
         t = np.append(t, end_s)
     return t
+
+
+def frame_count(start_s: float, end_s: float, fps: float) -> int:
+    """How many frames :func:`output_times` makes (without making them).
+
+    Raises
+    ------
+    InputError
+        A rate that is not a finite number > 0, or a span that is not finite or ends
+        before it starts.
+    """
+    if not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be a finite number > 0, got {fps}")
+    if not (math.isfinite(start_s) and math.isfinite(end_s)):
+        raise InputError(f"output span {start_s} s to {end_s} s is not finite")
+    if not end_s >= start_s:
+        raise InputError(f"output span end {end_s} s is before its start {start_s} s")
+    return math.floor((end_s - start_s) * fps + TIME_TOL_S) + 1
 
 
 def output_span(problem: Problem, keyframes: KeyFrames) -> tuple[float, float]:

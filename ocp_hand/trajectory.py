@@ -12,7 +12,6 @@ residuals and solver records.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 from collections.abc import Callable
@@ -24,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_text
+from ._io import atomic_write_text, json_ready, json_text, output_target
 from .errors import InputError
 from .model import JOINTS, POINTS, Finger
 from .registry import RECOMMENDED, Registry
@@ -193,20 +192,6 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
-
-
 def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON document of a trajectory (frames, residuals, solver records, metadata)."""
     fingers: dict[str, Any] = {}
@@ -240,7 +225,7 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
         **(extra or {}),
         "fingers": fingers,
     }
-    return _clean(doc)
+    return json_ready(doc)
 
 
 Writer = Callable[[Trajectory, dict[str, Any]], str]
@@ -257,13 +242,16 @@ WRITERS.add(
     ".json",
     "frames, residuals, the typed result and metadata",
     RECOMMENDED,
-    lambda traj, extra: json.dumps(trajectory_to_dict(traj, extra), indent=1) + "\n",
+    lambda traj, extra: json_text(trajectory_to_dict(traj, extra)),
 )
 
 
 def check_output_path(path: str | os.PathLike[str]) -> Path:
-    """The output path, checked before any work: a known suffix (see :data:`WRITERS`)."""
+    """The output path, checked before any work: nothing there or a regular file (a symlink
+    is written through; see :func:`~ocp_hand._io.output_target`), and a known suffix (see
+    :data:`WRITERS`)."""
     p = Path(path)
+    output_target(p)
     suffix = p.suffix.lower()
     if suffix not in WRITERS:
         known = ", ".join(WRITERS.names())

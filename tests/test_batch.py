@@ -144,7 +144,7 @@ def test_cyberglove_all_and_can_logs(tmp_path, cyberglove_dir):
     ("argv", "needle"),
     [
         (["nowhere/"], "no such file, directory or glob"),
-        (["x", "--workers", "0"], "workers must be >= 1"),
+        (["x", "--workers", "0"], "--workers: must be a whole number >= 1"),
         (["x", "--scheduler", "tcp://127.0.0.1:1", "--dask-local", "2"], "exclude each other"),
     ],
 )

@@ -17,6 +17,7 @@ LAZY_ALLOWED = {
     "matplotlib.pyplot",
     "matplotlib.animation",
     "scipy.io",
+    "scipy.optimize",  # the coupled finger's closed-form IK, when it runs (0.1 s of import)
     "dask.distributed",  # the optional dask extra, imported only for its executor
     # the OCP's compiled kernel and numba, imported when the kernel first runs (numba's
     # import costs about 0.35 s, more than a one-shot solve gains)

@@ -422,8 +422,11 @@ def test_a_canopen_rig_that_does_not_answer_is_one_line_from_the_command():
         (["--demo", "--send-late", "0.004"], "early_s + late_s under half the setpoint period"),
         (["--demo", "--record", "demo.blf"], "--record records a real glove bus"),
         (["--demo", "--send-late-max", "0.001"], "late_max_s must be at least late_s"),
-        (["--demo", "--rt-priority", "120"], "rt_priority must be in 0..99"),
-        (["--demo", "--cpu-latency", "-3"], "cpu_latency_us must be >= 0"),
+        (
+            ["--demo", "--rt-priority", "120"],
+            "--rt-priority: must be a whole number >= 0 and <= 99",
+        ),
+        (["--demo", "--cpu-latency", "-3"], "--cpu-latency: must be >= 0 [us] or 'none'"),
     ],
 )
 def test_bad_live_configuration(capsys, argv, needle):

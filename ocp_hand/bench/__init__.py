@@ -20,7 +20,6 @@ Blocks:
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -29,7 +28,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_text, os_error
+from .._io import atomic_write_text, json_text, os_error
 from ..errors import InputError, OcpHandError
 from ..keyframes import KeyFrames
 from ..problem import Problem, load_problem
@@ -210,6 +209,6 @@ def run_bench(
             result = {"failed": str(exc)}
         doc = {"block": n, "machine": machine(), "elapsed_s": time.perf_counter() - t0, **result}
         path = out_dir / f"{n}.json"
-        atomic_write_text(path, json.dumps(doc, indent=1, default=float) + "\n")
+        atomic_write_text(path, json_text(doc))
         written[n] = path
     return written

@@ -10,8 +10,10 @@
 =============  =============================================================
 
 Exit status: 0 done; 1 a solver failed; 2 bad input or an OS error (one line on
-stderr, no traceback); 3 a quality warning under ``--strict`` (nothing written);
-130 interrupted; 141 standard output closed early (quietly, as Unix tools do).
+stderr, no traceback); 3 a quality warning under ``--strict`` (nothing written); 4 the
+rig stopped ``live`` (an emergency stop, a drive fault, a following error, a rig gone
+silent; its stats written first); 130 interrupted; 141 standard output closed early
+(quietly, as Unix tools do).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from .. import __version__
 from .._io import os_error
 from ..errors import OcpHandError, SolverError, StrictError
 from . import batch, data, glove, live, report, solve
+from .numbers import OneLineParser
 
 GROUPS = (solve, data, report, glove, live, batch)
 """Command-group modules; each has ``add_commands(subparsers)``."""
@@ -39,7 +42,7 @@ EXIT_PIPE = 141
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ocp-hand``."""
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="ocp-hand",
         description="Key frames of a human grasp to a smooth, valid joint trajectory.",
     )

@@ -10,6 +10,7 @@ from typing import Any
 
 from .data import DEFAULT_CYBERGLOVE_DIR
 from .lazy import lazy
+from .numbers import COUNT
 
 
 def add_commands(sub: Any) -> None:
@@ -24,9 +25,9 @@ def add_commands(sub: Any) -> None:
     b.add_argument("-o", "--output", required=True, help="output directory")
     b.add_argument("--method", help="method (default: the problem's)")
     b.add_argument("--format", default="csv", choices=("csv", "json"), help="output format")
-    b.add_argument("--workers", type=int, default=2, help="local worker processes (2)")
+    b.add_argument("--workers", type=COUNT, default=2, help="local worker processes (2)")
     b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
-    b.add_argument("--dask-local", type=int, metavar="N", help="a Dask LocalCluster of N workers")
+    b.add_argument("--dask-local", type=COUNT, metavar="N", help="a Dask LocalCluster of N workers")
     b.add_argument(
         "--data", default=DEFAULT_CYBERGLOVE_DIR, help="CyberGlove data (cyberglove:all)"
     )

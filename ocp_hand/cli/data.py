@@ -10,6 +10,7 @@ from ..keyframes import write_keyframes
 from ..model import DEFAULT_CMC_DEG
 from ..sources.cyberglove import FINGER_COLUMNS, OBJECTS, find_repetition, load_repetitions
 from ..synth import GENERATORS
+from .numbers import COUNT, SECONDS, number
 
 DEFAULT_CYBERGLOVE_DIR = "../shared/data/cyberglove-reach-to-grasp"
 """Where the CyberGlove data lies beside a checkout (relative to the working directory)."""
@@ -65,12 +66,17 @@ def add_commands(sub: Any) -> None:
         help="key frames every 80 ms from a CyberGlove reach-to-grasp repetition",
     )
     c.add_argument("--data", default=DEFAULT_CYBERGLOVE_DIR, help="directory with the .mat files")
-    c.add_argument("--subject", type=int, default=1, help="subject 1-7")
+    c.add_argument("--subject", type=COUNT, default=1, help="subject 1-7")
     c.add_argument("--object", default="scissors", help=", ".join(OBJECTS))
-    c.add_argument("--repetition", type=int, default=1, help="repetition number, from 1")
-    c.add_argument("--step", type=float, default=0.08, help="key-frame spacing [s]")
+    c.add_argument("--repetition", type=COUNT, default=1, help="repetition number, from 1")
+    c.add_argument("--step", type=SECONDS, default=0.08, help="key-frame spacing [s]")
     c.add_argument("--fingers", help="comma-separated (default: index,middle,ring,little)")
-    c.add_argument("--cmc", type=float, default=DEFAULT_CMC_DEG, help="cmc angle to write [deg]")
+    c.add_argument(
+        "--cmc",
+        type=number(">=-180", "<=180", unit="deg"),
+        default=DEFAULT_CMC_DEG,
+        help="cmc angle to write [deg]",
+    )
     c.add_argument("--list", action="store_true", help="list the repetitions")
     c.add_argument("-o", "--output", help="key-frame file, .csv or .json")
     c.set_defaults(func=cmd_cyberglove)

@@ -11,6 +11,11 @@ import argparse
 from typing import Any
 
 from .lazy import lazy
+from .numbers import PROBABILITY, SECONDS, number
+
+GLOVE_RATE = number(">0", "<=1000", unit="Hz")
+"""The glove's sample rate: up to 1 kHz (six frames a sample; a 1 Mbit/s bus carries about
+8,000 frames a second)."""
 
 COMMANDS = "ocp_hand.cli.glove_commands"
 
@@ -32,7 +37,11 @@ def add_bus_args(p: argparse.ArgumentParser, prefix: str = "", required: bool = 
     p.add_argument(
         f"--{prefix}channel", help="channel (can0, PCAN_USBBUS1, ...); unset: python-can's"
     )
-    p.add_argument(f"--{prefix}bitrate", type=int, help="bit rate [bit/s]; unset: python-can's")
+    p.add_argument(
+        f"--{prefix}bitrate",
+        type=number(">0", integer=True, unit="bit/s"),
+        help="bit rate [bit/s]; unset: python-can's",
+    )
     p.add_argument(
         f"--{prefix}bus-option",
         action="append",
@@ -51,10 +60,19 @@ def add_fault_args(p: argparse.ArgumentParser, who: str = "") -> None:
         ("error-frames", "followed by an error frame"),
     ):
         p.add_argument(
-            f"--{name}", type=float, default=0.0, metavar="P", help=f"{who}P of a frame {what}"
+            f"--{name}",
+            type=PROBABILITY,
+            default=0.0,
+            metavar="P",
+            help=f"{who}P of a frame {what}",
         )
     p.add_argument("--outage", metavar="START_S:LENGTH_S", help=f"{who}send nothing then")
-    p.add_argument("--seed", type=int, default=0, help=f"{who}random seed of the faults (0)")
+    p.add_argument(
+        "--seed",
+        type=number(">=0", integer=True),
+        default=0,
+        help=f"{who}random seed of the faults (0)",
+    )
 
 
 def add_commands(sub: Any) -> None:
@@ -67,7 +85,7 @@ def add_commands(sub: Any) -> None:
     r = gsub.add_parser("record", help="record every frame of a bus to a log (BLF, ASC, ...)")
     add_bus_args(r)
     r.add_argument("-o", "--output", required=True, help="log file: .blf, .asc, .log, .csv, .trc")
-    r.add_argument("--duration", type=float, help="stop after this many seconds (else Ctrl-C)")
+    r.add_argument("--duration", type=SECONDS, help="stop after this many seconds (else Ctrl-C)")
     r.add_argument("--quiet", action="store_true", help="no summary line")
     r.add_argument("--overwrite", action="store_true", help="replace an existing log")
     r.set_defaults(func=lazy(COMMANDS, "cmd_record"))
@@ -75,9 +93,9 @@ def add_commands(sub: Any) -> None:
     k = gsub.add_parser("keyframes", help="key frames from a glove log or a live bus")
     k.add_argument("log", nargs="?", help="CAN log (.blf, .asc, .log, .csv, .trc); or --interface")
     add_bus_args(k)
-    k.add_argument("--duration", type=float, help="seconds to listen on a live bus")
+    k.add_argument("--duration", type=SECONDS, help="seconds to listen on a live bus")
     k.add_argument("-o", "--output", required=True, help="key-frame file, .csv or .json")
-    k.add_argument("--period", type=float, default=0.08, help="key-frame period [s] (0.08)")
+    k.add_argument("--period", type=SECONDS, default=0.08, help="key-frame period [s] (0.08)")
     k.add_argument("--calibration", help="calibration file from `glove calibrate`")
     k.add_argument("--summary-json", help="write the frame counts here as JSON")
     _layout_args(k)
@@ -99,10 +117,15 @@ def add_commands(sub: Any) -> None:
     )
     s.add_argument("-o", "--output", help="write a log (.blf, .asc, .log, .csv, .trc)")
     add_bus_args(s)
-    s.add_argument("--rate", type=float, default=100.0, help="glove sample rate [Hz] (100)")
-    s.add_argument("--duration", type=float, help="seconds to play (the last pose is held)")
+    s.add_argument("--rate", type=GLOVE_RATE, default=100.0, help="glove sample rate [Hz] (100)")
+    s.add_argument("--duration", type=SECONDS, help="seconds to play (the last pose is held)")
     add_fault_args(s)
-    s.add_argument("--serial", type=int, default=1, help="the glove's serial number (1)")
+    s.add_argument(
+        "--serial",
+        type=number(">=0", "<=255", integer=True),
+        default=1,
+        help="the glove's serial number (1)",
+    )
     s.add_argument("--fast", action="store_true", help="on a bus: do not pace in real time")
     s.add_argument(
         "--data",

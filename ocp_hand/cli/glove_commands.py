@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import signal
@@ -15,7 +14,7 @@ from types import FrameType
 
 import can
 
-from .._io import atomic_write_text, os_error, read_text
+from .._io import atomic_write_text, json_text, os_error, read_text
 from ..errors import InputError
 from ..glove.bus import (
     BusConfig,
@@ -77,7 +76,7 @@ def stop_on_signals() -> None:
 
 def _write_json(path: str | None, doc: dict[str, object]) -> None:
     if path:
-        atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+        atomic_write_text(path, json_text(doc, indent=2))
 
 
 def _check_new_log(path: str) -> None:

@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
+import math
+import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, json_text, output_target
 from ..errors import InputError
 from ..glove.bus import LiveSource, open_bus
 from ..glove.calibration import read_calibration
@@ -18,6 +20,7 @@ from ..glove.demo import run_demo
 from ..glove.layout import load_layout
 from ..glove.live import LiveConfig, LiveLoop
 from ..glove.record import LogRecorder
+from ..ocp.warmup import prepare_kernel
 from ..problem import load_problem
 from ..rig import RIGS, make_rig
 from ..rig.cia402 import Cia402RigSimulator
@@ -30,7 +33,11 @@ from .glove_commands import bus_config, faults_from_args, motion_from_source, st
 logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
-def _rig_faults(stops: str | None, drive: float | None, silent: float | None) -> RigFaults:
+def _rig_faults(
+    stops: str | None, drive: float | None, silent: float | None, fingers: Sequence[str]
+) -> RigFaults:
+    """The rig faults of ``--joint-stops``, ``--drive-fault-at``, ``--silent-at``; the
+    stopped joint's finger one of ``fingers``."""
     joint = None
     if stops:
         try:
@@ -41,6 +48,11 @@ def _rig_faults(stops: str | None, drive: float | None, silent: float | None) ->
             raise InputError(f"--joint-stops {stops!r}: expected FINGER.JOINT@SECONDS") from None
         if j not in ("mcp", "pip", "dip"):
             raise InputError(f"--joint-stops {stops!r}: joint must be mcp, pip or dip")
+        if finger not in fingers:
+            raise InputError(
+                f"--joint-stops {stops!r}: finger {finger!r} is not one of the rig's "
+                f"({', '.join(fingers)})"
+            )
     return RigFaults(joint, drive, silent)
 
 
@@ -66,12 +78,26 @@ def _config(args: argparse.Namespace) -> LiveConfig:
     )
 
 
+def announce(message: str) -> None:
+    """One line of progress on standard error."""
+    print(f"ocp-hand: {message}", file=sys.stderr, flush=True)
+
+
+EXIT_RIG = 4
+"""Exit status of ``live`` when the rig stopped the stream (an emergency stop, a drive
+fault, a following error, a rig gone silent); the stats are written first."""
+
+
 def cmd_live(args: argparse.Namespace) -> int:
     """Stream setpoints to a rig from a glove (or, with ``--demo``, both simulated)."""
+    if args.stats_json:
+        output_target(args.stats_json)  # a directory or a device is refused before the run
     problem = load_problem(args.problem)
     layout = load_layout(args.dbc, args.map)
     config = _config(args)
     RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
+    # compiled here, announced, before any deadline runs (the first time after an install)
+    prepare_kernel(announce)
     if args.demo:
         if args.record:  # the demo's glove is simulated in-process: nothing would be recorded
             raise InputError(
@@ -83,7 +109,10 @@ def cmd_live(args: argparse.Namespace) -> int:
         )
         faults = faults_from_args(args)
         rig_faults = _rig_faults(
-            args.demo_joint_stops, args.demo_drive_fault_at, args.demo_silent_at
+            args.demo_joint_stops,
+            args.demo_drive_fault_at,
+            args.demo_silent_at,
+            problem.hand.names,
         )
         stop_on_signals()
         result = run_demo(
@@ -105,11 +134,17 @@ def cmd_live(args: argparse.Namespace) -> int:
             "delay_s": config.delay,
         }
         print(result.stats.line())
+        followed = (
+            f"within {result.follow_rms_deg:.2f} deg RMS (max {result.follow_max_deg:.2f} deg)"
+            if math.isfinite(result.follow_rms_deg)
+            else "(no stretch of tracking to compare)"
+        )
         print(
             f"demo: {motion.source}; the rig followed the glove {config.delay * 1000:.0f} ms late "
-            f"within {result.follow_rms_deg:.2f} deg RMS (max {result.follow_max_deg:.2f} deg)"
+            f"{followed}"
             + (f"; stopped by {result.stats.stopped_by}" if result.stats.stopped_by else "")
         )
+        stopped_by = result.stats.stopped_by
     else:
         if args.glove_interface is None and args.glove_channel is None:
             raise InputError("live: give --glove-interface/--glove-channel, or --demo")
@@ -148,10 +183,20 @@ def cmd_live(args: argparse.Namespace) -> int:
                 recorder.stop()
         doc = stats.as_dict(decoder) | {"delay_s": config.delay}
         print(stats.line())
-        if stats.stopped_by and stats.stopped_by not in ("duration", "interrupt"):
-            print(f"ocp-hand: live stopped: {stats.stopped_by}")
+        stopped_by = stats.stopped_by
     if args.stats_json:
-        atomic_write_text(args.stats_json, json.dumps(doc, indent=2) + "\n")
+        atomic_write_text(args.stats_json, json_text(doc, indent=2))
+    if stopped_by and stopped_by not in ("duration", "interrupt"):
+        print(f"ocp-hand: live stopped: {stopped_by}", file=sys.stderr)
+        return EXIT_RIG
+    return 0
+
+
+def cmd_compile(args: argparse.Namespace) -> int:
+    """Compile the solver kernel now (or load it from numba's cache), and say where it is."""
+    ready = prepare_kernel(None if args.quiet else announce)
+    how = "compiled" if ready.compiled else "loaded from numba's cache"
+    print(f"solver kernel {how} in {ready.seconds:.1f} s; cached in {ready.cache_dir}")
     return 0
 
 
@@ -168,7 +213,7 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
                 for f in ("thumb", "index", "middle", "ring", "little")
             }
         )
-    faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at)
+    faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at, tuple(limits))
     bus = open_bus(bus_config(args))
     sim: DbcRigSimulator | Cia402RigSimulator
     if args.rig == "canopen":

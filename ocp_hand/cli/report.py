@@ -17,6 +17,7 @@ from ..bench import (
 from ..bench.summary import summary_markdown
 from ..errors import InputError
 from .lazy import lazy
+from .numbers import COUNT
 
 COMMANDS = "ocp_hand.cli.report_commands"
 
@@ -71,7 +72,7 @@ def add_commands(sub: Any) -> None:
     b.add_argument(
         "--data", default=str(DEFAULT_DATA), help="CyberGlove data directory [%(default)s]"
     )
-    b.add_argument("--repeats", type=int, default=3, help="timed repeats per measurement")
+    b.add_argument("--repeats", type=COUNT, default=3, help="timed repeats per measurement")
     b.add_argument("--list", action="store_true", help="list the blocks")
     b.add_argument(
         "--summary", action="store_true", help="print Markdown tables of the JSON already in --out"

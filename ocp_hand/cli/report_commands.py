@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, output_target
 from ..errors import InputError
 from ..methods import REGISTRY, check_problem_methods
 from ..problem import load_problem
@@ -69,8 +69,9 @@ def _progress_bar(done: int, total: int, method: str) -> None:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write a trajectory that ``solve`` wrote as BVH, an animated GIF or an HTML player."""
-    motion = read_trajectory(args.trajectory)
     out = Path(args.output)
+    output_target(out)  # before any work: a directory, a device or a FIFO is refused
+    motion = read_trajectory(args.trajectory)
     if args.format == "bvh":
         write_bvh(motion, out)
     elif args.format == "gif":

@@ -15,6 +15,7 @@ from ..registry import TAGS
 from ..sources import load_keyframes
 from ..timegrid import SAMPLE_AT
 from ..trajectory import Trajectory, check_output_path, write_trajectory
+from .numbers import number
 
 
 def _fmt_mm(v: float) -> str:
@@ -100,7 +101,7 @@ def add_commands(sub: Any) -> None:
     s.add_argument("problem", help="problem TOML file (see problems/)")
     s.add_argument("--keyframes", help="key-frame file (CSV or JSON), overriding the problem's")
     s.add_argument("--method", help="registered method (see `ocp-hand methods`)")
-    s.add_argument("--fps", type=float, help="output frame rate [1/s]")
+    s.add_argument("--fps", type=number(">0", unit="1/s"), help="output frame rate [1/s]")
     s.add_argument("--clip", action="store_true", help="clip out-of-bound key frames, warning")
     s.add_argument(
         "--ik-start",

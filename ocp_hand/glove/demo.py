@@ -15,6 +15,7 @@ from typing import Any
 import can
 import numpy as np
 
+from ..errors import InputError
 from ..problem import Problem
 from ..rig.base import RigBackend
 from ..rig.cia402 import Cia402Rig, Cia402RigSimulator
@@ -24,6 +25,9 @@ from .layout import GloveLayout
 from .live import LiveConfig, LiveLoop, LiveStats
 from .simulate import Faults, GloveSimulator, Motion, send_paced
 
+DRAIN_S = 0.01
+"""From the glove's last frame to the demo's end [s]: the frames on their way are read,
+and the glove is not yet stale (three cycle times)."""
 GLOVE_CHANNEL = "ocp-hand-demo-glove"
 RIG_CHANNEL = "ocp-hand-demo-rig"
 
@@ -55,7 +59,28 @@ def run_demo(
     eds: str | None = None,
 ) -> DemoResult:
     """Play ``motion`` as a glove, run the live loop, drive a simulated rig (``dbc``, or
-    ``canopen``: CiA 402 drives on ``canopen.LocalNode``)."""
+    ``canopen``: CiA 402 drives on ``canopen.LocalNode``). The glove goes on streaming its
+    last reading after the motion ends, as a real glove on a still hand does, until the
+    loop stops.
+
+    Raises
+    ------
+    InputError
+        ``motion`` lacks a finger of the problem, or ``rig_faults`` names one.
+    """
+    missing = [f for f in problem.hand.names if f not in motion.fingers]
+    if missing:
+        raise InputError(
+            f"{motion.source}: no glove motion for finger {missing[0]!r} of the problem "
+            f"(it moves {', '.join(motion.fingers) or 'no finger'})"
+        )
+    if rig_faults is not None and rig_faults.joint_stops is not None:
+        finger = rig_faults.joint_stops[0]
+        if finger not in problem.hand.names:
+            raise InputError(
+                f"--demo-joint-stops: finger {finger!r} is not in the problem "
+                f"({', '.join(problem.hand.names)})"
+            )
     gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
     glove_rx = can.Bus(interface="virtual", channel=gch)
     glove_tx = can.Bus(interface="virtual", channel=gch)
@@ -79,12 +104,14 @@ def run_demo(
             faults=rig_faults or RigFaults(),
         )
         rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
-    sim = GloveSimulator(layout, motion, faults or Faults())
     length = motion.n / motion.rate_hz
-    duration = config.duration_s if config.duration_s is not None else length + config.delay + 0.5
-    cfg = LiveConfig(**{**config.__dict__, "duration_s": duration})
+    # without a duration the demo ends once the glove has streamed the motion, the delay and
+    # half a second of its last pose, and every frame it sent was read (DRAIN_S later)
+    natural = length + config.delay + 0.5
+    played = motion.held_to(natural if config.duration_s is None else config.duration_s + 1.0)
+    sim = GloveSimulator(layout, played, faults or Faults())
     try:
-        loop = LiveLoop(problem, layout, glove_rx, rig, cfg)
+        loop = LiveLoop(problem, layout, glove_rx, rig, config)
     except BaseException:
         rig.stop()
         rig_sim.stop()
@@ -92,13 +119,17 @@ def run_demo(
         glove_tx.shutdown()
         raise
     t_start: list[float] = []
+    played_out = threading.Event()  # the loop has stopped: the glove stops streaming
 
     def play() -> None:
         if not loop.ready.wait(timeout=120.0):
             return
         time.sleep(0.2)
         t_start.append(time.time())
-        send_paced(sim.frames(), glove_tx.send, realtime=True)
+        send_paced(sim.frames(), glove_tx.send, realtime=True, stop=played_out)
+        if config.duration_s is None and not played_out.is_set():
+            time.sleep(DRAIN_S)
+            loop.stop("duration")
 
     player = threading.Thread(target=play, name="demo-glove", daemon=True)
     estopper = None
@@ -116,6 +147,7 @@ def run_demo(
     try:
         stats = loop.run()
     finally:
+        played_out.set()
         player.join(timeout=length + 5)
         rig_sim.stop()
         glove_rx.shutdown()
@@ -123,7 +155,7 @@ def run_demo(
         if estopper is not None:
             estopper.join()
             estop_bus.shutdown()
-    rms, mx = _follow_error(rig_sim, motion, loop, cfg, t_start[0] if t_start else np.nan)
+    rms, mx = _follow_error(rig_sim, motion, loop, config, t_start[0] if t_start else np.nan)
     return DemoResult(
         stats, sim.injected.as_dict(), rms, mx, rig_sim.history, loop.decoder.counts.as_dict()
     )

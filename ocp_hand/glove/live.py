@@ -592,6 +592,8 @@ class LiveLoop:
         self._safe: Setpoints = {}
         self._last_send: float | None = None
         self.ready = threading.Event()
+        self._end_requested = threading.Event()
+        self._end_reason = ""
         """Set when the solver is built, the rig started and setpoints begin."""
         self.source = (
             glove_bus
@@ -644,6 +646,12 @@ class LiveLoop:
             for f in self.fingers
             if wall_s - self._finger_rx.get(f, -np.inf) > cycles * self.decoder.cycle_s[f]
         )
+
+    def stop(self, reason: str = "stop") -> None:
+        """End the stream at the next setpoint tick, as a duration does (``reason`` becomes
+        ``stats.stopped_by``); from any thread."""
+        self._end_reason = reason
+        self._end_requested.set()
 
     def glove_time(self, wall_s: float) -> float:
         """Glove time [s] at wall time ``wall_s`` (nan before the first sample)."""
@@ -929,6 +937,9 @@ class LiveLoop:
                 due = t0 + k * period
                 if cfg.duration_s is not None and due - t0 >= cfg.duration_s:
                     self.stats.stopped_by = "duration"
+                    break
+                if self._end_requested.is_set():
+                    self.stats.stopped_by = self._end_reason
                     break
                 delay = due - time.monotonic()
                 if delay > 0:

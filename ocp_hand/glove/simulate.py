@@ -18,6 +18,7 @@ what the decoder must count is :meth:`Injected.expected`.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -57,6 +58,22 @@ class Motion:
     def n(self) -> int:
         """Number of samples."""
         return int(next(iter(self.angles_deg.values())).size)
+
+    @property
+    def fingers(self) -> tuple[str, ...]:
+        """The fingers it moves, in its order."""
+        return tuple(dict.fromkeys(f for f, _ in self.angles_deg))
+
+    def held_to(self, length_s: float) -> Motion:
+        """This motion, then its last reading held until ``length_s`` [s] (as a glove that
+        goes on streaming while the hand is still); itself when it is that long already."""
+        n = int(np.floor(length_s * self.rate_hz + 1e-9)) + 1
+        if n <= self.n:
+            return self
+        pad = {
+            k: np.concatenate([v, np.full(n - v.size, v[-1])]) for k, v in self.angles_deg.items()
+        }
+        return Motion(self.rate_hz, pad, self.source)
 
 
 def _hermite(t_key: np.ndarray, y_key: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -353,12 +370,16 @@ def send_paced(
     frames: Iterator[can.Message],
     send: Callable[[can.Message], None],
     realtime: bool = True,
+    stop: threading.Event | None = None,
 ) -> None:
     """Send ``frames`` through ``send``, each at its timestamp when ``realtime`` (the
-    timestamps are bus times from the simulator's start; the schedule does not drift)."""
+    timestamps are bus times from the simulator's start; the schedule does not drift),
+    until they end or ``stop`` is set."""
     t_wall0 = time.monotonic()
     t_bus0: float | None = None
     for msg in frames:
+        if stop is not None and stop.is_set():
+            return
         if realtime:
             if t_bus0 is None:
                 t_bus0 = msg.timestamp

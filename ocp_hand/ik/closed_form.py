@@ -22,7 +22,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..result import CONVERGED, UNREACHABLE
 from .problem import IKProblem
@@ -106,8 +105,11 @@ def closed_form(prob: IKProblem, x0: np.ndarray, *, tol_mm: float = 1e-7, **_: o
         vals = [dist2(p) for p in grid]
         tiny = 1e-12 * max(float(t @ t), 1.0)  # tangent roots (the stretched finger)
         roots = [grid[i] for i in range(grid.size) if abs(vals[i]) <= tiny]
-        for i in range(grid.size - 1):
-            if vals[i] * vals[i + 1] < 0:
+        brackets = [i for i in range(grid.size - 1) if vals[i] * vals[i + 1] < 0]
+        if brackets:
+            from scipy.optimize import brentq  # here: its import costs a one-shot solve 0.1 s
+
+            for i in brackets:
                 roots.append(brentq(dist2, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
         for p in roots:
             v = l3 * _u(0.0) + l2 * _u(p) + l1 * _u((1 + k) * p)

@@ -61,6 +61,11 @@ def _kernel() -> ModuleType:
     return kernel
 
 
+def kernel_module() -> ModuleType:
+    """The compiled kernel's module (numba imported on the first call)."""
+    return _kernel()
+
+
 @dataclass(frozen=True)
 class ShapeData:
     """What one key-frame shape fixes: the Cholesky factor of the Hessian, banded (LAPACK's

@@ -60,21 +60,22 @@ VIOLATION_SCREEN = 1e-13
 """A segment is searched for a violation only when its Bernstein hull passes a bound by
 more than this (scaled units); below it, round-off."""
 SAMPLES_PER_SEGMENT = 16
-"""Grid on which each segment's extremes are bracketed before Newton refinement."""
+"""Grid on which each segment's extremes are bracketed: the numpy search's candidates
+beside the derivative's roots (``_extremes``), the compiled search's starts."""
 EXTREME_NEWTON = 40
-"""Steps at most of the ascent from each grid point to the local maximum next to it (see
-``_extremes``; a start stops once its step is below :data:`EXTREME_STEP_TOL`). Five Newton
-steps, as before, missed a dip of 6.9e-11 rad (4e-9 deg) below a bound 0.014 of a segment
-from a pinned knot on 3 of the tests' 200 random grasps: the start that heads for it needs
-eight."""
+"""The compiled search (:func:`ocp_hand.ocp.kernel._worst_point`): steps at most of the
+ascent from each grid point to the local maximum next to it (a start stops once its step is
+below :data:`EXTREME_STEP_TOL`); the start that heads for a dip 0.014 of a segment from a
+pinned knot needs eight (``test_worst_point_finds_the_dip_next_to_a_pinned_knot``)."""
 EXTREME_HALVINGS = 40
-"""Halvings at most of an uphill step of the ascent that lands lower than it started."""
+"""The compiled search: halvings at most of an uphill step that lands lower than it
+started."""
 EXTREME_NUDGES = 24
-"""A start of the ascent stuck where ``side * p`` is not concave looks at 1/2, 1/4, ...,
-2^-24 of its step cap each way (``_extremes``)."""
+"""The compiled search: a start stuck where ``side * p`` is not concave looks at 1/2, 1/4,
+..., 2^-24 of its step cap each way."""
 EXTREME_STEP_TOL = 1e-12
-"""A Newton start whose step (segment time) is below this has converged (the value there is
-then off by the square of it). 1e-15 cost 1.5 % more of the window's kernel time."""
+"""The compiled search: a start whose step (segment time) is below this has converged (the
+value there is then off by the square of it)."""
 
 
 def inside_segment(order: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -969,8 +970,12 @@ class FingerFormulation:
 
 
 _GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
-_NUDGES = 0.5 ** np.arange(1, EXTREME_NUDGES + 1)
-"""Where a stuck start of the ascent looks, in units of its step cap (``_extremes``)."""
+ROOT_IMAG_TOL = 1e-4
+"""A root of a segment's derivative with an imaginary part up to this (segment time) is taken
+as a candidate for the segment's extreme (``_extremes``): a double root (a flat touch, an
+inflection) comes out of the eigenvalues as a pair about ``sqrt(eps)`` off the real line."""
+ROOT_POLISH = 4
+"""Newton steps on the derivative that polish each root candidate (``_extremes``)."""
 
 
 @lru_cache(maxsize=8)
@@ -983,19 +988,37 @@ def _bernstein(degree: int) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=8)
-def _cell_bernstein(degree: int, cells: int) -> np.ndarray:
-    """``M[k]`` with ``b = M[k] c``: Bernstein coefficients on cell ``k`` of ``cells`` equal
-    cells of [0, 1] from monomial coefficients on [0, 1]."""
-    out = np.zeros((cells, degree + 1, degree + 1))
-    w = 1.0 / cells
-    for k in range(cells):
-        a = k * w
-        shift = np.zeros((degree + 1, degree + 1))  # p(a + w s) in s
-        for j in range(degree + 1):
-            for i in range(j, degree + 1):
-                shift[j, i] = comb(i, j) * a ** (i - j) * w**j
-        out[k] = _bernstein(degree) @ shift
+def _real_roots(dc: np.ndarray) -> np.ndarray:
+    """Candidate real roots in [0, 1] of polynomials ``dc`` (n, d + 1), low to high: the
+    eigenvalues of each one's companion matrix (one batched LAPACK call per degree; a
+    leading coefficient below ``1e-14`` of the largest lowers the degree) whose imaginary
+    part is within :data:`ROOT_IMAG_TOL`, clipped to [0, 1]; NaN where a row has fewer
+    (shape (n, d))."""
+    n, d1 = dc.shape
+    d = d1 - 1
+    out = np.full((n, max(d, 0)), np.nan)
+    if d < 1 or n == 0:
+        return out
+    big = np.abs(dc).max(axis=1)
+    significant = np.abs(dc) > 1e-14 * big[:, None]
+    # the effective degree: the highest significant coefficient (0 where all are zero)
+    eff = np.where(significant.any(axis=1), d - np.argmax(significant[:, ::-1], axis=1), 0)
+    for e in range(1, d + 1):
+        rows = np.flatnonzero(eff == e)
+        if rows.size == 0:
+            continue
+        a = dc[rows, :e] / dc[rows, e : e + 1]  # monic, low to high
+        if e == 1:
+            roots = -a
+        else:
+            comp = np.zeros((rows.size, e, e))
+            comp[:, np.arange(1, e), np.arange(e - 1)] = 1.0
+            comp[:, :, -1] = -a
+            lam = np.linalg.eigvals(comp)
+            near = np.abs(lam.imag) <= ROOT_IMAG_TOL
+            roots = np.where(near, lam.real, np.nan)
+        inside = (roots >= -ROOT_IMAG_TOL) & (roots <= 1.0 + ROOT_IMAG_TOL)
+        out[rows, :e] = np.where(inside, np.clip(roots, 0.0, 1.0), np.nan)
     return out
 
 
@@ -1003,80 +1026,50 @@ def _extremes(
     c: np.ndarray, side: int, grid: np.ndarray, floor: np.ndarray | float = -np.inf
 ) -> tuple[np.ndarray, np.ndarray]:
     """Where ``side * p(tau)`` is largest on [0, 1], and ``p`` there, for polynomials ``c``
-    (..., deg + 1), low to high.
+    (n, deg + 1), low to high.
 
-    From every grid point, an ascent of ``side * p`` to the local maximum next to it:
-    Newton's method on ``p'`` where ``side * p`` is concave, else a step uphill, each step
-    halved until it lands higher (an uphill one, still facing uphill) and capped at the grid
-    spacing,
-    the cap halved whenever the step turns back (so a start cannot swing across a narrow
-    peak), a start stuck where ``side * p`` is not concave moved to the highest of the
-    points at 1/2, 1/4, ... of its cap each way when that is higher, until every start has
-    converged (at most
-    :data:`EXTREME_NEWTON` steps). The best of the samples and the refined points wins, so
-    the result is never worse than the grid. Plain Newton on ``p'`` goes to whichever
-    stationary point is next, a minimum as readily as a maximum: from a grid point on a
-    root of ``tau^2 (tau - 1/8)^2 (tau - 1/16)`` it found the maximum of ``p`` at 0.1 and
-    missed the dip at 0.03 that breaks a lower bound.
+    The candidates: the grid points (the ends among them) and the real roots of ``p'`` in
+    [0, 1] (:func:`_real_roots`), each also after :data:`ROOT_POLISH` Newton steps on
+    ``p'`` (kept only where they land on a smaller ``|p'|``); the best candidate wins, so the
+    result is never worse than the grid and is the true extreme to round-off (every
+    stationary point inside is a candidate). ``floor`` is accepted for the signature of the
+    compiled twin (which searches only next to cells whose hull passes it) and not used:
+    the roots cost less than the screening.
     """
-    deg = c.shape[-1] - 1
-    cc = c[..., None, :]
-    t = np.broadcast_to(grid, (*c.shape[:-1], grid.size)).copy()
-    # only from grid points next to a cell whose Bernstein hull of side * p passes floor
-    hull = (side * np.einsum("kij,...j->...ki", _cell_bernstein(deg, grid.size - 1), c)).max(-1)
-    live_cell = hull > np.asarray(floor)[..., None]
-    live = np.zeros(t.shape, dtype=bool)
-    live[..., :-1] |= live_cell
-    live[..., 1:] |= live_cell
-    if deg >= 2 and live.any():
-        dc = cc[..., 1:] * np.arange(1, deg + 1)
-        ddc = dc[..., 1:] * np.arange(1, deg)
-        cap = np.full(t.shape, 1.0 / (grid.size - 1))
-        last = np.zeros(t.shape)
-        for _ in range(EXTREME_NEWTON):
-            g, hh = side * _pv(dc, t), side * _pv(ddc, t)
-            concave = hh < 0.0
-            step = np.where(concave, -g / np.where(concave, hh, -1.0), np.sign(g) * cap)
-            cap = np.where(step * last < 0.0, 0.5 * cap, cap)  # turned back: a bracket
-            step = np.where(live, np.clip(step, -cap, cap), 0.0)
-            # a step that lands lower (or, uphill, where the slope no longer faces uphill)
-            # went past a peak: halved until it climbs
-            here = side * _pv(cc, t)
-            for _ in range(EXTREME_HALVINGS):
-                land = np.clip(t + step, 0.0, 1.0)
-                there, g_there = side * _pv(cc, land), side * _pv(dc, land)
-                past = (there <= here) | (~concave & (g_there * g <= 0.0))
-                back = past & (np.abs(step) > EXTREME_STEP_TOL)
-                if not back.any():
-                    break
-                step = np.where(back, 0.5 * step, step)
-            t_new = np.clip(t + step, 0.0, 1.0)
-            # a start stuck where side * p is not concave (a minimum, a flat inflection, or
-            # uphill out of [0, 1], as at a knot a sign row holds flat) looks each way at
-            # half, a quarter, ... of its cap (a dip next to it is found at any width) and
-            # goes on from the highest, if higher
-            stuck = live & ~concave & (np.abs(t_new - t) <= EXTREME_STEP_TOL)
-            if stuck.any():
-                near = np.concatenate([_NUDGES, -_NUDGES])
-                look = np.clip(t[..., None] + cap[..., None] * near, 0.0, 1.0)
-                f_look = side * _pv(cc, look.reshape(*t.shape[:-1], -1)).reshape(look.shape)
-                pick = np.argmax(f_look, axis=-1)[..., None]
-                to = np.take_along_axis(look, pick, -1)[..., 0]
-                higher = np.take_along_axis(f_look, pick, -1)[..., 0] > here
-                t_new = np.where(stuck & higher, to, t_new)
-            moved = np.abs(t_new - t).max(initial=0.0)
-            last, t = step, t_new
-            if moved <= EXTREME_STEP_TOL:
-                break
-    cand = np.concatenate([np.broadcast_to(grid, t.shape), t], axis=-1)
-    vals = _pv(cc, cand)
-    best = np.argmax(side * vals, axis=-1)[..., None]
-    return np.take_along_axis(cand, best, -1)[..., 0], np.take_along_axis(vals, best, -1)[..., 0]
+    del floor
+    c = np.asarray(c, dtype=float)
+    lead = c.shape[:-1]
+    c2 = c.reshape(-1, c.shape[-1])
+    n, d1 = c2.shape
+    deg = d1 - 1
+    cand = np.broadcast_to(grid, (n, grid.size))
+    if deg >= 2 and n:
+        dc = c2[:, 1:] * np.arange(1, deg + 1)
+        ddc = dc[:, 1:] * np.arange(1, deg)
+        raw = _real_roots(dc)
+        t = np.nan_to_num(raw, nan=0.0)
+        g = _horner(dc, t)
+        for _ in range(ROOT_POLISH):
+            hh = _horner(ddc, t)
+            step = np.divide(g, hh, out=np.zeros_like(g), where=hh != 0.0)
+            t_new = np.clip(t - step, 0.0, 1.0)
+            g_new = _horner(dc, t_new)
+            better = np.abs(g_new) < np.abs(g)
+            t, g = np.where(better, t_new, t), np.where(better, g_new, g)
+        polished = np.where(np.isnan(raw), np.nan, t)
+        cand = np.concatenate([cand, raw, polished], axis=1)
+    vals = _horner(c2, np.nan_to_num(cand, nan=0.0))
+    score = np.where(np.isnan(cand), -np.inf, side * vals)
+    best = np.argmax(score, axis=1)[:, None]
+    tau = np.take_along_axis(np.nan_to_num(cand, nan=0.0), best, 1)[:, 0]
+    val = np.take_along_axis(vals, best, 1)[:, 0]
+    return tau.reshape(lead), val.reshape(lead)
 
 
-def _pv(c: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Polynomials ``c`` (..., 1, d + 1), low to high, at points ``t`` (..., G) (Horner)."""
-    out = c[..., -1] + 0.0 * t
-    for i in range(c.shape[-1] - 2, -1, -1):
-        out = out * t + c[..., i]
+def _horner(c: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Polynomials ``c`` (n, d + 1), low to high, at points ``t`` (n, G)."""
+    out = np.broadcast_to(c[:, -1:], t.shape).copy()
+    for i in range(c.shape[1] - 2, -1, -1):
+        out *= t
+        out += c[:, i : i + 1]
     return out

@@ -41,6 +41,20 @@ solvers solve more than 1e-6 deg off the fast solver's answer (which IPOPT confi
 started there). At 1e-10: at most 1.2e-5 deg apart (32 grasps over 1e-6 deg) and at most
 8.9e-8 above in objective; the 8 grasps IPOPT could not solve within its iteration cap
 before are the 8 it cannot solve now."""
+PLATEAU_STOP = {
+    "acceptable_tol": 1e-9,
+    "acceptable_dual_inf_tol": DUAL_INF_TOL,
+    "acceptable_constr_viol_tol": 1e-12,
+    "acceptable_compl_inf_tol": 1e-10,
+    "acceptable_iter": 5,
+}
+"""IPOPT's options for a round solved again after it ran out of iterations: it also stops
+where five iterates in a row are feasible to 1e-12 and dual infeasible to
+:data:`DUAL_INF_TOL` (its ``tol`` of 1e-12 on the scaled error can stay out of reach, and
+the adaptive barrier then walks away from such a point: seen on the fingertip-tracking
+objective with a cluster of bound rows, converged at iteration 50 and stuck at a dual
+infeasibility of 3e-4 by iteration 2000). Not the first attempt: stopped there, earlier
+rounds of other grasps leave points that later rounds cannot restore."""
 ACTIVE_TOL = 1e-9
 """A bound row holds with equality within this (scaled units)."""
 CLUSTER_ROUNDS = 6
@@ -64,8 +78,13 @@ class IpoptStats:
 
 
 def _nlp(
-    form: FingerFormulation, points: Rows, track: tuple[np.ndarray, np.ndarray] | None
+    form: FingerFormulation,
+    points: Rows,
+    track: tuple[np.ndarray, np.ndarray] | None,
+    plateau: bool = False,
 ) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    """The NLP of one exchange round; with ``plateau``, IPOPT also stops at a point that
+    meets :data:`PLATEAU_STOP` for a few iterations in a row (see there)."""
     x = ca.SX.sym("z", form.n)
     H = ca.DM.triplet(
         form.H_rows.tolist(), form.H_cols.tolist(), form.H_vals.tolist(), form.n, form.n
@@ -128,6 +147,7 @@ def _nlp(
             "dual_inf_tol": DUAL_INF_TOL,
             "bound_relax_factor": 0.0,
             "honor_original_bounds": "yes",
+            **(PLATEAU_STOP if plateau else {}),
         },
     }
     solver = ca.nlpsol("finger_ocp_ipopt", "ipopt", nlp, opts)
@@ -178,9 +198,14 @@ def solve_finger(
         stats.build_s += time.perf_counter() - tb
         ts = time.perf_counter()
         sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        stats.solve_s += time.perf_counter() - ts
         st = solver.stats()
         stats.iterations += int(st.get("iter_count", 0))
+        if str(st.get("return_status", "")) == "Maximum_Iterations_Exceeded":
+            solver, lbg, ubg = _nlp(form, pts, track, plateau=True)
+            sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            st = solver.stats()
+            stats.iterations += int(st.get("iter_count", 0))
+        stats.solve_s += time.perf_counter() - ts
         stats.rounds = rnd
         z = np.asarray(sol["x"], dtype=float).ravel()
         status = str(st.get("return_status", ""))

@@ -16,7 +16,6 @@ Modules: :mod:`.metrics`, :mod:`.figures`, :mod:`.conclusions`, :mod:`.markdown`
 from __future__ import annotations
 
 import html as html_lib
-import json
 import re
 import warnings
 from collections.abc import Callable, Sequence
@@ -26,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import AtomicDirectory
+from .._io import AtomicDirectory, json_text
 from ..errors import OcpHandError
 from ..keyframes import KeyFrames
 from ..methods import solve
@@ -160,7 +159,7 @@ def write_report(
             "redundancy": red,
             "figures": [asdict(f) for f in figs],
         }
-        (tmp / METRICS_JSON).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        (tmp / METRICS_JSON).write_text(json_text(doc, indent=2), encoding="utf-8")
         (tmp / INDEX).write_text(
             page(
                 problem.name,

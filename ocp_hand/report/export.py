@@ -25,14 +25,14 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text, read_text
+from .._io import AtomicFile, atomic_write_text, read_text
 from ..errors import InputError
 
 FINGER_SPACING_MM = 20.0
@@ -92,16 +92,18 @@ def read_trajectory(path: str | os.PathLike[str]) -> dict[str, FingerMotion]:
     acc: dict[str, list[list[float]]] = {}
     for n, row in enumerate(reader, start=2):
         try:
-            acc.setdefault(row["finger"], []).append(
-                [float(row[c]) for c in need[2:]] + [float(row["time_s"])]
-            )
+            vals = [float(row[c]) for c in need[2:]] + [float(row["time_s"])]
         except (TypeError, ValueError):
             raise InputError(f"{path}: row {n}: a value is not a number") from None
+        bad = [c for c, v in zip((*need[2:], "time_s"), vals, strict=True) if not math.isfinite(v)]
+        if bad:
+            raise InputError(f"{path}: row {n}: {bad[0]} is not a finite number")
+        acc.setdefault(row["finger"], []).append(vals)
     if not acc:
         raise InputError(f"{path}: no trajectory rows")
     out = {}
-    for f, vals in acc.items():
-        a = np.array(vals)
+    for f, rows_of in acc.items():
+        a = np.array(rows_of)
         out[f] = FingerMotion(f, a[:, -1], a[:, 0:4], _lengths(a[0, 4:12]))
     return out
 
@@ -115,8 +117,15 @@ def _read_json(text: str, source: str) -> dict[str, FingerMotion]:
             t = np.asarray(d["time_s"], dtype=float)
             q = np.column_stack([np.asarray(d[c], dtype=float) for c in ANGLE_COLUMNS])
             pts = np.array([d[c][0] for c in POINT_COLUMNS], dtype=float)
+            for key, arr in (("time_s", t), ("angles", q), ("points", pts)):
+                if not np.all(np.isfinite(arr)):
+                    raise InputError(
+                        f"{source}: fingers.{f}: {key} hold a value that is not a finite number"
+                    )
             out[f] = FingerMotion(f, t, q, _lengths(pts))
     except (ValueError, KeyError, TypeError, IndexError) as exc:
+        if isinstance(exc, InputError):
+            raise
         raise InputError(f"{source}: not a trajectory JSON from `ocp-hand solve` ({exc})") from None
     if not out:
         raise InputError(f"{source}: no fingers")
@@ -223,14 +232,9 @@ def write_gif(
         return [ln for ln, _ in lines]
 
     anim = FuncAnimation(fig, draw, frames=n, blit=True)
-    target = Path(path)
-    tmp = target.with_name(f".{target.stem}.partial.gif")
     try:
-        anim.save(tmp, writer=PillowWriter(fps=max(1, round(fps or 1.0 / dt))))
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        with AtomicFile(path) as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=max(1, round(fps or 1.0 / dt))))
     finally:
         plt.close(fig)
 

@@ -1,0 +1,147 @@
+"""The compiled kernel made ready before its first timed use.
+
+numba compiles :mod:`~ocp_hand.ocp.kernel` the first time each of its paths runs after an
+install or an upgrade (about a minute on this project's 2-core machines) and keeps the
+result in its disk cache (beside the installed module, or under ``NUMBA_CACHE_DIR``);
+later processes load it in about a second. :func:`prepare_kernel` runs every path once, on
+small synthetic grasps, so that nothing compiles inside a live loop's deadline or a
+worker's first solve; while it compiles it says so (``ocp-hand compile`` runs it ahead of
+time; ``ocp-hand live`` and ``ocp-hand batch`` run it before they start).
+
+Measure it with ``ocp-hand compile`` (its line gives the time; a second run loads the
+cache).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..synth import builtin_problem, grasp_stream
+from . import OcpSolver, compiled
+
+Announce = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class KernelReady:
+    """What :func:`prepare_kernel` did."""
+
+    compiled: bool
+    """Whether something was compiled (False: everything came from numba's cache)."""
+    seconds: float
+    """Time it took [s]."""
+    cache_dir: str
+    """Where numba keeps the kernel's compiled code."""
+
+
+def kernel_cache_state() -> tuple[bool | None, str]:
+    """Whether numba's cache holds a current compile of the kernel's entry points (None:
+    it cannot tell), and where that cache is. Imports numba, not the compile."""
+    kernel = compiled.kernel_module()
+    where = ""
+    fresh: bool | None = True
+    entries: list[Any] = [getattr(kernel, name, None) for name in ENTRY_POINTS]
+    if not entries:
+        return None, where
+    for d in entries:
+        try:
+            cache = d._cache  # numba's FunctionCache: its index says what it holds
+            where = str(cache.cache_path)
+            fresh = fresh and bool(cache._cache_file._load_index())
+        except (AttributeError, OSError, ValueError):
+            return None, where
+    return fresh, where
+
+
+ENTRY_POINTS = ("solve_glove", "touch_peaks", "violations", "sample_degrees", "value_columns")
+"""The kernel's functions that Python calls; the rest are compiled into them."""
+
+
+def _workload() -> None:
+    """Every path of the kernel once: a five-finger grasp cold and warm (touches settled),
+    with the DIP coupled (key frames conditioned in Python), a sliding window on two
+    threads without exact touches (the live loop's), a clip longer than the multiplier
+    view takes (the stagewise view), the touch and violation searches, the sampler."""
+    problem, kf = builtin_problem("full_hand_power_grasp")
+    numba = replace(problem.ocp, kernel="numba")
+    solver = OcpSolver(problem, numba)
+    sol = solver.solve(kf)
+    sol = solver.solve(kf, warm_start=sol)
+    name = problem.hand.names[1]
+    part = sol.fingers[name]
+    part.degrees(np.linspace(*kf.span_s, 7))
+    form, z = part.form, part.z
+    compiled.violations(form, z)
+    one = np.zeros(1, dtype=np.int64)
+    compiled.touch_peaks(form, z, one, one, one, one + 1, np.full(1, 0.5))
+    OcpSolver(problem, replace(numba, couple_dip_pip=2.0 / 3.0)).solve(kf)
+    window = OcpSolver(problem, replace(numba, exact_touches=False, threads=2)).window(7)
+    angles = {f: np.asarray(kf[f].angles_deg) for f in problem.hand.names}
+    for i, t in enumerate(kf[name].time_s):
+        window.push(float(t), {f: tuple(a[i]) for f, a in angles.items()})
+    stream = grasp_stream(kf, problem.hand, np.random.default_rng(0), 4.0)
+    OcpSolver(problem, numba).solve(stream)
+
+
+def prepare_kernel(announce: Announce | None = None) -> KernelReady:
+    """Compile (or load from numba's cache) every path of the compiled kernel.
+
+    Parameters
+    ----------
+    announce : callable, optional
+        Gets one line when the compile starts (when the cache is not current, or after a
+        second when that cannot be told) and one when it ends; on a terminal (standard
+        error) the elapsed time is shown meanwhile. None: silent.
+
+    Returns
+    -------
+    KernelReady
+    """
+    t0 = time.perf_counter()
+    fresh, where = kernel_cache_state()
+    done = threading.Event()
+    said: list[bool] = []
+
+    def say_compiling() -> None:
+        if announce is None or said:
+            return
+        said.append(True)
+        announce(
+            "compiling the solver kernel: once after an install or an upgrade, about a "
+            f"minute on 2 cores (cached in {where or 'numba cache'})"
+        )
+
+    def ticker() -> None:
+        if fresh is None and done.wait(1.0):
+            return
+        say_compiling()
+        while announce is not None and sys.stderr.isatty() and not done.wait(1.0):
+            sys.stderr.write(f"\r  ... {time.perf_counter() - t0:.0f} s")
+            sys.stderr.flush()
+
+    watcher = None
+    if fresh is not True:
+        watcher = threading.Thread(target=ticker, name="kernel-compile", daemon=True)
+        watcher.start()
+    try:
+        _workload()
+    finally:
+        done.set()
+        if watcher is not None:
+            watcher.join()
+    seconds = time.perf_counter() - t0
+    if said and announce is not None:
+        if sys.stderr.isatty():
+            sys.stderr.write("\r")
+        announce(f"solver kernel ready in {seconds:.0f} s")
+    return KernelReady(fresh is not True, seconds, where)
+
+
+__all__ = ["ENTRY_POINTS", "KernelReady", "kernel_cache_state", "prepare_kernel"]
