@@ -270,6 +270,9 @@ class AtomicDirectory:
         The directory to (re)place.
     what : str
         What writes it, for the message a second writer gets.
+    lock : bool
+        Take the lock here (False: the caller holds an :class:`OutputLock` on ``target``
+        for longer, from before its work starts).
 
     Examples
     --------
@@ -277,11 +280,13 @@ class AtomicDirectory:
     ...     (tmp / "report.md").write_text("...")
     """
 
-    def __init__(self, target: str | os.PathLike[str], what: str = "ocp-hand process"):
+    def __init__(
+        self, target: str | os.PathLike[str], what: str = "ocp-hand process", lock: bool = True
+    ):
         self.given = Path(target)
         self.target = Path(os.path.realpath(self.given)) if self.given.is_symlink() else self.given
         self.tmp: Path | None = None
-        self._lock = OutputLock(self.target, what)
+        self._lock = OutputLock(self.target, what) if lock else None
 
     def __enter__(self) -> Path:
         parent = self.target.parent if str(self.target.parent) else Path(".")
@@ -289,11 +294,13 @@ class AtomicDirectory:
             raise InputError(f"{self.given}: cannot write: exists and is not a directory")
         if not parent.is_dir():
             raise InputError(f"{self.given}: cannot write: directory {parent} does not exist")
-        self._lock.__enter__()
+        if self._lock is not None:
+            self._lock.__enter__()
         try:
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=parent))
         except OSError as exc:
-            self._lock.__exit__()
+            if self._lock is not None:
+                self._lock.__exit__()
             raise os_error(self.given, "cannot write", exc) from None
         return self.tmp
 
@@ -301,7 +308,8 @@ class AtomicDirectory:
         try:
             self._swap(exc_type, exc)
         finally:
-            self._lock.__exit__()
+            if self._lock is not None:
+                self._lock.__exit__()
 
     def _swap(self, exc_type: object, exc: object) -> None:
         assert self.tmp is not None

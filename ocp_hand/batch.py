@@ -38,9 +38,10 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from ._io import TEMP_SUFFIX, atomic_write_text, json_text, read_bytes
+from ._io import TEMP_SUFFIX, OutputLock, atomic_write_text, json_text, os_error, read_bytes
 from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
+from .methods import REGISTRY as METHODS
 from .methods import solve
 from .ocp.compiled import numba_installed
 from .problem import Problem, parse_problem
@@ -306,13 +307,38 @@ def run_batch(
     text = read_bytes(problem_path, "problem file").decode("utf-8", errors="replace")
     problem = _problem(text, source)
     method = method or problem.default_method
+    METHODS.entry(method)  # an unknown method is one error up front, not one per input
     suffix = f".{fmt}"
     if suffix not in WRITERS:
         raise InputError(
             f"--format {fmt!r}: use {', '.join(w.lstrip('.') for w in WRITERS.names())}"
         )
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: -o must name a directory; it is not one")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise os_error(out, "cannot create", exc) from None
+    # one batch a directory at a time: a second is refused, not mixed into the first's
+    with OutputLock(out / "batch", "ocp-hand batch"):
+        return _run_batch_locked(
+            problem, source, text, inputs, out, method, executor, suffix, progress
+        )
+
+
+def _run_batch_locked(
+    problem: Problem,
+    source: str,
+    text: str,
+    inputs: list[BatchInput],
+    out: Path,
+    method: str,
+    executor: Executor,
+    suffix: str,
+    progress: Callable[[Outcome], None] | None,
+) -> dict[str, Any]:
+    """:func:`run_batch` once its output directory is locked."""
     sweep_temporaries(out)
     problem_hash = hashlib.sha256(text.encode()).hexdigest()
     outcomes: list[Outcome] = []

@@ -32,7 +32,15 @@ from .keyframes import KeyFrames, check_bounds, check_cmc, check_reach, targets_
 from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
 from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
-from .registry import BASELINE, EXPERIMENTAL, PAPER, RECOMMENDED, Registry
+from .registry import (
+    BASELINE,
+    EXPERIMENTAL,
+    PAPER,
+    RECOMMENDED,
+    LoadTime,
+    Registry,
+    measure_loads,
+)
 from .result import (
     CONVERGED,
     DEGRADED,
@@ -44,7 +52,15 @@ from .result import (
     Timings,
     TrajectoryResult,
 )
-from .timegrid import TIME_TOL_S, merge_times, problem_grid, sample_times
+from .sizing import MAX_ROWS, check_request, milliseconds_hint
+from .timegrid import (
+    TIME_TOL_S,
+    frame_count,
+    merge_times,
+    output_span,
+    problem_grid,
+    sample_times,
+)
 from .trajectory import FingerTrajectory, MethodRun, Trajectory
 
 Runner = Callable[..., MethodRun]
@@ -264,6 +280,9 @@ def _input_warnings(
             f"{problem.source}: output rate {rate:g} fps is below the key-frame rate "
             f"{1.0 / float(np.median(steps)):.4g} per s: the output skips key frames"
         )
+    hint = milliseconds_hint(keyframes[keyframes.names[0]].time_s)
+    if hint:
+        out.append(f"{keyframes.source}: {hint.removeprefix('; ')}")
     t_last = keyframes.span_s[1]
     if problem.end_s is not None and problem.end_s > t_last + TIME_TOL_S:
         out.append(
@@ -355,6 +374,7 @@ def solve(
     clip: bool = False,
     options: Mapping[str, Any] | None = None,
     times: Mapping[str, np.ndarray] | None = None,
+    max_rows: int = MAX_ROWS,
 ) -> Trajectory:
     """Run a method on a problem's key frames.
 
@@ -379,25 +399,57 @@ def solve(
     times : mapping, optional
         ``finger -> times [s]`` to sample instead of ``sample_at`` (e.g. a glove's own
         sample times, for scoring).
+    max_rows : int
+        Output rows (frames times fingers) allowed; a larger request, or one that needs
+        more memory than the machine has free, is refused before any work
+        (:func:`~ocp_hand.sizing.check_request`).
 
     Returns
     -------
     Trajectory
         With ``result``, a :class:`~ocp_hand.result.TrajectoryResult`. Every quality
-        warning in it is also issued as a :class:`~ocp_hand.errors.QualityWarning`.
+        warning in it is also issued as a :class:`~ocp_hand.errors.QualityWarning`. Its
+        timings leave out the time the method's code took to import on its first use in
+        the process (``timings.startup_s``).
     """
+    with measure_loads() as loads:
+        return _solve(
+            problem, keyframes, method, fps, sample_at, clip, options, times, max_rows, loads
+        )
+
+
+def _solve(
+    problem: Problem,
+    keyframes: KeyFrames,
+    method: str | None,
+    fps: float | None,
+    sample_at: str,
+    clip: bool,
+    options: Mapping[str, Any] | None,
+    times: Mapping[str, np.ndarray] | None,
+    max_rows: int,
+    loads: LoadTime,
+) -> Trajectory:
+    """:func:`solve`, its imports timed by ``loads``."""
     t_start = time.perf_counter()
     check_problem_methods(problem)
     name = method or problem.default_method
     entry = REGISTRY.entry(name)
     for f in problem.hand.names:
         keyframes[f]  # raises a clear error for a finger the file lacks
+    extra = [f for f in keyframes.names if f not in problem.hand.names]
+    if extra:
+        raise InputError(
+            f"{keyframes.source}: key frames for finger {extra[0]!r}, which the problem "
+            f"{problem.name!r} does not have (its fingers: {', '.join(problem.hand.names)})"
+        )
     if entry.meta["needs_angles"] and not keyframes.has_angles:
         raise InputError(
             f"{keyframes.source}: method {name!r} needs key-frame joint angles "
             "(mcp_deg, pip_deg, dip_deg); the file has fingertip targets only"
         )
     opts = method_options(problem, name, options)
+    _check_size(problem, keyframes, fps, sample_at, times, max_rows)
     kf = check_reach(check_bounds(keyframes, problem.hand, clip=clip), problem.hand)
     grid = problem_grid(problem, kf, fps)
     input_warnings = _input_warnings(problem, kf, grid, fps)
@@ -407,7 +459,9 @@ def solve(
         sample_at = "given"
     merged = {f: merge_times(np.asarray(times[f], dtype=float), kf[f].time_s) for f in times}
     runner = entry.load()
+    loaded = loads.seconds
     run = runner(*entry.meta["args"], problem, kf, {f: m[0] for f, m in merged.items()}, opts, grid)
+    loaded_in_run = loads.seconds - loaded  # code a solver imported as it ran
     fingers: dict[str, FingerTrajectory] = {}
     results: dict[str, FingerResult] = {}
     for f in problem.hand.names:
@@ -416,7 +470,7 @@ def solve(
             run.fingers[f], index_out, index_key, kf[f].tips(problem.hand[f]), run
         )
     quality = _quality_warnings(name, results)
-    wall = time.perf_counter() - t_start
+    wall = time.perf_counter() - t_start - loads.seconds
     frame_solvers = [fr.solver for r in results.values() for fr in r.frames if fr.solver]
     iterations = sum(s.iterations for s in frame_solvers) + (
         run.solver.iterations if run.solver else 0
@@ -435,8 +489,11 @@ def solve(
         solver=run.solver,
         timings=Timings(
             wall_s=wall,
-            solve_s=run.solve_time_s if np.isfinite(run.solve_time_s) else wall,
+            solve_s=max(run.solve_time_s - loaded_in_run, 0.0)
+            if np.isfinite(run.solve_time_s)
+            else wall,
             build_s=run.build_time_s,
+            startup_s=loads.seconds,
         ),
         iterations=iterations,
         nfev=nfev,
@@ -447,10 +504,40 @@ def solve(
         details={"options": _options_record(opts), **run.details},
     )
     for w in input_warnings:
-        warnings.warn(w, InputWarning, stacklevel=2)
+        warnings.warn(w, InputWarning, stacklevel=3)
     for w in quality:
-        warnings.warn(w, QualityWarning, stacklevel=2)
+        warnings.warn(w, QualityWarning, stacklevel=3)
     return Trajectory(fingers, name, result, problem.name)
+
+
+def _check_size(
+    problem: Problem,
+    keyframes: KeyFrames,
+    fps: float | None,
+    sample_at: str,
+    times: Mapping[str, np.ndarray] | None,
+    max_rows: int,
+) -> None:
+    """Refuse a request too large to make (:func:`~ocp_hand.sizing.check_request`): the
+    output grid's rows (every method makes the grid) or the rows sampled, whichever more."""
+    start, end = output_span(problem, keyframes)
+    rate = problem.fps if fps is None else fps
+    frames = frame_count(start, end, rate)
+    fingers = problem.hand.names
+    if times is not None:
+        sampled = sum(len(times[f]) for f in times)
+    elif sample_at == "keyframes":
+        sampled = sum(len(keyframes[f].time_s) for f in fingers)
+    else:
+        sampled = 0
+    first = keyframes[fingers[0]].time_s
+    check_request(
+        max(frames * len(fingers), sampled),
+        sum(len(keyframes[f].time_s) for f in fingers),
+        f"{len(fingers)} finger(s) x {frames:,} frames: {end - start:g} s at {rate:g} fps",
+        max_rows,
+        milliseconds_hint(first),
+    )
 
 
 def _options_record(opts: Any) -> dict[str, Any]:

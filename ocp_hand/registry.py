@@ -13,8 +13,11 @@ the closest registered names instead of listing them all.
 
 from __future__ import annotations
 
+import contextvars
 import importlib
+import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
@@ -64,17 +67,59 @@ class Entry(Generic[T]):
     _loaded: Any = field(default=None, repr=False)
 
     def load(self) -> T:
-        """The entry's object, imported on first use."""
+        """The entry's object, imported on first use (the import's time counted by an active
+        :func:`measure_loads`)."""
         if self._loaded is None:
             if isinstance(self.target, str) and ":" in self.target:
                 module, _, attr = self.target.partition(":")
-                obj: Any = importlib.import_module(module)
+                with _LoadTimer():
+                    obj: Any = importlib.import_module(module)
                 for part in attr.split("."):
                     obj = getattr(obj, part)
                 self._loaded = obj
             else:
                 self._loaded = self.target
         return self._loaded
+
+
+@dataclass
+class LoadTime:
+    """Time spent importing registry entries' code while it was active [s]."""
+
+    seconds: float = 0.0
+
+
+_LOADS: contextvars.ContextVar[LoadTime | None] = contextvars.ContextVar("loads", default=None)
+_DEPTH: contextvars.ContextVar[int] = contextvars.ContextVar("load_depth", default=0)
+
+
+class _LoadTimer:
+    """Times one entry's import into the active :class:`LoadTime` (outermost imports only:
+    an entry loaded while another's module imports is inside that one's time)."""
+
+    def __enter__(self) -> None:
+        self._depth = _DEPTH.set(_DEPTH.get() + 1)
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc: object) -> None:
+        spent = time.perf_counter() - self._t0
+        _DEPTH.reset(self._depth)
+        clock = _LOADS.get()
+        if clock is not None and _DEPTH.get() == 0:
+            clock.seconds += spent
+
+
+@contextmanager
+def measure_loads() -> Iterator[LoadTime]:
+    """Count the time registry entries spend importing their code (a method's solver, an
+    interpolant's scipy) inside the ``with`` block: start-up, which a solve's timings
+    report apart."""
+    clock = LoadTime()
+    token = _LOADS.set(clock)
+    try:
+        yield clock
+    finally:
+        _LOADS.reset(token)
 
 
 class Registry(Generic[T]):

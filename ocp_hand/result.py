@@ -203,6 +203,8 @@ class Timings:
     """The solver(s) alone."""
     build_s: float = 0.0
     """Building a solver for a new problem shape (0 when reused)."""
+    startup_s: float = 0.0
+    """Importing the method's code on its first use in a process, not in ``wall_s``."""
 
 
 def _nanmax(values: list[float]) -> float:

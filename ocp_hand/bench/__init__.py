@@ -13,6 +13,8 @@ Blocks:
                   ``linear+nlopt-slsqp`` on the paper grasp.
 ``ocp_full_hand`` five fingers at 120 fps, OCP median warm solve.
 ``real_data``     CyberGlove repetitions: joint and fingertip RMS errors per method.
+``cli_startup``   whole-process start-up of the CLI against ``python -c pass``.
+``cli_solve``     the main job as whole processes: solve, report and batch.
 ``glove``         glove decoding throughput and a 60 s log replayed to key frames.
 ``live``          the live loop across three processes: latency, jitter, losses.
 ``batch``         grasps a second through the batch's executors.
@@ -20,6 +22,7 @@ Blocks:
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import time
@@ -88,6 +91,13 @@ BLOCKS.add(
     "whole-process time of ocp-hand --help and methods vs python -c pass",
     RECOMMENDED,
     "ocp_hand.bench.blocks:bench_cli_startup",
+)
+BLOCKS.add(
+    "cli_solve",
+    "the main job as whole processes: solve (paper, five fingers, CyberGlove at 1000 fps), "
+    "report, batch of 1,000",
+    RECOMMENDED,
+    "ocp_hand.bench.cli_solve:bench_cli_solve",
 )
 BLOCKS.add(
     "glove",
@@ -184,14 +194,26 @@ def machine() -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True)
+class BenchRun:
+    """What :func:`run_bench` did."""
+
+    written: dict[str, Path]
+    """Each block run, and the JSON file it wrote."""
+    skipped: dict[str, str]
+    """Each block that could not run here (its inputs are missing), and why: nothing of
+    it was written, so an earlier result stays."""
+
+
 def run_bench(
     blocks: list[str] | None,
     out_dir: Path,
     ctx: BenchContext,
-) -> dict[str, Path]:
-    """Run benchmark blocks and write one JSON file each into ``out_dir``; returns the paths.
+) -> BenchRun:
+    """Run benchmark blocks and write one JSON file each into ``out_dir``.
 
-    A block that fails is written as ``{"failed": reason}`` and the others still run.
+    A block that fails is written as ``{"failed": reason}`` and the others still run; a
+    block whose inputs are missing (it returns ``{"skipped": why}``) writes nothing.
     """
     names = blocks or list(BLOCKS.names())
     for n in names:
@@ -200,15 +222,47 @@ def run_bench(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise os_error(out_dir, "cannot create", exc) from None
-    written = {}
+    written, skipped = {}, {}
     for n in names:
         t0 = time.perf_counter()
         try:
             result = BLOCKS.get(n)(ctx)
         except OcpHandError as exc:
             result = {"failed": str(exc)}
+        if "skipped" in result:
+            skipped[n] = str(result["skipped"])
+            continue
         doc = {"block": n, "machine": machine(), "elapsed_s": time.perf_counter() - t0, **result}
         path = out_dir / f"{n}.json"
         atomic_write_text(path, json_text(doc))
         written[n] = path
-    return written
+    return BenchRun(written, skipped)
+
+
+def _met(target: object) -> bool:
+    """A target's verdict: ``True``/``False``, or a table with ``met``."""
+    if isinstance(target, dict):
+        return bool(target.get("met", True))
+    return target is not False
+
+
+def missed_targets(out_dir: Path, names: list[str] | None = None) -> list[str]:
+    """Every target not met in the results in ``out_dir`` (of ``names``, default all):
+    ``block: target`` (a ``targets`` table's false entries, at any depth of a result)."""
+    missed: list[str] = []
+
+    def walk(block: str, doc: object) -> None:
+        if isinstance(doc, dict):
+            for k, v in doc.items():
+                if k == "targets" and isinstance(v, dict):
+                    missed.extend(f"{block}: {t}" for t, ok in v.items() if not _met(ok))
+                else:
+                    walk(block, v)
+        elif isinstance(doc, list):
+            for v in doc:
+                walk(block, v)
+
+    for path in sorted(out_dir.glob("*.json")):
+        if names is None or path.stem in names:
+            walk(path.stem, json.loads(path.read_text()))
+    return missed

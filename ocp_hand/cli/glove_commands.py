@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import signal
 import sys
 import time
@@ -14,7 +13,7 @@ from types import FrameType
 
 import can
 
-from .._io import atomic_write_text, json_text, os_error, read_text
+from .._io import AtomicFile, OutputLock, atomic_write_text, json_text, output_target, read_text
 from ..errors import InputError
 from ..glove.bus import (
     BusConfig,
@@ -83,9 +82,7 @@ def _check_new_log(path: str) -> None:
     suffix = check_log_suffix(path)
     if suffix not in WRITE_SUFFIXES:
         raise InputError(f"{path}: cannot write {suffix} logs (use {', '.join(WRITE_SUFFIXES)})")
-    parent = Path(path).parent
-    if not parent.is_dir():
-        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
+    output_target(path)  # a directory, a device or a FIFO is refused; its directory exists
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -97,15 +94,21 @@ def cmd_record(args: argparse.Namespace) -> int:
             f"lost: give another name, or --overwrite"
         )
     config = bus_config(args)
-    bus = open_bus(config)  # fail on a bad interface before a file is made
-    recorder = LogRecorder(args.output)
-    source = LiveSource(config, [recorder], bus=bus)
-    stop_on_signals()
-    t0 = time.monotonic()
-    try:
-        source.listen(args.duration)
-    finally:
-        recorder.stop()
+    # one recorder a file: a second (--overwrite or not) is refused while one records
+    with OutputLock(args.output, "ocp-hand glove record"):
+        bus = open_bus(config)  # fail on a bad interface before a file is made
+        try:
+            recorder = LogRecorder(args.output)
+        except BaseException:
+            bus.shutdown()
+            raise
+        source = LiveSource(config, [recorder], bus=bus)
+        stop_on_signals()
+        t0 = time.monotonic()
+        try:
+            source.listen(args.duration)
+        finally:
+            recorder.stop()
     if not args.quiet:
         gaps = f", bus reopened {source.reopens} times" if source.reopens else ""
         print(
@@ -165,6 +168,9 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit gain and offset per joint from the poses held in a log."""
+    if Path(args.output).suffix.lower() != ".toml":
+        raise InputError(f"{args.output}: a calibration is written as TOML: name it .toml")
+    output_target(args.output)
     layout = _layout(args)
     poses_text = read_text(args.poses, "poses file")
     poses = parse_poses(poses_text, args.poses, layout.fingers)
@@ -244,22 +250,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sim = GloveSimulator(layout, motion, faults, serial=args.serial)
     if args.output is not None:
         _check_new_log(args.output)
-        out = Path(args.output)
-        tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
-        try:
+        with AtomicFile(args.output) as tmp:
             writer = can.Logger(tmp)
-        except OSError as exc:
-            raise os_error(out, "write the log", exc) from None
-        try:
-            for msg in sim.frames():
-                writer.on_message_received(msg)
-            writer.stop()
-            os.replace(tmp, out)
-        except BaseException:
-            writer.stop()
-            tmp.unlink(missing_ok=True)
-            raise
-        where = str(out)
+            try:
+                for msg in sim.frames():
+                    writer.on_message_received(msg)
+            finally:
+                writer.stop()
+        where = str(args.output)
     else:
         bus = open_bus(bus_config(args))
         stop_on_signals()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -11,11 +12,12 @@ from ..bench import (
     DEFAULT_DATA,
     DEFAULT_OUT,
     BenchContext,
+    missed_targets,
     resolve_problems_dir,
     run_bench,
 )
 from ..bench.summary import summary_markdown
-from ..errors import InputError
+from ..errors import InputError, StrictError
 from .lazy import lazy
 from .numbers import COUNT
 
@@ -28,14 +30,32 @@ def cmd_bench(args: argparse.Namespace) -> int:
         for e in BLOCKS:
             print(f"{e.name:16s} {e.description}")
         return 0
+    out = Path(args.out)
     if args.summary:
-        print(summary_markdown(Path(args.out)))
-        return 0
-    if args.repeats < 1:
-        raise InputError(f"--repeats must be >= 1, got {args.repeats}")
+        if not any(out.glob("*.json")):
+            raise InputError(f"{out}: no benchmark results here (run `ocp-hand bench` first)")
+        print(summary_markdown(out))
+        return _check(args, out, args.blocks or None)
     ctx = BenchContext(resolve_problems_dir(args.problems), Path(args.data), args.repeats)
-    for name, path in run_bench(args.blocks or None, Path(args.out), ctx).items():
+    run = run_bench(args.blocks or None, out, ctx)
+    for name, path in run.written.items():
         print(f"{name}: {path}")
+    for name, why in run.skipped.items():
+        print(f"ocp-hand: bench {name}: not run, nothing written: {why}", file=sys.stderr)
+    if args.blocks and run.skipped:
+        raise InputError(f"bench: {len(run.skipped)} block(s) could not run here (see above)")
+    return _check(args, out, list(run.written))
+
+
+def _check(args: argparse.Namespace, out: Path, names: list[str] | None) -> int:
+    """With ``--check``: every target missed on stderr, and exit status 3 if any."""
+    if not args.check:
+        return 0
+    missed = missed_targets(out, names)
+    for m in missed:
+        print(f"ocp-hand: target not met: {m}", file=sys.stderr)
+    if missed:
+        raise StrictError(f"bench --check: {len(missed)} target(s) not met")
     return 0
 
 
@@ -76,5 +96,10 @@ def add_commands(sub: Any) -> None:
     b.add_argument("--list", action="store_true", help="list the blocks")
     b.add_argument(
         "--summary", action="store_true", help="print Markdown tables of the JSON already in --out"
+    )
+    b.add_argument(
+        "--check",
+        action="store_true",
+        help="exit 3 when a target of the blocks run (or, with --summary, in --out) is not met",
     )
     b.set_defaults(func=cmd_bench)

@@ -4,10 +4,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text, output_target
+from .._io import atomic_write_text, os_error, output_target
 from ..errors import InputError
 from ..methods import REGISTRY, check_problem_methods
 from ..problem import load_problem
@@ -17,13 +18,18 @@ from ..sources import load_keyframes
 
 
 def new_directory_name(name: str, where: Path = Path(".")) -> Path:
-    """``where/name``, or ``name-2``, ``name-3``, ... : the first that does not exist."""
-    candidate = where / name
-    k = 2
-    while candidate.exists():
-        candidate = where / f"{name}-{k}"
-        k += 1
-    return candidate
+    """``where/name``, or ``name-2``, ``name-3``, ... : the first that does not exist, made
+    (empty) at once, so that two reports started together take two names."""
+    k = 1
+    while True:
+        candidate = where / (name if k == 1 else f"{name}-{k}")
+        try:
+            candidate.mkdir()
+            return candidate
+        except FileExistsError:
+            k += 1
+        except OSError as exc:
+            raise os_error(candidate, "cannot create", exc) from None
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -36,15 +42,22 @@ def cmd_report(args: argparse.Namespace) -> int:
     for m in methods:
         if m not in REGISTRY:
             raise InputError(f"--methods: {REGISTRY.unknown(m)}")
+    keyframes = load_keyframes(problem)
+    reserved = args.output is None
     if args.output is not None:
         out = Path(args.output)
         if out.exists() and not out.is_dir():
             raise InputError(f"{out}: -o must name a directory; it is a file")
     else:
         out = new_directory_name(problem.name)
-    keyframes = load_keyframes(problem)
     progress = None if args.quiet or not sys.stderr.isatty() else _progress_bar
-    outcomes = write_report(problem, keyframes, methods, out, progress=progress)
+    try:
+        outcomes = write_report(problem, keyframes, methods, out, progress=progress)
+    except BaseException:
+        if reserved:  # the name taken for this report, still empty
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     failed = [o.method for o in outcomes if o.failed]
     degraded = [o.method for o in outcomes if o.trajectory and not o.trajectory.result.success]
     print(

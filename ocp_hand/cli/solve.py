@@ -11,11 +11,13 @@ from ..errors import InputError, StrictError
 from ..methods import REGISTRY, solve
 from ..options import parse_assignment
 from ..problem import load_problem
+from ..progress import StderrProgress, reporting
 from ..registry import TAGS
+from ..sizing import MAX_ROWS
 from ..sources import load_keyframes
 from ..timegrid import SAMPLE_AT
 from ..trajectory import Trajectory, check_output_path, write_trajectory
-from .numbers import number
+from .numbers import COUNT, number
 
 
 def _fmt_mm(v: float) -> str:
@@ -30,6 +32,11 @@ def summary_line(traj: Trajectory, out: str) -> str:
         f"frames: {r.status_summary()}; key-frame tip error {_fmt_mm(r.keyframe_error_mm)}, "
         f"in-between {_fmt_mm(r.inbetween_error_mm)}; bound violation "
         f"{r.bound_violation_deg:.3g} deg; {r.timings.wall_s * 1e3:.1f} ms"
+        + (
+            f" (and {r.timings.startup_s * 1e3:.0f} ms loading the method's code)"
+            if r.timings.startup_s >= 0.001
+            else ""
+        )
         + ("" if r.success else f"; {r.status.upper()}")
         + f" -> {out}"
     )
@@ -53,15 +60,21 @@ def cmd_solve(args: argparse.Namespace) -> int:
     out = check_output_path(args.output)
     problem = load_problem(args.problem)
     keyframes = load_keyframes(problem, args.keyframes)
-    traj = solve(
-        problem,
-        keyframes,
-        args.method,
-        fps=args.fps,
-        sample_at=args.sample_at,
-        clip=args.clip,
-        options=collect_options(args),
-    )
+    shown = StderrProgress()
+    try:
+        with reporting(shown):
+            traj = solve(
+                problem,
+                keyframes,
+                args.method,
+                fps=args.fps,
+                sample_at=args.sample_at,
+                clip=args.clip,
+                options=collect_options(args),
+                max_rows=args.max_rows,
+            )
+    finally:
+        shown.close()
     if args.strict and traj.result.warnings:
         raise StrictError(
             f"--strict: {len(traj.result.warnings)} quality warning(s) above; "
@@ -126,6 +139,13 @@ def add_commands(sub: Any) -> None:
         "--strict",
         action="store_true",
         help="exit 3, writing nothing, when a frame did not converge or a target is beyond reach",
+    )
+    s.add_argument(
+        "--max-rows",
+        type=COUNT,
+        default=MAX_ROWS,
+        metavar="N",
+        help=f"refuse a request of more output rows, frames x fingers ({MAX_ROWS:,})",
     )
     s.add_argument("-o", "--output", required=True, help="output file, .csv or .json")
     s.set_defaults(func=cmd_solve)

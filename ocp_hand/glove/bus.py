@@ -127,6 +127,8 @@ def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
         raise InputError(f"{path}: no such log file")
     if suffix == ".blf":
         check_blf(path)
+    else:
+        check_text_log(path, suffix)
     kwargs = {"relative_timestamp": False} if suffix == ".asc" else {}
     n = 0
     try:
@@ -141,6 +143,44 @@ def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
         raise InputError(
             f"{path}: log is truncated or corrupted after frame {n}: {first}"
         ) from None
+
+
+CSV_LOG_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
+"""The first line of python-can's CSV log format."""
+
+
+def check_text_log(path: str | os.PathLike[str], suffix: str) -> None:
+    """Check a line-format log (ASC, candump ``.log``, CSV, TRC) before it is read:
+    python-can's readers skip a line they cannot parse, so a cut-off file would be read
+    short without a word. Every writer ends each line with a newline (a recorder killed
+    while it records leaves whole lines up to its last flush); a CSV log starts with
+    python-can's header.
+
+    Raises
+    ------
+    InputError
+        A last line without its newline (cut off), or a CSV file that is not a CAN log (a
+        key-frame file, say).
+    """
+    with open(path, "rb") as fh:
+        first = fh.readline(4096).decode("utf-8", errors="replace").strip()
+        fh.seek(0, os.SEEK_END)
+        size = fh.tell()
+        fh.seek(max(0, size - 256))
+        tail = fh.read()
+    if suffix == ".csv" and first != CSV_LOG_HEADER:
+        looks = (
+            " (a key-frame file? give it to `ocp-hand solve --keyframes`)"
+            if (first.startswith("time_s,") or first.startswith("#"))
+            else ""
+        )
+        raise InputError(
+            f"{path}: not a CAN log in python-can's CSV format: its first line is "
+            f"{first[:60]!r}, not {CSV_LOG_HEADER!r}{looks}"
+        )
+    if size and not tail.endswith(b"\n"):
+        raise InputError(f"{path}: log is truncated: its last line is cut off (no newline)")
+
 
 
 def check_blf(path: str | os.PathLike[str]) -> int:

@@ -43,7 +43,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .. import interpolate
+from .. import interpolate, progress
 from ..errors import InputError, OcpHandWarning, SolverError
 from ..keyframes import FingerKeyFrames, KeyFrames, targets_at
 from ..model import JOINTS, Finger
@@ -317,7 +317,9 @@ class OcpSolver:
         parts: list[tuple[windows.Window, FingerSolution]] = []
         spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
         prev: _Solved | None = None
-        for w in windows.windows(form.K):
+        spans = windows.windows(form.K)
+        for i, w in enumerate(spans):
+            progress.report(f"OCP, {fg.name}, windows of a long clip", i, len(spans))
             part = windows.window_keyframes(fg.name, raw, None if plain else keys, w)
             sub = KeyFrames({fg.name: part}, keyframes.source)
             sol, built_s = self._solve_one(fg, sub, prev, None, use_kernel, spacings, whole=True)

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import AtomicDirectory, json_text
+from .._io import AtomicDirectory, OutputLock, json_text
 from ..errors import OcpHandError
 from ..keyframes import KeyFrames
 from ..methods import solve
@@ -124,7 +124,20 @@ def write_report(
     command: str = "",
     progress: Progress | None = None,
 ) -> list[MethodOutcome]:
-    """Run the comparison and write the report's folder (see the module docstring)."""
+    """Run the comparison and write the report's folder (see the module docstring); while
+    it runs, another report into the same folder is refused."""
+    with OutputLock(out_dir, "ocp-hand report"):
+        return _write_report(problem, keyframes, methods, out_dir, command, progress)
+
+
+def _write_report(
+    problem: Problem,
+    keyframes: KeyFrames,
+    methods: Sequence[str],
+    out_dir: Path,
+    command: str,
+    progress: Progress | None,
+) -> list[MethodOutcome]:
     extra = [m for m in FAR_START if m in methods]
     outcomes = compare(problem, keyframes, methods, progress)
     far = {m: _run(problem, keyframes, m, options={"start": "zero"}) for m in extra}
@@ -135,7 +148,7 @@ def write_report(
     metrics = {m: method_metrics(t, scores.get(m)) for m, t in runs.items()}
     far_runs = {m: o.trajectory for m, o in far.items() if o.trajectory is not None}
     claims = conclusions.paper_claims(runs, far_runs or None)
-    with AtomicDirectory(out_dir) as tmp:
+    with AtomicDirectory(out_dir, lock=False) as tmp:
         figs, red = figures.figures_for(problem, keyframes, runs, tmp, truth)
         findings = conclusions.beyond_the_paper(runs, metrics, red)
         seq = next((m for m in ("ocp", *runs) if m in runs), None)
