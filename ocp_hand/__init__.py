@@ -8,9 +8,10 @@ The public API; see the README for the command line::
     traj.result.keyframe_error_mm, traj.result.statuses
 """
 
-from importlib import metadata as _metadata
+from typing import Any
 
 from . import interpolate
+from ._versions import ocp_hand_version
 from .errors import (
     InputError,
     InputWarning,
@@ -30,10 +31,12 @@ from .result import FingerResult, FrameResult, SolverResult, TrajectoryResult
 from .sources import load_keyframes
 from .trajectory import FingerTrajectory, Trajectory, write_trajectory
 
-try:
-    __version__ = _metadata.version("ocp-hand")
-except _metadata.PackageNotFoundError:  # pragma: no cover - not installed
-    __version__ = "0+unknown"
+
+def __getattr__(name: str) -> Any:
+    """``__version__``, read from the installed metadata when first asked for."""
+    if name == "__version__":
+        return ocp_hand_version()
+    raise AttributeError(f"module 'ocp_hand' has no attribute {name!r}")
 
 __all__ = [
     "JOINTS",

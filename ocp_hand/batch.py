@@ -37,8 +37,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from . import __version__
 from ._io import TEMP_SUFFIX, OutputLock, atomic_write_text, json_text, os_error, read_bytes
+from ._versions import ocp_hand_version
 from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
 from .methods import REGISTRY as METHODS
@@ -351,7 +351,7 @@ def _run_batch_locked(
             else "",
             "problem_sha256": problem_hash,
             "method": method,
-            "version": __version__,
+            "version": ocp_hand_version(),
         }
         if _is_current(out, inp, suffix, record):
             outcomes.append(Outcome(inp.name, "skipped"))

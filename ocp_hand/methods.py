@@ -56,6 +56,7 @@ from .sizing import MAX_ROWS, check_request, milliseconds_hint
 from .timegrid import (
     TIME_TOL_S,
     frame_count,
+    median,
     merge_times,
     output_span,
     problem_grid,
@@ -275,10 +276,11 @@ def _input_warnings(
             f"the span; fewer than two output frames"
         )
     steps = np.concatenate([np.diff(keyframes[f].time_s) for f in keyframes.names])
-    if steps.size and rate < 1.0 / float(np.median(steps)) - 1e-9:
+    step = median(steps)
+    if steps.size and rate < 1.0 / step - 1e-9:
         out.append(
             f"{problem.source}: output rate {rate:g} fps is below the key-frame rate "
-            f"{1.0 / float(np.median(steps)):.4g} per s: the output skips key frames"
+            f"{1.0 / step:.4g} per s: the output skips key frames"
         )
     hint = milliseconds_hint(keyframes[keyframes.names[0]].time_s)
     if hint:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .timegrid import median_step_s
 
 MAX_ROWS = 1_000_000
 """Output rows (frames times fingers) a solve makes at most unless told otherwise
@@ -61,10 +62,7 @@ def available_memory() -> int | None:
 def milliseconds_hint(times_s: np.ndarray) -> str:
     """A hint when key-frame times look like milliseconds (a median spacing of
     :data:`MS_HINT_SPACING_S` or more), else ''."""
-    t = np.asarray(times_s, dtype=float)
-    if t.size < 2:
-        return ""
-    step = float(np.median(np.diff(np.sort(t))))
+    step = median_step_s(times_s)
     if not step >= MS_HINT_SPACING_S:
         return ""
     return (

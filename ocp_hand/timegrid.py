@@ -65,6 +65,21 @@ def frame_count(start_s: float, end_s: float, fps: float) -> int:
     return math.floor((end_s - start_s) * fps + TIME_TOL_S) + 1
 
 
+def median(values: np.ndarray) -> float:
+    """The median of finite values (NaN for none): as ``numpy.median``, without importing
+    ``numpy.ma`` (which ``numpy.median`` does: 12 ms of every one-shot command's start-up)."""
+    v = np.sort(np.asarray(values, dtype=float).ravel())
+    n = v.size
+    if n == 0:
+        return float("nan")
+    return float(v[n // 2]) if n % 2 else float(0.5 * (v[n // 2 - 1] + v[n // 2]))
+
+
+def median_step_s(times_s: np.ndarray) -> float:
+    """The median spacing of times [s] (NaN for fewer than two)."""
+    return median(np.diff(np.sort(np.asarray(times_s, dtype=float))))
+
+
 def output_span(problem: Problem, keyframes: KeyFrames) -> tuple[float, float]:
     """The output span [s]: the problem's ``start_s``/``end_s``, else the key frames'."""
     t0, t1 = keyframes.span_s

@@ -13,17 +13,16 @@ residuals and solver records.
 from __future__ import annotations
 
 import os
-import platform
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ._io import atomic_write_text, json_ready, json_text, output_target
+from ._versions import package_versions
 from .errors import InputError
 from .model import JOINTS, POINTS, Finger
 from .registry import RECOMMENDED, Registry
@@ -179,17 +178,6 @@ def trajectory_to_csv(traj: Trajectory) -> str:
         lines.extend(fmt % tuple(row) for row in table.tolist())
     lines.append("")
     return "\n".join(lines)
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of Python, ocp-hand and its numerical dependencies."""
-    out = {"python": platform.python_version()}
-    for pkg in ("ocp-hand", "casadi", "numpy", "scipy", "nlopt"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
 
 
 def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) -> dict[str, Any]:

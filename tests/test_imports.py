@@ -18,6 +18,8 @@ LAZY_ALLOWED = {
     "matplotlib.animation",
     "scipy.io",
     "scipy.optimize",  # the coupled finger's closed-form IK, when it runs (0.1 s of import)
+    "scipy.linalg",  # banded LAPACK where numpy ships none of its own (0.19 s of import)
+    "importlib.metadata",  # package versions, when one is asked for (35 ms of import)
     "dask.distributed",  # the optional dask extra, imported only for its executor
     # the OCP's compiled kernel and numba, imported when the kernel first runs (numba's
     # import costs about 0.35 s, more than a one-shot solve gains)

@@ -154,15 +154,21 @@ def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
     """Mean wait after the shift (solutions within ``early`` before a tick, or ``late``
     after one, go at once) and whether it keeps the limits (at most ``quantile`` of them,
     and one of ten or more, nearer than the margin to the edge ``late`` after a tick; as
-    many just after that edge)."""
+    many just after that edge). ``shift`` may be an array of shifts: then arrays, one entry
+    a shift."""
+    shifts = np.atleast_1d(np.asarray(shift, dtype=float))[:, None]
     late = np.broadcast_to(np.asarray(late, dtype=float), (len(waits),))
-    to_tick = (np.asarray(waits) + shift) % period
+    to_tick = (np.asarray(waits)[None, :] + shifts) % period
     held = to_tick > period - late  # came within ``late`` after a tick: it waited for it
-    wait = float(np.where(held, 0.0, np.maximum(to_tick - early, 0.0)).mean())
+    wait = np.where(held, 0.0, np.maximum(to_tick - early, 0.0)).mean(axis=1)
     to_edge = (to_tick + late) % period
-    allowed = max(float(to_edge.size >= 10), quantile * to_edge.size)
-    ok = (to_edge < margin - 1e-12).sum() <= allowed and (to_edge > period / 2).sum() <= allowed
-    return wait, bool(ok)
+    allowed = max(float(len(waits) >= 10), quantile * len(waits))
+    ok = ((to_edge < margin - 1e-12).sum(axis=1) <= allowed) & (
+        (to_edge > period / 2).sum(axis=1) <= allowed
+    )
+    if np.ndim(shift) == 0:
+        return float(wait[0]), bool(ok[0])
+    return wait, ok
 
 
 @settings(max_examples=150, deadline=None)
@@ -190,12 +196,12 @@ def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, ear
     # (eight solutions exactly half a period before their tick, none past it) is an edge
     # of float arithmetic, not a phase the schedule could hold
     grid = np.arange(0, period, 1e-6)
-    at = [_after_shift(waits, s, period, early, quantile, margin, late) for s in grid]
-    beyond = [_after_shift(waits, s + 1e-9, period, early, quantile, margin, late)[1] for s in grid]
-    feasible = [w for (w, ok), ok_after in zip(at, beyond, strict=True) if ok and ok_after]
-    best = min(feasible, default=np.inf)
+    at_wait, at_ok = _after_shift(waits, grid, period, early, quantile, margin, late)
+    _, ok_after = _after_shift(waits, grid + 1e-9, period, early, quantile, margin, late)
+    feasible = at_wait[at_ok & ok_after]
+    best = float(feasible.min()) if feasible.size else np.inf
     wait, ok = _after_shift(waits, shift, period, early, quantile, margin, late)
-    if not feasible:
+    if not feasible.size:
         return
     if shift > 0.0:
         assert ok and wait <= best + 1e-9

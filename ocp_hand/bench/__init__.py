@@ -32,13 +32,13 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text, json_text, os_error
+from .._versions import package_versions
 from ..errors import InputError, OcpHandError
 from ..keyframes import KeyFrames
 from ..problem import Problem, load_problem
 from ..registry import BASELINE, RECOMMENDED, Registry
 from ..sources import load_keyframes
 from ..synth import BUILTIN_PROBLEMS, builtin_problem
-from ..trajectory import package_versions
 
 Block = Callable[["BenchContext"], dict[str, Any]]
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import statistics
 import subprocess
 import sys
@@ -570,15 +571,27 @@ CLI_COMMANDS: dict[str, list[str]] = {
 """Whole-process commands the ``cli_startup`` block times against ``python -c pass``."""
 
 
+def user_environment() -> dict[str, str]:
+    """This process's environment as a user's shell has it: with Python's bytecode cache on
+    (``PYTHONDONTWRITEBYTECODE`` unset), as after ``pip install``, which writes it."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _process_time(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+    subprocess.run(
+        argv,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        check=True,
+        env=user_environment(),
+    )
     return time.perf_counter() - t0
 
 
 def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
     """Whole-process start-up of the CLI against ``python -c pass``, in the same run."""
-    entry = "import sys; from ocp_hand.cli import main; sys.exit(main(sys.argv[1:]))"
+    entry = "from ocp_hand.cli import run; run()"  # the console script's own entry
     commands = {"python -c pass": [sys.executable, "-c", "pass"]} | {
         k: [sys.executable, "-c", entry, *v] for k, v in CLI_COMMANDS.items()
     }

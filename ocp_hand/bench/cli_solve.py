@@ -4,7 +4,8 @@ What a user meets: ``ocp-hand solve`` on the paper problem, on the five-finger p
 on the CyberGlove problem at 1000 fps (median of 9 runs each, interleaved with
 ``python -c pass``, reported over it); ``ocp-hand report`` on the paper problem with its
 default methods, and ``ocp-hand batch`` of 1,000 five-finger grasps on 2 workers (median
-of 3, whole commands: wall time and grasps a second with the start-up in).
+of 3, whole commands: wall time and grasps a second with the start-up in). Python's
+bytecode cache is on, as after ``pip install`` (:func:`~ocp_hand.bench.blocks.user_environment`).
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ import numpy as np
 
 from ..keyframes import write_keyframes
 from ..synth import builtin_problem, glove_noise
+from .blocks import user_environment
 
-ENTRY = "import sys; from ocp_hand.cli import main; sys.exit(main(sys.argv[1:]))"
+ENTRY = "from ocp_hand.cli import run; run()"
 """How each command runs: the CLI's entry in a fresh interpreter (as the console script)."""
 TARGETS_S = {
     "solve paper": 0.4,
@@ -40,7 +42,7 @@ command [grasps/s]."""
 
 def _run(argv: list[str], cwd: Path) -> float:
     t0 = time.perf_counter()
-    done = subprocess.run(argv, cwd=cwd, capture_output=True, text=True)
+    done = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, env=user_environment())
     spent = time.perf_counter() - t0
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["?"])[-1]

@@ -218,6 +218,30 @@ def summary_markdown(out_dir: Path) -> str:
                 f"| `{k}` | {r['median_s']:.3f} | {r['p90_s']:.3f} | {r['over_python_s']:.3f} |"
             )
         lines.append("")
+    main_job = load("cli_solve")
+    if main_job and "results" in main_job:
+        rep, bat = main_job["report_paper"], main_job["batch"]
+        lines += [
+            f"**The main job as whole processes** (`cli_solve`: `ocp-hand ...` as a user runs "
+            f"it, median of {main_job['runs']} interleaved with `python -c pass`; report and "
+            f"batch median of {rep['runs']}); targets: "
+            + ", ".join(
+                f"{k} {'met' if v else 'NOT met'}" for k, v in main_job["targets"].items()
+            ),
+            "",
+            "| command | median [s] | p90 [s] | over `python -c pass` [s] |",
+            "|---|---|---|---|",
+        ]
+        for k, r in main_job["results"].items():
+            lines.append(
+                f"| `{k}` | {r['median_s']:.3f} | {r['p90_s']:.3f} | {r['over_python_s']:.3f} |"
+            )
+        lines += [
+            f"| `report` on the paper problem, its default methods | {rep['median_s']:.2f} | | |",
+            f"| `batch` of {bat['grasps']} five-finger grasps, {bat['workers']} workers "
+            f"({bat['grasps_per_s']:.0f} grasps/s) | {bat['median_s']:.2f} | | |",
+            "",
+        ]
     sweep = load("real_sweep")
     if sweep and "configs" in sweep:
         b = sweep["baseline_joint_linear_joint_rms_deg"]

@@ -24,8 +24,8 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from .. import __version__
 from .._io import os_error
+from .._versions import ocp_hand_version
 from ..errors import OcpHandError, SolverError, StrictError
 from . import batch, data, glove, live, report, solve
 from .numbers import OneLineParser
@@ -40,13 +40,21 @@ EXIT_INTERRUPT = 130
 EXIT_PIPE = 141
 
 
+class _Version(argparse.Action):
+    """``--version``: the installed version, read only when asked for."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(f"ocp-hand {ocp_hand_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ocp-hand``."""
     p = OneLineParser(
         prog="ocp-hand",
         description="Key frames of a human grasp to a smooth, valid joint trajectory.",
     )
-    p.add_argument("--version", action="version", version=f"ocp-hand {__version__}")
+    p.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for group in GROUPS:
         group.add_commands(sub)
@@ -114,8 +122,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run() -> None:
-    """Console-script entry: :func:`main`, then exit with its status."""
-    sys.exit(main())
+    """Console-script entry: :func:`main`, then exit with its status at once.
+
+    Every output is written and closed (atomically, on disk) by then, so the interpreter's
+    teardown (every module's objects freed, CasADi's and numpy's included: about 40 ms of
+    each command) is skipped: standard output and error are flushed and the process exits.
+    """
+    status = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:
+        status = EXIT_PIPE
+    except (OSError, ValueError):
+        pass
+    os._exit(status)
 
 
 __all__ = ["build_parser", "main", "run"]

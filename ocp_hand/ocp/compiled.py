@@ -20,11 +20,12 @@ from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
-from scipy.linalg import LinAlgError, cholesky_banded
+from numpy.linalg import LinAlgError
 
 from ..keyframes import FingerKeyFrames
 from ..model import Finger
 from ..options import OcpOptions
+from . import banded
 from .conditioning import SINGULAR_RATIO, FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
 from .formulation import (
@@ -119,7 +120,7 @@ class ShapeCache:
         band[r - c, c] = shape.vals[low]
         data: ShapeData | None
         try:
-            factor = cholesky_banded(band, lower=True, check_finite=False)
+            factor = banded.cholesky_lower(band)
             pivots = factor[0]
             data = None
             if (pivots.max() / pivots.min()) ** 2 <= MAX_CONDITION:

@@ -28,8 +28,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, lapack
+from numpy.linalg import LinAlgError
 
+from . import banded
 from .formulation import SIGN_ROW, FingerFormulation, Rows
 
 VIOLATION_ADD = 1e-12
@@ -103,7 +104,8 @@ class KKT:
     """The banded KKT matrix ``[H A'; A 0]`` of the rows ``A``, factored once.
 
     Unknowns are ordered knot by knot, each row's multiplier after the last knot it
-    touches; the bandwidth is found from the entries. LAPACK's banded LU (``dgbtrf``);
+    touches; the bandwidth is found from the entries. LAPACK's banded LU (``dgbtrf``,
+    :mod:`~ocp_hand.ocp.banded`);
     every solve takes one step of iterative refinement, so rows hold to round-off.
     """
 
@@ -135,7 +137,7 @@ class KKT:
         rows_ab = 2 * self.kl + self.ku + 1
         flat = (self.kl + self.ku + self.pi - self.pj) * self.N + self.pj
         ab = np.bincount(flat, weights=self.vv, minlength=rows_ab * self.N).reshape(rows_ab, self.N)
-        self.lu, self.piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+        self.lu, self.piv, info = banded.dgbtrf(ab, self.kl, self.ku)
         if info != 0:
             raise LinAlgError("singular KKT matrix (dependent rows)")
 
@@ -144,9 +146,9 @@ class KKT:
         rhs = np.empty(self.N)
         rhs[self.pos[: self.n]] = top
         rhs[self.pos[self.n :]] = bottom
-        x, _ = lapack.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
+        x = banded.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
         resid = rhs - np.bincount(self.pi, weights=self.vv * x[self.pj], minlength=self.N)
-        dx, _ = lapack.dgbtrs(self.lu, self.kl, self.ku, resid, self.piv)
+        dx = banded.dgbtrs(self.lu, self.kl, self.ku, resid, self.piv)
         x = x + dx
         if not np.all(np.isfinite(x)):
             raise LinAlgError("the KKT solution is not finite")

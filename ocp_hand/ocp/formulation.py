@@ -36,7 +36,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy import sparse
 
 from ..model import Finger, fk_expression, tips_and_jacobians
 from ..options import OcpOptions
@@ -186,12 +185,10 @@ class _Shape:
     # the regulariser's reference is the PCHIP of the key frames, a cubic Hermite spline
     # of v = (y_0 .. y_K-1, d_0 .. d_K-1) per joint (values and slopes at the knots): the
     # objective's linear term is ``cross @ v`` (rows: knot-major (q, v, a) of the knots)
-    # and its constant ``v' gram v``; both sparse (a knot meets its neighbours only)
-    cross: sparse.csr_array  # (3 K, 2 K)
-    gram: sparse.csr_array  # (2 K, 2 K)
-    # the same by bands, for the compiled kernel: ``cross_band[k, d, t, m]`` is the entry of
-    # row (knot k, order d) and column (knot k + t - 1, value m = 0 or slope m = 1);
-    # ``gram_band[k, m, t, m2]`` that of (knot k, m) and (knot k + t - 1, m2)
+    # and its constant ``v' gram v``; both by bands (a knot meets its neighbours only):
+    # ``cross_band[k, d, t, m]`` is the entry of row (knot k, order d) and column (knot
+    # k + t - 1, value m = 0 or slope m = 1); ``gram_band[k, m, t, m2]`` that of (knot k, m)
+    # and (knot k + t - 1, m2) (:func:`band_times`)
     cross_band: np.ndarray  # (K, 3, 3, 2)
     gram_band: np.ndarray  # (K, 2, 3, 2)
 
@@ -222,7 +219,7 @@ def objective_shape(h_key: bytes, nj: int, w_jerk: float, w_reg: float, w_angles
     n = K * B
     key = rows * n + cols
     uniq, inv = np.unique(key, return_inverse=True)
-    x, w = np.polynomial.legendre.leggauss(spline.GAUSS_POINTS)
+    x, w = spline.gauss_legendre(spline.GAUSS_POINTS)
     tau = 0.5 * (x + 1.0)
     weights = 0.5 * w[None, :] * hv[:, None]
     r = spline.rows(np.tile(tau, (S, 1)), np.repeat(hv[:, None], tau.size, axis=1), 0)
@@ -276,25 +273,27 @@ def objective_shape(h_key: bytes, nj: int, w_jerk: float, w_reg: float, w_angles
         uniq // n,
         uniq % n,
         np.bincount(inv, weights=vals, minlength=uniq.size),
-        _band_matrix(cross_band, knot_major=True),
-        _band_matrix(gram_band, knot_major=False),
         cross_band,
         gram_band,
     )
 
 
-def _band_matrix(band: np.ndarray, knot_major: bool) -> sparse.csr_array:
-    """The sparse matrix of a quadrature band (``cross_band`` or ``gram_band`` of
-    :class:`_Shape`): its rows knot-major (``cross``: row ``3 k + d``) or as its columns
-    (``gram``: row ``m K + k``); its columns the K values, then the K slopes."""
-    K, per = band.shape[0], band.shape[1]
-    k, d, t, m = np.meshgrid(
-        np.arange(K), np.arange(per), np.arange(3), np.arange(2), indexing="ij"
+def band_times(band: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A quadrature band (``cross_band`` or ``gram_band`` of :class:`_Shape`, shape
+    (K, rows, 3, 2)) times ``v`` (2 K, nj): the K values, then the K slopes, of each joint.
+
+    Returns
+    -------
+    ndarray, shape (K, rows, nj)
+        Entry ``[k, d, j]``: row (knot k, d) of the product, column j.
+    """
+    K = band.shape[0]
+    vv = np.zeros((2, K + 2, v.shape[1]))
+    vv[:, 1:-1] = v.reshape(2, K, -1)  # zero past either end
+    return sum(
+        (np.einsum("kdm,mkj->kdj", band[:, :, t, :], vv[:, t : t + K]) for t in range(3)),
+        start=np.zeros((K, band.shape[1], v.shape[1])),
     )
-    col_knot = k + t - 1
-    ok = (col_knot >= 0) & (col_knot < K)
-    row = k * per + d if knot_major else d * K + k
-    return sparse.csr_array((band[ok], (row[ok], (m * K + col_knot)[ok])), shape=(per * K, 2 * K))
 
 
 def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bytes]:
@@ -518,8 +517,9 @@ class FingerFormulation:
         self.slopes = pchip_slopes(self.ts, self.q_glove)
         if w_reg > 0:
             v = np.concatenate([self.q_glove, self.slopes])  # (2 K, nj)
-            lin -= 2.0 * w_reg * (shape.cross @ v).reshape(self.K, 3, self.nj).transpose(0, 2, 1)
-            const += float(w_reg * np.sum(v * (shape.gram @ v)))
+            lin -= 2.0 * w_reg * band_times(shape.cross_band, v).transpose(0, 2, 1)
+            gram_v = band_times(shape.gram_band, v).transpose(1, 0, 2).reshape(2 * self.K, -1)
+            const += float(w_reg * np.sum(v * gram_v))
         if w_angles > 0:
             lin[:, :, 0] -= 2.0 * w_angles * self.q_glove
             const += float(w_angles * np.sum(self.q_glove**2))

@@ -109,9 +109,22 @@ def monomials(z_seg: np.ndarray, h: np.ndarray) -> np.ndarray:
     return (np.asarray(z_seg) * scale_vector(h)) @ _unit_coefficients()
 
 
+@lru_cache(maxsize=8)
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n``-point Gauss-Legendre rule on [-1, 1]: nodes (ascending) and weights, by
+    Golub and Welsch (the eigenvalues of the Jacobi matrix of the Legendre recurrence, the
+    weights from the first components of its eigenvectors): what
+    ``numpy.polynomial.legendre.leggauss`` gives (tested equal), without importing
+    ``numpy.polynomial`` (5 ms of every one-shot command's start-up)."""
+    k = np.arange(1, n)
+    off = k / np.sqrt(4.0 * k**2 - 1.0)
+    nodes, vectors = np.linalg.eigh(np.diag(off, 1) + np.diag(off, -1))
+    return nodes, 2.0 * vectors[0] ** 2
+
+
 @lru_cache(maxsize=1)
 def _gauss() -> tuple[np.ndarray, np.ndarray]:
-    x, w = np.polynomial.legendre.leggauss(GAUSS_POINTS)
+    x, w = gauss_legendre(GAUSS_POINTS)
     return 0.5 * (x + 1.0), 0.5 * w
 
 

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import LinAlgError
+from numpy.linalg import LinAlgError
 
 from . import spline
 from .fast import KKT, MULTIPLIER_TOL, TIP_TOL_MM, VIOLATION_ADD
