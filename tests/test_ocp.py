@@ -288,13 +288,34 @@ def wild_case(rng: np.random.Generator, problem):
     return kf, OcpOptions(keyframe_mode=str(rng.choice(["both", "tip"])))
 
 
+_ORACLES: dict[tuple[object, ...], object] = {}
+"""IPOPT's answers by grasp (its key frames and options but the kernel's): the same oracle
+for both kernels' tests."""
+
+
+def ipopt_oracle(problem, keyframes, opts):
+    """IPOPT on ``keyframes`` (started cold, ``opts`` but the solver), once per grasp; None
+    when it fails."""
+    key = (
+        problem.name,
+        replace(opts, kernel="auto"),
+        tuple((f, kf.time_s.tobytes(), np.asarray(kf.angles_deg).tobytes())
+              for f, kf in keyframes.fingers.items()),
+    )  # fmt: skip
+    if key not in _ORACLES:
+        try:
+            _ORACLES[key] = build(problem, replace(opts, solver="ipopt")).solve(keyframes)
+        except SolverError:
+            _ORACLES[key] = None
+    return _ORACLES[key]
+
+
 def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
     """How far [deg] the fast solution's angles are from IPOPT's (started cold, same
     options) at most, and how far its objective is above IPOPT's (relative); None when
     IPOPT fails."""
-    try:
-        oracle = build(problem, replace(opts, solver="ipopt")).solve(keyframes)
-    except SolverError:
+    oracle = ipopt_oracle(problem, keyframes, opts)
+    if oracle is None:
         return None
     deg, rel = 0.0, -np.inf
     for name in problem.hand.names:

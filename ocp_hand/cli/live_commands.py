@@ -90,6 +90,7 @@ fault, a following error, a rig gone silent); the stats are written first."""
 
 def cmd_live(args: argparse.Namespace) -> int:
     """Stream setpoints to a rig from a glove (or, with ``--demo``, both simulated)."""
+    started = time.time()
     if args.stats_json:
         output_target(args.stats_json)  # a directory or a device is refused before the run
     problem = load_problem(args.problem)
@@ -139,9 +140,11 @@ def cmd_live(args: argparse.Namespace) -> int:
             if math.isfinite(result.follow_rms_deg)
             else "(no stretch of tracking to compare)"
         )
+        first = result.stats.first_setpoint_wall_s - started
         print(
             f"demo: {motion.source}; the rig followed the glove {config.delay * 1000:.0f} ms late "
             f"{followed}"
+            + (f"; first setpoint {first:.1f} s after the command started" if first >= 0 else "")
             + (f"; stopped by {result.stats.stopped_by}" if result.stats.stopped_by else "")
         )
         stopped_by = result.stats.stopped_by

@@ -229,6 +229,8 @@ class LiveStats:
     solve_failures: int = 0
     deadline_misses: int = 0
     setpoints_sent: int = 0
+    first_setpoint_wall_s: float = float("nan")
+    """When the first setpoint went to the rig bus (``time.time()`` [s])."""
     stale_holds: int = 0
     ramps_to_safe: int = 0
     rig_faults: list[str] = field(default_factory=list)
@@ -311,6 +313,7 @@ class LiveStats:
             "solve_failures": self.solve_failures,
             "deadline_misses": self.deadline_misses,
             "setpoints_sent": self.setpoints_sent,
+            "first_setpoint_wall_s": self.first_setpoint_wall_s,
             "stale_holds": self.stale_holds,
             "ramps_to_safe": self.ramps_to_safe,
             "rig_faults": list(self.rig_faults),
@@ -789,6 +792,8 @@ class LiveLoop:
             return
         handed = time.monotonic()
         sent_wall = time.time()
+        if self._last_send is None:
+            self.stats.first_setpoint_wall_s = sent_wall
         self._last_send = handed
         self._mode = mode
         if sol is not None:
