@@ -724,3 +724,36 @@ def test_formulation_fingertip_jacobians_are_the_casadi_expression(paper_problem
         np.testing.assert_allclose(jac, ref_j, rtol=0, atol=1e-10)
         checked += 1
     assert checked == 10
+
+
+def test_an_ipopt_round_that_cannot_finish_keeps_a_certified_iterate():
+    """The five-finger grasp with glove noise (the ``ocp_full_hand`` bench's first set, its
+    times stretched by 1e-6), ``exact_touches`` off, IPOPT alone: the exchange's 13th round
+    ends in ``Restoration_Failed`` on the middle finger, at an iterate that breaks no bound
+    by more than 4.5e-12 rad while the round before still broke one by 2.8e-11. That iterate
+    is kept because it is feasible and costs no more than the round before's answer (a lower
+    bound: fewer rows); the answer agrees with the fast solver's."""
+    from ocp_hand.ocp import ipopt
+
+    problem = load_problem(FULL_HAND)
+    problem = replace(problem, fps=120.0, ocp=replace(problem.ocp, exact_touches=False))
+    rng = np.random.default_rng(0)
+    noisy = glove_noise(read_keyframes(problem.keyframes_path), problem.hand, rng)
+    kf = KeyFrames(
+        {n: replace(f, time_s=f.time_s * (1.0 + 1e-6)) for n, f in noisy.fingers.items()},
+        noisy.source,
+    )
+    sol = build(problem, replace(problem.ocp, solver="ipopt")).solve(kf)
+    fast = build(problem, replace(problem.ocp, solver="fast", kernel="numpy")).solve(kf)
+    assert sol.keyframe_error_mm <= 1e-6
+    assert dense_violation_deg(problem, sol, kf) <= 1e-9
+    t = np.linspace(kf.span_s[0], kf.span_s[1], 400)
+    gap = max(np.abs(sol.sample(f, t) - fast.sample(f, t)).max() for f in problem.hand.names)
+    assert gap <= 1e-5, gap
+    # the certificate itself: an iterate off the key frames is not kept
+    form = sol.fingers["middle"].form
+    z = sol.fingers["middle"].z
+    assert ipopt._certified(form, z, z)
+    broken = z.copy()
+    broken[0] += 0.1  # a knot off its key frame
+    assert not ipopt._certified(form, broken, z)

@@ -20,8 +20,8 @@ from ..glove.demo import run_demo
 from ..glove.layout import load_layout
 from ..glove.live import LiveConfig, LiveLoop
 from ..glove.record import LogRecorder
-from ..ocp.warmup import prepare_kernel
-from ..problem import load_problem
+from ..ocp.warmup import prepare_kernel, uses_kernel
+from ..problem import Problem, load_problem
 from ..rig import RIGS, make_rig
 from ..rig.cia402 import Cia402RigSimulator
 from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
@@ -83,6 +83,13 @@ def announce(message: str) -> None:
     print(f"ocp-hand: {message}", file=sys.stderr, flush=True)
 
 
+def _prepare(problem: Problem) -> None:
+    """The compiled kernel made ready (compiled, announced, the first time after an install)
+    before any deadline runs, when the live loop's solver uses it."""
+    if uses_kernel(problem.ocp):
+        prepare_kernel(announce)
+
+
 EXIT_RIG = 4
 """Exit status of ``live`` when the rig stopped the stream (an emergency stop, a drive
 fault, a following error, a rig gone silent); the stats are written first."""
@@ -97,8 +104,6 @@ def cmd_live(args: argparse.Namespace) -> int:
     layout = load_layout(args.dbc, args.map)
     config = _config(args)
     RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
-    # compiled here, announced, before any deadline runs (the first time after an install)
-    prepare_kernel(announce)
     if args.demo:
         if args.record:  # the demo's glove is simulated in-process: nothing would be recorded
             raise InputError(
@@ -115,6 +120,7 @@ def cmd_live(args: argparse.Namespace) -> int:
             args.demo_silent_at,
             problem.hand.names,
         )
+        _prepare(problem)
         stop_on_signals()
         result = run_demo(
             problem,
@@ -157,6 +163,7 @@ def cmd_live(args: argparse.Namespace) -> int:
             raise InputError(f"--record {args.record}: exists; give a new name for the recording")
         cal = read_calibration(args.calibration) if args.calibration else None
         decoder = Decoder(layout, cal)
+        _prepare(problem)
         glove_config = bus_config(args, "glove-")
         glove_bus = open_bus(glove_config)
         try:

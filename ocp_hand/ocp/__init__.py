@@ -328,7 +328,7 @@ class OcpSolver:
             prev = sol
         z, rows, seam = windows.stitch(form, parts)
         done = [s for _, s in parts]
-        err = float(_keyframe_errors_mm(form, z).max())
+        err = float(form.keyframe_errors_mm(z).max())
         value_rad, viol = form.max_violations(z)
         if seam > windows.SEAM_TOL or err > KEYFRAME_TOL_MM or viol > fast.VIOLATION_TOL:
             warnings.warn(
@@ -423,7 +423,7 @@ class OcpSolver:
             sti.converged = False  # the last check: no answer breaks a bound unsaid
             sti.message = f"bounds violated by {broken:.3g} at the end"
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
-            worst = float(form.keys.time_s[int(np.argmax(_keyframe_errors_mm(form, z)))])
+            worst = float(form.keys.time_s[int(np.argmax(form.keyframe_errors_mm(z)))])
             raise SolverError(
                 f"OCP solve failed ({sti.message}): largest key-frame fingertip error "
                 f"{sol.keyframe_error_mm:.3g} mm ({name} at t={worst:g} s)"
@@ -448,7 +448,7 @@ class OcpSolver:
             return FingerSolution(
                 form, z, working, solver, it, np.inf, np.inf, np.inf, solve_s=solve_s
             )
-        err = _keyframe_errors_mm(form, z)
+        err = form.keyframe_errors_mm(z)
         return FingerSolution(
             form,
             z,
@@ -519,12 +519,6 @@ def _failed_finger(exc: BaseException) -> str:
     """The finger a solve failed on (the note :meth:`OcpSolver.solve` adds)."""
     notes = [n for n in getattr(exc, "__notes__", ()) if n.startswith("finger ")]
     return notes[-1].removeprefix("finger ")
-
-
-def _keyframe_errors_mm(form: FingerFormulation, z: np.ndarray) -> np.ndarray:
-    """Fingertip distance to each key-frame target at the knots of ``z`` [mm]."""
-    q = form.full_angles(z.reshape(form.K, form.nj, 3)[:, :, 0])
-    return np.linalg.norm(form.finger.tip(q) - form.keys.tip_mm, axis=1)
 
 
 def _start(form: FingerFormulation, prev: FingerSolution | None) -> tuple[np.ndarray, Rows]:

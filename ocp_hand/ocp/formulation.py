@@ -960,6 +960,11 @@ class FingerFormulation:
             out.append(ca.vertcat(*q))
         return out
 
+    def keyframe_errors_mm(self, z: np.ndarray) -> np.ndarray:
+        """Fingertip distance to each key-frame target at the knots of ``z`` [mm]."""
+        q = self.full_angles(z.reshape(self.K, self.nj, 3)[:, :, 0])
+        return np.linalg.norm(self.finger.tip(q) - self.keys.tip_mm, axis=1)
+
     def full_angles(self, q_free: np.ndarray) -> np.ndarray:
         """(n, 4) joint angles [rad] from the free joints (fixed joints and coupling filled)."""
         q = np.tile(self.fixed_q, (q_free.shape[0], 1))

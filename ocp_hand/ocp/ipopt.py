@@ -158,6 +158,26 @@ def _nlp(
     )
 
 
+CERTIFY_REL = 1e-8
+"""A round IPOPT cannot finish (restoration failed, say) keeps its last iterate when that
+breaks no bound anywhere (:data:`~ocp_hand.ocp.fast.VIOLATION_TOL`), holds the key frames
+and costs at most this much more, relative, than the round before (:func:`_certified`)."""
+CERTIFY_TIP_MM = 1e-6
+"""... and its key-frame fingertip error is at most this [mm]."""
+
+
+def _certified(form: FingerFormulation, z: np.ndarray, z_relaxed: np.ndarray) -> bool:
+    """Whether ``z`` is an answer of this round to :data:`CERTIFY_REL`: feasible (every bound
+    everywhere, the key frames) and its objective within that of the round before's answer
+    ``z_relaxed``, whose problem has fewer rows: a lower bound on this round's optimum."""
+    if not np.all(np.isfinite(z)) or form.max_violation_scaled(z) > VIOLATION_TOL:
+        return False
+    if form.keyframe_errors_mm(z).max(initial=0.0) > CERTIFY_TIP_MM:
+        return False
+    low = form.objective(z_relaxed)
+    return form.objective(z) <= low + CERTIFY_REL * max(abs(low), 1e-12)
+
+
 def solve_finger(
     form: FingerFormulation,
     z0: np.ndarray,
@@ -225,6 +245,12 @@ def solve_finger(
                     z, pts = z_prev, pts_prev
                     stats.converged = True
                     stats.message = f"IPOPT: {status_prev} after {rnd - 1} round(s)"
+                elif track is None and _certified(form, z, z_prev):
+                    stats.converged = True
+                    stats.message = (
+                        f"IPOPT: {status} in round {rnd}, its last iterate feasible and "
+                        f"within {CERTIFY_REL:g} of the round before's objective"
+                    )
             break
         prev_ok = (z, pts, status)
         new = form.new_points(z, pts, VIOLATION_ADD)

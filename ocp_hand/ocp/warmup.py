@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..options import OcpOptions
 from ..synth import builtin_problem, grasp_stream
 from . import OcpSolver, compiled
 
@@ -90,6 +91,12 @@ def _workload() -> None:
     OcpSolver(problem, numba).solve(stream)
 
 
+def uses_kernel(options: OcpOptions) -> bool:
+    """Whether a solver object with ``options`` runs the compiled kernel after its first
+    solve (numba installed, the fast solver, the ``kernel`` option not ``numpy``)."""
+    return options.kernel != "numpy" and options.solver != "ipopt" and compiled.numba_installed()
+
+
 def prepare_kernel(announce: Announce | None = None) -> KernelReady:
     """Compile (or load from numba's cache) every path of the compiled kernel.
 
@@ -144,4 +151,4 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
     return KernelReady(fresh is not True, seconds, where)
 
 
-__all__ = ["ENTRY_POINTS", "KernelReady", "kernel_cache_state", "prepare_kernel"]
+__all__ = ["ENTRY_POINTS", "KernelReady", "kernel_cache_state", "prepare_kernel", "uses_kernel"]
