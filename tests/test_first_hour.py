@@ -515,12 +515,22 @@ def test_the_live_demo_announces_the_kernels_compile(capsys, monkeypatch):
     """On a fresh install the live demo failed: "the solver did not start within 60 s"
     while the kernel compiled (68.5 s) with no message. Now the kernel is made ready before
     the loop starts, and its compile is announced: here the cache is said to be cold."""
-    monkeypatch.setattr(warmup, "kernel_cache_state", lambda: (False, "/cache"))
+    from ocp_hand.cli import live_commands
+
+    cold = lambda: (False, "/cache")  # noqa: E731
+    monkeypatch.setattr(warmup, "kernel_cache_state", cold)
+    monkeypatch.setattr(live_commands, "kernel_cache_state", cold)
     status = main(["live", str(PAPER), "--demo", "--duration", "0.5"])
     err = capsys.readouterr().err
     assert status == 0, err
     assert "compiling the solver kernel" in err and "(cached in /cache)" in err
     assert "solver kernel ready in" in err
+
+
+def test_a_current_kernel_cache_is_not_compiled_again(capsys):
+    """With numba's cache current, the live demo says nothing of a compile."""
+    assert main(["live", str(PAPER), "--demo", "--duration", "0.3"]) == 0
+    assert "compiling" not in capsys.readouterr().err
 
 
 def test_ocp_hand_compile_says_where_the_kernel_is(capsys):

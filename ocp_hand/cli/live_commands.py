@@ -20,7 +20,7 @@ from ..glove.demo import run_demo
 from ..glove.layout import load_layout
 from ..glove.live import LiveConfig, LiveLoop
 from ..glove.record import LogRecorder
-from ..ocp.warmup import prepare_kernel, uses_kernel
+from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
 from ..rig import RIGS, make_rig
 from ..rig.cia402 import Cia402RigSimulator
@@ -84,9 +84,10 @@ def announce(message: str) -> None:
 
 
 def _prepare(problem: Problem) -> None:
-    """The compiled kernel made ready (compiled, announced, the first time after an install)
-    before any deadline runs, when the live loop's solver uses it."""
-    if uses_kernel(problem.ocp):
+    """When the live loop's solver runs the compiled kernel and numba's cache does not hold
+    it (the first run after an install): compiled here, announced, before any deadline runs
+    (with the cache current, the solver's own start-up loads it)."""
+    if uses_kernel(problem.ocp) and kernel_cache_state()[0] is not True:
         prepare_kernel(announce)
 
 

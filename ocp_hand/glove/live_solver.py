@@ -23,6 +23,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -345,10 +346,19 @@ class SolverWorker:
         return "the worker ended"
 
     def _handshake(self, conn: _Channel) -> None:
-        """Wait for the worker's "ready" (it builds the solver and every window shape)."""
-        if not conn.poll(60.0):
-            self.close()
-            raise InputError("live: the solver did not start within 60 s")
+        """Wait for the worker's "ready" (it builds the solver and every window shape; where
+        numba compiles something its cache lacks, that takes minutes): said on stderr after
+        :data:`HANDSHAKE_NOTE_S`, given up after :data:`HANDSHAKE_S`."""
+        if not conn.poll(HANDSHAKE_NOTE_S):
+            print(
+                "ocp-hand: live: waiting for the solver to start (numba compiling what its "
+                "cache lacks?)",
+                file=sys.stderr,
+                flush=True,
+            )
+            if not conn.poll(HANDSHAKE_S - HANDSHAKE_NOTE_S):
+                self.close()
+                raise InputError(f"live: the solver did not start within {HANDSHAKE_S:g} s")
         try:
             reply = conn.recv()
         except EOFError:
@@ -356,6 +366,13 @@ class SolverWorker:
         if reply.kind != "ready":
             self.close()
             raise InputError(f"live: the solver could not be built: {reply.why}")
+
+
+HANDSHAKE_NOTE_S = 5.0
+"""The live loop says it is waiting for its solver after this long [s]."""
+HANDSHAKE_S = 600.0
+"""... and gives up after this long [s] (a cold compile of the kernel takes about a minute
+on 2 cores; ``ocp-hand live`` compiles it first when numba's cache lacks it)."""
 
 
 class SolverProcess(SolverWorker):
