@@ -146,10 +146,7 @@ class AtomicFile:
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         assert self.tmp is not None
-        if exc_type is not None:
-            _remove_quietly(self.tmp)
-            if isinstance(exc, OSError):
-                raise os_error(self.given, "cannot write", exc) from None
+        if _discarded(self.tmp, self.given, exc):
             return
         try:
             if self.durable:
@@ -202,6 +199,17 @@ def atomic_write_text(path: str | os.PathLike[str], text: str, durable: bool = T
         As :func:`atomic_write_bytes`.
     """
     atomic_write_bytes(path, text.encode("utf-8"), durable)
+
+
+def _discarded(tmp: Path, given: Path, exc: object) -> bool:
+    """After a failure inside a ``with`` block (``exc`` not None): the temporary ``tmp``
+    removed, an OS failure raised again naming ``given``; whether there was a failure."""
+    if exc is None:
+        return False
+    _remove_quietly(tmp)
+    if isinstance(exc, OSError):
+        raise os_error(given, "cannot write", exc) from None
+    return True
 
 
 def _remove_quietly(path: str | os.PathLike[str]) -> None:
@@ -306,17 +314,14 @@ class AtomicDirectory:
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         try:
-            self._swap(exc_type, exc)
+            self._swap(exc)
         finally:
             if self._lock is not None:
                 self._lock.__exit__()
 
-    def _swap(self, exc_type: object, exc: object) -> None:
+    def _swap(self, exc: object) -> None:
         assert self.tmp is not None
-        if exc_type is not None:
-            _remove_quietly(self.tmp)
-            if isinstance(exc, OSError):
-                raise os_error(self.given, "cannot write", exc) from None
+        if _discarded(self.tmp, self.given, exc):
             return
         old = None
         try:

@@ -11,6 +11,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import replace
 from itertools import pairwise
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -577,16 +578,39 @@ def user_environment() -> dict[str, str]:
     return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
-def _process_time(argv: list[str]) -> float:
+def process_time(argv: list[str], cwd: Path | None = None) -> float:
+    """One whole process's wall time [s] (a failure raises, with its last line of stderr)."""
     t0 = time.perf_counter()
-    subprocess.run(
-        argv,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        check=True,
-        env=user_environment(),
-    )
-    return time.perf_counter() - t0
+    done = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, env=user_environment())
+    spent = time.perf_counter() - t0
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["?"])[-1]
+        raise RuntimeError(f"{' '.join(argv[3:])}: exit {done.returncode}: {last}")
+    return spent
+
+
+def time_processes(
+    commands: dict[str, list[str]], runs: int, cwd: Path | None = None
+) -> dict[str, dict[str, float]]:
+    """Whole-process times of ``commands``, the first of them the baseline (``python -c
+    pass``): each run once to warm the file cache, then ``runs`` rounds, interleaved so
+    that drift hits all alike. Per command: median and p90 [s], and the median over the
+    baseline's."""
+    for argv in commands.values():
+        process_time(argv, cwd)
+    times: dict[str, list[float]] = {k: [] for k in commands}
+    for _ in range(runs):
+        for k, argv in commands.items():
+            times[k].append(process_time(argv, cwd))
+    base = statistics.median(times[next(iter(commands))])
+    return {
+        k: {
+            "median_s": statistics.median(v),
+            "p90_s": float(np.percentile(v, 90)),
+            "over_python_s": statistics.median(v) - base,
+        }
+        for k, v in times.items()
+    }
 
 
 def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
@@ -595,23 +619,9 @@ def bench_cli_startup(ctx: BenchContext, runs: int = 9) -> dict[str, Any]:
     commands = {"python -c pass": [sys.executable, "-c", "pass"]} | {
         k: [sys.executable, "-c", entry, *v] for k, v in CLI_COMMANDS.items()
     }
-    for argv in commands.values():  # warm the file cache once
-        _process_time(argv)
-    times: dict[str, list[float]] = {k: [] for k in commands}
-    for _ in range(max(runs, ctx.repeats)):
-        for k, argv in commands.items():  # interleaved, so drift hits all alike
-            times[k].append(_process_time(argv))
-    base = statistics.median(times["python -c pass"])
-    rows = {
-        k: {
-            "median_s": statistics.median(v),
-            "p90_s": float(np.percentile(v, 90)),
-            "over_python_s": statistics.median(v) - base,
-        }
-        for k, v in times.items()
-    }
+    rows = time_processes(commands, max(runs, ctx.repeats))
     return {
-        "runs": len(times["python -c pass"]),
+        "runs": max(runs, ctx.repeats),
         "baseline": "python -c pass",
         "targets": {
             "help_within_0.3s_of_python": rows["ocp-hand --help"]["over_python_s"] <= 0.3,

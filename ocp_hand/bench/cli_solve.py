@@ -11,10 +11,8 @@ bytecode cache is on, as after ``pip install`` (:func:`~ocp_hand.bench.blocks.us
 from __future__ import annotations
 
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +20,7 @@ import numpy as np
 
 from ..keyframes import write_keyframes
 from ..synth import builtin_problem, glove_noise
-from .blocks import user_environment
+from .blocks import process_time, time_processes
 
 ENTRY = "from ocp_hand.cli import run; run()"
 """How each command runs: the CLI's entry in a fresh interpreter (as the console script)."""
@@ -40,16 +38,6 @@ BATCH_TARGET_PER_S = 300.0
 command [grasps/s]."""
 
 
-def _run(argv: list[str], cwd: Path) -> float:
-    t0 = time.perf_counter()
-    done = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, env=user_environment())
-    spent = time.perf_counter() - t0
-    if done.returncode != 0:
-        last = (done.stderr.strip().splitlines() or ["?"])[-1]
-        raise RuntimeError(f"{' '.join(argv[3:])}: exit {done.returncode}: {last}")
-    return spent
-
-
 def _problems(d: Path, ctx: Any) -> dict[str, Path]:
     """The shipped problem files (``--problems``), the CyberGlove one with its data at
     ``--data``."""
@@ -58,8 +46,7 @@ def _problems(d: Path, ctx: Any) -> dict[str, Path]:
     cg = (where / "cyberglove_reach_to_grasp.toml").read_text()
     data = Path(ctx.data_dir).resolve()
     lines = [
-        f'cyberglove = "{data}"' if ln.startswith("cyberglove = ") else ln
-        for ln in cg.splitlines()
+        f'cyberglove = "{data}"' if ln.startswith("cyberglove = ") else ln for ln in cg.splitlines()
     ]
     (d / "cyberglove.toml").write_text("\n".join(lines) + "\n")
     out["cyberglove"] = d / "cyberglove.toml"
@@ -88,24 +75,10 @@ def bench_cli_solve(ctx: Any, runs: int = 9, long_runs: int = 3) -> dict[str, An
                 py, "-c", ENTRY, "solve", str(probs["cyberglove"]), "--fps", "1000", "-o", "c.csv",
             ],
         }  # fmt: skip
-        for argv in commands.values():  # warm the file cache once
-            _run(argv, d)
-        times: dict[str, list[float]] = {k: [] for k in commands}
-        for _ in range(max(runs, ctx.repeats)):
-            for k, argv in commands.items():  # interleaved, so drift hits all alike
-                times[k].append(_run(argv, d))
-        base = statistics.median(times["python -c pass"])
-        rows = {
-            k: {
-                "median_s": statistics.median(v),
-                "p90_s": float(np.percentile(v, 90)),
-                "over_python_s": statistics.median(v) - base,
-            }
-            for k, v in times.items()
-        }
+        rows = time_processes(commands, max(runs, ctx.repeats), d)
         # report and batch: whole commands, a few runs each
         report = [
-            _run(
+            process_time(
                 [py, "-c", ENTRY, "report", str(probs["paper_single_finger"]), "-o", f"r{i}"],
                 d,
             )
@@ -119,7 +92,7 @@ def bench_cli_solve(ctx: Any, runs: int = 9, long_runs: int = 3) -> dict[str, An
         batch = []
         for i in range(long_runs):
             argv = [py, "-c", ENTRY, "batch", str(probs["full_hand_power_grasp"]), "in"]
-            batch.append(_run([*argv, "-o", f"out{i}", "--workers", "2", "--quiet"], d))
+            batch.append(process_time([*argv, "-o", f"out{i}", "--workers", "2", "--quiet"], d))
     report_s = statistics.median(report)
     batch_s = statistics.median(batch)
     rate = BATCH_GRASPS / batch_s

@@ -225,9 +225,7 @@ def summary_markdown(out_dir: Path) -> str:
             f"**The main job as whole processes** (`cli_solve`: `ocp-hand ...` as a user runs "
             f"it, median of {main_job['runs']} interleaved with `python -c pass`; report and "
             f"batch median of {rep['runs']}); targets: "
-            + ", ".join(
-                f"{k} {'met' if v else 'NOT met'}" for k, v in main_job["targets"].items()
-            ),
+            + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in main_job["targets"].items()),
             "",
             "| command | median [s] | p90 [s] | over `python -c pass` [s] |",
             "|---|---|---|---|",
