@@ -44,6 +44,7 @@ from .keyframes import KeyFrames
 from .methods import REGISTRY as METHODS
 from .methods import solve
 from .ocp.compiled import numba_installed
+from .ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from .problem import Problem, parse_problem
 from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
 from .sources.cyberglove import load_repetitions
@@ -301,8 +302,12 @@ def run_batch(
     executor: Executor = Executor(),
     fmt: str = "csv",
     progress: Callable[[Outcome], None] | None = None,
+    announce: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run every input not already done; the summary (also written to ``SUMMARY``)."""
+    """Run every input not already done; the summary (also written to ``SUMMARY``).
+
+    When the workers will run the compiled kernel and numba's cache lacks it, it is compiled
+    here first, once (``announce`` gets its progress lines), not by every worker alone."""
     source = str(problem_path)
     text = read_bytes(problem_path, "problem file").decode("utf-8", errors="replace")
     problem = _problem(text, source)
@@ -323,7 +328,7 @@ def run_batch(
     # one batch a directory at a time: a second is refused, not mixed into the first's
     with OutputLock(out / "batch", "ocp-hand batch"):
         return _run_batch_locked(
-            problem, source, text, inputs, out, method, executor, suffix, progress
+            problem, source, text, inputs, out, method, executor, suffix, progress, announce
         )
 
 
@@ -337,6 +342,7 @@ def _run_batch_locked(
     executor: Executor,
     suffix: str,
     progress: Callable[[Outcome], None] | None,
+    announce: Callable[[str], None] | None,
 ) -> dict[str, Any]:
     """:func:`run_batch` once its output directory is locked."""
     sweep_temporaries(out)
@@ -366,6 +372,9 @@ def _run_batch_locked(
             progress(o)
 
     t0 = time.perf_counter()
+    if tasks and METHODS.entry(method).family == "ocp" and uses_kernel(problem.ocp):
+        if kernel_cache_state()[0] is not True:  # one compile here, not one in each worker
+            prepare_kernel(announce)
     try:
         if executor.kind == "local":
             if tasks:

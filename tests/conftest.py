@@ -32,6 +32,17 @@ def closed_form_points(q_deg: np.ndarray, lengths: tuple[float, ...]) -> np.ndar
     return np.column_stack([xa, ya, xb, yb, xc, yc, xd, yd])
 
 
+SLOW_KINDS = ("realtime", "netns", "browser")
+"""Markers whose tests are slow as well (``pytest -m "not slow"`` leaves them out)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``realtime``, ``netns`` or ``browser`` are ``slow`` too."""
+    for item in items:
+        if any(item.get_closest_marker(k) for k in SLOW_KINDS):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def paper_problem():
     from ocp_hand.problem import load_problem

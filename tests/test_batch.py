@@ -43,6 +43,7 @@ def outputs(d: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(d.glob("*.csv"))}
 
 
+@pytest.mark.slow
 def test_broken_inputs_are_reported_and_a_rerun_retries_only_them(tmp_path, capsys):
     make_inputs(tmp_path / "in", 200, broken=3)
     out = tmp_path / "out"
@@ -73,6 +74,7 @@ def test_broken_inputs_are_reported_and_a_rerun_retries_only_them(tmp_path, caps
     assert (out / "grasp005.csv").read_bytes() == whole
 
 
+@pytest.mark.slow
 def test_ctrl_c_halfway_then_a_rerun_equals_an_uninterrupted_run(tmp_path):
     make_inputs(tmp_path / "in", 80)
     clean = tmp_path / "clean"
@@ -107,6 +109,7 @@ def test_ctrl_c_halfway_then_a_rerun_equals_an_uninterrupted_run(tmp_path):
     assert outputs(out) == outputs(clean)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_bytes(tmp_path):
     pytest.importorskip("dask.distributed")
     make_inputs(tmp_path / "in", 6)
@@ -127,6 +130,7 @@ def test_dask_local_cluster_gives_the_same_bytes(tmp_path):
     assert json.loads((dask_out / "batch_summary.json").read_text())["executor"]["kind"] == "dask"
 
 
+@pytest.mark.slow
 def test_cyberglove_all_and_can_logs(tmp_path, cyberglove_dir):
     from ocp_hand.batch import expand_inputs
 

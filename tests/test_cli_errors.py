@@ -270,6 +270,7 @@ def _script() -> list[str]:
     return [exe] if exe else [sys.executable, "-c", "from ocp_hand.cli import run; run()"]
 
 
+@pytest.mark.slow
 def test_console_script_no_traceback_and_closed_stdout(tmp_path: Path):
     """The installed script, from outside the checkout: a bad input is one line; a reader
     that closes the pipe early gets a quiet exit, as with Unix tools."""

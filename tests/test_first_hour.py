@@ -74,6 +74,7 @@ def test_solve_through_a_symlink_writes_its_target(tmp_path, capsys):
     assert real.read_text().startswith("time_s,finger,")
 
 
+@pytest.mark.slow
 def test_export_through_a_symlink_writes_its_target(tmp_path, trajectory):
     """The principle on one more case: a GIF written through its link."""
     real = tmp_path / "real.gif"
@@ -190,6 +191,7 @@ def test_key_frames_in_milliseconds_get_a_hint(tmp_path, capsys):
     assert any("80 s apart: are their times in milliseconds?" in e for e in err), err
 
 
+@pytest.mark.slow
 def test_a_long_clip_shows_its_progress(tmp_path):
     """1e6 key frames ran with no progress shown: the windows of a long clip report."""
     from ocp_hand import solve
@@ -352,6 +354,7 @@ def test_stats_json_into_a_directory_fails_before_the_run(tmp_path, capsys, monk
         (["--demo-estop-at", "0.3"], "emergency stop"),
     ],
 )
+@pytest.mark.realtime
 def test_a_rig_that_stops_the_stream_ends_live_with_status_4(tmp_path, capsys, argv, needle):
     """An e-stop, a joint stop, a silent rig and a drive fault ended ``live`` with exit 0;
     the stats are written first, in strict JSON ("within nan deg RMS" and bare NaN
@@ -365,6 +368,7 @@ def test_a_rig_that_stops_the_stream_ends_live_with_status_4(tmp_path, capsys, a
     assert isinstance(doc, dict) and needle in doc["stopped_by"]
 
 
+@pytest.mark.realtime
 def test_a_clean_demo_counts_no_stale_hold(tmp_path, capsys):
     """Every clean demo reported ``stale holds 1`` (its glove stopped before the loop)."""
     stats = tmp_path / "s.json"
@@ -465,6 +469,7 @@ def test_bench_check_fails_on_a_missed_target(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- timings without start-up
+@pytest.mark.slow
 def test_a_solve_reports_its_start_up_apart(tmp_path):
     """The summary line of a one-shot ``joint-pchip`` said about 500 ms, start-up in; and
     in ``report`` the first OCP method carried 0.37 s of it. In a fresh interpreter the
@@ -511,6 +516,7 @@ def test_the_summary_line_shows_start_up_apart(paper_problem, paper_keyframes):
 
 
 # ---------------------------------------------------------------- the compiled kernel
+@pytest.mark.realtime
 def test_the_live_demo_announces_the_kernels_compile(capsys, monkeypatch):
     """On a fresh install the live demo failed: "the solver did not start within 60 s"
     while the kernel compiled (68.5 s) with no message. Now the kernel is made ready before
@@ -527,12 +533,14 @@ def test_the_live_demo_announces_the_kernels_compile(capsys, monkeypatch):
     assert "solver kernel ready in" in err
 
 
+@pytest.mark.realtime
 def test_a_current_kernel_cache_is_not_compiled_again(capsys):
     """With numba's cache current, the live demo says nothing of a compile."""
     assert main(["live", str(PAPER), "--demo", "--duration", "0.3"]) == 0
     assert "compiling" not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ocp_hand_compile_says_where_the_kernel_is(capsys):
     """The principle on one more case: the kernel compiled ahead of time, on request."""
     assert main(["compile", "--quiet"]) == 0
@@ -540,6 +548,7 @@ def test_ocp_hand_compile_says_where_the_kernel_is(capsys):
     assert out.startswith("solver kernel ") and "cached in " in out
 
 
+@pytest.mark.slow
 def test_the_compile_announcement_waits_for_a_cache_it_cannot_read(monkeypatch):
     """Where numba's cache cannot be read, the announcement comes only if the work takes
     longer than a second (a cache load does not)."""

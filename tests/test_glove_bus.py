@@ -158,6 +158,7 @@ def in_netns(script: str, cwd: Path, timeout: float = 60) -> subprocess.Complete
     )
 
 
+@pytest.mark.netns
 @needs_netns
 @pytest.mark.parametrize(
     ("sig", "suffix"), [("KILL", ".blf"), ("KILL", ".asc"), ("TERM", ".blf"), ("INT", ".log")]
@@ -201,6 +202,7 @@ def test_a_killed_recorder_keeps_all_but_the_last_100_ms(tmp_path, sig, suffix):
     assert sim["sent"] == len(expected)
 
 
+@pytest.mark.netns
 @needs_netns
 def test_a_log_from_python_can_logger_gives_key_frames(tmp_path):
     r = in_netns(
@@ -225,6 +227,7 @@ def test_a_log_from_python_can_logger_gives_key_frames(tmp_path):
     assert abs(kf["index"].angles_deg[:, 1:] - source["index"].angles_deg[:, 1:]).max() <= 0.005
 
 
+@pytest.mark.slow
 def test_key_frames_from_a_live_bus(tmp_path, capsys):
     import threading
 

@@ -55,6 +55,7 @@ def solve_or_refusal(problem, kf, method):
 
 
 @pytest.mark.parametrize("method", methods.REGISTRY.names())
+@pytest.mark.slow
 def test_glove_keyframes_work_with_every_method(short_keyframes, paper_problem, method):
     source, glove = short_keyframes
     assert len(glove["index"]) == 5
@@ -126,6 +127,7 @@ def test_problem_can_name_a_can_log(tmp_path, capsys):
     assert "optimised" in out
 
 
+@pytest.mark.slow
 def test_calibrate_from_the_command_line(tmp_path, capsys):
     layout = load_layout()
     distort = {("index", "mcp"): (1.25, -7.5), ("index", "pip"): (0.8, 3.0)}
@@ -189,6 +191,7 @@ def test_lab_dbc_from_the_command_line(tmp_path, capsys):
     assert read_keyframes(tmp_path / "k.csv").names == ("index", "middle")
 
 
+@pytest.mark.slow
 def test_cantools_decodes_a_simulated_candump_log(tmp_path):
     log = tmp_path / "sim.log"
     assert main_ok("glove", "simulate", str(PAPER), "-o", str(log))
@@ -203,6 +206,7 @@ def test_cantools_decodes_a_simulated_candump_log(tmp_path):
     assert "Unknown" not in out
 
 
+@pytest.mark.slow
 def test_can_logconvert_round_trips_our_blf_through_asc(tmp_path):
     blf = tmp_path / "a.blf"
     assert main_ok("glove", "simulate", str(POWER), "-o", str(blf), *FAULTS, "--seed", "2")

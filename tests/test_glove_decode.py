@@ -182,6 +182,7 @@ def decoder_view(counts):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+@pytest.mark.slow
 def test_injected_faults_are_counted_exactly(power, seed):
     faults = Faults(**{**ACCEPTANCE.__dict__, "seed": seed, "error_frames": 0.01})
     sim = GloveSimulator(LAYOUT, motion_from_keyframes(power, 100.0, 3.0), faults, start_s=5.0)

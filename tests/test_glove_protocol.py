@@ -195,6 +195,7 @@ def test_bad_dbc_and_half_a_layout(tmp_path):
 
 @settings(max_examples=300, deadline=None)
 @given(st.data())
+@pytest.mark.slow
 def test_the_frame_encoder_equals_encode_frame(data):
     """The precompiled encoder of the messages sent on every setpoint gives cantools'
     bytes (through :func:`encode_frame`) for any values in the signals' ranges, and what

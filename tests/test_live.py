@@ -100,6 +100,7 @@ def paper():
 
 
 @pytest.mark.parametrize("solver_in", sorted(SOLVERS))
+@pytest.mark.realtime
 def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     """The solver on a thread of the live process and in a process of its own."""
     problem, motion = paper
@@ -131,6 +132,7 @@ def test_the_rig_follows_the_glove_within_bounds_and_rates(paper, solver_in):
     assert r.stats.as_dict()["latency_parts"]["to_bus"]["n"] == lat["n"]
 
 
+@pytest.mark.realtime
 def test_the_loop_applies_its_real_time_settings_and_gives_them_back(paper):
     """Asked for a SCHED_FIFO priority and a CPU latency request, the loop says what it was
     granted, runs as before, and leaves the caller's thread as it found it."""
@@ -182,6 +184,7 @@ def _after_shift(waits, shift, period, early, quantile, margin, late=0.0):
         st.lists(st.floats(0.0, 0.002), min_size=60, max_size=60),
     ),
 )
+@pytest.mark.slow
 def test_the_tick_shift_is_the_best_shift_within_the_limits(waits, quantile, early, late):
     """The law of the schedule's phase, against every shift on a 1 us grid: the shift is
     less than a period (the rate stays), keeps the limits, and no shift that keeps them
@@ -260,6 +263,7 @@ def test_the_tick_shift_examples():
     assert tick_shift([0.008] * 12, 0.01) == pytest.approx(0.01 - 0.008 + TICK_MARGIN_S)
 
 
+@pytest.mark.realtime
 def test_the_rig_follows_a_cyberglove_repetition(cyberglove_dir):
     problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
     rep = find_repetition(cyberglove_dir, 1, "scissors", 1)
@@ -272,6 +276,7 @@ def test_the_rig_follows_a_cyberglove_repetition(cyberglove_dir):
     tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
 
 
+@pytest.mark.realtime
 def test_faults_are_counted_and_an_outage_holds_then_resumes_smoothly():
     problem = load_problem(FULL_HAND)
     motion = motion_from_keyframes(load_keyframes(problem), 100.0, 2.0)
@@ -289,6 +294,7 @@ def test_faults_are_counted_and_an_outage_holds_then_resumes_smoothly():
     tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
 
 
+@pytest.mark.realtime
 def test_an_emergency_stop_halts_the_stream_within_one_cycle(paper):
     problem, motion = paper
     r, tap = demo(problem, motion, "-estop", estop_at_s=0.5)
@@ -306,6 +312,7 @@ def test_an_emergency_stop_halts_the_stream_within_one_cycle(paper):
         (RigFaults(joint_stops=("index", "pip", 0.5)), "rig reports fault"),
     ],
 )
+@pytest.mark.realtime
 def test_a_rig_fault_stops_the_stream(paper, faults, needle):
     problem, motion = paper
     r, tap = demo(problem, motion, "-rigfault", rig_faults=faults)
@@ -315,6 +322,7 @@ def test_a_rig_fault_stops_the_stream(paper, faults, needle):
     assert t_end - tap.setpoints[0][0] < 0.6 + 0.5 + 0.35  # stopped soon after the fault
 
 
+@pytest.mark.realtime
 def test_ctrl_c_ramps_to_the_safe_pose(paper):
     problem, _ = paper
     bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
@@ -344,6 +352,7 @@ def test_ctrl_c_ramps_to_the_safe_pose(paper):
 @pytest.mark.parametrize(
     ("rig", "needle"), [("dbc", "did not answer"), ("canopen", "does not answer SDO")]
 )
+@pytest.mark.realtime
 def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys, rig, needle):
     """One line and status 2 (for CANopen not the library's log of each SDO abort too)."""
     tap = RigBusTap("nobody")
@@ -375,6 +384,7 @@ def test_a_rig_that_does_not_answer_gets_no_setpoint(tmp_path, capsys, rig, need
     assert not [i for i in tap.ids if 0x200 <= i < 0x280 or i in (0x80, 0x000)], tap.ids
 
 
+@pytest.mark.realtime
 def test_a_canopen_rig_that_does_not_answer_is_one_line_from_the_command():
     """The command as a user runs it (no test harness holding the log records): the
     canopen library's log of each SDO abort does not reach the terminal."""
@@ -469,6 +479,7 @@ class RpdoTap:
         self.bus.shutdown()
 
 
+@pytest.mark.realtime
 def test_canopen_rig_follows_within_bounds_and_rates(paper):
     problem, motion = paper
     tap = RpdoTap(RIG_CHANNEL + "-co", problem.hand.names)
@@ -489,6 +500,7 @@ def test_canopen_rig_follows_within_bounds_and_rates(paper):
         last[(f, j)] = v
 
 
+@pytest.mark.realtime
 def test_canopen_drive_fault_is_reported_and_stops_the_stream(paper):
     problem, motion = paper
     r = run_demo(
@@ -504,6 +516,7 @@ def test_canopen_drive_fault_is_reported_and_stops_the_stream(paper):
     assert r.stats.setpoints_sent < 100
 
 
+@pytest.mark.realtime
 def test_canopen_drive_that_never_enables_gets_no_setpoint(monkeypatch):
     from ocp_hand.rig import cia402
 
@@ -561,6 +574,7 @@ def test_eds_without_the_needed_objects(tmp_path, capsys):
     assert "0x607A (target position)" in err[0]
 
 
+@pytest.mark.realtime
 def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
     from test_glove_bus import FailingOnceBus
 
@@ -605,6 +619,7 @@ def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
     assert stats.solves > 3  # key frames kept coming after the reopening
 
 
+@pytest.mark.realtime
 def test_a_solver_process_far_behind_has_key_frames_dropped_not_waited_for(monkeypatch, paper):
     """A worker process's push never waits: beyond IN_FLIGHT_MAX key frames unanswered
     (here no reply is read, so none is answered) the next ones are dropped and counted;
@@ -655,6 +670,7 @@ class _FailingBus(can.BusABC):
         super().shutdown()
 
 
+@pytest.mark.realtime
 def test_a_rig_bus_that_fails_stops_the_stream_as_a_rig_fault(paper):
     problem, _ = paper
     bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})

@@ -53,6 +53,7 @@ def _check_csv(path: Path, problem, keyframes, at_keyframes: bool) -> None:
 
 @pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
 @pytest.mark.parametrize("sample_at", ["grid", "keyframes"])
+@pytest.mark.slow
 def test_cli_ocp_valid_trajectory(tmp_path, problem_path, sample_at):
     out = tmp_path / "o.csv"
     argv = ["solve", str(problem_path), "--method", "ocp", "--sample-at", sample_at, "-o", str(out)]
@@ -61,6 +62,7 @@ def test_cli_ocp_valid_trajectory(tmp_path, problem_path, sample_at):
     _check_csv(out, problem, read_keyframes(problem.keyframes_path), sample_at == "keyframes")
 
 
+@pytest.mark.slow
 def test_cli_ocp_cyberglove(tmp_path, cyberglove_dir):
     from ocp_hand.sources import load_keyframes
 
@@ -149,6 +151,7 @@ def assert_same(
     # IPOPT on the five fingers is the shipped-problem comparison below
     [(m, p) for m in OCP_METHODS for p in (PAPER, FULL_HAND) if (m, p) != ("ocp-ipopt", FULL_HAND)],
 )
+@pytest.mark.slow
 def test_every_ocp_variant_meets_keyframes_and_bounds(method, problem_path):
     problem = load_problem(problem_path)
     keyframes = read_keyframes(problem.keyframes_path)
@@ -187,6 +190,7 @@ def _squared_distance(u: float, form: FingerFormulation, z: np.ndarray, ref, j: 
 
 @pytest.mark.parametrize("k", [3, 9, 40])
 @pytest.mark.parametrize("weights", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.3, 1e4)])
+@pytest.mark.slow
 def test_objective_is_its_integrals(paper_problem, k, weights):
     """The constant quadratic form is the objective it stands for, on uneven knots and a
     random z, term by term and together (``weights``: w_jerk, w_reg, w_angles): w_jerk *
@@ -219,6 +223,7 @@ def test_objective_is_its_integrals(paper_problem, k, weights):
     assert form.objective(z) == pytest.approx(total, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
     """Mode "tip" (no angle target): the fingers slide along the redundant family, the
     fingertip rows' curvature matters, and both solvers can fail from a cold start; what
@@ -239,6 +244,7 @@ def test_tip_mode_is_solved_or_refused_never_wrong(paper_problem):
 
 
 @pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+@pytest.mark.slow
 def test_fast_equals_ipopt_on_the_shipped_problems(problem_path):
     problem = load_problem(problem_path)
     keyframes = read_keyframes(problem.keyframes_path)
@@ -329,6 +335,7 @@ def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("block", range(4))
+@pytest.mark.slow
 def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block, kernel):
     """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
     key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
@@ -376,6 +383,7 @@ def _grasp(problem, block: int, index: int):
     return kf, opts
 
 
+@pytest.mark.slow
 def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     """A grasp whose PIP spline touches its upper bound inside a segment (block 0, grasp 7
     of the random set; without ``exact_touches`` the two solvers part there by 1.3e-5 deg):
@@ -401,6 +409,7 @@ def test_exact_touches_put_the_rows_on_the_touches(paper_problem):
     assert np.abs(via_kernel.sample("index", t) - sol.sample("index", t)).max() <= 1e-6
 
 
+@pytest.mark.slow
 def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
     """The first block (50) of the random grasps with ``exact_touches``: the compiled kernel
     (its rows moved onto the touches after each QP of its SQP) against the numpy path (rows
@@ -439,6 +448,7 @@ def test_exact_touches_on_the_kernel_equal_the_numpy_path(paper_problem):
 
 
 @pytest.mark.parametrize("block", range(4))
+@pytest.mark.slow
 def test_exact_touches_never_cost_more(paper_problem, block):
     """A law: a cluster of rows around a touch holds the spline at several points where one
     touch is all the bound asks, so the rows moved onto the touches can only lower the
@@ -467,6 +477,7 @@ def test_exact_touches_never_cost_more(paper_problem, block):
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("k", [2, 3, 7])
+@pytest.mark.slow
 def test_a_still_hand_is_solved_by_the_fast_solver(paper_problem, kernel, k):
     """Key frames of a hand that does not move (the first window of a live session): with
     two of them the objective leaves directions it hardly sees (a quadratic in time through
@@ -490,6 +501,7 @@ def test_a_still_hand_is_solved_by_the_fast_solver(paper_problem, kernel, k):
     np.testing.assert_allclose(sol.sample("index", t), oracle.sample("index", t), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
     """Angles jumping across the range every 0.1 s: the linearised fingertip rows and the
     bounds can conflict (the SQP has no feasibility restoration), and IPOPT takes over; a
@@ -506,6 +518,7 @@ def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
 
 
+@pytest.mark.slow
 def test_bounds_hold_between_frames_everywhere(paper_problem, paper_keyframes):
     """Key frames on the bounds: the spline between them stays inside, on a dense resampling."""
     kf = paper_keyframes
@@ -518,6 +531,7 @@ def test_bounds_hold_between_frames_everywhere(paper_problem, paper_keyframes):
     assert sol.bound_violation_deg <= 1e-9
 
 
+@pytest.mark.slow
 def test_keyframes_off_the_grid_are_knots(paper_problem, paper_keyframes):
     grid = np.arange(24) / 24.0
     assert np.min(np.abs(grid - 0.08)) > 1e-3  # 0.08 s is not on the 24 fps grid
@@ -530,6 +544,7 @@ def test_keyframes_off_the_grid_are_knots(paper_problem, paper_keyframes):
     assert np.max(np.linalg.norm(got - expected, axis=1)) <= 1e-6
 
 
+@pytest.mark.slow
 def test_non_equidistant_keyframes(paper_problem):
     times = np.array([0.0, 0.05, 0.17, 0.2, 0.41, 0.66, 0.7, 0.93])
     s = times / times[-1]
@@ -563,6 +578,7 @@ def test_unreachable_keyframe_is_a_clear_error(tmp_path, capsys, paper_problem):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_keyframe_reachable_only_outside_bounds_is_a_clear_error(tmp_path, capsys):
     """Within reach, but only with hyperextension the bounds forbid: the OCP says so."""
     problem = load_problem(PAPER)
@@ -583,6 +599,7 @@ def test_keyframe_reachable_only_outside_bounds_is_a_clear_error(tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_warm_resolve_equals_cold(paper_problem, paper_keyframes):
     solver = build(paper_problem)
     first = solver.solve(paper_keyframes)
@@ -595,6 +612,7 @@ def test_warm_resolve_equals_cold(paper_problem, paper_keyframes):
     assert warm.result.success and warm.result.method == "ocp/fast"
 
 
+@pytest.mark.slow
 def test_sliding_window_equals_the_full_solve_of_its_keyframes(paper_problem, paper_keyframes):
     """One key frame in, the oldest out, warm: each window equals a cold solve of the same
     key frames (to 1e-6 deg)."""
@@ -619,6 +637,7 @@ def test_sliding_window_equals_the_full_solve_of_its_keyframes(paper_problem, pa
         win.push(0.5, {"index": kf.angles_deg[0]})
 
 
+@pytest.mark.slow
 def test_sampling_is_the_spline(paper_problem, paper_keyframes):
     """Anywhere in time: the value rows of the knots' unknowns, C2 across the knots."""
     sol = build(paper_problem).solve(paper_keyframes)
@@ -634,6 +653,7 @@ def test_sampling_is_the_spline(paper_problem, paper_keyframes):
     np.testing.assert_allclose(q_key, f.z.reshape(form.K, form.nj, 3)[:, :, 0], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_rate_bounds_and_coupling(paper_problem, paper_keyframes):
     sol = build(paper_problem, OcpOptions(max_velocity_deg_s=400.0)).solve(paper_keyframes)
     f = sol.fingers["index"]
@@ -645,6 +665,7 @@ def test_rate_bounds_and_coupling(paper_problem, paper_keyframes):
     np.testing.assert_allclose(q[:, 3], 2 / 3 * q[:, 2], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_impossible_rate_bound_names_the_bound(paper_problem, paper_keyframes):
     with pytest.raises(SolverError, match="max_velocity_deg_s = 50 cannot be met: index"):
         build(paper_problem, OcpOptions(max_velocity_deg_s=50.0)).solve(paper_keyframes)
@@ -663,6 +684,7 @@ def test_bad_ocp_option(paper_problem, paper_keyframes):
         methods.solve(paper_problem, paper_keyframes, "ocp", options={"w_jerk": -1.0})
 
 
+@pytest.mark.slow
 def test_keyframe_modes_trade_off(paper_problem, paper_keyframes):
     """joint pins the glove's angles; both stays within a hair of them; tip is free to move
     along the redundant family (smoothness decides), all with exact fingertips."""
@@ -726,6 +748,7 @@ def test_formulation_fingertip_jacobians_are_the_casadi_expression(paper_problem
     assert checked == 10
 
 
+@pytest.mark.slow
 def test_an_ipopt_round_that_cannot_finish_keeps_a_certified_iterate():
     """The five-finger grasp with glove noise (the ``ocp_full_hand`` bench's first set, its
     times stretched by 1e-6), ``exact_touches`` off, IPOPT alone: the exchange's 13th round

@@ -58,6 +58,7 @@ def _assert_kernel_is_numpy(problem, keyframes, opts):
 
 
 @pytest.mark.parametrize("problem_path", [PAPER, FULL_HAND])
+@pytest.mark.slow
 def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
     problem = load_problem(problem_path)
     keyframes = read_keyframes(problem.keyframes_path)
@@ -66,6 +67,7 @@ def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
 
 
 @pytest.mark.parametrize("block", range(4))
+@pytest.mark.slow
 def test_kernel_equals_numpy_on_random_grasps(paper_problem, block):
     """200 random grasps in mode ``both`` (4 blocks of 50: active bounds, pinned key frames,
     coupling, rate bounds): the kernel answers, and as the numpy path does."""
@@ -92,6 +94,7 @@ def test_kernel_equals_numpy_on_random_grasps(paper_problem, block):
     assert compared >= 45
 
 
+@pytest.mark.slow
 def test_kernel_warm_equals_cold_and_the_window(paper_problem, paper_keyframes):
     solver = build(paper_problem, replace(paper_problem.ocp, **NUMBA))
     first = solver.solve(paper_keyframes)
@@ -115,6 +118,7 @@ def test_kernel_warm_equals_cold_and_the_window(paper_problem, paper_keyframes):
         assert sol.fingers["index"].kernel == ("numba" if k >= 2 else "numpy")
 
 
+@pytest.mark.slow
 def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
     """``auto``: numpy on a solver object's first solve unless the process has loaded
     numba (one-shot commands do not import it), the kernel from the second; ``numpy``
@@ -159,6 +163,7 @@ print(json.dumps({"kernel": f.kernel, "z": f.z.tolist(), "objective": f.objectiv
 
 
 @pytest.mark.parametrize("view", ["multiplier", "stagewise"])
+@pytest.mark.slow
 def test_kernel_uncompiled_equals_compiled(view):
     """The kernel's Python source, run by the interpreter (NUMBA_DISABLE_JIT), gives the
     compiled kernel's answer, in both views: what numba compiles is what the source says."""
@@ -200,6 +205,7 @@ def test_a_one_shot_solve_does_not_import_numba(tmp_path):
     assert run.stdout.splitlines()[-1].split() == ["False", "False"]
 
 
+@pytest.mark.slow
 def test_a_one_shot_solve_of_a_long_clip_runs_the_kernel(tmp_path):
     """Past 256 key frames a finger the kernel saves far more than numba's import: a
     single ``solve`` of a 30 s stream runs it (in windows) from its first solve."""
@@ -226,6 +232,7 @@ def _stagewise(monkeypatch) -> None:
 
 
 @pytest.mark.parametrize("block", range(2))
+@pytest.mark.slow
 def test_the_stagewise_view_equals_the_multiplier_view_and_numpy(paper_problem, block, monkeypatch):
     """100 random grasps (active bounds, pinned key frames, coupling, rate bounds) in the
     kernel's stagewise view (the long clips' path): the multiplier view's answer and the
@@ -252,6 +259,7 @@ def test_the_stagewise_view_equals_the_multiplier_view_and_numpy(paper_problem, 
     assert compared >= 40
 
 
+@pytest.mark.slow
 def test_a_long_clip_is_solved_stagewise_as_the_numpy_path_solves_it():
     """Five fingers, 120 key frames each (the power grasp closed and opened ten times, with
     glove noise): the kernel's stagewise view answers, as the numpy path does."""
@@ -272,6 +280,7 @@ def test_a_long_clip_is_solved_stagewise_as_the_numpy_path_solves_it():
     _assert_kernel_is_numpy(problem, long, problem.ocp)
 
 
+@pytest.mark.slow
 def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
     """Four fingers of the longest recorded repetition (150 key frames a finger): the
     kernel's stagewise view answers as the numpy path does."""
@@ -285,6 +294,7 @@ def test_the_longest_cyberglove_repetition_stagewise(cyberglove_dir):
 
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
+@pytest.mark.slow
 def test_sampling_the_hand_at_once_equals_each_finger(paper_problem, kernel):
     """``sample_hand`` and ``sample`` (the compiled sampler for the kernel's solutions, the
     shared knot basis for the numpy path's) give each finger's numpy ``q_rad``, coupling,
@@ -329,6 +339,7 @@ def _solved_random_grasps(block: int, count: int = 20):
 
 
 @pytest.mark.parametrize("block", range(2))
+@pytest.mark.slow
 def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
     """Newton's method on the splines' derivatives (values, rates and accelerations, either
     side) on random grasps' solutions, from points near the peaks (as the settling's rows
@@ -377,6 +388,7 @@ def test_the_kernels_touch_peaks_equal_the_numpy_ones(block):
 
 
 @pytest.mark.parametrize("block", range(2))
+@pytest.mark.slow
 def test_the_kernels_violation_search_equals_the_numpy_one(block):
     """The violation search (every joint, order and side whose Bernstein hull passes its
     bound, and its worst point) by the compiled kernel equals the numpy one on random
@@ -402,6 +414,7 @@ def test_the_kernels_violation_search_equals_the_numpy_one(block):
     assert checked >= 20, checked  # violated points compared
 
 
+@pytest.mark.slow
 def test_the_kernels_raw_answers_are_its_records():
     """The kernel's answers stay raw (:class:`~ocp_hand.ocp.compiled.KernelRun`) until their
     records are asked for: a five-finger window warm from raw answers gives exactly what a
@@ -447,6 +460,7 @@ def test_the_kernels_raw_answers_are_its_records():
 
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
+@pytest.mark.slow
 def test_fingers_on_two_threads_give_the_same_answers(kernel):
     """The ``threads`` option: the five fingers solved two at a time answer exactly as one
     at a time, cold, warm and in a sliding window (fingers are independent problems)."""
@@ -478,6 +492,7 @@ def test_fingers_on_two_threads_give_the_same_answers(kernel):
         np.testing.assert_array_equal(one, two)
 
 
+@pytest.mark.slow
 def test_a_failure_on_a_thread_is_the_same_error():
     """A finger that fails on the solver's second thread (the index finger, the second of
     the hand's order: threads take every other finger; the others stand still, within the
@@ -523,6 +538,7 @@ def test_windows_cover_the_clip_once(n_knots):
         assert w.core_stop - w.core_start >= min(n_knots, windows.WINDOW_CORE // 2)
 
 
+@pytest.mark.slow
 def test_a_long_stream_in_windows_is_its_whole_solve():
     """A 30 s five-finger stream (372 key frames a finger, bounds touched every cycle)
     solved in overlapping windows (the default beyond 256 key frames) is the whole clip's
@@ -548,6 +564,7 @@ def test_a_long_stream_in_windows_is_its_whole_solve():
     assert "in 6 windows" in split.result.message
 
 
+@pytest.mark.slow
 def test_windows_by_the_numpy_path_and_a_seam_that_does_not_meet(monkeypatch):
     """The numpy path in windows (a 15 s stream, windows beyond 100 key frames) equals the
     kernel's whole solve to 1e-6 deg; with margins of 2 knots the windows disagree where

@@ -55,6 +55,7 @@ def test_compiled_pchip_slopes_are_numpys_and_scipys(k, seed, flat, rounded):
 
 
 @pytest.mark.parametrize("seed", range(3))
+@pytest.mark.slow
 def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
     """Fingertips, pinned key frames, slopes, linear term and constant: as the numpy
     formulation computes them, on random grasps (stretched, pinned key frames included, and
@@ -119,6 +120,7 @@ def _held_by_lp(jac: np.ndarray, side: np.ndarray) -> bool:
 
 
 @pytest.mark.parametrize("couple", [None, 2 / 3])
+@pytest.mark.slow
 def test_held_key_frames_are_the_ones_no_direction_leaves(paper_problem, couple):
     """A key frame is held (pinned by the conditioning) exactly when it has angles on bounds
     and no direction keeps its fingertip and moves no joint on a bound outward: against
@@ -198,6 +200,7 @@ def _check_start(prep, solver, keyframes, before) -> int:
     return carried
 
 
+@pytest.mark.slow
 def test_compiled_warm_start_is_numpys():
     """Re-solves (same times) and a sliding window (shifted knots, rows carried and
     dropped): the kernel's start point and working set are :func:`ocp_hand.ocp._start`'s."""
@@ -229,6 +232,7 @@ def test_compiled_warm_start_is_numpys():
     assert pushes > 20 and carried > 0
 
 
+@pytest.mark.slow
 def test_kernel_conditions_fingertip_key_frames_in_python(paper_problem):
     """Key frames given as fingertips (and coupled fingers) are conditioned in Python and
     then solved by the kernel: the same answer as the numpy path."""
@@ -269,6 +273,7 @@ def _true_extreme(c: np.ndarray, side: int) -> float:
     tilt=st.floats(-1e-9, 1e-9),
     side=st.sampled_from([1, -1]),
 )
+@pytest.mark.slow
 def test_worst_point_of_a_segment_is_the_true_extreme(roots, simple, scale, tilt, side):
     """The search for a segment's worst point (numpy's and the compiled twin) finds the true
     extreme of a quintic to round-off, also for the shapes that hug a bound: two double

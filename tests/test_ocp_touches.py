@@ -100,6 +100,7 @@ def reduced_by_ipopt(form: FingerFormulation, z0: np.ndarray, rows: Rows) -> np.
 
 
 @pytest.mark.parametrize(("block", "index"), UNSETTLED)
+@pytest.mark.slow
 def test_settled_touches_are_ipopts_on_the_reduced_problem(paper_problem, block, index):
     """From IPOPT's exchange answer (its clusters of rows), the touches settled by Newton's
     method and IPOPT on the reduced problem reach one answer (measured: within 2e-12 deg);
@@ -130,6 +131,7 @@ def test_settled_touches_are_ipopts_on_the_reduced_problem(paper_problem, block,
 
 
 @pytest.mark.parametrize("seed", range(5))
+@pytest.mark.slow
 def test_a_touch_bends_as_its_peak(paper_problem, seed):
     """The law the Newton steps rest on: the peak ``c(z) = max_u q(z, u)`` of a spline near
     a touch has the point row at the peak as its gradient and ``r r' / |q''|`` (``r`` the
@@ -164,6 +166,7 @@ def test_a_touch_bends_as_its_peak(paper_problem, seed):
 
 
 @pytest.mark.parametrize(("block", "index"), [(1, 2), (2, 34)])
+@pytest.mark.slow
 def test_tracking_is_not_settled_away(paper_problem, block, index):
     """With fingertip-path tracking (``w_track``, IPOPT) the touches are not settled: the
     settling's objective has no tracking term, and from the tracked answer it lands on the

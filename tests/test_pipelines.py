@@ -24,6 +24,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 
 @pytest.mark.parametrize("method", PIPELINES)
+@pytest.mark.slow
 def test_pipeline_csv(tmp_path: Path, method: str, paper_problem, paper_keyframes):
     out = tmp_path / "t.csv"
     # steepest descent's cap is 20000 iterations; 3000 leaves the same 3 frames at the cap
@@ -53,6 +54,7 @@ def test_keyframes_are_honoured(tmp_path: Path, method: str, paper_problem, pape
     assert np.max(np.linalg.norm(tip - expected_tip, axis=1)) < 1e-9
 
 
+@pytest.mark.slow
 def test_json_has_per_frame_records(tmp_path: Path):
     out = tmp_path / "t.json"
     assert (
@@ -84,6 +86,7 @@ def test_json_has_per_frame_records(tmp_path: Path):
     }
 
 
+@pytest.mark.slow
 def test_far_start_makes_newton_rough_and_sd_smooth(paper_problem, paper_keyframes):
     """The paper's finding: from a far start Newton fluctuates; steepest descent is smooth."""
 

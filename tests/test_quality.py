@@ -42,6 +42,7 @@ def test_result_is_typed_and_consistent(paper_problem, paper_keyframes):
     assert r.timings.wall_s >= r.timings.solve_s > 0
 
 
+@pytest.mark.slow
 def test_keyframe_error_is_measured_off_the_grid(paper_problem, paper_keyframes):
     """Key frames every 80 ms are not on the 24 fps grid; the error is still measured there."""
     r = solve(paper_problem, paper_keyframes, "ocp").result
@@ -67,6 +68,7 @@ def test_iteration_cap_warns(paper_problem, paper_keyframes):
     assert traj.result.statuses["max_iter"] == 23
 
 
+@pytest.mark.slow
 def test_a_good_answer_does_not_warn(paper_problem, paper_keyframes):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -94,6 +96,7 @@ def test_cli_summary_warning_and_strict(tmp_path: Path, capsys):
     assert out.read_text() == before  # the existing output is untouched
 
 
+@pytest.mark.slow
 def test_strict_passes_a_good_solve(tmp_path: Path, capsys):
     out = tmp_path / "o.json"
     assert main(["solve", str(PAPER), "--strict", "-o", str(out)]) == 0
@@ -116,6 +119,7 @@ def stretched_tips(problem, decimals: int) -> KeyFrames:
 
 @pytest.mark.parametrize("decimals", [3, 6])
 @pytest.mark.parametrize("method", ["ocp-tip", "ocp", "linear+ipopt", "linear+closed"])
+@pytest.mark.slow
 def test_rounded_stretched_tip_is_accepted(paper_problem, decimals, method):
     kf = stretched_tips(paper_problem, decimals)
     fg = paper_problem.hand["index"]

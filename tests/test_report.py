@@ -25,6 +25,7 @@ def paper_report(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_report_folder_structure(paper_report):
     names = {p.name for p in paper_report.iterdir()}
     assert {"index.html", "report.md", "metrics.json", "grasp.gif"} <= names
@@ -45,6 +46,7 @@ def test_report_folder_structure(paper_report):
     assert (paper_report / "grasp.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
 
+@pytest.mark.slow
 def test_report_numbers_are_the_methods_own(paper_report, paper_problem, paper_keyframes):
     from ocp_hand.methods import solve
 
@@ -62,6 +64,7 @@ def test_report_numbers_are_the_methods_own(paper_report, paper_problem, paper_k
     )
 
 
+@pytest.mark.slow
 def test_every_paper_claim_has_a_verdict_and_numbers(paper_report):
     doc = json.loads((paper_report / "metrics.json").read_text())
     claims = {c["claim"]: c for c in doc["claims"]}
@@ -87,6 +90,7 @@ def test_redundancy_family_reaches_the_point(paper_problem):
     assert np.abs(finger.tip(q) - target).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_page_is_self_contained_and_sortable(paper_report):
     page = (paper_report / "index.html").read_text()
     assert page.count("<svg") >= 5 and "class='sortable'" in page
@@ -94,6 +98,7 @@ def test_page_is_self_contained_and_sortable(paper_report):
     assert "reproduced" in page and "linear+newton" in page
 
 
+@pytest.mark.slow
 def test_report_replaces_old_whole_and_default_folder(tmp_path, monkeypatch):
     out = tmp_path / "cmp"
     assert main(["report", str(PAPER), "--methods", "joint-linear", "-o", str(out), "--quiet"]) == 0
@@ -120,6 +125,7 @@ def test_report_unknown_method_and_file_output(tmp_path, capsys):
     assert f.read_text() == "precious"
 
 
+@pytest.mark.slow
 def test_report_on_the_cyberglove_problem_measures_against_the_recording(tmp_path, cyberglove_dir):
     problem = PAPER.parent / "cyberglove_reach_to_grasp.toml"
     out = tmp_path / "cg"
@@ -206,6 +212,7 @@ def test_bvh_parses_back_to_the_same_angles(tmp_path, capsys):
         assert offsets[f"{f}_mcp"][1] == pytest.approx(m.lengths_mm[0], abs=1e-6)
 
 
+@pytest.mark.slow
 def test_html_player_and_gif(tmp_path, capsys):
     traj = tmp_path / "p.json"
     assert main(["solve", str(PAPER), "--method", "ocp", "-o", str(traj)]) == 0

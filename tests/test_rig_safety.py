@@ -4,6 +4,7 @@ point to what was wanted (per joint, the clip to the bounds, then to the rate st
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,6 +22,7 @@ joints = st.tuples(angle, angle, angle)
     dt=st.floats(0.0, 0.05),
     rate=st.floats(1.0, 1000.0),
 )
+@pytest.mark.slow
 def test_the_limiter_keeps_bounds_and_rate(wanted, known, dt, rate):
     lo = {f: np.array([-10.0, 0.0, 5.0]) - i for i, f in enumerate(FINGERS)}
     hi = {f: np.array([90.0, 100.0, 70.0]) + i for i, f in enumerate(FINGERS)}

@@ -9,21 +9,6 @@ from tqdm import tqdm
 
 from ..batch import Executor, Outcome, expand_inputs, run_batch, summary_table
 from ..errors import InputError
-from ..methods import REGISTRY as METHODS
-from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
-from ..problem import load_problem
-
-
-def _prepare_kernel(problem_path: str, method: str | None) -> None:
-    """Before the workers start: when they will run the compiled kernel and numba's cache
-    does not hold it, compile it here, once, announced (each worker would compile it on its
-    own, silently, for a minute)."""
-    problem = load_problem(problem_path)
-    name = method or problem.default_method
-    if METHODS.entry(name).family != "ocp" or not uses_kernel(problem.ocp):
-        return
-    if kernel_cache_state()[0] is not True:
-        prepare_kernel(lambda m: print(f"ocp-hand: {m}", file=sys.stderr, flush=True))
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
@@ -39,7 +24,6 @@ def cmd_batch(args: argparse.Namespace) -> int:
     else:
         executor = Executor("local", args.workers)
     inputs = expand_inputs(args.inputs, args.data)
-    _prepare_kernel(args.problem, args.method)
     # rate and ETA on a terminal; nothing in a log (tqdm's disable=None) or with --quiet
     bar = tqdm(
         total=len(inputs),
@@ -56,7 +40,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     try:
         summary = run_batch(
-            args.problem, inputs, args.output, args.method, executor, args.format, progress
+            args.problem,
+            inputs,
+            args.output,
+            args.method,
+            executor,
+            args.format,
+            progress,
+            lambda m: print(f"ocp-hand: {m}", file=sys.stderr, flush=True),
         )
     finally:
         bar.close()

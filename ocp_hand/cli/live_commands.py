@@ -16,9 +16,9 @@ from ..errors import InputError
 from ..glove.bus import LiveSource, open_bus
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
-from ..glove.demo import run_demo
+from ..glove.demo import check_demo, run_demo
 from ..glove.layout import load_layout
-from ..glove.live import LiveConfig, LiveLoop
+from ..glove.live import LiveConfig, LiveLoop, check_live
 from ..glove.record import LogRecorder
 from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
@@ -105,6 +105,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     layout = load_layout(args.dbc, args.map)
     config = _config(args)
     RIGS.entry(args.rig)  # an unknown back-end is an error before any bus is opened
+    check_live(problem, layout, config)
     if args.demo:
         if args.record:  # the demo's glove is simulated in-process: nothing would be recorded
             raise InputError(
@@ -121,6 +122,7 @@ def cmd_live(args: argparse.Namespace) -> int:
             args.demo_silent_at,
             problem.hand.names,
         )
+        check_demo(problem, motion, rig_faults)
         _prepare(problem)
         stop_on_signals()
         result = run_demo(
@@ -164,7 +166,6 @@ def cmd_live(args: argparse.Namespace) -> int:
             raise InputError(f"--record {args.record}: exists; give a new name for the recording")
         cal = read_calibration(args.calibration) if args.calibration else None
         decoder = Decoder(layout, cal)
-        _prepare(problem)
         glove_config = bus_config(args, "glove-")
         glove_bus = open_bus(glove_config)
         try:
@@ -181,6 +182,7 @@ def cmd_live(args: argparse.Namespace) -> int:
                 rig_bus.shutdown()
                 raise
             try:
+                _prepare(problem)  # after the buses and the rig (a bad one is said at once)
                 source = LiveSource(glove_config, [], bus=glove_bus)  # reopened if it fails
                 loop = LiveLoop(problem, layout, source, rig, config, recorder, decoder)
             except BaseException:

@@ -46,6 +46,29 @@ class DemoResult:
     glove_counts: dict[str, Any] = field(default_factory=dict)
 
 
+def check_demo(problem: Problem, motion: Motion, rig_faults: RigFaults | None = None) -> None:
+    """What :func:`run_demo` checks first, for a caller to check before its own work.
+
+    Raises
+    ------
+    InputError
+        ``motion`` lacks a finger of the problem, or ``rig_faults`` names one.
+    """
+    missing = [f for f in problem.hand.names if f not in motion.fingers]
+    if missing:
+        raise InputError(
+            f"{motion.source}: no glove motion for finger {missing[0]!r} of the problem "
+            f"(it moves {', '.join(motion.fingers) or 'no finger'})"
+        )
+    if rig_faults is not None and rig_faults.joint_stops is not None:
+        finger = rig_faults.joint_stops[0]
+        if finger not in problem.hand.names:
+            raise InputError(
+                f"--demo-joint-stops: finger {finger!r} is not in the problem "
+                f"({', '.join(problem.hand.names)})"
+            )
+
+
 def run_demo(
     problem: Problem,
     layout: GloveLayout,
@@ -68,19 +91,7 @@ def run_demo(
     InputError
         ``motion`` lacks a finger of the problem, or ``rig_faults`` names one.
     """
-    missing = [f for f in problem.hand.names if f not in motion.fingers]
-    if missing:
-        raise InputError(
-            f"{motion.source}: no glove motion for finger {missing[0]!r} of the problem "
-            f"(it moves {', '.join(motion.fingers) or 'no finger'})"
-        )
-    if rig_faults is not None and rig_faults.joint_stops is not None:
-        finger = rig_faults.joint_stops[0]
-        if finger not in problem.hand.names:
-            raise InputError(
-                f"--demo-joint-stops: finger {finger!r} is not in the problem "
-                f"({', '.join(problem.hand.names)})"
-            )
+    check_demo(problem, motion, rig_faults)
     gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
     glove_rx = can.Bus(interface="virtual", channel=gch)
     glove_tx = can.Bus(interface="virtual", channel=gch)
@@ -189,4 +200,4 @@ def _follow_error(
     return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max())
 
 
-__all__ = ["DemoResult", "run_demo"]
+__all__ = ["DemoResult", "check_demo", "run_demo"]

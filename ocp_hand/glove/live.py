@@ -493,6 +493,37 @@ def _cannot_reopen(config: BusConfig) -> can.BusABC:
     raise InputError("the glove bus was given open, without a configuration to reopen it")
 
 
+def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int:
+    """What :class:`LiveLoop` checks of its problem, glove layout and settings before it
+    starts (a caller checks them before its own work); the glove samples a key frame.
+
+    Raises
+    ------
+    InputError
+        A finger of the problem the layout lacks, a glove message without a sequence
+        signal, a key-frame period that is not a whole number of glove samples.
+    """
+    missing = [f for f in problem.hand.names if f not in layout.fingers]
+    if missing:
+        raise InputError(
+            f"live: the glove layout has no {', '.join(missing)} (the problem's fingers)"
+        )
+    no_seq = [m.message.name for m in layout.messages.values() if m.sequence is None]
+    if no_seq:
+        raise InputError(
+            f"live: glove message {no_seq[0]} has no sequence signal; the live loop times "
+            f"samples by their sequence number (name it in the map's 'sequence')"
+        )
+    rate = layout.sample_rate_hz
+    step = 1 if config.every_frame else round(config.period_s * rate)
+    if not config.every_frame and abs(step / rate - config.period_s) > 1e-9:
+        raise InputError(
+            f"live: the key-frame period {config.period_s:g} s is not a whole number of "
+            f"glove samples ({1 / rate:g} s)"
+        )
+    return step
+
+
 class LiveLoop:
     """The live loop (see the module docstring).
 
@@ -535,25 +566,8 @@ class LiveLoop:
             decoder if decoder is not None else Decoder(layout, stale_cycles=config.stale_cycles)
         )
         self.fingers = problem.hand.names
-        missing = [f for f in self.fingers if f not in layout.fingers]
-        if missing:
-            raise InputError(
-                f"live: the glove layout has no {', '.join(missing)} (the problem's fingers)"
-            )
-        no_seq = [m.message.name for m in layout.messages.values() if m.sequence is None]
-        if no_seq:
-            raise InputError(
-                f"live: glove message {no_seq[0]} has no sequence signal; the live loop times "
-                f"samples by their sequence number (name it in the map's 'sequence')"
-            )
-        rate = layout.sample_rate_hz
-        self.step = 1 if config.every_frame else round(config.period_s * rate)
-        if not config.every_frame and abs(self.step / rate - config.period_s) > 1e-9:
-            raise InputError(
-                f"live: the key-frame period {config.period_s:g} s is not a whole number of "
-                f"glove samples ({1 / rate:g} s)"
-            )
-        self.sample_rate = rate
+        self.step = check_live(problem, layout, config)
+        self.sample_rate = layout.sample_rate_hz
         self.stats = LiveStats()
         self.limiter = SetpointLimiter.for_problem(problem, config.max_rate_deg_s)
         self.worker: SolverWorker | None = None
@@ -1022,4 +1036,4 @@ class LiveLoop:
             time.sleep(max(0.0, next_t - time.monotonic()))
 
 
-__all__ = ["LiveConfig", "LiveLoop", "LiveStats"]
+__all__ = ["LiveConfig", "LiveLoop", "LiveStats", "check_live"]
