@@ -39,6 +39,7 @@ from typing import Any
 
 from ._io import TEMP_SUFFIX, OutputLock, atomic_write_text, json_text, os_error, read_bytes
 from ._versions import ocp_hand_version
+from .canbus.logs import LOG_SUFFIXES, is_can_log
 from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
 from .methods import REGISTRY as METHODS
@@ -46,12 +47,12 @@ from .methods import solve
 from .ocp.compiled import numba_installed
 from .ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from .problem import Problem, parse_problem
-from .sources import CAN_LOG_SUFFIXES, is_can_log, load_keyframes
+from .sources import load_keyframes
 from .sources.cyberglove import load_repetitions
 from .trajectory import WRITERS, write_trajectory
 
 KEYFRAME_SUFFIXES = (".csv", ".json")
-INPUT_SUFFIXES = (*KEYFRAME_SUFFIXES, *CAN_LOG_SUFFIXES)
+INPUT_SUFFIXES = tuple(dict.fromkeys((*KEYFRAME_SUFFIXES, *LOG_SUFFIXES)))
 SUMMARY = "batch_summary.json"
 RECORD_SUFFIX = ".record.json"
 

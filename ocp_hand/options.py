@@ -123,7 +123,7 @@ class OcpOptions:
         and IPOPT more than 1e-6 deg apart on 5 with it, 32 without. It costs the
         solves where a joint touches a bound a few SQP iterations (bench blocks
         ``ocp_*`` with it, ``ocp_touches_off`` without; see the README); the live loop keeps
-        it off (:data:`ocp_hand.glove.live_solver.LIVE_EXACT_TOUCHES`).
+        it off (:data:`ocp_hand.live.solver.LIVE_EXACT_TOUCHES`).
     long_clip_keyframes : int
         A finger with more key frames than this is solved in overlapping windows and
         stitched (:mod:`ocp_hand.ocp.windows`: the whole clip's solution to round-off, at a
@@ -133,7 +133,7 @@ class OcpOptions:
         Threads the fingers are solved on at once (default 1; fingers are independent
         problems, and the compiled kernel runs without Python's interpreter lock). The
         answers are the same on any number. The live loop takes two where the machine
-        has two cores (:data:`ocp_hand.glove.live_solver.LIVE_THREADS`).
+        has two cores (:data:`ocp_hand.live.solver.LIVE_THREADS`).
     """
 
     keyframe_mode: str = _opt("both", "key-frame constraints", choices=KEYFRAME_MODES)

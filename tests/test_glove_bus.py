@@ -18,12 +18,13 @@ import pytest
 from can.interfaces.virtual import VirtualBus
 from conftest import PAPER, ROOT
 
+from ocp_hand.canbus.bus import BusConfig, LiveSource, open_bus
+from ocp_hand.canbus.logs import check_blf, read_log
+from ocp_hand.canbus.record import LogRecorder
 from ocp_hand.errors import InputError
-from ocp_hand.glove.bus import BusConfig, LiveSource, check_blf, open_bus, read_log
 from ocp_hand.glove.decode import Decoder
 from ocp_hand.glove.keyframes import decode_all
 from ocp_hand.glove.layout import load_layout
-from ocp_hand.glove.record import LogRecorder
 from ocp_hand.glove.simulate import GloveSimulator, motion_from_keyframes, send_paced
 from ocp_hand.keyframes import read_keyframes
 

@@ -11,10 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_glove_protocol import lab_layout
 
-from ocp_hand.glove.bus import read_log
+from ocp_hand.canbus.codec import crc8
+from ocp_hand.canbus.logs import read_log
 from ocp_hand.glove.decode import DROP_REASONS, Decoder
 from ocp_hand.glove.keyframes import decode_all, joint_series, series_to_keyframes
-from ocp_hand.glove.layout import crc8, load_layout
+from ocp_hand.glove.layout import load_layout
 from ocp_hand.glove.simulate import Faults, GloveSimulator, motion_from_keyframes
 from ocp_hand.keyframes import read_keyframes
 

@@ -12,11 +12,13 @@ from crccheck.crc import Crc8SaeJ1850
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ocp_hand.canbus.codec import CRC8_TABLE, crc8, crc8_fast
 from ocp_hand.errors import InputError
-from ocp_hand.glove.layout import CRC8_TABLE, crc8, crc8_fast, load_layout, parse_layout
+from ocp_hand.glove.layout import load_layout, parse_layout
 
 DBC = ROOT / "data" / "glove.dbc"
 MAP = ROOT / "data" / "glove_map.toml"
+RIG_DBC = ROOT / "data" / "rig.dbc"
 FINGERS = ("Thumb", "Index", "Middle", "Ring", "Little")
 
 
@@ -25,15 +27,30 @@ def db():
     return cantools.database.load_file(DBC)
 
 
+@pytest.fixture(scope="module")
+def rig_db():
+    return cantools.database.load_file(RIG_DBC)
+
+
 def test_data_files_are_the_packaged_protocol():
     from ocp_hand.glove.layout import protocol_path
+    from ocp_hand.rig.dbc import rig_dbc_path
 
     assert DBC.read_bytes() == protocol_path("glove.dbc").read_bytes()
     assert MAP.read_bytes() == protocol_path("glove_map.toml").read_bytes()
+    assert RIG_DBC.read_bytes() == rig_dbc_path().read_bytes()
 
 
-def test_every_message_is_classic_standard_and_fits(db):
-    for m in db.messages:
+def test_the_glove_and_the_rig_have_a_protocol_each(db, rig_db):
+    """The glove's DBC holds the glove's messages, the rig's its own; no frame ID is both."""
+    assert all(m.name.startswith("Glove_") for m in db.messages)
+    assert all(m.name.startswith("Rig_") or m.name == "EStop" for m in rig_db.messages)
+    assert not {m.frame_id for m in db.messages} & {m.frame_id for m in rig_db.messages}
+
+
+@pytest.mark.parametrize("which", ["glove", "rig"])
+def test_every_message_is_classic_standard_and_fits(db, rig_db, which):
+    for m in (db if which == "glove" else rig_db).messages:
         assert not m.is_extended_frame and m.frame_id < 0x800, m.name
         assert m.length == 8 and not m.is_fd
         bits = sorted((s.start, s.start + s.length) for s in m.signals)
@@ -55,7 +72,7 @@ def test_joint_frames_carry_angles_sequence_counter_crc(db, finger):
         assert s.is_signed and s.scale <= 0.01 and s.unit == "deg"
 
 
-def test_status_rig_and_estop_messages(db):
+def test_status_rig_and_estop_messages(db, rig_db):
     st_ = db.get_message_by_name("Glove_Status")
     assert {"Battery", "SampleRate", "SensorFaults", "Serial", "Counter", "CRC"} <= {
         s.name for s in st_.signals
@@ -63,11 +80,12 @@ def test_status_rig_and_estop_messages(db):
     assert st_.cycle_time == 100
     for f in FINGERS:
         for kind in ("Setpoint", "Feedback"):
-            m = db.get_message_by_name(f"Rig_{kind}_{f}")
+            m = rig_db.get_message_by_name(f"Rig_{kind}_{f}")
             assert {"MCP", "PIP", "DIP", "Counter", "CRC"} <= {s.name for s in m.signals}
-    assert db.get_message_by_name("Rig_Status").cycle_time == 100
-    estop = db.get_message_by_name("EStop")
-    assert estop.frame_id < min(m.frame_id for m in db.messages if m is not estop)
+    assert rig_db.get_message_by_name("Rig_Status").cycle_time == 100
+    estop = rig_db.get_message_by_name("EStop")
+    others = [*db.messages, *(m for m in rig_db.messages if m is not estop)]
+    assert estop.frame_id < min(m.frame_id for m in others)
 
 
 def test_crc_check_value():
@@ -200,7 +218,7 @@ def test_the_frame_encoder_equals_encode_frame(data):
     """The precompiled encoder of the messages sent on every setpoint gives cantools'
     bytes (through :func:`encode_frame`) for any values in the signals' ranges, and what
     cantools refuses (a raw value past its signal's width) it refuses alike."""
-    from ocp_hand.glove.layout import FrameEncoder, encode_frame
+    from ocp_hand.canbus.codec import FrameEncoder, encode_frame
 
     db = cantools.database.load_file(DBC)
     m = data.draw(st.sampled_from(db.messages))

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from conftest import ROOT
 
 PACKAGE = ROOT / "ocp_hand"
@@ -143,3 +144,51 @@ def test_listing_methods_imports_no_solver():
         "    main(['methods'])"
     )
     assert _loaded_after(code, (*HEAVY, "ocp_hand.ocp", "ocp_hand.ik.paper_methods")) == []
+
+
+def package_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The import graph between ``ocp_hand``'s packages (and top-level modules): an edge
+    where any module of one imports any module of another."""
+
+    def package(m: str) -> str:
+        parts = m.split(".")
+        return ".".join(parts[:2])
+
+    out: dict[str, set[str]] = {}
+    for m, targets in graph.items():
+        src = package(m)
+        out.setdefault(src, set())
+        for t in targets:
+            if package(t) != src:
+                out[src].add(package(t))
+    return out
+
+
+def test_no_cycle_between_packages():
+    """One arrow through the packages: canbus below glove and rig, live on top."""
+    graph, _ = import_graph()
+    assert _cycles(package_graph(graph)) == []
+
+
+@pytest.mark.parametrize(
+    ("package", "forbidden"),
+    [
+        ("ocp_hand.canbus", {"ocp_hand.glove", "ocp_hand.rig", "ocp_hand.live", "ocp_hand.ocp"}),
+        ("ocp_hand.glove", {"ocp_hand.rig", "ocp_hand.live", "ocp_hand.ocp"}),
+        ("ocp_hand.rig", {"ocp_hand.glove", "ocp_hand.live", "ocp_hand.ocp"}),
+        ("ocp_hand.ocp", {"ocp_hand.glove", "ocp_hand.rig", "ocp_hand.live"}),
+    ],
+)
+def test_lower_packages_do_not_import_upper_ones(package, forbidden):
+    graph, _ = import_graph()
+    assert package_graph(graph)[package] & forbidden == set()
+
+
+def test_the_package_check_sees_a_cycle():
+    """The checker on a made-up graph: a module of each package importing the other."""
+    graph = {
+        "ocp_hand.a.x": {"ocp_hand.b.y"},
+        "ocp_hand.b.y": {"ocp_hand.a.z"},
+        "ocp_hand.a.z": set(),
+    }
+    assert _cycles(package_graph(graph)) == [["ocp_hand.a", "ocp_hand.b", "ocp_hand.a"]]

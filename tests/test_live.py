@@ -18,11 +18,13 @@ from conftest import FULL_HAND, PAPER
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from ocp_hand.canbus.codec import crc_ok, decode_values, load_dbc
 from ocp_hand.cli import main
 from ocp_hand.errors import InputError
-from ocp_hand.glove.demo import RIG_CHANNEL, run_demo
-from ocp_hand.glove.layout import crc_ok, decode_values, load_layout
-from ocp_hand.glove.live import (
+from ocp_hand.glove.layout import load_layout
+from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
+from ocp_hand.live.demo import RIG_CHANNEL, run_demo
+from ocp_hand.live.loop import (
     TICK_MARGIN_S,
     TICK_MIN_GAIN_S,
     TICK_QUANTILE,
@@ -31,16 +33,16 @@ from ocp_hand.glove.live import (
     reception_time,
     tick_shift,
 )
-from ocp_hand.glove.live_solver import SOLVERS
-from ocp_hand.glove.simulate import Faults, motion_from_keyframes, motion_from_samples
+from ocp_hand.live.solver import SOLVERS
 from ocp_hand.problem import load_problem
-from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits
+from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_dbc_path, rig_limits
 from ocp_hand.sources import load_keyframes
 from ocp_hand.sources.cyberglove import find_repetition
 
 LAYOUT = load_layout()
-SETPOINTS = {m.frame_id: m for m in LAYOUT.dbc.messages if m.name.startswith("Rig_Setpoint_")}
-ESTOP_ID = LAYOUT.dbc.get_message_by_name("EStop").frame_id
+RIG_DB = load_dbc(rig_dbc_path())
+SETPOINTS = {m.frame_id: m for m in RIG_DB.messages if m.name.startswith("Rig_Setpoint_")}
+ESTOP_ID = RIG_DB.get_message_by_name("EStop").frame_id
 
 
 class RigBusTap:
@@ -578,7 +580,7 @@ def test_eds_without_the_needed_objects(tmp_path, capsys):
 def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
     from test_glove_bus import FailingOnceBus
 
-    from ocp_hand.glove.bus import BusConfig, LiveSource, open_bus
+    from ocp_hand.canbus.bus import BusConfig, LiveSource, open_bus
     from ocp_hand.glove.simulate import GloveSimulator, send_paced
 
     problem, motion = paper
@@ -624,7 +626,7 @@ def test_a_solver_process_far_behind_has_key_frames_dropped_not_waited_for(monke
     """A worker process's push never waits: beyond IN_FLIGHT_MAX key frames unanswered
     (here no reply is read, so none is answered) the next ones are dropped and counted;
     once replies are read, pushes go through again."""
-    import ocp_hand.glove.live_solver as ls
+    import ocp_hand.live.solver as ls
 
     problem, _ = paper
     monkeypatch.setattr(ls, "IN_FLIGHT_MAX", 3)

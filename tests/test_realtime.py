@@ -13,7 +13,7 @@ import threading
 
 import pytest
 
-from ocp_hand.glove.realtime import CPU_LATENCY_DEVICE, Realtime
+from ocp_hand.live.realtime import CPU_LATENCY_DEVICE, Realtime
 
 needs_sched = pytest.mark.skipif(
     not hasattr(os, "sched_setscheduler"), reason="no sched_setscheduler on this system"

@@ -18,8 +18,8 @@ import numpy as np
 
 from .. import ik
 from ..errors import InputError
-from ..glove.live_solver import live_options
 from ..keyframes import KeyFrames
+from ..live.solver import live_options
 from ..methods import PAPER_PIPELINES, solve
 from ..ocp import build
 from ..ocp.solution import OcpSolution
@@ -378,9 +378,9 @@ def _long_row(problem: Problem, kf: KeyFrames, repeats: int) -> dict[str, Any]:
 
 def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
     """A 1 s sliding window, five fingers, a key frame every 80 ms, sampled at 120 fps, with
-    the live loop's OCP options (:func:`~ocp_hand.glove.live_solver.live_options`:
+    the live loop's OCP options (:func:`~ocp_hand.live.solver.live_options`:
     ``exact_touches`` off, unless the context sets it, and the fingers on
-    :data:`~ocp_hand.glove.live_solver.LIVE_THREADS` threads): the targets are the live
+    :data:`~ocp_hand.live.solver.LIVE_THREADS` threads): the targets are the live
     loop's. Also on one thread (``one_thread``), and with the problem's own options
     (``with_problem_options``), when they differ."""
     problem, kf, source = ctx.problem("full_hand_power_grasp")

@@ -19,7 +19,7 @@ from typing import Any
 import can
 import numpy as np
 
-from ..glove.bus import read_log
+from ..canbus.logs import read_log
 from ..glove.decode import Decoder
 from ..glove.keyframes import decode_all, joint_series, series_to_keyframes
 from ..glove.layout import load_layout

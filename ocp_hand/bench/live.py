@@ -2,7 +2,7 @@
 
 They run inside a private network namespace this block makes (loopback up with a
 multicast route): ``unshare -n`` where this process may (root), so that the live loop keeps
-the right to its real-time settings (:mod:`~ocp_hand.glove.realtime`; a user namespace
+the right to its real-time settings (:mod:`~ocp_hand.live.realtime`; a user namespace
 has no ``CAP_SYS_NICE`` outside itself), else ``unshare -rn``. They talk over
 python-can's ``udp_multicast`` interface: the glove on one group, the rig on another.
 The glove plays 30 s of five-finger grasps at 100 Hz; the live loop's own counters
@@ -33,9 +33,9 @@ from typing import Any
 import can
 import numpy as np
 
-from ..glove.live import LiveConfig
-from ..glove.live_solver import SOLVERS
 from ..keyframes import FingerKeyFrames, KeyFrames, write_keyframes
+from ..live.loop import LiveConfig
+from ..live.solver import SOLVERS
 from ..synth import BUILTIN_PROBLEMS, builtin_problem
 
 GLOVE_GROUP = "239.74.163.2"

@@ -14,20 +14,14 @@ from types import FrameType
 import can
 
 from .._io import AtomicFile, OutputLock, atomic_write_text, json_text, output_target, read_text
+from ..canbus.bus import BusConfig, LiveSource, open_bus, parse_bus_options
+from ..canbus.logs import WRITE_SUFFIXES, check_log_suffix, read_log
+from ..canbus.record import LogRecorder
 from ..errors import InputError
-from ..glove.bus import (
-    BusConfig,
-    LiveSource,
-    check_log_suffix,
-    open_bus,
-    parse_bus_options,
-    read_log,
-)
 from ..glove.calibration import fit_calibration, parse_poses, read_calibration, write_calibration
 from ..glove.decode import Decoder
 from ..glove.keyframes import decode_all, joint_series, series_to_keyframes
 from ..glove.layout import GloveLayout, load_layout
-from ..glove.record import WRITE_SUFFIXES, LogRecorder
 from ..glove.simulate import (
     Faults,
     GloveSimulator,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..glove.realtime import DEFAULT_PRIORITY
+from ..live.realtime import DEFAULT_PRIORITY
 from .glove import add_bus_args, add_fault_args
 from .lazy import lazy
 from .numbers import AT_SECONDS, COUNT, NON_NEGATIVE, SECONDS, number

@@ -12,14 +12,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .._io import atomic_write_text, json_text, output_target
+from ..canbus.bus import LiveSource, open_bus
+from ..canbus.record import LogRecorder
 from ..errors import InputError
-from ..glove.bus import LiveSource, open_bus
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
-from ..glove.demo import check_demo, run_demo
 from ..glove.layout import load_layout
-from ..glove.live import LiveConfig, LiveLoop, check_live
-from ..glove.record import LogRecorder
+from ..live.demo import check_demo, run_demo
+from ..live.loop import LiveConfig, LiveLoop, check_live
 from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
 from ..rig import RIGS, make_rig

@@ -1,17 +1,13 @@
-"""The CAN-bus data glove: protocol, pure decoding, calibration, sources, recorder, simulator.
+"""The CAN-bus data glove: its protocol, pure decoding, calibration, key frames, simulator.
 
 * :mod:`.layout`: the glove's CAN layout (the project's ``glove.dbc`` and its map, or a
-  lab's own DBC through a map file) and the CRC;
+  lab's own DBC through a map file);
 * :mod:`.decode`: ``can.Message`` to checked samples, every discarded frame counted;
 * :mod:`.keyframes`: samples to joint time series and key frames;
 * :mod:`.calibration`: gain and offset per joint from known poses;
-* :mod:`.bus`: python-can buses and logs; a live source that reopens a failed bus;
-* :mod:`.record`: a recorder that loses at most the last 100 ms when killed;
-* :mod:`.simulate`: a glove simulator with fault injection;
-* :mod:`.live`: the live loop (glove -> sliding-window optimisation -> rig), its solver
-  (a thread or a process) :mod:`.live_solver`, its real-time settings (a ``SCHED_FIFO``
-  priority, a CPU latency request) :mod:`.realtime`, and :mod:`.demo` (everything
-  simulated).
+* :mod:`.simulate`: a glove simulator with fault injection.
 
-Decoding is pure: only :mod:`.bus`, :mod:`.record` and the live loop touch buses and files.
+Built on :mod:`ocp_hand.canbus` (codec, buses, logs, recorder); decoding is pure. The live
+loop that joins glove, optimisation and rig is :mod:`ocp_hand.live`; this package imports
+neither it nor :mod:`ocp_hand.rig` nor :mod:`ocp_hand.ocp`.
 """

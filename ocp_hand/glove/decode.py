@@ -32,8 +32,9 @@ from typing import Any
 
 import can
 
+from ..canbus.codec import crc_ok, decode_values
 from .calibration import Calibration
-from .layout import GloveLayout, MessageLayout, StatusLayout, crc_ok, decode_values
+from .layout import GloveLayout, MessageLayout, StatusLayout
 
 DROP_REASONS: tuple[str, ...] = (
     "error_frame",

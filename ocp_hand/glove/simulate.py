@@ -26,9 +26,10 @@ from dataclasses import asdict, dataclass, field
 import can
 import numpy as np
 
+from ..canbus.codec import encode_frame
 from ..errors import InputError
 from ..keyframes import KeyFrames
-from .layout import GloveLayout, encode_frame
+from .layout import GloveLayout
 
 STATUS_EVERY = 10
 """Samples between status frames (100 ms at 100 Hz)."""

@@ -2,7 +2,7 @@
 
 =============  ===================================================================
 ``dbc``        :mod:`.dbc`: the setpoint, feedback, status and emergency-stop messages
-               of ``data/glove.dbc``
+               of ``data/rig.dbc``
 ``canopen``    :mod:`.cia402`: CiA 402 drives through the ``canopen`` package (NMT,
                the drive state machine to Operation Enabled, cyclic synchronous
                position with target positions in RPDOs and SYNC, feedback in TPDOs)
@@ -23,7 +23,7 @@ RIGS: Registry[RigFactory] = Registry("rig back-end")
 """Rig back-ends by name: ``factory(bus, fingers, **options) -> RigBackend``."""
 RIGS.add(
     "dbc",
-    "setpoints, feedback, status and emergency stop of data/glove.dbc",
+    "setpoints, feedback, status and emergency stop of data/rig.dbc",
     RECOMMENDED,
     "ocp_hand.rig.dbc:DbcRig",
 )

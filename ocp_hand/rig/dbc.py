@@ -1,4 +1,5 @@
-"""The ``dbc`` rig: setpoints, feedback, status and emergency stop as in ``data/glove.dbc``.
+"""The ``dbc`` rig: setpoints, feedback, status and emergency stop as in its own DBC,
+``rig.dbc`` (also at ``data/rig.dbc``).
 
 Host -> rig: ``Rig_Setpoint_<Finger>`` (MCP, PIP, DIP [deg], Mode hold/track/ramp, a
 rolling counter, CRC-8) per finger at the setpoint rate. Rig -> host:
@@ -17,14 +18,17 @@ import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
 
 import can
 import numpy as np
 from cantools.database.can import Message
 
 from ..anthropometry import FINGERS
+from ..canbus.codec import FrameEncoder, crc_ok, decode_values, encode_frame, load_dbc
 from ..errors import InputError
-from ..glove.layout import FrameEncoder, crc_ok, decode_values, encode_frame, load_layout
 from .base import HOLD, TRACK, RigBackend
 from .safety import Setpoints
 from .servo import RIG_JOINTS, ServoJoint
@@ -42,9 +46,14 @@ SETPOINT_TIMEOUT_S = 0.1
 """Tracking without a setpoint for this long makes the rig hold (and say so)."""
 
 
+def rig_dbc_path() -> Path:
+    """The rig protocol's DBC, packaged with the module (``data/rig.dbc`` is a copy)."""
+    return Path(str(resources.files("ocp_hand.rig").joinpath("rig.dbc")))
+
+
+@lru_cache(maxsize=1)
 def _messages() -> dict[str, Message]:
-    db = load_layout().dbc
-    return {m.name: m for m in db.messages}
+    return {m.name: m for m in load_dbc(rig_dbc_path()).messages}
 
 
 def _finger_title(finger: str) -> str:

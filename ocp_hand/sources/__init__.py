@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from ..canbus.logs import is_can_log
 from ..errors import InputError
 from ..keyframes import KeyFrames, read_keyframes
 from ..problem import Problem
@@ -19,26 +20,6 @@ from ..registry import BASELINE, RECOMMENDED, Registry
 from .cyberglove import find_repetition
 
 Source = Callable[[Problem], KeyFrames]
-CAN_LOG_SUFFIXES: tuple[str, ...] = (".asc", ".blf", ".log", ".trc", ".mf4")
-"""Suffixes that are always CAN logs; a ``.csv`` is one when it is python-can's CSV."""
-CSV_LOG_HEADER = "timestamp,arbitration_id"
-"""How python-can's CSV logs begin (a key-frame CSV begins otherwise)."""
-
-
-def is_can_log(path: str | os.PathLike[str]) -> bool:
-    """True for a CAN log python-can reads (by suffix; a ``.csv`` by its first line)."""
-    suffix = Path(path).suffix.lower()
-    if suffix in CAN_LOG_SUFFIXES:
-        return True
-    if suffix == ".csv":
-        try:
-            with open(path, encoding="utf-8", errors="replace") as fh:
-                return fh.readline().startswith(CSV_LOG_HEADER)
-        except OSError:
-            return False
-    return False
-
-
 def _from_file(problem: Problem) -> KeyFrames:
     assert problem.keyframes_path is not None
     return read_keyframes(problem.keyframes_path)
@@ -90,4 +71,4 @@ def load_keyframes(problem: Problem, override: str | os.PathLike[str] | None = N
     raise InputError(f"{problem.source}: no [keyframes] source and no --keyframes given")
 
 
-__all__ = ["SOURCES", "is_can_log", "load_keyframes"]
+__all__ = ["SOURCES", "load_keyframes"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from ..glove.bus import read_log
+from ..canbus.logs import read_log
 from ..glove.calibration import read_calibration
 from ..glove.decode import Decoder
 from ..glove.keyframes import decode_all, joint_series, series_to_keyframes

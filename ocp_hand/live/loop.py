@@ -9,7 +9,7 @@ Three activities, each on its own thread:
   every sample with ``every_frame``) once all its joints have arrived; reception hands
   it to the solver at once (a push that never waits);
 * **solving**, on a thread of the live process (or, with ``solver_in = "process"``, in a
-  process of its own: :mod:`~ocp_hand.glove.live_solver`): each key
+  process of its own: :mod:`~ocp_hand.live.solver`): each key
   frame is pushed into the solver's sliding window (:class:`~ocp_hand.ocp.SlidingWindow`),
   which re-solves warm. A solve longer than the deadline is counted as a miss; until it
   ends the previous trajectory goes on. Its reply comes back on a thread of the worker's
@@ -63,9 +63,9 @@ thread that sends (:meth:`~ocp_hand.rig.base.RigBackend.poll`), so no bus thread
 the interpreter lock from it while it sends. The solver runs on a thread (its compiled
 kernel releases the interpreter lock while it solves, and CasADi does while IPOPT runs),
 or in a process of its own on the other core; it warms its caches just before each key
-frame is due (:data:`~ocp_hand.glove.live_solver.PREWARM_LEAD_S`); no CPU pinning. With
+frame is due (:data:`~ocp_hand.live.solver.PREWARM_LEAD_S`); no CPU pinning. With
 ``rt_priority`` the loop's threads run at that ``SCHED_FIFO`` priority, and with
-``cpu_latency_us`` the loop holds a CPU latency request (:mod:`~ocp_hand.glove.realtime`;
+``cpu_latency_us`` the loop holds a CPU latency request (:mod:`~ocp_hand.live.realtime`;
 ``ocp-hand live`` asks for both, and the stats say what was granted): measured with the
 live bench's runner (20 s runs), latency p50 1.18-1.53 ms and p99 4.8-5.7 ms with both,
 against 1.9-2.4 ms and 6.8-9.7 ms with neither. The stats split each key frame's latency
@@ -87,15 +87,17 @@ from typing import Any
 import can
 import numpy as np
 
+from ..canbus.bus import BusConfig, LiveSource
+from ..canbus.record import LogRecorder
 from ..errors import InputError
+from ..glove.decode import Decoder, Sample
+from ..glove.layout import GloveLayout
 from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
 from ..rig.safety import SetpointLimiter, Setpoints
 from ..rig.servo import RIG_JOINTS
-from .bus import BusConfig, LiveSource
-from .decode import Decoder, Sample
-from .layout import GloveLayout
-from .live_solver import (
+from .realtime import Realtime, check_settings
+from .solver import (
     LIVE_THREADS,
     SOLVERS,
     SPIN_AFTER_S,
@@ -103,8 +105,6 @@ from .live_solver import (
     SolvedWindow,
     SolverWorker,
 )
-from .realtime import Realtime, check_settings
-from .record import LogRecorder
 
 
 @dataclass(frozen=True)
@@ -167,14 +167,14 @@ class LiveConfig:
 
     solver_threads: int = LIVE_THREADS
     """Threads the solver puts the fingers on (the OCP option ``threads``; default two
-    where the machine has two cores, :data:`~ocp_hand.glove.live_solver.LIVE_THREADS`)."""
+    where the machine has two cores, :data:`~ocp_hand.live.solver.LIVE_THREADS`)."""
     rt_priority: int = 0
     """``SCHED_FIFO`` priority of the loop's threads (1-99; 0: ordinary scheduling). The
-    command line asks for :data:`~ocp_hand.glove.realtime.DEFAULT_PRIORITY`. See
-    :mod:`~ocp_hand.glove.realtime`."""
+    command line asks for :data:`~ocp_hand.live.realtime.DEFAULT_PRIORITY`. See
+    :mod:`~ocp_hand.live.realtime`."""
     cpu_latency_us: int | None = None
     """The CPU wake-up latency to ask for while live [us] (0: idle CPUs poll; None: no
-    request). The command line asks for 0. See :mod:`~ocp_hand.glove.realtime`."""
+    request). The command line asks for 0. See :mod:`~ocp_hand.live.realtime`."""
 
     def __post_init__(self) -> None:
         check_settings(self.rt_priority, self.cpu_latency_us)
@@ -265,7 +265,7 @@ class LiveStats:
     tick and the setpoint work)."""
     solver_drops: int = 0
     """Key frames not given to a solver process that was too far behind
-    (:data:`~ocp_hand.glove.live_solver.IN_FLIGHT_MAX`)."""
+    (:data:`~ocp_hand.live.solver.IN_FLIGHT_MAX`)."""
     played_delay_s: list[float] = field(default_factory=list)
     """Per setpoint: wall time minus the glove time it plays (the achieved delay)."""
     clamped: int = 0
@@ -289,7 +289,7 @@ class LiveStats:
     played_past_window: int = 0
     """Setpoints whose glove time was past the solved window (held at its end)."""
     realtime: dict[str, str] = field(default_factory=dict)
-    """What the real-time settings applied (:meth:`~ocp_hand.glove.realtime.Realtime.as_dict`)."""
+    """What the real-time settings applied (:meth:`~ocp_hand.live.realtime.Realtime.as_dict`)."""
 
     def as_dict(self, decoder: Decoder | None = None) -> dict[str, Any]:
         """Plain types for JSON, with percentiles [ms]."""
@@ -534,7 +534,7 @@ class LiveLoop:
     layout : GloveLayout
         The glove's protocol.
     glove_bus : can.BusABC or LiveSource
-        The glove's bus: a :class:`~ocp_hand.glove.bus.LiveSource` is reopened with backoff
+        The glove's bus: a :class:`~ocp_hand.canbus.bus.LiveSource` is reopened with backoff
         when it fails (the gaps are counted); a plain bus is listened to as it is. The
         caller shuts a plain bus down; a LiveSource is stopped here.
     rig : RigBackend

@@ -16,14 +16,14 @@ import can
 import numpy as np
 
 from ..errors import InputError
+from ..glove.layout import GloveLayout
+from ..glove.simulate import Faults, GloveSimulator, Motion, send_paced
 from ..problem import Problem
 from ..rig.base import RigBackend
 from ..rig.cia402 import Cia402Rig, Cia402RigSimulator
 from ..rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits, send_estop
 from ..rig.servo import RIG_JOINTS
-from .layout import GloveLayout
-from .live import LiveConfig, LiveLoop, LiveStats
-from .simulate import Faults, GloveSimulator, Motion, send_paced
+from .loop import LiveConfig, LiveLoop, LiveStats
 
 DRAIN_S = 0.01
 """From the glove's last frame to the demo's end [s]: the frames on their way are read,

@@ -75,7 +75,7 @@ after it was due: a core that sleeps for those 2 ms comes back with colder cache
 Measured with the live bench's runner (15-20 s runs, a noisy period), the solve's p50 on
 a thread went from 0.98, 1.18 and 1.11 ms to 0.88, 0.92 and 0.85 ms; in a process from
 0.94, 0.78 and 0.91 ms to 0.73, 0.64 and 0.95 ms. It costs about 2 % of a core. With a
-CPU latency request held (:mod:`~ocp_hand.glove.realtime`) the cores do not sleep, and the
+CPU latency request held (:mod:`~ocp_hand.live.realtime`) the cores do not sleep, and the
 spin only takes the interpreter lock from the glove's reader: with ``SCHED_FIFO`` and the
 request, two 20 s runs each gave latency p50 1.53 and 1.18 ms without the spin, 1.94 and
 1.79 ms with it (reception to the worker 0.32 and 0.14 ms against 0.64 and 0.36 ms), so
@@ -284,7 +284,7 @@ class SolverWorker:
     ``table_span_s`` limits each solve's table to the last stretch of the window (what the
     setpoints can still play before the next solve: the delay and a margin); None sends
     the whole window. ``spin_after_s`` is :data:`SPIN_AFTER_S`, or 0 for no spin (when a
-    CPU latency request keeps the cores awake: :mod:`~ocp_hand.glove.realtime`).
+    CPU latency request keeps the cores awake: :mod:`~ocp_hand.live.realtime`).
 
     Raises
     ------

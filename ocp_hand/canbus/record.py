@@ -22,20 +22,10 @@ import can
 
 from .._io import os_error
 from ..errors import InputError
-from .bus import check_log_suffix
+from .logs import FORMATS, WRITE_SUFFIXES, check_log_suffix
 
 FLUSH_S = 0.02
 """Largest time a received frame waits in memory before it is handed to the OS [s]."""
-WRITERS: dict[str, tuple[Any, str]] = {
-    ".asc": (can.ASCWriter, "w"),
-    ".blf": (can.BLFWriter, "wb"),
-    ".csv": (can.CSVWriter, "w"),
-    ".log": (can.CanutilsLogWriter, "w"),
-    ".trc": (can.TRCWriter, "w"),
-}
-"""python-can's writer and file mode for each format the recorder writes."""
-WRITE_SUFFIXES: tuple[str, ...] = tuple(WRITERS)
-"""Formats the recorder writes."""
 BUFFER_BYTES = 1 << 22
 """File buffer [bytes]: 4 MiB, some 40 s of a busy 1 Mbit/s bus, far above one flush."""
 
@@ -57,7 +47,7 @@ class LogRecorder(can.Listener):
             raise InputError(f"{path}: cannot record to {suffix} (use {', '.join(WRITE_SUFFIXES)})")
         self.path = Path(path)
         self.flush_s = float(flush_s)
-        writer_type, mode = WRITERS[suffix]
+        writer_type, mode = FORMATS[suffix].writer, FORMATS[suffix].mode
         try:
             # a buffer larger than any flush interval's data: bytes reach the OS only at a
             # flush, in one write, so a kill never leaves half a BLF container or a half line

@@ -1,13 +1,11 @@
-"""Where glove frames come from: a python-can bus, or a recorded log.
+"""CAN buses: opening one, and receiving from one that may fail.
 
 * :func:`open_bus` opens any python-can interface (socketcan, pcan, kvaser, vector,
   virtual, udp_multicast, ...). Arguments not given are left to python-can, so its
   configuration file (``~/can.conf``, ``can.ini``) and ``CAN_INTERFACE``,
   ``CAN_CHANNEL``, ``CAN_BITRATE`` environment variables fill them.
-* :func:`read_log` reads every format python-can reads (``.blf``, ``.asc``, candump
-  ``.log``, ``.csv``, ``.trc``, ``.mf4`` with asammdf) through ``can.LogReader``;
-  ASC timestamps are read as absolute. :func:`replay` paces a log as recorded
-  (``can.MessageSync``) or passes it on as fast as it is read.
+* :func:`replay` paces a log's frames as recorded (``can.MessageSync``) or passes them
+  on as fast as they are read (logs: :mod:`ocp_hand.canbus.logs`).
 * :class:`LiveSource` receives through ``can.Notifier`` into listeners; a bus that
   errors or disappears is shut down and reopened with exponential backoff, and each
   gap is recorded.
@@ -15,20 +13,15 @@
 
 from __future__ import annotations
 
-import os
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import can
 
 from ..errors import InputError, unknown_name
-
-LOG_SUFFIXES: tuple[str, ...] = (".asc", ".blf", ".csv", ".log", ".mf4", ".trc")
-"""Log formats python-can reads and writes, by suffix."""
 
 
 @dataclass(frozen=True)
@@ -95,128 +88,6 @@ def open_bus(config: BusConfig) -> can.BusABC:
     except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"cannot open CAN bus {config.describe()}: {first}") from None
-
-
-def check_log_suffix(path: str | os.PathLike[str]) -> str:
-    """The log's suffix, or an :class:`InputError` naming the formats."""
-    suffixes = [s.lower() for s in Path(path).suffixes]
-    suffix = (
-        suffixes[-2]
-        if suffixes[-1:] == [".gz"] and len(suffixes) >= 2
-        else Path(path).suffix.lower()
-    )
-    if suffix not in LOG_SUFFIXES:
-        raise InputError(
-            f"{path}: not a CAN log format python-can knows by its suffix "
-            f"(known: {', '.join(LOG_SUFFIXES)})"
-        )
-    return suffix
-
-
-def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
-    """Every frame of a recorded log, in file order.
-
-    Raises
-    ------
-    InputError
-        A missing file, an unknown suffix, or a log that is truncated or corrupted
-        (naming how many frames were read before it).
-    """
-    suffix = check_log_suffix(path)
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such log file")
-    if suffix == ".blf":
-        check_blf(path)
-    else:
-        check_text_log(path, suffix)
-    kwargs = {"relative_timestamp": False} if suffix == ".asc" else {}
-    n = 0
-    try:
-        with can.LogReader(path, **kwargs) as reader:
-            for msg in reader:
-                n += 1
-                yield msg
-    except InputError:
-        raise
-    except Exception as exc:  # every reader raises its own types on bad bytes
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise InputError(
-            f"{path}: log is truncated or corrupted after frame {n}: {first}"
-        ) from None
-
-
-CSV_LOG_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
-"""The first line of python-can's CSV log format."""
-
-
-def check_text_log(path: str | os.PathLike[str], suffix: str) -> None:
-    """Check a line-format log (ASC, candump ``.log``, CSV, TRC) before it is read:
-    python-can's readers skip a line they cannot parse, so a cut-off file would be read
-    short without a word. Every writer ends each line with a newline (a recorder killed
-    while it records leaves whole lines up to its last flush); a CSV log starts with
-    python-can's header.
-
-    Raises
-    ------
-    InputError
-        A last line without its newline (cut off), or a CSV file that is not a CAN log (a
-        key-frame file, say).
-    """
-    with open(path, "rb") as fh:
-        first = fh.readline(4096).decode("utf-8", errors="replace").strip()
-        fh.seek(0, os.SEEK_END)
-        size = fh.tell()
-        fh.seek(max(0, size - 256))
-        tail = fh.read()
-    if suffix == ".csv" and first != CSV_LOG_HEADER:
-        looks = (
-            " (a key-frame file? give it to `ocp-hand solve --keyframes`)"
-            if (first.startswith("time_s,") or first.startswith("#"))
-            else ""
-        )
-        raise InputError(
-            f"{path}: not a CAN log in python-can's CSV format: its first line is "
-            f"{first[:60]!r}, not {CSV_LOG_HEADER!r}{looks}"
-        )
-    if size and not tail.endswith(b"\n"):
-        raise InputError(f"{path}: log is truncated: its last line is cut off (no newline)")
-
-
-
-def check_blf(path: str | os.PathLike[str]) -> int:
-    """Walk a BLF file's object headers; the number of objects (log containers).
-
-    python-can's reader stops quietly at a cut-off object; this names it.
-
-    Raises
-    ------
-    InputError
-        Not a BLF file, an object header that is not one (corrupted), or a last object
-        that ends past the end of the file (truncated).
-    """
-    size = os.path.getsize(path)
-    with open(path, "rb") as fh:
-        head = fh.read(8)
-        if len(head) < 8 or head[:4] != b"LOGG":
-            raise InputError(f"{path}: not a BLF file (no LOGG header)")
-        pos = int.from_bytes(head[4:8], "little")
-        n = 0
-        while pos < size:
-            fh.seek(pos)
-            obj = fh.read(16)
-            if len(obj) < 16 or obj[:4] != b"LOBJ":
-                raise InputError(
-                    f"{path}: log is corrupted at byte {pos} (object {n + 1} has no LOBJ header)"
-                )
-            obj_size = int.from_bytes(obj[8:12], "little")
-            if obj_size < 16 or pos + obj_size > size:
-                raise InputError(
-                    f"{path}: log is truncated at byte {size}: object {n + 1} at byte {pos} "
-                    f"needs {obj_size} bytes"
-                )
-            pos += obj_size + obj_size % 4
-            n += 1
-    return n
 
 
 def replay(messages: Iterable[can.Message], realtime: bool) -> Iterable[can.Message]:
@@ -369,14 +240,4 @@ class LiveSource:
         self.stop()
 
 
-__all__ = [
-    "LOG_SUFFIXES",
-    "BusConfig",
-    "LiveSource",
-    "check_blf",
-    "check_log_suffix",
-    "open_bus",
-    "parse_bus_options",
-    "read_log",
-    "replay",
-]
+__all__ = ["BusConfig", "LiveSource", "open_bus", "parse_bus_options", "replay"]
