@@ -49,7 +49,7 @@ from .ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from .problem import Problem, parse_problem
 from .sources import load_keyframes
 from .sources.cyberglove import load_repetitions
-from .trajectory import WRITERS, write_trajectory
+from .trajectory import FORMATS, write_trajectory
 
 KEYFRAME_SUFFIXES = (".csv", ".json")
 INPUT_SUFFIXES = tuple(dict.fromkeys((*KEYFRAME_SUFFIXES, *LOG_SUFFIXES)))
@@ -176,11 +176,11 @@ def process_one(
         out = Path(out_dir) / f"{inp.name}{suffix}"
         # no fsync per file (it cost 2.4 ms a grasp here): the record holds the output's
         # hash, a rerun checks it, and the run syncs once at the end
-        text = write_trajectory(traj, out, durable=False)
+        data = write_trajectory(traj, out, durable=False)
         r = traj.result
         doc = {
             **record,
-            "output_sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "output_sha256": hashlib.sha256(data).hexdigest(),
             "status": r.status,
             "frame_statuses": r.statuses,
         }
@@ -314,11 +314,7 @@ def run_batch(
     problem = _problem(text, source)
     method = method or problem.default_method
     METHODS.entry(method)  # an unknown method is one error up front, not one per input
-    suffix = f".{fmt}"
-    if suffix not in WRITERS:
-        raise InputError(
-            f"--format {fmt!r}: use {', '.join(w.lstrip('.') for w in WRITERS.names())}"
-        )
+    suffix = FORMATS.get(fmt).suffix  # an unknown name is one line with the known ones
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: -o must name a directory; it is not one")

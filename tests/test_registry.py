@@ -12,14 +12,15 @@ from ocp_hand.errors import UnknownNameError
 from ocp_hand.registry import TAGS, Registry
 from ocp_hand.rig import RIGS
 from ocp_hand.sources import SOURCES
-from ocp_hand.trajectory import WRITERS
+from ocp_hand.trajectory import FORMATS
+from ocp_hand.trajectory.formats import MotionFormat
 
 REGISTRIES = {
     "interpolation": interpolate.REGISTRY,
     "ik": ik.REGISTRY,
     "methods": methods.REGISTRY,
     "bench": BLOCKS,
-    "writers": WRITERS,
+    "formats": FORMATS,
     "sources": SOURCES,
     "rigs": RIGS,
 }
@@ -32,7 +33,8 @@ def test_every_entry_is_tagged_described_and_loads(name):
     for e in reg:
         assert e.tag in TAGS, e.name
         assert e.description and "\n" not in e.description and len(e.description) < 200
-        assert callable(reg.get(e.name)), e.name
+        loaded = reg.get(e.name)
+        assert callable(loaded) or isinstance(loaded, MotionFormat), e.name
 
 
 @pytest.mark.parametrize("name", list(REGISTRIES))

@@ -13,7 +13,7 @@ import pytest
 from conftest import FULL_HAND, PAPER
 
 from ocp_hand.cli import main
-from ocp_hand.report.export import read_trajectory
+from ocp_hand.trajectory import read_trajectory
 
 PIPELINES = "ocp,joint-linear,linear+sd,linear+newton,linear+dfp,newton+sd"
 

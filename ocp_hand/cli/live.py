@@ -7,6 +7,7 @@ import argparse
 from typing import Any
 
 from ..live.realtime import DEFAULT_PRIORITY
+from ..rig import RIGS
 from .glove import add_bus_args, add_fault_args
 from .lazy import lazy
 from .numbers import AT_SECONDS, COUNT, NON_NEGATIVE, SECONDS, number
@@ -45,7 +46,7 @@ def add_commands(sub: Any) -> None:
     lv = sub.add_parser("live", help="glove on CAN -> receding-horizon OCP -> rig on CAN")
     lv.add_argument("problem", help="problem .toml (hand, bounds, [ocp] options)")
     add_bus_args(lv, "glove-")
-    lv.add_argument("--rig", default="dbc", help="rig back-end: dbc or canopen")
+    lv.add_argument("--rig", default="dbc", help=f"rig back-end: {' or '.join(RIGS.names())}")
     add_bus_args(lv, "rig-")
     lv.add_argument("--eds", help="canopen: the EDS file of the joint drives")
     lv.add_argument("--node-ids", help="canopen: node IDs, finger.joint=ID,... (default 1..)")
@@ -150,7 +151,7 @@ def add_commands(sub: Any) -> None:
     rig = sub.add_parser("rig", help="rig tools: a rig simulator")
     rsub = rig.add_subparsers(dest="rig_command", required=True, metavar="RIG_COMMAND")
     rs = rsub.add_parser("simulate", help="a simulated rig that answers on a bus")
-    rs.add_argument("--rig", default="dbc", help="dbc or canopen")
+    rs.add_argument("--rig", default="dbc", help=f"rig back-end: {' or '.join(RIGS.names())}")
     add_bus_args(rs, required=True)
     rs.add_argument("--problem", help="problem .toml whose bounds are the joint limits")
     rs.add_argument("--eds", help="canopen: the EDS file of the joint drives")

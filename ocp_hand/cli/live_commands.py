@@ -22,9 +22,8 @@ from ..live.demo import check_demo, run_demo
 from ..live.loop import LiveConfig, LiveLoop, check_live
 from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
-from ..rig import RIGS, make_rig
-from ..rig.cia402 import Cia402RigSimulator
-from ..rig.dbc import DbcRigSimulator, RigFaults, rig_limits
+from ..rig import RIGS, make_rig, make_simulator
+from ..rig.dbc import RigFaults, rig_limits
 from .glove_commands import bus_config, faults_from_args, motion_from_source, stop_on_signals
 
 # canopen logs an EDS's missing optional sections as warnings, and each SDO abort to a
@@ -175,9 +174,10 @@ def cmd_live(args: argparse.Namespace) -> int:
             raise
         recorder = LogRecorder(args.record) if args.record else None
         try:
-            options = {"eds": args.eds, "node_ids": args.node_ids} if args.rig == "canopen" else {}
             try:
-                rig = make_rig(args.rig, rig_bus, problem.hand.names, **options)
+                rig = make_rig(
+                    args.rig, rig_bus, problem.hand.names, eds=args.eds, node_ids=args.node_ids
+                )
             except BaseException:
                 rig_bus.shutdown()
                 raise
@@ -228,25 +228,16 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
         )
     faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at, tuple(limits))
     bus = open_bus(bus_config(args))
-    sim: DbcRigSimulator | Cia402RigSimulator
-    if args.rig == "canopen":
-        sim = Cia402RigSimulator(
-            bus,
-            limits,
-            args.eds,
-            faults=faults,
-            max_rate_deg_s=args.max_rate,
-            time_constant_s=args.time_constant,
-        )
-    else:
-        sim = DbcRigSimulator(
-            bus,
-            limits,
-            max_rate_deg_s=args.max_rate,
-            time_constant_s=args.time_constant,
-            order=args.order,
-            faults=faults,
-        )
+    sim = make_simulator(
+        args.rig,
+        bus,
+        limits,
+        faults=faults,
+        max_rate_deg_s=args.max_rate,
+        time_constant_s=args.time_constant,
+        eds=args.eds,
+        order=args.order,
+    )
     stop_on_signals()
     t0 = time.monotonic()
     try:

@@ -18,6 +18,7 @@ from ..bench import (
 )
 from ..bench.summary import summary_markdown
 from ..errors import InputError, StrictError
+from ..trajectory.formats import format_names
 from .lazy import lazy
 from .numbers import COUNT
 
@@ -77,7 +78,7 @@ def add_commands(sub: Any) -> None:
 
     e = sub.add_parser("export", help="a trajectory from `solve` as BVH, GIF or an HTML player")
     e.add_argument("trajectory", help="trajectory CSV or JSON written by `ocp-hand solve`")
-    e.add_argument("--format", choices=("bvh", "gif", "html"), required=True)
+    e.add_argument("--format", choices=format_names(from_file=True), required=True)
     e.add_argument("-o", "--output", required=True, help="file to write")
     e.set_defaults(func=lazy(COMMANDS, "cmd_export"))
 

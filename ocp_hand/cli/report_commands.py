@@ -8,13 +8,13 @@ import contextlib
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text, os_error, output_target
+from .._io import os_error, output_target
 from ..errors import InputError
 from ..methods import REGISTRY, check_problem_methods
 from ..problem import load_problem
 from ..report import INDEX, write_report
-from ..report.export import player_html, read_trajectory, write_bvh, write_gif
 from ..sources import load_keyframes
+from ..trajectory import export_motion, read_trajectory
 
 
 def new_directory_name(name: str, where: Path = Path(".")) -> Path:
@@ -81,16 +81,11 @@ def _progress_bar(done: int, total: int, method: str) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """Write a trajectory that ``solve`` wrote as BVH, an animated GIF or an HTML player."""
+    """Write a trajectory that ``solve`` wrote in another motion format (:data:`FORMATS`)."""
     out = Path(args.output)
     output_target(out)  # before any work: a directory, a device or a FIFO is refused
     motion = read_trajectory(args.trajectory)
-    if args.format == "bvh":
-        write_bvh(motion, out)
-    elif args.format == "gif":
-        write_gif(motion, out)
-    else:
-        atomic_write_text(out, player_html(motion, Path(args.trajectory).stem))
+    export_motion(motion, out, args.format, Path(args.trajectory).stem)
     n = next(iter(motion.values())).time_s.size
     print(f"{args.trajectory}: {len(motion)} finger(s), {n} frames -> {out} ({args.format})")
     return 0

@@ -19,9 +19,8 @@ from ..errors import InputError
 from ..glove.layout import GloveLayout
 from ..glove.simulate import Faults, GloveSimulator, Motion, send_paced
 from ..problem import Problem
-from ..rig.base import RigBackend
-from ..rig.cia402 import Cia402Rig, Cia402RigSimulator
-from ..rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_limits, send_estop
+from ..rig import RigSimulator, make_rig, make_simulator
+from ..rig.dbc import RigFaults, rig_limits, send_estop
 from ..rig.servo import RIG_JOINTS
 from .loop import LiveConfig, LiveLoop, LiveStats
 
@@ -100,21 +99,15 @@ def run_demo(
         f: np.array([motion.angles_deg[(f, j)][0] for j in RIG_JOINTS]) for f in problem.hand.names
     }
     limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
-    rig_sim: DbcRigSimulator | Cia402RigSimulator
-    rig: RigBackend
-    if rig_name == "canopen":
-        rig_sim = Cia402RigSimulator(
-            can.Bus(interface="virtual", channel=rch), limits, eds, start, rig_faults
-        )
-        rig = Cia402Rig(can.Bus(interface="virtual", channel=rch), problem.hand.names, eds)
-    else:
-        rig_sim = DbcRigSimulator(
-            can.Bus(interface="virtual", channel=rch),
-            limits,
-            start,
-            faults=rig_faults or RigFaults(),
-        )
-        rig = DbcRig(can.Bus(interface="virtual", channel=rch), problem.hand.names)
+    rig_sim = make_simulator(
+        rig_name,
+        can.Bus(interface="virtual", channel=rch),
+        limits,
+        start_deg=start,
+        faults=rig_faults,
+        eds=eds,
+    )
+    rig = make_rig(rig_name, can.Bus(interface="virtual", channel=rch), problem.hand.names, eds=eds)
     length = motion.n / motion.rate_hz
     # without a duration the demo ends once the glove has streamed the motion, the delay and
     # half a second of its last pose, and every frame it sent was read (DRAIN_S later)
@@ -173,7 +166,7 @@ def run_demo(
 
 
 def _follow_error(
-    rig_sim: DbcRigSimulator | Cia402RigSimulator,
+    rig_sim: RigSimulator,
     motion: Motion,
     loop: LiveLoop,
     cfg: LiveConfig,

@@ -10,7 +10,7 @@
 * every figure as PNG and SVG (:mod:`.figures`), and ``grasp.gif``.
 
 Modules: :mod:`.metrics`, :mod:`.figures`, :mod:`.conclusions`, :mod:`.markdown`,
-:mod:`.html`, :mod:`.export` (BVH, GIF, the HTML player).
+:mod:`.html`; motion out (BVH, GIF, the HTML player) is :mod:`ocp_hand.trajectory`.
 """
 
 from __future__ import annotations
@@ -33,8 +33,9 @@ from ..problem import Problem
 from ..scoring import score_repetition
 from ..sources.cyberglove import find_repetition
 from ..trajectory import Trajectory
+from ..trajectory.gif import write_gif
+from ..trajectory.motion import motion_of
 from . import conclusions, figures
-from .export import FingerMotion, write_gif
 from .html import page
 from .markdown import markdown
 from .metrics import method_metrics
@@ -109,13 +110,6 @@ def _md_to_html(text: str) -> str:
     return re.sub(r"`(.+?)`", r"<code>\1</code>", s)
 
 
-def _motion(traj: Trajectory) -> dict[str, FingerMotion]:
-    return {
-        f: FingerMotion(f, ft.time_s, np.degrees(ft.q_rad), tuple(ft.finger.lengths_mm))  # type: ignore[arg-type]
-        for f, ft in traj.fingers.items()
-    }
-
-
 def write_report(
     problem: Problem,
     keyframes: KeyFrames,
@@ -153,7 +147,7 @@ def _write_report(
         findings = conclusions.beyond_the_paper(runs, metrics, red)
         seq = next((m for m in ("ocp", *runs) if m in runs), None)
         if seq is not None:
-            write_gif(_motion(runs[seq]), tmp / GIF)
+            write_gif(motion_of(runs[seq]), tmp / GIF)
         md = markdown(
             problem.name, problem.description, command, metrics, failures, figs, claims, findings
         )

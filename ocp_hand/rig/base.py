@@ -5,10 +5,22 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from .safety import Setpoints
+
+
+class RigSimulator(Protocol):
+    """What every simulated rig offers (:func:`~ocp_hand.rig.make_simulator`)."""
+
+    history: list[tuple[float, dict[str, np.ndarray]]]
+    """``(time.time(), finger -> joint positions [deg])`` at each of its ticks."""
+
+    def stop(self) -> None:
+        """Stop answering and shut its bus down."""
+
 
 HOLD, TRACK, RAMP = 0, 1, 2
 """Setpoint modes (the ``Mode`` signal of ``Rig_Setpoint_<Finger>``)."""

@@ -1,0 +1,144 @@
+"""A written trajectory read back for motion out: per finger, the times, the joint angles
+(cmc, mcp, pip, dip) [deg] and the link lengths measured from the first frame's joint
+positions (:func:`read_trajectory`: what ``ocp-hand solve`` wrote, CSV or JSON), or made
+from a :class:`~ocp_hand.trajectory.core.Trajectory` in memory (:func:`motion_of`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._io import read_text
+from ..errors import InputError
+from .core import Trajectory
+
+JOINT_NAMES = ("cmc", "mcp", "pip", "dip")
+ANGLE_COLUMNS = ("cmc_deg", "mcp_deg", "pip_deg", "dip_deg")
+POINT_COLUMNS = (
+    "mcp_x_mm",
+    "mcp_y_mm",
+    "pip_x_mm",
+    "pip_y_mm",
+    "dip_x_mm",
+    "dip_y_mm",
+    "tip_x_mm",
+    "tip_y_mm",
+)
+
+
+@dataclass(frozen=True)
+class FingerMotion:
+    """One finger of a written trajectory."""
+
+    finger: str
+    time_s: np.ndarray
+    angles_deg: np.ndarray
+    """(n, 4): cmc, mcp, pip, dip."""
+    lengths_mm: tuple[float, float, float, float]
+    """Metacarpal, proximal, middle, distal, measured from the first frame's points."""
+
+
+def _lengths(points: np.ndarray) -> tuple[float, float, float, float]:
+    """Link lengths from one frame's (mcp, pip, dip, tip) points, the base at the origin."""
+    chain = np.vstack([[0.0, 0.0], points.reshape(4, 2)])
+    d = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    return (float(d[0]), float(d[1]), float(d[2]), float(d[3]))
+
+
+def read_trajectory(path: str | os.PathLike[str]) -> dict[str, FingerMotion]:
+    """Read a trajectory CSV or JSON that ``ocp-hand solve`` wrote.
+
+    Raises
+    ------
+    InputError
+        A file that is not such a trajectory (naming the row or key).
+    """
+    text = read_text(path, "trajectory file")
+    if str(path).lower().endswith(".json"):
+        return _read_json(text, str(path))
+    rows = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
+    reader = csv.DictReader(io.StringIO("\n".join(rows)))
+    need = ("time_s", "finger", *ANGLE_COLUMNS, *POINT_COLUMNS)
+    missing = [c for c in need if c not in (reader.fieldnames or [])]
+    if missing:
+        raise InputError(
+            f"{path}: not a trajectory CSV from `ocp-hand solve` (no column {missing[0]!r})"
+        )
+    acc: dict[str, list[list[float]]] = {}
+    for n, row in enumerate(reader, start=2):
+        try:
+            vals = [float(row[c]) for c in need[2:]] + [float(row["time_s"])]
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: row {n}: a value is not a number") from None
+        bad = [c for c, v in zip((*need[2:], "time_s"), vals, strict=True) if not math.isfinite(v)]
+        if bad:
+            raise InputError(f"{path}: row {n}: {bad[0]} is not a finite number")
+        acc.setdefault(row["finger"], []).append(vals)
+    if not acc:
+        raise InputError(f"{path}: no trajectory rows")
+    out = {}
+    for f, rows_of in acc.items():
+        a = np.array(rows_of)
+        out[f] = FingerMotion(f, a[:, -1], a[:, 0:4], _lengths(a[0, 4:12]))
+    return out
+
+
+def _read_json(text: str, source: str) -> dict[str, FingerMotion]:
+    try:
+        doc = json.loads(text)
+        fingers = doc["fingers"]
+        out = {}
+        for f, d in fingers.items():
+            t = np.asarray(d["time_s"], dtype=float)
+            q = np.column_stack([np.asarray(d[c], dtype=float) for c in ANGLE_COLUMNS])
+            pts = np.array([d[c][0] for c in POINT_COLUMNS], dtype=float)
+            for key, arr in (("time_s", t), ("angles", q), ("points", pts)):
+                if not np.all(np.isfinite(arr)):
+                    raise InputError(
+                        f"{source}: fingers.{f}: {key} hold a value that is not a finite number"
+                    )
+            out[f] = FingerMotion(f, t, q, _lengths(pts))
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{source}: not a trajectory JSON from `ocp-hand solve` ({exc})") from None
+    if not out:
+        raise InputError(f"{source}: no fingers")
+    return out
+
+
+def motion_of(traj: Trajectory) -> dict[str, FingerMotion]:
+    """The motion of a trajectory in memory (every finger's times, angles and lengths)."""
+    return {
+        f: FingerMotion(f, ft.time_s, np.degrees(ft.q_rad), tuple(ft.finger.lengths_mm))  # type: ignore[arg-type]
+        for f, ft in traj.fingers.items()
+    }
+
+
+def chains(motion: dict[str, FingerMotion]) -> dict[str, np.ndarray]:
+    """``finger -> (n, 5, 2)`` base, mcp, pip, dip, tip positions [mm] from the angles."""
+    out = {}
+    for f, m in motion.items():
+        acc = np.radians(np.cumsum(m.angles_deg, axis=1))
+        seg = np.stack([np.sin(acc), np.cos(acc)], axis=2) * np.asarray(m.lengths_mm)[None, :, None]
+        pts = np.concatenate([np.zeros((acc.shape[0], 1, 2)), np.cumsum(seg, axis=1)], axis=1)
+        out[f] = pts
+    return out
+
+
+__all__ = [
+    "ANGLE_COLUMNS",
+    "JOINT_NAMES",
+    "POINT_COLUMNS",
+    "FingerMotion",
+    "chains",
+    "motion_of",
+    "read_trajectory",
+]
