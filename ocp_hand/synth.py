@@ -11,12 +11,14 @@ with ``tau = (t - t_start) / duration`` clamped to [0, 1].
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
 
 from .keyframes import FingerKeyFrames, KeyFrames
 from .model import DEFAULT_CMC_DEG, JOINTS, Hand
+from .options import OcpOptions
 from .problem import Problem, parse_problem
 
 PAPER_CLOSED_DEG: dict[str, float] = {"mcp": 54.0, "pip": 85.5, "dip": 72.0}
@@ -179,3 +181,46 @@ def builtin_problem(name: str) -> tuple[Problem, KeyFrames]:
     """A built-in synthetic problem and its key frames (see :data:`BUILTIN_PROBLEMS`)."""
     text, grasp = BUILTIN_PROBLEMS[name]
     return parse_problem(text, f"<built-in {name}>"), GENERATORS[grasp]()
+
+
+def random_grasp(
+    rng: np.random.Generator,
+    problem: Problem,
+    modes: Sequence[str] = ("both", "both", "both", "joint"),
+) -> tuple[KeyFrames, OcpOptions]:
+    """A random grasp on the paper finger (``problem``'s index finger), as a glove records
+    one, and random OCP options: a minimum-jerk closing
+    from an open pose (often the stretched hand at 0 deg: pinned) to a closed one (often
+    on an upper bound), a random onset and duration, glove noise, uneven key-frame times;
+    a random key-frame mode, sometimes the coupling, sometimes an active rate bound."""
+    fg = problem.hand["index"]
+    k = int(rng.integers(5, 10))
+    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.11, k - 1)]), 6)
+    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
+    closed = np.where(rng.random(3) < 0.3, hi, rng.uniform(0.5, 1.0, 3) * hi)
+    opened = np.zeros(3) if rng.random() < 0.5 else rng.uniform(0.0, 0.2, 3) * hi
+    onset = rng.uniform(0.0, 0.3) * t[-1]
+    s = minimum_jerk((t - onset) / (rng.uniform(0.6, 1.0) * t[-1]))
+    ang = opened + np.outer(s, closed - opened) + rng.normal(0.0, 0.5, (k, 3))
+    ang = np.clip(ang, lo, hi)
+    couple = 2 / 3 if rng.random() < 0.15 else None
+    if couple:
+        ang[:, 2] = np.clip(couple * ang[:, 1], lo[2], hi[2])
+    vmax = None
+    if rng.random() < 0.15:
+        need = np.abs(np.diff(ang, axis=0) / np.diff(t)[:, None]).max()
+        vmax = float(2.0 * need)  # a smoothstep between key frames peaks at 15/8 the chord
+    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
+    mode = str(rng.choice(modes))
+    return kf, OcpOptions(keyframe_mode=mode, couple_dip_pip=couple, max_velocity_deg_s=vmax)
+
+
+def wild_case(rng: np.random.Generator, problem: Problem) -> tuple[KeyFrames, OcpOptions]:
+    """Key frames no hand makes: angles jumping across the whole range every 0.1 s."""
+    fg = problem.hand["index"]
+    k = int(rng.integers(4, 8))
+    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.12, k - 1)]), 6)
+    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
+    ang = np.where(rng.random((k, 3)) < 0.3, hi, rng.uniform(lo, hi, (k, 3)))
+    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
+    return kf, OcpOptions(keyframe_mode=str(rng.choice(["both", "tip"])))

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 from conftest import PAPER, ROOT
+from helpers import assert_one_line, run
 
 from ocp_hand import _io
-from ocp_hand.cli import main
 
 GOOD = "time_s,finger,mcp_deg,pip_deg,dip_deg\n0.0,index,0,0,0\n0.08,index,10,10,10\n"
 
@@ -48,20 +48,6 @@ BAD_KEYFRAMES = {
         "beyond the finger's reach",
     ),
 }
-
-
-def run(capsys, *argv: str) -> tuple[int, list[str], str]:
-    """``main(argv)``: status, the non-empty stderr lines, stdout."""
-    status = main(list(argv))
-    cap = capsys.readouterr()
-    return status, [ln for ln in cap.err.splitlines() if ln.strip()], cap.out
-
-
-def assert_one_line(status: int, err: list[str], needle: str, expected: int = 2) -> None:
-    assert status == expected, err
-    assert len(err) == 1, err
-    assert needle in err[0], err[0]
-    assert err[0].startswith("ocp-hand: error: ")
 
 
 def no_temporaries(directory: Path) -> bool:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import FULL_HAND, PAPER, ROOT
-from test_cli_errors import assert_one_line, run
+from helpers import assert_one_line, run
 
 from ocp_hand import _io, progress, sizing
 from ocp_hand.cli import main

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import can
 import pytest
-from can.interfaces.virtual import VirtualBus
 from conftest import PAPER, ROOT
+from helpers import FailingOnceBus
 
 from ocp_hand.canbus.bus import BusConfig, LiveSource, open_bus
 from ocp_hand.canbus.logs import check_blf, read_log
@@ -60,23 +60,6 @@ def test_live_source_records_every_frame(tmp_path, no_leaked_bus):
     assert check_blf(tmp_path / "live.blf") >= 1
     d = decode_all(logged, Decoder(LAYOUT))
     assert d.counts.decoded == sim.injected.glove_frames and d.counts.lost == 0
-
-
-class FailingOnceBus(VirtualBus):
-    """A virtual bus whose receive fails once, as an adapter unplugged would."""
-
-    def __init__(self, *args, fail_after: int = 50, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.fail_after = fail_after
-        self.seen = 0
-
-    def _recv_internal(self, timeout):
-        msg, filtered = super()._recv_internal(timeout)
-        if msg is not None:
-            self.seen += 1
-            if self.seen == self.fail_after:
-                raise can.CanOperationError("adapter went away")
-        return msg, filtered
 
 
 def test_a_bus_that_fails_is_reopened_and_the_gap_recorded(no_leaked_bus):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import POSES, held_poses_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,40 +18,9 @@ from ocp_hand.glove.calibration import (
 from ocp_hand.glove.decode import Decoder
 from ocp_hand.glove.keyframes import decode_all, joint_series
 from ocp_hand.glove.layout import load_layout
-from ocp_hand.glove.simulate import GloveSimulator, Motion
+from ocp_hand.glove.simulate import GloveSimulator
 
 LAYOUT = load_layout()
-POSES = """
-[poses.flat]
-from_s = 0.2
-to_s = 0.8
-angles_deg = { mcp = 0.0, pip = 0.0, dip = 0.0, abd = 0.0 }
-
-[poses.fist]
-from_s = 2.2
-to_s = 2.8
-angles_deg = { mcp = 85.0, pip = 100.0, dip = 65.0, abd = 5.0 }
-fingers.thumb = { mcp = 40.0, pip = 55.0, dip = 30.0 }
-
-[poses.half]
-from_s = 4.2
-to_s = 4.8
-angles_deg = { mcp = 40.0, pip = 50.0, dip = 30.0 }
-"""
-
-
-def held_poses_motion(rate: float = 100.0) -> Motion:
-    """Flat 0-1 s, fist 2-3 s, half 4-5 s, smooth moves between."""
-    poses = parse_poses(POSES, "poses", LAYOUT.fingers)
-    t = np.arange(0, 5.0 + 1e-9, 1 / rate)
-    out = {}
-    for f in LAYOUT.fingers:
-        for j in ("mcp", "pip", "dip", "abd"):
-            vals = [p.angles_deg.get((f, j), 0.0) for p in poses]
-            knots_t = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
-            knots_v = [vals[0], vals[0], vals[1], vals[1], vals[2], vals[2]]
-            out[(f, j)] = np.interp(t, knots_t, knots_v)
-    return Motion(rate, out, "held poses")
 
 
 def test_known_gains_and_offsets_are_recovered():

@@ -12,9 +12,7 @@ import can
 import numpy as np
 import pytest
 from conftest import PAPER, ROOT
-from test_cli_errors import assert_one_line, run
-from test_glove_calibration import POSES, held_poses_motion
-from test_glove_protocol import LAB_DBC, LAB_MAP
+from helpers import LAB_DBC, LAB_MAP, POSES, assert_one_line, held_poses_motion, run
 
 from ocp_hand import methods
 from ocp_hand.errors import InputError

@@ -7,9 +7,9 @@ import can
 import numpy as np
 import pytest
 from conftest import ROOT
+from helpers import lab_layout
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_glove_protocol import lab_layout
 
 from ocp_hand.canbus.codec import crc8
 from ocp_hand.canbus.logs import read_log

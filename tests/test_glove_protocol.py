@@ -9,6 +9,7 @@ import cantools
 import pytest
 from conftest import ROOT
 from crccheck.crc import Crc8SaeJ1850
+from helpers import LAB_DBC, LAB_MAP, lab_layout
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -113,62 +114,6 @@ def test_own_layout_maps_every_joint():
         assert layout.joints_of(f) == ("mcp", "pip", "dip", "abd")
     assert layout.status is not None and layout.sample_rate_hz == 100.0
     assert all(m.crc_byte == 7 for m in layout.messages.values())
-
-
-LAB_DBC = """VERSION ""
-
-NS_ :
-
-BS_:
-
-BU_: LabGlove Host
-
-BO_ 1280 HandFlex: 8 LabGlove
- SG_ Chk : 7|8@0+ (1,0) [0|255] "" Host
- SG_ Alive : 11|4@0+ (1,0) [0|15] "" Host
- SG_ IdxMcpRaw : 23|12@0+ (0.1,-100) [-100|309.5] "deg" Host
- SG_ IdxPipRaw : 27|12@0+ (0.1,-100) [-100|309.5] "deg" Host
- SG_ IdxDipRaw : 47|12@0+ (0.1,-100) [-100|309.5] "deg" Host
-
-BO_ 1281 HandFlex2: 8 LabGlove
- SG_ Chk : 7|8@0+ (1,0) [0|255] "" Host
- SG_ Alive : 11|4@0+ (1,0) [0|15] "" Host
- SG_ MidMcp : 23|12@0+ (0.1,-100) [-100|309.5] "deg" Host
- SG_ MidPip : 27|12@0+ (0.1,-100) [-100|309.5] "deg" Host
- SG_ MidDip : 47|12@0+ (0.1,-100) [-100|309.5] "deg" Host
-
-BA_DEF_ BO_  "GenMsgCycleTime" INT 0 65535;
-BA_ "GenMsgCycleTime" BO_ 1280 20;
-BA_ "GenMsgCycleTime" BO_ 1281 20;
-"""
-"""A lab's glove, nothing like ours: big-endian 12-bit readings at 0.1 deg with an offset,
-flexion negative on the PIP joints, a counter but no sequence, the CRC in byte 0."""
-
-LAB_MAP = """
-[glove]
-name = "lab glove"
-sample_rate_hz = 50.0
-
-[[messages]]
-message = "HandFlex"
-counter = "Alive"
-crc = "Chk"
-signals.IdxMcpRaw = { finger = "index", joint = "mcp" }
-signals.IdxPipRaw = { finger = "index", joint = "pip", sign = -1 }
-signals.IdxDipRaw = { finger = "index", joint = "dip", scale = 1.0, offset = 0.0 }
-
-[[messages]]
-message = "HandFlex2"
-counter = "Alive"
-crc = "Chk"
-signals.MidMcp = { finger = "middle", joint = "mcp" }
-signals.MidPip = { finger = "middle", joint = "pip", sign = -1 }
-signals.MidDip = { finger = "middle", joint = "dip", offset = 2.0 }
-"""
-
-
-def lab_layout():
-    return parse_layout(LAB_DBC, LAB_MAP, "lab.dbc + lab_map.toml")
 
 
 def test_lab_layout_parses():

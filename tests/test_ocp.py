@@ -4,13 +4,13 @@ the same formulation, bounds everywhere, warm starts, the sliding window, diagno
 from __future__ import annotations
 
 import csv
-import itertools
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import FULL_HAND, PAPER, closed_form_points
+from helpers import assert_same, dense_violation_deg, ipopt_gap
 
 from ocp_hand import methods
 from ocp_hand.cli import main
@@ -22,7 +22,7 @@ from ocp_hand.ocp.conditioning import condition
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic
 from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
-from ocp_hand.synth import glove_noise
+from ocp_hand.synth import glove_noise, random_grasp, wild_case
 from ocp_hand.trajectory import CSV_COLUMNS
 
 OCP_METHODS = methods.REGISTRY.names(family="ocp")
@@ -80,70 +80,9 @@ def test_cli_ocp_cyberglove(tmp_path, cyberglove_dir):
 
 
 IPOPT = replace(OcpOptions(), solver="ipopt")
-
-
-def dense_violation_deg(problem, sol, keyframes) -> float:
-    """Largest bound violation on a dense resampling (50 points a key-frame interval) and at
-    every stationary point of the splines (:func:`exact_violation_deg`)."""
-    worst = exact_violation_deg(sol, keyframes)
-    for name in problem.hand.names:
-        t = keyframes[name].time_s
-        ts = np.unique(np.concatenate([np.linspace(a, b, 51) for a, b in itertools.pairwise(t)]))
-        q = sol.q_rad(name, ts)
-        fg = problem.hand[name]
-        v = np.maximum(fg.lower_rad - q, 0) + np.maximum(q - fg.upper_rad, 0)
-        worst = max(worst, float(np.degrees(v.max())))
-    return worst
-
-
-def exact_violation_deg(sol, keyframes) -> float:
-    """Largest bound violation anywhere on the solution's splines [deg], by an oracle of its
-    own: each free joint's quintic Hermite spline rebuilt by scipy
-    (``BPoly.from_derivatives`` from the knots' values, rates and accelerations), its
-    stationary points as the roots of its derivative (``PPoly.roots``), the knots added."""
-    from scipy.interpolate import BPoly, PPoly
-
-    worst = 0.0
-    for name, f in sol.fingers.items():
-        form = f.form
-        t = keyframes[name].time_s
-        zz = f.z.reshape(form.K, form.nj, 3)
-        T = sp.TIME_SCALE_S
-        for j in range(form.nj):
-            derivs = np.stack([zz[:, j, 0], zz[:, j, 1] / T, zz[:, j, 2] / T**2], axis=1)
-            pp = PPoly.from_bernstein_basis(BPoly.from_derivatives(t, derivs))
-            at = np.concatenate([t, pp.derivative().roots(extrapolate=False)])
-            at = at[np.isfinite(at)]
-            q = pp(at)
-            v = max(float((form.lo[j] - q).max()), float((q - form.hi[j]).max()), 0.0)
-            worst = max(worst, float(np.degrees(v)))
-    return worst
-
-
-def assert_same(
-    problem, keyframes, fast_sol, opts, rel=1e-8, deg=1e-6, cold=True, strict=True
-) -> bool:
-    """The fast solution equals IPOPT's on the same formulation: IPOPT started cold (or, with
-    ``cold=False``, at the fast solution with its bound points, where IPOPT checks optimality
-    and moves if it can). False when IPOPT itself fails (or, with ``strict=False``, when
-    the two differ by more than the tolerances, instead of failing the test)."""
-    try:
-        oracle = build(problem, replace(opts, solver="ipopt")).solve(
-            keyframes, warm_start=None if cold else fast_sol
-        )
-    except SolverError:
-        return False
-    for name in problem.hand.names:
-        f, o = fast_sol.fingers[name], oracle.fingers[name]
-        assert f.solver == "fast" and o.solver == "ipopt"
-        t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
-        above = f.objective > o.objective + rel * max(abs(o.objective), 1e-12)
-        apart = np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() > deg
-        if not strict and (above or apart):
-            return False
-        assert not above, name
-        assert not apart, name
-    return True
+SOLVED_WILD = 1
+"""Of the four wild cases of ``test_wild_keyframes_are_solved_or_refused_never_wrong``, the
+ones solved (measured: 1; IPOPT proves the other three infeasible)."""
 
 
 @pytest.mark.parametrize(
@@ -251,86 +190,7 @@ def test_fast_equals_ipopt_on_the_shipped_problems(problem_path):
     sol = build(problem).solve(keyframes)
     assert sol.result.success and sol.fallbacks == 0
     assert dense_violation_deg(problem, sol, keyframes) <= 1e-9
-    assert_same(problem, keyframes, sol, problem.ocp)
-
-
-def random_grasp(rng: np.random.Generator, problem, modes=("both", "both", "both", "joint")):
-    """A random grasp on the paper finger, as a glove records one: a minimum-jerk closing
-    from an open pose (often the stretched hand at 0 deg: pinned) to a closed one (often
-    on an upper bound), a random onset and duration, glove noise, uneven key-frame times;
-    a random key-frame mode, sometimes the coupling, sometimes an active rate bound."""
-    from ocp_hand.synth import minimum_jerk
-
-    fg = problem.hand["index"]
-    k = int(rng.integers(5, 10))
-    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.11, k - 1)]), 6)
-    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
-    closed = np.where(rng.random(3) < 0.3, hi, rng.uniform(0.5, 1.0, 3) * hi)
-    opened = np.zeros(3) if rng.random() < 0.5 else rng.uniform(0.0, 0.2, 3) * hi
-    onset = rng.uniform(0.0, 0.3) * t[-1]
-    s = minimum_jerk((t - onset) / (rng.uniform(0.6, 1.0) * t[-1]))
-    ang = opened + np.outer(s, closed - opened) + rng.normal(0.0, 0.5, (k, 3))
-    ang = np.clip(ang, lo, hi)
-    couple = 2 / 3 if rng.random() < 0.15 else None
-    if couple:
-        ang[:, 2] = np.clip(couple * ang[:, 1], lo[2], hi[2])
-    vmax = None
-    if rng.random() < 0.15:
-        need = np.abs(np.diff(ang, axis=0) / np.diff(t)[:, None]).max()
-        vmax = float(2.0 * need)  # a smoothstep between key frames peaks at 15/8 the chord
-    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
-    mode = str(rng.choice(modes))
-    return kf, OcpOptions(keyframe_mode=mode, couple_dip_pip=couple, max_velocity_deg_s=vmax)
-
-
-def wild_case(rng: np.random.Generator, problem):
-    """Key frames no hand makes: angles jumping across the whole range every 0.1 s."""
-    fg = problem.hand["index"]
-    k = int(rng.integers(4, 8))
-    t = np.round(np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.12, k - 1)]), 6)
-    lo, hi = np.degrees(fg.lower_rad[1:]), np.degrees(fg.upper_rad[1:])
-    ang = np.where(rng.random((k, 3)) < 0.3, hi, rng.uniform(lo, hi, (k, 3)))
-    kf = KeyFrames({"index": FingerKeyFrames("index", t, np.column_stack([np.full(k, 45.0), ang]))})
-    return kf, OcpOptions(keyframe_mode=str(rng.choice(["both", "tip"])))
-
-
-_ORACLES: dict[tuple[object, ...], object] = {}
-"""IPOPT's answers by grasp (its key frames and options but the kernel's): the same oracle
-for both kernels' tests."""
-
-
-def ipopt_oracle(problem, keyframes, opts):
-    """IPOPT on ``keyframes`` (started cold, ``opts`` but the solver), once per grasp; None
-    when it fails."""
-    key = (
-        problem.name,
-        replace(opts, kernel="auto"),
-        tuple((f, kf.time_s.tobytes(), np.asarray(kf.angles_deg).tobytes())
-              for f, kf in keyframes.fingers.items()),
-    )  # fmt: skip
-    if key not in _ORACLES:
-        try:
-            _ORACLES[key] = build(problem, replace(opts, solver="ipopt")).solve(keyframes)
-        except SolverError:
-            _ORACLES[key] = None
-    return _ORACLES[key]
-
-
-def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
-    """How far [deg] the fast solution's angles are from IPOPT's (started cold, same
-    options) at most, and how far its objective is above IPOPT's (relative); None when
-    IPOPT fails."""
-    oracle = ipopt_oracle(problem, keyframes, opts)
-    if oracle is None:
-        return None
-    deg, rel = 0.0, -np.inf
-    for name in problem.hand.names:
-        f, o = fast_sol.fingers[name], oracle.fingers[name]
-        assert f.solver == "fast" and o.solver == "ipopt"
-        t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
-        deg = max(deg, float(np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max()))
-        rel = max(rel, (f.objective - o.objective) / max(abs(o.objective), 1e-12))
-    return deg, rel
+    assert assert_same(problem, keyframes, sol, problem.ocp)  # False: IPOPT failed
 
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
@@ -461,8 +321,6 @@ def test_exact_touches_never_cost_more(paper_problem, block):
     checked = 0
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
-        if opts.w_track > 0:
-            continue
         plain = build(paper_problem, replace(opts, kernel="numpy", exact_touches=False)).solve(kf)
         exact = build(paper_problem, replace(opts, exact_touches=True)).solve(kf)
         assert exact.keyframe_error_mm <= 1e-6
@@ -507,6 +365,7 @@ def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
     bounds can conflict (the SQP has no feasibility restoration), and IPOPT takes over; a
     case neither solves is a SolverError. Whatever is returned is right."""
     rng = np.random.default_rng(7)
+    solved = 0
     for _ in range(4):
         kf, opts = wild_case(rng, paper_problem)
         try:
@@ -514,8 +373,10 @@ def test_wild_keyframes_are_solved_or_refused_never_wrong(paper_problem):
         except SolverError as exc:
             assert "no trajectory written" in str(exc)
             continue
+        solved += 1
         assert sol.keyframe_error_mm <= 1e-6
         assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+    assert solved >= SOLVED_WILD
 
 
 @pytest.mark.slow

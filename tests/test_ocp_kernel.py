@@ -14,14 +14,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import FULL_HAND, PAPER, ROOT
-from test_ocp import assert_same, dense_violation_deg, random_grasp
+from helpers import assert_same, dense_violation_deg
 
 from ocp_hand.errors import InputError, OcpHandWarning, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes, write_keyframes
 from ocp_hand.ocp import build, compiled, windows
 from ocp_hand.ocp import spline as sp
 from ocp_hand.problem import load_problem
-from ocp_hand.synth import glove_noise, grasp_stream
+from ocp_hand.synth import glove_noise, grasp_stream, random_grasp
 
 pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
 
@@ -63,7 +63,7 @@ def test_kernel_equals_numpy_and_ipopt_on_the_shipped_problems(problem_path):
     problem = load_problem(problem_path)
     keyframes = read_keyframes(problem.keyframes_path)
     a = _assert_kernel_is_numpy(problem, keyframes, problem.ocp)
-    assert_same(problem, keyframes, a, replace(problem.ocp, **NUMBA))
+    assert assert_same(problem, keyframes, a, replace(problem.ocp, **NUMBA))  # False: IPOPT failed
 
 
 @pytest.mark.parametrize("block", range(4))
@@ -83,7 +83,7 @@ def test_kernel_equals_numpy_on_random_grasps(paper_problem, block):
             continue
         try:
             b = build(paper_problem, replace(opts, **NUMPY, solver="fast")).solve(kf)
-        except Exception:  # the numpy path fails where the kernel did not: nothing to compare
+        except SolverError:  # the numpy path fails where the kernel did not: nothing to compare
             continue
         # a knot touching its bound makes the bound points cluster; the two paths then
         # stop at different point sets: measured up to 1.5e-6 relative on 1 of 200
@@ -333,7 +333,7 @@ def _solved_random_grasps(block: int, count: int = 20):
         kf, opts = random_grasp(rng, problem)
         try:
             sol = build(problem, replace(opts, **NUMPY)).solve(kf)
-        except Exception:  # a grasp neither solver takes: nothing to compare on
+        except SolverError:  # a grasp neither solver takes: nothing to compare on
             continue
         yield sol.fingers["index"]
 

@@ -13,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import linprog
-from test_ocp import random_grasp
 
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.model import tips_and_jacobians
@@ -21,7 +20,7 @@ from ocp_hand.ocp import _start, build, compiled
 from ocp_hand.ocp.conditioning import SINGULAR_RATIO, condition, held_keyframes
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slopes
 from ocp_hand.problem import load_problem
-from ocp_hand.synth import glove_noise
+from ocp_hand.synth import glove_noise, random_grasp
 
 pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
 

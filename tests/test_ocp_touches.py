@@ -9,12 +9,12 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
-from test_ocp import random_grasp
 
 from ocp_hand.model import fk_expression
 from ocp_hand.ocp import build, ipopt, touches
 from ocp_hand.ocp import spline as sp
 from ocp_hand.ocp.formulation import FingerFormulation, Rows
+from ocp_hand.synth import random_grasp
 
 UNSETTLED = [(1, 2), (2, 13), (2, 34), (3, 12)]
 """Random grasps of ``test_ocp``'s 200 (block, index) whose touches the moves left unsettled

@@ -189,5 +189,14 @@ def test_builtin_problems_equal_the_shipped_files():
             np.testing.assert_allclose(kf[f].time_s, files[f].time_s, atol=1e-9)
 
 
-def test_read_keyframes_unchanged():
-    assert read_keyframes  # the public reader stays importable from keyframes
+def test_key_frames_written_read_back_the_same(tmp_path, paper_keyframes):
+    """The public reader reads what the writer wrote, CSV and JSON, to the last digit."""
+    from ocp_hand.keyframes import write_keyframes
+
+    for suffix in (".csv", ".json"):
+        path = tmp_path / f"kf{suffix}"
+        write_keyframes(paper_keyframes, path)
+        back = read_keyframes(path)
+        for name, f in paper_keyframes.fingers.items():
+            np.testing.assert_array_equal(back[name].time_s, f.time_s)
+            np.testing.assert_allclose(back[name].angles_deg, f.angles_deg, rtol=0, atol=1e-9)
