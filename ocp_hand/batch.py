@@ -44,7 +44,6 @@ from .errors import InputError, OcpHandError
 from .keyframes import KeyFrames
 from .methods import REGISTRY as METHODS
 from .methods import solve
-from .ocp.compiled import numba_installed
 from .ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from .problem import Problem, parse_problem
 from .sources import load_keyframes
@@ -144,8 +143,7 @@ def _problem(text: str, source: str) -> Problem:
     that no input's bytes depend on which worker solved it first."""
     problem = parse_problem(text, source, Path(source).parent)
     if problem.ocp.kernel == "auto":
-        kernel = "numba" if numba_installed() else "numpy"
-        problem = replace(problem, ocp=replace(problem.ocp, kernel=kernel))
+        problem = replace(problem, ocp=replace(problem.ocp, kernel="numba"))
     return problem
 
 

@@ -16,14 +16,12 @@ import pytest
 from conftest import FULL_HAND, PAPER, ROOT
 from helpers import assert_same, dense_violation_deg
 
-from ocp_hand.errors import InputError, OcpHandWarning, SolverError
+from ocp_hand.errors import OcpHandWarning, SolverError
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes, write_keyframes
 from ocp_hand.ocp import build, compiled, windows
 from ocp_hand.ocp import spline as sp
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise, grasp_stream, random_grasp
-
-pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
 
 NUMBA = {"kernel": "numba"}
 NUMPY = {"kernel": "numpy"}
@@ -140,10 +138,6 @@ def test_kernel_option(paper_problem, paper_keyframes, monkeypatch):
         assert only.solve(paper_keyframes).fingers["index"].kernel == "numpy"
     tip = build(paper_problem, replace(paper_problem.ocp, keyframe_mode="tip", **NUMBA))
     assert tip.solve(paper_keyframes).fingers["index"].kernel == "numpy"  # not its mode
-    monkeypatch.setattr(compiled, "numba_installed", lambda: False)
-    with pytest.raises(InputError, match="needs numba"):
-        build(paper_problem, replace(paper_problem.ocp, **NUMBA))
-    assert build(paper_problem).solve(paper_keyframes).fingers["index"].kernel == "numpy"
 
 
 UNCOMPILED = """

@@ -22,8 +22,6 @@ from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slop
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise, random_grasp
 
-pytestmark = pytest.mark.skipif(not compiled.numba_installed(), reason="numba not installed")
-
 
 def _prep():
     from ocp_hand.ocp import kernel

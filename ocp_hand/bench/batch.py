@@ -139,5 +139,4 @@ def _on_running_cluster(problem: Path, inputs: list[Any], out: Path) -> dict[str
 def _import_solver() -> None:
     """What a worker imports for its first solve (run on every worker before timing; this
     module, unpickled there, has brought in the batch)."""
-    if importlib.util.find_spec("numba") is not None:
-        import ocp_hand.ocp.kernel  # noqa: F401
+    import ocp_hand.ocp.kernel  # noqa: F401

@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+Loader = Callable[[str], "dict[str, Any] | None"]
 
-def summary_markdown(out_dir: Path) -> str:
-    """Markdown tables of the benchmark JSON files in ``out_dir`` (for the README)."""
+
+def _targets(doc: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items())
+
+
+def _ik_paper(load: Loader) -> list[str]:
+    """The ``ik_paper`` table(s)."""
     lines: list[str] = []
-
-    def load(name: str) -> dict[str, Any] | None:
-        p = out_dir / f"{name}.json"
-        return json.loads(p.read_text()) if p.exists() else None
-
     ik_doc = load("ik_paper")
     if ik_doc:
         lines += [
@@ -34,10 +36,12 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{r['residual_mm_max']:.1e} | {r['roughness_deg']:.1f} | {st} |"
             )
         lines.append("")
+    return lines
 
-    def targets(doc: dict[str, Any]) -> str:
-        return ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in doc["targets"].items())
 
+def _ocp_paper_full_hand(load: Loader) -> list[str]:
+    """The ``ocp_paper_full_hand`` table(s)."""
+    lines: list[str] = []
     for name, title in (
         ("ocp_paper", "OCP on the paper problem (`ocp_paper`)"),
         ("ocp_full_hand", "OCP, five fingers, 1 s, sampled at 120 fps (`ocp_full_hand`)"),
@@ -46,7 +50,7 @@ def summary_markdown(out_dir: Path) -> str:
         if not doc or "fast" not in doc:
             continue
         lines += [
-            f"**{title}**; targets: {targets(doc)}",
+            f"**{title}**; targets: {_targets(doc)}",
             "",
             "| solver | unknowns | cold median [ms] | cold p90 | warm median [ms] | warm p90 "
             "| fallbacks | max key-frame error [mm] | max bound violation, dense [deg] |",
@@ -89,12 +93,18 @@ def summary_markdown(out_dir: Path) -> str:
             ),
             "",
         ]
+    return lines
+
+
+def _ocp_long(load: Loader) -> list[str]:
+    """The ``ocp_long`` table(s)."""
+    lines: list[str] = []
     long = load("ocp_long")
     if long and "results" in long:
         lines += [
             f"**Long clip** (`ocp_long`: {long['repetition']}, {long['duration_s']:.1f} s, "
             f"{long['keyframes_per_finger']} key frames a finger, four fingers); targets: "
-            f"{targets(long)}",
+            f"{_targets(long)}",
             "",
             "| output | frames a finger | whole solve() median [ms] | solver median [ms] "
             "| SQP iterations | fallbacks |",
@@ -124,6 +134,12 @@ def summary_markdown(out_dir: Path) -> str:
                     f"{r['keyframe_error_mm']:.1e} | {r['bound_violation_deg']:.1e} |"
                 )
             lines.append("")
+    return lines
+
+
+def _ocp_window(load: Loader) -> list[str]:
+    """The ``ocp_window`` table(s)."""
+    lines: list[str] = []
     win = load("ocp_window")
     if win and "per_keyframe_s" in win:
         w = win["per_keyframe_s"]
@@ -146,11 +162,17 @@ def summary_markdown(out_dir: Path) -> str:
             f"**Sliding window** (`ocp_window`: 13 key frames, five fingers, {win['stream']}; "
             f"the live loop's `exact_touches = {str(win.get('exact_touches', '?')).lower()}`, "
             f"`threads = {win.get('threads', 1)}`); "
-            f"targets: {targets(win)}: per new key frame median {w['median'] * 1e3:.2f} ms, "
+            f"targets: {_targets(win)}: per new key frame median {w['median'] * 1e3:.2f} ms, "
             f"p90 {w['p90'] * 1e3:.2f} ms, p99 {w['p99'] * 1e3:.2f} ms, "
             f"{win['fallbacks_to_ipopt']} fallbacks." + also,
             "",
         ]
+    return lines
+
+
+def _ocp_touches_off(load: Loader) -> list[str]:
+    """The ``ocp_touches_off`` table(s)."""
+    lines: list[str] = []
     ex = load("ocp_touches_off")
     if ex and "targets" in ex:
         fig = {k: ex.get(k, {}) for k in ("ocp_paper", "ocp_full_hand", "ocp_long", "ocp_window")}
@@ -179,6 +201,12 @@ def summary_markdown(out_dir: Path) -> str:
             + ".",
             "",
         ]
+    return lines
+
+
+def _real_data(load: Loader) -> list[str]:
+    """The ``real_data`` table(s)."""
+    lines: list[str] = []
     real = load("real_data")
     if real and "summary" in real:
         lines += [
@@ -203,6 +231,12 @@ def summary_markdown(out_dir: Path) -> str:
                 f"{s['time_s']['median']:.3f} |"
             )
         lines.append("")
+    return lines
+
+
+def _cli_startup(load: Loader) -> list[str]:
+    """The ``cli_startup`` table(s)."""
+    lines: list[str] = []
     cli = load("cli_startup")
     if cli and "results" in cli:
         lines += [
@@ -218,6 +252,12 @@ def summary_markdown(out_dir: Path) -> str:
                 f"| `{k}` | {r['median_s']:.3f} | {r['p90_s']:.3f} | {r['over_python_s']:.3f} |"
             )
         lines.append("")
+    return lines
+
+
+def _cli_solve(load: Loader) -> list[str]:
+    """The ``cli_solve`` table(s)."""
+    lines: list[str] = []
     main_job = load("cli_solve")
     if main_job and "results" in main_job:
         rep, bat = main_job["report_paper"], main_job["batch"]
@@ -240,6 +280,12 @@ def summary_markdown(out_dir: Path) -> str:
             f"({bat['grasps_per_s']:.0f} grasps/s) | {bat['median_s']:.2f} | | |",
             "",
         ]
+    return lines
+
+
+def _real_sweep(load: Loader) -> list[str]:
+    """The ``real_sweep`` table(s)."""
+    lines: list[str] = []
     sweep = load("real_sweep")
     if sweep and "configs" in sweep:
         b = sweep["baseline_joint_linear_joint_rms_deg"]
@@ -260,6 +306,12 @@ def summary_markdown(out_dir: Path) -> str:
                     f"{c['max_keyframe_tip_error_mm']:.1e} |"
                 )
         lines.append("")
+    return lines
+
+
+def _glove(load: Loader) -> list[str]:
+    """The ``glove`` table(s)."""
+    lines: list[str] = []
     glove = load("glove")
     if glove and "results" in glove:
         r = glove["results"]
@@ -284,6 +336,12 @@ def summary_markdown(out_dir: Path) -> str:
             f"{r['replay_to_keyframes']['median_s']:.3f} | |",
             "",
         ]
+    return lines
+
+
+def _live(load: Loader) -> list[str]:
+    """The ``live`` table(s)."""
+    lines: list[str] = []
     live = load("live")
     if live and "live" in live:
         lv, t = live["live"], live["targets"]
@@ -374,6 +432,12 @@ def summary_markdown(out_dir: Path) -> str:
             ),
             "",
         ]
+    return lines
+
+
+def _batch(load: Loader) -> list[str]:
+    """The ``batch`` table(s)."""
+    lines: list[str] = []
     batch = load("batch")
     if batch and "results" in batch:
         t = batch["targets"]
@@ -402,4 +466,31 @@ def summary_markdown(out_dir: Path) -> str:
             )
         sc = t["scaling_1_to_2"]["measured"]
         lines += ["", f"Scaling efficiency 1 -> 2 workers: {sc:.2f}.", ""]
-    return "\n".join(lines)
+    return lines
+
+
+SECTIONS: tuple[Callable[[Loader], list[str]], ...] = (
+    _ik_paper,
+    _ocp_paper_full_hand,
+    _ocp_long,
+    _ocp_window,
+    _ocp_touches_off,
+    _real_data,
+    _cli_startup,
+    _cli_solve,
+    _real_sweep,
+    _glove,
+    _live,
+    _batch,
+)
+"""Each block's tables, in the order the summary shows them."""
+
+
+def summary_markdown(out_dir: Path) -> str:
+    """Markdown tables of the benchmark JSON files in ``out_dir`` (one section a block)."""
+
+    def load(name: str) -> dict[str, Any] | None:
+        p = out_dir / f"{name}.json"
+        return json.loads(p.read_text()) if p.exists() else None
+
+    return "\n".join(line for section in SECTIONS for line in section(load))

@@ -93,11 +93,6 @@ class OcpSolver:
                 f"OCP solver {self.options.solver!r} is not available here; "
                 f"available: {', '.join(available_solvers())}"
             )
-        if self.options.kernel == "numba" and not compiled.numba_installed():
-            raise InputError(
-                "OCP kernel 'numba' needs numba, which is not installed "
-                "(pip install numba, or kernel = 'numpy')"
-            )
         self._shapes = compiled.ShapeCache()
         self._static = {
             fg.name: FingerStatic.of(fg, self.options) for fg in self.problem.hand.fingers
@@ -123,7 +118,7 @@ class OcpSolver:
         if k == "auto":
             long = max(len(keyframes[f]) for f in self.problem.hand.names) > KERNEL_FIRST_KEYFRAMES
             first = self._solves > 0 or "numba" in sys.modules or long
-            return first and compiled.numba_installed()
+            return first
         return k == "numba"
 
     # ------------------------------------------------------------------ solving

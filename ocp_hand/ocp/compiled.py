@@ -6,12 +6,12 @@ the quadrature of the objective's linear term) is computed once per shape and ke
 angles, the previous solution) goes to the kernel as arrays, and the kernel does the
 rest in one call (:func:`ocp_hand.ocp.kernel.solve_glove`): conditioning, the objective's linear
 term, the warm start, the SQP, the objective at the answer. numba is imported only when
-this path first runs.
+this path first runs. numba is a required dependency: the fast solver's speed is the
+kernel's (a one-shot solve of a short clip runs the numpy path, which does not import it).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import threading
 import time
 from collections import OrderedDict
@@ -48,11 +48,6 @@ runs (measured: about 1e4 with the default weights)."""
 
 SHAPES_KEPT = 32
 """Key-frame shapes a solver object keeps the factor and value columns of."""
-
-
-def numba_installed() -> bool:
-    """Whether numba can be imported (without importing it)."""
-    return importlib.util.find_spec("numba") is not None
 
 
 @lru_cache(maxsize=1)

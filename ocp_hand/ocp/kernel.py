@@ -36,11 +36,11 @@ another file would go on calling an older compile of what it calls here.
 
 from __future__ import annotations
 
-import importlib.util
 from collections.abc import Callable
 from math import comb, cos, inf, isfinite, sin, sqrt
 from typing import Any, TypeVar, cast
 
+import numba
 import numpy as np
 
 from ..timegrid import TIME_TOL_S
@@ -81,11 +81,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _jit(fn: F) -> F:
-    """Compiled by numba (cached on disk) when it is installed; else plain Python."""
-    if importlib.util.find_spec("numba") is None:
-        return fn
-    import numba
-
+    """Compiled by numba (cached on disk), releasing the interpreter lock while it runs;
+    ``fn.py_func`` is the plain Python (the tests run both)."""
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
 
 

@@ -93,8 +93,8 @@ def _workload() -> None:
 
 def uses_kernel(options: OcpOptions) -> bool:
     """Whether a solver object with ``options`` runs the compiled kernel after its first
-    solve (numba installed, the fast solver, the ``kernel`` option not ``numpy``)."""
-    return options.kernel != "numpy" and options.solver != "ipopt" and compiled.numba_installed()
+    solve (the fast solver, the ``kernel`` option not ``numpy``)."""
+    return options.kernel != "numpy" and options.solver != "ipopt"
 
 
 def prepare_kernel(announce: Announce | None = None) -> KernelReady:
