@@ -38,6 +38,7 @@ def __getattr__(name: str) -> Any:
         return ocp_hand_version()
     raise AttributeError(f"module 'ocp_hand' has no attribute {name!r}")
 
+
 __all__ = [
     "JOINTS",
     "METHODS",

@@ -17,8 +17,9 @@ from scipy.optimize import linprog
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.model import tips_and_jacobians
 from ocp_hand.ocp import _start, build, compiled
-from ocp_hand.ocp.conditioning import SINGULAR_RATIO, condition, held_keyframes
+from ocp_hand.ocp.conditioning import condition, held_keyframes
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slopes
+from ocp_hand.ocp.tolerances import SINGULAR_RATIO
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise, random_grasp
 

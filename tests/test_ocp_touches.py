@@ -14,6 +14,7 @@ from ocp_hand.model import fk_expression
 from ocp_hand.ocp import build, ipopt, touches
 from ocp_hand.ocp import spline as sp
 from ocp_hand.ocp.formulation import FingerFormulation, Rows
+from ocp_hand.ocp.tolerances import ACTIVE_TOL
 from ocp_hand.synth import random_grasp
 
 UNSETTLED = [(1, 2), (2, 13), (2, 34), (3, 12)]
@@ -30,7 +31,7 @@ def _grasp(problem, block: int, index: int):
 
 
 def _active(form: FingerFormulation, z: np.ndarray, rows: Rows) -> Rows:
-    return rows.take(np.abs(rows.apply(z) - rows.rhs) <= ipopt.ACTIVE_TOL)
+    return rows.take(np.abs(rows.apply(z) - rows.rhs) <= ACTIVE_TOL)
 
 
 def reduced_by_ipopt(form: FingerFormulation, z0: np.ndarray, rows: Rows) -> np.ndarray:

@@ -25,9 +25,7 @@ def add_commands(sub: Any) -> None:
     )
     b.add_argument("-o", "--output", required=True, help="output directory")
     b.add_argument("--method", help="method (default: the problem's)")
-    b.add_argument(
-        "--format", default="csv", choices=format_names(), help="output format (csv)"
-    )
+    b.add_argument("--format", default="csv", choices=format_names(), help="output format (csv)")
     b.add_argument("--workers", type=COUNT, default=2, help="local worker processes (2)")
     b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     b.add_argument("--dask-local", type=COUNT, metavar="N", help="a Dask LocalCluster of N workers")

@@ -54,6 +54,8 @@ from ..errors import InputError, unknown_name
 
 GLOVE_JOINTS: tuple[str, ...] = ("mcp", "pip", "dip", "abd")
 """Joints a glove reports per finger: flexion of MCP, PIP, DIP [deg] and MCP abduction."""
+
+
 def protocol_path(name: str = "glove.dbc") -> Path:
     """Path of a file of the project's own protocol (``glove.dbc``, ``glove_map.toml``)."""
     return Path(str(resources.files("ocp_hand.glove").joinpath(name)))

@@ -40,7 +40,7 @@ from ..problem import Problem
 LIVE_EXACT_TOUCHES = False
 """The live loop's solver keeps the OCP option ``exact_touches`` off, whatever the problem
 says: moving the bound rows onto their touches takes a few more SQP iterations on the
-solves where a joint touches a bound (up to :data:`~ocp_hand.ocp.fast.MAX_MOVES`), and a
+solves where a joint touches a bound (up to :data:`~ocp_hand.ocp.tolerances.MAX_MOVES`), and a
 deadline cannot wait for them. Measured with ``ocp-hand bench live`` (30 s), latency p50
 1.21 ms and p99 6.4 ms with it (the solve's p99 2.4 ms), against the run committed
 before it, without it (0.81 and 2.07 ms); the answers differ by at most about 1e-5 deg, far below

@@ -56,9 +56,15 @@ from . import compiled, fast, ipopt, touches, windows
 from .conditioning import condition
 from .formulation import SIGN_ROW, FingerFormulation, FingerStatic, Rows, knot_spacing
 from .solution import FingerSolution, OcpSolution, PendingFinger
+from .tolerances import (
+    ACTIVE_TOL,
+    KEYFRAME_TOL_MM,
+    SEAM_TOL,
+    SETTLE_TIE,
+    UNSETTLED_TIE,
+    VIOLATION_TOL,
+)
 
-KEYFRAME_TOL_MM = 1e-6
-"""Largest key-frame fingertip error accepted from a solve [mm]."""
 KERNEL_FIRST_KEYFRAMES = 256
 """With the ``kernel`` option ``auto``, a clip with a finger of more key frames than this
 runs the compiled kernel from a solver object's first solve (numba's import, about 0.35 s,
@@ -325,7 +331,7 @@ class OcpSolver:
         done = [s for _, s in parts]
         err = float(form.keyframe_errors_mm(z).max())
         value_rad, viol = form.max_violations(z)
-        if seam > windows.SEAM_TOL or err > KEYFRAME_TOL_MM or viol > fast.VIOLATION_TOL:
+        if seam > SEAM_TOL or err > KEYFRAME_TOL_MM or viol > VIOLATION_TOL:
             warnings.warn(
                 f"OCP, {fg.name}: the {len(parts)} windows of its long clip do not make one "
                 f"(unknowns {seam:.3g} apart where they meet, key-frame error {err:.3g} mm, "
@@ -397,7 +403,7 @@ class OcpSolver:
             working = Rows.empty()
         z, pts, sti = ipopt.solve_finger(form, start, working, track)
         if len(pts):  # the rows active at IPOPT's solution are the next warm working set
-            pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ipopt.ACTIVE_TOL)
+            pts = pts.take(np.abs(pts.apply(z) - pts.rhs) <= ACTIVE_TOL)
         # the exchange leaves each touch as a cluster of rows, each point's violation under
         # 1e-12 rad, and the answer up to 3e-6 deg from the touches' (tests' random grasps);
         # not with fingertip-path tracking, whose term the settling's objective lacks
@@ -414,7 +420,7 @@ class OcpSolver:
         else:
             sol = self._finish(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
         sol.fallback = fallback
-        if broken > fast.VIOLATION_TOL:
+        if broken > VIOLATION_TOL:
             sti.converged = False  # the last check: no answer breaks a bound unsaid
             sti.message = f"bounds violated by {broken:.3g} at the end"
         if not sti.converged or sol.keyframe_error_mm > KEYFRAME_TOL_MM:
@@ -640,20 +646,9 @@ class SlidingWindow:
         return self._keyframes
 
 
-SETTLE_TIE = 1e-8
-"""Relative objective rise allowed to an answer settled on its touches (:meth:`OcpSolver.
-_settle`): IPOPT's cluster of rows next to a touch lets the spline past the bound by up to
-1e-12 rad between them, so its objective lies below the touches' (measured, up to 1e-10
-relative on the tests' random grasps); a rise beyond the issue's tolerance is another
-answer, not this one settled."""
-UNSETTLED_TIE = 1e-10
-"""Relative objective difference below which two answers of one solve tie
-(:func:`_unsettled`)."""
-
-
 def _unsettled(run: compiled.KernelRun, plain: compiled.KernelRun) -> compiled.KernelRun:
     """With ``exact_touches``, a kernel answer whose rows did not settle on their touches in
-    the moves allowed (:data:`~ocp_hand.ocp.fast.MAX_MOVES`, :data:`~ocp_hand.ocp.fast.
+    the moves allowed (:data:`~ocp_hand.ocp.tolerances.MAX_MOVES`, :data:`~ocp_hand.ocp.fast.
     STALL_AFTER`; ``run``) against the kernel's answer without the moves (``plain``):
     ``plain`` where its objective is lower by more than :data:`UNSETTLED_TIE` relative, else
     ``run``, said unsettled either way. The rows held

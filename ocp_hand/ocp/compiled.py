@@ -26,25 +26,12 @@ from ..keyframes import FingerKeyFrames
 from ..model import Finger
 from ..options import OcpOptions
 from . import banded
-from .conditioning import SINGULAR_RATIO, FingerKeys
+from .conditioning import FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
-from .formulation import (
-    TOUCH_NEWTON,
-    TOUCH_REACH,
-    TOUCH_TAU_TOL,
-    FingerFormulation,
-    FingerStatic,
-    LinearTerm,
-    Rows,
-    objective_shape,
-)
+from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows, objective_shape
 from .solution import FingerSolution, SplineArgs, sample_compiled
 from .spline import _unit_coefficients
-
-MAX_CONDITION = 1e8
-"""Largest squared ratio of the Hessian's Cholesky pivots (a lower bound on its condition
-number) this path takes: it works in the metric of ``H^-1``. Beyond it the numpy solver
-runs (measured: about 1e4 with the default weights)."""
+from .tolerances import MAX_CONDITION, SINGULAR_RATIO, TOUCH_NEWTON, TOUCH_REACH, TOUCH_TAU_TOL
 
 SHAPES_KEPT = 32
 """Key-frame shapes a solver object keeps the factor and value columns of."""

@@ -24,16 +24,7 @@ from ..ik import IKProblem, solve_ik
 from ..ik.closed_form import closed_form
 from ..keyframes import KeyFrames
 from ..model import Finger, tips_and_jacobians
-
-SINGULAR_RATIO = 1e-2
-"""A key frame is degenerate when its fingertip Jacobian (w.r.t. the free joints) has
-a condition number above 1 / SINGULAR_RATIO (within about 1.5 deg of the stretched
-finger for the paper's index finger)."""
-ON_BOUND_RAD = 1e-12
-"""A key-frame angle this close to a joint bound [rad] sits on it (a clipped glove angle)."""
-HELD_TOL = 1e-9
-"""A joint on its bound forbids a way along the fingertip equality's free direction when
-its component of the unit direction is beyond this (:func:`held_keyframes`)."""
+from .tolerances import HELD_TOL, ON_BOUND_RAD, SINGULAR_RATIO
 
 
 @dataclass(frozen=True)

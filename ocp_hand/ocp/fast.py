@@ -32,57 +32,24 @@ from numpy.linalg import LinAlgError
 
 from . import banded
 from .formulation import SIGN_ROW, FingerFormulation, Rows
+from .tolerances import (
+    FLAT_GATE,
+    FLAT_STEP_TOL,
+    FLAT_STEPS,
+    MAX_EXCHANGES,
+    MAX_MOVES,
+    MULTIPLIER_TOL,
+    SEARCH_STEP,
+    STEP_TOL,
+    TIP_TOL_MM,
+    VIOLATION_ADD,
+    VIOLATION_TOL,
+)
 
-VIOLATION_ADD = 1e-12
-"""A point joins the working set when it violates its bound by more than this [rad]
-(scaled units for rates and accelerations)."""
-VIOLATION_TOL = 1e-11
-"""Largest violation accepted at the end [rad] (1e-11 rad = 6e-10 deg)."""
-MULTIPLIER_TOL = 1e-10
-"""A bound row leaves the working set when its multiplier is below minus this."""
-STEP_TOL = 1e-10
-"""SQP convergence: largest change of an unknown (scaled) between iterations."""
-TIP_TOL_MM = 1e-9
-"""SQP convergence: largest key-frame fingertip error [mm]."""
-FLAT_STEP_TOL = 1e-18
-"""SQP convergence at the round-off floor: a step whose quadratic form ``dz' H dz / 2``
-is below this, on :data:`FLAT_STEPS` iterations in a row, moves only along directions the
-objective hardly sees, and is round-off. Two key frames of a still hand leave such
-directions: ``H``'s smallest eigenvalues are then 2e-7 against 3e4 (a quadratic in time
-through both knots has no jerk), and the steps along them stay at 1e-7 (scaled) for ever,
-above :data:`STEP_TOL`; their effect on the angles is below 1e-8 rad. At 1e-18 a step
-along a direction with eigenvalue 0.01 or more is below 1.5e-8 (scaled)."""
-FLAT_STEPS = 3
-FLAT_GATE = 1e-6
-"""Only steps smaller than this (largest change of an unknown, scaled) are tested for it:
-the test costs a banded product a step, measured at about 1 ms of the 4-finger 12 s
-clip's 6 ms solve when made on every step."""
-MAX_EXCHANGES = 60
-"""Working-set changes allowed per QP, plus 10 per segment, joint and bounded derivative,
-before the solve counts as failed."""
 MAX_ITER_MESSAGE = "stopped at the cap of {max_iter} SQP iterations"
 BOUNDS_LEFT_MESSAGE = "bounds violated by {viol:.3g} rad at the end"
 """How a solve that ran out of iterations, or ended with a bound violated, says so (the
 numpy path and the compiled kernel alike)."""
-MAX_MOVES = 12
-"""With ``exact_touches``: moves of the bound rows onto the touches allowed per QP (numpy
-path), per solve (compiled kernel) and per IPOPT solve; beyond them the rows stay where
-they are. Measured on the tests' 200 random grasps and the bench's sliding window: most
-touches settle in 2-5 moves; those that do not settle in 12 did not in 20 either (the
-fast solver and IPOPT more than 1e-6 deg apart on 5 grasps with 12 or 20, 7 with 8), and
-the window's p99 went from 2.2 ms with 20 to 1.9 ms."""
-STALL_AFTER = 5
-STALL_RATIO = 0.5
-"""The compiled kernel gives up moving its rows onto the touches (the answer unsettled) when,
-after :data:`STALL_AFTER` moves, a move is larger than :data:`STALL_RATIO` of the one
-before: rows that settle shrink their moves tenfold and more a move once the secant has
-two places (measured: 3.8e-5, 1.9e-5, 1.4e-7, 2.9e-10 segment time; 2-5 moves on the
-bench's sliding window), and the ones that do not settle swing between places for all
-:data:`MAX_MOVES`. Measured on the window: p99 3.0 ms without the rule, 1.8 ms with it;
-after 3 moves instead of 5, one more of the tests' 200 random grasps is left unsettled."""
-SEARCH_STEP = 1e-4
-"""SQP steps (largest change of an unknown) below which each QP searches the splines
-for new bound points; above it, the QP uses the working set's candidates only."""
 
 
 @dataclass

@@ -41,40 +41,21 @@ from ..model import Finger, fk_expression, tips_and_jacobians
 from ..options import OcpOptions
 from . import spline
 from .conditioning import FingerKeys
+from .tolerances import (
+    ROOT_IMAG_TOL,
+    ROOT_POLISH,
+    SAMPLES_PER_SEGMENT,
+    TOUCH_MERGE,
+    TOUCH_NEWTON,
+    TOUCH_REACH,
+    TOUCH_TAU_TOL,
+    VIOLATION_SCREEN,
+)
 
 T = spline.TIME_SCALE_S
 SIGN_ROW = 10
 """Row orders from this up are sign rows on a knot's rate or acceleration (see
 :meth:`FingerFormulation.point_rows`)."""
-TOUCH_TAU_TOL = 1e-11
-"""A bound row inside a segment is moved onto its spline's extreme when it is farther from
-it than this (segment time)."""
-TOUCH_NEWTON = 8
-"""Newton steps at most, from a bound row's place to its spline's peak."""
-TOUCH_REACH = 0.05
-"""The farthest (segment time) a bound row is moved onto an extreme."""
-TOUCH_MERGE = 1e-9
-"""Bound rows of one joint, order and side closer than this (segment time) are one."""
-VIOLATION_SCREEN = 1e-13
-"""A segment is searched for a violation only when its Bernstein hull passes a bound by
-more than this (scaled units); below it, round-off."""
-SAMPLES_PER_SEGMENT = 16
-"""Grid on which each segment's extremes are bracketed: the numpy search's candidates
-beside the derivative's roots (``_extremes``), the compiled search's starts."""
-EXTREME_NEWTON = 40
-"""The compiled search (:func:`ocp_hand.ocp.kernel._worst_point`): steps at most of the
-ascent from each grid point to the local maximum next to it (a start stops once its step is
-below :data:`EXTREME_STEP_TOL`); the start that heads for a dip 0.014 of a segment from a
-pinned knot needs eight (``test_worst_point_finds_the_dip_next_to_a_pinned_knot``)."""
-EXTREME_HALVINGS = 40
-"""The compiled search: halvings at most of an uphill step that lands lower than it
-started."""
-EXTREME_NUDGES = 24
-"""The compiled search: a start stuck where ``side * p`` is not concave looks at 1/2, 1/4,
-..., 2^-24 of its step cap each way."""
-EXTREME_STEP_TOL = 1e-12
-"""The compiled search: a start whose step (segment time) is below this has converged (the
-value there is then off by the square of it)."""
 
 
 def inside_segment(order: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -975,12 +956,6 @@ class FingerFormulation:
 
 
 _GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
-ROOT_IMAG_TOL = 1e-4
-"""A root of a segment's derivative with an imaginary part up to this (segment time) is taken
-as a candidate for the segment's extreme (``_extremes``): a double root (a flat touch, an
-inflection) comes out of the eigenvalues as a pair about ``sqrt(eps)`` off the real line."""
-ROOT_POLISH = 4
-"""Newton steps on the derivative that polish each root candidate (``_extremes``)."""
 
 
 @lru_cache(maxsize=8)

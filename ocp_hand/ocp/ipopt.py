@@ -19,28 +19,21 @@ import casadi as ca
 import numpy as np
 
 from ..model import fk_expression
-from .fast import MAX_MOVES, VIOLATION_TOL
 from .formulation import FingerFormulation, Rows
+from .tolerances import (
+    ACTIVE_TOL,
+    CERTIFY_REL,
+    CERTIFY_TIP_MM,
+    DUAL_INF_TOL,
+    IPOPT_ITERATIONS_PER_CAP,
+    MAX_MOVES,
+    MAX_ROUNDS,
+    VIOLATION_ADD,
+    VIOLATION_TOL,
+)
 
-VIOLATION_ADD = 1e-12
-"""Points violated by more than this [rad] join the NLP's rows (IPOPT's own feasibility
-tolerance is 1e-10)."""
-IPOPT_ITERATIONS_PER_CAP = 10
-"""IPOPT's iteration cap is this times ``max_iter`` (an interior-point iteration is cheaper
-and less decisive than an SQP one; the fallback must not give up early)."""
 STALL_STATUSES = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 """IPOPT statuses taken as converged once the solution is checked feasible."""
-MAX_ROUNDS = 30
-"""Exchange rounds before the solve counts as failed."""
-DUAL_INF_TOL = 1e-10
-"""IPOPT's own test on the unscaled dual infeasibility. Its ``tol`` (1e-12) is on the
-dual infeasibility divided by the mean multiplier over 100, so with the fingertip rows'
-large multipliers it stopped early, started cold: 7.8e-6 above the optimum in objective and
-2.5e-3 deg off in angles on one random grasp of the tests' 200, and 49 of the 191 that both
-solvers solve more than 1e-6 deg off the fast solver's answer (which IPOPT confirmed when
-started there). At 1e-10: at most 1.2e-5 deg apart (32 grasps over 1e-6 deg) and at most
-8.9e-8 above in objective; the 8 grasps IPOPT could not solve within its iteration cap
-before are the 8 it cannot solve now."""
 PLATEAU_STOP = {
     "acceptable_tol": 1e-9,
     "acceptable_dual_inf_tol": DUAL_INF_TOL,
@@ -55,8 +48,6 @@ the adaptive barrier then walks away from such a point: seen on the fingertip-tr
 objective with a cluster of bound rows, converged at iteration 50 and stuck at a dual
 infeasibility of 3e-4 by iteration 2000). Not the first attempt: stopped there, earlier
 rounds of other grasps leave points that later rounds cannot restore."""
-ACTIVE_TOL = 1e-9
-"""A bound row holds with equality within this (scaled units)."""
 CLUSTER_ROUNDS = 6
 """With ``exact_touches``: from this exchange round on, the active rows move onto their
 touches before new points join (:func:`solve_finger`). Points converging on a touch leave a
@@ -156,14 +147,6 @@ def _nlp(
         np.concatenate(lbg) if lbg else np.zeros(0),
         np.concatenate(ubg) if ubg else np.zeros(0),
     )
-
-
-CERTIFY_REL = 1e-8
-"""A round IPOPT cannot finish (restoration failed, say) keeps its last iterate when that
-breaks no bound anywhere (:data:`~ocp_hand.ocp.fast.VIOLATION_TOL`), holds the key frames
-and costs at most this much more, relative, than the round before (:func:`_certified`)."""
-CERTIFY_TIP_MM = 1e-6
-"""... and its key-frame fingertip error is at most this [mm]."""
 
 
 def _certified(form: FingerFormulation, z: np.ndarray, z_relaxed: np.ndarray) -> bool:

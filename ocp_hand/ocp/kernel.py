@@ -44,38 +44,37 @@ import numba
 import numpy as np
 
 from ..timegrid import TIME_TOL_S
-from .conditioning import HELD_TOL, ON_BOUND_RAD
+from .formulation import SIGN_ROW
+from .spline import TIME_SCALE_S
 
 # the numpy path's tolerances and the formulation's constants, the same here (numba reads
 # them when it compiles)
-from .fast import (
-    FLAT_GATE,
-    FLAT_STEP_TOL,
-    FLAT_STEPS,
-    MAX_EXCHANGES,
-    MAX_MOVES,
-    MULTIPLIER_TOL,
-    STALL_AFTER,
-    STALL_RATIO,
-    STEP_TOL,
-    TIP_TOL_MM,
-    VIOLATION_ADD,
-    VIOLATION_TOL,
-)
-from .formulation import (
+from .tolerances import (
     EXTREME_HALVINGS,
     EXTREME_NEWTON,
     EXTREME_NUDGES,
     EXTREME_STEP_TOL,
+    FLAT_GATE,
+    FLAT_STEP_TOL,
+    FLAT_STEPS,
+    HELD_TOL,
+    MAX_EXCHANGES,
+    MAX_MOVES,
+    MULTIPLIER_TOL,
+    ON_BOUND_RAD,
     SAMPLES_PER_SEGMENT,
-    SIGN_ROW,
+    STALL_AFTER,
+    STALL_RATIO,
+    STEP_TOL,
+    TIP_TOL_MM,
     TOUCH_MERGE,
     TOUCH_NEWTON,
     TOUCH_REACH,
     TOUCH_TAU_TOL,
+    VIOLATION_ADD,
     VIOLATION_SCREEN,
+    VIOLATION_TOL,
 )
-from .spline import TIME_SCALE_S
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -1398,7 +1397,7 @@ def solve_finger(
     exact : bool
         The ``exact_touches`` option: after each QP the working rows inside segments are
         moved onto their touches (:func:`settle_rows`), and the SQP converges only on an
-        iteration that moves none (at most :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves;
+        iteration that moves none (at most :data:`~ocp_hand.ocp.tolerances.MAX_MOVES` moves;
         then the rows stay, and the answer says so).
 
     Returns
@@ -1728,7 +1727,7 @@ def solve_finger(
                 info_int,
                 last_move,
             )
-        # the step's dz' H dz (see fast.FLAT_STEP_TOL), for small steps only
+        # the step's dz' H dz (see tolerances.FLAT_STEP_TOL), for small steps only
         quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
         z[:] = z_new

@@ -12,9 +12,7 @@ from ..model import Finger
 from ..result import SolverResult
 from .formulation import FingerFormulation, Rows
 from .spline import _unit_coefficients
-
-ROUNDOFF_RAD = 1e-12
-"""Bound violations up to this [rad] are round-off and are projected away when sampling."""
+from .tolerances import ROUNDOFF_RAD
 
 
 class SplineArgs(NamedTuple):
@@ -90,7 +88,7 @@ class FingerSolution:
         when IPOPT answered.
     touches_settled : bool
         With the ``exact_touches`` option: whether the fast solver's bound rows settled on
-        their touches (False when neither :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves nor
+        their touches (False when neither :data:`~ocp_hand.ocp.tolerances.MAX_MOVES` moves nor
         Newton's method, :func:`~ocp_hand.ocp.touches.settle`, put them there; the answer
         still meets the key frames and the bounds everywhere).
     windows : int

@@ -6,7 +6,7 @@ touches: points inside a segment where ``side * q^(m)`` peaks at the limit. The 
 the rows are moved onto the peaks and solved again until they stay. Those moves are a
 fixed-point iteration: each holds the spline at the last peak and ignores that the peak
 moves with the unknowns. Where two touches sit close together, or a touch lies on a flat
-stretch, the map swings, and after :data:`~ocp_hand.ocp.fast.MAX_MOVES` moves the rows are
+stretch, the map swings, and after :data:`~ocp_hand.ocp.tolerances.MAX_MOVES` moves the rows are
 left near, not on, their touches (the answer "unsettled", 2e-6 deg off the optimum on
 some of the tests' random grasps).
 
@@ -28,23 +28,19 @@ import numpy as np
 from numpy.linalg import LinAlgError
 
 from . import spline
-from .fast import KKT, MULTIPLIER_TOL, TIP_TOL_MM, VIOLATION_ADD
+from .fast import KKT
 from .formulation import FingerFormulation, Rows
-
-NEWTON_STEPS = 12
-"""Newton steps at most."""
-STEP_TOL = 1e-13
-"""Converged when no unknown (scaled) changes by more than this in a step and no touch
-moves by more than :data:`PEAK_TOL`."""
-PEAK_TOL = 1e-12
-"""Largest move of a touch (scaled time) at convergence."""
-MAX_DROPS = 2
-"""Rows that may leave the active set (their multipliers negative once settled) per call."""
-HALVINGS = 6
-"""A Newton step after which a touch has no peak within reach is halved, at most this often."""
-SAME_TOUCH = 1e-7
-"""Rows of one joint, order and side whose peaks lie closer than this (scaled time) hold
-one touch (a cluster the exchange left)."""
+from .tolerances import (
+    MULTIPLIER_TOL,
+    SETTLE_HALVINGS,
+    SETTLE_MAX_DROPS,
+    SETTLE_NEWTON_STEPS,
+    SETTLE_PEAK_TOL,
+    SETTLE_SAME_TOUCH,
+    SETTLE_STEP_TOL,
+    TIP_TOL_MM,
+    VIOLATION_ADD,
+)
 
 
 class Settled(NamedTuple):
@@ -100,14 +96,14 @@ def settle(
     first = np.lexsort((u, code))
     keep = np.ones(u.size, dtype=bool)
     a, b = first[:-1], first[1:]
-    keep[b[(code[a] == code[b]) & (np.abs(u[b] - u[a]) < SAME_TOUCH)]] = False
+    keep[b[(code[a] == code[b]) & (np.abs(u[b] - u[a]) < SETTLE_SAME_TOUCH)]] = False
     joint, order, side, u = joint[keep], order[keep], side[keep], u[keep]
     ts, h, last = form.ts, form.h, form.K - 2
     n_fixed = len(form.eq_fixed)
     mu = np.zeros(u.size)
     lam_tip = np.zeros(0)
     steps = drops = 0
-    for steps in range(1, NEWTON_STEPS + 1):  # noqa: B007 (the count is returned)
+    for steps in range(1, SETTLE_NEWTON_STEPS + 1):  # noqa: B007 (the count is returned)
         s = np.clip(np.searchsorted(ts, u, side="right") - 1, 0, last)
         tau = (u - ts[s]) / h[s]
         if np.any((tau <= 0.0) | (tau >= 1.0)):
@@ -129,7 +125,7 @@ def settle(
         lam_tip = lam[n_fixed : len(eq)]
         mu_held, mu = lam[len(eq) : len(eq) + len(held)], lam[len(eq) + len(held) :]
         u_new, ok = peak(z_new, s, joint, order, side, tau)
-        for _ in range(HALVINGS):  # a step that takes a touch's peak away: shorter
+        for _ in range(SETTLE_HALVINGS):  # a step that takes a touch's peak away: shorter
             if ok.all():
                 break
             z_new = 0.5 * (z + z_new)
@@ -140,7 +136,7 @@ def settle(
         z = z_new
         du = float(np.abs(u_new - u).max(initial=0.0))
         u = u_new
-        if dz > STEP_TOL or du > PEAK_TOL:
+        if dz > SETTLE_STEP_TOL or du > SETTLE_PEAK_TOL:
             continue
         # converged on this active set: a row whose multiplier is negative leaves it (the
         # most negative), and the steps go on without it
@@ -151,7 +147,7 @@ def settle(
         low_touch = mu[worst_touch] if worst_touch >= 0 else np.inf
         if min(low_held, low_touch) >= -MULTIPLIER_TOL:
             break
-        if drops == MAX_DROPS:
+        if drops == SETTLE_MAX_DROPS:
             return None
         drops += 1
         if low_held < low_touch:

@@ -40,13 +40,6 @@ WINDOW_MARGIN = 32
 HAND_OVER_REACH = 8
 """Knots a hand-over may move from the planned core boundary (each window then keeps at
 least ``WINDOW_MARGIN - HAND_OVER_REACH`` knots of margin beyond it)."""
-SEAM_TOL = 1e-7
-"""Neighbouring windows' unknowns may disagree by this at most where one hands over to
-the next (rad, per scaled time); beyond it the margins did not make the windows the
-clip's, and the finger is solved whole. Measured on the 30 s stream above: 1e-13 to
-4e-13 on four fingers, 3.7e-8 on one (a bound touched beside the hand-over: the rows
-settle on it to the solvers' own tolerance, as two whole solves do); with margins of 24
-knots 1e-10 to 5e-10, of 2 knots 3e-2 to 5e-2."""
 
 
 class Window(NamedTuple):

@@ -20,6 +20,8 @@ from ..registry import BASELINE, RECOMMENDED, Registry
 from .cyberglove import find_repetition
 
 Source = Callable[[Problem], KeyFrames]
+
+
 def _from_file(problem: Problem) -> KeyFrames:
     assert problem.keyframes_path is not None
     return read_keyframes(problem.keyframes_path)
