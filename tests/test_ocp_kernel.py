@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -579,3 +580,50 @@ def test_windows_by_the_numpy_path_and_a_seam_that_does_not_meet(monkeypatch):
     assert any(again.fingers[f].windows == 1 for f in problem.hand.names)
     for f in problem.hand.names:  # whole, or windows whose seams met to 1e-9 rad
         assert np.abs(again.sample(f, t) - whole.sample(f, t)).max() <= 1e-6
+
+
+CALLER = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from pkg.caller import twice
+print(twice(1.0))
+"""
+
+
+@pytest.mark.parametrize("jit", ["package", "numba"])
+def test_the_kernel_cache_follows_every_file_of_the_package(tmp_path, jit):
+    """A compiled caller in one file and its callee in another: after the callee's file
+    changes, a new process gets the new callee through the kernel's cache (its stamp
+    covers the package), where numba's own per-file stamp hands back the old compile."""
+    from ocp_hand.ocp.kernel import _jit
+
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "_jit.py").write_text(Path(_jit.__file__).read_text())
+    decorate = (
+        "from ._jit import _jit as jit\n"
+        if jit == "package"
+        else "import numba\njit = numba.njit(cache=True)\n"
+    )
+    (pkg / "callee.py").write_text(decorate + "@jit\ndef value(x):\n    return x + 1.0\n")
+    (pkg / "caller.py").write_text(
+        decorate + "from .callee import value\n@jit\ndef twice(x):\n    return 2.0 * value(x)\n"
+    )
+
+    def run() -> float:
+        out = subprocess.run(
+            [sys.executable, "-c", CALLER, str(tmp_path)],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=300,
+        )
+        return float(out.stdout.split()[-1])
+
+    assert run() == 4.0
+    (pkg / "callee.py").write_text(decorate + "@jit\ndef value(x):\n    return x + 2.0\n")
+    if jit == "package":
+        assert run() == 6.0
+    else:  # the reason the kernel has its own cache stamp
+        assert run() == 4.0

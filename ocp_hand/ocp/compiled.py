@@ -393,31 +393,35 @@ def run_kernel(
     tips = np.empty((K, 2)) if keys is None else np.ascontiguousarray(keys.tip_mm, dtype=float)
     pinned = np.empty(K, dtype=bool) if keys is None else keys.pinned.copy()
     previous = _NO_PREVIOUS if prev is None else previous_arrays(prev)
+    finger_args = k.FingerArgs(
+        static.lengths,
+        static.fixed_q,
+        static.free_index,
+        np.nan if static.couple is None else float(static.couple),
+    )
+    shape_args = k.ShapeArgs(
+        shape.factor,
+        shape.value_columns,
+        shape.diagonal_blocks,
+        shape.lower_blocks,
+        shape.cross_band,
+        shape.gram_band,
+    )
     z, w_int, w_f, info_i, info_f, slopes, g, const, objective = k.solve_glove(
         time_s,
         q_key,
         keys is not None,
         tips,
         pinned,
-        static.lengths,
-        static.fixed_q,
-        static.free_index,
-        np.nan if static.couple is None else float(static.couple),
+        finger_args,
+        k.BoundArgs(static.limit_table, static.orders_mask),
+        shape_args,
+        k.PreviousArgs(*previous),
+        k.SplineTables(unit, bern),
         SINGULAR_RATIO,
-        static.limit_table,
-        static.orders_mask,
         options.weights[3],
         options.weights[2],
-        shape.factor,
-        shape.value_columns,
-        shape.cross_band,
-        shape.gram_band,
-        *previous,
-        unit,
-        bern,
         int(options.max_iter),
-        shape.diagonal_blocks,
-        shape.lower_blocks,
         bool(options.exact_touches if exact is None else exact),
     )
     return KernelRun(

@@ -1,0 +1,96 @@
+"""numba's compile, with a disk cache keyed on the whole kernel package.
+
+numba keeps each compiled function in a cache whose index carries a stamp of the
+function's own source file; a function compiled into a caller in another file is not in
+that stamp, so after an edit of the callee the caller's cache would hand back the older
+compile. Here the stamp is a hash of every source file of this package
+(:func:`package_stamp`), so any edit to the kernel recompiles all of it, and the files
+can follow the maths (one concern each) instead of sharing one stamp.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, TypeVar, cast
+
+import numba
+from numba.core.caching import (
+    CompileResultCacheImpl,
+    FunctionCache,
+    InTreeCacheLocator,
+    UserProvidedCacheLocator,
+    UserWideCacheLocator,
+)
+from numba.core.dispatcher import Dispatcher
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+"""The kernel package's directory (every ``*.py`` in it goes into the stamp)."""
+
+
+@lru_cache(maxsize=8)
+def _stamp_of(signature: tuple[tuple[str, int, int], ...]) -> str:
+    """SHA-256 of the files named in ``signature`` ((path, mtime [ns], size) each)."""
+    digest = hashlib.sha256()
+    for path, _, _ in signature:
+        digest.update(Path(path).name.encode())
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+def package_stamp() -> str:
+    """A hash of every source file of the kernel package (re-read when a file's time or
+    size changes)."""
+    files = sorted(PACKAGE_DIR.glob("*.py"))
+    signature = tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in files)
+    return _stamp_of(signature)
+
+
+class _PackageStamp:
+    """Locator mixin: the freshness stamp is the package's, not one file's."""
+
+    def get_source_stamp(self) -> str:
+        return package_stamp()
+
+
+class _UserProvidedLocator(_PackageStamp, UserProvidedCacheLocator):
+    """``NUMBA_CACHE_DIR``, when set."""
+
+
+class _InTreeLocator(_PackageStamp, InTreeCacheLocator):
+    """``__pycache__`` beside the sources, when writable."""
+
+
+class _UserWideLocator(_PackageStamp, UserWideCacheLocator):
+    """The user's cache directory (a read-only install)."""
+
+
+class _KernelCacheImpl(CompileResultCacheImpl):
+    _locator_classes = [  # noqa: RUF012 (numba's own class attribute)
+        _UserProvidedLocator,
+        _InTreeLocator,
+        _UserWideLocator,
+    ]
+
+
+class KernelCache(FunctionCache):
+    """numba's function cache with the package-wide stamp."""
+
+    _impl_class = _KernelCacheImpl
+
+
+def _jit(fn: F) -> F:
+    """Compiled by numba (cached on disk under the package stamp), releasing the
+    interpreter lock while it runs; ``fn.py_func`` is the plain Python (the tests run
+    both). With ``NUMBA_DISABLE_JIT`` set, ``fn`` itself."""
+    compiled: Any = numba.njit(nogil=True)(fn)
+    if isinstance(compiled, Dispatcher):
+        compiled._cache = KernelCache(compiled.py_func)  # type: ignore[attr-defined]
+    return cast(F, compiled)
+
+
+__all__ = ["KernelCache", "package_stamp"]

@@ -1,0 +1,93 @@
+"""What the kernel's entry points take, as named tuples (numba compiles them as typed
+tuples: each field keeps its name in the Python and its type in the compile)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class FingerArgs(NamedTuple):
+    """The finger's kinematics."""
+
+    lengths: np.ndarray
+    """Link lengths (4,) [mm] (cmc, mcp, pip, dip links)."""
+    fixed_q: np.ndarray
+    """Angles of the joints that are not unknowns (4,) [rad]."""
+    free: np.ndarray
+    """The free joints' indices into (cmc, mcp, pip, dip) (nj,), int."""
+    couple: float
+    """dip = couple * pip, or NaN: not coupled."""
+
+
+class BoundArgs(NamedTuple):
+    """The joint bounds on the spline."""
+
+    table: np.ndarray
+    """Lower and upper bounds of value, rate and acceleration (3, 2, nj) (rad and scaled
+    time; inf: none)."""
+    orders: np.ndarray
+    """Which of value, rate, acceleration are bounded (3,), bool."""
+
+
+class ShapeArgs(NamedTuple):
+    """What the key-frame shape (the knots' spacing) fixes, kept by the solver object."""
+
+    factor: np.ndarray
+    """The Hessian's Cholesky factor in LAPACK's lower band storage (bw + 1, n)."""
+    value_columns: np.ndarray
+    """The value columns of ``H^-1`` (K nj, n) (:func:`~.rows.value_columns`; multiplier
+    view), else empty."""
+    diagonal_blocks: np.ndarray
+    """The Hessian's diagonal blocks (K, B, B) for the stagewise view, else (0, B, B)."""
+    lower_blocks: np.ndarray
+    """The Hessian's blocks of each knot against the one before (K - 1, B, B), stagewise
+    view, else empty."""
+    cross_band: np.ndarray
+    """Weighted quadrature band of the reference against the unknowns (the objective's
+    linear term, :mod:`ocp_hand.ocp.objective`)."""
+    gram_band: np.ndarray
+    """Weighted quadrature band of the reference against itself (the constant)."""
+
+
+class PreviousArgs(NamedTuple):
+    """The previous solution of this finger, for a warm start (empty times: cold)."""
+
+    time_s: np.ndarray
+    """Its key-frame times (Kp,) [s]."""
+    z: np.ndarray
+    """Its unknowns."""
+    glove: np.ndarray
+    """Its free joints' glove angles (Kp, nj) [rad]."""
+    rows: np.ndarray
+    """Its working set's (segment, joint, order, side) (m, 4), int."""
+    tau: np.ndarray
+    """Where in its segment each working row sits (m,) [0, 1]."""
+
+
+class SplineTables(NamedTuple):
+    """Constants of the spline basis."""
+
+    unit: np.ndarray
+    """The unit segment's basis coefficients."""
+    bern: np.ndarray
+    """Bernstein conversion matrices (:func:`~.glove.bernstein_tables`)."""
+
+
+class KeyRows(NamedTuple):
+    """The key frames' equality rows of one solve."""
+
+    pin_index: np.ndarray
+    """Pinned rows: ``z[pin_index[i]] = pin_value[i]`` (value unknowns)."""
+    pin_value: np.ndarray
+    """Their values [rad]."""
+    tip_keys: np.ndarray
+    """Fingertip key frames (Kt,)."""
+    tip_target: np.ndarray
+    """Their targets (Kt, 2) [mm]."""
+    all_target: np.ndarray
+    """Every key frame's fingertip target (K, 2) [mm] (for the final error)."""
+
+
+__all__ = ["BoundArgs", "FingerArgs", "KeyRows", "PreviousArgs", "ShapeArgs", "SplineTables"]

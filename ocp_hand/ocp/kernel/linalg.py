@@ -1,0 +1,79 @@
+"""TODO."""
+
+from __future__ import annotations
+
+from math import sqrt
+
+import numpy as np
+
+from ._jit import _jit
+
+
+@_jit
+def _band_quadratic(lb: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
+    """``d' H d = |L' d|^2`` for ``d = x - y``, with ``H = L L'`` banded (``lb``, LAPACK's
+    lower band storage)."""
+    bw = lb.shape[0] - 1
+    n = x.size
+    quad = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(j, min(n, j + bw + 1)):
+            acc += lb[i - j, j] * (x[i] - y[i])
+        quad += acc * acc
+    return quad
+
+
+@_jit
+def _band_solve(lb: np.ndarray, x: np.ndarray, first: int) -> None:
+    """``x = H^-1 x`` in place with ``H = L L'`` banded (``lb``, LAPACK's lower band
+    storage: ``lb[i - j, j] = L[i, j]``); ``x`` is zero before index ``first``."""
+    bw = lb.shape[0] - 1
+    n = x.size
+    for i in range(first, n):
+        acc = x[i]
+        for j in range(max(first, i - bw), i):
+            acc -= lb[i - j, j] * x[j]
+        x[i] = acc / lb[0, i]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, min(n, i + bw + 1)):
+            acc -= lb[k - i, i] * x[k]
+        x[i] = acc / lb[0, i]
+
+
+@_jit
+def _delete(L: np.ndarray, na: int, pos: int) -> None:
+    """The Cholesky factor ``L`` of ``M`` (``na`` rows) made that of ``M`` without row and
+    column ``pos``, in place (rows ``0 .. na - 2``): the rows below ``pos`` move up, and
+    Givens rotations of neighbouring columns make the factor lower triangular again.
+    ``O(na^2)`` instead of a new factorisation; the pivots only grow (a row fewer)."""
+    for i in range(pos, na - 1):
+        for k in range(i + 2):
+            L[i, k] = L[i + 1, k]
+    for j in range(pos, na - 1):
+        x, y = L[j, j], L[j, j + 1]
+        r = sqrt(x * x + y * y)
+        c, s = x / r, y / r
+        for i in range(j, na - 1):
+            a, b = L[i, j], L[i, j + 1]
+            L[i, j] = c * a + s * b
+            L[i, j + 1] = c * b - s * a
+        L[j, j + 1] = 0.0
+    for i in range(na - 1):
+        L[i, na - 1] = 0.0
+
+
+@_jit
+def _chol_solve(L: np.ndarray, na: int, y: np.ndarray, out: np.ndarray) -> None:
+    """``out = M^-1 y`` with ``M = L L'``."""
+    for i in range(na):
+        s = y[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(na - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, na):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]

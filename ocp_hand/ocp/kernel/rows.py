@@ -1,0 +1,233 @@
+"""TODO."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..formulation import SIGN_ROW
+from ..spline import TIME_SCALE_S
+from ._jit import _jit
+from .linalg import _band_solve
+
+# status codes of solve_finger
+CONVERGED = 0
+
+
+MAX_ITER = 1
+
+
+SINGULAR = 2
+
+
+NO_SETTLE = 3
+
+
+NOT_FINITE = 4
+
+
+BOUNDS_LEFT = 5
+
+
+# columns of the int row table: 6 unknowns, then segment, joint, order, side (-1 for equalities);
+# of the float table: 6 coefficients, then the right-hand side, tau, and BANNED
+SEG, JOINT, ORDER, SIDE = 6, 7, 8, 9
+
+
+RHS, TAU, BANNED = 6, 7, 8
+
+
+@_jit
+def _grow(ri: np.ndarray, rf: np.ndarray, need: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row tables with room for ``need`` rows (doubled when full)."""
+    if need <= ri.shape[0]:
+        return ri, rf
+    cap = max(need, 2 * ri.shape[0])
+    ri2 = np.zeros((cap, 10), dtype=np.int64)
+    rf2 = np.zeros((cap, 9))
+    ri2[: ri.shape[0]] = ri
+    rf2[: rf.shape[0]] = rf
+    return ri2, rf2
+
+
+@_jit
+def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarray) -> None:
+    """``out[0:6]``: weights of (q0, v0, a0, q1, v1, a1) in the ``order``-th derivative
+    (segment time) at ``tau`` on a segment of length ``h`` (as :func:`spline.rows`)."""
+    for i in range(6):
+        out[i] = 0.0
+    for p in range(order, 6):
+        f = 1.0
+        for k in range(p - order + 1, p + 1):
+            f *= k
+        tp = f * tau ** (p - order)
+        for i in range(6):
+            out[i] += unit[i, p] * tp
+    scale = h**order
+    out[0] /= scale
+    out[1] *= h / scale
+    out[2] *= h * h / scale
+    out[3] /= scale
+    out[4] *= h / scale
+    out[5] *= h * h / scale
+
+
+@_jit
+def sample_degrees(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    t_s: np.ndarray,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    roundoff: float,
+    unit: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``out[i]``: the joint angles (cmc, mcp, pip, dip) [deg] at time ``t_s[i]`` [s] of the
+    splines ``z`` on knots ``ts`` (scaled time, segment lengths ``h``), held at the ends
+    outside them, fixed joints and the coupling ``dip = couple * pip`` (NaN: none) filled
+    in, and values past a bound by at most ``roundoff`` [rad] put on it (as
+    :meth:`~ocp_hand.ocp.solution.FingerSolution.q_rad`)."""
+    K = ts.size
+    nj = free.size
+    B = 3 * nj
+    row = np.zeros(6)
+    q = np.zeros(4)
+    for i in range(t_s.size):
+        x = min(max(t_s[i] / TIME_SCALE_S, ts[0]), ts[K - 1])
+        s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
+        _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
+        for c in range(4):
+            q[c] = fixed_q[c]
+        for j in range(nj):
+            a = s * B + 3 * j
+            b = a + B
+            v = 0.0
+            for d in range(3):
+                v += row[d] * z[a + d] + row[3 + d] * z[b + d]
+            q[free[j]] = v
+        if couple == couple:
+            q[3] = couple * q[2]
+        for c in range(4):
+            v = q[c]
+            if lower[c] - roundoff <= v <= upper[c] + roundoff:
+                v = min(max(v, lower[c]), upper[c])
+            out[i, c] = v * (180.0 / np.pi)
+
+
+@_jit
+def _set_point_row(
+    ri: np.ndarray,
+    rf: np.ndarray,
+    r: int,
+    seg: int,
+    joint: int,
+    order: int,
+    side: int,
+    tau: float,
+    B: int,
+    h: np.ndarray,
+    lim: np.ndarray,
+    unit: np.ndarray,
+) -> None:
+    """Row ``r``: ``side * q_joint^(order)(tau) <= side * limit`` on segment ``seg``; orders
+    from :data:`SIGN_ROW` up are sign rows ``side * q^(order - SIGN_ROW) <= 0``."""
+    for d in range(3):
+        ri[r, d] = seg * B + 3 * joint + d
+        ri[r, 3 + d] = (seg + 1) * B + 3 * joint + d
+    ri[r, SEG] = seg
+    ri[r, JOINT] = joint
+    ri[r, ORDER] = order
+    ri[r, SIDE] = side
+    _basis_row(tau, h[seg], order % SIGN_ROW, unit, rf[r, :6])
+    for i in range(6):
+        rf[r, i] *= side
+    if order < SIGN_ROW:
+        rf[r, RHS] = lim[order, 1, joint] if side > 0 else -lim[order, 0, joint]
+    else:
+        rf[r, RHS] = 0.0
+    rf[r, TAU] = tau
+
+
+@_jit
+def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
+    acc = 0.0
+    for a in range(6):
+        acc += rf[r, a] * z[ri[r, a]]
+    return acc
+
+
+@_jit
+def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> float:
+    """``a_s H^-1 a_r`` from row r's column ``H^-1 a_r`` (see :func:`_fill_columns`)."""
+    acc = 0.0
+    for b in range(6):
+        cb = rf[s, b]
+        if cb != 0.0:
+            acc += cb * cols[r, ri[s, b]]
+    return acc
+
+
+@_jit
+def _fill_columns(
+    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, lb: np.ndarray
+) -> None:
+    """``cols[r] = H^-1 a_r`` for rows ``lo`` to ``hi - 1`` (banded solves with the
+    Cholesky factor ``lb``): with them an entry of the Gram matrix costs six products and
+    the primal point one pass per active row."""
+    for r in range(lo, hi):
+        col = cols[r]
+        first = _scatter_row(ri, rf, r, col)
+        if first < col.size:
+            _band_solve(lb, col, first)
+
+
+@_jit
+def _scatter_row(ri: np.ndarray, rf: np.ndarray, r: int, out: np.ndarray) -> int:
+    """``out = a_r`` (zero but for row ``r``'s unknowns); returns its first unknown
+    (``out.size`` for an empty row)."""
+    out[:] = 0.0
+    first = out.size
+    for a in range(6):
+        c = rf[r, a]
+        if c != 0.0:
+            out[ri[r, a]] += c
+            first = min(first, ri[r, a])
+    return first
+
+
+@_jit
+def _fill_value_columns(
+    ri: np.ndarray, rf: np.ndarray, cols: np.ndarray, lo: int, hi: int, qcols: np.ndarray, B: int
+) -> None:
+    """As :func:`_fill_columns` for rows on the knots' values only (fingertip and pinned
+    rows), from the value columns of ``H^-1`` (:func:`value_columns`): no banded solves."""
+    nj = B // 3
+    for r in range(lo, hi):
+        col = cols[r]
+        col[:] = 0.0
+        for a in range(6):
+            c = rf[r, a]
+            if c != 0.0:
+                u = ri[r, a]
+                src = qcols[(u // B) * nj + (u % B) // 3]
+                for q in range(col.size):
+                    col[q] += c * src[q]
+
+
+@_jit
+def value_columns(lb: np.ndarray, K: int, nj: int) -> np.ndarray:
+    """``H^-1 e_u`` for every value unknown ``u`` (knot k, joint j), row ``k nj + j``."""
+    B = 3 * nj
+    n = K * B
+    out = np.zeros((K * nj, n))
+    for k in range(K):
+        for j in range(nj):
+            u = k * B + 3 * j
+            col = out[k * nj + j]
+            col[u] = 1.0
+            _band_solve(lb, col, u)
+    return out
