@@ -160,12 +160,6 @@ class OcpOptions:
         if self.w_jerk + self.w_reg <= 0:
             raise InputError("OCP needs w_jerk > 0 or w_reg > 0 to be well posed")
 
-    @property
-    def weights(self) -> tuple[float, float, float, float]:
-        """(w_jerk, w_track, w_angles, w_reg); the soft angle target only in mode ``both``."""
-        w_angles = self.w_angles if self.keyframe_mode == "both" else 0.0
-        return (self.w_jerk, self.w_track, w_angles, self.w_reg)
-
 
 OPTION_CLASSES: dict[str, type] = {"joint": JointOptions, "ik": IkOptions, "ocp": OcpOptions}
 """Options class of each method family (the problem file's table has the family's name)."""

@@ -20,6 +20,7 @@ from ocp_hand.ocp import build
 from ocp_hand.ocp import spline as sp
 from ocp_hand.ocp.conditioning import condition
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic
+from ocp_hand.ocp.objective import active_terms, angle_weight
 from ocp_hand.options import OcpOptions
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise, random_grasp, wild_case
@@ -149,7 +150,8 @@ def test_objective_is_its_integrals(paper_problem, k, weights):
     static = FingerStatic.of(fg, opts)
     form = FingerFormulation(fg, condition(fg, kf, static.couple, static.free), opts, static)
     z = form.cold_start() + 0.1 * rng.normal(size=form.n)
-    w_jerk, _, w_angles, w_reg = opts.weights
+    active = dict(active_terms(opts))
+    w_jerk, w_reg, w_angles = (active.get(n, 0.0) for n in ("jerk", "regulariser", "angles"))
     ref = PchipInterpolator(form.ts, form.q_glove, axis=0)
     total = w_angles * float(np.sum((z.reshape(form.K, form.nj, 3)[:, :, 0] - form.q_glove) ** 2))
     for s in range(form.K - 1):
@@ -560,7 +562,7 @@ def test_keyframe_modes_trade_off(paper_problem, paper_keyframes):
     assert dev["joint"] <= 1e-9
     assert dev["both"] < 0.05
     assert dev["tip"] > dev["both"]
-    assert OcpOptions(keyframe_mode="tip").weights[2] == 0.0
+    assert angle_weight(active_terms(OcpOptions(keyframe_mode="tip"))) == 0.0
 
 
 def test_pchip_slopes_are_scipys():

@@ -77,15 +77,12 @@ def test_compiled_conditioning_and_linear_term_are_numpys(paper_problem, seed):
         np.testing.assert_array_equal(pinned, keys.pinned)
         jac = tips_and_jacobians(q, fg.lengths_mm)[1]
         held += int(held_keyframes(fg, q, jac, None, static.free).sum())
-        shape = compiled.ShapeCache().get(form.nj, opts.weights, form.shape_key)
+        shape = compiled.ShapeCache().get(form.nj, form.terms, form.shape_key)
         assert shape is not None
         slopes = np.empty_like(form.q_glove)
         prep.pchip_slopes(form.ts, np.ascontiguousarray(form.q_glove), slopes)
         g = np.empty(form.n)
-        w_reg, w_angles = opts.weights[3], opts.weights[2]
-        c = prep.linear_term(
-            form.q_glove, slopes, shape.cross_band, shape.gram_band, w_reg, w_angles, g
-        )
+        c = prep.linear_term(form.q_glove, slopes, shape.cross_band, shape.gram_band, g)
         np.testing.assert_allclose(slopes, form.slopes, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(g, form.g, rtol=1e-12, atol=1e-12 * np.abs(form.g).max())
         assert c == pytest.approx(form.c, rel=1e-12)

@@ -267,7 +267,7 @@ class OcpSolver:
             tb = time.perf_counter()
             spacing = spacings.get(id(kf.time_s)) or knot_spacing(kf.time_s)
             spacings[id(kf.time_s)] = spacing
-            shape = self._shapes.get(len(static.free), o.weights, spacing[2])
+            shape = self._shapes.get(len(static.free), static.terms, spacing[2])
             build_s = time.perf_counter() - tb
             if shape is not None:
                 # glove angles of an uncoupled finger are conditioned in the kernel

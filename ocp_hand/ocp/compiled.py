@@ -28,7 +28,8 @@ from ..options import OcpOptions
 from . import banded
 from .conditioning import FingerKeys
 from .fast import BOUNDS_LEFT_MESSAGE, MAX_ITER_MESSAGE, FastStats
-from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows, objective_shape
+from .formulation import FingerFormulation, FingerStatic, LinearTerm, Rows
+from .objective import Weights, angle_weight, objective_shape
 from .solution import FingerSolution, SplineArgs, sample_compiled
 from .spline import _unit_coefficients
 from .tolerances import MAX_CONDITION, SINGULAR_RATIO, TOUCH_NEWTON, TOUCH_REACH, TOUCH_TAU_TOL
@@ -75,26 +76,26 @@ class ShapeCache:
         self._lock = threading.Lock()
         """One thread at a time (a solver's fingers may be solved on several)."""
 
-    def get(self, nj: int, weights: tuple[float, ...], shape_key: bytes) -> ShapeData | None:
-        """The shape data of ``nj`` free joints, objective ``weights`` and knots spaced
+    def get(self, nj: int, terms: Weights, shape_key: bytes) -> ShapeData | None:
+        """The shape data of ``nj`` free joints, the objective's ``terms`` (:func:`~ocp_hand.
+        ocp.objective.active_terms`) and knots spaced
         ``shape_key`` (:func:`~ocp_hand.ocp.formulation.knot_spacing`), or None when this
         path does not take it."""
         with self._lock:
-            return self._get(nj, weights, shape_key)
+            return self._get(nj, terms, shape_key)
 
-    def _get(self, nj: int, weights: tuple[float, ...], shape_key: bytes) -> ShapeData | None:
+    def _get(self, nj: int, terms: Weights, shape_key: bytes) -> ShapeData | None:
         K = len(shape_key) // 8 + 1
-        if weights[2] <= 0:
+        if angle_weight(terms) <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
             # the dual method then fails on one in four random grasps in mode "joint"),
             # and in mode "tip" the fingertip rows' curvature changes it every iteration
             return None
-        key = (nj, weights, shape_key)
+        key = (nj, terms, shape_key)
         if key in self._data:
             self._data.move_to_end(key)
             return self._data[key]
-        w_jerk, _, w_angles, w_reg = weights
-        shape = objective_shape(shape_key, nj, w_jerk, w_reg, w_angles)
+        shape = objective_shape(shape_key, nj, terms)
         low = shape.rows >= shape.cols
         r, c = shape.rows[low], shape.cols[low]
         n = K * 3 * nj
@@ -419,8 +420,6 @@ def run_kernel(
         k.PreviousArgs(*previous),
         k.SplineTables(unit, bern),
         SINGULAR_RATIO,
-        options.weights[3],
-        options.weights[2],
         int(options.max_iter),
         bool(options.exact_touches if exact is None else exact),
     )

@@ -32,6 +32,7 @@ from numpy.linalg import LinAlgError
 
 from . import banded
 from .formulation import SIGN_ROW, FingerFormulation, Rows
+from .objective import angle_weight
 from .tolerances import (
     FLAT_GATE,
     FLAT_STEP_TOL,
@@ -306,7 +307,7 @@ def solve_finger(
             search = step <= SEARCH_STEP or len(w) == 0
             # the fingertip rows' curvature matters where nothing else holds the knots: in
             # mode "tip" (no angle target) the family of poses reaching a fingertip is curved
-            curv = form.curvature(z, lam_tip) if form.options.weights[2] == 0 else None
+            curv = form.curvature(z, lam_tip) if angle_weight(form.terms) == 0 else None
             z_new, w, lam_eq = solve_qp(
                 form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z, exact
             )

@@ -5,7 +5,8 @@ acceleration of the joint's quintic spline (:mod:`ocp_hand.ocp.spline`), knot-ma
 ``z[k * B + 3 j + d]`` with ``B = 3 * n_free`` and ``d`` = 0 (q), 1 (v), 2 (a). Time is in
 units of :data:`~ocp_hand.ocp.spline.TIME_SCALE_S` inside.
 
-Objective, one constant quadratic form ``1/2 z'Hz + g'z + c``::
+Objective, one constant quadratic form ``1/2 z'Hz + g'z + c``: the weighted sum of the
+terms of :mod:`ocp_hand.ocp.objective`, by default::
 
     w_jerk  * sum_j integral (d^3 q_j / dt^3)^2 dt           (exact: Gauss-Legendre)
   + w_reg   * sum_j integral (q_j - q_ref_j)^2 dt            (q_ref: the PCHIP of the key frames)
@@ -41,6 +42,7 @@ from ..model import Finger, fk_expression, tips_and_jacobians
 from ..options import OcpOptions
 from . import spline
 from .conditioning import FingerKeys
+from .objective import Weights, active_terms, linear_term, objective_shape
 from .tolerances import (
     ROOT_IMAG_TOL,
     ROOT_POLISH,
@@ -158,125 +160,6 @@ def _tip_functions(
     return f.map(n_keys)
 
 
-@dataclass(frozen=True)
-class _Shape:
-    rows: np.ndarray
-    cols: np.ndarray
-    vals: np.ndarray
-    # the regulariser's reference is the PCHIP of the key frames, a cubic Hermite spline
-    # of v = (y_0 .. y_K-1, d_0 .. d_K-1) per joint (values and slopes at the knots): the
-    # objective's linear term is ``cross @ v`` (rows: knot-major (q, v, a) of the knots)
-    # and its constant ``v' gram v``; both by bands (a knot meets its neighbours only):
-    # ``cross_band[k, d, t, m]`` is the entry of row (knot k, order d) and column (knot
-    # k + t - 1, value m = 0 or slope m = 1); ``gram_band[k, m, t, m2]`` that of (knot k, m)
-    # and (knot k + t - 1, m2) (:func:`band_times`)
-    cross_band: np.ndarray  # (K, 3, 3, 2)
-    gram_band: np.ndarray  # (K, 2, 3, 2)
-
-
-@lru_cache(maxsize=64)
-def objective_shape(h_key: bytes, nj: int, w_jerk: float, w_reg: float, w_angles: float) -> _Shape:
-    """The constant part of the objective for knots spaced ``h_key`` (scaled, as
-    :func:`knot_spacing` gives it): the Hessian's entries (jerk, regulariser, angle
-    target) and the quadrature of the linear term."""
-    hv = np.frombuffer(h_key)
-    S, K = hv.size, hv.size + 1
-    B = 3 * nj
-    seg = np.repeat(np.arange(S), nj)
-    jj = np.tile(np.arange(nj), S)
-    k = seg[:, None] + np.array([0, 0, 0, 1, 1, 1])[None, :]
-    seg_idx = k * B + 3 * jj[:, None] + np.array([0, 1, 2, 0, 1, 2])[None, :]
-    block = w_jerk * spline.gram(hv, 3)
-    if w_reg > 0:
-        block = block + w_reg * spline.gram(hv, 0)
-    block = np.repeat(block, nj, axis=0)
-    rows = np.repeat(seg_idx[:, :, None], 6, axis=2).ravel()
-    cols = np.repeat(seg_idx[:, None, :], 6, axis=1).ravel()
-    vals = 2.0 * block.ravel()
-    if w_angles > 0:
-        qi = (np.arange(K)[:, None] * B + 3 * np.arange(nj)[None, :]).ravel()
-        rows, cols = np.concatenate([rows, qi]), np.concatenate([cols, qi])
-        vals = np.concatenate([vals, np.full(qi.size, 2.0 * w_angles)])
-    n = K * B
-    key = rows * n + cols
-    uniq, inv = np.unique(key, return_inverse=True)
-    x, w = spline.gauss_legendre(spline.GAUSS_POINTS)
-    tau = 0.5 * (x + 1.0)
-    weights = 0.5 * w[None, :] * hv[:, None]
-    r = spline.rows(np.tile(tau, (S, 1)), np.repeat(hv[:, None], tau.size, axis=1), 0)
-    u = tau[None, :]
-    hs = hv[:, None]
-    herm = np.stack(
-        np.broadcast_arrays(
-            (1 + 2 * u) * (1 - u) ** 2,
-            hs * u * (1 - u) ** 2,
-            u**2 * (3 - 2 * u),
-            hs * u**2 * (u - 1),
-        ),
-        axis=-1,
-    )
-    proj = np.einsum("sgi,sgb->sbi", r * weights[:, :, None], herm)  # (S, 4, 6)
-    # where (y0, d0, y1, d1) of segment s sit in v, and where its end values sit in z
-    seg = np.arange(S)
-    v_col = np.stack([seg, K + seg, seg + 1, K + seg + 1], axis=1)  # (S, 4)
-    z_row = np.concatenate(
-        [3 * seg[:, None] + np.arange(3), 3 * (seg[:, None] + 1) + np.arange(3)], axis=1
-    )
-    # by bands: segment s joins knots s and s + 1, so every entry is of a knot and itself
-    # or a neighbour (measured, the dense (3K, 2K) product took 0.7 of a 1.7 ms kernel
-    # solve of an 11 s clip, and a 10 min clip's matrices would need gigabytes)
-    z_knot, z_order = np.divmod(z_row, 3)  # (S, 6)
-    v_knot, v_kind = v_col % K, v_col // K  # (S, 4)
-    cross_band = np.zeros((K, 3, 3, 2))
-    np.add.at(
-        cross_band,
-        (
-            z_knot[:, None, :],
-            z_order[:, None, :],
-            (v_knot[:, :, None] - z_knot[:, None, :] + 1),
-            v_kind[:, :, None],
-        ),
-        proj,
-    )
-    pair = np.einsum("sgb,sgc,sg->sbc", herm, herm, weights)  # (S, 4, 4)
-    gram_band = np.zeros((K, 2, 3, 2))
-    np.add.at(
-        gram_band,
-        (
-            v_knot[:, :, None],
-            v_kind[:, :, None],
-            (v_knot[:, None, :] - v_knot[:, :, None] + 1),
-            v_kind[:, None, :],
-        ),
-        pair,
-    )
-    return _Shape(
-        uniq // n,
-        uniq % n,
-        np.bincount(inv, weights=vals, minlength=uniq.size),
-        cross_band,
-        gram_band,
-    )
-
-
-def band_times(band: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """A quadrature band (``cross_band`` or ``gram_band`` of :class:`_Shape`, shape
-    (K, rows, 3, 2)) times ``v`` (2 K, nj): the K values, then the K slopes, of each joint.
-
-    Returns
-    -------
-    ndarray, shape (K, rows, nj)
-        Entry ``[k, d, j]``: row (knot k, d) of the product, column j.
-    """
-    K = band.shape[0]
-    vv = np.zeros((2, K + 2, v.shape[1]))
-    vv[:, 1:-1] = v.reshape(2, K, -1)  # zero past either end
-    return sum(
-        (np.einsum("kdm,mkj->kdj", band[:, :, t, :], vv[:, t : t + K]) for t in range(3)),
-        start=np.zeros((K, band.shape[1], v.shape[1])),
-    )
-
-
 def knot_spacing(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bytes]:
     """Knot times and segment lengths in scaled time, and the key of what a key-frame
     shape builds: the lengths rounded to 1e-12 (1e-13 s), so that key frames every 80 ms
@@ -339,6 +222,7 @@ class FingerStatic:
     orders_mask: np.ndarray  # (3,) which derivatives are bounded
     free_index: np.ndarray  # the free joints as an int64 array
     lengths: np.ndarray  # link lengths [mm]
+    terms: Weights  # the objective's active terms and their weights
 
     @staticmethod
     def of(finger: Finger, options: OcpOptions) -> FingerStatic:
@@ -376,6 +260,7 @@ class FingerStatic:
             np.array([m in orders for m in range(3)]),
             np.asarray(free, dtype=np.int64),
             np.asarray(finger.lengths_mm, dtype=float),
+            active_terms(options),
         )
 
 
@@ -425,6 +310,7 @@ class FingerFormulation:
         self.ts, self.h, self.shape_key = self.spacing or knot_spacing(t)
         self.lo, self.hi = st.lo, st.hi
         self.fixed_q = st.fixed_q
+        self.terms = st.terms
         self.q_glove = self.keys.q_rad[:, st.free_index]  # (K, nj)
         self.pinned = (
             np.ones(self.K, bool)
@@ -486,26 +372,13 @@ class FingerFormulation:
 
     # ------------------------------------------------------------------ objective
     def _build_objective(self) -> None:
-        o = self.options
-        w_jerk, _, w_angles, w_reg = o.weights
-        shape = objective_shape(self.shape_key, self.nj, w_jerk, w_reg, w_angles)
+        shape = objective_shape(self.shape_key, self.nj, self.terms)
         self.H_rows, self.H_cols, self.H_vals = shape.rows, shape.cols, shape.vals
         if self.linear is not None:  # computed by the compiled kernel
             self.slopes, self.g, self.c = self.linear.slopes, self.linear.g, self.linear.c
             return
-        lin = np.zeros((self.K, self.nj, 3))
-        const = 0.0
         self.slopes = pchip_slopes(self.ts, self.q_glove)
-        if w_reg > 0:
-            v = np.concatenate([self.q_glove, self.slopes])  # (2 K, nj)
-            lin -= 2.0 * w_reg * band_times(shape.cross_band, v).transpose(0, 2, 1)
-            gram_v = band_times(shape.gram_band, v).transpose(1, 0, 2).reshape(2 * self.K, -1)
-            const += float(w_reg * np.sum(v * gram_v))
-        if w_angles > 0:
-            lin[:, :, 0] -= 2.0 * w_angles * self.q_glove
-            const += float(w_angles * np.sum(self.q_glove**2))
-        self.g = lin.ravel()
-        self.c = const
+        self.g, self.c = linear_term(shape, self.q_glove, self.slopes)
 
     def H_times(self, z: np.ndarray) -> np.ndarray:
         """``H @ z`` from the sparse entries."""

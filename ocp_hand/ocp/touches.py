@@ -30,6 +30,7 @@ from numpy.linalg import LinAlgError
 from . import spline
 from .fast import KKT
 from .formulation import FingerFormulation, Rows
+from .objective import angle_weight
 from .tolerances import (
     MULTIPLIER_TOL,
     SETTLE_HALVINGS,
@@ -211,7 +212,7 @@ def _curvature(
     # the fingertip rows' curvature where nothing else holds the knots (mode "tip", as the
     # fast solver's SQP): elsewhere the key frames' own rows hold them, and the steps
     # converge as fast without it
-    if form.options.weights[2] == 0:
+    if angle_weight(form.terms) == 0:
         tr, tc, tv = form.curvature(z, lam_tip)
     else:
         tr, tc, tv = np.zeros(0, int), np.zeros(0, int), np.zeros(0)

@@ -152,43 +152,30 @@ def linear_term(
     slopes: np.ndarray,
     cross_band: np.ndarray,
     gram_band: np.ndarray,
-    w_reg: float,
-    w_angles: float,
     g: np.ndarray,
 ) -> float:
     """The objective's linear term ``g`` (n,) and its constant (returned) for the glove's
-    angles ``q_glove`` (K, nj) [rad] and the reference's slopes, from the shape's
-    quadrature bands ``cross_band`` (K, 3, 3, 2) and ``gram_band`` (K, 2, 3, 2) (as
-    :meth:`~ocp_hand.ocp.formulation.FingerFormulation._build_objective`; the bands are
-    :class:`~ocp_hand.ocp.formulation._Shape`'s): linear in the clip."""
+    angles ``q_glove`` (K, nj) [rad] and the reference's slopes, from the weighted reference
+    bands ``cross_band`` (K, 3, 3, 2) and ``gram_band`` (K, 2, 3, 2) of every term (as
+    :func:`ocp_hand.ocp.objective.linear_term`): linear in the clip."""
     K, nj = q_glove.shape
     B = 3 * nj
     g[:] = 0.0
-    const = 0.0
-    if w_reg > 0.0:
-        quad = 0.0
-        for k in range(K):
-            for t in range(3):
-                kk = k + t - 1
-                if kk < 0 or kk >= K:
-                    continue
-                for j in range(nj):
-                    v0, v1 = q_glove[kk, j], slopes[kk, j]
-                    for d in range(3):
-                        c0, c1 = cross_band[k, d, t, 0], cross_band[k, d, t, 1]
-                        g[k * B + 3 * j + d] -= 2.0 * w_reg * (c0 * v0 + c1 * v1)
-                    u0, u1 = q_glove[k, j], slopes[k, j]
-                    quad += u0 * (gram_band[k, 0, t, 0] * v0 + gram_band[k, 0, t, 1] * v1)
-                    quad += u1 * (gram_band[k, 1, t, 0] * v0 + gram_band[k, 1, t, 1] * v1)
-        const += w_reg * quad
-    if w_angles > 0.0:
-        sq = 0.0
-        for k in range(K):
+    quad = 0.0
+    for k in range(K):
+        for t in range(3):
+            kk = k + t - 1
+            if kk < 0 or kk >= K:
+                continue
             for j in range(nj):
-                g[k * B + 3 * j] -= 2.0 * w_angles * q_glove[k, j]
-                sq += q_glove[k, j] ** 2
-        const += w_angles * sq
-    return const
+                v0, v1 = q_glove[kk, j], slopes[kk, j]
+                for d in range(3):
+                    c0, c1 = cross_band[k, d, t, 0], cross_band[k, d, t, 1]
+                    g[k * B + 3 * j + d] -= 2.0 * (c0 * v0 + c1 * v1)
+                u0, u1 = q_glove[k, j], slopes[k, j]
+                quad += u0 * (gram_band[k, 0, t, 0] * v0 + gram_band[k, 0, t, 1] * v1)
+                quad += u1 * (gram_band[k, 1, t, 0] * v0 + gram_band[k, 1, t, 1] * v1)
+    return quad
 
 
 @_jit
@@ -351,8 +338,6 @@ def solve_glove(
     previous: PreviousArgs,
     tables: SplineTables,
     ratio: float,
-    w_reg: float,
-    w_angles: float,
     max_iter: int,
     exact: bool,
 ) -> tuple[
@@ -380,8 +365,6 @@ def solve_glove(
         The spline basis's constants.
     ratio : float
         Singular-value ratio below which a key frame is degenerate (pinned).
-    w_reg, w_angles : float
-        Weights of the regulariser and the angle target.
     max_iter : int
         SQP iteration cap.
     exact : bool
@@ -414,7 +397,7 @@ def solve_glove(
     slopes = np.empty((K, nj))
     pchip_slopes(ts, q_glove, slopes)
     g = np.empty(n)
-    const = linear_term(q_glove, slopes, shape.cross_band, shape.gram_band, w_reg, w_angles, g)
+    const = linear_term(q_glove, slopes, shape.cross_band, shape.gram_band, g)
     keys = _key_rows(pinned, q_clip, tips)
     z0, warm_int, warm_tau = _start(time_s, q_clip, slopes, pinned, lim, previous)
     z, w_int, w_f, info_i, info_f = solve_finger(
