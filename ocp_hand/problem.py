@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -141,6 +142,53 @@ def _pair(src: str, key: str, v: Any) -> tuple[float, float]:
     return lo, hi
 
 
+TOP_LEVEL = {
+    "name": str,
+    "description": str,
+    "hand": dict,
+    "bounds_deg": dict,
+    "keyframes": dict,
+    "output": dict,
+    "methods": dict,
+    "ik": dict,
+    "ocp": dict,
+}
+"""The problem file's top-level keys and their TOML types."""
+
+HAND_KEYS = {
+    "fingers": list,
+    "lengths": str,
+    "finger_length_mm": (int, float),
+    "hand_length_mm": (int, float),
+    "fixed_deg": dict,
+    "lengths_mm": dict,
+}
+"""The keys of ``[hand]``."""
+
+KEYFRAME_KEYS = {
+    "file": str,
+    "cyberglove": str,
+    "subject": int,
+    "object": str,
+    "repetition": int,
+    "step_s": (int, float),
+    "can_log": str,
+    "dbc": str,
+    "map": str,
+    "calibration": str,
+    "period_s": (int, float),
+}
+"""The keys of ``[keyframes]``."""
+
+OUTPUT_KEYS = {
+    "fps": (int, float),
+    "start_s": (int, float),
+    "end_s": (int, float),
+    "include_end": bool,
+}
+"""The keys of ``[output]``."""
+
+
 def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = None) -> Problem:
     """Parse problem TOML text.
 
@@ -157,33 +205,35 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
-    top = {
-        "name": str,
-        "description": str,
-        "hand": dict,
-        "bounds_deg": dict,
-        "keyframes": dict,
-        "output": dict,
-        "methods": dict,
-        "ik": dict,
-        "ocp": dict,
-    }
-    _check_keys(source, "", doc, top)
+    _check_keys(source, "", doc, TOP_LEVEL)
+    hand = _parse_hand(source, doc)
+    kf_t = _check_keys(source, "keyframes", doc.get("keyframes", {}), KEYFRAME_KEYS)
+    sources = _parse_keyframe_source(source, kf_t, base_dir)
+    output = _parse_output(source, doc.get("output", {}))
+    meth_t = _check_keys(
+        source, "methods", doc.get("methods", {}), {"default": str, "compare": list}
+    )
+    return Problem(
+        name=doc.get("name", Path(source).stem),
+        description=doc.get("description", ""),
+        hand=hand,
+        keyframes_path=sources["file"],
+        cyberglove=sources["cyberglove"],
+        can_log=sources["can_log"],
+        **output,
+        default_method=meth_t.get("default", "ocp"),
+        compare=tuple(str(m) for m in meth_t.get("compare", [])),
+        ik=parse_options(IkOptions, doc.get("ik", {}), f"{source}: key ik."),
+        ocp=parse_options(OcpOptions, doc.get("ocp", {}), f"{source}: key ocp."),
+        source=source,
+    )
+
+
+def _parse_hand(source: str, doc: dict[str, Any]) -> Hand:
+    """``[hand]`` and ``[bounds_deg]``: the fingers with their lengths and bounds."""
     if "hand" not in doc:
         raise InputError(f"{source}: missing table [hand]")
-    hand_t = _check_keys(
-        source,
-        "hand",
-        doc["hand"],
-        {
-            "fingers": list,
-            "lengths": str,
-            "finger_length_mm": (int, float),
-            "hand_length_mm": (int, float),
-            "fixed_deg": dict,
-            "lengths_mm": dict,
-        },
-    )
+    hand_t = _check_keys(source, "hand", doc["hand"], HAND_KEYS)
     if "fingers" not in hand_t:
         raise InputError(f"{source}: missing key hand.fingers")
     fingers = hand_t["fingers"]
@@ -206,36 +256,12 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     explicit = _check_keys(
         source, "hand.lengths_mm", hand_t.get("lengths_mm", {}), dict.fromkeys(FINGERS, list)
     )
-    bounds_t = _check_keys(
-        source,
-        "bounds_deg",
-        doc.get("bounds_deg", {}),
-        {**dict.fromkeys(JOINTS, list), **dict.fromkeys(FINGERS, dict)},
-    )
-    common = dict(PAPER_BOUNDS_DEG)
-    for j in JOINTS:
-        if j in bounds_t:
-            common[j] = _pair(source, f"bounds_deg.{j}", bounds_t[j])
+    bounds = _parse_bounds(source, doc.get("bounds_deg", {}))
     built = []
-    for f in FINGERS:
-        if f not in fingers:
-            continue
-        b = dict(common)
-        if f in bounds_t:
-            over = _check_keys(source, f"bounds_deg.{f}", bounds_t[f], dict.fromkeys(JOINTS, list))
-            for j, v in over.items():
-                b[j] = _pair(source, f"bounds_deg.{f}.{j}", v)
+    for f in (f for f in FINGERS if f in fingers):
         lengths: Any = lengths_model
         if f in explicit:
-            v = explicit[f]
-            if len(v) != 4 or any(
-                isinstance(x, bool) or not isinstance(x, int | float) or x < 0 for x in v
-            ):
-                raise InputError(
-                    f"{source}: key hand.lengths_mm.{f}: expected 4 lengths >= 0 mm "
-                    f"(metacarpal, proximal, middle, distal), got {v!r}"
-                )
-            lengths = [float(x) for x in v]
+            lengths = _explicit_lengths(source, f, explicit[f])
         try:
             built.append(
                 make_finger(
@@ -243,7 +269,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
                     lengths=lengths,
                     total_mm=float(hand_t.get("finger_length_mm", DEFAULT_FINGER_LENGTH_MM)),
                     hand_length_mm=float(hand_t.get("hand_length_mm", DEFAULT_HAND_LENGTH_MM)),
-                    bounds_deg=b,
+                    bounds_deg=bounds(f),
                     fixed_deg={k: float(v) for k, v in fixed.items()},
                 )
             )
@@ -253,86 +279,97 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         raise InputError(f"{source}: key hand.fingers: a finger is listed twice")
     if not built:
         raise InputError(f"{source}: key hand.fingers: no fingers")
-    hand = Hand(tuple(built))
+    return Hand(tuple(built))
 
-    kf_t = _check_keys(
-        source,
-        "keyframes",
-        doc.get("keyframes", {}),
-        {
-            "file": str,
-            "cyberglove": str,
-            "subject": int,
-            "object": str,
-            "repetition": int,
-            "step_s": (int, float),
-            "can_log": str,
-            "dbc": str,
-            "map": str,
-            "calibration": str,
-            "period_s": (int, float),
-        },
+
+def _parse_bounds(
+    source: str, table: dict[str, Any]
+) -> Callable[[str], dict[str, tuple[float, float]]]:
+    """``[bounds_deg]``: the joints' bounds common to every finger, each finger's own
+    over them; returns the bounds of a finger by name (a finger's own table checked when
+    it is asked for)."""
+    bounds_t = _check_keys(
+        source, "bounds_deg", table, {**dict.fromkeys(JOINTS, list), **dict.fromkeys(FINGERS, dict)}
     )
-    kf_path = None
-    cyberglove: dict[str, Any] | None = None
+    common = dict(PAPER_BOUNDS_DEG)
+    for j in JOINTS:
+        if j in bounds_t:
+            common[j] = _pair(source, f"bounds_deg.{j}", bounds_t[j])
+
+    def of(f: str) -> dict[str, tuple[float, float]]:
+        b = dict(common)
+        if f in bounds_t:
+            over = _check_keys(source, f"bounds_deg.{f}", bounds_t[f], dict.fromkeys(JOINTS, list))
+            for j, v in over.items():
+                b[j] = _pair(source, f"bounds_deg.{f}.{j}", v)
+        return b
+
+    return of
+
+
+def _explicit_lengths(source: str, finger: str, v: list[Any]) -> list[float]:
+    """``hand.lengths_mm.<finger>``: four link lengths >= 0 [mm]."""
+    if len(v) != 4 or any(
+        isinstance(x, bool) or not isinstance(x, int | float) or x < 0 for x in v
+    ):
+        raise InputError(
+            f"{source}: key hand.lengths_mm.{finger}: expected 4 lengths >= 0 mm "
+            f"(metacarpal, proximal, middle, distal), got {v!r}"
+        )
+    return [float(x) for x in v]
+
+
+def _parse_keyframe_source(
+    source: str, kf_t: dict[str, Any], base_dir: Path | None
+) -> dict[str, Any]:
+    """``[keyframes]``: one of a key-frame file, a CyberGlove recording or a CAN log (paths
+    relative to ``base_dir``); returns ``file``, ``cyberglove`` and ``can_log`` (None but
+    the one given)."""
+
+    def rel(key: str) -> Path:
+        p = Path(kf_t[key])
+        return base_dir / p if not p.is_absolute() and base_dir is not None else p
+
     given = [k for k in ("file", "cyberglove", "can_log") if k in kf_t]
     if len(given) > 1:
         raise InputError(
             f"{source}: [keyframes] takes one of 'file', 'cyberglove', 'can_log', "
             f"not {' and '.join(repr(g) for g in given)}"
         )
-    can_log: dict[str, Any] | None = None
+    out: dict[str, Any] = {"file": None, "cyberglove": None, "can_log": None}
     if "can_log" in kf_t:
-
-        def rel(key: str) -> Path | None:
-            if key not in kf_t:
-                return None
-            p = Path(kf_t[key])
-            return base_dir / p if not p.is_absolute() and base_dir is not None else p
-
-        can_log = {
+        out["can_log"] = {
             "log": rel("can_log"),
-            "dbc": rel("dbc"),
-            "map": rel("map"),
-            "calibration": rel("calibration"),
+            **{k: rel(k) if k in kf_t else None for k in ("dbc", "map", "calibration")},
             "period_s": float(kf_t.get("period_s", 0.08)),
         }
-        if not can_log["period_s"] > 0:
+        if not out["can_log"]["period_s"] > 0:
             raise InputError(f"{source}: key keyframes.period_s: must be > 0")
     elif any(k in kf_t for k in ("dbc", "map", "calibration", "period_s")):
         raise InputError(f"{source}: [keyframes] dbc/map/calibration/period_s need 'can_log'")
     if "file" in kf_t:
-        kf_path = Path(kf_t["file"])
-        if not kf_path.is_absolute() and base_dir is not None:
-            kf_path = base_dir / kf_path
+        out["file"] = rel("file")
     if "cyberglove" in kf_t:
-        cg = Path(kf_t["cyberglove"])
-        if not cg.is_absolute() and base_dir is not None:
-            cg = base_dir / cg
-        cyberglove = {
-            "directory": cg,
+        out["cyberglove"] = {
+            "directory": rel("cyberglove"),
             "subject": int(kf_t.get("subject", 1)),
             "object": str(kf_t.get("object", "scissors")),
             "repetition": int(kf_t.get("repetition", 1)),
             "step_s": float(kf_t.get("step_s", 0.08)),
         }
-        if not cyberglove["step_s"] > 0:
+        if not out["cyberglove"]["step_s"] > 0:
             raise InputError(f"{source}: key keyframes.step_s: must be > 0")
     elif any(k in kf_t for k in ("subject", "object", "repetition", "step_s")):
         raise InputError(
             f"{source}: [keyframes] subject/object/repetition/step_s need 'cyberglove'"
         )
-    out_t = _check_keys(
-        source,
-        "output",
-        doc.get("output", {}),
-        {
-            "fps": (int, float),
-            "start_s": (int, float),
-            "end_s": (int, float),
-            "include_end": bool,
-        },
-    )
+    return out
+
+
+def _parse_output(source: str, table: dict[str, Any]) -> dict[str, Any]:
+    """``[output]``: the frame rate [fps] and the span; returns the Problem's ``fps``,
+    ``start_s``, ``end_s`` and ``include_end``."""
+    out_t = _check_keys(source, "output", table, OUTPUT_KEYS)
     fps = float(out_t.get("fps", 24.0))
     if not fps > 0:
         raise InputError(f"{source}: key output.fps: must be > 0, got {fps!r}")
@@ -340,28 +377,12 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     end = out_t.get("end_s")
     if start is not None and end is not None and not end > start:
         raise InputError(f"{source}: key output.end_s: must be after output.start_s")
-    meth_t = _check_keys(
-        source, "methods", doc.get("methods", {}), {"default": str, "compare": list}
-    )
-    ik = parse_options(IkOptions, doc.get("ik", {}), f"{source}: key ik.")
-    ocp = parse_options(OcpOptions, doc.get("ocp", {}), f"{source}: key ocp.")
-    return Problem(
-        name=doc.get("name", Path(source).stem),
-        description=doc.get("description", ""),
-        hand=hand,
-        keyframes_path=kf_path,
-        cyberglove=cyberglove,
-        can_log=can_log,
-        fps=fps,
-        start_s=None if start is None else float(start),
-        end_s=None if end is None else float(end),
-        include_end=bool(out_t.get("include_end", False)),
-        default_method=meth_t.get("default", "ocp"),
-        compare=tuple(str(m) for m in meth_t.get("compare", [])),
-        ik=ik,
-        ocp=ocp,
-        source=source,
-    )
+    return {
+        "fps": fps,
+        "start_s": None if start is None else float(start),
+        "end_s": None if end is None else float(end),
+        "include_end": bool(out_t.get("include_end", False)),
+    }
 
 
 def load_problem(path: str | os.PathLike[str]) -> Problem:
