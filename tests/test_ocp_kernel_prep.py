@@ -16,9 +16,10 @@ from scipy.optimize import linprog
 
 from ocp_hand.keyframes import FingerKeyFrames, KeyFrames, read_keyframes
 from ocp_hand.model import tips_and_jacobians
-from ocp_hand.ocp import _start, build, compiled
+from ocp_hand.ocp import build, compiled
 from ocp_hand.ocp.conditioning import condition, held_keyframes
 from ocp_hand.ocp.formulation import FingerFormulation, FingerStatic, pchip_slopes
+from ocp_hand.ocp.start import start_point
 from ocp_hand.ocp.tolerances import SINGULAR_RATIO
 from ocp_hand.problem import load_problem
 from ocp_hand.synth import glove_noise, random_grasp
@@ -172,7 +173,7 @@ def _check_start(prep, solver, keyframes, before) -> int:
         form = FingerFormulation(
             fg, condition(fg, keyframes, static.couple, static.free), solver.options, static
         )
-        z_ref, rows_ref = _start(form, p)
+        z_ref, rows_ref = start_point(form, p)
         z = form.cold_start()
         lo, hi = static.limit_table[0]
         w_int, w_tau = prep.warm_start(
@@ -198,7 +199,8 @@ def _check_start(prep, solver, keyframes, before) -> int:
 @pytest.mark.slow
 def test_compiled_warm_start_is_numpys():
     """Re-solves (same times) and a sliding window (shifted knots, rows carried and
-    dropped): the kernel's start point and working set are :func:`ocp_hand.ocp._start`'s."""
+    dropped): the kernel's start point and working set are
+    :func:`ocp_hand.ocp.start.start_point`'s."""
     prep = _prep()
     problem = load_problem(FULL_HAND)
     kf = read_keyframes(problem.keyframes_path)

@@ -150,7 +150,7 @@ and costs at most this much more, relative, than the round before (``ipopt._cert
 CERTIFY_TIP_MM = 1e-6
 """... and its key-frame fingertip error is at most this [mm]."""
 
-# ---- What a solve accepts (ocp_hand.ocp.OcpSolver)
+# ---- What a solve accepts (ocp_hand.ocp.solver.OcpSolver)
 
 KEYFRAME_TOL_MM = 1e-6
 """Largest key-frame fingertip error accepted from a solve [mm]."""

@@ -193,8 +193,8 @@ def warm_start(
     prev_tau: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The start ``z`` (the cold start on entry) moved onto the previous solution, and the
-    previous working set carried over (as :func:`ocp_hand.ocp._start` and
-    :func:`ocp_hand.ocp._carried_rows`).
+    previous working set carried over (as :func:`ocp_hand.ocp.start.start_point` and
+    :func:`ocp_hand.ocp.start.carried_rows`).
 
     Knots whose time matches one of the previous solve's take its values, rates and
     accelerations, the values shifted by how much the glove's (clipped) angles moved
