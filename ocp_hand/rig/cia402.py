@@ -16,6 +16,19 @@ user gives; the project's is ``data/cia402_joint.eds``):
 
 Positions are counts of :data:`COUNTS_PER_DEG` (0.01 deg).
 
+The state machine's words are canopen's (``State402``), the sequence is this module's:
+canopen's ``BaseNode402`` does not serve this rig. Run against the simulator below
+(canopen 2.4): with TPDO1 mapped as the rig maps it (statusword and position, sent on
+SYNC), ``node.state = "OPERATION ENABLED"`` in pre-operational raises "Timeout waiting
+for updated statusword" after 0.2 s, because it waits for a TPDO that a drive sends only
+when operational and synchronised, and this rig sends no SYNC before every drive is
+enabled with its target on its actual position. Without the PDO maps it reaches the
+state over SDO, but logs a warning on every statusword read (49 for one drive), its
+``op_mode`` setter needs object 0x6502 and logs, instead of raising, a mode the drive
+refuses or a timeout (so a drive left outside CSP would go on unnoticed), and its
+timeouts are class constants and its errors name no node. Here each step is checked and
+a failure is one line naming the joint and the node.
+
 Simulator side (:class:`Cia402RigSimulator`): a ``canopen.LocalNode`` per joint serving
 the EDS, with a small CiA 402 model: the state machine driven by controlword writes,
 the mode, a servo (:class:`~ocp_hand.rig.servo.ServoJoint`) stepped on each SYNC, TPDO1
@@ -37,6 +50,7 @@ from typing import Any
 import can
 import canopen
 import numpy as np
+from canopen.profiles.p402 import State402
 
 from ..errors import InputError
 from .base import TRACK, RigBackend
@@ -61,11 +75,23 @@ REQUIRED: dict[int, str] = {
     0x1A00: "TPDO1 mapping",
 }
 """Objects the EDS must hold."""
-FAULT_BIT = 0x0008
-STATE_MASK = 0x006F
-SWITCH_ON_DISABLED, READY, SWITCHED_ON, OPERATION_ENABLED = 0x0040, 0x0021, 0x0023, 0x0027
-FAULT_STATE = 0x0008
-SHUTDOWN, SWITCH_ON, ENABLE, FAULT_RESET, DISABLE_VOLTAGE = 0x06, 0x07, 0x0F, 0x80, 0x00
+# the statusword's states and the controlword's commands, as canopen's CiA 402 profile
+# names them (canopen.profiles.p402.State402)
+STATE_MASK = State402.SW_MASK["OPERATION ENABLED"][0]
+"""Statusword bits that tell the enabled states apart (0x006F)."""
+SWITCH_ON_DISABLED = State402.SW_MASK["SWITCH ON DISABLED"][1]
+READY = State402.SW_MASK["READY TO SWITCH ON"][1]
+SWITCHED_ON = State402.SW_MASK["SWITCHED ON"][1]
+OPERATION_ENABLED = State402.SW_MASK["OPERATION ENABLED"][1]
+FAULT_STATE = State402.SW_MASK["FAULT"][1]
+FAULT_BIT = FAULT_STATE
+"""Statusword bit 3, fault."""
+SHUTDOWN = State402.CW_SHUTDOWN
+SWITCH_ON = State402.CW_SWITCH_ON
+ENABLE = State402.CW_OPERATION_ENABLED
+FAULT_RESET = State402.CW_SWITCH_ON_DISABLED
+"""Controlword bit 7, fault reset (canopen's command toward Switch On Disabled)."""
+DISABLE_VOLTAGE = State402.CW_DISABLE_VOLTAGE
 
 
 def eds_path(name: str = "cia402_joint.eds") -> Path:
