@@ -56,7 +56,7 @@ path), per solve (compiled kernel) and per IPOPT solve; beyond them the rows sta
 they are. Measured on the tests' 200 random grasps and the bench's sliding window: most
 touches settle in 2-5 moves; those that do not settle in 12 did not in 20 either (the
 fast solver and IPOPT more than 1e-6 deg apart on 5 grasps with 12 or 20, 7 with 8), and
-the window's p99 went from 2.2 ms with 20 to 1.9 ms."""
+the window's p99 is 2.2 ms with 20 and 1.9 ms with 12 (``ocp-hand bench ocp_window``)."""
 STALL_AFTER = 5
 STALL_RATIO = 0.5
 """The compiled kernel gives up moving its rows onto the touches (the answer unsettled) when,
