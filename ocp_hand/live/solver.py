@@ -69,17 +69,17 @@ code and data in the caches. Measured here, five fingers, a window
 of 7, one solve (and its table) every 80 ms, over four runs each: 1.23-1.43 ms (p50)
 without, 0.77-1.05 ms with a re-solve 2 ms before; 0.40 ms back to back."""
 SPIN_AFTER_S = 0.002
-"""After that re-solve the worker spins (``sched_yield``, which lets go of the core and
-of the interpreter lock) rather than sleeps until the key frame comes, or until this long
+"""After that re-solve the worker spins (``sched_yield``, which lets go of the core and of
+the interpreter lock) rather than sleeps until the key frame comes, or until this long
 after it was due: a core that sleeps for those 2 ms comes back with colder caches.
 Measured with the live bench's runner (15-20 s runs, a noisy period), the solve's p50 on
 a thread: 0.98, 1.18 and 1.11 ms sleeping, 0.88, 0.92 and 0.85 ms spinning; in a process
-0.94, 0.78 and 0.91 ms sleeping, 0.73, 0.64 and 0.95 ms spinning. It costs about 2 % of a core. With a
-CPU latency request held (:mod:`~ocp_hand.live.realtime`) the cores do not sleep, and the
-spin only takes the interpreter lock from the glove's reader: with ``SCHED_FIFO`` and the
-request, two 20 s runs each gave latency p50 1.53 and 1.18 ms without the spin, 1.94 and
-1.79 ms with it (reception to the worker 0.32 and 0.14 ms against 0.64 and 0.36 ms), so
-the live loop spins only without the request."""
+0.94, 0.78 and 0.91 ms sleeping, 0.73, 0.64 and 0.95 ms spinning. It costs about 2 % of
+a core. With a CPU latency request held (:mod:`~ocp_hand.live.realtime`) the cores do
+not sleep, and the spin only takes the interpreter lock from the glove's reader: with
+``SCHED_FIFO`` and the request, two 20 s runs each gave latency p50 1.53 and 1.18 ms
+without the spin, 1.94 and 1.79 ms with it (reception to the worker 0.32 and 0.14 ms
+against 0.64 and 0.36 ms), so the live loop spins only without the request."""
 
 
 class Reply(NamedTuple):
