@@ -113,3 +113,33 @@ def test_numpy_forward_kinematics_is_the_casadi_expression(q):
     np.testing.assert_allclose(
         forward_kinematics(np.array([q, q]), lengths)[1], ref.reshape(4, 2), atol=1e-10
     )
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4),
+    st.sampled_from([None, 0.5, 1.0]),
+)
+def test_the_kernels_fingertip_and_jacobian_are_the_casadi_expression(q, couple):
+    """The compiled kernel's fingertip and Jacobian in the free joints (cmc fixed; dip free
+    or coupled, dip = couple * pip) equal the FK expression and its CasADi Jacobian through
+    the same elimination."""
+    from ocp_hand.ocp.kernel.kinematics import _fk
+
+    lengths = np.array([80.0, 50.0, 30.0, 20.0])
+    free = np.array([1, 2] if couple is not None else [1, 2, 3], dtype=np.int64)
+    nj = free.size
+    u = ca.SX.sym("u", nj)
+    full = [ca.DM(q[0]), u[0], u[1], couple * u[1] if couple is not None else u[2]]
+    tip = fk_expression(ca.vertcat(*full), ca.DM(list(lengths)))[0:2]
+    f = ca.Function("f", [u], [tip, ca.jacobian(tip, u)])
+    values = [q[1], q[2]] + ([q[3]] if couple is None else [])
+    ref_tip, ref_jac = (np.asarray(v) for v in f(values))
+    B = 3 * nj
+    z = np.zeros(2 * B)  # two knots; the second one's values
+    z[B + 3 * np.arange(nj)] = values
+    fixed = np.array([q[0], 0.0, 0.0, 0.0])
+    jac = np.zeros((2, nj))
+    x, y = _fk(z, 1, B, nj, free, fixed, np.nan if couple is None else couple, lengths, jac)
+    np.testing.assert_allclose([x, y], ref_tip.ravel(), atol=1e-10)
+    np.testing.assert_allclose(jac, ref_jac, atol=1e-10)

@@ -13,11 +13,12 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import can
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+
+if TYPE_CHECKING:
+    import can
 
 
 @dataclass(frozen=True)
@@ -25,26 +26,36 @@ class LogFormat:
     """One log format python-can knows."""
 
     suffix: str
-    writer: Any = None
-    """python-can's writer class (None: read only)."""
+    writer_name: str | None = None
+    """python-can's writer class, by name in ``can`` (None: read only; looked up on use,
+    so that a process that only names the formats does not import python-can)."""
     mode: str = "w"
     """The writer's file mode."""
     lines: bool = False
     """A text format of one frame a line (its last line is checked for a cut-off end)."""
 
+    @property
+    def writer(self) -> Any:
+        """python-can's writer class (None: read only)."""
+        if self.writer_name is None:
+            return None
+        import can
+
+        return getattr(can, self.writer_name)
+
 
 FORMATS: dict[str, LogFormat] = {
-    ".asc": LogFormat(".asc", can.ASCWriter, "w", lines=True),
-    ".blf": LogFormat(".blf", can.BLFWriter, "wb"),
-    ".csv": LogFormat(".csv", can.CSVWriter, "w", lines=True),
-    ".log": LogFormat(".log", can.CanutilsLogWriter, "w", lines=True),
+    ".asc": LogFormat(".asc", "ASCWriter", "w", lines=True),
+    ".blf": LogFormat(".blf", "BLFWriter", "wb"),
+    ".csv": LogFormat(".csv", "CSVWriter", "w", lines=True),
+    ".log": LogFormat(".log", "CanutilsLogWriter", "w", lines=True),
     ".mf4": LogFormat(".mf4"),
-    ".trc": LogFormat(".trc", can.TRCWriter, "w", lines=True),
+    ".trc": LogFormat(".trc", "TRCWriter", "w", lines=True),
 }
 """Every log format, by suffix."""
 LOG_SUFFIXES: tuple[str, ...] = tuple(FORMATS)
 """Log formats python-can reads, by suffix."""
-WRITE_SUFFIXES: tuple[str, ...] = tuple(s for s, f in FORMATS.items() if f.writer is not None)
+WRITE_SUFFIXES: tuple[str, ...] = tuple(s for s, f in FORMATS.items() if f.writer_name is not None)
 """Formats the recorder writes."""
 CSV_LOG_HEADER = "timestamp,arbitration_id,extended,remote,error,dlc,data"
 """The first line of python-can's CSV log format."""
@@ -95,6 +106,8 @@ def read_log(path: str | os.PathLike[str]) -> Iterator[can.Message]:
         check_blf(path)
     elif FORMATS[suffix].lines:
         check_text_log(path, suffix)
+    import can
+
     kwargs = {"relative_timestamp": False} if suffix == ".asc" else {}
     n = 0
     try:
