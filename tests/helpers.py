@@ -52,7 +52,12 @@ def assert_same(
         f, o = fast_sol.fingers[name], oracle.fingers[name]
         assert f.solver == "fast" and o.solver == "ipopt"
         t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
-        above = f.objective > o.objective + rel * max(abs(o.objective), 1e-12)
+        # both answers' objectives by the oracle's one formula: the objective is a small
+        # difference of large terms (0.023 against its constant 2.3e5 on the paper problem,
+        # one ulp of which is 1.3e-9 of it), so two ways of evaluating it (the kernel's by
+        # its Cholesky factor) differ by a few ulps of the constant
+        ours, theirs = o.form.objective(f.z), o.form.objective(o.z)
+        above = ours > theirs + rel * max(abs(theirs), 1e-12)
         apart = np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() > deg
         if not strict and (above or apart):
             return False
@@ -110,7 +115,8 @@ def ipopt_gap(problem, keyframes, fast_sol, opts) -> tuple[float, float] | None:
         assert f.solver == "fast" and o.solver == "ipopt"
         t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
         deg = max(deg, float(np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max()))
-        rel = max(rel, (f.objective - o.objective) / max(abs(o.objective), 1e-12))
+        ours, theirs = o.form.objective(f.z), o.form.objective(o.z)  # one formula (above)
+        rel = max(rel, (ours - theirs) / max(abs(theirs), 1e-12))
     return deg, rel
 
 
