@@ -52,10 +52,9 @@ def assert_same(
         f, o = fast_sol.fingers[name], oracle.fingers[name]
         assert f.solver == "fast" and o.solver == "ipopt"
         t = np.linspace(keyframes[name].time_s[0], keyframes[name].time_s[-1], 400)
-        # both answers' objectives by the oracle's one formula: the objective is a small
+        # both answers' objectives by the oracle's formulation: the objective is a small
         # difference of large terms (0.023 against its constant 2.3e5 on the paper problem,
-        # one ulp of which is 1.3e-9 of it), so two ways of evaluating it (the kernel's by
-        # its Cholesky factor) differ by a few ulps of the constant
+        # one ulp of which is 1.3e-9 of it), and the kernel computes its own constant
         ours, theirs = o.form.objective(f.z), o.form.objective(o.z)
         above = ours > theirs + rel * max(abs(theirs), 1e-12)
         apart = np.abs(fast_sol.sample(name, t) - oracle.sample(name, t)).max() > deg

@@ -341,7 +341,10 @@ class KernelRun:
             w_int[:, :6], w_f[:, :6], w_f[:, k.RHS], w_int[:, k.SEG] + 1, key, w_f[:, k.TAU]
         )
         stats.wall_s = self.wall_s
-        return CompiledResult(form, self.z, rows, stats, float(self.objective), float(info_f[2]))
+        # the record's objective by the formulation's formula, as every other solver's: the
+        # kernel's own (by the Hessian's factor) differs from it by rounding in the constant
+        objective = form.objective(self.z)
+        return CompiledResult(form, self.z, rows, stats, objective, float(info_f[2]))
 
     def solution(self) -> FingerSolution:
         """The finished :class:`~ocp_hand.ocp.solution.FingerSolution` (of a converged
