@@ -87,6 +87,7 @@ FAMILIES: dict[str, tuple[str, ...]] = {
 """The solvers each value of the ``solver`` option may walk, in order."""
 
 
+@lru_cache(maxsize=64)
 def fallback_chain(options: OcpOptions, use_kernel: bool) -> tuple[str, ...]:
     """The solvers a finger's solve walks under ``options``: those of the ``solver``
     option's family that take the problem (the kernel only when this solve uses it, see

@@ -16,8 +16,9 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 from numpy.linalg import LinAlgError
@@ -67,6 +68,22 @@ class ShapeData:
     lower_blocks: np.ndarray
     """The blocks of each knot against the one before (K - 1, B, B); empty otherwise."""
 
+    @cached_property
+    def kernel_args(self) -> Any:
+        """All of it as the kernel takes it (the fields of :class:`~ocp_hand.ocp.kernel.args.
+        ShapeArgs`, a plain tuple: see :func:`~ocp_hand.ocp.kernel.glove.solve_glove_flat`),
+        made once."""
+        return tuple(
+            _kernel().ShapeArgs(
+                self.factor,
+                self.value_columns,
+                self.diagonal_blocks,
+                self.lower_blocks,
+                self.cross_band,
+                self.gram_band,
+            )
+        )
+
 
 class ShapeCache:
     """Per-shape data of one solver object, the most recent :data:`SHAPES_KEPT` shapes."""
@@ -85,16 +102,17 @@ class ShapeCache:
             return self._get(nj, terms, shape_key)
 
     def _get(self, nj: int, terms: Weights, shape_key: bytes) -> ShapeData | None:
+        key = (nj, terms, shape_key)
+        if key in self._data:
+            self._data.move_to_end(key)
+            return self._data[key]
         K = len(shape_key) // 8 + 1
         if angle_weight(terms) <= 0:
             # modes "tip" and "joint": no angle target, so H is nearly singular (measured:
             # the dual method then fails on one in four random grasps in mode "joint"),
             # and in mode "tip" the fingertip rows' curvature changes it every iteration
+            self._data[key] = None
             return None
-        key = (nj, terms, shape_key)
-        if key in self._data:
-            self._data.move_to_end(key)
-            return self._data[key]
         shape = objective_shape(shape_key, nj, terms)
         low = shape.rows >= shape.cols
         r, c = shape.rows[low], shape.cols[low]
@@ -141,6 +159,36 @@ class ShapeCache:
 @lru_cache(maxsize=1)
 def _constants() -> tuple[np.ndarray, np.ndarray]:
     return _unit_coefficients().copy(), _kernel().bernstein_tables()
+
+
+@lru_cache(maxsize=1)
+def _spline_tables() -> Any:
+    """The spline's constants as the kernel takes them, made once."""
+    return tuple(_kernel().SplineTables(*_constants()))
+
+
+_FINGER_ARGS: OrderedDict[int, tuple[FingerStatic, Any, Any]] = OrderedDict()
+"""The kernel's finger and bound arguments of the latest finger statics, by identity."""
+_FINGER_ARGS_KEPT = 256
+_FINGER_ARGS_LOCK = threading.Lock()
+
+
+def _finger_args(static: FingerStatic) -> tuple[Any, Any]:
+    """``static`` as the kernel takes it (the fields of :class:`~ocp_hand.ocp.kernel.args.
+    FingerArgs` and :class:`~ocp_hand.ocp.kernel.args.BoundArgs`, plain tuples), made once a
+    finger static (a solver object makes one a finger)."""
+    hit = _FINGER_ARGS.get(id(static))  # (a dict's get is atomic)
+    if hit is not None and hit[0] is static:
+        return hit[1], hit[2]
+    with _FINGER_ARGS_LOCK:
+        k = _kernel()
+        couple = np.nan if static.couple is None else float(static.couple)
+        finger = tuple(k.FingerArgs(static.lengths, static.fixed_q, static.free_index, couple))
+        bounds = tuple(k.BoundArgs(static.limit_table, static.orders_mask))
+        _FINGER_ARGS[id(static)] = (static, finger, bounds)
+        if len(_FINGER_ARGS) > _FINGER_ARGS_KEPT:
+            _FINGER_ARGS.popitem(last=False)
+        return finger, bounds
 
 
 def touch_peaks(
@@ -390,38 +438,24 @@ def run_kernel(
     """
     t0 = time.perf_counter()
     k = _kernel()
-    unit, bern = _constants()
     time_s = kf.time_s if keys is None else keys.time_s
     q_key = kf.angles_rad(finger.fixed_deg) if keys is None else keys.q_rad
     K = time_s.size
     tips = np.empty((K, 2)) if keys is None else np.ascontiguousarray(keys.tip_mm, dtype=float)
     pinned = np.empty(K, dtype=bool) if keys is None else keys.pinned.copy()
     previous = _NO_PREVIOUS if prev is None else previous_arrays(prev)
-    finger_args = k.FingerArgs(
-        static.lengths,
-        static.fixed_q,
-        static.free_index,
-        np.nan if static.couple is None else float(static.couple),
-    )
-    shape_args = k.ShapeArgs(
-        shape.factor,
-        shape.value_columns,
-        shape.diagonal_blocks,
-        shape.lower_blocks,
-        shape.cross_band,
-        shape.gram_band,
-    )
-    z, w_int, w_f, info_i, info_f, slopes, g, const, objective = k.solve_glove(
+    finger_args, bound_args = _finger_args(static)
+    z, w_int, w_f, info_i, info_f, slopes, g, const, objective = k.solve_glove_flat(
         time_s,
         q_key,
         keys is not None,
         tips,
         pinned,
         finger_args,
-        k.BoundArgs(static.limit_table, static.orders_mask),
-        shape_args,
-        k.PreviousArgs(*previous),
-        k.SplineTables(unit, bern),
+        bound_args,
+        shape.kernel_args,
+        previous,
+        _spline_tables(),
         SINGULAR_RATIO,
         int(options.max_iter),
         bool(options.exact_touches if exact is None else exact),

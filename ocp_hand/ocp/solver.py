@@ -76,6 +76,12 @@ class OcpSolver:
         (the largest: the pool's thread starts later, woken; measured on the window bench,
         0.75-0.77 ms a key frame against 0.80-0.82 with the groups the other way round)."""
         self._pool: ThreadPoolExecutor | None = None
+        self._steps: dict[str, Callable[[_Attempt], _Solved | None]] = {
+            "kernel": self._by_kernel,
+            "numpy": self._by_numpy,
+            "ipopt": self._by_ipopt,
+        }
+        """The solvers of the chain, by name (:data:`~ocp_hand.ocp.chain.SOLVERS`)."""
         self._compiled_checks = False
         """Whether this solve's touches are settled with the kernel's searches."""
 
@@ -227,13 +233,8 @@ class OcpSolver:
 
     def _walk(self, attempt: _Attempt, chain: tuple[str, ...]) -> _Solved:
         """The steps of ``chain`` in order until one answers; the last failure raised."""
-        steps: dict[str, Callable[[_Attempt], _Solved | None]] = {
-            "kernel": self._by_kernel,
-            "numpy": self._by_numpy,
-            "ipopt": self._by_ipopt,
-        }
         for name in chain:
-            sol = steps[name](attempt)
+            sol = self._steps[name](attempt)
             if sol is not None:
                 return sol
         raise SolverError(

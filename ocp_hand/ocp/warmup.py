@@ -61,7 +61,13 @@ def kernel_cache_state() -> tuple[bool | None, str]:
     return fresh, where
 
 
-ENTRY_POINTS = ("solve_glove", "touch_peaks", "violations", "sample_degrees", "value_columns")
+ENTRY_POINTS = (
+    "solve_glove_flat",
+    "touch_peaks",
+    "violations",
+    "sample_degrees",
+    "value_columns",
+)
 """The kernel's functions that Python calls; the rest are compiled into them."""
 
 

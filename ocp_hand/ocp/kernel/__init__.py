@@ -43,6 +43,7 @@ from .glove import (
     linear_term,
     pchip_slopes,
     solve_glove,
+    solve_glove_flat,
     warm_start,
 )
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
@@ -73,6 +74,7 @@ __all__ = [
     "pchip_slopes",
     "sample_degrees",
     "solve_glove",
+    "solve_glove_flat",
     "touch_peaks",
     "value_columns",
     "violations",

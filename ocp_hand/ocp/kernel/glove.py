@@ -423,3 +423,42 @@ def solve_glove(
     for i in range(n):
         lin += g[i] * z[i]
     return z, w_int, w_f, info_i, info_f, slopes, g, const, 0.5 * quad + lin + const
+
+
+@_jit
+def solve_glove_flat(
+    time_s: np.ndarray,
+    q_key: np.ndarray,
+    given: bool,
+    tips: np.ndarray,
+    pinned: np.ndarray,
+    finger: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+    bounds: tuple[np.ndarray, np.ndarray],
+    shape: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    previous: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    tables: tuple[np.ndarray, np.ndarray],
+    ratio: float,
+    max_iter: int,
+    exact: bool,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float
+]:
+    """:func:`solve_glove` called with plain tuples, the named ones made inside: numba's
+    dispatcher types a named tuple's fields in Python and a plain tuple's in C (measured
+    with ``min`` over 2,000 calls of the five-finger problem's warm solve: 7 against 3 us a
+    call). What :func:`ocp_hand.ocp.compiled.run_kernel` calls."""
+    return solve_glove(
+        time_s,
+        q_key,
+        given,
+        tips,
+        pinned,
+        FingerArgs(finger[0], finger[1], finger[2], finger[3]),
+        BoundArgs(bounds[0], bounds[1]),
+        ShapeArgs(shape[0], shape[1], shape[2], shape[3], shape[4], shape[5]),
+        PreviousArgs(previous[0], previous[1], previous[2], previous[3], previous[4]),
+        SplineTables(tables[0], tables[1]),
+        ratio,
+        max_iter,
+        exact,
+    )

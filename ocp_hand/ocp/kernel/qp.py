@@ -226,12 +226,13 @@ def solve_qp(
     tables: SplineTables,
     lb: np.ndarray,
     stage: StageWork,
+    vbuf: np.ndarray,
     info_int: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, int, int]:
     """The QP at the current linearisation: minimum ``z_new`` of the objective on the
     equality rows (table rows 0 .. ``ne``; ``zu`` its minimum on them alone) and the
     bound rows, the working set (rows ``ne`` .. ``n_rows``) as the start, new bound points
-    searched for until every point of the splines holds.
+    searched for (into ``vbuf``) until every point of the splines holds.
 
     Returns the row tables and their columns (grown), the rows now, the active rows and
     their count, and the status (CONVERGED, SINGULAR, or NO_SETTLE when the exchange
@@ -241,7 +242,6 @@ def solve_qp(
     nj = bounds.table.shape[2]
     orders = bounds.orders
     budget = MAX_EXCHANGES + 10 * (K - 1) * nj * (1 + int(orders[1]) + int(orders[2]))
-    vbuf = np.zeros((6 * K * nj + 6, 6))  # the bound search's points
     w = _qp_work(n_rows + 8)
     for i in range(n_rows):  # the equalities, then the working set
         w.act[i] = i

@@ -361,9 +361,10 @@ def solve_finger(
     z = z0.copy()
     z_new = np.zeros(n)
     jac = np.zeros((2, nj))
-    info_int = np.zeros(6, dtype=np.int64)
-    info_int[5] = 1
+    info = np.zeros(6, dtype=np.int64)
+    info[5] = 1
     touches = _touch_work(exact, h)
+    vbuf = np.zeros((6 * K * nj + 6, 6))  # the bound search's points
     n_hist = 0
     last_move = inf
     status = MAX_ITER
@@ -381,7 +382,7 @@ def solve_finger(
         else:
             _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, 3 * nj)
         ri, rf, cols, n_rows, act, na, qp_status = solve_qp(
-            z_new, zu, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, lb, stage, info_int
+            z_new, zu, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, lb, stage, vbuf, info
         )
         if qp_status != CONVERGED:
             status = qp_status
@@ -391,9 +392,9 @@ def solve_finger(
         for i in range(n):
             step = max(step, abs(z_new[i] - z[i]))
         moved = False
-        if exact and n_rows > ne and info_int[5] == 1:
+        if exact and n_rows > ne and info[5] == 1:
             moved, n_rows, n_hist, last_move = _move_onto_touches(
-                z_new, touches, n_hist, last_move, h, ri, rf, ne, n_rows, bounds, unit, info_int
+                z_new, touches, n_hist, last_move, h, ri, rf, ne, n_rows, bounds, unit, info
             )
             if moved and not stagewise:
                 _fill_columns(ri, rf, cols, ne, n_rows, lb)
@@ -401,7 +402,7 @@ def solve_finger(
         quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
         flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
         z[:] = z_new
-        info_int[1] = it
+        info[1] = it
         tip_err = _tip_error(z, keys.tip_keys, keys.tip_target, finger, jac)
         if not _all_finite(z):
             status = NOT_FINITE
@@ -412,7 +413,7 @@ def solve_finger(
             status = CONVERGED
             break
     return _report(
-        z, ri, rf, ne, n_rows, status, tip_err, keys, finger, h, pinned, bounds, tables, info_int
+        z, ri, rf, ne, n_rows, status, tip_err, keys, finger, h, pinned, bounds, tables, vbuf, info
     )
 
 
@@ -431,6 +432,7 @@ def _report(
     pinned: np.ndarray,
     bounds: BoundArgs,
     tables: SplineTables,
+    vbuf: np.ndarray,
     info_int: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The answer of :func:`solve_finger`: the largest bound violation anywhere on the
@@ -438,7 +440,6 @@ def _report(
     fingertip errors, beside ``z`` and the working set."""
     K = pinned.size
     nj = finger.free.size
-    vbuf = np.zeros((6 * K * nj + 6, 6))
     jac = np.zeros((2, nj))
     info_f = np.zeros(3)
     info_f[0] = tip_err
