@@ -115,6 +115,7 @@ def test_numpy_forward_kinematics_is_the_casadi_expression(q):
     )
 
 
+@pytest.mark.slow
 @settings(max_examples=50, deadline=None)
 @given(
     st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4),

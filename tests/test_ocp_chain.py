@@ -39,6 +39,7 @@ def test_a_non_quadratic_term_goes_to_the_solver_that_takes_it(family):
     assert fallback_chain(opts, True) == ("ipopt",)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", MODES)
 def test_the_result_reports_the_chain_walked(paper_problem, paper_keyframes, mode):
     """The record names the chain and each finger the step that answered: the kernel from
@@ -59,6 +60,7 @@ def test_the_result_reports_the_chain_walked(paper_problem, paper_keyframes, mod
     assert answered.kernel == ("numba" if chain[0] == "kernel" else "numpy")
 
 
+@pytest.mark.slow
 def test_a_failing_step_hands_over_to_the_next(paper_problem, paper_keyframes):
     """One SQP iteration is not enough for the fast solver: in family ``auto`` IPOPT
     answers (counted, the reason kept); in family ``fast`` the chain ends there and the

@@ -590,6 +590,7 @@ print(twice(1.0))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jit", ["package", "numba"])
 def test_the_kernel_cache_follows_every_file_of_the_package(tmp_path, jit):
     """A compiled caller in one file and its callee in another: after the callee's file

@@ -81,6 +81,7 @@ def test_a_registered_term_is_its_integral(with_velocity, paper_problem):
     assert added == pytest.approx(VELOCITY_WEIGHT * integral, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", [PAPER, FULL_HAND], ids=["paper", "full_hand"])
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
 def test_a_registered_term_reaches_every_solver(with_velocity, path, kernel):
