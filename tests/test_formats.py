@@ -58,6 +58,7 @@ def test_export_writes_what_solve_writes_from_a_file(tmp_path, written, name):
         assert out.read_bytes()[:4] == written[name].read_bytes()[:4]
 
 
+@pytest.mark.slow  # batch makes the compiled kernel ready first
 def test_batch_takes_every_format(tmp_path, written):
     out = tmp_path / "out"
     kf = PAPER.parent.parent / "data" / "paper_grasp_keyframes.csv"
