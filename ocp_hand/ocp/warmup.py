@@ -1,7 +1,7 @@
 """The compiled kernel made ready before its first timed use.
 
 numba compiles :mod:`~ocp_hand.ocp.kernel` the first time each of its paths runs after an
-install or an upgrade (about a minute on this project's 2-core machines) and keeps the
+install or an upgrade (one to two minutes on this project's 2-core machines) and keeps the
 result in its disk cache (beside the installed module, or under ``NUMBA_CACHE_DIR``);
 later processes load it in about a second. :func:`prepare_kernel` runs every path once, on
 small synthetic grasps, so that nothing compiles inside a live loop's deadline or a
@@ -127,8 +127,8 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
             return
         said.append(True)
         announce(
-            "compiling the solver kernel: once after an install or an upgrade, about a "
-            f"minute on 2 cores (cached in {where or 'numba cache'})"
+            "compiling the solver kernel: once after an install or an upgrade, one to "
+            f"two minutes on 2 cores (cached in {where or 'numba cache'})"
         )
 
     def ticker() -> None:
