@@ -112,6 +112,8 @@ class ShapeCache:
             # the dual method then fails on one in four random grasps in mode "joint"),
             # and in mode "tip" the fingertip rows' curvature changes it every iteration
             self._data[key] = None
+            if len(self._data) > SHAPES_KEPT:
+                self._data.popitem(last=False)
             return None
         shape = objective_shape(shape_key, nj, terms)
         low = shape.rows >= shape.cols
