@@ -262,6 +262,7 @@ def _parse_hand(source: str, doc: dict[str, Any]) -> Hand:
         lengths: Any = lengths_model
         if f in explicit:
             lengths = _explicit_lengths(source, f, explicit[f])
+        finger_bounds = bounds(f)  # its own errors name the key, outside make_finger's
         try:
             built.append(
                 make_finger(
@@ -269,7 +270,7 @@ def _parse_hand(source: str, doc: dict[str, Any]) -> Hand:
                     lengths=lengths,
                     total_mm=float(hand_t.get("finger_length_mm", DEFAULT_FINGER_LENGTH_MM)),
                     hand_length_mm=float(hand_t.get("hand_length_mm", DEFAULT_HAND_LENGTH_MM)),
-                    bounds_deg=bounds(f),
+                    bounds_deg=finger_bounds,
                     fixed_deg={k: float(v) for k, v in fixed.items()},
                 )
             )

@@ -133,6 +133,19 @@ def test_bad_problem(tmp_path: Path, capsys, case: str):
     assert not out.exists()
 
 
+def test_a_fingers_own_bad_bounds_name_the_key_once(tmp_path: Path, capsys):
+    """A finger's own bound table: the file and the key, said once (not wrapped again as a
+    [hand] error)."""
+    prob = tmp_path / "p.toml"
+    prob.write_text("[hand]\nfingers=['index']\n[bounds_deg.index]\nmcp=[10]\n")
+    out = tmp_path / "out.csv"
+    kf = ROOT / "data" / "paper_grasp_keyframes.csv"
+    status, err, _ = run(capsys, "solve", str(prob), "--keyframes", str(kf), "-o", str(out))
+    assert_one_line(status, err, f"{prob}: key bounds_deg.index.mcp: expected [low, high]")
+    assert err[0].count(str(prob)) == 1 and "[hand]" not in err[0]
+    assert not out.exists()
+
+
 def test_unknown_method_suggests_the_closest(tmp_path: Path, capsys):
     status, err, _ = run(
         capsys, "solve", str(PAPER), "--method", "linear+sdd", "-o", str(tmp_path / "o.csv")
