@@ -53,7 +53,7 @@ MAX_KNOTS = 32
 """Largest number of key frames a finger may have for the multiplier view (every row in
 the dense Gram matrix, cubic in the clip); longer clips take the stagewise view (the
 equality rows eliminated knot by knot, linear in the clip). Measure the crossing with
-``ocp-hand bench --only ocp_long``."""
+``ocp-hand bench ocp_long`` (its long clip takes the stagewise view)."""
 
 __all__ = [
     "MAX_KNOTS",
