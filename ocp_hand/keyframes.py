@@ -113,20 +113,27 @@ class FingerKeyFrames:
         its angles on ``finger``."""
         if self.tip_mm is not None:
             return self.tip_mm
-        return finger.tip(self.angles_rad(finger.fixed_deg))
+        return finger.tip(self.angles_rad(finger.fixed_deg, finger.rest_deg))
 
     def where(self, k: int, row_label: str = "row") -> str:
         """``"line 12: "`` (or ``"index 3: "``) for key frame ``k``, for messages."""
         return f"{row_label} {self.rows[k]}: " if self.rows else ""
 
-    def angles_rad(self, fixed_deg: Mapping[str, float] | None = None) -> np.ndarray:
-        """Joint angles [rad], shape (n, len(joints)), with missing cmc (and fixed joints)
+    def angles_rad(
+        self,
+        fixed_deg: Mapping[str, float] | None = None,
+        rest_deg: Mapping[str, float] | None = None,
+    ) -> np.ndarray:
+        """Joint angles [rad], shape (n, len(joints)), with fixed joints and missing values
         filled.
 
         Parameters
         ----------
         fixed_deg : dict, optional
             Fixed joint values [deg]; they override the key frames' values.
+        rest_deg : dict, optional
+            Values [deg] for the cells the key frames leave empty (NaN: a joint the glove
+            does not measure), :attr:`~ocp_hand.model.Finger.rest_deg`.
         """
         if self.angles_deg is None:
             raise InputError(
@@ -135,9 +142,14 @@ class FingerKeyFrames:
         a = self.angles_deg.copy()
         for j, v in (fixed_deg or {}).items():
             a[:, self.joints.index(j)] = v
-        if np.isnan(a).any():
+        for j, v in (rest_deg or {}).items():
+            col = a[:, self.joints.index(j)]
+            col[np.isnan(col)] = v
+        gaps = np.isnan(a).any(axis=0)
+        if gaps.any():
+            j = self.joints[int(np.flatnonzero(gaps)[0])]
             raise InputError(
-                f"{self.finger}: key frames give no cmc_deg and the cmc joint is not fixed"
+                f"{self.finger}: key frames give no {j}_deg and the {j} joint is not fixed"
             )
         return np.radians(a)
 

@@ -122,7 +122,7 @@ def run_joint_space(
     for name in problem.hand.names:
         fg = problem.hand[name]
         kf = keyframes[name]
-        q_key = kf.angles_rad(fg.fixed_deg)
+        q_key = kf.angles_rad(fg.fixed_deg, fg.rest_deg)
         t = np.asarray(times[name], dtype=float)
         tq = np.clip(t, kf.time_s[0], kf.time_s[-1])
         q = interpolate.interpolate_in_time(interp, kf.time_s, q_key, tq)

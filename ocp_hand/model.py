@@ -404,6 +404,19 @@ class Finger:
         """Upper joint bounds [rad], fixed joints at their value, shape (4,) (a copy)."""
         return self._bounds_rad[1].copy()
 
+    @cached_property
+    def rest_deg(self) -> dict[str, float]:
+        """The 3D finger's value [deg] of each joint where key frames leave it empty (a joint
+        the glove does not measure: the thumb's CMC flexion, the palm arch): its fixed
+        value, else 0 clipped into its bounds (the palm frame's neutral pose). Empty for the
+        planar finger, whose missing cmc is an error unless fixed."""
+        if self.chain is None:
+            return {}
+        return {
+            j: float(self.fixed_deg.get(j, min(max(0.0, lo), hi)))
+            for j, (lo, hi) in ((j, self.bounds_deg[j]) for j in self.joints)
+        }
+
     @property
     def cmc_deg(self) -> float:
         """The fixed cmc angle [deg], or :data:`DEFAULT_CMC_DEG` when cmc is not fixed."""

@@ -45,6 +45,10 @@ joints. Bounds default to ``ocp_hand.model.BOUNDS_3D_DEG``.
     default = "joint-linear"               # method `solve` uses without --method
     compare = ["joint-linear", "joint-spline"]   # methods the report compares
 
+    [rig]                                  # the lab rig the live loop drives
+    actuated = "all"                       # "all" | "flexion" | ["mcp", "pip", ...]
+                                           # (ocp_hand.rig.joints: which joints it drives)
+
     [ik]                                   # ocp_hand.options.IkOptions
     [ocp]                                  # ocp_hand.options.OcpOptions
 """
@@ -106,6 +110,9 @@ class Problem:
         Options of the paper's pipelines (``[ik]``).
     ocp : OcpOptions
         Options of the trajectory optimisation (``[ocp]``).
+    rig_actuated : str or tuple of str
+        The joints a rig drives (``[rig] actuated``): ``"all"``, ``"flexion"`` or joint
+        names (:mod:`ocp_hand.rig.joints`).
     source : str
         File the problem came from.
     """
@@ -124,6 +131,7 @@ class Problem:
     ik: IkOptions = field(default_factory=IkOptions)
     ocp: OcpOptions = field(default_factory=OcpOptions)
     description: str = ""
+    rig_actuated: str | tuple[str, ...] = "all"
     source: str = "<memory>"
 
 
@@ -170,6 +178,7 @@ TOP_LEVEL = {
     "methods": dict,
     "ik": dict,
     "ocp": dict,
+    "rig": dict,
 }
 """The problem file's top-level keys and their TOML types."""
 
@@ -246,8 +255,30 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         compare=tuple(str(m) for m in meth_t.get("compare", [])),
         ik=parse_options(IkOptions, doc.get("ik", {}), f"{source}: key ik."),
         ocp=parse_options(OcpOptions, doc.get("ocp", {}), f"{source}: key ocp."),
+        rig_actuated=_parse_rig(source, doc.get("rig", {}), hand),
         source=source,
     )
+
+
+def _parse_rig(source: str, table: Any, hand: Hand) -> str | tuple[str, ...]:
+    """``[rig] actuated``: ``"all"``, ``"flexion"`` or a list of joint names, checked
+    against the hand (:func:`ocp_hand.rig.joints.actuated_joints`)."""
+    from .rig.joints import actuated_joints  # the rig package imports this module
+
+    rig_t = _check_keys(source, "rig", table, {"actuated": (str, list)})
+    actuated = rig_t.get("actuated", "all")
+    if isinstance(actuated, list):
+        if not actuated or not all(isinstance(j, str) for j in actuated):
+            raise InputError(
+                f"{source}: key rig.actuated: expected a non-empty list of joint names, "
+                f"got {actuated!r}"
+            )
+        actuated = tuple(actuated)
+    try:
+        actuated_joints(hand, actuated)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None
+    return actuated
 
 
 def _parse_hand(source: str, doc: dict[str, Any]) -> Hand:

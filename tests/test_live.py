@@ -35,7 +35,8 @@ from ocp_hand.live.loop import (
 )
 from ocp_hand.live.solver import SOLVERS
 from ocp_hand.problem import load_problem
-from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_dbc_path, rig_limits
+from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_dbc_path
+from ocp_hand.rig.joints import PLANAR_RIG_JOINTS, actuated_joints, rig_limits
 from ocp_hand.sources import load_keyframes
 from ocp_hand.sources.cyberglove import find_repetition
 
@@ -334,7 +335,7 @@ def test_ctrl_c_ramps_to_the_safe_pose(paper):
     sim = DbcRigSimulator(can.Bus(interface="virtual", channel="ctrlc-rig"), bounds, start)
     tap = RigBusTap("ctrlc-rig")
     glove = can.Bus(interface="virtual", channel="ctrlc-glove")
-    rig = DbcRig(can.Bus(interface="virtual", channel="ctrlc-rig"), problem.hand.names)
+    rig = DbcRig(can.Bus(interface="virtual", channel="ctrlc-rig"), actuated_joints(problem.hand))
     loop = LiveLoop(problem, LAYOUT, glove, rig, LiveConfig(duration_s=30.0))
     timer = threading.Thread(
         target=lambda: (loop.ready.wait(60), time.sleep(0.3), os.kill(os.getpid(), signal.SIGINT))
@@ -464,7 +465,8 @@ class RpdoTap:
     def __init__(self, channel: str, fingers: tuple[str, ...]):
         from ocp_hand.rig.cia402 import assign_node_ids
 
-        self.by_cob = {0x200 + nid: key for key, nid in assign_node_ids(fingers).items()}
+        joints = dict.fromkeys(fingers, PLANAR_RIG_JOINTS)
+        self.by_cob = {0x200 + nid: key for key, nid in assign_node_ids(joints).items()}
         self.bus = can.Bus(interface="virtual", channel=channel)
         self.targets: list[tuple[float, str, str, float]] = []
         self.syncs = 0
@@ -536,7 +538,9 @@ def test_canopen_drive_that_never_enables_gets_no_setpoint(monkeypatch):
     sim = cia402.Cia402RigSimulator(can.Bus(interface="virtual", channel="co-never"), limits)
     tap = RpdoTap("co-never", ("index",))
     rig = cia402.Cia402Rig(
-        can.Bus(interface="virtual", channel="co-never"), ("index",), sdo_timeout_s=0.2
+        can.Bus(interface="virtual", channel="co-never"),
+        {"index": PLANAR_RIG_JOINTS},
+        sdo_timeout_s=0.2,
     )
     try:
         with pytest.raises(InputError, match="did not reach Operation Enabled"):
@@ -599,7 +603,7 @@ def test_a_glove_bus_that_fails_is_reopened_and_the_stream_goes_on(paper):
 
     bounds = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
     sim = DbcRigSimulator(can.Bus(interface="virtual", channel="reopen-rig"), bounds)
-    rig = DbcRig(can.Bus(interface="virtual", channel="reopen-rig"), problem.hand.names)
+    rig = DbcRig(can.Bus(interface="virtual", channel="reopen-rig"), actuated_joints(problem.hand))
     source = LiveSource(
         BusConfig("virtual", "reopen-glove"), [], opener=opener, backoff_s=(0.01, 0.05)
     )
@@ -679,7 +683,7 @@ def test_a_rig_bus_that_fails_stops_the_stream_as_a_rig_fault(paper):
     sim = DbcRigSimulator(can.Bus(interface="virtual", channel="sendfail-rig"), bounds)
     glove = can.Bus(interface="virtual", channel="sendfail-glove")
     n_fingers = len(problem.hand.names)
-    rig = DbcRig(_FailingBus("sendfail-rig", good=10 * n_fingers), problem.hand.names)
+    rig = DbcRig(_FailingBus("sendfail-rig", good=10 * n_fingers), actuated_joints(problem.hand))
     loop = LiveLoop(problem, LAYOUT, glove, rig, LiveConfig(duration_s=30.0))
     try:
         stats = loop.run()

@@ -494,8 +494,8 @@ def test_sliding_window_equals_the_full_solve_of_its_keyframes(paper_problem, pa
     by_numpy = build(paper_problem, replace(paper_problem.ocp, kernel="numpy"))
     for s in (sol, by_numpy.solve(paper_keyframes)):
         at = s.point_sampler()  # one time at a time, as the sampled splines
-        np.testing.assert_allclose(at(0.5), s.sample("index", np.array([0.5])), atol=1e-11)
-        np.testing.assert_allclose(at(-1.0), s.sample("index", np.array([0.0])), atol=1e-11)
+        np.testing.assert_allclose(at(0.5), s.sample("index", np.array([0.5]))[0], atol=1e-11)
+        np.testing.assert_allclose(at(-1.0), s.sample("index", np.array([0.0]))[0], atol=1e-11)
     with pytest.raises(InputError, match="is not after"):
         win.push(0.5, {"index": kf.angles_deg[0]})
 

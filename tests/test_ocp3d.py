@@ -6,6 +6,7 @@ version); the planar finger through the 3D model."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -366,10 +367,16 @@ def test_a_3d_trajectory_exports_and_reads_back(hand3d, tmp_path, capsys) -> Non
     assert not bvh.exists()
 
 
-def test_the_live_loop_refuses_the_3d_hand_in_one_line(capsys) -> None:
-    status, err, _ = run(capsys, "live", str(HAND_3D), "--glove-interface", "virtual",
-                         "--rig-interface", "virtual")  # fmt: skip
-    assert_one_line(status, err, "has the 3D hand; the live loop and its rigs drive the planar")
+@pytest.mark.realtime
+def test_the_live_demo_runs_the_3d_hand(capsys, tmp_path) -> None:
+    """``ocp-hand live PROBLEM --demo`` with the 3D hand: the glove's abduction in, every
+    driven joint out (``tests/test_live3d.py`` checks the frames and the bounds)."""
+    stats = tmp_path / "stats.json"
+    status, err, out = run(capsys, "live", str(HAND_3D), "--demo", "--stats-json", str(stats))
+    assert status == 0, err
+    doc = json.loads(stats.read_text())
+    assert doc["solves"] >= 10 and doc["solve_failures"] == 0 and doc["rig_faults"] == []
+    assert "the rig followed the glove" in out
 
 
 @pytest.mark.slow

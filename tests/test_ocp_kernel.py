@@ -436,9 +436,11 @@ def test_the_kernels_raw_answers_are_its_records():
         parts = {f: a.part(f) for f in names}
         raw_seen += sum(isinstance(p, compiled.KernelRun) for p in parts.values())
         hand = a.sample_hand(t)
-        at = a.point_sampler(slice(1, 4))  # what a live loop's setpoints sample
+        at = a.point_sampler([[1, 2, 3]] * len(names))  # what a live loop's setpoints sample
         for i in (0, 28, 56):
-            np.testing.assert_array_equal(at(t[i]), [hand[f][i, 1:4] for f in names])
+            np.testing.assert_array_equal(
+                at(t[i]), np.concatenate([hand[f][i, 1:4] for f in names])
+            )
         done = b.fingers  # the records made: the next push warms from them
         for f in names:
             assert isinstance(done[f], FingerSolution)

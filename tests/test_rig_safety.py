@@ -1,5 +1,6 @@
 """The setpoint limiter: inside the bounds and the rate limit, always, and the nearest such
-point to what was wanted (per joint, the clip to the bounds, then to the rate step)."""
+point to what was wanted (per joint, the clip to the bounds, then to the rate step), for
+fingers with different numbers of driven joints (the 3D hand's thumb 4, a long finger 5)."""
 
 from __future__ import annotations
 
@@ -10,24 +11,31 @@ from hypothesis import strategies as st
 
 from ocp_hand.rig.safety import SetpointLimiter
 
-FINGERS = ("thumb", "index", "middle")
+SIZES = {"thumb": 4, "index": 5, "middle": 3}
+FINGERS = tuple(SIZES)
 angle = st.floats(-200.0, 200.0, allow_nan=False)
-joints = st.tuples(angle, angle, angle)
+pose = st.tuples(*(st.tuples(*[angle] * n) for n in SIZES.values()))
 
 
 @settings(max_examples=200, deadline=None)
 @given(
-    wanted=st.lists(st.tuples(joints, joints, joints), min_size=1, max_size=6),
+    wanted=st.lists(pose, min_size=1, max_size=6),
     known=st.lists(st.booleans(), min_size=3, max_size=3),
     dt=st.floats(0.0, 0.05),
     rate=st.floats(1.0, 1000.0),
 )
 @pytest.mark.slow
 def test_the_limiter_keeps_bounds_and_rate(wanted, known, dt, rate):
-    lo = {f: np.array([-10.0, 0.0, 5.0]) - i for i, f in enumerate(FINGERS)}
-    hi = {f: np.array([90.0, 100.0, 70.0]) + i for i, f in enumerate(FINGERS)}
+    lo = {
+        f: np.array([-10.0, 0.0, 5.0, -20.0, -5.0][:n]) - i
+        for i, (f, n) in enumerate(SIZES.items())
+    }
+    hi = {
+        f: np.array([90.0, 100.0, 70.0, 20.0, 5.0][:n]) + i
+        for i, (f, n) in enumerate(SIZES.items())
+    }
     lim = SetpointLimiter(lo, hi, rate)
-    lim.start_from({f: np.zeros(3) for f, k in zip(FINGERS, known, strict=True) if k})
+    lim.start_from({f: np.zeros(SIZES[f]) for f, k in zip(FINGERS, known, strict=True) if k})
     clamped = rate_limited = 0
     for step in wanted:
         last = {f: v.copy() for f, v in lim.last.items()}

@@ -469,7 +469,11 @@ def _window_run(
     for c in range(3):
         noisy = glove_noise(kf, problem.hand, rng)
         for name in problem.hand.names:
-            a = noisy[name].angles_rad(problem.hand[name].fixed_deg) * 180.0 / np.pi
+            a = (
+                noisy[name].angles_rad(problem.hand[name].fixed_deg, problem.hand[name].rest_deg)
+                * 180.0
+                / np.pi
+            )
             cycles.append((c, name, a if c % 2 == 0 else a[::-1]))
     n = len(kf["index"])
     stream = {

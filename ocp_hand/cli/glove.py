@@ -134,6 +134,13 @@ def add_commands(sub: Any) -> None:
     )
     s.add_argument("--fast", action="store_true", help="on a bus: do not pace in real time")
     s.add_argument(
+        "--hand",
+        choices=("planar", "3d"),
+        default="planar",
+        help="for cyberglove:...: planar (abduction 0) or 3d (its abduction channels too); a "
+        "key-frame file or problem of the 3D hand plays its abduction either way",
+    )
+    s.add_argument(
         "--data",
         default="../shared/data/cyberglove-reach-to-grasp",
         help="CyberGlove data directory (for cyberglove:...)",

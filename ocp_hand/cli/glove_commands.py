@@ -28,12 +28,13 @@ from ..glove.simulate import (
     Motion,
     motion_from_keyframes,
     motion_from_samples,
+    motion_from_samples_3d,
     send_paced,
 )
 from ..keyframes import read_keyframes, write_keyframes
 from ..problem import load_problem
 from ..sources import load_keyframes
-from ..sources.cyberglove import find_repetition
+from ..sources.cyberglove import CHANNELS_3D, find_repetition
 
 # python-can's drivers log set-up chatter as warnings (a missing uptime library, ...); the
 # command's own one-line errors say what matters
@@ -193,8 +194,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def motion_from_source(src: str, rate_hz: float, duration_s: float | None, data_dir: str) -> Motion:
-    """The glove motion of SOURCE: a key-frame file, a problem, or cyberglove:S:O:R."""
+def motion_from_source(
+    src: str, rate_hz: float, duration_s: float | None, data_dir: str, three_d: bool = False
+) -> Motion:
+    """The glove motion of SOURCE: a key-frame file, a problem, or cyberglove:S:O:R (with
+    ``three_d`` its 3D channels, the abduction included; a key-frame file or problem of the
+    3D hand gives its abduction as it is)."""
     if src.startswith("cyberglove:"):
         parts = src.split(":")
         if len(parts) != 4:
@@ -204,7 +209,13 @@ def motion_from_source(src: str, rate_hz: float, duration_s: float | None, data_
         except ValueError:
             raise InputError(f"{src!r}: SUBJECT and REPETITION must be whole numbers") from None
         rep = find_repetition(data_dir, subject, parts[2], rep_no)
-        motion = motion_from_samples(rep.time_s, rep.angles_deg, rate_hz, f"cyberglove {rep.label}")
+        if three_d:
+            angles = {f: rep.angles_3d(f) for f in CHANNELS_3D}
+            motion = motion_from_samples_3d(rep.time_s, angles, rate_hz, f"cyberglove {rep.label}")
+        else:
+            motion = motion_from_samples(
+                rep.time_s, rep.angles_deg, rate_hz, f"cyberglove {rep.label}"
+            )
         if duration_s is not None:
             n = int(duration_s * rate_hz) + 1
             cut = {k: v[:n] for k, v in motion.angles_deg.items()}
@@ -246,7 +257,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise InputError("glove simulate: give -o LOG or --interface/--channel, one of them")
     layout = _layout(args)
     faults = faults_from_args(args)
-    motion = motion_from_source(args.source, args.rate, args.duration, args.data)
+    motion = motion_from_source(
+        args.source, args.rate, args.duration, args.data, three_d=args.hand == "3d"
+    )
     sim = GloveSimulator(layout, motion, faults, serial=args.serial)
     if args.output is not None:
         _check_new_log(args.output)

@@ -8,7 +8,6 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 
 from .._io import atomic_write_text, json_text, output_target
@@ -23,7 +22,8 @@ from ..live.loop import LiveConfig, LiveLoop, check_live
 from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
 from ..rig import RIGS, make_rig, make_simulator
-from ..rig.dbc import RigFaults, rig_limits
+from ..rig.dbc import RigFaults
+from ..rig.joints import RigJoints, actuated_joints, rig_limits
 from .glove_commands import bus_config, faults_from_args, motion_from_source, stop_on_signals
 
 # canopen logs an EDS's missing optional sections as warnings, and each SDO abort to a
@@ -33,10 +33,10 @@ logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
 def _rig_faults(
-    stops: str | None, drive: float | None, silent: float | None, fingers: Sequence[str]
+    stops: str | None, drive: float | None, silent: float | None, joints: RigJoints
 ) -> RigFaults:
     """The rig faults of ``--joint-stops``, ``--drive-fault-at``, ``--silent-at``; the
-    stopped joint's finger one of ``fingers``."""
+    stopped joint one of those the rig drives (``joints``: ``finger -> joints``)."""
     joint = None
     if stops:
         try:
@@ -45,12 +45,15 @@ def _rig_faults(
             joint = (finger, j, float(at))
         except ValueError:
             raise InputError(f"--joint-stops {stops!r}: expected FINGER.JOINT@SECONDS") from None
-        if j not in ("mcp", "pip", "dip"):
-            raise InputError(f"--joint-stops {stops!r}: joint must be mcp, pip or dip")
-        if finger not in fingers:
+        if finger not in joints:
             raise InputError(
                 f"--joint-stops {stops!r}: finger {finger!r} is not one of the rig's "
-                f"({', '.join(fingers)})"
+                f"({', '.join(joints)})"
+            )
+        if j not in joints[finger]:
+            raise InputError(
+                f"--joint-stops {stops!r}: the rig drives {', '.join(joints[finger])} of the "
+                f"{finger}, not {j!r}"
             )
     return RigFaults(joint, drive, silent)
 
@@ -112,14 +115,18 @@ def cmd_live(args: argparse.Namespace) -> int:
                 "simulated (record a simulated glove with `ocp-hand glove record`)"
             )
         motion = motion_from_source(
-            args.demo_source or args.problem, layout.sample_rate_hz, None, args.data
+            args.demo_source or args.problem,
+            layout.sample_rate_hz,
+            None,
+            args.data,
+            three_d=problem.hand.dim == 3,
         )
         faults = faults_from_args(args)
         rig_faults = _rig_faults(
             args.demo_joint_stops,
             args.demo_drive_fault_at,
             args.demo_silent_at,
-            problem.hand.names,
+            actuated_joints(problem.hand, problem.rig_actuated),
         )
         check_demo(problem, motion, rig_faults)
         _prepare(problem)
@@ -176,7 +183,11 @@ def cmd_live(args: argparse.Namespace) -> int:
         try:
             try:
                 rig = make_rig(
-                    args.rig, rig_bus, problem.hand.names, eds=args.eds, node_ids=args.node_ids
+                    args.rig,
+                    rig_bus,
+                    actuated_joints(problem.hand, problem.rig_actuated),
+                    eds=args.eds,
+                    node_ids=args.node_ids,
                 )
             except BaseException:
                 rig_bus.shutdown()
@@ -218,7 +229,10 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
     RIGS.entry(args.rig)
     if args.problem:
         problem = load_problem(args.problem)
-        limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
+        limits = rig_limits(
+            {f.name: f.bounds_deg for f in problem.hand.fingers},
+            actuated_joints(problem.hand, problem.rig_actuated),
+        )
     else:
         limits = rig_limits(
             {
@@ -226,7 +240,12 @@ def cmd_rig_simulate(args: argparse.Namespace) -> int:
                 for f in ("thumb", "index", "middle", "ring", "little")
             }
         )
-    faults = _rig_faults(args.joint_stops, args.drive_fault_at, args.silent_at, tuple(limits))
+    faults = _rig_faults(
+        args.joint_stops,
+        args.drive_fault_at,
+        args.silent_at,
+        {f: tuple(js) for f, js in limits.items()},
+    )
     bus = open_bus(bus_config(args))
     sim = make_simulator(
         args.rig,

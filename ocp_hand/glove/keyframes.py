@@ -31,7 +31,7 @@ import numpy as np
 from ..anthropometry import FINGERS
 from ..errors import InputError
 from ..keyframes import FingerKeyFrames, KeyFrames, joints_3d
-from ..model import DEFAULT_CMC_DEG
+from ..model import DEFAULT_CMC_DEG, Finger
 from .decode import DecodeCounts, Decoder, Sample
 
 KEY_TIME_TOL_S = 1e-6
@@ -47,6 +47,17 @@ GLOVE_TO_3D: dict[str, dict[str, str]] = {
 }
 """``finger -> 3D joint -> glove joint`` of the 3D hand's key frames (a joint not listed
 is not measured: NaN, the problem's fixed value)."""
+
+
+def glove_sources(finger: Finger) -> tuple[str | None, ...]:
+    """For each joint of ``finger`` (:attr:`~ocp_hand.model.Finger.joints`), the glove joint
+    that measures it, or None: the planar finger's MCP, PIP and DIP (its cmc is given), the
+    3D hand's by :data:`GLOVE_TO_3D`."""
+    if finger.dim == 3:
+        to = GLOVE_TO_3D[finger.name]
+        return tuple(to.get(j) for j in finger.joints)
+    return tuple(j if j in KEYFRAME_JOINTS else None for j in finger.joints)
+
 
 Series = dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]
 """``(finger, joint) -> (t_s, angle_deg)``, sorted by time."""
@@ -173,4 +184,11 @@ def series_to_keyframes(
     return KeyFrames(fingers, source, tuple(notes), row_label="key frame")
 
 
-__all__ = ["GLOVE_TO_3D", "Decoded", "decode_all", "joint_series", "series_to_keyframes"]
+__all__ = [
+    "GLOVE_TO_3D",
+    "Decoded",
+    "decode_all",
+    "glove_sources",
+    "joint_series",
+    "series_to_keyframes",
+]

@@ -28,8 +28,9 @@ import numpy as np
 
 from ..canbus.codec import encode_frame
 from ..errors import InputError
-from ..keyframes import KeyFrames
-from .layout import GloveLayout
+from ..keyframes import KeyFrames, joints_3d
+from .keyframes import GLOVE_TO_3D
+from .layout import GLOVE_JOINTS, GloveLayout
 
 STATUS_EVERY = 10
 """Samples between status frames (100 ms at 100 Hz)."""
@@ -108,10 +109,42 @@ def motion_from_keyframes(
                 f"simulator plays joint angles"
             )
         tk = k.time_s - t0
+        if k.three_d:  # each glove joint from the 3D joint it measures (GLOVE_TO_3D)
+            played = np.minimum(t, tk[-1])
+            for g, col in _glove_columns_3d(f, k.joints).items():
+                y = np.nan_to_num(k.angles_deg[:, col]) if col is not None else None
+                out[(f, g)] = np.zeros(t.size) if y is None else _hermite(tk, y, played)
+            continue
         for c, j in enumerate(("mcp", "pip", "dip"), start=1):
             out[(f, j)] = _hermite(tk, k.angles_deg[:, c], np.minimum(t, tk[-1]))
         out[(f, "abd")] = np.zeros(t.size)
     return Motion(float(rate_hz), out, keyframes.source)
+
+
+def _glove_columns_3d(finger: str, joints: tuple[str, ...]) -> dict[str, int | None]:
+    """``glove joint -> column`` of the 3D joint it measures among ``joints`` (None: the
+    glove joint measures none of them, as the 3D thumb's PIP: it reads 0)."""
+    measured = {g: j for j, g in GLOVE_TO_3D[finger].items()}
+    return {
+        g: joints.index(measured[g]) if g in measured and measured[g] in joints else None
+        for g in GLOVE_JOINTS
+    }
+
+
+def motion_from_samples_3d(
+    time_s: np.ndarray, angles: dict[str, np.ndarray], rate_hz: float, source: str
+) -> Motion:
+    """Readings resampled (linearly) from recorded samples of the 3D hand: ``finger -> (n,
+    joints)`` in :func:`~ocp_hand.keyframes.joints_3d` order; each glove joint from the 3D
+    joint it measures (:data:`~ocp_hand.glove.keyframes.GLOVE_TO_3D`, abduction included)."""
+    t = np.arange(int(np.floor((time_s[-1] - time_s[0]) * rate_hz + 1e-9)) + 1) / rate_hz
+    out = {}
+    for f, a in angles.items():
+        for g, col in _glove_columns_3d(f, joints_3d(f)).items():
+            out[(f, g)] = (
+                np.zeros(t.size) if col is None else np.interp(t, time_s - time_s[0], a[:, col])
+            )
+    return Motion(float(rate_hz), out, source)
 
 
 def motion_from_samples(

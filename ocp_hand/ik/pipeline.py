@@ -162,7 +162,7 @@ def run_pipeline(
     for fname in problem.hand.names:
         fg = problem.hand[fname]
         kf = keyframes[fname]
-        q_key = kf.angles_rad(fg.fixed_deg) if kf.angles_deg is not None else None
+        q_key = kf.angles_rad(fg.fixed_deg, fg.rest_deg) if kf.angles_deg is not None else None
         fingers[fname], modes[fname] = solve_finger(
             fg, kf.time_s, kf.tips(fg), q_key, np.asarray(times[fname]), interp, ik, options
         )

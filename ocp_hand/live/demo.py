@@ -16,12 +16,13 @@ import can
 import numpy as np
 
 from ..errors import InputError
+from ..glove.keyframes import glove_sources
 from ..glove.layout import GloveLayout
 from ..glove.simulate import Faults, GloveSimulator, Motion, send_paced
 from ..problem import Problem
 from ..rig import RigSimulator, make_rig, make_simulator
-from ..rig.dbc import RigFaults, rig_limits, send_estop
-from ..rig.servo import RIG_JOINTS
+from ..rig.dbc import RigFaults, send_estop
+from ..rig.joints import actuated_joints, rig_limits
 from .loop import LiveConfig, LiveLoop, LiveStats
 
 DRAIN_S = 0.01
@@ -51,7 +52,8 @@ def check_demo(problem: Problem, motion: Motion, rig_faults: RigFaults | None = 
     Raises
     ------
     InputError
-        ``motion`` lacks a finger of the problem, or ``rig_faults`` names one.
+        ``motion`` lacks a finger of the problem, or ``rig_faults`` names a finger or joint
+        the rig does not drive.
     """
     missing = [f for f in problem.hand.names if f not in motion.fingers]
     if missing:
@@ -60,11 +62,17 @@ def check_demo(problem: Problem, motion: Motion, rig_faults: RigFaults | None = 
             f"(it moves {', '.join(motion.fingers) or 'no finger'})"
         )
     if rig_faults is not None and rig_faults.joint_stops is not None:
-        finger = rig_faults.joint_stops[0]
+        finger, joint, _ = rig_faults.joint_stops
         if finger not in problem.hand.names:
             raise InputError(
                 f"--demo-joint-stops: finger {finger!r} is not in the problem "
                 f"({', '.join(problem.hand.names)})"
+            )
+        driven = actuated_joints(problem.hand, problem.rig_actuated)[finger]
+        if joint not in driven:
+            raise InputError(
+                f"--demo-joint-stops: the rig drives {', '.join(driven)} of the {finger}, "
+                f"not {joint!r}"
             )
 
 
@@ -94,11 +102,23 @@ def run_demo(
     gch, rch = GLOVE_CHANNEL + tag, RIG_CHANNEL + tag
     glove_rx = can.Bus(interface="virtual", channel=gch)
     glove_tx = can.Bus(interface="virtual", channel=gch)
-    # the person starts in the rig's pose: the rig starts where the glove's motion does
+    # the person starts in the rig's pose: the rig starts where the glove's motion does (a
+    # joint the glove does not measure at 0, clipped to its bounds)
+    joints = actuated_joints(problem.hand, problem.rig_actuated)
+    measured = _measured_by(problem)
+    limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers}, joints)
     start = {
-        f: np.array([motion.angles_deg[(f, j)][0] for j in RIG_JOINTS]) for f in problem.hand.names
+        f: np.array(
+            [
+                min(
+                    max(motion.angles_deg[(f, measured[f][j])][0] if j in measured[f] else 0.0, lo),
+                    hi,
+                )
+                for j, (lo, hi) in limits[f].items()
+            ]
+        )
+        for f in problem.hand.names
     }
-    limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers})
     rig_sim = make_simulator(
         rig_name,
         can.Bus(interface="virtual", channel=rch),
@@ -107,7 +127,7 @@ def run_demo(
         faults=rig_faults,
         eds=eds,
     )
-    rig = make_rig(rig_name, can.Bus(interface="virtual", channel=rch), problem.hand.names, eds=eds)
+    rig = make_rig(rig_name, can.Bus(interface="virtual", channel=rch), joints, eds=eds)
     length = motion.n / motion.rate_hz
     # without a duration the demo ends once the glove has streamed the motion, the delay and
     # half a second of its last pose, and every frame it sent was read (DRAIN_S later)
@@ -182,15 +202,26 @@ def _follow_error(
     played = t - t_glove0 - cfg.delay
     ok = (played >= 2 * cfg.period_s) & (played <= tg[-1])
     errs = []
+    measured = _measured_by(loop.problem)
     for f in loop.fingers:
         pos = np.array([h[1][f] for h in hist])
-        for k, j in enumerate(RIG_JOINTS):
-            want = np.interp(played[ok], tg, motion.angles_deg[(f, j)])
+        for k, j in enumerate(loop.rig_joints[f]):
+            if j not in measured[f]:  # the solver's own choice: nothing to follow
+                continue
+            want = np.interp(played[ok], tg, motion.angles_deg[(f, measured[f][j])])
             errs.append(pos[ok, k] - want)
     e = np.concatenate(errs) if errs else np.zeros(0)
     if e.size == 0:
         return float("nan"), float("nan")
     return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max())
+
+
+def _measured_by(problem: Problem) -> dict[str, dict[str, str]]:
+    """``finger -> joint -> the glove joint that measures it`` (joints the glove measures)."""
+    return {
+        f.name: {j: g for j, g in zip(f.joints, glove_sources(f), strict=True) if g is not None}
+        for f in problem.hand.fingers
+    }
 
 
 __all__ = ["DemoResult", "check_demo", "run_demo"]

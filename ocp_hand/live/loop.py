@@ -76,6 +76,7 @@ reply's way back, and the wait and work to the bus.
 from __future__ import annotations
 
 import gc
+import math
 import sys
 import threading
 import time
@@ -91,11 +92,13 @@ from ..canbus.bus import BusConfig, LiveSource
 from ..canbus.record import LogRecorder
 from ..errors import InputError
 from ..glove.decode import Decoder, Sample
+from ..glove.keyframes import glove_sources
 from ..glove.layout import GloveLayout
+from ..model import Finger
 from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
+from ..rig.joints import actuated_joints
 from ..rig.safety import SetpointLimiter, Setpoints
-from ..rig.servo import RIG_JOINTS
 from .realtime import Realtime, check_settings
 from .solver import (
     LIVE_THREADS,
@@ -489,6 +492,15 @@ class _Tick:
     plan: int
 
 
+def _keyframe_sources(finger: Finger) -> tuple[str | float, ...]:
+    """Per joint of ``finger``, the glove joint its key-frame value comes from, or the value
+    when the glove does not measure it: the planar finger's given cmc angle, NaN in 3D (the
+    problem's fixed value, or the solver's choice: :func:`~ocp_hand.glove.keyframes.
+    series_to_keyframes` does the same offline)."""
+    given = finger.cmc_deg if finger.dim == 2 else math.nan
+    return tuple(given if g is None else g for g in glove_sources(finger))
+
+
 def _cannot_reopen(config: BusConfig) -> can.BusABC:
     raise InputError("the glove bus was given open, without a configuration to reopen it")
 
@@ -500,20 +512,22 @@ def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int
     Raises
     ------
     InputError
-        A problem of the 3D hand (the loop and its rigs drive the planar hand's MCP, PIP and
-        DIP), a finger of the problem the layout lacks, a glove message without a sequence
-        signal, a key-frame period that is not a whole number of glove samples.
+        A finger of the problem the layout lacks, or a joint of it the key frames need (the
+        3D hand's abduction), a glove message without a sequence signal, a key-frame period
+        that is not a whole number of glove samples.
     """
-    if problem.hand.dim != 2:
-        raise InputError(
-            f"live: {problem.source} has the 3D hand; the live loop and its rigs drive the planar "
-            "hand's MCP, PIP and DIP (a 3D problem solves offline: `ocp-hand solve`)"
-        )
     missing = [f for f in problem.hand.names if f not in layout.fingers]
     if missing:
         raise InputError(
             f"live: the glove layout has no {', '.join(missing)} (the problem's fingers)"
         )
+    for f in problem.hand.fingers:
+        lacks = [g for g in glove_sources(f) if g is not None and g not in layout.joints_of(f.name)]
+        if lacks:
+            raise InputError(
+                f"live: the glove layout has no {f.name}.{lacks[0]}, which the problem's "
+                f"{'3D ' if f.dim == 3 else ''}key frames need"
+            )
     no_seq = [m.message.name for m in layout.messages.values() if m.sequence is None]
     if no_seq:
         raise InputError(
@@ -575,9 +589,15 @@ class LiveLoop:
         self.step = check_live(problem, layout, config)
         self.sample_rate = layout.sample_rate_hz
         self.stats = LiveStats()
-        self.limiter = SetpointLimiter.for_problem(problem, config.max_rate_deg_s)
+        self.rig_joints = actuated_joints(problem.hand, problem.rig_actuated)
+        """``finger -> joints`` the rig drives (the problem's ``[rig] actuated``)."""
+        self.limiter = SetpointLimiter.for_problem(problem, config.max_rate_deg_s, self.rig_joints)
         self.worker: SolverWorker | None = None
-        self._cmc = {f.name: f.cmc_deg for f in problem.hand.fingers}
+        self._keyframe_of = {f.name: _keyframe_sources(f) for f in problem.hand.fingers}
+        """``finger -> per joint: the glove joint, or the value when the glove lacks it``."""
+        self._needs = tuple(
+            (f, g) for f, src in self._keyframe_of.items() for g in src if isinstance(g, str)
+        )
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
         self._seq0: int | None = None
         self._finger_rx: dict[str, float] = {}
@@ -597,6 +617,8 @@ class LiveLoop:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._emit_lock = threading.Lock()
+        self._splits: tuple[int, ...] = ()
+        """Where each finger's driven joints start in a solution's rows."""
         self._pending_tick: _Tick | None = None
         """The tick the setpoint thread waits on, early_s before it is due: the thread a
         new solution arrives on takes it and sends its setpoint at once."""
@@ -648,11 +670,11 @@ class LiveLoop:
             return
         part = self._partial.setdefault(s.sequence, {})
         part.update(s.angles_deg)
-        if all((f, j) in part for f in self.fingers for j in RIG_JOINTS):
+        if all(key in part for key in self._needs):
             del self._partial[s.sequence]
             angles: dict[str, tuple[float, ...]] = {
-                f: (self._cmc[f], part[(f, "mcp")], part[(f, "pip")], part[(f, "dip")])
-                for f in self.fingers
+                f: tuple(part[(f, g)] if isinstance(g, str) else g for g in src)
+                for f, src in self._keyframe_of.items()
             }
             self._submit(s.sequence, t_rx, angles)
         horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
@@ -711,7 +733,9 @@ class LiveLoop:
             return
         arrived = time.monotonic()
         now = time.time()
-        sol = SolvedWindow(r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now, r.sampler)
+        sol = SolvedWindow(
+            r.seq, r.solve_s, r.time_s, self.fingers, r.angles_deg, now, r.sampler, self._splits
+        )
         with self._lock:
             self._solution = sol
             sent_at = self._key_sent.pop(r.seq, -np.inf)
@@ -923,6 +947,7 @@ class LiveLoop:
                 self.problem,
                 cfg.window,
                 period_s,
+                self.rig_joints,
                 table_span_s=cfg.delay + period_s,
                 spin_after_s=spin_after_s,
                 threads=cfg.solver_threads,
@@ -938,9 +963,10 @@ class LiveLoop:
             raise
         self.limiter.start_from(start)
         self._safe = {
-            f: np.clip(np.zeros(3), self.limiter.lower_deg[f], self.limiter.upper_deg[f])
+            f: np.clip(0.0, self.limiter.lower_deg[f], self.limiter.upper_deg[f])
             for f in self.fingers
         }
+        self._splits = worker.splits
         worker.listen(self._on_reply)
         with self._lock:  # key frames that came while it was built, in order, then live
             self.worker = worker

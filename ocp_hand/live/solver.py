@@ -36,6 +36,7 @@ from ..errors import InputError
 from ..ocp import OcpSolver
 from ..options import OcpOptions
 from ..problem import Problem
+from ..rig.joints import RigJoints, actuated_joints
 
 LIVE_EXACT_TOUCHES = False
 """The live loop's solver keeps the OCP option ``exact_touches`` off, whatever the problem
@@ -95,14 +96,15 @@ class Reply(NamedTuple):
     time_s: np.ndarray | None = None
     """Glove times of the trajectory table [s]."""
     angles_deg: np.ndarray | None = None
-    """``(len(time_s), fingers, 3)`` MCP, PIP, DIP [deg] at ``time_s``."""
+    """``(len(time_s), n)`` the driven joints of every finger, one after the other [deg], at
+    ``time_s``."""
     why: str = ""
     stamps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Wall times [s] the worker got the key frame, finished the solve, and sent this."""
     sampler: Callable[[float], np.ndarray] | None = None
-    """On a thread: the solution itself, ``tau -> (fingers, 3)`` MCP, PIP, DIP [deg] at
-    glove time ``tau`` (held at the ends of ``time_s``, then the window's first and last
-    key frame), instead of a table."""
+    """On a thread: the solution itself, ``tau -> (n,)`` the driven joints [deg] at glove
+    time ``tau`` (held at the ends of ``time_s``, then the window's first and last key
+    frame), instead of a table."""
 
 
 @dataclass(frozen=True)
@@ -117,24 +119,36 @@ class SolvedWindow:
     frame)."""
     fingers: tuple[str, ...]
     angles_deg: np.ndarray | None
-    """``(len(time_s), len(fingers), 3)`` MCP, PIP, DIP [deg] at ``time_s`` (None: by
-    ``sampler``)."""
+    """``(len(time_s), n)`` the driven joints of every finger, one after the other [deg],
+    at ``time_s`` (None: by ``sampler``)."""
     arrived_wall_s: float = float("nan")
     """Wall time it arrived at the live loop [s]."""
     sampler: Callable[[float], np.ndarray] | None = None
     """The solution itself (see :attr:`Reply.sampler`)."""
+    splits: tuple[int, ...] = ()
+    """Where each finger's joints start in a row, the first finger's left out (``np.split``)."""
 
     def at(self, tau: float) -> dict[str, np.ndarray]:
-        """Angles at glove time ``tau`` (the ends held outside the table) [deg]."""
+        """Driven joints' angles at glove time ``tau`` (the ends held outside the table)
+        [deg], ``finger -> array``."""
         if self.sampler is not None:
-            return dict(zip(self.fingers, self.sampler(tau), strict=True))
-        t, a = self.time_s, self.angles_deg
-        assert a is not None
-        if t.size < 2:
-            return dict(zip(self.fingers, a[0].copy(), strict=True))
-        i = min(max(int(np.searchsorted(t, tau)) - 1, 0), t.size - 2)
-        w = min(max((tau - t[i]) / (t[i + 1] - t[i]), 0.0), 1.0)
-        return dict(zip(self.fingers, (1 - w) * a[i] + w * a[i + 1], strict=True))
+            row = self.sampler(tau)
+        else:
+            t, a = self.time_s, self.angles_deg
+            assert a is not None
+            if t.size < 2:
+                row = a[0].copy()
+            else:
+                i = min(max(int(np.searchsorted(t, tau)) - 1, 0), t.size - 2)
+                w = min(max((tau - t[i]) / (t[i + 1] - t[i]), 0.0), 1.0)
+                row = (1 - w) * a[i] + w * a[i + 1]
+        return dict(zip(self.fingers, np.split(row, self.splits), strict=True))
+
+
+def rig_columns(problem: Problem, rig_joints: RigJoints) -> list[list[int]]:
+    """Per finger of ``problem`` (in order), the indices of its driven joints among its
+    joints (what a solve's reply samples)."""
+    return [[f.joints.index(j) for j in rig_joints[f.name]] for f in problem.hand.fingers]
 
 
 def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
@@ -143,17 +157,23 @@ def _warm_up(solver: OcpSolver, window: int, period_s: float) -> None:
     objective's constant part) is built, and each compiled function loaded, before the
     glove's first key frame, not while the rig waits for it."""
     pose = {
-        f.name: (
-            f.cmc_deg,
-            *(0.5 * (f.bounds_deg[j][0] + f.bounds_deg[j][1]) for j in ("mcp", "pip", "dip")),
+        f.name: tuple(
+            f.fixed_deg.get(j, 0.5 * (f.bounds_deg[j][0] + f.bounds_deg[j][1])) for j in f.joints
         )
         for f in solver.problem.hand.fingers
     }
+    if solver.problem.hand.dim == 2:  # the planar cmc as the glove gives it
+        pose = {f.name: (f.cmc_deg, *pose[f.name][1:]) for f in solver.problem.hand.fingers}
     win = solver.window(window)
     for k in range(window):
         sol = win.push(k * period_s, pose)
         if sol is not None:  # the sampler too (the compiled one loads on its first call)
             sol.sample_hand(np.array([0.0, k * period_s]))
+    if solver.problem.hand.dim == 3:
+        # the conditioning's LP (a 3D key frame on two bounds or more) imports scipy's
+        # optimiser on its first use: measured, a 0.2-0.5 s first solve once a live 3D
+        # grasp put the palm arch on its bound, had it not been loaded here
+        import scipy.optimize  # noqa: F401
 
 
 class _Channel(Protocol):
@@ -198,6 +218,7 @@ def _serve(
     conn: _Channel,
     problem: Problem,
     window: int,
+    rig_joints: RigJoints,
     table_dt_s: float,
     period_s: float,
     table_span_s: float | None,
@@ -213,6 +234,7 @@ def _serve(
         return
     conn.send(Reply("ready"))
     names = problem.hand.names
+    columns = rig_columns(problem, rig_joints)
     next_due: float | None = None
     """When the next key frame is expected (``time.monotonic()``)."""
     while True:
@@ -257,14 +279,14 @@ def _serve(
         times = win.keyframes.fingers[names[0]].time_s
         if direct:  # the solution itself, sampled where the setpoints need it
             ends = np.array([times[0], times[-1]])
-            at = sol.point_sampler(slice(1, 4))
+            at = sol.point_sampler(columns)
             stamps = (got, solved, time.time())
             conn.send(Reply("solution", seq, len(msgs), dt, ends, None, stamps=stamps, sampler=at))
             continue
         start = times[0] if table_span_s is None else max(times[0], times[-1] - table_span_s)
         t = np.arange(start, times[-1] + table_dt_s / 2, table_dt_s)
         hand = sol.sample_hand(t)
-        table = np.stack([hand[f][:, 1:4] for f in names], axis=1)
+        table = np.concatenate([hand[f][:, c] for f, c in zip(names, columns, strict=True)], axis=1)
         conn.send(
             Reply("solution", seq, len(msgs), dt, t, table, stamps=(got, solved, time.time()))
         )
@@ -300,6 +322,7 @@ class SolverWorker:
         problem: Problem,
         window: int,
         period_s: float,
+        rig_joints: RigJoints | None = None,
         table_dt_s: float = TABLE_DT_S,
         table_span_s: float | None = None,
         spin_after_s: float = SPIN_AFTER_S,
@@ -308,7 +331,16 @@ class SolverWorker:
         if threads < 1:
             raise InputError(f"live: the solver needs at least 1 thread, got {threads}")
         problem = replace(problem, ocp=live_options(problem.ocp, threads))
-        conn = self._start((problem, window, table_dt_s, period_s, table_span_s, spin_after_s))
+        if rig_joints is None:
+            rig_joints = actuated_joints(problem.hand, problem.rig_actuated)
+        self.rig_joints = dict(rig_joints)
+        sizes = np.cumsum([len(rig_joints[f]) for f in problem.hand.names])
+        self.splits = tuple(int(s) for s in sizes[:-1])
+        """Where each finger's driven joints start in a reply's rows
+        (:attr:`SolvedWindow.splits`)."""
+        conn = self._start(
+            (problem, window, self.rig_joints, table_dt_s, period_s, table_span_s, spin_after_s)
+        )
         self._handshake(conn)
 
     def _start(self, args: tuple[Any, ...]) -> _Channel:

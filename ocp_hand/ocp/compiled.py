@@ -442,7 +442,7 @@ def conditioned_in_kernel(finger: Finger, kf: FingerKeyFrames, static: FingerSta
     m = len(static.free) - finger.task_dim
     if m <= 1:
         return True
-    q = kf.angles_rad(finger.fixed_deg)[:, static.free_index]
+    q = kf.angles_rad(finger.fixed_deg, finger.rest_deg)[:, static.free_index]
     on = (np.abs(q - static.hi) <= ON_BOUND_RAD) | (np.abs(q - static.lo) <= ON_BOUND_RAD)
     return not bool((on.sum(axis=1) >= m + 1).any())
 
@@ -470,7 +470,7 @@ def run_kernel(
     t0 = time.perf_counter()
     k = _kernel()
     time_s = kf.time_s if keys is None else keys.time_s
-    q_key = kf.angles_rad(finger.fixed_deg) if keys is None else keys.q_rad
+    q_key = kf.angles_rad(finger.fixed_deg, finger.rest_deg) if keys is None else keys.q_rad
     K = time_s.size
     tips = (
         np.empty((K, finger.task_dim))

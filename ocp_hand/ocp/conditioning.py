@@ -79,7 +79,7 @@ def keyframe_angles(finger: Finger, keyframes: KeyFrames) -> np.ndarray:
     name = finger.name
     kf = keyframes[name]
     if kf.angles_deg is not None:
-        return kf.angles_rad(fg.fixed_deg)
+        return kf.angles_rad(fg.fixed_deg, fg.rest_deg)
     assert kf.tip_mm is not None
     if fg.dim == 3:
         out = np.zeros((len(kf), fg.n_joints))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -248,69 +248,53 @@ class OcpSolution:
             out[name] = f.degrees(t, basis)  # the kernel's by its compiled sampler
         return out
 
-    def point_sampler(self, joints: slice = slice(0, 4)) -> Callable[[float], np.ndarray]:
-        """``tau -> (fingers, n)``: every finger's angles [deg] at one time ``tau`` [s] (the
-        ``joints`` columns of :meth:`sample`), each call a fresh array: for a loop that
-        samples the hand once a cycle. The kernel's solutions go straight to its compiled
-        sampler (about 1.5 us a finger here); others through :meth:`sample`."""
+    def point_sampler(
+        self, columns: Sequence[Sequence[int]] | None = None
+    ) -> Callable[[float], np.ndarray]:
+        """``tau -> (n,)``: the fingers' angles [deg] at one time ``tau`` [s], one vector:
+        per finger (in order) its ``columns`` (indices into its joints, the columns of
+        :meth:`sample`; None: every joint), each call a fresh array: for a loop that samples
+        the hand once a cycle. The kernel's solutions go straight to its compiled sampler
+        (about 1.5 us a finger here); others through :meth:`sample`."""
         parts = list(self._parts.values())
         args = [p.spline_args() for p in parts]
-        widths = {a.finger.n_joints for a in args}
-        if len(widths) != 1 or not all(p.kernel == "numba" for p in parts):
+        cols = [
+            np.arange(a.finger.n_joints) if columns is None else np.asarray(c, dtype=np.intp)
+            for a, c in zip(args, columns if columns is not None else args, strict=True)
+        ]
+        if not all(p.kernel == "numba" for p in parts):
             names = list(self._parts)
 
             def generic(tau: float) -> np.ndarray:
                 t = np.array([tau])
-                return np.array([self.sample(n, t)[0, joints] for n in names])
+                return np.concatenate(
+                    [self.sample(n, t)[0, c] for n, c in zip(names, cols, strict=True)]
+                )
 
             return generic
         from . import kernel  # the kernel has loaded numba
 
         unit = _unit_coefficients()
         calls = []
-        for a in args:
+        for a, c in zip(args, cols, strict=True):
             fg = a.finger
             couple = np.nan if a.couple is None else float(a.couple)
             pip, dip = fg.pip_dip or (2, 3)
+            buf = np.empty((1, fg.n_joints))
+            lo, hi = fg.lower_rad, fg.upper_rad
             calls.append(
-                (
-                    a.z,
-                    a.ts,
-                    a.h,
-                    a.free_index,
-                    a.fixed_q,
-                    couple,
-                    fg.lower_rad,
-                    fg.upper_rad,
-                    pip,
-                    dip,
-                )
+                (a.z, a.ts, a.h, a.free_index, a.fixed_q, couple, lo, hi, buf, pip, dip, c)
             )
         sample = kernel.sample_degrees
         t = np.empty(1)
-        width = widths.pop()
 
         def compiled(tau: float) -> np.ndarray:
             t[0] = tau
-            out = np.empty((len(calls), width))
-            for i, (z, ts, h, free, fixed, couple, lo, hi, pip, dip) in enumerate(calls):
-                sample(
-                    z,
-                    ts,
-                    h,
-                    t,
-                    free,
-                    fixed,
-                    couple,
-                    lo,
-                    hi,
-                    ROUNDOFF_RAD,
-                    unit,
-                    out[i : i + 1],
-                    pip,
-                    dip,
-                )
-            return out[:, joints]
+            rows = []
+            for z, ts, h, free, fixed, couple, lo, hi, buf, pip, dip, c in calls:
+                sample(z, ts, h, t, free, fixed, couple, lo, hi, ROUNDOFF_RAD, unit, buf, pip, dip)
+                rows.append(buf[0, c])
+            return np.concatenate(rows)
 
         return compiled
 

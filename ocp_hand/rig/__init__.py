@@ -16,11 +16,13 @@ from typing import Any
 
 from ..registry import EXPERIMENTAL, RECOMMENDED, Entry, Registry
 from .base import RigBackend, RigSimulator
+from .joints import RigJoints
 
 RigFactory = Callable[..., RigBackend]
 
 RIGS: Registry[RigFactory] = Registry("rig back-end")
-"""Rig back-ends by name: ``factory(bus, fingers, **options) -> RigBackend``. Each entry's
+"""Rig back-ends by name: ``factory(bus, joints, **options) -> RigBackend`` (``joints``:
+``finger -> joints to drive``, :func:`~ocp_hand.rig.joints.actuated_joints`). Each entry's
 ``meta`` names its simulator (``simulator``: ``"module:attr"``, called
 ``simulator(bus, limits_deg, start_deg=, faults=, max_rate_deg_s=, time_constant_s=,
 **options)``), the options the back-end takes (``options``) and those its simulator takes
@@ -52,16 +54,16 @@ def _taken(name: str, key: str, options: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in options.items() if k in takes and v is not None}
 
 
-def make_rig(name: str, bus: Any, fingers: tuple[str, ...], **options: Any) -> RigBackend:
-    """The rig back-end ``name`` on ``bus``, with those of ``options`` it takes (an unknown
-    name is an :class:`InputError`)."""
-    return RIGS.get(name)(bus, fingers, **_taken(name, "options", options))
+def make_rig(name: str, bus: Any, joints: RigJoints, **options: Any) -> RigBackend:
+    """The rig back-end ``name`` on ``bus`` driving ``joints`` (``finger -> joints``), with
+    those of ``options`` it takes (an unknown name is an :class:`InputError`)."""
+    return RIGS.get(name)(bus, joints, **_taken(name, "options", options))
 
 
 def make_simulator(
     name: str,
     bus: Any,
-    limits_deg: Mapping[str, tuple[tuple[float, float], ...]],
+    limits_deg: Mapping[str, Mapping[str, tuple[float, float]]],
     *,
     start_deg: Mapping[str, Any] | None = None,
     faults: Any = None,
@@ -69,8 +71,9 @@ def make_simulator(
     time_constant_s: float = 0.01,
     **options: Any,
 ) -> RigSimulator:
-    """The simulated rig of back-end ``name`` answering on ``bus`` (see :data:`RIGS`), with
-    those of ``options`` it takes."""
+    """The simulated rig of back-end ``name`` answering on ``bus`` (see :data:`RIGS`) with
+    the joints of ``limits_deg`` (``finger -> joint -> (lo, hi)`` [deg],
+    :func:`~ocp_hand.rig.joints.rig_limits`), with those of ``options`` it takes."""
     entry = RIGS.entry(name)
     factory: Callable[..., RigSimulator] = Entry(
         f"{name} simulator", "", RECOMMENDED, entry.meta["simulator"]

@@ -55,8 +55,9 @@ from canopen.profiles.p402 import State402
 from ..errors import InputError
 from .base import TRACK, RigBackend
 from .dbc import RigFaults
+from .joints import RigJoints
 from .safety import Setpoints
-from .servo import RIG_JOINTS, ServoJoint
+from .servo import ServoJoint
 
 COUNTS_PER_DEG = 100
 """Position counts per degree (0.01 deg a count)."""
@@ -114,11 +115,10 @@ def load_od(eds: str | os.PathLike[str] | None, node_id: int) -> Any:
     return od
 
 
-def assign_node_ids(
-    fingers: tuple[str, ...], spec: str | None = None
-) -> dict[tuple[str, str], int]:
-    """``(finger, joint) -> node ID``: 1, 2, 3 ... in finger and joint order, or from
-    ``spec`` (``index.mcp=5,index.pip=6,...``, the rest numbered after)."""
+def assign_node_ids(joints: RigJoints, spec: str | None = None) -> dict[tuple[str, str], int]:
+    """``(finger, joint) -> node ID`` of every driven joint (``joints``: ``finger ->
+    joints``): 1, 2, 3 ... in finger and joint order, or from ``spec``
+    (``index.mcp=5,index.pip=6,...``, the rest numbered after)."""
     out: dict[tuple[str, str], int] = {}
     if spec:
         for part in spec.split(","):
@@ -128,11 +128,13 @@ def assign_node_ids(
                 out[(f, j)] = int(value)
             except ValueError:
                 raise InputError(f"--node-ids {part!r}: expected FINGER.JOINT=ID") from None
-            if (f, j) not in {(a, b) for a in fingers for b in RIG_JOINTS}:
-                raise InputError(f"--node-ids {part!r}: no joint {f}.{j} in this problem")
+            if j not in joints.get(f, ()):
+                raise InputError(
+                    f"--node-ids {part!r}: the rig drives no joint {f}.{j} in this problem"
+                )
     n = max(out.values(), default=0)
-    for f in fingers:
-        for j in RIG_JOINTS:
+    for f, js in joints.items():
+        for j in js:
             if (f, j) not in out:
                 n += 1
                 out[(f, j)] = n
@@ -149,8 +151,9 @@ class Cia402Rig(RigBackend):
     ----------
     bus : can.BusABC
         The rig's bus (shut down by :meth:`stop`).
-    fingers : tuple of str
-        Fingers to drive (three joints each).
+    joints : dict
+        ``finger -> joints to drive`` (:func:`~ocp_hand.rig.joints.actuated_joints`), a
+        drive each.
     eds : path, optional
         The drives' EDS (the project's by default).
     node_ids : str, optional
@@ -164,14 +167,15 @@ class Cia402Rig(RigBackend):
     def __init__(
         self,
         bus: can.BusABC,
-        fingers: tuple[str, ...],
+        joints: RigJoints,
         eds: str | os.PathLike[str] | None = None,
         node_ids: str | None = None,
         sdo_timeout_s: float = 0.5,
     ):
         super().__init__()
-        self.fingers = fingers
-        self.ids = assign_node_ids(fingers, node_ids)
+        self.joints = dict(joints)
+        self.fingers = tuple(joints)
+        self.ids = assign_node_ids(joints, node_ids)
         ods = {key: load_od(eds, nid) for key, nid in self.ids.items()}  # checked before use
         self.network = canopen.Network(bus)
         self.network.connect()
@@ -197,10 +201,9 @@ class Cia402Rig(RigBackend):
                 self._answered[key] = time.monotonic()
                 if len(self._answered) == len(self.ids):  # the stalest drive counts
                     st.last_heard_s = min(self._answered.values())
-                if all(k in self._positions for k in ((key[0], j) for j in RIG_JOINTS)):
-                    st.positions_deg[key[0]] = np.array(
-                        [self._positions[(key[0], j)] for j in RIG_JOINTS]
-                    )
+                own = self.joints[key[0]]
+                if all((key[0], j) in self._positions for j in own):
+                    st.positions_deg[key[0]] = np.array([self._positions[(key[0], j)] for j in own])
             if status & FAULT_BIT:
                 st.fail(f"drive {key[0]}.{key[1]} (node {self.ids[key]}) reports a fault")
 
@@ -292,7 +295,7 @@ class Cia402Rig(RigBackend):
     def send(self, setpoints: Setpoints, mode: int = TRACK) -> None:
         """Target positions in every drive's RPDO1, then one SYNC."""
         for f, v in setpoints.items():
-            for j, joint in enumerate(RIG_JOINTS):
+            for j, joint in enumerate(self.joints[f]):
                 rpdo = self.nodes[(f, joint)].rpdo[1]
                 rpdo[0].raw = round(float(v[j]) * COUNTS_PER_DEG)
                 rpdo.transmit()
@@ -365,11 +368,12 @@ class Cia402RigSimulator:
     bus : can.BusABC
         Its bus (shut down by :meth:`stop`).
     limits_deg : dict
-        ``finger -> ((lo, hi) per joint)`` joint limits [deg].
+        ``finger -> joint -> (lo, hi)`` limits [deg] of the driven joints, a drive each
+        (:func:`~ocp_hand.rig.joints.rig_limits`).
     eds : path, optional
         The EDS the nodes serve (the project's by default).
     start_deg : dict, optional
-        Start positions [deg].
+        Start positions [deg], ``finger -> array`` in ``limits_deg``'s joint order.
     faults : RigFaults
         What goes wrong, and when [s from the start].
     node_spec : str, optional
@@ -379,7 +383,7 @@ class Cia402RigSimulator:
     def __init__(
         self,
         bus: can.BusABC,
-        limits_deg: Mapping[str, tuple[tuple[float, float], ...]],
+        limits_deg: Mapping[str, Mapping[str, tuple[float, float]]],
         eds: str | os.PathLike[str] | None = None,
         start_deg: Mapping[str, np.ndarray] | None = None,
         faults: RigFaults | None = None,
@@ -390,11 +394,13 @@ class Cia402RigSimulator:
         self.faults = faults or RigFaults()
         self.network = canopen.Network(bus)
         self.network.connect()
-        self.ids = assign_node_ids(tuple(limits_deg), node_spec)
+        self.joint_names = {f: tuple(lims) for f, lims in limits_deg.items()}
+        self.ids = assign_node_ids(self.joint_names, node_spec)
         self.drives: dict[tuple[str, str], _Drive] = {}
         for (f, j), nid in self.ids.items():
-            lo, hi = limits_deg[f][RIG_JOINTS.index(j)]
-            p0 = float(start_deg[f][RIG_JOINTS.index(j)]) if start_deg else min(max(0.0, lo), hi)
+            lo, hi = limits_deg[f][j]
+            k = list(limits_deg[f]).index(j)
+            p0 = float(start_deg[f][k]) if start_deg else min(max(0.0, lo), hi)
             node = canopen.LocalNode(nid, load_od(eds, nid))
             self.network.add_node(node)
             self.drives[(f, j)] = _Drive(
@@ -442,12 +448,14 @@ class Cia402RigSimulator:
                         d.fault = True
                         newly_faulted.append(key)
                         break
-            positions: dict[str, list[float]] = {}
-            for (f, _j), d in self.drives.items():
+            for d in self.drives.values():
                 if d.enabled and d.node.nmt.state == "OPERATIONAL":
                     d.servo.step(d.target, dt)
-                positions.setdefault(f, []).append(d.servo.position_deg)
-            self.history.append((time.time(), {f: np.array(v) for f, v in positions.items()}))
+            positions = {  # in each finger's joint order, whatever the node IDs
+                f: np.array([self.drives[(f, j)].servo.position_deg for j in js])
+                for f, js in self.joint_names.items()
+            }
+            self.history.append((time.time(), positions))
         for key in newly_faulted:
             self.drives[key].node.emcy.send(0x5441, 1)  # drive fault
         if fx.silent_s is not None and 0 <= fx.silent_s <= t:

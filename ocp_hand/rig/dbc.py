@@ -2,10 +2,18 @@
 ``rig.dbc`` (also at ``data/rig.dbc``).
 
 Host -> rig: ``Rig_Setpoint_<Finger>`` (MCP, PIP, DIP [deg], Mode hold/track/ramp, a
-rolling counter, CRC-8) per finger at the setpoint rate. Rig -> host:
-``Rig_Feedback_<Finger>`` (measured positions, fault bits) every 10 ms and ``Rig_Status``
-(state, fault bits) every 100 ms; anyone may send ``EStop``. Every frame carries a
-counter and a CRC; a frame that fails either is ignored (and counted).
+rolling counter, CRC-8) per finger at the setpoint rate, and ``Rig_Setpoint3D_<Finger>``
+(the 3D hand's other joints: CMC and MCP_ABD of a long finger; CMC, CMC_ABD and IP of the
+thumb) beside it when the rig drives any of those. Rig -> host: ``Rig_Feedback_<Finger>``
+and ``Rig_Feedback3D_<Finger>`` (measured positions, fault bits) every 10 ms and
+``Rig_Status`` (state, fault bits) every 100 ms; anyone may send ``EStop``. Every frame
+carries a counter and a CRC; a frame that fails either is ignored (and counted).
+
+Which joint a signal carries is its name, lower-cased (``MCP_ABD`` is ``mcp_abd``): the
+joints the rig drives (:mod:`~ocp_hand.rig.joints`) go in the messages that have them; a
+message is sent when it carries any of them, its other joint signals 0 (a rig without that
+joint ignores them). A driven joint that no message carries is an error before anything
+is sent.
 
 :class:`DbcRigSimulator` answers as such a rig would: a servo per joint
 (:class:`~ocp_hand.rig.servo.ServoJoint`), feedback and status on time, and faults on
@@ -26,12 +34,12 @@ import can
 import numpy as np
 from cantools.database.can import Message
 
-from ..anthropometry import FINGERS
 from ..canbus.codec import FrameEncoder, crc_ok, decode_values, encode_frame, load_dbc
 from ..errors import InputError
 from .base import HOLD, TRACK, RigBackend
+from .joints import RigJoints
 from .safety import Setpoints
-from .servo import RIG_JOINTS, ServoJoint
+from .servo import ServoJoint
 
 STATES = ("init", "ready", "tracking", "holding", "fault", "estop")
 """``Rig_Status.State`` values, in order."""
@@ -60,6 +68,51 @@ def _finger_title(finger: str) -> str:
     return finger.capitalize()
 
 
+NOT_JOINTS = frozenset({"Counter", "Mode", "Faults", "CRC"})
+"""Signals of the setpoint and feedback messages that carry no joint."""
+
+
+@dataclass(frozen=True)
+class JointFrame:
+    """One setpoint or feedback message of a finger, and where its joint signals go."""
+
+    message: Message
+    signals: tuple[str, ...]
+    """Its joint signals, in the message's order."""
+    slots: tuple[int | None, ...]
+    """Per signal, its joint's index in the finger's driven joints (None: not driven)."""
+
+
+def joint_frames(kind: str, finger: str, joints: tuple[str, ...]) -> tuple[JointFrame, ...]:
+    """The ``Rig_<kind>_<Finger>`` and ``Rig_<kind>3D_<Finger>`` messages (``kind``:
+    ``Setpoint`` or ``Feedback``) that carry any of ``joints``.
+
+    Raises
+    ------
+    InputError
+        A joint of ``joints`` that no such message carries.
+    """
+    msgs = _messages()
+    title = _finger_title(finger)
+    out = []
+    carried: set[str] = set()
+    for name in (f"Rig_{kind}_{title}", f"Rig_{kind}3D_{title}"):
+        m = msgs.get(name)
+        if m is None:
+            continue
+        signals = tuple(s.name for s in m.signals if s.name not in NOT_JOINTS)
+        slots = tuple(joints.index(s.lower()) if s.lower() in joints else None for s in signals)
+        carried.update(s.lower() for s in signals)
+        if any(k is not None for k in slots):
+            out.append(JointFrame(m, signals, slots))
+    missing = [j for j in joints if j not in carried]
+    if missing:
+        raise InputError(
+            f"rig 'dbc': {rig_dbc_path().name} has no Rig_{kind} signal for {finger}.{missing[0]}"
+        )
+    return tuple(out)
+
+
 class DbcRig(RigBackend):
     """The host side of the ``dbc`` rig.
 
@@ -67,30 +120,34 @@ class DbcRig(RigBackend):
     ----------
     bus : can.BusABC
         The rig's bus (opened by the caller, shut down by :meth:`stop`).
-    fingers : tuple of str
-        Fingers to drive.
+    joints : dict
+        ``finger -> joints to drive`` (:func:`~ocp_hand.rig.joints.actuated_joints`).
     """
 
     name = "dbc"
 
-    def __init__(self, bus: can.BusABC, fingers: tuple[str, ...]):
+    def __init__(self, bus: can.BusABC, joints: RigJoints):
         super().__init__()
         self.bus = bus
-        self.fingers = fingers
+        self.joints = dict(joints)
+        self.fingers = tuple(joints)
         msgs = _messages()
         self._setpoint = {
-            f: FrameEncoder(msgs[f"Rig_Setpoint_{_finger_title(f)}"], "CRC", 7) for f in fingers
+            f: [(FrameEncoder(jf.message, "CRC", 7), jf) for jf in joint_frames("Setpoint", f, js)]
+            for f, js in joints.items()
         }
-        self._feedback = {
-            msgs[f"Rig_Feedback_{_finger_title(f)}"].frame_id: (
-                f,
-                msgs[f"Rig_Feedback_{_finger_title(f)}"],
-            )
-            for f in fingers
+        self._feedback: dict[int, tuple[str, JointFrame]] = {
+            jf.message.frame_id: (f, jf)
+            for f, js in joints.items()
+            for jf in joint_frames("Feedback", f, js)
         }
+        self._heard: dict[str, np.ndarray] = {
+            f: np.full(len(js), np.nan) for f, js in joints.items()
+        }
+        """Each finger's driven joints as last heard (NaN: not yet)."""
         self._status = msgs["Rig_Status"]
         self._estop = msgs["EStop"]
-        self._counter = dict.fromkeys(fingers, 0)
+        self._counter = {jf.message.name: 0 for fs in self._setpoint.values() for _, jf in fs}
 
     def poll(self) -> None:
         """Read the rig's frames since the last call (at most :data:`POLL_FRAMES`).
@@ -140,10 +197,15 @@ class DbcRig(RigBackend):
             if not crc_ok(data, 7):
                 st.bad_frames += 1
                 return
-            f, m = fb
-            v = decode_values(m, data)
+            f, jf = fb
+            v = decode_values(jf.message, data)
+            heard = self._heard[f]
+            for s, k in zip(jf.signals, jf.slots, strict=True):
+                if k is not None:
+                    heard[k] = float(v[s])
             with st.lock:
-                st.positions_deg[f] = np.array([float(v[j.upper()]) for j in RIG_JOINTS])
+                if not np.isnan(heard).any():
+                    st.positions_deg[f] = heard.copy()
                 st.last_heard_s = time.monotonic()
 
     def start(self, timeout_s: float = 2.0) -> Setpoints:
@@ -172,13 +234,19 @@ class DbcRig(RigBackend):
             return {f: v.copy() for f, v in self.state.positions_deg.items()}
 
     def send(self, setpoints: Setpoints, mode: int = TRACK) -> None:
-        """One ``Rig_Setpoint`` frame per finger."""
+        """The setpoint frames of every finger (one or two each: :func:`joint_frames`)."""
+        counter = self._counter
         for f, v in setpoints.items():
-            c = self._counter[f]
-            self._counter[f] = (c + 1) % 16
-            mcp, pip, dip = np.asarray(v, dtype=float).tolist()
-            values = {"MCP": mcp, "PIP": pip, "DIP": dip, "Counter": c, "Mode": mode}
-            self.bus.send(self._setpoint[f].encode(values))
+            angles = np.asarray(v, dtype=float).tolist()
+            for encoder, jf in self._setpoint[f]:
+                name = jf.message.name
+                c = counter[name]
+                counter[name] = (c + 1) % 16
+                values = {
+                    s: angles[k] for s, k in zip(jf.signals, jf.slots, strict=True) if k is not None
+                }
+                values["Counter"], values["Mode"] = c, mode
+                self.bus.send(encoder.encode(values))
             self.sent += 1
 
     def stop(self) -> None:
@@ -208,9 +276,11 @@ class DbcRigSimulator:
     bus : can.BusABC
         Its bus (shut down by :meth:`stop`).
     limits_deg : dict
-        ``finger -> ((lo, hi) per joint)`` joint limits [deg].
+        ``finger -> joint -> (lo, hi)`` limits [deg] of the joints it drives
+        (:func:`~ocp_hand.rig.joints.joint_limits`), in the finger's joint order.
     start_deg : dict, optional
-        Start positions (default: the lower limits clipped to 0 where allowed).
+        Start positions, ``finger -> array`` in that order (default: the lower limits
+        clipped to 0 where allowed).
     max_rate_deg_s, time_constant_s, order : servo parameters (see ServoJoint).
     faults : RigFaults
         What goes wrong, and when (timed from the first setpoint received).
@@ -219,7 +289,7 @@ class DbcRigSimulator:
     """
 
     bus: can.BusABC
-    limits_deg: Mapping[str, tuple[tuple[float, float], ...]]
+    limits_deg: Mapping[str, Mapping[str, tuple[float, float]]]
     start_deg: Mapping[str, np.ndarray] | None = None
     max_rate_deg_s: float = 400.0
     time_constant_s: float = 0.01
@@ -243,18 +313,21 @@ class DbcRigSimulator:
                     if self.start_deg
                     else min(max(0.0, lo), hi),
                 )
-                for k, (lo, hi) in enumerate(lims)
+                for k, (lo, hi) in enumerate(lims.values())
             ]
             for f, lims in self.limits_deg.items()
         }
+        self.joint_names = {f: tuple(lims) for f, lims in self.limits_deg.items()}
         self._sp_ids = {
-            msgs[f"Rig_Setpoint_{_finger_title(f)}"].frame_id: (
-                f,
-                msgs[f"Rig_Setpoint_{_finger_title(f)}"],
-            )
-            for f in self.joints
+            jf.message.frame_id: (f, jf)
+            for f, js in self.joint_names.items()
+            for jf in joint_frames("Setpoint", f, js)
         }
-        self._fb = {f: msgs[f"Rig_Feedback_{_finger_title(f)}"] for f in self.joints}
+        self._fb_list = [
+            (f, FrameEncoder(jf.message, "CRC", 7), jf)
+            for f, js in self.joint_names.items()
+            for jf in joint_frames("Feedback", f, js)
+        ]
         self._status = msgs["Rig_Status"]
         self._estop_id = msgs["EStop"].frame_id
         self.targets = {f: np.array([j.position_deg for j in js]) for f, js in self.joints.items()}
@@ -284,16 +357,16 @@ class DbcRigSimulator:
         sp = self._sp_ids.get(msg.arbitration_id)
         if sp is None:
             return
-        f, m = sp
+        f, jf = sp
         if len(data) != 8 or not crc_ok(data, 7):
             with self._lock:
                 self.bad_setpoints += 1
                 self.fault_bits |= FAULT_SETPOINT
             return
-        v = decode_values(m, data)
+        v = decode_values(jf.message, data)
         c = int(v["Counter"])
-        prev = self._counters.get(f)
-        self._counters[f] = c
+        prev = self._counters.get(jf.message.name)
+        self._counters[jf.message.name] = c
         with self._lock:
             if prev is not None and c != (prev + 1) % 16:
                 self.bad_setpoints += 1  # a lost or repeated setpoint: used, and counted
@@ -304,11 +377,14 @@ class DbcRigSimulator:
             if self.state in ("ready", "holding", "tracking"):
                 if int(v["Mode"]) != HOLD:
                     self.state = "tracking"
-                target = np.array([float(v[j.upper()]) for j in RIG_JOINTS])
-                lims = np.array([[j.lower_deg, j.upper_deg] for j in self.joints[f]])
-                if np.any(target < lims[:, 0] - 1e-6) or np.any(target > lims[:, 1] + 1e-6):
-                    self.fault_bits |= FAULT_LIMIT
-                self.targets[f] = np.clip(target, lims[:, 0], lims[:, 1])
+                servos = self.joints[f]
+                for s, k in zip(jf.signals, jf.slots, strict=True):
+                    if k is None:
+                        continue  # a joint this rig does not drive
+                    target, servo = float(v[s]), servos[k]
+                    if not servo.lower_deg - 1e-6 <= target <= servo.upper_deg + 1e-6:
+                        self.fault_bits |= FAULT_LIMIT
+                    self.targets[f][k] = min(max(target, servo.lower_deg), servo.upper_deg)
 
     def _run(self) -> None:
         k = 0
@@ -330,7 +406,7 @@ class DbcRigSimulator:
                     self.state, self.fault_bits = "fault", self.fault_bits | FAULT_DRIVE
                 if fx.joint_stops is not None and 0 <= fx.joint_stops[2] <= t:
                     f, j, _ = fx.joint_stops
-                    self.joints[f][RIG_JOINTS.index(j)].following = False
+                    self.joints[f][self.joint_names[f].index(j)].following = False
                 if self.state == "tracking" and now - self._last_setpoint > SETPOINT_TIMEOUT_S:
                     self.state = "holding"
                 moving = self.state in ("tracking", "holding", "ready")
@@ -357,11 +433,17 @@ class DbcRigSimulator:
                 k += 1
                 continue
             try:
-                for f, pos in positions.items():
-                    values = {"MCP": pos[0], "PIP": pos[1], "DIP": pos[2], "Counter": k % 16}
-                    following = [not j.following for j in self.joints[f]]
-                    values["Faults"] = sum(1 << i for i, bad in enumerate(following) if bad)
-                    self.bus.send(encode_frame(self._fb[f], values, "CRC", 7))
+                for f, encoder, jf in self._fb_list:
+                    pos, servos = positions[f], self.joints[f]
+                    values: dict[str, float] = {"Counter": k % 16}
+                    bad = 0
+                    for i, (s, slot) in enumerate(zip(jf.signals, jf.slots, strict=True)):
+                        if slot is None:
+                            continue
+                        values[s] = float(pos[slot])
+                        bad |= 0 if servos[slot].following else 1 << i
+                    values["Faults"] = bad
+                    self.bus.send(encoder.encode(values))
                 if k % 10 == 0:
                     values = {
                         "State": STATES.index(state),
@@ -384,15 +466,3 @@ class DbcRigSimulator:
 def send_estop(bus: can.BusABC, reason: int = 1) -> None:
     """Send an ``EStop`` frame (reason 1 operator, 2 host fault, 3 glove lost, 4 rig fault)."""
     bus.send(encode_frame(_messages()["EStop"], {"Reason": reason, "Counter": 0}, "CRC", 7))
-
-
-def rig_limits(
-    problem_fingers: Mapping[str, Mapping[str, tuple[float, float]]],
-) -> dict[str, tuple[tuple[float, float], ...]]:
-    """``finger -> ((lo, hi) for mcp, pip, dip)`` from a problem's bounds [deg]."""
-    out = {}
-    for f, bounds in problem_fingers.items():
-        if f not in FINGERS:
-            raise InputError(f"unknown finger {f!r}")
-        out[f] = tuple((float(bounds[j][0]), float(bounds[j][1])) for j in RIG_JOINTS)
-    return out

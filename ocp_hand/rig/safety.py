@@ -15,20 +15,21 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from .servo import RIG_JOINTS
+from .joints import RigJoints, actuated_joints
 
 Setpoints = dict[str, np.ndarray]
-"""``finger -> (3,)`` MCP, PIP, DIP [deg]."""
+"""``finger -> (n,)`` setpoints [deg] of the joints the rig drives of it, in the finger's
+joint order (:mod:`~ocp_hand.rig.joints`)."""
 
 
 @dataclass
 class SetpointLimiter:
-    """Bounds and rate limits per finger joint.
+    """Bounds and rate limits per driven joint.
 
     Parameters
     ----------
     lower_deg, upper_deg : dict
-        ``finger -> (3,)`` bounds [deg].
+        ``finger -> (n,)`` bounds [deg] of its driven joints.
     max_rate_deg_s : float
         Largest change of a setpoint per second [deg/s].
     """
@@ -38,55 +39,74 @@ class SetpointLimiter:
     max_rate_deg_s: float
     last: Setpoints = field(default_factory=dict)
     clamped: int = 0
-    """Setpoints moved onto a bound."""
+    """Fingers' setpoints moved onto a bound (one a finger and setpoint)."""
     rate_limited: int = 0
-    """Setpoints held back by the rate limit."""
+    """Fingers' setpoints held back by the rate limit (one a finger and setpoint)."""
     _bounds_of: tuple[str, ...] = field(default=(), init=False, repr=False)
-    _stacked: tuple[np.ndarray, np.ndarray] = field(
-        default=(np.zeros((0, 3)), np.zeros((0, 3))), init=False, repr=False
+    _stacked: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = field(
+        default=(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)),
+        init=False,
+        repr=False,
     )
 
     @classmethod
-    def for_problem(cls, problem: Problem, max_rate_deg_s: float) -> SetpointLimiter:
-        """The problem's joint bounds, for MCP, PIP, DIP of each of its fingers."""
+    def for_problem(
+        cls, problem: Problem, max_rate_deg_s: float, joints: RigJoints | None = None
+    ) -> SetpointLimiter:
+        """The problem's bounds of the joints the rig drives (``joints``; by default as its
+        ``[rig]`` says: :func:`~ocp_hand.rig.joints.actuated_joints`)."""
         if not max_rate_deg_s > 0:
             raise InputError(f"rate limit must be > 0 deg/s, got {max_rate_deg_s:g}")
+        if joints is None:
+            joints = actuated_joints(problem.hand, problem.rig_actuated)
         lo, hi = {}, {}
-        for f in problem.hand.fingers:
-            lo[f.name] = np.array([f.bounds_deg[j][0] for j in RIG_JOINTS], dtype=float)
-            hi[f.name] = np.array([f.bounds_deg[j][1] for j in RIG_JOINTS], dtype=float)
+        for f, js in joints.items():
+            bounds = problem.hand[f].bounds_deg
+            lo[f] = np.array([bounds[j][0] for j in js], dtype=float)
+            hi[f] = np.array([bounds[j][1] for j in js], dtype=float)
         return cls(lo, hi, float(max_rate_deg_s))
 
     def limit(self, wanted: Mapping[str, np.ndarray], dt_s: float) -> Setpoints:
         """The setpoints to send for ``wanted`` after ``dt_s`` [s] since the last ones
-        (all fingers at once, as one array: this runs on every setpoint)."""
+        (all fingers at once, as one vector: this runs on every setpoint)."""
         names = tuple(wanted)
-        lo, hi = self._bounds(names)
-        w = np.array(list(wanted.values()), dtype=float)
+        lo, hi, starts, splits = self._bounds(names)
+        w = np.concatenate([np.asarray(v, dtype=float) for v in wanted.values()])
         target = np.minimum(np.maximum(w, lo), hi)
-        if (target != w).any():
-            self.clamped += int(np.count_nonzero((target != w).any(axis=1)))
+        changed = target != w
+        if changed.any():
+            self.clamped += int(np.count_nonzero(np.logical_or.reduceat(changed, starts)))
         last = self.last
         if last:
             step = self.max_rate_deg_s * dt_s
             if all(f in last for f in names):  # the usual case, without a row per finger
-                prev = np.array([last[f] for f in names])
+                prev = np.concatenate([last[f] for f in names])
             else:  # fingers not sent yet start from their target
-                prev = np.array([last.get(f, t) for f, t in zip(names, target, strict=True)])
+                parts = np.split(target, splits)
+                prev = np.concatenate([last.get(f, t) for f, t in zip(names, parts, strict=True)])
             moved = np.minimum(np.maximum(target, prev - step), prev + step)
-            if (moved != target).any():
-                self.rate_limited += int(np.count_nonzero((moved != target).any(axis=1)))
+            held = moved != target
+            if held.any():
+                self.rate_limited += int(np.count_nonzero(np.logical_or.reduceat(held, starts)))
             target = moved
-        self.last = dict(zip(names, target.copy(), strict=True))  # its own copy
-        return dict(zip(names, target, strict=True))
+        out = dict(zip(names, np.split(target, splits), strict=True))
+        self.last = {f: v.copy() for f, v in out.items()}  # its own copies
+        return out
 
-    def _bounds(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds of ``names`` as (n, 3) arrays (kept for the last finger order)."""
+    def _bounds(
+        self, names: tuple[str, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The bounds of ``names`` as one vector each, each finger's start in them, and the
+        split points (kept for the last finger order)."""
         if self._bounds_of != names:
             self._bounds_of = names
+            sizes = np.array([len(self.lower_deg[f]) for f in names], dtype=np.intp)
+            ends = np.cumsum(sizes)
             self._stacked = (
-                np.array([self.lower_deg[f] for f in names], dtype=float),
-                np.array([self.upper_deg[f] for f in names], dtype=float),
+                np.concatenate([np.asarray(self.lower_deg[f], dtype=float) for f in names]),
+                np.concatenate([np.asarray(self.upper_deg[f], dtype=float) for f in names]),
+                ends - sizes,
+                ends[:-1],
             )
         return self._stacked
 

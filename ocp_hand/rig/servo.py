@@ -6,9 +6,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-RIG_JOINTS: tuple[str, ...] = ("mcp", "pip", "dip")
-"""Joints a rig drives per finger."""
-
 
 @dataclass
 class ServoJoint:
