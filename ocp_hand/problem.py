@@ -47,7 +47,7 @@ joints. Bounds default to ``ocp_hand.model.BOUNDS_3D_DEG``.
 
     [rig]                                  # the lab rig the live loop drives
     actuated = "all"                       # "all" | "flexion" | ["mcp", "pip", ...]
-                                           # (ocp_hand.rig.joints: which joints it drives)
+                                           # (ocp_hand.actuation: which joints it drives)
 
     [ik]                                   # ocp_hand.options.IkOptions
     [ocp]                                  # ocp_hand.options.OcpOptions
@@ -64,6 +64,7 @@ from pathlib import Path
 from typing import Any
 
 from ._io import read_text
+from .actuation import actuated_joints
 from .anthropometry import DEFAULT_FINGER_LENGTH_MM, DEFAULT_HAND_LENGTH_MM, FINGERS
 from .errors import InputError
 from .model import (
@@ -112,7 +113,7 @@ class Problem:
         Options of the trajectory optimisation (``[ocp]``).
     rig_actuated : str or tuple of str
         The joints a rig drives (``[rig] actuated``): ``"all"``, ``"flexion"`` or joint
-        names (:mod:`ocp_hand.rig.joints`).
+        names (:mod:`ocp_hand.actuation`).
     source : str
         File the problem came from.
     """
@@ -262,9 +263,7 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
 
 def _parse_rig(source: str, table: Any, hand: Hand) -> str | tuple[str, ...]:
     """``[rig] actuated``: ``"all"``, ``"flexion"`` or a list of joint names, checked
-    against the hand (:func:`ocp_hand.rig.joints.actuated_joints`)."""
-    from .rig.joints import actuated_joints  # the rig package imports this module
-
+    against the hand (:func:`ocp_hand.actuation.actuated_joints`)."""
     rig_t = _check_keys(source, "rig", table, {"actuated": (str, list)})
     actuated = rig_t.get("actuated", "all")
     if isinstance(actuated, list):

@@ -18,6 +18,7 @@ from conftest import FULL_HAND, PAPER
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from ocp_hand.actuation import PLANAR_RIG_JOINTS, actuated_joints, rig_limits
 from ocp_hand.canbus.codec import crc_ok, decode_values, load_dbc
 from ocp_hand.cli import main
 from ocp_hand.errors import InputError
@@ -36,7 +37,6 @@ from ocp_hand.live.loop import (
 from ocp_hand.live.solver import SOLVERS
 from ocp_hand.problem import load_problem
 from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_dbc_path
-from ocp_hand.rig.joints import PLANAR_RIG_JOINTS, actuated_joints, rig_limits
 from ocp_hand.sources import load_keyframes
 from ocp_hand.sources.cyberglove import find_repetition
 

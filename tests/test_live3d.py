@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from helpers import assert_one_line, run
 
+from ocp_hand.actuation import actuated_joints, rig_limits
 from ocp_hand.canbus.codec import crc_ok, decode_values, load_dbc
 from ocp_hand.errors import InputError
 from ocp_hand.glove.layout import load_layout
@@ -20,7 +21,6 @@ from ocp_hand.live.demo import run_demo
 from ocp_hand.live.loop import LiveConfig, LiveLoop
 from ocp_hand.problem import load_problem, parse_problem
 from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, rig_dbc_path
-from ocp_hand.rig.joints import actuated_joints, rig_limits
 from ocp_hand.sources import load_keyframes
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from .._io import atomic_write_text, json_text, output_target
+from ..actuation import RigJoints, actuated_joints, rig_limits
 from ..canbus.bus import LiveSource, open_bus
 from ..canbus.record import LogRecorder
 from ..errors import InputError
@@ -23,7 +24,6 @@ from ..ocp.warmup import kernel_cache_state, prepare_kernel, uses_kernel
 from ..problem import Problem, load_problem
 from ..rig import RIGS, make_rig, make_simulator
 from ..rig.dbc import RigFaults
-from ..rig.joints import RigJoints, actuated_joints, rig_limits
 from .glove_commands import bus_config, faults_from_args, motion_from_source, stop_on_signals
 
 # canopen logs an EDS's missing optional sections as warnings, and each SDO abort to a

@@ -15,6 +15,7 @@ from typing import Any
 import can
 import numpy as np
 
+from ..actuation import actuated_joints, rig_limits
 from ..errors import InputError
 from ..glove.keyframes import glove_sources
 from ..glove.layout import GloveLayout
@@ -22,7 +23,6 @@ from ..glove.simulate import Faults, GloveSimulator, Motion, send_paced
 from ..problem import Problem
 from ..rig import RigSimulator, make_rig, make_simulator
 from ..rig.dbc import RigFaults, send_estop
-from ..rig.joints import actuated_joints, rig_limits
 from .loop import LiveConfig, LiveLoop, LiveStats
 
 DRAIN_S = 0.01

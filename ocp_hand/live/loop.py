@@ -88,6 +88,7 @@ from typing import Any
 import can
 import numpy as np
 
+from ..actuation import actuated_joints
 from ..canbus.bus import BusConfig, LiveSource
 from ..canbus.record import LogRecorder
 from ..errors import InputError
@@ -97,7 +98,6 @@ from ..glove.layout import GloveLayout
 from ..model import Finger
 from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
-from ..rig.joints import actuated_joints
 from ..rig.safety import SetpointLimiter, Setpoints
 from .realtime import Realtime, check_settings
 from .solver import (

@@ -32,11 +32,11 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from ..actuation import RigJoints, actuated_joints
 from ..errors import InputError
 from ..ocp import OcpSolver
 from ..options import OcpOptions
 from ..problem import Problem
-from ..rig.joints import RigJoints, actuated_joints
 
 LIVE_EXACT_TOUCHES = False
 """The live loop's solver keeps the OCP option ``exact_touches`` off, whatever the problem

@@ -14,15 +14,15 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from ..actuation import RigJoints
 from ..registry import EXPERIMENTAL, RECOMMENDED, Entry, Registry
 from .base import RigBackend, RigSimulator
-from .joints import RigJoints
 
 RigFactory = Callable[..., RigBackend]
 
 RIGS: Registry[RigFactory] = Registry("rig back-end")
 """Rig back-ends by name: ``factory(bus, joints, **options) -> RigBackend`` (``joints``:
-``finger -> joints to drive``, :func:`~ocp_hand.rig.joints.actuated_joints`). Each entry's
+``finger -> joints to drive``, :func:`~ocp_hand.actuation.actuated_joints`). Each entry's
 ``meta`` names its simulator (``simulator``: ``"module:attr"``, called
 ``simulator(bus, limits_deg, start_deg=, faults=, max_rate_deg_s=, time_constant_s=,
 **options)``), the options the back-end takes (``options``) and those its simulator takes
@@ -73,7 +73,7 @@ def make_simulator(
 ) -> RigSimulator:
     """The simulated rig of back-end ``name`` answering on ``bus`` (see :data:`RIGS`) with
     the joints of ``limits_deg`` (``finger -> joint -> (lo, hi)`` [deg],
-    :func:`~ocp_hand.rig.joints.rig_limits`), with those of ``options`` it takes."""
+    :func:`~ocp_hand.actuation.rig_limits`), with those of ``options`` it takes."""
     entry = RIGS.entry(name)
     factory: Callable[..., RigSimulator] = Entry(
         f"{name} simulator", "", RECOMMENDED, entry.meta["simulator"]

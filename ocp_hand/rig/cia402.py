@@ -52,10 +52,10 @@ import canopen
 import numpy as np
 from canopen.profiles.p402 import State402
 
+from ..actuation import RigJoints
 from ..errors import InputError
 from .base import TRACK, RigBackend
 from .dbc import RigFaults
-from .joints import RigJoints
 from .safety import Setpoints
 from .servo import ServoJoint
 
@@ -152,7 +152,7 @@ class Cia402Rig(RigBackend):
     bus : can.BusABC
         The rig's bus (shut down by :meth:`stop`).
     joints : dict
-        ``finger -> joints to drive`` (:func:`~ocp_hand.rig.joints.actuated_joints`), a
+        ``finger -> joints to drive`` (:func:`~ocp_hand.actuation.actuated_joints`), a
         drive each.
     eds : path, optional
         The drives' EDS (the project's by default).
@@ -369,7 +369,7 @@ class Cia402RigSimulator:
         Its bus (shut down by :meth:`stop`).
     limits_deg : dict
         ``finger -> joint -> (lo, hi)`` limits [deg] of the driven joints, a drive each
-        (:func:`~ocp_hand.rig.joints.rig_limits`).
+        (:func:`~ocp_hand.actuation.rig_limits`).
     eds : path, optional
         The EDS the nodes serve (the project's by default).
     start_deg : dict, optional

@@ -10,7 +10,7 @@ and ``Rig_Feedback3D_<Finger>`` (measured positions, fault bits) every 10 ms and
 carries a counter and a CRC; a frame that fails either is ignored (and counted).
 
 Which joint a signal carries is its name, lower-cased (``MCP_ABD`` is ``mcp_abd``): the
-joints the rig drives (:mod:`~ocp_hand.rig.joints`) go in the messages that have them; a
+joints the rig drives (:mod:`~ocp_hand.actuation`) go in the messages that have them; a
 message is sent when it carries any of them, its other joint signals 0 (a rig without that
 joint ignores them). A driven joint that no message carries is an error before anything
 is sent.
@@ -34,10 +34,10 @@ import can
 import numpy as np
 from cantools.database.can import Message
 
+from ..actuation import RigJoints
 from ..canbus.codec import FrameEncoder, crc_ok, decode_values, encode_frame, load_dbc
 from ..errors import InputError
 from .base import HOLD, TRACK, RigBackend
-from .joints import RigJoints
 from .safety import Setpoints
 from .servo import ServoJoint
 
@@ -121,7 +121,7 @@ class DbcRig(RigBackend):
     bus : can.BusABC
         The rig's bus (opened by the caller, shut down by :meth:`stop`).
     joints : dict
-        ``finger -> joints to drive`` (:func:`~ocp_hand.rig.joints.actuated_joints`).
+        ``finger -> joints to drive`` (:func:`~ocp_hand.actuation.actuated_joints`).
     """
 
     name = "dbc"
@@ -277,7 +277,7 @@ class DbcRigSimulator:
         Its bus (shut down by :meth:`stop`).
     limits_deg : dict
         ``finger -> joint -> (lo, hi)`` limits [deg] of the joints it drives
-        (:func:`~ocp_hand.rig.joints.joint_limits`), in the finger's joint order.
+        (:func:`~ocp_hand.actuation.rig_limits`), in the finger's joint order.
     start_deg : dict, optional
         Start positions, ``finger -> array`` in that order (default: the lower limits
         clipped to 0 where allowed).

@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..actuation import RigJoints, actuated_joints
 from ..errors import InputError
 from ..problem import Problem
-from .joints import RigJoints, actuated_joints
 
 Setpoints = dict[str, np.ndarray]
 """``finger -> (n,)`` setpoints [deg] of the joints the rig drives of it, in the finger's
-joint order (:mod:`~ocp_hand.rig.joints`)."""
+joint order (:mod:`~ocp_hand.actuation`)."""
 
 
 @dataclass
@@ -54,7 +54,7 @@ class SetpointLimiter:
         cls, problem: Problem, max_rate_deg_s: float, joints: RigJoints | None = None
     ) -> SetpointLimiter:
         """The problem's bounds of the joints the rig drives (``joints``; by default as its
-        ``[rig]`` says: :func:`~ocp_hand.rig.joints.actuated_joints`)."""
+        ``[rig]`` says: :func:`~ocp_hand.actuation.actuated_joints`)."""
         if not max_rate_deg_s > 0:
             raise InputError(f"rate limit must be > 0 deg/s, got {max_rate_deg_s:g}")
         if joints is None:

@@ -1,4 +1,5 @@
-"""Which joints a rig drives: the problem's, as the rig's configuration says (``[rig]``).
+"""Which joints a rig drives: the problem's, as the rig's configuration says (``[rig]``);
+the rig back-ends (:mod:`ocp_hand.rig`) and the live loop take them from here.
 
 A rig drives, per finger, the joints its configuration names (``actuated`` in the problem
 file's ``[rig]`` table):
@@ -21,9 +22,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ..anthropometry import FINGERS
-from ..errors import InputError, unknown_name
-from ..model import Hand
+from .anthropometry import FINGERS
+from .errors import InputError, unknown_name
+from .model import Hand
 
 RigJoints = Mapping[str, tuple[str, ...]]
 """``finger -> joints the rig drives``, each in the finger's joint order."""
