@@ -195,10 +195,9 @@ def test_fast_equals_ipopt_on_the_shipped_problems(problem_path):
     assert assert_same(problem, keyframes, sol, problem.ocp)  # False: IPOPT failed
 
 
-@pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("block", range(4))
 @pytest.mark.slow
-def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block, kernel):
+def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block):
     """200 random key-frame sets (4 blocks of 50): active bounds, pinned key frames, every
     key-frame mode, coupling and rate bounds; the default options (``exact_touches`` on),
     against IPOPT on the same formulation, started cold; the numpy path and the compiled
@@ -218,24 +217,31 @@ def test_fast_equals_ipopt_on_random_keyframes(paper_problem, block, kernel):
     by two bounds (:func:`~ocp_hand.ocp.conditioning.held_keyframes`) made 4 more apart;
     without ``exact_touches`` as well, 32."""
     rng = np.random.default_rng(1000 + block)
-    fallbacks = compared = 0
+    fallbacks = dict.fromkeys(KERNELS, 0)
+    compared = dict.fromkeys(KERNELS, 0)
     for _ in range(50):
         kf, opts = random_grasp(rng, paper_problem)
         assert opts.exact_touches  # the default
-        opts = replace(opts, kernel=kernel)
-        sol = build(paper_problem, opts).solve(kf)
-        assert sol.keyframe_error_mm <= 1e-6
-        assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
-        fallbacks += sol.fallbacks
-        gap = ipopt_gap(paper_problem, kf, sol, opts) if sol.fallbacks == 0 else None
-        if gap is None:
-            continue
-        compared += 1
-        deg, rel = gap
-        assert rel <= 1e-8
-        assert deg <= 1e-6, (deg, rel)
-    assert fallbacks <= 1  # the fast solver is the one that answers
-    assert compared >= 49
+        for kernel in KERNELS:  # both against one IPOPT solve of the grasp
+            opts = replace(opts, kernel=kernel)
+            sol = build(paper_problem, opts).solve(kf)
+            assert sol.keyframe_error_mm <= 1e-6
+            assert dense_violation_deg(paper_problem, sol, kf) <= 1e-9
+            fallbacks[kernel] += sol.fallbacks
+            gap = ipopt_gap(paper_problem, kf, sol, opts) if sol.fallbacks == 0 else None
+            if gap is None:
+                continue
+            compared[kernel] += 1
+            deg, rel = gap
+            assert rel <= 1e-8, (kernel, deg, rel)
+            assert deg <= 1e-6, (kernel, deg, rel)
+    for kernel in KERNELS:
+        assert fallbacks[kernel] <= 1, kernel  # the fast solver is the one that answers
+        assert compared[kernel] >= 49, kernel
+
+
+KERNELS = ("numpy", "numba")
+"""The fast solver's two paths, each held to IPOPT on the same grasps."""
 
 
 def _grasp(problem, block: int, index: int):

@@ -156,54 +156,65 @@ def test_warm_equals_cold_and_the_window_equals_a_cold_solve_in_3d(hand3d, kerne
 
 
 RANDOM_3D = 20
-"""Random grasps of each finger of the 3D hand (100 in all; `ocp-hand bench ocp_3d` runs
-200)."""
+"""Random grasps of each finger of the 3D hand (100 in all: the suite's time budget; with
+40 a finger, 200 in all, the suite took 2 minutes more)."""
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("finger", FINGERS)
-def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, kernel: str) -> None:
+def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str) -> None:
     """20 random grasps of each finger of the 3D hand (100 in all): active bounds, pinned
     key frames, the modes ``both`` and ``joint``, sometimes the coupling and a rate bound;
-    the numpy path and the compiled kernel against IPOPT on the same formulation, started
-    cold.
+    the numpy path and the compiled kernel, each against one IPOPT solve of the grasp on
+    the same formulation, started cold.
 
     Every answer, whichever solver gives it, meets its key frames to 1e-6 mm and its bounds
     on a dense resampling to 1e-9 deg (asserted). The issue's agreement (every grasp
     answered by the fast solver, within 1e-6 deg of IPOPT and at most 1e-8 relative above
     its objective) does not hold on every grasp yet: the test then ends as an expected
-    failure that says how far (measured over 200, 40 a finger: about one grasp a finger where both
-    solvers' working sets do not settle, and 2 to 4 a finger 1e-6 to 5e-6 deg apart, IPOPT
-    as often the worse of the two)."""
+    failure that says how far. Measured with 40 a finger (200 grasps, the first 20 of each
+    these): the little finger agrees on all 40; the others have 1-3 grasps 1e-6 to 4.8e-6 deg
+    apart (objectives within 4e-11 relative on the thumb, up to 1.4e-6 above IPOPT's on the
+    ring finger, where a touch converges onto a pinned key frame's knot and both rows stay),
+    0-2 falls back to IPOPT (index) and one grasp each of the thumb and middle the numpy path
+    does not answer (the kernel does)."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))
-    unanswered, fallbacks, apart, above, worst = 0, 0, 0, 0, (0.0, 0.0)
+    count = {k: {"unanswered": 0, "fallbacks": 0, "apart": 0, "above": 0} for k in KERNELS}
+    worst = dict.fromkeys(KERNELS, (0.0, 0.0))
     for _ in range(RANDOM_3D):
         kf, opts = random_grasp_3d(rng, sub, finger)
-        opts = replace(opts, kernel=kernel)
-        try:
-            sol = build(sub, opts).solve(kf)
-        except SolverError:
-            unanswered += 1
-            continue
-        assert sol.keyframe_error_mm <= 1e-6
-        assert dense_violation_deg(sub, sol, kf) <= 1e-9
-        fallbacks += sol.fallbacks
-        gap = ipopt_gap(sub, kf, sol, opts) if sol.fallbacks == 0 else None
-        if gap is None:
-            continue
-        deg, rel = gap
-        apart += deg > 1e-6
-        above += rel > 1e-8
-        worst = (max(worst[0], deg), max(worst[1], rel))
-    if unanswered or fallbacks or apart or above:
-        pytest.xfail(
-            f"{finger} ({kernel}): {unanswered} of {RANDOM_3D} grasps unanswered, "
-            f"{fallbacks} fell back to IPOPT, {apart} more than 1e-6 deg from IPOPT and "
-            f"{above} more than 1e-8 above it (worst {worst[0]:.2g} deg, {worst[1]:.2g} relative)"
-        )
+        for kernel in KERNELS:
+            c, opts = count[kernel], replace(opts, kernel=kernel)
+            try:
+                sol = build(sub, opts).solve(kf)
+            except SolverError:
+                c["unanswered"] += 1
+                continue
+            assert sol.keyframe_error_mm <= 1e-6
+            assert dense_violation_deg(sub, sol, kf) <= 1e-9
+            c["fallbacks"] += sol.fallbacks
+            gap = ipopt_gap(sub, kf, sol, opts) if sol.fallbacks == 0 else None
+            if gap is None:
+                continue
+            deg, rel = gap
+            c["apart"] += deg > 1e-6
+            c["above"] += rel > 1e-8
+            worst[kernel] = (max(worst[kernel][0], deg), max(worst[kernel][1], rel))
+    short = [
+        f"{kernel}: {c['unanswered']} of {RANDOM_3D} grasps unanswered, {c['fallbacks']} fell "
+        f"back to IPOPT, {c['apart']} more than 1e-6 deg from IPOPT and {c['above']} more "
+        f"than 1e-8 above it (worst {worst[kernel][0]:.2g} deg, {worst[kernel][1]:.2g} relative)"
+        for kernel, c in count.items()
+        if any(c.values())
+    ]
+    if short:
+        pytest.xfail(f"{finger}: " + "; ".join(short))
+
+
+KERNELS = ("numpy", "numba")
+"""The fast solver's two paths, each held to IPOPT on the same grasps."""
 
 
 # ----------------------------------------------------------------------------- input

@@ -416,14 +416,23 @@ def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
 
 def bench_ocp_3d(ctx: BenchContext) -> dict[str, Any]:
     """OCP on the whole hand in 3D (five fingers, every joint but a wrist), 1 s at 120 fps:
-    the fast solver against IPOPT on the same formulation in the same run, and a sliding
-    window of 7 key frames; the planar blocks' figures stay in their own blocks."""
+    the fast solver against IPOPT on the same formulation in the same run, with the
+    problem's options (the fingers on one thread) and with the fingers on two threads
+    (``two_threads``: both solvers so, as the live loop runs them on two cores); and a
+    sliding window of 7 key frames with the live loop's options
+    (:func:`~ocp_hand.live.solver.live_options`, as ``ocp_window`` runs the planar hand's),
+    and with the problem's own (``window_with_problem_options``). The planar blocks'
+    figures stay in their own blocks."""
     problem, kf, source = ctx.problem("full_hand_3d_power_grasp")
     fast_rows, ipopt_rows, cmp = _fast_and_ipopt(problem, kf, 10 * ctx.repeats, 3)
     warm = fast_rows["warm_s"]["median"]
     cold = max(fast_rows["cold_s"]["median"], fast_rows["cold_new_shape_s"]["median"])
-    per, fall, _, _ = _window_run(problem, kf, size=7)
+    two = replace(problem, ocp=replace(problem.ocp, threads=2))
+    fast2, _, cmp2 = _fast_and_ipopt(two, kf, 10 * ctx.repeats, 3)
+    live = replace(problem, ocp=live_options(problem.ocp))
+    per, fall, _, _ = _window_run(live, kf, size=7)
     st = _stats(per)
+    per_own, fall_own, _, _ = _window_run(problem, kf, size=7)
     return {
         "problem": problem.name,
         "problem_source": source,
@@ -451,7 +460,26 @@ def bench_ocp_3d(ctx: BenchContext) -> dict[str, Any]:
             "window_median_le_1ms": st["median"] <= 1e-3,
             "window_p99_le_2ms": st["p99"] <= 2e-3,
         },
-        "window": {"per_keyframe_s": st, "fallbacks_to_ipopt": fall},
+        "two_threads": {
+            "warm_median_ms": 1e3 * fast2["warm_s"]["median"],
+            "speedup_warm_vs_ipopt": cmp2["speedup_warm_vs_ipopt"],
+            "targets": {
+                "warm_median_le_2ms": fast2["warm_s"]["median"] <= 2e-3,
+                "speedup_ge_500x_vs_ipopt": cmp2["speedup_warm_vs_ipopt"] >= 500,
+            },
+        },
+        "window": {
+            "options": "the live loop's (exact_touches off, the fingers on "
+            f"{live.ocp.threads} threads)",
+            "per_keyframe_s": st,
+            "fallbacks_to_ipopt": fall,
+        },
+        "window_with_problem_options": {
+            "exact_touches": problem.ocp.exact_touches,
+            "threads": problem.ocp.threads,
+            "per_keyframe_s": _stats(per_own),
+            "fallbacks_to_ipopt": fall_own,
+        },
         "fast": _clean(fast_rows),
         "ipopt": _clean(ipopt_rows),
     }

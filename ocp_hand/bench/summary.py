@@ -487,6 +487,24 @@ def _ocp_3d(load: Loader) -> list[str]:
         f"{f['window_7_median_ms']:.2f} / {f['window_7_p99_ms']:.2f} | "
         f"{f['max_keyframe_error_mm']:.1e} | {f['max_bound_violation_deg_dense']:.1e} |",
         "",
+        *_ocp_3d_more(doc),
+    ]
+
+
+def _ocp_3d_more(doc: dict[str, Any]) -> list[str]:
+    """The ``ocp_3d`` block's second configurations: two threads, the window's options."""
+    two, own = doc.get("two_threads"), doc.get("window_with_problem_options")
+    if not two or not own:
+        return []
+    st = own["per_keyframe_s"]
+    return [
+        f"With the fingers on two threads (both solvers): warm {two['warm_median_ms']:.2f} ms, "
+        f"{two['speedup_warm_vs_ipopt']:.0f}x IPOPT (targets: {_targets(two)}). The window "
+        "above runs "
+        f"{doc['window']['options']}; with the problem's own options (exact_touches "
+        f"{'on' if own['exact_touches'] else 'off'}, {own['threads']} thread): median "
+        f"{1e3 * st['median']:.2f} ms, p99 {1e3 * st['p99']:.2f} ms.",
+        "",
     ]
 
 
