@@ -142,15 +142,16 @@ class FingerKeyFrames:
         a = self.angles_deg.copy()
         for j, v in (fixed_deg or {}).items():
             a[:, self.joints.index(j)] = v
-        for j, v in (rest_deg or {}).items():
-            col = a[:, self.joints.index(j)]
-            col[np.isnan(col)] = v
-        gaps = np.isnan(a).any(axis=0)
-        if gaps.any():
-            j = self.joints[int(np.flatnonzero(gaps)[0])]
-            raise InputError(
-                f"{self.finger}: key frames give no {j}_deg and the {j} joint is not fixed"
-            )
+        if np.isnan(a).any():  # (the usual key frames have none: one test, on every solve)
+            for j, v in (rest_deg or {}).items():
+                col = a[:, self.joints.index(j)]
+                col[np.isnan(col)] = v
+            gaps = np.isnan(a).any(axis=0)
+            if gaps.any():
+                j = self.joints[int(np.flatnonzero(gaps)[0])]
+                raise InputError(
+                    f"{self.finger}: key frames give no {j}_deg and the {j} joint is not fixed"
+                )
         return np.radians(a)
 
 
