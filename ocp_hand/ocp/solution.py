@@ -258,10 +258,12 @@ class OcpSolution:
         (about 1.5 us a finger here); others through :meth:`sample`."""
         parts = list(self._parts.values())
         args = [p.spline_args() for p in parts]
-        cols = [
-            np.arange(a.finger.n_joints) if columns is None else np.asarray(c, dtype=np.intp)
-            for a, c in zip(args, columns if columns is not None else args, strict=True)
-        ]
+        if columns is None:
+            cols = [list(range(a.finger.n_joints)) for a in args]
+        else:
+            cols = [[int(j) for j in c] for c in columns]
+            if len(cols) != len(args):
+                raise ValueError(f"{len(cols)} column lists for {len(args)} fingers")
         if not all(p.kernel == "numba" for p in parts):
             names = list(self._parts)
 
@@ -276,25 +278,32 @@ class OcpSolution:
 
         unit = _unit_coefficients()
         calls = []
+        start = 0
         for a, c in zip(args, cols, strict=True):
             fg = a.finger
             couple = np.nan if a.couple is None else float(a.couple)
             pip, dip = fg.pip_dip or (2, 3)
             buf = np.empty((1, fg.n_joints))
             lo, hi = fg.lower_rad, fg.upper_rad
-            calls.append(
-                (a.z, a.ts, a.h, a.free_index, a.fixed_q, couple, lo, hi, buf, pip, dip, c)
-            )
+            # consecutive columns (the usual case) as a slice: a view, not a gather (and
+            # checked in Python: numpy's calls cost more than this on a few columns)
+            run = bool(c) and c == list(range(c[0], c[0] + len(c)))
+            pick: slice | list[int] = slice(c[0], c[0] + len(c)) if run else c
+            into = slice(start, start + len(c))
+            start += len(c)
+            spline = (a.z, a.ts, a.h, a.free_index, a.fixed_q, couple, lo, hi)
+            calls.append((*spline, buf, pip, dip, pick, into))
         sample = kernel.sample_degrees
         t = np.empty(1)
+        width = start
 
         def compiled(tau: float) -> np.ndarray:
             t[0] = tau
-            rows = []
-            for z, ts, h, free, fixed, couple, lo, hi, buf, pip, dip, c in calls:
+            out = np.empty(width)
+            for z, ts, h, free, fixed, couple, lo, hi, buf, pip, dip, pick, into in calls:
                 sample(z, ts, h, t, free, fixed, couple, lo, hi, ROUNDOFF_RAD, unit, buf, pip, dip)
-                rows.append(buf[0, c])
-            return np.concatenate(rows)
+                out[into] = buf[0, pick]
+            return out
 
         return compiled
 
