@@ -8,10 +8,18 @@ hand-written iterative methods that evaluate the objective many thousand times.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+IPOPT_LOCK = threading.Lock()
+"""Held around every IPOPT solve of the process (the trajectory optimisation's and the IK's):
+IPOPT's linear solver MUMPS is not thread-safe, and two solves at once on threads (the
+``threads`` option, a live loop's fallback) can crash the process (Ipopt issue 733, CasADi
+issue 3456; seen here as a segmentation fault of ``ocp-hand bench ocp_3d`` with IPOPT on
+the fingers' two threads). The fast solver's fingers stay parallel; IPOPT's take turns."""
 
 Symbolic = Any
 """A CasADi symbolic expression (``SX`` or ``MX``).

@@ -649,3 +649,37 @@ def test_an_ipopt_round_that_cannot_finish_keeps_a_certified_iterate():
     broken = z.copy()
     broken[0] += 0.1  # a knot off its key frame
     assert not ipopt._certified(form, broken, z)
+
+
+def test_ipopt_takes_one_finger_at_a_time_on_threads(monkeypatch):
+    """IPOPT's linear solver (MUMPS) is not thread-safe: with the fingers on two threads
+    the IPOPT solves take turns (``ocp_hand._casadi.IPOPT_LOCK``), and give the answers of
+    one thread."""
+    import itertools
+    import threading
+
+    from ocp_hand.ocp import ipopt
+
+    problem = load_problem(FULL_HAND)
+    kf = read_keyframes(problem.keyframes_path)
+    one = build(problem, replace(problem.ocp, solver="ipopt")).solve(kf)
+    spans: list[tuple[float, float, int]] = []
+    inner = ipopt._solve_finger
+
+    def timed(*args, **kwargs):
+        import time
+
+        t0 = time.perf_counter()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            spans.append((t0, time.perf_counter(), threading.get_ident()))
+
+    monkeypatch.setattr(ipopt, "_solve_finger", timed)
+    two = build(problem, replace(problem.ocp, solver="ipopt", threads=2)).solve(kf)
+    assert len({s[2] for s in spans}) == 2  # both threads solved fingers
+    spans.sort()
+    assert all(a[1] <= b[0] for a, b in itertools.pairwise(spans))  # never at once
+    t = np.linspace(kf["index"].time_s[0], kf["index"].time_s[-1], 50)
+    for name in problem.hand.names:
+        np.testing.assert_array_equal(one.sample(name, t), two.sample(name, t))

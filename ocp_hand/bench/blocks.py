@@ -417,8 +417,9 @@ def bench_ocp_window(ctx: BenchContext) -> dict[str, Any]:
 def bench_ocp_3d(ctx: BenchContext) -> dict[str, Any]:
     """OCP on the whole hand in 3D (five fingers, every joint but a wrist), 1 s at 120 fps:
     the fast solver against IPOPT on the same formulation in the same run, with the
-    problem's options (the fingers on one thread) and with the fingers on two threads
-    (``two_threads``: both solvers so, as the live loop runs them on two cores); and a
+    problem's options (the fingers on one thread) and the fast solver with the fingers on
+    two threads (``two_threads``, as the live loop runs them on two cores; against the same
+    IPOPT rows, which take one finger at a time in any case); and a
     sliding window of 7 key frames with the live loop's options
     (:func:`~ocp_hand.live.solver.live_options`, as ``ocp_window`` runs the planar hand's),
     and with the problem's own (``window_with_problem_options``). The planar blocks'
@@ -427,8 +428,11 @@ def bench_ocp_3d(ctx: BenchContext) -> dict[str, Any]:
     fast_rows, ipopt_rows, cmp = _fast_and_ipopt(problem, kf, 10 * ctx.repeats, 3)
     warm = fast_rows["warm_s"]["median"]
     cold = max(fast_rows["cold_s"]["median"], fast_rows["cold_new_shape_s"]["median"])
-    two = replace(problem, ocp=replace(problem.ocp, threads=2))
-    fast2, _, cmp2 = _fast_and_ipopt(two, kf, 10 * ctx.repeats, 3)
+    # the fast solver's fingers on two threads; IPOPT cannot run two at once in a process
+    # (ocp_hand._casadi.IPOPT_LOCK), so its one-thread rows above are the comparison
+    two = replace(problem.ocp, solver="auto", threads=2)
+    fast2 = _ocp_timings(replace(problem, ocp=two), kf, two, 10 * ctx.repeats)
+    cmp2 = _compare(fast2, ipopt_rows)
     live = replace(problem, ocp=live_options(problem.ocp))
     per, fall, _, _ = _window_run(live, kf, size=7)
     st = _stats(per)

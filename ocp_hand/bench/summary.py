@@ -498,7 +498,7 @@ def _ocp_3d_more(doc: dict[str, Any]) -> list[str]:
         return []
     st = own["per_keyframe_s"]
     return [
-        f"With the fingers on two threads (both solvers): warm {two['warm_median_ms']:.2f} ms, "
+        f"The fast solver with the fingers on two threads: warm {two['warm_median_ms']:.2f} ms, "
         f"{two['speedup_warm_vs_ipopt']:.0f}x IPOPT (targets: {_targets(two)}). The window "
         "above runs "
         f"{doc['window']['options']}; with the problem's own options (exact_touches "

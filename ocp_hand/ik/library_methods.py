@@ -21,7 +21,7 @@ import casadi as ca
 import nlopt
 import numpy as np
 
-from .._casadi import Symbolic
+from .._casadi import IPOPT_LOCK, Symbolic
 from ..result import CONVERGED, FAILED, MAX_ITER
 from .diagnose import classify_stationary
 from .problem import IKProblem
@@ -189,8 +189,9 @@ def ipopt_solve(
     for solver, extra in ((constrained, {"lbg": 0.0, "ubg": 0.0}), (least_squares, {})):
         if prob.regularise > 0.0 and solver is constrained:
             continue
-        sol = solver(x0=x_start, p=p, lbx=prob.lb, ubx=prob.ub, **extra)
-        stats = solver.stats()
+        with IPOPT_LOCK:  # one IPOPT solve at a time in the process (MUMPS)
+            sol = solver(x0=x_start, p=p, lbx=prob.lb, ubx=prob.ub, **extra)
+            stats = solver.stats()
         iterations += int(stats.get("iter_count", 0))
         for key, name in (
             ("nfev", "n_call_nlp_f"),

@@ -18,6 +18,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._casadi import IPOPT_LOCK
 from .formulation import FingerFormulation, Rows
 from .tolerances import (
     ACTIVE_TOL,
@@ -169,6 +170,7 @@ def solve_finger(
     """IPOPT on one finger from ``z0``, with the exchange over bound points (and, with the
     ``exact_touches`` option, the active rows inside segments moved onto the touches and
     solved again until they stay, as the fast solver does; at most ``MAX_MOVES`` times).
+    One finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`).
 
     Parameters
     ----------
@@ -181,6 +183,16 @@ def solve_finger(
     track : (times [s], path (n, 2) [mm]), optional
         Fingertip path to track with weight ``w_track``.
     """
+    with IPOPT_LOCK:
+        return _solve_finger(form, z0, points, track)
+
+
+def _solve_finger(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows | None,
+    track: tuple[np.ndarray, np.ndarray] | None,
+) -> tuple[np.ndarray, Rows, IpoptStats]:
     t0 = time.perf_counter()
     stats = IpoptStats()
     pts = points if points is not None else Rows.empty()
