@@ -330,22 +330,50 @@ def test_the_3d_trajectory_csv_has_every_joint_and_point_in_3d(hand3d, tmp_path,
 
 @pytest.mark.slow
 def test_the_report_of_the_3d_hand_draws_it_in_3d(tmp_path, capsys) -> None:
-    """``ocp-hand report`` on the 3D problem: the hand from two views, and every method's
-    metrics; the planar-only figures (the redundancy family, the planar pose sequence) are
-    left out, not drawn wrong."""
+    """``ocp-hand report`` on the 3D problem with two of the paper's IK baselines: the hand
+    from two views, every method's metrics, and the 3D redundancy (the index finger's
+    family of poses through one fingertip point, where the IK methods landed on it); the
+    planar pose sequence is left out, not drawn wrong."""
     out = tmp_path / "rep"
-    status, err, _ = run(capsys, "report", str(HAND_3D), "--methods", "ocp,joint-pchip",
+    methods = "ocp,joint-pchip,linear+newton,linear+nlopt-slsqp"
+    status, err, _ = run(capsys, "report", str(HAND_3D), "--methods", methods,
                          "-o", str(out), "--quiet")  # fmt: skip
     assert status == 0, err
     assert (out / "hand_3d.png").stat().st_size > 10_000
-    assert not (out / "redundancy.png").exists() and not (out / "grasp_sequence.png").exists()
+    assert (out / "redundancy.png").stat().st_size > 10_000
+    assert not (out / "grasp_sequence.png").exists()
     import json
 
     metrics = json.loads((out / "metrics.json").read_text())
-    assert "hand_3d" in (out / "report.md").read_text()
-    assert set(metrics["methods"]) == {"ocp", "joint-pchip"}
-    for m in metrics["methods"].values():
+    text = (out / "report.md").read_text()
+    assert "hand_3d" in text and "The redundancy in 3D" in text
+    assert set(metrics["methods"]) == set(methods.split(","))
+    for name in ("ocp", "joint-pchip"):
+        m = metrics["methods"][name]
         assert m["keyframe_tip_error_mm"] <= 1e-6 and m["bound_violation_deg"] <= 1e-9
+    red = metrics["redundancy"]
+    assert {"linear+newton", "linear+nlopt-slsqp"} <= set(red["landed"])  # on the point
+
+
+def test_the_3d_family_of_poses_reaches_its_point_within_the_bounds(hand3d) -> None:
+    """Every pose of :func:`family_of_poses_3d` puts the fingertip on the point (checked by
+    the model's forward kinematics, to 1e-9 mm) inside the bounds, and the family passes
+    by the pose the point was made from."""
+    from ocp_hand.report.figures import family_of_poses_3d
+
+    problem, _ = hand3d
+    finger = problem.hand["index"]
+    q0 = np.radians([0.0, 8.0, 35.0, 50.0, 30.0])  # cmc, mcp_abd, mcp, pip, dip
+    target = finger.tip(q0[None, :])[0]
+    names, fam = family_of_poses_3d(finger, target)
+    assert names == ("mcp_abd", "mcp", "pip", "dip") and len(fam) > 20
+    q = np.zeros((len(fam), 5))
+    q[:, 1:] = np.radians(fam)
+    np.testing.assert_allclose(finger.tip(q), np.tile(target, (len(fam), 1)), atol=1e-9)
+    lo = np.array([finger.bounds_deg[j][0] for j in names])
+    hi = np.array([finger.bounds_deg[j][1] for j in names])
+    assert np.all(fam >= lo - 1e-9) and np.all(fam <= hi + 1e-9)
+    assert np.abs(fam - np.degrees(q0[1:])).max(axis=1).min() < 1.0
 
 
 def test_a_3d_trajectory_exports_and_reads_back(hand3d, tmp_path, capsys) -> None:

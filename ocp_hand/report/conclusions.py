@@ -179,14 +179,16 @@ def beyond_the_paper(
     if redundancy:
         lo, hi = redundancy["mcp_range_deg"]
         landed = redundancy["landed"]
-        mcps = [q[0] for q in landed.values()]
+        at = redundancy.get("joints", ["mcp", "pip", "dip"]).index("mcp")
+        mcps = [q[at] for q in landed.values()]
         spread = (
             f"; the methods on it landed {max(mcps) - min(mcps):.1f} deg of MCP apart"
             if len(mcps) > 1
             else ""
         )
         out.append(
-            f"**Redundancy.** The fingertip point at t = {redundancy['time_s']:.3f} s is reached "
+            f"**Redundancy.** The {redundancy['finger']} fingertip point at t = "
+            f"{redundancy['time_s']:.3f} s is reached "
             f"by every pose with MCP between {lo:.1f} and {hi:.1f} deg (a one-parameter family "
             f"within the bounds){spread}. Frame-wise IK picks one of them by where its "
             f"iteration starts; that, not accuracy, is what makes Newton's trajectories jump."

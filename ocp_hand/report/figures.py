@@ -297,13 +297,142 @@ def family_of_poses(finger: Finger, tip_mm: np.ndarray, samples: int = 721) -> n
     return np.array(out).reshape(-1, 3)
 
 
+FAMILY_TIP_TOL_MM = 1e-9
+"""A pose of :func:`family_of_poses_3d` reaches its fingertip point this closely."""
+
+
+def family_of_poses_3d(
+    finger: Finger, tip_mm: np.ndarray, along: str = "mcp", samples: int = 241
+) -> tuple[tuple[str, ...], np.ndarray]:
+    """Poses of a 3D finger with four free joints (a long finger with its palm arch fixed:
+    ``mcp_abd``, ``mcp``, ``pip``, ``dip``) that put its fingertip on ``tip_mm`` [mm] within
+    its bounds: a one-parameter family, swept along joint ``along`` (a grid over its
+    bounds), the three others found by Newton's method on the three fingertip equations
+    from starts spread over their bounds; poses found twice are kept once.
+
+    Returns
+    -------
+    joints : tuple of str
+        The free joints, in the finger's order (the columns of ``poses``).
+    poses : ndarray, shape (m, 4)
+        The poses [deg], sorted by ``along``.
+    """
+    lo, hi = finger.lower_rad, finger.upper_rad
+    free = [i for i in range(finger.n_joints) if hi[i] > lo[i]]
+    names = tuple(finger.joints[i] for i in free)
+    if len(free) != finger.task_dim + 1 or along not in names:
+        raise ValueError(f"{finger.name}: a one-parameter family needs four free joints")
+    sweep = free[names.index(along)]
+    solve = [i for i in free if i != sweep]
+    base = 0.5 * (lo + hi)
+    out: list[np.ndarray] = []
+    starts = [lo[solve] + f * (hi[solve] - lo[solve]) for f in (0.2, 0.5, 0.8)]
+    for value in np.linspace(lo[sweep], hi[sweep], samples):
+        for start in starts:
+            q = base.copy()
+            q[sweep], q[solve] = value, start
+            for _ in range(40):
+                tip, jac = finger.task_tips_and_jacobians(q[None, :])
+                r = finger.task_targets(tip_mm[None, :])[0] - tip[0]
+                if np.linalg.norm(r) <= FAMILY_TIP_TOL_MM:
+                    break
+                try:
+                    q[solve] += np.linalg.solve(jac[0][:, solve], r)
+                except np.linalg.LinAlgError:
+                    break
+            tip, _ = finger.task_tips_and_jacobians(q[None, :])
+            ok = np.linalg.norm(finger.task_targets(tip_mm[None, :])[0] - tip[0])
+            inside = np.all(q[free] >= lo[free] - 1e-9) and np.all(q[free] <= hi[free] + 1e-9)
+            if ok <= FAMILY_TIP_TOL_MM and inside:
+                pose = np.degrees(q[free])
+                if not any(np.abs(pose - o).max() < 1e-6 for o in out[-6:]):
+                    out.append(pose)
+    poses = np.array(out).reshape(-1, len(free))
+    return names, poses[np.argsort(poses[:, names.index(along)], kind="stable")]
+
+
+def redundancy_3d(
+    problem: Problem, runs: dict[str, Trajectory], out_dir: Path, tol_mm: float = 0.05
+) -> tuple[Figure | None, dict[str, Any]]:
+    """The 3D hand's redundancy: for the index finger (four free joints, three fingertip
+    coordinates) every pose reaching its fingertip target at the middle frame, and where
+    each method whose fingertip is on that point landed."""
+    ref = next((t for m, t in runs.items() if m.startswith("linear+")), None)
+    if ref is None or "index" not in problem.hand.names:
+        return None, {}
+    finger = problem.hand["index"]
+    ft = ref.fingers["index"]
+    if ft.target_mm is None:
+        return None, {}
+    k = ft.time_s.size // 2
+    target = ft.target_mm[k]
+    try:
+        names, fam = family_of_poses_3d(finger, target)
+    except ValueError:
+        return None, {}
+    if fam.size == 0:
+        return None, {}
+    cols = [finger.joints.index(j) for j in names]
+    landed: dict[str, list[float]] = {}
+    for m, tr in runs.items():
+        g = tr.fingers["index"]
+        i = int(np.argmin(np.abs(g.time_s - ft.time_s[k])))
+        if np.linalg.norm(g.points_mm[i, 0] - target) <= tol_mm:
+            landed[m] = np.degrees(g.q_rad[i, cols]).tolist()
+    plt = _plt()
+    others = [j for j in names if j != "mcp"]
+    fig, axes = plt.subplots(1, len(others), figsize=(14, 4), squeeze=False)
+    x = names.index("mcp")
+    for ax, name in zip(axes[0], others, strict=True):
+        c = names.index(name)
+        ax.plot(fam[:, x], fam[:, c], "k.", ms=1.5, alpha=0.5, label="all poses reaching it")
+        for m, q in landed.items():
+            ax.plot(q[x], q[c], "o", ms=7, label=m)
+        ax.set_xlabel("mcp [deg]")
+        ax.set_ylabel(f"{name} [deg]")
+    axes[0, 0].legend(fontsize=7)
+    _save(fig, out_dir, "redundancy")
+    mcp_landed = [q[x] for q in landed.values()]
+    info = {
+        "finger": "index",
+        "time_s": float(ft.time_s[k]),
+        "tip_mm": target.tolist(),
+        "joints": list(names),
+        "mcp_range_deg": [float(fam[:, x].min()), float(fam[:, x].max())],
+        "landed": landed,
+    }
+    spread = (
+        f" The methods on it landed {max(mcp_landed) - min(mcp_landed):.1f} deg of MCP apart."
+        if len(mcp_landed) > 1
+        else ""
+    )
+    return (
+        Figure(
+            "redundancy",
+            "The redundancy in 3D: every pose of the index finger that reaches one point",
+            f"Four free joints (abduction, MCP, PIP, DIP), three fingertip coordinates: at t = "
+            f"{ft.time_s[k]:.3f} s the index fingertip target ({target[0]:.1f}, "
+            f"{target[1]:.1f}, {target[2]:.1f}) mm in the palm frame is reached by a "
+            f"one-parameter family of poses within the bounds (MCP from {fam[:, x].min():.1f} "
+            f"to {fam[:, x].max():.1f} deg; each panel one of the other joints against MCP). "
+            f"Dots: where each method whose fingertip is on that point landed.{spread} "
+            f"Frame-wise IK picks a pose by where its iteration starts; the trajectory "
+            f"optimisation by smoothness and the glove's angles.",
+        ),
+        info,
+    )
+
+
 def redundancy(
     problem: Problem, runs: dict[str, Trajectory], out_dir: Path, tol_mm: float = 0.05
 ) -> tuple[Figure | None, dict[str, Any]]:
     """The one-parameter family of poses reaching one fingertip point, and where each method
-    landed on it; the point is the linear-interpolation target at the middle frame."""
+    landed on it; the point is the linear-interpolation target at the middle frame (the 3D
+    hand: :func:`redundancy_3d`)."""
+    if problem.hand.dim == 3:
+        return redundancy_3d(problem, runs, out_dir, tol_mm)
     ref = next((t for m, t in runs.items() if m.startswith("linear+")), None)
-    if ref is None or problem.hand.dim != 2:  # the planar family (the 3D one is wider)
+    if ref is None:
         return None, {}
     f = problem.hand.names[0]
     ft = ref.fingers[f]
