@@ -111,13 +111,16 @@ def ik_points_and_angles(
     axes[0, 0].legend(fontsize=7)
     axes[0, 1].legend(fontsize=7)
     _save(fig, out_dir, "ik_points_angles")
+    fg = problem.hand[f]
+    b_name, c_name = fg.point_names[1], fg.point_names[2]
+    free = [fg.joints[j] for j in fg.free_joints(include_cmc=fg.dim == 3)]
     return Figure(
         "ik_points_angles",
         f"B and C positions and joint angles per IK method ({f})",
-        "For each interpolation + IK pipeline, the positions of B (the DIP joint) and C (the "
-        "PIP joint) over the frames and the three joint angles (the paper's Fig. 6-17 and "
-        "19-22). Zig-zags are the IK jumping along the family of poses that reach the same "
-        "fingertip point.",
+        f"For each interpolation + IK pipeline, the positions of B (the {b_name} joint) and C "
+        f"(the {c_name} joint) over the frames, x and y, and the free joint angles "
+        f"({', '.join(free)}; the paper's Fig. 6-17 and 19-22). Zig-zags are the IK jumping "
+        f"along the family of poses that reach the same fingertip point.",
     )
 
 
@@ -302,7 +305,7 @@ FAMILY_TIP_TOL_MM = 1e-9
 
 
 def family_of_poses_3d(
-    finger: Finger, tip_mm: np.ndarray, along: str = "mcp", samples: int = 241
+    finger: Finger, tip_mm: np.ndarray, along: str = "mcp", samples: int = 961
 ) -> tuple[tuple[str, ...], np.ndarray]:
     """Poses of a 3D finger with four free joints (a long finger with its palm arch fixed:
     ``mcp_abd``, ``mcp``, ``pip``, ``dip``) that put its fingertip on ``tip_mm`` [mm] within
@@ -390,6 +393,10 @@ def redundancy_3d(
             ax.plot(q[x], q[c], "o", ms=7, label=m)
         ax.set_xlabel("mcp [deg]")
         ax.set_ylabel(f"{name} [deg]")
+        ax.ticklabel_format(axis="y", useOffset=False)
+        values = [*fam[:, c], *(q[c] for q in landed.values())]
+        mid, half = 0.5 * (max(values) + min(values)), 0.5 * (max(values) - min(values))
+        ax.set_ylim(mid - max(half, 1.0) * 1.1, mid + max(half, 1.0) * 1.1)  # at least 2 deg
     axes[0, 0].legend(fontsize=7)
     _save(fig, out_dir, "redundancy")
     mcp_landed = [q[x] for q in landed.values()]
