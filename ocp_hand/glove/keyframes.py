@@ -18,7 +18,8 @@ For the 3D hand (``three_d``) it carries each finger's 3D joints
 :data:`GLOVE_TO_3D`: the glove's abduction becomes the MCP's (a long finger) or the CMC's
 palmar abduction (the thumb), the thumb's DIP signal its IP; the joints the glove does
 not measure (each ``cmc``: a long finger's metacarpal, the thumb's CMC flexion) are left
-to the problem's fixed values.
+empty, and the solve gives them their rest values (:attr:`~ocp_hand.model.Finger.rest_deg`:
+fixed, else 0 clipped into the bounds).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ GLOVE_TO_3D: dict[str, dict[str, str]] = {
     **{f: {"mcp_abd": "abd", "mcp": "mcp", "pip": "pip", "dip": "dip"} for f in FINGERS[1:]},
 }
 """``finger -> 3D joint -> glove joint`` of the 3D hand's key frames (a joint not listed
-is not measured: NaN, the problem's fixed value)."""
+is not measured: NaN, its rest value in the solve, :attr:`~ocp_hand.model.Finger.rest_deg`)."""
 
 
 def glove_sources(finger: Finger) -> tuple[str | None, ...]:

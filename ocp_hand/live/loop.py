@@ -494,9 +494,10 @@ class _Tick:
 
 def _keyframe_sources(finger: Finger) -> tuple[str | float, ...]:
     """Per joint of ``finger``, the glove joint its key-frame value comes from, or the value
-    when the glove does not measure it: the planar finger's given cmc angle, NaN in 3D (the
-    problem's fixed value, or the solver's choice: :func:`~ocp_hand.glove.keyframes.
-    series_to_keyframes` does the same offline)."""
+    when the glove does not measure it: the planar finger's given cmc angle; NaN in 3D, an
+    empty cell that the solve fills with the joint's rest value
+    (:attr:`~ocp_hand.model.Finger.rest_deg`), as offline key frames leave it
+    (:func:`~ocp_hand.glove.keyframes.series_to_keyframes`)."""
     given = finger.cmc_deg if finger.dim == 2 else math.nan
     return tuple(given if g is None else g for g in glove_sources(finger))
 
