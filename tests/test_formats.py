@@ -6,12 +6,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER
+from conftest import PAPER, PROBLEMS
 
 from ocp_hand.cli import main
 from ocp_hand.trajectory import FORMATS, format_names, read_trajectory
 
-MAGIC = {".gif": b"GIF8", ".bvh": b"HIERARCHY", ".html": b"<!DOCTYPE html>"}
+MAGIC = {
+    ".gif": b"GIF8",
+    ".bvh": b"HIERARCHY",
+    ".html": b"<!DOCTYPE html>",
+    ".xrhand.csv": b"time_s,joint,x_m",
+    ".xrhand.json": b"{",
+}
+HAND_3D = PROBLEMS / "full_hand_3d_power_grasp.toml"
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +27,8 @@ def written(tmp_path_factory):
     out = {}
     for name in FORMATS.names():
         path = d / f"t{FORMATS.get(name).suffix}"
-        assert main(["solve", str(PAPER), "--method", "joint-linear", "-o", str(path)]) == 0
+        problem = HAND_3D if FORMATS.get(name).hand_3d else PAPER  # (OpenXR's joints)
+        assert main(["solve", str(problem), "--method", "joint-linear", "-o", str(path)]) == 0
         out[name] = path
     return out
 

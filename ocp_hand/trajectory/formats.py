@@ -7,7 +7,11 @@
 ``bvh``    a skeleton and its motion for animation tools (:mod:`.bvh`)
 ``gif``    an animated picture of every finger (:mod:`.gif`)
 ``html``   a self-contained player page (:mod:`.player`)
+``xrhand``  OpenXR's 26 hand joints per frame, CSV (``.xrhand.csv``; read back) or JSON
+``xrhand-json``  (``.xrhand.json``): :mod:`.openxr`, the 3D hand
 =========  ==============================================================================
+
+A suffix of two parts (``.xrhand.csv``) chooses its format before the last part alone.
 
 Every file is written atomically (:func:`~ocp_hand._io.atomic_write_bytes`): a target that
 is not a regular file is refused before any work, a symlink is written through.
@@ -28,6 +32,7 @@ from .bvh import bvh_text
 from .core import Trajectory
 from .gif import write_gif
 from .motion import FingerMotion, motion_of
+from .openxr import openxr_csv, openxr_json
 from .player import player_html
 from .text import trajectory_to_csv, trajectory_to_dict
 
@@ -49,6 +54,8 @@ class MotionFormat:
     """A binary format's writer of a motion into a temporary file (atomic by the caller)."""
     reads: bool = False
     """Whether :func:`~ocp_hand.trajectory.motion.read_trajectory` reads it back."""
+    hand_3d: bool = False
+    """Whether it is written of the 3D hand only (a planar trajectory is refused, one line)."""
 
 
 def _csv(traj: Trajectory, extra: dict[str, Any]) -> str:
@@ -99,6 +106,18 @@ FORMATS.add(
     RECOMMENDED,
     MotionFormat(".html", _html, player_html),
 )
+FORMATS.add(
+    "xrhand",
+    "OpenXR's 26 hand joints per frame (XR_EXT_hand_tracking), CSV; the 3D hand",
+    RECOMMENDED,
+    MotionFormat(".xrhand.csv", openxr_csv, None, hand_3d=True),
+)
+FORMATS.add(
+    "xrhand-json",
+    "OpenXR's 26 hand joints per frame (XR_EXT_hand_tracking), JSON; the 3D hand",
+    RECOMMENDED,
+    MotionFormat(".xrhand.json", openxr_json, None, hand_3d=True),
+)
 
 
 def format_names(from_file: bool = False) -> tuple[str, ...]:
@@ -118,9 +137,10 @@ def format_of_path(path: str | os.PathLike[str]) -> str:
     InputError
         A suffix no format has (the known ones listed).
     """
-    suffix = Path(path).suffix.lower()
-    for name in FORMATS.names():
-        if FORMATS.get(name).suffix == suffix:
+    file = Path(path).name.lower()
+    # the longest suffix first: .xrhand.csv before .csv
+    for name in sorted(FORMATS.names(), key=lambda n: -len(FORMATS.get(n).suffix)):
+        if file.endswith(FORMATS.get(name).suffix):
             return name
     known = ", ".join(FORMATS.get(n).suffix for n in FORMATS.names())
     raise InputError(
