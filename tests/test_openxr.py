@@ -99,6 +99,8 @@ def test_the_csv_reads_back_exactly_and_the_json_holds_the_same(grasp, tmp_path,
     np.testing.assert_array_equal(back.radius_m, j.radius_m)
     doc = json.loads(json_path.read_text())
     assert doc["joints"] == list(XR_JOINTS)
+    assert doc["mapping"]["index_intermediate"] == "index pip"
+    assert doc["at_rest"] == ["index.cmc", "middle.cmc"]  # bounds [0, 0]: the palm keeps them
     np.testing.assert_array_equal(np.array(doc["position_m"]), j.position_m)
     np.testing.assert_array_equal(np.array(doc["orientation"]), j.orientation)
 

@@ -204,12 +204,33 @@ def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> 
         "toward the wrist (the palm frame's z, -x, -y), metres",
         "quaternion_order": "x, y, z, w",
         "joints": list(XR_JOINTS),
+        "mapping": {
+            "wrist": "the palm frame's origin and axes",
+            "palm": "midway along the middle finger's metacarpal",
+            **{
+                f"{f}_{bone}": f"{f} {point}"
+                for f, rows in XR_POINTS.items()
+                for bone, point, _ in rows
+            },
+        },
+        "at_rest": _at_rest(traj),
         "radius_m": j.radius_m.tolist(),
         "time_s": j.time_s.tolist(),
         "position_m": j.position_m.tolist(),
         "orientation": j.orientation.tolist(),
     }
     return json_text(doc)
+
+
+def _at_rest(traj: Trajectory) -> list[str]:
+    """``finger.joint`` of every joint the problem holds fixed: the file's joints that follow
+    from it keep the rest pose there (the palm arch with ``palm_arch = false``)."""
+    return [
+        f"{name}.{j}"
+        for name, ft in traj.fingers.items()
+        for j in ft.finger.joints
+        if j in ft.finger.fixed_deg or ft.finger.bounds_deg[j][0] == ft.finger.bounds_deg[j][1]
+    ]
 
 
 def read_openxr_csv(path: str | os.PathLike[str]) -> HandJoints:
