@@ -439,7 +439,7 @@ def test_a_bench_block_without_its_data_writes_nothing(tmp_path, capsys):
     out.mkdir()
     committed = out / "real_data.json"
     committed.write_text('{"block": "real_data", "kept": true}\n')
-    for block in ("real_data", "cli_solve"):
+    for block in ("real_data", "cli_solve", "export"):
         status, err, _ = run(
             capsys, "bench", block, "--data", str(tmp_path / "nowhere"), "--out", str(out)
         )

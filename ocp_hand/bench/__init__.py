@@ -99,6 +99,12 @@ BLOCKS.add(
     "ocp_hand.bench.blocks:bench_real_data_3d",
 )
 BLOCKS.add(
+    "export",
+    "the CyberGlove full-hand trajectory in 3D at 120 fps in every motion format: time, size",
+    RECOMMENDED,
+    "ocp_hand.bench.blocks:bench_export",
+)
+BLOCKS.add(
     "cli_startup",
     "whole-process time of ocp-hand --help and methods vs python -c pass",
     RECOMMENDED,

@@ -6,6 +6,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
@@ -26,9 +27,10 @@ from ..ocp.solution import OcpSolution
 from ..options import OcpOptions
 from ..problem import Problem, load_problem
 from ..scoring import score_repetition, summarise
+from ..sources import load_keyframes
 from ..sources.cyberglove import X_FILE, load_repetitions
 from ..synth import glove_noise, grasp_stream
-from ..trajectory import Trajectory
+from ..trajectory import FORMATS, Trajectory, write_trajectory
 from . import BenchContext
 
 
@@ -566,6 +568,40 @@ def bench_ocp_touches_off(ctx: BenchContext) -> dict[str, Any]:
         targets |= {f"{name}: {k}": bool(v) for k, v in r["targets"].items()}
     out["targets"] = targets
     return out
+
+
+def bench_export(ctx: BenchContext) -> dict[str, Any]:
+    """The CyberGlove full-hand trajectory in 3D at 120 fps written in every motion format
+    (:data:`~ocp_hand.trajectory.FORMATS`): the time of each write (median of the repeats,
+    atomic, not synced to disk) and its size; a format that refuses the 3D hand says why."""
+    if not (ctx.data_dir / X_FILE).exists():
+        return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
+    if ctx.problems_dir is None:
+        raise InputError("bench: export needs --problems DIR (the CyberGlove 3D problem)")
+    problem = replace(load_problem(ctx.problems_dir / "cyberglove_full_hand_3d.toml"), fps=120.0)
+    traj = quiet_solve(problem, load_keyframes(problem), "ocp")
+    times = next(iter(traj.fingers.values())).time_s
+    rows: dict[str, dict[str, Any]] = {}
+    with tempfile.TemporaryDirectory(prefix="ocp-hand-export-") as tmp:
+        for name in FORMATS.names():
+            path = Path(tmp) / f"out{FORMATS.get(name).suffix}"
+
+            def write(path: Path = path) -> bytes:
+                return write_trajectory(traj, path, durable=False)
+
+            try:
+                seconds, data = median_time(write, ctx.repeats)
+            except InputError as exc:
+                rows[name] = {"refused": str(exc).splitlines()[0]}
+                continue
+            rows[name] = {"seconds": seconds, "bytes": len(data)}
+    return {
+        "problem": problem.name,
+        "frames_per_finger": int(times.size),
+        "duration_s": float(times[-1] - times[0]),
+        "formats": rows,
+        "targets": {f"{n}_le_1s": r["seconds"] <= 1.0 for n, r in rows.items() if "seconds" in r},
+    }
 
 
 def bench_real_data_3d(ctx: BenchContext) -> dict[str, Any]:

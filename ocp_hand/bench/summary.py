@@ -508,6 +508,26 @@ def _ocp_3d_more(doc: dict[str, Any]) -> list[str]:
     ]
 
 
+def _export(load: Loader) -> list[str]:
+    """The ``export`` table: the 3D CyberGlove trajectory in every motion format."""
+    doc = load("export")
+    if not doc or "formats" not in doc:
+        return []
+    lines = [
+        f"**Motion out** (`export`: {doc['problem']}, {doc['duration_s']:.1f} s at 120 fps, "
+        f"{doc['frames_per_finger']} frames a finger, the 3D hand); targets: {_targets(doc)}.",
+        "",
+        "| format | write [s] | size [kB] |",
+        "|---|---|---|",
+    ]
+    for name, row in doc["formats"].items():
+        if "seconds" in row:
+            lines.append(f"| {name} | {row['seconds']:.3f} | {row['bytes'] / 1000:.0f} |")
+        else:
+            lines.append(f"| {name} | refused: {row['refused']} | - |")
+    return [*lines, ""]
+
+
 def _real_data_3d(load: Loader) -> list[str]:
     """The ``real_data_3d`` table: every joint channel, the OCP against joint-pchip."""
     doc = load("real_data_3d")
@@ -537,6 +557,7 @@ SECTIONS: tuple[Callable[[Loader], list[str]], ...] = (
     _ocp_long,
     _ocp_window,
     _ocp_3d,
+    _export,
     _ocp_touches_off,
     _real_data,
     _real_data_3d,

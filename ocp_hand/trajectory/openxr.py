@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .._io import json_text, read_text
+from .._io import read_text
 from ..anthropometry import FINGERS
 from ..errors import InputError
 from ..kinematics import chain_frames
@@ -183,14 +184,17 @@ def openxr_csv(traj: Trajectory, extra: Mapping[str, object] | None = None) -> s
 
 def joints_to_csv(joints: HandJoints) -> str:
     """:class:`HandJoints` as CSV text (17 significant digits: read back exactly)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_HEADER)
-    for i, t in enumerate(joints.time_s):
-        for k, name in enumerate(XR_JOINTS):
-            values = (*joints.position_m[i, k], *joints.orientation[i, k], joints.radius_m[k])
-            w.writerow([repr(float(t)), name, *(repr(float(v)) for v in values)])
-    return buf.getvalue()
+    n, m = joints.position_m.shape[:2]
+    radius = np.broadcast_to(joints.radius_m[None, :, None], (n, m, 1))
+    table = np.concatenate([joints.position_m, joints.orientation, radius], axis=2)
+    times = np.repeat(joints.time_s, m).tolist()
+    names = XR_JOINTS * n
+    # Python floats' repr (the shortest text that reads back the same), row by row
+    lines = [
+        f"{t!r},{name},{','.join(map(repr, row))}"
+        for t, name, row in zip(times, names, table.reshape(n * m, -1).tolist(), strict=True)
+    ]
+    return ",".join(CSV_HEADER) + "\n" + "\n".join(lines) + ("\n" if lines else "")
 
 
 def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> str:
@@ -219,7 +223,9 @@ def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> 
         "position_m": j.position_m.tolist(),
         "orientation": j.orientation.tolist(),
     }
-    return json_text(doc)
+    # every number is finite (positions, unit quaternions): json's own check suffices, and
+    # no indent (json_text's walk and indent cost 1.3 s on an 11 s clip at 120 fps)
+    return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
 
 
 def _at_rest(traj: Trajectory) -> list[str]:
