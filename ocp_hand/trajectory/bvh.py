@@ -35,7 +35,7 @@ def bvh_text(motion: dict[str, FingerMotion], precision: int = 6) -> str:
     if any(m.points_mm is not None for m in motion.values()):
         raise InputError(
             "BVH of the 3D hand is not written yet (this writer's skeleton is the planar "
-            "fingers side by side); write csv, json, gif or html"
+            "fingers side by side); write csv, json, gif, html or xrhand (OpenXR's hand joints)"
         )
     first = next(iter(motion.values()))
     t = first.time_s
