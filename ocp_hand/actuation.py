@@ -64,13 +64,8 @@ def actuated_joints(
             )
     out: dict[str, tuple[str, ...]] = {}
     for f in hand.fingers:
-        free = tuple(
-            j
-            for j in f.joints
-            if j not in f.fixed_deg
-            and f.bounds_deg[j][1] > f.bounds_deg[j][0]
-            and (f.dim == 3 or j in PLANAR_RIG_JOINTS)
-        )
+        # the planar finger's cmc is its given base angle (PLANAR_RIG_JOINTS: never driven)
+        free = tuple(f.joints[i] for i in f.free_joints(include_cmc=f.dim == 3))
         if actuated == "all":
             chosen = free
         elif actuated == "flexion":

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..actuation import RigJoints, actuated_joints
+from ..actuation import RigJoints, actuated_joints, rig_limits
 from ..errors import InputError
 from ..problem import Problem
 
@@ -59,11 +59,9 @@ class SetpointLimiter:
             raise InputError(f"rate limit must be > 0 deg/s, got {max_rate_deg_s:g}")
         if joints is None:
             joints = actuated_joints(problem.hand, problem.rig_actuated)
-        lo, hi = {}, {}
-        for f, js in joints.items():
-            bounds = problem.hand[f].bounds_deg
-            lo[f] = np.array([bounds[j][0] for j in js], dtype=float)
-            hi[f] = np.array([bounds[j][1] for j in js], dtype=float)
+        limits = rig_limits({f.name: f.bounds_deg for f in problem.hand.fingers}, joints)
+        lo = {f: np.array([b[0] for b in lim.values()]) for f, lim in limits.items()}
+        hi = {f: np.array([b[1] for b in lim.values()]) for f, lim in limits.items()}
         return cls(lo, hi, float(max_rate_deg_s))
 
     def limit(self, wanted: Mapping[str, np.ndarray], dt_s: float) -> Setpoints:

@@ -231,12 +231,11 @@ def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> 
 def _at_rest(traj: Trajectory) -> list[str]:
     """``finger.joint`` of every joint the problem holds fixed: the file's joints that follow
     from it keep the rest pose there (the palm arch with ``palm_arch = false``)."""
-    return [
-        f"{name}.{j}"
-        for name, ft in traj.fingers.items()
-        for j in ft.finger.joints
-        if j in ft.finger.fixed_deg or ft.finger.bounds_deg[j][0] == ft.finger.bounds_deg[j][1]
-    ]
+    out = []
+    for name, ft in traj.fingers.items():
+        free = ft.finger.free_joints()
+        out += [f"{name}.{j}" for i, j in enumerate(ft.finger.joints) if i not in free]
+    return out
 
 
 def read_openxr_csv(path: str | os.PathLike[str]) -> HandJoints:
