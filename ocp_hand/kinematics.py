@@ -258,6 +258,56 @@ def chain_axes(chain: Chain, q: np.ndarray) -> np.ndarray:
     return np.stack([j.sign * frames[i][:, :, j.axis] for i, j in enumerate(chain.joints)], 1)
 
 
+def chain_as_dict(chain: Chain) -> dict[str, object]:
+    """A chain as plain data (JSON): base, base rotation, joints, tip offset."""
+    return {
+        "base_mm": list(chain.base_mm),
+        "base_rotation": list(chain.base_rotation),
+        "joints": [
+            {"name": j.name, "axis": j.axis, "sign": j.sign, "offset_mm": list(j.offset_mm),
+             "point": j.point}
+            for j in chain.joints
+        ],
+        "tip_offset_mm": list(chain.tip_offset_mm),
+    }  # fmt: skip
+
+
+def chain_from_dict(d: dict[str, object]) -> Chain:
+    """The chain :func:`chain_as_dict` wrote.
+
+    Raises
+    ------
+    ValueError, KeyError, TypeError
+        Data that is not such a chain (the caller names the file).
+    """
+
+    def vec(v: object, n: int) -> tuple[float, ...]:
+        out = tuple(float(x) for x in v)  # type: ignore[attr-defined]
+        if len(out) != n or not all(np.isfinite(out)):
+            raise ValueError(f"expected {n} finite numbers")
+        return out
+
+    joints = []
+    for j in d["joints"]:  # type: ignore[attr-defined]
+        axis = int(j["axis"])
+        if axis not in (FLEXION_AXIS, ABDUCTION_AXIS, 1) or float(j["sign"]) not in (-1.0, 1.0):
+            raise ValueError(f"joint {j['name']!r}: bad axis or sign")
+        point = j["point"]
+        joints.append(
+            ChainJoint(str(j["name"]), axis, float(j["sign"]), vec(j["offset_mm"], 3),  # type: ignore[arg-type]
+                       None if point is None else str(point))
+        )  # fmt: skip
+    rot = np.asarray(vec(d["base_rotation"], 9)).reshape(3, 3)
+    if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-9):
+        raise ValueError("base_rotation is not a rotation")
+    return Chain(
+        vec(d["base_mm"], 3),  # type: ignore[arg-type]
+        vec(d["base_rotation"], 9),
+        tuple(joints),
+        vec(d["tip_offset_mm"], 3),  # type: ignore[arg-type]
+    )
+
+
 def rotation_from_axes(y_axis: np.ndarray, x_hint: np.ndarray) -> tuple[float, ...]:
     """A rotation (row-major 9-tuple) whose y column is ``y_axis`` and whose x column is
     ``x_hint`` made orthogonal to it (z = x cross y: right-handed)."""
@@ -273,9 +323,11 @@ __all__ = [
     "FLEXION_AXIS",
     "Chain",
     "ChainJoint",
+    "chain_as_dict",
     "chain_axes",
     "chain_expression",
     "chain_frames",
+    "chain_from_dict",
     "chain_function",
     "chain_tip_expression",
     "chain_tips_and_jacobians",

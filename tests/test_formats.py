@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER, PROBLEMS
+from conftest import PAPER
 
 from ocp_hand.cli import main
 from ocp_hand.trajectory import FORMATS, format_names, read_trajectory
@@ -17,8 +17,8 @@ MAGIC = {
     ".html": b"<!DOCTYPE html>",
     ".xrhand.csv": b"time_s,joint,x_m",
     ".xrhand.json": b"{",
+    ".glb": b"glTF",
 }
-HAND_3D = PROBLEMS / "full_hand_3d_power_grasp.toml"
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,7 @@ def written(tmp_path_factory):
     out = {}
     for name in FORMATS.names():
         path = d / f"t{FORMATS.get(name).suffix}"
-        problem = HAND_3D if FORMATS.get(name).hand_3d else PAPER  # (OpenXR's joints)
-        assert main(["solve", str(problem), "--method", "joint-linear", "-o", str(path)]) == 0
+        assert main(["solve", str(PAPER), "--method", "joint-linear", "-o", str(path)]) == 0
         out[name] = path
     return out
 

@@ -378,8 +378,9 @@ def test_the_3d_family_of_poses_reaches_its_point_within_the_bounds(hand3d) -> N
 
 def test_a_3d_trajectory_exports_and_reads_back(hand3d, tmp_path, capsys) -> None:
     """``solve -o`` CSV and JSON of the 3D hand read back by ``export`` with every finger's
-    points in 3D (the player and the GIF show the hand on the palm); BVH of the 3D hand is
-    refused in one line and nothing is written."""
+    points in 3D (the player and the GIF show the hand on the palm); BVH of the 3D hand from
+    the CSV, which has no skeleton, is refused in one line and nothing is written, and from
+    the JSON, which has it, is written."""
     from ocp_hand.trajectory.motion import read_trajectory
 
     problem, kf = hand3d
@@ -399,11 +400,11 @@ def test_a_3d_trajectory_exports_and_reads_back(hand3d, tmp_path, capsys) -> Non
     bvh = tmp_path / "t.bvh"
     status, err, _ = run(capsys, "export", str(tmp_path / "t.csv"), "--format", "bvh", "-o",
                          str(bvh))  # fmt: skip
-    assert_one_line(status, err, "BVH of the 3D hand is not written yet")
+    assert_one_line(status, err, "does not carry the 3D hand's skeleton")
     assert not bvh.exists()
-    status, err, _ = run(capsys, "solve", str(HAND_3D), "-o", str(bvh))
-    assert_one_line(status, err, "BVH of the 3D hand is not written yet")
-    assert not bvh.exists()
+    status, err, _ = run(capsys, "export", str(tmp_path / "t.json"), "--format", "bvh", "-o",
+                         str(bvh))  # fmt: skip
+    assert status == 0 and bvh.read_text().startswith("HIERARCHY\nROOT hand"), err
 
 
 @pytest.mark.realtime

@@ -11,12 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_one_line, run
+from helpers import run
 from scipy.spatial.transform import Rotation
 
 from ocp_hand.methods import solve
 from ocp_hand.problem import load_problem
 from ocp_hand.sources import load_keyframes
+from ocp_hand.trajectory.motion import motion_of
 from ocp_hand.trajectory.openxr import XR_JOINTS, hand_joints, read_openxr_csv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +46,7 @@ def test_every_joint_is_where_the_model_puts_it(grasp):
     """Each finger's joints at the model's points (Finger.points, in mm, turned to the hand
     space here), to 1e-9 m; the wrist at the origin; the palm midway along the middle
     metacarpal."""
-    j = hand_joints(grasp)
+    j = hand_joints(motion_of(grasp))
     for f, ft in grasp.fingers.items():
         pts = ft.finger.points(ft.q_rad)  # (n, P, 3) mm, tip first
         names = ft.finger.point_names
@@ -67,7 +68,7 @@ def test_orientations_follow_the_bones_unit_and_continuous(grasp):
     """A joint's -Z points along its bone to the next joint (OpenXR's convention), its X is
     the bone's flexion axis (perpendicular to it); quaternions are unit and never flip sign
     between frames."""
-    j = hand_joints(grasp)
+    j = hand_joints(motion_of(grasp))
     q = j.orientation
     np.testing.assert_allclose(np.linalg.norm(q, axis=2), 1.0, atol=1e-12)
     assert np.all(np.einsum("njk,njk->nj", q[1:], q[:-1]) >= 0.0)
@@ -91,7 +92,7 @@ def test_the_csv_reads_back_exactly_and_the_json_holds_the_same(grasp, tmp_path,
     for path in (csv_path, json_path):
         status, err, _ = run(capsys, "solve", str(HAND_3D), "-o", str(path))
         assert status == 0, err
-    j = hand_joints(grasp)
+    j = hand_joints(motion_of(grasp))
     back = read_openxr_csv(csv_path)
     np.testing.assert_array_equal(back.time_s, j.time_s)
     np.testing.assert_array_equal(back.position_m, j.position_m)
@@ -100,16 +101,47 @@ def test_the_csv_reads_back_exactly_and_the_json_holds_the_same(grasp, tmp_path,
     doc = json.loads(json_path.read_text())
     assert doc["joints"] == list(XR_JOINTS)
     assert doc["mapping"]["index_intermediate"] == "index pip"
-    assert doc["at_rest"] == ["index.cmc", "middle.cmc"]  # bounds [0, 0]: the palm keeps them
+    # the fixed metacarpals (bounds [0, 0]) are listed, and every listed joint is at its rest
+    # value at every frame of the solve
+    assert {"index.cmc", "middle.cmc"} <= set(doc["at_rest"])
+    for item in doc["at_rest"]:
+        f, joint = item.split(".")
+        fg = grasp.fingers[f].finger
+        q = np.degrees(grasp.fingers[f].q_rad[:, fg.joints.index(joint)])
+        assert np.all(q == fg.rest_deg[joint]), item
     np.testing.assert_array_equal(np.array(doc["position_m"]), j.position_m)
     np.testing.assert_array_equal(np.array(doc["orientation"]), j.orientation)
 
 
-def test_the_planar_hand_is_one_line_and_nothing_is_written(tmp_path, capsys):
-    out = tmp_path / "p.xrhand.csv"
-    status, err, _ = run(capsys, "solve", str(PAPER), "-o", str(out))
-    assert_one_line(status, err, "has the planar hand; they need the 3D hand")
-    assert not out.exists()
+def test_the_planar_paper_finger_is_on_the_palm_and_the_others_at_rest(tmp_path, capsys):
+    """The paper's planar index: its joints are its planar chain turned onto the palm where
+    the 3D hand has its base (computed here from the planar points and the 3D finger's base),
+    the four fingers it lacks the default 3D hand's at rest, and the JSON says so."""
+    from ocp_hand.model import make_finger_3d
+
+    problem = load_problem(PAPER)
+    traj = solve(problem, load_keyframes(problem), "joint-pchip")
+    j = hand_joints(motion_of(traj))
+    ft = traj.fingers["index"]
+    base = make_finger_3d("index").chain
+    rot = np.asarray(base.base_rotation).reshape(3, 3)
+    planar = ft.finger.points(ft.q_rad)  # (n, 4, 2): tip, dip, pip, mcp
+    for k, bone in enumerate(("tip", "distal", "intermediate", "proximal")):
+        p3 = np.column_stack([planar[:, k], np.zeros(len(planar))])
+        want = (p3 @ rot.T + base.base_mm) @ PALM_TO_XR.T / 1000.0
+        np.testing.assert_allclose(j.position_m[:, XR_JOINTS.index(f"index_{bone}")], want,
+                                   atol=1e-12)  # fmt: skip
+    rest = make_finger_3d("little")
+    pts = rest.points(np.radians([list(rest.rest_deg.values())]))[0]
+    want = pts[rest.point_names.index("tip")] @ PALM_TO_XR.T / 1000.0
+    np.testing.assert_allclose(j.position_m[:, XR_JOINTS.index("little_tip")],
+                               np.tile(want, (len(planar), 1)), atol=1e-12)  # fmt: skip
+    out = tmp_path / "p.xrhand.json"
+    status, err, _ = run(capsys, "solve", str(PAPER), "--method", "joint-pchip", "-o", str(out))
+    assert status == 0, err
+    doc = json.loads(out.read_text())
+    assert doc["at_rest"][:1] == ["thumb.*"] and "little.*" in doc["at_rest"]
+    assert "index.mcp_abd" in doc["at_rest"]  # the planar finger has no abduction
 
 
 def test_a_file_that_is_not_a_joints_csv_is_one_error(tmp_path):

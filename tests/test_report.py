@@ -204,12 +204,15 @@ def test_bvh_parses_back_to_the_same_angles(tmp_path, capsys):
     assert dt == pytest.approx(1 / 24, abs=1e-6)
     assert len(joints) == 1 + 4 * len(motion)
     for f, m in motion.items():
-        for j, name in enumerate(("cmc", "mcp", "pip", "dip")):
-            col = channels.index((f"{f}_{name}", "Zrotation"))
-            # Zrotation is minus the model's angle, printed with 6 decimals
+        # the planar finger's bones turn about their own -z by the model's angle (Zrotation,
+        # printed with 6 decimals), abduction (Xrotation) 0; the metacarpal holds the
+        # finger's place on the palm too
+        for j, bone in ((1, "proximal"), (2, "intermediate"), (3, "distal")):
+            col = channels.index((f"{f}_{bone}", "Zrotation"))
             assert np.abs(-values[:, col] - m.angles_deg[:, j]).max() <= 5e-7
+            assert np.abs(values[:, channels.index((f"{f}_{bone}", "Xrotation"))]).max() == 0
         offsets = dict(joints)
-        assert offsets[f"{f}_mcp"][1] == pytest.approx(m.lengths_mm[0], abs=1e-6)
+        assert offsets[f"{f}_proximal"] == pytest.approx([0, m.lengths_mm[0], 0], abs=1e-6)
 
 
 @pytest.mark.slow

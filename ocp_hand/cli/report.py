@@ -76,10 +76,16 @@ def add_commands(sub: Any) -> None:
     r.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     r.set_defaults(func=lazy(COMMANDS, "cmd_report"))
 
-    e = sub.add_parser("export", help="a trajectory from `solve` as BVH, GIF or an HTML player")
+    e = sub.add_parser(
+        "export", help="a trajectory from `solve` as BVH, glTF, OpenXR joints, GIF or a player"
+    )
     e.add_argument("trajectory", help="trajectory CSV or JSON written by `ocp-hand solve`")
-    e.add_argument("--format", choices=format_names(from_file=True), required=True)
-    e.add_argument("-o", "--output", required=True, help="file to write")
+    e.add_argument(
+        "--format",
+        required=True,
+        help=f"one of {', '.join(format_names(from_file=True))}",
+    )
+    e.add_argument("-o", "--output", required=True, help="file to write, with the format's suffix")
     e.set_defaults(func=lazy(COMMANDS, "cmd_export"))
 
     b = sub.add_parser("bench", help="run benchmarks, one JSON file per block")

@@ -8,13 +8,14 @@ import contextlib
 import sys
 from pathlib import Path
 
-from .._io import os_error, output_target
+from .._io import os_error
 from ..errors import InputError
 from ..methods import REGISTRY, check_problem_methods
 from ..problem import load_problem
 from ..report import INDEX, write_report
 from ..sources import load_keyframes
 from ..trajectory import export_motion, read_trajectory
+from ..trajectory.formats import check_export
 
 
 def new_directory_name(name: str, where: Path = Path(".")) -> Path:
@@ -82,8 +83,9 @@ def _progress_bar(done: int, total: int, method: str) -> None:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write a trajectory that ``solve`` wrote in another motion format (:data:`FORMATS`)."""
-    out = Path(args.output)
-    output_target(out)  # before any work: a directory, a device or a FIFO is refused
+    # before any work: the format, its suffix, and an output that can be written (a
+    # directory, a device or a FIFO is refused)
+    out = check_export(args.format, args.output)
     motion = read_trajectory(args.trajectory)
     export_motion(motion, out, args.format, Path(args.trajectory).stem)
     n = next(iter(motion.values())).time_s.size

@@ -4,7 +4,8 @@
 =========  ==============================================================================
 ``csv``    one row per frame per finger (:mod:`.text`); read back by ``export``
 ``json``   the frames, residuals, the typed result and metadata (:mod:`.text`); read back
-``bvh``    a skeleton and its motion for animation tools (:mod:`.bvh`)
+``bvh``    the hand's skeleton and its motion for animation tools (:mod:`.bvh`)
+``gltf``   glTF 2.0 binary (``.glb``): skeleton, skinned mesh, animation (:mod:`.gltf`)
 ``gif``    an animated picture of every finger (:mod:`.gif`)
 ``html``   a self-contained player page (:mod:`.player`)
 ``xrhand``  OpenXR's 26 hand joints per frame, CSV (``.xrhand.csv``; read back) or JSON
@@ -19,6 +20,7 @@ is not a regular file is refused before any work, a symlink is written through.
 
 from __future__ import annotations
 
+import difflib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,6 +33,7 @@ from ..registry import RECOMMENDED, Registry
 from .bvh import bvh_text
 from .core import Trajectory
 from .gif import write_gif
+from .gltf import write_glb
 from .motion import FingerMotion, motion_of
 from .openxr import openxr_csv, openxr_json
 from .player import player_html
@@ -54,8 +57,6 @@ class MotionFormat:
     """A binary format's writer of a motion into a temporary file (atomic by the caller)."""
     reads: bool = False
     """Whether :func:`~ocp_hand.trajectory.motion.read_trajectory` reads it back."""
-    hand_3d: bool = False
-    """Whether it is written of the 3D hand only (a planar trajectory is refused, one line)."""
 
 
 def _csv(traj: Trajectory, extra: dict[str, Any]) -> str:
@@ -68,6 +69,11 @@ def _json(traj: Trajectory, extra: dict[str, Any]) -> str:
 
 def _bvh(traj: Trajectory, extra: dict[str, Any]) -> str:
     return bvh_text(motion_of(traj))
+
+
+def _of_motion(write: Callable[[Motion, str], str]) -> Callable[[Trajectory, dict[str, Any]], str]:
+    """A writer of a motion as one of a trajectory (its motion, the problem as the title)."""
+    return lambda traj, extra: write(motion_of(traj), traj.problem)
 
 
 def _html(traj: Trajectory, extra: dict[str, Any]) -> str:
@@ -95,6 +101,12 @@ FORMATS.add(
     MotionFormat(".bvh", _bvh, lambda motion, title: bvh_text(motion)),
 )
 FORMATS.add(
+    "gltf",
+    "glTF 2.0 binary: the skeleton, a skinned hand mesh and its animation",
+    RECOMMENDED,
+    MotionFormat(".glb", None, None, write_glb),
+)
+FORMATS.add(
     "gif",
     "an animated picture of every finger",
     RECOMMENDED,
@@ -110,13 +122,13 @@ FORMATS.add(
     "xrhand",
     "OpenXR's 26 hand joints per frame (XR_EXT_hand_tracking), CSV; the 3D hand",
     RECOMMENDED,
-    MotionFormat(".xrhand.csv", openxr_csv, None, hand_3d=True),
+    MotionFormat(".xrhand.csv", _of_motion(openxr_csv), openxr_csv),
 )
 FORMATS.add(
     "xrhand-json",
     "OpenXR's 26 hand joints per frame (XR_EXT_hand_tracking), JSON; the 3D hand",
     RECOMMENDED,
-    MotionFormat(".xrhand.json", openxr_json, None, hand_3d=True),
+    MotionFormat(".xrhand.json", _of_motion(openxr_json), openxr_json),
 )
 
 
@@ -177,6 +189,39 @@ def write_trajectory(
         fmt.motion_file(motion_of(traj), tmp)
         data = tmp.read_bytes()
     return data
+
+
+def check_export(name: str, path: str | os.PathLike[str]) -> Path:
+    """The output of ``export --format name -o path``, checked before any work: a format
+    ``export`` writes, an output that can be written, and a suffix that is the format's.
+
+    Raises
+    ------
+    InputError
+        A format that does not exist (with the nearest names), or a suffix of another
+        format or of none (naming the one to use).
+    """
+    names = format_names(from_file=True)
+    if name not in names:
+        close = difflib.get_close_matches(name, names, n=2, cutoff=0.5)
+        hint = f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
+        raise InputError(f"export: no format {name!r}; {hint}formats: {', '.join(names)}")
+    p = Path(path)
+    output_target(p)
+    want = FORMATS.get(name).suffix
+    if not p.name.lower().endswith(want) or format_of_path_or_none(p) != name:
+        raise InputError(
+            f"{p}: the suffix does not match --format {name}, which writes a *{want} file"
+        )
+    return p
+
+
+def format_of_path_or_none(path: Path) -> str | None:
+    """:func:`format_of_path`, or None for a suffix no format has."""
+    try:
+        return format_of_path(path)
+    except InputError:
+        return None
 
 
 def export_motion(motion: Motion, path: str | os.PathLike[str], name: str, title: str) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 
 from .._io import read_text
 from ..errors import InputError
+from ..kinematics import Chain, chain_from_dict
 from .core import Trajectory
 
 JOINT_NAMES = ("cmc", "mcp", "pip", "dip")
@@ -46,6 +47,11 @@ class FingerMotion:
     points_mm: np.ndarray | None = None
     """The 3D hand's joint positions (n, P, 3) [mm] in the palm frame, base to tip (None for
     the planar finger, whose points follow from the angles)."""
+    chain: Chain | None = None
+    """The 3D finger's kinematic chain (its angles are in the chain's joint order); None for
+    the planar finger, and for a 3D finger read from a file that does not carry it (CSV)."""
+    rest_deg: np.ndarray | None = None
+    """The 3D finger's rest pose [deg], one value a joint (with :attr:`chain`)."""
 
 
 def _lengths(points: np.ndarray) -> tuple[float, float, float, float]:
@@ -184,7 +190,16 @@ def _finger_json_3d(f: str, d: dict[str, object], source: str) -> FingerMotion:
                 f"{source}: fingers.{f}: {key} hold a value that is not a finite number"
             )
     lengths = tuple(float(v) for v in np.linalg.norm(np.diff(xyz[0], axis=0), axis=1))
-    return FingerMotion(f, t, q, lengths, xyz)
+    skeleton = d.get("skeleton")
+    if not isinstance(skeleton, dict):  # an older file: no skeleton
+        return FingerMotion(f, t, q, lengths, xyz)
+    chain = chain_from_dict(skeleton["chain"])
+    rest = np.asarray(skeleton["rest_deg"], dtype=float)
+    if chain.joint_names != tuple(k.removesuffix("_deg") for k in joints) or rest.shape != (
+        len(joints),
+    ):
+        raise InputError(f"{source}: fingers.{f}.skeleton: its joints are not the finger's")
+    return FingerMotion(f, t, q, lengths, xyz, chain, rest)
 
 
 def motion_of(traj: Trajectory) -> dict[str, FingerMotion]:
@@ -196,6 +211,8 @@ def motion_of(traj: Trajectory) -> dict[str, FingerMotion]:
             np.degrees(ft.q_rad),
             tuple(ft.finger.lengths_mm),
             None if ft.finger.dim == 2 else ft.points_mm[:, ::-1],
+            ft.finger.chain,
+            None if ft.finger.chain is None else np.array(list(ft.finger.rest_deg.values())),
         )
         for f, ft in traj.fingers.items()
     }

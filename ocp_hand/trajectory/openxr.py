@@ -3,7 +3,8 @@ and radius, as CSV (``time_s,joint,x_m,y_m,z_m,qx,qy,qz,qw,radius_m``) and JSON.
 
 **Joints** (:data:`XR_JOINTS`, in ``XrHandJointEXT`` order, ``XR_HAND_JOINT_PALM_EXT`` = 0 to
 ``XR_HAND_JOINT_LITTLE_TIP_EXT`` = 25; the file's names are the enum's without its prefix
-and suffix, lower case), from the 3D hand's chains (:mod:`ocp_hand.kinematics`):
+and suffix, lower case), from the hand's skeleton (:mod:`.skeleton`, the model's forward
+kinematics):
 
 ==========================  =====================================================
 ``wrist``                   the palm frame's origin (the distal wrist crease on the
@@ -17,8 +18,13 @@ and suffix, lower case), from the 3D hand's chains (:mod:`ocp_hand.kinematics`):
 ``<finger>_tip``            ``tip``, the distal phalanx's
 ==========================  =====================================================
 
-A joint the problem holds fixed (the palm arch with ``palm_arch = false``, the index's and
-middle's metacarpals) is where the model's rest pose puts it, at every frame.
+**What the model does not move keeps the rest pose** (the JSON's ``at_rest`` lists it): a
+joint whose angle is its rest value at every frame (one the problem holds fixed: the palm
+arch with ``palm_arch = false``, the index's and middle's metacarpals), and every joint of a
+finger the trajectory does not have, which is the default 3D hand's finger
+(:func:`~ocp_hand.model.make_finger_3d`) at its rest pose. A planar finger is placed on the
+palm (:mod:`.skeleton`) and has no abduction (listed too); its thumb's zero-length middle
+link is not a joint of the extension.
 
 **Axes.** OpenXR's convention for a joint: +Z points back along its bone toward the wrist,
 +Y out of the back of the hand, +X = Y x Z (toward the little finger on a right hand).
@@ -39,7 +45,6 @@ import csv
 import io
 import json
 import os
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +54,9 @@ from scipy.spatial.transform import Rotation
 from .._io import read_text
 from ..anthropometry import FINGERS
 from ..errors import InputError
-from ..kinematics import chain_frames
-from .core import Trajectory
+from ..model import make_finger_3d
+from .motion import FingerMotion
+from .skeleton import hand_skeleton
 
 XR_JOINTS: tuple[str, ...] = (
     "palm",
@@ -67,14 +73,18 @@ XR_JOINTS: tuple[str, ...] = (
 )
 """The 26 joints, in ``XrHandJointEXT`` order (index = the enum's value)."""
 
-XR_POINTS: dict[str, tuple[tuple[str, str, int], ...]] = {
-    "thumb": (("metacarpal", "cmc", 0), ("proximal", "mcp", 1), ("distal", "ip", 2),
-              ("tip", "tip", 2)),
-    **{f: (("metacarpal", "cmc", 0), ("proximal", "mcp", 1), ("intermediate", "pip", 2),
-           ("distal", "dip", 3), ("tip", "tip", 3)) for f in FINGERS[1:]},
-}  # fmt: skip
-"""``finger -> ((XR bone, model point, segment), ...)``: each joint's place and the segment
-(proximal to distal, :func:`~ocp_hand.kinematics.chain_frames`) whose orientation it has."""
+XR_BONES: tuple[str, ...] = ("metacarpal", "proximal", "intermediate", "distal")
+"""A finger's joints of the extension that start a bone of the skeleton (:mod:`.skeleton`)
+of the same name; ``tip`` is the fingertip, with the distal bone's orientation."""
+
+XR_SOURCE: dict[str, str] = {
+    "metacarpal": "cmc",
+    "proximal": "mcp",
+    "intermediate": "pip",
+    "distal": "dip (the thumb: ip)",
+    "tip": "the fingertip",
+}
+"""The model's point at each of a finger's joints (the JSON's ``mapping``)."""
 
 _FINGER_RADII = (0.012, 0.010, 0.009, 0.008, 0.007)
 XR_RADIUS_M: dict[str, float] = {
@@ -115,48 +125,34 @@ class HandJoints:
     """(26,) radii [m]."""
 
 
-def hand_joints(traj: Trajectory) -> HandJoints:
-    """The joints of a trajectory of the 3D hand with all five fingers.
+def hand_joints(motion: dict[str, FingerMotion]) -> HandJoints:
+    """The 26 joints of a trajectory (see the module docstring).
 
     Raises
     ------
     InputError
-        A planar hand, or one without all five fingers (the joints of a missing finger have
-        no pose to follow).
+        Fingers on different frames, a 3D finger whose file does not carry its skeleton, or
+        a finger the extension does not have.
     """
-    name = traj.problem or "the trajectory"
-    if any(ft.finger.dim != 3 for ft in traj.fingers.values()):
-        raise InputError(
-            f"OpenXR hand joints: {name} has the planar hand; they need the 3D hand "
-            f'([hand] model = "3d")'
-        )
-    missing = [f for f in FINGERS if f not in traj.fingers]
-    if missing:
-        raise InputError(
-            f"OpenXR hand joints: {name} has no {', '.join(missing)}; the 26 joints need all "
-            f"five fingers"
-        )
-    times = traj.fingers[FINGERS[0]].time_s
-    n = times.size
+    full = with_every_finger(motion)
+    sk = hand_skeleton(full)
+    index = {b.name: i for i, b in enumerate(sk.bones)}
+    n = sk.time_s.size
     pos = np.zeros((n, len(XR_JOINTS), 3))
     rot = np.zeros((n, len(XR_JOINTS), 3, 3))
     rot[:, XR_JOINTS.index("wrist")] = np.eye(3)  # the palm frame, at its origin
     for f in FINGERS:
-        ft = traj.fingers[f]
-        if ft.time_s.shape != times.shape or not np.allclose(ft.time_s, times, atol=1e-12):
-            raise InputError(f"OpenXR hand joints: {f}'s frames are not the other fingers'")
-        chain = ft.finger.chain
-        assert chain is not None  # a 3D finger
-        points, segments = chain_frames(chain, ft.q_rad)
-        names = ft.finger.point_names
-        for bone, point, seg in XR_POINTS[f]:
-            k = XR_JOINTS.index(f"{f}_{bone}")
-            pos[:, k] = points[:, names.index(point)]
-            rot[:, k] = segments[:, seg]
-        if f == "middle":  # the palm: midway along the middle metacarpal
-            k = XR_JOINTS.index("palm")
-            pos[:, k] = 0.5 * (points[:, names.index("cmc")] + points[:, names.index("mcp")])
-            rot[:, k] = segments[:, 0]
+        for bone in XR_BONES:
+            if f == "thumb" and bone == "intermediate":
+                continue  # the extension's thumb has none (the planar thumb's is 0 mm long)
+            k, i = XR_JOINTS.index(f"{f}_{bone}"), index[f"{f}_{bone}"]
+            pos[:, k], rot[:, k] = sk.head_mm[:, i], sk.rotation[:, i]
+        k = XR_JOINTS.index(f"{f}_tip")
+        pos[:, k], rot[:, k] = sk.tip_mm(f), sk.rotation[:, sk.tips[f][0]]
+    meta, prox = index["middle_metacarpal"], index["middle_proximal"]
+    k = XR_JOINTS.index("palm")  # midway along the middle metacarpal
+    pos[:, k] = 0.5 * (sk.head_mm[:, meta] + sk.head_mm[:, prox])
+    rot[:, k] = sk.rotation[:, meta]
     # into the hand space: positions by TO_XR [mm -> m]; a joint's axes (X, Y, Z) are its
     # segment's (z, -x, -y), so its orientation is TO_XR R TO_XR^T
     pos_xr = np.einsum("ij,nkj->nki", TO_XR, pos) / 1000.0
@@ -164,7 +160,49 @@ def hand_joints(traj: Trajectory) -> HandJoints:
     quat = Rotation.from_matrix(rot_xr.reshape(-1, 3, 3)).as_quat().reshape(n, -1, 4)
     quat = continuous(quat)
     radius = np.array([XR_RADIUS_M[j] for j in XR_JOINTS])
-    return HandJoints(times.copy(), pos_xr, quat, radius)
+    return HandJoints(sk.time_s.copy(), pos_xr, quat, radius)
+
+
+def with_every_finger(motion: dict[str, FingerMotion]) -> dict[str, FingerMotion]:
+    """``motion`` in hand order with each finger it lacks as the default 3D hand's finger
+    at rest, on the same frames.
+
+    Raises
+    ------
+    InputError
+        A finger that is not one of the hand's five.
+    """
+    unknown = [f for f in motion if f not in FINGERS]
+    if unknown:
+        raise InputError(f"OpenXR hand joints: no finger {unknown[0]!r} in the extension")
+    times = next(iter(motion.values())).time_s
+    out = {}
+    for f in FINGERS:
+        if f in motion:
+            out[f] = motion[f]
+            continue
+        finger = make_finger_3d(f)
+        rest = np.array(list(finger.rest_deg.values()))
+        out[f] = FingerMotion(f, times, np.tile(rest, (times.size, 1)), finger.lengths_mm,
+                              None, finger.chain, rest)  # fmt: skip
+    return out
+
+
+def at_rest(motion: dict[str, FingerMotion]) -> list[str]:
+    """``finger.joint`` of every joint that keeps the rest pose (see the module docstring):
+    a finger the motion lacks (``little.*``), a joint at its rest value at every frame, the
+    abduction a planar finger does not have (``index.mcp_abd``)."""
+    out = []
+    for f in FINGERS:
+        m = motion.get(f)
+        if m is None:
+            out.append(f"{f}.*")
+        elif m.chain is None:  # the planar finger: it has no abduction
+            out.append(f"{f}.mcp_abd")
+        elif m.rest_deg is not None:
+            still = np.all(np.abs(m.angles_deg - m.rest_deg) <= 1e-12, axis=0)
+            out += [f"{f}.{j}" for j, s in zip(m.chain.joint_names, still, strict=True) if s]
+    return out
 
 
 def continuous(quat: np.ndarray) -> np.ndarray:
@@ -177,9 +215,9 @@ def continuous(quat: np.ndarray) -> np.ndarray:
     return out
 
 
-def openxr_csv(traj: Trajectory, extra: Mapping[str, object] | None = None) -> str:
+def openxr_csv(motion: dict[str, FingerMotion], title: str = "") -> str:
     """The joints as CSV, a row per frame and joint (see the module docstring)."""
-    return joints_to_csv(hand_joints(traj))
+    return joints_to_csv(hand_joints(motion))
 
 
 def joints_to_csv(joints: HandJoints) -> str:
@@ -197,13 +235,14 @@ def joints_to_csv(joints: HandJoints) -> str:
     return ",".join(CSV_HEADER) + "\n" + "\n".join(lines) + ("\n" if lines else "")
 
 
-def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> str:
+def openxr_json(motion: dict[str, FingerMotion], title: str = "") -> str:
     """The joints as JSON: the joint names once, then per frame the positions, orientations
     (and the radii once)."""
-    j = hand_joints(traj)
+    j = hand_joints(motion)
     doc = {
         "format": "ocp_hand.openxr_hand_joints",
         "version": 1,
+        "title": title,
         "space": "the hand's: X toward the little finger, Y out of the back of the hand, Z "
         "toward the wrist (the palm frame's z, -x, -y), metres",
         "quaternion_order": "x, y, z, w",
@@ -212,12 +251,13 @@ def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> 
             "wrist": "the palm frame's origin and axes",
             "palm": "midway along the middle finger's metacarpal",
             **{
-                f"{f}_{bone}": f"{f} {point}"
-                for f, rows in XR_POINTS.items()
-                for bone, point, _ in rows
+                f"{f}_{bone}": f"{f} {XR_SOURCE[bone]}"
+                for f in FINGERS
+                for bone in (*XR_BONES, "tip")
+                if f"{f}_{bone}" in XR_JOINTS
             },
         },
-        "at_rest": _at_rest(traj),
+        "at_rest": at_rest(motion),
         "radius_m": j.radius_m.tolist(),
         "time_s": j.time_s.tolist(),
         "position_m": j.position_m.tolist(),
@@ -226,16 +266,6 @@ def openxr_json(traj: Trajectory, extra: Mapping[str, object] | None = None) -> 
     # every number is finite (positions, unit quaternions): json's own check suffices, and
     # no indent (json_text's walk and indent cost 1.3 s on an 11 s clip at 120 fps)
     return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
-
-
-def _at_rest(traj: Trajectory) -> list[str]:
-    """``finger.joint`` of every joint the problem holds fixed: the file's joints that follow
-    from it keep the rest pose there (the palm arch with ``palm_arch = false``)."""
-    out = []
-    for name, ft in traj.fingers.items():
-        free = ft.finger.free_joints()
-        out += [f"{name}.{j}" for i, j in enumerate(ft.finger.joints) if i not in free]
-    return out
 
 
 def read_openxr_csv(path: str | os.PathLike[str]) -> HandJoints:
@@ -282,14 +312,17 @@ def read_openxr_csv(path: str | os.PathLike[str]) -> HandJoints:
 __all__ = [
     "CSV_HEADER",
     "TO_XR",
+    "XR_BONES",
     "XR_JOINTS",
-    "XR_POINTS",
     "XR_RADIUS_M",
+    "XR_SOURCE",
     "HandJoints",
+    "at_rest",
     "continuous",
     "hand_joints",
     "joints_to_csv",
     "openxr_csv",
     "openxr_json",
     "read_openxr_csv",
+    "with_every_finger",
 ]

@@ -21,6 +21,7 @@ import numpy as np
 
 from .._io import json_ready
 from .._versions import package_versions
+from ..kinematics import chain_as_dict
 from .core import CSV_COLUMNS, Trajectory
 
 CSV_ANGLES_3D: tuple[str, ...] = ("cmc", "cmc_abd", "mcp_abd", "mcp", "pip", "dip", "ip")
@@ -98,6 +99,11 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
             "residual_mm": ft.residual_mm,
             "max_bound_violation_deg": ft.bound_violation_deg(),
         }
+        if fg.chain is not None:  # the skeleton: what BVH, glTF and OpenXR's joints need
+            entry["skeleton"] = {
+                "chain": chain_as_dict(fg.chain),
+                "rest_deg": list(fg.rest_deg.values()),
+            }
         if ft.frames is not None:
             entry["frames"] = [fr.as_dict() for fr in ft.frames]
         if ft.target_mm is not None:
