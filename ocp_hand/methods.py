@@ -520,7 +520,8 @@ def _solve(
         warnings.warn(w, InputWarning, stacklevel=3)
     for w in quality:
         warnings.warn(w, QualityWarning, stacklevel=3)
-    return Trajectory(fingers, name, result, problem.name)
+    keyframe_s = {f: keyframes[f].time_s.copy() for f in fingers if f in keyframes.fingers}
+    return Trajectory(fingers, name, result, problem.name, keyframe_s)
 
 
 def _check_size(

@@ -7,13 +7,17 @@ from __future__ import annotations
 import json
 import os
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from conftest import FULL_HAND, PAPER
 
 from ocp_hand.cli import main
-from ocp_hand.trajectory import read_trajectory
+from ocp_hand.methods import solve
+from ocp_hand.problem import load_problem
+from ocp_hand.sources import load_keyframes
+from ocp_hand.trajectory import read_trajectory, write_trajectory
 
 PIPELINES = "ocp,joint-linear,linear+sd,linear+newton,linear+dfp,newton+sd"
 
@@ -225,9 +229,41 @@ def test_html_player_and_gif(tmp_path, capsys):
     data = json.loads(re.search(r"id='motion'>(.*?)</script>", text, re.S).group(1))
     assert len(data["time_s"]) == 24 and len(data["fingers"]["index"][0]) == 5
     assert "http" not in text
+    # the key frames the solve started from, marked (the paper's every 80 ms)
+    kf = load_keyframes(load_problem(PAPER))["index"].time_s
+    np.testing.assert_allclose(data["keyframe_s"], kf, atol=1e-12)
+    # each point 3D, in the palm frame: the planar finger on the palm (its base away from 0)
+    assert len(data["fingers"]["index"][0][0]) == 3 and data["fingers"]["index"][0][0] != [0, 0, 0]
     gif = tmp_path / "p.gif"
     assert main(["export", str(traj), "--format", "gif", "-o", str(gif)]) == 0
     assert gif.read_bytes()[:3] == b"GIF"
+
+
+@pytest.mark.parametrize("fps", [24.0, 120.0])
+def test_the_gif_plays_the_clip_at_its_length(tmp_path, fps):
+    """Every frame drawn up to 25 fps, every k-th above it; the delays add up to the clip's
+    length to a hundredth of a second, each at least 2/100 s (what viewers honour)."""
+    from PIL import Image
+
+    from ocp_hand.trajectory.gif import frame_stride
+
+    problem = replace(load_problem(PAPER), fps=fps)
+    traj = solve(problem, load_keyframes(problem), "joint-pchip")
+    out = tmp_path / "p.gif"
+    write_trajectory(traj, out)
+    t = traj.fingers["index"].time_s
+    stride = frame_stride(float(np.median(np.diff(t))))
+    assert stride == (1 if fps <= 25 else 5)
+    with Image.open(out) as im:
+        delays = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            delays.append(im.info["duration"])
+    # Pillow folds a frame equal to the one before into that one's delay
+    assert len(range(0, t.size, stride)) - 3 <= len(delays) <= len(range(0, t.size, stride))
+    assert min(delays) >= 20
+    length_ms = (t[-1] - t[0] + stride * np.median(np.diff(t))) * 1000.0
+    assert abs(sum(delays) - length_ms) <= 10.0  # the rounded times' differences
 
 
 def test_export_bad_input(tmp_path, capsys):

@@ -5,12 +5,12 @@
 (an interrupted report leaves the old one):
 
 * ``index.html``: one self-contained page (figures inlined as SVG, the metrics table
-  sortable, no network access);
+  sortable, the 3D player of the first method inlined; no network access);
 * ``report.md``; ``metrics.json`` (every method's metrics, the claims, the findings);
-* every figure as PNG and SVG (:mod:`.figures`), and ``grasp.gif``.
+* every figure as PNG and SVG (:mod:`.figures`), ``grasp.gif`` and ``player.html``.
 
 Modules: :mod:`.metrics`, :mod:`.figures`, :mod:`.conclusions`, :mod:`.markdown`,
-:mod:`.html`; motion out (BVH, GIF, the HTML player) is :mod:`ocp_hand.trajectory`.
+:mod:`.html`; motion out (BVH, glTF, GIF, the 3D player) is :mod:`ocp_hand.trajectory`.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from ..sources.cyberglove import find_repetition
 from ..trajectory import Trajectory
 from ..trajectory.gif import write_gif
 from ..trajectory.motion import motion_of
+from ..trajectory.player import player_html
 from . import conclusions, figures
 from .html import page
 from .markdown import markdown
@@ -42,6 +43,8 @@ from .metrics import method_metrics
 
 REPORT = "report.md"
 INDEX = "index.html"
+PLAYER = "player.html"
+"""The 3D player of the report's first method (inlined in :data:`INDEX` too)."""
 METRICS_JSON = "metrics.json"
 GIF = "grasp.gif"
 FAR_START = ("linear+newton", "linear+dfp")
@@ -147,13 +150,16 @@ def _write_report(
         figs, red = figures.figures_for(problem, keyframes, runs, tmp, truth)
         findings = conclusions.beyond_the_paper(runs, metrics, red)
         seq = next((m for m in ("ocp", *runs) if m in runs), None)
+        player = None
         if seq is not None:
             write_gif(motion_of(runs[seq]), tmp / GIF)
+            player = (seq, player_html(motion_of(runs[seq]), f"{problem.name}: {seq}"))
+            (tmp / PLAYER).write_text(player[1], encoding="utf-8")
         md = markdown(
             problem.name, problem.description, command, metrics, failures, figs, claims, findings
         )
         if seq is not None:
-            md += f"\n![the grasp, animated ({seq})]({GIF})\n"
+            md += f"\n![the grasp, animated ({seq})]({GIF})\n\nIn 3D: [{PLAYER}]({PLAYER})\n"
         (tmp / REPORT).write_text(md, encoding="utf-8")
         doc = {
             "format": "ocp_hand.report",
@@ -179,10 +185,20 @@ def _write_report(
                 claims,
                 [_md_to_html(s) for s in findings],
                 tmp,
+                player,
             ),
             encoding="utf-8",
         )
     return outcomes
 
 
-__all__ = ["GIF", "INDEX", "METRICS_JSON", "REPORT", "MethodOutcome", "compare", "write_report"]
+__all__ = [
+    "GIF",
+    "INDEX",
+    "METRICS_JSON",
+    "PLAYER",
+    "REPORT",
+    "MethodOutcome",
+    "compare",
+    "write_report",
+]

@@ -54,8 +54,11 @@ def page(
     claims: list[Claim],
     findings_html: list[str],
     folder: Path,
+    player: tuple[str, str] | None = None,
 ) -> str:
-    """The page's HTML; figures are read from ``folder`` (their SVG files) and inlined."""
+    """The page's HTML; figures are read from ``folder`` (their SVG files) and inlined;
+    ``player``, ``(method, page)``, is the 3D player's page (:mod:`ocp_hand.trajectory.player`)
+    of that method's trajectory, inlined in a frame before the figures."""
     e = html.escape
     out = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
@@ -95,7 +98,17 @@ def page(
         )
     out.append("</table><h2>Beyond the paper</h2><ul>")
     out += [f"<li>{s}</li>" for s in findings_html]
-    out.append("</ul><h2>Figures</h2>")
+    out.append("</ul>")
+    if player is not None:
+        method, player_page = player
+        out.append(
+            f"<h2>The grasp in 3D ({e(method)})</h2><p>Drag to orbit, the wheel to zoom; the "
+            "key frames are marked in orange under the scrubber (also alone: "
+            "<a href='player.html'>player.html</a>).</p>"
+            f"<iframe title='the grasp in 3D' srcdoc='{e(player_page, quote=True)}' "
+            "style='width:700px;height:640px;border:0'></iframe>"
+        )
+    out.append("<h2>Figures</h2>")
     for fig in figures:
         out.append(
             f"<figure id='{e(fig.stem)}'>{_svg(folder / f'{fig.stem}.svg')}"

@@ -96,12 +96,16 @@ class Trajectory:
         What the solve achieved (statuses, errors, timings, warnings).
     problem : str
         Problem name.
+    keyframe_s : dict
+        ``finger -> key-frame times [s]`` of the key frames it was solved from (empty when
+        not known).
     """
 
     fingers: dict[str, FingerTrajectory]
     method: str
     result: TrajectoryResult
     problem: str = ""
+    keyframe_s: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def rows(self) -> int:

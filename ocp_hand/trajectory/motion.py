@@ -52,6 +52,8 @@ class FingerMotion:
     the planar finger, and for a 3D finger read from a file that does not carry it (CSV)."""
     rest_deg: np.ndarray | None = None
     """The 3D finger's rest pose [deg], one value a joint (with :attr:`chain`)."""
+    keyframe_s: np.ndarray | None = None
+    """The times of the key frames it was solved from [s] (None where the file has none)."""
 
 
 def _lengths(points: np.ndarray) -> tuple[float, float, float, float]:
@@ -163,7 +165,7 @@ def _read_json(text: str, source: str) -> dict[str, FingerMotion]:
                     raise InputError(
                         f"{source}: fingers.{f}: {key} hold a value that is not a finite number"
                     )
-            out[f] = FingerMotion(f, t, q, _lengths(pts))
+            out[f] = FingerMotion(f, t, q, _lengths(pts), keyframe_s=_keyframes(d))
     except (ValueError, KeyError, TypeError, IndexError) as exc:
         if isinstance(exc, InputError):
             raise
@@ -192,14 +194,24 @@ def _finger_json_3d(f: str, d: dict[str, object], source: str) -> FingerMotion:
     lengths = tuple(float(v) for v in np.linalg.norm(np.diff(xyz[0], axis=0), axis=1))
     skeleton = d.get("skeleton")
     if not isinstance(skeleton, dict):  # an older file: no skeleton
-        return FingerMotion(f, t, q, lengths, xyz)
+        return FingerMotion(f, t, q, lengths, xyz, keyframe_s=_keyframes(d))
     chain = chain_from_dict(skeleton["chain"])
     rest = np.asarray(skeleton["rest_deg"], dtype=float)
     if chain.joint_names != tuple(k.removesuffix("_deg") for k in joints) or rest.shape != (
         len(joints),
     ):
         raise InputError(f"{source}: fingers.{f}.skeleton: its joints are not the finger's")
-    return FingerMotion(f, t, q, lengths, xyz, chain, rest)
+    return FingerMotion(f, t, q, lengths, xyz, chain, rest, _keyframes(d))
+
+
+def _keyframes(d: dict[str, object]) -> np.ndarray | None:
+    """A finger's key-frame times in a trajectory JSON, if it has them."""
+    if "keyframe_time_s" not in d:
+        return None
+    times = np.asarray(d["keyframe_time_s"], dtype=float).ravel()
+    if not np.all(np.isfinite(times)):
+        raise ValueError("keyframe_time_s holds a value that is not a finite number")
+    return times
 
 
 def motion_of(traj: Trajectory) -> dict[str, FingerMotion]:
@@ -213,6 +225,7 @@ def motion_of(traj: Trajectory) -> dict[str, FingerMotion]:
             None if ft.finger.dim == 2 else ft.points_mm[:, ::-1],
             ft.finger.chain,
             None if ft.finger.chain is None else np.array(list(ft.finger.rest_deg.values())),
+            traj.keyframe_s.get(f),
         )
         for f, ft in traj.fingers.items()
     }

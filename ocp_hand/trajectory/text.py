@@ -97,6 +97,7 @@ def trajectory_to_dict(traj: Trajectory, extra: dict[str, Any] | None = None) ->
                 for c, a in enumerate("xyz"[: fg.dim])
             },
             "residual_mm": ft.residual_mm,
+            **({"keyframe_time_s": traj.keyframe_s[name]} if name in traj.keyframe_s else {}),
             "max_bound_violation_deg": ft.bound_violation_deg(),
         }
         if fg.chain is not None:  # the skeleton: what BVH, glTF and OpenXR's joints need
