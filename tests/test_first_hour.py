@@ -112,20 +112,24 @@ def test_a_directory_as_output_says_so_and_names_it(tmp_path, capsys, trajectory
     assert list(d.iterdir()) == []
 
 
-@pytest.mark.parametrize("fmt", ["bvh", "gif"])
+@pytest.mark.parametrize("fmt", ["bvh", "gif", "gltf"])
 def test_a_full_disk_during_export_names_the_file(tmp_path, capsys, monkeypatch, trajectory, fmt):
     """The disk filling while writing: one line naming the output (it said "?"), the old
-    file untouched, no temporary left."""
-    out = tmp_path / f"o.{fmt}"
+    file untouched, no temporary left (the binary formats' own writers fail the same way)."""
+    out = tmp_path / f"o.{'glb' if fmt == 'gltf' else fmt}"
     out.write_bytes(b"precious")
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     if fmt == "gif":
-        from matplotlib.animation import PillowWriter
+        from PIL import Image
 
-        monkeypatch.setattr(PillowWriter, "finish", full)
+        monkeypatch.setattr(Image.Image, "save", full)
+    elif fmt == "gltf":
+        import pygltflib
+
+        monkeypatch.setattr(pygltflib.GLTF2, "save_binary", full)
     else:
         monkeypatch.setattr(_io, "_write_all", full)
     status, err, _ = run(capsys, "export", str(trajectory), "--format", fmt, "-o", str(out))

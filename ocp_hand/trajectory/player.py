@@ -121,16 +121,25 @@ go(H.has('frame') ? parseInt(H.get('frame')) : 0);
 
 def player_data(motion: dict[str, FingerMotion]) -> dict[str, object]:
     """What the page plays: times, the key-frame times, every finger's points base to tip
-    at every frame in the palm frame [mm], the palm's outline as (finger, point) pairs."""
-    sk = hand_skeleton(motion)
-    t = sk.time_s
+    at every frame in the palm frame [mm], the palm's outline as (finger, point) pairs.
+
+    The points are the skeleton's (:mod:`.skeleton`), or a 3D file's own where it does not
+    carry the skeleton (a 3D trajectory CSV)."""
+    first = next(iter(motion.values()))
+    t = first.time_s
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1 / 24
     fingers: dict[str, list[object]] = {}
-    for f in motion:
-        bones = [i for i, b in enumerate(sk.bones) if b.finger == f]
-        pts = np.concatenate([sk.head_mm[:, bones], sk.tip_mm(f)[:, None]], axis=1)
-        fingers[f] = np.round(pts, 2).tolist()
-    # the palm: the knuckles (each proximal bone's start) radial to ulnar, back along the
+    if all(m.chain is None and m.points_mm is not None for m in motion.values()):
+        for f, m in motion.items():
+            assert m.points_mm is not None
+            fingers[f] = np.round(m.points_mm, 2).tolist()
+    else:
+        sk = hand_skeleton(motion)
+        for f in motion:
+            bones = [i for i, b in enumerate(sk.bones) if b.finger == f]
+            pts = np.concatenate([sk.head_mm[:, bones], sk.tip_mm(f)[:, None]], axis=1)
+            fingers[f] = np.round(pts, 2).tolist()
+    # the palm: the knuckles (each finger's second point) radial to ulnar, back along the
     # metacarpals' starts; the thumb's metacarpal closes it on the radial side
     long = [f for f in motion if f != "thumb"]
     outline = [(f, 1) for f in long] + [(f, 0) for f in reversed(long)]
