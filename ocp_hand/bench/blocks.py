@@ -30,7 +30,14 @@ from ..scoring import score_repetition, summarise
 from ..sources import load_keyframes
 from ..sources.cyberglove import X_FILE, load_repetitions
 from ..synth import glove_noise, grasp_stream
-from ..trajectory import FORMATS, Trajectory, write_trajectory
+from ..trajectory import (
+    FORMATS,
+    Trajectory,
+    export_motion,
+    format_names,
+    read_trajectory,
+    write_trajectory,
+)
 from . import BenchContext
 
 
@@ -572,8 +579,10 @@ def bench_ocp_touches_off(ctx: BenchContext) -> dict[str, Any]:
 
 def bench_export(ctx: BenchContext) -> dict[str, Any]:
     """The CyberGlove full-hand trajectory in 3D at 120 fps written in every motion format
-    (:data:`~ocp_hand.trajectory.FORMATS`): the time of each write (median of the repeats,
-    atomic, not synced to disk) and its size; a format that refuses the 3D hand says why."""
+    (:data:`~ocp_hand.trajectory.FORMATS`): the time of each write from the solve (median of
+    the repeats, atomic, not synced to disk), its size, and the time ``ocp-hand export``
+    takes to write it from the trajectory's JSON (read, then write); a format that refuses
+    the 3D hand says why."""
     if not (ctx.data_dir / X_FILE).exists():
         return {"skipped": f"{ctx.data_dir} not present (--data DIR)"}
     if ctx.problems_dir is None:
@@ -595,12 +604,26 @@ def bench_export(ctx: BenchContext) -> dict[str, Any]:
                 rows[name] = {"refused": str(exc).splitlines()[0]}
                 continue
             rows[name] = {"seconds": seconds, "bytes": len(data)}
+        # `ocp-hand export`: the trajectory's JSON read back, then written in the format
+        source = Path(tmp) / "out.json"
+        for name in format_names(from_file=True):
+            path = Path(tmp) / f"exported{FORMATS.get(name).suffix}"
+
+            def export(path: Path = path, name: str = name) -> None:
+                export_motion(read_trajectory(source), path, name, problem.name)
+
+            if "seconds" in rows.get(name, {}):
+                rows[name]["export_from_json_s"] = median_time(export, ctx.repeats)[0]
     return {
         "problem": problem.name,
         "frames_per_finger": int(times.size),
         "duration_s": float(times[-1] - times[0]),
         "formats": rows,
-        "targets": {f"{n}_le_1s": r["seconds"] <= 1.0 for n, r in rows.items() if "seconds" in r},
+        "targets": {
+            f"{n}_le_1s": max(r["seconds"], r.get("export_from_json_s", 0.0)) <= 1.0
+            for n, r in rows.items()
+            if "seconds" in r
+        },
     }
 
 

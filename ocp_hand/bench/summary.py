@@ -517,14 +517,18 @@ def _export(load: Loader) -> list[str]:
         f"**Motion out** (`export`: {doc['problem']}, {doc['duration_s']:.1f} s at 120 fps, "
         f"{doc['frames_per_finger']} frames a finger, the 3D hand); targets: {_targets(doc)}.",
         "",
-        "| format | write [s] | size [kB] |",
-        "|---|---|---|",
+        "| format | write from the solve [s] | `export` from the JSON [s] | size [kB] |",
+        "|---|---|---|---|",
     ]
     for name, row in doc["formats"].items():
         if "seconds" in row:
-            lines.append(f"| {name} | {row['seconds']:.3f} | {row['bytes'] / 1000:.0f} |")
+            exported = row.get("export_from_json_s")
+            cell = "-" if exported is None else f"{exported:.3f}"
+            lines.append(
+                f"| {name} | {row['seconds']:.3f} | {cell} | {row['bytes'] / 1000:.0f} |"
+            )
         else:
-            lines.append(f"| {name} | refused: {row['refused']} | - |")
+            lines.append(f"| {name} | refused: {row['refused']} | - | - |")
     return [*lines, ""]
 
 
