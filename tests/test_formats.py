@@ -40,7 +40,9 @@ def test_solve_writes_every_format(written, name):
     assert data.startswith(MAGIC.get(suffix, b"")), data[:20]
 
 
-@pytest.mark.parametrize("name", [n for n in FORMATS.names() if FORMATS.get(n).reads])
+@pytest.mark.parametrize(
+    "name", [n for n in FORMATS.names() if FORMATS.get(n).reader is read_trajectory]
+)
 def test_our_formats_read_back_to_the_same_angles(written, name):
     ref = read_trajectory(written["csv"])
     back = read_trajectory(written[name])
@@ -71,3 +73,9 @@ def test_batch_takes_every_format(tmp_path, written):
     kf = PAPER.parent.parent / "data" / "paper_grasp_keyframes.csv"
     assert main(["batch", str(PAPER), str(kf), "-o", str(out), "--format", "bvh", "--quiet"]) == 0
     assert (out / "paper_grasp_keyframes.bvh").read_bytes().startswith(b"HIERARCHY")
+
+
+def test_the_openxr_csv_reads_back_through_the_registry(written):
+    """The joints CSV's reader in the registry gives the 26 joints at every frame."""
+    joints = FORMATS.get("xrhand").reader(written["xrhand"])
+    assert joints.position_m.shape == (24, 26, 3) and joints.orientation.shape == (24, 26, 4)

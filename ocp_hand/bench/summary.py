@@ -524,9 +524,7 @@ def _export(load: Loader) -> list[str]:
         if "seconds" in row:
             exported = row.get("export_from_json_s")
             cell = "-" if exported is None else f"{exported:.3f}"
-            lines.append(
-                f"| {name} | {row['seconds']:.3f} | {cell} | {row['bytes'] / 1000:.0f} |"
-            )
+            lines.append(f"| {name} | {row['seconds']:.3f} | {cell} | {row['bytes'] / 1000:.0f} |")
         else:
             lines.append(f"| {name} | refused: {row['refused']} | - | - |")
     return [*lines, ""]

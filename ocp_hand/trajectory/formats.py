@@ -34,8 +34,8 @@ from .bvh import bvh_text
 from .core import Trajectory
 from .gif import write_gif
 from .gltf import write_glb
-from .motion import FingerMotion, motion_of
-from .openxr import openxr_csv, openxr_json
+from .motion import FingerMotion, motion_of, read_trajectory
+from .openxr import openxr_csv, openxr_json, read_openxr_csv
 from .player import player_html
 from .text import trajectory_to_csv, trajectory_to_dict
 
@@ -55,8 +55,10 @@ class MotionFormat:
     write the format from a file (CSV and JSON come from a solve)."""
     motion_file: Callable[[Motion, Path], None] | None = None
     """A binary format's writer of a motion into a temporary file (atomic by the caller)."""
-    reads: bool = False
-    """Whether :func:`~ocp_hand.trajectory.motion.read_trajectory` reads it back."""
+    reader: Callable[[Path], Any] | None = None
+    """Its reader, where the format is ours to read back: the trajectory's own (CSV, JSON:
+    :func:`~ocp_hand.trajectory.motion.read_trajectory`), OpenXR's joints CSV
+    (:func:`~ocp_hand.trajectory.openxr.read_openxr_csv`)."""
 
 
 def _csv(traj: Trajectory, extra: dict[str, Any]) -> str:
@@ -86,13 +88,13 @@ FORMATS.add(
     "csv",
     "one row per frame per finger (see CSV_COLUMNS)",
     RECOMMENDED,
-    MotionFormat(".csv", _csv, None, reads=True),
+    MotionFormat(".csv", _csv, None, reader=read_trajectory),
 )
 FORMATS.add(
     "json",
     "frames, residuals, the typed result and metadata",
     RECOMMENDED,
-    MotionFormat(".json", _json, None, reads=True),
+    MotionFormat(".json", _json, None, reader=read_trajectory),
 )
 FORMATS.add(
     "bvh",
@@ -122,7 +124,7 @@ FORMATS.add(
     "xrhand",
     "OpenXR's 26 hand joints per frame (XR_EXT_hand_tracking), CSV; the 3D hand",
     RECOMMENDED,
-    MotionFormat(".xrhand.csv", _of_motion(openxr_csv), openxr_csv),
+    MotionFormat(".xrhand.csv", _of_motion(openxr_csv), openxr_csv, reader=read_openxr_csv),
 )
 FORMATS.add(
     "xrhand-json",
