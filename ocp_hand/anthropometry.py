@@ -62,6 +62,21 @@ CMC_SPREAD: dict[str, float] = {"index": -0.13, "middle": 0.0, "ring": 0.11, "li
 """Radio-ulnar place z / hand breadth of each long finger's CMC joint: the metacarpals
 converge toward the wrist."""
 
+PHALANX_RADIUS_MM: dict[str, dict[str, float]] = {
+    "thumb": {"metacarpal": 11.0, "proximal": 10.0, "distal": 9.0},
+    **{
+        f: {k: r * scale for k, r in
+            (("metacarpal", 10.0), ("proximal", 9.5), ("intermediate", 8.5), ("distal", 7.5))}
+        for f, scale in (("index", 1.0), ("middle", 1.0), ("ring", 0.95), ("little", 0.85))
+    },
+}  # fmt: skip
+"""Each bone's radius as a capsule [mm] (:mod:`ocp_hand.objects`): half the breadth of an
+adult's digit over that bone (finger joint breadths are of the order of 16-23 mm in
+Greiner (1991), *Hand anthropometry of U.S. Army personnel*, Natick TR-92/011; the
+metacarpals' radius is half the palm's thickness about their axes). This project's
+estimates of that order, not a transcription of the survey's tables; a problem sets its own
+with ``[hand] phalanx_radius_mm``."""
+
 HAND_BREADTH_RATIO = 0.46
 """Hand breadth (across the MCP joints) over hand length when no breadth is given
 (87 mm for the 189 mm default hand)."""

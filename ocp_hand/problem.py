@@ -76,6 +76,7 @@ from .model import (
     make_finger,
     make_finger_3d,
 )
+from .objects.scene import Contact, GraspObject, parse_contacts, parse_objects, parse_radii
 from .options import IkOptions, OcpOptions, parse_options
 
 
@@ -116,6 +117,13 @@ class Problem:
         names (:mod:`ocp_hand.actuation`).
     source : str
         File the problem came from.
+    objects : tuple of GraspObject
+        Grasped objects (``[[objects]]``, :mod:`ocp_hand.objects`).
+    contacts : tuple of Contact
+        Where fingers touch them (``[[contacts]]``).
+    phalanx_radius_mm : dict
+        ``finger -> radius per bone [mm]`` over the anthropometric default
+        (``[hand] phalanx_radius_mm``).
     """
 
     name: str
@@ -134,6 +142,9 @@ class Problem:
     description: str = ""
     rig_actuated: str | tuple[str, ...] = "all"
     source: str = "<memory>"
+    objects: tuple[GraspObject, ...] = ()
+    contacts: tuple[Contact, ...] = ()
+    phalanx_radius_mm: dict[str, list[float]] = field(default_factory=dict)
 
 
 def _check_keys(src: str, where: str, table: Any, known: dict[str, Any]) -> dict[str, Any]:
@@ -180,6 +191,8 @@ TOP_LEVEL = {
     "ik": dict,
     "ocp": dict,
     "rig": dict,
+    "objects": list,
+    "contacts": list,
 }
 """The problem file's top-level keys and their TOML types."""
 
@@ -193,6 +206,7 @@ HAND_KEYS = {
     "hand_length_mm": (int, float),
     "fixed_deg": dict,
     "lengths_mm": dict,
+    "phalanx_radius_mm": dict,
 }
 """The keys of ``[hand]``."""
 
@@ -244,6 +258,11 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
     meth_t = _check_keys(
         source, "methods", doc.get("methods", {}), {"default": str, "compare": list}
     )
+    radii = parse_radii(source, doc["hand"].get("phalanx_radius_mm", {}), hand)
+    objects: tuple[GraspObject, ...] = ()
+    if "objects" in doc:
+        objects = parse_objects(source, doc["objects"], hand, base_dir, radii)
+    contacts = parse_contacts(source, doc.get("contacts", []), hand, objects)
     return Problem(
         name=doc.get("name", Path(source).stem),
         description=doc.get("description", ""),
@@ -258,6 +277,9 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         ocp=parse_options(OcpOptions, doc.get("ocp", {}), f"{source}: key ocp."),
         rig_actuated=_parse_rig(source, doc.get("rig", {}), hand),
         source=source,
+        objects=objects,
+        contacts=contacts,
+        phalanx_radius_mm=radii,
     )
 
 

@@ -1,0 +1,191 @@
+"""Grasped objects: each shape's signed distance against an independent one (trimesh on a
+mesh of the shape, and the closed forms written here), a phalanx capsule's distance against
+a dense walk along its segment, the problem file's ``[[objects]]`` and ``[[contacts]]`` and
+their bad input in one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from helpers import assert_one_line, run
+
+from ocp_hand.objects.distance import segment_signed_distance
+from ocp_hand.objects.shapes import Box, Capsule, Cylinder, MeshShape, Sphere
+from ocp_hand.problem import parse_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+RNG = np.random.default_rng(20261224)
+
+
+def meshes():
+    """Each analytic shape and a fine trimesh mesh of it, with the mesh's own error bound
+    [mm] (a chord's sag: r (1 - cos(pi / sections)))."""
+    yield Sphere(20.0), trimesh.creation.icosphere(subdivisions=6, radius=20.0), 0.01
+    sag = 16.5 * (1 - np.cos(np.pi / 512))
+    yield (Cylinder(16.5, 80.0), trimesh.creation.cylinder(radius=16.5, height=80.0,
+                                                           sections=512), sag)  # fmt: skip
+    sag = 10.0 * (1 - np.cos(np.pi / 128))
+    yield (Capsule(10.0, 40.0), trimesh.creation.capsule(height=40.0, radius=10.0,
+                                                         count=[128, 128]), 2 * sag)  # fmt: skip
+    yield Box((30.0, 20.0, 50.0)), trimesh.creation.box(extents=(30.0, 20.0, 50.0)), 1e-9
+
+
+@pytest.mark.parametrize("shape,mesh,tol", list(meshes()), ids=lambda v: getattr(v, "name", ""))
+def test_each_shape_is_the_signed_distance_trimesh_gives_its_mesh(shape, mesh, tol):
+    """Points inside, near and outside: our closed form and trimesh's signed distance on a
+    fine mesh of the shape (its sign turned: trimesh's is positive inside) agree to the
+    mesh's sag."""
+    p = RNG.normal(scale=25.0, size=(400, 3))
+    ours = shape.signed_distance(p)
+    theirs = -trimesh.proximity.signed_distance(mesh, p)
+    assert (ours < 0).sum() > 20 and (ours > 0).sum() > 20  # both sides are tested
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=tol * 1.001 + 1e-9)
+
+
+def test_the_closed_forms_on_points_whose_distance_is_known():
+    """A few points whose distance is plain geometry."""
+    assert Sphere(10).signed_distance(np.array([[0, 0, 0], [13, 4, 0]])) == pytest.approx(
+        [-10, np.hypot(13, 4) - 10]
+    )
+    cyl = Cylinder(5, 20)
+    assert cyl.signed_distance(np.array([[0, 0, 0], [8, 0, 0], [0, 0, 13], [8, 0, 14]])) == (
+        pytest.approx([-5, 3, 3, np.hypot(3, 4)])
+    )
+    box = Box((2, 4, 6))
+    assert box.signed_distance(np.array([[0, 0, 0], [0.5, 0, 0], [4, 5, 3]])) == pytest.approx(
+        [-1, -0.5, np.hypot(3, 3)]
+    )
+    cap = Capsule(2, 10)
+    assert cap.signed_distance(np.array([[3, 0, 4], [0, 0, 9]])) == pytest.approx([1, 2])
+
+
+def _dense(shape, a, b, r, n=20001):
+    s = np.linspace(0.0, 1.0, n)
+    pts = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
+    d = shape.signed_distance(pts) - r
+    return d.min(axis=1)
+
+
+@pytest.mark.parametrize(
+    "shape", [Sphere(20.0), Capsule(10.0, 40.0), Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
+    ids=lambda s: s.name,
+)  # fmt: skip
+def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
+    """Random phalanges (segments up to 60 mm, radius 8 mm) near the shape: the distance is
+    the least over a 20001-point walk along the segment, less the radius; never above it (it
+    is a minimum) and below it by no more than the walk's spacing allows."""
+    a = RNG.normal(scale=25.0, size=(300, 3))
+    b = a + RNG.normal(scale=25.0, size=(300, 3))
+    d, s = segment_signed_distance(shape, a, b, 8.0)
+    dense = _dense(shape, a, b, 8.0)
+    seg = np.linalg.norm(b - a, axis=1)
+    assert np.all(d <= dense + 1e-9)
+    assert np.all(dense - d <= seg / 20000 + 1e-9)
+    assert np.all((s >= 0) & (s <= 1))
+    assert (d < 0).sum() > 30 and (d > 0).sum() > 30
+
+
+def test_a_mesh_object_takes_the_mesh_distance(tmp_path):
+    """An STL through trimesh: the same distance as the closed form of the shape it meshes
+    (to its sag), along a segment too."""
+    path = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=5, radius=20.0).export(path)
+    from ocp_hand.objects.shapes import load_mesh
+
+    shape = load_mesh("test", str(path), None)
+    assert isinstance(shape, MeshShape)
+    p = RNG.normal(scale=25.0, size=(100, 3))
+    np.testing.assert_allclose(shape.signed_distance(p), Sphere(20.0).signed_distance(p), atol=0.04)
+    a = np.array([[-40.0, 5.0, 0.0]])
+    b = np.array([[40.0, 5.0, 0.0]])
+    d, _ = segment_signed_distance(shape, a, b, 2.0)
+    assert d[0] == pytest.approx(-17.0, abs=0.05)
+
+
+HAND = """
+name = "grasp"
+[hand]
+fingers = ["thumb", "index", "middle", "ring", "little"]
+model = "3d"
+[keyframes]
+file = "{kf}"
+"""
+CYLINDER = """
+[[objects]]
+name = "rail"
+shape = "cylinder"
+radius_mm = 16.5
+length_mm = 200.0
+position_mm = [32.0, 100.0, 0.0]
+rotation_deg = [0.0, 0.0, 15.0]
+"""
+
+
+def test_objects_and_contacts_parse(tmp_path):
+    text = (
+        HAND.format(kf="k.csv")
+        + CYLINDER
+        + """
+[[contacts]]
+finger = "index"
+from_s = 0.6
+"""
+    )
+    p = parse_problem(text, "p.toml", tmp_path)
+    (rail,) = p.objects
+    assert rail.name == "rail" and rail.shape == Cylinder(16.5, 200.0)
+    # across the palm (its axis, z, the palm's z), turned 15 deg about it
+    np.testing.assert_allclose(rail.rotation @ [0, 0, 1], [0, 0, 1], atol=1e-12)
+    c15, s15 = np.cos(np.radians(15)), np.sin(np.radians(15))
+    np.testing.assert_allclose(rail.rotation @ [1, 0, 0], [c15, s15, 0], atol=1e-12)
+    np.testing.assert_allclose(rail.to_local(rail.position_mm), 0.0, atol=1e-12)
+    (c,) = p.contacts
+    assert (c.finger, c.object, c.pad, c.from_s, c.stay) == ("index", "rail", "distal", 0.6, False)
+
+
+@pytest.mark.parametrize(
+    "extra,needle",
+    [
+        ('[[objects]]\nshape = "cylindre"\nradius_mm = 5\nposition_mm = [0, 0, 0]\n',
+         "cylindre"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 30\nposition_mm = [0, 60, 0]\n',
+         "overlaps the palm: it is"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = -3\nposition_mm = [90, 60, 0]\n',
+         "radius_mm must be a positive number"),
+        ('[[objects]]\nshape = "box"\nsize_mm = [1, 2]\nposition_mm = [90, 60, 0]\n',
+         "size_mm must be [x, y, z]"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 3\nlength_mm = 4\nposition_mm = [90, 0, 0]\n',
+         "a sphere takes radius_mm, not length_mm"),
+        (CYLINDER + '[[contacts]]\nfinger = "pinky"\n', "no finger 'pinky' in the problem"),
+        (CYLINDER + '[[contacts]]\nfinger = "index"\npad = "nail"\n', "pad"),
+        ('[[contacts]]\nfinger = "index"\n', "contacts need an object"),
+        ('[[objects]]\nshape = "mesh"\nfile = "open.stl"\nposition_mm = [90, 60, 0]\n',
+         "not watertight"),
+    ],
+)  # fmt: skip
+def test_bad_objects_and_contacts_are_one_line(tmp_path, capsys, extra, needle):
+    """Through ``ocp-hand solve``: one line, exit 2, nothing written."""
+    open_box = trimesh.creation.box(extents=(10, 10, 10))
+    open_box.faces = open_box.faces[:-2]  # a hole: two triangles gone
+    open_box.export(tmp_path / "open.stl")
+    (tmp_path / "k.csv").write_text("time_s,finger,mcp_deg\n")
+    problem = tmp_path / "p.toml"
+    problem.write_text(HAND.format(kf="k.csv") + extra)
+    out = tmp_path / "out.csv"
+    status, err, _ = run(capsys, "solve", str(problem), "-o", str(out))
+    assert_one_line(status, err, needle)
+    assert not out.exists()
+
+
+def test_objects_need_the_3d_hand(tmp_path, capsys):
+    paper = (ROOT / "problems" / "paper_single_finger.toml").read_text()
+    problem = tmp_path / "p.toml"
+    problem.write_text(
+        paper.replace("../data/", str(ROOT / "data") + "/")
+        + '\n[[objects]]\nshape = "sphere"\nradius_mm = 5\nposition_mm = [50, 50, 0]\n'
+    )
+    status, err, _ = run(capsys, "solve", str(problem), "-o", str(tmp_path / "o.csv"))
+    assert_one_line(status, err, "objects need the 3D hand")
