@@ -38,6 +38,7 @@ from .keyframes import (
     targets_at,
 )
 from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
+from .objects.correct import correct_keyframes
 from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
 from .registry import (
@@ -385,6 +386,7 @@ def solve(
     options: Mapping[str, Any] | None = None,
     times: Mapping[str, np.ndarray] | None = None,
     max_rows: int = MAX_ROWS,
+    strict_objects_mm: float | None = None,
 ) -> Trajectory:
     """Run a method on a problem's key frames.
 
@@ -413,6 +415,9 @@ def solve(
         Output rows (frames times fingers) allowed; a larger request, or one that needs
         more memory than the machine has free, is refused before any work
         (:func:`~ocp_hand.sizing.check_request`).
+    strict_objects_mm : float, optional
+        With objects: a key frame deeper in one than this [mm] is an error instead of being
+        moved out (:func:`~ocp_hand.objects.correct.correct_keyframes`).
 
     Returns
     -------
@@ -424,7 +429,17 @@ def solve(
     """
     with measure_loads() as loads:
         return _solve(
-            problem, keyframes, method, fps, sample_at, clip, options, times, max_rows, loads
+            problem,
+            keyframes,
+            method,
+            fps,
+            sample_at,
+            clip,
+            options,
+            times,
+            max_rows,
+            loads,
+            strict_objects_mm,
         )
 
 
@@ -439,6 +454,7 @@ def _solve(
     times: Mapping[str, np.ndarray] | None,
     max_rows: int,
     loads: LoadTime,
+    strict_objects_mm: float | None = None,
 ) -> Trajectory:
     """:func:`solve`, its imports timed by ``loads``."""
     t_start = time.perf_counter()
@@ -464,6 +480,12 @@ def _solve(
     kf = check_reach(check_bounds(keyframes, problem.hand, clip=clip), problem.hand)
     if problem.hand.dim == 3:
         kf = check_reach_3d(kf, problem.hand)
+    moved = None
+    if problem.objects:  # key frames out of the objects, onto their contacts
+        kf, moved = correct_keyframes(
+            problem.hand, kf, problem.objects, problem.contacts, problem.phalanx_radius_mm,
+            strict_objects_mm,
+        )  # fmt: skip
     grid = problem_grid(problem, kf, fps)
     input_warnings = _input_warnings(problem, kf, grid, fps)
     if times is None:
@@ -514,7 +536,11 @@ def _solve(
         fallback=run.fallback,
         warnings=tuple(quality),
         notes=tuple(kf.notes) + tuple(input_warnings),
-        details={"options": _options_record(opts), **run.details},
+        details={
+            "options": _options_record(opts),
+            **run.details,
+            **({"objects": moved.as_dict()} if moved is not None else {}),
+        },
     )
     for w in input_warnings:
         warnings.warn(w, InputWarning, stacklevel=3)

@@ -23,6 +23,7 @@ LAZY_ALLOWED = {
     "importlib.metadata",  # package versions, when one is asked for (35 ms of import)
     "dask.distributed",  # the optional dask extra, imported only for its executor
     "can",  # python-can, when a CAN log is read or written (0.12 s of import at start-up)
+    "trimesh",  # a mesh object's signed distance, when a problem has one (0.3 s of import)
     # the OCP's compiled kernel and numba, imported when the kernel first runs (numba's
     # import costs about 0.35 s, more than a one-shot solve gains)
     "numba",

@@ -9,6 +9,7 @@ from typing import Any
 
 from ..errors import InputError, StrictError
 from ..methods import REGISTRY, solve
+from ..objects.correct import STRICT_DEPTH_MM
 from ..options import parse_assignment
 from ..problem import load_problem
 from ..progress import StderrProgress, reporting
@@ -72,6 +73,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
                 clip=args.clip,
                 options=collect_options(args),
                 max_rows=args.max_rows,
+                strict_objects_mm=STRICT_DEPTH_MM if args.strict else None,
             )
     finally:
         shown.close()
@@ -138,7 +140,8 @@ def add_commands(sub: Any) -> None:
     s.add_argument(
         "--strict",
         action="store_true",
-        help="exit 3, writing nothing, when a frame did not converge or a target is beyond reach",
+        help="exit 3, writing nothing, when a frame did not converge or a target is beyond "
+        "reach; with objects, a key frame more than 1 mm inside one is an error (exit 2)",
     )
     s.add_argument(
         "--max-rows",

@@ -4,7 +4,7 @@ shape's frame [mm]: the least signed distance of the segment's points, less the 
 * sphere: the segment's closest point to the centre, exact;
 * capsule: the closest points of two segments, exact;
 * cylinder, box (convex: their signed distance is a convex function of the point, so along
-  a segment it has one minimum): golden-section search on the segment, to 1e-12 of its
+  a segment it has one minimum): golden-section search on the segment, to 4e-9 of its
   length;
 * mesh (not convex): the best of :data:`MESH_SAMPLES` points along the segment, refined by
   golden section between its neighbours (a local minimum: a thin feature between samples
@@ -17,8 +17,9 @@ import numpy as np
 
 from .shapes import Capsule, Shape, Sphere
 
-GOLDEN_ITERATIONS = 60
-"""Golden-section steps: the bracket shrinks to 0.618^60 ~ 3e-13 of the segment."""
+GOLDEN_ITERATIONS = 40
+"""Golden-section steps: the bracket shrinks to 0.618^40 ~ 4e-9 of the segment (the distance, at
+its minimum along it, is off by the square of that, times its curvature)."""
 
 MESH_SAMPLES = 17
 """Points along a segment where a mesh's distance is sampled before the refinement."""

@@ -1,0 +1,330 @@
+"""Key frames moved out of the objects, and onto them where a contact says so
+(:func:`correct_keyframes`).
+
+A glove puts fingertips inside the object (its error, its calibration, a hand larger than
+the model). Each key frame of joint angles in which a bone is inside an object (its
+capsule's signed distance below 0, :mod:`.scene`) is moved by the least change of its free
+joints (the sum of squared angle changes) that takes every bone out of every object, within
+the joint bounds; a key frame at or after a contact's ``from_s`` is moved the least that
+also puts the contact's pad on the surface (distance 0). scipy's SLSQP solves each key
+frame's small problem (a few joints, a row per bone and object); the answer is checked
+(every bone out to :data:`CLEAR_TOL_MM`, each pad on the surface to
+:data:`CONTACT_TOL_MM`) before it is taken.
+
+Fingertip key frames (targets, not angles) are moved the same way as points: a target
+inside an object (within the distal bone's radius of it) goes out along the distance's
+gradient until it is that radius from the surface; a contact puts it there.
+
+Every move is counted and reported (:class:`Correction`, :class:`CorrectionReport`: how
+many key frames were inside, the deepest, how far each moved). With ``strict_mm`` a key
+frame deeper than that is an error instead (``ocp-hand solve --strict``: the tolerance is
+:data:`STRICT_DEPTH_MM`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..keyframes import FingerKeyFrames, KeyFrames
+from ..model import Finger, Hand
+from .scene import Contact, GraspObject, bone_distances, bone_names, bone_radii, bone_segments
+
+CLEAR_TOL_MM = 1e-9
+"""How far inside a bone may be after the move [mm]."""
+
+CONTACT_TOL_MM = 1e-6
+"""How far off the surface a contact's pad may be after the move [mm]."""
+
+STRICT_DEPTH_MM = 1.0
+"""``--strict``: a key frame deeper in an object than this is an error [mm]."""
+
+
+@dataclass(frozen=True)
+class Correction:
+    """One key frame moved."""
+
+    finger: str
+    time_s: float
+    depth_mm: float
+    """How deep its deepest bone was inside an object before [mm] (0 if none was)."""
+    object: str
+    """The object it was deepest in (or the contact's)."""
+    moved_deg: float
+    """The largest change of a joint [deg] (0 for a fingertip target)."""
+    moved_mm: float
+    """How far the fingertip moved [mm]."""
+    contact: bool
+    """Whether a contact put its pad on the surface."""
+
+
+@dataclass(frozen=True)
+class CorrectionReport:
+    """Every key frame moved, and what was found."""
+
+    keyframes: int
+    """Key frames checked (every finger's)."""
+    inside: int
+    """How many had a bone inside an object."""
+    deepest_mm: float
+    """The deepest bone before the moves [mm] (0 if none was inside)."""
+    corrections: tuple[Correction, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """For the trajectory JSON's result."""
+        return {
+            "keyframes": self.keyframes,
+            "inside": self.inside,
+            "deepest_mm": self.deepest_mm,
+            "on_contact": sum(c.contact for c in self.corrections),
+            "moved": [c.__dict__ for c in self.corrections],
+        }
+
+    def note(self) -> str:
+        """One line for the result's notes."""
+        contact = sum(c.contact for c in self.corrections)
+        moved = max((c.moved_mm for c in self.corrections), default=0.0)
+        return (
+            f"objects: {self.inside} of {self.keyframes} key frames were inside an object "
+            f"(deepest {self.deepest_mm:.3g} mm) and were moved out; {contact} put on a "
+            f"contact; the largest fingertip move {moved:.3g} mm"
+        )
+
+
+def _distances(
+    finger: Finger, q: np.ndarray, objects: tuple[GraspObject, ...], radii: np.ndarray
+) -> np.ndarray:
+    """(n_objects, S) each bone's signed distance to each object [mm] at one pose ``q``."""
+    return np.stack([bone_distances(finger, q[None, :], o, radii)[0] for o in objects])
+
+
+class _Distances:
+    """Each bone's signed distance to each object at a pose of the free joints, and its
+    derivative, cached for the last pose asked (SLSQP asks for the rows and their normals
+    at one pose in turn).
+
+    The derivative holds the deepest point's place along the bone fixed (at a minimum over
+    the segment its own derivative is zero): the point's motion by central differences of
+    the forward kinematics (one vectorised call), dotted with the distance's gradient there
+    (central differences of the shape's closed form)."""
+
+    STEP = 1e-6
+    """Central-difference step [rad] (and [mm] for the shape's gradient)."""
+
+    def __init__(
+        self,
+        finger: Finger,
+        q0: np.ndarray,
+        free: list[int],
+        objects: tuple[GraspObject, ...],
+        radii: np.ndarray,
+    ) -> None:
+        self.finger, self.q0, self.free, self.objects, self.radii = finger, q0, free, objects, radii
+        self._x: np.ndarray | None = None
+        self._d = np.zeros(0)
+        self._jac = np.zeros(0)
+
+    def _pose(self, x: np.ndarray) -> np.ndarray:
+        q = self.q0.copy()
+        q[self.free] = x
+        return q
+
+    def _eval(self, x: np.ndarray) -> None:
+        if self._x is not None and np.array_equal(x, self._x):
+            return
+        q = self._pose(x)
+        h = self.STEP
+        nf = len(self.free)
+        qs = np.repeat(q[None, :], 1 + 2 * nf, axis=0)
+        for k, j in enumerate(self.free):
+            qs[1 + 2 * k, j] += h
+            qs[2 + 2 * k, j] -= h
+        a, b = bone_segments(self.finger, qs)  # (1 + 2 nf, S, 3)
+        d_all, jac_all = [], []
+        for o in self.objects:
+            d, s = o.capsule_distance(a[:1], b[:1], self.radii[None, :])
+            p = a + s[..., None] * (b - a)  # the deepest points, moved by each joint
+            near = o.signed_distance(p)  # (1 + 2 nf, S)
+            jac_all.append(((near[1::2] - near[2::2]) / (2 * h)).T)  # (S, nf)
+            d_all.append(d[0])
+        self._x = x.copy()
+        self._d = np.stack(d_all)  # (O, S)
+        self._jac = np.stack(jac_all)  # (O, S, nf)
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        self._eval(x)
+        return self._d
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        self._eval(x)
+        return self._jac
+
+
+def _correct_angles(
+    where: str,
+    finger: Finger,
+    q0: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    pads: list[tuple[int, int]],
+) -> np.ndarray:
+    """The pose nearest ``q0`` (free joints only) with every bone out of every object and
+    each ``(object, bone)`` of ``pads`` on its surface."""
+    free = list(finger.free_joints())
+    lo, hi = finger.lower_rad[free], finger.upper_rad[free]
+    dist = _Distances(finger, q0, free, objects, radii)
+    mask = np.ones((len(objects), len(radii)), dtype=bool)
+    for o, b in pads:
+        mask[o, b] = False
+    pad_o = [o for o, _ in pads]
+    pad_b = [b for _, b in pads]
+    cons: list[dict[str, Any]] = [
+        {
+            "type": "ineq",
+            "fun": lambda x: dist.value(x)[mask],
+            "jac": lambda x: dist.jacobian(x)[mask],
+        }
+    ]
+    if pads:
+        cons.append(
+            {
+                "type": "eq",
+                "fun": lambda x: dist.value(x)[pad_o, pad_b],
+                "jac": lambda x: dist.jacobian(x)[pad_o, pad_b],
+            }
+        )
+    from scipy.optimize import minimize  # only where a key frame is moved (0.1 s of import)
+
+    x0 = np.clip(q0[free], lo, hi)
+    res = minimize(
+        lambda x: float(np.sum((x - x0) ** 2)),
+        x0,
+        jac=lambda x: 2.0 * (x - x0),
+        method="SLSQP",
+        bounds=list(zip(lo, hi, strict=True)),
+        constraints=cons,
+        options={"ftol": 1e-14, "maxiter": 200},
+    )
+    x = np.clip(res.x, lo, hi)
+    d = dist.value(x)
+    if d[mask].min(initial=np.inf) < -CLEAR_TOL_MM or (
+        pads and np.abs(d[pad_o, pad_b]).max() > CONTACT_TOL_MM
+    ):
+        raise InputError(
+            f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
+            f"within the joint bounds ({res.message})"
+        )
+    q = q0.copy()
+    q[free] = x
+    return q
+
+
+def correct_keyframes(
+    hand: Hand,
+    keyframes: KeyFrames,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...] = (),
+    radii_override: dict[str, list[float]] | None = None,
+    strict_mm: float | None = None,
+) -> tuple[KeyFrames, CorrectionReport]:
+    """The key frames with every bone out of every object and the contacts' pads on their
+    surfaces (see the module docstring).
+
+    Raises
+    ------
+    InputError
+        A key frame deeper than ``strict_mm``, or one that no pose within the bounds
+        takes out (file, finger and time named).
+    """
+    fingers: dict[str, FingerKeyFrames] = {}
+    corrections: list[Correction] = []
+    deepest, inside, checked = 0.0, 0, 0
+    names = [o.name for o in objects]
+    for f, fkf in keyframes.fingers.items():
+        finger = hand[f]
+        bones = bone_names(finger)
+        radii = bone_radii(finger, radii_override)
+        mine = [c for c in contacts if c.finger == f]
+        angles = None if fkf.angles_deg is None else fkf.angles_deg.copy()
+        tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
+        q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
+        for i, t in enumerate(fkf.time_s):
+            checked += 1
+            where = f"{keyframes.source}: {f} key frame at {t:g} s"
+            pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
+                    if t >= c.from_s - 1e-9]  # fmt: skip
+            if q_all is not None:
+                q0 = q_all[i]
+                d = _distances(finger, q0, objects, radii)
+            else:
+                assert tips is not None
+                d = np.array([[o.signed_distance(tips[i]) - radii[-1]] for o in objects])
+            depth = float(max(-d.min(), 0.0))
+            if depth > 0:
+                inside += 1
+                deepest = max(deepest, depth)
+                if strict_mm is not None and depth > strict_mm:
+                    o = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
+                    raise InputError(
+                        f"{where}: {depth:.3g} mm inside {o}, more than --strict allows "
+                        f"({strict_mm:g} mm)"
+                    )
+            if depth <= 0 and not pads:
+                continue
+            deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
+            if q_all is not None and angles is not None:
+                q = _correct_angles(where, finger, q0, objects, radii, pads)
+                moved_deg = float(np.degrees(np.abs(q - q0)).max())
+                tip_move = float(np.linalg.norm(finger.tip(q[None, :]) - finger.tip(q0[None, :])))
+                for k, j in enumerate(finger.joints):
+                    if j in fkf.joints and j not in finger.fixed_deg:
+                        angles[i, fkf.joints.index(j)] = np.degrees(q[k])
+            else:
+                assert tips is not None
+                new = _move_point(tips[i], objects, float(radii[-1]),
+                                  [names[o] for o, _ in pads])  # fmt: skip
+                moved_deg, tip_move = 0.0, float(np.linalg.norm(new - tips[i]))
+                tips[i] = new
+            if tip_move > 0 or moved_deg > 0 or depth > 0:
+                obj = deep_obj if depth > 0 else names[pads[0][0]]
+                corrections.append(
+                    Correction(f, float(t), depth, obj, moved_deg, tip_move, bool(pads))
+                )
+        fingers[f] = replace(fkf, angles_deg=angles, tip_mm=tips)
+    report = CorrectionReport(checked, inside, deepest, tuple(corrections))
+    notes = keyframes.notes + ((report.note(),) if corrections else ())
+    return replace(keyframes, fingers=fingers, notes=notes), report
+
+
+def _move_point(
+    p: np.ndarray, objects: tuple[GraspObject, ...], radius: float, onto: list[str]
+) -> np.ndarray:
+    """A fingertip target moved out to ``radius`` from every object's surface (onto it for
+    the objects named in ``onto``), along each distance's gradient (central differences)."""
+    p = np.asarray(p, dtype=float).copy()
+    for _ in range(50):
+        moved = False
+        for o in objects:
+            d = float(o.signed_distance(p[None, :])[0]) - radius
+            if d < -CLEAR_TOL_MM or (o.name in onto and abs(d) > CLEAR_TOL_MM):
+                h = 1e-6
+                g = np.array([(o.signed_distance((p + h * e)[None, :])[0]
+                               - o.signed_distance((p - h * e)[None, :])[0]) / (2 * h)
+                              for e in np.eye(3)])  # fmt: skip
+                p -= d * g / max(float(np.dot(g, g)), 1e-12)
+                moved = True
+        if not moved:
+            break
+    return p
+
+
+__all__ = [
+    "CLEAR_TOL_MM",
+    "STRICT_DEPTH_MM",
+    "Correction",
+    "CorrectionReport",
+    "correct_keyframes",
+]
