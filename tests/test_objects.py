@@ -189,3 +189,140 @@ def test_objects_need_the_3d_hand(tmp_path, capsys):
     )
     status, err, _ = run(capsys, "solve", str(problem), "-o", str(tmp_path / "o.csv"))
     assert_one_line(status, err, "objects need the 3D hand")
+
+
+# -- key frames and the objects -------------------------------------------------------------
+
+HANDRAIL = ROOT / "problems" / "handrail_power_grasp_3d.toml"
+
+
+@pytest.fixture(scope="module")
+def handrail():
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    return problem, load_keyframes(problem)
+
+
+def _distances_at_keyframes(problem, kf):
+    from ocp_hand.objects import bone_distances, bone_radii
+
+    out = {}
+    for f in problem.hand.names:
+        fg = problem.hand[f]
+        q = kf[f].angles_rad(fg.fixed_deg, fg.rest_deg)
+        out[f] = np.stack([bone_distances(fg, q, o, bone_radii(fg)) for o in problem.objects])
+    return out  # finger -> (objects, key frames, bones)
+
+
+def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(handrail):
+    """A 20 mm ball placed so that the index's distal bone is 3 mm inside it at the last
+    key frame (the ball's centre on the bone's palmar normal through its midpoint): every key
+    frame that was inside is moved out (every bone of every finger clear to 1e-9 mm), the
+    deepest is reported as 3 mm, the clear ones are untouched, and each move is the least:
+    no smaller change of the joints would do (SLSQP's answer checked by scipy's own
+    minimize from another start)."""
+    from dataclasses import replace
+
+    from ocp_hand.objects import GraspObject, bone_radii
+    from ocp_hand.objects.correct import correct_keyframes
+    from ocp_hand.objects.scene import bone_segments
+
+    problem, kf = handrail
+    fg = problem.hand["index"]
+    q_last = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)[-1:]
+    a, b = bone_segments(fg, q_last)
+    mid = 0.5 * (a[0, -1] + b[0, -1])
+    along = (b[0, -1] - a[0, -1]) / np.linalg.norm(b[0, -1] - a[0, -1])
+    from ocp_hand.kinematics import chain_frames
+
+    _, rots = chain_frames(fg.chain, q_last)
+    palmar = rots[0, -1][:, 0]  # the distal bone's own x: its palmar side
+    assert abs(palmar @ along) < 1e-12
+    r = bone_radii(fg)[-1]
+    ball = GraspObject("ball", Sphere(20.0), tuple(mid + (20.0 + r - 3.0) * palmar))
+    p = replace(problem, objects=(ball,), contacts=())
+    before = _distances_at_keyframes(p, kf)
+    assert before["index"][0, -1, -1] == pytest.approx(-3.0, abs=1e-9)
+    moved_kf, report = correct_keyframes(p.hand, kf, p.objects)
+    after = _distances_at_keyframes(p, moved_kf)
+    inside = {f: (d.min(axis=(0, 2)) < 0) for f, d in before.items()}
+    assert report.inside == sum(int(v.sum()) for v in inside.values()) >= 1
+    assert report.deepest_mm == pytest.approx(max(-d.min() for d in before.values()), abs=1e-12)
+    assert report.deepest_mm >= 3.0 - 1e-9
+    for f in p.hand.names:
+        assert after[f].min() >= -1e-9, f
+        clear = ~inside[f]
+        np.testing.assert_array_equal(moved_kf[f].angles_deg[clear], kf[f].angles_deg[clear])
+    # the least change: the last index key frame, from another start, lands on the same pose
+    from scipy.optimize import minimize
+
+    from ocp_hand.objects.correct import _Distances
+
+    free = list(fg.free_joints())
+    q0 = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)[-1]
+    dist = _Distances(fg, q0, free, (ball,), bone_radii(fg))
+    alt = minimize(
+        lambda x: np.sum((x - q0[free]) ** 2),
+        q0[free] + 0.2,
+        method="trust-constr",
+        constraints=[{"type": "ineq", "fun": lambda x: dist.value(x).ravel()}],
+        bounds=list(zip(fg.lower_rad[free], fg.upper_rad[free], strict=True)),
+    )
+    cols = [kf["index"].joints.index(fg.joints[k]) for k in free]
+    ours = np.radians(moved_kf["index"].angles_deg[-1][cols])
+    assert np.sum((ours - q0[free]) ** 2) <= np.sum((alt.x - q0[free]) ** 2) + 1e-8
+
+
+def test_contacts_put_every_pad_on_the_handrail_from_their_time(handrail, tmp_path, capsys):
+    """The shipped handrail: from 0.8 s every long finger's distal pad is on the surface to
+    1e-6 mm in the moved key frames, every bone out; `ocp-joint` sampled at the key frames
+    keeps them there; the result counts what was moved."""
+    from ocp_hand.methods import solve
+    from ocp_hand.objects.correct import correct_keyframes
+    from ocp_hand.objects.measure import contact_errors
+
+    problem, kf = handrail
+    moved, report = correct_keyframes(problem.hand, kf, problem.objects, problem.contacts)
+    after = _distances_at_keyframes(problem, moved)
+    for c in problem.contacts:
+        on = moved[c.finger].time_s >= c.from_s - 1e-9
+        assert on.sum() == 3
+        pad = after[c.finger][0][on][:, -1]
+        np.testing.assert_allclose(pad, 0.0, atol=1e-6)
+    assert min(d.min() for d in after.values()) >= -1e-9
+    assert report.inside >= 10 and report.deepest_mm > 5.0  # the glove's grasp is in the rail
+    traj = solve(problem, kf, "ocp-joint", sample_at="keyframes")
+    err = contact_errors(traj, problem.objects, problem.contacts)
+    assert err["max_error_mm"] <= 1e-6
+    assert traj.result.details["objects"]["inside"] == report.inside
+
+
+def test_strict_refuses_a_key_frame_deep_in_the_object(tmp_path, capsys):
+    out = tmp_path / "t.csv"
+    status, err, _ = run(capsys, "solve", str(HANDRAIL), "--strict", "-o", str(out))
+    assert_one_line(status, err, "more than --strict allows (1 mm)")
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_report_measures_every_method_against_the_object(tmp_path):
+    """``report`` on the handrail: each method's deepest penetration and contact error in
+    metrics.json and the table, the objects drawn in the 3D figure, the moves in the
+    findings."""
+    import json
+
+    from ocp_hand.cli import main
+
+    out = tmp_path / "rep"
+    argv = ["report", str(HANDRAIL), "--methods", "ocp-joint,joint-pchip", "-o", str(out),
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    for m in ("ocp-joint", "joint-pchip"):
+        v = doc["methods"][m]
+        assert v["penetration_mm"] >= 0 and v["contact_error_mm"] <= 1e-6, v
+    md = (out / "report.md").read_text()
+    assert "deepest into an object [mm]" in md and "key frames were inside an object" in md
+    assert "orange, the objects' outlines" in md

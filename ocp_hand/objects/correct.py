@@ -272,8 +272,9 @@ def correct_keyframes(
                         f"{where}: {depth:.3g} mm inside {o}, more than --strict allows "
                         f"({strict_mm:g} mm)"
                     )
-            if depth <= 0 and not pads:
-                continue
+            on_surface = all(abs(d[o, b]) <= CONTACT_TOL_MM for o, b in pads)
+            if depth <= 0 and on_surface:
+                continue  # clear of every object, and every pad already on its surface
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if q_all is not None and angles is not None:
                 q = _correct_angles(where, finger, q0, objects, radii, pads)

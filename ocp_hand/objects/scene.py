@@ -32,7 +32,7 @@ from ..anthropometry import PHALANX_RADIUS_MM
 from ..errors import InputError, unknown_name
 from ..model import Finger, Hand
 from .distance import segment_signed_distance
-from .shapes import SHAPE_KEYS, Shape, make_shape
+from .shapes import SHAPE_KEYS, Box, Capsule, Cylinder, MeshShape, Shape, Sphere, make_shape
 
 BONES: dict[int, tuple[str, ...]] = {
     3: ("metacarpal", "proximal", "distal"),
@@ -77,6 +77,27 @@ class GraspObject:
         """Signed distances [mm] of capsules ``a``-``b`` (..., 3) (palm frame) of radius
         ``radius_mm``, and where along each its deepest point is (s in [0, 1])."""
         return segment_signed_distance(self.shape, self.to_local(a), self.to_local(b), radius_mm)
+
+
+def surface_points(obj: GraspObject) -> np.ndarray:
+    """(m, 3) points on the object's surface in the palm frame [mm] (a mesh's vertices; for
+    the analytic shapes, a fine grid of them), for drawing."""
+    import trimesh  # the shapes' meshes, for drawing only
+
+    shape = obj.shape
+    if isinstance(shape, Sphere):
+        mesh = trimesh.creation.icosphere(subdivisions=3, radius=shape.radius_mm)
+    elif isinstance(shape, Capsule):
+        mesh = trimesh.creation.capsule(height=shape.length_mm, radius=shape.radius_mm)
+    elif isinstance(shape, Cylinder):
+        mesh = trimesh.creation.cylinder(radius=shape.radius_mm, height=shape.length_mm,
+                                         sections=64)  # fmt: skip
+    elif isinstance(shape, Box):
+        mesh = trimesh.creation.box(extents=shape.size_mm)
+    else:
+        assert isinstance(shape, MeshShape)
+        mesh = shape.mesh
+    return np.asarray(mesh.vertices) @ obj.rotation.T + np.asarray(obj.position_mm)
 
 
 @dataclass(frozen=True)
@@ -292,4 +313,5 @@ __all__ = [
     "parse_contacts",
     "parse_objects",
     "parse_radii",
+    "surface_points",
 ]

@@ -29,6 +29,8 @@ from .._io import AtomicDirectory, OutputLock, json_text
 from ..errors import OcpHandError
 from ..keyframes import KeyFrames
 from ..methods import solve
+from ..objects.correct import correct_keyframes
+from ..objects.measure import object_metrics
 from ..problem import Problem
 from ..scoring import score_repetition
 from ..sources.cyberglove import find_repetition
@@ -137,6 +139,11 @@ def _write_report(
     progress: Progress | None,
 ) -> list[MethodOutcome]:
     extra = [m for m in FAR_START if m in methods]
+    moved = None
+    if problem.objects:  # once for every method (each solve would move them the same way)
+        keyframes, moved = correct_keyframes(
+            problem.hand, keyframes, problem.objects, problem.contacts, problem.phalanx_radius_mm
+        )
     outcomes = compare(problem, keyframes, methods, progress)
     far = {m: _run(problem, keyframes, m, options={"start": "zero"}) for m in extra}
     command = command or f"ocp-hand report {problem.source} -o {out_dir}"
@@ -144,11 +151,23 @@ def _write_report(
     failures = {o.method: o.error for o in outcomes if o.trajectory is None}
     scores, truth = _ground_truth(problem, list(runs))
     metrics = {m: method_metrics(t, scores.get(m)) for m, t in runs.items()}
+    if problem.objects:  # every method against the objects (contacts at the key frames)
+        for m, t in runs.items():
+            at_keys = None
+            if problem.contacts:
+                at_keys = _run(problem, keyframes, m, sample_at="keyframes").trajectory
+            metrics[m].update(
+                object_metrics(
+                    t, problem.objects, problem.contacts, problem.phalanx_radius_mm, at_keys
+                )
+            )
     far_runs = {m: o.trajectory for m, o in far.items() if o.trajectory is not None}
     claims = conclusions.paper_claims(runs, far_runs or None)
     with AtomicDirectory(out_dir, lock=False) as tmp:
         figs, red = figures.figures_for(problem, keyframes, runs, tmp, truth)
         findings = conclusions.beyond_the_paper(runs, metrics, red)
+        if moved is not None:
+            findings.insert(0, f"Key frames and the objects: {moved.note()}.")
         seq = next((m for m in ("ocp", *runs) if m in runs), None)
         player = None
         if seq is not None:

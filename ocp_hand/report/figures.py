@@ -15,6 +15,7 @@ import numpy as np
 
 from ..keyframes import KeyFrames
 from ..model import Finger
+from ..objects.scene import GraspObject, surface_points
 from ..problem import Problem
 from ..trajectory import Trajectory
 
@@ -165,6 +166,10 @@ def hand_3d(
         )
         palm = np.vstack([bases, mcps[::-1], bases[:1]])
         ax.fill(palm[:, a], palm[:, b], color="0.85", alpha=0.5, lw=0)
+        for obj in problem.objects:
+            outline = object_outline(obj, a, b)
+            ax.fill(outline[:, 0], outline[:, 1], color="tab:orange", alpha=0.3, lw=0)
+            ax.annotate(obj.name, outline.mean(axis=0), fontsize=8, color="tab:orange")
         ax.set_title(title)
         ax.set_xlabel("xyz"[a] + " [mm]")
         ax.set_ylabel("xyz"[b] + " [mm]")
@@ -176,8 +181,19 @@ def hand_3d(
         f"Every finger's bones at evenly spaced frames of the {method} trajectory, dark to "
         "light in time, in the palm frame from two views (looking at the palm, and from the "
         "radial side); dotted, each fingertip's path; grey, the palm between the finger bases "
-        "and the MCP joints at the first frame.",
+        "and the MCP joints at the first frame"
+        + ("; orange, the objects' outlines." if problem.objects else "."),
     )
+
+
+def object_outline(obj: GraspObject, a: int, b: int) -> np.ndarray:
+    """The outline (m, 2) [mm] of an object seen along the palm-frame axis that is neither
+    ``a`` nor ``b``: the convex hull of its surface (a fine mesh of the shape) projected."""
+    from scipy.spatial import ConvexHull  # with the figure only
+
+    pts = surface_points(obj)[:, [a, b]]
+    hull = ConvexHull(pts)
+    return pts[np.r_[hull.vertices, hull.vertices[:1]]]
 
 
 def grasp_sequence(

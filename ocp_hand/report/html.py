@@ -9,7 +9,7 @@ from typing import Any
 
 from .conclusions import Claim
 from .figures import Figure
-from .markdown import TABLE_COLUMNS, fmt
+from .markdown import columns, fmt
 
 STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}
@@ -68,7 +68,8 @@ def page(
         "<h2>Metrics</h2><p>Click a column header to sort.</p>",
         "<table class='sortable'><thead><tr><th>method</th><th>status</th><th>frames</th>",
     ]
-    out += [f"<th>{e(h)}</th>" for _, h, _ in TABLE_COLUMNS]
+    cols = columns(metrics)
+    out += [f"<th>{e(h)}</th>" for _, h, _ in cols]
     out.append("</tr></thead><tbody>")
     for m, v in metrics.items():
         frames = ", ".join(f"{k} {n}" for k, n in v["frame_statuses"].items())
@@ -77,7 +78,7 @@ def page(
             f"<td data-v='{e(v['status'])}'>{e(v['status'])}</td>",
             f"<td data-v='{e(frames)}'>{e(frames)}</td>",
         ]
-        for k, _, spec in TABLE_COLUMNS:
+        for k, _, spec in cols:
             val = v.get(k)
             sort_v = "" if val is None else str(val)
             cells.append(f"<td data-v='{e(sort_v)}'>{e(fmt(val, spec))}</td>")
@@ -85,7 +86,7 @@ def page(
     for m, why in failures.items():
         out.append(
             f"<tr><td data-v='{e(m)}'>{e(m)}</td><td data-v='failed' colspan='"
-            f"{2 + len(TABLE_COLUMNS)}'>failed: {e(why)}</td></tr>"
+            f"{2 + len(cols)}'>failed: {e(why)}</td></tr>"
         )
     out.append("</tbody></table>")
     out.append("<h2>The paper's claims, measured</h2><table><tr><th>claim</th><th>rule</th>")

@@ -22,6 +22,19 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 )
 """The table's metric columns: key, header, format."""
 
+OBJECT_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("penetration_mm", "deepest into an object [mm]", ".2g"),
+    ("contact_error_mm", "contact error at key frames [mm]", ".1e"),
+)
+"""The columns a problem with objects adds (:mod:`ocp_hand.objects.measure`)."""
+
+
+def columns(metrics: dict[str, dict[str, Any]]) -> tuple[tuple[str, str, str], ...]:
+    """The table's columns for these metrics: :data:`TABLE_COLUMNS`, and
+    :data:`OBJECT_COLUMNS` where the problem has objects."""
+    with_objects = any("penetration_mm" in v for v in metrics.values())
+    return TABLE_COLUMNS + (OBJECT_COLUMNS if with_objects else ())
+
 
 def fmt(v: Any, spec: str) -> str:
     """A metric for a table cell (``-`` where it does not apply)."""
@@ -41,7 +54,8 @@ def markdown(
     findings: list[str],
 ) -> str:
     """The whole report as Markdown."""
-    head = "| method | status | frames | " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " |"
+    cols = columns(metrics)
+    head = "| method | status | frames | " + " | ".join(h for _, h, _ in cols) + " |"
     lines = [
         f"# Method comparison: {title}",
         "",
@@ -52,14 +66,14 @@ def markdown(
         "## Metrics",
         "",
         head,
-        "|" + "---|" * (3 + len(TABLE_COLUMNS)),
+        "|" + "---|" * (3 + len(cols)),
     ]
     for m, v in metrics.items():
         frames = ", ".join(f"{k} {n}" for k, n in v["frame_statuses"].items())
-        cells = " | ".join(fmt(v.get(k), spec) for k, _, spec in TABLE_COLUMNS)
+        cells = " | ".join(fmt(v.get(k), spec) for k, _, spec in cols)
         lines.append(f"| {m} | {v['status']} | {frames} | {cells} |")
     for m, why in failures.items():
-        lines.append(f"| {m} | **failed**: {why} |" + " - |" * (1 + len(TABLE_COLUMNS)))
+        lines.append(f"| {m} | **failed**: {why} |" + " - |" * (1 + len(cols)))
     lines += ["", "Metrics: " + "; ".join(f"`{k}` {d}" for k, d in METRICS.items()) + ".", ""]
     lines += ["## The paper's claims, measured", ""]
     lines += ["| claim | rule | measured | verdict |", "|---|---|---|---|"]
