@@ -39,6 +39,7 @@ from .keyframes import (
 )
 from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
 from .objects.correct import correct_keyframes
+from .objects.measure import penetration
 from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
 from .registry import (
@@ -547,7 +548,12 @@ def _solve(
     for w in quality:
         warnings.warn(w, QualityWarning, stacklevel=3)
     keyframe_s = {f: keyframes[f].time_s.copy() for f in fingers if f in keyframes.fingers}
-    return Trajectory(fingers, name, result, problem.name, keyframe_s)
+    traj = Trajectory(fingers, name, result, problem.name, keyframe_s)
+    if moved is not None:  # how deep the answer goes at its frames (objects.measure)
+        result.details["objects"]["trajectory"] = penetration(
+            traj, problem.objects, problem.phalanx_radius_mm
+        )
+    return traj
 
 
 def _check_size(

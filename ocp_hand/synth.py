@@ -163,7 +163,40 @@ def random_grasp_3d(
     return kf, OcpOptions(keyframe_mode=mode, couple_dip_pip=couple, max_velocity_deg_s=vmax)
 
 
-GENERATORS = {"paper": paper_grasp, "power": power_grasp, "power3d": power_grasp_3d}
+PINCH_3D_CLOSED_DEG: dict[str, dict[str, float]] = {
+    "thumb": {"cmc": -15.0, "cmc_abd": 5.0, "mcp": 50.0, "ip": 10.0},
+    "index": {"cmc": 0.0, "mcp_abd": 0.0, "mcp": 40.0, "pip": 30.0, "dip": 10.0},
+    "middle": {"cmc": 0.0, "mcp_abd": 0.0, "mcp": 30.0, "pip": 45.0, "dip": 25.0},
+    "ring": {"cmc": 3.0, "mcp_abd": -2.0, "mcp": 30.0, "pip": 50.0, "dip": 25.0},
+    "little": {"cmc": 5.0, "mcp_abd": -5.0, "mcp": 30.0, "pip": 50.0, "dip": 25.0},
+}
+"""Closed pose of the 3D precision pinch [deg]: the thumb's and the index finger's pads
+facing each other 52 mm apart (tip to tip), the other fingers curled out of the way."""
+
+
+def pinch_3d(step_s: float = 0.08, duration_s: float = 1.0) -> KeyFrames:
+    """The 3D hand's precision pinch: from the spread open hand of :func:`power_grasp_3d`
+    to :data:`PINCH_3D_CLOSED_DEG`, every finger together (minimum jerk), key frames every
+    80 ms."""
+    times = np.round(np.arange(0.0, duration_s - 1e-9, step_s), 9)
+    s = minimum_jerk(times / (duration_s - 0.12))
+    fingers = {}
+    for f, closed in PINCH_3D_CLOSED_DEG.items():
+        opened = POWER_3D_OPEN_DEG[f]
+        joints = joints_3d(f)
+        angles = np.column_stack([opened[j] + (closed[j] - opened[j]) * s for j in joints])
+        fingers[f] = FingerKeyFrames(
+            f, times.copy(), angles, None, tuple(range(times.size)), joints, True
+        )
+    return KeyFrames(fingers, "pinch_3d (minimum-jerk)")
+
+
+GENERATORS = {
+    "paper": paper_grasp,
+    "power": power_grasp,
+    "power3d": power_grasp_3d,
+    "pinch3d": pinch_3d,
+}
 """Named generators for ``ocp-hand make-keyframes``."""
 
 

@@ -39,7 +39,20 @@ def summary_line(traj: Trajectory, out: str) -> str:
             else ""
         )
         + ("" if r.success else f"; {r.status.upper()}")
+        + _objects_summary(r.details.get("objects"))
         + f" -> {out}"
+    )
+
+
+def _objects_summary(record: dict[str, Any] | None) -> str:
+    """``; objects: ...`` of a problem with objects: the key frames moved, the answer's
+    deepest penetration at its frames."""
+    if not record:
+        return ""
+    deep = record.get("trajectory", {}).get("max_depth_mm", 0.0)
+    return (
+        f"; objects: {record['inside']} key frame(s) moved out (deepest {record['deepest_mm']:.3g}"
+        f" mm), {record['on_contact']} onto a contact; the trajectory's deepest {deep:.3g} mm"
     )
 
 
