@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from ..keyframes import KeyFrames
 from ..model import Finger
@@ -189,8 +190,6 @@ def hand_3d(
 def object_outline(obj: GraspObject, a: int, b: int) -> np.ndarray:
     """The outline (m, 2) [mm] of an object seen along the palm-frame axis that is neither
     ``a`` nor ``b``: the convex hull of its surface (a fine mesh of the shape) projected."""
-    from scipy.spatial import ConvexHull  # with the figure only
-
     pts = surface_points(obj)[:, [a, b]]
     hull = ConvexHull(pts)
     return pts[np.r_[hull.vertices, hull.vertices[:1]]]
