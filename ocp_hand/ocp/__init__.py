@@ -33,15 +33,18 @@ factor); the warm start is the solution you pass back.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
+from ..errors import SolverError
 from ..keyframes import KeyFrames, targets_at
 from ..options import OcpOptions
 from ..problem import Problem
 from ..result import OPTIMISED
 from ..trajectory import FingerTrajectory, MethodRun
 from .chain import available_solvers
+from .objects import finger_needs_objects, solve_with_objects
 from .sliding import SlidingWindow
 from .solution import OcpSolution
 from .solver import OcpSolver, build
@@ -58,12 +61,27 @@ def run_ocp(
     """Method runner for the registry (``ocp``, ``ocp-joint``, ``ocp-tip``, ...)."""
     sol = OcpSolver(problem, options).solve(keyframes, track_times=grid)
     fingers = {}
+    object_solves: dict[str, dict[str, Any]] = {}
     for fname in problem.hand.names:
         fg = problem.hand[fname]
         t = np.asarray(times[fname], dtype=float)
         fs = sol.fingers[fname]
         # the kernel's solutions by its compiled sampler (0.2 ms a finger less on a long clip)
         q = np.radians(fs.degrees(t)) if fs.kernel == "numba" else fs.q_rad(t)
+        if problem.objects and finger_needs_objects(
+            fs.form, fs.z, problem.objects, problem.contacts, problem.phalanx_radius_mm
+        ):  # the fast answer goes into an object or misses a contact: IPOPT with its rows
+            z, _, _, st = solve_with_objects(
+                fs.form, fs.z, fs.working, problem.objects, problem.contacts,
+                problem.phalanx_radius_mm,
+            )  # fmt: skip
+            if not st.converged:
+                raise SolverError(f"OCP with objects, {fname}: {st.message}; no trajectory written")
+            q = fs.form.full_angles(fs.form.sample(z, t))
+            object_solves[fname] = {
+                "rows": st.rows, "pinned_contacts": st.pinned_contacts, "rounds": st.rounds,
+                "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
+            }  # fmt: skip
         tips = fs.form.keys.tip_mm
         fingers[fname] = FingerTrajectory(fg, t, q, targets_at(keyframes[fname].time_s, tips, t))
     details = {
@@ -75,6 +93,7 @@ def run_ocp(
         "keyframe_mode": options.keyframe_mode,
         "variables": int(sum(f.form.n for f in sol.fingers.values())),
         "fallbacks_to_ipopt": sol.fallbacks,
+        **({"object_solves": object_solves} if problem.objects else {}),
     }
     fallback = "; ".join(f"{n}: {f.fallback}" for n, f in sol.fingers.items() if f.fallback) or None
     return MethodRun(

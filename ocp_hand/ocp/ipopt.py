@@ -73,9 +73,12 @@ def _nlp(
     points: Rows,
     track: tuple[np.ndarray, np.ndarray] | None,
     plateau: bool = False,
+    extra: Any = None,
 ) -> tuple[ca.Function, np.ndarray, np.ndarray]:
     """The NLP of one exchange round; with ``plateau``, IPOPT also stops at a point that
-    meets :data:`PLATEAU_STOP` for a few iterations in a row (see there)."""
+    meets :data:`PLATEAU_STOP` for a few iterations in a row (see there); ``extra``, a
+    callable ``(x, angles) -> (rows, lower, upper)``, adds rows of its own (the objects',
+    :mod:`~ocp_hand.ocp.objects`)."""
     x = ca.SX.sym("z", form.n)
     H = ca.DM.triplet(
         form.H_rows.tolist(), form.H_cols.tolist(), form.H_vals.tolist(), form.n, form.n
@@ -116,6 +119,11 @@ def _nlp(
         g.append(ca.mtimes(A, x))
         lbg.append(np.full(len(points), -np.inf))
         ubg.append(points.rhs)
+    if extra is not None:
+        g_extra, lb_extra, ub_extra = extra(x, angles)
+        g += g_extra
+        lbg += lb_extra
+        ubg += ub_extra
     if track is not None:  # squared fingertip distance to the path, normalised by the reach
         t_s, path = track
         w_track = form.options.w_track

@@ -1,0 +1,365 @@
+"""No finger through an object anywhere on the spline, and the contacts' pads on its surface:
+the OCP with object rows, solved by IPOPT on the one formulation (:func:`solve_with_objects`).
+
+**Rows.** An object row says that one bone's capsule is out of one object at one time of
+the spline: ``sdf(R^T (p - c)) - r >= 0`` with ``p`` the point at a fixed place ``s`` along
+the bone (``a + s (b - a)``, its ends by the forward kinematics of the spline's joint angles
+at that time), ``sdf`` the shape's closed form as a CasADi expression
+(:func:`casadi_signed_distance`). **Contacts**: each contact key frame is pinned to its
+key-frame angles, which the key frames' move put on the surface
+(:func:`pinned_at_contacts`).
+
+**Exchange.** As the joint bounds are (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
+new_points`): solve, search the spline for the worst point of each bone in each object
+(:func:`violations`: :data:`SEARCH_SAMPLES` times in each knot interval, the worst of every
+bone within :data:`REFINE_BELOW_MM` refined by golden section in time, and along the bone by
+:mod:`ocp_hand.objects.distance`), add a
+row there for every one deeper than :data:`OBJECT_ADD_MM`, solve again; until no row is
+added and no bound is broken. The fast solver does not take objects: a finger whose fast answer goes
+into an object, or misses a contact, is solved again here from it (the answer's record
+says so).
+
+Mesh objects have no closed form here: the OCP refuses them in one line.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .._casadi import IPOPT_LOCK
+from ..errors import InputError
+from ..kinematics import chain_expression
+from ..objects.scene import Contact, GraspObject, bone_names, bone_radii
+from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere
+from .formulation import FingerFormulation, Rows
+from .ipopt import _nlp
+from .tolerances import MAX_ROUNDS, VIOLATION_ADD
+
+SEARCH_SAMPLES = 24
+"""Times searched in each knot interval before the worst is refined."""
+
+REFINE_BELOW_MM = 1.0
+"""A bone whose sampled distance to an object is below this in a knot interval has its worst
+time there refined (golden section between the samples next to its sampled worst) [mm]."""
+
+OBJECT_ADD_MM = 1e-9
+"""A bone deeper than this in an object at its worst point gets a row [mm]."""
+
+_EPS = 1e-30
+"""Inside a square root of a sum of squares that can be 0 (its derivative there)."""
+
+_INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def casadi_signed_distance(shape: Shape, p: Any) -> Any:
+    """The shape's signed distance (:mod:`ocp_hand.objects.shapes`) of a point ``p`` (3,) in
+    its frame, as a CasADi expression.
+
+    Raises
+    ------
+    InputError
+        A mesh (no closed form).
+    """
+    if isinstance(shape, Sphere):
+        return ca.sqrt(ca.sumsqr(p) + _EPS) - shape.radius_mm
+    if isinstance(shape, Capsule):
+        h = shape.length_mm / 2
+        z = ca.fmin(ca.fmax(p[2], -h), h)
+        return ca.sqrt(p[0] ** 2 + p[1] ** 2 + (p[2] - z) ** 2 + _EPS) - shape.radius_mm
+    if isinstance(shape, Cylinder):
+        d_r = ca.sqrt(p[0] ** 2 + p[1] ** 2 + _EPS) - shape.radius_mm
+        d_z = ca.fabs(p[2]) - shape.length_mm / 2
+        outside = ca.sqrt(ca.fmax(d_r, 0) ** 2 + ca.fmax(d_z, 0) ** 2 + _EPS)
+        return outside + ca.fmin(ca.fmax(d_r, d_z), 0)
+    if isinstance(shape, Box):
+        q = [ca.fabs(p[i]) - shape.size_mm[i] / 2 for i in range(3)]
+        outside = ca.sqrt(sum(ca.fmax(v, 0) ** 2 for v in q) + _EPS)
+        return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0)
+    raise InputError(
+        f"the OCP keeps fingers out of spheres, capsules, cylinders and boxes; a {shape.name} "
+        "object has no closed form for it (measure it with `ocp-hand report`, or use a box)"
+    )
+
+
+@dataclass
+class ObjectRows:
+    """Object rows of one finger: each a time [s], an object, a bone and a place along it."""
+
+    time_s: list[float] = field(default_factory=list)
+    obj: list[int] = field(default_factory=list)
+    bone: list[int] = field(default_factory=list)
+    s: list[float] = field(default_factory=list)
+
+    def add(self, t: float, o: int, b: int, s: float) -> None:
+        self.time_s.append(float(t))
+        self.obj.append(int(o))
+        self.bone.append(int(b))
+        self.s.append(float(s))
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+
+@dataclass
+class ObjectStats:
+    """What one finger's solve with objects did."""
+
+    rounds: int = 0
+    iterations: int = 0
+    rows: int = 0
+    pinned_contacts: int = 0
+    converged: bool = False
+    message: str = ""
+    wall_s: float = 0.0
+
+
+def _bones(form: FingerFormulation, q: Any) -> tuple[list[Any], list[Any]]:
+    """Each bone's ends (proximal, distal) as CasADi 3-vectors of the joint angles ``q``."""
+    chain = form.finger.chain
+    assert chain is not None
+    pts, _ = chain_expression(chain, q)
+    n = pts.shape[0] // 3
+    base_to_tip = [pts[3 * i : 3 * i + 3] for i in reversed(range(n))]
+    return base_to_tip[:-1], base_to_tip[1:]
+
+
+def distances(
+    form: FingerFormulation,
+    z: np.ndarray,
+    t_s: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's signed distance (O, n, S) [mm] to each object at spline times ``t_s``
+    (n,), and the place of its deepest point along the bone."""
+    q = form.full_angles(form.sample(z, np.asarray(t_s, dtype=float)))
+    pts = form.finger.points(q)[:, ::-1]
+    a, b = pts[:, :-1], pts[:, 1:]
+    out = [o.capsule_distance(a, b, radii[None, :]) for o in objects]
+    return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
+
+
+def violations(
+    form: FingerFormulation,
+    z: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    tol_mm: float = OBJECT_ADD_MM,
+) -> list[tuple[float, int, int, float, float]]:
+    """Every (time, object, bone, place, depth) where a bone is deeper than ``tol_mm`` at
+    its worst point in a knot interval (see the module docstring)."""
+    knots = form.keys.time_s
+    out = []
+    for i in range(knots.size - 1):
+        t = np.linspace(knots[i], knots[i + 1], SEARCH_SAMPLES + 1)
+        d, _ = distances(form, z, t, objects, radii)  # (O, n, S)
+        worst = d.min(axis=1)  # (O, S)
+        # every bone near an object is refined at each local minimum of its samples: its
+        # worst point can lie between them, and rows leave several touches in an interval
+        for o, b in zip(*np.nonzero(worst < REFINE_BELOW_MM), strict=True):
+            v = d[o, :, b]
+            left = np.r_[True, v[1:] <= v[:-1]]
+            right = np.r_[v[:-1] <= v[1:], True]
+            for k in np.flatnonzero(left & right & (v < REFINE_BELOW_MM)).tolist():
+                lo, hi = float(t[max(k - 1, 0)]), float(t[min(k + 1, t.size - 1)])
+
+                def depth(tt: np.ndarray, o: int = o, b: int = b) -> np.ndarray:
+                    dd, _ = distances(form, z, tt, objects[o : o + 1], radii)
+                    return dd[0, :, b]
+
+                best_t = _golden_time(depth, lo, hi)
+                dd, ss = distances(form, z, np.array([best_t]), objects[o : o + 1], radii)
+                if dd[0, 0, b] < -tol_mm:
+                    out.append((best_t, int(o), int(b), float(ss[0, 0, b]), float(-dd[0, 0, b])))
+    return out
+
+
+def _golden_time(f: Any, lo: float, hi: float, iterations: int = 40) -> float:
+    """The minimiser of ``f`` on [lo, hi] by golden section (the ends compared too)."""
+    a, b = lo, hi
+    c, d = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    fc, fd = f(np.array([c]))[0], f(np.array([d]))[0]
+    for _ in range(iterations):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - _INV_PHI * (b - a)
+            fc = f(np.array([c]))[0]
+        else:
+            a, c, fc = c, d, fd
+            d = a + _INV_PHI * (b - a)
+            fd = f(np.array([d]))[0]
+    cands = np.array([(a + b) / 2, lo, hi])
+    return float(cands[int(np.argmin(f(cands)))])
+
+
+def contact_knots(
+    form: FingerFormulation, objects: tuple[GraspObject, ...], contacts: tuple[Contact, ...]
+) -> list[tuple[int, int, int]]:
+    """``(knot, object, pad bone)`` of every contact key frame of this finger."""
+    names = [o.name for o in objects]
+    bones = bone_names(form.finger)
+    out = []
+    for c in contacts:
+        if c.finger != form.finger.name:
+            continue
+        for k, t in enumerate(form.keys.time_s):
+            if t >= c.from_s - 1e-9:
+                out.append((k, names.index(c.object), bones.index(c.pad)))
+    return out
+
+
+def _rows_nlp(
+    form: FingerFormulation,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> Any:
+    """The extra rows for :func:`~ocp_hand.ocp.ipopt._nlp`: ``(x, angles) -> (g, lbg, ubg)``."""
+
+    def extra(x: Any, angles: Any) -> tuple[list[Any], list[np.ndarray], list[np.ndarray]]:
+        g: list[Any] = []
+        if not len(rows):
+            return g, [], []
+        q_t = form.sample_symbolic(x, np.asarray(rows.time_s))
+        lb, ub = [], []
+        for i in range(len(rows)):
+            a, b = _bones(form, angles(q_t[i]))
+            k = rows.bone[i]
+            p = a[k] + rows.s[i] * (b[k] - a[k])
+            o = objects[rows.obj[i]]
+            local = ca.mtimes(ca.DM(o.rotation.T), p - ca.DM(list(o.position_mm)))
+            g.append(casadi_signed_distance(o.shape, local) - float(radii[k]))
+            lb.append(0.0)
+            ub.append(np.inf)
+        return g, [np.array(lb)], [np.array(ub)]
+
+    return extra
+
+
+def pinned_at_contacts(
+    form: FingerFormulation, objects: tuple[GraspObject, ...], contacts: tuple[Contact, ...]
+) -> FingerFormulation:
+    """The formulation with every contact key frame pinned to its key-frame angles (which
+    the key frames' move put on the surface, :mod:`ocp_hand.objects.correct`): the pad is on
+    the surface there, exactly as the moved key frame has it. (A row ``= 0`` with the
+    fingertip's three instead makes the knot's pose the one point of a degenerate set:
+    IPOPT then reports the problem infeasible, measured on the handrail's index finger.)"""
+    knots = [k for k, _, _ in contact_knots(form, objects, contacts)]
+    pinned = form.keys.pinned.copy()
+    pinned[knots] = True
+    if form.options.keyframe_mode == "joint" or np.array_equal(pinned, form.keys.pinned):
+        return form
+    keys = replace(form.keys, pinned=pinned)
+    return FingerFormulation(form.finger, keys, form.options, form.static, spacing=form.spacing)
+
+
+def solve_with_objects(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii_override: dict[str, list[float]] | None = None,
+) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
+    """IPOPT on one finger with the object and contact rows (see the module docstring),
+    from ``z0`` and the bound rows ``points``. One finger at a time in the process
+    (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
+    for o in objects:
+        casadi_signed_distance(o.shape, ca.SX.sym("p", 3))  # a mesh: one line, before work
+    with IPOPT_LOCK:
+        return _solve(form, z0, points, objects, contacts, radii_override)
+
+
+def _solve(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii_override: dict[str, list[float]] | None,
+) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
+    t0 = time.perf_counter()
+    stats = ObjectStats()
+    radii = bone_radii(form.finger, radii_override)
+    form = pinned_at_contacts(form, objects, contacts)
+    lbx = np.full(form.n, -np.inf)
+    ubx = np.full(form.n, np.inf)
+    fixed = form.eq_fixed
+    lbx[fixed.idx[:, 0]] = fixed.rhs
+    ubx[fixed.idx[:, 0]] = fixed.rhs
+    z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
+    pts = points
+    rows = ObjectRows()
+    for t_at, o, b, s_at, _ in violations(form, z, objects, radii):
+        rows.add(t_at, o, b, s_at)
+    for rnd in range(1, MAX_ROUNDS + 1):
+        solver, lbg, ubg = _nlp(form, pts, None, extra=_rows_nlp(form, rows, objects, radii))
+        sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        st = solver.stats()
+        stats.iterations += int(st.get("iter_count", 0))
+        stats.rounds = rnd
+        z = np.asarray(sol["x"], dtype=float).ravel()
+        status = str(st.get("return_status", ""))
+        if not st.get("success", False) and status not in (
+            "Solved_To_Acceptable_Level",
+            "Search_Direction_Becomes_Too_Small",
+        ):
+            stats.message = f"IPOPT with objects: {status}"
+            break
+        new_b = form.new_points(z, pts, VIOLATION_ADD)
+        new_o = violations(form, z, objects, radii)
+        for t_at, o, b, s_at, _ in new_o:
+            rows.add(t_at, o, b, s_at)
+        if len(new_b):
+            pts = pts.concat(new_b)
+        if not (len(new_b) or new_o):
+            stats.converged = True
+            stats.message = f"IPOPT with objects: {status} after {rnd} round(s)"
+            break
+    else:
+        stats.message = f"object rows did not settle in {MAX_ROUNDS} rounds"
+    stats.rows = len(rows)
+    stats.pinned_contacts = len(contact_knots(form, objects, contacts))
+    stats.wall_s = time.perf_counter() - t0
+    return z, pts, rows, stats
+
+
+def finger_needs_objects(
+    form: FingerFormulation,
+    z: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii_override: dict[str, list[float]] | None = None,
+    contact_tol_mm: float = 1e-6,
+) -> bool:
+    """Whether the answer ``z`` goes into an object or misses a contact (then the finger is
+    solved again with the object rows)."""
+    radii = bone_radii(form.finger, radii_override)
+    if violations(form, z, objects, radii):
+        return True
+    knots = form.keys.time_s
+    for k, o, b in contact_knots(form, objects, contacts):
+        d, _ = distances(form, z, knots[k : k + 1], objects[o : o + 1], radii)
+        if abs(float(d[0, 0, b])) > contact_tol_mm:
+            return True
+    return False
+
+
+__all__ = [
+    "OBJECT_ADD_MM",
+    "SEARCH_SAMPLES",
+    "ObjectRows",
+    "ObjectStats",
+    "casadi_signed_distance",
+    "contact_knots",
+    "distances",
+    "finger_needs_objects",
+    "pinned_at_contacts",
+    "solve_with_objects",
+    "violations",
+]
