@@ -3,9 +3,11 @@ shape's frame [mm]: the least signed distance of the segment's points, less the 
 
 * sphere: the segment's closest point to the centre, exact;
 * capsule: the closest points of two segments, exact;
-* cylinder, box (convex: their signed distance is a convex function of the point, so along
-  a segment it has one minimum): golden-section search on the segment, to 4e-9 of its
-  length;
+* cylinder away from its ends (no point of the segment within a radius of an end plane,
+  along the axis): the segment's closest point to the axis, exact;
+* cylinder near an end, box (convex: their signed distance is a convex function of the
+  point, so along a segment it has one minimum): golden-section search on the segment, to
+  4e-9 of its length;
 * mesh (not convex): the best of :data:`MESH_SAMPLES` points along the segment, refined by
   golden section between its neighbours (a local minimum: a thin feature between samples
   can be missed; the tolerance is stated where it is used).
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shapes import Capsule, Shape, Sphere
+from .shapes import Capsule, Cylinder, Shape, Sphere
 
 GOLDEN_ITERATIONS = 40
 """Golden-section steps: the bracket shrinks to 0.618^40 ~ 4e-9 of the segment (the distance, at
@@ -61,6 +63,25 @@ def _segment_segment(
     return s, u
 
 
+def _beside(shape: Cylinder, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Which segments lie where a cylinder's distance is its distance to the axis less the
+    radius: no point farther along the axis than its half length less its radius (there the
+    flat ends' distance is the smaller, inside and out)."""
+    z = np.maximum(np.abs(a[..., 2]), np.abs(b[..., 2]))
+    return z <= shape.length_mm / 2 - shape.radius_mm
+
+
+def _segment_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters s in [0, 1] of the points of segments a-b closest to the z axis, and
+    their distances to it."""
+    d = (b - a)[..., :2]
+    p = a[..., :2]
+    den = np.einsum("...k,...k->...", d, d)
+    s = np.clip(-np.einsum("...k,...k->...", p, d) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    s = np.where(den > 0, s, 0.0)
+    return s, np.linalg.norm(p + s[..., None] * d, axis=-1)
+
+
 def _golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
     """The minimiser of unimodal ``f(s)`` on [lo, hi], elementwise (golden section), with
     the bracket's ends compared at the end (a minimum on an end of the segment)."""
@@ -85,6 +106,23 @@ def _golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignor
     return np.take_along_axis(cands, vals.argmin(axis=0)[None], axis=0)[0]
 
 
+def _golden_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The place s along each segment of its least signed distance to ``shape``: golden
+    section on a convex shape; on a mesh, the best of :data:`MESH_SAMPLES` then refined."""
+
+    def along(t: np.ndarray) -> np.ndarray:
+        return shape.signed_distance(a + t[..., None] * (b - a))
+
+    zeros = np.zeros(a.shape[:-1])
+    if shape.convex:
+        return _golden_min(along, zeros, zeros + 1.0)
+    grid = np.linspace(0.0, 1.0, MESH_SAMPLES)
+    vals = np.stack([along(zeros + g) for g in grid])
+    k = vals.argmin(axis=0)
+    step = 1.0 / (MESH_SAMPLES - 1)
+    return _golden_min(along, np.clip(grid[k] - step, 0, 1), np.clip(grid[k] + step, 0, 1))
+
+
 def segment_signed_distance(
     shape: Shape, a: np.ndarray, b: np.ndarray, radius_mm: np.ndarray | float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -95,25 +133,20 @@ def segment_signed_distance(
     b = np.asarray(b, dtype=float)
     if isinstance(shape, Sphere):
         s = _point_segment(a, b, np.zeros(3))
+    elif isinstance(shape, Cylinder):
+        # away from its ends the distance is to the axis less the radius: closest to the line
+        s, _ = _segment_line(a, b)
+        near_end = ~_beside(shape, a, b)
+        if near_end.any():
+            s = s.copy()
+            s[near_end] = _golden_along(shape, a[near_end], b[near_end])
     elif isinstance(shape, Capsule):
         h = shape.length_mm / 2
         c = np.broadcast_to(np.array([0.0, 0.0, -h]), a.shape)
         d = np.broadcast_to(np.array([0.0, 0.0, h]), a.shape)
         s, _ = _segment_segment(a, b, c, d)
     else:
-
-        def along(t: np.ndarray) -> np.ndarray:
-            return shape.signed_distance(a + t[..., None] * (b - a))
-
-        zeros = np.zeros(a.shape[:-1])
-        if shape.convex:
-            s = _golden_min(along, zeros, zeros + 1.0)
-        else:
-            grid = np.linspace(0.0, 1.0, MESH_SAMPLES)
-            vals = np.stack([along(zeros + g) for g in grid])
-            k = vals.argmin(axis=0)
-            step = 1.0 / (MESH_SAMPLES - 1)
-            s = _golden_min(along, np.clip(grid[k] - step, 0, 1), np.clip(grid[k] + step, 0, 1))
+        s = _golden_along(shape, a, b)
     p = a + s[..., None] * (b - a)
     return shape.signed_distance(p) - radius_mm, s
 

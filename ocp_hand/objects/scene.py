@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +59,7 @@ class GraspObject:
     position_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
         """(3, 3) the object's axes in the palm frame (columns)."""
         return Rotation.from_euler("XYZ", self.rotation_deg, degrees=True).as_matrix()
