@@ -326,3 +326,77 @@ def test_the_report_measures_every_method_against_the_object(tmp_path):
     md = (out / "report.md").read_text()
     assert "deepest into an object [mm]" in md and "key frames were inside an object" in md
     assert "orange, the objects' outlines" in md
+
+
+# -- the trajectory optimisation with objects ------------------------------------------------
+
+PINCH = ROOT / "problems" / "sphere_pinch_3d.toml"
+
+
+def _dense_check(problem, traj_method, n=4001):
+    """The answer of ``traj_method`` resampled densely (``n`` times over the clip, far more
+    than its frames): the deepest any bone goes into any object [mm], the largest bound
+    violation [deg], and the contacts' pad distances at their key frames [mm]."""
+    from ocp_hand.methods import solve
+    from ocp_hand.objects.measure import contact_errors, penetration
+    from ocp_hand.sources import load_keyframes
+
+    kf = load_keyframes(problem)
+    span = kf.span_s
+    times = {f: np.linspace(span[0], span[1], n) for f in problem.hand.names}
+    dense = solve(problem, kf, traj_method, times=times)
+    at_keys = solve(problem, kf, traj_method, sample_at="keyframes")
+    pen = penetration(dense, problem.objects)
+    con = contact_errors(at_keys, problem.objects, problem.contacts)
+    return pen, dense.max_bound_violation_deg(), con, dense
+
+
+@pytest.mark.parametrize("method", ["ocp", "ocp-joint"])
+def test_the_pinch_goes_into_the_ball_nowhere_in_time(method):
+    """The sphere pinch (the glove's key frames 2-3 mm into the ball): resampled at 4001
+    times, no bone of any finger is more than 1e-6 mm inside the ball, no bound is broken
+    by more than 1e-9 deg, both pads are on the ball at their contact key frames to 1e-6 mm;
+    the joint-space spline through the same key frames does go into it (the rows are what
+    keep the optimisation out)."""
+    from ocp_hand.problem import load_problem
+
+    problem = load_problem(PINCH)
+    pen, bound, con, traj = _dense_check(problem, method)
+    assert pen["max_depth_mm"] <= 1e-6, pen
+    assert bound <= 1e-9
+    assert con["max_error_mm"] <= 1e-6, con
+    solves = traj.result.details["object_solves"]
+    assert set(solves) == {"thumb", "index"} and all(s["rows"] > 0 for s in solves.values())
+    spline, *_ = _dense_check(problem, "joint-spline")
+    assert spline["max_depth_mm"] > 0.01  # what the rows prevent
+
+
+@pytest.mark.slow
+def test_the_handrail_grasp_goes_into_the_rail_nowhere_in_time():
+    """The handrail power grasp (key frames up to 15 mm into the rail): resampled at 4001
+    times, every finger out of the rail to 1e-6 mm, bounds kept, the four pads on the rail at
+    their contact key frames."""
+    from ocp_hand.problem import load_problem
+
+    problem = load_problem(HANDRAIL)
+    pen, bound, con, _ = _dense_check(problem, "ocp-joint")
+    assert pen["max_depth_mm"] <= 1e-6, pen
+    assert bound <= 1e-9
+    assert con["max_error_mm"] <= 1e-6, con
+
+
+def test_a_mesh_object_is_refused_by_the_trajectory_optimisation_in_one_line(tmp_path, capsys):
+    """The OCP keeps fingers out of the closed-form shapes; a mesh object (a ball's STL
+    where the pinch's ball is) is measured and its key frames moved, but the OCP says in one
+    line that it cannot hold the rows, and writes nothing."""
+    ball = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=4, radius=20.0).export(ball)
+    text = PINCH.read_text().replace('shape = "sphere"\nradius_mm = 20.0',
+                                     f'shape = "mesh"\nfile = "{ball}"')  # fmt: skip
+    text = text.replace("../data/", str(ROOT / "data") + "/")
+    problem = tmp_path / "p.toml"
+    problem.write_text(text)
+    out = tmp_path / "o.csv"
+    status, err, _ = run(capsys, "solve", str(problem), "--method", "ocp", "-o", str(out))
+    assert_one_line(status, err, "a mesh object has no closed form for it", expected=2)
+    assert not out.exists()

@@ -99,6 +99,12 @@ BLOCKS.add(
     "ocp_hand.bench.blocks:bench_real_data_3d",
 )
 BLOCKS.add(
+    "ocp_object",
+    "the OCP grasping an object (handrail, ball): time against no object, penetration, contacts",
+    RECOMMENDED,
+    "ocp_hand.bench.objects:bench_ocp_object",
+)
+BLOCKS.add(
     "export",
     "the CyberGlove full-hand trajectory in 3D at 120 fps in every motion format: time, size",
     RECOMMENDED,

@@ -508,6 +508,31 @@ def _ocp_3d_more(doc: dict[str, Any]) -> list[str]:
     ]
 
 
+def _ocp_object(load: Loader) -> list[str]:
+    """The ``ocp_object`` table: the OCP grasping an object."""
+    doc = load("ocp_object")
+    if not doc or "cases" not in doc:
+        return []
+    lines = [
+        f"**Grasping an object** (`ocp_object`); targets: {_targets(doc)}.",
+        "",
+        "| problem | with objects [s] | without [s] | ratio | key frames moved (deepest) "
+        "| penetration, dense [mm] | without the rows [mm] | contact [mm] | answer moved [deg] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in doc["cases"].values():
+        contact = c["contact_error_mm"]
+        lines.append(
+            f"| {c['problem']} | {c['wall_with_objects_s']:.2f} | "
+            f"{c['wall_without_objects_s']:.4f} | {c['ratio']:.0f} | {c['keyframes_inside']} "
+            f"({c['keyframes_deepest_mm']:.2f} mm) | {c['penetration_dense_mm']:.1e} | "
+            f"{c['penetration_dense_without_rows_mm']:.2f} | "
+            f"{'-' if contact is None else f'{contact:.1e}'} | "
+            f"{c['change_from_object_free_deg']:.1f} |"
+        )
+    return [*lines, "", f"Window: {doc['window']}.", ""]
+
+
 def _export(load: Loader) -> list[str]:
     """The ``export`` table: the 3D CyberGlove trajectory in every motion format."""
     doc = load("export")
@@ -559,6 +584,7 @@ SECTIONS: tuple[Callable[[Loader], list[str]], ...] = (
     _ocp_long,
     _ocp_window,
     _ocp_3d,
+    _ocp_object,
     _export,
     _ocp_touches_off,
     _real_data,
