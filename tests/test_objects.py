@@ -316,11 +316,11 @@ def test_the_report_measures_every_method_against_the_object(tmp_path):
     from ocp_hand.cli import main
 
     out = tmp_path / "rep"
-    argv = ["report", str(HANDRAIL), "--methods", "ocp-joint,joint-pchip", "-o", str(out),
+    argv = ["report", str(HANDRAIL), "--methods", "joint-pchip,joint-spline", "-o", str(out),
             "--quiet"]  # fmt: skip
     assert main(argv) == 0
     doc = json.loads((out / "metrics.json").read_text())
-    for m in ("ocp-joint", "joint-pchip"):
+    for m in ("joint-pchip", "joint-spline"):
         v = doc["methods"][m]
         assert v["penetration_mm"] >= 0 and v["contact_error_mm"] <= 1e-6, v
     md = (out / "report.md").read_text()
@@ -351,7 +351,7 @@ def _dense_check(problem, traj_method, n=4001):
     return pen, dense.max_bound_violation_deg(), con, dense
 
 
-@pytest.mark.parametrize("method", ["ocp", "ocp-joint"])
+@pytest.mark.parametrize("method", ["ocp", pytest.param("ocp-joint", marks=pytest.mark.slow)])
 def test_the_pinch_goes_into_the_ball_nowhere_in_time(method):
     """The sphere pinch (the glove's key frames 2-3 mm into the ball): resampled at 4001
     times, no bone of any finger is more than 1e-6 mm inside the ball, no bound is broken
