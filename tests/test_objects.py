@@ -162,6 +162,7 @@ from_s = 0.6
         (CYLINDER + '[[contacts]]\nfinger = "pinky"\n', "no finger 'pinky' in the problem"),
         (CYLINDER + '[[contacts]]\nfinger = "index"\npad = "nail"\n', "pad"),
         ('[[contacts]]\nfinger = "index"\n', "contacts need an object"),
+        (CYLINDER + '[[contacts]]\nfinger = "index"\nstay = true\n', "not enforced yet"),
         ('[[objects]]\nshape = "mesh"\nfile = "open.stl"\nposition_mm = [90, 60, 0]\n',
          "not watertight"),
     ],
