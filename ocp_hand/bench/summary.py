@@ -517,7 +517,8 @@ def _ocp_object(load: Loader) -> list[str]:
         f"**Grasping an object** (`ocp_object`); targets: {_targets(doc)}.",
         "",
         "| problem | with objects [s] | without [s] | ratio | key frames moved (deepest) "
-        "| penetration, dense [mm] | the object-free answer's [mm] | contact [mm] | answer moved [deg] |",
+        "| penetration, dense [mm] | the object-free answer's [mm] | contact [mm] "
+        "| answer moved [deg] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"].values():
