@@ -40,6 +40,7 @@ from .keyframes import (
 from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
 from .objects.correct import correct_keyframes
 from .objects.measure import penetration
+from .objects.shapes import check_ocp_shape
 from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
 from .registry import (
@@ -482,6 +483,9 @@ def _solve(
     if problem.hand.dim == 3:
         kf = check_reach_3d(kf, problem.hand)
     moved = None
+    if problem.objects and entry.family == "ocp":  # before any work: the rows' shapes
+        for o in problem.objects:
+            check_ocp_shape(o.shape)
     if problem.objects:  # key frames out of the objects, onto their contacts
         kf, moved = correct_keyframes(
             problem.hand, kf, problem.objects, problem.contacts, problem.phalanx_radius_mm,

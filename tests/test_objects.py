@@ -278,8 +278,9 @@ def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(ha
 
 def test_contacts_put_every_pad_on_the_handrail_from_their_time(handrail, tmp_path, capsys):
     """The shipped handrail: from 0.8 s every long finger's distal pad is on the surface to
-    1e-6 mm in the moved key frames, every bone out; `ocp-joint` sampled at the key frames
-    keeps them there; the result counts what was moved."""
+    1e-6 mm in the moved key frames, every bone out; joint-space PCHIP through them, sampled
+    at the key frames, keeps them there; the result counts what was moved (the
+    optimisation's contacts: the slow handrail test below)."""
     from ocp_hand.methods import solve
     from ocp_hand.objects.correct import correct_keyframes
     from ocp_hand.objects.measure import contact_errors
@@ -294,7 +295,7 @@ def test_contacts_put_every_pad_on_the_handrail_from_their_time(handrail, tmp_pa
         np.testing.assert_allclose(pad, 0.0, atol=1e-6)
     assert min(d.min() for d in after.values()) >= -1e-9
     assert report.inside >= 10 and report.deepest_mm > 5.0  # the glove's grasp is in the rail
-    traj = solve(problem, kf, "ocp-joint", sample_at="keyframes")
+    traj = solve(problem, kf, "joint-pchip", sample_at="keyframes")  # through the key frames
     err = contact_errors(traj, problem.objects, problem.contacts)
     assert err["max_error_mm"] <= 1e-6
     assert traj.result.details["objects"]["inside"] == report.inside
@@ -344,11 +345,11 @@ def _dense_check(problem, traj_method, n=4001):
 
     kf = load_keyframes(problem)
     span = kf.span_s
-    times = {f: np.linspace(span[0], span[1], n) for f in problem.hand.names}
-    dense = solve(problem, kf, traj_method, times=times)
-    at_keys = solve(problem, kf, traj_method, sample_at="keyframes")
+    times = {f: np.union1d(np.linspace(span[0], span[1], n), kf[f].time_s)
+             for f in problem.hand.names}  # fmt: skip
+    dense = solve(problem, kf, traj_method, times=times)  # the key frames among the times
     pen = penetration(dense, problem.objects)
-    con = contact_errors(at_keys, problem.objects, problem.contacts)
+    con = contact_errors(dense, problem.objects, problem.contacts)
     return pen, dense.max_bound_violation_deg(), con, dense
 
 
@@ -391,7 +392,7 @@ def test_a_mesh_object_is_refused_by_the_trajectory_optimisation_in_one_line(tmp
     where the pinch's ball is) is measured and its key frames moved, but the OCP says in one
     line that it cannot hold the rows, and writes nothing."""
     ball = tmp_path / "ball.stl"
-    trimesh.creation.icosphere(subdivisions=4, radius=20.0).export(ball)
+    trimesh.creation.icosphere(subdivisions=2, radius=20.0).export(ball)
     text = PINCH.read_text().replace('shape = "sphere"\nradius_mm = 20.0',
                                      f'shape = "mesh"\nfile = "{ball}"')  # fmt: skip
     text = text.replace("../data/", str(ROOT / "data") + "/")

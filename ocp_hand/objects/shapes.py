@@ -145,6 +145,22 @@ class MeshShape:
         return f"mesh {Path(self.path).name} ({len(self.mesh.faces)} triangles)"
 
 
+def check_ocp_shape(shape: Shape) -> None:
+    """The trajectory optimisation keeps fingers out of the closed-form shapes only.
+
+    Raises
+    ------
+    InputError
+        A mesh (one line, before any work).
+    """
+    if isinstance(shape, MeshShape):
+        raise InputError(
+            f"the OCP keeps fingers out of spheres, capsules, cylinders and boxes; a "
+            f"{shape.name} object has no closed form for it (measure it with `ocp-hand "
+            "report`, or use a box)"
+        )
+
+
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "sphere": ("radius_mm",),
     "capsule": ("radius_mm", "length_mm"),
@@ -226,6 +242,7 @@ __all__ = [
     "MeshShape",
     "Shape",
     "Sphere",
+    "check_ocp_shape",
     "load_mesh",
     "make_shape",
 ]

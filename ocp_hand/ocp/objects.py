@@ -35,7 +35,7 @@ from .._casadi import IPOPT_LOCK
 from ..errors import InputError
 from ..kinematics import chain_expression
 from ..objects.scene import Contact, GraspObject, bone_names, bone_radii
-from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere
+from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
 from .formulation import FingerFormulation, Rows
 from .ipopt import _nlp
 from .tolerances import MAX_ROUNDS, VIOLATION_ADD
@@ -80,10 +80,8 @@ def casadi_signed_distance(shape: Shape, p: Any) -> Any:
         q = [ca.fabs(p[i]) - shape.size_mm[i] / 2 for i in range(3)]
         outside = ca.sqrt(sum(ca.fmax(v, 0) ** 2 for v in q) + _EPS)
         return outside + ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0)
-    raise InputError(
-        f"the OCP keeps fingers out of spheres, capsules, cylinders and boxes; a {shape.name} "
-        "object has no closed form for it (measure it with `ocp-hand report`, or use a box)"
-    )
+    check_ocp_shape(shape)
+    raise InputError(f"no closed form of a {shape.name}")
 
 
 @dataclass
