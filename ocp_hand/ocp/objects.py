@@ -17,9 +17,9 @@ bone within :data:`REFINE_BELOW_MM` refined by golden section in time, and along
 row there for every one deeper than :data:`OBJECT_ADD_MM` (and, next to a row of the same
 bone, rows halfway to it on both sides: the rows converge on a touch and each round's worst
 point falls between them; measured on the ball pinch, 13 rounds a finger without, 8 with),
-solve again; until no row is added and no bound is broken. The fast solver does not take objects: a finger whose fast answer goes
-into an object, or misses a contact, is solved again here from it (the answer's record
-says so).
+solve again; until no row is added and no bound is broken. The fast solver does not take
+objects: a finger whose fast answer goes into an object, or misses a contact, is solved
+again here from it (the answer's record says so).
 
 Mesh objects have no closed form here: the OCP refuses them in one line.
 """
