@@ -157,6 +157,17 @@ def _nlp(
     )
 
 
+def variable_bounds(form: FingerFormulation) -> tuple[np.ndarray, np.ndarray]:
+    """IPOPT's bounds on the unknowns: the pinned ones fixed at their values, the others
+    free (the joint bounds are rows)."""
+    lbx = np.full(form.n, -np.inf)
+    ubx = np.full(form.n, np.inf)
+    fixed = form.eq_fixed
+    lbx[fixed.idx[:, 0]] = fixed.rhs
+    ubx[fixed.idx[:, 0]] = fixed.rhs
+    return lbx, ubx
+
+
 def _certified(form: FingerFormulation, z: np.ndarray, z_relaxed: np.ndarray) -> bool:
     """Whether ``z`` is an answer of this round to :data:`CERTIFY_REL`: feasible (every bound
     everywhere, the key frames) and its objective within that of the round before's answer
@@ -204,11 +215,7 @@ def _solve_finger(
     t0 = time.perf_counter()
     stats = IpoptStats()
     pts = points if points is not None else Rows.empty()
-    lbx = np.full(form.n, -np.inf)
-    ubx = np.full(form.n, np.inf)
-    fixed = form.eq_fixed
-    lbx[fixed.idx[:, 0]] = fixed.rhs
-    ubx[fixed.idx[:, 0]] = fixed.rhs
+    lbx, ubx = variable_bounds(form)
     z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
     history: dict[tuple[int, ...], tuple[float, float]] = {}
     moves = 0

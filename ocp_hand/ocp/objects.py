@@ -39,7 +39,7 @@ from ..kinematics import chain_expression
 from ..objects.scene import Contact, GraspObject, bone_names, bone_radii
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
 from .formulation import FingerFormulation, Rows
-from .ipopt import _nlp
+from .ipopt import _nlp, variable_bounds
 from .tolerances import MAX_ROUNDS, VIOLATION_ADD
 
 SEARCH_SAMPLES = 24
@@ -300,11 +300,7 @@ def _solve(
     stats = ObjectStats()
     radii = bone_radii(form.finger, radii_override)
     form = pinned_at_contacts(form, objects, contacts)
-    lbx = np.full(form.n, -np.inf)
-    ubx = np.full(form.n, np.inf)
-    fixed = form.eq_fixed
-    lbx[fixed.idx[:, 0]] = fixed.rhs
-    ubx[fixed.idx[:, 0]] = fixed.rhs
+    lbx, ubx = variable_bounds(form)
     z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
     pts = points
     rows = ObjectRows()
