@@ -625,7 +625,10 @@ def test_the_kernel_cache_follows_every_file_of_the_package(tmp_path, jit):
         return float(out.stdout.split()[-1])
 
     assert run() == 4.0
-    (pkg / "callee.py").write_text(decorate + "@jit\ndef value(x):\n    return x + 2.0\n")
+    # the edit changes the file's size: Python's own bytecode cache checks a source's
+    # modification time to the second and its size, and an edit of the same size within the
+    # second of the first run (a fast machine) would hand back the old callee's bytecode
+    (pkg / "callee.py").write_text(decorate + "@jit\ndef value(x):\n    return x + 2.00\n")
     if jit == "package":
         assert run() == 6.0
     else:  # the reason the kernel has its own cache stamp
