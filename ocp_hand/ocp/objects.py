@@ -307,10 +307,18 @@ def _solve(
     for t_at, o, b, s_at, _ in violations(form, z, objects, radii):
         rows.add(t_at, o, b, s_at)
     for rnd in range(1, MAX_ROUNDS + 1):
-        solver, lbg, ubg = _nlp(form, pts, None, extra=_rows_nlp(form, rows, objects, radii))
+        extra = _rows_nlp(form, rows, objects, radii)
+        solver, lbg, ubg = _nlp(form, pts, None, extra=extra)
         sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         st = solver.stats()
         stats.iterations += int(st.get("iter_count", 0))
+        if str(st.get("return_status", "")) == "Maximum_Iterations_Exceeded":
+            # as the bound rows' solve does: again, stopping on a feasible plateau
+            # (ocp.ipopt.PLATEAU_STOP; measured, the handrail's thumb in mode both)
+            solver, lbg, ubg = _nlp(form, pts, None, plateau=True, extra=extra)
+            sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            st = solver.stats()
+            stats.iterations += int(st.get("iter_count", 0))
         stats.rounds = rnd
         z = np.asarray(sol["x"], dtype=float).ravel()
         status = str(st.get("return_status", ""))
