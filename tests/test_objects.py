@@ -381,7 +381,7 @@ def test_the_handrail_grasp_goes_into_the_rail_nowhere_in_time():
     from ocp_hand.problem import load_problem
 
     problem = load_problem(HANDRAIL)
-    pen, bound, con, _ = _dense_check(problem, "ocp-joint")
+    pen, bound, con, _ = _dense_check(problem, "ocp")  # (ocp-joint: the pinch's test)
     assert pen["max_depth_mm"] <= 1e-6, pen
     assert bound <= 1e-9
     assert con["max_error_mm"] <= 1e-6, con
