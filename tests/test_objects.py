@@ -402,3 +402,10 @@ def test_a_mesh_object_is_refused_by_the_trajectory_optimisation_in_one_line(tmp
     status, err, _ = run(capsys, "solve", str(problem), "--method", "ocp", "-o", str(out))
     assert_one_line(status, err, "a mesh object has no closed form for it", expected=2)
     assert not out.exists()
+
+
+def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
+    """The sliding window has no object rows: the live loop says so before it starts,
+    rather than send setpoints that go into the object."""
+    status, err, _ = run(capsys, "live", str(HANDRAIL), "--demo")
+    assert_one_line(status, err, "which the live loop does not keep the fingers out of yet")

@@ -513,10 +513,16 @@ def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int
     Raises
     ------
     InputError
-        A finger of the problem the layout lacks, or a joint of it the key frames need (the
-        3D hand's abduction), a glove message without a sequence signal, a key-frame period
-        that is not a whole number of glove samples.
+        A problem with objects (the window has no object rows yet), a finger of the problem
+        the layout lacks, or a joint of it the key frames need (the 3D hand's abduction), a
+        glove message without a sequence signal, a key-frame period that is not a whole
+        number of glove samples.
     """
+    if problem.objects:  # the window's solver has no object rows: said, not ignored
+        raise InputError(
+            f"live: {problem.source} has objects, which the live loop does not keep the "
+            "fingers out of yet; solve it offline (`ocp-hand solve`)"
+        )
     missing = [f for f in problem.hand.names if f not in layout.fingers]
     if missing:
         raise InputError(
