@@ -24,6 +24,11 @@ settled by Newton's method on the local reduction (:mod:`~ocp_hand.ocp.touches`)
 The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
 independent problems.
 
+Objects (:mod:`~ocp_hand.ocp.objects`) are the method runner's (:func:`run_ocp`, what
+``ocp_hand.solve`` and ``ocp-hand solve`` run): it solves each finger here, then solves again
+with the object rows a finger whose answer goes into an object or misses a contact. A solver
+object alone (``build(problem).solve``, the window) does not keep fingers out of objects.
+
 A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
 warm, for a live loop. Nothing is shared between solver objects: a solver keeps its
 options and what each key-frame shape builds for the compiled kernel (the Hessian's
