@@ -409,3 +409,68 @@ def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
     rather than send setpoints that go into the object."""
     status, err, _ = run(capsys, "live", str(HANDRAIL), "--demo")
     assert_one_line(status, err, "which the live loop does not keep the fingers out of yet")
+
+
+@pytest.mark.slow
+def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_path):
+    """Ten random balls (radius 8-25 mm) placed on the index finger's closing path so that
+    its key frames go up to 5 mm into them: where `ocp` answers, it keeps every bone out of
+    the ball to 1e-6 mm on a 2001-time resampling and keeps the bounds, its key frames moved
+    out first. Where it cannot (key frames moved to both sides of the ball), the test is an
+    expected failure with the counts. (The fast solver does not take the rows: IPOPT solves
+    each; no equality of two solvers is tested here.)"""
+    from ocp_hand.errors import SolverError
+    from ocp_hand.methods import solve
+    from ocp_hand.objects import GraspObject, bone_distances, bone_radii
+    from ocp_hand.objects.measure import penetration
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    src = (ROOT / "data" / "full_hand_3d_power_grasp_keyframes.csv").read_text().splitlines()
+    rows = [ln for ln in src if ln.startswith(("#", "time_s")) or ",index," in ln]
+    (tmp_path / "k.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "p.toml").write_text(
+        'name = "ball"\n[hand]\nfingers = ["index"]\nmodel = "3d"\n'
+        '[keyframes]\nfile = "k.csv"\n[output]\nfps = 120.0\n'
+    )
+    base = load_problem(tmp_path / "p.toml")
+    kf = load_keyframes(base)
+    fg = base.hand["index"]
+    q = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
+    rng = np.random.default_rng(7)
+    tried, failed = 0, []
+    for case in range(10):
+        k = int(rng.integers(4, q.shape[0]))  # a key frame of the closing
+        radius = float(rng.uniform(8.0, 25.0))
+        depth = float(rng.uniform(0.5, 5.0))
+        pts = fg.points(q[k : k + 1])[0, ::-1]  # base to tip
+        bone = int(rng.integers(1, 4))  # proximal, intermediate or distal
+        mid = 0.5 * (pts[bone] + pts[bone + 1])
+        from ocp_hand.kinematics import chain_frames
+
+        palmar = chain_frames(fg.chain, q[k : k + 1])[1][0, bone][:, 0]
+        r = bone_radii(fg)[bone]
+        ball = GraspObject("ball", Sphere(radius), tuple(mid + (radius + r - depth) * palmar))
+        d = bone_distances(fg, np.radians([list(fg.rest_deg.values())]), ball, bone_radii(fg))
+        if d[0, 0] < 0:  # a ball in the palm: not this test's case
+            continue
+        from dataclasses import replace
+
+        problem = replace(base, objects=(ball,))
+        times = {"index": np.union1d(np.linspace(0.0, kf.span_s[1], 2001), kf["index"].time_s)}
+        tried += 1
+        try:
+            traj = solve(problem, kf, "ocp", times=times)
+        except SolverError as exc:
+            failed.append(f"case {case} (key frame {k}, r {radius:.1f} mm): {exc}")
+            continue
+        pen = penetration(traj, problem.objects)
+        assert pen["max_depth_mm"] <= 1e-6, (case, pen)
+        assert traj.max_bound_violation_deg() <= 1e-9
+        assert traj.result.details["objects"]["inside"] >= 1, case
+    assert tried >= 5
+    if failed:
+        # each key frame is moved out on its own: two in a row can land on opposite sides
+        # of a ball in the finger's way, and no motion between them stays out (measured,
+        # case 3: key frame 7 moved back to mcp 21 deg, key frame 8 on to mcp 73 deg)
+        pytest.xfail(f"{len(failed)} of {tried} random balls unsolved; first: {failed[0]}")

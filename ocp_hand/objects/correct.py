@@ -4,8 +4,9 @@
 A glove puts fingertips inside the object (its error, its calibration, a hand larger than
 the model). Each key frame of joint angles in which a bone is inside an object (its
 capsule's signed distance below 0, :mod:`.scene`) is moved by the least change of its free
-joints (the sum of squared angle changes) that takes every bone out of every object, within
-the joint bounds; a key frame at or after a contact's ``from_s`` is moved the least that
+joints (the sum of squared angle changes) that takes every bone out of every object (to
+:data:`CLEARANCE_MM` from its surface), within the joint bounds; a key frame at or after a
+contact's ``from_s`` is moved the least that
 also puts the contact's pad on the surface (distance 0). scipy's SLSQP solves each key
 frame's small problem (a few joints, a row per bone and object); the answer is checked
 (every bone out to :data:`CLEAR_TOL_MM`, each pad on the surface to
@@ -35,6 +36,12 @@ from .scene import Contact, GraspObject, bone_distances, bone_names, bone_radii,
 
 CLEAR_TOL_MM = 1e-9
 """How far inside a bone may be after the move [mm]."""
+
+CLEARANCE_MM = 0.01
+"""How far out of an object a moved key frame's bones go (its contact pads: onto the
+surface) [mm]: a key frame moved exactly onto the surface leaves the motion through it no
+room but tangency, and IPOPT can then find the optimisation with the object rows infeasible
+(measured on random balls in the index finger's way)."""
 
 CONTACT_TOL_MM = 1e-6
 """How far off the surface a contact's pad may be after the move [mm]."""
@@ -184,7 +191,7 @@ def _correct_angles(
     cons: list[dict[str, Any]] = [
         {
             "type": "ineq",
-            "fun": lambda x: dist.value(x)[mask],
+            "fun": lambda x: dist.value(x)[mask] - CLEARANCE_MM,
             "jac": lambda x: dist.jacobian(x)[mask],
         }
     ]
@@ -199,24 +206,42 @@ def _correct_angles(
     from scipy.optimize import minimize  # only where a key frame is moved (0.1 s of import)
 
     x0 = np.clip(q0[free], lo, hi)
-    res = minimize(
-        lambda x: float(np.sum((x - x0) ** 2)),
-        x0,
-        jac=lambda x: 2.0 * (x - x0),
-        method="SLSQP",
-        bounds=list(zip(lo, hi, strict=True)),
-        constraints=cons,
-        options={"ftol": 1e-14, "maxiter": 200},
-    )
-    x = np.clip(res.x, lo, hi)
-    d = dist.value(x)
-    if d[mask].min(initial=np.inf) < -CLEAR_TOL_MM or (
-        pads and np.abs(d[pad_o, pad_b]).max() > CONTACT_TOL_MM
-    ):
+
+    def feasible(x: np.ndarray) -> bool:
+        d = dist.value(x)
+        return not (
+            d[mask].min(initial=np.inf) < CLEARANCE_MM - CLEAR_TOL_MM
+            or (pads and np.abs(d[pad_o, pad_b]).max() > CONTACT_TOL_MM)
+        )
+
+    # from the key frame itself; where SLSQP cannot get out from there (a deep key frame,
+    # the way out far from it), from the bounds' middle, the rest pose and either bound:
+    # the nearest feasible answer of those
+    starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]
+    best: np.ndarray | None = None
+    message = ""
+    for start in starts:
+        res = minimize(
+            lambda x: float(np.sum((x - x0) ** 2)),
+            start,
+            jac=lambda x: 2.0 * (x - x0),
+            method="SLSQP",
+            bounds=list(zip(lo, hi, strict=True)),
+            constraints=cons,
+            options={"ftol": 1e-14, "maxiter": 200},
+        )
+        x = np.clip(res.x, lo, hi)
+        message = message or str(res.message)
+        if feasible(x) and (best is None or np.sum((x - x0) ** 2) < np.sum((best - x0) ** 2)):
+            best = x
+        if best is not None and start is x0:
+            break  # the key frame's own neighbourhood answered: the least change
+    if best is None:
         raise InputError(
             f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
-            f"within the joint bounds ({res.message})"
+            f"within the joint bounds ({message})"
         )
+    x = best
     q = q0.copy()
     q[free] = x
     return q
@@ -323,6 +348,7 @@ def _move_point(
 
 
 __all__ = [
+    "CLEARANCE_MM",
     "CLEAR_TOL_MM",
     "STRICT_DEPTH_MM",
     "Correction",
