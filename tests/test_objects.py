@@ -220,10 +220,10 @@ def _distances_at_keyframes(problem, kf):
 def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(handrail):
     """A 20 mm ball placed so that the index's distal bone is 3 mm inside it at the last
     key frame (the ball's centre on the bone's palmar normal through its midpoint): every key
-    frame that was inside is moved out (every bone of every finger clear to 1e-9 mm), the
-    deepest is reported as 3 mm, the clear ones are untouched, and each move is the least:
-    no smaller change of the joints would do (SLSQP's answer checked by scipy's own
-    minimize from another start)."""
+    frame that was inside is moved out (every bone of every finger clear, to the stated
+    clearance), the deepest is reported as 3 mm, the clear ones are untouched, and each move
+    is the least: no smaller change of the joints would do (SLSQP's answer checked by
+    scipy's trust-constr from another start, on the same clearance)."""
     from dataclasses import replace
 
     from ocp_hand.objects import GraspObject, bone_radii
@@ -259,7 +259,7 @@ def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(ha
     # the least change: the last index key frame, from another start, lands on the same pose
     from scipy.optimize import minimize
 
-    from ocp_hand.objects.correct import _Distances
+    from ocp_hand.objects.correct import CLEARANCE_MM, _Distances
 
     free = list(fg.free_joints())
     q0 = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)[-1]
@@ -268,7 +268,7 @@ def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(ha
         lambda x: np.sum((x - q0[free]) ** 2),
         q0[free] + 0.2,
         method="trust-constr",
-        constraints=[{"type": "ineq", "fun": lambda x: dist.value(x).ravel()}],
+        constraints=[{"type": "ineq", "fun": lambda x: dist.value(x).ravel() - CLEARANCE_MM}],
         bounds=list(zip(fg.lower_rad[free], fg.upper_rad[free], strict=True)),
     )
     cols = [kf["index"].joints.index(fg.joints[k]) for k in free]
