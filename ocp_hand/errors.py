@@ -55,7 +55,7 @@ class QualityWarning(OcpHandWarning):
 
 
 def unknown_name(
-    kind: str, name: str, known: list[str] | tuple[str, ...], hint: str = ""
+    kind: str, name: str, known: list[str] | tuple[str, ...], hint: str = "", where: str = ""
 ) -> UnknownNameError:
     """The error for an unknown ``name`` among ``known``.
 
@@ -72,6 +72,8 @@ def unknown_name(
         The names that exist.
     hint : str
         Where to see them all, e.g. ``"see `ocp-hand methods`"``.
+    where : str
+        The file and key it was read from, put first (``"p.toml: objects[0]"``).
     """
     known = list(known)
     if len(known) <= 8:
@@ -82,4 +84,5 @@ def unknown_name(
         if hint:
             tail = f"{tail} ({hint})" if tail else hint
         tail = tail or f"{len(known)} are registered"
-    return UnknownNameError(f"unknown {kind} {name!r}; {tail}")
+    head = f"{where}: " if where else ""
+    return UnknownNameError(f"{head}unknown {kind} {name!r}; {tail}")

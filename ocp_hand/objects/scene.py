@@ -180,7 +180,7 @@ def parse_objects(
         where = f"{source}: objects[{k}]"
         for key in e:
             if key not in OBJECT_KEYS:
-                raise unknown_name(f"{where}: key", key, sorted(OBJECT_KEYS))
+                raise unknown_name("key", key, sorted(OBJECT_KEYS), where=where)
         name = e.get("name", f"object{k}")
         if not isinstance(name, str) or not name:
             raise InputError(f"{where}: name must be a non-empty string")
@@ -240,7 +240,9 @@ def parse_radii(source: str, table: Any, hand: Hand) -> dict[str, list[float]]:
     out = {}
     for f, v in table.items():
         if f not in hand.names:
-            raise unknown_name(f"{source}: key hand.phalanx_radius_mm: finger", f, hand.names)
+            raise unknown_name(
+                "finger", f, hand.names, where=f"{source}: key hand.phalanx_radius_mm"
+            )
         n = len(bone_names(hand[f]))
         if (
             not isinstance(v, list)
@@ -275,7 +277,7 @@ def parse_contacts(
         where = f"{source}: contacts[{k}]"
         for key in e:
             if key not in CONTACT_KEYS:
-                raise unknown_name(f"{where}: key", key, sorted(CONTACT_KEYS))
+                raise unknown_name("key", key, sorted(CONTACT_KEYS), where=where)
         finger = e.get("finger")
         if finger not in hand.names:
             raise InputError(
@@ -286,11 +288,11 @@ def parse_contacts(
         if obj is None:
             raise InputError(f"{where}: object is needed (the problem has {', '.join(names)})")
         if obj not in names:
-            raise unknown_name(f"{where}: object", str(obj), names)
+            raise unknown_name("object", str(obj), names, where=where)
         pad = e.get("pad", "distal")
         bones = bone_names(hand[finger])
         if pad not in bones:
-            raise unknown_name(f"{where}: {finger} pad", str(pad), bones)
+            raise unknown_name(f"{finger} pad", str(pad), bones, where=where)
         t = e.get("from_s", 0.0)
         if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
             raise InputError(f"{where}: from_s must be a time [s], got {t!r}")

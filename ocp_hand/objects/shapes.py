@@ -187,7 +187,7 @@ def make_shape(where: str, kind: str, dims: dict[str, Any], base_dir: Path | Non
         that cannot be read or is not watertight.
     """
     if kind not in SHAPE_KEYS:
-        raise unknown_name(f"{where}: shape", kind, tuple(SHAPE_KEYS))
+        raise unknown_name("shape", kind, tuple(SHAPE_KEYS), where=where)
     missing = [k for k in SHAPE_KEYS[kind] if k not in dims]
     if missing:
         raise InputError(f"{where}: a {kind} needs {missing[0]}")
