@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..keyframes import FingerKeyFrames, KeyFrames
 from ..model import Finger, Hand
-from .scene import Contact, GraspObject, bone_distances, bone_names, bone_radii, bone_segments
+from .scene import Contact, GraspObject, bone_names, bone_radii, bone_segments, object_distances
 
 CLEAR_TOL_MM = 1e-9
 """How far inside a bone may be after the move [mm]."""
@@ -99,13 +99,6 @@ class CorrectionReport:
             f"(deepest {self.deepest_mm:.3g} mm) and were moved out; {contact} put on a "
             f"contact; the largest fingertip move {moved:.3g} mm"
         )
-
-
-def _distances(
-    finger: Finger, q: np.ndarray, objects: tuple[GraspObject, ...], radii: np.ndarray
-) -> np.ndarray:
-    """(n_objects, S) each bone's signed distance to each object [mm] at one pose ``q``."""
-    return np.stack([bone_distances(finger, q[None, :], o, radii)[0] for o in objects])
 
 
 class _Distances:
@@ -283,7 +276,7 @@ def correct_keyframes(
                     if t >= c.from_s - 1e-9]  # fmt: skip
             if q_all is not None:
                 q0 = q_all[i]
-                d = _distances(finger, q0, objects, radii)
+                d = object_distances(finger, q0[None, :], objects, radii)[0][:, 0]
             else:
                 assert tips is not None
                 d = np.array([[o.signed_distance(tips[i]) - radii[-1]] for o in objects])

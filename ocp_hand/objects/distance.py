@@ -82,7 +82,7 @@ def _segment_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return s, np.linalg.norm(p + s[..., None] * d, axis=-1)
 
 
-def _golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+def golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
     """The minimiser of unimodal ``f(s)`` on [lo, hi], elementwise (golden section), with
     the bracket's ends compared at the end (a minimum on an end of the segment)."""
     a, b = lo.copy(), hi.copy()
@@ -115,12 +115,12 @@ def _golden_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
     zeros = np.zeros(a.shape[:-1])
     if shape.convex:
-        return _golden_min(along, zeros, zeros + 1.0)
+        return golden_min(along, zeros, zeros + 1.0)
     grid = np.linspace(0.0, 1.0, MESH_SAMPLES)
     vals = np.stack([along(zeros + g) for g in grid])
     k = vals.argmin(axis=0)
     step = 1.0 / (MESH_SAMPLES - 1)
-    return _golden_min(along, np.clip(grid[k] - step, 0, 1), np.clip(grid[k] + step, 0, 1))
+    return golden_min(along, np.clip(grid[k] - step, 0, 1), np.clip(grid[k] + step, 0, 1))
 
 
 def segment_signed_distance(
@@ -151,4 +151,4 @@ def segment_signed_distance(
     return shape.signed_distance(p) - radius_mm, s
 
 
-__all__ = ["GOLDEN_ITERATIONS", "MESH_SAMPLES", "segment_signed_distance"]
+__all__ = ["GOLDEN_ITERATIONS", "MESH_SAMPLES", "golden_min", "segment_signed_distance"]

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..trajectory import Trajectory
-from .scene import Contact, GraspObject, bone_distances, bone_names, bone_radii
+from .scene import Contact, GraspObject, bone_distances, bone_names, bone_radii, object_distances
 
 
 def penetration(
@@ -37,7 +37,7 @@ def penetration(
     for f, ft in traj.fingers.items():
         finger = ft.finger
         radii = bone_radii(finger, radii_override)
-        d = np.stack([bone_distances(finger, ft.q_rad, o, radii) for o in objects])  # (O, n, S)
+        d, _ = object_distances(finger, ft.q_rad, objects, radii)  # (O, n, S)
         depth = np.maximum(-d, 0.0)
         frames_inside += int((depth.max(axis=(0, 2)) > 0).sum())
         worst = float(depth.max()) if depth.size else 0.0

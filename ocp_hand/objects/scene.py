@@ -146,6 +146,19 @@ def bone_distances(
     return d
 
 
+def object_distances(
+    finger: Finger,
+    q_rad: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's signed distance (O, n, S) [mm] to each object at angles ``q_rad``
+    (n, nq), and where along each bone its deepest point is (s in [0, 1])."""
+    a, b = bone_segments(finger, q_rad)
+    out = [o.capsule_distance(a, b, radii[None, :]) for o in objects]
+    return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
+
+
 def _vec3(where: str, key: str, v: Any) -> tuple[float, float, float]:
     if (
         not isinstance(v, list)
@@ -318,6 +331,7 @@ __all__ = [
     "bone_names",
     "bone_radii",
     "bone_segments",
+    "object_distances",
     "parse_contacts",
     "parse_objects",
     "parse_radii",

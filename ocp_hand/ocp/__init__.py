@@ -49,7 +49,7 @@ from ..problem import Problem
 from ..result import OPTIMISED
 from ..trajectory import FingerTrajectory, MethodRun
 from .chain import available_solvers
-from .objects import finger_needs_objects, solve_with_objects
+from .objects import solve_with_objects
 from .sliding import SlidingWindow
 from .solution import OcpSolution
 from .solver import OcpSolver, build
@@ -73,20 +73,19 @@ def run_ocp(
         fs = sol.fingers[fname]
         # the kernel's solutions by its compiled sampler (0.2 ms a finger less on a long clip)
         q = np.radians(fs.degrees(t)) if fs.kernel == "numba" else fs.q_rad(t)
-        if problem.objects and finger_needs_objects(
-            fs.form, fs.z, problem.objects, problem.contacts, problem.phalanx_radius_mm
-        ):  # the fast answer goes into an object or misses a contact: IPOPT with its rows
+        if problem.objects:  # where the fast answer goes into one: IPOPT with the rows
             z, _, _, st = solve_with_objects(
                 fs.form, fs.z, fs.working, problem.objects, problem.contacts,
                 problem.phalanx_radius_mm,
             )  # fmt: skip
-            if not st.converged:
+            if st.rounds and not st.converged:
                 raise SolverError(f"OCP with objects, {fname}: {st.message}; no trajectory written")
-            q = fs.form.full_angles(fs.form.sample(z, t))
-            object_solves[fname] = {
-                "rows": st.rows, "pinned_contacts": st.pinned_contacts, "rounds": st.rounds,
-                "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
-            }  # fmt: skip
+            if st.rounds:
+                q = fs.form.full_angles(fs.form.sample(z, t))
+                object_solves[fname] = {
+                    "rows": st.rows, "pinned_contacts": st.pinned_contacts, "rounds": st.rounds,
+                    "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
+                }  # fmt: skip
         tips = fs.form.keys.tip_mm
         fingers[fname] = FingerTrajectory(fg, t, q, targets_at(keyframes[fname].time_s, tips, t))
     details = {

@@ -36,7 +36,8 @@ import numpy as np
 from .._casadi import IPOPT_LOCK
 from ..errors import InputError
 from ..kinematics import chain_expression
-from ..objects.scene import Contact, GraspObject, bone_names, bone_radii
+from ..objects.distance import golden_min
+from ..objects.scene import Contact, GraspObject, bone_names, bone_radii, object_distances
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
 from .formulation import FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
@@ -54,8 +55,6 @@ OBJECT_ADD_MM = 1e-9
 
 _EPS = 1e-30
 """Inside a square root of a sum of squares that can be 0 (its derivative there)."""
-
-_INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 def casadi_signed_distance(shape: Shape, p: Any) -> Any:
@@ -151,10 +150,7 @@ def distances(
     """Each bone's signed distance (O, n, S) [mm] to each object at spline times ``t_s``
     (n,), and the place of its deepest point along the bone."""
     q = form.full_angles(form.sample(z, np.asarray(t_s, dtype=float)))
-    pts = form.finger.points(q)[:, ::-1]
-    a, b = pts[:, :-1], pts[:, 1:]
-    out = [o.capsule_distance(a, b, radii[None, :]) for o in objects]
-    return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
+    return object_distances(form.finger, q, objects, radii)
 
 
 def violations(
@@ -185,29 +181,11 @@ def violations(
                     dd, _ = distances(form, z, tt, objects[o : o + 1], radii)
                     return dd[0, :, b]
 
-                best_t = _golden_time(depth, lo, hi)
+                best_t = float(golden_min(depth, np.array([lo]), np.array([hi]))[0])
                 dd, ss = distances(form, z, np.array([best_t]), objects[o : o + 1], radii)
                 if dd[0, 0, b] < -tol_mm:
                     out.append((best_t, int(o), int(b), float(ss[0, 0, b]), float(-dd[0, 0, b])))
     return out
-
-
-def _golden_time(f: Any, lo: float, hi: float, iterations: int = 40) -> float:
-    """The minimiser of ``f`` on [lo, hi] by golden section (the ends compared too)."""
-    a, b = lo, hi
-    c, d = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
-    fc, fd = f(np.array([c]))[0], f(np.array([d]))[0]
-    for _ in range(iterations):
-        if fc <= fd:
-            b, d, fd = d, c, fc
-            c = b - _INV_PHI * (b - a)
-            fc = f(np.array([c]))[0]
-        else:
-            a, c, fc = c, d, fd
-            d = a + _INV_PHI * (b - a)
-            fd = f(np.array([d]))[0]
-    cands = np.array([(a + b) / 2, lo, hi])
-    return float(cands[int(np.argmin(f(cands)))])
 
 
 def contact_knots(
@@ -279,13 +257,19 @@ def solve_with_objects(
     contacts: tuple[Contact, ...],
     radii_override: dict[str, list[float]] | None = None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
-    """IPOPT on one finger with the object and contact rows (see the module docstring),
-    from ``z0`` and the bound rows ``points``. One finger at a time in the process
-    (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
+    """IPOPT on one finger with the object rows and the contacts pinned (see the module
+    docstring), from ``z0`` and the bound rows ``points``; ``z0`` itself (no round,
+    ``stats.rounds == 0``) where it goes into no object and meets every contact. One finger
+    at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
     for o in objects:
-        casadi_signed_distance(o.shape, ca.SX.sym("p", 3))  # a mesh: one line, before work
+        check_ocp_shape(o.shape)  # a mesh: one line, before work
+    radii = bone_radii(form.finger, radii_override)
+    found = violations(form, z0, objects, radii)
+    if not found and contacts_met(form, z0, objects, contacts, radii):
+        stats = ObjectStats(converged=True, message="out of every object, on every contact")
+        return z0, points, ObjectRows(), stats
     with IPOPT_LOCK:
-        return _solve(form, z0, points, objects, contacts, radii_override)
+        return _solve(form, z0, points, objects, contacts, radii, found)
 
 
 def _solve(
@@ -294,17 +278,19 @@ def _solve(
     points: Rows,
     objects: tuple[GraspObject, ...],
     contacts: tuple[Contact, ...],
-    radii_override: dict[str, list[float]] | None,
+    radii: np.ndarray,
+    found: list[tuple[float, int, int, float, float]],
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     t0 = time.perf_counter()
     stats = ObjectStats()
-    radii = bone_radii(form.finger, radii_override)
     form = pinned_at_contacts(form, objects, contacts)
     lbx, ubx = variable_bounds(form)
     z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
+    if not np.array_equal(z, z0):  # the pinned contact knots moved: search the start again
+        found = violations(form, z, objects, radii)
     pts = points
     rows = ObjectRows()
-    for t_at, o, b, s_at, _ in violations(form, z, objects, radii):
+    for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
     for rnd in range(1, MAX_ROUNDS + 1):
         extra = _rows_nlp(form, rows, objects, radii)
@@ -346,25 +332,22 @@ def _solve(
     return z, pts, rows, stats
 
 
-def finger_needs_objects(
+def contacts_met(
     form: FingerFormulation,
     z: np.ndarray,
     objects: tuple[GraspObject, ...],
     contacts: tuple[Contact, ...],
-    radii_override: dict[str, list[float]] | None = None,
-    contact_tol_mm: float = 1e-6,
+    radii: np.ndarray,
+    tol_mm: float = 1e-6,
 ) -> bool:
-    """Whether the answer ``z`` goes into an object or misses a contact (then the finger is
-    solved again with the object rows)."""
-    radii = bone_radii(form.finger, radii_override)
-    if violations(form, z, objects, radii):
-        return True
+    """Whether every contact's pad is on its object's surface (to ``tol_mm``) at every
+    contact key frame of ``z``."""
     knots = form.keys.time_s
     for k, o, b in contact_knots(form, objects, contacts):
         d, _ = distances(form, z, knots[k : k + 1], objects[o : o + 1], radii)
-        if abs(float(d[0, 0, b])) > contact_tol_mm:
-            return True
-    return False
+        if abs(float(d[0, 0, b])) > tol_mm:
+            return False
+    return True
 
 
 __all__ = [
@@ -374,8 +357,8 @@ __all__ = [
     "ObjectStats",
     "casadi_signed_distance",
     "contact_knots",
+    "contacts_met",
     "distances",
-    "finger_needs_objects",
     "pinned_at_contacts",
     "solve_with_objects",
     "violations",

@@ -211,7 +211,7 @@ def check_export(name: str, path: str | os.PathLike[str]) -> Path:
     p = Path(path)
     output_target(p)
     want = FORMATS.get(name).suffix
-    if not p.name.lower().endswith(want) or format_of_path_or_none(p) != name:
+    if format_of_path_or_none(p) != name:  # another format's suffix, or none's
         raise InputError(
             f"{p}: the suffix does not match --format {name}, which writes a *{want} file"
         )

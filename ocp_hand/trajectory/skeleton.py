@@ -77,18 +77,18 @@ class HandSkeleton:
     def local_rotation(self) -> np.ndarray:
         """(n, B, 3, 3) each bone's orientation in its parent's frame (the root's: in the
         palm frame)."""
-        parent = np.array([b.parent for b in self.bones])
-        out = self.rotation.copy()
-        kids = parent >= 0
-        out[:, kids] = np.swapaxes(self.rotation[:, parent[kids]], -1, -2) @ self.rotation[:, kids]
-        return out
+        return self._in_parent(self.rotation)
 
     def rest_local_rotation(self) -> np.ndarray:
         """(B, 3, 3) :meth:`local_rotation` at the rest pose."""
+        return self._in_parent(self.rest_rotation[None])[0]
+
+    def _in_parent(self, rotation: np.ndarray) -> np.ndarray:
+        """Orientations (n, B, 3, 3) in the palm frame turned into each parent's frame."""
         parent = np.array([b.parent for b in self.bones])
-        out = self.rest_rotation.copy()
+        out = rotation.copy()
         kids = parent >= 0
-        out[kids] = np.swapaxes(self.rest_rotation[parent[kids]], -1, -2) @ out[kids]
+        out[:, kids] = np.swapaxes(rotation[:, parent[kids]], -1, -2) @ rotation[:, kids]
         return out
 
     def tip_mm(self, finger: str) -> np.ndarray:
