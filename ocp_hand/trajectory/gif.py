@@ -34,9 +34,7 @@ def frame_stride(dt_s: float) -> int:
     return max(1, math.ceil((1.0 / dt_s) / GIF_MAX_FPS - 1e-9)) if dt_s > 0 else 1
 
 
-def write_gif(
-    motion: dict[str, FingerMotion], path: str | os.PathLike[str], title: str = ""
-) -> None:
+def write_gif(motion: dict[str, FingerMotion], path: str | os.PathLike[str]) -> None:
     """An animated GIF of every finger (see the module docstring)."""
     drawn = chains(motion)
     first = next(iter(motion.values()))
@@ -68,8 +66,6 @@ def write_gif(
             draw.line(line, fill=_BONE, width=4, joint="curve")
             for cx, cy in line:
                 draw.ellipse((cx - 3, cy - 3, cx + 3, cy + 3), fill=_JOINT)
-        if title:
-            draw.text((w * len(panels) - 6 - 6 * len(title), 4), title, fill=_TEXT)
         frames.append(im)
     # delays in hundredths: differences of the rounded times (the clip keeps its length)
     stamps = np.round(np.append(t[picks], t[picks[-1]] + dt * frame_stride(dt)) * 100.0)
