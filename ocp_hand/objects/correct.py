@@ -301,6 +301,8 @@ def correct_keyframes(
                 for k, j in enumerate(finger.joints):
                     if j in fkf.joints and j not in finger.fixed_deg:
                         angles[i, fkf.joints.index(j)] = np.degrees(q[k])
+                if tips is not None:  # angles and targets both: the target follows the pose
+                    tips[i] = finger.tip(q[None, :])[0][: tips.shape[1]]
             else:
                 assert tips is not None
                 new = _move_point(tips[i], objects, float(radii[-1]),
