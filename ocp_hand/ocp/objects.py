@@ -16,7 +16,7 @@ bone within :data:`REFINE_BELOW_MM` refined by golden section in time, and along
 :mod:`ocp_hand.objects.distance`), add a
 row there for every one deeper than :data:`OBJECT_ADD_MM` (and, next to a row of the same
 bone, rows halfway to it on both sides: the rows converge on a touch and each round's worst
-point falls between them; measured on the ball pinch, 13 rounds a finger without, 8 with),
+point falls between them, and the gap around a touch then closes 16 times a round, not 4),
 solve again; until no row is added and no bound is broken. The fast solver does not take
 objects: a finger whose fast answer goes into an object, or misses a contact, is solved
 again here from it (the answer's record says so).
