@@ -63,8 +63,10 @@ ANGLE_COLUMNS_3D: tuple[str, ...] = (
     "ip_deg",
 )
 """Every joint-angle column of a 3D file."""
+REPAIRED_COLUMN = "repaired"
+"""The column that marks a key frame filled in by a repair (1) or measured (0 or empty)."""
 KNOWN_COLUMNS: tuple[str, ...] = tuple(
-    dict.fromkeys(("time_s", "finger", *ANGLE_COLUMNS_3D, *TIP_COLUMNS_3D))
+    dict.fromkeys(("time_s", "finger", *ANGLE_COLUMNS_3D, *TIP_COLUMNS_3D, REPAIRED_COLUMN))
 )
 
 
@@ -95,6 +97,10 @@ class FingerKeyFrames:
         finger's 3D joints (:func:`joints_3d`) for the 3D hand.
     three_d : bool
         Whether the key frames are for the 3D hand.
+    repaired : ndarray of bool, shape (n,), or None
+        Which key frames were filled in from the other fingers or the finger's own key
+        frames (:mod:`ocp_hand.synergy.repair`), not measured; None: all measured. A
+        repaired key frame's row is -1.
     """
 
     finger: str
@@ -104,6 +110,7 @@ class FingerKeyFrames:
     rows: tuple[int, ...] = ()
     joints: tuple[str, ...] = JOINTS
     three_d: bool = False
+    repaired: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.size)
@@ -117,7 +124,11 @@ class FingerKeyFrames:
 
     def where(self, k: int, row_label: str = "row") -> str:
         """``"line 12: "`` (or ``"index 3: "``) for key frame ``k``, for messages."""
-        return f"{row_label} {self.rows[k]}: " if self.rows else ""
+        if not self.rows:
+            return ""
+        if self.rows[k] < 0:
+            return f"repaired key frame at {self.time_s[k]:g} s: "
+        return f"{row_label} {self.rows[k]}: "
 
     def angles_rad(
         self,
@@ -220,7 +231,7 @@ def _number(text: str, where: str) -> float:
     return v
 
 
-Rows = dict[str, list[tuple[int, float, list[float] | None, list[float] | None]]]
+Rows = dict[str, list[tuple[int, float, list[float] | None, list[float] | None, bool]]]
 
 
 def _assemble(source: str, per_finger: Rows, where_row: str, three_d: bool = False) -> KeyFrames:
@@ -243,7 +254,9 @@ def _assemble(source: str, per_finger: Rows, where_row: str, three_d: bool = Fal
         tips = None if items[0][3] is None else np.array([it[3] for it in items], dtype=float)
         joints = joints_3d(name) if three_d else JOINTS
         rows = tuple(it[0] for it in items)
-        fingers[name] = FingerKeyFrames(name, times, angles, tips, rows, joints, three_d)
+        flags = np.array([it[4] for it in items], dtype=bool)
+        repaired = flags if flags.any() else None
+        fingers[name] = FingerKeyFrames(name, times, angles, tips, rows, joints, three_d, repaired)
     if not fingers:
         raise InputError(f"{source}: no key frames")
     return KeyFrames(fingers, source, row_label=where_row)
@@ -326,7 +339,12 @@ def parse_keyframes_csv(text: str, source: str = "<text>") -> KeyFrames:
             cmc = val("cmc_deg") if "cmc_deg" in col else math.nan
             angles = [cmc, val("mcp_deg"), val("pip_deg"), val("dip_deg")]
         tips = [val(c) for c in tip_cols] if has_tips else None
-        per_finger.setdefault(finger, []).append((n, t, angles, tips))
+        flag = cells[col[REPAIRED_COLUMN]].strip() if REPAIRED_COLUMN in col else ""
+        if flag not in ("", "0", "1"):
+            raise InputError(
+                f"{source}: line {n}, column {REPAIRED_COLUMN}: {flag!r} is not 0, 1 or empty"
+            )
+        per_finger.setdefault(finger, []).append((n, t, angles, tips, flag == "1"))
     return _assemble(source, per_finger, "line", three_d)
 
 
@@ -386,7 +404,17 @@ def parse_keyframes_json(text: str, source: str = "<text>") -> KeyFrames:
             raise InputError(f"{source}: key fingers.{finger}.time_s: missing")
         n = len(cols["time_s"]) if isinstance(cols["time_s"], list) else -1
         values: dict[str, list[float]] = {}
+        flags = cols.get(REPAIRED_COLUMN, [False] * max(n, 0))
+        if not (
+            isinstance(flags, list) and len(flags) == n and all(isinstance(x, bool) for x in flags)
+        ):
+            raise InputError(
+                f"{source}: key fingers.{finger}.{REPAIRED_COLUMN}: must be a list of "
+                "true/false as long as time_s"
+            )
         for c, v in cols.items():
+            if c == REPAIRED_COLUMN:
+                continue
             if not isinstance(v, list) or len(v) != n:
                 raise InputError(
                     f"{source}: key fingers.{finger}.{c}: must be a list as long as time_s"
@@ -419,7 +447,7 @@ def parse_keyframes_json(text: str, source: str = "<text>") -> KeyFrames:
                 cmc = values["cmc_deg"][i] if "cmc_deg" in values else math.nan
                 angles = [cmc, values["mcp_deg"][i], values["pip_deg"][i], values["dip_deg"][i]]
             tips = [values[c][i] for c in tip_cols] if has_tips else None
-            items.append((i, values["time_s"][i], angles, tips))
+            items.append((i, values["time_s"][i], angles, tips, bool(flags[i])))
     return _assemble(source, per_finger, "index", three_d)
 
 
@@ -614,6 +642,8 @@ def _columns(kf: FingerKeyFrames) -> dict[str, np.ndarray]:
     if kf.tip_mm is not None:
         for i, c in enumerate(TIP_COLUMNS_3D[: kf.tip_mm.shape[1]]):
             cols[c] = kf.tip_mm[:, i]
+    if kf.repaired is not None:
+        cols[REPAIRED_COLUMN] = kf.repaired.astype(float)
     return cols
 
 
@@ -625,7 +655,7 @@ def keyframes_to_csv(keyframes: KeyFrames, header_comment: str = "") -> str:
         buf.write(f"# {line}\n" if line else "#\n")
     per_finger = {name: _columns(kf) for name, kf in keyframes.fingers.items()}
     if not keyframes.three_d:  # every finger the same columns: cmc only where all give it
-        common = set.intersection(*(set(c) for c in per_finger.values()))
+        common = set.intersection(*(set(c) for c in per_finger.values())) | {REPAIRED_COLUMN}
         per_finger = {
             n: {c: v for c, v in cs.items() if c in common} for n, cs in per_finger.items()
         }
@@ -639,7 +669,9 @@ def keyframes_to_csv(keyframes: KeyFrames, header_comment: str = "") -> str:
             row: list[str] = [f"{kf.time_s[k]:.6f}", kf.finger]
             for c in cols[2:]:
                 v = own.get(c)
-                if v is None or np.isnan(v[k]):
+                if c == REPAIRED_COLUMN:
+                    row.append("1" if v is not None and v[k] else "0")
+                elif v is None or np.isnan(v[k]):
                     row.append("")
                 else:
                     row.append(f"{v[k]:.9f}" if c.endswith("_mm") else f"{v[k]:.6f}")
@@ -653,7 +685,9 @@ def keyframes_to_json(keyframes: KeyFrames) -> str:
     for kf in keyframes.fingers.values():
         cols = {"time_s": kf.time_s.tolist()}
         for c, v in _columns(kf).items():
-            if not np.isnan(v).any():  # a cmc the source does not give throughout
+            if c == REPAIRED_COLUMN:
+                cols[c] = [bool(x) for x in v]
+            elif not np.isnan(v).any():  # a cmc the source does not give throughout
                 cols[c] = v.tolist()
         fingers[kf.finger] = cols
     doc = {"format": "ocp_hand.keyframes", "version": 1, "fingers": fingers}

@@ -22,6 +22,7 @@ import time
 import warnings
 from collections import Counter
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -64,6 +65,8 @@ from .result import (
     TrajectoryResult,
 )
 from .sizing import MAX_ROWS, check_request, milliseconds_hint
+from .synergy import load_for_keyframes
+from .synergy.repair import RepairReport, repair_keyframes
 from .timegrid import (
     TIME_TOL_S,
     frame_count,
@@ -478,6 +481,11 @@ def _solve(
             "(mcp_deg, pip_deg, dip_deg); the file has fingertip targets only"
         )
     opts = method_options(problem, name, options)
+    repair = None
+    if problem.repair is not None:  # a finger's missing key frames, from the others
+        model, model_name = load_for_keyframes(problem.repair["model"], keyframes)
+        keyframes, repair = repair_keyframes(keyframes, model, model_name)
+        keyframes = replace(keyframes, notes=(*keyframes.notes, repair.line()))
     _check_size(problem, keyframes, fps, sample_at, times, max_rows)
     kf = check_reach(check_bounds(keyframes, problem.hand, clip=clip), problem.hand)
     if problem.hand.dim == 3:
@@ -545,6 +553,7 @@ def _solve(
             "options": _options_record(opts),
             **run.details,
             **({"objects": moved.as_dict()} if moved is not None else {}),
+            **_repaired(kf, repair),
         },
     )
     for w in input_warnings:
@@ -558,6 +567,23 @@ def _solve(
             traj, problem.objects, problem.phalanx_radius_mm
         )
     return traj
+
+
+def _repaired(keyframes: KeyFrames, repair: RepairReport | None) -> dict[str, Any]:
+    """``{"repair": ...}``: the key frames filled in, per finger (the file's marked ones and
+    this solve's, :attr:`~ocp_hand.keyframes.FingerKeyFrames.repaired`) and what this
+    solve's repair did; ``{}`` when none is and none was asked for."""
+    counts = {
+        name: int(kf.repaired.sum())
+        for name, kf in keyframes.fingers.items()
+        if kf.repaired is not None and kf.repaired.any()
+    }
+    if not counts and repair is None:
+        return {}
+    out: dict[str, Any] = {"repaired": counts, "total": sum(counts.values())}
+    if repair is not None:
+        out["this_solve"] = repair.as_dict()
+    return {"repair": out}
 
 
 def _check_size(

@@ -49,6 +49,10 @@ joints. Bounds default to ``ocp_hand.model.BOUNDS_3D_DEG``.
     actuated = "all"                       # "all" | "flexion" | ["mcp", "pip", ...]
                                            # (ocp_hand.actuation: which joints it drives)
 
+    [repair]                               # a finger's missing key frames filled in
+    method = "synergy"                     # "synergy" (ocp_hand.synergy) | "none"
+    model = "my_model.npz"                 # default: the shipped model
+
     [ik]                                   # ocp_hand.options.IkOptions
     [ocp]                                  # ocp_hand.options.OcpOptions
 """
@@ -66,7 +70,7 @@ from typing import Any
 from ._io import read_text
 from .actuation import actuated_joints
 from .anthropometry import DEFAULT_FINGER_LENGTH_MM, DEFAULT_HAND_LENGTH_MM, FINGERS
-from .errors import InputError
+from .errors import InputError, unknown_name
 from .model import (
     FINGER_JOINTS_3D,
     JOINTS,
@@ -124,6 +128,10 @@ class Problem:
     phalanx_radius_mm : dict
         ``finger -> radius per bone [mm]`` over the anthropometric default
         (``[hand] phalanx_radius_mm``).
+    repair : dict or None
+        ``[repair]``: ``{"method": "synergy", "model": Path or None}`` (None: the shipped
+        model) fills in a finger's missing key frames from the others
+        (:mod:`ocp_hand.synergy.repair`); None: no repair.
     """
 
     name: str
@@ -145,6 +153,7 @@ class Problem:
     objects: tuple[GraspObject, ...] = ()
     contacts: tuple[Contact, ...] = ()
     phalanx_radius_mm: dict[str, list[float]] = field(default_factory=dict)
+    repair: dict[str, Any] | None = None
 
 
 def _check_keys(src: str, where: str, table: Any, known: dict[str, Any]) -> dict[str, Any]:
@@ -193,6 +202,7 @@ TOP_LEVEL = {
     "rig": dict,
     "objects": list,
     "contacts": list,
+    "repair": dict,
 }
 """The problem file's top-level keys and their TOML types."""
 
@@ -280,7 +290,30 @@ def parse_problem(text: str, source: str = "<text>", base_dir: Path | None = Non
         objects=objects,
         contacts=contacts,
         phalanx_radius_mm=radii,
+        repair=_parse_repair(source, doc.get("repair"), base_dir),
     )
+
+
+REPAIR_METHODS: tuple[str, ...] = ("synergy", "none")
+"""``[repair] method`` values."""
+
+
+def _parse_repair(source: str, table: Any, base_dir: Path | None) -> dict[str, Any] | None:
+    """``[repair]``: ``method`` (``synergy`` or ``none``) and ``model`` (a path, relative
+    to the problem file; default the shipped model)."""
+    if table is None:
+        return None
+    t = _check_keys(source, "repair", table, {"method": str, "model": str})
+    method = t.get("method", "synergy")
+    if method not in REPAIR_METHODS:
+        raise unknown_name("repair method", method, REPAIR_METHODS, where=f"{source}: repair")
+    if method == "none":
+        if "model" in t:
+            raise InputError(f"{source}: key repair.model: given with method 'none'")
+        return None
+    model = t.get("model")
+    path = None if model is None else (base_dir or Path(".")) / model
+    return {"method": method, "model": path}
 
 
 def _parse_rig(source: str, table: Any, hand: Hand) -> str | tuple[str, ...]:

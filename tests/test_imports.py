@@ -19,6 +19,7 @@ LAZY_ALLOWED = {
     "matplotlib.animation",
     "scipy.io",
     "scipy.optimize",  # the coupled finger's closed-form IK, when it runs (0.1 s of import)
+    "scipy.interpolate",  # PCHIP across a lost finger's gap, when one is repaired (55 ms)
     "scipy.linalg",  # banded LAPACK where numpy ships none of its own (0.19 s of import)
     "importlib.metadata",  # package versions, when one is asked for (35 ms of import)
     "dask.distributed",  # the optional dask extra, imported only for its executor

@@ -105,6 +105,12 @@ BLOCKS.add(
     "ocp_hand.bench.objects:bench_ocp_object",
 )
 BLOCKS.add(
+    "repair",
+    "a lost finger filled in from the others, leave-one-subject-out on the CyberGlove data",
+    RECOMMENDED,
+    "ocp_hand.bench.repair:bench_repair",
+)
+BLOCKS.add(
     "export",
     "the CyberGlove full-hand trajectory in 3D at 120 fps in every motion format: time, size",
     RECOMMENDED,

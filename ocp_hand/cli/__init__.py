@@ -7,6 +7,7 @@
 ``glove``      :mod:`ocp_hand.cli.glove` (``glove record|keyframes|calibrate|simulate``)
 ``live``       :mod:`ocp_hand.cli.live` (``live``, ``rig simulate``)
 ``batch``      :mod:`ocp_hand.cli.batch` (``batch``)
+``synergies``  :mod:`ocp_hand.cli.synergies` (``synergies fit|show``)
 =============  =============================================================
 
 Exit status: 0 done; 1 a solver failed; 2 bad input or an OS error (one line on
@@ -27,10 +28,10 @@ from collections.abc import Sequence
 from .._io import os_error
 from .._versions import ocp_hand_version
 from ..errors import OcpHandError, SolverError, StrictError
-from . import batch, data, glove, live, report, solve
+from . import batch, data, glove, live, report, solve, synergies
 from .numbers import OneLineParser
 
-GROUPS = (solve, data, report, glove, live, batch)
+GROUPS = (solve, data, report, glove, live, batch, synergies)
 """Command-group modules; each has ``add_commands(subparsers)``."""
 
 EXIT_SOLVER = 1

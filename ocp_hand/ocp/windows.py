@@ -77,13 +77,20 @@ def window_keyframes(
     sl = slice(w.start, w.stop)
     if keys is None:
         assert raw.angles_deg is not None
-        return replace(raw, time_s=raw.time_s[sl], angles_deg=raw.angles_deg[sl], rows=())
+        return replace(
+            raw,
+            time_s=raw.time_s[sl],
+            angles_deg=raw.angles_deg[sl],
+            rows=(),
+            repaired=None if raw.repaired is None else raw.repaired[sl],
+        )
     return replace(
         raw,
         time_s=keys.time_s[sl],
         angles_deg=np.degrees(keys.q_rad[sl]),
         tip_mm=keys.tip_mm[sl],
         rows=(),
+        repaired=None if raw.repaired is None else raw.repaired[sl],
     )
 
 

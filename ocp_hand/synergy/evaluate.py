@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..keyframes import joints_3d
 from ..sources.cyberglove import Repetition
 from .model import CHANNELS, SynergyModel, finger_channels
 from .repair import pchip_across
@@ -50,8 +51,6 @@ def channel_values(rep: Repetition, channels: tuple[str, ...] = CHANNELS) -> np.
     """``rep``'s samples on ``channels``, ``(n, c)`` [deg]."""
     cols = []
     by_finger: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
-    from ..keyframes import joints_3d
-
     for ch in channels:
         finger, joint = ch.split(".")
         if finger not in by_finger:

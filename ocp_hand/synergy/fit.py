@@ -21,7 +21,7 @@ import numpy as np
 
 from .._versions import ocp_hand_version
 from ..anthropometry import FINGERS
-from ..errors import InputError
+from ..errors import InputError, unknown_name
 from ..sources.cyberglove import SUBJECTS, Repetition
 from .evaluate import FIT_MAX_FRAMES, clip_of, gap_errors, resampled
 from .model import CHANNELS, SynergyModel, fit_gaussian
@@ -42,8 +42,6 @@ DATA_SET = "West and Hogan, CyberGlove reach-to-grasp (Zenodo 10.5281/zenodo.145
 def training_samples(reps: Sequence[Repetition], kind: str) -> np.ndarray:
     """The rows the Gaussian of ``kind`` is fitted on, ``(n, len(CHANNELS))`` [deg]."""
     if kind not in KINDS:
-        from ..errors import unknown_name
-
         raise unknown_name("synergy model kind", kind, KINDS)
     xs = [resampled(r, RESAMPLE_S) for r in reps]
     if kind == "posture":

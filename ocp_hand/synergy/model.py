@@ -36,8 +36,10 @@ provenance (data set, command, version, subjects).
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -154,23 +156,20 @@ class SynergyModel:
 
     def to_bytes(self) -> bytes:
         """The ``.npz`` file's bytes."""
-        import io
-
         meta = {
             "format": FORMAT,
             "channels": list(self.channels),
             "period_s": self.period_s,
             "provenance": self.provenance,
         }
-        arrays = {f"weight_{f}": w for f, w in self.offline_weight.items()}
+        arrays: dict[str, Any] = {
+            "meta": np.array(json.dumps(meta, sort_keys=True)),
+            "mean_deg": self.mean_deg,
+            "cov_deg2": self.cov_deg2,
+            **{f"weight_{f}": w for f, w in self.offline_weight.items()},
+        }
         buf = io.BytesIO()
-        np.savez(
-            buf,
-            meta=np.array(json.dumps(meta, sort_keys=True)),
-            mean_deg=self.mean_deg,
-            cov_deg2=self.cov_deg2,
-            **arrays,
-        )
+        np.savez(buf, allow_pickle=False, **arrays)
         return buf.getvalue()
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -191,9 +190,6 @@ def load_model(path: str | os.PathLike[str]) -> SynergyModel:
         A file that does not exist, is not an ``.npz`` archive, or lacks a model's arrays,
         or whose arrays disagree with its channels.
     """
-    import io
-    import zipfile
-
     data = read_bytes(path, "synergy model")
     try:
         npz = np.load(io.BytesIO(data), allow_pickle=False)
