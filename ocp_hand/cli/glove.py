@@ -68,6 +68,18 @@ def add_fault_args(p: argparse.ArgumentParser, who: str = "") -> None:
         )
     p.add_argument("--outage", metavar="START_S:LENGTH_S", help=f"{who}send nothing then")
     p.add_argument(
+        "--lose-finger",
+        action="append",
+        metavar="FINGER:START_S:LENGTH_S",
+        help=f"{who}send none of FINGER's frames then (the others on time); repeatable",
+    )
+    p.add_argument(
+        "--sensor-fault",
+        action="append",
+        metavar="FINGER:START_S:LENGTH_S",
+        help=f"{who}send FINGER's frames stuck, its sensors flagged in the status; repeatable",
+    )
+    p.add_argument(
         "--seed",
         type=number(">=0", integer=True),
         default=0,
@@ -104,6 +116,14 @@ def add_commands(sub: Any) -> None:
         help="planar: MCP, PIP, DIP; 3d: the 3D hand's joints with the glove's abduction",
     )
     k.add_argument("--summary-json", help="write the frame counts here as JSON")
+    k.add_argument(
+        "--repair",
+        choices=("none", "synergy"),
+        default="none",
+        help="synergy: fill in a finger's missing key frames from the others (marked in "
+        "column repaired); none: leave them out (default)",
+    )
+    k.add_argument("--model", help="synergy model (.npz, default: the shipped one)")
     _layout_args(k)
     k.set_defaults(func=lazy(COMMANDS, "cmd_keyframes"))
 

@@ -35,6 +35,8 @@ from ..keyframes import read_keyframes, write_keyframes
 from ..problem import load_problem
 from ..sources import load_keyframes
 from ..sources.cyberglove import CHANNELS_3D, find_repetition
+from ..synergy import load_for_keyframes
+from ..synergy.repair import repair_keyframes
 
 # python-can's drivers log set-up chatter as warnings (a missing uptime library, ...); the
 # command's own one-line errors say what matters
@@ -147,6 +149,13 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
         where,
         three_d=args.hand == "3d",
     )
+    report = None
+    if args.repair == "synergy":
+        model, model_name = load_for_keyframes(args.model, kf)
+        kf, report = repair_keyframes(kf, model, model_name)
+        summary["repair"] = report.as_dict()
+    elif args.model is not None:
+        raise InputError("glove keyframes: --model needs --repair synergy")
     n_key = {f: len(k) for f, k in kf.fingers.items()}
     summary["keyframes"] = n_key
     summary["notes"] = list(kf.notes)
@@ -154,12 +163,15 @@ def cmd_keyframes(args: argparse.Namespace) -> int:
         f"Key frames every {args.period * 1000:g} ms from the glove log {where}\n"
         f"(layout {layout.name}{', calibration ' + args.calibration if cal else ''}); "
         f"made by `ocp-hand glove keyframes`.\n{counts.line()}"
+        + ("" if report is None else f"\n{report.line()}, {report.model} (column repaired)")
     )
     write_keyframes(kf, args.output, comment)
     _write_json(args.summary_json, summary)
     print(counts.line())
     for note in kf.notes:
         print(f"note: {note}", file=sys.stderr)
+    if report is not None:
+        print(report.line())
     print(
         f"{sum(n_key.values())} key frames ({', '.join(f'{f} {n}' for f, n in n_key.items())}) "
         f"-> {args.output}"
@@ -238,8 +250,22 @@ def _outage(text: str | None) -> tuple[float, float] | None:
         raise InputError(f"--outage {text!r}: expected START_S:LENGTH_S, e.g. 0.4:0.2") from None
 
 
+def _finger_spans(flag: str, texts: list[str] | None) -> tuple[tuple[str, float, float], ...]:
+    out = []
+    for text in texts or []:
+        try:
+            finger, a, b = text.split(":")
+            out.append((finger, float(a), float(b)))
+        except ValueError:
+            raise InputError(
+                f"--{flag} {text!r}: expected FINGER:START_S:LENGTH_S, e.g. ring:1.0:0.48"
+            ) from None
+    return tuple(out)
+
+
 def faults_from_args(args: argparse.Namespace) -> Faults:
-    """The simulator's faults from ``--drop`` ... ``--seed`` (``cli.glove.add_fault_args``)."""
+    """The simulator's faults from ``--drop`` ... ``--seed``, ``--lose-finger`` and
+    ``--sensor-fault`` (``cli.glove.add_fault_args``)."""
     return Faults(
         args.drop,
         args.corrupt,
@@ -248,6 +274,8 @@ def faults_from_args(args: argparse.Namespace) -> Faults:
         args.error_frames,
         _outage(args.outage),
         args.seed,
+        _finger_spans("lose-finger", args.lose_finger),
+        _finger_spans("sensor-fault", args.sensor_fault),
     )
 
 

@@ -19,22 +19,28 @@ Checks, in order, for each frame (:meth:`Decoder.feed`):
    rolling counter plays its part (gaps then only modulo the counter's range).
 
 A timestamp earlier than the previous frame's is counted (``time_backwards``) but the
-frame is kept: the sequence number, not the bus time, orders samples. A finger with no
+frame is kept: the sequence number, not the bus time, orders samples. A joint whose sensor
+the status message flags (``SensorFaults``: bit ``4 * finger + joint``, fingers thumb..little,
+joints MCP, PIP, DIP, ABD) is taken out of every sample from the status frame that sets its
+bit to the one that clears it (``faulted`` counts the samples; each finger's span is
+recorded): its readings are not data. A finger with no
 accepted frame for ``stale_cycles`` cycle times is stale; each such span is recorded.
 Nothing here raises on a frame.
 """
 
 from __future__ import annotations
 
+import bisect
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
 
+from ..anthropometry import FINGERS
 from ..canbus.codec import crc_ok, decode_values
 from .calibration import Calibration
-from .layout import GloveLayout, MessageLayout, StatusLayout
+from .layout import GLOVE_JOINTS, GloveLayout, MessageLayout, StatusLayout
 
 DROP_REASONS: tuple[str, ...] = (
     "error_frame",
@@ -104,6 +110,10 @@ class DecodeCounts:
     time_backwards: int = 0
     stale_spans: list[tuple[str, float, float]] = field(default_factory=list)
     """``(finger, from_s, to_s)``: no accepted frame of the finger in between."""
+    faulted: int = 0
+    """Samples with a joint taken out because its sensor was flagged faulty."""
+    fault_spans: list[tuple[str, float, float]] = field(default_factory=list)
+    """``(finger, from_s, to_s)``: the finger's sensors flagged (to_s inf: to the end)."""
 
     def as_dict(self) -> dict[str, Any]:
         """Plain types, every reason present, for JSON."""
@@ -120,6 +130,11 @@ class DecodeCounts:
                 {"finger": f, "from_s": round(a, 6), "to_s": round(b, 6)}
                 for f, a, b in self.stale_spans
             ],
+            "faulted": self.faulted,
+            "fault_spans": [
+                {"finger": f, "from_s": round(a, 6), "to_s": round(b, 6) if b < 1e300 else None}
+                for f, a, b in self.fault_spans
+            ],
         }
 
     def line(self) -> str:
@@ -130,6 +145,11 @@ class DecodeCounts:
             f"dropped {sum(self.dropped.values())} ({drops}), lost {self.lost}, "
             f"reordered {self.reordered}, timestamps back {self.time_backwards}, "
             f"stale spans {len(self.stale_spans)}"
+            + (
+                f", sensor faults {len(self.fault_spans)} ({self.faulted} samples)"
+                if self.fault_spans
+                else ""
+            )
         )
 
 
@@ -188,6 +208,10 @@ class Decoder:
         }
         self._last_t = float("-inf")
         self._finger_last: dict[str, float] = {}
+        self._fault_times: list[float] = []
+        """Bus times at which the status message's fault bits changed, in order."""
+        self._fault_bits: list[int] = []
+        self._fault_open: dict[str, float] = {}
         # each finger's shortest message cycle [s] (the DBC's, else the sample period)
         self.cycle_s: dict[str, float] = {
             f: min(
@@ -272,12 +296,32 @@ class Decoder:
         for role, sig in st.signals.items():
             v = values[sig]
             if role == "sensor_faults":
+                self._faults_changed(s.t_s, int(v))
                 s.sensor_faults = int(v)
             elif role == "serial":
                 s.serial = int(v)
             else:
                 setattr(s, role, float(v))
         return []
+
+    def _faults_changed(self, t: float, bits: int) -> None:
+        """Record a status frame's fault bits when they change (spans per finger)."""
+        if bits == (self._fault_bits[-1] if self._fault_bits else 0):
+            return
+        self._fault_times.append(t)
+        self._fault_bits.append(bits)
+        n = len(GLOVE_JOINTS)
+        for fi, finger in enumerate(FINGERS):
+            on = bool((bits >> (n * fi)) & ((1 << n) - 1))
+            if on and finger not in self._fault_open:
+                self._fault_open[finger] = t
+            elif not on and finger in self._fault_open:
+                self.counts.fault_spans.append((finger, self._fault_open.pop(finger), t))
+
+    def _bits_at(self, t: float) -> int:
+        """The fault bits in effect at bus time ``t``."""
+        k = bisect.bisect_right(self._fault_times, t)
+        return self._fault_bits[k - 1] if k else 0
 
     def _order_frame(
         self, layout: MessageLayout, values: dict[str, Any], sample: Sample
@@ -333,6 +377,19 @@ class Decoder:
     ) -> list[Sample]:
         for s in samples:
             self.counts.decoded += 1
+            if self._fault_times:
+                bits = self._bits_at(s.t_s)
+                if bits:
+                    n = len(GLOVE_JOINTS)
+                    bad = [
+                        key for key in s.angles_deg
+                        if key[0] in FINGERS and key[1] in GLOVE_JOINTS
+                        and (bits >> (n * FINGERS.index(key[0]) + GLOVE_JOINTS.index(key[1]))) & 1
+                    ]  # fmt: skip
+                    if bad:
+                        self.counts.faulted += 1
+                        for key in bad:
+                            del s.angles_deg[key]
             for f in fingers or dict.fromkeys(f for f, _ in s.angles_deg):
                 last = self._finger_last.get(f)
                 limit = self.stale_cycles * self.cycle_s[f]
@@ -345,7 +402,11 @@ class Decoder:
     # -- the end of a stream, and the live questions -------------------------------------
 
     def flush(self) -> list[Sample]:
-        """Release every held frame (at the end of a log); gaps still open count as lost."""
+        """Release every held frame (at the end of a log); gaps still open count as lost,
+        sensor faults still flagged are recorded to the end."""
+        for finger, t in self._fault_open.items():
+            self.counts.fault_spans.append((finger, t, float("inf")))
+        self._fault_open = {}
         out = []
         for order in self._order.values():
             if order.pending and order.released is None:

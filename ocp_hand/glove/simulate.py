@@ -11,7 +11,12 @@ Faults (:class:`Faults`) are drawn per glove frame from one seeded generator, at
 one per frame: dropped, corrupted (one bit of the payload flipped, so its CRC fails),
 duplicated (sent twice in a row) or reordered (sent just after the next frame of the
 same message); error frames are inserted between frames; an outage sends nothing,
-status included, for its span. The first and last samples, the frame after a reordered one and
+status included, for its span. A lost finger (``lose_finger``) sends none of its frames for
+its span while the others go on; a sensor fault (``sensor_fault``) sends the finger's
+frames with its readings stuck at the span's first and its bits set in the status
+message's ``SensorFaults`` (bit ``4 * finger + joint``, fingers thumb..little, joints MCP,
+PIP, DIP, ABD), with a status frame sent, before the sample's frames, wherever the bits
+change. The first and last samples, the frame after a reordered one and
 the status messages get no random faults, so every fault is visible to the decoder:
 what the decoder must count is :meth:`Injected.expected`.
 """
@@ -26,8 +31,9 @@ from dataclasses import asdict, dataclass, field
 import can
 import numpy as np
 
+from ..anthropometry import FINGERS
 from ..canbus.codec import encode_frame
-from ..errors import InputError
+from ..errors import InputError, unknown_name
 from ..keyframes import KeyFrames, joints_3d
 from .keyframes import GLOVE_TO_3D
 from .layout import GLOVE_JOINTS, GloveLayout
@@ -173,6 +179,10 @@ class Faults:
     outage: tuple[float, float] | None = None
     """``(start_s, length_s)``: nothing sent in ``[start, start + length)``."""
     seed: int = 0
+    lose_finger: tuple[tuple[str, float, float], ...] = ()
+    """``(finger, start_s, length_s)``: none of the finger's frames sent then."""
+    sensor_fault: tuple[tuple[str, float, float], ...] = ()
+    """``(finger, start_s, length_s)``: the finger's sensors flagged faulty then."""
 
     def __post_init__(self) -> None:
         for name in ("drop", "corrupt", "duplicate", "reorder", "error_frames"):
@@ -187,6 +197,22 @@ class Faults:
             raise InputError(
                 f"--outage START:LENGTH needs START >= 0 and LENGTH > 0, got {self.outage}"
             )
+        for flag, spans in (("lose-finger", self.lose_finger), ("sensor-fault", self.sensor_fault)):
+            for finger, start, length in spans:
+                if finger not in FINGERS:
+                    raise unknown_name("finger", finger, FINGERS, where=f"--{flag}")
+                if not (start >= 0 and length > 0):
+                    raise InputError(
+                        f"--{flag} {finger}:{start:g}:{length:g} needs START >= 0 and LENGTH > 0"
+                    )
+
+    def lost(self, finger: str, t_s: float) -> bool:
+        """Whether ``finger``'s frames are not sent at ``t_s``."""
+        return any(f == finger and a <= t_s < a + n for f, a, n in self.lose_finger)
+
+    def faulted(self, finger: str, t_s: float) -> bool:
+        """Whether ``finger``'s sensors are flagged faulty at ``t_s``."""
+        return any(f == finger and a <= t_s < a + n for f, a, n in self.sensor_fault)
 
 
 @dataclass
@@ -207,6 +233,10 @@ class Injected:
     outage_frames: int = 0
     """Glove frames not sent because of the outage."""
     outage_status_frames: int = 0
+    finger_lost_frames: int = 0
+    """Glove frames of a lost finger not sent (``lose_finger``)."""
+    faulted_frames: int = 0
+    """Glove frames sent with the finger's sensors flagged (``sensor_fault``)."""
     clipped: int = 0
     """Readings outside a signal's range, clipped to it before encoding."""
 
@@ -217,8 +247,12 @@ class Injected:
             "duplicate": self.duplicated,
             "error_frame": self.error_frames,
             "reordered": self.reordered,
-            "lost": self.dropped + self.corrupted + self.outage_frames,
-            "decoded": self.glove_frames - self.dropped - self.corrupted - self.outage_frames,
+            "lost": self.dropped + self.corrupted + self.outage_frames + self.finger_lost_frames,
+            "decoded": self.glove_frames
+            - self.dropped
+            - self.corrupted
+            - self.outage_frames
+            - self.finger_lost_frames,
             "status": self.status_frames - self.outage_status_frames,
         }
 
@@ -269,7 +303,8 @@ class GloveSimulator:
                     values[j.signal] = 0.0
                     continue
                 have = True
-                angle = float(self.motion.angles_deg[key][i])
+                at = self._stuck_at.get(j.finger, i)
+                angle = float(self.motion.angles_deg[key][at])
                 gain, offset = self.distort.get(key, (1.0, 0.0))
                 reading = (angle - offset) / gain
                 v = (reading / j.sign - j.offset) / j.scale
@@ -286,7 +321,7 @@ class GloveSimulator:
             out.append(encode_frame(m.message, values, m.crc, m.crc_byte, t + k * FRAME_SPACING_S))
         return out
 
-    def _encode_status(self, i: int) -> can.Message | None:
+    def _encode_status(self, i: int, before: bool = False) -> can.Message | None:
         st = self.layout.status
         if st is None:
             return None
@@ -294,15 +329,28 @@ class GloveSimulator:
         roles = {
             "sample_rate": self.motion.rate_hz,
             "battery": max(0.0, 100.0 - i / self.motion.rate_hz / 60.0),
-            "sensor_faults": 0,
+            "sensor_faults": self._fault_bits(i),
             "serial": self.serial,
         }
         for role, sig in st.signals.items():
             values[sig] = roles[role]
         if st.counter is not None:
-            values[st.counter] = (i // STATUS_EVERY) % st.counter_modulus
+            values[st.counter] = self._status_count % st.counter_modulus
+        self._status_count += 1
         t = self._t0 + i / self.motion.rate_hz + len(self.layout.messages) * FRAME_SPACING_S
+        if before:  # a change of the fault bits: sent ahead of the sample's frames
+            t -= (len(self.layout.messages) + 1) * FRAME_SPACING_S
         return encode_frame(st.message, values, st.crc, st.crc_byte, t)
+
+    def _fault_bits(self, i: int) -> int:
+        """The status message's ``SensorFaults`` at sample ``i``."""
+        t = i / self.motion.rate_hz
+        bits = 0
+        for fi, finger in enumerate(FINGERS):
+            if self.faults.faulted(finger, t):
+                for ji in range(len(GLOVE_JOINTS)):
+                    bits |= 1 << (len(GLOVE_JOINTS) * fi + ji)
+        return bits
 
     def frames(self) -> Iterator[can.Message]:
         """Every frame in bus order, faults injected; :attr:`injected` counts them."""
@@ -321,23 +369,55 @@ class GloveSimulator:
                 f"--outage {f.outage[0]:g}:{f.outage[1]:g} must lie inside the "
                 f"{last / self.motion.rate_hz:g} s played, after its start and before its end"
             )
+        self._status_count = 0
+        self._stuck_at: dict[str, int] = {}
+        bits = 0
+        lost_ids = {
+            finger: {fid for fid, m in self.layout.messages.items() if finger in m.fingers}
+            for finger, _, _ in f.lose_finger
+        }
         for i in range(self.motion.n):
             t_i = i / self.motion.rate_hz
             in_outage = f.outage is not None and f.outage[0] <= t_i < f.outage[0] + f.outage[1]
             next_out = f.outage is not None and (
                 f.outage[0] <= (i + 1) / self.motion.rate_hz < f.outage[0] + f.outage[1]
             )
+            for finger in {fg for fg, _, _ in f.sensor_fault}:
+                if f.faulted(finger, t_i):
+                    self._stuck_at.setdefault(finger, i)
+                else:
+                    self._stuck_at.pop(finger, None)
+            now_bits = self._fault_bits(i)
+            if now_bits != bits and not in_outage:
+                bits = now_bits
+                st = self._encode_status(i, before=True)
+                if st is not None:
+                    inj.status_frames += 1
+                    inj.sent += 1
+                    yield st
+            gone = {fid for finger, ids in lost_ids.items() if f.lost(finger, t_i) for fid in ids}
             for msg in self._encode_glove(i):
                 inj.glove_frames += 1
                 fid = msg.arbitration_id
                 if in_outage:
                     inj.outage_frames += 1
                     continue
+                if fid in gone:
+                    inj.finger_lost_frames += 1
+                    continue
+                if self._stuck_at and any(
+                    fg in self._stuck_at for fg in self.layout.messages[fid].fingers
+                ):
+                    inj.faulted_frames += 1
                 u = rng.random()
                 clean = i in (0, last) or fid in protect
                 protect.discard(fid)
                 fault = "none" if clean else _pick(u, cuts)
-                if fault == "reorder" and (i + 1 >= last or next_out):
+                next_gone = any(
+                    f.lost(fg, (i + 1) / self.motion.rate_hz)
+                    for fg in self.layout.messages[fid].fingers
+                )
+                if fault == "reorder" and (i + 1 >= last or next_out or next_gone):
                     fault = "none"
                 out: list[can.Message] = []
                 if fault == "drop":
