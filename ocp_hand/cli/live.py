@@ -119,6 +119,14 @@ def add_commands(sub: Any) -> None:
     lv.add_argument(
         "--hold", type=NON_NEGATIVE, default=0.5, help="stale glove: hold [s], then ramp"
     )
+    lv.add_argument(
+        "--on-finger-loss",
+        choices=("synergy", "hold"),
+        default="synergy",
+        help="a finger lost while the others arrive: synergy fills it in from them "
+        "(default), hold holds its last key frame",
+    )
+    lv.add_argument("--synergy-model", help="synergy model (.npz, default: the shipped one)")
     lv.add_argument("--record", help="record the glove bus to this log while live")
     lv.add_argument("--duration", type=SECONDS, help="stop after this many seconds")
     lv.add_argument("--stats-json", help="write the counters and latencies here")

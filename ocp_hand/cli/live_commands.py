@@ -77,6 +77,8 @@ def _config(args: argparse.Namespace) -> LiveConfig:
         late_max_s=args.send_late_max,
         rt_priority=args.rt_priority,
         cpu_latency_us=args.cpu_latency,
+        on_finger_loss=args.on_finger_loss,
+        synergy_model=args.synergy_model,
     )
 
 

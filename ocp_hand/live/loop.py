@@ -91,7 +91,7 @@ import numpy as np
 from ..actuation import actuated_joints
 from ..canbus.bus import BusConfig, LiveSource
 from ..canbus.record import LogRecorder
-from ..errors import InputError
+from ..errors import InputError, unknown_name
 from ..glove.decode import Decoder, Sample
 from ..glove.keyframes import glove_sources
 from ..glove.layout import GloveLayout
@@ -99,7 +99,9 @@ from ..model import Finger
 from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
 from ..rig.safety import SetpointLimiter, Setpoints
+from ..synergy.model import CHANNELS, channel_of, default_model_path, load_model
 from .realtime import Realtime, check_settings
+from .repair import ON_FINGER_LOSS, FingerLossRepair
 from .solver import (
     LIVE_THREADS,
     SOLVERS,
@@ -179,8 +181,16 @@ class LiveConfig:
     """The CPU wake-up latency to ask for while live [us] (0: idle CPUs poll; None: no
     request). The command line asks for 0. See :mod:`~ocp_hand.live.realtime`."""
 
+    on_finger_loss: str = "synergy"
+    """A finger lost while the others arrive (:mod:`~ocp_hand.live.repair`): ``synergy``
+    fills it in from the others, ``hold`` holds its last measured key frame."""
+    synergy_model: str | None = None
+    """The synergy model's file (None: the shipped one, :mod:`ocp_hand.synergy`)."""
+
     def __post_init__(self) -> None:
         check_settings(self.rt_priority, self.cpu_latency_us)
+        if self.on_finger_loss not in ON_FINGER_LOSS:
+            raise unknown_name("--on-finger-loss", self.on_finger_loss, ON_FINGER_LOSS)
         if self.solver_in not in SOLVERS:
             raise InputError(
                 f"live: solver_in must be one of {', '.join(SOLVERS)}, got {self.solver_in!r}"
@@ -236,6 +246,10 @@ class LiveStats:
     """When the first setpoint went to the rig bus (``time.time()`` [s])."""
     stale_holds: int = 0
     ramps_to_safe: int = 0
+    repaired_keyframes: dict[str, int] = field(default_factory=dict)
+    """Per finger, key frames made while it was lost (``on_finger_loss``)."""
+    finger_losses: int = 0
+    """Times a finger was lost while another arrived."""
     rig_faults: list[str] = field(default_factory=list)
     stopped_by: str = ""
     solve_s: list[float] = field(default_factory=list)
@@ -319,6 +333,8 @@ class LiveStats:
             "first_setpoint_wall_s": self.first_setpoint_wall_s,
             "stale_holds": self.stale_holds,
             "ramps_to_safe": self.ramps_to_safe,
+            "repaired_keyframes": dict(self.repaired_keyframes),
+            "finger_losses": self.finger_losses,
             "rig_faults": list(self.rig_faults),
             "stopped_by": self.stopped_by,
             "solve": pct(self.solve_s),
@@ -502,6 +518,29 @@ def _keyframe_sources(finger: Finger) -> tuple[str | float, ...]:
     return tuple(given if g is None else g for g in glove_sources(finger))
 
 
+def finger_loss_repair(problem: Problem, config: LiveConfig) -> FingerLossRepair:
+    """The loop's repair of a lost finger, its synergy model loaded and checked against the
+    problem's channels (every glove-measured joint the model's kind of channel names)."""
+    if config.on_finger_loss != "synergy":
+        return FingerLossRepair(problem.hand, config.on_finger_loss)
+    path = default_model_path() if config.synergy_model is None else config.synergy_model
+    model = load_model(path)
+    fingers = problem.hand.fingers
+    lacks = [
+        channel_of(f.name, j, f.dim == 3)
+        for f in fingers
+        for j, g in zip(f.joints, glove_sources(f), strict=True)
+        if g is not None and channel_of(f.name, j, f.dim == 3) in CHANNELS
+        and channel_of(f.name, j, f.dim == 3) not in model.channels
+    ]  # fmt: skip
+    if lacks:
+        raise InputError(
+            f"{path}: the synergy model is for other channels "
+            f"({', '.join(model.channels)}); the problem needs {', '.join(lacks)}"
+        )
+    return FingerLossRepair(problem.hand, "synergy", model)
+
+
 def _cannot_reopen(config: BusConfig) -> can.BusABC:
     raise InputError("the glove bus was given open, without a configuration to reopen it")
 
@@ -605,6 +644,13 @@ class LiveLoop:
         self._needs = tuple(
             (f, g) for f, src in self._keyframe_of.items() for g in src if isinstance(g, str)
         )
+        self._needs_of = {f: tuple(k for k in self._needs if k[0] == f) for f in self.fingers}
+        self._joint_rx: dict[tuple[str, str], float] = {}
+        """Reception time of each glove joint's newest value (a lost finger's go stale)."""
+        self.repair = finger_loss_repair(problem, config)
+        self._lost: set[str] = set()
+        self._last_key = -1
+        """Sequence number of the newest key frame given to the solver."""
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
         self._seq0: int | None = None
         self._finger_rx: dict[str, float] = {}
@@ -671,23 +717,65 @@ class LiveLoop:
             self._seq0 = s.sequence - s.sequence % self.step
         glove_t = (s.sequence - self._seq0) / self.sample_rate
         self._offset = min(self._offset, t_rx - glove_t)
-        for f, _ in s.angles_deg:
-            self._finger_rx[f] = t_rx
-        if (s.sequence - self._seq0) % self.step:
-            return
-        part = self._partial.setdefault(s.sequence, {})
-        part.update(s.angles_deg)
-        if all(key in part for key in self._needs):
-            del self._partial[s.sequence]
-            angles: dict[str, tuple[float, ...]] = {
-                f: tuple(part[(f, g)] if isinstance(g, str) else g for g in src)
-                for f, src in self._keyframe_of.items()
-            }
-            self._submit(s.sequence, t_rx, angles)
+        for key in s.angles_deg:
+            self._finger_rx[key[0]] = t_rx
+            self._joint_rx[key] = t_rx
+        if not (s.sequence - self._seq0) % self.step:
+            self._partial.setdefault(s.sequence, {}).update(s.angles_deg)
+        if self._partial:
+            self._complete(t_rx)
         horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
         for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
             self.stats.incomplete_keyframes += 1
+
+    def _finger_lost(self, finger: str, wall_s: float) -> bool:
+        """A joint ``finger``'s key frame needs has had no value for ``stale_cycles`` cycle
+        times (its frames stopped, or its sensors are flagged)."""
+        limit = self.config.stale_cycles * self.decoder.cycle_s[finger]
+        rx = self._joint_rx
+        return any(wall_s - rx.get(key, -np.inf) > limit for key in self._needs_of[finger])
+
+    def _complete(self, t_rx: float) -> None:
+        """Give the solver every key frame that is complete, or whose missing fingers are
+        lost while another finger is there (filled in by :attr:`repair`), oldest first;
+        one older than a key frame already given is dropped (called with ``_lock`` held)."""
+        for q in sorted(self._partial):
+            part = self._partial[q]
+            if q <= self._last_key:
+                del self._partial[q]
+                self.stats.incomplete_keyframes += 1
+                continue
+            missing = tuple(
+                f for f in self.fingers if any(k not in part for k in self._needs_of[f])
+            )
+            present = {
+                f: tuple(part[(f, g)] if isinstance(g, str) else g for g in src)
+                for f, src in self._keyframe_of.items()
+                if f not in missing
+            }
+            if missing:
+                repair = self.repair
+                if (
+                    not present
+                    or not all(repair.can_fill(f) for f in missing)
+                    or not all(self._finger_lost(f, t_rx) for f in missing)
+                ):
+                    continue
+                for f in missing:
+                    self.stats.repaired_keyframes[f] = self.stats.repaired_keyframes.get(f, 0) + 1
+                    if f not in self._lost:
+                        self.stats.finger_losses += 1
+                self._lost = set(missing)
+                angles = {**present, **repair.fill(present, missing)}
+                angles = {f: angles[f] for f in self.fingers}
+            else:
+                self._lost = set()
+                angles = present
+            del self._partial[q]
+            self.repair.observe(angles, tuple(present))
+            self._last_key = q
+            self._submit(q, t_rx, angles)
 
     def _stale(self, wall_s: float) -> tuple[str, ...]:
         """Fingers with no accepted frame for ``stale_cycles`` cycle times, by reception
@@ -795,6 +883,8 @@ class LiveLoop:
         with self._lock:
             stale = self._stale(time.time())
             has_solution = self._solution is not None
+        if len(stale) < len(self.fingers):  # a finger lost, not the glove: filled in
+            stale = ()
         # stale on two setpoint cycles in a row: a stall of the whole process (seen
         # here: 20-40 ms on an idle loop) leaves frames queued, not lost
         self._stale_ticks = self._stale_ticks + 1 if stale else 0
