@@ -693,3 +693,26 @@ def test_a_rig_bus_that_fails_stops_the_stream_as_a_rig_fault(paper):
     assert stats.stopped_by.startswith("rig bus: a setpoint could not be sent (adapter gone")
     assert stats.rig_faults == [stats.stopped_by]
     assert stats.setpoints_sent == 10
+
+
+@pytest.mark.realtime
+def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_dir):
+    """Ring lost for 1 s while it moves, the others on time: the loop goes on (no stale
+    hold), counts the repaired key frames, and the rig follows better than by holding."""
+    problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
+    rep = find_repetition(cyberglove_dir, 1, "scissors", 1)
+    a = rep.angles_deg["ring"][:, 0]
+    t = rep.time_s - rep.time_s[0]
+    starts = np.arange(0.3, t[-1] - 1.3, 0.1)
+    start = float(starts[np.argmax([np.ptp(a[(t >= s) & (t < s + 1.0)]) for s in starts])])
+    motion = motion_from_samples(rep.time_s, rep.angles_deg, 100.0, rep.label)
+    faults = Faults(lose_finger=(("ring", start, 1.0),))
+    rms = {}
+    for mode in ("synergy", "hold"):
+        config = LiveConfig(delay_s=0.25, on_finger_loss=mode)
+        r, tap = demo(problem, motion, f"-lose-{mode}", config, faults=faults)
+        assert r.stats.repaired_keyframes.get("ring", 0) >= 10, r.stats.repaired_keyframes
+        assert r.stats.finger_losses == 1 and r.stats.stale_holds == 0
+        tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
+        rms[mode] = r.follow_rms_deg
+    assert rms["synergy"] < rms["hold"], rms
