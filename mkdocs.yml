@@ -34,6 +34,7 @@ nav:
   - The trajectory optimisation: optimisation.md
   - The data glove: glove.md
   - Live loop and rigs: live.md
+  - A finger the glove loses: synergies.md
   - Batch: batch.md
   - Development: development.md
   - API reference: api.md

@@ -579,6 +579,31 @@ def _real_data_3d(load: Loader) -> list[str]:
     return [*lines, ""]
 
 
+def _repair(load: Loader) -> list[str]:
+    """The ``repair`` table: a lost finger filled in, leave-one-subject-out."""
+    doc = load("repair")
+    if not doc or "change_model" not in doc:
+        return []
+    lines = [
+        f"**A finger the glove loses** (`repair`, median gap RMS [deg]); targets: "
+        f"{_targets(doc)}.",
+        "",
+        "| finger @ gap | gaps | hold | live | below hold | PCHIP | synergy | offline "
+        "| below PCHIP | posture model: live, synergy |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, r in doc["change_model"].items():
+        m = r["median_rms_deg"]
+        pm = doc["posture_model"][key]["median_rms_deg"]
+        lines.append(
+            f"| {key} | {r['gaps']} | {m['hold']:.2f} | {m['live']:.2f} | "
+            f"{r['live_below_hold']:.0%} | {m['pchip']:.2f} | {m['synergy']:.2f} | "
+            f"{m['offline']:.2f} | {r['offline_below_pchip']:.0%} | "
+            f"{pm['live']:.2f}, {pm['synergy']:.2f} |"
+        )
+    return [*lines, ""]
+
+
 SECTIONS: tuple[Callable[[Loader], list[str]], ...] = (
     _ik_paper,
     _ocp_paper_full_hand,
@@ -586,6 +611,7 @@ SECTIONS: tuple[Callable[[Loader], list[str]], ...] = (
     _ocp_window,
     _ocp_3d,
     _ocp_object,
+    _repair,
     _export,
     _ocp_touches_off,
     _real_data,
