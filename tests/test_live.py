@@ -38,7 +38,8 @@ from ocp_hand.live.solver import SOLVERS
 from ocp_hand.problem import load_problem
 from ocp_hand.rig.dbc import DbcRig, DbcRigSimulator, RigFaults, rig_dbc_path
 from ocp_hand.sources import load_keyframes
-from ocp_hand.sources.cyberglove import find_repetition
+from ocp_hand.sources.cyberglove import find_repetition, load_repetitions
+from ocp_hand.synergy.fit import fit_model
 
 LAYOUT = load_layout()
 RIG_DB = load_dbc(rig_dbc_path())
@@ -696,10 +697,14 @@ def test_a_rig_bus_that_fails_stops_the_stream_as_a_rig_fault(paper):
 
 
 @pytest.mark.realtime
-def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_dir):
-    """Ring lost for 1 s while it moves, the others on time: the loop goes on (no stale
-    hold), counts the repaired key frames, and the rig follows better than by holding."""
+def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_dir, tmp_path):
+    """Ring lost for 1 s while it moves most, the others on time, subject 1 and a model
+    fitted without subject 1: the loop goes on (no stale hold), counts the repaired key
+    frames, and inside the gap the rig's ring follows >= 40 % closer than by holding (the
+    issue's live target)."""
     problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
+    model = tmp_path / "fold.npz"
+    fit_model(load_repetitions(cyberglove_dir), exclude_subject=1, rule=False).save(model)
     rep = find_repetition(cyberglove_dir, 1, "scissors", 1)
     a = rep.angles_deg["ring"][:, 0]
     t = rep.time_s - rep.time_s[0]
@@ -707,12 +712,12 @@ def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_
     start = float(starts[np.argmax([np.ptp(a[(t >= s) & (t < s + 1.0)]) for s in starts])])
     motion = motion_from_samples(rep.time_s, rep.angles_deg, 100.0, rep.label)
     faults = Faults(lose_finger=(("ring", start, 1.0),))
-    rms = {}
+    gap = {}
     for mode in ("synergy", "hold"):
-        config = LiveConfig(delay_s=0.25, on_finger_loss=mode)
+        config = LiveConfig(delay_s=0.25, on_finger_loss=mode, synergy_model=str(model))
         r, tap = demo(problem, motion, f"-lose-{mode}", config, faults=faults)
         assert r.stats.repaired_keyframes.get("ring", 0) >= 10, r.stats.repaired_keyframes
         assert r.stats.finger_losses == 1 and r.stats.stale_holds == 0
         tap.check_limits(problem, LiveConfig().max_rate_deg_s, LiveConfig().rate_hz)
-        rms[mode] = r.follow_rms_deg
-    assert rms["synergy"] < rms["hold"], rms
+        gap[mode] = r.follow(("ring",), (start + 0.1, start + 1.0))[0]
+    assert gap["synergy"] <= 0.6 * gap["hold"], gap

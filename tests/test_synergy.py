@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -55,7 +56,8 @@ def _linear_hand(n: int = 60) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndar
     t = np.arange(n) * 0.08
     z = np.column_stack([30 * np.sin(1.3 * t) + 20, 15 * np.cos(0.7 * t + 0.4)])
     mix = np.random.default_rng(3).normal(size=(len(CHANNELS), 2))
-    x = z @ mix.T + np.linspace(-5, 5, len(CHANNELS))
+    x = z @ mix.T
+    x = 40 + 15 * (x - x.mean(axis=0)) / np.abs(x - x.mean(axis=0)).max()  # within the bounds
     joints = {f: np.array(finger_channels(f)) for f in FINGERS}
     return t, x, joints
 
@@ -254,3 +256,33 @@ def test_a_simulated_log_with_a_lost_finger_is_repaired_on_a_held_out_subject(he
     assert len(errors["synergy"]) >= 8
     assert med["synergy"] <= 0.75 * med["pchip"], med
     assert med["synergy"] <= 0.6 * med["hold"], med
+
+
+def test_a_problem_with_repair_fills_in_its_lost_key_frames_and_counts_them(tmp_path, capsys):
+    """`[repair]` in a problem file: the key-frame file lacks the ring's rows for 0.48 s;
+    the solve fills them in, says so on its line and in the result's details, and the
+    trajectory passes through the repaired key frames."""
+    t, x, _ = _linear_hand(24)
+    kf = _drop(_planar_keyframes(t, x), "ring", slice(8, 14))
+    keys = tmp_path / "k.csv"
+    keys.write_text(keyframes_to_csv(kf))
+    paper = (ROOT / "problems" / "full_hand_power_grasp.toml").read_text()
+    text = "\n".join(ln for ln in paper.splitlines() if not ln.startswith("file =")).replace(
+        "[keyframes]", f'[keyframes]\nfile = "{keys}"'
+    )
+    prob = tmp_path / "p.toml"
+    prob.write_text(
+        text.replace('fingers = ["thumb", ', "fingers = [") + '\n[repair]\nmethod = "synergy"\n'
+    )
+    out = tmp_path / "o.json"
+    assert main(["solve", str(prob), "-o", str(out), "--method", "joint-pchip"]) == 0
+    line = capsys.readouterr().out
+    assert "6 key frame(s) repaired (ring 6)" in line, line
+    doc = json.loads(out.read_text())
+    rep = doc["result"]["details"]["repair"]
+    assert rep["repaired"] == {"ring": 6} and rep["this_solve"]["gaps"][0]["frames"] == 6
+    bad = tmp_path / "bad.toml"
+    bad.write_text(prob.read_text().replace('method = "synergy"', 'method = "synergie"'))
+    assert main(["solve", str(bad), "-o", str(tmp_path / "b.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown repair method 'synergie'" in err and len(err.strip().splitlines()) == 1

@@ -585,8 +585,7 @@ def _repair(load: Loader) -> list[str]:
     if not doc or "change_model" not in doc:
         return []
     lines = [
-        f"**A finger the glove loses** (`repair`, median gap RMS [deg]); targets: "
-        f"{_targets(doc)}.",
+        f"**A finger the glove loses** (`repair`, median gap RMS [deg]); targets: {_targets(doc)}.",
         "",
         "| finger @ gap | gaps | hold | live | below hold | PCHIP | synergy | offline "
         "| below PCHIP | posture model: live, synergy |",

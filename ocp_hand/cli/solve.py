@@ -40,6 +40,7 @@ def summary_line(traj: Trajectory, out: str) -> str:
         )
         + ("" if r.success else f"; {r.status.upper()}")
         + _objects_summary(r.details.get("objects"))
+        + _repair_summary(r.details.get("repair"))
         + f" -> {out}"
     )
 
@@ -54,6 +55,14 @@ def _objects_summary(record: dict[str, Any] | None) -> str:
         f"; objects: {record['inside']} key frame(s) moved out (deepest {record['deepest_mm']:.3g}"
         f" mm), {record['on_contact']} onto a contact; the trajectory's deepest {deep:.3g} mm"
     )
+
+
+def _repair_summary(record: dict[str, Any] | None) -> str:
+    """``; N key frames repaired (finger n, ...)`` when some were filled in."""
+    if not record or not record["total"]:
+        return ""
+    per = ", ".join(f"{f} {n}" for f, n in record["repaired"].items())
+    return f"; {record['total']} key frame(s) repaired ({per})"
 
 
 def collect_options(args: argparse.Namespace) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +45,11 @@ class DemoResult:
     follow_max_deg: float
     rig_history: list[tuple[float, dict[str, np.ndarray]]] = field(repr=False, default_factory=list)
     glove_counts: dict[str, Any] = field(default_factory=dict)
+    follow: Callable[[tuple[str, ...] | None, tuple[float, float] | None], tuple[float, float]] = (
+        field(repr=False, default=lambda fingers, span: (float("nan"), float("nan")))
+    )
+    """``follow(fingers, (from_s, to_s))``: RMS and largest error as :attr:`follow_rms_deg`
+    over those fingers (None: all) and that span of glove time [s] (None: all)."""
 
 
 def check_demo(problem: Problem, motion: Motion, rig_faults: RigFaults | None = None) -> None:
@@ -179,9 +185,22 @@ def run_demo(
         if estopper is not None:
             estopper.join()
             estop_bus.shutdown()
-    rms, mx = _follow_error(rig_sim, motion, loop, config, t_start[0] if t_start else np.nan)
+    t0 = t_start[0] if t_start else np.nan
+
+    def follow(
+        fingers: tuple[str, ...] | None, span: tuple[float, float] | None
+    ) -> tuple[float, float]:
+        return _follow_error(rig_sim, motion, loop, config, t0, fingers, span)
+
+    rms, mx = follow(None, None)
     return DemoResult(
-        stats, sim.injected.as_dict(), rms, mx, rig_sim.history, loop.decoder.counts.as_dict()
+        stats,
+        sim.injected.as_dict(),
+        rms,
+        mx,
+        rig_sim.history,
+        loop.decoder.counts.as_dict(),
+        follow,
     )
 
 
@@ -191,6 +210,8 @@ def _follow_error(
     loop: LiveLoop,
     cfg: LiveConfig,
     t_glove0: float,
+    fingers: tuple[str, ...] | None = None,
+    span: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     hist = rig_sim.history
     if not hist:
@@ -201,9 +222,11 @@ def _follow_error(
     # once the window has its first two key frames and the glove has not ended
     played = t - t_glove0 - cfg.delay
     ok = (played >= 2 * cfg.period_s) & (played <= tg[-1])
+    if span is not None:
+        ok &= (played >= span[0]) & (played <= span[1])
     errs = []
     measured = _measured_by(loop.problem)
-    for f in loop.fingers:
+    for f in fingers or loop.fingers:
         pos = np.array([h[1][f] for h in hist])
         for k, j in enumerate(loop.rig_joints[f]):
             if j not in measured[f]:  # the solver's own choice: nothing to follow
