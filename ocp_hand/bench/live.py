@@ -45,6 +45,11 @@ RIG_PORT = 43114
 """The rig's UDP port: a socket on the glove's port would also get the rig's groups."""
 """Multicast groups used only inside the block's own network namespace."""
 PLAY_S = 30.0
+FINGER_LOSS = (
+    "--lose-finger ring:5:1 --lose-finger middle:14:0.48 --sensor-fault little:22:0.8 "
+    "--lose-finger index:26:0.24"
+)
+"""The glove faults of the run with the synergy repair at work (``with_finger_loss``)."""
 TARGETS = {"latency_p50_ms": 1.0, "latency_p99_ms": 5.0, "setpoint_jitter_p99_ms": 2.0}
 
 
@@ -99,7 +104,8 @@ def _netns_command() -> list[str]:
 def bench_live(ctx: Any) -> dict[str, Any]:
     """Three processes in a private network namespace (see the module docstring), once
     with the live loop's solver on a thread of the live process (the default, judged
-    against the targets) and once in a process of its own (``other_solver_in``)."""
+    against the targets), once in a process of its own (``other_solver_in``), and once
+    with fingers lost and a sensor flagged (``with_finger_loss``: the repair at work)."""
     why = _netns_ok()
     if why:
         return {"skipped": why}
@@ -110,6 +116,12 @@ def bench_live(ctx: Any) -> dict[str, Any]:
         out["other_solver_in"] = {"solver_in": other_in} | _brief(_run_live(other_in))
         if LiveConfig().solver_threads > 1:
             out["one_solver_thread"] = {"solver_threads": 1} | _brief(_run_live(default, 1))
+        lossy = _run_live(default, glove_args=FINGER_LOSS)
+        out["with_finger_loss"] = {"glove_faults": FINGER_LOSS} | _brief(lossy)
+        if "live" in lossy:
+            out["with_finger_loss"] |= {
+                k: lossy["live"].get(k) for k in ("repaired_keyframes", "finger_losses")
+            }
     return out
 
 
@@ -125,9 +137,10 @@ def _brief(run: dict[str, Any]) -> dict[str, Any]:
     )
 
 
-def _run_live(solver_in: str, threads: int | None = None) -> dict[str, Any]:
+def _run_live(solver_in: str, threads: int | None = None, glove_args: str = "") -> dict[str, Any]:
     """One run of the three processes, the live loop's solver on a thread or a process (on
-    ``threads`` threads; default the live loop's)."""
+    ``threads`` threads; default the live loop's), the glove simulator given ``glove_args``
+    (its faults)."""
     threads_arg = "" if threads is None else f"--solver-threads {threads}"
     py = sys.executable
     ocp = f"{py} -m ocp_hand"
@@ -156,7 +169,7 @@ def _run_live(solver_in: str, threads: int | None = None) -> dict[str, Any]:
         LIVE=$!
         sleep 8.0
         {ocp} glove simulate grasps.csv --interface udp_multicast --channel {GLOVE_GROUP} \\
-            --summary-json glove.json > glove.out 2>&1
+            {glove_args} --summary-json glove.json > glove.out 2>&1
         wait $LIVE || true
         kill $RIG 2>/dev/null || true
         wait $RIG 2>/dev/null || true

@@ -6,10 +6,11 @@ faulty: :mod:`ocp_hand.glove.decode`) while another finger's key frame is comple
 frame is then made from its **anchor**, the last key frame in which it was measured:
 
 * ``hold``: the anchor's values;
-* ``synergy`` (the default): the anchor's values moved by the synergy model's conditional
-  mean of the finger's change given the present fingers' change since the anchor,
-  ``x_f = x_f(anchor) + B (x_seen - x_seen(anchor))`` (:mod:`ocp_hand.synergy`); a joint
-  the model lacks keeps its anchor value.
+* ``synergy`` (the default): the conditional mean given the present fingers now plus the
+  finger's residual at the anchor (measured minus the conditional mean then), so that with
+  the ``change`` model the anchor moves by the conditional mean of the finger's change
+  given the others' change since (:mod:`ocp_hand.synergy.repair`); a joint the model lacks
+  keeps its anchor value.
 
 Either way the values are clipped into the finger's bounds, and the setpoints they give go
 through the rig's limiter (bounds and rate limits) as every setpoint does. The whole glove
@@ -99,22 +100,23 @@ class FingerLossRepair:
         anchor: Mapping[str, tuple[float, ...]],
         present: Mapping[str, tuple[float, ...]],
     ) -> np.ndarray:
-        assert self.model is not None
+        model = self.model
+        assert model is not None
         seen_fingers = tuple(g for g in present if g in anchor and self._channels.get(g))
         if not seen_fingers:
             return own
+        seen = tuple(c for g in seen_fingers for _, c in self._channels[g])
+        lost = tuple(c for _, c in self._channels[finger])
         key = (finger, seen_fingers)
         gain = self._gain.get(key)
-        seen = tuple(c for g in seen_fingers for _, c in self._channels[g])
         if gain is None:
-            lost = tuple(c for _, c in self._channels[finger])
-            gain = self._gain[key] = self.model.regression(seen, lost)
+            gain = self._gain[key] = model.regression(seen, lost)
         now = np.array([present[g][k] for g in seen_fingers for k, _ in self._channels[g]])
         then = np.array([anchor[g][k] for g in seen_fingers for k, _ in self._channels[g]])
-        change = gain @ (now - then)
+        cols = [k for k, _ in self._channels[finger]]
+        residual = own[cols] - model.conditional_mean(seen, then, lost, gain)
         out = own.copy()
-        for (k, _), d in zip(self._channels[finger], change, strict=True):
-            out[k] = own[k] + d
+        out[cols] = model.conditional_mean(seen, now, lost, gain) + residual
         return out
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from ..keyframes import joints_3d
 from ..sources.cyberglove import Repetition
 from .model import CHANNELS, SynergyModel, finger_channels
-from .repair import pchip_across
+from .repair import pchip_across, residual_bridge
 
 MOTION_DEG = 10.0
 """A gap counts when one of the lost finger's joints moves this far across it [deg]."""
@@ -126,12 +126,11 @@ def gap_estimates(
         t0, t1 = t[s - 1], t[s + m]
         out["truth"].append(own[g])
         out["hold"].append(np.broadcast_to(own[s - 1], (m, len(lost))))
-        out["live"].append(cond[g] + resid[s - 1])
+        out["live"].append(cond[g] + residual_bridge(tg, t0, resid[s - 1], None, None))
         knots = [k for k in (s - 2, s - 1, s + m, s + m + 1) if 0 <= k < t.size]
         pch = pchip_across(t[knots], own[knots], tg)
         out["pchip"].append(pch)
-        frac = ((tg - t0) / (t1 - t0))[:, None]
-        syn = cond[g] + resid[s - 1] + (resid[s + m] - resid[s - 1]) * frac
+        syn = cond[g] + residual_bridge(tg, t0, resid[s - 1], t1, resid[s + m])
         out["synergy"].append(syn)
         out["offline"].append(w * syn + (1 - w) * pch)
     return out

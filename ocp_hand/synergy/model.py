@@ -129,11 +129,17 @@ class SynergyModel:
         return np.linalg.solve(a, b).T
 
     def conditional_mean(
-        self, seen: tuple[int, ...], values_deg: np.ndarray, lost: tuple[int, ...]
+        self,
+        seen: tuple[int, ...],
+        values_deg: np.ndarray,
+        lost: tuple[int, ...],
+        gain: np.ndarray | None = None,
     ) -> np.ndarray:
         """The lost channels' conditional mean [deg] given ``values_deg`` of the seen ones,
-        ``(..., len(seen))`` in, ``(..., len(lost))`` out."""
-        gain = self.regression(seen, lost)
+        ``(..., len(seen))`` in, ``(..., len(lost))`` out (``gain``: :meth:`regression` of
+        these channels, when the caller keeps it)."""
+        if gain is None:
+            gain = self.regression(seen, lost)
         dev = np.asarray(values_deg, dtype=float) - self.mean_deg[list(seen)]
         return self.mean_deg[list(lost)] + dev @ gain.T
 

@@ -10,9 +10,10 @@ gets ``w * synergy + (1 - w) * pchip`` with ``w`` the model's rule
   at the gap's ends, interpolated linearly (one end held at the clip's start or end);
 * ``pchip(t)``: PCHIP through the finger's own key frames.
 
-Live, a finger lost since its last key frame at ``t0`` gets ``cond(t) + r0``: with the
-``change`` model, its last frame moved by the conditional mean of its change given the
-others' change since ``t0``.
+Live (:mod:`ocp_hand.live.repair`, and ``live`` in :mod:`ocp_hand.synergy.evaluate`), a
+finger lost since its last key frame at ``t0`` gets ``cond(t) + r0``: with the ``change``
+model, its last frame moved by the conditional mean of its change given the others' change
+since ``t0``.
 """
 
 from __future__ import annotations
@@ -52,38 +53,6 @@ def pchip_across(t_known: np.ndarray, y_known: np.ndarray, t_s: np.ndarray) -> n
 
     t = np.clip(np.asarray(t_s, dtype=float), t_known[0], t_known[-1])
     return np.asarray(PchipInterpolator(t_known, y_known, axis=0)(t))
-
-
-class LiveRepair:
-    """Live estimates of lost fingers from the others' newest key frame.
-
-    Parameters
-    ----------
-    model : SynergyModel
-        The model and its live rule.
-    seen : tuple of int
-        Model channels present in a key frame (every channel the glove sends).
-    """
-
-    def __init__(self, model: SynergyModel, seen: tuple[int, ...]):
-        self.model = model
-        self.seen = seen
-        self._gain: dict[tuple[tuple[int, ...], tuple[int, ...]], np.ndarray] = {}
-
-    def gain(self, seen: tuple[int, ...], lost: tuple[int, ...]) -> np.ndarray:
-        """The conditional mean's gain for these channels (cached)."""
-        key = (seen, lost)
-        g = self._gain.get(key)
-        if g is None:
-            g = self._gain[key] = self.model.regression(seen, lost)
-        return g
-
-    def conditional(
-        self, seen: tuple[int, ...], values: np.ndarray, lost: tuple[int, ...]
-    ) -> np.ndarray:
-        """Conditional mean of ``lost`` given ``values`` of ``seen`` [deg]."""
-        m = self.model.mean_deg
-        return m[list(lost)] + (np.asarray(values) - m[list(seen)]) @ self.gain(seen, lost).T
 
 
 GRID_TOL_S = 1e-6
@@ -272,7 +241,6 @@ def repair_keyframes(
 
 
 __all__ = [
-    "LiveRepair",
     "RepairReport",
     "pchip_across",
     "repair_keyframes",
