@@ -73,7 +73,7 @@ def run_ocp(
         fs = sol.fingers[fname]
         # the kernel's solutions by its compiled sampler (0.2 ms a finger less on a long clip)
         q = np.radians(fs.degrees(t)) if fs.kernel == "numba" else fs.q_rad(t)
-        if problem.objects:  # where the fast answer goes into one: IPOPT with the rows
+        if problem.objects:  # where the fast answer goes into one: again with the rows
             z, _, _, st = solve_with_objects(
                 fs.form, fs.z, fs.working, problem.objects, problem.contacts,
                 problem.phalanx_radius_mm,
@@ -83,7 +83,8 @@ def run_ocp(
             if st.rounds:
                 q = fs.form.full_angles(fs.form.sample(z, t))
                 object_solves[fname] = {
-                    "rows": st.rows, "pinned_contacts": st.pinned_contacts, "rounds": st.rounds,
+                    "solver": st.solver, "rows": st.rows, "pinned_contacts": st.pinned_contacts,
+                    "rounds": st.rounds,
                     "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
                 }  # fmt: skip
         tips = fs.form.keys.tip_mm

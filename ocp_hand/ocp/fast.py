@@ -25,13 +25,14 @@ SQP iteration and, warm, to the next solve.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.linalg import LinAlgError
 
 from . import banded
-from .formulation import SIGN_ROW, FingerFormulation, Rows
+from .formulation import EXTRA_ROW, SIGN_ROW, FingerFormulation, Rows
 from .objective import angle_weight
 from .tolerances import (
     FLAT_GATE,
@@ -132,6 +133,7 @@ def solve_qp(
     curvature: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     z_now: np.ndarray | None = None,
     exact: bool = False,
+    extra: Rows | None = None,
 ) -> tuple[np.ndarray, Rows, np.ndarray]:
     """``min 1/2 z'Hz + g'z`` s.t. the equality rows ``eq`` and the bounds everywhere.
 
@@ -145,6 +147,9 @@ def solve_qp(
 
     ``curvature`` (Hessian entries ``P``, with the point ``z_now``) adds the fingertip
     rows' curvature: the QP's objective is then ``f(z) + 1/2 (z - z_now)' P (z - z_now)``.
+
+    ``extra`` are further inequality rows, candidates from the start but not in the warm
+    working set (the object rows, :mod:`~ocp_hand.ocp.objects`).
 
     With ``exact`` (the ``exact_touches`` option), once no point is violated the active
     bound rows inside segments are moved onto their splines' extremes
@@ -166,7 +171,7 @@ def solve_qp(
     if curvature is not None and curvature[2].size and z_now is not None:
         pz = np.bincount(curvature[0], weights=curvature[2] * z_now[curvature[1]], minlength=form.n)
         g = form.g - pz
-    cand = warm
+    cand = warm if extra is None or not len(extra) else warm.concat(extra)
     active = np.arange(len(warm))
 
     def factor(act: np.ndarray) -> KKT:
@@ -267,17 +272,29 @@ def solve_qp(
     raise LinAlgError(f"working set did not settle in {budget} exchanges")
 
 
+ExtraRows = Callable[[np.ndarray, np.ndarray], tuple[Rows, Rows]]
+"""``(z, active ids) -> (warm rows, candidate rows)``: nonlinear inequality rows linearised
+at ``z`` (the object rows), split into those active at the last QP (``active ids``, their
+``key[:, 4]``) and the others."""
+
+
 def solve_finger(
     form: FingerFormulation,
     z0: np.ndarray,
     working: Rows | None = None,
     max_iter: int = 200,
     exact: bool | None = None,
+    extra_rows: ExtraRows | None = None,
+    extra_eq: Rows | None = None,
 ) -> tuple[np.ndarray, Rows, FastStats]:
     """Gauss-Newton SQP on one finger from ``z0`` (and a working set, when warm).
 
     ``exact`` (default: the ``exact_touches`` option) moves the bound rows onto the touches
-    (:func:`solve_qp`); a solve that fails with it is made again without.
+    (:func:`solve_qp`); a solve that fails with it is made again without. ``extra_rows``
+    adds nonlinear inequality rows, linearised at every iterate (the object rows; their
+    ``key[:, 2]`` is :data:`~ocp_hand.ocp.formulation.EXTRA_ROW` or more); the working set
+    returned holds the bound rows only. ``extra_eq`` are further linear equality rows (a contact's
+    rate rows, :func:`~ocp_hand.ocp.objects.contact_rate_rows`).
 
     Returns
     -------
@@ -293,13 +310,15 @@ def solve_finger(
         exact = form.options.exact_touches
     stats = FastStats()
     w = working if working is not None else Rows.empty()
-    w = _remake(form, w)
+    w = _remake(form, w.take(w.key[:, 2] < EXTRA_ROW))
     z = np.asarray(z0, dtype=float).copy()
+    extra_active = np.zeros(0, dtype=int)
+    eq_fixed = form.eq_fixed if extra_eq is None else form.eq_fixed.concat(extra_eq)
     try:
         tip_rows, err = form.tip_rows(z)
         step = np.inf
         lam_tip = np.zeros(len(tip_rows))
-        ne_fixed = len(form.eq_fixed)
+        ne_fixed = len(eq_fixed)
         flat = 0
         for it in range(1, max_iter + 1):
             # the splines are searched for new bound points once the iterates settle (or
@@ -308,9 +327,18 @@ def solve_finger(
             # the fingertip rows' curvature matters where nothing else holds the knots: in
             # mode "tip" (no angle target) the family of poses reaching a fingertip is curved
             curv = form.curvature(z, lam_tip) if angle_weight(form.terms) == 0 else None
+            cand = None
+            if extra_rows is not None:  # re-linearised here; the last QP's active ones warm
+                warm_x, cand = extra_rows(z, extra_active)
+                w = w.concat(warm_x)
             z_new, w, lam_eq = solve_qp(
-                form, form.eq_fixed.concat(tip_rows), w, stats, search, curv, z, exact
+                form, eq_fixed.concat(tip_rows), w, stats, search, curv, z, exact, cand
             )
+            if extra_rows is not None:
+                is_x = w.key[:, 2] >= EXTRA_ROW
+                extra_active = w.key[is_x, 4]
+                w = w.take(~is_x)
+                w = Rows(w.idx[:, :6], w.coef[:, :6], w.rhs, w.stage, w.key, w.tau)
             lam_tip = lam_eq[ne_fixed:]
             dz = z_new - z
             step = float(np.max(np.abs(dz), initial=0.0))

@@ -60,6 +60,9 @@ T = spline.TIME_SCALE_S
 SIGN_ROW = 10
 """Row orders from this up are sign rows on a knot's rate or acceleration (see
 :meth:`FingerFormulation.point_rows`)."""
+EXTRA_ROW = 100
+"""The order column of a nonlinear inequality row linearised at an iterate (an object row,
+:mod:`~ocp_hand.ocp.objects`; its ``key[:, 4]`` is its number there): no bound row."""
 
 
 def inside_segment(order: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -108,13 +111,33 @@ class Rows:
         return int(self.rhs.size)
 
     def concat(self, other: Rows) -> Rows:
+        a, b = self, other
+        if a.idx.shape[1] != b.idx.shape[1]:  # rows of several segments' joints are wider
+            width = max(a.idx.shape[1], b.idx.shape[1])
+            a, b = a.widened(width), b.widened(width)
         return Rows(
-            np.vstack([self.idx, other.idx]),
-            np.vstack([self.coef, other.coef]),
-            np.concatenate([self.rhs, other.rhs]),
-            np.concatenate([self.stage, other.stage]),
-            np.vstack([self.key, other.key]),
-            np.concatenate([self.tau, other.tau]),
+            np.vstack([a.idx, b.idx]),
+            np.vstack([a.coef, b.coef]),
+            np.concatenate([a.rhs, b.rhs]),
+            np.concatenate([a.stage, b.stage]),
+            np.vstack([a.key, b.key]),
+            np.concatenate([a.tau, b.tau]),
+        )
+
+    def widened(self, width: int) -> Rows:
+        """The rows with ``width`` entries each (padded with repeats of the first unknown
+        and zero coefficients)."""
+        extra = width - self.idx.shape[1]
+        if extra <= 0:
+            return self
+        first = self.idx[:, :1] if self.idx.shape[1] else np.zeros((len(self), 1), dtype=int)
+        return Rows(
+            np.hstack([self.idx, np.repeat(first, extra, axis=1)]),
+            np.hstack([self.coef, np.zeros((len(self), extra))]),
+            self.rhs,
+            self.stage,
+            self.key,
+            self.tau,
         )
 
     def take(self, sel: np.ndarray) -> Rows:

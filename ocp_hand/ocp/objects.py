@@ -1,13 +1,16 @@
 """No finger through an object anywhere on the spline, and the contacts' pads on its surface:
-the OCP with object rows, solved by IPOPT on the one formulation (:func:`solve_with_objects`).
+the OCP with object rows (:func:`solve_with_objects`), solved by the fast solver with the rows
+linearised at every iterate, and by IPOPT on the one formulation where it fails (or asked).
 
 **Rows.** An object row says that one bone's capsule is out of one object at one time of
 the spline: ``sdf(R^T (p - c)) - r >= 0`` with ``p`` the point at a fixed place ``s`` along
 the bone (``a + s (b - a)``, its ends by the forward kinematics of the spline's joint angles
-at that time), ``sdf`` the shape's closed form as a CasADi expression
-(:func:`casadi_signed_distance`). **Contacts**: each contact key frame is pinned to its
-key-frame angles, which the key frames' move put on the surface
-(:func:`pinned_at_contacts`).
+at that time), ``sdf`` the shape's closed form (numpy for the fast solver, whose rows are
+the linearisation at the iterate with the gradient by central differences,
+:func:`linearised_rows`; a CasADi expression for IPOPT, :func:`casadi_signed_distance`).
+**Contacts**: each contact key frame is pinned to its key-frame angles, which the key
+frames' move put on the surface (:func:`pinned_at_contacts`), and the pad's distance has
+rate 0 there (:func:`contact_rate_rows`: it is 0 at the knot and >= 0 on either side).
 
 **Exchange.** As the joint bounds are (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
 new_points`): solve, search the spline for the worst point of each bone in each object
@@ -17,9 +20,8 @@ bone within :data:`REFINE_BELOW_MM` refined by golden section in time, and along
 row there for every one deeper than :data:`OBJECT_ADD_MM` (and, next to a row of the same
 bone, rows halfway to it on both sides: the rows converge on a touch and each round's worst
 point falls between them, and the gap around a touch then closes 16 times a round, not 4),
-solve again; until no row is added and no bound is broken. The fast solver does not take
-objects: a finger whose fast answer goes into an object, or misses a contact, is solved
-again here from it (the answer's record says so).
+solve again; until no row is added and no bound is broken. A finger whose object-free
+answer goes into no object and meets every contact keeps it.
 
 Mesh objects have no closed form here: the OCP refuses them in one line.
 """
@@ -34,12 +36,20 @@ import casadi as ca
 import numpy as np
 
 from .._casadi import IPOPT_LOCK
-from ..errors import InputError
+from ..errors import InputError, unknown_name
 from ..kinematics import chain_expression
 from ..objects.distance import golden_min
-from ..objects.scene import Contact, GraspObject, bone_names, bone_radii, object_distances
+from ..objects.scene import (
+    Contact,
+    GraspObject,
+    bone_names,
+    bone_radii,
+    bone_segments,
+    object_distances,
+)
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
-from .formulation import FingerFormulation, Rows
+from .fast import solve_finger
+from .formulation import EXTRA_ROW, FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
 from .tolerances import MAX_ROUNDS, VIOLATION_ADD
 
@@ -50,6 +60,8 @@ REFINE_BELOW_MM = 1.0
 """A bone whose sampled distance to an object is below this in a knot interval has its worst
 time there refined (golden section between the samples next to its sampled worst) [mm]."""
 
+SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
+"""Who solves a finger with object rows: ``auto`` the fast solver, IPOPT where it fails."""
 OBJECT_ADD_MM = 1e-9
 """A bone deeper than this in an object at its worst point gets a row [mm]."""
 
@@ -128,6 +140,9 @@ class ObjectStats:
     converged: bool = False
     message: str = ""
     wall_s: float = 0.0
+    solver: str = "ipopt"
+    """Which solver gave the answer: ``fast`` (the SQP with linearised object rows) or
+    ``ipopt`` (the fast one failed, or was not tried)."""
 
 
 def _bones(form: FingerFormulation, q: Any) -> tuple[list[Any], list[Any]]:
@@ -161,31 +176,42 @@ def violations(
     tol_mm: float = OBJECT_ADD_MM,
 ) -> list[tuple[float, int, int, float, float]]:
     """Every (time, object, bone, place, depth) where a bone is deeper than ``tol_mm`` at
-    its worst point in a knot interval (see the module docstring)."""
+    its worst point in a knot interval (see the module docstring): every bone near an
+    object is refined at each local minimum of its samples in each interval (its worst
+    point can lie between them, and rows leave several touches in an interval), all of
+    them in one golden section."""
     knots = form.keys.time_s
-    out = []
-    for i in range(knots.size - 1):
-        t = np.linspace(knots[i], knots[i + 1], SEARCH_SAMPLES + 1)
-        d, _ = distances(form, z, t, objects, radii)  # (O, n, S)
-        worst = d.min(axis=1)  # (O, S)
-        # every bone near an object is refined at each local minimum of its samples: its
-        # worst point can lie between them, and rows leave several touches in an interval
-        for o, b in zip(*np.nonzero(worst < REFINE_BELOW_MM), strict=True):
-            v = d[o, :, b]
-            left = np.r_[True, v[1:] <= v[:-1]]
-            right = np.r_[v[:-1] <= v[1:], True]
-            for k in np.flatnonzero(left & right & (v < REFINE_BELOW_MM)).tolist():
-                lo, hi = float(t[max(k - 1, 0)]), float(t[min(k + 1, t.size - 1)])
+    grid = np.linspace(0.0, 1.0, SEARCH_SAMPLES + 1)
+    t = knots[:-1, None] + (knots[1:] - knots[:-1])[:, None] * grid[None, :]  # (I, S+1)
+    d, _ = distances(form, z, t.ravel(), objects, radii)  # (O, I (S+1), B)
+    n_obj, _, n_bone = d.shape
+    v = d.reshape(n_obj, *t.shape, n_bone)  # (O, I, S+1, B)
+    ones = np.ones((n_obj, t.shape[0], 1, n_bone), dtype=bool)
+    left = np.concatenate([ones, v[:, :, 1:] <= v[:, :, :-1]], axis=2)
+    right = np.concatenate([v[:, :, :-1] <= v[:, :, 1:], ones], axis=2)
+    o, i, k, b = np.nonzero(left & right & (v < REFINE_BELOW_MM))
+    if o.size == 0:
+        return []
+    lo = t[i, np.maximum(k - 1, 0)]
+    hi = t[i, np.minimum(k + 1, SEARCH_SAMPLES)]
+    rows = np.arange(o.size)
 
-                def depth(tt: np.ndarray, o: int = o, b: int = b) -> np.ndarray:
-                    dd, _ = distances(form, z, tt, objects[o : o + 1], radii)
-                    return dd[0, :, b]
+    def depth_at(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # each candidate's own bone and object only (not every bone in every object)
+        ends_a, ends_b = bone_segments(form.finger, form.full_angles(form.sample(z, tt)))
+        pa, pb = ends_a[rows, b], ends_b[rows, b]
+        dist, place = np.empty(rows.size), np.empty(rows.size)
+        for oo in np.unique(o):
+            m = o == oo
+            dist[m], place[m] = objects[int(oo)].capsule_distance(pa[m], pb[m], radii[b[m]])
+        return dist, place
 
-                best_t = float(golden_min(depth, np.array([lo]), np.array([hi]))[0])
-                dd, ss = distances(form, z, np.array([best_t]), objects[o : o + 1], radii)
-                if dd[0, 0, b] < -tol_mm:
-                    out.append((best_t, int(o), int(b), float(ss[0, 0, b]), float(-dd[0, 0, b])))
-    return out
+    best_t = golden_min(lambda tt: depth_at(tt)[0], lo, hi)
+    deep, place = depth_at(best_t)
+    return [
+        (float(best_t[m]), int(o[m]), int(b[m]), float(place[m]), float(-deep[m]))
+        for m in np.flatnonzero(deep < -tol_mm)
+    ]
 
 
 def contact_knots(
@@ -209,13 +235,23 @@ def _rows_nlp(
     rows: ObjectRows,
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
+    linear: tuple[Rows, Rows] = (Rows.empty(), Rows.empty()),
 ) -> Any:
-    """The extra rows for :func:`~ocp_hand.ocp.ipopt._nlp`: ``(x, angles) -> (g, lbg, ubg)``."""
+    """The extra rows for :func:`~ocp_hand.ocp.ipopt._nlp`: ``(x, angles) -> (g, lbg, ubg)``:
+    the object rows, and the ``linear`` equalities and inequalities (``coef . x <= rhs``;
+    the contact knots' rates, :func:`contact_rate_rows`)."""
 
     def extra(x: Any, angles: Any) -> tuple[list[Any], list[np.ndarray], list[np.ndarray]]:
         g: list[Any] = []
+        lin_lb, lin_ub = [], []
+        for r, is_eq in ((linear[0], True), (linear[1], False)):
+            for i in range(len(r)):
+                terms = zip(r.coef[i], r.idx[i], strict=True)
+                g.append(sum(float(c) * x[int(j)] for c, j in terms if c))
+                lin_lb.append(float(r.rhs[i]) if is_eq else -np.inf)
+                lin_ub.append(float(r.rhs[i]))
         if not len(rows):
-            return g, [], []
+            return g, [np.array(lin_lb)], [np.array(lin_ub)]
         q_t = form.sample_symbolic(x, np.asarray(rows.time_s))
         lb, ub = [], []
         for i in range(len(rows)):
@@ -227,9 +263,147 @@ def _rows_nlp(
             g.append(casadi_signed_distance(o.shape, local) - float(radii[k]))
             lb.append(0.0)
             ub.append(np.inf)
-        return g, [np.array(lb)], [np.array(ub)]
+        return g, [np.array(lin_lb + lb)], [np.array(lin_ub + ub)]
 
     return extra
+
+
+GRADIENT_STEP_RAD = 1e-6
+"""Central-difference step of an object row's gradient in the joint angles [rad]."""
+CONTACT_RATE_ROW = EXTRA_ROW + 1
+"""The order column of a contact knot's rate inequality (:func:`contact_rate_rows`)."""
+ROW_SCALE = 1e-3
+"""The fast solver's object rows are in metres (mm times this): their gradients then
+have the size of the bound rows' (rad), for the working set's tolerances."""
+
+
+def row_values(
+    form: FingerFormulation,
+    q_free: np.ndarray,
+    rows: ObjectRows,
+    sel: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> np.ndarray:
+    """Each selected row's ``sdf - r`` [mm] at free-joint angles ``q_free`` (len(sel), nj)
+    [rad] (its point at its place along its bone)."""
+    a, b = bone_segments(form.finger, form.full_angles(q_free))  # (n, S, 3)
+    bone = np.asarray(rows.bone)[sel]
+    s = np.asarray(rows.s)[sel][:, None]
+    n = np.arange(sel.size)
+    p = a[n, bone] + s * (b[n, bone] - a[n, bone])
+    out = np.empty(sel.size)
+    obj = np.asarray(rows.obj)[sel]
+    for o in np.unique(obj):
+        m = obj == o
+        out[m] = objects[int(o)].signed_distance(p[m]) - radii[bone[m]]
+    return out
+
+
+def linearised_rows(
+    form: FingerFormulation,
+    z: np.ndarray,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> Rows:
+    """The object rows linearised at ``z``, for the fast solver: ``-grad . z <= g(z_now) -
+    grad . z_now`` (``g = (sdf - r) * ROW_SCALE``, its gradient by central differences in
+    the joint angles), each over its segment's unknowns of every joint, ``key[:, 2]``
+    :data:`~ocp_hand.ocp.formulation.EXTRA_ROW` and ``key[:, 4]`` the row's number."""
+    m = len(rows)
+    if m == 0:
+        return Rows.empty()
+    seg, basis = form.sample_basis(np.asarray(rows.time_s))
+    q = form.sample_on(z, seg, basis)  # (m, nj)
+    nj = form.nj
+    h = GRADIENT_STEP_RAD
+    sel = np.arange(m)
+    g0 = row_values(form, q, rows, sel, objects, radii)
+    grad = np.empty((m, nj))
+    for j in range(nj):
+        qp, qm = q.copy(), q.copy()
+        qp[:, j] += h
+        qm[:, j] -= h
+        grad[:, j] = (
+            row_values(form, qp, rows, sel, objects, radii)
+            - row_values(form, qm, rows, sel, objects, radii)
+        ) / (2 * h)
+    g0, grad = g0 * ROW_SCALE, grad * ROW_SCALE
+    idx = np.concatenate([form.segment_vars(seg, np.full(m, j)) for j in range(nj)], axis=1)
+    coef = -(grad[:, :, None] * basis[:, None, :]).reshape(m, nj * 6)
+    rhs = g0 + np.einsum("mi,mi->m", coef, z[idx])
+    key = np.column_stack([seg, np.zeros(m, int), np.full(m, EXTRA_ROW), np.zeros(m, int), sel])
+    return Rows(idx, coef, rhs, seg + 1, key, np.zeros(m))
+
+
+def contact_rate_rows(
+    form: FingerFormulation,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii: np.ndarray,
+) -> tuple[Rows, Rows]:
+    """Rows on the rates at each pinned contact knot (``form`` pinned there,
+    :func:`pinned_at_contacts`): the pad is on the surface at the knot and out of the object
+    on either side, so the pad's distance does not change there, ``grad g . v = 0``
+    (``grad g`` at the pinned pose, ``v`` the knot's rates); at the first knot only
+    ``>= 0``, at the last ``<= 0``. Implied by the object rows; without them the rows
+    converge on the knot ever closer and ever more alike (the fast solver's QP then fails,
+    measured on the handrail's index finger). Returns the equalities and the inequalities."""
+    knots = contact_knots(form, objects, contacts)
+    if not knots:
+        return Rows.empty(), Rows.empty()
+    nj, h = form.nj, GRADIENT_STEP_RAD
+    eq, ineq = [], []
+    for k, o, b in knots:
+        q = form.pin_value.reshape(-1, nj)[[int(i) for i in np.flatnonzero(form.pinned)].index(k)]
+        _, place = distances(form, _knot_z(form, q, k), form.keys.time_s[k : k + 1],
+                             objects[o : o + 1], radii)  # fmt: skip
+        rows = ObjectRows()
+        rows.add(float(form.keys.time_s[k]), 0, b, float(place[0, 0, b]))
+        one = (objects[o],)
+        grad = np.empty(nj)
+        for j in range(nj):
+            qp, qm = q.copy(), q.copy()
+            qp[j] += h
+            qm[j] -= h
+            sel = np.zeros(1, dtype=int)
+            grad[j] = (
+                row_values(form, qp[None], rows, sel, one, radii)[0]
+                - row_values(form, qm[None], rows, sel, one, radii)[0]
+            ) / (2 * h)
+        idx = np.full(6, form.var(k, 0, 1))
+        idx[:nj] = form.var(k, np.arange(nj), 1)
+        coef = np.zeros(6)
+        coef[:nj] = grad / max(float(np.abs(grad).max()), 1e-300)
+        if k == 0:  # out of it after the first knot: -grad . v <= 0
+            ineq.append((idx, -coef, k))
+        elif k == form.K - 1:  # out of it before the last: grad . v <= 0
+            ineq.append((idx, coef, k))
+        else:
+            eq.append((idx, coef, k))
+
+    def rows_of(items: list[tuple[np.ndarray, np.ndarray, int]], key: int) -> Rows:
+        if not items:
+            return Rows.empty()
+        m = len(items)
+        kk = np.array([i[2] for i in items])
+        keys = np.full((m, 5), key)
+        if key >= 0:
+            keys = np.column_stack([np.clip(kk, 0, form.K - 2), np.zeros(m, int),
+                                    np.full(m, CONTACT_RATE_ROW), np.zeros(m, int),
+                                    -1 - np.arange(m)])  # fmt: skip
+        return Rows(np.stack([i[0] for i in items]), np.stack([i[1] for i in items]),
+                    np.zeros(m), kk, keys, np.where(kk == 0, 0.0, 1.0))  # fmt: skip
+
+    return rows_of(eq, -1), rows_of(ineq, 0)
+
+
+def _knot_z(form: FingerFormulation, q: np.ndarray, k: int) -> np.ndarray:
+    """Unknowns that put the free joints at ``q`` at knot ``k`` (others 0), for sampling."""
+    z = np.zeros(form.n)
+    z[form.var(k, np.arange(form.nj), 0)] = q
+    return z
 
 
 def pinned_at_contacts(
@@ -256,11 +430,13 @@ def solve_with_objects(
     objects: tuple[GraspObject, ...],
     contacts: tuple[Contact, ...],
     radii_override: dict[str, list[float]] | None = None,
+    solver: str = "auto",
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
-    """IPOPT on one finger with the object rows and the contacts pinned (see the module
-    docstring), from ``z0`` and the bound rows ``points``; ``z0`` itself (no round,
-    ``stats.rounds == 0``) where it goes into no object and meets every contact. One finger
-    at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
+    """One finger with the object rows and the contacts pinned (see the module docstring),
+    from ``z0`` and the bound rows ``points``; ``z0`` itself (no round, ``stats.rounds ==
+    0``) where it goes into no object and meets every contact. ``solver`` (:data:`SOLVERS`):
+    the fast solver, then IPOPT where it fails (``auto``), or only one of them; IPOPT one
+    finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
     for o in objects:
         check_ocp_shape(o.shape)  # a mesh: one line, before work
     radii = bone_radii(form.finger, radii_override)
@@ -268,8 +444,85 @@ def solve_with_objects(
     if not found and contacts_met(form, z0, objects, contacts, radii):
         stats = ObjectStats(converged=True, message="out of every object, on every contact")
         return z0, points, ObjectRows(), stats
+    if solver not in SOLVERS:
+        raise unknown_name("solver with objects", solver, SOLVERS)
+    fast = None
+    if solver != "ipopt":
+        fast = _solve_fast(form, z0, points, objects, contacts, radii, found)
+        if fast[3].converged or solver == "fast":
+            return fast
     with IPOPT_LOCK:
-        return _solve(form, z0, points, objects, contacts, radii, found)
+        out = _solve(form, z0, points, objects, contacts, radii, found)
+    if fast is not None:
+        out[3].message += f" (the fast solver's: {fast[3].message})"
+        out[3].wall_s += fast[3].wall_s
+    return out
+
+
+def _splitter(
+    form: FingerFormulation,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    fixed: Rows,
+) -> Any:
+    """The fast solver's ``extra_rows``: the object rows linearised at an iterate, those
+    active at the last QP apart (:data:`~ocp_hand.ocp.fast.ExtraRows`), and the linear
+    ``fixed`` inequalities (the contact knots' rates) as candidates."""
+
+    def split(z: np.ndarray, active: np.ndarray) -> tuple[Rows, Rows]:
+        r = linearised_rows(form, z, rows, objects, radii)
+        on = np.isin(r.key[:, 4], active)
+        return r.take(on), r.take(~on).concat(fixed)
+
+    return split
+
+
+def _solve_fast(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii: np.ndarray,
+    found: list[tuple[float, int, int, float, float]],
+) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
+    """The exchange of the module docstring with the fast solver (Gauss-Newton SQP, the
+    object rows linearised at every iterate: :func:`~ocp_hand.ocp.fast.solve_finger`)."""
+    t0 = time.perf_counter()
+    stats = ObjectStats(solver="fast")
+    pinned = pinned_at_contacts(form, objects, contacts)
+    z = np.asarray(z0, dtype=float)
+    if pinned is not form:  # the pinned contact knots move the start: search it again
+        z = z.copy()
+        z[pinned.pin_index] = pinned.pin_value
+        found = violations(pinned, z, objects, radii)
+    rows = ObjectRows()
+    for t_at, o, b, s_at, _ in found:
+        rows.add(t_at, o, b, s_at)
+    w = points
+    rate_eq, rate_ineq = contact_rate_rows(pinned, objects, contacts, radii)
+    for rnd in range(1, MAX_ROUNDS + 1):
+        split = _splitter(pinned, rows, objects, radii, rate_ineq)
+        z, w, st = solve_finger(pinned, z, w, exact=False, extra_rows=split, extra_eq=rate_eq)
+        stats.rounds = rnd
+        stats.iterations += st.sqp_iterations
+        if not st.converged:
+            stats.message = f"fast solver with objects: {st.message}"
+            break
+        new_o = violations(pinned, z, objects, radii)
+        for t_at, o, b, s_at, _ in new_o:
+            rows.add_beside(t_at, o, b, s_at)
+        if not new_o:
+            stats.converged = True
+            stats.message = f"fast solver with objects: {st.message}, {rnd} round(s)"
+            break
+    else:
+        stats.message = f"object rows did not settle in {MAX_ROUNDS} rounds (fast solver)"
+    stats.rows = len(rows)
+    stats.pinned_contacts = len(contact_knots(form, objects, contacts))
+    stats.wall_s = time.perf_counter() - t0
+    return z, w, rows, stats
 
 
 def _solve(
@@ -292,8 +545,9 @@ def _solve(
     rows = ObjectRows()
     for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
+    rate = contact_rate_rows(form, objects, contacts, radii)
     for rnd in range(1, MAX_ROUNDS + 1):
-        extra = _rows_nlp(form, rows, objects, radii)
+        extra = _rows_nlp(form, rows, objects, radii, rate)
         solver, lbg, ubg = _nlp(form, pts, None, extra=extra)
         sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         st = solver.stats()
@@ -353,6 +607,7 @@ def contacts_met(
 __all__ = [
     "OBJECT_ADD_MM",
     "SEARCH_SAMPLES",
+    "SOLVERS",
     "ObjectRows",
     "ObjectStats",
     "casadi_signed_distance",
