@@ -525,6 +525,36 @@ def _solve_fast(
     return z, w, rows, stats
 
 
+def ipopt_once(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    rate: tuple[Rows, Rows],
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """One IPOPT solve of ``form`` (pinned at its contacts) with the bound rows ``points``,
+    the object rows ``rows`` and the contact knots' ``rate`` rows, from ``z0``: the answer
+    and IPOPT's stats (``iter_count`` summed over a second solve that stops on a feasible
+    plateau where the first ran out of iterations)."""
+    lbx, ubx = variable_bounds(form)
+    z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
+    extra = _rows_nlp(form, rows, objects, radii, rate)
+    solver, lbg, ubg = _nlp(form, points, None, extra=extra)
+    sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    st = dict(solver.stats())
+    if str(st.get("return_status", "")) == "Maximum_Iterations_Exceeded":
+        # as the bound rows' solve does: again, stopping on a feasible plateau
+        # (ocp.ipopt.PLATEAU_STOP; measured, the handrail's thumb in mode both)
+        iters = int(st.get("iter_count", 0))
+        solver, lbg, ubg = _nlp(form, points, None, plateau=True, extra=extra)
+        sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        st = dict(solver.stats())
+        st["iter_count"] = iters + int(st.get("iter_count", 0))
+    return np.asarray(sol["x"], dtype=float).ravel(), st
+
+
 def _solve(
     form: FingerFormulation,
     z0: np.ndarray,
@@ -547,20 +577,9 @@ def _solve(
         rows.add(t_at, o, b, s_at)
     rate = contact_rate_rows(form, objects, contacts, radii)
     for rnd in range(1, MAX_ROUNDS + 1):
-        extra = _rows_nlp(form, rows, objects, radii, rate)
-        solver, lbg, ubg = _nlp(form, pts, None, extra=extra)
-        sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        st = solver.stats()
+        z, st = ipopt_once(form, z, pts, rows, objects, radii, rate)
         stats.iterations += int(st.get("iter_count", 0))
-        if str(st.get("return_status", "")) == "Maximum_Iterations_Exceeded":
-            # as the bound rows' solve does: again, stopping on a feasible plateau
-            # (ocp.ipopt.PLATEAU_STOP; measured, the handrail's thumb in mode both)
-            solver, lbg, ubg = _nlp(form, pts, None, plateau=True, extra=extra)
-            sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            st = solver.stats()
-            stats.iterations += int(st.get("iter_count", 0))
         stats.rounds = rnd
-        z = np.asarray(sol["x"], dtype=float).ravel()
         status = str(st.get("return_status", ""))
         if not st.get("success", False) and status not in (
             "Solved_To_Acceptable_Level",
