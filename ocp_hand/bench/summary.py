@@ -518,18 +518,20 @@ def _ocp_object(load: Loader) -> list[str]:
         "",
         "| problem | with objects [s] | without [s] | ratio | key frames moved (deepest) "
         "| penetration, dense [mm] | the object-free answer's [mm] | contact [mm] "
-        "| answer moved [deg] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| answer moved [deg] | fingers solved again (by whom) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in doc["cases"].values():
         contact = c["contact_error_mm"]
+        again = c.get("object_solves", {})
+        who = ", ".join(f"{f} {v.get('solver', 'ipopt')}" for f, v in again.items()) or "-"
         lines.append(
             f"| {c['problem']} | {c['wall_with_objects_s']:.2f} | "
             f"{c['wall_without_objects_s']:.4f} | {c['ratio']:.0f} | {c['keyframes_inside']} "
             f"({c['keyframes_deepest_mm']:.2f} mm) | {c['penetration_dense_mm']:.1e} | "
             f"{c['penetration_dense_without_rows_mm']:.2f} | "
             f"{'-' if contact is None else f'{contact:.1e}'} | "
-            f"{c['change_from_object_free_deg']:.1f} |"
+            f"{c['change_from_object_free_deg']:.1f} | {who} |"
         )
     return [*lines, "", f"Window: {doc['window']}.", ""]
 
