@@ -649,6 +649,8 @@ class LiveLoop:
         """Reception time of each glove joint's newest value (a lost finger's go stale)."""
         self.repair = finger_loss_repair(problem, config)
         self._lost: set[str] = set()
+        self._loss_checked = -np.inf
+        """Reception time the waiting key frames were last looked at for lost fingers."""
         self._last_key = -1
         """Sequence number of the newest key frame given to the solver."""
         self._partial: dict[int, dict[tuple[str, str], float]] = {}
@@ -721,9 +723,17 @@ class LiveLoop:
             self._finger_rx[key[0]] = t_rx
             self._joint_rx[key] = t_rx
         if not (s.sequence - self._seq0) % self.step:
-            self._partial.setdefault(s.sequence, {}).update(s.angles_deg)
-        if self._partial:
-            self._complete(t_rx)
+            part = self._partial.setdefault(s.sequence, {})
+            part.update(s.angles_deg)
+            if s.sequence <= self._last_key:  # a newer one went first (filled in): too late
+                del self._partial[s.sequence]
+                self.stats.incomplete_keyframes += 1
+            elif all(key in part for key in self._needs):
+                self._give(s.sequence, t_rx, ())
+        # a lost finger's key frames, looked for once a glove sample period (not per frame)
+        if self._partial and t_rx - self._loss_checked >= 1.0 / self.sample_rate:
+            self._loss_checked = t_rx
+            self._fill_lost(t_rx)
         horizon = max(2 * self.step, self.decoder.reorder_window + 2)  # a held frame may lag
         for old in [q for q in self._partial if q < s.sequence - horizon]:
             del self._partial[old]
@@ -736,46 +746,48 @@ class LiveLoop:
         rx = self._joint_rx
         return any(wall_s - rx.get(key, -np.inf) > limit for key in self._needs_of[finger])
 
-    def _complete(self, t_rx: float) -> None:
-        """Give the solver every key frame that is complete, or whose missing fingers are
-        lost while another finger is there (filled in by :attr:`repair`), oldest first;
-        one older than a key frame already given is dropped (called with ``_lock`` held)."""
+    def _give(self, q: int, t_rx: float, lost: tuple[str, ...]) -> None:
+        """Key frame ``q`` to the solver: its measured fingers' values, the ``lost`` ones'
+        filled in by :attr:`repair` (called with ``_lock`` held)."""
+        part = self._partial.pop(q)
+        present = {
+            f: tuple(part[(f, g)] if isinstance(g, str) else g for g in src)
+            for f, src in self._keyframe_of.items()
+            if f not in lost
+        }
+        angles = present
+        if lost:
+            for f in lost:
+                self.stats.repaired_keyframes[f] = self.stats.repaired_keyframes.get(f, 0) + 1
+                if f not in self._lost:
+                    self.stats.finger_losses += 1
+            filled = {**present, **self.repair.fill(present, lost)}
+            angles = {f: filled[f] for f in self.fingers}
+        self._lost = set(lost)
+        self.repair.observe(angles, tuple(present))
+        self._last_key = q
+        self._submit(q, t_rx, angles)
+
+    def _fill_lost(self, t_rx: float) -> None:
+        """Give the solver every waiting key frame whose missing fingers are lost while
+        another finger is there, oldest first; one older than a key frame already given is
+        dropped (called with ``_lock`` held)."""
         for q in sorted(self._partial):
-            part = self._partial[q]
             if q <= self._last_key:
                 del self._partial[q]
                 self.stats.incomplete_keyframes += 1
                 continue
+            part = self._partial[q]
             missing = tuple(
                 f for f in self.fingers if any(k not in part for k in self._needs_of[f])
             )
-            present = {
-                f: tuple(part[(f, g)] if isinstance(g, str) else g for g in src)
-                for f, src in self._keyframe_of.items()
-                if f not in missing
-            }
-            if missing:
-                repair = self.repair
-                if (
-                    not present
-                    or not all(repair.can_fill(f) for f in missing)
-                    or not all(self._finger_lost(f, t_rx) for f in missing)
-                ):
-                    continue
-                for f in missing:
-                    self.stats.repaired_keyframes[f] = self.stats.repaired_keyframes.get(f, 0) + 1
-                    if f not in self._lost:
-                        self.stats.finger_losses += 1
-                self._lost = set(missing)
-                angles = {**present, **repair.fill(present, missing)}
-                angles = {f: angles[f] for f in self.fingers}
-            else:
-                self._lost = set()
-                angles = present
-            del self._partial[q]
-            self.repair.observe(angles, tuple(present))
-            self._last_key = q
-            self._submit(q, t_rx, angles)
+            if (
+                missing
+                and len(missing) < len(self.fingers)
+                and all(self.repair.can_fill(f) for f in missing)
+                and all(self._finger_lost(f, t_rx) for f in missing)
+            ):
+                self._give(q, t_rx, missing)
 
     def _stale(self, wall_s: float) -> tuple[str, ...]:
         """Fingers with no accepted frame for ``stale_cycles`` cycle times, by reception
