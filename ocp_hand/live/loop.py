@@ -730,6 +730,8 @@ class LiveLoop:
                 self.stats.incomplete_keyframes += 1
             elif all(key in part for key in self._needs):
                 self._give(s.sequence, t_rx, ())
+            elif self._lost:  # fingers already lost: the others complete it, at once
+                self._fill_lost(t_rx, only=s.sequence)
         # a lost finger's key frames, looked for once a glove sample period (not per frame)
         if self._partial and t_rx - self._loss_checked >= 1.0 / self.sample_rate:
             self._loss_checked = t_rx
@@ -768,11 +770,11 @@ class LiveLoop:
         self._last_key = q
         self._submit(q, t_rx, angles)
 
-    def _fill_lost(self, t_rx: float) -> None:
-        """Give the solver every waiting key frame whose missing fingers are lost while
-        another finger is there, oldest first; one older than a key frame already given is
-        dropped (called with ``_lock`` held)."""
-        for q in sorted(self._partial):
+    def _fill_lost(self, t_rx: float, only: int | None = None) -> None:
+        """Give the solver every waiting key frame (or key frame ``only``) whose missing
+        fingers are lost while another finger is there, oldest first; one older than a key
+        frame already given is dropped (called with ``_lock`` held)."""
+        for q in sorted(self._partial) if only is None else (only,):
             if q <= self._last_key:
                 del self._partial[q]
                 self.stats.incomplete_keyframes += 1
