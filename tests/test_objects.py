@@ -476,12 +476,13 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
         pytest.xfail(f"{len(failed)} of {tried} random balls unsolved; first: {failed[0]}")
 
 
-def _fast_and_ipopt(problem, kf):
+def _fast_and_ipopt(problem, kf, rescue=True):
     """Per finger that needs object rows: the fast solver's answer with its exchange, and
     IPOPT's on the same formulation (the fast solver's final object rows, bound rows and
     pins) from the same object-free start; their largest angle difference on a 2001-time
     resampling [deg] and relative objective difference. Where the fast solver fails:
-    ``(None, why)``, and whether IPOPT's own exchange (the fallback) answers."""
+    ``(None, why)``, and whether IPOPT's own exchange (the fallback) answers (None: not
+    tried, without ``rescue``)."""
     from ocp_hand.keyframes import check_bounds
     from ocp_hand.objects.correct import correct_keyframes
     from ocp_hand.objects.scene import bone_radii
@@ -508,9 +509,11 @@ def _fast_and_ipopt(problem, kf):
         zf, wf, rows, st = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
                                               solver="fast")  # fmt: skip
         if not st.converged:
-            fallback = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
-                                          solver="ipopt")[3]  # fmt: skip
-            out[name] = (None, st.message, fallback.converged)
+            fallback = None
+            if rescue:
+                fallback = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
+                                              solver="ipopt")[3].converged  # fmt: skip
+            out[name] = (None, st.message, fallback)
             continue
         form = pinned_at_contacts(fs.form, objs, cons)
         rate = contact_rate_rows(form, objs, cons, radii)
@@ -583,7 +586,8 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
         if d[0, 0] < 0:  # a ball in the palm: not this test's case
             continue
         placed += 1
-        got = _fast_and_ipopt(replace(base, objects=(ball,)), kf)
+        # IPOPT's own exchange costs seconds a case: tried on the first two failures only
+        got = _fast_and_ipopt(replace(base, objects=(ball,)), kf, rescue=len(failed) < 2)
         for diff, rel, extra in got.values():
             if diff is None:
                 failed.append((rel, extra))
@@ -593,9 +597,9 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
                 apart.append((round(diff, 9), rel, extra))
     assert compared >= 15
     if failed or apart:
-        rescued = sum(1 for _, ok in failed if ok)
+        tried = [ok for _, ok in failed if ok is not None]
         pytest.xfail(
             f"chunk {chunk}: {compared} compared, {len(apart)} more than 1e-6 deg or 1e-8 apart "
             f"({apart[:3]}); the fast solver failed on {len(failed)} ({failed[:1]}), IPOPT's "
-            f"exchange answered {rescued} of them"
+            f"exchange answered {sum(tried)} of the {len(tried)} tried"
         )
