@@ -448,11 +448,13 @@ def solve_with_objects(
         raise unknown_name("solver with objects", solver, SOLVERS)
     fast = None
     if solver != "ipopt":
-        fast = _solve_fast(form, z0, points, objects, contacts, radii, found)
+        fast = _exchange("fast", _fast_step(objects, radii), form, z0, points, objects,
+                         contacts, radii, found)  # fmt: skip
         if fast[3].converged or solver == "fast":
             return fast
     with IPOPT_LOCK:
-        out = _solve(form, z0, points, objects, contacts, radii, found)
+        out = _exchange("ipopt", _ipopt_step(objects, radii), form, z0, points, objects,
+                        contacts, radii, found)  # fmt: skip
     if fast is not None:
         out[3].message += f" (the fast solver's: {fast[3].message})"
         out[3].wall_s += fast[3].wall_s
@@ -478,7 +480,14 @@ def _splitter(
     return split
 
 
-def _solve_fast(
+Step = Any
+"""One round's solve of the exchange: ``(form, z, points, rows, rate) -> (z, points, ok,
+message, iterations, new_bound_points)``."""
+
+
+def _exchange(
+    solver: str,
+    step: Step,
     form: FingerFormulation,
     z0: np.ndarray,
     points: Rows,
@@ -487,42 +496,83 @@ def _solve_fast(
     radii: np.ndarray,
     found: list[tuple[float, int, int, float, float]],
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
-    """The exchange of the module docstring with the fast solver (Gauss-Newton SQP, the
-    object rows linearised at every iterate: :func:`~ocp_hand.ocp.fast.solve_finger`)."""
+    """The exchange of the module docstring, each round's solve by ``step``: from ``z0``
+    (its contact knots pinned) and the rows at ``found``, until no bone goes into an object
+    and no bound point is added."""
     t0 = time.perf_counter()
-    stats = ObjectStats(solver="fast")
+    stats = ObjectStats(solver=solver)
     pinned = pinned_at_contacts(form, objects, contacts)
-    z = np.asarray(z0, dtype=float)
-    if pinned is not form:  # the pinned contact knots move the start: search it again
-        z = z.copy()
-        z[pinned.pin_index] = pinned.pin_value
+    z = np.asarray(z0, dtype=float).copy()
+    z[pinned.pin_index] = pinned.pin_value
+    if not np.array_equal(z, z0):  # the pinned contact knots moved: search the start again
         found = violations(pinned, z, objects, radii)
     rows = ObjectRows()
     for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
-    w = points
-    rate_eq, rate_ineq = contact_rate_rows(pinned, objects, contacts, radii)
+    rate = contact_rate_rows(pinned, objects, contacts, radii)
+    pts = points
     for rnd in range(1, MAX_ROUNDS + 1):
-        split = _splitter(pinned, rows, objects, radii, rate_ineq)
-        z, w, st = solve_finger(pinned, z, w, exact=False, extra_rows=split, extra_eq=rate_eq)
+        z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate)
         stats.rounds = rnd
-        stats.iterations += st.sqp_iterations
-        if not st.converged:
-            stats.message = f"fast solver with objects: {st.message}"
+        stats.iterations += iterations
+        if not ok:
+            stats.message = message
             break
         new_o = violations(pinned, z, objects, radii)
         for t_at, o, b, s_at, _ in new_o:
             rows.add_beside(t_at, o, b, s_at)
-        if not new_o:
+        if not (new_o or new_bounds):
             stats.converged = True
-            stats.message = f"fast solver with objects: {st.message}, {rnd} round(s)"
+            stats.message = f"{message}, {rnd} round(s)"
             break
     else:
-        stats.message = f"object rows did not settle in {MAX_ROUNDS} rounds (fast solver)"
+        stats.message = f"object rows did not settle in {MAX_ROUNDS} rounds ({solver})"
     stats.rows = len(rows)
     stats.pinned_contacts = len(contact_knots(form, objects, contacts))
     stats.wall_s = time.perf_counter() - t0
-    return z, w, rows, stats
+    return z, pts, rows, stats
+
+
+def _fast_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
+    """A round by the fast solver (Gauss-Newton SQP, the object rows linearised at every
+    iterate: :func:`~ocp_hand.ocp.fast.solve_finger`); it keeps the bounds itself."""
+
+    def step(
+        form: FingerFormulation, z: np.ndarray, w: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
+    ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
+        split = _splitter(form, rows, objects, radii, rate[1])
+        z, w, st = solve_finger(form, z, w, exact=False, extra_rows=split, extra_eq=rate[0])
+        return (
+            z,
+            w,
+            st.converged,
+            f"fast solver with objects: {st.message}",
+            st.sqp_iterations,
+            False,
+        )
+
+    return step
+
+
+IPOPT_OK = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+"""IPOPT statuses other than success that a round takes."""
+
+
+def _ipopt_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
+    """A round by IPOPT (:func:`ipopt_once`), the bound points it breaks added after it."""
+
+    def step(
+        form: FingerFormulation, z: np.ndarray, pts: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
+    ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
+        z, st = ipopt_once(form, z, pts, rows, objects, radii, rate)
+        status = str(st.get("return_status", ""))
+        ok = bool(st.get("success", False)) or status in IPOPT_OK
+        new_b = form.new_points(z, pts, VIOLATION_ADD) if ok else Rows.empty()
+        pts = pts.concat(new_b) if len(new_b) else pts
+        iters = int(st.get("iter_count", 0))
+        return z, pts, ok, f"IPOPT with objects: {status}", iters, bool(len(new_b))
+
+    return step
 
 
 def ipopt_once(
@@ -553,56 +603,6 @@ def ipopt_once(
         st = dict(solver.stats())
         st["iter_count"] = iters + int(st.get("iter_count", 0))
     return np.asarray(sol["x"], dtype=float).ravel(), st
-
-
-def _solve(
-    form: FingerFormulation,
-    z0: np.ndarray,
-    points: Rows,
-    objects: tuple[GraspObject, ...],
-    contacts: tuple[Contact, ...],
-    radii: np.ndarray,
-    found: list[tuple[float, int, int, float, float]],
-) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
-    t0 = time.perf_counter()
-    stats = ObjectStats()
-    form = pinned_at_contacts(form, objects, contacts)
-    lbx, ubx = variable_bounds(form)
-    z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
-    if not np.array_equal(z, z0):  # the pinned contact knots moved: search the start again
-        found = violations(form, z, objects, radii)
-    pts = points
-    rows = ObjectRows()
-    for t_at, o, b, s_at, _ in found:
-        rows.add(t_at, o, b, s_at)
-    rate = contact_rate_rows(form, objects, contacts, radii)
-    for rnd in range(1, MAX_ROUNDS + 1):
-        z, st = ipopt_once(form, z, pts, rows, objects, radii, rate)
-        stats.iterations += int(st.get("iter_count", 0))
-        stats.rounds = rnd
-        status = str(st.get("return_status", ""))
-        if not st.get("success", False) and status not in (
-            "Solved_To_Acceptable_Level",
-            "Search_Direction_Becomes_Too_Small",
-        ):
-            stats.message = f"IPOPT with objects: {status}"
-            break
-        new_b = form.new_points(z, pts, VIOLATION_ADD)
-        new_o = violations(form, z, objects, radii)
-        for t_at, o, b, s_at, _ in new_o:
-            rows.add_beside(t_at, o, b, s_at)
-        if len(new_b):
-            pts = pts.concat(new_b)
-        if not (len(new_b) or new_o):
-            stats.converged = True
-            stats.message = f"IPOPT with objects: {status} after {rnd} round(s)"
-            break
-    else:
-        stats.message = f"object rows did not settle in {MAX_ROUNDS} rounds"
-    stats.rows = len(rows)
-    stats.pinned_contacts = len(contact_knots(form, objects, contacts))
-    stats.wall_s = time.perf_counter() - t0
-    return z, pts, rows, stats
 
 
 def contacts_met(
