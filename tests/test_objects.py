@@ -411,18 +411,8 @@ def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
     assert_one_line(status, err, "which the live loop does not keep the fingers out of yet")
 
 
-@pytest.mark.slow
-def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_path):
-    """Ten random balls (radius 8-25 mm) placed on the index finger's closing path so that
-    its key frames go up to 5 mm into them: where `ocp` answers, it keeps every bone out of
-    the ball to 1e-6 mm on a 2001-time resampling and keeps the bounds, its key frames moved
-    out first. Where it cannot (key frames moved to both sides of the ball), the test is an
-    expected failure with the counts. (The fast solver does not take the rows: IPOPT solves
-    each; no equality of two solvers is tested here.)"""
-    from ocp_hand.errors import SolverError
-    from ocp_hand.methods import solve
-    from ocp_hand.objects import GraspObject, bone_distances, bone_radii
-    from ocp_hand.objects.measure import penetration
+def _index_only(tmp_path):
+    """The 3D power grasp's index finger alone: its problem and key frames."""
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
 
@@ -434,26 +424,51 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
         '[keyframes]\nfile = "k.csv"\n[output]\nfps = 120.0\n'
     )
     base = load_problem(tmp_path / "p.toml")
-    kf = load_keyframes(base)
+    return base, load_keyframes(base)
+
+
+def _ball_in_the_way(rng, base, kf, first_key):
+    """A random ball (radius 8-25 mm) on the index finger's closing path: one of its bones
+    (proximal, intermediate or distal) 0.5-5 mm inside it at a random key frame from
+    ``first_key``; ``(ball, key frame, radius)``, or None for a ball in the palm at rest."""
+    from ocp_hand.kinematics import chain_frames
+    from ocp_hand.objects import GraspObject, bone_distances, bone_radii
+
     fg = base.hand["index"]
     q = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
+    k = int(rng.integers(first_key, q.shape[0]))  # a key frame of the closing
+    radius = float(rng.uniform(8.0, 25.0))
+    depth = float(rng.uniform(0.5, 5.0))
+    pts = fg.points(q[k : k + 1])[0, ::-1]  # base to tip
+    bone = int(rng.integers(1, 4))
+    mid = 0.5 * (pts[bone] + pts[bone + 1])
+    palmar = chain_frames(fg.chain, q[k : k + 1])[1][0, bone][:, 0]
+    r = bone_radii(fg)[bone]
+    ball = GraspObject("ball", Sphere(radius), tuple(mid + (radius + r - depth) * palmar))
+    d = bone_distances(fg, np.radians([list(fg.rest_deg.values())]), ball, bone_radii(fg))
+    return None if d[0, 0] < 0 else (ball, k, radius)
+
+
+@pytest.mark.slow
+def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_path):
+    """Ten random balls (radius 8-25 mm) placed on the index finger's closing path so that
+    its key frames go up to 5 mm into them: where `ocp` answers, it keeps every bone out of
+    the ball to 1e-6 mm on a 2001-time resampling and keeps the bounds, its key frames moved
+    out first. Where it cannot (key frames moved to both sides of the ball), the test is an
+    expected failure with the counts. (The fast solver does not take the rows: IPOPT solves
+    each; no equality of two solvers is tested here.)"""
+    from ocp_hand.errors import SolverError
+    from ocp_hand.methods import solve
+    from ocp_hand.objects.measure import penetration
+
+    base, kf = _index_only(tmp_path)
     rng = np.random.default_rng(7)
     tried, failed = 0, []
     for case in range(10):
-        k = int(rng.integers(4, q.shape[0]))  # a key frame of the closing
-        radius = float(rng.uniform(8.0, 25.0))
-        depth = float(rng.uniform(0.5, 5.0))
-        pts = fg.points(q[k : k + 1])[0, ::-1]  # base to tip
-        bone = int(rng.integers(1, 4))  # proximal, intermediate or distal
-        mid = 0.5 * (pts[bone] + pts[bone + 1])
-        from ocp_hand.kinematics import chain_frames
-
-        palmar = chain_frames(fg.chain, q[k : k + 1])[1][0, bone][:, 0]
-        r = bone_radii(fg)[bone]
-        ball = GraspObject("ball", Sphere(radius), tuple(mid + (radius + r - depth) * palmar))
-        d = bone_distances(fg, np.radians([list(fg.rest_deg.values())]), ball, bone_radii(fg))
-        if d[0, 0] < 0:  # a ball in the palm: not this test's case
+        placed = _ball_in_the_way(rng, base, kf, 4)
+        if placed is None:  # a ball in the palm: not this test's case
             continue
+        ball, k, radius = placed
         from dataclasses import replace
 
         problem = replace(base, objects=(ball,))
@@ -553,38 +568,15 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
     with the counts, as the 3D OCP's random grasps are)."""
     from dataclasses import replace
 
-    from ocp_hand.kinematics import chain_frames
-    from ocp_hand.objects import GraspObject, bone_distances, bone_radii
-    from ocp_hand.problem import load_problem
-    from ocp_hand.sources import load_keyframes
-
-    src = (ROOT / "data" / "full_hand_3d_power_grasp_keyframes.csv").read_text().splitlines()
-    rows = [ln for ln in src if ln.startswith(("#", "time_s")) or ",index," in ln]
-    (tmp_path / "k.csv").write_text("\n".join(rows) + "\n")
-    (tmp_path / "p.toml").write_text(
-        'name = "ball"\n[hand]\nfingers = ["index"]\nmodel = "3d"\n'
-        '[keyframes]\nfile = "k.csv"\n[output]\nfps = 120.0\n'
-    )
-    base = load_problem(tmp_path / "p.toml")
-    kf = load_keyframes(base)
-    fg = base.hand["index"]
-    q = kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
+    base, kf = _index_only(tmp_path)
     rng = np.random.default_rng(1000 + chunk)
     compared, failed, apart = 0, [], []
     placed = 0
     while placed < 25:
-        k = int(rng.integers(3, q.shape[0]))
-        radius = float(rng.uniform(8.0, 25.0))
-        depth = float(rng.uniform(0.5, 5.0))
-        pts = fg.points(q[k : k + 1])[0, ::-1]
-        bone = int(rng.integers(1, 4))
-        mid = 0.5 * (pts[bone] + pts[bone + 1])
-        palmar = chain_frames(fg.chain, q[k : k + 1])[1][0, bone][:, 0]
-        r = bone_radii(fg)[bone]
-        ball = GraspObject("ball", Sphere(radius), tuple(mid + (radius + r - depth) * palmar))
-        d = bone_distances(fg, np.radians([list(fg.rest_deg.values())]), ball, bone_radii(fg))
-        if d[0, 0] < 0:  # a ball in the palm: not this test's case
+        one = _ball_in_the_way(rng, base, kf, 3)
+        if one is None:  # a ball in the palm: not this test's case
             continue
+        ball = one[0]
         placed += 1
         # IPOPT's own exchange costs seconds a case: tried on the first two failures only
         got = _fast_and_ipopt(replace(base, objects=(ball,)), kf, rescue=len(failed) < 2)

@@ -200,6 +200,14 @@ def held_out(cyberglove_dir):
     return [r for r in reps if r.subject == 3], fit_model(reps, exclude_subject=3)
 
 
+def _glove_keyframes(motion, faults):
+    """The 3D key frames every 80 ms that the decoder makes of ``motion`` played as a glove
+    with ``faults``."""
+    sim = GloveSimulator(LAYOUT, motion, faults, start_s=0.0)
+    series = joint_series(decode_all(sim.frames(), Decoder(LAYOUT)))
+    return series_to_keyframes(series, 0.08, 100.0, motion.source, three_d=True)
+
+
 def _moving_spans(rep, finger: str, length_s: float, count: int) -> list[float]:
     """Starts of ``count`` non-overlapping spans where ``finger``'s MCP moves most."""
     a = rep.angles_3d(finger)[:, 3]
@@ -222,22 +230,7 @@ def test_a_simulated_log_with_a_lost_finger_is_repaired_on_a_held_out_subject(he
         motion = motion_from_samples_3d(rep.time_s, angles, 100.0, rep.label)
         spans = _moving_spans(rep, "ring", 0.48, 2)
         faults = Faults(lose_finger=tuple(("ring", s, 0.48) for s in spans))
-        clean = GloveSimulator(LAYOUT, motion, Faults(), start_s=0.0)
-        lossy = GloveSimulator(LAYOUT, motion, faults, start_s=0.0)
-        truth = series_to_keyframes(
-            joint_series(decode_all(clean.frames(), Decoder(LAYOUT))),
-            0.08,
-            100.0,
-            "c",
-            three_d=True,
-        )
-        kf = series_to_keyframes(
-            joint_series(decode_all(lossy.frames(), Decoder(LAYOUT))),
-            0.08,
-            100.0,
-            "l",
-            three_d=True,
-        )
+        truth, kf = (_glove_keyframes(motion, f) for f in (Faults(), faults))
         fixed, report = repair_keyframes(kf, model)
         plain, _ = repair_keyframes(kf, pchip_only)
         assert report.repaired["ring"] == 2 * 6
