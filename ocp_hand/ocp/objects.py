@@ -60,6 +60,9 @@ REFINE_BELOW_MM = 1.0
 """A bone whose sampled distance to an object is below this in a knot interval has its worst
 time there refined (golden section between the samples next to its sampled worst) [mm]."""
 
+BESIDE_MIN_S = 1e-6
+"""Rows beside a new one are added only this far from it or more [s]: closer, they are the
+same row to the solvers (and make the fast solver's working set cycle)."""
 SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
 """Who solves a finger with object rows: ``auto`` the fast solver, IPOPT where it fails."""
 OBJECT_ADD_MM = 1e-9
@@ -121,7 +124,7 @@ class ObjectRows:
         self.add(t, o, b, s)
         if near:
             gap = min(abs(v - t) for v in near) / 2
-            if gap > 1e-9:
+            if gap > BESIDE_MIN_S:
                 self.add(t - gap, o, b, s)
                 self.add(t + gap, o, b, s)
 
@@ -208,10 +211,32 @@ def violations(
 
     best_t = golden_min(lambda tt: depth_at(tt)[0], lo, hi)
     deep, place = depth_at(best_t)
-    return [
+    found = [
         (float(best_t[m]), int(o[m]), int(b[m]), float(place[m]), float(-deep[m]))
         for m in np.flatnonzero(deep < -tol_mm)
     ]
+    return _one_at_each_joint(found)
+
+
+JOINT_SAME_S = 1e-6
+"""Two worst points at one joint (the distal end of one bone, the proximal end of the next)
+this close in time [s] are one point."""
+
+
+def _one_at_each_joint(
+    found: list[tuple[float, int, int, float, float]],
+) -> list[tuple[float, int, int, float, float]]:
+    """``found`` without the shallower of two worst points at the same joint and time: one
+    bone's distal end and the next bone's proximal end are one point, and two rows there
+    differ only by the bones' radii (the deeper implies the other; both in the working set
+    make it singular, measured on random balls)."""
+    drop = set()
+    for i, (t1, o1, b1, s1, d1) in enumerate(found):
+        for j, (t2, o2, b2, s2, d2) in enumerate(found):
+            if (o1 == o2 and b2 == b1 + 1 and s1 >= 1.0 - 1e-12 and s2 <= 1e-12
+                    and abs(t1 - t2) <= JOINT_SAME_S):  # fmt: skip
+                drop.add(j if d1 >= d2 else i)
+    return [f for k, f in enumerate(found) if k not in drop]
 
 
 def contact_knots(
