@@ -197,6 +197,8 @@ def load_model(path: str | os.PathLike[str]) -> SynergyModel:
         or whose arrays disagree with its channels.
     """
     data = read_bytes(path, "synergy model")
+    if not data.startswith(b"PK"):  # an .npz is a zip archive
+        raise _fail(path, "not an .npz archive")
     try:
         npz = np.load(io.BytesIO(data), allow_pickle=False)
         files = set(npz.files)
