@@ -382,9 +382,16 @@ class LiveStats:
             if rt
             else ""
         )
+        filled = sum(self.repaired_keyframes.values())
+        lost_s = (
+            f", {filled} filled in for {self.finger_losses} finger loss(es) "
+            f"({', '.join(f'{f} {n}' for f, n in self.repaired_keyframes.items())})"
+            if filled
+            else ""
+        )
         return (
-            f"key frames {self.keyframes} (incomplete {self.incomplete_keyframes}), solves "
-            f"{self.solves}, deadline misses {self.deadline_misses}, setpoints "
+            f"key frames {self.keyframes} (incomplete {self.incomplete_keyframes}{lost_s}), "
+            f"solves {self.solves}, deadline misses {self.deadline_misses}, setpoints "
             f"{self.setpoints_sent}, stale holds {self.stale_holds}, rig faults "
             f"{len(self.rig_faults)}; {lat_s}{rt_s}"
         )
