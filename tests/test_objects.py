@@ -544,9 +544,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
 def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path):
     """The fast solver with the object rows linearised and IPOPT with them as CasADi
     expressions, on one formulation (the fast solver's rows) from the same start, on the
-    shipped object problems: the same answer to 1e-5 deg and the same objective to 1e-8
-    (relative), every finger that needs the rows. (Measured: 2.0e-6 deg on the handrail's
-    little finger, under 5e-7 deg on the others; the 3D OCP's 1e-6 deg is not met there.)"""
+    shipped object problems: the same answer to 1e-6 deg and the same objective to 1e-8
+    (relative), every finger that needs the rows (measured: 3e-8 deg at most)."""
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
 
@@ -555,7 +554,7 @@ def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path)
     assert got, "no finger needed the rows"
     for name, (diff, rel, status) in got.items():
         assert diff is not None, (name, rel)
-        assert diff <= 1e-5 and abs(rel) <= 1e-8, (name, diff, rel, status)
+        assert diff <= 1e-6 and abs(rel) <= 1e-8, (name, diff, rel, status)
 
 
 @pytest.mark.slow

@@ -65,8 +65,12 @@ BESIDE_MIN_S = 1e-6
 same row to the solvers (and make the fast solver's working set cycle)."""
 SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
 """Who solves a finger with object rows: ``auto`` the fast solver, IPOPT where it fails."""
-OBJECT_ADD_MM = 1e-9
-"""A bone deeper than this in an object at its worst point gets a row [mm]."""
+OBJECT_ADD_MM = 1e-7
+"""A bone deeper than this in an object at its worst point gets a row [mm]: a tenth of the
+penetration allowed (1e-6 mm). Rows converge on a touch about as the square root of it (a
+spline's distance is quadratic at its least), and rows ever closer are ever more alike:
+measured on 100 random balls, the fast solver's working set cycled on 19 at 1e-9 mm and on
+13 at 1e-7 mm."""
 
 _EPS = 1e-30
 """Inside a square root of a sum of squares that can be 0 (its derivative there)."""
