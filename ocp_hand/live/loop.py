@@ -99,7 +99,8 @@ from ..model import Finger
 from ..problem import Problem
 from ..rig.base import HOLD, RAMP, TRACK, RigBackend
 from ..rig.safety import SetpointLimiter, Setpoints
-from ..synergy.model import CHANNELS, channel_of, default_model_path, load_model
+from ..synergy import load_checked
+from ..synergy.model import CHANNELS, channel_of
 from .realtime import Realtime, check_settings
 from .repair import ON_FINGER_LOSS, FingerLossRepair
 from .solver import (
@@ -526,25 +527,19 @@ def _keyframe_sources(finger: Finger) -> tuple[str | float, ...]:
 
 
 def finger_loss_repair(problem: Problem, config: LiveConfig) -> FingerLossRepair:
-    """The loop's repair of a lost finger, its synergy model loaded and checked against the
-    problem's channels (every glove-measured joint the model's kind of channel names)."""
+    """The loop's repair of a lost finger, its synergy model loaded and checked to have a
+    channel for every joint of the problem the glove measures
+    (:func:`~ocp_hand.synergy.load_checked`)."""
     if config.on_finger_loss != "synergy":
         return FingerLossRepair(problem.hand, config.on_finger_loss)
-    path = default_model_path() if config.synergy_model is None else config.synergy_model
-    model = load_model(path)
-    fingers = problem.hand.fingers
-    lacks = [
+    measured = (
         channel_of(f.name, j, f.dim == 3)
-        for f in fingers
+        for f in problem.hand.fingers
         for j, g in zip(f.joints, glove_sources(f), strict=True)
-        if g is not None and channel_of(f.name, j, f.dim == 3) in CHANNELS
-        and channel_of(f.name, j, f.dim == 3) not in model.channels
-    ]  # fmt: skip
-    if lacks:
-        raise InputError(
-            f"{path}: the synergy model is for other channels "
-            f"({', '.join(model.channels)}); the problem needs {', '.join(lacks)}"
-        )
+        if g is not None
+    )
+    needed = [c for c in measured if c in CHANNELS]
+    model, _ = load_checked(config.synergy_model, needed, "the problem")
     return FingerLossRepair(problem.hand, "synergy", model)
 
 

@@ -329,6 +329,30 @@ def row_values(
     return out
 
 
+def row_gradients(
+    form: FingerFormulation,
+    q_free: np.ndarray,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every row's ``sdf - r`` [mm] at its free-joint angles ``q_free`` (len(rows), nj)
+    [rad], and its gradient in them [mm/rad] by central differences
+    (:data:`GRADIENT_STEP_RAD`)."""
+    sel = np.arange(len(rows))
+    h = GRADIENT_STEP_RAD
+    grad = np.empty(q_free.shape)
+    for j in range(q_free.shape[1]):
+        qp, qm = q_free.copy(), q_free.copy()
+        qp[:, j] += h
+        qm[:, j] -= h
+        grad[:, j] = (
+            row_values(form, qp, rows, sel, objects, radii)
+            - row_values(form, qm, rows, sel, objects, radii)
+        ) / (2 * h)
+    return row_values(form, q_free, rows, sel, objects, radii), grad
+
+
 def linearised_rows(
     form: FingerFormulation,
     z: np.ndarray,
@@ -343,26 +367,16 @@ def linearised_rows(
     m = len(rows)
     if m == 0:
         return Rows.empty()
-    seg, basis = form.sample_basis(np.asarray(rows.time_s))
-    q = form.sample_on(z, seg, basis)  # (m, nj)
     nj = form.nj
-    h = GRADIENT_STEP_RAD
-    sel = np.arange(m)
-    g0 = row_values(form, q, rows, sel, objects, radii)
-    grad = np.empty((m, nj))
-    for j in range(nj):
-        qp, qm = q.copy(), q.copy()
-        qp[:, j] += h
-        qm[:, j] -= h
-        grad[:, j] = (
-            row_values(form, qp, rows, sel, objects, radii)
-            - row_values(form, qm, rows, sel, objects, radii)
-        ) / (2 * h)
+    seg, basis = form.sample_basis(np.asarray(rows.time_s))
+    g0, grad = row_gradients(form, form.sample_on(z, seg, basis), rows, objects, radii)
     g0, grad = g0 * ROW_SCALE, grad * ROW_SCALE
     idx = np.concatenate([form.segment_vars(seg, np.full(m, j)) for j in range(nj)], axis=1)
     coef = -(grad[:, :, None] * basis[:, None, :]).reshape(m, nj * 6)
     rhs = g0 + np.einsum("mi,mi->m", coef, z[idx])
-    key = np.column_stack([seg, np.zeros(m, int), np.full(m, EXTRA_ROW), np.zeros(m, int), sel])
+    key = np.column_stack(
+        [seg, np.zeros(m, int), np.full(m, EXTRA_ROW), np.zeros(m, int), np.arange(m)]
+    )
     return Rows(idx, coef, rhs, seg + 1, key, np.zeros(m))
 
 
@@ -382,29 +396,22 @@ def contact_rate_rows(
     knots = contact_knots(form, objects, contacts)
     if not knots:
         return Rows.empty(), Rows.empty()
-    nj, h = form.nj, GRADIENT_STEP_RAD
+    nj = form.nj
+    q = np.clip(form.q_glove[[k for k, _, _ in knots]], form.lo, form.hi)  # the pinned poses
+    d_place = [
+        object_distances(form.finger, form.full_angles(q[i : i + 1]), objects[o : o + 1], radii)
+        for i, (_, o, _) in enumerate(knots)
+    ]
+    rows = ObjectRows()
+    for i, (k, o, b) in enumerate(knots):  # each pad's deepest point, at its pinned pose
+        rows.add(float(form.keys.time_s[k]), o, b, float(d_place[i][1][0, 0, b]))
+    _, grad = row_gradients(form, q, rows, objects, radii)
     eq, ineq = [], []
-    for k, o, b in knots:
-        q = form.pin_value.reshape(-1, nj)[[int(i) for i in np.flatnonzero(form.pinned)].index(k)]
-        _, place = distances(form, _knot_z(form, q, k), form.keys.time_s[k : k + 1],
-                             objects[o : o + 1], radii)  # fmt: skip
-        rows = ObjectRows()
-        rows.add(float(form.keys.time_s[k]), 0, b, float(place[0, 0, b]))
-        one = (objects[o],)
-        grad = np.empty(nj)
-        for j in range(nj):
-            qp, qm = q.copy(), q.copy()
-            qp[j] += h
-            qm[j] -= h
-            sel = np.zeros(1, dtype=int)
-            grad[j] = (
-                row_values(form, qp[None], rows, sel, one, radii)[0]
-                - row_values(form, qm[None], rows, sel, one, radii)[0]
-            ) / (2 * h)
+    for i, (k, _, _) in enumerate(knots):
         idx = np.full(6, form.var(k, 0, 1))
         idx[:nj] = form.var(k, np.arange(nj), 1)
         coef = np.zeros(6)
-        coef[:nj] = grad / max(float(np.abs(grad).max()), 1e-300)
+        coef[:nj] = grad[i] / max(float(np.abs(grad[i]).max()), 1e-300)
         if k == 0:  # out of it after the first knot: -grad . v <= 0
             ineq.append((idx, -coef, k))
         elif k == form.K - 1:  # out of it before the last: grad . v <= 0
@@ -426,13 +433,6 @@ def contact_rate_rows(
                     np.zeros(m), kk, keys, np.where(kk == 0, 0.0, 1.0))  # fmt: skip
 
     return rows_of(eq, -1), rows_of(ineq, 0)
-
-
-def _knot_z(form: FingerFormulation, q: np.ndarray, k: int) -> np.ndarray:
-    """Unknowns that put the free joints at ``q`` at knot ``k`` (others 0), for sampling."""
-    z = np.zeros(form.n)
-    z[form.var(k, np.arange(form.nj), 0)] = q
-    return z
 
 
 def pinned_at_contacts(

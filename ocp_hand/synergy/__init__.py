@@ -12,6 +12,7 @@ in a finger the glove loses (offline across a gap, live after a loss).
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,26 +38,33 @@ def needed_channels(keyframes: KeyFrames) -> tuple[str, ...]:
     return tuple(out)
 
 
-def load_for_keyframes(
-    path: str | os.PathLike[str] | None, keyframes: KeyFrames
+def load_checked(
+    path: str | os.PathLike[str] | None, needed: Iterable[str], whose: str
 ) -> tuple[SynergyModel, str]:
     """The model at ``path`` (None: the shipped one) and its name, checked to have every
-    channel ``keyframes`` give.
+    channel of ``needed`` (what ``whose`` gives values of).
 
     Raises
     ------
     InputError
-        A file that is not a model, or a model without some of the key frames' channels.
+        A file that is not a model, or a model without some of the needed channels.
     """
     p = default_model_path() if path is None else path
     model = load_model(p)
-    lacks = [c for c in needed_channels(keyframes) if c not in model.channels]
+    lacks = [c for c in needed if c not in model.channels]
     if lacks:
         raise InputError(
             f"{p}: the synergy model is for other channels ({', '.join(model.channels)}); "
-            f"{keyframes.source} needs {', '.join(lacks)}"
+            f"{whose} needs {', '.join(lacks)}"
         )
     return model, "shipped model" if path is None else str(p)
 
 
-__all__ = ["load_for_keyframes", "needed_channels"]
+def load_for_keyframes(
+    path: str | os.PathLike[str] | None, keyframes: KeyFrames
+) -> tuple[SynergyModel, str]:
+    """:func:`load_checked` for the channels ``keyframes`` give (:func:`needed_channels`)."""
+    return load_checked(path, needed_channels(keyframes), keyframes.source)
+
+
+__all__ = ["load_checked", "load_for_keyframes", "needed_channels"]
