@@ -88,6 +88,23 @@ def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
     assert (d < 0).sum() > 30 and (d > 0).sum() > 30
 
 
+@pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
+                         ids=lambda s: s.name)  # fmt: skip
+def test_a_shapes_gradient_is_its_distances_derivative(shape):
+    """The closed-form gradient against central differences of the signed distance at
+    random points inside and out (away from the kinks, where it has none), and a unit
+    vector everywhere."""
+    p = RNG.normal(scale=25.0, size=(2000, 3))
+    h = 1e-5
+    fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
+                   for e in np.eye(3)], axis=-1)  # fmt: skip
+    g = shape.gradient(p)
+    np.testing.assert_allclose(np.linalg.norm(g, axis=-1), 1.0, atol=1e-12)
+    smooth = np.linalg.norm(fd, axis=-1) > 1 - 1e-6  # a kink between p - h and p + h: not
+    assert smooth.sum() > 1900
+    np.testing.assert_allclose(g[smooth], fd[smooth], atol=1e-6)
+
+
 def test_a_mesh_object_takes_the_mesh_distance(tmp_path):
     """An STL through trimesh: the same distance as the closed form of the shape it meshes
     (to its sag), along a segment too."""

@@ -3,11 +3,16 @@ shape's frame [mm]: the least signed distance of the segment's points, less the 
 
 * sphere: the segment's closest point to the centre, exact;
 * capsule: the closest points of two segments, exact;
-* cylinder away from its ends (no point of the segment within a radius of an end plane,
-  along the axis): the segment's closest point to the axis, exact;
-* cylinder near an end, box (convex: their signed distance is a convex function of the
-  point, so along a segment it has one minimum): golden-section search on the segment, to
-  4e-9 of its length;
+* cylinder: its signed distance is never below the distance to its axis less its radius
+  (inside it is the larger of that and the distance to an end plane; outside, at least its
+  positive part), so where the segment's point closest to the axis has exactly that
+  distance (it is beside the cylinder's side, not nearer an end), that point is the
+  deepest, exact;
+* cylinder elsewhere, box (convex: their signed distance is a convex function of the
+  point, so along a segment it has one minimum, where its derivative along the segment,
+  the closed-form gradient's component, changes sign): that sign change found by false
+  position (Illinois), which brackets it to :data:`ROOT_TOL` of the segment in a few steps,
+  golden section on what is left where that has not closed in :data:`ROOT_ITERATIONS`;
 * mesh (not convex): the best of :data:`MESH_SAMPLES` points along the segment, refined by
   golden section between its neighbours (a local minimum: a thin feature between samples
   can be missed; the tolerance is stated where it is used).
@@ -22,6 +27,14 @@ from .shapes import Capsule, Cylinder, Shape, Sphere
 GOLDEN_ITERATIONS = 40
 """Golden-section steps: the bracket shrinks to 0.618^40 ~ 4e-9 of the segment (the distance, at
 its minimum along it, is off by the square of that, times its curvature)."""
+
+ROOT_ITERATIONS = 40
+"""False-position steps on the derivative along a segment before golden section takes the
+bracket left."""
+
+ROOT_TOL = 1e-12
+"""Where false position stops: the derivative's sign change bracketed to this fraction of
+the segment, or the derivative within this of zero (per mm of segment)."""
 
 MESH_SAMPLES = 17
 """Points along a segment where a mesh's distance is sampled before the refinement."""
@@ -63,12 +76,15 @@ def _segment_segment(
     return s, u
 
 
-def _beside(shape: Cylinder, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Which segments lie where a cylinder's distance is its distance to the axis less the
-    radius: no point farther along the axis than its half length less its radius (there the
-    flat ends' distance is the smaller, inside and out)."""
-    z = np.maximum(np.abs(a[..., 2]), np.abs(b[..., 2]))
-    return z <= shape.length_mm / 2 - shape.radius_mm
+def _side_attained(
+    shape: Cylinder, a: np.ndarray, b: np.ndarray, s: np.ndarray, to_axis: np.ndarray
+) -> np.ndarray:
+    """Which segments' points closest to the axis (at ``s``, ``to_axis`` from it) have the
+    signed distance ``to_axis - radius``: the least of the whole segment's, since no point's
+    signed distance is below its distance to the axis less the radius."""
+    p = a + s[..., None] * (b - a)
+    bound = to_axis - shape.radius_mm
+    return shape.signed_distance(p) <= bound + 1e-12 * max(shape.radius_mm, 1.0)
 
 
 def _segment_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -107,13 +123,16 @@ def golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignore
 
 
 def _golden_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The place s along each segment of its least signed distance to ``shape``: golden
-    section on a convex shape; on a mesh, the best of :data:`MESH_SAMPLES` then refined."""
+    """The place s along each segment of its least signed distance to ``shape``: where the
+    shape has a closed-form gradient, :func:`_convex_along`; golden section on another
+    convex shape; on a mesh, the best of :data:`MESH_SAMPLES` then refined."""
 
     def along(t: np.ndarray) -> np.ndarray:
         return shape.signed_distance(a + t[..., None] * (b - a))
 
     zeros = np.zeros(a.shape[:-1])
+    if shape.convex and hasattr(shape, "gradient"):
+        return _convex_along(shape, a, b)
     if shape.convex:
         return golden_min(along, zeros, zeros + 1.0)
     grid = np.linspace(0.0, 1.0, MESH_SAMPLES)
@@ -121,6 +140,61 @@ def _golden_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     k = vals.argmin(axis=0)
     step = 1.0 / (MESH_SAMPLES - 1)
     return golden_min(along, np.clip(grid[k] - step, 0, 1), np.clip(grid[k] + step, 0, 1))
+
+
+def _convex_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The place s in [0, 1] along each segment ``a``-``b`` (..., 3) of the least signed
+    distance to a convex ``shape`` with a ``gradient``: an end where the derivative along
+    the segment does not change sign, else its sign change by false position (Illinois:
+    the end kept twice has its value halved), the bracket golden-searched where it has not
+    closed; the place, the bracket's ends and the segment's compared at the end."""
+    shape_a, ab = a.reshape(-1, 3), (b - a).reshape(-1, 3)
+    n = shape_a.shape[0]
+    scale = np.maximum(np.linalg.norm(ab, axis=-1), 1e-300)
+
+    def slope(t: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        p = shape_a[rows] + t[:, None] * ab[rows]
+        return np.einsum("ik,ik->i", shape.gradient(p), ab[rows])  # type: ignore[attr-defined]
+
+    all_rows = np.arange(n)
+    zeros, ones = np.zeros(n), np.ones(n)
+    f_lo, f_hi = slope(zeros, all_rows), slope(ones, all_rows)
+    s = np.where(f_lo >= 0, 0.0, 1.0)
+    work = np.flatnonzero((f_lo < 0) & (f_hi > 0))
+    lo, hi = zeros[work], ones[work]
+    g_lo, g_hi = f_lo[work], f_hi[work]
+    side = np.zeros(work.size, dtype=int)  # which end was kept last: -1 lo, +1 hi
+    done = np.zeros(work.size, dtype=bool)
+    mid = (lo + hi) / 2
+    for _ in range(ROOT_ITERATIONS):
+        live = np.flatnonzero(~done)
+        if live.size == 0:
+            break
+        x = lo[live] - g_lo[live] * (hi[live] - lo[live]) / (g_hi[live] - g_lo[live])
+        x = np.clip(x, lo[live], hi[live])
+        g = slope(x, work[live])
+        mid[live] = x
+        right = g > 0  # the sign change is left of x: x is the new hi
+        keep_lo = right & (side[live] == -1)
+        keep_hi = ~right & (side[live] == 1)
+        g_lo[live[keep_lo]] /= 2
+        g_hi[live[keep_hi]] /= 2
+        hi[live[right]], g_hi[live[right]] = x[right], g[right]
+        lo[live[~right]], g_lo[live[~right]] = x[~right], g[~right]
+        side[live] = np.where(right, -1, 1)
+        done[live] = (hi[live] - lo[live] <= ROOT_TOL) | (np.abs(g) <= ROOT_TOL * scale[work[live]])
+    if work.size:
+        rest = np.flatnonzero(~done)
+        if rest.size:
+            sub_a, sub_ab = shape_a[work[rest]], ab[work[rest]]
+            mid[rest] = golden_min(
+                lambda t: shape.signed_distance(sub_a + t[:, None] * sub_ab), lo[rest], hi[rest]
+            )
+        p_a = shape_a[work]
+        cands = np.stack([mid, lo, hi])
+        vals = np.stack([shape.signed_distance(p_a + c[:, None] * ab[work]) for c in cands])
+        s[work] = np.take_along_axis(cands, vals.argmin(axis=0)[None], axis=0)[0]
+    return s.reshape(a.shape[:-1])
 
 
 def segment_signed_distance(
@@ -134,9 +208,10 @@ def segment_signed_distance(
     if isinstance(shape, Sphere):
         s = _point_segment(a, b, np.zeros(3))
     elif isinstance(shape, Cylinder):
-        # away from its ends the distance is to the axis less the radius: closest to the line
-        s, _ = _segment_line(a, b)
-        near_end = ~_beside(shape, a, b)
+        # the distance to the axis less the radius bounds it below: where the point closest
+        # to the axis attains that bound, it is the deepest
+        s, to_axis = _segment_line(a, b)
+        near_end = ~_side_attained(shape, a, b, s, to_axis)
         if near_end.any():
             s = s.copy()
             s[near_end] = _golden_along(shape, a[near_end], b[near_end])
@@ -151,4 +226,11 @@ def segment_signed_distance(
     return shape.signed_distance(p) - radius_mm, s
 
 
-__all__ = ["GOLDEN_ITERATIONS", "MESH_SAMPLES", "golden_min", "segment_signed_distance"]
+__all__ = [
+    "GOLDEN_ITERATIONS",
+    "MESH_SAMPLES",
+    "ROOT_ITERATIONS",
+    "ROOT_TOL",
+    "golden_min",
+    "segment_signed_distance",
+]

@@ -103,6 +103,23 @@ class Cylinder:
         outside = np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0))
         return outside + np.minimum(np.maximum(d_r, d_z), 0.0)
 
+    def gradient(self, p: np.ndarray) -> np.ndarray:
+        """(..., 3) the signed distance's gradient at points ``p`` (..., 3) [mm/mm]: a unit
+        vector; where it has none (inside, as far from the side as from an end; on the
+        axis), one of its subgradients."""
+        rho = np.hypot(p[..., 0], p[..., 1])
+        radial = p[..., :2] / np.where(rho > 0, rho, 1.0)[..., None]
+        axial = np.sign(p[..., 2])
+        d_r = rho - self.radius_mm
+        d_z = np.abs(p[..., 2]) - self.length_mm / 2
+        u, w = np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)
+        dist = np.hypot(u, w)
+        out = np.where(dist > 0, 1.0 / np.where(dist > 0, dist, 1.0), 0.0)
+        side = (d_r >= d_z) & (dist == 0)
+        g_r = np.where(dist > 0, u * out, side.astype(float))
+        g_z = np.where(dist > 0, w * out, (~side).astype(float))
+        return np.concatenate([radial * g_r[..., None], (axial * g_z)[..., None]], axis=-1)
+
     def describe(self) -> str:
         return f"cylinder of radius {self.radius_mm:g} mm, {self.length_mm:g} mm long"
 
@@ -119,6 +136,17 @@ class Box:
         q = np.abs(p) - np.asarray(self.size_mm) / 2
         outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
         return outside + np.minimum(q.max(axis=-1), 0.0)
+
+    def gradient(self, p: np.ndarray) -> np.ndarray:
+        """(..., 3) the signed distance's gradient at points ``p`` (..., 3) [mm/mm]: a unit
+        vector; where it has none (inside, as far from two faces), one of its
+        subgradients."""
+        q = np.abs(p) - np.asarray(self.size_mm) / 2
+        pos = np.maximum(q, 0.0)
+        dist = np.linalg.norm(pos, axis=-1, keepdims=True)
+        face = np.arange(3) == q.argmax(axis=-1)[..., None]  # inside: the nearest face's
+        g = np.where(dist > 0, pos / np.where(dist > 0, dist, 1.0), face.astype(float))
+        return np.sign(p) * g
 
     def describe(self) -> str:
         x, y, z = self.size_mm
