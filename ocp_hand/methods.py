@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from . import ik, interpolate
-from .errors import InputError, InputWarning, QualityWarning
+from .errors import InputError, InputWarning, QualityWarning, SolverError
 from .ik.reach import check_reach_3d
 from .keyframes import (
     KeyFrames,
@@ -508,7 +508,13 @@ def _solve(
     merged = {f: merge_times(np.asarray(times[f], dtype=float), kf[f].time_s) for f in times}
     runner = entry.load()
     loaded = loads.seconds
-    run = runner(*entry.meta["args"], problem, kf, {f: m[0] for f, m in merged.items()}, opts, grid)
+    try:
+        run = runner(*entry.meta["args"], problem, kf, {f: m[0] for f, m in merged.items()},
+                     opts, grid)  # fmt: skip
+    except SolverError as exc:
+        if moved is None or not moved.crossings:
+            raise
+        raise SolverError(f"{exc}; {moved.crossing_line()}") from exc
     loaded_in_run = loads.seconds - loaded  # code a solver imported as it ran
     fingers: dict[str, FingerTrajectory] = {}
     results: dict[str, FingerResult] = {}

@@ -466,21 +466,77 @@ def _ball_in_the_way(rng, base, kf, first_key):
     return None if d[0, 0] < 0 else (ball, k, radius)
 
 
+def _index_poses(base, kf):
+    fg = base.hand["index"]
+    return fg, kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
+
+
+def test_deep_key_frames_are_moved_out_on_the_side_the_finger_came_from(tmp_path):
+    """A 23.8 mm ball on the index finger's closing path, its key frames at 0.48-0.96 s up
+    to 30 mm inside it: each moved key frame stays on the side of the one before it (the
+    straight path in joint space between consecutive key frames, as moved, no deeper than
+    PATH_DEPTH_MM), though the least change of some of them alone (measured: those from
+    0.64 s) goes through the ball to its far side."""
+    from ocp_hand.objects import GraspObject, bone_distances, bone_radii
+    from ocp_hand.objects.correct import (
+        PATH_DEPTH_MM,
+        _correct_angles,
+        correct_keyframes,
+        path_depth,
+    )
+
+    base, kf = _index_only(tmp_path)
+    ball = GraspObject("ball", Sphere(23.756), (61.169, 116.446, -29.481))
+    moved, report = correct_keyframes(base.hand, kf, (ball,))
+    fg, q = _index_poses(base, moved)
+    radii = bone_radii(fg)
+    assert report.inside >= 6 and report.deepest_mm > 25.0
+    assert report.crossings == ()
+    for k in range(q.shape[0] - 1):
+        assert path_depth(fg, q[k], q[k + 1], (ball,), radii) <= PATH_DEPTH_MM, k
+    # key frames moved each on its own (no key frame before them): some to the far side
+    _, q0 = _index_poses(base, kf)
+    inside = np.flatnonzero(bone_distances(fg, q0, ball, radii).min(axis=1) < 0)
+    alone = {k: _correct_angles("alone", fg, q0[k], (ball,), radii, []) for k in inside}
+    through = [k for k in inside if path_depth(fg, q[k - 1], alone[k], (ball,), radii) > 10.0]
+    assert through, "no key frame's least change alone goes through the ball"
+
+
+def test_key_frames_on_both_sides_of_a_ball_are_said_to_be(tmp_path):
+    """A glove motion through a 17.6 mm ball (key frames from 0.8 s out of it on its far
+    side): the key frames moved out of it cannot all be on one side; the report names the
+    two on opposite sides and how deep the straight path between them goes, in its note
+    and, when no solver keeps the finger out, in the solve's error."""
+    from ocp_hand.objects import GraspObject
+    from ocp_hand.objects.correct import PATH_DEPTH_MM, correct_keyframes
+
+    base, kf = _index_only(tmp_path)
+    ball = GraspObject("ball", Sphere(17.581), (36.151, 133.06, -35.79))
+    moved, report = correct_keyframes(base.hand, kf, (ball,))
+    assert len(report.crossings) == 1
+    c = report.crossings[0]
+    assert (c.finger, c.object) == ("index", "ball") and c.depth_mm > 10 * PATH_DEPTH_MM
+    assert c.to_s > c.from_s
+    assert "on opposite sides of ball" in report.note()
+    assert "on opposite sides of ball" in moved.notes[-1]
+    assert report.as_dict()["crossings"][0]["depth_mm"] == c.depth_mm
+
+
 @pytest.mark.slow
 def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_path):
     """Ten random balls (radius 8-25 mm) placed on the index finger's closing path so that
     its key frames go up to 5 mm into them: where `ocp` answers, it keeps every bone out of
     the ball to 1e-6 mm on a 2001-time resampling and keeps the bounds, its key frames moved
-    out first. Where it cannot (key frames moved to both sides of the ball), the test is an
-    expected failure with the counts. (The fast solver does not take the rows: IPOPT solves
-    each; no equality of two solvers is tested here.)"""
+    out first. Where the glove's motion goes through the ball (key frames out of it on
+    both sides), the solve fails saying so; any other failure is an expected failure with
+    the counts. (No equality of two solvers is tested here.)"""
     from ocp_hand.errors import SolverError
     from ocp_hand.methods import solve
     from ocp_hand.objects.measure import penetration
 
     base, kf = _index_only(tmp_path)
     rng = np.random.default_rng(7)
-    tried, failed = 0, []
+    tried, failed, crossed = 0, [], 0
     for case in range(10):
         placed = _ball_in_the_way(rng, base, kf, 4)
         if placed is None:  # a ball in the palm: not this test's case
@@ -494,18 +550,21 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
         try:
             traj = solve(problem, kf, "ocp", times=times)
         except SolverError as exc:
+            if "on opposite sides of ball" in str(exc):  # the glove's motion through it
+                crossed += 1
+                continue
             failed.append(f"case {case} (key frame {k}, r {radius:.1f} mm): {exc}")
             continue
         pen = penetration(traj, problem.objects)
         assert pen["max_depth_mm"] <= 1e-6, (case, pen)
         assert traj.max_bound_violation_deg() <= 1e-9
         assert traj.result.details["objects"]["inside"] >= 1, case
-    assert tried >= 5
+    assert tried - crossed >= 5
     if failed:
-        # each key frame is moved out on its own: two in a row can land on opposite sides
-        # of a ball in the finger's way, and no motion between them stays out (measured,
-        # case 3: key frame 7 moved back to mcp 21 deg, key frame 8 on to mcp 73 deg)
-        pytest.xfail(f"{len(failed)} of {tried} random balls unsolved; first: {failed[0]}")
+        pytest.xfail(
+            f"{len(failed)} of {tried} random balls unsolved ({crossed} more with key frames "
+            f"on both sides of the ball, said so); first: {failed[0]}"
+        )
 
 
 def _fast_and_ipopt(problem, kf, rescue=True):
@@ -513,7 +572,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     IPOPT's on the same formulation (the fast solver's final object rows, bound rows and
     pins) from the same object-free start; their largest angle difference on a 2001-time
     resampling [deg] and relative objective difference. Where the fast solver fails:
-    ``(None, why)``, and whether IPOPT's own exchange (the fallback) answers (None: not
+    ``(None, why)`` (with the key frames on opposite sides of the ball, if they are), and
+    whether IPOPT's own exchange (the fallback) answers (None: not
     tried, without ``rescue``)."""
     from ocp_hand.keyframes import check_bounds
     from ocp_hand.objects.correct import correct_keyframes
@@ -528,8 +588,9 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     )
     from ocp_hand.ocp.solver import OcpSolver
 
-    kf, _ = correct_keyframes(problem.hand, check_bounds(kf, problem.hand), problem.objects,
-                              problem.contacts, problem.phalanx_radius_mm)  # fmt: skip
+    kf, report = correct_keyframes(problem.hand, check_bounds(kf, problem.hand),
+                                   problem.objects, problem.contacts,
+                                   problem.phalanx_radius_mm)  # fmt: skip
     sol = OcpSolver(problem, problem.ocp).solve(kf)
     objs, cons, radii_over = problem.objects, problem.contacts, problem.phalanx_radius_mm
     out = {}
@@ -545,7 +606,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
             if rescue:
                 fallback = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
                                               solver="ipopt")[3].converged  # fmt: skip
-            out[name] = (None, st.message, fallback)
+            crossed = report.crossing_line(name)
+            out[name] = (None, st.message + (f"; {crossed}" if crossed else ""), fallback)
             continue
         form = pinned_at_contacts(fs.form, objs, cons)
         rate = contact_rate_rows(form, objs, cons, radii)
@@ -604,10 +666,15 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
             if diff > 1e-6 or abs(rel) > 1e-8:
                 apart.append((round(diff, 9), rel, extra))
     assert compared >= 15
+    # key frames on opposite sides of the ball (the glove's motion goes through it): no
+    # motion between them stays out of it, and the failure says so
+    crossed = [f for f in failed if "on opposite sides of ball" in f[0]]
+    failed = [f for f in failed if f not in crossed]
     if failed or apart:
         tried = [ok for _, ok in failed if ok is not None]
         pytest.xfail(
             f"chunk {chunk}: {compared} compared, {len(apart)} more than 1e-6 deg or 1e-8 apart "
             f"({apart[:3]}); the fast solver failed on {len(failed)} ({failed[:1]}), IPOPT's "
-            f"exchange answered {sum(tried)} of the {len(tried)} tried"
+            f"exchange answered {sum(tried)} of the {len(tried)} tried; {len(crossed)} with "
+            f"key frames on both sides of the ball"
         )

@@ -49,6 +49,16 @@ CONTACT_TOL_MM = 1e-6
 STRICT_DEPTH_MM = 1.0
 """``--strict``: a key frame deeper in an object than this is an error [mm]."""
 
+PATH_DEPTH_MM = 1.0
+"""A moved key frame is on the other side of an object from the key frame before it when
+the straight path in joint space between them goes deeper than this into it [mm]: no
+motion between them then stays out (the least change of a key frame deep in a small ball
+can be through it; measured on random balls in the index finger's way, the straight paths
+of those went 14-29 mm through, of the others 0.01 mm at most)."""
+
+PATH_SAMPLES = 33
+"""Poses along the straight path between two key frames where its depth is taken."""
+
 
 @dataclass(frozen=True)
 class Correction:
@@ -69,6 +79,27 @@ class Correction:
 
 
 @dataclass(frozen=True)
+class Crossing:
+    """Two consecutive key frames (as moved) on opposite sides of an object: the straight
+    path in joint space between them goes deeper into it than :data:`PATH_DEPTH_MM`, and
+    a motion between them that stays out of it has to go round it, if one can."""
+
+    finger: str
+    from_s: float
+    to_s: float
+    object: str
+    depth_mm: float
+    """How deep the straight path between them goes [mm]."""
+
+    def phrase(self) -> str:
+        return (
+            f"{self.finger}'s key frames at {self.from_s:g} s and {self.to_s:g} s (as moved) "
+            f"are on opposite sides of {self.object}: the straight path between them goes "
+            f"{self.depth_mm:.3g} mm through it"
+        )
+
+
+@dataclass(frozen=True)
 class CorrectionReport:
     """Every key frame moved, and what was found."""
 
@@ -79,6 +110,13 @@ class CorrectionReport:
     deepest_mm: float
     """The deepest bone before the moves [mm] (0 if none was inside)."""
     corrections: tuple[Correction, ...]
+    crossings: tuple[Crossing, ...] = ()
+    """Consecutive key frames (as moved) on opposite sides of an object."""
+
+    def crossing_line(self, finger: str | None = None) -> str:
+        """The crossings (of ``finger``, or all) in one phrase; ``""`` if none."""
+        mine = [c for c in self.crossings if finger is None or c.finger == finger]
+        return "; ".join(c.phrase() for c in mine)
 
     def as_dict(self) -> dict[str, Any]:
         """For the trajectory JSON's result."""
@@ -88,6 +126,7 @@ class CorrectionReport:
             "deepest_mm": self.deepest_mm,
             "on_contact": sum(c.contact for c in self.corrections),
             "moved": [c.__dict__ for c in self.corrections],
+            "crossings": [c.__dict__ for c in self.crossings],
         }
 
     def note(self) -> str:
@@ -98,7 +137,35 @@ class CorrectionReport:
             f"objects: {self.inside} of {self.keyframes} key frames were inside an object "
             f"(deepest {self.deepest_mm:.3g} mm) and were moved out; {contact} put on a "
             f"contact; the largest fingertip move {moved:.3g} mm"
-        )
+        ) + (f"; {self.crossing_line()}" if self.crossings else "")
+
+
+def path_depth(
+    finger: Finger,
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> float:
+    """How deep [mm] (0: out of every object) the finger goes into an object on the
+    straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
+    at :data:`PATH_SAMPLES` poses along it."""
+    return _path(finger, q_from, q_to, objects, radii)[0]
+
+
+def _path(
+    finger: Finger,
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> tuple[float, int]:
+    """:func:`path_depth`, and the object it is deepest in."""
+    s = np.linspace(0.0, 1.0, PATH_SAMPLES)[:, None]
+    d, _ = object_distances(finger, q_from + s * (q_to - q_from), objects, radii)
+    per_object = d.reshape(len(objects), -1).min(axis=1)
+    o = int(per_object.argmin())
+    return float(max(-per_object[o], 0.0)), o
 
 
 class _Distances:
@@ -170,9 +237,13 @@ def _correct_angles(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     pads: list[tuple[int, int]],
+    previous: np.ndarray | None = None,
 ) -> np.ndarray:
     """The pose nearest ``q0`` (free joints only) with every bone out of every object and
-    each ``(object, bone)`` of ``pads`` on its surface."""
+    each ``(object, bone)`` of ``pads`` on its surface, on the side of the objects that
+    the key frame before it (``previous``, its pose as moved) is on: of the poses found,
+    those whose straight path in joint space from ``previous`` goes no deeper into an
+    object than :data:`PATH_DEPTH_MM` come first (the least change among them)."""
     free = list(finger.free_joints())
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
     dist = _Distances(finger, q0, free, objects, radii)
@@ -207,11 +278,22 @@ def _correct_angles(
             or (pads and np.abs(d[pad_o, pad_b]).max() > CONTACT_TOL_MM)
         )
 
-    # from the key frame itself; where SLSQP cannot get out from there (a deep key frame,
-    # the way out far from it), from the bounds' middle, the rest pose and either bound:
-    # the nearest feasible answer of those
+    # from the key frame itself, and from the key frame before (its side of the objects);
+    # where SLSQP cannot get out from there (a deep key frame, the way out far from it),
+    # from the bounds' middle, the rest pose and either bound: the nearest feasible answer
+    # of those on the side of the key frame before, else the nearest
     starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]
+    if previous is not None:
+        starts.insert(1, np.clip(previous[free], lo, hi))
+
+    def rank(x: np.ndarray) -> tuple[bool, float]:
+        through = previous is not None and (
+            path_depth(finger, previous, dist._pose(x), objects, radii) > PATH_DEPTH_MM
+        )
+        return through, float(np.sum((x - x0) ** 2))
+
     best: np.ndarray | None = None
+    best_rank = (True, np.inf)
     message = ""
     for start in starts:
         res = minimize(
@@ -225,10 +307,10 @@ def _correct_angles(
         )
         x = np.clip(res.x, lo, hi)
         message = message or str(res.message)
-        if feasible(x) and (best is None or np.sum((x - x0) ** 2) < np.sum((best - x0) ** 2)):
-            best = x
-        if best is not None and start is x0:
-            break  # the key frame's own neighbourhood answered: the least change
+        if feasible(x) and (r := rank(x)) < best_rank:
+            best, best_rank = x, r
+        if best is not None and not best_rank[0] and start is x0:
+            break  # the key frame's own neighbourhood answered, on its side: the least change
     if best is None:
         raise InputError(
             f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
@@ -259,6 +341,7 @@ def correct_keyframes(
     """
     fingers: dict[str, FingerKeyFrames] = {}
     corrections: list[Correction] = []
+    crossings: list[Crossing] = []
     deepest, inside, checked = 0.0, 0, 0
     names = [o.name for o in objects]
     for f, fkf in keyframes.fingers.items():
@@ -275,7 +358,8 @@ def correct_keyframes(
             pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
                     if t >= c.from_s - 1e-9]  # fmt: skip
             if q_all is not None:
-                q0 = q_all[i]
+                q0 = q_all[i].copy()
+                previous = q_all[i - 1] if i else None  # as moved
                 d = object_distances(finger, q0[None, :], objects, radii)[0][:, 0]
             else:
                 assert tips is not None
@@ -295,7 +379,8 @@ def correct_keyframes(
                 continue  # clear of every object, and every pad already on its surface
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if q_all is not None and angles is not None:
-                q = _correct_angles(where, finger, q0, objects, radii, pads)
+                q = _correct_angles(where, finger, q0, objects, radii, pads, previous)
+                q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
                 tip_move = float(np.linalg.norm(finger.tip(q[None, :]) - finger.tip(q0[None, :])))
                 for k, j in enumerate(finger.joints):
@@ -315,9 +400,30 @@ def correct_keyframes(
                     Correction(f, float(t), depth, obj, moved_deg, tip_move, bool(pads))
                 )
         fingers[f] = replace(fkf, angles_deg=angles, tip_mm=tips)
-    report = CorrectionReport(checked, inside, deepest, tuple(corrections))
+        if q_all is not None:
+            crossings.extend(_crossings(finger, fkf.time_s, q_all, objects, radii, names))
+    report = CorrectionReport(checked, inside, deepest, tuple(corrections), tuple(crossings))
     notes = keyframes.notes + ((report.note(),) if corrections else ())
     return replace(keyframes, fingers=fingers, notes=notes), report
+
+
+def _crossings(
+    finger: Finger,
+    time_s: np.ndarray,
+    q: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    names: list[str],
+) -> list[Crossing]:
+    """Consecutive key frames of poses ``q`` (K, nq) [rad] on opposite sides of an object
+    (:class:`Crossing`)."""
+    out = []
+    for k in range(len(time_s) - 1):
+        depth, o = _path(finger, q[k], q[k + 1], objects, radii)
+        if depth > PATH_DEPTH_MM:
+            out.append(Crossing(finger.name, float(time_s[k]), float(time_s[k + 1]),
+                                names[o], depth))  # fmt: skip
+    return out
 
 
 def _move_point(
@@ -345,8 +451,11 @@ def _move_point(
 __all__ = [
     "CLEARANCE_MM",
     "CLEAR_TOL_MM",
+    "PATH_DEPTH_MM",
     "STRICT_DEPTH_MM",
     "Correction",
     "CorrectionReport",
+    "Crossing",
     "correct_keyframes",
+    "path_depth",
 ]
