@@ -67,6 +67,8 @@ class FastStats:
     violation_rad: float = float("nan")
     wall_s: float = 0.0
     touches_settled: bool = True
+    cycles_broken: int = 0
+    """Extra rows left out of a QP where the working set came back to itself."""
 
 
 class KKT:
@@ -149,7 +151,10 @@ def solve_qp(
     rows' curvature: the QP's objective is then ``f(z) + 1/2 (z - z_now)' P (z - z_now)``.
 
     ``extra`` are further inequality rows, candidates from the start but not in the warm
-    working set (the object rows, :mod:`~ocp_hand.ocp.objects`).
+    working set (the object rows, :mod:`~ocp_hand.ocp.objects`). Where one enters a
+    working set it has entered before (the dual steps cycling between nearly parallel
+    rows), the set with it is solved as equalities and taken where every multiplier is
+    >= 0, else the row is left out of this QP (counted in ``stats.cycles_broken``).
 
     With ``exact`` (the ``exact_touches`` option), once no point is violated the active
     bound rows inside segments are moved onto their splines' extremes
@@ -200,6 +205,7 @@ def solve_qp(
     lam_e, mu = lam[:ne], np.maximum(lam[ne:], 0.0)
     budget = MAX_EXCHANGES + 10 * (form.K - 1) * form.nj * len(form.orders)
     history: dict[tuple[int, ...], tuple[float, float]] = {}
+    seen: set[tuple[int, ...]] = set()
     moves = 0
     last_ok: tuple[np.ndarray, Rows, np.ndarray] | None = None
     for _ in range(budget):
@@ -220,6 +226,7 @@ def solve_qp(
                 others = np.ones(len(cand), dtype=bool)
                 others[active] = False
                 cand = cand.take(others)
+                seen.clear()
                 active = len(cand) + np.arange(len(settled))
                 cand = cand.concat(settled)
                 kkt, z, lam, active = start(active)
@@ -229,6 +236,31 @@ def solve_qp(
             continue
         p = int(np.argmax(slack))
         viol = float(slack[p])
+        state = (p, *sorted(active.tolist())) if cand.key[p, 2] >= EXTRA_ROW else ()
+        if state and state in seen:
+            # an extra row entering the same working set again: the dual steps between
+            # nearly parallel rows (an object's rows microseconds apart on a touch) cycle
+            # on round-off. The set with it as equalities, where that is the optimum
+            # (every multiplier >= 0); else it is left out of this QP
+            both = np.append(active, p)
+            try:
+                kkt_b = factor(both)
+                z_b, lam_b = kkt_b.solve(-g, np.concatenate([eq.rhs, cand.rhs[both]]))
+                ok_b = lam_b[ne:].min() >= -MULTIPLIER_TOL
+            except LinAlgError:
+                ok_b = False
+            if ok_b:
+                kkt, z, active = kkt_b, z_b, both
+                lam_e, mu = lam_b[:ne], lam_b[ne:]
+                seen.clear()
+                stats.cycles_broken += 1
+                continue
+            cand, active = _without(cand, active, p)
+            seen.clear()
+            stats.cycles_broken += 1
+            continue
+        if state:
+            seen.add(state)
         n_p = np.zeros(form.n)
         np.add.at(n_p, cand.idx[p], cand.coef[p])
         mu_p = 0.0
@@ -241,10 +273,8 @@ def solve_qp(
             t2 = viol / rate if rate > 1e-14 * max(1.0, float(n_p @ n_p)) else np.inf
             if not np.isfinite(min(t1, t2)):
                 if exact and mu_p == 0.0:  # p, next to a moved row, adds nothing: dropped
-                    keep = np.ones(len(cand), dtype=bool)
-                    keep[p] = False
-                    active = (np.cumsum(keep) - 1)[active]
-                    cand = cand.take(keep)
+                    cand, active = _without(cand, active, p)
+                    seen.clear()
                     break
                 raise LinAlgError("the bounds cannot all be met (infeasible QP)")
             t = min(t1, t2)
@@ -270,6 +300,13 @@ def solve_qp(
         stats.touches_settled = False
         return last_ok
     raise LinAlgError(f"working set did not settle in {budget} exchanges")
+
+
+def _without(cand: Rows, active: np.ndarray, p: int) -> tuple[Rows, np.ndarray]:
+    """The candidates without row ``p`` (not active), and the active rows' new indices."""
+    keep = np.ones(len(cand), dtype=bool)
+    keep[p] = False
+    return cand.take(keep), (np.cumsum(keep) - 1)[active]
 
 
 ExtraRows = Callable[[np.ndarray, np.ndarray], tuple[Rows, Rows]]
