@@ -98,14 +98,17 @@ def _segment_line(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return s, np.linalg.norm(p + s[..., None] * d, axis=-1)
 
 
-def golden_min(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """The minimiser of unimodal ``f(s)`` on [lo, hi], elementwise (golden section), with
-    the bracket's ends compared at the end (a minimum on an end of the segment)."""
+def golden_min(  # type: ignore[no-untyped-def]
+    f, lo: np.ndarray, hi: np.ndarray, iterations: int = GOLDEN_ITERATIONS
+) -> np.ndarray:
+    """The minimiser of unimodal ``f(s)`` on [lo, hi], elementwise (golden section,
+    ``iterations`` steps: the bracket shrinks to 0.618 to that power), with the bracket's
+    ends compared at the end (a minimum on an end of the segment)."""
     a, b = lo.copy(), hi.copy()
     c = b - _INV_PHI * (b - a)
     d = a + _INV_PHI * (b - a)
     fc, fd = f(c), f(d)
-    for _ in range(GOLDEN_ITERATIONS):
+    for _ in range(iterations):
         left = fc <= fd  # the minimum is in [a, d]
         b = np.where(left, d, b)
         a = np.where(left, a, c)

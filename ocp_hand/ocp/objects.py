@@ -60,6 +60,13 @@ REFINE_BELOW_MM = 1.0
 """A bone whose sampled distance to an object is below this in a knot interval has its worst
 time there refined (golden section between the samples next to its sampled worst) [mm]."""
 
+TIME_GOLDEN_ITERATIONS = 26
+"""Golden-section steps of a bone's worst time between two samples: the bracket (two
+sample spacings, 6.7 ms at key frames 80 ms apart) shrinks to 0.618^26 ~ 4e-6 of it, 2.6e-8 s,
+where the depth, quadratic at its worst, is off by 4e-11 mm (a four-hundredth of
+:data:`OBJECT_ADD_MM`) at a curvature of 1e5 mm/s^2 (measured within 2 mm of the objects
+on the shipped object problems' answers: 3.2e3 at most)."""
+
 BESIDE_MIN_S = 1e-6
 """Rows beside a new one are added only this far from it or more [s]: closer, they are the
 same row to the solvers (and make the fast solver's working set cycle)."""
@@ -213,7 +220,7 @@ def violations(
             dist[m], place[m] = objects[int(oo)].capsule_distance(pa[m], pb[m], radii[b[m]])
         return dist, place
 
-    best_t = golden_min(lambda tt: depth_at(tt)[0], lo, hi)
+    best_t = golden_min(lambda tt: depth_at(tt)[0], lo, hi, TIME_GOLDEN_ITERATIONS)
     deep, place = depth_at(best_t)
     found = [
         (float(best_t[m]), int(o[m]), int(b[m]), float(place[m]), float(-deep[m]))
