@@ -422,10 +422,72 @@ def test_a_mesh_object_is_refused_by_the_trajectory_optimisation_in_one_line(tmp
 
 
 def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
-    """The sliding window has no object rows: the live loop says so before it starts,
-    rather than send setpoints that go into the object."""
+    """The sliding window keeps the fingers out of objects at tenths of a second a key
+    frame, slower than the glove sends them: the live loop says so before it starts,
+    rather than fall behind the glove."""
     status, err, _ = run(capsys, "live", str(HANDRAIL), "--demo")
-    assert_one_line(status, err, "which the live loop does not keep the fingers out of yet")
+    assert_one_line(status, err, "slower than the glove's key frames come")
+
+
+@pytest.mark.parametrize("path", [HANDRAIL, PINCH], ids=["handrail", "pinch"])
+def test_a_warm_solve_with_objects_is_the_cold_one(path):
+    """The solver object with objects, the same key frames solved again warm from its
+    answer: the key frames' moves are the cold solve's (reused, not made again), the
+    answer the cold one to 1e-8 deg on a 2001-time resampling, every finger that needed
+    the rows solved with them again (the warm rows among the first)."""
+    from ocp_hand.ocp import build
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(path)
+    kf = load_keyframes(problem)
+    solver = build(problem)
+    cold = solver.solve(kf)
+    warm = solver.solve(kf, warm_start=cold)
+    assert warm.moved is not None and cold.moved is not None
+    assert warm.moved.report == cold.moved.report and cold.moved.report.inside > 0
+    t = np.linspace(0.0, kf.span_s[1], 2001)
+    for f in problem.hand.names:
+        assert np.abs(warm.sample(f, t) - cold.sample(f, t)).max() <= 1e-8, f
+        st_c, st_w = cold.fingers[f].object_stats, warm.fingers[f].object_stats
+        assert st_c is not None and st_w is not None
+        assert bool(st_w.rounds) == bool(st_c.rounds), f
+
+
+def test_the_sliding_window_keeps_the_fingers_out_of_the_ball():
+    """The pinch pushed key frame by key frame through a sliding window of 7: every
+    window's answer keeps every bone out of the ball to 1e-6 mm on an 801-time
+    resampling and keeps the bounds, and is a cold solve of the window's key frames to
+    1e-4 deg. (Not closer: the two place their rows differently, and a bone grazing the
+    surface may move sideways by sqrt(2 R d), 2e-3 mm for a 20 mm ball at the 1e-7 mm
+    depth a row is added at, between rows; measured: 7e-6 deg at most here.)"""
+    from ocp_hand.objects import bone_radii
+    from ocp_hand.objects.scene import object_distances
+    from ocp_hand.ocp import SlidingWindow, build
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(PINCH)
+    kf = load_keyframes(problem)
+    window = SlidingWindow(build(problem), 7)
+    solved = 0
+    for i, t in enumerate(kf[problem.hand.names[0]].time_s):
+        sol = window.push(float(t), {f: kf[f].angles_deg[i] for f in problem.hand.names})
+        if sol is None:
+            continue
+        tt = np.linspace(*window.keyframes.span_s, 801)
+        cold = build(problem).solve(window.keyframes)
+        for f in problem.hand.names:
+            fg = problem.hand[f]
+            q = sol.sample(f, tt)
+            d, _ = object_distances(fg, np.radians(q), problem.objects, bone_radii(fg))
+            assert d.min() >= -1e-6, (t, f, d.min())
+            assert np.all(q >= np.degrees(fg.lower_rad) - 1e-9), (t, f)
+            assert np.all(q <= np.degrees(fg.upper_rad) + 1e-9), (t, f)
+            assert np.abs(q - cold.sample(f, tt)).max() <= 1e-4, (t, f)
+        solved += sum(bool(fs.object_stats and fs.object_stats.rounds)
+                      for fs in sol.fingers.values())  # fmt: skip
+    assert solved >= 5  # windows in which a finger needed the rows
 
 
 def _index_only(tmp_path):
@@ -575,6 +637,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     ``(None, why)`` (with the key frames on opposite sides of the ball, if they are), and
     whether IPOPT's own exchange (the fallback) answers (None: not
     tried, without ``rescue``)."""
+    from dataclasses import replace
+
     from ocp_hand.keyframes import check_bounds
     from ocp_hand.objects.correct import correct_keyframes
     from ocp_hand.objects.scene import bone_radii
@@ -591,7 +655,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     kf, report = correct_keyframes(problem.hand, check_bounds(kf, problem.hand),
                                    problem.objects, problem.contacts,
                                    problem.phalanx_radius_mm)  # fmt: skip
-    sol = OcpSolver(problem, problem.ocp).solve(kf)
+    free = replace(problem, objects=(), contacts=())  # the object-free answer: the start
+    sol = OcpSolver(free, problem.ocp).solve(kf)
     objs, cons, radii_over = problem.objects, problem.contacts, problem.phalanx_radius_mm
     out = {}
     for name, fs in sol.fingers.items():

@@ -554,15 +554,16 @@ def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int
     Raises
     ------
     InputError
-        A problem with objects (the window has no object rows yet), a finger of the problem
-        the layout lacks, or a joint of it the key frames need (the 3D hand's abduction), a
-        glove message without a sequence signal, a key-frame period that is not a whole
-        number of glove samples.
+        A problem with objects (the window with them is slower than the glove), a finger of
+        the problem the layout lacks, or a joint of it the key frames need (the 3D hand's
+        abduction), a glove message without a sequence signal, a key-frame period that is
+        not a whole number of glove samples.
     """
-    if problem.objects:  # the window's solver has no object rows: said, not ignored
+    if problem.objects:  # the window with objects lags the glove: said, not ignored
         raise InputError(
-            f"live: {problem.source} has objects, which the live loop does not keep the "
-            "fingers out of yet; solve it offline (`ocp-hand solve`)"
+            f"live: {problem.source} has objects: the sliding window keeps the fingers out "
+            "of them at 0.1-0.5 s a key frame (`ocp-hand bench ocp_object`), slower than "
+            "the glove's key frames come; solve it offline (`ocp-hand solve`)"
         )
     missing = [f for f in problem.hand.names if f not in layout.fingers]
     if missing:

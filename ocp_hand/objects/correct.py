@@ -329,9 +329,12 @@ def correct_keyframes(
     contacts: tuple[Contact, ...] = (),
     radii_override: dict[str, list[float]] | None = None,
     strict_mm: float | None = None,
+    known: MovedKeyFrames | None = None,
 ) -> tuple[KeyFrames, CorrectionReport]:
     """The key frames with every bone out of every object and the contacts' pads on their
-    surfaces (see the module docstring).
+    surfaces (see the module docstring). A key frame of ``known`` (an earlier correction,
+    a sliding window's last) at the same time with the same angles and targets takes its
+    move from there, as does the path from one such key frame to the next.
 
     Raises
     ------
@@ -352,8 +355,21 @@ def correct_keyframes(
         angles = None if fkf.angles_deg is None else fkf.angles_deg.copy()
         tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
+        reuse = _known_moves(known, finger, fkf)
         for i, t in enumerate(fkf.time_s):
             checked += 1
+            if i in reuse:  # moved as before
+                q_done, tip_done, record = reuse[i]
+                if q_all is not None and angles is not None:
+                    q_all[i] = q_done
+                    angles[i] = _angles_row(finger, fkf, q_done, angles[i])
+                if tips is not None and tip_done is not None:
+                    tips[i] = tip_done
+                if record is not None:
+                    corrections.append(record)
+                    inside += record.depth_mm > 0
+                    deepest = max(deepest, record.depth_mm)
+                continue
             where = f"{keyframes.source}: {f} key frame at {t:g} s"
             pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
                     if t >= c.from_s - 1e-9]  # fmt: skip
@@ -383,9 +399,7 @@ def correct_keyframes(
                 q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
                 tip_move = float(np.linalg.norm(finger.tip(q[None, :]) - finger.tip(q0[None, :])))
-                for k, j in enumerate(finger.joints):
-                    if j in fkf.joints and j not in finger.fixed_deg:
-                        angles[i, fkf.joints.index(j)] = np.degrees(q[k])
+                angles[i] = _angles_row(finger, fkf, q, angles[i])
                 if tips is not None:  # angles and targets both: the target follows the pose
                     tips[i] = finger.tip(q[None, :])[0][: tips.shape[1]]
             else:
@@ -401,10 +415,75 @@ def correct_keyframes(
                 )
         fingers[f] = replace(fkf, angles_deg=angles, tip_mm=tips)
         if q_all is not None:
-            crossings.extend(_crossings(finger, fkf.time_s, q_all, objects, radii, names))
+            again = [k for k in range(len(fkf.time_s) - 1) if not (k in reuse and k + 1 in reuse)]
+            crossings.extend(_crossings(finger, fkf.time_s, q_all, objects, radii, names, again))
+            if known is not None:  # between key frames moved as before: as before
+                times = {float(fkf.time_s[k]) for k in reuse}
+                crossings.extend(c for c in known.report.crossings if c.finger == f
+                                 and c.from_s in times and c.to_s in times
+                                 and float(fkf.time_s[0]) <= c.from_s)  # fmt: skip
+    crossings.sort(key=lambda c: (hand.names.index(c.finger), c.from_s))
     report = CorrectionReport(checked, inside, deepest, tuple(corrections), tuple(crossings))
     notes = keyframes.notes + ((report.note(),) if corrections else ())
     return replace(keyframes, fingers=fingers, notes=notes), report
+
+
+@dataclass(frozen=True)
+class MovedKeyFrames:
+    """Key frames as given and as moved (:func:`correct_keyframes`), with the report: what a
+    later correction of key frames that overlap them reuses (a sliding window's)."""
+
+    given: KeyFrames
+    moved: KeyFrames
+    report: CorrectionReport
+
+
+def _known_moves(
+    known: MovedKeyFrames | None, finger: Finger, fkf: FingerKeyFrames
+) -> dict[int, tuple[np.ndarray, np.ndarray | None, Correction | None]]:
+    """``key frame index -> (pose as moved (n_joints,) [rad], target as moved, its
+    record)`` for each key frame of ``fkf`` that ``known`` has at the same time with the
+    same angles and targets."""
+    if known is None or fkf.finger not in known.given.fingers:
+        return {}
+    old, done = known.given[fkf.finger], known.moved[fkf.finger]
+    if old.joints != fkf.joints or len(old.time_s) != len(done.time_s):
+        return {}
+    where = {float(t): j for j, t in enumerate(old.time_s)}
+    q_done = (
+        done.angles_rad(finger.fixed_deg, finger.rest_deg) if done.angles_deg is not None else None
+    )
+    records = {c.time_s: c for c in known.report.corrections if c.finger == fkf.finger}
+    out = {}
+    for i, t in enumerate(fkf.time_s):
+        j = where.get(float(t))
+        if j is None or not _same_row(old.angles_deg, fkf.angles_deg, j, i):
+            continue
+        if not _same_row(old.tip_mm, fkf.tip_mm, j, i):
+            continue
+        if q_done is None and fkf.angles_deg is not None:
+            continue
+        q = q_done[j] if q_done is not None else np.zeros(0)
+        tip = None if done.tip_mm is None else done.tip_mm[j]
+        out[i] = (q, tip, records.get(float(t)))
+    return out
+
+
+def _same_row(a: np.ndarray | None, b: np.ndarray | None, j: int, i: int) -> bool:
+    """Whether row ``j`` of ``a`` equals row ``i`` of ``b`` (both absent: equal)."""
+    if a is None or b is None:
+        return a is None and b is None
+    return bool(np.array_equal(a[j], b[i], equal_nan=True))
+
+
+def _angles_row(finger: Finger, fkf: FingerKeyFrames, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The key-frame row of ``fkf``'s columns [deg] for pose ``q`` (n_joints,) [rad]: its
+    free joints from ``q``, the others as in ``row``."""
+    out = row.copy()
+    for k, j in enumerate(finger.joints):
+        if j in fkf.joints and j not in finger.fixed_deg:
+            out[fkf.joints.index(j)] = np.degrees(q[k])
+    return out
 
 
 def _crossings(
@@ -414,11 +493,12 @@ def _crossings(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     names: list[str],
+    pairs: list[int] | None = None,
 ) -> list[Crossing]:
     """Consecutive key frames of poses ``q`` (K, nq) [rad] on opposite sides of an object
-    (:class:`Crossing`)."""
+    (:class:`Crossing`): each pair ``k, k + 1`` of ``pairs`` (default: all)."""
     out = []
-    for k in range(len(time_s) - 1):
+    for k in range(len(time_s) - 1) if pairs is None else pairs:
         depth, o = _path(finger, q[k], q[k + 1], objects, radii)
         if depth > PATH_DEPTH_MM:
             out.append(Crossing(finger.name, float(time_s[k]), float(time_s[k + 1]),
@@ -456,6 +536,7 @@ __all__ = [
     "Correction",
     "CorrectionReport",
     "Crossing",
+    "MovedKeyFrames",
     "correct_keyframes",
     "path_depth",
 ]

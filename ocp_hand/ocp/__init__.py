@@ -24,10 +24,10 @@ settled by Newton's method on the local reduction (:mod:`~ocp_hand.ocp.touches`)
 The solution (:mod:`~ocp_hand.ocp.solution`) is exact anywhere in time. Fingers are
 independent problems.
 
-Objects (:mod:`~ocp_hand.ocp.objects`) are the method runner's (:func:`run_ocp`, what
-``ocp_hand.solve`` and ``ocp-hand solve`` run): it solves each finger here, then solves again
-with the object rows a finger whose answer goes into an object or misses a contact. A solver
-object alone (``build(problem).solve``, the window) does not keep fingers out of objects.
+With objects in the problem (:mod:`~ocp_hand.ocp.objects`), a solve first moves the key
+frames out of them and onto the contacts (:mod:`ocp_hand.objects.correct`), then solves each
+finger again with the object rows where its answer goes into an object or misses a contact;
+warm, from the warm start's moves and rows (the window's too).
 
 A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
 warm, for a live loop. Nothing is shared between solver objects: a solver keeps its
@@ -42,14 +42,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SolverError
 from ..keyframes import KeyFrames, targets_at
 from ..options import OcpOptions
 from ..problem import Problem
 from ..result import OPTIMISED
 from ..trajectory import FingerTrajectory, MethodRun
 from .chain import available_solvers
-from .objects import solve_with_objects
 from .sliding import SlidingWindow
 from .solution import OcpSolution
 from .solver import OcpSolver, build
@@ -64,7 +62,7 @@ def run_ocp(
     grid: np.ndarray,
 ) -> MethodRun:
     """Method runner for the registry (``ocp``, ``ocp-joint``, ``ocp-tip``, ...)."""
-    sol = OcpSolver(problem, options).solve(keyframes, track_times=grid)
+    sol = OcpSolver(problem, options).solve(keyframes, track_times=grid, keyframes_moved=True)
     fingers = {}
     object_solves: dict[str, dict[str, Any]] = {}
     for fname in problem.hand.names:
@@ -73,20 +71,13 @@ def run_ocp(
         fs = sol.fingers[fname]
         # the kernel's solutions by its compiled sampler (0.2 ms a finger less on a long clip)
         q = np.radians(fs.degrees(t)) if fs.kernel == "numba" else fs.q_rad(t)
-        if problem.objects:  # where the fast answer goes into one: again with the rows
-            z, _, _, st = solve_with_objects(
-                fs.form, fs.z, fs.working, problem.objects, problem.contacts,
-                problem.phalanx_radius_mm,
-            )  # fmt: skip
-            if st.rounds and not st.converged:
-                raise SolverError(f"OCP with objects, {fname}: {st.message}; no trajectory written")
-            if st.rounds:
-                q = fs.form.full_angles(fs.form.sample(z, t))
-                object_solves[fname] = {
-                    "solver": st.solver, "rows": st.rows, "pinned_contacts": st.pinned_contacts,
-                    "rounds": st.rounds,
-                    "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
-                }  # fmt: skip
+        st = fs.object_stats
+        if st is not None and st.rounds:  # solved again with the object rows
+            object_solves[fname] = {
+                "solver": st.solver, "rows": st.rows, "pinned_contacts": st.pinned_contacts,
+                "rounds": st.rounds,
+                "iterations": st.iterations, "seconds": st.wall_s, "message": st.message,
+            }  # fmt: skip
         tips = fs.form.keys.tip_mm
         fingers[fname] = FingerTrajectory(fg, t, q, targets_at(keyframes[fname].time_s, tips, t))
     details = {

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -13,6 +13,10 @@ from ..result import SolverResult
 from .formulation import FingerFormulation, Rows
 from .spline import _unit_coefficients
 from .tolerances import ROUNDOFF_RAD
+
+if TYPE_CHECKING:  # the object rows' module imports the solvers
+    from ..objects.correct import MovedKeyFrames
+    from .objects import ObjectRows, ObjectStats
 
 
 class SplineArgs(NamedTuple):
@@ -97,6 +101,12 @@ class FingerSolution:
     windows : int
         Overlapping windows a long clip was solved in (:mod:`~ocp_hand.ocp.windows`; 1:
         the clip in one solve).
+    object_rows : ObjectRows or None
+        With objects in the problem: the object rows of the answer (none where the
+        object-free answer kept out of every object), the next warm start's
+        (:mod:`~ocp_hand.ocp.objects`); None without objects.
+    object_stats : ObjectStats or None
+        What the solve with the object rows did (``rounds == 0``: none was needed).
     """
 
     form: FingerFormulation
@@ -113,6 +123,8 @@ class FingerSolution:
     kernel: str = ""
     touches_settled: bool = True
     windows: int = 1
+    object_rows: ObjectRows | None = None
+    object_stats: ObjectStats | None = None
 
     def degrees(
         self, t_s: np.ndarray, basis: tuple[np.ndarray, np.ndarray] | None = None
@@ -199,6 +211,9 @@ class OcpSolution:
         self._result: SolverResult | None = None
         self.build_s = build_s
         self.fallbacks = fallbacks
+        self.moved: MovedKeyFrames | None = None
+        """With objects: the key frames as given and as moved out of them (set by the
+        solver; what the next warm solve's correction reuses)."""
 
     @property
     def fingers(self) -> dict[str, FingerSolution]:

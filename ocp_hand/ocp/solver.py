@@ -9,7 +9,7 @@ import warnings
 import weakref
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from .. import interpolate, progress
 from ..errors import InputError, OcpHandWarning, SolverError
 from ..keyframes import KeyFrames
 from ..model import JOINTS, Finger
+from ..objects.correct import MovedKeyFrames, correct_keyframes
 from ..options import OcpOptions
 from ..problem import Problem
 from ..result import CONVERGED, SolverResult
@@ -24,6 +25,7 @@ from . import compiled, fast, ipopt, touches, windows
 from .chain import SOLVERS, available_solvers, fallback_chain
 from .conditioning import condition
 from .formulation import FingerFormulation, FingerStatic, Rows, knot_spacing
+from .objects import solve_with_objects
 from .sliding import SlidingWindow
 from .solution import FingerSolution, OcpSolution, PendingFinger
 from .start import start_point
@@ -105,8 +107,16 @@ class OcpSolver:
         warm_start: OcpSolution | None = None,
         *,
         track_times: np.ndarray | None = None,
+        keyframes_moved: bool = False,
     ) -> OcpSolution:
         """Solve for ``keyframes``; from ``warm_start`` (a previous solution) when given.
+
+        With objects in the problem, the key frames are first moved out of them and onto
+        the contacts (:func:`~ocp_hand.objects.correct.correct_keyframes`; a key frame the
+        warm start moved, at the same time with the same angles, as it moved it), and a
+        finger whose answer goes into an object or misses a contact is solved again with
+        the object rows (:func:`~ocp_hand.ocp.objects.solve_with_objects`, the warm
+        start's rows among the first).
 
         Parameters
         ----------
@@ -118,13 +128,23 @@ class OcpSolver:
         track_times : ndarray, optional
             Times [s] at which the fingertip tracks the paper's in-between path when
             ``w_track > 0`` (the output grid).
+        keyframes_moved : bool
+            The key frames are moved out of the objects already (the method runner's,
+            which moves them for every method): not checked again.
 
         Raises
         ------
         SolverError
-            When neither solver reaches the key frames within the bounds.
+            When neither solver reaches the key frames within the bounds, or no trajectory
+            stays out of the objects.
+        InputError
+            A key frame that no pose within the bounds takes out of the objects.
         """
         t0 = time.perf_counter()
+        moved = None
+        if self.problem.objects and not keyframes_moved:
+            moved = self._moved(keyframes, warm_start)
+            keyframes = moved.moved
         use_kernel = self._use_kernel(keyframes)
         self._compiled_checks = use_kernel
         self._solves += 1
@@ -140,6 +160,8 @@ class OcpSolver:
                     sol, built_s = self._solve_one(
                         fg, keyframes, prev, track_times, chain, spacings
                     )
+                    if self.problem.objects:
+                        sol = self._keep_out(fg, sol, prev)
                 except Exception as exc:
                     exc.add_note(f"finger {fg.name}")
                     raise
@@ -179,7 +201,39 @@ class OcpSolver:
             )
 
         # the compiled kernel's answers stay raw until their records are asked for
-        return OcpSolution(fingers, record, build_s, fallbacks)
+        out = OcpSolution(fingers, record, build_s, fallbacks)
+        out.moved = moved
+        return out
+
+    def _moved(self, keyframes: KeyFrames, warm_start: OcpSolution | None) -> MovedKeyFrames:
+        """The key frames moved out of the objects and onto the contacts, the warm start's
+        moves reused."""
+        p = self.problem
+        known = warm_start.moved if warm_start is not None else None
+        moved, report = correct_keyframes(p.hand, keyframes, p.objects, p.contacts,
+                                          p.phalanx_radius_mm, known=known)  # fmt: skip
+        return MovedKeyFrames(keyframes, moved, report)
+
+    def _keep_out(
+        self, fg: Finger, sol: _Solved, prev: FingerSolution | PendingFinger | None
+    ) -> FingerSolution:
+        """``sol`` solved again with the object rows where it goes into an object or
+        misses a contact (:func:`~ocp_hand.ocp.objects.solve_with_objects`, ``prev``'s rows
+        among the first); as it is, with no rows, where it does neither."""
+        done = sol if isinstance(sol, FingerSolution) else sol.solution()
+        p = self.problem
+        warm_rows = prev.object_rows if isinstance(prev, FingerSolution) else None
+        z, w, rows, st = solve_with_objects(done.form, done.z, done.working, p.objects,
+                                            p.contacts, p.phalanx_radius_mm,
+                                            warm_rows=warm_rows)  # fmt: skip
+        if st.rounds and not st.converged:
+            raise SolverError(f"OCP with objects, {fg.name}: {st.message}; no trajectory written")
+        if not st.rounds:
+            return replace(done, object_rows=rows, object_stats=st)
+        again = self._finish(done.form, z, w, st.solver, done.iterations + st.iterations,
+                             done.solve_s + st.wall_s)  # fmt: skip
+        return replace(again, kernel=done.kernel, qp_solves=done.qp_solves,
+                       fallback=done.fallback, object_rows=rows, object_stats=st)  # fmt: skip
 
     def _solve_groups(
         self, solve_group: Callable[[Sequence[Finger]], list[tuple[str, _Solved, float]]]
