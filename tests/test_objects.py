@@ -105,6 +105,28 @@ def test_a_shapes_gradient_is_its_distances_derivative(shape):
     np.testing.assert_allclose(g[smooth], fd[smooth], atol=1e-6)
 
 
+def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
+    """Each place Cylinder.kinks gives on random lines has the distance to the side equal
+    to the distance to one end plane (to 1e-9 mm), and inside the cylinder there the
+    signed distance is that common value; a line through the cylinder near its end has
+    one."""
+    shape = Cylinder(16.5, 80.0)
+    a = RNG.normal(scale=30.0, size=(500, 3))
+    d = RNG.normal(scale=25.0, size=(500, 3))
+    s = shape.kinks(a, d)
+    found = np.isfinite(s)
+    assert found.any(axis=1).sum() > 100
+    row, col = np.nonzero(found)
+    p = a[row] + s[row, col][:, None] * d[row]
+    side = np.hypot(p[:, 0], p[:, 1]) - 16.5
+    end = np.where(col < 2, p[:, 2], -p[:, 2]) - 40.0
+    np.testing.assert_allclose(side, end, atol=1e-9)
+    inside = (side <= 0) & (np.abs(p[:, 2]) <= 40.0)
+    np.testing.assert_allclose(shape.signed_distance(p[inside]), side[inside], atol=1e-9)
+    through = shape.kinks(np.array([[0.0, -30.0, 30.0]]), np.array([[0.0, 60.0, 0.0]]))
+    assert np.isfinite(through).sum() == 2  # in through the side, out of it: 2 kinks
+
+
 def test_a_mesh_object_takes_the_mesh_distance(tmp_path):
     """An STL through trimesh: the same distance as the closed form of the shape it meshes
     (to its sag), along a segment too."""

@@ -169,11 +169,22 @@ def _convex_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     side = np.zeros(work.size, dtype=int)  # which end was kept last: -1 lo, +1 hi
     done = np.zeros(work.size, dtype=bool)
     mid = (lo + hi) / 2
-    for _ in range(ROOT_ITERATIONS):
+    kinked = hasattr(shape, "kinks")
+    for it in range(ROOT_ITERATIONS):
         live = np.flatnonzero(~done)
         if live.size == 0:
             break
-        x = lo[live] - g_lo[live] * (hi[live] - lo[live]) / (g_hi[live] - g_lo[live])
+        if kinked and it == KINK_AFTER:  # the sign change a jump of the slope: at a kink?
+            at = _at_kink(shape, shape_a[work[live]], ab[work[live]], lo[live], hi[live], slope,
+                          work[live])  # fmt: skip
+            hit = np.isfinite(at)
+            mid[live[hit]] = at[hit]
+            done[live[hit]] = True
+            live = live[~hit]
+            if live.size == 0:
+                break
+        width = hi[live] - lo[live]
+        x = lo[live] - g_lo[live] * width / (g_hi[live] - g_lo[live])
         x = np.clip(x, lo[live], hi[live])
         g = slope(x, work[live])
         mid[live] = x
@@ -198,6 +209,39 @@ def _convex_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         vals = np.stack([shape.signed_distance(p_a + c[:, None] * ab[work]) for c in cands])
         s[work] = np.take_along_axis(cands, vals.argmin(axis=0)[None], axis=0)[0]
     return s.reshape(a.shape[:-1])
+
+
+KINK_AFTER = 8
+"""False-position steps after which a bracket not yet closed is tested for a kink of the
+signed distance (:func:`_at_kink`): there its derivative jumps and only bisection closes
+in, one bit a step (measured on random segments near a cylinder's end: 3-13 steps
+otherwise, 43-50 at a kink)."""
+
+KINK_SIDE = 1e-13
+"""How far either side of a kink [fraction of the segment] its slopes are taken to tell
+that the sign change is there."""
+
+
+def _at_kink(  # type: ignore[no-untyped-def]
+    shape: Shape, a: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray, slope, rows
+) -> np.ndarray:
+    """For each segment ``a + s d`` with its derivative's sign change in [lo, hi]: the
+    shape's kink there (``shape.kinks``) where the slope is negative just before it and
+    positive just after (:data:`KINK_SIDE`): the place of the least distance; NaN where
+    no kink is."""
+    cand = shape.kinks(a, d)  # type: ignore[attr-defined]  # (n, 4)
+    inside = np.isfinite(cand) & (cand > lo[:, None]) & (cand < hi[:, None])
+    out = np.full(a.shape[0], np.nan)
+    for k in range(cand.shape[1]):
+        m = np.flatnonzero(inside[:, k] & ~np.isfinite(out))
+        if m.size == 0:
+            continue
+        s = cand[m, k]
+        before = slope(s - KINK_SIDE, rows[m])
+        after = slope(s + KINK_SIDE, rows[m])
+        ok = (before < 0) & (after > 0)
+        out[m[ok]] = s[ok]
+    return out
 
 
 def segment_signed_distance(
@@ -231,6 +275,7 @@ def segment_signed_distance(
 
 __all__ = [
     "GOLDEN_ITERATIONS",
+    "KINK_AFTER",
     "MESH_SAMPLES",
     "ROOT_ITERATIONS",
     "ROOT_TOL",

@@ -120,6 +120,30 @@ class Cylinder:
         g_z = np.where(dist > 0, w * out, (~side).astype(float))
         return np.concatenate([radial * g_r[..., None], (axial * g_z)[..., None]], axis=-1)
 
+    def kinks(self, a: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """(n, 4) the places s along lines ``a + s d`` (n, 3) where the distance to the side
+        equals the distance to an end plane, ``rho(s) - R = +-z(s) - h`` (inside, the signed
+        distance's kinks: the larger of the two changes there); NaN where there are fewer.
+        A quadratic in s for each end: ``rho(s)^2 = (+-z(s) - h + R)^2`` with the right
+        side's base >= 0."""
+        h, r = self.length_mm / 2, self.radius_mm
+        qa = d[:, 0] ** 2 + d[:, 1] ** 2
+        qb = 2 * (a[:, 0] * d[:, 0] + a[:, 1] * d[:, 1])
+        qc = a[:, 0] ** 2 + a[:, 1] ** 2
+        out = np.full((a.shape[0], 4), np.nan)
+        for e, sign in enumerate((1.0, -1.0)):
+            lin_a, lin_b = sign * d[:, 2], sign * a[:, 2] - h + r  # +-z(s) - h + R
+            ca, cb, cc = qa - lin_a**2, qb - 2 * lin_a * lin_b, qc - lin_b**2
+            disc = cb**2 - 4 * ca * cc
+            ok = (disc >= 0) & (np.abs(ca) > 1e-300)
+            root = np.sqrt(np.where(ok, disc, 0.0))
+            safe = np.where(ok, 2 * ca, 1.0)
+            for k, pm in enumerate((1.0, -1.0)):
+                s = (-cb + pm * root) / safe
+                base = lin_a * s + lin_b
+                out[:, 2 * e + k] = np.where(ok & (base >= 0), s, np.nan)
+        return out
+
     def describe(self) -> str:
         return f"cylinder of radius {self.radius_mm:g} mm, {self.length_mm:g} mm long"
 
