@@ -455,8 +455,10 @@ def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
 def test_a_warm_solve_with_objects_is_the_cold_one(path):
     """The solver object with objects, the same key frames solved again warm from its
     answer: the key frames' moves are the cold solve's (reused, not made again), the
-    answer the cold one to 1e-8 deg on a 2001-time resampling, every finger that needed
-    the rows solved with them again (the warm rows among the first)."""
+    answer the cold one to 1e-6 deg on a 2001-time resampling (the solvers' equality;
+    measured: 1.3e-7 deg, the object-free answer it starts from being the cold one's to
+    the solver's tolerance, not to round-off), every finger that needed the rows solved
+    with them again."""
     from ocp_hand.ocp import build
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
@@ -470,7 +472,7 @@ def test_a_warm_solve_with_objects_is_the_cold_one(path):
     assert warm.moved.report == cold.moved.report and cold.moved.report.inside > 0
     t = np.linspace(0.0, kf.span_s[1], 2001)
     for f in problem.hand.names:
-        assert np.abs(warm.sample(f, t) - cold.sample(f, t)).max() <= 1e-8, f
+        assert np.abs(warm.sample(f, t) - cold.sample(f, t)).max() <= 1e-6, f
         st_c, st_w = cold.fingers[f].object_stats, warm.fingers[f].object_stats
         assert st_c is not None and st_w is not None
         assert bool(st_w.rounds) == bool(st_c.rounds), f
@@ -480,9 +482,7 @@ def test_the_sliding_window_keeps_the_fingers_out_of_the_ball():
     """The pinch pushed key frame by key frame through a sliding window of 7: every
     window's answer keeps every bone out of the ball to 1e-6 mm on an 801-time
     resampling and keeps the bounds, and is a cold solve of the window's key frames to
-    1e-4 deg. (Not closer: the two place their rows differently, and a bone grazing the
-    surface may move sideways by sqrt(2 R d), 2e-3 mm for a 20 mm ball at the 1e-7 mm
-    depth a row is added at, between rows; measured: 7e-6 deg at most here.)"""
+    1e-6 deg (measured: 2e-8 deg)."""
     from ocp_hand.objects import bone_radii
     from ocp_hand.objects.scene import object_distances
     from ocp_hand.ocp import SlidingWindow, build
@@ -506,7 +506,7 @@ def test_the_sliding_window_keeps_the_fingers_out_of_the_ball():
             assert d.min() >= -1e-6, (t, f, d.min())
             assert np.all(q >= np.degrees(fg.lower_rad) - 1e-9), (t, f)
             assert np.all(q <= np.degrees(fg.upper_rad) + 1e-9), (t, f)
-            assert np.abs(q - cold.sample(f, tt)).max() <= 1e-4, (t, f)
+            assert np.abs(q - cold.sample(f, tt)).max() <= 1e-6, (t, f)
         solved += sum(bool(fs.object_stats and fs.object_stats.rounds)
                       for fs in sol.fingers.values())  # fmt: skip
     assert solved >= 5  # windows in which a finger needed the rows

@@ -4,15 +4,20 @@ run."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from ..keyframes import KeyFrames
 from ..objects.measure import contact_errors, penetration
-from ..problem import load_problem
+from ..objects.scene import bone_radii, object_distances
+from ..ocp import build
+from ..problem import Problem, load_problem
 from ..sources import load_keyframes
+from ..synth import glove_noise
 from .blocks import BenchContext, median_time, quiet_solve
 
 DENSE_SAMPLES = 4001
@@ -40,6 +45,7 @@ def _case(name: str, ctx: BenchContext, method: str) -> dict[str, Any]:
         for f in problem.hand.names
     )
     moved = traj.result.details["objects"]
+    warm = _warm(problem, free, kf, repeats=3 * max(1, min(ctx.repeats, 2)))
     return {
         "problem": name,
         "method": method,
@@ -57,7 +63,80 @@ def _case(name: str, ctx: BenchContext, method: str) -> dict[str, Any]:
         "change_from_object_free_deg": change,
         "object_solves": traj.result.details.get("object_solves", {}),
         "plain_rows": plain.rows,
+        "warm": warm,
+        "window": _window(problem, kf),
     }
+
+
+def _warm(problem: Problem, free: Problem, kf: KeyFrames, repeats: int) -> dict[str, Any]:
+    """Warm re-solves by the solver object (the key frames with new glove noise each time,
+    from the previous solution) with the objects and without them, in this run: medians
+    [s] and their ratio; and how far a warm solve of the same key frames is from the cold
+    one [deg]."""
+    rng = np.random.default_rng(3)
+    sets = [glove_noise(kf, problem.hand, rng) for _ in range(repeats)]
+    out: dict[str, Any] = {}
+    for label, p, n in (("with", problem, repeats), ("without", free, 10 * repeats)):
+        solver = build(p)
+        prev = solver.solve(kf)
+        times = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            prev = solver.solve(sets[i % repeats], warm_start=prev)
+            times.append(time.perf_counter() - t0)
+        out[f"{label}_objects_median_s"] = float(np.median(times))
+    out["ratio"] = out["with_objects_median_s"] / out["without_objects_median_s"]
+    solver = build(problem)
+    cold = solver.solve(kf)
+    again = solver.solve(kf, warm_start=cold)
+    t = np.linspace(kf.span_s[0], kf.span_s[1], DENSE_SAMPLES)
+    out["warm_minus_cold_same_keyframes_deg"] = max(
+        float(np.abs(again.sample(f, t) - cold.sample(f, t)).max()) for f in problem.hand.names
+    )
+    return out
+
+
+WINDOW_SIZE = 7
+"""Key frames in the sliding window with the objects."""
+
+
+def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
+    """The problem's clip with glove noise pushed key frame by key frame through a sliding
+    window of :data:`WINDOW_SIZE` (a new window each run): each push's time once the window
+    is full [s] (median, p99), the deepest any window's answer goes into an object on its
+    dense resampling [mm], and how far a window's answer is from a cold solve of its key
+    frames [deg]."""
+    rng = np.random.default_rng(11)
+    per: list[float] = []
+    deepest, apart = 0.0, 0.0
+    names = problem.hand.names
+    for _ in range(runs):
+        noisy = glove_noise(kf, problem.hand, rng)
+        window = build(problem).window(WINDOW_SIZE)
+        times = noisy[names[0]].time_s
+        deg = {
+            f: np.degrees(noisy[f].angles_rad(problem.hand[f].fixed_deg, problem.hand[f].rest_deg))
+            for f in names
+        }
+        for k, t in enumerate(times):
+            t0 = time.perf_counter()
+            sol = window.push(float(t), {f: deg[f][k] for f in names})
+            if sol is None or k < WINDOW_SIZE:
+                continue
+            per.append(time.perf_counter() - t0)
+            span = window.keyframes.span_s
+            tt = np.linspace(span[0], span[1], 801)
+            cold = build(problem).solve(window.keyframes)
+            for f in names:
+                fg = problem.hand[f]
+                q = sol.sample(f, tt)
+                d, _ = object_distances(fg, np.radians(q), problem.objects,
+                                        bone_radii(fg, problem.phalanx_radius_mm))  # fmt: skip
+                deepest = max(deepest, float(-d.min()))
+                apart = max(apart, float(np.abs(q - cold.sample(f, tt)).max()))
+    st = {"median": float(np.median(per)), "p99": float(np.percentile(per, 99)), "n": len(per)}
+    return {"size": WINDOW_SIZE, "push_s": st, "deepest_mm": max(deepest, 0.0),
+            "window_minus_cold_deg": apart}  # fmt: skip
 
 
 def bench_ocp_object(ctx: BenchContext) -> dict[str, Any]:
@@ -65,17 +144,20 @@ def bench_ocp_object(ctx: BenchContext) -> dict[str, Any]:
     cylinder) and on the ball pinch, 1 s at 120 fps: the solve with the objects against the
     same key frames without them (same run), the deepest penetration on a dense resampling
     (with the object rows, and the object-free answer's), the contacts at their key frames,
-    the bounds, how far the objects moved the answer; the sliding window does not take
-    objects yet (said so)."""
+    the bounds, how far the objects moved the answer; warm re-solves with and without the
+    objects (:func:`_warm`), and the sliding window with them (:func:`_window`)."""
     if ctx.problems_dir is None:
         raise InputError("bench: ocp_object needs --problems DIR (the shipped object problems)")
     cases = {n: _case(n, ctx, "ocp") for n in ("handrail_power_grasp_3d", "sphere_pinch_3d")}
     rail = cases["handrail_power_grasp_3d"]
     return {
         "cases": cases,
-        "window": "not measured: the sliding window (the live loop) does not take objects yet",
+        "warm_definition": "the solver object re-solving the clip with new 0.5 deg glove "
+        "noise from its previous solution, with the objects against the same without them "
+        "(same run); the whole `solve` call, cold, beside it",
         "targets": {
-            "warm_le_3x_without": rail["ratio"] <= 3.0,
+            "warm_le_3x_without": rail["warm"]["ratio"] <= 3.0,
+            "window_median_le_2ms": rail["window"]["push_s"]["median"] <= 2e-3,
             "penetration_dense_le_1e-6mm": all(
                 c["penetration_dense_mm"] <= 1e-6 for c in cases.values()
             ),
@@ -87,4 +169,4 @@ def bench_ocp_object(ctx: BenchContext) -> dict[str, Any]:
     }
 
 
-__all__ = ["DENSE_SAMPLES", "bench_ocp_object"]
+__all__ = ["DENSE_SAMPLES", "WINDOW_SIZE", "bench_ocp_object"]

@@ -230,6 +230,31 @@ class _Distances:
         return self._jac
 
 
+STALL_STEP_RAD = 1e-10
+"""SLSQP on a key frame's move stops once it is feasible and its steps have stayed below
+this [rad] for :data:`STALL_STEPS` iterations: at ``ftol`` 1e-14 it can go on to its cap
+of 200 iterations there (measured on the handrail's key frames with glove noise: one in 26,
+its answer at 30 iterations 6e-9 deg from that at 200)."""
+STALL_STEPS = 3
+
+
+class _Stalled:
+    """SLSQP's callback: :class:`StopIteration` once the iterate is feasible and has
+    stalled (:data:`STALL_STEP_RAD`)."""
+
+    def __init__(self, feasible: Any) -> None:
+        self.feasible = feasible
+        self.last: np.ndarray | None = None
+        self.small = 0
+
+    def __call__(self, x: np.ndarray) -> None:
+        step = np.inf if self.last is None else float(np.abs(x - self.last).max())
+        self.last = np.array(x, dtype=float)
+        self.small = self.small + 1 if step < STALL_STEP_RAD else 0
+        if self.small >= STALL_STEPS and self.feasible(self.last):
+            raise StopIteration
+
+
 def _correct_angles(
     where: str,
     finger: Finger,
@@ -303,6 +328,7 @@ def _correct_angles(
             method="SLSQP",
             bounds=list(zip(lo, hi, strict=True)),
             constraints=cons,
+            callback=_Stalled(feasible),
             options={"ftol": 1e-14, "maxiter": 200},
         )
         x = np.clip(res.x, lo, hi)

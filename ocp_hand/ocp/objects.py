@@ -467,15 +467,12 @@ def solve_with_objects(
     contacts: tuple[Contact, ...],
     radii_override: dict[str, list[float]] | None = None,
     solver: str = "auto",
-    warm_rows: ObjectRows | None = None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """One finger with the object rows and the contacts pinned (see the module docstring),
     from ``z0`` and the bound rows ``points``; ``z0`` itself (no round, ``stats.rounds ==
     0``) where it goes into no object and meets every contact. ``solver`` (:data:`SOLVERS`):
     the fast solver, then IPOPT where it fails (``auto``), or only one of them; IPOPT one
-    finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`). ``warm_rows``
-    (a previous answer's, warm) join the first round's rows where their times lie within
-    the knots."""
+    finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
     for o in objects:
         check_ocp_shape(o.shape)  # a mesh: one line, before work
     radii = bone_radii(form.finger, radii_override)
@@ -488,38 +485,16 @@ def solve_with_objects(
     fast = None
     if solver != "ipopt":
         fast = _exchange("fast", _fast_step(objects, radii), form, z0, points, objects,
-                         contacts, radii, found, warm_rows)  # fmt: skip
+                         contacts, radii, found)  # fmt: skip
         if fast[3].converged or solver == "fast":
             return fast
     with IPOPT_LOCK:
         out = _exchange("ipopt", _ipopt_step(objects, radii), form, z0, points, objects,
-                        contacts, radii, found, warm_rows)  # fmt: skip
+                        contacts, radii, found)  # fmt: skip
     if fast is not None:
         out[3].message += f" (the fast solver's: {fast[3].message})"
         out[3].wall_s += fast[3].wall_s
     return out
-
-
-def _first_rows(
-    form: FingerFormulation,
-    found: list[tuple[float, int, int, float, float]],
-    warm_rows: ObjectRows | None,
-) -> ObjectRows:
-    """The first round's rows: ``warm_rows`` within the knots, and a row at each of
-    ``found`` not within :data:`BESIDE_MIN_S` of one of them (same bone and object)."""
-    rows = ObjectRows()
-    lo, hi = float(form.keys.time_s[0]), float(form.keys.time_s[-1])
-    if warm_rows is not None:
-        for t, o, b, s in zip(warm_rows.time_s, warm_rows.obj, warm_rows.bone, warm_rows.s,
-                              strict=True):  # fmt: skip
-            if lo <= t <= hi:
-                rows.add(t, o, b, s)
-    for t, o, b, s, _ in found:
-        near = any(abs(rows.time_s[i] - t) < BESIDE_MIN_S and rows.obj[i] == o
-                   and rows.bone[i] == b for i in range(len(rows)))  # fmt: skip
-        if not near:
-            rows.add(t, o, b, s)
-    return rows
 
 
 def _splitter(
@@ -556,12 +531,10 @@ def _exchange(
     contacts: tuple[Contact, ...],
     radii: np.ndarray,
     found: list[tuple[float, int, int, float, float]],
-    warm_rows: ObjectRows | None = None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """The exchange of the module docstring, each round's solve by ``step``: from ``z0``
-    (its contact knots pinned) and the rows at ``found`` and ``warm_rows``
-    (:func:`_first_rows`), until no bone goes into an object and no bound point is
-    added."""
+    (its contact knots pinned) and the rows at ``found``, until no bone goes into an object
+    and no bound point is added."""
     t0 = time.perf_counter()
     stats = ObjectStats(solver=solver)
     pinned = pinned_at_contacts(form, objects, contacts)
@@ -569,7 +542,9 @@ def _exchange(
     z[pinned.pin_index] = pinned.pin_value
     if not np.array_equal(z, z0):  # the pinned contact knots moved: search the start again
         found = violations(pinned, z, objects, radii)
-    rows = _first_rows(form, found, warm_rows)
+    rows = ObjectRows()
+    for t_at, o, b, s_at, _ in found:
+        rows.add(t_at, o, b, s_at)
     rate = contact_rate_rows(pinned, objects, contacts, radii)
     pts = points
     for rnd in range(1, MAX_ROUNDS + 1):

@@ -103,8 +103,9 @@ class FingerSolution:
         the clip in one solve).
     object_rows : ObjectRows or None
         With objects in the problem: the object rows of the answer (none where the
-        object-free answer kept out of every object), the next warm start's
-        (:mod:`~ocp_hand.ocp.objects`); None without objects.
+        object-free answer kept out of every object; :mod:`~ocp_hand.ocp.objects`), for
+        a comparison on the same rows (IPOPT's, :func:`~ocp_hand.ocp.objects.ipopt_once`);
+        None without objects.
     object_stats : ObjectStats or None
         What the solve with the object rows did (``rounds == 0``: none was needed).
     """

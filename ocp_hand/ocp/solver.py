@@ -115,8 +115,7 @@ class OcpSolver:
         the contacts (:func:`~ocp_hand.objects.correct.correct_keyframes`; a key frame the
         warm start moved, at the same time with the same angles, as it moved it), and a
         finger whose answer goes into an object or misses a contact is solved again with
-        the object rows (:func:`~ocp_hand.ocp.objects.solve_with_objects`, the warm
-        start's rows among the first).
+        the object rows (:func:`~ocp_hand.ocp.objects.solve_with_objects`).
 
         Parameters
         ----------
@@ -161,7 +160,7 @@ class OcpSolver:
                         fg, keyframes, prev, track_times, chain, spacings
                     )
                     if self.problem.objects:
-                        sol = self._keep_out(fg, sol, prev)
+                        sol = self._keep_out(fg, sol)
                 except Exception as exc:
                     exc.add_note(f"finger {fg.name}")
                     raise
@@ -214,18 +213,18 @@ class OcpSolver:
                                           p.phalanx_radius_mm, known=known)  # fmt: skip
         return MovedKeyFrames(keyframes, moved, report)
 
-    def _keep_out(
-        self, fg: Finger, sol: _Solved, prev: FingerSolution | PendingFinger | None
-    ) -> FingerSolution:
+    def _keep_out(self, fg: Finger, sol: _Solved) -> FingerSolution:
         """``sol`` solved again with the object rows where it goes into an object or
-        misses a contact (:func:`~ocp_hand.ocp.objects.solve_with_objects`, ``prev``'s rows
-        among the first); as it is, with no rows, where it does neither."""
+        misses a contact (:func:`~ocp_hand.ocp.objects.solve_with_objects`, from the
+        object-free answer, which a warm solve starts from the warm start's answer); as it
+        is, with no rows, where it does neither. (The warm start's rows are not among the
+        first: its touches are elsewhere, and the answer then depends on where its rows
+        were, measured: a window 1e-4 deg from a cold solve of its key frames with them,
+        2e-7 without, and no faster.)"""
         done = sol if isinstance(sol, FingerSolution) else sol.solution()
         p = self.problem
-        warm_rows = prev.object_rows if isinstance(prev, FingerSolution) else None
         z, w, rows, st = solve_with_objects(done.form, done.z, done.working, p.objects,
-                                            p.contacts, p.phalanx_radius_mm,
-                                            warm_rows=warm_rows)  # fmt: skip
+                                            p.contacts, p.phalanx_radius_mm)  # fmt: skip
         if st.rounds and not st.converged:
             raise SolverError(f"OCP with objects, {fg.name}: {st.message}; no trajectory written")
         if not st.rounds:
