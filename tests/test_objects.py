@@ -204,6 +204,19 @@ from_s = 0.6
         (CYLINDER + '[[contacts]]\nfinger = "index"\nstay = true\n', "not enforced yet"),
         ('[[objects]]\nshape = "mesh"\nfile = "open.stl"\nposition_mm = [90, 60, 0]\n',
          "not watertight"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 5\n[[objects.path]]\ntime_s = 0\n'
+         'position_mm = [90, 60, 0]\n', "path needs at least two key frames, got 1"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 5\n[[objects.path]]\ntime_s = 0.5\n'
+         'position_mm = [90, 60, 0]\n[[objects.path]]\ntime_s = 0.5\n'
+         'position_mm = [90, 70, 0]\n', "path[1]: time_s 0.5 s is not after 0.5 s"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 5\n[[objects.path]]\ntime_s = 0\n'
+         'position_mm = [90, 60, 0]\n[[objects.path]]\ntime_s = 1\nspeed = 3\n', "speed"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 5\n[[objects.path]]\ntime_s = 0\n'
+         'position_mm = [90, 60, 0]\n[[objects.path]]\ntime_s = 1\n',
+         "path[1]: position_mm is needed"),
+        ('[[objects]]\nshape = "sphere"\nradius_mm = 30\n[[objects.path]]\ntime_s = 0\n'
+         'position_mm = [90, 60, 0]\n[[objects.path]]\ntime_s = 1\n'
+         'position_mm = [0, 60, 0]\n', "overlaps the palm at 1 s"),
     ],
 )  # fmt: skip
 def test_bad_objects_and_contacts_are_one_line(tmp_path, capsys, extra, needle):
@@ -372,6 +385,7 @@ def test_the_report_measures_every_method_against_the_object(tmp_path):
 # -- the trajectory optimisation with objects ------------------------------------------------
 
 PINCH = ROOT / "problems" / "sphere_pinch_3d.toml"
+HANDED = ROOT / "problems" / "ball_handed_into_pinch_3d.toml"
 
 
 def _dense_check(problem, traj_method, n=4001):
@@ -451,7 +465,7 @@ def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
     assert_one_line(status, err, "slower than the glove's key frames come")
 
 
-@pytest.mark.parametrize("path", [HANDRAIL, PINCH], ids=["handrail", "pinch"])
+@pytest.mark.parametrize("path", [HANDRAIL, PINCH, HANDED], ids=["handrail", "pinch", "handed"])
 def test_a_warm_solve_with_objects_is_the_cold_one(path):
     """The solver object with objects, the same key frames solved again warm from its
     answer: the key frames' moves are the cold solve's (reused, not made again), the
@@ -478,6 +492,73 @@ def test_a_warm_solve_with_objects_is_the_cold_one(path):
         assert bool(st_w.rounds) == bool(st_c.rounds), f
 
 
+def test_an_objects_path_passes_its_key_frames_and_rests_at_its_ends():
+    """ObjectPath: the pose at each of its key frames is the one given; held before the
+    first and after the last; the centre's velocity 0 at both ends (clamped) and
+    continuous at an inner key frame (central differences either side)."""
+    from ocp_hand.objects.scene import ObjectPath
+
+    path = ObjectPath((0.0, 0.4, 1.0), ((0.0, 0.0, 0.0), (10.0, 5.0, 0.0), (10.0, 20.0, -5.0)),
+                      ((0.0, 0.0, 0.0), (0.0, 30.0, 0.0), (10.0, 30.0, 45.0)))  # fmt: skip
+    from scipy.spatial.transform import Rotation
+
+    rot, centre = path.at(np.array([0.0, 0.4, 1.0]))
+    np.testing.assert_allclose(centre, path.position_mm, atol=1e-12)
+    want = Rotation.from_euler("XYZ", path.rotation_deg, degrees=True).as_matrix()
+    np.testing.assert_allclose(rot, want, atol=1e-12)
+    r_out, c_out = path.at(np.array([-1.0, 3.0]))
+    np.testing.assert_allclose(c_out, [path.position_mm[0], path.position_mm[-1]], atol=1e-12)
+    np.testing.assert_allclose(r_out, want[[0, -1]], atol=1e-12)
+    h = 1e-6
+    for t in (0.0, 1.0):  # at rest: it moves by its acceleration's h^2 / 2 (1e-10 mm), not h
+        _, c = path.at(np.array([t - h, t, t + h]))
+        assert np.abs(c[[0, 2]] - c[1]).max() <= 1e-9
+    _, c = path.at(np.array([0.4 - 2 * h, 0.4 - h, 0.4 + h, 0.4 + 2 * h]))
+    np.testing.assert_allclose((c[1] - c[0]) / h, (c[3] - c[2]) / h, atol=1e-3)
+
+
+def test_a_ball_that_moves_while_held_keeps_the_pads_on_it(tmp_path):
+    """The handed ball drifting 4.6 mm on (at about 10 mm/s) while the pinch holds it from
+    0.8 s: every pad on its surface at the contact key frames (1e-6 mm), no bone in it on a
+    4001-time resampling (1e-6 mm), and at an inner contact knot the pad's distance does not
+    change (its rate below 0.01 mm/s: the joints' rates make up for the ball's own motion,
+    which alone changes it by several mm/s)."""
+    from ocp_hand.methods import solve
+    from ocp_hand.objects.measure import contact_errors, penetration
+    from ocp_hand.objects.scene import bone_distances, bone_radii
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    text = HANDED.read_text().replace("../data/", str(ROOT / "data") + "/")
+    text = text.replace(
+        "[[contacts]]",
+        "[[objects.path]]\ntime_s = 1.2\nposition_mm = [76.8, 115.4, -47.9]\n\n[[contacts]]",
+        1,
+    )
+    (tmp_path / "drift.toml").write_text(text)
+    problem = load_problem(tmp_path / "drift.toml")
+    kf = load_keyframes(problem)
+    t = np.union1d(np.linspace(0.0, kf.span_s[1], 4001), kf["index"].time_s)
+    traj = solve(problem, kf, "ocp", times={f: t for f in problem.hand.names})
+    at_keys = solve(problem, kf, "ocp", sample_at="keyframes")
+    assert penetration(traj, problem.objects)["max_depth_mm"] <= 1e-6
+    assert contact_errors(at_keys, problem.objects, problem.contacts)["max_error_mm"] <= 1e-6
+    ball = problem.objects[0]
+    inner = kf["index"].time_s[(kf["index"].time_s > 0.8) & (kf["index"].time_s < kf.span_s[1])]
+    assert inner.size
+    for c in problem.contacts:
+        fg = problem.hand[c.finger]
+        ft = traj.fingers[c.finger]
+        d = bone_distances(fg, ft.q_rad, ball, bone_radii(fg), ft.time_s)[:, -1]
+        for tk in inner:
+            i = int(np.argmin(np.abs(t - tk)))
+            rate = (d[i + 1] - d[i - 1]) / (t[i + 1] - t[i - 1])
+            still = bone_distances(fg, ft.q_rad[[i, i]], ball, bone_radii(fg),
+                                   np.array([t[i - 1], t[i + 1]]))[:, -1]  # fmt: skip
+            own = (still[1] - still[0]) / (t[i + 1] - t[i - 1])
+            assert abs(rate) <= 1e-2 < abs(own), (c.finger, tk, rate, own)
+
+
 def test_the_sliding_window_keeps_the_fingers_out_of_the_ball():
     """The pinch pushed key frame by key frame through a sliding window of 7: every
     window's answer keeps every bone out of the ball to 1e-6 mm on an 801-time
@@ -502,7 +583,7 @@ def test_the_sliding_window_keeps_the_fingers_out_of_the_ball():
         for f in problem.hand.names:
             fg = problem.hand[f]
             q = sol.sample(f, tt)
-            d, _ = object_distances(fg, np.radians(q), problem.objects, bone_radii(fg))
+            d, _ = object_distances(fg, np.radians(q), problem.objects, bone_radii(fg), tt)
             assert d.min() >= -1e-6, (t, f, d.min())
             assert np.all(q >= np.degrees(fg.lower_rad) - 1e-9), (t, f)
             assert np.all(q <= np.degrees(fg.upper_rad) + 1e-9), (t, f)
@@ -706,7 +787,7 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     return out
 
 
-@pytest.mark.parametrize("path", [HANDRAIL, PINCH], ids=["handrail", "pinch"])
+@pytest.mark.parametrize("path", [HANDRAIL, PINCH, HANDED], ids=["handrail", "pinch", "handed"])
 def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path):
     """The fast solver with the object rows linearised and IPOPT with them as CasADi
     expressions, on one formulation (the fast solver's rows) from the same start, on the

@@ -131,7 +131,7 @@ def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
                 fg = problem.hand[f]
                 q = sol.sample(f, tt)
                 d, _ = object_distances(fg, np.radians(q), problem.objects,
-                                        bone_radii(fg, problem.phalanx_radius_mm))  # fmt: skip
+                                        bone_radii(fg, problem.phalanx_radius_mm), tt)  # fmt: skip
                 deepest = max(deepest, float(-d.min()))
                 apart = max(apart, float(np.abs(q - cold.sample(f, tt)).max()))
     st = {"median": float(np.median(per)), "p99": float(np.percentile(per, 99)), "n": len(per)}

@@ -146,11 +146,13 @@ def path_depth(
     q_to: np.ndarray,
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
+    times_s: tuple[float, float] | None = None,
 ) -> float:
     """How deep [mm] (0: out of every object) the finger goes into an object on the
     straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
-    at :data:`PATH_SAMPLES` poses along it."""
-    return _path(finger, q_from, q_to, objects, radii)[0]
+    at :data:`PATH_SAMPLES` poses along it (a moving object along its path from the first
+    of ``times_s`` to the second)."""
+    return _path(finger, q_from, q_to, objects, radii, times_s)[0]
 
 
 def _path(
@@ -159,10 +161,12 @@ def _path(
     q_to: np.ndarray,
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
+    times_s: tuple[float, float] | None = None,
 ) -> tuple[float, int]:
     """:func:`path_depth`, and the object it is deepest in."""
-    s = np.linspace(0.0, 1.0, PATH_SAMPLES)[:, None]
-    d, _ = object_distances(finger, q_from + s * (q_to - q_from), objects, radii)
+    s = np.linspace(0.0, 1.0, PATH_SAMPLES)
+    t = None if times_s is None else times_s[0] + s * (times_s[1] - times_s[0])
+    d, _ = object_distances(finger, q_from + s[:, None] * (q_to - q_from), objects, radii, t)
     per_object = d.reshape(len(objects), -1).min(axis=1)
     o = int(per_object.argmin())
     return float(max(-per_object[o], 0.0)), o
@@ -188,8 +192,10 @@ class _Distances:
         free: list[int],
         objects: tuple[GraspObject, ...],
         radii: np.ndarray,
+        t_s: float | None = None,
     ) -> None:
         self.finger, self.q0, self.free, self.objects, self.radii = finger, q0, free, objects, radii
+        self.t_s = t_s  # the key frame's time: where a moving object is
         self._x: np.ndarray | None = None
         self._d = np.zeros(0)
         self._jac = np.zeros(0)
@@ -212,9 +218,9 @@ class _Distances:
         a, b = bone_segments(self.finger, qs)  # (1 + 2 nf, S, 3)
         d_all, jac_all = [], []
         for o in self.objects:
-            d, s = o.capsule_distance(a[:1], b[:1], self.radii[None, :])
+            d, s = o.capsule_distance(a[:1], b[:1], self.radii[None, :], self.t_s)
             p = a + s[..., None] * (b - a)  # the deepest points, moved by each joint
-            near = o.signed_distance(p)  # (1 + 2 nf, S)
+            near = o.signed_distance(p, self.t_s)  # (1 + 2 nf, S)
             jac_all.append(((near[1::2] - near[2::2]) / (2 * h)).T)  # (S, nf)
             d_all.append(d[0])
         self._x = x.copy()
@@ -263,15 +269,17 @@ def _correct_angles(
     radii: np.ndarray,
     pads: list[tuple[int, int]],
     previous: np.ndarray | None = None,
+    times_s: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """The pose nearest ``q0`` (free joints only) with every bone out of every object and
     each ``(object, bone)`` of ``pads`` on its surface, on the side of the objects that
     the key frame before it (``previous``, its pose as moved) is on: of the poses found,
     those whose straight path in joint space from ``previous`` goes no deeper into an
-    object than :data:`PATH_DEPTH_MM` come first (the least change among them)."""
+    object than :data:`PATH_DEPTH_MM` come first (the least change among them). ``times_s``
+    (the key frame before's time and this one's) place a moving object."""
     free = list(finger.free_joints())
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
-    dist = _Distances(finger, q0, free, objects, radii)
+    dist = _Distances(finger, q0, free, objects, radii, None if times_s is None else times_s[1])
     mask = np.ones((len(objects), len(radii)), dtype=bool)
     for o, b in pads:
         mask[o, b] = False
@@ -313,7 +321,7 @@ def _correct_angles(
 
     def rank(x: np.ndarray) -> tuple[bool, float]:
         through = previous is not None and (
-            path_depth(finger, previous, dist._pose(x), objects, radii) > PATH_DEPTH_MM
+            path_depth(finger, previous, dist._pose(x), objects, radii, times_s) > PATH_DEPTH_MM
         )
         return through, float(np.sum((x - x0) ** 2))
 
@@ -399,13 +407,14 @@ def correct_keyframes(
             where = f"{keyframes.source}: {f} key frame at {t:g} s"
             pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
                     if t >= c.from_s - 1e-9]  # fmt: skip
+            span = (float(fkf.time_s[i - 1]) if i else float(t), float(t))
             if q_all is not None:
                 q0 = q_all[i].copy()
                 previous = q_all[i - 1] if i else None  # as moved
-                d = object_distances(finger, q0[None, :], objects, radii)[0][:, 0]
+                d = object_distances(finger, q0[None, :], objects, radii, np.array([t]))[0][:, 0]
             else:
                 assert tips is not None
-                d = np.array([[o.signed_distance(tips[i]) - radii[-1]] for o in objects])
+                d = np.array([[o.signed_distance(tips[i], t) - radii[-1]] for o in objects])
             depth = float(max(-d.min(), 0.0))
             if depth > 0:
                 inside += 1
@@ -421,7 +430,7 @@ def correct_keyframes(
                 continue  # clear of every object, and every pad already on its surface
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if q_all is not None and angles is not None:
-                q = _correct_angles(where, finger, q0, objects, radii, pads, previous)
+                q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span)
                 q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
                 tip_move = float(np.linalg.norm(finger.tip(q[None, :]) - finger.tip(q0[None, :])))
@@ -431,7 +440,7 @@ def correct_keyframes(
             else:
                 assert tips is not None
                 new = _move_point(tips[i], objects, float(radii[-1]),
-                                  [names[o] for o, _ in pads])  # fmt: skip
+                                  [names[o] for o, _ in pads], float(t))  # fmt: skip
                 moved_deg, tip_move = 0.0, float(np.linalg.norm(new - tips[i]))
                 tips[i] = new
             if tip_move > 0 or moved_deg > 0 or depth > 0:
@@ -525,7 +534,8 @@ def _crossings(
     (:class:`Crossing`): each pair ``k, k + 1`` of ``pairs`` (default: all)."""
     out = []
     for k in range(len(time_s) - 1) if pairs is None else pairs:
-        depth, o = _path(finger, q[k], q[k + 1], objects, radii)
+        span = (float(time_s[k]), float(time_s[k + 1]))
+        depth, o = _path(finger, q[k], q[k + 1], objects, radii, span)
         if depth > PATH_DEPTH_MM:
             out.append(Crossing(finger.name, float(time_s[k]), float(time_s[k + 1]),
                                 names[o], depth))  # fmt: skip
@@ -533,19 +543,24 @@ def _crossings(
 
 
 def _move_point(
-    p: np.ndarray, objects: tuple[GraspObject, ...], radius: float, onto: list[str]
+    p: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radius: float,
+    onto: list[str],
+    t_s: float | None = None,
 ) -> np.ndarray:
     """A fingertip target moved out to ``radius`` from every object's surface (onto it for
-    the objects named in ``onto``), along each distance's gradient (central differences)."""
+    the objects named in ``onto``), along each distance's gradient (central differences);
+    a moving object where it is at ``t_s``."""
     p = np.asarray(p, dtype=float).copy()
     for _ in range(50):
         moved = False
         for o in objects:
-            d = float(o.signed_distance(p[None, :])[0]) - radius
+            d = float(o.signed_distance(p[None, :], t_s)[0]) - radius
             if d < -CLEAR_TOL_MM or (o.name in onto and abs(d) > CLEAR_TOL_MM):
                 h = 1e-6
-                g = np.array([(o.signed_distance((p + h * e)[None, :])[0]
-                               - o.signed_distance((p - h * e)[None, :])[0]) / (2 * h)
+                g = np.array([(o.signed_distance((p + h * e)[None, :], t_s)[0]
+                               - o.signed_distance((p - h * e)[None, :], t_s)[0]) / (2 * h)
                               for e in np.eye(3)])  # fmt: skip
                 p -= d * g / max(float(np.dot(g, g)), 1e-12)
                 moved = True

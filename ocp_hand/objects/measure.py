@@ -37,7 +37,7 @@ def penetration(
     for f, ft in traj.fingers.items():
         finger = ft.finger
         radii = bone_radii(finger, radii_override)
-        d, _ = object_distances(finger, ft.q_rad, objects, radii)  # (O, n, S)
+        d, _ = object_distances(finger, ft.q_rad, objects, radii, ft.time_s)  # (O, n, S)
         depth = np.maximum(-d, 0.0)
         frames_inside += int((depth.max(axis=(0, 2)) > 0).sum())
         worst = float(depth.max()) if depth.size else 0.0
@@ -86,7 +86,7 @@ def contact_errors(
         if not on.any():
             continue
         radii = bone_radii(ft.finger, radii_override)
-        d = bone_distances(ft.finger, ft.q_rad[on], objects[names.index(c.object)], radii)
+        d = bone_distances(ft.finger, ft.q_rad[on], objects[names.index(c.object)], radii, t[on])
         err = float(np.abs(d[:, bone_names(ft.finger).index(c.pad)]).max())
         out["by_contact"][f"{c.finger}/{c.pad}"] = err
         out["max_error_mm"] = max(err, out["max_error_mm"] or 0.0)

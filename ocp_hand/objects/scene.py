@@ -1,10 +1,13 @@
 """Grasped objects placed in the palm frame, the fingers' volume, and contacts
 (``[[objects]]`` and ``[[contacts]]`` of a problem file).
 
-**An object** is a shape (:mod:`.shapes`) at a pose fixed in the palm frame over the grasp:
-``position_mm`` (its centre) and ``rotation_deg`` (intrinsic rotations about its own x, y,
-then z axes, from the palm's axes), so that a point ``p`` of the palm frame is
-``R^T (p - position)`` in the object's frame.
+**An object** is a shape (:mod:`.shapes`) at a pose in the palm frame: ``position_mm`` (its
+centre) and ``rotation_deg`` (intrinsic rotations about its own x, y, then z axes, from the
+palm's axes), so that a point ``p`` of the palm frame is ``R^T (p - position)`` in the
+object's frame. The pose is fixed over the grasp, or given by key frames of its own
+(``[[objects.path]]``: ``time_s``, ``position_mm``, optionally ``rotation_deg``;
+:class:`ObjectPath`): the object moving in the palm frame, as it does while the hand
+reaches for it.
 
 **The fingers have volume**: each bone of the 3D hand (:mod:`ocp_hand.trajectory.skeleton`:
 metacarpal, proximal, intermediate, distal) is a capsule about the segment between its
@@ -27,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from ..anthropometry import PHALANX_RADIUS_MM
 from ..errors import InputError, unknown_name
@@ -41,7 +44,7 @@ BONES: dict[int, tuple[str, ...]] = {
 }
 """A finger's bones by its number of segments (the thumb has three)."""
 
-OBJECT_KEYS = {"name", "shape", "position_mm", "rotation_deg"} | {
+OBJECT_KEYS = {"name", "shape", "position_mm", "rotation_deg", "path"} | {
     k for keys in SHAPE_KEYS.values() for k in keys
 }
 """The keys of an ``[[objects]]`` entry."""
@@ -50,39 +53,103 @@ CONTACT_KEYS = {"finger", "object", "pad", "from_s", "stay"}
 """The keys of a ``[[contacts]]`` entry."""
 
 
+PATH_KEYS = {"time_s", "position_mm", "rotation_deg"}
+"""The keys of an ``[[objects.path]]`` entry (one key frame of an object's pose)."""
+
+
+@dataclass(frozen=True)
+class ObjectPath:
+    """An object's pose at its own key frames [s] in the palm frame, between them a cubic
+    spline of the position (its velocity 0 at the first and last key frame: clamped) and
+    scipy's rotation spline of the rotation (angular rate and acceleration continuous);
+    before the first key frame and after the last, held."""
+
+    time_s: tuple[float, ...]
+    position_mm: tuple[tuple[float, float, float], ...]
+    rotation_deg: tuple[tuple[float, float, float], ...]
+
+    @cached_property
+    def _splines(self) -> tuple[Any, Any]:
+        from scipy.interpolate import CubicSpline  # only for a moving object
+
+        t = np.asarray(self.time_s)
+        pos = CubicSpline(t, np.asarray(self.position_mm), bc_type="clamped")
+        rot = RotationSpline(t, Rotation.from_euler("XYZ", self.rotation_deg, degrees=True))
+        return pos, rot
+
+    def at(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rotation matrices (..., 3, 3) and centres (..., 3) [mm] at times ``t_s``
+        (...,) [s]."""
+        t = np.asarray(t_s, dtype=float)
+        flat = np.clip(t.ravel(), self.time_s[0], self.time_s[-1])
+        pos, rot = self._splines
+        return (rot(flat).as_matrix().reshape(*t.shape, 3, 3),
+                np.asarray(pos(flat)).reshape(*t.shape, 3))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class GraspObject:
-    """A shape at a pose in the palm frame (see the module docstring)."""
+    """A shape at a pose in the palm frame, fixed or along a path (see the module
+    docstring). Where a method takes times ``t_s`` (broadcast against the points' leading
+    shape), a moving object is where its path has it then; without them (or for a fixed
+    object), at ``position_mm`` and ``rotation_deg``."""
 
     name: str
     shape: Shape
     position_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    path: ObjectPath | None = None
 
     @cached_property
     def rotation(self) -> np.ndarray:
-        """(3, 3) the object's axes in the palm frame (columns)."""
+        """(3, 3) the object's axes in the palm frame (columns), at ``rotation_deg``."""
         return Rotation.from_euler("XYZ", self.rotation_deg, degrees=True).as_matrix()
 
-    def to_local(self, p: np.ndarray) -> np.ndarray:
-        """Palm-frame points (..., 3) [mm] in the object's frame."""
-        return (np.asarray(p, dtype=float) - np.asarray(self.position_mm)) @ self.rotation
+    @property
+    def moves(self) -> bool:
+        """Whether the object has a path of its own."""
+        return self.path is not None
 
-    def signed_distance(self, p: np.ndarray) -> np.ndarray:
-        """(...,) signed distances [mm] of palm-frame points (..., 3)."""
-        return self.shape.signed_distance(self.to_local(p))
+    def pose(self, t_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The rotation (3, 3) and centre (3,) [mm] at time ``t_s`` [s] (None: the fixed
+        pose)."""
+        if self.path is None or t_s is None:
+            return self.rotation, np.asarray(self.position_mm, dtype=float)
+        r, c = self.path.at(np.array([float(t_s)]))
+        return r[0], c[0]
+
+    def to_local(self, p: np.ndarray, t_s: np.ndarray | float | None = None) -> np.ndarray:
+        """Palm-frame points (..., 3) [mm] in the object's frame (at times ``t_s``)."""
+        p = np.asarray(p, dtype=float)
+        if self.path is None or t_s is None:
+            return (p - np.asarray(self.position_mm)) @ self.rotation
+        t = np.broadcast_to(np.asarray(t_s, dtype=float), p.shape[:-1])
+        r, c = self.path.at(t)
+        return np.einsum("...k,...kj->...j", p - c, r)
+
+    def signed_distance(self, p: np.ndarray, t_s: np.ndarray | float | None = None) -> np.ndarray:
+        """(...,) signed distances [mm] of palm-frame points (..., 3) (at times ``t_s``)."""
+        return self.shape.signed_distance(self.to_local(p, t_s))
 
     def capsule_distance(
-        self, a: np.ndarray, b: np.ndarray, radius_mm: np.ndarray | float
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        radius_mm: np.ndarray | float,
+        t_s: np.ndarray | float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances [mm] of capsules ``a``-``b`` (..., 3) (palm frame) of radius
-        ``radius_mm``, and where along each its deepest point is (s in [0, 1])."""
-        return segment_signed_distance(self.shape, self.to_local(a), self.to_local(b), radius_mm)
+        ``radius_mm`` (at times ``t_s``), and where along each its deepest point is (s in
+        [0, 1])."""
+        return segment_signed_distance(
+            self.shape, self.to_local(a, t_s), self.to_local(b, t_s), radius_mm
+        )
 
 
-def surface_points(obj: GraspObject) -> np.ndarray:
+def surface_points(obj: GraspObject, t_s: float | None = None) -> np.ndarray:
     """(m, 3) points on the object's surface in the palm frame [mm] (a mesh's vertices; for
-    the analytic shapes, a fine grid of them), for drawing."""
+    the analytic shapes, a fine grid of them), at time ``t_s`` (a moving object), for
+    drawing."""
     import trimesh  # the shapes' meshes, for drawing only
 
     shape = obj.shape
@@ -98,7 +165,8 @@ def surface_points(obj: GraspObject) -> np.ndarray:
     else:
         assert isinstance(shape, MeshShape)
         mesh = shape.mesh
-    return np.asarray(mesh.vertices) @ obj.rotation.T + np.asarray(obj.position_mm)
+    rot, centre = obj.pose(t_s)
+    return np.asarray(mesh.vertices) @ rot.T + centre
 
 
 @dataclass(frozen=True)
@@ -138,11 +206,17 @@ def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def bone_distances(
-    finger: Finger, q_rad: np.ndarray, obj: GraspObject, radii: np.ndarray
+    finger: Finger,
+    q_rad: np.ndarray,
+    obj: GraspObject,
+    radii: np.ndarray,
+    t_s: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(n, S) each bone's signed distance [mm] to ``obj`` at angles ``q_rad`` (n, nq)."""
+    """(n, S) each bone's signed distance [mm] to ``obj`` at angles ``q_rad`` (n, nq) (at
+    times ``t_s`` (n,) [s]: a moving object)."""
     a, b = bone_segments(finger, q_rad)
-    d, _ = obj.capsule_distance(a, b, radii[None, :])
+    t = None if t_s is None else np.asarray(t_s, dtype=float)[:, None]
+    d, _ = obj.capsule_distance(a, b, radii[None, :], t)
     return d
 
 
@@ -151,11 +225,14 @@ def object_distances(
     q_rad: np.ndarray,
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
+    t_s: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's signed distance (O, n, S) [mm] to each object at angles ``q_rad``
-    (n, nq), and where along each bone its deepest point is (s in [0, 1])."""
+    (n, nq) (at times ``t_s`` (n,) [s]: the moving objects where their paths have them),
+    and where along each bone its deepest point is (s in [0, 1])."""
     a, b = bone_segments(finger, q_rad)
-    out = [o.capsule_distance(a, b, radii[None, :]) for o in objects]
+    t = None if t_s is None else np.asarray(t_s, dtype=float)[:, None]
+    out = [o.capsule_distance(a, b, radii[None, :], t) for o in objects]
     return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
 
 
@@ -203,41 +280,73 @@ def parse_objects(
         if not isinstance(kind, str):
             raise InputError(f"{where}: shape must be one of {', '.join(SHAPE_KEYS)}")
         dims = {key: v for key, v in e.items() if key in SHAPE_KEYS.get(kind, ())}
-        pose_keys = {"name", "shape", "position_mm", "rotation_deg"}
+        pose_keys = {"name", "shape", "position_mm", "rotation_deg", "path"}
         extra = [key for key in e if key not in pose_keys and key not in dims]
         if extra and kind in SHAPE_KEYS:
             raise InputError(f"{where}: a {kind} takes {', '.join(SHAPE_KEYS[kind])}, "
                              f"not {extra[0]}")  # fmt: skip
         shape = make_shape(f"{where} ({name})", kind, dims, base_dir)
-        if "position_mm" not in e:
+        rotation = _vec3(where, "rotation_deg", e.get("rotation_deg", [0.0, 0.0, 0.0]))
+        path = None if "path" not in e else _parse_path(f"{where} ({name})", e["path"], rotation)
+        if "position_mm" not in e and path is None:
             raise InputError(f"{where} ({name}): position_mm is needed (its centre, palm frame)")
-        obj = GraspObject(
-            name,
-            shape,
-            _vec3(where, "position_mm", e["position_mm"]),
-            _vec3(where, "rotation_deg", e.get("rotation_deg", [0.0, 0.0, 0.0])),
-        )
+        position = (path.position_mm[0] if "position_mm" not in e and path is not None
+                    else _vec3(where, "position_mm", e["position_mm"]))  # fmt: skip
+        obj = GraspObject(name, shape, position, rotation, path)
         _check_clear_at_rest(where, obj, hand, radii)
         out.append(obj)
     return tuple(out)
 
 
+def _parse_path(where: str, entries: Any, rotation: tuple[float, float, float]) -> ObjectPath:
+    """``[[objects.path]]``: at least two key frames of the object's pose, in time order
+    (``rotation_deg`` the object's where a key frame has none)."""
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        raise InputError(f"{where}: path must be an array of tables ([[objects.path]])")
+    if len(entries) < 2:
+        raise InputError(f"{where}: path needs at least two key frames, got {len(entries)}")
+    times: list[float] = []
+    pos: list[tuple[float, float, float]] = []
+    rot: list[tuple[float, float, float]] = []
+    for k, e in enumerate(entries):
+        at = f"{where}: path[{k}]"
+        for key in e:
+            if key not in PATH_KEYS:
+                raise unknown_name("key", key, sorted(PATH_KEYS), where=at)
+        t = e.get("time_s")
+        if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+            raise InputError(f"{at}: time_s must be a time [s], got {t!r}")
+        if times and not t > times[-1]:
+            raise InputError(f"{at}: time_s {t:g} s is not after {times[-1]:g} s")
+        if "position_mm" not in e:
+            raise InputError(f"{at}: position_mm is needed (the centre then, palm frame)")
+        times.append(float(t))
+        pos.append(_vec3(at, "position_mm", e["position_mm"]))
+        rot.append(_vec3(at, "rotation_deg", e.get("rotation_deg", list(rotation))))
+    return ObjectPath(tuple(times), tuple(pos), tuple(rot))
+
+
 def _check_clear_at_rest(
     where: str, obj: GraspObject, hand: Hand, radii: dict[str, list[float]] | None
 ) -> None:
-    """An object that overlaps the palm (the long fingers' metacarpals, at the rest pose)
-    is an error: no motion of the fingers takes it out."""
+    """An object that overlaps the palm (the long fingers' metacarpals, at the rest pose;
+    a moving object at any of its key frames) is an error: no motion of the fingers takes
+    it out."""
+    times: list[float | None] = [None] if obj.path is None else list(obj.path.time_s)
     for finger in hand.fingers:
         bone_names(finger)  # the planar hand: one line
         if finger.name == "thumb":
             continue  # its metacarpal moves (opposition): not the palm
         rest = np.radians([list(finger.rest_deg.values())])
-        d = bone_distances(finger, rest, obj, bone_radii(finger, radii))[0]
-        if d[0] < 0:
-            raise InputError(
-                f"{where} ({obj.name}): overlaps the palm: it is {-d[0]:.3g} mm into the "
-                f"{finger.name} metacarpal; place it clear of the palm"
-            )
+        for t in times:
+            at = None if t is None else np.array([t])
+            d = bone_distances(finger, rest, obj, bone_radii(finger, radii), at)[0]
+            if d[0] < 0:
+                when = "" if t is None else f" at {t:g} s"
+                raise InputError(
+                    f"{where} ({obj.name}): overlaps the palm{when}: it is {-d[0]:.3g} mm "
+                    f"into the {finger.name} metacarpal; place it clear of the palm"
+                )
 
 
 def parse_radii(source: str, table: Any, hand: Hand) -> dict[str, list[float]]:
@@ -325,8 +434,10 @@ __all__ = [
     "BONES",
     "CONTACT_KEYS",
     "OBJECT_KEYS",
+    "PATH_KEYS",
     "Contact",
     "GraspObject",
+    "ObjectPath",
     "bone_distances",
     "bone_names",
     "bone_radii",

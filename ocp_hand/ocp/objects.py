@@ -51,6 +51,7 @@ from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_sh
 from .fast import solve_finger
 from .formulation import EXTRA_ROW, FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
+from .spline import TIME_SCALE_S
 from .tolerances import MAX_ROUNDS, VIOLATION_ADD
 
 SEARCH_SAMPLES = 24
@@ -178,8 +179,8 @@ def distances(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's signed distance (O, n, S) [mm] to each object at spline times ``t_s``
     (n,), and the place of its deepest point along the bone."""
-    q = form.full_angles(form.sample(z, np.asarray(t_s, dtype=float)))
-    return object_distances(form.finger, q, objects, radii)
+    t = np.asarray(t_s, dtype=float)
+    return object_distances(form.finger, form.full_angles(form.sample(z, t)), objects, radii, t)
 
 
 def violations(
@@ -217,7 +218,8 @@ def violations(
         dist, place = np.empty(rows.size), np.empty(rows.size)
         for oo in np.unique(o):
             m = o == oo
-            dist[m], place[m] = objects[int(oo)].capsule_distance(pa[m], pb[m], radii[b[m]])
+            dist[m], place[m] = objects[int(oo)].capsule_distance(pa[m], pb[m], radii[b[m]],
+                                                                  tt[m])  # fmt: skip
         return dist, place
 
     best_t = golden_min(lambda tt: depth_at(tt)[0], lo, hi, TIME_GOLDEN_ITERATIONS)
@@ -295,7 +297,8 @@ def _rows_nlp(
             k = rows.bone[i]
             p = a[k] + rows.s[i] * (b[k] - a[k])
             o = objects[rows.obj[i]]
-            local = ca.mtimes(ca.DM(o.rotation.T), p - ca.DM(list(o.position_mm)))
+            rot, centre = o.pose(rows.time_s[i])  # a moving object where it is then
+            local = ca.mtimes(ca.DM(rot.T), p - ca.DM(centre.tolist()))
             g.append(casadi_signed_distance(o.shape, local) - float(radii[k]))
             lb.append(0.0)
             ub.append(np.inf)
@@ -330,9 +333,10 @@ def row_values(
     p = a[n, bone] + s * (b[n, bone] - a[n, bone])
     out = np.empty(sel.size)
     obj = np.asarray(rows.obj)[sel]
+    t = np.asarray(rows.time_s)[sel]
     for o in np.unique(obj):
         m = obj == o
-        out[m] = objects[int(o)].signed_distance(p[m]) - radii[bone[m]]
+        out[m] = objects[int(o)].signed_distance(p[m], t[m]) - radii[bone[m]]
     return out
 
 
@@ -405,28 +409,35 @@ def contact_rate_rows(
         return Rows.empty(), Rows.empty()
     nj = form.nj
     q = np.clip(form.q_glove[[k for k, _, _ in knots]], form.lo, form.hi)  # the pinned poses
+    t_knot = form.keys.time_s[[k for k, _, _ in knots]]
+    poses = form.full_angles(q)
     d_place = [
-        object_distances(form.finger, form.full_angles(q[i : i + 1]), objects[o : o + 1], radii)
+        object_distances(form.finger, poses[i : i + 1], objects[o : o + 1], radii, t_knot[i:][:1])
         for i, (_, o, _) in enumerate(knots)
     ]
     rows = ObjectRows()
     for i, (k, o, b) in enumerate(knots):  # each pad's deepest point, at its pinned pose
         rows.add(float(form.keys.time_s[k]), o, b, float(d_place[i][1][0, 0, b]))
     _, grad = row_gradients(form, q, rows, objects, radii)
+    # a moving object's own rate: the pad's distance changes by it at a fixed pose, and the
+    # joints' rates make up for it (in the spline's scaled time: TIME_SCALE_S a unit)
+    own = _object_rates(form, q, rows, objects, radii) * TIME_SCALE_S
     eq, ineq = [], []
     for i, (k, _, _) in enumerate(knots):
         idx = np.full(6, form.var(k, 0, 1))
         idx[:nj] = form.var(k, np.arange(nj), 1)
         coef = np.zeros(6)
-        coef[:nj] = grad[i] / max(float(np.abs(grad[i]).max()), 1e-300)
-        if k == 0:  # out of it after the first knot: -grad . v <= 0
-            ineq.append((idx, -coef, k))
-        elif k == form.K - 1:  # out of it before the last: grad . v <= 0
-            ineq.append((idx, coef, k))
+        norm = max(float(np.abs(grad[i]).max()), 1e-300)
+        coef[:nj] = grad[i] / norm
+        rhs = -own[i] / norm  # grad . v + own = 0
+        if k == 0:  # out of it after the first knot: -(grad . v + own) <= 0
+            ineq.append((idx, -coef, k, -rhs))
+        elif k == form.K - 1:  # out of it before the last: grad . v + own <= 0
+            ineq.append((idx, coef, k, rhs))
         else:
-            eq.append((idx, coef, k))
+            eq.append((idx, coef, k, rhs))
 
-    def rows_of(items: list[tuple[np.ndarray, np.ndarray, int]], key: int) -> Rows:
+    def rows_of(items: list[tuple[np.ndarray, np.ndarray, int, float]], key: int) -> Rows:
         if not items:
             return Rows.empty()
         m = len(items)
@@ -437,9 +448,36 @@ def contact_rate_rows(
                                     np.full(m, CONTACT_RATE_ROW), np.zeros(m, int),
                                     -1 - np.arange(m)])  # fmt: skip
         return Rows(np.stack([i[0] for i in items]), np.stack([i[1] for i in items]),
-                    np.zeros(m), kk, keys, np.where(kk == 0, 0.0, 1.0))  # fmt: skip
+                    np.array([i[3] for i in items]), kk, keys,
+                    np.where(kk == 0, 0.0, 1.0))  # fmt: skip
 
     return rows_of(eq, -1), rows_of(ineq, 0)
+
+
+OBJECT_RATE_STEP_S = 1e-5
+"""Central-difference step of a moving object's own rate of a row's distance [s]."""
+
+
+def _object_rates(
+    form: FingerFormulation,
+    q_free: np.ndarray,
+    rows: ObjectRows,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> np.ndarray:
+    """Each row's ``sdf - r`` rate [mm/s] from its object's own motion alone, at the
+    free-joint angles ``q_free`` (len(rows), nj) (0 for a fixed object): central
+    differences in time (:data:`OBJECT_RATE_STEP_S`)."""
+    if not any(objects[o].moves for o in rows.obj):
+        return np.zeros(len(rows))
+    sel = np.arange(len(rows))
+    h = OBJECT_RATE_STEP_S
+    later = replace(rows, time_s=[t + h for t in rows.time_s])
+    earlier = replace(rows, time_s=[t - h for t in rows.time_s])
+    return (
+        row_values(form, q_free, later, sel, objects, radii)
+        - row_values(form, q_free, earlier, sel, objects, radii)
+    ) / (2 * h)
 
 
 def pinned_at_contacts(

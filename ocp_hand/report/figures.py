@@ -167,10 +167,14 @@ def hand_3d(
         )
         palm = np.vstack([bases, mcps[::-1], bases[:1]])
         ax.fill(palm[:, a], palm[:, b], color="0.85", alpha=0.5, lw=0)
+        end_s = max(float(ft.time_s[-1]) for ft in t.fingers.values())
         for obj in problem.objects:
-            outline = object_outline(obj, a, b)
+            outline = object_outline(obj, a, b, end_s)  # a moving one where the grasp ends
             ax.fill(outline[:, 0], outline[:, 1], color="tab:orange", alpha=0.3, lw=0)
             ax.annotate(obj.name, outline.mean(axis=0), fontsize=8, color="tab:orange")
+            if obj.path is not None:
+                centres = obj.path.at(np.linspace(0.0, end_s, 50))[1]
+                ax.plot(centres[:, a], centres[:, b], "--", color="tab:orange", lw=0.8)
         ax.set_title(title)
         ax.set_xlabel("xyz"[a] + " [mm]")
         ax.set_ylabel("xyz"[b] + " [mm]")
@@ -183,14 +187,20 @@ def hand_3d(
         "light in time, in the palm frame from two views (looking at the palm, and from the "
         "radial side); dotted, each fingertip's path; grey, the palm between the finger bases "
         "and the MCP joints at the first frame"
-        + ("; orange, the objects' outlines." if problem.objects else "."),
+        + (
+            "; orange, the objects' outlines (a moving one where the grasp ends, its centre's "
+            "path dashed)."
+            if problem.objects
+            else "."
+        ),
     )
 
 
-def object_outline(obj: GraspObject, a: int, b: int) -> np.ndarray:
-    """The outline (m, 2) [mm] of an object seen along the palm-frame axis that is neither
-    ``a`` nor ``b``: the convex hull of its surface (a fine mesh of the shape) projected."""
-    pts = surface_points(obj)[:, [a, b]]
+def object_outline(obj: GraspObject, a: int, b: int, t_s: float | None = None) -> np.ndarray:
+    """The outline (m, 2) [mm] of an object (at time ``t_s``: a moving one) seen along the
+    palm-frame axis that is neither ``a`` nor ``b``: the convex hull of its surface (a fine
+    mesh of the shape) projected."""
+    pts = surface_points(obj, t_s)[:, [a, b]]
     hull = ConvexHull(pts)
     return pts[np.r_[hull.vertices, hull.vertices[:1]]]
 
