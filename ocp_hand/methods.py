@@ -40,7 +40,7 @@ from .keyframes import (
 )
 from .model import DEFAULT_DIP_PIP_RATIO, REACH_TOLERANCE
 from .objects.correct import correct_keyframes
-from .objects.measure import penetration
+from .objects.measure import contact_errors, penetration
 from .objects.shapes import check_ocp_shape
 from .options import OPTION_CLASSES, JointOptions, option_names, parse_options
 from .problem import Problem
@@ -572,6 +572,10 @@ def _solve(
         result.details["objects"]["trajectory"] = penetration(
             traj, problem.objects, problem.phalanx_radius_mm
         )
+        if any(c.stay for c in problem.contacts):  # how far a held pad leaves the surface
+            result.details["objects"]["stay_max_mm"] = contact_errors(
+                traj, problem.objects, problem.contacts, problem.phalanx_radius_mm
+            )["stay_max_mm"]
     return traj
 
 

@@ -5,6 +5,7 @@ their bad input in one line."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -201,7 +202,8 @@ from_s = 0.6
         (CYLINDER + '[[contacts]]\nfinger = "pinky"\n', "no finger 'pinky' in the problem"),
         (CYLINDER + '[[contacts]]\nfinger = "index"\npad = "nail"\n', "pad"),
         ('[[contacts]]\nfinger = "index"\n', "contacts need an object"),
-        (CYLINDER + '[[contacts]]\nfinger = "index"\nstay = true\n', "not enforced yet"),
+        (CYLINDER + '[[contacts]]\nfinger = "index"\nstay = "yes"\n',
+         "stay must be true or false"),
         ('[[objects]]\nshape = "mesh"\nfile = "open.stl"\nposition_mm = [90, 60, 0]\n',
          "not watertight"),
         ('[[objects]]\nshape = "sphere"\nradius_mm = 5\n[[objects.path]]\ntime_s = 0\n'
@@ -490,6 +492,34 @@ def test_a_warm_solve_with_objects_is_the_cold_one(path):
         st_c, st_w = cold.fingers[f].object_stats, warm.fingers[f].object_stats
         assert st_c is not None and st_w is not None
         assert bool(st_w.rounds) == bool(st_c.rounds), f
+
+
+def test_a_staying_contact_holds_the_pads_on_the_ball_between_key_frames(tmp_path):
+    """The pinch with ``stay = true`` on both contacts: from 0.8 s the pads are on the ball
+    at every one of 4001 times (1e-6 mm; measured 3e-8), not only at the key frames as
+    without it (there they leave it by 1e-3-1e-2 mm in between), nothing goes into it,
+    and IPOPT solves the fingers that hold (the fast solver does not take the rows)."""
+    from ocp_hand.methods import solve
+    from ocp_hand.objects.measure import contact_errors, penetration
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    text = PINCH.read_text().replace("../data/", str(ROOT / "data") + "/")
+    (tmp_path / "stay.toml").write_text(text.replace("from_s = 0.8", "from_s = 0.8\nstay = true"))
+    gaps = {}
+    for name, path in (("stay", tmp_path / "stay.toml"), ("keys", PINCH)):
+        problem = load_problem(path)
+        kf = load_keyframes(problem)
+        t = np.linspace(0.0, kf.span_s[1], 4001)
+        traj = solve(problem, kf, "ocp", times={f: t for f in problem.hand.names})
+        assert penetration(traj, problem.objects)["max_depth_mm"] <= 1e-6
+        held = replace(problem, contacts=tuple(replace(c, stay=True) for c in problem.contacts))
+        gaps[name] = contact_errors(traj, held.objects, held.contacts)["stay_max_mm"]
+        if name == "stay":
+            assert traj.result.details["objects"]["stay_max_mm"] == gaps["stay"]
+            solvers = {f: v["solver"] for f, v in traj.result.details["object_solves"].items()}
+            assert solvers == {"thumb": "ipopt", "index": "ipopt"}
+    assert gaps["stay"] <= 1e-6 and gaps["keys"] >= 1e-3, gaps
 
 
 def test_an_objects_path_passes_its_key_frames_and_rests_at_its_ends():

@@ -47,13 +47,16 @@ def summary_line(traj: Trajectory, out: str) -> str:
 
 def _objects_summary(record: dict[str, Any] | None) -> str:
     """``; objects: ...`` of a problem with objects: the key frames moved, the answer's
-    deepest penetration at its frames."""
+    deepest penetration at its frames (and, with a staying contact, how far its pad leaves
+    the surface)."""
     if not record:
         return ""
     deep = record.get("trajectory", {}).get("max_depth_mm", 0.0)
+    stay = record.get("stay_max_mm")
     return (
         f"; objects: {record['inside']} key frame(s) moved out (deepest {record['deepest_mm']:.3g}"
         f" mm), {record['on_contact']} onto a contact; the trajectory's deepest {deep:.3g} mm"
+        + ("" if stay is None else f"; held pads off the surface by {stay:.3g} mm at most")
     )
 
 

@@ -72,22 +72,31 @@ def contact_errors(
     -------
     dict
         ``max_error_mm`` (the largest absolute signed distance, None without a contact
-        key frame) and ``by_contact`` (``finger/pad`` -> that contact's largest).
+        key frame), ``by_contact`` (``finger/pad`` -> that contact's largest) and
+        ``stay_max_mm`` (a staying contact's largest at every frame after its ``from_s``;
+        None without one).
     """
     names = [o.name for o in objects]
-    out: dict[str, Any] = {"max_error_mm": None, "by_contact": {}}
+    out: dict[str, Any] = {"max_error_mm": None, "by_contact": {}, "stay_max_mm": None}
     for c in contacts:
         ft = traj.fingers.get(c.finger)
         if ft is None:
             continue
         keys = traj.keyframe_s.get(c.finger, np.zeros(0))
         t = ft.time_s
-        on = np.isclose(t[:, None], keys[None, :], atol=1e-9).any(axis=1) & (t >= c.from_s - 1e-9)
+        after = t >= c.from_s - 1e-9
+        on = np.isclose(t[:, None], keys[None, :], atol=1e-9).any(axis=1) & after
+        radii = bone_radii(ft.finger, radii_override)
+        pad = bone_names(ft.finger).index(c.pad)
+        obj = objects[names.index(c.object)]
+        if c.stay and after.any():  # every frame after from_s, not only the key frames
+            d = bone_distances(ft.finger, ft.q_rad[after], obj, radii, t[after])
+            stay = float(np.abs(d[:, pad]).max())
+            out["stay_max_mm"] = max(stay, out["stay_max_mm"] or 0.0)
         if not on.any():
             continue
-        radii = bone_radii(ft.finger, radii_override)
-        d = bone_distances(ft.finger, ft.q_rad[on], objects[names.index(c.object)], radii, t[on])
-        err = float(np.abs(d[:, bone_names(ft.finger).index(c.pad)]).max())
+        d = bone_distances(ft.finger, ft.q_rad[on], obj, radii, t[on])
+        err = float(np.abs(d[:, pad]).max())
         out["by_contact"][f"{c.finger}/{c.pad}"] = err
         out["max_error_mm"] = max(err, out["max_error_mm"] or 0.0)
     return out

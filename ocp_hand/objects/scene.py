@@ -17,8 +17,10 @@ phalanx_radius_mm``). A bone's signed distance to an object is its capsule's
 
 **A contact** names a finger, its pad (a bone, the distal by default), the object (the
 only one by default) and the time from which it touches: at every key frame from then on
-the pad lies on the surface (signed distance 0). (``stay = true``, the whole stretch after it
-too, is refused in one line: not enforced yet.)
+the pad lies on the surface (signed distance 0). With ``stay = true`` the trajectory
+optimisation holds it there in between too, at
+:data:`~ocp_hand.ocp.objects.STAY_SAMPLES` times in each knot interval (between those it
+is out of the object, and off the surface by what the result reports).
 """
 
 from __future__ import annotations
@@ -421,11 +423,6 @@ def parse_contacts(
         stay = e.get("stay", False)
         if not isinstance(stay, bool):
             raise InputError(f"{where}: stay must be true or false, got {stay!r}")
-        if stay:
-            raise InputError(
-                f"{where}: stay = true (the pad on the surface all the way after from_s) is "
-                "not enforced yet; the pad is on the surface at every key frame from from_s"
-            )
         out.append(Contact(finger, obj, pad, float(t), stay))
     return tuple(out)
 

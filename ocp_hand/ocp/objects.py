@@ -268,16 +268,77 @@ def contact_knots(
     return out
 
 
+STAY_SAMPLES = 3
+"""Times evenly inside each knot interval after a staying contact's ``from_s`` at which its
+pad is on the surface (the contact knots at the interval's ends are pinned there too):
+between them the pad is out of the object (the object rows) and off the surface by what
+:func:`ocp_hand.objects.measure.contact_errors` reports (``stay_max_mm``)."""
+
+
+@dataclass(frozen=True)
+class StayTimes:
+    """Where a staying contact's pad is held on its object's surface: times [s], object
+    and pad bone of each."""
+
+    time_s: np.ndarray
+    obj: np.ndarray
+    bone: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.time_s.size)
+
+    def rows_at(
+        self,
+        form: FingerFormulation,
+        z: np.ndarray,
+        objects: tuple[GraspObject, ...],
+        radii: np.ndarray,
+    ) -> ObjectRows:
+        """The equality rows at these times, each at its pad's deepest (or nearest) point
+        along the bone at ``z``."""
+        _, place = distances(form, z, self.time_s, objects, radii)  # (O, n, S)
+        n = np.arange(len(self))
+        s = place[self.obj, n, self.bone]
+        return ObjectRows(list(map(float, self.time_s)), list(map(int, self.obj)),
+                          list(map(int, self.bone)), list(map(float, s)))  # fmt: skip
+
+
+def stay_times(
+    form: FingerFormulation, objects: tuple[GraspObject, ...], contacts: tuple[Contact, ...]
+) -> StayTimes:
+    """:data:`STAY_SAMPLES` times inside each knot interval from each staying contact's
+    ``from_s`` on (``stay = true``), for this finger."""
+    names = [o.name for o in objects]
+    bones = bone_names(form.finger)
+    knots = form.keys.time_s
+    inner = np.arange(1, STAY_SAMPLES + 1) / (STAY_SAMPLES + 1)
+    t, o, b = [], [], []
+    for c in contacts:
+        if c.finger != form.finger.name or not c.stay:
+            continue
+        for k in range(knots.size - 1):
+            if knots[k] >= c.from_s - 1e-9:
+                tt = knots[k] + inner * (knots[k + 1] - knots[k])
+                t.extend(tt)
+                o.extend([names.index(c.object)] * tt.size)
+                b.extend([bones.index(c.pad)] * tt.size)
+    return StayTimes(np.asarray(t, dtype=float), np.asarray(o, dtype=int),
+                     np.asarray(b, dtype=int))  # fmt: skip
+
+
 def _rows_nlp(
     form: FingerFormulation,
     rows: ObjectRows,
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     linear: tuple[Rows, Rows] = (Rows.empty(), Rows.empty()),
+    on_surface: ObjectRows | None = None,
 ) -> Any:
     """The extra rows for :func:`~ocp_hand.ocp.ipopt._nlp`: ``(x, angles) -> (g, lbg, ubg)``:
-    the object rows, and the ``linear`` equalities and inequalities (``coef . x <= rhs``;
-    the contact knots' rates, :func:`contact_rate_rows`)."""
+    the object rows (``>= 0``), the ``linear`` equalities and inequalities (``coef . x <=
+    rhs``; the contact knots' rates, :func:`contact_rate_rows`) and the rows
+    ``on_surface`` (``= 0``: a staying contact's, :class:`StayTimes`)."""
+    held = on_surface if on_surface is not None else ObjectRows()
 
     def extra(x: Any, angles: Any) -> tuple[list[Any], list[np.ndarray], list[np.ndarray]]:
         g: list[Any] = []
@@ -288,20 +349,21 @@ def _rows_nlp(
                 g.append(sum(float(c) * x[int(j)] for c, j in terms if c))
                 lin_lb.append(float(r.rhs[i]) if is_eq else -np.inf)
                 lin_ub.append(float(r.rhs[i]))
-        if not len(rows):
-            return g, [np.array(lin_lb)], [np.array(lin_ub)]
-        q_t = form.sample_symbolic(x, np.asarray(rows.time_s))
         lb, ub = [], []
-        for i in range(len(rows)):
-            a, b = _bones(form, angles(q_t[i]))
-            k = rows.bone[i]
-            p = a[k] + rows.s[i] * (b[k] - a[k])
-            o = objects[rows.obj[i]]
-            rot, centre = o.pose(rows.time_s[i])  # a moving object where it is then
-            local = ca.mtimes(ca.DM(rot.T), p - ca.DM(centre.tolist()))
-            g.append(casadi_signed_distance(o.shape, local) - float(radii[k]))
-            lb.append(0.0)
-            ub.append(np.inf)
+        for part, upper in ((rows, np.inf), (held, 0.0)):
+            if not len(part):
+                continue
+            q_t = form.sample_symbolic(x, np.asarray(part.time_s))
+            for i in range(len(part)):
+                a, b = _bones(form, angles(q_t[i]))
+                k = part.bone[i]
+                p = a[k] + part.s[i] * (b[k] - a[k])
+                o = objects[part.obj[i]]
+                rot, centre = o.pose(part.time_s[i])  # a moving object where it is then
+                local = ca.mtimes(ca.DM(rot.T), p - ca.DM(centre.tolist()))
+                g.append(casadi_signed_distance(o.shape, local) - float(radii[k]))
+                lb.append(0.0)
+                ub.append(upper)
         return g, [np.array(lin_lb + lb)], [np.array(lin_ub + ub)]
 
     return extra
@@ -520,6 +582,14 @@ def solve_with_objects(
         return z0, points, ObjectRows(), stats
     if solver not in SOLVERS:
         raise unknown_name("solver with objects", solver, SOLVERS)
+    if len(stay_times(form, objects, contacts)):
+        # a pad held on the surface at many times: the fast solver's Gauss-Newton SQP leaves
+        # the rows' curvature out and does not converge in 200 iterations (measured on the
+        # pinch and the handrail); IPOPT, with it, does
+        if solver == "fast":
+            raise InputError(f"{form.finger.name}: the fast solver does not take staying "
+                             "contacts (stay = true); solver auto or ipopt")  # fmt: skip
+        solver = "ipopt"
     fast = None
     if solver != "ipopt":
         fast = _exchange("fast", _fast_step(objects, radii), form, z0, points, objects,
@@ -555,8 +625,8 @@ def _splitter(
 
 
 Step = Any
-"""One round's solve of the exchange: ``(form, z, points, rows, rate) -> (z, points, ok,
-message, iterations, new_bound_points)``."""
+"""One round's solve of the exchange: ``(form, z, points, rows, rate, stay) -> (z,
+points, ok, message, iterations, new_bound_points)``."""
 
 
 def _exchange(
@@ -584,9 +654,10 @@ def _exchange(
     for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
     rate = contact_rate_rows(pinned, objects, contacts, radii)
+    stay = stay_times(pinned, objects, contacts)
     pts = points
     for rnd in range(1, MAX_ROUNDS + 1):
-        z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate)
+        z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate, stay)
         stats.rounds = rnd
         stats.iterations += iterations
         if not ok:
@@ -612,8 +683,14 @@ def _fast_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
     iterate: :func:`~ocp_hand.ocp.fast.solve_finger`); it keeps the bounds itself."""
 
     def step(
-        form: FingerFormulation, z: np.ndarray, w: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
+        form: FingerFormulation,
+        z: np.ndarray,
+        w: Rows,
+        rows: ObjectRows,
+        rate: tuple[Rows, Rows],
+        stay: StayTimes,
     ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
+        assert not len(stay), "solve_with_objects sends staying contacts to IPOPT"
         split = _splitter(form, rows, objects, radii, rate[1])
         z, w, st = solve_finger(form, z, w, exact=False, extra_rows=split, extra_eq=rate[0])
         return (
@@ -636,9 +713,15 @@ def _ipopt_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
     """A round by IPOPT (:func:`ipopt_once`), the bound points it breaks added after it."""
 
     def step(
-        form: FingerFormulation, z: np.ndarray, pts: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
+        form: FingerFormulation,
+        z: np.ndarray,
+        pts: Rows,
+        rows: ObjectRows,
+        rate: tuple[Rows, Rows],
+        stay: StayTimes,
     ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
-        z, st = ipopt_once(form, z, pts, rows, objects, radii, rate)
+        on = stay.rows_at(form, z, objects, radii) if len(stay) else None
+        z, st = ipopt_once(form, z, pts, rows, objects, radii, rate, on)
         status = str(st.get("return_status", ""))
         ok = bool(st.get("success", False)) or status in IPOPT_OK
         new_b = form.new_points(z, pts, VIOLATION_ADD) if ok else Rows.empty()
@@ -657,14 +740,16 @@ def ipopt_once(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     rate: tuple[Rows, Rows],
+    on_surface: ObjectRows | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """One IPOPT solve of ``form`` (pinned at its contacts) with the bound rows ``points``,
-    the object rows ``rows`` and the contact knots' ``rate`` rows, from ``z0``: the answer
-    and IPOPT's stats (``iter_count`` summed over a second solve that stops on a feasible
-    plateau where the first ran out of iterations)."""
+    the object rows ``rows``, the contact knots' ``rate`` rows and the staying contacts'
+    rows ``on_surface`` (their places fixed), from ``z0``: the answer and IPOPT's stats
+    (``iter_count`` summed over a second solve that stops on a feasible plateau where the
+    first ran out of iterations)."""
     lbx, ubx = variable_bounds(form)
     z = np.clip(np.asarray(z0, dtype=float), lbx, ubx)
-    extra = _rows_nlp(form, rows, objects, radii, rate)
+    extra = _rows_nlp(form, rows, objects, radii, rate, on_surface)
     solver, lbg, ubg = _nlp(form, points, None, extra=extra)
     sol = solver(x0=z, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     st = dict(solver.stats())
@@ -688,11 +773,16 @@ def contacts_met(
     tol_mm: float = 1e-6,
 ) -> bool:
     """Whether every contact's pad is on its object's surface (to ``tol_mm``) at every
-    contact key frame of ``z``."""
+    contact key frame of ``z``, and a staying contact's at its :func:`stay_times` too."""
     knots = form.keys.time_s
     for k, o, b in contact_knots(form, objects, contacts):
         d, _ = distances(form, z, knots[k : k + 1], objects[o : o + 1], radii)
         if abs(float(d[0, 0, b])) > tol_mm:
+            return False
+    stay = stay_times(form, objects, contacts)
+    if len(stay):
+        d, _ = distances(form, z, stay.time_s, objects, radii)
+        if np.abs(d[stay.obj, np.arange(len(stay)), stay.bone]).max() > tol_mm:
             return False
     return True
 
@@ -701,13 +791,16 @@ __all__ = [
     "OBJECT_ADD_MM",
     "SEARCH_SAMPLES",
     "SOLVERS",
+    "STAY_SAMPLES",
     "ObjectRows",
     "ObjectStats",
+    "StayTimes",
     "casadi_signed_distance",
     "contact_knots",
     "contacts_met",
     "distances",
     "pinned_at_contacts",
     "solve_with_objects",
+    "stay_times",
     "violations",
 ]
