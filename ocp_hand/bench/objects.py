@@ -141,14 +141,17 @@ def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
 
 def bench_ocp_object(ctx: BenchContext) -> dict[str, Any]:
     """The OCP (``ocp``) on the handrail power grasp (five fingers around a 33 mm
-    cylinder) and on the ball pinch, 1 s at 120 fps: the solve with the objects against the
-    same key frames without them (same run), the deepest penetration on a dense resampling
-    (with the object rows, and the object-free answer's), the contacts at their key frames,
-    the bounds, how far the objects moved the answer; warm re-solves with and without the
-    objects (:func:`_warm`), and the sliding window with them (:func:`_window`)."""
+    cylinder), on the ball pinch and on the ball handed into it (a moving object), 1 s at
+    120 fps: the solve with the objects against the same key frames without them (same
+    run), the deepest penetration on a dense resampling (with the object rows, and the
+    object-free answer's), the contacts at their key frames, the bounds, how far the
+    objects moved the answer; warm re-solves with and without the objects
+    (:func:`_warm`), and the sliding window with them (:func:`_window`). The targets are
+    the handrail's."""
     if ctx.problems_dir is None:
         raise InputError("bench: ocp_object needs --problems DIR (the shipped object problems)")
-    cases = {n: _case(n, ctx, "ocp") for n in ("handrail_power_grasp_3d", "sphere_pinch_3d")}
+    names = ("handrail_power_grasp_3d", "sphere_pinch_3d", "ball_handed_into_pinch_3d")
+    cases = {n: _case(n, ctx, "ocp") for n in names}
     rail = cases["handrail_power_grasp_3d"]
     return {
         "cases": cases,

@@ -533,7 +533,28 @@ def _ocp_object(load: Loader) -> list[str]:
             f"{'-' if contact is None else f'{contact:.1e}'} | "
             f"{c['change_from_object_free_deg']:.1f} | {who} |"
         )
-    return [*lines, "", f"Window: {doc['window']}.", ""]
+    lines += [
+        "",
+        f"Warm: {doc.get('warm_definition', 'warm re-solves')}; the sliding window: "
+        "the clip with glove noise pushed key frame by key frame (three runs).",
+        "",
+        "| problem | warm with objects [s] | warm without [s] | ratio | warm - cold, same key "
+        "frames [deg] | window of 7: median / p99 [s] | window - cold [deg] | window's deepest "
+        "[mm] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in doc["cases"].values():
+        w, win = c.get("warm"), c.get("window")
+        if not w or not win or not isinstance(win, dict):
+            continue
+        lines.append(
+            f"| {c['problem']} | {w['with_objects_median_s']:.3f} | "
+            f"{w['without_objects_median_s']:.4f} | {w['ratio']:.0f} | "
+            f"{w['warm_minus_cold_same_keyframes_deg']:.1e} | {win['push_s']['median']:.3f} / "
+            f"{win['push_s']['p99']:.3f} | {win['window_minus_cold_deg']:.1e} | "
+            f"{win['deepest_mm']:.1e} |"
+        )
+    return [*lines, ""]
 
 
 def _export(load: Loader) -> list[str]:
