@@ -688,12 +688,12 @@ def test_deep_key_frames_are_moved_out_on_the_side_the_finger_came_from(tmp_path
     assert report.inside >= 6 and report.deepest_mm > 25.0
     assert report.crossings == ()
     for k in range(q.shape[0] - 1):
-        assert path_depth(fg, q[k], q[k + 1], (ball,), radii) <= PATH_DEPTH_MM, k
+        assert path_depth(fg, q[k], q[k + 1], (ball,), radii)[0] <= PATH_DEPTH_MM, k
     # key frames moved each on its own (no key frame before them): some to the far side
     _, q0 = _index_poses(base, kf)
     inside = np.flatnonzero(bone_distances(fg, q0, ball, radii).min(axis=1) < 0)
     alone = {k: _correct_angles("alone", fg, q0[k], (ball,), radii, []) for k in inside}
-    through = [k for k in inside if path_depth(fg, q[k - 1], alone[k], (ball,), radii) > 10.0]
+    through = [k for k in inside if path_depth(fg, q[k - 1], alone[k], (ball,), radii)[0] > 10.0]
     assert through, "no key frame's least change alone goes through the ball"
 
 

@@ -147,23 +147,11 @@ def path_depth(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     times_s: tuple[float, float] | None = None,
-) -> float:
+) -> tuple[float, int]:
     """How deep [mm] (0: out of every object) the finger goes into an object on the
     straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
     at :data:`PATH_SAMPLES` poses along it (a moving object along its path from the first
-    of ``times_s`` to the second)."""
-    return _path(finger, q_from, q_to, objects, radii, times_s)[0]
-
-
-def _path(
-    finger: Finger,
-    q_from: np.ndarray,
-    q_to: np.ndarray,
-    objects: tuple[GraspObject, ...],
-    radii: np.ndarray,
-    times_s: tuple[float, float] | None = None,
-) -> tuple[float, int]:
-    """:func:`path_depth`, and the object it is deepest in."""
+    of ``times_s`` to the second), and the object it is deepest in."""
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     t = None if times_s is None else times_s[0] + s * (times_s[1] - times_s[0])
     d, _ = object_distances(finger, q_from + s[:, None] * (q_to - q_from), objects, radii, t)
@@ -321,7 +309,7 @@ def _correct_angles(
 
     def rank(x: np.ndarray) -> tuple[bool, float]:
         through = previous is not None and (
-            path_depth(finger, previous, dist._pose(x), objects, radii, times_s) > PATH_DEPTH_MM
+            path_depth(finger, previous, dist._pose(x), objects, radii, times_s)[0] > PATH_DEPTH_MM
         )
         return through, float(np.sum((x - x0) ** 2))
 
@@ -535,7 +523,7 @@ def _crossings(
     out = []
     for k in range(len(time_s) - 1) if pairs is None else pairs:
         span = (float(time_s[k]), float(time_s[k + 1]))
-        depth, o = _path(finger, q[k], q[k + 1], objects, radii, span)
+        depth, o = path_depth(finger, q[k], q[k + 1], objects, radii, span)
         if depth > PATH_DEPTH_MM:
             out.append(Crossing(finger.name, float(time_s[k]), float(time_s[k + 1]),
                                 names[o], depth))  # fmt: skip

@@ -238,6 +238,13 @@ def object_distances(
     return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
 
 
+def _check_keys(entry: dict[str, Any], keys: set[str], where: str) -> None:
+    """An entry's keys are among ``keys``; else one line naming the first that is not."""
+    for key in entry:
+        if key not in keys:
+            raise unknown_name("key", key, sorted(keys), where=where)
+
+
 def _vec3(where: str, key: str, v: Any) -> tuple[float, float, float]:
     if (
         not isinstance(v, list)
@@ -270,9 +277,7 @@ def parse_objects(
     out: list[GraspObject] = []
     for k, e in enumerate(entries):
         where = f"{source}: objects[{k}]"
-        for key in e:
-            if key not in OBJECT_KEYS:
-                raise unknown_name("key", key, sorted(OBJECT_KEYS), where=where)
+        _check_keys(e, OBJECT_KEYS, where)
         name = e.get("name", f"object{k}")
         if not isinstance(name, str) or not name:
             raise InputError(f"{where}: name must be a non-empty string")
@@ -312,9 +317,7 @@ def _parse_path(where: str, entries: Any, rotation: tuple[float, float, float]) 
     rot: list[tuple[float, float, float]] = []
     for k, e in enumerate(entries):
         at = f"{where}: path[{k}]"
-        for key in e:
-            if key not in PATH_KEYS:
-                raise unknown_name("key", key, sorted(PATH_KEYS), where=at)
+        _check_keys(e, PATH_KEYS, at)
         t = e.get("time_s")
         if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
             raise InputError(f"{at}: time_s must be a time [s], got {t!r}")
@@ -399,9 +402,7 @@ def parse_contacts(
     out = []
     for k, e in enumerate(entries):
         where = f"{source}: contacts[{k}]"
-        for key in e:
-            if key not in CONTACT_KEYS:
-                raise unknown_name("key", key, sorted(CONTACT_KEYS), where=where)
+        _check_keys(e, CONTACT_KEYS, where)
         finger = e.get("finger")
         if finger not in hand.names:
             raise InputError(
