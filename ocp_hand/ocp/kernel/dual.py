@@ -1,4 +1,6 @@
-"""TODO."""
+"""The kernel's dual active-set QP (Goldfarb and Idnani 1983) in the space of the active
+rows' multipliers: the Gram matrix's Cholesky factor, the primal point and the multipliers
+of a working set, and the dual-feasible start from a warm one."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""TODO."""
+"""The kernel's whole solve of one finger from glove angles (:func:`solve_glove`,
+:func:`solve_glove_flat`): the key frames conditioned (degenerate ones pinned:
+:func:`condition_keys`, :func:`condition_keys_3d`), the reference's PCHIP slopes, the
+objective's linear term, the warm start mapped onto the new knots, then the SQP."""
 
 from __future__ import annotations
 

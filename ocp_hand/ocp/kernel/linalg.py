@@ -1,4 +1,6 @@
-"""TODO."""
+"""The kernel's linear algebra: banded products and solves with the Hessian's Cholesky
+factor (LAPACK's lower band storage), and the dense Cholesky factor of the active rows'
+Gram matrix, solved with and updated as rows leave it."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""TODO."""
+"""The kernel's table of constraint rows: each row's unknowns and coefficients (a point of
+a spline at a segment's place, a pinned value, a fingertip row), filled and grown in place;
+the rows' products with the unknowns and with ``H^-1``'s columns for the multiplier view
+(:func:`value_columns`); and the compiled sampler of a solution's angles
+(:func:`sample_degrees`)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""TODO."""
+"""The kernel's searches of the splines: each segment's worst point for every joint,
+derivative order and side of its bounds (a Bernstein hull test, then the quintic's extremes:
+:func:`_violations`, the new bound points :func:`_new_points`), and the bound rows moved
+onto the touches they converge on (:func:`touch_peaks`, :func:`settle_rows`; the
+``exact_touches`` option)."""
 
 from __future__ import annotations
 
