@@ -217,10 +217,10 @@ class OcpSolver:
         """``sol`` solved again with the object rows where it goes into an object or
         misses a contact (:func:`~ocp_hand.ocp.objects.solve_with_objects`, from the
         object-free answer, which a warm solve starts from the warm start's answer); as it
-        is, with no rows, where it does neither. (The warm start's rows are not among the
-        first: its touches are elsewhere, and the answer then depends on where its rows
-        were, measured: a window 1e-4 deg from a cold solve of its key frames with them,
-        2e-7 without, and no faster.)"""
+        is, with no rows, where it does neither. The warm start's rows are not reused: the
+        touches move with the key frames, and the answer would depend on where the old rows
+        were, not only on the key frames (a window is a cold solve of its key frames to
+        1e-6 deg, tested)."""
         done = sol if isinstance(sol, FingerSolution) else sol.solution()
         p = self.problem
         z, w, rows, st = solve_with_objects(done.form, done.z, done.working, p.objects,
