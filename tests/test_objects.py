@@ -764,8 +764,9 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
 
 def _fast_and_ipopt(problem, kf, rescue=True):
     """Per finger that needs object rows: the fast solver's answer with its exchange, and
-    IPOPT's on the same formulation (the fast solver's final object rows, bound rows and
-    pins) from the same object-free start; their largest angle difference on a 2001-time
+    IPOPT's on the same formulation (the fast solver's final object rows and pins, its
+    bound rows and any bound point IPOPT's answer then breaks) from the same object-free
+    start; their largest angle difference on a 2001-time
     resampling [deg] and relative objective difference. Where the fast solver fails:
     ``(None, why)`` (with the key frames on opposite sides of the ball, if they are), and
     whether IPOPT's own exchange (the fallback) answers (None: not
@@ -784,6 +785,7 @@ def _fast_and_ipopt(problem, kf, rescue=True):
         violations,
     )
     from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.ocp.tolerances import VIOLATION_ADD
 
     kf, report = correct_keyframes(problem.hand, check_bounds(kf, problem.hand),
                                    problem.objects, problem.contacts,
@@ -809,7 +811,15 @@ def _fast_and_ipopt(problem, kf, rescue=True):
             continue
         form = pinned_at_contacts(fs.form, objs, cons)
         rate = contact_rate_rows(form, objs, cons, radii)
-        zi, ist = ipopt_once(form, fs.z, wf, rows, objs, radii, rate)
+        # IPOPT on the fast solver's rows, with the bounds everywhere: a bound point its
+        # answer breaks is added and it solves again, as the fast solver's search adds them
+        pts = wf
+        for _ in range(5):
+            zi, ist = ipopt_once(form, fs.z, pts, rows, objs, radii, rate)
+            broken = form.new_points(zi, pts, VIOLATION_ADD)
+            if not len(broken):
+                break
+            pts = pts.concat(broken)
         t = np.linspace(form.keys.time_s[0], form.keys.time_s[-1], 2001)
         diff = float(np.degrees(np.abs(form.sample(zf, t) - form.sample(zi, t))).max())
         of, oi = form.objective(zf), form.objective(zi)
@@ -841,7 +851,9 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
     inside: where the fast solver answers, IPOPT on its formulation agrees to 1e-6 deg and
     1e-8 in the objective; the cases where the fast solver fails (and whether IPOPT's own
     exchange, the fallback, answers) or they differ more are counted (an expected failure
-    with the counts, as the 3D OCP's random grasps are)."""
+    with the counts, as the 3D OCP's random grasps are). Measured: the fast solver answers
+    all 91 whose key frames are on one side of the ball, every one within 1e-6 deg; two
+    differ in the objective by more (1.7e-7 below, 6.4e-6 above)."""
     from dataclasses import replace
 
     base, kf = _index_only(tmp_path)
