@@ -107,18 +107,23 @@ class Cylinder:
         """(..., 3) the signed distance's gradient at points ``p`` (..., 3) [mm/mm]: a unit
         vector; where it has none (inside, as far from the side as from an end; on the
         axis), one of its subgradients."""
-        rho = np.hypot(p[..., 0], p[..., 1])
-        radial = p[..., :2] / np.where(rho > 0, rho, 1.0)[..., None]
-        axial = np.sign(p[..., 2])
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        rho = np.hypot(x, y)
         d_r = rho - self.radius_mm
-        d_z = np.abs(p[..., 2]) - self.length_mm / 2
+        d_z = np.abs(z) - self.length_mm / 2
         u, w = np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)
         dist = np.hypot(u, w)
-        out = np.where(dist > 0, 1.0 / np.where(dist > 0, dist, 1.0), 0.0)
-        side = (d_r >= d_z) & (dist == 0)
-        g_r = np.where(dist > 0, u * out, side.astype(float))
-        g_z = np.where(dist > 0, w * out, (~side).astype(float))
-        return np.concatenate([radial * g_r[..., None], (axial * g_z)[..., None]], axis=-1)
+        inside = dist == 0
+        side = d_r >= d_z
+        # outside: (u radial, w axial) / dist; inside: the nearer of the side and an end
+        g_r = np.where(inside, side, u / np.where(inside, 1.0, dist))
+        g_z = np.where(inside, ~side, w / np.where(inside, 1.0, dist)) * np.sign(z)
+        g_r = g_r / np.where(rho > 0, rho, 1.0)
+        out = np.empty(p.shape)
+        out[..., 0] = x * g_r
+        out[..., 1] = y * g_r
+        out[..., 2] = g_z
+        return out
 
     def kinks(self, a: np.ndarray, d: np.ndarray) -> np.ndarray:
         """(n, 4) the places s along lines ``a + s d`` (n, 3) where the distance to the side
