@@ -803,10 +803,10 @@ def _fast_and_ipopt(problem, kf, rescue=True):
                                               solver="fast")  # fmt: skip
         if not st.converged:
             fallback = None
-            if rescue:
+            crossed = report.crossing_line(name)
+            if rescue and not crossed:  # key frames on both sides: no motion stays out
                 fallback = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
                                               solver="ipopt")[3].converged  # fmt: skip
-            crossed = report.crossing_line(name)
             out[name] = (None, st.message + (f"; {crossed}" if crossed else ""), fallback)
             continue
         form = pinned_at_contacts(fs.form, objs, cons)
