@@ -10,7 +10,11 @@ the linearisation at the iterate with the gradient by central differences,
 :func:`linearised_rows`; a CasADi expression for IPOPT, :func:`casadi_signed_distance`).
 **Contacts**: each contact key frame is pinned to its key-frame angles, which the key
 frames' move put on the surface (:func:`pinned_at_contacts`), and the pad's distance has
-rate 0 there (:func:`contact_rate_rows`: it is 0 at the knot and >= 0 on either side).
+rate 0 there (:func:`contact_rate_rows`: it is 0 at the knot and >= 0 on either side; a
+moving object's own rate made up by the joints'). A staying contact's pad is on the
+surface at :data:`STAY_SAMPLES` times in each knot interval after it too (rows ``= 0``,
+:func:`stay_times`), solved by IPOPT. A moving object is where its path has it at each
+row's time.
 
 **Exchange.** As the joint bounds are (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
 new_points`): solve, search the spline for the worst point of each bone in each object
