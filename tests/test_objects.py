@@ -853,7 +853,7 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
     exchange, the fallback, answers) or they differ more are counted (an expected failure
     with the counts, as the 3D OCP's random grasps are). Measured: the fast solver answers
     all 91 whose key frames are on one side of the ball, every one within 1e-6 deg; two
-    differ in the objective by more (1.7e-7 below, 6.4e-6 above: there IPOPT's answer is
+    differ in the objective by more (1.7e-7 below, 6e-6 above: there IPOPT's answer is
     4.8e-13 rad past an active bound, within both solvers' tolerance of 1e-12, whose
     multiplier is about 2e6)."""
     from dataclasses import replace

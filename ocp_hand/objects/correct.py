@@ -516,12 +516,12 @@ def _crossings(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     names: list[str],
-    pairs: list[int] | None = None,
+    pairs: list[int],
 ) -> list[Crossing]:
-    """Consecutive key frames of poses ``q`` (K, nq) [rad] on opposite sides of an object
-    (:class:`Crossing`): each pair ``k, k + 1`` of ``pairs`` (default: all)."""
+    """Which pairs ``k, k + 1`` of ``pairs`` of key frames of poses ``q`` (K, nq) [rad] are
+    on opposite sides of an object (:class:`Crossing`)."""
     out = []
-    for k in range(len(time_s) - 1) if pairs is None else pairs:
+    for k in pairs:
         span = (float(time_s[k]), float(time_s[k + 1]))
         depth, o = path_depth(finger, q[k], q[k + 1], objects, radii, span)
         if depth > PATH_DEPTH_MM:

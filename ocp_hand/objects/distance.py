@@ -11,8 +11,10 @@ shape's frame [mm]: the least signed distance of the segment's points, less the 
 * cylinder elsewhere, box (convex: their signed distance is a convex function of the
   point, so along a segment it has one minimum, where its derivative along the segment,
   the closed-form gradient's component, changes sign): that sign change found by false
-  position (Illinois), which brackets it to :data:`ROOT_TOL` of the segment in a few steps,
-  golden section on what is left where that has not closed in :data:`ROOT_ITERATIONS`;
+  position (Illinois), which brackets it to :data:`ROOT_TOL` of the segment in a few steps;
+  where it has not closed in :data:`KINK_AFTER` steps, the shape's kink where the slope
+  changes sign there (the derivative jumps at a kink, and false position stalls), and
+  golden section on what is left after :data:`ROOT_ITERATIONS`;
 * mesh (not convex): the best of :data:`MESH_SAMPLES` points along the segment, refined by
   golden section between its neighbours (a local minimum: a thin feature between samples
   can be missed; the tolerance is stated where it is used).
@@ -125,19 +127,17 @@ def golden_min(  # type: ignore[no-untyped-def]
     return np.take_along_axis(cands, vals.argmin(axis=0)[None], axis=0)[0]
 
 
-def _golden_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The place s along each segment of its least signed distance to ``shape``: where the
-    shape has a closed-form gradient, :func:`_convex_along`; golden section on another
-    convex shape; on a mesh, the best of :data:`MESH_SAMPLES` then refined."""
+def _place_along(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The place s along each segment of its least signed distance to ``shape``: on a
+    convex shape with a closed-form gradient (cylinder, box), :func:`_convex_along`; on a
+    mesh, the best of :data:`MESH_SAMPLES` then refined by golden section."""
+    if shape.convex:
+        return _convex_along(shape, a, b)
 
     def along(t: np.ndarray) -> np.ndarray:
         return shape.signed_distance(a + t[..., None] * (b - a))
 
     zeros = np.zeros(a.shape[:-1])
-    if shape.convex and hasattr(shape, "gradient"):
-        return _convex_along(shape, a, b)
-    if shape.convex:
-        return golden_min(along, zeros, zeros + 1.0)
     grid = np.linspace(0.0, 1.0, MESH_SAMPLES)
     vals = np.stack([along(zeros + g) for g in grid])
     k = vals.argmin(axis=0)
@@ -261,14 +261,14 @@ def segment_signed_distance(
         near_end = ~_side_attained(shape, a, b, s, to_axis)
         if near_end.any():
             s = s.copy()
-            s[near_end] = _golden_along(shape, a[near_end], b[near_end])
+            s[near_end] = _place_along(shape, a[near_end], b[near_end])
     elif isinstance(shape, Capsule):
         h = shape.length_mm / 2
         c = np.broadcast_to(np.array([0.0, 0.0, -h]), a.shape)
         d = np.broadcast_to(np.array([0.0, 0.0, h]), a.shape)
         s, _ = _segment_segment(a, b, c, d)
     else:
-        s = _golden_along(shape, a, b)
+        s = _place_along(shape, a, b)
     p = a + s[..., None] * (b - a)
     return shape.signed_distance(p) - radius_mm, s
 

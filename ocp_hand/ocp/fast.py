@@ -68,7 +68,8 @@ class FastStats:
     wall_s: float = 0.0
     touches_settled: bool = True
     cycles_broken: int = 0
-    """Extra rows left out of a QP where the working set came back to itself."""
+    """Times an extra row entered a working set it had entered before (the set then solved
+    with it as equalities, or the row left out of that QP: :func:`solve_qp`)."""
 
 
 class KKT:
@@ -242,6 +243,8 @@ def solve_qp(
             # nearly parallel rows (an object's rows microseconds apart on a touch) cycle
             # on round-off. The set with it as equalities, where that is the optimum
             # (every multiplier >= 0); else it is left out of this QP
+            seen.clear()
+            stats.cycles_broken += 1
             both = np.append(active, p)
             try:
                 kkt_b = factor(both)
@@ -252,12 +255,8 @@ def solve_qp(
             if ok_b:
                 kkt, z, active = kkt_b, z_b, both
                 lam_e, mu = lam_b[:ne], lam_b[ne:]
-                seen.clear()
-                stats.cycles_broken += 1
-                continue
-            cand, active = _without(cand, active, p)
-            seen.clear()
-            stats.cycles_broken += 1
+            else:
+                cand, active = _without(cand, active, p)
             continue
         if state:
             seen.add(state)

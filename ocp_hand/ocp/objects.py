@@ -74,15 +74,15 @@ on the shipped object problems' answers: 3.2e3 at most)."""
 
 BESIDE_MIN_S = 1e-6
 """Rows beside a new one are added only this far from it or more [s]: closer, they are the
-same row to the solvers (and make the fast solver's working set cycle)."""
+same row to the solvers (nearly parallel rows, which the fast solver's working set has to
+tell apart)."""
 SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
 """Who solves a finger with object rows: ``auto`` the fast solver, IPOPT where it fails."""
 OBJECT_ADD_MM = 1e-7
 """A bone deeper than this in an object at its worst point gets a row [mm]: a tenth of the
 penetration allowed (1e-6 mm). Rows converge on a touch about as the square root of it (a
-spline's distance is quadratic at its least), and rows ever closer are ever more alike:
-measured on 100 random balls, the fast solver's working set cycled on 19 at 1e-9 mm and on
-13 at 1e-7 mm."""
+spline's distance is quadratic at its least), so a smaller one puts rows ever closer and
+ever more alike."""
 
 _EPS = 1e-30
 """Inside a square root of a sum of squares that can be 0 (its derivative there)."""
@@ -601,7 +601,7 @@ def solve_with_objects(
         if fast[3].converged or solver == "fast":
             return fast
     with IPOPT_LOCK:
-        out = _exchange("ipopt", _ipopt_step(objects, radii), form, z0, points, objects,
+        out = _exchange("ipopt", _ipopt_step(objects, contacts, radii), form, z0, points, objects,
                         contacts, radii, found)  # fmt: skip
     if fast is not None:
         out[3].message += f" (the fast solver's: {fast[3].message})"
@@ -629,8 +629,8 @@ def _splitter(
 
 
 Step = Any
-"""One round's solve of the exchange: ``(form, z, points, rows, rate, stay) -> (z,
-points, ok, message, iterations, new_bound_points)``."""
+"""One round's solve of the exchange: ``(form, z, points, rows, rate) -> (z, points, ok,
+message, iterations, new_bound_points)``."""
 
 
 def _exchange(
@@ -658,10 +658,9 @@ def _exchange(
     for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
     rate = contact_rate_rows(pinned, objects, contacts, radii)
-    stay = stay_times(pinned, objects, contacts)
     pts = points
     for rnd in range(1, MAX_ROUNDS + 1):
-        z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate, stay)
+        z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate)
         stats.rounds = rnd
         stats.iterations += iterations
         if not ok:
@@ -687,14 +686,8 @@ def _fast_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
     iterate: :func:`~ocp_hand.ocp.fast.solve_finger`); it keeps the bounds itself."""
 
     def step(
-        form: FingerFormulation,
-        z: np.ndarray,
-        w: Rows,
-        rows: ObjectRows,
-        rate: tuple[Rows, Rows],
-        stay: StayTimes,
+        form: FingerFormulation, z: np.ndarray, w: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
     ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
-        assert not len(stay), "solve_with_objects sends staying contacts to IPOPT"
         split = _splitter(form, rows, objects, radii, rate[1])
         z, w, st = solve_finger(form, z, w, exact=False, extra_rows=split, extra_eq=rate[0])
         return (
@@ -713,17 +706,16 @@ IPOPT_OK = ("Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 """IPOPT statuses other than success that a round takes."""
 
 
-def _ipopt_step(objects: tuple[GraspObject, ...], radii: np.ndarray) -> Step:
-    """A round by IPOPT (:func:`ipopt_once`), the bound points it breaks added after it."""
+def _ipopt_step(
+    objects: tuple[GraspObject, ...], contacts: tuple[Contact, ...], radii: np.ndarray
+) -> Step:
+    """A round by IPOPT (:func:`ipopt_once`, with the staying contacts' rows at their pads'
+    places at the round's start), the bound points it breaks added after it."""
 
     def step(
-        form: FingerFormulation,
-        z: np.ndarray,
-        pts: Rows,
-        rows: ObjectRows,
-        rate: tuple[Rows, Rows],
-        stay: StayTimes,
+        form: FingerFormulation, z: np.ndarray, pts: Rows, rows: ObjectRows, rate: tuple[Rows, Rows]
     ) -> tuple[np.ndarray, Rows, bool, str, int, bool]:
+        stay = stay_times(form, objects, contacts)
         on = stay.rows_at(form, z, objects, radii) if len(stay) else None
         z, st = ipopt_once(form, z, pts, rows, objects, radii, rate, on)
         status = str(st.get("return_status", ""))
