@@ -172,7 +172,7 @@ def test_the_kernels_3d_fingertip_and_jacobian_are_the_casadi_expression(name, c
     fixed) in the plane's two coordinates."""
     from ocp_hand.ocp.formulation import kernel_chain_arrays
     from ocp_hand.ocp.kernel.args import FingerArgs
-    from ocp_hand.ocp.kernel.kinematics import _tip
+    from ocp_hand.ocp.kernel.kinematics import _tip, tip_work
 
     for fixed_abd in (False, True):
         if couple is not None and name == "thumb":
@@ -209,7 +209,8 @@ def test_the_kernels_3d_fingertip_and_jacobian_are_the_casadi_expression(name, c
             D = finger.task_dim
             jac = np.zeros((D, nj))
             out = np.zeros(D)
-            _tip(z, 1, B, nj, args, jac, out)
+            # the scratch's old contents are never read: NaN in it leaves the answer alone
+            _tip(z, 1, B, nj, args, jac, out, np.full(tip_work(args).size, np.nan))
             assert D == (2 if fixed_abd else 3)
             np.testing.assert_allclose(out, ref_tip.ravel(), atol=1e-10)
             np.testing.assert_allclose(jac, ref_jac, atol=1e-10)

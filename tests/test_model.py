@@ -141,6 +141,7 @@ def test_the_kernels_fingertip_and_jacobian_are_the_casadi_expression(q, couple)
     z[B + 3 * np.arange(nj)] = values
     fixed = np.array([q[0], 0.0, 0.0, 0.0])
     jac = np.zeros((2, nj))
-    x, y = _fk(z, 1, B, nj, free, fixed, np.nan if couple is None else couple, lengths, jac)
+    work = np.full(20, np.nan)  # scratch whose old contents are never read
+    x, y = _fk(z, 1, B, nj, free, fixed, np.nan if couple is None else couple, lengths, jac, work)
     np.testing.assert_allclose([x, y], ref_tip.ravel(), atol=1e-10)
     np.testing.assert_allclose(jac, ref_jac, atol=1e-10)

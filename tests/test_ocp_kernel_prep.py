@@ -342,3 +342,33 @@ def test_compiled_3d_conditioning_is_pythons(finger):
         checked += 1
         pinned_seen += int(pinned.sum())
     assert checked >= 20 and pinned_seen > 0
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    d=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+    rank=st.integers(0, 3),
+    repeated=st.booleans(),
+    scale=st.floats(1e-6, 1e6),
+)
+def test_jacobis_extreme_eigenvalues_are_lapacks(d, seed, rank, repeated, scale):
+    """The conditioning's smallest and largest eigenvalue of ``J J'`` (D <= 3) by Jacobi
+    rotations (:func:`~ocp_hand.ocp.kernel.linalg.sym_extremes`) against LAPACK's, to a
+    few units in the last place of the largest; on Gram matrices of every rank, with
+    repeated eigenvalues (where a closed form loses digits) and of any scale."""
+    from ocp_hand.ocp.kernel.linalg import sym_extremes
+
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    w = scale * rng.uniform(0.1, 1.0, d)
+    if repeated:
+        w[:] = w[0]
+    w[: max(0, d - rank)] = 0.0
+    g = (q * w) @ q.T
+    g = 0.5 * (g + g.T)
+    ref = np.linalg.eigvalsh(g)
+    lo, hi = sym_extremes(g.copy(), d)
+    tol = 8 * np.finfo(float).eps * max(abs(ref).max(), 1e-300)
+    assert abs(lo - ref[0]) <= tol
+    assert abs(hi - ref[-1]) <= tol

@@ -14,7 +14,7 @@ import hashlib
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, TypeVar, cast
+from typing import Any, Literal, TypeVar, cast
 
 import numba
 from numba.core.caching import (
@@ -87,7 +87,20 @@ def _jit(fn: F) -> F:
     """Compiled by numba (cached on disk under the package stamp), releasing the
     interpreter lock while it runs; ``fn.py_func`` is the plain Python (the tests run
     both). With ``NUMBA_DISABLE_JIT`` set, ``fn`` itself."""
-    compiled: Any = numba.njit(nogil=True)(fn)
+    return _compiled(fn, "never")
+
+
+def _jit_inline(fn: F) -> F:
+    """:func:`_jit`, and inlined into its compiled callers (numba's ``inline="always"``):
+    for a small function called many times a solve with the finger's many arrays, whose
+    call otherwise costs more than its arithmetic (passing the arrays' references: about
+    0.15 us a call level on the 3D fingertip)."""
+    return _compiled(fn, "always")
+
+
+def _compiled(fn: F, inline: Literal["never", "always"]) -> F:
+    """``fn`` compiled as :func:`_jit` says, numba's ``inline`` option given."""
+    compiled: Any = numba.njit(nogil=True, inline=inline)(fn)
     if isinstance(compiled, Dispatcher):
         compiled._cache = KernelCache(compiled.py_func)  # type: ignore[attr-defined]
     return cast(F, compiled)

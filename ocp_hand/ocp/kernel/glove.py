@@ -15,8 +15,8 @@ from ..spline import TIME_SCALE_S
 from ..tolerances import HELD_TOL, ON_BOUND_RAD
 from ._jit import _jit
 from .args import BoundArgs, FingerArgs, KeyRows, PreviousArgs, ShapeArgs, SplineTables
-from .kinematics import chain_tip_at
-from .linalg import _band_quadratic
+from .kinematics import chain_tip_at, tip_work
+from .linalg import _band_quadratic, sym_extremes
 from .sqp import solve_finger
 
 
@@ -141,8 +141,9 @@ def condition_keys_3d(
     tip = np.zeros(D)
     nx = np.zeros(nj)
     G = np.zeros((D, D))
+    work = tip_work(finger)
     for k in range(K):
-        chain_tip_at(q_key[k].copy(), nj, finger, jac, tip)
+        chain_tip_at(q_key[k], nj, finger, jac, tip, work)
         for a in range(D):
             tips[k, a] = tip[a]
         if nj < D:
@@ -154,8 +155,8 @@ def condition_keys_3d(
                 for j in range(nj):
                     acc += jac[a, j] * jac[b, j]
                 G[a, b] = acc
-        w = np.linalg.eigvalsh(G)
-        pinned[k] = sqrt(max(w[0], 0.0)) < ratio * sqrt(max(w[D - 1], 0.0))
+        w_min, w_max = sym_extremes(G, D)
+        pinned[k] = sqrt(max(w_min, 0.0)) < ratio * sqrt(max(w_max, 0.0))
         if pinned[k] or nj > D + 1:
             continue
         if nj == D + 1:  # the direction the fingertip rows leave: signed minors
@@ -165,12 +166,14 @@ def condition_keys_3d(
                 for j in range(nj):
                     r += jac[a, j] ** 2
                 prod *= sqrt(r)
-            for c in range(nj):
-                cols = [i for i in range(nj) if i != c]
+            for c in range(nj):  # the minor without column c: columns c0 < c1 (< c2)
+                c0 = 1 if c == 0 else 0
+                c1 = c0 + 1 if c0 + 1 != c else c0 + 2
+                c2 = c1 + 1 if c1 + 1 != c else c1 + 2
                 if D == 2:
-                    m = jac[0, cols[0]] * jac[1, cols[1]] - jac[0, cols[1]] * jac[1, cols[0]]
+                    m = jac[0, c0] * jac[1, c1] - jac[0, c1] * jac[1, c0]
                 else:
-                    m = _det3(jac, cols[0], cols[1], cols[2])
+                    m = _det3(jac, c0, c1, c2)
                 nx[c] = m if c % 2 == 0 else -m
             norm = 0.0
             for c in range(nj):

@@ -79,3 +79,52 @@ def _chol_solve(L: np.ndarray, na: int, y: np.ndarray, out: np.ndarray) -> None:
         for k in range(i + 1, na):
             s -= L[k, i] * out[k]
         out[i] = s / L[i, i]
+
+
+@_jit
+def sym_extremes(G: np.ndarray, D: int) -> tuple[float, float]:
+    """The smallest and largest eigenvalues of the symmetric ``G[:D, :D]`` (D <= 3; ``G``
+    is overwritten) by cyclic Jacobi rotations (Golub and Van Loan 2013, section 8.5):
+    each rotation zeroes one off-diagonal entry, the sweeps converge quadratically, and
+    the eigenvalues come out to a few units in the last place of the largest, as LAPACK's
+    ``dsyevd`` gives them (tested against ``numpy.linalg.eigvalsh``), with no LAPACK call
+    and nothing allocated."""
+    for _ in range(16):
+        off = 0.0
+        scale = 0.0
+        for p in range(D):
+            scale += G[p, p] * G[p, p]
+            for q in range(p + 1, D):
+                off += G[p, q] * G[p, q]
+        if not off > 1e-36 * scale:  # the rest moves the eigenvalues by < 1e-36 relative
+            break
+        for p in range(D):
+            for q in range(p + 1, D):
+                apq = G[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (G[q, q] - G[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / sqrt(t * t + 1.0)
+                s = t * c
+                G[p, p] -= t * apq
+                G[q, q] += t * apq
+                G[p, q] = 0.0
+                G[q, p] = 0.0
+                for r in range(D):
+                    if r != p and r != q:
+                        grp, grq = G[r, p], G[r, q]
+                        G[r, p] = c * grp - s * grq
+                        G[p, r] = G[r, p]
+                        G[r, q] = s * grp + c * grq
+                        G[q, r] = G[r, q]
+    lo, hi = G[0, 0], G[0, 0]
+    for p in range(1, D):
+        lo = min(lo, G[p, p])
+        hi = max(hi, G[p, p])
+    return lo, hi

@@ -23,7 +23,7 @@ from ..tolerances import (
 )
 from ._jit import _jit
 from .args import BoundArgs, FingerArgs, KeyRows, SplineTables
-from .kinematics import _tip
+from .kinematics import _tip, tip_work
 from .linalg import _band_quadratic, _band_solve
 from .qp import solve_qp
 from .rows import (
@@ -110,9 +110,10 @@ def _linearise_tips(
     B = 3 * nj
     D = keys.tip_target.shape[1]
     tip = np.empty(D)
+    work = tip_work(finger)
     for t in range(n_tips):
         k = keys.tip_keys[t]
-        _tip(z, k, B, nj, finger, jac, tip)
+        _tip(z, k, B, nj, finger, jac, tip, work)
         for a in range(D):
             r = n_pin + D * t + a
             rhs = -(tip[a] - keys.tip_target[t, a])
@@ -134,9 +135,10 @@ def _tip_error(
     B = 3 * nj
     D = targets.shape[1]
     tip = np.empty(D)
+    work = tip_work(finger)
     worst = 0.0
     for t in range(knots.size):
-        _tip(z, knots[t], B, nj, finger, jac, tip)
+        _tip(z, knots[t], B, nj, finger, jac, tip, work)
         d2 = 0.0
         for a in range(D):
             d2 += (tip[a] - targets[t, a]) ** 2

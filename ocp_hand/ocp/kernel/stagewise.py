@@ -12,7 +12,7 @@ import numpy as np
 
 from ._jit import _jit
 from .args import FingerArgs, KeyRows
-from .kinematics import _tip
+from .kinematics import _tip, tip_work
 from .rows import _scatter_row
 
 
@@ -95,6 +95,7 @@ def _stage_setup(
     b = np.zeros(D)
     w = np.zeros(D)
     tip = np.zeros(D)
+    work = tip_work(finger)
     v = np.zeros(nj)
     for k in range(K):
         col = 0
@@ -103,7 +104,7 @@ def _stage_setup(
                 xp[k * B + 3 * j] = pin_val[k, j]
         else:
             t = tip_of[k]
-            _tip(z, k, B, nj, finger, jac, tip)
+            _tip(z, k, B, nj, finger, jac, tip, work)
             for a in range(D):
                 b[a] = tip_target[t, a] - tip[a]
                 for j in range(nj):
