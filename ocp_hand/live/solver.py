@@ -48,8 +48,8 @@ before it, without it (0.81 and 2.07 ms); the answers differ by at most about 1e
 what a rig follows."""
 LIVE_THREADS = min(2, os.cpu_count() or 1)
 """Threads the live loop's solver puts the fingers on (the OCP option ``threads``): two
-where the machine has two cores. Measured on the window bench (``ocp_window``), a key
-frame's solve 0.75-0.77 ms median on two against 1.05-1.14 ms on one."""
+where the machine has two cores. Measured on the window bench (``ocp_window``, three
+runs), a key frame's solve 0.44-0.58 ms median on two against 0.63-0.64 ms on one."""
 
 
 def live_options(options: OcpOptions, threads: int = LIVE_THREADS) -> OcpOptions:
