@@ -156,31 +156,35 @@ def test_warm_equals_cold_and_the_window_equals_a_cold_solve_in_3d(hand3d, kerne
 
 
 RANDOM_3D = 20
-"""Random grasps of each finger of the 3D hand (100 in all: the suite's time budget; with
-40 a finger, 200 in all, the suite took 2 minutes more)."""
+"""Random grasps of each finger of the 3D hand in each chunk: two chunks a finger, 200 grasps
+in all, in ten tests that the two workers share."""
+RANDOM_3D_CHUNKS = 2
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("chunk", range(RANDOM_3D_CHUNKS))
 @pytest.mark.parametrize("finger", FINGERS)
-def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str) -> None:
-    """20 random grasps of each finger of the 3D hand (100 in all): active bounds, pinned
-    key frames, the modes ``both`` and ``joint``, sometimes the coupling and a rate bound;
-    the numpy path and the compiled kernel, each against one IPOPT solve of the grasp on
-    the same formulation, started cold.
+def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) -> None:
+    """40 random grasps of each finger of the 3D hand (200 in all, 20 a test): active
+    bounds, pinned key frames, the modes ``both`` and ``joint``, sometimes the coupling and
+    a rate bound; the numpy path and the compiled kernel, each against one IPOPT solve of
+    the grasp on the same formulation, started cold.
 
     Every answer, whichever solver gives it, meets its key frames to 1e-6 mm and its bounds
     on a dense resampling to 1e-9 deg (asserted). The issue's agreement (every grasp
     answered by the fast solver, within 1e-6 deg of IPOPT and at most 1e-8 relative above
     its objective) does not hold on every grasp yet: the test then ends as an expected
-    failure that says how far. Measured with 40 a finger (200 grasps, the first 20 of each
-    these): the little finger agrees on all 40; the others have 1-3 grasps 1e-6 to 4.8e-6 deg
-    apart (objectives within 4e-11 relative on the thumb, up to 1.4e-6 above IPOPT's on the
-    ring finger, where a touch converges onto a pinned key frame's knot and both rows stay),
-    0-2 falls back to IPOPT (index) and one grasp each of the thumb and middle the numpy path
-    does not answer (the kernel does)."""
+    failure that says how far. Measured, the compiled kernel on all 200: 13 grasps 1e-6 to
+    5e-6 deg apart, 2 more than 1e-8 above IPOPT's objective (at most 1.9e-7), 2 fell back
+    to IPOPT, every one answered (the numpy path: 2 not). On the first chunk's 7 grasps
+    apart, the fast solver's objective is the lower on 4 (by 1.8e-7 to 1.4e-6 relative);
+    IPOPT started from the fast solver's answer with its rows ends 5e-7 to 5e-6 deg from it
+    after 3-29 exchange rounds (on the thumb's, it stays within 3e-12 deg)."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))
+    for _ in range(chunk * RANDOM_3D):  # the chunks before this one's grasps
+        random_grasp_3d(rng, sub, finger)
     count = {k: {"unanswered": 0, "fallbacks": 0, "apart": 0, "above": 0} for k in KERNELS}
     worst = dict.fromkeys(KERNELS, (0.0, 0.0))
     for _ in range(RANDOM_3D):
@@ -210,7 +214,7 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str) -> None:
         if any(c.values())
     ]
     if short:
-        pytest.xfail(f"{finger}: " + "; ".join(short))
+        pytest.xfail(f"{finger}, chunk {chunk}: " + "; ".join(short))
 
 
 KERNELS = ("numpy", "numba")
