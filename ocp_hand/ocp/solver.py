@@ -150,7 +150,7 @@ class OcpSolver:
         chain = fallback_chain(self.options, use_kernel, self.problem.hand.dim)
 
         def solve_group(group: Sequence[Finger]) -> list[tuple[str, _Solved, float]]:
-            spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
+            spacings: dict[bytes, tuple[np.ndarray, np.ndarray, bytes]] = {}
             """Knot spacing per key-frame time array (fingers often share one)."""
             out = []
             for fg in group:
@@ -269,7 +269,7 @@ class OcpSolver:
         prev: FingerSolution | PendingFinger | None,
         track_times: np.ndarray | None,
         chain: tuple[str, ...],
-        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]],
+        spacings: dict[bytes, tuple[np.ndarray, np.ndarray, bytes]],
         whole: bool = False,
     ) -> tuple[FingerSolution | compiled.KernelRun, float]:
         """One finger down the fallback ``chain`` (:func:`~ocp_hand.ocp.chain.
@@ -302,8 +302,9 @@ class OcpSolver:
         static = self._static[fg.name]
         kf = a.keyframes[fg.name]
         tb = time.perf_counter()
-        spacing = a.spacings.get(id(kf.time_s)) or knot_spacing(kf.time_s)
-        a.spacings[id(kf.time_s)] = spacing
+        key = kf.time_s.tobytes()  # fingers with the same key-frame times share one
+        spacing = a.spacings.get(key) or knot_spacing(kf.time_s)
+        a.spacings[key] = spacing
         shape = self._shapes.get(len(static.free), static.terms, spacing[2])
         a.build_s += time.perf_counter() - tb
         if shape is None:
@@ -440,7 +441,7 @@ class OcpSolver:
         build_s = time.perf_counter() - tb
         plain = static.couple is None and raw.angles_deg is not None and raw.tip_mm is None
         parts: list[tuple[windows.Window, FingerSolution]] = []
-        spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]] = {}
+        spacings: dict[bytes, tuple[np.ndarray, np.ndarray, bytes]] = {}
         prev: _Solved | None = None
         spans = windows.windows(form.K)
         for i, w in enumerate(spans):
@@ -577,7 +578,7 @@ class _Attempt:
     keyframes: KeyFrames
     prev: FingerSolution | PendingFinger | None
     track_times: np.ndarray | None
-    spacings: dict[int, tuple[np.ndarray, np.ndarray, bytes]]
+    spacings: dict[bytes, tuple[np.ndarray, np.ndarray, bytes]]
     form: FingerFormulation | None = None
     """The formulation, once a step has built it."""
     start: tuple[np.ndarray, Rows] | None = None
