@@ -199,6 +199,22 @@ def _walk(
     return positions, frames, R, positions[-1] + R @ np.asarray(chain.tip_offset_mm, float)
 
 
+@lru_cache(maxsize=64)
+def chain_arrays(chain: Chain) -> tuple[np.ndarray, ...]:
+    """The chain as the compiled kernel takes it: each joint's local axis (n_joints,) int,
+    its sign (n_joints,), its offset (n_joints, 3) [mm], the base (4, 3: its rotation's
+    rows, then its position [mm]), the fingertip offset (3,) [mm], and the joints that
+    own a point (proximal to distal) int."""
+    return (
+        np.array([j.axis for j in chain.joints], dtype=np.int64),
+        np.array([j.sign for j in chain.joints], dtype=float),
+        np.array([j.offset_mm for j in chain.joints], dtype=float).reshape(-1, 3),
+        np.vstack([chain.rotation, np.asarray(chain.base_mm, dtype=float)]),
+        np.asarray(chain.tip_offset_mm, dtype=float),
+        np.array([i for i, j in enumerate(chain.joints) if j.point is not None], dtype=np.int64),
+    )
+
+
 def chain_frames(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every point and segment orientation for many frames (numpy; equal to
     :func:`chain_expression`, tested).

@@ -214,3 +214,20 @@ def test_the_kernels_3d_fingertip_and_jacobian_are_the_casadi_expression(name, c
             assert D == (2 if fixed_abd else 3)
             np.testing.assert_allclose(out, ref_tip.ravel(), atol=1e-10)
             np.testing.assert_allclose(jac, ref_jac, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", FINGERS)
+def test_the_kernels_bone_points_are_the_numpy_chains(name) -> None:
+    """The compiled chain's points for many poses (what the object rows' search and the key
+    frames' moves take, :func:`~ocp_hand.objects.scene.bone_segments`) equal the numpy
+    recursion's (:func:`~ocp_hand.kinematics.chain_frames`), base to tip, to round-off."""
+    from ocp_hand.kinematics import chain_arrays
+    from ocp_hand.ocp.kernel import chain_points
+
+    finger = make_finger_3d(name)
+    rng = np.random.default_rng(11)
+    q = rng.uniform(finger.lower_rad - 0.3, finger.upper_rad + 0.3, (50, len(finger.joints)))
+    ref = chain_frames(finger.chain, q)[0][:, ::-1]
+    got = chain_points(q, *chain_arrays(finger.chain))
+    assert got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)

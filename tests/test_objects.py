@@ -89,6 +89,32 @@ def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
     assert (d < 0).sum() > 30 and (d > 0).sum() > 30
 
 
+@pytest.mark.parametrize(
+    "shape", [Sphere(20.0), Capsule(10.0, 40.0), Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
+    ids=lambda s: s.name,
+)  # fmt: skip
+def test_the_compiled_capsule_distance_is_the_numpy_one(shape):
+    """The compiled kernel's capsule distance (what every solve with objects takes) against
+    the numpy path of the same steps, on random phalanges near the shape, on ones through
+    a cylinder near its ends (its kinks) and on ones parallel to an axis: the distance to
+    1e-12 mm; the place too, wherever the distance is not flat along the segment there."""
+    rng = np.random.default_rng(5)
+    a = rng.normal(scale=25.0, size=(2000, 3))
+    b = a + rng.normal(scale=25.0, size=(2000, 3))
+    ends = np.array([[0.0, -30.0, 38.0], [0.0, 30.0, 41.0], [5.0, 0.0, -45.0]])
+    a = np.vstack([a, ends, [[0.0, 0.0, -60.0]], [[3.0, 4.0, -10.0]]])
+    b = np.vstack([b, ends[:, ::-1] * [1, -1, 1], [[0.0, 0.0, 60.0]], [[3.0, 4.0, 10.0]]])
+    radius = np.full(a.shape[0], 8.0)
+    d_c, s_c = segment_signed_distance(shape, a, b, radius)
+    d_n, s_n = segment_signed_distance(shape, a, b, radius, compiled=False)
+    np.testing.assert_allclose(d_c, d_n, rtol=0, atol=1e-12)
+    p_c = a + s_c[:, None] * (b - a)
+    p_n = a + s_n[:, None] * (b - a)
+    np.testing.assert_allclose(shape.signed_distance(p_c), shape.signed_distance(p_n),
+                               rtol=0, atol=1e-12)  # fmt: skip
+    assert np.mean(np.abs(s_c - s_n) <= 1e-9) > 0.99
+
+
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):

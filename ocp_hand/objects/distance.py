@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shapes import Capsule, Cylinder, Shape, Sphere
+from .shapes import Box, Capsule, Cylinder, MeshShape, Shape, Sphere
 
 GOLDEN_ITERATIONS = 40
 """Golden-section steps: the bracket shrinks to 0.618^40 ~ 4e-9 of the segment (the distance, at
@@ -245,13 +245,21 @@ def _at_kink(  # type: ignore[no-untyped-def]
 
 
 def segment_signed_distance(
-    shape: Shape, a: np.ndarray, b: np.ndarray, radius_mm: np.ndarray | float
+    shape: Shape,
+    a: np.ndarray,
+    b: np.ndarray,
+    radius_mm: np.ndarray | float,
+    compiled: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Signed distance [mm] of capsules (segments ``a``-``b`` (..., 3) in the shape's frame,
     radius ``radius_mm``) to ``shape``, and the parameter s in [0, 1] along each segment of
-    its deepest (or nearest) point."""
+    its deepest (or nearest) point: for a closed-form shape by the compiled kernel's
+    :func:`~ocp_hand.ocp.kernel.segment_distances` (the steps of the module docstring, one
+    segment at a time; tested equal to the numpy path here, ``compiled=False``)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    if compiled and not isinstance(shape, MeshShape):
+        return _compiled_distance(shape, a, b, radius_mm)
     if isinstance(shape, Sphere):
         s = _point_segment(a, b, np.zeros(3))
     elif isinstance(shape, Cylinder):
@@ -271,6 +279,33 @@ def segment_signed_distance(
         s = _place_along(shape, a, b)
     p = a + s[..., None] * (b - a)
     return shape.signed_distance(p) - radius_mm, s
+
+
+def _compiled_distance(
+    shape: Shape, a: np.ndarray, b: np.ndarray, radius_mm: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`segment_signed_distance` of a closed-form shape by the compiled kernel."""
+    from ..ocp.kernel import SHAPE_KINDS, segment_distances  # numba, when objects are solved
+
+    if isinstance(shape, Box):
+        prm = np.asarray(shape.size_mm, dtype=float)
+    elif isinstance(shape, (Capsule, Cylinder)):
+        prm = np.array([shape.radius_mm, shape.length_mm])
+    else:
+        assert isinstance(shape, Sphere)
+        prm = np.array([shape.radius_mm])
+    lead = np.broadcast_shapes(a.shape, b.shape)[:-1]
+    flat_a = np.ascontiguousarray(np.broadcast_to(a, (*lead, 3)).reshape(-1, 3))
+    flat_b = np.ascontiguousarray(np.broadcast_to(b, (*lead, 3)).reshape(-1, 3))
+    dist, s = segment_distances(SHAPE_KINDS[shape.name], prm, flat_a, flat_b, _SETTINGS)
+    return dist.reshape(lead) - radius_mm, s.reshape(lead)
+
+
+_SETTINGS = np.array(
+    [ROOT_ITERATIONS, ROOT_TOL, KINK_AFTER, KINK_SIDE, GOLDEN_ITERATIONS], dtype=float
+)
+"""The steps and tolerances above, as :func:`~ocp_hand.ocp.kernel.segment_distances` takes
+them."""
 
 
 __all__ = [

@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation, RotationSpline
 
 from ..anthropometry import PHALANX_RADIUS_MM
 from ..errors import InputError, unknown_name
+from ..kinematics import chain_arrays
 from ..model import Finger, Hand
 from .distance import segment_signed_distance
 from .shapes import SHAPE_KEYS, Box, Capsule, Cylinder, MeshShape, Shape, Sphere, make_shape
@@ -201,9 +202,18 @@ def bone_radii(finger: Finger, override: dict[str, list[float]] | None = None) -
 
 def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's ends (n, S, 3) ``a`` (proximal) and ``b`` (distal) [mm] at angles
-    ``q_rad`` (n, n_joints)."""
+    ``q_rad`` (n, n_joints): a 3D finger's by the compiled kernel's chain
+    (:func:`~ocp_hand.ocp.kernel.chain_points`, tested equal to
+    :func:`~ocp_hand.kinematics.chain_frames`), the search and the key frames' moves ask
+    for a few poses at a time, thousands of times a solve."""
     bone_names(finger)
-    pts = finger.points(np.atleast_2d(q_rad))[:, ::-1]  # base to tip
+    q = np.atleast_2d(np.asarray(q_rad, dtype=float))
+    if finger.chain is None:
+        pts = finger.points(q)[:, ::-1]  # base to tip
+    else:
+        from ..ocp.kernel import chain_points  # with numba, when objects are solved
+
+        pts = chain_points(np.ascontiguousarray(q), *chain_arrays(finger.chain))
     return pts[:, :-1], pts[:, 1:]
 
 

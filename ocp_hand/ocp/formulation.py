@@ -39,7 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..kinematics import Chain
+from ..kinematics import Chain, chain_arrays
 from ..model import Finger, tip_expression_of
 from ..options import OcpOptions
 from . import spline
@@ -259,13 +259,14 @@ def kernel_chain_arrays(finger: Finger) -> tuple[np.ndarray, ...]:
             np.eye(2, 3),
         )
     basis = finger.tip_basis
+    axes, signs, offsets, base, tip_offset, _ = chain_arrays(ch)
     return (
         pair,
-        np.array([j.axis for j in ch.joints], dtype=np.int64),
-        np.array([j.sign for j in ch.joints], dtype=float),
-        np.array([j.offset_mm for j in ch.joints], dtype=float).reshape(-1, 3),
-        np.vstack([ch.rotation, np.asarray(ch.base_mm, dtype=float)]),
-        np.asarray(ch.tip_offset_mm, dtype=float),
+        axes,
+        signs,
+        offsets,
+        base,
+        tip_offset,
         np.eye(3) if basis is None else np.ascontiguousarray(basis, dtype=float),
     )
 

@@ -29,7 +29,9 @@ The modules, from the bottom: :mod:`~.linalg` (banded and dense Cholesky),
 :mod:`~.rows` (the constraint-row table), :mod:`~.kinematics` (the fingertip and its
 Jacobian), :mod:`~.dual` (the dual active-set QP), :mod:`~.search` (bound points and
 touches), :mod:`~.stagewise` (the long-clip view), :mod:`~.sqp` (the SQP on one finger)
-and :mod:`~.glove` (a whole solve from glove angles: :func:`solve_glove`). Everything
+and :mod:`~.glove` (a whole solve from glove angles: :func:`solve_glove`); beside them
+:mod:`~.bones` (a 3D finger's points for many poses) and :mod:`~.capsules` (a phalanx
+against a closed-form shape), for the object rows. Everything
 runs uncompiled as well (the tests compare the two); :mod:`~._jit` keys numba's disk
 cache on the whole package.
 """
@@ -37,6 +39,8 @@ cache on the whole package.
 from __future__ import annotations
 
 from .args import BoundArgs, FingerArgs, KeyRows, PreviousArgs, ShapeArgs, SplineTables
+from .bones import chain_points
+from .capsules import SHAPE_KINDS, segment_distances
 from .glove import (
     bernstein_tables,
     condition_keys,
@@ -60,6 +64,7 @@ __all__ = [
     "MAX_KNOTS",
     "RHS",
     "SEG",
+    "SHAPE_KINDS",
     "SIDE",
     "TAU",
     "BoundArgs",
@@ -70,11 +75,13 @@ __all__ = [
     "SplineTables",
     "_worst_point",
     "bernstein_tables",
+    "chain_points",
     "condition_keys",
     "condition_keys_3d",
     "linear_term",
     "pchip_slopes",
     "sample_degrees",
+    "segment_distances",
     "solve_glove",
     "solve_glove_flat",
     "touch_peaks",

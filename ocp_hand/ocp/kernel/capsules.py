@@ -1,0 +1,288 @@
+"""A phalanx's capsule against a closed-form shape in the compiled kernel: the place
+along each segment of its least signed distance and that distance, as
+:func:`ocp_hand.objects.distance.segment_signed_distance` finds them (the same steps:
+exact for a sphere, a capsule, and a cylinder where the segment's point nearest the
+axis attains the axis bound; false position on the closed-form gradient elsewhere, with
+the cylinder's kinks; tested equal to it). The object rows' search and the key frames'
+moves ask for thousands of these a solve, a few segments at a time.
+
+Shapes by number (:data:`SHAPE_KINDS`), with their dimensions ``prm`` [mm]: sphere
+(radius), capsule (radius, length), cylinder (radius, length), box (x, y, z edges)."""
+
+from __future__ import annotations
+
+from math import hypot, isfinite, nan, sqrt
+
+import numpy as np
+
+from ._jit import _jit
+
+SPHERE, CAPSULE, CYLINDER, BOX = 0, 1, 2, 3
+SHAPE_KINDS = {"sphere": SPHERE, "capsule": CAPSULE, "cylinder": CYLINDER, "box": BOX}
+"""The shapes this module takes, by the number it knows them by."""
+
+_INV_PHI = (sqrt(5.0) - 1.0) / 2.0
+
+
+@_jit
+def _sdf(kind: int, prm: np.ndarray, x: float, y: float, z: float) -> float:
+    """The shape's signed distance [mm] at the point (x, y, z) of its frame (as
+    :mod:`ocp_hand.objects.shapes`)."""
+    if kind == SPHERE:
+        return sqrt(x * x + y * y + z * z) - prm[0]
+    if kind == CAPSULE:
+        h = prm[1] / 2
+        zc = min(max(z, -h), h)
+        dz = z - zc
+        return sqrt(x * x + y * y + dz * dz) - prm[0]
+    if kind == CYLINDER:
+        d_r = hypot(x, y) - prm[0]
+        d_z = abs(z) - prm[1] / 2
+        return hypot(max(d_r, 0.0), max(d_z, 0.0)) + min(max(d_r, d_z), 0.0)
+    qx, qy, qz = abs(x) - prm[0] / 2, abs(y) - prm[1] / 2, abs(z) - prm[2] / 2
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@_jit
+def _sign(v: float) -> float:
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+@_jit
+def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
+    """The signed distance's derivative along the segment ``a + t d`` at ``t`` (the
+    closed-form gradient of a cylinder or a box, as their ``gradient``, dotted with
+    ``d``)."""
+    x, y, z = a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2]
+    if kind == CYLINDER:
+        rho = hypot(x, y)
+        d_r = rho - prm[0]
+        d_z = abs(z) - prm[1] / 2
+        u, w = max(d_r, 0.0), max(d_z, 0.0)
+        dist = hypot(u, w)
+        side = d_r >= d_z
+        if dist == 0.0:
+            g_r = 1.0 if side else 0.0
+            g_z = 0.0 if side else 1.0
+        else:
+            g_r = u / dist
+            g_z = w / dist
+        g_z *= _sign(z)
+        g_r /= rho if rho > 0 else 1.0
+        return x * g_r * d[0] + y * g_r * d[1] + g_z * d[2]
+    qx, qy, qz = abs(x) - prm[0] / 2, abs(y) - prm[1] / 2, abs(z) - prm[2] / 2
+    px, py, pz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    dist = sqrt(px * px + py * py + pz * pz)
+    if dist > 0:
+        gx, gy, gz = px / dist, py / dist, pz / dist
+    else:  # inside: the nearest face's normal (the first of equals, as argmax)
+        face = 0 if qx >= qy and qx >= qz else (1 if qy >= qz else 2)
+        gx = 1.0 if face == 0 else 0.0
+        gy = 1.0 if face == 1 else 0.0
+        gz = 1.0 if face == 2 else 0.0
+    return _sign(x) * gx * d[0] + _sign(y) * gy * d[1] + _sign(z) * gz * d[2]
+
+
+@_jit
+def _along(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
+    """The signed distance at ``a + t d``."""
+    return _sdf(kind, prm, a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2])
+
+
+@_jit
+def _golden(
+    kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, steps: int
+) -> float:
+    """:func:`ocp_hand.objects.distance.golden_min` along one segment."""
+    ga, gb = lo, hi
+    c = gb - _INV_PHI * (gb - ga)
+    e = ga + _INV_PHI * (gb - ga)
+    fc, fe = _along(kind, prm, a, d, c), _along(kind, prm, a, d, e)
+    for _ in range(steps):
+        if fc <= fe:  # the minimum is in [ga, e]
+            gb = e
+            new = gb - _INV_PHI * (gb - ga)
+            fnew = _along(kind, prm, a, d, new)
+            e, fe = c, fc
+            c, fc = new, fnew
+        else:
+            ga = c
+            new = ga + _INV_PHI * (gb - ga)
+            fnew = _along(kind, prm, a, d, new)
+            c, fc = e, fe
+            e, fe = new, fnew
+    return _best_of(kind, prm, a, d, (ga + gb) / 2, lo, hi)
+
+
+@_jit
+def _best_of(
+    kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t0: float, t1: float, t2: float
+) -> float:
+    """Of the three places, the one of least signed distance (the first of equals)."""
+    f0, f1, f2 = (
+        _along(kind, prm, a, d, t0),
+        _along(kind, prm, a, d, t1),
+        _along(kind, prm, a, d, t2),
+    )
+    if f0 <= f1 and f0 <= f2:
+        return t0
+    return t1 if f1 <= f2 else t2
+
+
+@_jit
+def _at_kink(
+    prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, side_tol: float
+) -> float:
+    """The cylinder's kink in (lo, hi) along ``a + s d`` where the slope is negative just
+    before it and positive just after (as :func:`ocp_hand.objects.distance._at_kink` with
+    ``Cylinder.kinks``); NaN where none is."""
+    h, r = prm[1] / 2, prm[0]
+    qa = d[0] ** 2 + d[1] ** 2
+    qb = 2 * (a[0] * d[0] + a[1] * d[1])
+    qc = a[0] ** 2 + a[1] ** 2
+    for e in range(2):
+        sign = 1.0 if e == 0 else -1.0
+        lin_a, lin_b = sign * d[2], sign * a[2] - h + r
+        ca, cb, cc = qa - lin_a**2, qb - 2 * lin_a * lin_b, qc - lin_b**2
+        disc = cb**2 - 4 * ca * cc
+        if not (disc >= 0 and abs(ca) > 1e-300):
+            continue
+        root = sqrt(disc)
+        for k in range(2):
+            pm = 1.0 if k == 0 else -1.0
+            s = (-cb + pm * root) / (2 * ca)
+            if not (lin_a * s + lin_b >= 0 and isfinite(s) and lo < s < hi):
+                continue
+            before = _slope(CYLINDER, prm, a, d, s - side_tol)
+            after = _slope(CYLINDER, prm, a, d, s + side_tol)
+            if before < 0 and after > 0:
+                return s
+    return nan
+
+
+@_jit
+def _convex_place(
+    kind: int,
+    prm: np.ndarray,
+    a: np.ndarray,
+    d: np.ndarray,
+    root_iterations: int,
+    root_tol: float,
+    kink_after: int,
+    kink_side: float,
+    golden_steps: int,
+) -> float:
+    """:func:`ocp_hand.objects.distance._convex_along` on one segment ``a + s d``: an end
+    where the derivative does not change sign, else its sign change by false position
+    (Illinois), the cylinder's kink once :data:`kink_after` steps have not closed it,
+    golden section on what is left; the place, the bracket's ends compared at the end."""
+    scale = max(sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2), 1e-300)
+    f_lo, f_hi = _slope(kind, prm, a, d, 0.0), _slope(kind, prm, a, d, 1.0)
+    if not (f_lo < 0 and f_hi > 0):
+        return 0.0 if f_lo >= 0 else 1.0
+    lo, hi, g_lo, g_hi = 0.0, 1.0, f_lo, f_hi
+    side = 0  # which end was kept last: -1 lo, +1 hi
+    mid = 0.5
+    done = False
+    for it in range(root_iterations):
+        if kind == CYLINDER and it == kink_after:
+            at = _at_kink(prm, a, d, lo, hi, kink_side)
+            if isfinite(at):
+                mid = at
+                done = True
+                break
+        width = hi - lo
+        x = min(max(lo - g_lo * width / (g_hi - g_lo), lo), hi)
+        g = _slope(kind, prm, a, d, x)
+        mid = x
+        right = g > 0  # the sign change is left of x: x is the new hi
+        if right and side == -1:
+            g_lo /= 2
+        if not right and side == 1:
+            g_hi /= 2
+        if right:
+            hi, g_hi = x, g
+        else:
+            lo, g_lo = x, g
+        side = -1 if right else 1
+        done = hi - lo <= root_tol or abs(g) <= root_tol * scale
+        if done:
+            break
+    if not done:
+        mid = _golden(kind, prm, a, d, lo, hi, golden_steps)
+    return _best_of(kind, prm, a, d, mid, lo, hi)
+
+
+@_jit
+def _place(
+    kind: int,
+    prm: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    d: np.ndarray,
+    settings: np.ndarray,
+) -> float:
+    """The place s in [0, 1] along the segment ``a``-``b`` (``d = b - a``) of its least
+    signed distance to the shape."""
+    if kind == SPHERE:  # the point nearest the centre
+        den = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+        if not den > 0:
+            return 0.0
+        return min(max(-(a[0] * d[0] + a[1] * d[1] + a[2] * d[2]) / den, 0.0), 1.0)
+    if kind == CAPSULE:  # the closest points of two segments (Ericson 5.1.9)
+        h = prm[1] / 2
+        rx, ry, rz = a[0], a[1], a[2] + h  # a - c, c = (0, 0, -h)
+        aa = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+        ee = (2 * h) ** 2
+        f = 2 * h * rz
+        cc = d[0] * rx + d[1] * ry + d[2] * rz
+        bb = d[2] * 2 * h
+        den = aa * ee - bb * bb
+        safe_aa = aa if aa > 0 else 1.0
+        safe_ee = ee if ee > 0 else 1.0
+        general = min(max((bb * f - cc * ee) / (den if den > 0 else 1.0), 0.0), 1.0)
+        s = general if den > 1e-12 * max(aa * ee, 1e-300) else 0.0
+        u = (bb * s + f) / safe_ee
+        if u < 0:
+            s = min(max(-cc / safe_aa, 0.0), 1.0)
+        elif u > 1:
+            s = min(max((bb - cc) / safe_aa, 0.0), 1.0)
+        return s if aa > 0 else 0.0
+    iters, kink_after = int(settings[0]), int(settings[2])
+    root_tol, kink_side, golden = settings[1], settings[3], int(settings[4])
+    if kind == CYLINDER:  # the point nearest the axis, where it attains the axis bound
+        den = d[0] ** 2 + d[1] ** 2
+        s = -(a[0] * d[0] + a[1] * d[1]) / (den if den > 0 else 1.0)
+        s = min(max(s, 0.0), 1.0) if den > 0 else 0.0
+        to_axis = hypot(a[0] + s * d[0], a[1] + s * d[1])
+        bound = to_axis - prm[0]
+        if _along(kind, prm, a, d, s) <= bound + 1e-12 * max(prm[0], 1.0):
+            return s
+    return _convex_place(kind, prm, a, d, iters, root_tol, kink_after, kink_side, golden)
+
+
+@_jit
+def segment_distances(
+    kind: int, prm: np.ndarray, a: np.ndarray, b: np.ndarray, settings: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's least signed distance [mm] to the shape (not less a radius) and its
+    place s in [0, 1], for segments ``a``-``b`` (m, 3) in the shape's frame.
+
+    ``settings``: false position's steps, its tolerance, the steps before the kink test,
+    the kink's side distance and golden section's steps (those of
+    :mod:`ocp_hand.objects.distance`)."""
+    m = a.shape[0]
+    dist = np.empty(m)
+    place = np.empty(m)
+    d = np.empty(3)
+    for i in range(m):
+        for r in range(3):
+            d[r] = b[i, r] - a[i, r]
+        s = _place(kind, prm, a[i], b[i], d, settings)
+        place[i] = s
+        dist[i] = _along(kind, prm, a[i], d, s)
+    return dist, place
+
+
+__all__ = ["SHAPE_KINDS", "segment_distances"]
