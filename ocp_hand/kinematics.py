@@ -199,13 +199,16 @@ def _walk(
     return positions, frames, R, positions[-1] + R @ np.asarray(chain.tip_offset_mm, float)
 
 
-@lru_cache(maxsize=64)
 def chain_arrays(chain: Chain) -> tuple[np.ndarray, ...]:
     """The chain as the compiled kernel takes it: each joint's local axis (n_joints,) int,
     its sign (n_joints,), its offset (n_joints, 3) [mm], the base (4, 3: its rotation's
     rows, then its position [mm]), the fingertip offset (3,) [mm], and the joints that
-    own a point (proximal to distal) int."""
-    return (
+    own a point (proximal to distal) int. Made once a chain object (the object rows ask for
+    it thousands of times a solve, and a chain's hash walks all its joints)."""
+    hit = _CHAIN_ARRAYS.get(id(chain))
+    if hit is not None and hit[0] is chain:
+        return hit[1]
+    arrays = (
         np.array([j.axis for j in chain.joints], dtype=np.int64),
         np.array([j.sign for j in chain.joints], dtype=float),
         np.array([j.offset_mm for j in chain.joints], dtype=float).reshape(-1, 3),
@@ -213,6 +216,16 @@ def chain_arrays(chain: Chain) -> tuple[np.ndarray, ...]:
         np.asarray(chain.tip_offset_mm, dtype=float),
         np.array([i for i, j in enumerate(chain.joints) if j.point is not None], dtype=np.int64),
     )
+    if len(_CHAIN_ARRAYS) >= _CHAIN_ARRAYS_KEPT:
+        _CHAIN_ARRAYS.clear()
+    _CHAIN_ARRAYS[id(chain)] = (chain, arrays)
+    return arrays
+
+
+_CHAIN_ARRAYS: dict[int, tuple[Chain, tuple[np.ndarray, ...]]] = {}
+""":func:`chain_arrays` by the chain object's identity (the chain kept, so that the
+identity is not reused)."""
+_CHAIN_ARRAYS_KEPT = 256
 
 
 def chain_frames(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

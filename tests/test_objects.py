@@ -286,6 +286,30 @@ def handrail():
     return problem, load_keyframes(problem)
 
 
+@pytest.mark.parametrize("couple", [None, 0.8])
+def test_the_compiled_bones_on_the_spline_are_the_formulations(handrail, couple):
+    """The bones' ends at spline times by the compiled kernel's sampler and chain (what the
+    object rows' search takes, :func:`~ocp_hand.ocp.objects.spline_bones`) equal the
+    formulation's own sample, its joints filled in, through the numpy chain, at times
+    inside the clip and outside it (held), with and without the coupling."""
+    from ocp_hand.kinematics import chain_frames
+    from ocp_hand.ocp import build
+    from ocp_hand.ocp.objects import spline_bones
+
+    problem, kf = handrail
+    problem = replace(problem, objects=(), contacts=(),
+                      ocp=replace(problem.ocp, couple_dip_pip=couple))  # fmt: skip
+    sol = build(problem).solve(kf)
+    t = np.linspace(-0.1, 1.1, 301)
+    for name in problem.hand.names:
+        f = sol.fingers[name]
+        form = f.form
+        a, b = spline_bones(form, f.z, t)
+        pts = chain_frames(form.finger.chain, form.full_angles(form.sample(f.z, t)))[0][:, ::-1]
+        np.testing.assert_allclose(a, pts[:, :-1], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(b, pts[:, 1:], rtol=0, atol=1e-11)
+
+
 def _distances_at_keyframes(problem, kf):
     from ocp_hand.objects import bone_distances, bone_radii
 

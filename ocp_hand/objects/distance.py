@@ -22,6 +22,8 @@ shape's frame [mm]: the least signed distance of the segment's points, less the 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .shapes import Box, Capsule, Cylinder, MeshShape, Shape, Sphere
@@ -285,20 +287,31 @@ def _compiled_distance(
     shape: Shape, a: np.ndarray, b: np.ndarray, radius_mm: np.ndarray | float
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`segment_signed_distance` of a closed-form shape by the compiled kernel."""
-    from ..ocp.kernel import SHAPE_KINDS, segment_distances  # numba, when objects are solved
+    from ..ocp.kernel import segment_distances  # numba, when objects are solved
+
+    assert isinstance(shape, (Sphere, Capsule, Cylinder, Box))
+    kind, prm = _shape_args(shape)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
+    lead = a.shape[:-1]
+    flat_a = np.ascontiguousarray(a).reshape(-1, 3)
+    flat_b = np.ascontiguousarray(b).reshape(-1, 3)
+    dist, s = segment_distances(kind, prm, flat_a, flat_b, _SETTINGS)
+    return dist.reshape(lead) - radius_mm, s.reshape(lead)
+
+
+@lru_cache(maxsize=64)
+def _shape_args(shape: Sphere | Capsule | Cylinder | Box) -> tuple[int, np.ndarray]:
+    """The shape's number and dimensions [mm] as the compiled kernel takes them."""
+    from ..ocp.kernel import SHAPE_KINDS
 
     if isinstance(shape, Box):
         prm = np.asarray(shape.size_mm, dtype=float)
     elif isinstance(shape, (Capsule, Cylinder)):
         prm = np.array([shape.radius_mm, shape.length_mm])
     else:
-        assert isinstance(shape, Sphere)
         prm = np.array([shape.radius_mm])
-    lead = np.broadcast_shapes(a.shape, b.shape)[:-1]
-    flat_a = np.ascontiguousarray(np.broadcast_to(a, (*lead, 3)).reshape(-1, 3))
-    flat_b = np.ascontiguousarray(np.broadcast_to(b, (*lead, 3)).reshape(-1, 3))
-    dist, s = segment_distances(SHAPE_KINDS[shape.name], prm, flat_a, flat_b, _SETTINGS)
-    return dist.reshape(lead) - radius_mm, s.reshape(lead)
+    return SHAPE_KINDS[shape.name], prm
 
 
 _SETTINGS = np.array(

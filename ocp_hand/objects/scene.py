@@ -243,6 +243,17 @@ def object_distances(
     (n, nq) (at times ``t_s`` (n,) [s]: the moving objects where their paths have them),
     and where along each bone its deepest point is (s in [0, 1])."""
     a, b = bone_segments(finger, q_rad)
+    return ends_distances(a, b, objects, radii, t_s)
+
+
+def ends_distances(
+    a: np.ndarray,
+    b: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    t_s: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`object_distances` from the bones' ends ``a``, ``b`` (n, S, 3) [mm]."""
     t = None if t_s is None else np.asarray(t_s, dtype=float)[:, None]
     out = [o.capsule_distance(a, b, radii[None, :], t) for o in objects]
     return np.stack([d for d, _ in out]), np.stack([s for _, s in out])
@@ -450,6 +461,7 @@ __all__ = [
     "bone_names",
     "bone_radii",
     "bone_segments",
+    "ends_distances",
     "object_distances",
     "parse_contacts",
     "parse_objects",

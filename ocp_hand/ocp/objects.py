@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -41,7 +42,7 @@ import numpy as np
 
 from .._casadi import IPOPT_LOCK
 from ..errors import InputError, unknown_name
-from ..kinematics import chain_expression
+from ..kinematics import chain_arrays, chain_expression
 from ..objects.distance import golden_min
 from ..objects.scene import (
     Contact,
@@ -49,13 +50,14 @@ from ..objects.scene import (
     bone_names,
     bone_radii,
     bone_segments,
+    ends_distances,
     object_distances,
 )
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
 from .fast import solve_finger
 from .formulation import EXTRA_ROW, FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
-from .spline import TIME_SCALE_S
+from .spline import TIME_SCALE_S, _unit_coefficients
 from .tolerances import MAX_ROUNDS, VIOLATION_ADD
 
 SEARCH_SAMPLES = 24
@@ -184,7 +186,43 @@ def distances(
     """Each bone's signed distance (O, n, S) [mm] to each object at spline times ``t_s``
     (n,), and the place of its deepest point along the bone."""
     t = np.asarray(t_s, dtype=float)
-    return object_distances(form.finger, form.full_angles(form.sample(z, t)), objects, radii, t)
+    a, b = spline_bones(form, z, t)
+    return ends_distances(a, b, objects, radii, t)
+
+
+def spline_bones(
+    form: FingerFormulation, z: np.ndarray, t_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's ends (n, S, 3) ``a`` (proximal) and ``b`` (distal) [mm] at spline times
+    ``t_s`` (n,) [s]: a 3D finger's by the compiled kernel's sampler and chain
+    (:func:`~ocp_hand.ocp.kernel.spline_points`, tested equal to the formulation's
+    ``sample`` and :func:`~ocp_hand.objects.scene.bone_segments`)."""
+    chain = form.finger.chain
+    if chain is None:
+        return bone_segments(form.finger, form.full_angles(form.sample(z, t_s)))
+    from .kernel import spline_points  # numba, when objects are solved
+
+    pip, dip = form.pair if form.pair is not None else (0, 0)
+    pts = spline_points(
+        np.ascontiguousarray(z, dtype=float),
+        form.ts,
+        form.h,
+        np.ascontiguousarray(t_s, dtype=float),
+        np.asarray(form.free, dtype=np.int64),
+        np.asarray(form.fixed_q, dtype=float),
+        np.nan if form.couple is None else float(form.couple),
+        int(pip),
+        int(dip),
+        _unit_table(),
+        *chain_arrays(chain),
+    )
+    return pts[:, :-1], pts[:, 1:]
+
+
+@lru_cache(maxsize=1)
+def _unit_table() -> np.ndarray:
+    """The spline basis's monomial coefficients, as the kernel's sampler takes them."""
+    return np.ascontiguousarray(_unit_coefficients(), dtype=float)
 
 
 def violations(
@@ -217,7 +255,7 @@ def violations(
 
     def depth_at(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # each candidate's own bone and object only (not every bone in every object)
-        ends_a, ends_b = bone_segments(form.finger, form.full_angles(form.sample(z, tt)))
+        ends_a, ends_b = spline_bones(form, z, tt)
         pa, pb = ends_a[rows, b], ends_b[rows, b]
         dist, place = np.empty(rows.size), np.empty(rows.size)
         for oo in np.unique(o):

@@ -39,7 +39,7 @@ cache on the whole package.
 from __future__ import annotations
 
 from .args import BoundArgs, FingerArgs, KeyRows, PreviousArgs, ShapeArgs, SplineTables
-from .bones import chain_points
+from .bones import chain_points, spline_points
 from .capsules import SHAPE_KINDS, segment_distances
 from .glove import (
     bernstein_tables,
@@ -84,6 +84,7 @@ __all__ = [
     "segment_distances",
     "solve_glove",
     "solve_glove_flat",
+    "spline_points",
     "touch_peaks",
     "value_columns",
     "violations",

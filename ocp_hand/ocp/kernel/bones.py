@@ -9,7 +9,51 @@ from math import cos, sin
 
 import numpy as np
 
+from ..spline import TIME_SCALE_S
 from ._jit import _jit
+from .rows import _basis_row
+
+
+@_jit
+def _pose_points(
+    q: np.ndarray,
+    axes: np.ndarray,
+    signs: np.ndarray,
+    offsets: np.ndarray,
+    base: np.ndarray,
+    tip_offset: np.ndarray,
+    owned: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """One pose's points ``out`` (P, 3) [mm], base to tip, at the angles ``q`` (n_joints,)
+    [rad] (see :func:`chain_points`); ``R`` (3, 3) and ``p`` (3,) are scratch."""
+    for r in range(3):
+        for c in range(3):
+            R[r, c] = base[r, c]
+        p[r] = base[3, r]
+    k = 0
+    for i in range(q.size):
+        for r in range(3):
+            p[r] += R[r, 0] * offsets[i, 0] + R[r, 1] * offsets[i, 1] + R[r, 2] * offsets[i, 2]
+        if k < owned.size and owned[k] == i:
+            for r in range(3):
+                out[k, r] = p[r]
+            k += 1
+        a = axes[i]
+        ang = signs[i] * q[i]
+        ca, sa = cos(ang), sin(ang)
+        b1, b2 = (a + 1) % 3, (a + 2) % 3
+        for r in range(3):
+            u, v = R[r, b1], R[r, b2]
+            R[r, b1] = ca * u + sa * v
+            R[r, b2] = -sa * u + ca * v
+    last = owned.size
+    for r in range(3):
+        out[last, r] = (
+            p[r] + R[r, 0] * tip_offset[0] + R[r, 1] * tip_offset[1] + R[r, 2] * tip_offset[2]
+        )
 
 
 @_jit
@@ -40,37 +84,63 @@ def chain_points(
     owned : ndarray of int
         The joints whose points are the finger's (P - 1 of them).
     """
-    n, nq = q.shape
-    n_pts = owned.size + 1
-    out = np.empty((n, n_pts, 3))
+    n = q.shape[0]
+    out = np.empty((n, owned.size + 1, 3))
     R = np.empty((3, 3))
     p = np.empty(3)
     for f in range(n):
-        for r in range(3):
-            for c in range(3):
-                R[r, c] = base[r, c]
-            p[r] = base[3, r]
-        k = 0
-        for i in range(nq):
-            for r in range(3):
-                p[r] += R[r, 0] * offsets[i, 0] + R[r, 1] * offsets[i, 1] + R[r, 2] * offsets[i, 2]
-            if k < owned.size and owned[k] == i:
-                for r in range(3):
-                    out[f, k, r] = p[r]
-                k += 1
-            a = axes[i]
-            ang = signs[i] * q[f, i]
-            ca, sa = cos(ang), sin(ang)
-            b1, b2 = (a + 1) % 3, (a + 2) % 3
-            for r in range(3):
-                u, v = R[r, b1], R[r, b2]
-                R[r, b1] = ca * u + sa * v
-                R[r, b2] = -sa * u + ca * v
-        for r in range(3):
-            out[f, n_pts - 1, r] = (
-                p[r] + R[r, 0] * tip_offset[0] + R[r, 1] * tip_offset[1] + R[r, 2] * tip_offset[2]
-            )
+        _pose_points(q[f], axes, signs, offsets, base, tip_offset, owned, R, p, out[f])
     return out
 
 
-__all__ = ["chain_points"]
+@_jit
+def spline_points(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    t_s: np.ndarray,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    pip: int,
+    dip: int,
+    unit: np.ndarray,
+    axes: np.ndarray,
+    signs: np.ndarray,
+    offsets: np.ndarray,
+    base: np.ndarray,
+    tip_offset: np.ndarray,
+    owned: np.ndarray,
+) -> np.ndarray:
+    """:func:`chain_points` at times ``t_s`` (n,) [s] of the splines ``z`` on knots ``ts``
+    (scaled time, segment lengths ``h``), held at the ends outside them, the fixed joints
+    and the coupling ``dip = couple * pip`` (NaN: none) filled in (as
+    :meth:`~ocp_hand.ocp.formulation.FingerFormulation.sample` and ``full_angles``)."""
+    K = ts.size
+    nj = free.size
+    B = 3 * nj
+    n = t_s.size
+    out = np.empty((n, owned.size + 1, 3))
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    row = np.zeros(6)
+    q = np.empty(fixed_q.size)
+    for i in range(n):
+        x = min(max(t_s[i] / TIME_SCALE_S, ts[0]), ts[K - 1])
+        s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
+        _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
+        for c in range(fixed_q.size):
+            q[c] = fixed_q[c]
+        for j in range(nj):
+            a = s * B + 3 * j
+            v = 0.0
+            for d in range(3):
+                v += row[d] * z[a + d] + row[3 + d] * z[a + B + d]
+            q[free[j]] = v
+        if couple == couple:
+            q[dip] = couple * q[pip]
+        _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, out[i])
+    return out
+
+
+__all__ = ["chain_points", "spline_points"]
