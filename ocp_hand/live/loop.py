@@ -562,7 +562,7 @@ def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int
     if problem.objects:  # the window with objects lags the glove: said, not ignored
         raise InputError(
             f"live: {problem.source} has objects: the sliding window keeps the fingers out "
-            "of them at 0.05-0.2 s a key frame (`ocp-hand bench ocp_object`), slower than "
+            "of them at 0.04-0.17 s a key frame (`ocp-hand bench ocp_object`), slower than "
             "the glove's key frames come; solve it offline (`ocp-hand solve`)"
         )
     missing = [f for f in problem.hand.names if f not in layout.fingers]
