@@ -9,9 +9,8 @@ from math import cos, sin
 
 import numpy as np
 
-from ..spline import TIME_SCALE_S
 from ._jit import _jit
-from .rows import _basis_row
+from .rows import spline_pose
 
 
 @_jit
@@ -116,9 +115,6 @@ def spline_points(
     (scaled time, segment lengths ``h``), held at the ends outside them, the fixed joints
     and the coupling ``dip = couple * pip`` (NaN: none) filled in (as
     :meth:`~ocp_hand.ocp.formulation.FingerFormulation.sample` and ``full_angles``)."""
-    K = ts.size
-    nj = free.size
-    B = 3 * nj
     n = t_s.size
     out = np.empty((n, owned.size + 1, 3))
     R = np.empty((3, 3))
@@ -126,19 +122,7 @@ def spline_points(
     row = np.zeros(6)
     q = np.empty(fixed_q.size)
     for i in range(n):
-        x = min(max(t_s[i] / TIME_SCALE_S, ts[0]), ts[K - 1])
-        s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
-        _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
-        for c in range(fixed_q.size):
-            q[c] = fixed_q[c]
-        for j in range(nj):
-            a = s * B + 3 * j
-            v = 0.0
-            for d in range(3):
-                v += row[d] * z[a + d] + row[3 + d] * z[a + B + d]
-            q[free[j]] = v
-        if couple == couple:
-            q[dip] = couple * q[pip]
+        spline_pose(z, ts, h, t_s[i], free, fixed_q, couple, pip, dip, unit, row, q)
         _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, out[i])
     return out
 

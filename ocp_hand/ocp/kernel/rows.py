@@ -76,6 +76,44 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
 
 
 @_jit
+def spline_pose(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    t_s: float,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    pip: int,
+    dip: int,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+) -> None:
+    """``q`` (n_joints,): every joint's angle [rad] at time ``t_s`` [s] of the splines
+    ``z`` on knots ``ts`` (scaled time, segment lengths ``h``), held at the ends outside
+    them, the fixed joints and the coupling ``dip = couple * pip`` (NaN: none) filled in;
+    ``row`` (6,) is scratch."""
+    K = ts.size
+    nj = free.size
+    B = 3 * nj
+    x = min(max(t_s / TIME_SCALE_S, ts[0]), ts[K - 1])
+    s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
+    _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
+    for c in range(fixed_q.size):
+        q[c] = fixed_q[c]
+    for j in range(nj):
+        a = s * B + 3 * j
+        b = a + B
+        v = 0.0
+        for d in range(3):
+            v += row[d] * z[a + d] + row[3 + d] * z[b + d]
+        q[free[j]] = v
+    if couple == couple:
+        q[dip] = couple * q[pip]
+
+
+@_jit
 def sample_degrees(
     z: np.ndarray,
     ts: np.ndarray,
@@ -98,27 +136,11 @@ def sample_degrees(
     pip`` (NaN: none; ``pip``, ``dip`` the joints' indices) filled in, and values past a
     bound by at most ``roundoff`` [rad] put on it (as
     :meth:`~ocp_hand.ocp.solution.FingerSolution.q_rad`)."""
-    K = ts.size
-    nj = free.size
-    B = 3 * nj
     nq = fixed_q.size
     row = np.zeros(6)
     q = np.zeros(nq)
     for i in range(t_s.size):
-        x = min(max(t_s[i] / TIME_SCALE_S, ts[0]), ts[K - 1])
-        s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
-        _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
-        for c in range(nq):
-            q[c] = fixed_q[c]
-        for j in range(nj):
-            a = s * B + 3 * j
-            b = a + B
-            v = 0.0
-            for d in range(3):
-                v += row[d] * z[a + d] + row[3 + d] * z[b + d]
-            q[free[j]] = v
-        if couple == couple:
-            q[dip] = couple * q[pip]
+        spline_pose(z, ts, h, t_s[i], free, fixed_q, couple, pip, dip, unit, row, q)
         for c in range(nq):
             v = q[c]
             if lower[c] - roundoff <= v <= upper[c] + roundoff:
