@@ -202,9 +202,9 @@ def bone_radii(finger: Finger, override: dict[str, list[float]] | None = None) -
 
 def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's ends (n, S, 3) ``a`` (proximal) and ``b`` (distal) [mm] at angles
-    ``q_rad`` (n, n_joints): a 3D finger's by the compiled kernel's chain
+    ``q_rad`` (n, n_joints); a 3D finger's by the compiled kernel's chain
     (:func:`~ocp_hand.ocp.kernel.chain_points`, tested equal to
-    :func:`~ocp_hand.kinematics.chain_frames`), the search and the key frames' moves ask
+    :func:`~ocp_hand.kinematics.chain_frames`): the search and the key frames' moves ask
     for a few poses at a time, thousands of times a solve."""
     bone_names(finger)
     q = np.atleast_2d(np.asarray(q_rad, dtype=float))
