@@ -179,7 +179,16 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) 
     to IPOPT, every one answered (the numpy path: 2 not). On the first chunk's 7 grasps
     apart, the fast solver's objective is the lower on 4 (by 1.8e-7 to 1.4e-6 relative);
     IPOPT started from the fast solver's answer with its rows ends 5e-7 to 5e-6 deg from it
-    after 3-29 exchange rounds (on the thumb's, it stays within 3e-12 deg)."""
+    after 3-29 exchange rounds (on the thumb's, it stays within 3e-12 deg).
+
+    Where they part: of the 188 grasps both solvers answered (the kernel, no fallback), the
+    16 whose bound rows did not settle on their touches (``touches_settled`` False) hold 12
+    of the 14 disagreements (172 settled: 170 agree). On those, Newton's method on the local
+    reduction (:func:`~ocp_hand.ocp.touches.settle`) converges linearly, its steps halving
+    with jumps between, and does not reach its tolerance in 12 steps, nor in 60 (measured);
+    a rate of 1/2 is Newton's on a double root: the touches' curvature goes to 0 there, where
+    the reduction's Hessian ``r r' / |q''|`` has no bound. IPOPT takes 485-1523 iterations on
+    the same grasps."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))
