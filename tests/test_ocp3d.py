@@ -174,21 +174,21 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) 
     on a dense resampling to 1e-9 deg (asserted). The issue's agreement (every grasp
     answered by the fast solver, within 1e-6 deg of IPOPT and at most 1e-8 relative above
     its objective) does not hold on every grasp yet: the test then ends as an expected
-    failure that says how far. Measured, the compiled kernel on all 200: 13 grasps 1e-6 to
+    failure that says how far. Measured, the compiled kernel on all 200: 11 grasps 1e-6 to
     5e-6 deg apart, 2 more than 1e-8 above IPOPT's objective (at most 1.9e-7), 2 fell back
-    to IPOPT, every one answered (the numpy path: 2 not). On the first chunk's 7 grasps
-    apart, the fast solver's objective is the lower on 4 (by 1.8e-7 to 1.4e-6 relative);
-    IPOPT started from the fast solver's answer with its rows ends 5e-7 to 5e-6 deg from it
-    after 3-29 exchange rounds (on the thumb's, it stays within 3e-12 deg).
+    to IPOPT, every one answered (the numpy path: 2 not); two of the ten tests pass. On the
+    first chunk's 6 grasps apart, the fast solver's objective is the lower on 4 (by 1.8e-7
+    to 1.4e-6 relative), and IPOPT started from the fast solver's answer with its rows ends
+    5e-7 to 5e-6 deg from it after 3-29 exchange rounds.
 
     Where they part: of the 188 grasps both solvers answered (the kernel, no fallback), the
-    16 whose bound rows did not settle on their touches (``touches_settled`` False) hold 12
-    of the 14 disagreements (172 settled: 170 agree). On those, Newton's method on the local
+    14 whose bound rows did not settle on their touches (``touches_settled`` False) hold 11
+    of the 12 disagreements (174 settled: 173 agree). On those, Newton's method on the local
     reduction (:func:`~ocp_hand.ocp.touches.settle`) converges linearly, its steps halving
-    with jumps between, and does not reach its tolerance in 12 steps, nor in 60 (measured);
+    with jumps between, and does not reach its tolerance in the 40 steps it has, nor in 60;
     a rate of 1/2 is Newton's on a double root: the touches' curvature goes to 0 there, where
-    the reduction's Hessian ``r r' / |q''|`` has no bound. IPOPT takes 485-1523 iterations on
-    the same grasps."""
+    the reduction's Hessian ``r r' / |q''|`` has no bound. IPOPT takes 929-1523 iterations on
+    the first chunk's."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))

@@ -110,8 +110,13 @@ ROOT_POLISH = 4
 
 # ---- Settling bound rows onto their touches (ocp_hand.ocp.touches)
 
-SETTLE_NEWTON_STEPS = 12
-"""Newton steps at most."""
+SETTLE_NEWTON_STEPS = 40
+"""Newton steps at most. Where the touches' curvature stays away from 0 the steps converge
+quadratically, in a few; where it goes to 0 at the answer (a double root) they converge at
+rate 1/2, and need up to about 40 from the 1e-6 a fast solve leaves to the tolerances
+below. Measured on the tests' 200 random 3D grasps: with 40 (against 12), 174 of the 188
+the kernel answers settle (172) and 176 agree with IPOPT to 1e-6 deg and 1e-8 relative
+(174)."""
 SETTLE_STEP_TOL = 1e-13
 """Converged when no unknown (scaled) changes by more than this in a step and no touch
 moves by more than :data:`SETTLE_PEAK_TOL`."""
