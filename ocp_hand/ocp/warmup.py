@@ -23,9 +23,13 @@ from typing import Any
 
 import numpy as np
 
+from ..objects.distance import segment_signed_distance
+from ..objects.scene import bone_segments
+from ..objects.shapes import Cylinder
 from ..options import OcpOptions
 from ..synth import builtin_problem, grasp_stream
 from . import OcpSolver, compiled
+from .objects import spline_bones
 
 Announce = Callable[[str], None]
 
@@ -67,6 +71,9 @@ ENTRY_POINTS = (
     "violations",
     "sample_degrees",
     "value_columns",
+    "chain_points",
+    "spline_points",
+    "segment_distances",
 )
 """The kernel's functions that Python calls; the rest are compiled into them."""
 
@@ -75,7 +82,8 @@ def _workload() -> None:
     """Every path of the kernel once: a five-finger grasp cold and warm (touches settled),
     with the DIP coupled (key frames conditioned in Python), a sliding window on two
     threads without exact touches (the live loop's), a clip longer than the multiplier
-    view takes (the stagewise view), the touch and violation searches, the sampler."""
+    view takes (the stagewise view), the touch and violation searches, the sampler, and
+    the object rows' bones and distances (:func:`_object_workload`)."""
     problem, kf = builtin_problem("full_hand_power_grasp")
     numba = replace(problem.ocp, kernel="numba")
     solver = OcpSolver(problem, numba)
@@ -95,6 +103,17 @@ def _workload() -> None:
         window.push(float(t), {f: tuple(a[i]) for f, a in angles.items()})
     stream = grasp_stream(kf, problem.hand, np.random.default_rng(0), 4.0)
     OcpSolver(problem, numba).solve(stream)
+    _object_workload()
+
+
+def _object_workload() -> None:
+    """The object rows' paths: a 3D finger's bones at poses and at spline times, and a
+    capsule's distance to each closed-form shape (one compile serves every shape)."""
+    problem, kf = builtin_problem("full_hand_3d_power_grasp")
+    part = OcpSolver(problem, replace(problem.ocp, kernel="numba")).solve(kf).fingers["index"]
+    a, b = spline_bones(part.form, part.z, np.linspace(*kf.span_s, 5))
+    bone_segments(part.form.finger, np.zeros((2, len(part.form.finger.joints))))
+    segment_signed_distance(Cylinder(16.5, 80.0), a, b, 8.0)
 
 
 def uses_kernel(options: OcpOptions) -> bool:
