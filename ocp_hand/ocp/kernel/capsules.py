@@ -175,7 +175,7 @@ def _convex_place(
 ) -> float:
     """:func:`ocp_hand.objects.distance._convex_along` on one segment ``a + s d``: an end
     where the derivative does not change sign, else its sign change by false position
-    (Illinois), the cylinder's kink once :data:`kink_after` steps have not closed it,
+    (Illinois), the cylinder's kink once ``kink_after`` steps have not closed it,
     golden section on what is left; the place, the bracket's ends compared at the end."""
     scale = max(sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2), 1e-300)
     f_lo, f_hi = _slope(kind, prm, a, d, 0.0), _slope(kind, prm, a, d, 1.0)
