@@ -80,6 +80,10 @@ def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
     is a minimum) and below it by no more than the walk's spacing allows."""
     a = RNG.normal(scale=25.0, size=(300, 3))
     b = a + RNG.normal(scale=25.0, size=(300, 3))
+    # and ones through a cylinder near its ends (its kinks) and along its axis
+    ends = np.array([[0.0, -30.0, 38.0], [0.0, 30.0, 41.0], [5.0, 0.0, -45.0]])
+    a = np.vstack([a, ends, [[0.0, 0.0, -60.0]], [[3.0, 4.0, -10.0]]])
+    b = np.vstack([b, ends[:, ::-1] * [1, -1, 1], [[0.0, 0.0, 60.0]], [[3.0, 4.0, 10.0]]])
     d, s = segment_signed_distance(shape, a, b, 8.0)
     dense = _dense(shape, a, b, 8.0)
     seg = np.linalg.norm(b - a, axis=1)
@@ -89,43 +93,22 @@ def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
     assert (d < 0).sum() > 30 and (d > 0).sum() > 30
 
 
-@pytest.mark.parametrize(
-    "shape", [Sphere(20.0), Capsule(10.0, 40.0), Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
-    ids=lambda s: s.name,
-)  # fmt: skip
-def test_the_compiled_capsule_distance_is_the_numpy_one(shape):
-    """The compiled kernel's capsule distance (what every solve with objects takes) against
-    the numpy path of the same steps, on random phalanges near the shape, on ones through
-    a cylinder near its ends (its kinks) and on ones parallel to an axis: the distance to
-    1e-12 mm; the place too, wherever the distance is not flat along the segment there."""
-    rng = np.random.default_rng(5)
-    a = rng.normal(scale=25.0, size=(2000, 3))
-    b = a + rng.normal(scale=25.0, size=(2000, 3))
-    ends = np.array([[0.0, -30.0, 38.0], [0.0, 30.0, 41.0], [5.0, 0.0, -45.0]])
-    a = np.vstack([a, ends, [[0.0, 0.0, -60.0]], [[3.0, 4.0, -10.0]]])
-    b = np.vstack([b, ends[:, ::-1] * [1, -1, 1], [[0.0, 0.0, 60.0]], [[3.0, 4.0, 10.0]]])
-    radius = np.full(a.shape[0], 8.0)
-    d_c, s_c = segment_signed_distance(shape, a, b, radius)
-    d_n, s_n = segment_signed_distance(shape, a, b, radius, compiled=False)
-    np.testing.assert_allclose(d_c, d_n, rtol=0, atol=1e-12)
-    p_c = a + s_c[:, None] * (b - a)
-    p_n = a + s_n[:, None] * (b - a)
-    np.testing.assert_allclose(shape.signed_distance(p_c), shape.signed_distance(p_n),
-                               rtol=0, atol=1e-12)  # fmt: skip
-    assert np.mean(np.abs(s_c - s_n) <= 1e-9) > 0.99
-
-
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):
-    """The closed-form gradient against central differences of the signed distance at
-    random points inside and out (away from the kinks, where it has none), and a unit
-    vector everywhere."""
+    """The compiled kernel's closed-form slope along each axis (its gradient, which the
+    capsule distance's false position follows) against central differences of the signed
+    distance at random points inside and out (away from the kinks, where it has none), and
+    a unit vector everywhere."""
+    from ocp_hand.objects.distance import _shape_args
+    from ocp_hand.ocp.kernel.capsules import _slope
+
+    kind, prm = _shape_args(shape)
     p = RNG.normal(scale=25.0, size=(2000, 3))
     h = 1e-5
     fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
                    for e in np.eye(3)], axis=-1)  # fmt: skip
-    g = shape.gradient(p)
+    g = np.array([[_slope(kind, prm, x, e, 0.0) for e in np.eye(3)] for x in p])
     np.testing.assert_allclose(np.linalg.norm(g, axis=-1), 1.0, atol=1e-12)
     smooth = np.linalg.norm(fd, axis=-1) > 1 - 1e-6  # a kink between p - h and p + h: not
     assert smooth.sum() > 1900
@@ -133,25 +116,29 @@ def test_a_shapes_gradient_is_its_distances_derivative(shape):
 
 
 def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
-    """Each place Cylinder.kinks gives on random lines has the distance to the side equal
-    to the distance to one end plane (to 1e-9 mm), and inside the cylinder there the
-    signed distance is that common value; a line through the cylinder near its end has
-    one."""
+    """Each kink the compiled kernel finds on random segments (where the capsule distance's
+    slope turns from negative to positive) has the distance to the side equal to the
+    distance to an end plane (to 1e-9 mm), and inside the cylinder there the signed
+    distance is that common value; a segment from beside the cylinder's side out past its
+    end has one where the two are as far."""
+    from ocp_hand.ocp.kernel.capsules import _at_kink
+
     shape = Cylinder(16.5, 80.0)
-    a = RNG.normal(scale=30.0, size=(500, 3))
-    d = RNG.normal(scale=25.0, size=(500, 3))
-    s = shape.kinks(a, d)
+    prm = np.array([16.5, 80.0])
+    d = RNG.normal(scale=60.0, size=(500, 3))
+    a = RNG.normal(scale=30.0, size=(500, 3)) - d / 2
+    s = np.array([_at_kink(prm, a[i], d[i], 0.0, 1.0, 1e-13) for i in range(500)])
     found = np.isfinite(s)
-    assert found.any(axis=1).sum() > 100
-    row, col = np.nonzero(found)
-    p = a[row] + s[row, col][:, None] * d[row]
+    assert found.sum() > 10
+    p = a[found] + s[found][:, None] * d[found]
     side = np.hypot(p[:, 0], p[:, 1]) - 16.5
-    end = np.where(col < 2, p[:, 2], -p[:, 2]) - 40.0
+    end = np.abs(p[:, 2]) - 40.0
     np.testing.assert_allclose(side, end, atol=1e-9)
     inside = (side <= 0) & (np.abs(p[:, 2]) <= 40.0)
     np.testing.assert_allclose(shape.signed_distance(p[inside]), side[inside], atol=1e-9)
-    through = shape.kinks(np.array([[0.0, -30.0, 30.0]]), np.array([[0.0, 60.0, 0.0]]))
-    assert np.isfinite(through).sum() == 2  # in through the side, out of it: 2 kinks
+    at = _at_kink(prm, np.array([0.0, -30.0, 20.0]), np.array([0.0, 60.0, 40.0]), 0.0, 1.0, 1e-13)
+    q = np.array([0.0, -30.0 + 60.0 * at, 20.0 + 40.0 * at])
+    assert np.hypot(q[0], q[1]) - 16.5 == pytest.approx(q[2] - 40.0, abs=1e-9)
 
 
 def test_a_mesh_object_takes_the_mesh_distance(tmp_path):

@@ -13,9 +13,8 @@ axis (capsule, cylinder) along z:
 ============  =====================================================================
 
 The analytic shapes' distances are exact (closed form, numpy, vectorised over points); the
-mesh's is trimesh's (its sign turned to this convention). :attr:`Shape.convex` says whether
-the distance is convex, which makes its minimum along a segment unimodal
-(:mod:`.distance`).
+mesh's is trimesh's (its sign turned to this convention). A phalanx's distance to each
+(its least along a segment) is :mod:`.distance`'s.
 """
 
 from __future__ import annotations
@@ -39,11 +38,6 @@ class Shape(Protocol):
         """The shape's kind (``sphere``, ...)."""
         ...
 
-    @property
-    def convex(self) -> bool:
-        """Whether its signed distance is a convex function of the point."""
-        ...
-
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         """(...,) signed distances [mm] of points ``p`` (..., 3) in the shape's frame."""
         ...
@@ -59,7 +53,6 @@ class Sphere:
 
     radius_mm: float
     name: str = "sphere"
-    convex: bool = True
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         return np.linalg.norm(p, axis=-1) - self.radius_mm
@@ -75,7 +68,6 @@ class Capsule:
     radius_mm: float
     length_mm: float
     name: str = "capsule"
-    convex: bool = True
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         h = self.length_mm / 2
@@ -95,59 +87,12 @@ class Cylinder:
     radius_mm: float
     length_mm: float
     name: str = "cylinder"
-    convex: bool = True
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         d_r = np.hypot(p[..., 0], p[..., 1]) - self.radius_mm
         d_z = np.abs(p[..., 2]) - self.length_mm / 2
         outside = np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0))
         return outside + np.minimum(np.maximum(d_r, d_z), 0.0)
-
-    def gradient(self, p: np.ndarray) -> np.ndarray:
-        """(..., 3) the signed distance's gradient at points ``p`` (..., 3) [mm/mm]: a unit
-        vector; where it has none (inside, as far from the side as from an end; on the
-        axis), one of its subgradients."""
-        x, y, z = p[..., 0], p[..., 1], p[..., 2]
-        rho = np.hypot(x, y)
-        d_r = rho - self.radius_mm
-        d_z = np.abs(z) - self.length_mm / 2
-        u, w = np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)
-        dist = np.hypot(u, w)
-        inside = dist == 0
-        side = d_r >= d_z
-        # outside: (u radial, w axial) / dist; inside: the nearer of the side and an end
-        g_r = np.where(inside, side, u / np.where(inside, 1.0, dist))
-        g_z = np.where(inside, ~side, w / np.where(inside, 1.0, dist)) * np.sign(z)
-        g_r = g_r / np.where(rho > 0, rho, 1.0)
-        out = np.empty(p.shape)
-        out[..., 0] = x * g_r
-        out[..., 1] = y * g_r
-        out[..., 2] = g_z
-        return out
-
-    def kinks(self, a: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """(n, 4) the places s along lines ``a + s d`` (n, 3) where the distance to the side
-        equals the distance to an end plane, ``rho(s) - R = +-z(s) - h`` (inside, the signed
-        distance's kinks: the larger of the two changes there); NaN where there are fewer.
-        A quadratic in s for each end: ``rho(s)^2 = (+-z(s) - h + R)^2`` with the right
-        side's base >= 0."""
-        h, r = self.length_mm / 2, self.radius_mm
-        qa = d[:, 0] ** 2 + d[:, 1] ** 2
-        qb = 2 * (a[:, 0] * d[:, 0] + a[:, 1] * d[:, 1])
-        qc = a[:, 0] ** 2 + a[:, 1] ** 2
-        out = np.full((a.shape[0], 4), np.nan)
-        for e, sign in enumerate((1.0, -1.0)):
-            lin_a, lin_b = sign * d[:, 2], sign * a[:, 2] - h + r  # +-z(s) - h + R
-            ca, cb, cc = qa - lin_a**2, qb - 2 * lin_a * lin_b, qc - lin_b**2
-            disc = cb**2 - 4 * ca * cc
-            ok = (disc >= 0) & (np.abs(ca) > 1e-300)
-            root = np.sqrt(np.where(ok, disc, 0.0))
-            safe = np.where(ok, 2 * ca, 1.0)
-            for k, pm in enumerate((1.0, -1.0)):
-                s = (-cb + pm * root) / safe
-                base = lin_a * s + lin_b
-                out[:, 2 * e + k] = np.where(ok & (base >= 0), s, np.nan)
-        return out
 
     def describe(self) -> str:
         return f"cylinder of radius {self.radius_mm:g} mm, {self.length_mm:g} mm long"
@@ -159,23 +104,11 @@ class Box:
 
     size_mm: tuple[float, float, float]
     name: str = "box"
-    convex: bool = True
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         q = np.abs(p) - np.asarray(self.size_mm) / 2
         outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
         return outside + np.minimum(q.max(axis=-1), 0.0)
-
-    def gradient(self, p: np.ndarray) -> np.ndarray:
-        """(..., 3) the signed distance's gradient at points ``p`` (..., 3) [mm/mm]: a unit
-        vector; where it has none (inside, as far from two faces), one of its
-        subgradients."""
-        q = np.abs(p) - np.asarray(self.size_mm) / 2
-        pos = np.maximum(q, 0.0)
-        dist = np.linalg.norm(pos, axis=-1, keepdims=True)
-        face = np.arange(3) == q.argmax(axis=-1)[..., None]  # inside: the nearest face's
-        g = np.where(dist > 0, pos / np.where(dist > 0, dist, 1.0), face.astype(float))
-        return np.sign(p) * g
 
     def describe(self) -> str:
         x, y, z = self.size_mm
@@ -189,7 +122,6 @@ class MeshShape:
     path: str
     mesh: Any = field(repr=False, compare=False)
     name: str = "mesh"
-    convex: bool = False
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         import trimesh  # only where a mesh is used

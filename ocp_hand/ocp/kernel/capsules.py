@@ -1,10 +1,10 @@
 """A phalanx's capsule against a closed-form shape in the compiled kernel: the place
-along each segment of its least signed distance and that distance, as
-:func:`ocp_hand.objects.distance.segment_signed_distance` finds them (the same steps:
-exact for a sphere, a capsule, and a cylinder where the segment's point nearest the
-axis attains the axis bound; false position on the closed-form gradient elsewhere, with
-the cylinder's kinks; tested equal to it). The object rows' search and the key frames'
-moves ask for thousands of these a solve, a few segments at a time.
+along each segment of its least signed distance and that distance, by the steps of
+:mod:`ocp_hand.objects.distance` (exact for a sphere, a capsule, and a cylinder where the
+segment's point nearest the axis attains the axis bound; false position on the
+closed-form gradient elsewhere, with the cylinder's kinks), which calls it
+(:func:`~ocp_hand.objects.distance.segment_signed_distance`). The object rows' search and
+the key frames' moves ask for thousands of these a solve, a few segments at a time.
 
 Shapes by number (:data:`SHAPE_KINDS`), with their dimensions ``prm`` [mm]: sphere
 (radius), capsule (radius, length), cylinder (radius, length), box (x, y, z edges)."""
@@ -51,9 +51,9 @@ def _sign(v: float) -> float:
 
 @_jit
 def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
-    """The signed distance's derivative along the segment ``a + t d`` at ``t`` (the
-    closed-form gradient of a cylinder or a box, as their ``gradient``, dotted with
-    ``d``)."""
+    """The signed distance's derivative along the segment ``a + t d`` at ``t``: the
+    closed-form gradient of a cylinder or a box dotted with ``d`` (a unit vector; where it
+    has none, inside as far from two faces, or on the axis, one of its subgradients)."""
     x, y, z = a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2]
     if kind == CYLINDER:
         rho = hypot(x, y)
@@ -94,7 +94,9 @@ def _along(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -
 def _golden(
     kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, steps: int
 ) -> float:
-    """:func:`ocp_hand.objects.distance.golden_min` along one segment."""
+    """Golden section on [lo, hi] along one segment (as
+    :func:`ocp_hand.objects.distance.golden_min`), the bracket's middle and ends compared
+    at the end."""
     ga, gb = lo, hi
     c = gb - _INV_PHI * (gb - ga)
     e = ga + _INV_PHI * (gb - ga)
@@ -135,8 +137,10 @@ def _at_kink(
     prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, side_tol: float
 ) -> float:
     """The cylinder's kink in (lo, hi) along ``a + s d`` where the slope is negative just
-    before it and positive just after (as :func:`ocp_hand.objects.distance._at_kink` with
-    ``Cylinder.kinks``); NaN where none is."""
+    before it and positive just after (``side_tol`` either side); NaN where none is. The
+    kinks are where the distance to the side equals that to an end plane, ``rho(s) - R =
+    +-z(s) - h``: a quadratic in s for each end, ``rho(s)^2 = (+-z(s) - h + R)^2``, with
+    the right side's base >= 0."""
     h, r = prm[1] / 2, prm[0]
     qa = d[0] ** 2 + d[1] ** 2
     qb = 2 * (a[0] * d[0] + a[1] * d[1])
@@ -173,7 +177,7 @@ def _convex_place(
     kink_side: float,
     golden_steps: int,
 ) -> float:
-    """:func:`ocp_hand.objects.distance._convex_along` on one segment ``a + s d``: an end
+    """The place along one segment ``a + s d`` on a convex shape: an end
     where the derivative does not change sign, else its sign change by false position
     (Illinois), the cylinder's kink once ``kink_after`` steps have not closed it,
     golden section on what is left; the place, the bracket's ends compared at the end."""
