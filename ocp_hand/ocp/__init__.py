@@ -27,7 +27,8 @@ independent problems.
 With objects in the problem (:mod:`~ocp_hand.ocp.objects`), a solve first moves the key
 frames out of them and onto the contacts (:mod:`ocp_hand.objects.correct`), then solves each
 finger again with the object rows where its answer goes into an object or misses a contact;
-warm, from the warm start's moves and rows (the window's too).
+a warm solve (the window's too) reuses the warm start's moves of key frames at the same
+times with the same angles, and finds the object rows again.
 
 A sliding window (:meth:`OcpSolver.window`) takes one key frame in and the oldest out,
 warm, for a live loop. Nothing is shared between solver objects: a solver keeps its

@@ -151,7 +151,7 @@ class OcpSolver:
 
         def solve_group(group: Sequence[Finger]) -> list[tuple[str, _Solved, float]]:
             spacings: dict[bytes, tuple[np.ndarray, np.ndarray, bytes]] = {}
-            """Knot spacing per key-frame time array (fingers often share one)."""
+            """Knot spacing per key-frame times (fingers often share them)."""
             out = []
             for fg in group:
                 prev = warm_start.part(fg.name) if warm_start is not None else None
