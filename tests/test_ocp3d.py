@@ -173,22 +173,12 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) 
     Every answer, whichever solver gives it, meets its key frames to 1e-6 mm and its bounds
     on a dense resampling to 1e-9 deg (asserted). The issue's agreement (every grasp
     answered by the fast solver, within 1e-6 deg of IPOPT and at most 1e-8 relative above
-    its objective) does not hold on every grasp yet: the test then ends as an expected
-    failure that says how far. Measured, the compiled kernel on all 200: 11 grasps 1e-6 to
-    5e-6 deg apart, 2 more than 1e-8 above IPOPT's objective (at most 1.9e-7), 2 fell back
-    to IPOPT, every one answered (the numpy path: 2 not); two of the ten tests pass. On the
-    first chunk's 6 grasps apart, the fast solver's objective is the lower on 4 (by 1.8e-7
-    to 1.4e-6 relative), and IPOPT started from the fast solver's answer with its rows ends
-    5e-7 to 5e-6 deg from it after 3-29 exchange rounds.
-
-    Where they part: of the 188 grasps both solvers answered (the kernel, no fallback), the
-    14 whose bound rows did not settle on their touches (``touches_settled`` False) hold 11
-    of the 12 disagreements (174 settled: 173 agree). On those, Newton's method on the local
-    reduction (:func:`~ocp_hand.ocp.touches.settle`) converges linearly, its steps halving
-    with jumps between, and does not reach its tolerance in the 40 steps it has, nor in 60;
-    a rate of 1/2 is Newton's on a double root: the touches' curvature goes to 0 there, where
-    the reduction's Hessian ``r r' / |q''|`` has no bound. IPOPT takes 929-1523 iterations on
-    the first chunk's."""
+    its objective) is counted; where it does not hold the test ends as an expected failure
+    that says how far. Measured on all 200: IPOPT answers every one, and every grasp the
+    fast solver answers agrees with it (the kernel's worst 1.6e-8 deg and 2.5e-12
+    relative); the kernel falls back to IPOPT on 1 (index), the numpy path on 3 (thumb,
+    index, middle): their QPs' dual steps swap two bound rows 1e-5 (segment time) apart at
+    round-off, violations of 1e-12 rad, until the exchange budget runs out."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))

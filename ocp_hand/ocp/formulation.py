@@ -33,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from itertools import combinations
 from math import comb
 from typing import Any
 
@@ -46,6 +47,8 @@ from . import spline
 from .conditioning import FingerKeys
 from .objective import Weights, active_terms, linear_term, objective_shape
 from .tolerances import (
+    HELD_TOL,
+    ON_BOUND_RAD,
     ROOT_IMAG_TOL,
     ROOT_POLISH,
     SAMPLES_PER_SEGMENT,
@@ -619,18 +622,55 @@ class FingerFormulation:
             return np.zeros((0, 4), dtype=int), np.zeros((0, 2))
         return np.vstack(keys), np.vstack(worst)
 
-    def knot_sign_rows(self, z: np.ndarray, have: Rows, tol: float) -> Rows:
-        """Sign rows for pinned knots on a value bound whose spline leaves it outward.
+    def held_values(self, z: np.ndarray) -> np.ndarray:
+        """Which knots' values (K, nj) their key frames' equalities hold at ``z``: every
+        joint of a pinned key frame; at a fingertip key frame, each joint the fingertip
+        Jacobian's null space leaves out (its part of that space's unit directions below
+        :data:`~ocp_hand.ocp.tolerances.HELD_TOL`: a 3D finger's abduction, which alone
+        moves the fingertip out of the finger's plane), and each joint on a bound that the
+        fingertip moves only with another on its bound moving outward (the ring's and
+        little's abduction and palm arch): no free direction ``d`` with ``s_i d_i >= 0``
+        for the others on bounds (``s_i`` +1 on a lower bound, -1 on an upper) has
+        ``s_j d_j > 0``."""
+        held = np.repeat(self.pinned[:, None], self.nj, axis=1)
+        if not self.tip_keys.size:
+            return held
+        q = z.reshape(self.K, self.nj, 3)[self.tip_keys, :, 0]
+        inward = np.where(
+            np.abs(q - self.lo) <= ON_BOUND_RAD,
+            1.0,
+            np.where(np.abs(q - self.hi) <= ON_BOUND_RAD, -1.0, 0.0),
+        )  # (K_tip, nj): +1 on the lower bound, -1 on the upper, 0 inside
+        _, jac = self.tips_and_jacobians(z)
+        _, sv, vt = np.linalg.svd(jac)  # vt: (K_tip, nj, nj)
+        rank = (sv > sv[:, :1] * 1e-10).sum(axis=1)
+        for i, k in enumerate(self.tip_keys):
+            null = vt[i, rank[i] :].T  # (nj, r): the fingertip's free directions
+            held[k] = np.linalg.norm(null, axis=1) < HELD_TOL
+            on = np.flatnonzero((inward[i] != 0.0) & ~held[k])
+            for j in on:  # held by the others on their bounds (Farkas: see _in_cone)
+                others = [inward[i, o] * null[o] for o in on if o != j]
+                held[k, j] = _in_cone(-inward[i, j] * null[j], others)
+        return held
 
-        A pinned knot at its lower bound needs a rate >= 0 to its right and <= 0 to its
-        left; at the upper bound the opposite: the limit of ever closer points. Such a row
-        holds as long as the knot is pinned there. Rows in ``have`` are not repeated.
+    def knot_sign_rows(self, z: np.ndarray, have: Rows, tol: float) -> Rows:
+        """Sign rows for knots on a value bound whose spline leaves it outward, where the
+        key frame's equalities hold the value (:meth:`held_values`: pinned, or fixed by the
+        fingertip).
+
+        Such a knot at its lower bound needs a rate >= 0 to its right and <= 0 to its left;
+        at the upper bound the opposite: the limit of ever closer points. Such a row holds
+        as long as the knot is held there. Rows in ``have`` are not repeated.
         """
         zz = z.reshape(self.K, self.nj, 3)
         out = []
         keys = {tuple(k) for k in have.key[:, :4].tolist()} if len(have) else set()
-        for side, lim in ((1, self.hi), (-1, self.lo)):
-            on = (np.abs(zz[:, :, 0] - lim[None, :]) <= 1e-12) & self.pinned[:, None]
+        upper = np.abs(zz[:, :, 0] - self.hi[None, :]) <= ON_BOUND_RAD
+        lower = np.abs(zz[:, :, 0] - self.lo[None, :]) <= ON_BOUND_RAD
+        if not (upper | lower).any():
+            return Rows.empty()
+        held = self.held_values(z)
+        for side, on in ((1, upper & held), (-1, lower & held)):
             for k, j in zip(*np.nonzero(on), strict=True):
                 v = zz[k, j, 1]
                 for seg, tau, sgn in ((k, 0.0, side), (k - 1, 1.0, -side)):
@@ -651,13 +691,16 @@ class FingerFormulation:
         )
 
     def new_points(self, z: np.ndarray, have: Rows, tol: float) -> Rows:
-        """Bound rows to add at ``z``: sign rows for pinned knots on a bound that the spline
-        leaves outward, else the worst point of every (segment, joint, order, side) violated
-        by more than ``tol`` (a segment's end taken as the next one's start).
+        """Bound rows to add at ``z``: sign rows for held knots on a bound that the spline
+        leaves outward (:meth:`knot_sign_rows`), else the worst point of every (segment,
+        joint, order, side) violated by more than ``tol`` (a segment's end taken as the next
+        one's start).
 
         Free knots get no sign rows: measured, they can hold a knot on its bound when the
         optimum leaves it (0.8 % worse objective on one of 200 random grasps); the points
-        converge without them."""
+        converge without them. A knot the fingertip holds gets them: without, the points
+        next to it converge on it one more each round, and IPOPT's exchange ran out of
+        rounds on 7 of the tests' 200 random 3D grasps."""
         signs = self.knot_sign_rows(z, have, tol)
         if len(signs):
             return signs
@@ -907,6 +950,23 @@ class FingerFormulation:
 
 
 _GRID = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
+
+
+def _in_cone(target: np.ndarray, vectors: list[np.ndarray]) -> bool:
+    """Whether ``target`` is a non-negative combination of ``vectors`` (to
+    :data:`~ocp_hand.ocp.tolerances.HELD_TOL`): by Farkas' lemma, exactly when no direction
+    ``c`` with ``v . c >= 0`` for every vector has ``target . c < 0``. Every subset is tried
+    by least squares (a combination, if one exists, exists on linearly independent vectors:
+    Caratheodory); a few vectors, so a few subsets."""
+    if float(np.linalg.norm(target)) < HELD_TOL:
+        return True
+    for size in range(1, len(vectors) + 1):
+        for pick in combinations(vectors, size):
+            a = np.column_stack(pick)
+            lam = np.linalg.lstsq(a, target, rcond=None)[0]
+            if lam.min() >= -HELD_TOL and np.linalg.norm(a @ lam - target) < HELD_TOL:
+                return True
+    return False
 
 
 @lru_cache(maxsize=8)

@@ -26,6 +26,7 @@ from .tolerances import (
     CERTIFY_TIP_MM,
     DUAL_INF_TOL,
     IPOPT_ITERATIONS_PER_CAP,
+    IPOPT_SETTLE_FROM,
     MAX_MOVES,
     MAX_ROUNDS,
     VIOLATION_ADD,
@@ -62,6 +63,10 @@ class IpoptStats:
     iterations: int = 0
     rounds: int = 0
     converged: bool = False
+    near: bool = False
+    """Not converged (the exchange ran out of rounds), but the last answer within
+    :data:`~ocp_hand.ocp.tolerances.IPOPT_SETTLE_FROM` of its bounds: a start for settling
+    its touches (``OcpSolver._by_ipopt``)."""
     message: str = ""
     solve_s: float = 0.0
     build_s: float = 0.0
@@ -284,6 +289,9 @@ def _solve_finger(
         pts = pts.concat(new)
     else:
         stats.message = f"bound points did not settle in {MAX_ROUNDS} rounds"
+        stats.near = bool(np.all(np.isfinite(z))) and (
+            form.max_violation_scaled(z) <= IPOPT_SETTLE_FROM
+        )
     if not stats.converged and last_ok is not None:  # the moved rows did not settle
         z, pts, status, rnd = last_ok
         stats.converged = True

@@ -33,6 +33,7 @@ from .tolerances import (
     ACTIVE_TOL,
     KEYFRAME_TOL_MM,
     SEAM_TOL,
+    SETTLE_KNOT_MOVE,
     SETTLE_TIE,
     UNSETTLED_TIE,
     VIOLATION_TOL,
@@ -400,9 +401,14 @@ class OcpSolver:
         # the exchange leaves each touch as a cluster of rows, each point's violation under
         # 1e-12 rad, and the answer up to 3e-6 deg from the touches' (tests' random grasps);
         # not with fingertip-path tracking, whose term the settling's objective lacks
+        # (also where the exchange ran out of rounds next to the answer: the settling then
+        # finishes it, and checks it as any)
         settled = None
-        if sti.converged and o.exact_touches and track is None:
+        if (sti.converged or sti.near) and o.exact_touches and track is None:
             settled = self._settle(form, z, pts, "ipopt", sti.iterations, sti.solve_s)
+            if settled is not None and not sti.converged:
+                sti.converged = True
+                sti.message += ", then its touches settled"
         broken = 0.0  # a settled answer's bounds, every order, were checked by the settling
         if settled is not None:
             sol, z = settled, settled.z
@@ -538,7 +544,9 @@ class OcpSolver:
         if done is None:
             return None
         before = form.objective(z)
-        if form.objective(done.z) > before + SETTLE_TIE * max(abs(before), 1e-12):
+        if form.objective(done.z) > before + SETTLE_TIE * max(abs(before), 1e-12) and not (
+            done.held_knots and float(np.abs(done.z - z).max()) <= SETTLE_KNOT_MOVE
+        ):
             return None
         solve_s += time.perf_counter() - t0
         sol = self._finish(form, done.z, done.working, solver, it, solve_s, done.violation_rad)

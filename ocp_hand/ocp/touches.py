@@ -17,6 +17,19 @@ its Hessian is ``r r' / |q^(m+2)(u*)|`` with ``r`` the row of ``q^(m+1)`` at ``u
 the peak moves with ``z``). An SQP step with the active set held, the touches' curvature
 (times their multipliers) added to the objective's Hessian, and the rows then moved onto
 the new peaks converges quadratically where the moves alone swing.
+
+A knot whose value sits on a bound and cannot leave it (the fingertip rows of a key frame
+fix that joint, or a combination of joints each on its bound; a pinned knot) is a touch
+of its own: the bound holds on both sides of the knot only with the knot's rate 0. A touch
+next to such a knot is no touch of the reduction: its row is the knot's value row to
+within the touch's distance from the knot (2e-6 to 2e-5, scaled time, on the tests' random
+3D grasps), nearly in the equalities' span, and its multiplier has no bound (1e6 to 1e9,
+swinging in sign), so the steps wander and the answer, resting on rows up to 1e-12 rad
+past the bound, lies up to 1.4e-6 (relative) below the bound's true optimum. Such touches
+are taken onto their knots (:func:`_touches_at_held_knots`); the knots' value rows are
+cut to ones independent of the equalities (:func:`_independent_values`, a cut one taking a
+kept one's place where the kept one's multiplier turns negative) and their rate rows
+held at 0 with a multiplier of either sign (:func:`_held_rates`).
 """
 
 from __future__ import annotations
@@ -29,13 +42,16 @@ from numpy.linalg import LinAlgError
 
 from . import spline
 from .fast import KKT
-from .formulation import FingerFormulation, Rows
+from .formulation import SIGN_ROW, FingerFormulation, Rows
 from .objective import angle_weight
 from .tolerances import (
     MULTIPLIER_TOL,
+    SETTLE_AT_KNOT,
     SETTLE_HALVINGS,
+    SETTLE_HELD_SPAN,
     SETTLE_MAX_DROPS,
     SETTLE_NEWTON_STEPS,
+    SETTLE_ON_BOUND,
     SETTLE_PEAK_TOL,
     SETTLE_SAME_TOUCH,
     SETTLE_STEP_TOL,
@@ -54,6 +70,9 @@ class Settled(NamedTuple):
     violation_rad: float
     """The value bounds' largest violation anywhere on the splines [rad] (0: none); every
     bound, value, rate and acceleration, holds to 1e-12 (scaled units)."""
+    held_knots: int = 0
+    """Knots' rates held at 0 where their values are held on a bound (the module
+    docstring)."""
 
 
 Peaks = Callable[..., tuple[np.ndarray, np.ndarray]]
@@ -86,7 +105,6 @@ def settle(
     def peak(zv: np.ndarray, *where: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return peaks(form, zv, *where) if peaks is not None else form.touch_peaks(zv, *where)
 
-    held, free_sign = _one_row_an_unknown(working.take(~inner))  # rows at knots stay
     rows = working.take(inner)
     seg, joint, order, side = (rows.key[:, c] for c in range(4))
     u, ok = peak(z, seg, joint, order, side, rows.tau)
@@ -101,6 +119,16 @@ def settle(
     joint, order, side, u = joint[keep], order[keep], side[keep], u[keep]
     ts, h, last = form.ts, form.h, form.K - 2
     n_fixed = len(form.eq_fixed)
+    # rows at knots stay; touches next to a knot that the equalities hold go onto it
+    span = _span(form, form.eq_fixed.concat(form.tip_rows(z)[0]))
+    held, pair_free = _one_row_an_unknown(working.take(~inner))
+    at_knot, knot_rows = _touches_at_held_knots(form, span, held, joint, order, side, u)
+    if at_knot.any():
+        held, pair_free = _one_row_an_unknown(held.concat(knot_rows))
+        joint, order, side, u = joint[~at_knot], order[~at_knot], side[~at_knot], u[~at_knot]
+    held, pair_free, spares = _independent_values(form, span, held, pair_free)
+    free_sign = pair_free | _held_rates(form, z, span, held)
+    held_knots = int(free_sign.sum() - pair_free.sum())
     mu = np.zeros(u.size)
     lam_tip = np.zeros(0)
     steps = drops = 0
@@ -125,7 +153,7 @@ def settle(
             return None
         lam_tip = lam[n_fixed : len(eq)]
         mu_held, mu = lam[len(eq) : len(eq) + len(held)], lam[len(eq) + len(held) :]
-        u_new, ok = peak(z_new, s, joint, order, side, tau)
+        u_new, ok = peak(z_new, s, joint, order, side, tau) if u.size else (u, mu > 0)
         for _ in range(SETTLE_HALVINGS):  # a step that takes a touch's peak away: shorter
             if ok.all():
                 break
@@ -152,12 +180,17 @@ def settle(
             return None
         drops += 1
         if low_held < low_touch:
+            knot = int(_single_vars(held)[1][worst_held]) // form.B
             keep_held = np.arange(len(held)) != worst_held
-            held, free_sign = held.take(keep_held), free_sign[keep_held]
+            held, pair_free = held.take(keep_held), pair_free[keep_held]
+            if spares.get(knot):  # another value row holds that knot in its place
+                held = held.concat(spares[knot].pop())
+                pair_free = np.append(pair_free, False)
+            free_sign = pair_free | _held_rates(form, z, span, held)
         else:
             stay = np.arange(u.size) != worst_touch
             joint, order, side, u, mu = joint[stay], order[stay], side[stay], u[stay], mu[stay]
-            if not u.size:
+            if not u.size and not held_knots:
                 return None  # no touch left to settle: the answer as it was
     else:
         return None
@@ -171,7 +204,7 @@ def settle(
     value, every = form.max_violations(z, violations)
     if every > VIOLATION_ADD:
         return None
-    return Settled(z, out, steps, value)
+    return Settled(z, out, steps, value, held_knots)
 
 
 def _one_row_an_unknown(rows: Rows) -> tuple[Rows, np.ndarray]:
@@ -193,6 +226,135 @@ def _one_row_an_unknown(rows: Rows) -> tuple[Rows, np.ndarray]:
             keep[i] = False
             free[j] |= sign[i] != sign[j]
     return rows.take(keep), free[keep]
+
+
+def _single_vars(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """Which of ``rows`` hold one unknown, and that unknown's index (of the first nonzero
+    coefficient for the others)."""
+    nonzero = rows.coef != 0.0
+    col = np.argmax(nonzero, axis=1)
+    return nonzero.sum(axis=1) == 1, rows.idx[np.arange(len(rows)), col]
+
+
+def _span(form: FingerFormulation, eq: Rows) -> np.ndarray:
+    """An orthonormal basis (columns, in the unknowns' space) of the rows ``eq``."""
+    dense = np.zeros((len(eq), form.n))
+    np.add.at(
+        dense, (np.repeat(np.arange(len(eq)), eq.idx.shape[1]), eq.idx.ravel()), eq.coef.ravel()
+    )
+    if not len(eq):
+        return np.zeros((form.n, 0))
+    _, sv, vt = np.linalg.svd(dense, full_matrices=False)
+    return vt[sv > sv[0] * 1e-12].T
+
+
+def _outside(basis: np.ndarray, var: int) -> np.ndarray:
+    """The part of the unit row on unknown ``var`` outside the span of ``basis``."""
+    e = np.zeros(basis.shape[0])
+    e[var] = 1.0
+    return e - basis @ (basis.T @ e)
+
+
+def _with_values(form: FingerFormulation, span: np.ndarray, rows: Rows) -> np.ndarray:
+    """``span`` widened by the value rows at knots among ``rows``."""
+    single, var = _single_vars(rows)
+    values = single & (rows.key[:, 2] == 0) & ~rows.inside_segments()
+    e = np.zeros((form.n, int(values.sum())))
+    e[var[values], np.arange(e.shape[1])] = 1.0
+    if not e.size:
+        return span
+    u, sv, _ = np.linalg.svd(np.column_stack([span, e]), full_matrices=False)
+    return u[:, sv > 1e-10]  # the columns are unit vectors: a rank of round-off
+
+
+def _touches_at_held_knots(
+    form: FingerFormulation,
+    span: np.ndarray,
+    held: Rows,
+    joint: np.ndarray,
+    order: np.ndarray,
+    side: np.ndarray,
+    u: np.ndarray,
+) -> tuple[np.ndarray, Rows]:
+    """Which touches (``joint``, ``order``, ``side`` at peaks ``u``, scaled time) are touches
+    of a value bound at a knot whose value is held, and their rows at the knots.
+
+    A value touch within :data:`~ocp_hand.ocp.tolerances.SETTLE_AT_KNOT` (of a segment) of
+    a knot is taken there when the knot's value is in the span of the equalities
+    (``span``), the ``held`` rows' values at knots and the knot's other touching values
+    (its part outside them below :data:`~ocp_hand.ocp.tolerances.SETTLE_HELD_SPAN`): that
+    knot cannot leave its bound, and every touch next to it is taken there. Each becomes
+    its value row and its rate row at the knot (:func:`_held_rates` holds the rate at 0).
+    """
+    ts, h, last = form.ts, form.h, form.K - 2
+    knot = np.argmin(np.abs(u[:, None] - ts[None, :]), axis=1) if u.size else u.astype(int)
+    near = (order == 0) & (np.abs(u - ts[knot]) <= SETTLE_AT_KNOT * h[np.minimum(knot, last)])
+    at_knot = np.zeros(u.size, dtype=bool)
+    if not near.any():
+        return at_knot, Rows.empty()
+    base = _with_values(form, span, held)
+    for k in np.unique(knot[near]):
+        sel = np.nonzero(near & (knot == k))[0]
+        basis = base
+        for i in sel:
+            r = _outside(basis, int(form.var(k, joint[i], 0)))
+            size = float(np.linalg.norm(r))
+            if size < SETTLE_HELD_SPAN:
+                at_knot[sel] = True
+                break
+            basis = np.column_stack([basis, r / size])
+    if not at_knot.any():
+        return at_knot, Rows.empty()
+    i = np.nonzero(at_knot)[0]
+    k = knot[i]
+    seg, tau = np.minimum(k, last), (k > last).astype(float)  # the last knot: its segment's end
+    rates = form.point_rows(seg, joint[i], np.full(i.size, SIGN_ROW + 1), np.ones_like(i), tau)
+    return at_knot, rates.concat(form.point_rows(seg, joint[i], order[i], side[i], tau))
+
+
+def _independent_values(
+    form: FingerFormulation, span: np.ndarray, held: Rows, pair_free: np.ndarray
+) -> tuple[Rows, np.ndarray, dict[int, list[Rows]]]:
+    """``held`` with its value rows at knots cut to ones independent of the equalities
+    (``span``) and of each other, ``pair_free`` cut alike, and the rows cut that may hold a
+    knot in a kept one's place, by knot: a value row in the span of the equalities and the
+    kept ones, but not of the equalities alone (two joints on their bounds whose
+    combination the fingertip fixes), holds the knot as well as the kept one; which of them
+    does depends on the multipliers' signs."""
+    single, var = _single_vars(held)
+    values = single & (held.key[:, 2] == 0) & ~held.inside_segments()
+    keep = np.ones(len(held), dtype=bool)
+    spares: dict[int, list[Rows]] = {}
+    basis = span
+    for i in np.nonzero(values)[0]:
+        r = _outside(basis, int(var[i]))
+        size = float(np.linalg.norm(r))
+        if size >= SETTLE_HELD_SPAN:
+            basis = np.column_stack([basis, r / size])
+            continue
+        keep[i] = False
+        if np.linalg.norm(_outside(span, int(var[i]))) >= SETTLE_HELD_SPAN:
+            spares.setdefault(int(var[i]) // form.B, []).append(held.take(np.array([i])))
+    return held.take(keep), pair_free[keep], spares
+
+
+def _held_rates(form: FingerFormulation, z: np.ndarray, span: np.ndarray, held: Rows) -> np.ndarray:
+    """Which of ``held`` are rate rows at knots whose values are held on a bound (by their
+    own value rows, or by the equalities ``span`` and the other held values): such a knot's
+    rate is 0 (the bound holds on both sides of it), a row whose multiplier has either
+    sign."""
+    single, var = _single_vars(held)
+    rate = single & (held.key[:, 2] == SIGN_ROW + 1) & (var % 3 == 1)
+    out = np.zeros(len(held), dtype=bool)
+    if not rate.any():
+        return out
+    basis = _with_values(form, span, held)
+    for i in np.nonzero(rate)[0]:
+        value = int(var[i]) - 1
+        j = (value % form.B) // 3
+        on = min(abs(z[value] - form.lo[j]), abs(z[value] - form.hi[j])) <= SETTLE_ON_BOUND
+        out[i] = on and np.linalg.norm(_outside(basis, value)) < SETTLE_HELD_SPAN
+    return out
 
 
 def _curvature(
