@@ -760,8 +760,8 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
     its key frames go up to 5 mm into them: where `ocp` answers, it keeps every bone out of
     the ball to 1e-6 mm on a 2001-time resampling and keeps the bounds, its key frames moved
     out first. Where the glove's motion goes through the ball (key frames out of it on
-    both sides), the solve fails saying so; any other failure is an expected failure with
-    the counts. (No equality of two solvers is tested here.)"""
+    both sides), the solve fails saying so; no other failure is allowed (the message has
+    the counts). (No equality of two solvers is tested here.)"""
     from ocp_hand.errors import SolverError
     from ocp_hand.methods import solve
     from ocp_hand.objects.measure import penetration
@@ -792,11 +792,10 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
         assert traj.max_bound_violation_deg() <= 1e-9
         assert traj.result.details["objects"]["inside"] >= 1, case
     assert tried - crossed >= 5
-    if failed:
-        pytest.xfail(
-            f"{len(failed)} of {tried} random balls unsolved ({crossed} more with key frames "
-            f"on both sides of the ball, said so); first: {failed[0]}"
-        )
+    assert not failed, (
+        f"{len(failed)} of {tried} random balls unsolved ({crossed} more with key frames "
+        f"on both sides of the ball, said so); first: {failed[0]}"
+    )
 
 
 def _fast_and_ipopt(problem, kf, rescue=True):
@@ -886,13 +885,10 @@ def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path)
 def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
     """100 random balls (25 a chunk) in the index finger's way, its key frames up to 5 mm
     inside: where the fast solver answers, IPOPT on its formulation agrees to 1e-6 deg and
-    1e-8 in the objective; the cases where the fast solver fails (and whether IPOPT's own
-    exchange, the fallback, answers) or they differ more are counted (an expected failure
-    with the counts, as the 3D OCP's random grasps are). Measured: the fast solver answers
-    all 91 whose key frames are on one side of the ball, every one within 1e-6 deg; two
-    differ in the objective by more (1.7e-7 below, 6e-6 above: there IPOPT's answer is
-    4.8e-13 rad past an active bound, within both solvers' tolerance of 1e-12, whose
-    multiplier is about 2e6)."""
+    1e-8 in the objective; a failure counts the cases where the fast solver fails (and
+    whether IPOPT's own exchange, the fallback, answers) or they differ more. Balls with the
+    key frames on both sides (the glove's motion goes through them) fail saying so, and are
+    not compared."""
     from dataclasses import replace
 
     base, kf = _index_only(tmp_path)
@@ -919,11 +915,10 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
     # motion between them stays out of it, and the failure says so
     crossed = [f for f in failed if "on opposite sides of ball" in f[0]]
     failed = [f for f in failed if f not in crossed]
-    if failed or apart:
-        tried = [ok for _, ok in failed if ok is not None]
-        pytest.xfail(
-            f"chunk {chunk}: {compared} compared, {len(apart)} more than 1e-6 deg or 1e-8 apart "
-            f"({apart[:3]}); the fast solver failed on {len(failed)} ({failed[:1]}), IPOPT's "
-            f"exchange answered {sum(tried)} of the {len(tried)} tried; {len(crossed)} with "
-            f"key frames on both sides of the ball"
-        )
+    tried = [ok for _, ok in failed if ok is not None]
+    assert not (failed or apart), (
+        f"chunk {chunk}: {compared} compared, {len(apart)} more than 1e-6 deg or 1e-8 apart "
+        f"({apart[:3]}); the fast solver failed on {len(failed)} ({failed[:1]}), IPOPT's "
+        f"exchange answered {sum(tried)} of the {len(tried)} tried; {len(crossed)} with "
+        f"key frames on both sides of the ball"
+    )

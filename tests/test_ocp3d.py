@@ -171,14 +171,10 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) 
     the grasp on the same formulation, started cold.
 
     Every answer, whichever solver gives it, meets its key frames to 1e-6 mm and its bounds
-    on a dense resampling to 1e-9 deg (asserted). The issue's agreement (every grasp
-    answered by the fast solver, within 1e-6 deg of IPOPT and at most 1e-8 relative above
-    its objective) is counted; where it does not hold the test ends as an expected failure
-    that says how far. Measured on all 200: IPOPT answers every one, and every grasp the
-    fast solver answers agrees with it (the kernel's worst 1.6e-8 deg and 2.5e-12
-    relative); the kernel falls back to IPOPT on 1 (index), the numpy path on 3 (thumb,
-    index, middle): their QPs' dual steps swap two bound rows 1e-5 (segment time) apart at
-    round-off, violations of 1e-12 rad, until the exchange budget runs out."""
+    on a dense resampling to 1e-9 deg. The issue's agreement: every grasp answered by the
+    fast solver without falling back, within 1e-6 deg of IPOPT and at most 1e-8 relative
+    above its objective; a failure says how far, by path. Measured on all 200: the kernel's
+    worst 2.0e-7 deg and 4.4e-11 relative, the numpy path's 1.8e-10 deg and 6.8e-13."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand[finger],)))
     rng = np.random.default_rng(3000 + FINGERS.index(finger))
@@ -212,8 +208,7 @@ def test_fast_equals_ipopt_on_random_3d_grasps(hand3d, finger: str, chunk: int) 
         for kernel, c in count.items()
         if any(c.values())
     ]
-    if short:
-        pytest.xfail(f"{finger}, chunk {chunk}: " + "; ".join(short))
+    assert not short, f"{finger}, chunk {chunk}: " + "; ".join(short)
 
 
 KERNELS = ("numpy", "numba")

@@ -35,12 +35,14 @@ from . import banded
 from .formulation import EXTRA_ROW, SIGN_ROW, FingerFormulation, Rows
 from .objective import angle_weight
 from .tolerances import (
+    CLUSTER_TAU,
     FLAT_GATE,
     FLAT_STEP_TOL,
     FLAT_STEPS,
     MAX_EXCHANGES,
     MAX_MOVES,
     MULTIPLIER_TOL,
+    PING_PONG_SWAPS,
     SEARCH_STEP,
     STEP_TOL,
     TIP_TOL_MM,
@@ -209,11 +211,24 @@ def solve_qp(
     seen: set[tuple[int, ...]] = set()
     moves = 0
     last_ok: tuple[np.ndarray, Rows, np.ndarray] | None = None
+    floor, before_last, last, swaps = VIOLATION_ADD, None, None, 0
     for _ in range(budget):
         slack = cand.apply(z) - cand.rhs if len(cand) else np.zeros(0)
         slack[active] = -np.inf
-        if slack.size == 0 or slack.max() <= VIOLATION_ADD:
-            new = form.new_points(z, cand, VIOLATION_ADD) if search else Rows.empty()
+        if slack.size and slack.max() > floor:
+            # two rows swapping in and out, each pushing the other out at round-off: the
+            # QP is at its floor, and from then on adds only rows violated beyond what an
+            # answer may keep (VIOLATION_TOL; tolerances.PING_PONG_SWAPS)
+            row = (
+                *cand.key[int(np.argmax(slack))].tolist(),
+                float(cand.tau[int(np.argmax(slack))]),
+            )
+            swaps = swaps + 1 if (row == before_last and row != last) else 0
+            before_last, last = last, row
+            if swaps >= PING_PONG_SWAPS and slack.max() <= VIOLATION_TOL:
+                floor = VIOLATION_TOL
+        if slack.size == 0 or slack.max() <= floor:
+            new = form.new_points(z, cand, floor) if search else Rows.empty()
             if len(new) == 0:
                 if not (search and exact) or moves >= MAX_MOVES:
                     stats.touches_settled = not (search and exact)  # moves ran out
@@ -237,7 +252,22 @@ def solve_qp(
             continue
         p = int(np.argmax(slack))
         viol = float(slack[p])
-        state = (p, *sorted(active.tolist())) if cand.key[p, 2] >= EXTRA_ROW else ()
+        bound_row = cand.key[p, 2] < SIGN_ROW and 0.0 < cand.tau[p] < 1.0
+        state = (p, *sorted(active.tolist())) if cand.key[p, 2] >= EXTRA_ROW or bound_row else ()
+        if state and state in seen and bound_row:
+            # a bound row entering the same working set again: rows of a cluster on one
+            # touch, 1e-5 of a segment apart, pushing each other out at round-off. The
+            # cluster becomes one row at the spline's peak next to it
+            seen.clear()
+            stats.cycles_broken += 1
+            merged = _cluster_merged(form, z, cand, active, p)
+            if merged is None:
+                cand, active = _without(cand, active, p)
+            else:
+                cand, active = merged
+                kkt, z, lam, active = start(active)
+                lam_e, mu = lam[:ne], np.maximum(lam[ne:], 0.0)
+            continue
         if state and state in seen:
             # an extra row entering the same working set again: the dual steps between
             # nearly parallel rows (an object's rows microseconds apart on a touch) cycle
@@ -299,6 +329,29 @@ def solve_qp(
         stats.touches_settled = False
         return last_ok
     raise LinAlgError(f"working set did not settle in {budget} exchanges")
+
+
+def _cluster_merged(
+    form: FingerFormulation, z: np.ndarray, cand: Rows, active: np.ndarray, p: int
+) -> tuple[Rows, np.ndarray] | None:
+    """The candidates with bound row ``p``'s cluster (the rows of its segment, joint, order
+    and side within :data:`~ocp_hand.ocp.tolerances.CLUSTER_TAU` of it, segment time)
+    replaced by one active row at the peak of its spline next to ``p`` at ``z``, and the
+    active rows' new indices; None when no peak lies within reach."""
+    key = cand.key[p]
+    seg, joint, order, side = (key[c : c + 1] for c in range(4))
+    u, ok = form.touch_peaks(z, seg, joint, order, side, cand.tau[p : p + 1])
+    if not ok[0]:
+        return None
+    s = np.clip(np.searchsorted(form.ts, u, side="right") - 1, 0, form.K - 2)
+    row = form.point_rows(s, joint, order, side, (u - form.ts[s]) / form.h[s])
+    same = np.all(cand.key[:, :4] == key[:4], axis=1) & (
+        np.abs(cand.tau - cand.tau[p]) <= CLUSTER_TAU
+    )
+    keep = ~same
+    index = np.cumsum(keep) - 1
+    kept = cand.take(keep)
+    return kept.concat(row), np.append(index[active[keep[active]]], len(kept))
 
 
 def _without(cand: Rows, active: np.ndarray, p: int) -> tuple[Rows, np.ndarray]:

@@ -28,6 +28,19 @@ VIOLATION_ADD = 1e-12
 (scaled units for rates and accelerations)."""
 VIOLATION_TOL = 1e-11
 """Largest violation accepted at the end [rad] (1e-11 rad = 6e-10 deg)."""
+PING_PONG_SWAPS = 4
+"""A QP whose most violated row is, this many exchanges in a row, the one that left two
+exchanges before (two bound rows 1e-5 of a segment apart on one touch, each pushing the
+other out at violations of 1e-12 rad) is at its round-off floor: from then on it adds
+only rows violated by more than :data:`VIOLATION_TOL`, the violation an answer may keep
+(the numpy path, :func:`~ocp_hand.ocp.fast.solve_qp`, and the compiled kernel's). Measured
+on the tests' 200 random 3D grasps: without it, such swaps ran out the exchange budget
+on 1 grasp in the kernel and 3 in the numpy path, which then fell back to IPOPT."""
+CLUSTER_TAU = 1e-3
+"""Bound rows of one segment, joint, order and side this close (segment time) form a
+cluster on one touch, which the numpy path's QP makes one row at the peak where its rows
+cycle (:func:`~ocp_hand.ocp.fast.solve_qp`; measured, 4 rows within 1.2e-5 on one of the
+tests' 200 random 3D grasps, one of them violated by 1.7e-11 rad)."""
 MULTIPLIER_TOL = 1e-10
 """A bound row leaves the working set when its multiplier is below minus this."""
 STEP_TOL = 1e-10

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..tolerances import MAX_EXCHANGES, VIOLATION_ADD
+from ..tolerances import MAX_EXCHANGES, PING_PONG_SWAPS, VIOLATION_ADD, VIOLATION_TOL
 from ._jit import _jit
 from .args import BoundArgs, SplineTables
 from .dual import _dual_start, _multipliers
@@ -62,12 +62,20 @@ def _grown(w: QpWork, na: int, n_rows: int) -> QpWork:
 
 @_jit
 def _most_violated(
-    ri: np.ndarray, rf: np.ndarray, ne: int, n_rows: int, act: np.ndarray, na: int, z: np.ndarray
+    ri: np.ndarray,
+    rf: np.ndarray,
+    ne: int,
+    n_rows: int,
+    act: np.ndarray,
+    na: int,
+    z: np.ndarray,
+    floor: float,
 ) -> tuple[int, float]:
     """The most violated candidate row (table rows ``ne`` .. ``n_rows``) that is neither
-    active nor banned, and its violation; (-1, VIOLATION_ADD) when none is violated by
-    more than :data:`~ocp_hand.ocp.tolerances.VIOLATION_ADD`."""
-    p, viol = -1, VIOLATION_ADD
+    active nor banned, and its violation; (-1, floor) when none is violated by more than
+    ``floor`` (:data:`~ocp_hand.ocp.tolerances.VIOLATION_ADD`, or the QP's round-off floor:
+    :func:`solve_qp`)."""
+    p, viol = -1, floor
     for r in range(ne, n_rows):
         if rf[r, BANNED] != 0.0:
             continue
@@ -162,15 +170,17 @@ def _more_points(
     vbuf: np.ndarray,
     lb: np.ndarray,
     stage: StageWork,
+    floor: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """New bound points found on the splines at ``z`` appended to the row table, with
-    their columns (``H^-1 a_r``, or the stagewise view's); returns the tables and the
-    rows now (unchanged when the search finds none)."""
+    """New bound points (violated by more than ``floor``) found on the splines at ``z``
+    appended to the row table, with their columns (``H^-1 a_r``, or the stagewise view's);
+    returns the tables and the rows now (unchanged when the search finds none)."""
     K = pinned.size
     nj = bounds.table.shape[2]
     n = z.size
     before = n_rows
     ri, rf, n_rows = _new_points(
+        floor,
         z,
         ri,
         rf,
@@ -255,8 +265,18 @@ def solve_qp(
         return ri, rf, cols, n_rows, w.act, na, status
     status = NO_SETTLE
     refined = True
+    floor, before_last, last, swaps = VIOLATION_ADD, -1, -1, 0
     for _ in range(budget):
-        p, viol = _most_violated(ri, rf, ne, n_rows, w.act, na, z_new)
+        p, viol = _most_violated(ri, rf, ne, n_rows, w.act, na, z_new, floor)
+        if p >= 0:
+            # two rows swapping in and out, each pushing the other out at round-off: the
+            # QP is at its floor, and from then on adds only rows violated beyond what an
+            # answer may keep (VIOLATION_TOL)
+            swaps = swaps + 1 if (p == before_last and p != last) else 0
+            before_last, last = last, p
+            if swaps >= PING_PONG_SWAPS and viol <= VIOLATION_TOL:
+                floor = VIOLATION_TOL
+                continue
         if p < 0 and not refined:  # the rows hold to round-off, then search again
             _multipliers(w.act, na, ri, rf, cols, zu, w.L, w.lam, z_new, w.work, w.work2, 1, False)
             refined = True
@@ -264,7 +284,7 @@ def solve_qp(
         if p < 0:
             before = n_rows
             ri, rf, cols, n_rows = _more_points(
-                z_new, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, vbuf, lb, stage
+                z_new, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, vbuf, lb, stage, floor
             )
             if n_rows == before:
                 status = CONVERGED

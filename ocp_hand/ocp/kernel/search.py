@@ -21,7 +21,6 @@ from ..tolerances import (
     TOUCH_NEWTON,
     TOUCH_REACH,
     TOUCH_TAU_TOL,
-    VIOLATION_ADD,
     VIOLATION_SCREEN,
 )
 from ._jit import _jit
@@ -419,6 +418,7 @@ violations = _violations
 
 @_jit
 def _new_points(
+    tol: float,
     z: np.ndarray,
     ri: np.ndarray,
     rf: np.ndarray,
@@ -435,9 +435,9 @@ def _new_points(
     vbuf: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Bound rows appended after row ``n_rows`` at ``z``: sign rows for pinned knots on a
-    value bound that the spline leaves outward, else the worst violated point of every
-    (segment, joint, order, side) (as :meth:`FingerFormulation.new_points`). Returns the
-    tables and the new row count."""
+    value bound that the spline leaves outward, else the worst point of every (segment,
+    joint, order, side) violated by more than ``tol`` (as :meth:`FingerFormulation.
+    new_points`). Returns the tables and the new row count."""
     B = 3 * nj
     n_new = n_rows
     for side in (1, -1):
@@ -453,7 +453,7 @@ def _new_points(
                     seg = k if which == 0 else k - 1
                     tau = 0.0 if which == 0 else 1.0
                     sgn = side if which == 0 else -side
-                    if seg < 0 or seg >= K - 1 or not sgn * v > VIOLATION_ADD:
+                    if seg < 0 or seg >= K - 1 or not sgn * v > tol:
                         continue
                     have = False
                     for r in range(first_bound, n_new):
@@ -474,7 +474,7 @@ def _new_points(
         return ri, rf, n_new
     n_v = _violations(z, K, nj, h, pinned, lim, orders, unit, bern, vbuf, False)
     for i in range(n_v):
-        if not vbuf[i, 5] > VIOLATION_ADD:
+        if not vbuf[i, 5] > tol:
             continue
         seg = int(vbuf[i, 0])
         tau = vbuf[i, 4]
