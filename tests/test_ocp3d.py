@@ -215,6 +215,41 @@ KERNELS = ("numpy", "numba")
 """The fast solver's two paths, each held to IPOPT on the same grasps."""
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_an_abduction_the_fingertip_holds_on_its_bound_leaves_it_with_rate_zero(
+    hand3d, kernel
+) -> None:
+    """The fifth random grasp of the index finger: its key frames' fingertips put the
+    abduction on its lower bound at one key frame and on its upper at another. The
+    fingertip alone fixes a 3D finger's abduction (``held_values``: at every fingertip key
+    frame, and no flexion joint but at the pinned first one), so the spline meets those
+    bounds only with its rate 0 at those knots (two, between segments): the settled answer has it so, and meets
+    IPOPT's (before, the touch sat 2.5e-6 from the knot and both answers rested on rows
+    1e-12 rad past the bound, 1.8e-7 apart in the objective)."""
+    problem, _ = hand3d
+    sub = replace(problem, hand=Hand((problem.hand["index"],)))
+    rng = np.random.default_rng(3000 + FINGERS.index("index"))
+    for _ in range(5):
+        kf, opts = random_grasp_3d(rng, sub, "index")
+    opts = replace(opts, kernel=kernel)
+    sol = build(sub, opts).solve(kf)
+    f = sol.fingers["index"]
+    form = f.form
+    held = form.held_values(f.z)
+    assert held[:, 0].all()  # the abduction, at every knot
+    assert held[0].all() and not held[1:, 1:].any()  # the pinned first key frame only
+    zz = f.z.reshape(form.K, form.nj, 3)
+    on = np.isclose(zz[:, 0, 0], form.lo[0], rtol=0, atol=1e-12) | np.isclose(
+        zz[:, 0, 0], form.hi[0], rtol=0, atol=1e-12
+    )
+    inner = on[1:-1]  # a knot between two segments; the ends are met from one side
+    assert inner.sum() == 2
+    np.testing.assert_allclose(zz[1:-1, 0, 1][inner], 0.0, atol=1e-12)
+    assert f.touches_settled and sol.fallbacks == 0
+    deg, rel = ipopt_gap(sub, kf, sol, opts)
+    assert deg <= 1e-6 and rel <= 1e-8
+
+
 # ----------------------------------------------------------------------------- input
 def _planar_file(tmp_path: Path) -> Path:
     p = tmp_path / "planar.csv"

@@ -9,6 +9,8 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ocp_hand.model import fk_expression
 from ocp_hand.ocp import build, ipopt, touches
@@ -180,3 +182,26 @@ def test_tracking_is_not_settled_away(paper_problem, block, index):
     plain = build(paper_problem, opts).solve(kf)
     assert tracked.fingers["index"].solver == "ipopt"
     assert np.abs(tracked.sample("index", t) - plain.sample("index", t)).max() > 1e-5
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    vectors=st.lists(st.lists(st.integers(-3, 3), min_size=3, max_size=3), min_size=0, max_size=4),
+    target=st.lists(st.integers(-3, 3), min_size=3, max_size=3),
+)
+def test_a_non_negative_combination_is_found_where_linprog_finds_one(vectors, target) -> None:
+    """``_in_cone`` (which joints on bounds hold another, by Farkas' lemma) against
+    scipy's linear programming on ``A lam = target, lam >= 0``; integer vectors, so that
+    membership is exact."""
+    from scipy.optimize import linprog
+
+    from ocp_hand.ocp.formulation import _in_cone
+
+    vecs = [np.array(v, dtype=float) for v in vectors]
+    t = np.array(target, dtype=float)
+    if vecs:
+        lp = linprog(np.zeros(len(vecs)), A_eq=np.column_stack(vecs), b_eq=t, bounds=(0, None))
+        want = lp.status == 0
+    else:
+        want = not t.any()
+    assert _in_cone(t, vecs) == want

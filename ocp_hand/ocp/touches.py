@@ -212,10 +212,8 @@ def _one_row_an_unknown(rows: Rows) -> tuple[Rows, np.ndarray]:
     those kept have a multiplier of either sign: a knot's rate held from both segments
     that meet there, ``v <= 0`` at one's end and ``-v <= 0`` at the other's start, is the
     equality ``v = 0`` (two rows of it would make the KKT matrix singular)."""
-    nonzero = rows.coef != 0.0
-    single = nonzero.sum(axis=1) == 1
-    col = np.argmax(nonzero, axis=1)
-    var = rows.idx[np.arange(len(rows)), col]
+    single, var = _single_vars(rows)
+    col = np.argmax(rows.coef != 0.0, axis=1)
     sign = np.sign(rows.coef[np.arange(len(rows)), col])
     keep = np.ones(len(rows), dtype=bool)
     free = np.zeros(len(rows), dtype=bool)
@@ -305,11 +303,12 @@ def _touches_at_held_knots(
             basis = np.column_stack([basis, r / size])
     if not at_knot.any():
         return at_knot, Rows.empty()
-    i = np.nonzero(at_knot)[0]
-    k = knot[i]
-    seg, tau = np.minimum(k, last), (k > last).astype(float)  # the last knot: its segment's end
-    rates = form.point_rows(seg, joint[i], np.full(i.size, SIGN_ROW + 1), np.ones_like(i), tau)
-    return at_knot, rates.concat(form.point_rows(seg, joint[i], order[i], side[i], tau))
+    which = np.nonzero(at_knot)[0]
+    knots = knot[which]
+    seg, tau = np.minimum(knots, last), (knots > last).astype(float)  # the last: its end
+    j, n = joint[which], which.size
+    rates = form.point_rows(seg, j, np.full(n, SIGN_ROW + 1), np.ones(n, dtype=int), tau)
+    return at_knot, rates.concat(form.point_rows(seg, j, order[which], side[which], tau))
 
 
 def _independent_values(
