@@ -120,14 +120,14 @@ def settle(
     ts, h, last = form.ts, form.h, form.K - 2
     n_fixed = len(form.eq_fixed)
     # rows at knots stay; touches next to a knot that the equalities hold go onto it
-    span = _span(form, form.eq_fixed.concat(form.tip_rows(z)[0]))
+    spans = _KnotSpans(form, form.eq_fixed.concat(form.tip_rows(z)[0]))
     held, pair_free = _one_row_an_unknown(working.take(~inner))
-    at_knot, knot_rows = _touches_at_held_knots(form, span, held, joint, order, side, u)
+    at_knot, knot_rows = _touches_at_held_knots(form, spans, held, joint, order, side, u)
     if at_knot.any():
         held, pair_free = _one_row_an_unknown(held.concat(knot_rows))
         joint, order, side, u = joint[~at_knot], order[~at_knot], side[~at_knot], u[~at_knot]
-    held, pair_free, spares = _independent_values(form, span, held, pair_free)
-    free_sign = pair_free | _held_rates(form, z, span, held)
+    held, pair_free, spares = _independent_values(form, spans, held, pair_free)
+    free_sign = pair_free | _held_rates(form, z, spans, held)
     held_knots = int(free_sign.sum() - pair_free.sum())
     mu = np.zeros(u.size)
     lam_tip = np.zeros(0)
@@ -153,7 +153,10 @@ def settle(
             return None
         lam_tip = lam[n_fixed : len(eq)]
         mu_held, mu = lam[len(eq) : len(eq) + len(held)], lam[len(eq) + len(held) :]
-        u_new, ok = peak(z_new, s, joint, order, side, tau) if u.size else (u, mu > 0)
+        if u.size:
+            u_new, ok = peak(z_new, s, joint, order, side, tau)
+        else:  # every touch held at a knot
+            u_new, ok = u, np.ones(0, dtype=bool)
         for _ in range(SETTLE_HALVINGS):  # a step that takes a touch's peak away: shorter
             if ok.all():
                 break
@@ -186,7 +189,8 @@ def settle(
             if spares.get(knot):  # another value row holds that knot in its place
                 held = held.concat(spares[knot].pop())
                 pair_free = np.append(pair_free, False)
-            free_sign = pair_free | _held_rates(form, z, span, held)
+            free_sign = pair_free | _held_rates(form, z, spans, held)
+            held_knots = int(free_sign.sum() - pair_free.sum())
         else:
             stay = np.arange(u.size) != worst_touch
             joint, order, side, u, mu = joint[stay], order[stay], side[stay], u[stay], mu[stay]
@@ -234,40 +238,56 @@ def _single_vars(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     return nonzero.sum(axis=1) == 1, rows.idx[np.arange(len(rows)), col]
 
 
-def _span(form: FingerFormulation, eq: Rows) -> np.ndarray:
-    """An orthonormal basis (columns, in the unknowns' space) of the rows ``eq``."""
-    dense = np.zeros((len(eq), form.n))
-    np.add.at(
-        dense, (np.repeat(np.arange(len(eq)), eq.idx.shape[1]), eq.idx.ravel()), eq.coef.ravel()
-    )
-    if not len(eq):
-        return np.zeros((form.n, 0))
-    _, sv, vt = np.linalg.svd(dense, full_matrices=False)
-    return vt[sv > sv[0] * 1e-12].T
+class _KnotSpans:
+    """The equalities at each knot, in that knot's value coordinates (one a joint): a key
+    frame's fingertip rows and a pinned key frame's rows each hold the values of one knot,
+    so whether a value is held comes down to a test in ``nj`` dimensions. Rows over more
+    than one knot's values (none in this formulation) are left out, which can only find
+    fewer values held."""
+
+    def __init__(self, form: FingerFormulation, eq: Rows) -> None:
+        self.form = form
+        self._rows: dict[int, list[np.ndarray]] = {}
+        nz = eq.coef != 0.0
+        for r in range(len(eq)):
+            var = eq.idx[r][nz[r]]
+            k, local = np.divmod(var, form.B)
+            if var.size == 0 or np.any(k != k[0]) or np.any(local % 3 != 0):
+                continue
+            row = np.zeros(form.nj)
+            np.add.at(row, local // 3, eq.coef[r][nz[r]])
+            self._rows.setdefault(int(k[0]), []).append(row)
+
+    def outside(self, k: int, joint: int, also: list[int] | tuple[int, ...] = ()) -> float:
+        """How far the unit row on knot ``k``'s value of ``joint`` lies outside the span of
+        that knot's equalities and the unit rows on the values of the joints ``also``."""
+        cols = list(self._rows.get(k, ()))
+        for j in also:
+            e = np.zeros(self.form.nj)
+            e[j] = 1.0
+            cols.append(e)
+        e = np.zeros(self.form.nj)
+        e[joint] = 1.0
+        if not cols:
+            return 1.0
+        u, sv, _ = np.linalg.svd(np.column_stack(cols), full_matrices=False)
+        basis = u[:, sv > sv[0] * 1e-12]
+        return float(np.linalg.norm(e - basis @ (basis.T @ e)))
 
 
-def _outside(basis: np.ndarray, var: int) -> np.ndarray:
-    """The part of the unit row on unknown ``var`` outside the span of ``basis``."""
-    e = np.zeros(basis.shape[0])
-    e[var] = 1.0
-    return e - basis @ (basis.T @ e)
-
-
-def _with_values(form: FingerFormulation, span: np.ndarray, rows: Rows) -> np.ndarray:
-    """``span`` widened by the value rows at knots among ``rows``."""
+def _value_rows(form: FingerFormulation, rows: Rows) -> dict[int, list[int]]:
+    """The joints whose values at a knot ``rows`` hold by a row of their own, by knot."""
     single, var = _single_vars(rows)
     values = single & (rows.key[:, 2] == 0) & ~rows.inside_segments()
-    e = np.zeros((form.n, int(values.sum())))
-    e[var[values], np.arange(e.shape[1])] = 1.0
-    if not e.size:
-        return span
-    u, sv, _ = np.linalg.svd(np.column_stack([span, e]), full_matrices=False)
-    return u[:, sv > 1e-10]  # the columns are unit vectors: a rank of round-off
+    out: dict[int, list[int]] = {}
+    for v in var[values]:
+        out.setdefault(int(v) // form.B, []).append(int(v) % form.B // 3)
+    return out
 
 
 def _touches_at_held_knots(
     form: FingerFormulation,
-    span: np.ndarray,
+    spans: _KnotSpans,
     held: Rows,
     joint: np.ndarray,
     order: np.ndarray,
@@ -279,7 +299,7 @@ def _touches_at_held_knots(
 
     A value touch within :data:`~ocp_hand.ocp.tolerances.SETTLE_AT_KNOT` (of a segment) of
     a knot is taken there when the knot's value is in the span of the equalities
-    (``span``), the ``held`` rows' values at knots and the knot's other touching values
+    (``spans``), the ``held`` rows' values at that knot and the knot's other touching values
     (its part outside them below :data:`~ocp_hand.ocp.tolerances.SETTLE_HELD_SPAN`): that
     knot cannot leave its bound, and every touch next to it is taken there. Each becomes
     its value row and its rate row at the knot (:func:`_held_rates` holds the rate at 0).
@@ -290,17 +310,15 @@ def _touches_at_held_knots(
     at_knot = np.zeros(u.size, dtype=bool)
     if not near.any():
         return at_knot, Rows.empty()
-    base = _with_values(form, span, held)
+    values = _value_rows(form, held)
     for k in np.unique(knot[near]):
         sel = np.nonzero(near & (knot == k))[0]
-        basis = base
+        also = list(values.get(int(k), ()))
         for i in sel:
-            r = _outside(basis, int(form.var(k, joint[i], 0)))
-            size = float(np.linalg.norm(r))
-            if size < SETTLE_HELD_SPAN:
+            if spans.outside(int(k), int(joint[i]), also) < SETTLE_HELD_SPAN:
                 at_knot[sel] = True
                 break
-            basis = np.column_stack([basis, r / size])
+            also.append(int(joint[i]))
     if not at_knot.any():
         return at_knot, Rows.empty()
     which = np.nonzero(at_knot)[0]
@@ -312,10 +330,10 @@ def _touches_at_held_knots(
 
 
 def _independent_values(
-    form: FingerFormulation, span: np.ndarray, held: Rows, pair_free: np.ndarray
+    form: FingerFormulation, spans: _KnotSpans, held: Rows, pair_free: np.ndarray
 ) -> tuple[Rows, np.ndarray, dict[int, list[Rows]]]:
     """``held`` with its value rows at knots cut to ones independent of the equalities
-    (``span``) and of each other, ``pair_free`` cut alike, and the rows cut that may hold a
+    (``spans``) and of each other, ``pair_free`` cut alike, and the rows cut that may hold a
     knot in a kept one's place, by knot: a value row in the span of the equalities and the
     kept ones, but not of the equalities alone (two joints on their bounds whose
     combination the fingertip fixes), holds the knot as well as the kept one; which of them
@@ -324,22 +342,23 @@ def _independent_values(
     values = single & (held.key[:, 2] == 0) & ~held.inside_segments()
     keep = np.ones(len(held), dtype=bool)
     spares: dict[int, list[Rows]] = {}
-    basis = span
+    kept: dict[int, list[int]] = {}
     for i in np.nonzero(values)[0]:
-        r = _outside(basis, int(var[i]))
-        size = float(np.linalg.norm(r))
-        if size >= SETTLE_HELD_SPAN:
-            basis = np.column_stack([basis, r / size])
+        k, j = int(var[i]) // form.B, int(var[i]) % form.B // 3
+        if spans.outside(k, j, kept.get(k, ())) >= SETTLE_HELD_SPAN:
+            kept.setdefault(k, []).append(j)
             continue
         keep[i] = False
-        if np.linalg.norm(_outside(span, int(var[i]))) >= SETTLE_HELD_SPAN:
-            spares.setdefault(int(var[i]) // form.B, []).append(held.take(np.array([i])))
+        if spans.outside(k, j) >= SETTLE_HELD_SPAN:
+            spares.setdefault(k, []).append(held.take(np.array([i])))
     return held.take(keep), pair_free[keep], spares
 
 
-def _held_rates(form: FingerFormulation, z: np.ndarray, span: np.ndarray, held: Rows) -> np.ndarray:
+def _held_rates(
+    form: FingerFormulation, z: np.ndarray, spans: _KnotSpans, held: Rows
+) -> np.ndarray:
     """Which of ``held`` are rate rows at knots whose values are held on a bound (by their
-    own value rows, or by the equalities ``span`` and the other held values): such a knot's
+    own value rows, or by the equalities ``spans`` and the other held values): such a knot's
     rate is 0 (the bound holds on both sides of it), a row whose multiplier has either
     sign."""
     single, var = _single_vars(held)
@@ -347,12 +366,12 @@ def _held_rates(form: FingerFormulation, z: np.ndarray, span: np.ndarray, held: 
     out = np.zeros(len(held), dtype=bool)
     if not rate.any():
         return out
-    basis = _with_values(form, span, held)
+    values = _value_rows(form, held)
     for i in np.nonzero(rate)[0]:
         value = int(var[i]) - 1
-        j = (value % form.B) // 3
+        k, j = value // form.B, value % form.B // 3
         on = min(abs(z[value] - form.lo[j]), abs(z[value] - form.hi[j])) <= SETTLE_ON_BOUND
-        out[i] = on and np.linalg.norm(_outside(basis, value)) < SETTLE_HELD_SPAN
+        out[i] = on and spans.outside(k, j, values.get(k, ())) < SETTLE_HELD_SPAN
     return out
 
 
