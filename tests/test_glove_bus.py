@@ -126,6 +126,10 @@ LOGGER = (
     'sys.argv[0] = "can.logger"; runpy.run_module("can.logger", run_name="__main__")\''
 )
 """``python -m can.logger``, with Ctrl-C restored (a shell's background job ignores it)."""
+WAIT_FOR_FILE = "for _ in $(seq 300); do [ -e {path} ] && break; sleep 0.1; done"
+"""Shell that waits (up to 30 s) for a recorder's output file: ``glove record`` opens the
+bus before it makes the file, so a frame sent after this is heard (a fixed sleep let a
+start-up slowed by a busy machine miss the whole simulation)."""
 NETNS_SETUP = (
     "set -e; ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo"
 )
@@ -154,7 +158,7 @@ def test_a_killed_recorder_keeps_all_but_the_last_100_ms(tmp_path, sig, suffix):
         f"""
         {OCP} glove record --interface udp_multicast --channel {GROUP} -o rec{suffix} &
         REC=$!
-        sleep 1.0
+        {WAIT_FOR_FILE.format(path="rec" + suffix)}
         {OCP} glove simulate paper.csv --interface udp_multicast --channel {GROUP} \\
             --duration 4 --summary-json sim.json &
         SIM=$!
