@@ -125,8 +125,8 @@ ROOT_POLISH = 4
 
 SETTLE_NEWTON_STEPS = 40
 """Newton steps at most, rows leaving the active set included. Measured on the tests' 200
-random 3D grasps, both paths of the fast solver (81 settlings, every one converged): 2-9
-steps on 74, 11-28 on 7."""
+random 3D grasps, both paths of the fast solver (60 settlings of the 400 solves, every one
+converged, 27 with a knot's rate held): 2-9 steps on 54, 11-28 on 6."""
 SETTLE_STEP_TOL = 1e-13
 """Converged when no unknown (scaled) changes by more than this in a step and no touch
 moves by more than :data:`SETTLE_PEAK_TOL`."""
