@@ -128,8 +128,8 @@ LOGGER = (
 """``python -m can.logger``, with Ctrl-C restored (a shell's background job ignores it)."""
 WAIT_FOR_FILE = "for _ in $(seq 300); do [ -e {path} ] && break; sleep 0.1; done"
 """Shell that waits (up to 30 s) for a recorder's output file: ``glove record`` opens the
-bus before it makes the file, so a frame sent after this is heard (a fixed sleep let a
-start-up slowed by a busy machine miss the whole simulation)."""
+bus before it makes the file, so a frame sent after this is heard, however long a busy
+machine takes to start it."""
 NETNS_SETUP = (
     "set -e; ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo"
 )

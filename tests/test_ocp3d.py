@@ -224,8 +224,7 @@ def test_an_abduction_the_fingertip_holds_on_its_bound_leaves_it_with_rate_zero(
     fingertip alone fixes a 3D finger's abduction (``held_values``: at every fingertip key
     frame, and no flexion joint but at the pinned first one), so the spline meets those
     bounds only with its rate 0 at those knots (two, between segments): the settled answer
-    has it so, and meets IPOPT's (before, the touch sat 2.5e-6 from the knot and both
-    answers rested on rows 1e-12 rad past the bound, 1.8e-7 apart in the objective)."""
+    has it so, and meets IPOPT's."""
     problem, _ = hand3d
     sub = replace(problem, hand=Hand((problem.hand["index"],)))
     rng = np.random.default_rng(3000 + FINGERS.index("index"))

@@ -215,19 +215,18 @@ def solve_qp(
     for _ in range(budget):
         slack = cand.apply(z) - cand.rhs if len(cand) else np.zeros(0)
         slack[active] = -np.inf
-        if slack.size and slack.max() > floor:
+        p = int(np.argmax(slack)) if slack.size else -1
+        viol = float(slack[p]) if slack.size else -np.inf
+        if viol > floor:
             # two rows swapping in and out, each pushing the other out at round-off: the
             # QP is at its floor, and from then on adds only rows violated beyond what an
             # answer may keep (VIOLATION_TOL; tolerances.PING_PONG_SWAPS)
-            row = (
-                *cand.key[int(np.argmax(slack))].tolist(),
-                float(cand.tau[int(np.argmax(slack))]),
-            )
+            row = (*cand.key[p].tolist(), float(cand.tau[p]))
             swaps = swaps + 1 if (row == before_last and row != last) else 0
             before_last, last = last, row
-            if swaps >= PING_PONG_SWAPS and slack.max() <= VIOLATION_TOL:
+            if swaps >= PING_PONG_SWAPS and viol <= VIOLATION_TOL:
                 floor = VIOLATION_TOL
-        if slack.size == 0 or slack.max() <= floor:
+        if viol <= floor:
             new = form.new_points(z, cand, floor) if search else Rows.empty()
             if len(new) == 0:
                 if not (search and exact) or moves >= MAX_MOVES:
@@ -250,8 +249,6 @@ def solve_qp(
                 continue
             cand = cand.concat(new)
             continue
-        p = int(np.argmax(slack))
-        viol = float(slack[p])
         bound_row = cand.key[p, 2] < SIGN_ROW and 0.0 < cand.tau[p] < 1.0
         state = (p, *sorted(active.tolist())) if cand.key[p, 2] >= EXTRA_ROW or bound_row else ()
         if state and state in seen and bound_row:

@@ -698,10 +698,10 @@ class FingerFormulation:
 
         Free knots get no sign rows: measured, they can hold a knot on its bound when the
         optimum leaves it (0.8 % worse objective on one of 200 random grasps); the points
-        converge without them. A knot the fingertip holds gets them: without, the points
-        next to it converge on it one more each round, and IPOPT failed on 6 of the tests'
-        200 random 3D grasps that it answers with them (its exchange out of rounds on 5,
-        its restoration phase on 1)."""
+        converge without them. A knot the fingertip holds gets them: otherwise the points
+        next to it converge on it one more each round (measured with them left out: IPOPT
+        fails on 6 of the tests' 200 random 3D grasps, its exchange out of rounds on 5, its
+        restoration phase on 1)."""
         signs = self.knot_sign_rows(z, have, tol)
         if len(signs):
             return signs

@@ -34,8 +34,8 @@ exchanges before (two bound rows 1e-5 of a segment apart on one touch, each push
 other out at violations of 1e-12 rad) is at its round-off floor: from then on it adds
 only rows violated by more than :data:`VIOLATION_TOL`, the violation an answer may keep
 (the numpy path, :func:`~ocp_hand.ocp.fast.solve_qp`, and the compiled kernel's). Measured
-on the tests' 200 random 3D grasps: without it, such swaps ran out the exchange budget
-on 1 grasp in the kernel and 3 in the numpy path, which then fell back to IPOPT."""
+on the tests' 200 random 3D grasps with it left out: such swaps run out the exchange
+budget on 1 grasp in the kernel and 3 in the numpy path, which then fall back to IPOPT."""
 CLUSTER_TAU = 1e-3
 """Bound rows of one segment, joint, order and side this close (segment time) form a
 cluster on one touch, which the numpy path's QP makes one row at the peak where its rows
