@@ -798,8 +798,13 @@ def test_random_balls_in_the_index_finger_s_way_are_kept_out_of_everywhere(tmp_p
     )
 
 
-def _fast_and_ipopt(problem, kf, rescue=True):
-    """Per finger that needs object rows: the fast solver's answer with its exchange, and
+FAST_PATHS = ("kernel", "numpy")
+"""The fast solver's exchange with objects: in the compiled kernel, or in numpy."""
+
+
+def _fast_and_ipopt(problem, kf, rescue=True, path="kernel"):
+    """Per finger that needs object rows: the fast solver's answer with its exchange (by
+    ``path``, :data:`FAST_PATHS`; the kernel's asserted to be the one answering), and
     IPOPT's on the same formulation (the fast solver's final object rows and pins, its
     bound rows and any bound point IPOPT's answer then breaks) from the same object-free
     start; their largest angle difference on a 2001-time
@@ -816,6 +821,7 @@ def _fast_and_ipopt(problem, kf, rescue=True):
         contact_rate_rows,
         contacts_met,
         ipopt_once,
+        kernel_takes,
         pinned_at_contacts,
         solve_with_objects,
         violations,
@@ -827,7 +833,8 @@ def _fast_and_ipopt(problem, kf, rescue=True):
                                    problem.objects, problem.contacts,
                                    problem.phalanx_radius_mm)  # fmt: skip
     free = replace(problem, objects=(), contacts=())  # the object-free answer: the start
-    sol = OcpSolver(free, problem.ocp).solve(kf)
+    solver = OcpSolver(free, problem.ocp)
+    sol = solver.solve(kf)
     objs, cons, radii_over = problem.objects, problem.contacts, problem.phalanx_radius_mm
     out = {}
     for name, fs in sol.fingers.items():
@@ -835,8 +842,13 @@ def _fast_and_ipopt(problem, kf, rescue=True):
         if not violations(fs.form, fs.z, objs, radii) and contacts_met(fs.form, fs.z, objs, cons,
                                                                         radii):  # fmt: skip
             continue
+        shape = solver.kernel_shape(fs.form) if path == "kernel" else None
+        if path == "kernel":
+            assert shape is not None
         zf, wf, rows, st = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
-                                              solver="fast")  # fmt: skip
+                                              solver="fast", shape=shape)  # fmt: skip
+        if st.converged and path == "kernel" and kernel_takes(fs.form, objs):
+            assert "(compiled)" in st.message, st.message
         if not st.converged:
             fallback = None
             crossed = report.crossing_line(name)
@@ -863,17 +875,19 @@ def _fast_and_ipopt(problem, kf, rescue=True):
     return out
 
 
+@pytest.mark.parametrize("fast_path", FAST_PATHS)
 @pytest.mark.parametrize("path", [HANDRAIL, PINCH, HANDED], ids=["handrail", "pinch", "handed"])
-def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path):
-    """The fast solver with the object rows linearised and IPOPT with them as CasADi
-    expressions, on one formulation (the fast solver's rows) from the same start, on the
-    shipped object problems: the same answer to 1e-6 deg and the same objective to 1e-8
-    (relative), every finger that needs the rows (measured: 3e-8 deg at most)."""
+def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path, fast_path):
+    """The fast solver with the object rows linearised (its exchange in the compiled kernel
+    and in numpy) and IPOPT with them as CasADi expressions, on one formulation (the fast
+    solver's rows) from the same start, on the shipped object problems: the same answer to
+    1e-6 deg and the same objective to 1e-8 (relative), every finger that needs the rows
+    (measured: 3e-8 deg at most)."""
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
 
     problem = load_problem(path)
-    got = _fast_and_ipopt(problem, load_keyframes(problem))
+    got = _fast_and_ipopt(problem, load_keyframes(problem), path=fast_path)
     assert got, "no finger needed the rows"
     for name, (diff, rel, status) in got.items():
         assert diff is not None, (name, rel)
@@ -881,8 +895,9 @@ def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path)
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fast_path", FAST_PATHS)
 @pytest.mark.parametrize("chunk", range(4))
-def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
+def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk, fast_path):
     """100 random balls (25 a chunk) in the index finger's way, its key frames up to 5 mm
     inside: where the fast solver answers, IPOPT on its formulation agrees to 1e-6 deg and
     1e-8 in the objective; a failure counts the cases where the fast solver fails (and
@@ -902,7 +917,8 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk):
         ball = one[0]
         placed += 1
         # IPOPT's own exchange costs seconds a case: tried on the first two failures only
-        got = _fast_and_ipopt(replace(base, objects=(ball,)), kf, rescue=len(failed) < 2)
+        got = _fast_and_ipopt(replace(base, objects=(ball,)), kf, rescue=len(failed) < 2,
+                              path=fast_path)  # fmt: skip
         for diff, rel, extra in got.values():
             if diff is None:
                 failed.append((rel, extra))

@@ -43,7 +43,8 @@ import numpy as np
 from .._casadi import IPOPT_LOCK
 from ..errors import InputError, unknown_name
 from ..kinematics import chain_arrays, chain_expression
-from ..objects.distance import golden_min
+from ..objects.distance import _SETTINGS as _SEGMENT_SETTINGS
+from ..objects.distance import _shape_args, golden_min
 from ..objects.scene import (
     Contact,
     GraspObject,
@@ -54,37 +55,25 @@ from ..objects.scene import (
     object_distances,
 )
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
+from .compiled import ShapeData
 from .fast import solve_finger
 from .formulation import EXTRA_ROW, FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
 from .spline import TIME_SCALE_S, _unit_coefficients
-from .tolerances import MAX_ROUNDS, VIOLATION_ADD
+from .tolerances import (
+    BESIDE_MIN_S,
+    JOINT_SAME_S,
+    MAX_ROUNDS,
+    OBJECT_ADD_MM,
+    REFINE_BELOW_MM,
+    ROW_SCALE,
+    SEARCH_SAMPLES,
+    TIME_GOLDEN_ITERATIONS,
+    VIOLATION_ADD,
+)
 
-SEARCH_SAMPLES = 24
-"""Times searched in each knot interval before the worst is refined."""
-
-REFINE_BELOW_MM = 1.0
-"""A bone whose sampled distance to an object is below this in a knot interval has its worst
-time there refined (golden section between the samples next to its sampled worst) [mm]."""
-
-TIME_GOLDEN_ITERATIONS = 26
-"""Golden-section steps of a bone's worst time between two samples: the bracket (two
-sample spacings, 6.7 ms at key frames 80 ms apart) shrinks to 0.618^26 ~ 4e-6 of it, 2.6e-8 s,
-where the depth, quadratic at its worst, is off by 4e-11 mm (a four-hundredth of
-:data:`OBJECT_ADD_MM`) at a curvature of 1e5 mm/s^2 (measured within 2 mm of the objects
-on the shipped object problems' answers: 3.2e3 at most)."""
-
-BESIDE_MIN_S = 1e-6
-"""Rows beside a new one are added only this far from it or more [s]: closer, they are the
-same row to the solvers (nearly parallel rows, which the fast solver's working set has to
-tell apart)."""
 SOLVERS: tuple[str, ...] = ("auto", "fast", "ipopt")
 """Who solves a finger with object rows: ``auto`` the fast solver, IPOPT where it fails."""
-OBJECT_ADD_MM = 1e-7
-"""A bone deeper than this in an object at its worst point gets a row [mm]: a tenth of the
-penetration allowed (1e-6 mm). Rows converge on a touch about as the square root of it (a
-spline's distance is quadratic at its least), so a smaller one puts rows ever closer and
-ever more alike."""
 
 _EPS = 1e-30
 """Inside a square root of a sum of squares that can be 0 (its derivative there)."""
@@ -273,11 +262,6 @@ def violations(
     return _one_at_each_joint(found)
 
 
-JOINT_SAME_S = 1e-6
-"""Two worst points at one joint (the distal end of one bone, the proximal end of the next)
-this close in time [s] are one point."""
-
-
 def _one_at_each_joint(
     found: list[tuple[float, int, int, float, float]],
 ) -> list[tuple[float, int, int, float, float]]:
@@ -415,9 +399,6 @@ GRADIENT_STEP_RAD = 1e-6
 """Central-difference step of an object row's gradient in the joint angles [rad]."""
 CONTACT_RATE_ROW = EXTRA_ROW + 1
 """The order column of a contact knot's rate inequality (:func:`contact_rate_rows`)."""
-ROW_SCALE = 1e-3
-"""The fast solver's object rows are in metres (mm times this): their gradients then
-have the size of the bound rows' (rad), for the working set's tolerances."""
 
 
 def row_values(
@@ -609,12 +590,16 @@ def solve_with_objects(
     contacts: tuple[Contact, ...],
     radii_override: dict[str, list[float]] | None = None,
     solver: str = "auto",
+    shape: ShapeData | None = None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """One finger with the object rows and the contacts pinned (see the module docstring),
     from ``z0`` and the bound rows ``points``; ``z0`` itself (no round, ``stats.rounds ==
     0``) where it goes into no object and meets every contact. ``solver`` (:data:`SOLVERS`):
     the fast solver, then IPOPT where it fails (``auto``), or only one of them; IPOPT one
-    finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`)."""
+    finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`). The fast
+    solver's exchange runs in the compiled kernel (:func:`kernel_exchange`) where it takes
+    the finger (:func:`kernel_takes`) and ``shape`` (the key-frame shape's Hessian factor)
+    is given, else (or where it fails) in numpy."""
     for o in objects:
         check_ocp_shape(o.shape)  # a mesh: one line, before work
     radii = bone_radii(form.finger, radii_override)
@@ -633,9 +618,17 @@ def solve_with_objects(
                              "contacts (stay = true); solver auto or ipopt")  # fmt: skip
         solver = "ipopt"
     fast = None
-    if solver != "ipopt":
+    if solver != "ipopt" and shape is not None and kernel_takes(form, objects):
+        fast = kernel_exchange(form, z0, points, objects, contacts, radii, shape)
+        if fast[3].converged:
+            return fast
+    if solver != "ipopt" and (fast is None or not fast[3].converged):
+        failed = fast
         fast = _exchange("fast", _fast_step(objects, radii), form, z0, points, objects,
                          contacts, radii, found)  # fmt: skip
+        if failed is not None:
+            fast[3].message += f" (the compiled kernel's: {failed[3].message})"
+            fast[3].wall_s += failed[3].wall_s
         if fast[3].converged or solver == "fast":
             return fast
     with IPOPT_LOCK:
@@ -645,6 +638,131 @@ def solve_with_objects(
         out[3].message += f" (the fast solver's: {fast[3].message})"
         out[3].wall_s += fast[3].wall_s
     return out
+
+
+def kernel_takes(form: FingerFormulation, objects: tuple[GraspObject, ...]) -> bool:
+    """Whether the compiled kernel's exchange (:func:`kernel_exchange`) takes this finger:
+    a 3D finger of up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS` key frames (the multiplier
+    view), objects fixed in the palm frame, of closed-form shapes."""
+    from .kernel import MAX_KNOTS  # numba, as the compiled path's
+
+    return (
+        form.finger.chain is not None
+        and form.K <= MAX_KNOTS
+        and form.tip_keys.size + int(form.pinned.sum()) == form.K
+        and not any(o.moves for o in objects)
+        and all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects)
+    )
+
+
+def _scene(objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray) -> Any:
+    """The objects and the finger's capsules as the kernel takes them
+    (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`)."""
+    from .kernel import ObjectArgs
+
+    kinds, prms = [], np.zeros((len(objects), 3))
+    for i, o in enumerate(objects):
+        assert isinstance(o.shape, (Sphere, Capsule, Cylinder, Box))
+        kind, prm = _shape_args(o.shape)
+        kinds.append(kind)
+        prms[i, : prm.size] = prm
+    return ObjectArgs(
+        np.asarray(kinds, dtype=np.int64),
+        prms,
+        np.ascontiguousarray([o.rotation for o in objects], dtype=float).reshape(-1, 3, 3),
+        np.asarray([o.position_mm for o in objects], dtype=float).reshape(-1, 3),
+        np.ascontiguousarray(radii, dtype=float),
+        np.ascontiguousarray(owned, dtype=np.int64),
+        _SEGMENT_SETTINGS,
+    )
+
+
+def _linear_arrays(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """Linear rows of six unknowns as the kernel takes them: unknowns (m, 6), and the
+    coefficients with the right-hand side (m, 7)."""
+    if not len(rows):
+        return np.zeros((0, 6), dtype=np.int64), np.zeros((0, 7))
+    return (
+        np.ascontiguousarray(rows.idx, dtype=np.int64),
+        np.ascontiguousarray(np.column_stack([rows.coef, rows.rhs]), dtype=float),
+    )
+
+
+KERNEL_MESSAGES = {
+    1: "the SQP ran out of iterations",
+    2: "singular KKT matrix (dependent rows)",
+    3: "working set did not settle",
+    4: "the iterate is not finite",
+    5: "bounds broken",
+    6: f"object rows did not settle in {MAX_ROUNDS} rounds",
+}
+"""The compiled exchange's failures, by status."""
+
+
+def kernel_exchange(
+    form: FingerFormulation,
+    z0: np.ndarray,
+    points: Rows,
+    objects: tuple[GraspObject, ...],
+    contacts: tuple[Contact, ...],
+    radii: np.ndarray,
+    shape: ShapeData,
+) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
+    """The fast solver's exchange (:func:`_exchange` with :func:`_fast_step`) in the
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.solve_objects`), from ``z0`` (its
+    contact knots pinned) and the bound rows ``points``: the same rows, their gradients
+    analytic."""
+    from . import compiled
+    from .kernel import BoundArgs, FingerArgs, KeyRows, SplineTables
+    from .kernel.grasp import solve_objects
+
+    t0 = time.perf_counter()
+    pinned = pinned_at_contacts(form, objects, contacts)
+    z = np.asarray(z0, dtype=float).copy()
+    z[pinned.pin_index] = pinned.pin_value
+    eq, ineq = contact_rate_rows(pinned, objects, contacts, radii)
+    targets = np.ascontiguousarray(pinned.tip_targets, dtype=float)
+    tip_keys = np.ascontiguousarray(pinned.tip_keys, dtype=np.int64)
+    keys = KeyRows(np.ascontiguousarray(pinned.pin_index, dtype=np.int64),
+                   np.ascontiguousarray(pinned.pin_value, dtype=float), tip_keys,
+                   np.ascontiguousarray(targets[tip_keys]), targets)  # fmt: skip
+    chain = form.finger.chain
+    assert chain is not None and pinned.static is not None
+    finger_args, bound_args = compiled._finger_args(pinned.static)
+    max_iter = int(form.options.max_iter or 200)
+    out = solve_objects(
+        z, np.ascontiguousarray(pinned.g, dtype=float), shape.factor, shape.value_columns, keys,
+        FingerArgs(*finger_args), pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
+        np.ascontiguousarray(pinned.held_values(z), dtype=np.bool_), BoundArgs(*bound_args),
+        SplineTables(*compiled._constants()),
+        np.ascontiguousarray(points.key[:, :4], dtype=np.int64),
+        np.ascontiguousarray(points.tau, dtype=float), max_iter * MAX_ROUNDS,
+        _scene(objects, radii, chain_arrays(chain)[5]), pinned.keys.time_s,
+        *_linear_arrays(eq), *_linear_arrays(ineq), MAX_ROUNDS, OBJECT_ADD_MM,
+    )  # fmt: skip
+    z, w_int, w_f, info_i, _, row_t, row_i, row_s = out
+    status = int(info_i[0])
+    key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
+    key[:, :4] = w_int[:, 6:10]
+    working = Rows(w_int[:, :6], w_f[:, :6], w_f[:, 6], w_int[:, 6] + 1, key, w_f[:, 7])
+    rows = ObjectRows(list(map(float, row_t)), list(map(int, row_i[:, 0])),
+                      list(map(int, row_i[:, 1])), list(map(float, row_s)))  # fmt: skip
+    stats = ObjectStats(
+        rounds=int(info_i[6]),
+        iterations=int(info_i[1]),
+        rows=len(rows),
+        pinned_contacts=len(contact_knots(form, objects, contacts)),
+        converged=status == 0,
+        solver="fast",
+    )
+    stats.message = (
+        f"fast solver with objects (compiled): converged in {stats.iterations} SQP "
+        f"iterations, {int(info_i[2])} QP solves, {stats.rounds} round(s)"
+        if status == 0
+        else f"fast solver with objects (compiled): {KERNEL_MESSAGES.get(status, status)}"
+    )
+    stats.wall_s = time.perf_counter() - t0
+    return z, working, rows, stats
 
 
 def _splitter(

@@ -224,8 +224,10 @@ class OcpSolver:
         1e-6 deg, tested)."""
         done = sol if isinstance(sol, FingerSolution) else sol.solution()
         p = self.problem
+        shape = self.kernel_shape(done.form)
         z, w, rows, st = solve_with_objects(done.form, done.z, done.working, p.objects,
-                                            p.contacts, p.phalanx_radius_mm)  # fmt: skip
+                                            p.contacts, p.phalanx_radius_mm,
+                                            shape=shape)  # fmt: skip
         if st.rounds and not st.converged:
             raise SolverError(f"OCP with objects, {fg.name}: {st.message}; no trajectory written")
         if not st.rounds:
@@ -234,6 +236,17 @@ class OcpSolver:
                              done.solve_s + st.wall_s)  # fmt: skip
         return replace(again, kernel=done.kernel, qp_solves=done.qp_solves,
                        fallback=done.fallback, object_rows=rows, object_stats=st)  # fmt: skip
+
+    def kernel_shape(self, form: FingerFormulation) -> compiled.ShapeData | None:
+        """What the compiled kernel takes of ``form``'s key-frame shape (the Hessian's
+        factor and value columns), kept by this solver object; None where it takes none,
+        or with the ``kernel`` option ``numpy``. The object rows' exchange runs there
+        (:func:`~ocp_hand.ocp.objects.solve_with_objects`) whatever the option ``auto``
+        says of the first solve: their distances load numba already."""
+        if self.options.kernel == "numpy":
+            return None
+        static = self._static[form.finger.name]
+        return self._shapes.get(len(static.free), static.terms, form.shape_key)
 
     def _solve_groups(
         self, solve_group: Callable[[Sequence[Finger]], list[tuple[str, _Solved, float]]]

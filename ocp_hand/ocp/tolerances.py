@@ -223,3 +223,38 @@ clip's, and the finger is solved whole. Measured on the 30 s stream above: 1e-13
 4e-13 on four fingers, 3.7e-8 on one (a bound touched beside the hand-over: the rows
 settle on it to the solvers' own tolerance, as two whole solves do); with margins of 24
 knots 1e-10 to 5e-10, of 2 knots 3e-2 to 5e-2."""
+
+# ---- objects (ocp_hand.ocp.objects, and the compiled kernel's object rows)
+
+SEARCH_SAMPLES = 24
+"""Times searched in each knot interval before the worst is refined."""
+
+REFINE_BELOW_MM = 1.0
+"""A bone whose sampled distance to an object is below this in a knot interval has its worst
+time there refined (golden section between the samples next to its sampled worst) [mm]."""
+
+TIME_GOLDEN_ITERATIONS = 26
+"""Golden-section steps of a bone's worst time between two samples: the bracket (two
+sample spacings, 6.7 ms at key frames 80 ms apart) shrinks to 0.618^26 ~ 4e-6 of it, 2.6e-8 s,
+where the depth, quadratic at its worst, is off by 4e-11 mm (a four-hundredth of
+:data:`OBJECT_ADD_MM`) at a curvature of 1e5 mm/s^2 (measured within 2 mm of the objects
+on the shipped object problems' answers: 3.2e3 at most)."""
+
+BESIDE_MIN_S = 1e-6
+"""Rows beside a new one are added only this far from it or more [s]: closer, they are the
+same row to the solvers (nearly parallel rows, which the fast solver's working set has to
+tell apart)."""
+
+OBJECT_ADD_MM = 1e-7
+"""A bone deeper than this in an object at its worst point gets a row [mm]: a tenth of the
+penetration allowed (1e-6 mm). Rows converge on a touch about as the square root of it (a
+spline's distance is quadratic at its least), so a smaller one puts rows ever closer and
+ever more alike."""
+
+JOINT_SAME_S = 1e-6
+"""Two worst points at one joint (the distal end of one bone, the proximal end of the next)
+this close in time [s] are one point."""
+
+ROW_SCALE = 1e-3
+"""The fast solver's object rows are in metres (mm times this): their gradients then
+have the size of the bound rows' (rad), for the working set's tolerances."""

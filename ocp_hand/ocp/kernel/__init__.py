@@ -38,7 +38,15 @@ cache on the whole package.
 
 from __future__ import annotations
 
-from .args import BoundArgs, FingerArgs, KeyRows, PreviousArgs, ShapeArgs, SplineTables
+from .args import (
+    BoundArgs,
+    FingerArgs,
+    KeyRows,
+    ObjectArgs,
+    PreviousArgs,
+    ShapeArgs,
+    SplineTables,
+)
 from .bones import chain_points, spline_points
 from .capsules import SHAPE_KINDS, segment_distances
 from .glove import (
@@ -70,6 +78,7 @@ __all__ = [
     "BoundArgs",
     "FingerArgs",
     "KeyRows",
+    "ObjectArgs",
     "PreviousArgs",
     "ShapeArgs",
     "SplineTables",

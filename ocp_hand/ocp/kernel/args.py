@@ -107,4 +107,33 @@ class KeyRows(NamedTuple):
     """Every key frame's fingertip target (K, 2) [mm] (for the final error)."""
 
 
-__all__ = ["BoundArgs", "FingerArgs", "KeyRows", "PreviousArgs", "ShapeArgs", "SplineTables"]
+class ObjectArgs(NamedTuple):
+    """The objects a finger is kept out of (fixed in the palm frame), and the finger's
+    capsules."""
+
+    kind: np.ndarray
+    """Each object's shape by number (O,), int (:data:`~.capsules.SHAPE_KINDS`)."""
+    prm: np.ndarray
+    """Its dimensions (O, 3) [mm] (:mod:`~.capsules`; unused ones 0)."""
+    rot: np.ndarray
+    """Its axes in the palm frame, as columns (O, 3, 3)."""
+    centre: np.ndarray
+    """Its centre in the palm frame (O, 3) [mm]."""
+    radii: np.ndarray
+    """Each bone's capsule radius (S,) [mm], proximal to distal."""
+    owned: np.ndarray
+    """The joints whose places are the bones' proximal ends (S,), int (the last bone ends
+    at the fingertip)."""
+    settings: np.ndarray
+    """The segment distance's steps and tolerances (:func:`~.capsules.segment_distances`)."""
+
+
+__all__ = [
+    "BoundArgs",
+    "FingerArgs",
+    "KeyRows",
+    "ObjectArgs",
+    "PreviousArgs",
+    "ShapeArgs",
+    "SplineTables",
+]

@@ -50,11 +50,19 @@ def _sign(v: float) -> float:
 
 
 @_jit
-def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
-    """The signed distance's derivative along the segment ``a + t d`` at ``t``: the
-    closed-form gradient of a cylinder or a box dotted with ``d`` (a unit vector; where it
-    has none, inside as far from two faces, or on the axis, one of its subgradients)."""
-    x, y, z = a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2]
+def _sdf_gradient(
+    kind: int, prm: np.ndarray, x: float, y: float, z: float
+) -> tuple[float, float, float, float]:
+    """The shape's signed distance [mm] at the point (x, y, z) of its frame, and its
+    closed-form gradient's three components there (where it has none, inside as far from
+    two faces, on the axis or at the centre, one of its subgradients)."""
+    if kind == SPHERE or kind == CAPSULE:
+        zc = 0.0 if kind == SPHERE else min(max(z, -prm[1] / 2), prm[1] / 2)
+        dz = z - zc
+        r = sqrt(x * x + y * y + dz * dz)
+        if r > 0.0:
+            return r - prm[0], x / r, y / r, dz / r
+        return r - prm[0], 0.0, 0.0, 1.0
     if kind == CYLINDER:
         rho = hypot(x, y)
         d_r = rho - prm[0]
@@ -70,7 +78,7 @@ def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -
             g_z = w / dist
         g_z *= _sign(z)
         g_r /= rho if rho > 0 else 1.0
-        return x * g_r * d[0] + y * g_r * d[1] + g_z * d[2]
+        return dist + min(max(d_r, d_z), 0.0), x * g_r, y * g_r, g_z
     qx, qy, qz = abs(x) - prm[0] / 2, abs(y) - prm[1] / 2, abs(z) - prm[2] / 2
     px, py, pz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     dist = sqrt(px * px + py * py + pz * pz)
@@ -81,7 +89,16 @@ def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -
         gx = 1.0 if face == 0 else 0.0
         gy = 1.0 if face == 1 else 0.0
         gz = 1.0 if face == 2 else 0.0
-    return _sign(x) * gx * d[0] + _sign(y) * gy * d[1] + _sign(z) * gz * d[2]
+    inside = min(max(qx, max(qy, qz)), 0.0)
+    return dist + inside, _sign(x) * gx, _sign(y) * gy, _sign(z) * gz
+
+
+@_jit
+def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
+    """The signed distance's derivative along the segment ``a + t d`` at ``t``: the
+    closed-form gradient (:func:`_sdf_gradient`) dotted with ``d``."""
+    _, gx, gy, gz = _sdf_gradient(kind, prm, a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2])
+    return gx * d[0] + gy * d[1] + gz * d[2]
 
 
 @_jit

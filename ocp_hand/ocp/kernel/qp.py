@@ -165,6 +165,7 @@ def _more_points(
     ne: int,
     h: np.ndarray,
     pinned: np.ndarray,
+    held: np.ndarray,
     bounds: BoundArgs,
     tables: SplineTables,
     vbuf: np.ndarray,
@@ -190,6 +191,7 @@ def _more_points(
         nj,
         h,
         pinned,
+        held,
         bounds.table,
         bounds.orders,
         tables.unit,
@@ -229,9 +231,11 @@ def solve_qp(
     rf: np.ndarray,
     cols: np.ndarray,
     n_rows: int,
+    n_start: int,
     ne: int,
     h: np.ndarray,
     pinned: np.ndarray,
+    held: np.ndarray,
     bounds: BoundArgs,
     tables: SplineTables,
     lb: np.ndarray,
@@ -241,8 +245,10 @@ def solve_qp(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, int, int]:
     """The QP at the current linearisation: minimum ``z_new`` of the objective on the
     equality rows (table rows 0 .. ``ne``; ``zu`` its minimum on them alone) and the
-    bound rows, the working set (rows ``ne`` .. ``n_rows``) as the start, new bound points
-    searched for (into ``vbuf``) until every point of the splines holds.
+    inequality rows (``ne`` .. ``n_rows``), the working set (rows ``ne`` .. ``n_start``) as
+    the start and the rest candidates, new bound points searched for (into ``vbuf``) until
+    every point of the splines holds; the knot values ``held`` (K, nj) get sign rows where
+    they sit on a bound (:func:`~.search._new_points`).
 
     Returns the row tables and their columns (grown), the rows now, the active rows and
     their count, and the status (CONVERGED, SINGULAR, or NO_SETTLE when the exchange
@@ -253,9 +259,9 @@ def solve_qp(
     orders = bounds.orders
     budget = MAX_EXCHANGES + 10 * (K - 1) * nj * (1 + int(orders[1]) + int(orders[2]))
     w = _qp_work(n_rows + 8)
-    for i in range(n_rows):  # the equalities, then the working set
+    for i in range(n_start):  # the equalities, then the working set
         w.act[i] = i
-    na = n_rows
+    na = n_start
     for r in range(ne, n_rows):
         rf[r, BANNED] = 0.0
     na, status = _dual_start(
@@ -284,7 +290,21 @@ def solve_qp(
         if p < 0:
             before = n_rows
             ri, rf, cols, n_rows = _more_points(
-                z_new, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, vbuf, lb, stage, floor
+                z_new,
+                ri,
+                rf,
+                cols,
+                n_rows,
+                ne,
+                h,
+                pinned,
+                held,
+                bounds,
+                tables,
+                vbuf,
+                lb,
+                stage,
+                floor,
             )
             if n_rows == before:
                 status = CONVERGED

@@ -32,12 +32,14 @@ NOT_FINITE = 4
 BOUNDS_LEFT = 5
 
 
-# columns of the int row table: 6 unknowns, then segment, joint, order, side (-1 for equalities);
-# of the float table: 6 coefficients, then the right-hand side, tau, and BANNED
-SEG, JOINT, ORDER, SIDE = 6, 7, 8, 9
+# columns of the int row table: 6 unknowns, then segment, joint, order, side (-1 for equalities),
+# then NX, the row's unknowns beyond the first six, and those (from XI; an object row's, on
+# every joint of its segment); of the float table: 6 coefficients, then the right-hand side,
+# tau, and BANNED, then the coefficients of the unknowns beyond six (from XF)
+SEG, JOINT, ORDER, SIDE, NX, XI = 6, 7, 8, 9, 10, 11
 
 
-RHS, TAU, BANNED = 6, 7, 8
+RHS, TAU, BANNED, XF = 6, 7, 8, 9
 
 
 @_jit
@@ -46,8 +48,8 @@ def _grow(ri: np.ndarray, rf: np.ndarray, need: int) -> tuple[np.ndarray, np.nda
     if need <= ri.shape[0]:
         return ri, rf
     cap = max(need, 2 * ri.shape[0])
-    ri2 = np.zeros((cap, 10), dtype=np.int64)
-    rf2 = np.zeros((cap, 9))
+    ri2 = np.zeros((cap, ri.shape[1]), dtype=np.int64)
+    rf2 = np.zeros((cap, rf.shape[1]))
     ri2[: ri.shape[0]] = ri
     rf2[: rf.shape[0]] = rf
     return ri2, rf2
@@ -89,11 +91,12 @@ def spline_pose(
     unit: np.ndarray,
     row: np.ndarray,
     q: np.ndarray,
-) -> None:
+) -> int:
     """``q`` (n_joints,): every joint's angle [rad] at time ``t_s`` [s] of the splines
     ``z`` on knots ``ts`` (scaled time, segment lengths ``h``), held at the ends outside
     them, the fixed joints and the coupling ``dip = couple * pip`` (NaN: none) filled in;
-    ``row`` (6,) is scratch."""
+    ``row`` (6,): the value's weights of the segment's unknowns there (q0, v0, a0, q1, v1,
+    a1 of each joint). Returns the segment."""
     K = ts.size
     nj = free.size
     B = 3 * nj
@@ -111,6 +114,7 @@ def spline_pose(
         q[free[j]] = v
     if couple == couple:
         q[dip] = couple * q[pip]
+    return int(s)
 
 
 @_jit
@@ -172,6 +176,7 @@ def _set_point_row(
     ri[r, JOINT] = joint
     ri[r, ORDER] = order
     ri[r, SIDE] = side
+    ri[r, NX] = 0
     _basis_row(tau, h[seg], order % SIGN_ROW, unit, rf[r, :6])
     for i in range(6):
         rf[r, i] *= side
@@ -184,9 +189,12 @@ def _set_point_row(
 
 @_jit
 def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
+    """``a_r . z``."""
     acc = 0.0
     for a in range(6):
         acc += rf[r, a] * z[ri[r, a]]
+    for a in range(ri[r, NX]):
+        acc += rf[r, XF + a] * z[ri[r, XI + a]]
     return acc
 
 
@@ -198,6 +206,8 @@ def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> f
         cb = rf[s, b]
         if cb != 0.0:
             acc += cb * cols[r, ri[s, b]]
+    for b in range(ri[s, NX]):
+        acc += rf[s, XF + b] * cols[r, ri[s, XI + b]]
     return acc
 
 
@@ -226,6 +236,10 @@ def _scatter_row(ri: np.ndarray, rf: np.ndarray, r: int, out: np.ndarray) -> int
         if c != 0.0:
             out[ri[r, a]] += c
             first = min(first, ri[r, a])
+    for a in range(ri[r, NX]):
+        u = ri[r, XI + a]
+        out[u] += rf[r, XF + a]
+        first = min(first, u)
     return first
 
 

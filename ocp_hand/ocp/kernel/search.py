@@ -428,23 +428,25 @@ def _new_points(
     nj: int,
     h: np.ndarray,
     pinned: np.ndarray,
+    held: np.ndarray,
     lim: np.ndarray,
     orders: np.ndarray,
     unit: np.ndarray,
     bern: np.ndarray,
     vbuf: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """Bound rows appended after row ``n_rows`` at ``z``: sign rows for pinned knots on a
-    value bound that the spline leaves outward, else the worst point of every (segment,
-    joint, order, side) violated by more than ``tol`` (as :meth:`FingerFormulation.
-    new_points`). Returns the tables and the new row count."""
+    """Bound rows appended after row ``n_rows`` at ``z``: sign rows for held knot values
+    (``held`` (K, nj): pinned, or held by the fingertip, :meth:`FingerFormulation.
+    held_values`) on a value bound that the spline leaves outward, else the worst point of
+    every (segment, joint, order, side) violated by more than ``tol`` (as
+    :meth:`FingerFormulation.new_points`). Returns the tables and the new row count."""
     B = 3 * nj
     n_new = n_rows
     for side in (1, -1):
         for k in range(K):
-            if not pinned[k]:
-                continue
             for j in range(nj):
+                if not held[k, j]:
+                    continue
                 limit = lim[0, 1, j] if side > 0 else lim[0, 0, j]
                 if abs(z[k * B + 3 * j] - limit) > 1e-12:
                     continue

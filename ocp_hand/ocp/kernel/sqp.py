@@ -34,6 +34,8 @@ from .rows import (
     RHS,
     SEG,
     SINGULAR,
+    XF,
+    XI,
     _fill_columns,
     _fill_value_columns,
     _set_point_row,
@@ -62,8 +64,8 @@ def _row_table(
     n_tip = 0 if stagewise else keys.tip_target.shape[1] * keys.tip_keys.size
     ne = n_pin + n_tip
     cap = ne + warm_int.shape[0] + 16
-    ri = np.zeros((cap, 10), dtype=np.int64)
-    rf = np.zeros((cap, 9))
+    ri = np.zeros((cap, XI), dtype=np.int64)
+    rf = np.zeros((cap, XF))
     for i in range(n_pin):
         for a in range(6):
             ri[i, a] = keys.pin_index[i]
@@ -154,8 +156,8 @@ def _keep_active(
     ``ne``): the next step's working set. Returns the rows now."""
     n_keep = na - ne
     n = cols.shape[1]
-    tmp_i = np.zeros((max(n_keep, 1), 10), dtype=np.int64)
-    tmp_f = np.zeros((max(n_keep, 1), 9))
+    tmp_i = np.zeros((max(n_keep, 1), ri.shape[1]), dtype=np.int64)
+    tmp_f = np.zeros((max(n_keep, 1), rf.shape[1]))
     tmp_c = np.zeros((max(n_keep, 1), n))
     for i in range(n_keep):
         tmp_i[i] = ri[act[ne + i]]
@@ -371,6 +373,10 @@ def solve_finger(
     info = np.zeros(6, dtype=np.int64)
     info[5] = 1
     touches = _touch_work(exact, h)
+    held = np.empty((K, nj), dtype=np.bool_)  # the pinned knots' values
+    for k in range(K):
+        for j in range(nj):
+            held[k, j] = pinned[k]
     vbuf = np.zeros((6 * K * nj + 6, 6))  # the bound search's points
     n_hist = 0
     last_move = inf
@@ -389,7 +395,23 @@ def solve_finger(
         else:
             _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, 3 * nj)
         ri, rf, cols, n_rows, act, na, qp_status = solve_qp(
-            z_new, zu, ri, rf, cols, n_rows, ne, h, pinned, bounds, tables, lb, stage, vbuf, info
+            z_new,
+            zu,
+            ri,
+            rf,
+            cols,
+            n_rows,
+            n_rows,
+            ne,
+            h,
+            pinned,
+            held,
+            bounds,
+            tables,
+            lb,
+            stage,
+            vbuf,
+            info,
         )
         if qp_status != CONVERGED:
             status = qp_status

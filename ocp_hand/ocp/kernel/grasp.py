@@ -1,0 +1,666 @@
+"""A finger kept out of the objects in the compiled kernel (:func:`solve_objects`): the
+exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
+
+* **Rows.** An object row says that one bone's capsule is out of one object at one time:
+  ``sdf(R^T (p - c)) - r >= 0``, ``p`` at a fixed place ``s`` along the bone. Each SQP
+  iteration linearises it at the iterate with its analytic gradient (the shape's
+  closed-form gradient, :func:`~.capsules._sdf_gradient`, dotted with the point's motion
+  by each joint, ``w_i x (p - p_i)`` of the chain, :func:`~.kinematics._chain`), in metres
+  (:data:`~ocp_hand.ocp.tolerances.ROW_SCALE`). The row lies on every joint's unknowns of
+  its segment: the row table's wide rows (:data:`~.rows.NX`).
+* **Working set.** The rows are kept by their definitions (time, object, bone, place); at
+  each iteration those active at the last QP start the next one's working set, the others
+  and the contact knots' rate inequalities are its candidates.
+* **Exchange.** When the SQP settles, the splines are searched for each bone's worst point
+  in each object (:func:`_object_search`, as :func:`ocp_hand.ocp.objects.violations`:
+  samples, then golden section in time), rows added there (and beside them, as
+  :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
+  finds none.
+
+Only fixed objects and the multiplier view (up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS`
+key frames); the contact knots' pins and rate rows come from the caller."""
+
+from __future__ import annotations
+
+from math import inf
+
+import numpy as np
+
+from ..spline import TIME_SCALE_S
+from ..tolerances import (
+    BESIDE_MIN_S,
+    FLAT_GATE,
+    FLAT_STEP_TOL,
+    JOINT_SAME_S,
+    REFINE_BELOW_MM,
+    ROW_SCALE,
+    SEARCH_SAMPLES,
+    TIME_GOLDEN_ITERATIONS,
+    TIP_TOL_MM,
+)
+from ._jit import _jit
+from .args import BoundArgs, FingerArgs, KeyRows, ObjectArgs, SplineTables
+from .bones import _pose_points
+from .capsules import _INV_PHI, _along, _place, _sdf_gradient
+from .kinematics import _Q, _T, _chain, tip_work
+from .linalg import _band_quadratic, _band_solve
+from .qp import solve_qp
+from .rows import (
+    CONVERGED,
+    JOINT,
+    MAX_ITER,
+    NOT_FINITE,
+    NX,
+    ORDER,
+    RHS,
+    SEG,
+    SIDE,
+    TAU,
+    XF,
+    XI,
+    _fill_columns,
+    _fill_value_columns,
+    _grow,
+    _set_point_row,
+    spline_pose,
+)
+from .sqp import (
+    _all_finite,
+    _converged,
+    _keep_active,
+    _linearise_tips,
+    _report,
+    _tip_error,
+)
+from .stagewise import stage_work
+
+OBJECT_ROW = 200
+"""The order column of an object row in the row table (its joint column: the row's number)."""
+RATE_ROW = 201
+"""The order column of a contact knot's rate inequality (its joint column: its number)."""
+ROUNDS_LEFT = 6
+"""Status: the object rows did not settle in the rounds given."""
+
+
+@_jit
+def _segment_depth(
+    pts: np.ndarray, o: int, b: int, scene: ObjectArgs, la: np.ndarray, lb: np.ndarray
+) -> tuple[float, float]:
+    """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``) against object ``o``: the
+    signed distance [mm] and the place along the bone of its deepest point; ``la``, ``lb``
+    (3,) are scratch."""
+    for c in range(3):
+        va, vb = 0.0, 0.0
+        for r in range(3):
+            va += (pts[b, r] - scene.centre[o, r]) * scene.rot[o, r, c]
+            vb += (pts[b + 1, r] - scene.centre[o, r]) * scene.rot[o, r, c]
+        la[c] = va
+        lb[c] = vb
+    d = lb - la
+    kind, prm = scene.kind[o], scene.prm[o]
+    s = _place(kind, prm, la, lb, d, scene.settings)
+    return _along(kind, prm, la, d, s) - scene.radii[b], s
+
+
+@_jit
+def _points_at(
+    z: np.ndarray,
+    t_s: float,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    owned: np.ndarray,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    pts: np.ndarray,
+) -> None:
+    """``pts`` (S + 1, 3): the bones' ends [mm] at time ``t_s`` [s] of the splines ``z``."""
+    spline_pose(
+        z, ts, h, t_s, finger.free, finger.fixed_q, finger.couple, finger.pair[0],
+        finger.pair[1], unit, row, q,
+    )  # fmt: skip
+    _pose_points(
+        q, finger.axes, finger.signs, finger.offsets, finger.base, finger.tip_offset, owned,
+        R, p, pts,
+    )  # fmt: skip
+
+
+@_jit
+def _depth_at(
+    z: np.ndarray,
+    t_s: float,
+    o: int,
+    b: int,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    pts: np.ndarray,
+    la: np.ndarray,
+    lb: np.ndarray,
+) -> tuple[float, float]:
+    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s``."""
+    _points_at(z, t_s, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
+    return _segment_depth(pts, o, b, scene, la, lb)
+
+
+@_jit
+def _object_search(
+    z: np.ndarray,
+    knot_s: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    tol_mm: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (time [s]; object, bone; place) where a bone is deeper than ``tol_mm`` at its
+    worst point in a knot interval, as :func:`ocp_hand.ocp.objects.violations`: the bones'
+    distances at :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each
+    local minimum below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined by golden
+    section in time between its neighbours, the shallower of two at one joint left out."""
+    K = knot_s.size
+    n_obj = scene.kind.size
+    n_bone = scene.radii.size
+    N = SEARCH_SAMPLES
+    nq = finger.fixed_q.size
+    row, q = np.zeros(6), np.zeros(nq)
+    R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
+    la, lb = np.zeros(3), np.zeros(3)
+    tt = np.empty((K - 1, N + 1))
+    v = np.empty((n_obj, K - 1, N + 1, n_bone))
+    for i in range(K - 1):
+        for k in range(N + 1):
+            t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
+            tt[i, k] = t
+            _points_at(z, t, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
+            for o in range(n_obj):
+                for b in range(n_bone):
+                    v[o, i, k, b] = _segment_depth(pts, o, b, scene, la, lb)[0]
+    cap = n_obj * (K - 1) * (N + 1) * n_bone
+    f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
+    f_i = np.empty((cap, 2), dtype=np.int64)
+    m = 0
+    for o in range(n_obj):
+        for i in range(K - 1):
+            for k in range(N + 1):
+                for b in range(n_bone):
+                    val = v[o, i, k, b]
+                    if not val < REFINE_BELOW_MM:
+                        continue
+                    if k > 0 and not val <= v[o, i, k - 1, b]:
+                        continue
+                    if k < N and not val <= v[o, i, k + 1, b]:
+                        continue
+                    lo, hi = tt[i, max(k - 1, 0)], tt[i, min(k + 1, N)]
+                    a, c_hi = lo, hi
+                    c = c_hi - _INV_PHI * (c_hi - a)
+                    e = a + _INV_PHI * (c_hi - a)
+                    fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
+                                   lb)[0]  # fmt: skip
+                    fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
+                                   lb)[0]  # fmt: skip
+                    for _ in range(TIME_GOLDEN_ITERATIONS):
+                        if fc <= fe:  # the minimum is in [a, e]
+                            c_hi = e
+                            new = c_hi - _INV_PHI * (c_hi - a)
+                            e, fe = c, fc
+                            c = new
+                            fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p,
+                                           pts, la, lb)[0]  # fmt: skip
+                        else:
+                            a = c
+                            new = a + _INV_PHI * (c_hi - a)
+                            c, fc = e, fe
+                            e = new
+                            fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p,
+                                           pts, la, lb)[0]  # fmt: skip
+                    best_t, best_d, best_s = 0.0, inf, 0.0
+                    for cand in ((a + c_hi) / 2, lo, hi):  # the middle, then the ends
+                        d, s = _depth_at(z, cand, o, b, ts, h, finger, scene, unit, row, q, R, p,
+                                         pts, la, lb)  # fmt: skip
+                        if d < best_d:
+                            best_t, best_d, best_s = cand, d, s
+                    if best_d < -tol_mm:
+                        f_t[m], f_d[m], f_s[m] = best_t, -best_d, best_s
+                        f_i[m, 0], f_i[m, 1] = o, b
+                        m += 1
+    keep = np.ones(m, dtype=np.bool_)
+    for i in range(m):  # one worst point at a joint: the deeper one's row implies the other's
+        for j in range(m):
+            if (f_i[i, 0] == f_i[j, 0] and f_i[j, 1] == f_i[i, 1] + 1 and f_s[i] >= 1.0 - 1e-12
+                    and f_s[j] <= 1e-12 and abs(f_t[i] - f_t[j]) <= JOINT_SAME_S):  # fmt: skip
+                keep[j if f_d[i] >= f_d[j] else i] = False
+    n = 0
+    for i in range(m):
+        if keep[i]:
+            f_t[n], f_s[n] = f_t[i], f_s[i]
+            f_i[n] = f_i[i]
+            n += 1
+    return f_t[:n].copy(), f_i[:n].copy(), f_s[:n].copy()
+
+
+@_jit
+def _add_rows(
+    ot: np.ndarray,
+    oi: np.ndarray,
+    os: np.ndarray,
+    oact: np.ndarray,
+    n_obj: int,
+    f_t: np.ndarray,
+    f_i: np.ndarray,
+    f_s: np.ndarray,
+    beside: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """The rows found (``f_*``) added to the object rows (grown as needed), with ``beside``
+    the rows halfway to the nearest row of the same bone and object on both sides of each,
+    as :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`. Returns the rows and their
+    count."""
+    need = n_obj + 3 * f_t.size
+    if need > ot.size:
+        cap = max(need, 2 * ot.size)
+        ot2, os2 = np.zeros(cap), np.zeros(cap)
+        oi2 = np.zeros((cap, 2), dtype=np.int64)
+        oact2 = np.zeros(cap, dtype=np.bool_)
+        ot2[:n_obj], os2[:n_obj], oi2[:n_obj], oact2[:n_obj] = (
+            ot[:n_obj], os[:n_obj], oi[:n_obj], oact[:n_obj],
+        )  # fmt: skip
+        ot, oi, os, oact = ot2, oi2, os2, oact2
+    for f in range(f_t.size):
+        t = f_t[f]
+        gap = inf
+        for r in range(n_obj):
+            if oi[r, 0] == f_i[f, 0] and oi[r, 1] == f_i[f, 1]:
+                gap = min(gap, abs(ot[r] - t))
+        half = gap / 2
+        n_add = 3 if (beside and gap < inf and half > BESIDE_MIN_S) else 1
+        for a in range(n_add):
+            ot[n_obj] = t if a == 0 else (t - half if a == 1 else t + half)
+            oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
+            os[n_obj] = f_s[f]
+            oact[n_obj] = False
+            n_obj += 1
+    return ot, oi, os, oact, n_obj
+
+
+@_jit
+def _set_object_row(
+    ri: np.ndarray,
+    rf: np.ndarray,
+    m: int,
+    number: int,
+    t_s: float,
+    o: int,
+    b: int,
+    s: float,
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    jac: np.ndarray,
+    tip: np.ndarray,
+    work: np.ndarray,
+    full: np.ndarray,
+) -> float:
+    """Table row ``m``: object row ``number`` (bone ``b`` out of object ``o`` at time
+    ``t_s`` [s], its point at place ``s``) linearised at ``z``, ``-grad . q(z) <= g(z_now) -
+    grad . q(z_now)`` (``g`` in metres) over its segment's unknowns of every joint. Returns
+    ``g(z_now)`` [mm]."""
+    nq = finger.axes.size
+    nj = finger.free.size
+    B = 3 * nj
+    seg = spline_pose(
+        z, ts, h, t_s, finger.free, finger.fixed_q, finger.couple, finger.pair[0],
+        finger.pair[1], unit, row, q,
+    )  # fmt: skip
+    _chain(q, 0, nj, finger, jac, tip, work)
+    pos0 = _Q + nq
+    ax0 = pos0 + 3 * nq
+    owned = scene.owned
+    ja = owned[b]
+    jb = owned[b + 1] if b + 1 < owned.size else nq
+    pa, pb, pp = np.empty(3), np.empty(3), np.empty(3)
+    for r in range(3):
+        pa[r] = work[pos0 + 3 * ja + r]
+        pb[r] = work[pos0 + 3 * jb + r] if jb < nq else work[_T + r]
+        pp[r] = pa[r] + s * (pb[r] - pa[r])
+    loc = np.zeros(3)
+    for c in range(3):
+        for r in range(3):
+            loc[c] += (pp[r] - scene.centre[o, r]) * scene.rot[o, r, c]
+    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], scene.prm[o], loc[0], loc[1], loc[2])
+    gw = np.empty(3)
+    for r in range(3):
+        gw[r] = scene.rot[o, r, 0] * gx + scene.rot[o, r, 1] * gy + scene.rot[o, r, 2] * gz
+    value = dist - scene.radii[b]
+    for i in range(nq):  # d g / d q_i: each end moved by w_i x (end - p_i), weighted by s
+        full[i] = 0.0
+        a0, a1, a2 = work[ax0 + 3 * i], work[ax0 + 3 * i + 1], work[ax0 + 3 * i + 2]
+        for end in range(2):
+            if (end == 0 and i >= ja) or (end == 1 and i >= jb):
+                continue
+            pt = pa if end == 0 else pb
+            wgt = 1.0 - s if end == 0 else s
+            dx = pt[0] - work[pos0 + 3 * i]
+            dy = pt[1] - work[pos0 + 3 * i + 1]
+            dz = pt[2] - work[pos0 + 3 * i + 2]
+            cx, cy, cz = a1 * dz - a2 * dy, a2 * dx - a0 * dz, a0 * dy - a1 * dx
+            full[i] += wgt * (gw[0] * cx + gw[1] * cy + gw[2] * cz)
+    coupled = finger.couple == finger.couple
+    rhs = ROW_SCALE * value
+    for j in range(nj):
+        gj = full[finger.free[j]]
+        if coupled and finger.free[j] == finger.pair[0]:
+            gj += finger.couple * full[finger.pair[1]]
+        gj *= ROW_SCALE
+        for d in range(6):
+            u = (seg + d // 3) * B + 3 * j + d % 3
+            coef = -gj * row[d]
+            if j == 0:
+                ri[m, d] = u
+                rf[m, d] = coef
+            else:
+                ri[m, XI + 6 * (j - 1) + d] = u
+                rf[m, XF + 6 * (j - 1) + d] = coef
+            rhs += coef * z[u]
+    ri[m, SEG] = seg
+    ri[m, JOINT] = number
+    ri[m, ORDER] = OBJECT_ROW
+    ri[m, SIDE] = 0
+    ri[m, NX] = 6 * (nj - 1)
+    rf[m, RHS] = rhs
+    rf[m, TAU] = t_s
+    return value
+
+
+@_jit
+def _split_active(
+    ri: np.ndarray,
+    rf: np.ndarray,
+    cols: np.ndarray,
+    ne: int,
+    n_rows: int,
+    oact: np.ndarray,
+    n_obj: int,
+    ract: np.ndarray,
+) -> int:
+    """The bound rows of table rows ``ne`` .. ``n_rows`` (the last QP's active ones) moved
+    to the front, the object and rate rows among them marked active in ``oact`` and
+    ``ract`` (the others cleared). Returns the end of the bound rows."""
+    for i in range(n_obj):
+        oact[i] = False
+    for i in range(ract.size):
+        ract[i] = False
+    m = ne
+    for r in range(ne, n_rows):
+        code = ri[r, ORDER]
+        if code == OBJECT_ROW:
+            oact[ri[r, JOINT]] = True
+        elif code == RATE_ROW:
+            ract[ri[r, JOINT]] = True
+        else:
+            if m != r:
+                ri[m] = ri[r]
+                rf[m] = rf[r]
+                cols[m] = cols[r]
+            m += 1
+    return m
+
+
+@_jit
+def _set_linear_row(
+    ri: np.ndarray, rf: np.ndarray, m: int, idx: np.ndarray, cf: np.ndarray
+) -> None:
+    """Table row ``m``: ``cf[:6] . z[idx] <= cf[6]`` (or ``=``)."""
+    for a in range(6):
+        ri[m, a] = idx[a]
+        rf[m, a] = cf[a]
+    ri[m, NX] = 0
+    rf[m, RHS] = cf[6]
+
+
+@_jit
+def _object_region(
+    z: np.ndarray,
+    ri: np.ndarray,
+    rf: np.ndarray,
+    cols: np.ndarray,
+    ne: int,
+    n_rows: int,
+    ot: np.ndarray,
+    oi: np.ndarray,
+    os: np.ndarray,
+    oact: np.ndarray,
+    n_obj: int,
+    in_i: np.ndarray,
+    in_f: np.ndarray,
+    ract: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    lb: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    jac: np.ndarray,
+    tip: np.ndarray,
+    work: np.ndarray,
+    full: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """The inequality rows of the next QP: the bound rows active at the last one, then the
+    object and rate rows active there (the working set ends here), then the other object
+    and rate rows (candidates); the object rows linearised at ``z``, with their columns.
+    Returns the tables, the working set's end and the rows."""
+    n_b = _split_active(ri, rf, cols, ne, n_rows, oact, n_obj, ract)
+    need = n_b + n_obj + in_i.shape[0]
+    if need > ri.shape[0]:
+        ri, rf = _grow(ri, rf, need)
+        wider = np.zeros((ri.shape[0], cols.shape[1]))
+        wider[:n_b] = cols[:n_b]
+        cols = wider
+    m = n_b
+    n_start = n_b
+    for want in (True, False):
+        for i in range(n_obj):
+            if oact[i] == want:
+                _set_object_row(ri, rf, m, i, ot[i], oi[i, 0], oi[i, 1], os[i], z, ts, h, finger,
+                                scene, unit, row, q, jac, tip, work, full)  # fmt: skip
+                m += 1
+        for i in range(in_i.shape[0]):
+            if ract[i] == want:
+                _set_linear_row(ri, rf, m, in_i[i], in_f[i])
+                ri[m, SEG] = 0
+                ri[m, JOINT] = i
+                ri[m, ORDER] = RATE_ROW
+                ri[m, SIDE] = 0
+                m += 1
+        if want:
+            n_start = m
+    _fill_columns(ri, rf, cols, n_b, m, lb)
+    return ri, rf, cols, n_start, m
+
+
+@_jit
+def solve_objects(
+    z0: np.ndarray,
+    g: np.ndarray,
+    lb: np.ndarray,
+    qcols: np.ndarray,
+    keys: KeyRows,
+    finger: FingerArgs,
+    h: np.ndarray,
+    pinned: np.ndarray,
+    held: np.ndarray,
+    bounds: BoundArgs,
+    tables: SplineTables,
+    warm_int: np.ndarray,
+    warm_tau: np.ndarray,
+    max_iter: int,
+    scene: ObjectArgs,
+    knot_s: np.ndarray,
+    eq_i: np.ndarray,
+    eq_f: np.ndarray,
+    in_i: np.ndarray,
+    in_f: np.ndarray,
+    max_rounds: int,
+    tol_mm: float,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]:
+    """The SQP of :func:`~.sqp.solve_finger` (multiplier view, without ``exact_touches``)
+    with the object rows and their exchange (see the module docstring).
+
+    Parameters
+    ----------
+    z0, g, lb, qcols, keys, finger, h, pinned, bounds, tables, warm_int, warm_tau, max_iter
+        As :func:`~.sqp.solve_finger` (``keys`` with the contact knots pinned).
+    held : ndarray of bool, shape (K, nj)
+        The knot values the key frames' equalities hold (at the start:
+        :meth:`~ocp_hand.ocp.formulation.FingerFormulation.held_values`), which get sign
+        rows where they sit on a bound.
+    scene : ObjectArgs
+        The objects and the finger's capsules.
+    knot_s : ndarray, shape (K,)
+        The knots' times [s].
+    eq_i, eq_f : ndarray
+        The contact knots' rate equalities: unknowns (m, 6) and coefficients, then the
+        right-hand side (m, 7).
+    in_i, in_f : ndarray
+        Their rate inequalities (``<=``), likewise.
+    max_rounds : int
+        Searches for object rows before the solve counts as failed.
+    tol_mm : float
+        A bone deeper than this at its worst point gets a row [mm].
+
+    Returns
+    -------
+    z, working_int, working_float, info_int, info_f
+        As :func:`~.sqp.solve_finger` (the bound rows of the working set; ``info_int[0]``
+        :data:`ROUNDS_LEFT` when the rows did not settle), ``info_int[6]`` the rounds.
+    row_time, row_int, row_place : ndarray
+        The object rows: time [s], (object, bone) and place along the bone.
+    """
+    n = z0.size
+    K = pinned.size
+    nj = finger.free.size
+    B = 3 * nj
+    nq = finger.fixed_q.size
+    lim, unit = bounds.table, tables.unit
+    D = keys.tip_target.shape[1]
+    n_pin = keys.pin_index.size
+    n_tip = D * keys.tip_keys.size
+    n_eq = eq_i.shape[0]
+    ne = n_pin + n_tip + n_eq
+    extra = 6 * (nj - 1)
+    cap = ne + warm_int.shape[0] + 64
+    ri = np.zeros((cap, XI + extra), dtype=np.int64)
+    rf = np.zeros((cap, XF + extra))
+    for i in range(n_pin):
+        for a in range(6):
+            ri[i, a] = keys.pin_index[i]
+        rf[i, 0] = 1.0
+        rf[i, RHS] = keys.pin_value[i]
+        ri[i, SEG] = -1
+    for i in range(n_tip):
+        ri[n_pin + i, SEG] = -1
+    for i in range(n_eq):
+        _set_linear_row(ri, rf, n_pin + n_tip + i, eq_i[i], eq_f[i])
+        ri[n_pin + n_tip + i, SEG] = -1
+    n_rows = ne
+    for w in range(warm_int.shape[0]):
+        _set_point_row(ri, rf, n_rows, warm_int[w, 0], warm_int[w, 1], warm_int[w, 2],
+                       warm_int[w, 3], warm_tau[w], B, h, lim, unit)  # fmt: skip
+        n_rows += 1
+    zu = -g  # the unconstrained minimum -H^-1 g
+    _band_solve(lb, zu, 0)
+    cols = np.zeros((cap, n))
+    _fill_value_columns(ri, rf, cols, 0, n_pin, qcols, B)
+    _fill_columns(ri, rf, cols, n_pin + n_tip, n_rows, lb)
+    ts = knot_s / TIME_SCALE_S
+    ot, os = np.zeros(64), np.zeros(64)
+    oi = np.zeros((64, 2), dtype=np.int64)
+    oact = np.zeros(64, dtype=np.bool_)
+    ract = np.zeros(in_i.shape[0], dtype=np.bool_)
+    f_t, f_i, f_s = _object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm)
+    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
+    row, q = np.zeros(6), np.zeros(nq)
+    work = tip_work(finger)
+    tip = np.zeros(D)
+    full = np.zeros(nq)
+    z = z0.copy()
+    z_new = np.zeros(n)
+    jac = np.zeros((D, nj))
+    info = np.zeros(7, dtype=np.int64)
+    info[5] = 1
+    info[6] = 1
+    stage = stage_work(False, K, nj, keys)
+    vbuf = np.zeros((6 * K * nj + 6, 6))
+    status = MAX_ITER
+    prev_step = inf
+    flat = 0
+    tip_err = 0.0
+    for it in range(1, max_iter + 1):
+        _linearise_tips(z, ri, rf, n_pin, keys.tip_keys.size, keys, finger, jac)
+        _fill_value_columns(ri, rf, cols, n_pin, n_pin + n_tip, qcols, B)
+        ri, rf, cols, n_start, n_rows = _object_region(
+            z, ri, rf, cols, ne, n_rows, ot, oi, os, oact, n_obj, in_i, in_f, ract, ts, h,
+            finger, scene, unit, lb, row, q, jac, tip, work, full,
+        )  # fmt: skip
+        ri, rf, cols, n_rows, act, na, qp_status = solve_qp(
+            z_new, zu, ri, rf, cols, n_rows, n_start, ne, h, pinned, held, bounds, tables, lb,
+            stage, vbuf, info,
+        )  # fmt: skip
+        if qp_status != CONVERGED:
+            status = qp_status
+            break
+        n_rows = _keep_active(ri, rf, cols, act, ne, na)
+        step = 0.0
+        for i in range(n):
+            step = max(step, abs(z_new[i] - z[i]))
+        quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
+        flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
+        z[:] = z_new
+        info[1] = it
+        tip_err = _tip_error(z, keys.tip_keys, keys.tip_target, finger, jac)
+        if not _all_finite(z):
+            status = NOT_FINITE
+            break
+        settled = _converged(step, prev_step, flat)
+        prev_step = step
+        if settled and tip_err <= TIP_TOL_MM:
+            f_t, f_i, f_s = _object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm)
+            if f_t.size == 0:
+                status = CONVERGED
+                break
+            if info[6] >= max_rounds:
+                status = ROUNDS_LEFT
+                break
+            info[6] += 1
+            ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s, True)
+            prev_step = inf
+            flat = 0
+    n_b = _split_active(ri, rf, cols, ne, n_rows, oact, n_obj, ract)
+    z, w_int, w_f, info_i, info_f = _report(
+        z, ri, rf, ne, n_b, status, tip_err, keys, finger, h, pinned, bounds, tables, vbuf, info
+    )
+    if status == ROUNDS_LEFT:
+        info_i[0] = ROUNDS_LEFT
+    return z, w_int[:, :XI].copy(), w_f[:, :XF].copy(), info_i, info_f, ot[:n_obj].copy(), \
+        oi[:n_obj].copy(), os[:n_obj].copy()  # fmt: skip
+
+
+__all__ = ["OBJECT_ROW", "RATE_ROW", "ROUNDS_LEFT", "solve_objects"]
