@@ -93,6 +93,84 @@ def test_a_capsule_is_as_deep_as_the_deepest_point_of_its_segment(shape):
     assert (d < 0).sum() > 30 and (d > 0).sum() > 30
 
 
+@pytest.mark.parametrize(
+    "shape",
+    [Sphere(20.0), Capsule(12.0, 40.0), Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
+    ids=lambda s: s.name,
+)
+def test_a_shapes_compiled_distance_and_gradient_are_its_closed_forms(shape):
+    """The compiled kernel's signed distance with its gradient (what the object rows'
+    linearisation takes) at random points inside and out: the distance the shape's numpy
+    closed form gives (to 1e-12 mm), the gradient its central differences (away from the
+    kinks), a unit vector everywhere."""
+    from ocp_hand.objects.distance import _shape_args
+    from ocp_hand.ocp.kernel.capsules import _sdf_gradient
+
+    kind, prm = _shape_args(shape)
+    p = RNG.normal(scale=25.0, size=(2000, 3))
+    got = np.array([_sdf_gradient(kind, prm, *x) for x in p])
+    np.testing.assert_allclose(got[:, 0], shape.signed_distance(p), rtol=0, atol=1e-12)
+    h = 1e-5
+    fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
+                   for e in np.eye(3)], axis=-1)  # fmt: skip
+    np.testing.assert_allclose(np.linalg.norm(got[:, 1:], axis=-1), 1.0, atol=1e-12)
+    smooth = np.linalg.norm(fd, axis=-1) > 1 - 1e-6
+    assert smooth.sum() > 1900
+    np.testing.assert_allclose(got[smooth, 1:], fd[smooth], atol=1e-6)
+
+
+@pytest.mark.parametrize("finger", ["thumb", "index", "little"])
+def test_the_kernels_object_rows_are_the_numpy_paths_linearisation(finger):
+    """The compiled kernel's object rows (analytic gradients: the shape's closed-form
+    gradient through the chain's ``w_i x (p - p_i)``) at random times, bones and places on
+    the handrail problem's object-free answer: the values and the coefficients of the numpy
+    path's rows (central differences of the forward kinematics, 1e-6 rad), to 1e-7 of
+    the largest coefficient, on the same unknowns."""
+    from ocp_hand.kinematics import chain_arrays
+    from ocp_hand.objects.scene import bone_radii, compiled_scene
+    from ocp_hand.ocp import compiled
+    from ocp_hand.ocp.kernel import FingerArgs, linearised_object_rows
+    from ocp_hand.ocp.objects import ObjectRows, linearised_rows
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.ocp.tolerances import ROW_SCALE
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    free = replace(problem, objects=(), contacts=())
+    fs = OcpSolver(free, problem.ocp).solve(load_keyframes(problem)).fingers[finger]
+    form, objs = fs.form, problem.objects
+    radii = bone_radii(form.finger)
+    rng = np.random.default_rng(7)
+    m = 40
+    rows = ObjectRows()
+    for _ in range(m):
+        rows.add(float(rng.uniform(form.keys.time_s[0], form.keys.time_s[-1])), 0,
+                 int(rng.integers(0, radii.size)), float(rng.uniform(0.0, 1.0)))  # fmt: skip
+    ref = linearised_rows(form, fs.z, rows, objs, radii)
+    fa, _ = compiled._finger_args(form.static)
+    scene = compiled_scene(objs, radii, chain_arrays(form.finger.chain)[5])
+    values, ri, rf = linearised_object_rows(
+        fs.z, form.ts, form.h, FingerArgs(*fa), scene,
+        compiled._constants()[0], np.asarray(rows.time_s), np.column_stack([rows.obj, rows.bone]),
+        np.asarray(rows.s),
+    )  # fmt: skip
+    n = fs.z.size
+    dense_ref, dense = np.zeros((m, n)), np.zeros((m, n))
+    for i in range(m):
+        np.add.at(dense_ref[i], ref.idx[i], ref.coef[i])
+        width = 6 + ri[i, 10]
+        idx = np.concatenate([ri[i, :6], ri[i, 11 : 11 + width - 6]])
+        coef = np.concatenate([rf[i, :6], rf[i, 9 : 9 + width - 6]])
+        np.add.at(dense[i], idx, coef)
+    scale = np.abs(dense_ref).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(dense, dense_ref, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(rf[:, 6], ref.rhs, rtol=0, atol=1e-7 * scale)
+    value_ref = (ref.rhs - np.einsum("mi,mi->m", ref.coef, fs.z[ref.idx])) / ROW_SCALE
+    np.testing.assert_allclose(values, value_ref, rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):
@@ -842,11 +920,11 @@ def _fast_and_ipopt(problem, kf, rescue=True, path="kernel"):
         if not violations(fs.form, fs.z, objs, radii) and contacts_met(fs.form, fs.z, objs, cons,
                                                                         radii):  # fmt: skip
             continue
-        shape = solver.kernel_shape(fs.form) if path == "kernel" else None
+        kernel = solver.kernel_inputs(fs.form) if path == "kernel" else None
         if path == "kernel":
-            assert shape is not None
+            assert kernel is not None
         zf, wf, rows, st = solve_with_objects(fs.form, fs.z, fs.working, objs, cons, radii_over,
-                                              solver="fast", shape=shape)  # fmt: skip
+                                              solver="fast", kernel=kernel)  # fmt: skip
         if st.converged and path == "kernel" and kernel_takes(fs.form, objs):
             assert "(compiled)" in st.message, st.message
         if not st.converged:

@@ -31,8 +31,18 @@ import numpy as np
 
 from ..errors import InputError
 from ..keyframes import FingerKeyFrames, KeyFrames
+from ..kinematics import chain_arrays
 from ..model import Finger, Hand
-from .scene import Contact, GraspObject, bone_names, bone_radii, bone_segments, object_distances
+from .scene import (
+    Contact,
+    GraspObject,
+    bone_names,
+    bone_radii,
+    bone_segments,
+    compiled_chain,
+    compiled_scene,
+    object_distances,
+)
 
 CLEAR_TOL_MM = 1e-9
 """How far inside a bone may be after the move [mm]."""
@@ -166,9 +176,12 @@ class _Distances:
     at one pose in turn).
 
     The derivative holds the deepest point's place along the bone fixed (at a minimum over
-    the segment its own derivative is zero): the point's motion by central differences of
-    the forward kinematics (one vectorised call), dotted with the distance's gradient there
-    (central differences of the shape's closed form)."""
+    the segment its own derivative is zero). A 3D finger against closed-form shapes takes
+    both from the compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.pose_distances`: the
+    shape's closed-form gradient dotted with the point's motion by each joint, ``w_i x (p -
+    p_i)``); a mesh takes the point's motion by central differences of the forward
+    kinematics (one vectorised call), dotted with the distance's gradient there (central
+    differences of the mesh's distance)."""
 
     STEP = 1e-6
     """Central-difference step [rad] (and [mm] for the shape's gradient)."""
@@ -184,6 +197,10 @@ class _Distances:
     ) -> None:
         self.finger, self.q0, self.free, self.objects, self.radii = finger, q0, free, objects, radii
         self.t_s = t_s  # the key frame's time: where a moving object is
+        scene = None
+        if finger.chain is not None:
+            scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
+        self._compiled = None if scene is None else (compiled_chain(finger), scene)
         self._x: np.ndarray | None = None
         self._d = np.zeros(0)
         self._jac = np.zeros(0)
@@ -197,6 +214,13 @@ class _Distances:
         if self._x is not None and np.array_equal(x, self._x):
             return
         q = self._pose(x)
+        if self._compiled is not None:  # closed-form shapes: analytic, in the kernel
+            from ..ocp.kernel import pose_distances
+
+            d, jac = pose_distances(q, *self._compiled)
+            self._x = x.copy()
+            self._d, self._jac = d, jac[:, :, self.free]
+            return
         h = self.STEP
         nf = len(self.free)
         qs = np.repeat(q[None, :], 1 + 2 * nf, axis=0)

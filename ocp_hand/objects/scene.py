@@ -38,7 +38,7 @@ from ..anthropometry import PHALANX_RADIUS_MM
 from ..errors import InputError, unknown_name
 from ..kinematics import chain_arrays
 from ..model import Finger, Hand
-from .distance import segment_signed_distance
+from .distance import _SETTINGS, _shape_args, segment_signed_distance
 from .shapes import SHAPE_KEYS, Box, Capsule, Cylinder, MeshShape, Shape, Sphere, make_shape
 
 BONES: dict[int, tuple[str, ...]] = {
@@ -198,6 +198,50 @@ def bone_radii(finger: Finger, override: dict[str, list[float]] | None = None) -
     else:
         radii = [PHALANX_RADIUS_MM[finger.name][b] for b in names]
     return np.asarray(radii, dtype=float)
+
+
+def compiled_scene(
+    objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray, t_s: float | None = None
+) -> Any | None:
+    """The objects (where they are at ``t_s``: a moving one's path) and a finger's capsules
+    (its bones' ``radii``, the joints ``owned`` that start them) as the compiled kernel's
+    object rows take them (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`); None where an
+    object has no closed form (a mesh)."""
+    if not all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects):
+        return None
+    from ..ocp.kernel import ObjectArgs  # numba, when objects are solved
+
+    kinds, prms = [], np.zeros((len(objects), 3))
+    rots, centres = np.zeros((len(objects), 3, 3)), np.zeros((len(objects), 3))
+    for i, o in enumerate(objects):
+        assert isinstance(o.shape, (Sphere, Capsule, Cylinder, Box))
+        kind, prm = _shape_args(o.shape)
+        kinds.append(kind)
+        prms[i, : prm.size] = prm
+        rots[i], centres[i] = o.pose(t_s)
+    return ObjectArgs(
+        np.asarray(kinds, dtype=np.int64),
+        prms,
+        rots,
+        centres,
+        np.ascontiguousarray(radii, dtype=float),
+        np.ascontiguousarray(owned, dtype=np.int64),
+        _SETTINGS,
+    )
+
+
+def compiled_chain(finger: Finger) -> Any:
+    """A 3D finger's chain as the compiled kernel's :class:`~ocp_hand.ocp.kernel.args.
+    FingerArgs` with every joint free and none coupled (a pose's joints, as the key frames'
+    moves change them)."""
+    from ..ocp.kernel import FingerArgs
+
+    assert finger.chain is not None
+    axes, signs, offsets, base, tip_offset, _ = chain_arrays(finger.chain)
+    nq = axes.size
+    return FingerArgs(np.zeros(4), np.zeros(nq), np.arange(nq, dtype=np.int64), math.nan,
+                      np.zeros(2, dtype=np.int64), axes, signs, offsets, base, tip_offset,
+                      np.eye(3))  # fmt: skip
 
 
 def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -461,6 +505,8 @@ __all__ = [
     "bone_names",
     "bone_radii",
     "bone_segments",
+    "compiled_chain",
+    "compiled_scene",
     "ends_distances",
     "object_distances",
     "parse_contacts",

@@ -35,7 +35,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -43,19 +43,18 @@ import numpy as np
 from .._casadi import IPOPT_LOCK
 from ..errors import InputError, unknown_name
 from ..kinematics import chain_arrays, chain_expression
-from ..objects.distance import _SETTINGS as _SEGMENT_SETTINGS
-from ..objects.distance import _shape_args, golden_min
+from ..objects.distance import golden_min
 from ..objects.scene import (
     Contact,
     GraspObject,
     bone_names,
     bone_radii,
     bone_segments,
+    compiled_scene,
     ends_distances,
     object_distances,
 )
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
-from .compiled import ShapeData
 from .fast import solve_finger
 from .formulation import EXTRA_ROW, FingerFormulation, Rows
 from .ipopt import _nlp, variable_bounds
@@ -590,7 +589,7 @@ def solve_with_objects(
     contacts: tuple[Contact, ...],
     radii_override: dict[str, list[float]] | None = None,
     solver: str = "auto",
-    shape: ShapeData | None = None,
+    kernel: KernelInputs | None = None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """One finger with the object rows and the contacts pinned (see the module docstring),
     from ``z0`` and the bound rows ``points``; ``z0`` itself (no round, ``stats.rounds ==
@@ -598,7 +597,7 @@ def solve_with_objects(
     the fast solver, then IPOPT where it fails (``auto``), or only one of them; IPOPT one
     finger at a time in the process (:data:`~ocp_hand._casadi.IPOPT_LOCK`). The fast
     solver's exchange runs in the compiled kernel (:func:`kernel_exchange`) where it takes
-    the finger (:func:`kernel_takes`) and ``shape`` (the key-frame shape's Hessian factor)
+    the finger (:func:`kernel_takes`) and ``kernel`` (what the solver object keeps for it)
     is given, else (or where it fails) in numpy."""
     for o in objects:
         check_ocp_shape(o.shape)  # a mesh: one line, before work
@@ -618,8 +617,8 @@ def solve_with_objects(
                              "contacts (stay = true); solver auto or ipopt")  # fmt: skip
         solver = "ipopt"
     fast = None
-    if solver != "ipopt" and shape is not None and kernel_takes(form, objects):
-        fast = kernel_exchange(form, z0, points, objects, contacts, radii, shape)
+    if solver != "ipopt" and kernel is not None and kernel_takes(form, objects):
+        fast = kernel_exchange(form, z0, points, objects, contacts, radii, kernel)
         if fast[3].converged:
             return fast
     if solver != "ipopt" and (fast is None or not fast[3].converged):
@@ -640,6 +639,20 @@ def solve_with_objects(
     return out
 
 
+class KernelInputs(NamedTuple):
+    """What the compiled exchange (:func:`kernel_exchange`) takes of the solver object for
+    one finger (:meth:`~ocp_hand.ocp.solver.OcpSolver.kernel_inputs`)."""
+
+    shape: Any
+    """The key-frame shape's data (:class:`~ocp_hand.ocp.compiled.ShapeData`)."""
+    finger: tuple[Any, ...]
+    """The finger's kinematics (the fields of :class:`~ocp_hand.ocp.kernel.args.FingerArgs`)."""
+    bounds: tuple[Any, ...]
+    """Its bounds (the fields of :class:`~ocp_hand.ocp.kernel.args.BoundArgs`)."""
+    tables: tuple[Any, ...]
+    """The spline's constants (the fields of :class:`~ocp_hand.ocp.kernel.args.SplineTables`)."""
+
+
 def kernel_takes(form: FingerFormulation, objects: tuple[GraspObject, ...]) -> bool:
     """Whether the compiled kernel's exchange (:func:`kernel_exchange`) takes this finger:
     a 3D finger of up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS` key frames (the multiplier
@@ -652,28 +665,6 @@ def kernel_takes(form: FingerFormulation, objects: tuple[GraspObject, ...]) -> b
         and form.tip_keys.size + int(form.pinned.sum()) == form.K
         and not any(o.moves for o in objects)
         and all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects)
-    )
-
-
-def _scene(objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray) -> Any:
-    """The objects and the finger's capsules as the kernel takes them
-    (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`)."""
-    from .kernel import ObjectArgs
-
-    kinds, prms = [], np.zeros((len(objects), 3))
-    for i, o in enumerate(objects):
-        assert isinstance(o.shape, (Sphere, Capsule, Cylinder, Box))
-        kind, prm = _shape_args(o.shape)
-        kinds.append(kind)
-        prms[i, : prm.size] = prm
-    return ObjectArgs(
-        np.asarray(kinds, dtype=np.int64),
-        prms,
-        np.ascontiguousarray([o.rotation for o in objects], dtype=float).reshape(-1, 3, 3),
-        np.asarray([o.position_mm for o in objects], dtype=float).reshape(-1, 3),
-        np.ascontiguousarray(radii, dtype=float),
-        np.ascontiguousarray(owned, dtype=np.int64),
-        _SEGMENT_SETTINGS,
     )
 
 
@@ -706,15 +697,13 @@ def kernel_exchange(
     objects: tuple[GraspObject, ...],
     contacts: tuple[Contact, ...],
     radii: np.ndarray,
-    shape: ShapeData,
+    kernel: KernelInputs,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """The fast solver's exchange (:func:`_exchange` with :func:`_fast_step`) in the
     compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.solve_objects`), from ``z0`` (its
     contact knots pinned) and the bound rows ``points``: the same rows, their gradients
     analytic."""
-    from . import compiled
-    from .kernel import BoundArgs, FingerArgs, KeyRows, SplineTables
-    from .kernel.grasp import solve_objects
+    from .kernel import BoundArgs, FingerArgs, KeyRows, SplineTables, solve_objects
 
     t0 = time.perf_counter()
     pinned = pinned_at_contacts(form, objects, contacts)
@@ -728,16 +717,18 @@ def kernel_exchange(
                    np.ascontiguousarray(targets[tip_keys]), targets)  # fmt: skip
     chain = form.finger.chain
     assert chain is not None and pinned.static is not None
-    finger_args, bound_args = compiled._finger_args(pinned.static)
+    shape = kernel.shape
+    scene = compiled_scene(objects, radii, chain_arrays(chain)[5])
+    assert scene is not None  # closed-form shapes only (kernel_takes)
     max_iter = int(form.options.max_iter or 200)
     out = solve_objects(
         z, np.ascontiguousarray(pinned.g, dtype=float), shape.factor, shape.value_columns, keys,
-        FingerArgs(*finger_args), pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
-        np.ascontiguousarray(pinned.held_values(z), dtype=np.bool_), BoundArgs(*bound_args),
-        SplineTables(*compiled._constants()),
+        FingerArgs(*kernel.finger), pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
+        np.ascontiguousarray(pinned.held_values(z), dtype=np.bool_), BoundArgs(*kernel.bounds),
+        SplineTables(*kernel.tables),
         np.ascontiguousarray(points.key[:, :4], dtype=np.int64),
         np.ascontiguousarray(points.tau, dtype=float), max_iter * MAX_ROUNDS,
-        _scene(objects, radii, chain_arrays(chain)[5]), pinned.keys.time_s,
+        scene, pinned.keys.time_s,
         *_linear_arrays(eq), *_linear_arrays(ineq), MAX_ROUNDS, OBJECT_ADD_MM,
     )  # fmt: skip
     z, w_int, w_f, info_i, _, row_t, row_i, row_s = out
@@ -944,6 +935,7 @@ __all__ = [
     "SEARCH_SAMPLES",
     "SOLVERS",
     "STAY_SAMPLES",
+    "KernelInputs",
     "ObjectRows",
     "ObjectStats",
     "StayTimes",

@@ -25,7 +25,7 @@ from . import compiled, fast, ipopt, touches, windows
 from .chain import SOLVERS, available_solvers, fallback_chain
 from .conditioning import condition
 from .formulation import FingerFormulation, FingerStatic, Rows, knot_spacing
-from .objects import solve_with_objects
+from .objects import KernelInputs, solve_with_objects
 from .sliding import SlidingWindow
 from .solution import FingerSolution, OcpSolution, PendingFinger
 from .start import start_point
@@ -224,10 +224,9 @@ class OcpSolver:
         1e-6 deg, tested)."""
         done = sol if isinstance(sol, FingerSolution) else sol.solution()
         p = self.problem
-        shape = self.kernel_shape(done.form)
         z, w, rows, st = solve_with_objects(done.form, done.z, done.working, p.objects,
                                             p.contacts, p.phalanx_radius_mm,
-                                            shape=shape)  # fmt: skip
+                                            kernel=self.kernel_inputs(done.form))  # fmt: skip
         if st.rounds and not st.converged:
             raise SolverError(f"OCP with objects, {fg.name}: {st.message}; no trajectory written")
         if not st.rounds:
@@ -237,16 +236,21 @@ class OcpSolver:
         return replace(again, kernel=done.kernel, qp_solves=done.qp_solves,
                        fallback=done.fallback, object_rows=rows, object_stats=st)  # fmt: skip
 
-    def kernel_shape(self, form: FingerFormulation) -> compiled.ShapeData | None:
-        """What the compiled kernel takes of ``form``'s key-frame shape (the Hessian's
-        factor and value columns), kept by this solver object; None where it takes none,
-        or with the ``kernel`` option ``numpy``. The object rows' exchange runs there
+    def kernel_inputs(self, form: FingerFormulation) -> KernelInputs | None:
+        """What the compiled kernel's object exchange takes of ``form``'s finger (its
+        key-frame shape's factor and value columns, its kinematics and bounds), kept by
+        this solver object; None where it takes no such shape, or with the ``kernel``
+        option ``numpy``. The object rows' exchange runs there
         (:func:`~ocp_hand.ocp.objects.solve_with_objects`) whatever the option ``auto``
         says of the first solve: their distances load numba already."""
         if self.options.kernel == "numpy":
             return None
         static = self._static[form.finger.name]
-        return self._shapes.get(len(static.free), static.terms, form.shape_key)
+        shape = self._shapes.get(len(static.free), static.terms, form.shape_key)
+        if shape is None:
+            return None
+        finger, bounds = compiled._finger_args(static)
+        return KernelInputs(shape, finger, bounds, compiled._spline_tables())
 
     def _solve_groups(
         self, solve_group: Callable[[Sequence[Finger]], list[tuple[str, _Solved, float]]]

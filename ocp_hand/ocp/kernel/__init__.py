@@ -59,6 +59,7 @@ from .glove import (
     solve_glove_flat,
     warm_start,
 )
+from .grasp import linearised_object_rows, pose_distances, solve_objects
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -88,11 +89,14 @@ __all__ = [
     "condition_keys",
     "condition_keys_3d",
     "linear_term",
+    "linearised_object_rows",
     "pchip_slopes",
+    "pose_distances",
     "sample_degrees",
     "segment_distances",
     "solve_glove",
     "solve_glove_flat",
+    "solve_objects",
     "spline_points",
     "touch_peaks",
     "value_columns",

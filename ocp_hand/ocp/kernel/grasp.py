@@ -293,6 +293,78 @@ def _add_rows(
 
 
 @_jit
+def _point_gradient(
+    work: np.ndarray, nq: int, o: int, b: int, s: float, scene: ObjectArgs, full: np.ndarray
+) -> float:
+    """Bone ``b``'s capsule against object ``o`` at its point at place ``s``, at the pose
+    whose chain :func:`~.kinematics._chain` left in ``work``: its signed distance [mm], and
+    ``full`` (n_joints,) its derivative in each joint's angle [mm/rad] (the shape's
+    closed-form gradient dotted with each end's motion ``w_i x (end - p_i)``, weighted by
+    the place)."""
+    pos0 = _Q + nq
+    ax0 = pos0 + 3 * nq
+    owned = scene.owned
+    ja = owned[b]
+    jb = owned[b + 1] if b + 1 < owned.size else nq
+    pa, pb, pp = np.empty(3), np.empty(3), np.empty(3)
+    for r in range(3):
+        pa[r] = work[pos0 + 3 * ja + r]
+        pb[r] = work[pos0 + 3 * jb + r] if jb < nq else work[_T + r]
+        pp[r] = pa[r] + s * (pb[r] - pa[r])
+    loc = np.zeros(3)
+    for c in range(3):
+        for r in range(3):
+            loc[c] += (pp[r] - scene.centre[o, r]) * scene.rot[o, r, c]
+    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], scene.prm[o], loc[0], loc[1], loc[2])
+    gw = np.empty(3)
+    for r in range(3):
+        gw[r] = scene.rot[o, r, 0] * gx + scene.rot[o, r, 1] * gy + scene.rot[o, r, 2] * gz
+    for i in range(nq):  # each end moved by w_i x (end - p_i), weighted by the place
+        full[i] = 0.0
+        a0, a1, a2 = work[ax0 + 3 * i], work[ax0 + 3 * i + 1], work[ax0 + 3 * i + 2]
+        for end in range(2):
+            if (end == 0 and i >= ja) or (end == 1 and i >= jb):
+                continue
+            pt = pa if end == 0 else pb
+            wgt = 1.0 - s if end == 0 else s
+            dx = pt[0] - work[pos0 + 3 * i]
+            dy = pt[1] - work[pos0 + 3 * i + 1]
+            dz = pt[2] - work[pos0 + 3 * i + 2]
+            cx, cy, cz = a1 * dz - a2 * dy, a2 * dx - a0 * dz, a0 * dy - a1 * dx
+            full[i] += wgt * (gw[0] * cx + gw[1] * cy + gw[2] * cz)
+    return dist - scene.radii[b]
+
+
+@_jit
+def pose_distances(
+    q: np.ndarray, finger: FingerArgs, scene: ObjectArgs
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's capsule against each object at the pose ``q`` (n_joints,) [rad]: the
+    signed distance (O, S) [mm] and its derivative in each joint's angle (O, S, n_joints)
+    [mm/rad], the deepest point's place along the bone held (at a minimum over the bone
+    its own derivative is zero), as the key frames' moves ask for them."""
+    nq = finger.axes.size
+    nj = finger.free.size
+    D = finger.basis.shape[0]
+    n_obj, n_bone = scene.kind.size, scene.radii.size
+    work, jac, tip = tip_work(finger), np.zeros((D, nj)), np.zeros(D)
+    _chain(q, 0, nj, finger, jac, tip, work)
+    pos0 = _Q + nq
+    pts = np.empty((n_bone + 1, 3))
+    for k in range(n_bone + 1):
+        for r in range(3):
+            pts[k, r] = work[pos0 + 3 * scene.owned[k] + r] if k < n_bone else work[_T + r]
+    la, lb = np.zeros(3), np.zeros(3)
+    dist = np.empty((n_obj, n_bone))
+    grad = np.empty((n_obj, n_bone, nq))
+    for o in range(n_obj):
+        for b in range(n_bone):
+            s = _segment_depth(pts, o, b, scene, la, lb)[1]
+            dist[o, b] = _point_gradient(work, nq, o, b, s, scene, grad[o, b])
+    return dist, grad
+
+
+@_jit
 def _set_object_row(
     ri: np.ndarray,
     rf: np.ndarray,
@@ -327,38 +399,7 @@ def _set_object_row(
         finger.pair[1], unit, row, q,
     )  # fmt: skip
     _chain(q, 0, nj, finger, jac, tip, work)
-    pos0 = _Q + nq
-    ax0 = pos0 + 3 * nq
-    owned = scene.owned
-    ja = owned[b]
-    jb = owned[b + 1] if b + 1 < owned.size else nq
-    pa, pb, pp = np.empty(3), np.empty(3), np.empty(3)
-    for r in range(3):
-        pa[r] = work[pos0 + 3 * ja + r]
-        pb[r] = work[pos0 + 3 * jb + r] if jb < nq else work[_T + r]
-        pp[r] = pa[r] + s * (pb[r] - pa[r])
-    loc = np.zeros(3)
-    for c in range(3):
-        for r in range(3):
-            loc[c] += (pp[r] - scene.centre[o, r]) * scene.rot[o, r, c]
-    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], scene.prm[o], loc[0], loc[1], loc[2])
-    gw = np.empty(3)
-    for r in range(3):
-        gw[r] = scene.rot[o, r, 0] * gx + scene.rot[o, r, 1] * gy + scene.rot[o, r, 2] * gz
-    value = dist - scene.radii[b]
-    for i in range(nq):  # d g / d q_i: each end moved by w_i x (end - p_i), weighted by s
-        full[i] = 0.0
-        a0, a1, a2 = work[ax0 + 3 * i], work[ax0 + 3 * i + 1], work[ax0 + 3 * i + 2]
-        for end in range(2):
-            if (end == 0 and i >= ja) or (end == 1 and i >= jb):
-                continue
-            pt = pa if end == 0 else pb
-            wgt = 1.0 - s if end == 0 else s
-            dx = pt[0] - work[pos0 + 3 * i]
-            dy = pt[1] - work[pos0 + 3 * i + 1]
-            dz = pt[2] - work[pos0 + 3 * i + 2]
-            cx, cy, cz = a1 * dz - a2 * dy, a2 * dx - a0 * dz, a0 * dy - a1 * dx
-            full[i] += wgt * (gw[0] * cx + gw[1] * cy + gw[2] * cz)
+    value = _point_gradient(work, nq, o, b, s, scene, full)
     coupled = finger.couple == finger.couple
     rhs = ROW_SCALE * value
     for j in range(nj):
@@ -384,6 +425,38 @@ def _set_object_row(
     rf[m, RHS] = rhs
     rf[m, TAU] = t_s
     return value
+
+
+@_jit
+def linearised_object_rows(
+    z: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    time_s: np.ndarray,
+    obj_bone: np.ndarray,
+    place: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The object rows at times ``time_s`` (m,) [s] of (object, bone) ``obj_bone`` (m, 2)
+    at places ``place`` (m,) as the SQP linearises them at ``z`` (:func:`_set_object_row`):
+    their values [mm] and the row tables (unknowns and coefficients, the right-hand side
+    at :data:`~.rows.RHS`)."""
+    m = time_s.size
+    nj = finger.free.size
+    nq = finger.fixed_q.size
+    D = finger.basis.shape[0]
+    ri = np.zeros((m, XI + 6 * (nj - 1)), dtype=np.int64)
+    rf = np.zeros((m, XF + 6 * (nj - 1)))
+    values = np.empty(m)
+    row, q, work = np.zeros(6), np.zeros(nq), tip_work(finger)
+    jac, tip, full = np.zeros((D, nj)), np.zeros(D), np.zeros(nq)
+    for i in range(m):
+        values[i] = _set_object_row(ri, rf, i, i, time_s[i], obj_bone[i, 0], obj_bone[i, 1],
+                                    place[i], z, ts, h, finger, scene, unit, row, q, jac, tip,
+                                    work, full)  # fmt: skip
+    return values, ri, rf
 
 
 @_jit
@@ -663,4 +736,11 @@ def solve_objects(
         oi[:n_obj].copy(), os[:n_obj].copy()  # fmt: skip
 
 
-__all__ = ["OBJECT_ROW", "RATE_ROW", "ROUNDS_LEFT", "solve_objects"]
+__all__ = [
+    "OBJECT_ROW",
+    "RATE_ROW",
+    "ROUNDS_LEFT",
+    "linearised_object_rows",
+    "pose_distances",
+    "solve_objects",
+]
