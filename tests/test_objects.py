@@ -171,6 +171,36 @@ def test_the_kernels_object_rows_are_the_numpy_paths_linearisation(finger):
     np.testing.assert_allclose(values, value_ref, rtol=0, atol=1e-9)
 
 
+def test_the_kernels_object_search_is_the_numpy_one():
+    """The compiled kernel's search for each bone's worst points in the objects and the
+    numpy one, on the handrail problem's object-free answer (its fingers through the
+    cylinder): the same points (time to 1e-9 s, place to 1e-6, depth to 1e-9 mm), at the
+    rows' threshold and for every worst point within 0.99 mm of the surface."""
+    from ocp_hand.objects.scene import bone_radii
+    from ocp_hand.ocp.objects import _violations_numpy, violations
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    free = replace(problem, objects=(), contacts=())
+    sol = OcpSolver(free, problem.ocp).solve(load_keyframes(problem))
+    for tol in (1e-7, -0.99):
+        compared = 0
+        for fs in sol.fingers.values():
+            radii = bone_radii(fs.form.finger)
+            got = violations(fs.form, fs.z, problem.objects, radii, tol)
+            ref = _violations_numpy(fs.form, fs.z, problem.objects, radii, tol)
+            assert len(got) == len(ref), (fs.form.finger.name, len(got), len(ref))
+            for a, b in zip(sorted(got), sorted(ref), strict=True):
+                assert a[1:3] == b[1:3]
+                np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-9)
+                np.testing.assert_allclose(a[3], b[3], rtol=0, atol=1e-6)
+                np.testing.assert_allclose(a[4], b[4], rtol=0, atol=1e-9)
+                compared += 1
+        assert compared >= 5, (tol, compared)
+
+
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):

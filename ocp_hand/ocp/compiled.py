@@ -191,10 +191,7 @@ def _finger_args(static: FingerStatic) -> tuple[Any, Any]:
         return hit[1], hit[2]
     with _FINGER_ARGS_LOCK:
         k = _kernel()
-        couple = np.nan if static.couple is None else float(static.couple)
-        finger = tuple(
-            k.FingerArgs(static.lengths, static.fixed_q, static.free_index, couple, *static.chain)
-        )
+        finger = tuple(k.FingerArgs(*static.kernel_fields()))
         bounds = tuple(k.BoundArgs(static.limit_table, static.orders_mask))
         _FINGER_ARGS[id(static)] = (static, finger, bounds)
         if len(_FINGER_ARGS) > _FINGER_ARGS_KEPT:

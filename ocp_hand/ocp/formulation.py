@@ -293,6 +293,12 @@ class FingerStatic:
     pair: tuple[int, int] | None = None  # (pip, dip) indices of the coupled pair
     chain: tuple[np.ndarray, ...] = ()  # the kernel's chain arrays (kernel_chain_arrays)
 
+    def kernel_fields(self) -> tuple[Any, ...]:
+        """The finger's kinematics as the compiled kernel takes it: the fields of
+        :class:`~ocp_hand.ocp.kernel.args.FingerArgs`, in order."""
+        couple = np.nan if self.couple is None else float(self.couple)
+        return (self.lengths, self.fixed_q, self.free_index, couple, *self.chain)
+
     @staticmethod
     def of(finger: Finger, options: OcpOptions) -> FingerStatic:
         """The static part of ``finger``'s problem under ``options``."""

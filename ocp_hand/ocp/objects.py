@@ -224,7 +224,33 @@ def violations(
     its worst point in a knot interval (see the module docstring): every bone near an
     object is refined at each local minimum of its samples in each interval (its worst
     point can lie between them, and rows leave several touches in an interval), all of
-    them in one golden section."""
+    them in one golden section. A 3D finger among fixed closed-form objects is searched by
+    the compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`, the same steps,
+    tested equal), others here in numpy."""
+    chain = form.finger.chain
+    scene = None
+    if chain is not None and form.static is not None and not any(o.moves for o in objects):
+        scene = compiled_scene(objects, radii, chain_arrays(chain)[5])
+    if scene is not None and form.static is not None:
+        from .kernel import FingerArgs, object_search
+
+        t, ob, s, d = object_search(
+            np.ascontiguousarray(z, dtype=float), form.keys.time_s, form.ts, form.h,
+            FingerArgs(*form.static.kernel_fields()), scene, _unit_table(), float(tol_mm),
+        )  # fmt: skip
+        return [(float(t[i]), int(ob[i, 0]), int(ob[i, 1]), float(s[i]), float(d[i]))
+                for i in range(t.size)]  # fmt: skip
+    return _violations_numpy(form, z, objects, radii, tol_mm)
+
+
+def _violations_numpy(
+    form: FingerFormulation,
+    z: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    tol_mm: float = OBJECT_ADD_MM,
+) -> list[tuple[float, int, int, float, float]]:
+    """:func:`violations` in numpy (any closed-form object, moving or fixed)."""
     knots = form.keys.time_s
     grid = np.linspace(0.0, 1.0, SEARCH_SAMPLES + 1)
     t = knots[:-1, None] + (knots[1:] - knots[:-1])[:, None] * grid[None, :]  # (I, S+1)

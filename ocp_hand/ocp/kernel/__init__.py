@@ -59,7 +59,7 @@ from .glove import (
     solve_glove_flat,
     warm_start,
 )
-from .grasp import linearised_object_rows, pose_distances, solve_objects
+from .grasp import linearised_object_rows, object_search, pose_distances, solve_objects
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -90,6 +90,7 @@ __all__ = [
     "condition_keys_3d",
     "linear_term",
     "linearised_object_rows",
+    "object_search",
     "pchip_slopes",
     "pose_distances",
     "sample_degrees",

@@ -12,7 +12,7 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
   each iteration those active at the last QP start the next one's working set, the others
   and the contact knots' rate inequalities are its candidates.
 * **Exchange.** When the SQP settles, the splines are searched for each bone's worst point
-  in each object (:func:`_object_search`, as :func:`ocp_hand.ocp.objects.violations`:
+  in each object (:func:`object_search`, as :func:`ocp_hand.ocp.objects.violations`:
   samples, then golden section in time), rows added there (and beside them, as
   :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
   finds none.
@@ -153,7 +153,7 @@ def _depth_at(
 
 
 @_jit
-def _object_search(
+def object_search(
     z: np.ndarray,
     knot_s: np.ndarray,
     ts: np.ndarray,
@@ -162,12 +162,13 @@ def _object_search(
     scene: ObjectArgs,
     unit: np.ndarray,
     tol_mm: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every (time [s]; object, bone; place) where a bone is deeper than ``tol_mm`` at its
-    worst point in a knot interval, as :func:`ocp_hand.ocp.objects.violations`: the bones'
-    distances at :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each
-    local minimum below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined by golden
-    section in time between its neighbours, the shallower of two at one joint left out."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every (time [s]; object, bone; place; depth [mm]) where a bone is deeper than
+    ``tol_mm`` at its worst point in a knot interval (what
+    :func:`ocp_hand.ocp.objects.violations` gives): the bones' distances at
+    :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each local minimum
+    below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined by golden section in time
+    between its neighbours, the shallower of two at one joint left out."""
     K = knot_s.size
     n_obj = scene.kind.size
     n_bone = scene.radii.size
@@ -243,10 +244,10 @@ def _object_search(
     n = 0
     for i in range(m):
         if keep[i]:
-            f_t[n], f_s[n] = f_t[i], f_s[i]
+            f_t[n], f_s[n], f_d[n] = f_t[i], f_s[i], f_d[i]
             f_i[n] = f_i[i]
             n += 1
-    return f_t[:n].copy(), f_i[:n].copy(), f_s[:n].copy()
+    return f_t[:n].copy(), f_i[:n].copy(), f_s[:n].copy(), f_d[:n].copy()
 
 
 @_jit
@@ -668,7 +669,7 @@ def solve_objects(
     oi = np.zeros((64, 2), dtype=np.int64)
     oact = np.zeros(64, dtype=np.bool_)
     ract = np.zeros(in_i.shape[0], dtype=np.bool_)
-    f_t, f_i, f_s = _object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm)
+    f_t, f_i, f_s, _ = object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm)
     ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
@@ -715,7 +716,7 @@ def solve_objects(
         settled = _converged(step, prev_step, flat)
         prev_step = step
         if settled and tip_err <= TIP_TOL_MM:
-            f_t, f_i, f_s = _object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm)
+            f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm)
             if f_t.size == 0:
                 status = CONVERGED
                 break
