@@ -273,6 +273,38 @@ class _Stalled:
             raise StopIteration
 
 
+MOVE_ITERATIONS = 200
+"""The compiled SQP's iteration cap on one key frame's move from one start."""
+
+MOVE_MESSAGES = {0: "converged", 1: "iteration limit reached", 2: "its QP failed"}
+"""The compiled SQP's statuses (:func:`~ocp_hand.ocp.kernel.moves.move_pose`)."""
+
+
+def _move_compiled(
+    dist: _Distances,
+    q0: np.ndarray,
+    x0: np.ndarray,
+    start: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    pad: np.ndarray,
+) -> tuple[np.ndarray, int]:
+    """One start's move by the compiled kernel's SQP
+    (:func:`~ocp_hand.ocp.kernel.moves.move_pose`): the free joints' angles and the
+    status."""
+    from ..ocp.kernel import move_pose
+
+    assert dist._compiled is not None
+    x, status, _ = move_pose(
+        np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(x0, dtype=float),
+        np.ascontiguousarray(start, dtype=float), np.asarray(dist.free, dtype=np.int64),
+        np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
+        *dist._compiled, np.ascontiguousarray(pad, dtype=np.bool_), CLEARANCE_MM,
+        MOVE_ITERATIONS, STALL_STEP_RAD, CLEAR_TOL_MM, CONTACT_TOL_MM,
+    )  # fmt: skip
+    return np.clip(x, lo, hi), int(status)
+
+
 def _correct_angles(
     where: str,
     finger: Finger,
@@ -341,18 +373,22 @@ def _correct_angles(
     best_rank = (True, np.inf)
     message = ""
     for start in starts:
-        res = minimize(
-            lambda x: float(np.sum((x - x0) ** 2)),
-            start,
-            jac=lambda x: 2.0 * (x - x0),
-            method="SLSQP",
-            bounds=list(zip(lo, hi, strict=True)),
-            constraints=cons,
-            callback=_Stalled(feasible),
-            options={"ftol": 1e-14, "maxiter": 200},
-        )
-        x = np.clip(res.x, lo, hi)
-        message = message or str(res.message)
+        if dist._compiled is not None:  # closed-form shapes: the kernel's SQP
+            x, status = _move_compiled(dist, q0, x0, start, lo, hi, ~mask)
+            message = message or MOVE_MESSAGES[status]
+        else:
+            res = minimize(
+                lambda x: float(np.sum((x - x0) ** 2)),
+                start,
+                jac=lambda x: 2.0 * (x - x0),
+                method="SLSQP",
+                bounds=list(zip(lo, hi, strict=True)),
+                constraints=cons,
+                callback=_Stalled(feasible),
+                options={"ftol": 1e-14, "maxiter": 200},
+            )
+            x = np.clip(res.x, lo, hi)
+            message = message or str(res.message)
         if feasible(x) and (r := rank(x)) < best_rank:
             best, best_rank = x, r
         if best is not None and not best_rank[0] and start is x0:

@@ -60,6 +60,7 @@ from .glove import (
     warm_start,
 )
 from .grasp import linearised_object_rows, object_search, pose_distances, solve_objects
+from .moves import move_pose
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -90,6 +91,7 @@ __all__ = [
     "condition_keys_3d",
     "linear_term",
     "linearised_object_rows",
+    "move_pose",
     "object_search",
     "pchip_slopes",
     "pose_distances",

@@ -1,0 +1,372 @@
+"""A key frame's pose moved out of the objects by the least change, in the compiled kernel
+(:func:`move_pose`, what :func:`ocp_hand.objects.correct._correct_angles` asks from each
+start): the nearest pose (sum of squared angle changes of the free joints) with every
+bone out of every object to a clearance, each contact pad on its surface, within the
+joint bounds.
+
+SQP on the small problem (a few joints, a row per bone and object): each step's QP by the
+kernel's dual active set (:mod:`~.dual`, :func:`~.qp._add_row`: the rows' columns
+``B^-1 a_r`` by a dense Cholesky factor), ``B`` the Lagrangian's Hessian by damped BFGS
+(Powell) from the objective's ``2 I``, the step cut back on the L1 merit function until it
+decreases (Armijo), the distances and their derivatives analytic
+(:func:`~.grasp.pose_distances`). It stops when a step is below ``step_tol`` at a feasible
+pose (every bone out to :data:`~ocp_hand.objects.correct.CLEAR_TOL_MM`, every pad on the
+surface to :data:`~ocp_hand.objects.correct.CONTACT_TOL_MM`, as the caller checks)."""
+
+from __future__ import annotations
+
+from math import sqrt
+
+import numpy as np
+
+from ..tolerances import VIOLATION_ADD
+from ._jit import _jit
+from .args import FingerArgs, ObjectArgs
+from .dual import _dual_start, _multipliers
+from .grasp import pose_distances
+from .qp import _add_row, _most_violated, _qp_work
+from .rows import BANNED, CONVERGED, RHS, SEG, SINGULAR, XF, XI
+
+MOVE_CONVERGED, MOVE_MAX_ITER, MOVE_QP_FAILED = 0, 1, 2
+""":func:`move_pose`'s statuses."""
+
+ARMIJO = 1e-4
+"""The merit function's decrease a step must reach, of the one its QP predicts."""
+
+
+@_jit
+def _cholesky(A: np.ndarray, L: np.ndarray) -> bool:
+    """Lower Cholesky factor ``L`` of the small dense ``A``; False if not positive."""
+    n = A.shape[0]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = sqrt(d)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@_jit
+def _chol_apply(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = A^-1 b`` for ``A = L L'``."""
+    n = L.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@_jit
+def _constraints(
+    x: np.ndarray,
+    q0: np.ndarray,
+    free: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's distance to each object (O, S) [mm] at the pose ``q0`` with its free
+    joints at ``x``, and its derivative in them (O, S, n)."""
+    q = q0.copy()
+    for j in range(free.size):
+        q[free[j]] = x[j]
+    d, g = pose_distances(q, finger, scene)
+    n_obj, n_bone = d.shape
+    gf = np.empty((n_obj, n_bone, free.size))
+    for o in range(n_obj):
+        for b in range(n_bone):
+            for j in range(free.size):
+                gf[o, b, j] = g[o, b, free[j]]
+    return d, gf
+
+
+@_jit
+def _merit(
+    x: np.ndarray,
+    x0: np.ndarray,
+    d: np.ndarray,
+    pad: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    clearance: float,
+    mu: float,
+) -> float:
+    """The L1 merit: the objective plus ``mu`` times every row's violation (the bounds
+    in rad, the distances in mm)."""
+    f = 0.0
+    for j in range(x.size):
+        f += (x[j] - x0[j]) ** 2
+    v = 0.0
+    n_obj, n_bone = d.shape
+    for o in range(n_obj):
+        for b in range(n_bone):
+            if pad[o, b]:
+                v += abs(d[o, b])
+            else:
+                v += max(clearance - d[o, b], 0.0)
+    for j in range(x.size):
+        v += max(lo[j] - x[j], 0.0) + max(x[j] - hi[j], 0.0)
+    return f + mu * v
+
+
+@_jit
+def _step_qp(
+    x: np.ndarray,
+    x0: np.ndarray,
+    d: np.ndarray,
+    gf: np.ndarray,
+    pad: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    clearance: float,
+    B: np.ndarray,
+    step: np.ndarray,
+    lam_rows: np.ndarray,
+) -> bool:
+    """The SQP step ``step``: least ``1/2 s' B s + g' s`` on the rows linearised at ``x``
+    (pads ``d + G s = 0``, the others ``d + G s >= clearance``, the bounds), and each
+    row's multiplier in ``lam_rows`` (O S rows of the distances, then the bounds: 2 n).
+    False when the QP fails (dependent or infeasible rows)."""
+    n = x.size
+    n_obj, n_bone = d.shape
+    m_d = n_obj * n_bone
+    n_pad = 0
+    for o in range(n_obj):
+        for b in range(n_bone):
+            n_pad += pad[o, b]
+    cap = m_d + 2 * n
+    ri = np.zeros((cap, XI), dtype=np.int64)
+    rf = np.zeros((cap, XF))
+    which = np.empty(cap, dtype=np.int64)  # each table row's multiplier slot
+    r_eq, r_in = 0, n_pad
+    for o in range(n_obj):
+        for b in range(n_bone):
+            r = r_eq if pad[o, b] else r_in
+            for j in range(n):
+                ri[r, j] = j
+                rf[r, j] = gf[o, b, j] if pad[o, b] else -gf[o, b, j]
+            rf[r, RHS] = -d[o, b] if pad[o, b] else d[o, b] - clearance
+            ri[r, SEG] = -1 if pad[o, b] else 0
+            which[r] = o * n_bone + b
+            if pad[o, b]:
+                r_eq += 1
+            else:
+                r_in += 1
+    r = r_in
+    for j in range(n):
+        for side in range(2):
+            ri[r, 0] = j
+            rf[r, 0] = 1.0 if side == 0 else -1.0
+            rf[r, RHS] = hi[j] - x[j] if side == 0 else x[j] - lo[j]
+            which[r] = m_d + 2 * j + side
+            r += 1
+    n_rows = r
+    L = np.zeros((n, n))
+    if not _cholesky(B, L):
+        return False
+    cols = np.zeros((cap, n))
+    a = np.zeros(n)
+    for i in range(n_rows):
+        for j in range(n):
+            a[j] = 0.0
+        for k in range(6):
+            if rf[i, k] != 0.0:
+                a[ri[i, k]] += rf[i, k]
+        _chol_apply(L, a, cols[i])
+    g = np.empty(n)
+    for j in range(n):
+        g[j] = -2.0 * (x[j] - x0[j])
+    zu = np.empty(n)
+    _chol_apply(L, g, zu)  # -B^-1 grad f
+    info = np.zeros(6, dtype=np.int64)
+    w = _qp_work(n_rows + 8)
+    for i in range(n_pad):
+        w.act[i] = i
+    na, status = _dual_start(
+        w.act, n_pad, n_pad, ri, rf, cols, zu, w.L, w.lam, step, w.work, w.work2, info
+    )
+    if status != CONVERGED:
+        return False
+    for _ in range(4 * n_rows + 20):
+        p, viol = _most_violated(ri, rf, n_pad, n_rows, w.act, na, step, VIOLATION_ADD)
+        if p < 0:
+            break
+        na, dependent = _add_row(p, viol, w, na, n_pad, ri, rf, cols, info)
+        if dependent:
+            rf[p, BANNED] = 1.0
+            na, status = _dual_start(
+                w.act, na, n_pad, ri, rf, cols, zu, w.L, w.lam, step, w.work, w.work2, info
+            )
+            if status == SINGULAR:
+                return False
+            continue
+        _multipliers(w.act, na, ri, rf, cols, zu, w.L, w.lam, step, w.work, w.work2, 1)
+    else:
+        return False
+    for i in range(lam_rows.size):
+        lam_rows[i] = 0.0
+    for i in range(na):
+        lam_rows[which[w.act[i]]] = w.lam[i]
+    return True
+
+
+@_jit
+def move_pose(
+    q0: np.ndarray,
+    x0: np.ndarray,
+    start: np.ndarray,
+    free: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    pad: np.ndarray,
+    clearance: float,
+    max_iter: int,
+    step_tol: float,
+    clear_tol: float,
+    contact_tol: float,
+) -> tuple[np.ndarray, int, int]:
+    """The pose nearest ``x0`` (the free joints ``free`` of pose ``q0`` (n_joints,) [rad])
+    with every bone at least ``clearance`` [mm] out of every object, the (object, bone)
+    pairs ``pad`` (O, S) on their surfaces, within ``lo`` .. ``hi``, by SQP from ``start``
+    (see the module docstring). Returns the free joints' angles, the status and the
+    iterations."""
+    n = x0.size
+    n_obj, n_bone = pad.shape
+    m = n_obj * n_bone + 2 * n
+    x = np.empty(n)
+    for j in range(n):
+        x[j] = min(max(start[j], lo[j]), hi[j])
+    B = np.zeros((n, n))
+    for j in range(n):
+        B[j, j] = 2.0
+    d, gf = _constraints(x, q0, free, finger, scene)
+    step = np.zeros(n)
+    lam = np.zeros(m)
+    mu = 1.0
+    x_new = np.empty(n)
+    grad_l, grad_l_new = np.empty(n), np.empty(n)
+    for it in range(1, max_iter + 1):
+        if not _step_qp(x, x0, d, gf, pad, lo, hi, clearance, B, step, lam):
+            return x, MOVE_QP_FAILED, it
+        largest = 0.0
+        for i in range(m):
+            largest = max(largest, abs(lam[i]))
+        mu = max(mu, 2.0 * largest)
+        size = 0.0
+        for j in range(n):
+            size = max(size, abs(step[j]))
+        feasible = True
+        for o in range(n_obj):
+            for b in range(n_bone):
+                if pad[o, b]:
+                    feasible = feasible and abs(d[o, b]) <= contact_tol
+                else:
+                    feasible = feasible and d[o, b] >= clearance - clear_tol
+        if size <= step_tol and feasible:
+            return x, MOVE_CONVERGED, it
+        # the Lagrangian's gradient at x (with the step's multipliers), for BFGS
+        _lagrangian_gradient(x, x0, gf, pad, lam, n_obj * n_bone, grad_l)
+        phi0 = _merit(x, x0, d, pad, lo, hi, clearance, mu)
+        # the merit's directional derivative along the step, as the QP predicts it
+        slope = 0.0
+        for j in range(n):
+            slope += 2.0 * (x[j] - x0[j]) * step[j]
+        slope -= mu * (_merit(x, x0, d, pad, lo, hi, clearance, 1.0) - _objective(x, x0))
+        alpha = 1.0
+        for _ in range(30):
+            for j in range(n):
+                x_new[j] = x[j] + alpha * step[j]
+            d_new, gf_new = _constraints(x_new, q0, free, finger, scene)
+            decrease = ARMIJO * alpha * min(slope, 0.0)
+            if _merit(x_new, x0, d_new, pad, lo, hi, clearance, mu) <= phi0 + decrease:
+                break
+            alpha *= 0.5
+        _lagrangian_gradient(x_new, x0, gf_new, pad, lam, n_obj * n_bone, grad_l_new)
+        _bfgs(B, x_new, x, grad_l_new, grad_l)
+        x[:] = x_new
+        d, gf = d_new, gf_new
+    return x, MOVE_MAX_ITER, max_iter
+
+
+@_jit
+def _objective(x: np.ndarray, x0: np.ndarray) -> float:
+    f = 0.0
+    for j in range(x.size):
+        f += (x[j] - x0[j]) ** 2
+    return f
+
+
+@_jit
+def _lagrangian_gradient(
+    x: np.ndarray,
+    x0: np.ndarray,
+    gf: np.ndarray,
+    pad: np.ndarray,
+    lam: np.ndarray,
+    m_d: int,
+    out: np.ndarray,
+) -> None:
+    """``grad f - sum lam_i grad c_i`` over the distance rows (the bounds' are constant:
+    they cancel in BFGS's difference)."""
+    n = x.size
+    n_obj, n_bone = pad.shape
+    for j in range(n):
+        out[j] = 2.0 * (x[j] - x0[j])
+    for o in range(n_obj):
+        for b in range(n_bone):
+            li = lam[o * n_bone + b]
+            if li == 0.0:
+                continue
+            sign = 1.0 if pad[o, b] else -1.0  # a pad's row is G s = -d: its sign as given
+            for j in range(n):
+                out[j] += sign * li * gf[o, b, j]
+
+
+@_jit
+def _bfgs(B: np.ndarray, x1: np.ndarray, x0: np.ndarray, g1: np.ndarray, g0: np.ndarray) -> None:
+    """``B`` updated by damped BFGS (Powell): stays positive definite."""
+    n = x1.size
+    s = x1 - x0
+    y = g1 - g0
+    bs = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            bs[i] += B[i, j] * s[j]
+    sbs = 0.0
+    sy = 0.0
+    for j in range(n):
+        sbs += s[j] * bs[j]
+        sy += s[j] * y[j]
+    if not sbs > 1e-300:
+        return
+    theta = 1.0
+    if sy < 0.2 * sbs:
+        theta = 0.8 * sbs / (sbs - sy)
+    r = theta * y + (1.0 - theta) * bs
+    sr = 0.0
+    for j in range(n):
+        sr += s[j] * r[j]
+    if not sr > 1e-300:
+        return
+    for i in range(n):
+        for j in range(n):
+            B[i, j] += r[i] * r[j] / sr - bs[i] * bs[j] / sbs
+
+
+__all__ = ["MOVE_CONVERGED", "MOVE_MAX_ITER", "MOVE_QP_FAILED", "move_pose"]
