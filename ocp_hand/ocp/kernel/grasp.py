@@ -38,7 +38,7 @@ from ..tolerances import (
     TIME_GOLDEN_ITERATIONS,
     TIP_TOL_MM,
 )
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 from .args import BoundArgs, FingerArgs, KeyRows, ObjectArgs, SplineTables
 from .bones import _pose_points
 from .capsules import _INV_PHI, _along, _place, _sdf_gradient
@@ -82,7 +82,7 @@ ROUNDS_LEFT = 6
 """Status: the object rows did not settle in the rounds given."""
 
 
-@_jit
+@_jit_inline
 def _segment_depth(
     pts: np.ndarray, o: int, b: int, scene: ObjectArgs, la: np.ndarray, lb: np.ndarray
 ) -> tuple[float, float]:
@@ -102,7 +102,7 @@ def _segment_depth(
     return _along(kind, prm, la, d, s) - scene.radii[b], s
 
 
-@_jit
+@_jit_inline
 def _points_at(
     z: np.ndarray,
     t_s: float,
@@ -128,7 +128,7 @@ def _points_at(
     )  # fmt: skip
 
 
-@_jit
+@_jit_inline
 def _depth_at(
     z: np.ndarray,
     t_s: float,

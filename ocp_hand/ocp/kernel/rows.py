@@ -61,11 +61,13 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
     (segment time) at ``tau`` on a segment of length ``h`` (as :func:`spline.rows`)."""
     for i in range(6):
         out[i] = 0.0
+    power = 1.0  # tau ** (p - order), by products (no pow a term)
     for p in range(order, 6):
         f = 1.0
         for k in range(p - order + 1, p + 1):
             f *= k
-        tp = f * tau ** (p - order)
+        tp = f * power
+        power *= tau
         for i in range(6):
             out[i] += unit[i, p] * tp
     scale = h**order
