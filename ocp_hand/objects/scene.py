@@ -285,7 +285,17 @@ def object_distances(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's signed distance (O, n, S) [mm] to each object at angles ``q_rad``
     (n, nq) (at times ``t_s`` (n,) [s]: the moving objects where their paths have them),
-    and where along each bone its deepest point is (s in [0, 1])."""
+    and where along each bone its deepest point is (s in [0, 1]). A 3D finger among fixed
+    closed-form objects by the compiled kernel in one call
+    (:func:`~ocp_hand.ocp.kernel.grasp.pose_depths`, the same steps)."""
+    if finger.chain is not None and not any(o.moves for o in objects):
+        scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
+        if scene is not None:
+            from ..ocp.kernel import pose_depths
+
+            q = np.ascontiguousarray(np.atleast_2d(q_rad), dtype=float)
+            d, s = pose_depths(q, compiled_chain(finger), scene)
+            return d, s
     a, b = bone_segments(finger, q_rad)
     return ends_distances(a, b, objects, radii, t_s)
 

@@ -59,7 +59,13 @@ from .glove import (
     solve_glove_flat,
     warm_start,
 )
-from .grasp import linearised_object_rows, object_search, pose_distances, solve_objects
+from .grasp import (
+    linearised_object_rows,
+    object_search,
+    pose_depths,
+    pose_distances,
+    solve_objects,
+)
 from .moves import move_pose
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
@@ -94,6 +100,7 @@ __all__ = [
     "move_pose",
     "object_search",
     "pchip_slopes",
+    "pose_depths",
     "pose_distances",
     "sample_degrees",
     "segment_distances",

@@ -51,7 +51,9 @@ from .rows import (
     MAX_ITER,
     NOT_FINITE,
     NX,
+    OBJECT_ROW,
     ORDER,
+    RATE_ROW,
     RHS,
     SEG,
     SIDE,
@@ -74,10 +76,6 @@ from .sqp import (
 )
 from .stagewise import stage_work
 
-OBJECT_ROW = 200
-"""The order column of an object row in the row table (its joint column: the row's number)."""
-RATE_ROW = 201
-"""The order column of a contact knot's rate inequality (its joint column: its number)."""
 ROUNDS_LEFT = 6
 """Status: the object rows did not settle in the rounds given."""
 
@@ -366,6 +364,28 @@ def pose_distances(
 
 
 @_jit
+def pose_depths(
+    q: np.ndarray, finger: FingerArgs, scene: ObjectArgs
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each bone's capsule against each object at the poses ``q`` (n, n_joints) [rad]:
+    the signed distances (O, n, S) [mm] and the places along the bones of their deepest
+    points (as :func:`ocp_hand.objects.scene.object_distances`)."""
+    n = q.shape[0]
+    n_obj, n_bone = scene.kind.size, scene.radii.size
+    R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
+    la, lb = np.zeros(3), np.zeros(3)
+    dist = np.empty((n_obj, n, n_bone))
+    place = np.empty((n_obj, n, n_bone))
+    for i in range(n):
+        _pose_points(q[i], finger.axes, finger.signs, finger.offsets, finger.base,
+                     finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
+        for o in range(n_obj):
+            for b in range(n_bone):
+                dist[o, i, b], place[o, i, b] = _segment_depth(pts, o, b, scene, la, lb)
+    return dist, place
+
+
+@_jit
 def _set_object_row(
     ri: np.ndarray,
     rf: np.ndarray,
@@ -564,7 +584,9 @@ def _object_region(
                 m += 1
         if want:
             n_start = m
-    _fill_columns(ri, rf, cols, n_b, m, lb)
+    for r in range(n_b, m):  # the working set's columns now, the candidates' when taken
+        ri[r, SIDE] = 1 if r < n_start else 0
+    _fill_columns(ri, rf, cols, n_b, n_start, lb)
     return ri, rf, cols, n_start, m
 
 

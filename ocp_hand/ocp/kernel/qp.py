@@ -15,7 +15,18 @@ from ._jit import _jit
 from .args import BoundArgs, SplineTables
 from .dual import _dual_start, _multipliers
 from .linalg import _chol_solve, _delete
-from .rows import BANNED, CONVERGED, NO_SETTLE, RHS, _fill_columns, _gram, _row_dot
+from .rows import (
+    BANNED,
+    CONVERGED,
+    NO_SETTLE,
+    OBJECT_ROW,
+    ORDER,
+    RHS,
+    SIDE,
+    _fill_columns,
+    _gram,
+    _row_dot,
+)
 from .search import _new_points
 from .stagewise import StageWork, _stage_columns
 
@@ -311,6 +322,9 @@ def solve_qp(
                 break
             w = _grown(w, na, n_rows)
             continue
+        if ri[p, ORDER] >= OBJECT_ROW and ri[p, SIDE] == 0:  # its column, as it is taken
+            _fill_columns(ri, rf, cols, p, p + 1, lb)
+            ri[p, SIDE] = 1
         na, dependent = _add_row(p, viol, w, na, ne, ri, rf, cols, info_int)
         if dependent:
             # p depends on the active rows to working precision: it is left out of this

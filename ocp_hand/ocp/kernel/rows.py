@@ -42,6 +42,12 @@ SEG, JOINT, ORDER, SIDE, NX, XI = 6, 7, 8, 9, 10, 11
 RHS, TAU, BANNED, XF = 6, 7, 8, 9
 
 
+# the order column of the object rows (their joint column: the row's number) and of the contact
+# knots' rate inequalities (:mod:`~.grasp`); their side column says whether the row's column
+# H^-1 a_r is made (1) or is made only when the QP takes the row (0)
+OBJECT_ROW, RATE_ROW = 200, 201
+
+
 @_jit
 def _grow(ri: np.ndarray, rf: np.ndarray, need: int) -> tuple[np.ndarray, np.ndarray]:
     """Row tables with room for ``need`` rows (doubled when full)."""
