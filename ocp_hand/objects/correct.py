@@ -404,6 +404,13 @@ def _correct_angles(
     return q
 
 
+def _fingertips(finger: Finger, q: np.ndarray) -> np.ndarray:
+    """The fingertips (n, 3) [mm] at poses ``q`` (n, n_joints) [rad]: the distal bone's
+    end (:func:`~.scene.bone_segments`, the kernel's chain, tested equal to
+    :meth:`~ocp_hand.model.Finger.tip`)."""
+    return bone_segments(finger, q)[1][:, -1]
+
+
 def correct_keyframes(
     hand: Hand,
     keyframes: KeyFrames,
@@ -481,10 +488,11 @@ def correct_keyframes(
                 q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span)
                 q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
-                tip_move = float(np.linalg.norm(finger.tip(q[None, :]) - finger.tip(q0[None, :])))
+                ends = _fingertips(finger, np.stack([q, q0]))
+                tip_move = float(np.linalg.norm(ends[0] - ends[1]))
                 angles[i] = _angles_row(finger, fkf, q, angles[i])
                 if tips is not None:  # angles and targets both: the target follows the pose
-                    tips[i] = finger.tip(q[None, :])[0][: tips.shape[1]]
+                    tips[i] = ends[0][: tips.shape[1]]
             else:
                 assert tips is not None
                 new = _move_point(tips[i], objects, float(radii[-1]),

@@ -200,6 +200,11 @@ def bone_radii(finger: Finger, override: dict[str, list[float]] | None = None) -
     return np.asarray(radii, dtype=float)
 
 
+_COMPILED_SCENES: dict[tuple[Any, ...], tuple[tuple[GraspObject, ...], Any]] = {}
+"""The latest compiled scenes, by the objects' identity, the radii and the time."""
+_SCENES_KEPT = 64
+
+
 def compiled_scene(
     objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray, t_s: float | None = None
 ) -> Any | None:
@@ -207,6 +212,22 @@ def compiled_scene(
     (its bones' ``radii``, the joints ``owned`` that start them) as the compiled kernel's
     object rows take them (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`); None where an
     object has no closed form (a mesh)."""
+    key = (id(objects), np.asarray(radii, dtype=float).tobytes(), owned.tobytes(),
+           None if t_s is None or not any(o.moves for o in objects) else float(t_s))  # fmt: skip
+    hit = _COMPILED_SCENES.get(key)
+    if hit is not None and hit[0] is objects:
+        return hit[1]
+    scene = _make_scene(objects, radii, owned, t_s)
+    if len(_COMPILED_SCENES) >= _SCENES_KEPT:
+        _COMPILED_SCENES.clear()
+    _COMPILED_SCENES[key] = (objects, scene)
+    return scene
+
+
+def _make_scene(
+    objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray, t_s: float | None
+) -> Any | None:
+    """:func:`compiled_scene`, made."""
     if not all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects):
         return None
     from ..ocp.kernel import ObjectArgs  # numba, when objects are solved
@@ -230,18 +251,29 @@ def compiled_scene(
     )
 
 
+_COMPILED_CHAINS: dict[int, tuple[Finger, Any]] = {}
+"""The latest compiled chains, by the finger's identity (a finger's hash walks its chain)."""
+
+
 def compiled_chain(finger: Finger) -> Any:
     """A 3D finger's chain as the compiled kernel's :class:`~ocp_hand.ocp.kernel.args.
     FingerArgs` with every joint free and none coupled (a pose's joints, as the key frames'
     moves change them)."""
     from ..ocp.kernel import FingerArgs
 
+    hit = _COMPILED_CHAINS.get(id(finger))
+    if hit is not None and hit[0] is finger:
+        return hit[1]
     assert finger.chain is not None
     axes, signs, offsets, base, tip_offset, _ = chain_arrays(finger.chain)
     nq = axes.size
-    return FingerArgs(np.zeros(4), np.zeros(nq), np.arange(nq, dtype=np.int64), math.nan,
+    args = FingerArgs(np.zeros(4), np.zeros(nq), np.arange(nq, dtype=np.int64), math.nan,
                       np.zeros(2, dtype=np.int64), axes, signs, offsets, base, tip_offset,
                       np.eye(3))  # fmt: skip
+    if len(_COMPILED_CHAINS) >= _SCENES_KEPT:
+        _COMPILED_CHAINS.clear()
+    _COMPILED_CHAINS[id(finger)] = (finger, args)
+    return args
 
 
 def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
