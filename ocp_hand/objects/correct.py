@@ -200,7 +200,7 @@ class _Distances:
         scene = None
         if finger.chain is not None:
             scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
-        self._compiled = None if scene is None else (compiled_chain(finger), scene)
+        self._compiled = None if scene is None else (tuple(compiled_chain(finger)), tuple(scene))
         self._x: np.ndarray | None = None
         self._d = np.zeros(0)
         self._jac = np.zeros(0)
@@ -215,9 +215,9 @@ class _Distances:
             return
         q = self._pose(x)
         if self._compiled is not None:  # closed-form shapes: analytic, in the kernel
-            from ..ocp.kernel import pose_distances
+            from ..ocp.kernel import pose_distances_flat
 
-            d, jac = pose_distances(q, *self._compiled)
+            d, jac = pose_distances_flat(q, *self._compiled)
             self._x = x.copy()
             self._d, self._jac = d, jac[:, :, self.free]
             return
@@ -292,10 +292,10 @@ def _move_compiled(
     """One start's move by the compiled kernel's SQP
     (:func:`~ocp_hand.ocp.kernel.moves.move_pose`): the free joints' angles and the
     status."""
-    from ..ocp.kernel import move_pose
+    from ..ocp.kernel import move_pose_flat
 
     assert dist._compiled is not None
-    x, status, _ = move_pose(
+    x, status, _ = move_pose_flat(
         np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(x0, dtype=float),
         np.ascontiguousarray(start, dtype=float), np.asarray(dist.free, dtype=np.int64),
         np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),

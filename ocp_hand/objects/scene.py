@@ -323,10 +323,10 @@ def object_distances(
     if finger.chain is not None and not any(o.moves for o in objects):
         scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
         if scene is not None:
-            from ..ocp.kernel import pose_depths
+            from ..ocp.kernel import pose_depths_flat
 
             q = np.ascontiguousarray(np.atleast_2d(q_rad), dtype=float)
-            d, s = pose_depths(q, compiled_chain(finger), scene)
+            d, s = pose_depths_flat(q, tuple(compiled_chain(finger)), tuple(scene))
             return d, s
     a, b = bone_segments(finger, q_rad)
     return ends_distances(a, b, objects, radii, t_s)

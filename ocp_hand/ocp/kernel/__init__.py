@@ -63,10 +63,12 @@ from .grasp import (
     linearised_object_rows,
     object_search,
     pose_depths,
+    pose_depths_flat,
     pose_distances,
+    pose_distances_flat,
     solve_objects,
 )
-from .moves import move_pose
+from .moves import move_pose, move_pose_flat
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -98,10 +100,13 @@ __all__ = [
     "linear_term",
     "linearised_object_rows",
     "move_pose",
+    "move_pose_flat",
     "object_search",
     "pchip_slopes",
     "pose_depths",
+    "pose_depths_flat",
     "pose_distances",
+    "pose_distances_flat",
     "sample_degrees",
     "segment_distances",
     "solve_glove",

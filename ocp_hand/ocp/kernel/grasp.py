@@ -23,6 +23,7 @@ key frames); the contact knots' pins and rate rows come from the caller."""
 from __future__ import annotations
 
 from math import inf
+from typing import Any
 
 import numpy as np
 
@@ -383,6 +384,38 @@ def pose_depths(
             for b in range(n_bone):
                 dist[o, i, b], place[o, i, b] = _segment_depth(pts, o, b, scene, la, lb)
     return dist, place
+
+
+@_jit
+def finger_of(t: tuple[Any, ...]) -> FingerArgs:
+    """The named :class:`~.args.FingerArgs` of its fields as a plain tuple: numba's
+    dispatcher types a plain tuple's fields in C and a named tuple's in Python (measured on
+    one pose's :func:`pose_depths`: 23 against 3 us a call), so the entry points called a
+    key frame at a time take plain tuples and name them inside."""
+    return FingerArgs(t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10])
+
+
+@_jit
+def scene_of(t: tuple[Any, ...]) -> ObjectArgs:
+    """The named :class:`~.args.ObjectArgs` of its fields as a plain tuple (see
+    :func:`finger_of`)."""
+    return ObjectArgs(t[0], t[1], t[2], t[3], t[4], t[5], t[6])
+
+
+@_jit
+def pose_depths_flat(
+    q: np.ndarray, finger: tuple[Any, ...], scene: tuple[Any, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pose_depths` with the finger and the scene as plain tuples."""
+    return pose_depths(q, finger_of(finger), scene_of(scene))
+
+
+@_jit
+def pose_distances_flat(
+    q: np.ndarray, finger: tuple[Any, ...], scene: tuple[Any, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pose_distances` with the finger and the scene as plain tuples."""
+    return pose_distances(q, finger_of(finger), scene_of(scene))
 
 
 @_jit

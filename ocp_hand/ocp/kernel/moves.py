@@ -16,6 +16,7 @@ surface to :data:`~ocp_hand.objects.correct.CONTACT_TOL_MM`, as the caller check
 from __future__ import annotations
 
 from math import sqrt
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from ..tolerances import VIOLATION_ADD
 from ._jit import _jit
 from .args import FingerArgs, ObjectArgs
 from .dual import _dual_start, _multipliers
-from .grasp import pose_distances
+from .grasp import finger_of, pose_distances, scene_of
 from .qp import _add_row, _most_violated, _qp_work
 from .rows import BANNED, CONVERGED, RHS, SEG, SINGULAR, XF, XI
 
@@ -305,6 +306,29 @@ def move_pose(
 
 
 @_jit
+def move_pose_flat(
+    q0: np.ndarray,
+    x0: np.ndarray,
+    start: np.ndarray,
+    free: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    finger: tuple[Any, ...],
+    scene: tuple[Any, ...],
+    pad: np.ndarray,
+    clearance: float,
+    max_iter: int,
+    step_tol: float,
+    clear_tol: float,
+    contact_tol: float,
+) -> tuple[np.ndarray, int, int]:
+    """:func:`move_pose` with the finger and the scene as plain tuples
+    (:func:`~.grasp.finger_of`)."""
+    return move_pose(q0, x0, start, free, lo, hi, finger_of(finger), scene_of(scene), pad,
+                     clearance, max_iter, step_tol, clear_tol, contact_tol)  # fmt: skip
+
+
+@_jit
 def _objective(x: np.ndarray, x0: np.ndarray) -> float:
     f = 0.0
     for j in range(x.size):
@@ -369,4 +393,4 @@ def _bfgs(B: np.ndarray, x1: np.ndarray, x0: np.ndarray, g1: np.ndarray, g0: np.
             B[i, j] += r[i] * r[j] / sr - bs[i] * bs[j] / sbs
 
 
-__all__ = ["MOVE_CONVERGED", "MOVE_MAX_ITER", "MOVE_QP_FAILED", "move_pose"]
+__all__ = ["MOVE_CONVERGED", "MOVE_MAX_ITER", "MOVE_QP_FAILED", "move_pose", "move_pose_flat"]
