@@ -171,6 +171,45 @@ def test_the_kernels_object_rows_are_the_numpy_paths_linearisation(finger):
     np.testing.assert_allclose(values, value_ref, rtol=0, atol=1e-9)
 
 
+def test_the_contact_knots_gradients_are_central_differences():
+    """The pads' distance gradients at the contact knots of the handrail's fingers (the
+    contact rate rows' coefficients), analytic from the compiled kernel, against the numpy
+    path's central differences of the forward kinematics (1e-6 rad): to 1e-6 mm/rad."""
+    from ocp_hand.objects.scene import bone_radii, object_distances
+    from ocp_hand.ocp.objects import (
+        ObjectRows,
+        _pad_gradients,
+        contact_knots,
+        pinned_at_contacts,
+        row_gradients,
+    )
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    free = replace(problem, objects=(), contacts=())
+    sol = OcpSolver(free, problem.ocp).solve(load_keyframes(problem))
+    compared = 0
+    for fs in sol.fingers.values():
+        form = pinned_at_contacts(fs.form, problem.objects, problem.contacts)
+        knots = contact_knots(form, problem.objects, problem.contacts)
+        if not knots:
+            continue
+        radii = bone_radii(form.finger)
+        q = np.clip(form.q_glove[[k for k, _, _ in knots]], form.lo, form.hi)
+        poses, t = form.full_angles(q), form.keys.time_s[[k for k, _, _ in knots]]
+        got = _pad_gradients(form, poses, knots, t, problem.objects, radii)
+        rows = ObjectRows()
+        for i, (_, o, b) in enumerate(knots):
+            place = object_distances(form.finger, poses[i : i + 1], problem.objects, radii)[1]
+            rows.add(float(t[i]), o, b, float(place[o, 0, b]))
+        _, ref = row_gradients(form, q, rows, problem.objects, radii)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6)
+        compared += len(knots)
+    assert compared >= 10
+
+
 def test_the_kernels_object_search_is_the_numpy_one():
     """The compiled kernel's search for each bone's worst points in the objects and the
     numpy one, on the handrail problem's object-free answer (its fingers through the
@@ -809,6 +848,57 @@ def _ball_in_the_way(rng, base, kf, first_key):
 def _index_poses(base, kf):
     fg = base.hand["index"]
     return fg, kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
+
+
+def _slsqp_move(dist, x0, lo, hi, clearance):
+    """scipy's SLSQP on a key frame's move (every bone ``clearance`` out, no pads)."""
+    from scipy.optimize import minimize
+
+    return minimize(lambda v: float(np.sum((v - x0) ** 2)), x0, jac=lambda v: 2 * (v - x0),
+                    method="SLSQP", bounds=list(zip(lo, hi, strict=True)),
+                    constraints=[{"type": "ineq", "jac": lambda v: dist.jacobian(v)[0],
+                                  "fun": lambda v: dist.value(v)[0] - clearance}],
+                    options={"ftol": 1e-14, "maxiter": 500})  # fmt: skip
+
+
+def test_the_compiled_key_frame_move_is_slsqps(tmp_path):
+    """The compiled kernel's SQP for a key frame's move (``kernel.moves.move_pose``) against
+    scipy's SLSQP on the same problem (every bone 0.01 mm out of a random ball in the index
+    finger's way, a key frame 0.5-5 mm inside, from the key frame itself): both feasible,
+    the compiled one's change no larger than SLSQP's by more than 1e-9 rad^2 and the two
+    poses the same to 1e-5 rad where SLSQP converged (30 balls)."""
+    from ocp_hand.objects import bone_radii
+    from ocp_hand.objects.correct import (
+        CLEAR_TOL_MM,
+        CLEARANCE_MM,
+        _Distances,
+        _move_compiled,
+    )
+
+    base, kf = _index_only(tmp_path)
+    fg, q_all = _index_poses(base, kf)
+    rng = np.random.default_rng(2026)
+    free = list(fg.free_joints())
+    lo, hi = fg.lower_rad[free], fg.upper_rad[free]
+    compared = 0
+    while compared < 30:
+        one = _ball_in_the_way(rng, base, kf, 3)
+        if one is None:
+            continue
+        ball, k, _ = one
+        q0 = q_all[k]
+        dist = _Distances(fg, q0, free, (ball,), bone_radii(fg))
+        assert dist._compiled is not None
+        x0 = np.clip(q0[free], lo, hi)
+        x, status = _move_compiled(dist, q0, x0, x0, lo, hi, np.zeros((1, 4), dtype=bool))
+        ref = _slsqp_move(dist, x0, lo, hi, CLEARANCE_MM)
+        assert status == 0
+        assert dist.value(x).min() >= CLEARANCE_MM - CLEAR_TOL_MM
+        mine, theirs = float(np.sum((x - x0) ** 2)), float(np.sum((ref.x - x0) ** 2))
+        if ref.success and dist.value(ref.x).min() >= CLEARANCE_MM - 1e-6:
+            assert mine <= theirs + 1e-9, (compared, mine, theirs)
+            np.testing.assert_allclose(x, ref.x, rtol=0, atol=1e-5)
+        compared += 1
 
 
 def test_deep_key_frames_are_moved_out_on_the_side_the_finger_came_from(tmp_path):

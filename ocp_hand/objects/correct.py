@@ -7,8 +7,10 @@ capsule's signed distance below 0, :mod:`.scene`) is moved by the least change o
 joints (the sum of squared angle changes) that takes every bone out of every object (to
 :data:`CLEARANCE_MM` from its surface), within the joint bounds; a key frame at or after a
 contact's ``from_s`` is moved the least that
-also puts the contact's pad on the surface (distance 0). scipy's SLSQP solves each key
-frame's small problem (a few joints, a row per bone and object); the answer is checked
+also puts the contact's pad on the surface (distance 0). Each key frame's small problem (a
+few joints, a row per bone and object) is solved by SQP in the compiled kernel
+(:func:`~ocp_hand.ocp.kernel.moves.move_pose`) where every object has a closed form, by
+scipy's SLSQP where one is a mesh; the answer is checked
 (every bone out to :data:`CLEAR_TOL_MM`, each pad on the surface to
 :data:`CONTACT_TOL_MM`) before it is taken.
 
@@ -252,7 +254,8 @@ STALL_STEP_RAD = 1e-10
 """SLSQP on a key frame's move stops once it is feasible and its steps have stayed below
 this [rad] for :data:`STALL_STEPS` iterations: at ``ftol`` 1e-14 it can go on to its cap
 of 200 iterations there (measured on the handrail's key frames with glove noise: one in 26,
-its answer at 30 iterations 6e-9 deg from that at 200)."""
+its answer at 30 iterations 6e-9 deg from that at 200). The compiled SQP stops at a
+feasible pose once a step is below it."""
 STALL_STEPS = 3
 
 
@@ -356,7 +359,7 @@ def _correct_angles(
         )
 
     # from the key frame itself, and from the key frame before (its side of the objects);
-    # where SLSQP cannot get out from there (a deep key frame, the way out far from it),
+    # where the SQP cannot get out from there (a deep key frame, the way out far from it),
     # from the bounds' middle, the rest pose and either bound: the nearest feasible answer
     # of those on the side of the key frame before, else the nearest
     starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]

@@ -50,6 +50,7 @@ from ..objects.scene import (
     bone_names,
     bone_radii,
     bone_segments,
+    compiled_chain,
     compiled_scene,
     ends_distances,
     object_distances,
@@ -528,7 +529,9 @@ def contact_rate_rows(
     rows = ObjectRows()
     for i, (k, o, b) in enumerate(knots):  # each pad's deepest point, at its pinned pose
         rows.add(float(form.keys.time_s[k]), o, b, float(d_place[i][1][0, 0, b]))
-    _, grad = row_gradients(form, q, rows, objects, radii)
+    grad = _pad_gradients(form, poses, knots, t_knot, objects, radii)
+    if grad is None:
+        _, grad = row_gradients(form, q, rows, objects, radii)
     # a moving object's own rate: the pad's distance changes by it at a fixed pose, and the
     # joints' rates make up for it (in the spline's scaled time: TIME_SCALE_S a unit)
     own = _object_rates(form, q, rows, objects, radii) * TIME_SCALE_S
@@ -562,6 +565,39 @@ def contact_rate_rows(
                     np.where(kk == 0, 0.0, 1.0))  # fmt: skip
 
     return rows_of(eq, -1), rows_of(ineq, 0)
+
+
+def _pad_gradients(
+    form: FingerFormulation,
+    poses: np.ndarray,
+    knots: list[tuple[int, int, int]],
+    t_knot: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+) -> np.ndarray | None:
+    """Each contact knot's pad distance's gradient in the free joints (len(knots), nj)
+    [mm/rad] at its pose ``poses`` (the full angles), its deepest point's place held: the
+    compiled kernel's analytic one (:func:`~ocp_hand.ocp.kernel.grasp.pose_distances`, the
+    coupled dip's through the pip); None where the kernel takes no such objects."""
+    chain, st = form.finger.chain, form.static
+    if chain is None or st is None:
+        return None
+    from .kernel import pose_distances_flat
+
+    owned = chain_arrays(chain)[5]
+    finger = tuple(compiled_chain(form.finger))
+    out = np.empty((len(knots), form.nj))
+    for i, (_, o, b) in enumerate(knots):
+        scene = compiled_scene(objects, radii, owned, float(t_knot[i]))
+        if scene is None:
+            return None
+        _, g = pose_distances_flat(np.ascontiguousarray(poses[i], dtype=float), finger,
+                                   tuple(scene))  # fmt: skip
+        full = g[o, b]
+        out[i] = full[st.free_index]
+        if st.couple is not None and st.pair is not None:
+            out[i, list(st.free).index(st.pair[0])] += st.couple * full[st.pair[1]]
+    return out
 
 
 OBJECT_RATE_STEP_S = 1e-5
