@@ -210,10 +210,12 @@ def test_the_contact_knots_gradients_are_central_differences():
     assert compared >= 10
 
 
-def test_the_kernels_object_search_is_the_numpy_one():
+@pytest.mark.parametrize("name", ["handrail_power_grasp_3d", "ball_handed_into_pinch_3d"])
+def test_the_kernels_object_search_is_the_numpy_one(name):
     """The compiled kernel's search for each bone's worst points in the objects and the
-    numpy one, on the handrail problem's object-free answer (its fingers through the
-    cylinder): the same points (time to 1e-9 s, place to 1e-6, depth to 1e-9 mm), at the
+    numpy one, on the object-free answers of the handrail problem (its fingers through the
+    cylinder) and of the ball handed into the pinch (the kernel placing the moving ball on
+    its path): the same points (time to 1e-9 s, place to 1e-6, depth to 1e-9 mm), at the
     rows' threshold and for every worst point within 0.99 mm of the surface."""
     from ocp_hand.objects.scene import bone_radii
     from ocp_hand.ocp.objects import _violations_numpy, violations
@@ -221,7 +223,7 @@ def test_the_kernels_object_search_is_the_numpy_one():
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
 
-    problem = load_problem(HANDRAIL)
+    problem = load_problem(ROOT / "problems" / f"{name}.toml")
     free = replace(problem, objects=(), contacts=())
     sol = OcpSolver(free, problem.ocp).solve(load_keyframes(problem))
     for tol in (1e-7, -0.99):
@@ -237,7 +239,7 @@ def test_the_kernels_object_search_is_the_numpy_one():
                 np.testing.assert_allclose(a[3], b[3], rtol=0, atol=1e-6)
                 np.testing.assert_allclose(a[4], b[4], rtol=0, atol=1e-9)
                 compared += 1
-        assert compared >= 5, (tol, compared)
+        assert compared >= (5 if tol < 0 else 1), (tol, compared)
 
 
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],

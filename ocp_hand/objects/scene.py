@@ -206,18 +206,25 @@ _SCENES_KEPT = 64
 
 
 def compiled_scene(
-    objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray, t_s: float | None = None
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    owned: np.ndarray,
+    t_s: float | None = None,
+    paths: bool = False,
 ) -> Any | None:
-    """The objects (where they are at ``t_s``: a moving one's path) and a finger's capsules
-    (its bones' ``radii``, the joints ``owned`` that start them) as the compiled kernel's
-    object rows take them (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`); None where an
-    object has no closed form (a mesh)."""
-    key = (id(objects), np.asarray(radii, dtype=float).tobytes(), owned.tobytes(),
-           None if t_s is None or not any(o.moves for o in objects) else float(t_s))  # fmt: skip
+    """The objects and a finger's capsules (its bones' ``radii``, the joints ``owned`` that
+    start them) as the compiled kernel's object rows take them
+    (:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`): a moving object with its path
+    (``paths``: the kernel places it at each time), or where it is at ``t_s`` (its fixed
+    pose without); None where an object has no closed form (a mesh)."""
+    moving = any(o.moves for o in objects)
+    at = None if t_s is None or not moving or paths else float(t_s)
+    key = (id(objects), np.asarray(radii, dtype=float).tobytes(), owned.tobytes(), at,
+           paths and moving)  # fmt: skip
     hit = _COMPILED_SCENES.get(key)
     if hit is not None and hit[0] is objects:
         return hit[1]
-    scene = _make_scene(objects, radii, owned, t_s)
+    scene = _make_scene(objects, radii, owned, at, paths and moving)
     if len(_COMPILED_SCENES) >= _SCENES_KEPT:
         _COMPILED_SCENES.clear()
     _COMPILED_SCENES[key] = (objects, scene)
@@ -225,7 +232,11 @@ def compiled_scene(
 
 
 def _make_scene(
-    objects: tuple[GraspObject, ...], radii: np.ndarray, owned: np.ndarray, t_s: float | None
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    owned: np.ndarray,
+    t_s: float | None,
+    paths: bool,
 ) -> Any | None:
     """:func:`compiled_scene`, made."""
     if not all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects):
@@ -240,6 +251,24 @@ def _make_scene(
         kinds.append(kind)
         prms[i, : prm.size] = prm
         rots[i], centres[i] = o.pose(t_s)
+    n_obj = len(objects)
+    m = max([len(o.path.time_s) for o in objects if o.path is not None and paths] + [2])
+    moves = np.zeros(n_obj, dtype=np.bool_)
+    path_n = np.full(n_obj, 2, dtype=np.int64)
+    path_x = np.zeros((n_obj, m))
+    path_x[:, 1] = 1.0
+    pos_c, rot_c = np.zeros((n_obj, 4, m - 1, 3)), np.zeros((n_obj, 4, m - 1, 3))
+    rot_key = np.tile(np.eye(3), (n_obj, m, 1, 1))
+    for i, o in enumerate(objects):
+        if o.path is None or not paths:
+            continue
+        pos, rot = o.path._splines
+        n = len(o.path.time_s)
+        moves[i], path_n[i] = True, n
+        path_x[i, :n] = o.path.time_s
+        pos_c[i, :, : n - 1] = pos.c
+        rot_c[i, :, : n - 1] = rot.interpolator.c
+        rot_key[i, :n] = rot.rotations.as_matrix()
     return ObjectArgs(
         np.asarray(kinds, dtype=np.int64),
         prms,
@@ -248,6 +277,12 @@ def _make_scene(
         np.ascontiguousarray(radii, dtype=float),
         np.ascontiguousarray(owned, dtype=np.int64),
         _SETTINGS,
+        moves,
+        path_n,
+        path_x,
+        pos_c,
+        rot_c,
+        rot_key,
     )
 
 

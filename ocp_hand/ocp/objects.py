@@ -225,13 +225,13 @@ def violations(
     its worst point in a knot interval (see the module docstring): every bone near an
     object is refined at each local minimum of its samples in each interval (its worst
     point can lie between them, and rows leave several touches in an interval), all of
-    them in one golden section. A 3D finger among fixed closed-form objects is searched by
-    the compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`, the same steps,
-    tested equal), others here in numpy."""
+    them in one golden section. A 3D finger among closed-form objects is searched by the
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`, the same steps; the
+    numpy ones, :func:`_violations_numpy`, its oracle in the tests)."""
     chain = form.finger.chain
     scene = None
-    if chain is not None and form.static is not None and not any(o.moves for o in objects):
-        scene = compiled_scene(objects, radii, chain_arrays(chain)[5])
+    if chain is not None and form.static is not None:
+        scene = compiled_scene(objects, radii, chain_arrays(chain)[5], paths=True)
     if scene is not None and form.static is not None:
         from .kernel import FingerArgs, object_search
 
@@ -251,7 +251,8 @@ def _violations_numpy(
     radii: np.ndarray,
     tol_mm: float = OBJECT_ADD_MM,
 ) -> list[tuple[float, int, int, float, float]]:
-    """:func:`violations` in numpy (any closed-form object, moving or fixed)."""
+    """:func:`violations` in numpy (any closed-form object, moving or fixed): where the
+    kernel takes no such finger, and the kernel's search's oracle."""
     knots = form.keys.time_s
     grid = np.linspace(0.0, 1.0, SEARCH_SAMPLES + 1)
     t = knots[:-1, None] + (knots[1:] - knots[:-1])[:, None] * grid[None, :]  # (I, S+1)
@@ -718,14 +719,13 @@ class KernelInputs(NamedTuple):
 def kernel_takes(form: FingerFormulation, objects: tuple[GraspObject, ...]) -> bool:
     """Whether the compiled kernel's exchange (:func:`kernel_exchange`) takes this finger:
     a 3D finger of up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS` key frames (the multiplier
-    view), objects fixed in the palm frame, of closed-form shapes."""
+    view), objects of closed-form shapes (fixed in the palm frame, or along their paths)."""
     from .kernel import MAX_KNOTS  # numba, as the compiled path's
 
     return (
         form.finger.chain is not None
         and form.K <= MAX_KNOTS
         and form.tip_keys.size + int(form.pinned.sum()) == form.K
-        and not any(o.moves for o in objects)
         and all(isinstance(o.shape, (Sphere, Capsule, Cylinder, Box)) for o in objects)
     )
 
@@ -780,7 +780,7 @@ def kernel_exchange(
     chain = form.finger.chain
     assert chain is not None and pinned.static is not None
     shape = kernel.shape
-    scene = compiled_scene(objects, radii, chain_arrays(chain)[5])
+    scene = compiled_scene(objects, radii, chain_arrays(chain)[5], paths=True)
     assert scene is not None  # closed-form shapes only (kernel_takes)
     max_iter = int(form.options.max_iter or 200)
     out = solve_objects(

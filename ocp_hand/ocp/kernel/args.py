@@ -126,6 +126,21 @@ class ObjectArgs(NamedTuple):
     at the fingertip)."""
     settings: np.ndarray
     """The segment distance's steps and tolerances (:func:`~.capsules.segment_distances`)."""
+    moves: np.ndarray
+    """Whether each object moves along a path of its own (O,), bool (else ``rot`` and
+    ``centre`` hold)."""
+    path_n: np.ndarray
+    """Each path's key frames (O,), int (M at most)."""
+    path_x: np.ndarray
+    """Their times (O, M) [s]."""
+    pos_c: np.ndarray
+    """The centre's cubic spline, by segment: its power-form coefficients, highest first
+    (O, 4, M - 1, 3) (scipy's ``CubicSpline.c``)."""
+    rot_c: np.ndarray
+    """The rotation spline's rotation vectors from each key frame's rotation, likewise
+    (O, 4, M - 1, 3) (scipy's ``RotationSpline.interpolator.c``)."""
+    rot_key: np.ndarray
+    """The key frames' rotations (O, M, 3, 3)."""
 
 
 __all__ = [

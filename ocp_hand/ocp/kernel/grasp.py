@@ -22,7 +22,7 @@ key frames); the contact knots' pins and rate rows come from the caller."""
 
 from __future__ import annotations
 
-from math import inf
+from math import cos, inf, sin, sqrt
 from typing import Any
 
 import numpy as np
@@ -82,17 +82,67 @@ ROUNDS_LEFT = 6
 
 
 @_jit_inline
+def _pose_at(
+    scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Object ``o``'s rotation (3, 3) and centre (3,) [mm] at time ``t_s`` [s]: its fixed
+    pose, or where its path has it (as :meth:`ocp_hand.objects.scene.ObjectPath.at`: the
+    centre's cubic spline, the key frame's rotation turned by the rotation vector's spline,
+    held outside the path), written into ``rot`` and ``cen``."""
+    if not scene.moves[o]:
+        return scene.rot[o], scene.centre[o]
+    n = scene.path_n[o]
+    x = scene.path_x[o]
+    t = min(max(t_s, x[0]), x[n - 1])
+    i = 0
+    while i < n - 2 and x[i + 1] <= t:
+        i += 1
+    dt = t - x[i]
+    v = np.empty(3)
+    for r in range(3):
+        pc, rc = scene.pos_c[o], scene.rot_c[o]
+        cen[r] = ((pc[0, i, r] * dt + pc[1, i, r]) * dt + pc[2, i, r]) * dt + pc[3, i, r]
+        v[r] = ((rc[0, i, r] * dt + rc[1, i, r]) * dt + rc[2, i, r]) * dt + rc[3, i, r]
+    th = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    a = 1.0 if th < 1e-8 else sin(th) / th  # Rodrigues: I + a K + b K^2
+    b = 0.5 if th < 1e-8 else (1.0 - cos(th)) / (th * th)
+    E = np.empty((3, 3))
+    kx, ky, kz = v[0], v[1], v[2]
+    E[0, 0] = 1.0 - b * (ky * ky + kz * kz)
+    E[1, 1] = 1.0 - b * (kx * kx + kz * kz)
+    E[2, 2] = 1.0 - b * (kx * kx + ky * ky)
+    E[0, 1] = -a * kz + b * kx * ky
+    E[1, 0] = a * kz + b * kx * ky
+    E[0, 2] = a * ky + b * kx * kz
+    E[2, 0] = -a * ky + b * kx * kz
+    E[1, 2] = -a * kx + b * ky * kz
+    E[2, 1] = a * kx + b * ky * kz
+    key = scene.rot_key[o, i]
+    for r in range(3):
+        for c in range(3):
+            rot[r, c] = key[r, 0] * E[0, c] + key[r, 1] * E[1, c] + key[r, 2] * E[2, c]
+    return rot, cen
+
+
+@_jit_inline
 def _segment_depth(
-    pts: np.ndarray, o: int, b: int, scene: ObjectArgs, la: np.ndarray, lb: np.ndarray
+    pts: np.ndarray,
+    o: int,
+    b: int,
+    scene: ObjectArgs,
+    rot: np.ndarray,
+    cen: np.ndarray,
+    la: np.ndarray,
+    lb: np.ndarray,
 ) -> tuple[float, float]:
-    """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``) against object ``o``: the
-    signed distance [mm] and the place along the bone of its deepest point; ``la``, ``lb``
-    (3,) are scratch."""
+    """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``) against object ``o`` at
+    the pose ``rot``, ``cen`` (:func:`_pose_at`): the signed distance [mm] and the place
+    along the bone of its deepest point; ``la``, ``lb`` (3,) are scratch."""
     for c in range(3):
         va, vb = 0.0, 0.0
         for r in range(3):
-            va += (pts[b, r] - scene.centre[o, r]) * scene.rot[o, r, c]
-            vb += (pts[b + 1, r] - scene.centre[o, r]) * scene.rot[o, r, c]
+            va += (pts[b, r] - cen[r]) * rot[r, c]
+            vb += (pts[b + 1, r] - cen[r]) * rot[r, c]
         la[c] = va
         lb[c] = vb
     d = lb - la
@@ -145,10 +195,14 @@ def _depth_at(
     pts: np.ndarray,
     la: np.ndarray,
     lb: np.ndarray,
+    rot: np.ndarray,
+    cen: np.ndarray,
 ) -> tuple[float, float]:
-    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s``."""
+    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s``
+    (the object where it is then); ``rot`` (3, 3) and ``cen`` (3,) are scratch."""
     _points_at(z, t_s, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
-    return _segment_depth(pts, o, b, scene, la, lb)
+    r_o, c_o = _pose_at(scene, o, t_s, rot, cen)
+    return _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)
 
 
 @_jit
@@ -175,7 +229,7 @@ def object_search(
     nq = finger.fixed_q.size
     row, q = np.zeros(6), np.zeros(nq)
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
-    la, lb = np.zeros(3), np.zeros(3)
+    la, lb, rot, cen = np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros(3)
     tt = np.empty((K - 1, N + 1))
     v = np.empty((n_obj, K - 1, N + 1, n_bone))
     for i in range(K - 1):
@@ -184,8 +238,9 @@ def object_search(
             tt[i, k] = t
             _points_at(z, t, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
             for o in range(n_obj):
+                r_o, c_o = _pose_at(scene, o, t, rot, cen)
                 for b in range(n_bone):
-                    v[o, i, k, b] = _segment_depth(pts, o, b, scene, la, lb)[0]
+                    v[o, i, k, b] = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[0]
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
     f_i = np.empty((cap, 2), dtype=np.int64)
@@ -206,9 +261,9 @@ def object_search(
                     c = c_hi - _INV_PHI * (c_hi - a)
                     e = a + _INV_PHI * (c_hi - a)
                     fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
-                                   lb)[0]  # fmt: skip
+                                   lb, rot, cen)[0]  # fmt: skip
                     fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
-                                   lb)[0]  # fmt: skip
+                                   lb, rot, cen)[0]  # fmt: skip
                     for _ in range(TIME_GOLDEN_ITERATIONS):
                         if fc <= fe:  # the minimum is in [a, e]
                             c_hi = e
@@ -216,18 +271,18 @@ def object_search(
                             e, fe = c, fc
                             c = new
                             fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                           pts, la, lb)[0]  # fmt: skip
+                                           pts, la, lb, rot, cen)[0]  # fmt: skip
                         else:
                             a = c
                             new = a + _INV_PHI * (c_hi - a)
                             c, fc = e, fe
                             e = new
                             fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                           pts, la, lb)[0]  # fmt: skip
+                                           pts, la, lb, rot, cen)[0]  # fmt: skip
                     best_t, best_d, best_s = 0.0, inf, 0.0
                     for cand in ((a + c_hi) / 2, lo, hi):  # the middle, then the ends
                         d, s = _depth_at(z, cand, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                         pts, la, lb)  # fmt: skip
+                                         pts, la, lb, rot, cen)  # fmt: skip
                         if d < best_d:
                             best_t, best_d, best_s = cand, d, s
                     if best_d < -tol_mm:
@@ -294,11 +349,20 @@ def _add_rows(
 
 @_jit
 def _point_gradient(
-    work: np.ndarray, nq: int, o: int, b: int, s: float, scene: ObjectArgs, full: np.ndarray
+    work: np.ndarray,
+    nq: int,
+    o: int,
+    b: int,
+    s: float,
+    scene: ObjectArgs,
+    rot: np.ndarray,
+    cen: np.ndarray,
+    full: np.ndarray,
 ) -> float:
     """Bone ``b``'s capsule against object ``o`` at its point at place ``s``, at the pose
     whose chain :func:`~.kinematics._chain` left in ``work``: its signed distance [mm], and
-    ``full`` (n_joints,) its derivative in each joint's angle [mm/rad] (the shape's
+    ``full`` (n_joints,) its derivative in each joint's angle [mm/rad] (the object at
+    ``rot``, ``cen``; the shape's
     closed-form gradient dotted with each end's motion ``w_i x (end - p_i)``, weighted by
     the place)."""
     pos0 = _Q + nq
@@ -314,11 +378,11 @@ def _point_gradient(
     loc = np.zeros(3)
     for c in range(3):
         for r in range(3):
-            loc[c] += (pp[r] - scene.centre[o, r]) * scene.rot[o, r, c]
+            loc[c] += (pp[r] - cen[r]) * rot[r, c]
     dist, gx, gy, gz = _sdf_gradient(scene.kind[o], scene.prm[o], loc[0], loc[1], loc[2])
     gw = np.empty(3)
     for r in range(3):
-        gw[r] = scene.rot[o, r, 0] * gx + scene.rot[o, r, 1] * gy + scene.rot[o, r, 2] * gz
+        gw[r] = rot[r, 0] * gx + rot[r, 1] * gy + rot[r, 2] * gz
     for i in range(nq):  # each end moved by w_i x (end - p_i), weighted by the place
         full[i] = 0.0
         a0, a1, a2 = work[ax0 + 3 * i], work[ax0 + 3 * i + 1], work[ax0 + 3 * i + 2]
@@ -342,7 +406,8 @@ def pose_distances(
     """Each bone's capsule against each object at the pose ``q`` (n_joints,) [rad]: the
     signed distance (O, S) [mm] and its derivative in each joint's angle (O, S, n_joints)
     [mm/rad], the deepest point's place along the bone held (at a minimum over the bone
-    its own derivative is zero), as the key frames' moves ask for them."""
+    its own derivative is zero), as the key frames' moves ask for them; every object at
+    ``rot``, ``centre`` (a moving one where the caller placed it)."""
     nq = finger.axes.size
     nj = finger.free.size
     D = finger.basis.shape[0]
@@ -359,8 +424,9 @@ def pose_distances(
     grad = np.empty((n_obj, n_bone, nq))
     for o in range(n_obj):
         for b in range(n_bone):
-            s = _segment_depth(pts, o, b, scene, la, lb)[1]
-            dist[o, b] = _point_gradient(work, nq, o, b, s, scene, grad[o, b])
+            r_o, c_o = scene.rot[o], scene.centre[o]
+            s = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[1]
+            dist[o, b] = _point_gradient(work, nq, o, b, s, scene, r_o, c_o, grad[o, b])
     return dist, grad
 
 
@@ -370,7 +436,8 @@ def pose_depths(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's capsule against each object at the poses ``q`` (n, n_joints) [rad]:
     the signed distances (O, n, S) [mm] and the places along the bones of their deepest
-    points (as :func:`ocp_hand.objects.scene.object_distances`)."""
+    points (as :func:`ocp_hand.objects.scene.object_distances`), every object at ``rot``,
+    ``centre``."""
     n = q.shape[0]
     n_obj, n_bone = scene.kind.size, scene.radii.size
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
@@ -382,7 +449,9 @@ def pose_depths(
                      finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
         for o in range(n_obj):
             for b in range(n_bone):
-                dist[o, i, b], place[o, i, b] = _segment_depth(pts, o, b, scene, la, lb)
+                dist[o, i, b], place[o, i, b] = _segment_depth(
+                    pts, o, b, scene, scene.rot[o], scene.centre[o], la, lb
+                )
     return dist, place
 
 
@@ -399,7 +468,8 @@ def finger_of(t: tuple[Any, ...]) -> FingerArgs:
 def scene_of(t: tuple[Any, ...]) -> ObjectArgs:
     """The named :class:`~.args.ObjectArgs` of its fields as a plain tuple (see
     :func:`finger_of`)."""
-    return ObjectArgs(t[0], t[1], t[2], t[3], t[4], t[5], t[6])
+    return ObjectArgs(t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9], t[10], t[11],
+                      t[12])  # fmt: skip
 
 
 @_jit
@@ -453,7 +523,8 @@ def _set_object_row(
         finger.pair[1], unit, row, q,
     )  # fmt: skip
     _chain(q, 0, nj, finger, jac, tip, work)
-    value = _point_gradient(work, nq, o, b, s, scene, full)
+    r_o, c_o = _pose_at(scene, o, t_s, np.empty((3, 3)), np.empty(3))
+    value = _point_gradient(work, nq, o, b, s, scene, r_o, c_o, full)
     coupled = finger.couple == finger.couple
     rhs = ROW_SCALE * value
     for j in range(nj):
