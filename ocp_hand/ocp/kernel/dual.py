@@ -11,7 +11,7 @@ import numpy as np
 from ..tolerances import MULTIPLIER_TOL
 from ._jit import _jit
 from .linalg import _chol_solve, _delete
-from .rows import CONVERGED, RHS, SINGULAR, _gram, _row_dot
+from .rows import CONVERGED, RHS, SINGULAR, XI, _gram, _gram_wide, _row_dot, _row_dot_wide
 
 
 @_jit
@@ -21,9 +21,13 @@ def _factor(
     """Cholesky factor ``L`` (lower, in place) of the Gram matrix of the active rows;
     False when a row is dependent on the ones before it to working precision (its pivot
     below 1e-12 of its own diagonal: within about 1e-6 rad of their span)."""
+    wide = ri.shape[1] > XI
     for i in range(na):
         for j in range(i + 1):
-            L[i, j] = _gram(ri, rf, act[i], act[j], cols)
+            if wide:
+                L[i, j] = _gram_wide(ri, rf, act[i], act[j], cols)
+            else:
+                L[i, j] = _gram(ri, rf, act[i], act[j], cols)
     for j in range(na):
         own = L[j, j]
         d = own
@@ -84,9 +88,13 @@ def _multipliers(
         for i in range(na):
             lam[i] = 0.0
         z[:] = zu
+    wide = ri.shape[1] > XI
     for _ in range(passes):
         for i in range(na):
-            work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
+            if wide:
+                work[i] = _row_dot_wide(ri, rf, act[i], z) - rf[act[i], RHS]
+            else:
+                work[i] = _row_dot(ri, rf, act[i], z) - rf[act[i], RHS]
         _chol_solve(L, na, work, work2)
         for i in range(na):
             lam[i] += work2[i]

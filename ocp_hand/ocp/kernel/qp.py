@@ -23,9 +23,12 @@ from .rows import (
     ORDER,
     RHS,
     SIDE,
+    XI,
     _fill_columns,
     _gram,
+    _gram_wide,
     _row_dot,
+    _row_dot_wide,
 )
 from .search import _new_points
 from .stagewise import StageWork, _stage_columns
@@ -87,10 +90,14 @@ def _most_violated(
     ``floor`` (:data:`~ocp_hand.ocp.tolerances.VIOLATION_ADD`, or the QP's round-off floor:
     :func:`solve_qp`)."""
     p, viol = -1, floor
+    wide = ri.shape[1] > XI
     for r in range(ne, n_rows):
         if rf[r, BANNED] != 0.0:
             continue
-        s = _row_dot(ri, rf, r, z) - rf[r, RHS]
+        if wide:
+            s = _row_dot_wide(ri, rf, r, z) - rf[r, RHS]
+        else:
+            s = _row_dot(ri, rf, r, z) - rf[r, RHS]
         if s > viol:
             inactive = True
             for i in range(ne, na):
@@ -120,11 +127,15 @@ def _add_row(
     depends on the active rows to working precision (then nothing joined)."""
     act, L, lam, work, work2 = w.act, w.L, w.lam, w.work, w.work2
     mu_p = 0.0
+    wide = ri.shape[1] > XI
     while True:
         for i in range(na):
-            work[i] = _gram(ri, rf, act[i], p, cols)
+            if wide:
+                work[i] = _gram_wide(ri, rf, act[i], p, cols)
+            else:
+                work[i] = _gram(ri, rf, act[i], p, cols)
         _chol_solve(L, na, work, work2)  # M^-1 v; the dual direction is -work2
-        gpp = _gram(ri, rf, p, p, cols)
+        gpp = _gram_wide(ri, rf, p, p, cols) if wide else _gram(ri, rf, p, p, cols)
         schur = gpp
         for i in range(na):
             schur -= work[i] * work2[i]

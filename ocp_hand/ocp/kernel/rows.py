@@ -197,10 +197,19 @@ def _set_point_row(
 
 @_jit
 def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
-    """``a_r . z``."""
+    """``a_r . z`` for a row of six unknowns (a table without wide rows: its own function,
+    as the loop over a wide row's other unknowns slows every narrow one by about a tenth,
+    measured on the five fingers' warm solves)."""
     acc = 0.0
     for a in range(6):
         acc += rf[r, a] * z[ri[r, a]]
+    return acc
+
+
+@_jit
+def _row_dot_wide(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
+    """``a_r . z`` in a table with wide rows (:data:`NX`)."""
+    acc = _row_dot(ri, rf, r, z)
     for a in range(ri[r, NX]):
         acc += rf[r, XF + a] * z[ri[r, XI + a]]
     return acc
@@ -214,6 +223,13 @@ def _gram(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> f
         cb = rf[s, b]
         if cb != 0.0:
             acc += cb * cols[r, ri[s, b]]
+    return acc
+
+
+@_jit
+def _gram_wide(ri: np.ndarray, rf: np.ndarray, r: int, s: int, cols: np.ndarray) -> float:
+    """:func:`_gram` in a table with wide rows (:data:`NX`)."""
+    acc = _gram(ri, rf, r, s, cols)
     for b in range(ri[s, NX]):
         acc += rf[s, XF + b] * cols[r, ri[s, XI + b]]
     return acc
@@ -244,10 +260,11 @@ def _scatter_row(ri: np.ndarray, rf: np.ndarray, r: int, out: np.ndarray) -> int
         if c != 0.0:
             out[ri[r, a]] += c
             first = min(first, ri[r, a])
-    for a in range(ri[r, NX]):
-        u = ri[r, XI + a]
-        out[u] += rf[r, XF + a]
-        first = min(first, u)
+    if ri.shape[1] > XI:
+        for a in range(ri[r, NX]):
+            u = ri[r, XI + a]
+            out[u] += rf[r, XF + a]
+            first = min(first, u)
     return first
 
 
