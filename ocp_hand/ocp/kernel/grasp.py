@@ -30,8 +30,6 @@ import numpy as np
 from ..spline import TIME_SCALE_S
 from ..tolerances import (
     BESIDE_MIN_S,
-    FLAT_GATE,
-    FLAT_STEP_TOL,
     JOINT_SAME_S,
     REFINE_BELOW_MM,
     ROW_SCALE,
@@ -44,7 +42,7 @@ from .args import BoundArgs, FingerArgs, KeyRows, ObjectArgs, SplineTables
 from .bones import _pose_points
 from .capsules import _INV_PHI, _along, _place, _sdf_gradient
 from .kinematics import _Q, _T, _chain, tip_work
-from .linalg import _band_quadratic, _band_solve
+from .linalg import _band_solve
 from .qp import solve_qp
 from .rows import (
     CONVERGED,
@@ -67,14 +65,7 @@ from .rows import (
     _set_point_row,
     spline_pose,
 )
-from .sqp import (
-    _all_finite,
-    _converged,
-    _keep_active,
-    _linearise_tips,
-    _report,
-    _tip_error,
-)
+from .sqp import _keep_active, _linearise_tips, _report, _take_step
 from .stagewise import stage_work
 
 ROUNDS_LEFT = 6
@@ -828,19 +819,13 @@ def solve_objects(
             status = qp_status
             break
         n_rows = _keep_active(ri, rf, cols, act, ne, na)
-        step = 0.0
-        for i in range(n):
-            step = max(step, abs(z_new[i] - z[i]))
-        quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
-        flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
-        z[:] = z_new
         info[1] = it
-        tip_err = _tip_error(z, keys.tip_keys, keys.tip_target, finger, jac)
-        if not _all_finite(z):
+        prev_step, flat, tip_err, finite, settled = _take_step(
+            z, z_new, lb, keys, finger, jac, prev_step, flat
+        )
+        if not finite:
             status = NOT_FINITE
             break
-        settled = _converged(step, prev_step, flat)
-        prev_step = step
         if settled and tip_err <= TIP_TOL_MM:
             f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm)
             if f_t.size == 0:

@@ -25,6 +25,7 @@ from ._jit import _jit
 from .args import FingerArgs, ObjectArgs
 from .dual import _dual_start, _multipliers
 from .grasp import finger_of, pose_distances, scene_of
+from .linalg import _chol_solve
 from .qp import _add_row, _most_violated, _qp_work
 from .rows import BANNED, CONVERGED, RHS, SEG, SINGULAR, XF, XI
 
@@ -37,7 +38,8 @@ ARMIJO = 1e-4
 
 @_jit
 def _cholesky(A: np.ndarray, L: np.ndarray) -> bool:
-    """Lower Cholesky factor ``L`` of the small dense ``A``; False if not positive."""
+    """Lower Cholesky factor ``L`` of the small dense ``A`` (its solves by
+    :func:`~.linalg._chol_solve`); False if not positive."""
     n = A.shape[0]
     for j in range(n):
         d = A[j, j]
@@ -54,22 +56,6 @@ def _cholesky(A: np.ndarray, L: np.ndarray) -> bool:
         for i in range(j):
             L[i, j] = 0.0
     return True
-
-
-@_jit
-def _chol_apply(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = A^-1 b`` for ``A = L L'``."""
-    n = L.shape[0]
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
 
 
 @_jit
@@ -187,12 +173,12 @@ def _step_qp(
         for k in range(6):
             if rf[i, k] != 0.0:
                 a[ri[i, k]] += rf[i, k]
-        _chol_apply(L, a, cols[i])
+        _chol_solve(L, n, a, cols[i])
     g = np.empty(n)
     for j in range(n):
         g[j] = -2.0 * (x[j] - x0[j])
     zu = np.empty(n)
-    _chol_apply(L, g, zu)  # -B^-1 grad f
+    _chol_solve(L, n, g, zu)  # -B^-1 grad f
     info = np.zeros(6, dtype=np.int64)
     w = _qp_work(n_rows + 8)
     for i in range(n_pad):

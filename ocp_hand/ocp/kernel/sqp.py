@@ -282,6 +282,31 @@ def _converged(step: float, prev_step: float, flat: int) -> bool:
 
 
 @_jit
+def _take_step(
+    z: np.ndarray,
+    z_new: np.ndarray,
+    lb: np.ndarray,
+    keys: KeyRows,
+    finger: FingerArgs,
+    jac: np.ndarray,
+    prev_step: float,
+    flat: int,
+) -> tuple[float, int, float, bool, bool]:
+    """``z`` moved to the QP's answer ``z_new``: the step's size (its largest change), the
+    count of flat steps (``dz' H dz``, :data:`~ocp_hand.ocp.tolerances.FLAT_STEP_TOL`, for
+    small steps only), the largest fingertip error [mm] at the new ``z``, whether it is
+    finite, and whether the steps have settled (:func:`_converged`)."""
+    step = 0.0
+    for i in range(z.size):
+        step = max(step, abs(z_new[i] - z[i]))
+    quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
+    flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
+    z[:] = z_new
+    tip_err = _tip_error(z, keys.tip_keys, keys.tip_target, finger, jac)
+    return step, flat, tip_err, _all_finite(z), _converged(step, prev_step, flat)
+
+
+@_jit
 def solve_finger(
     z0: np.ndarray,
     g: np.ndarray,
@@ -417,9 +442,6 @@ def solve_finger(
             status = qp_status
             break
         n_rows = _keep_active(ri, rf, cols, act, ne, na)
-        step = 0.0
-        for i in range(n):
-            step = max(step, abs(z_new[i] - z[i]))
         moved = False
         if exact and n_rows > ne and info[5] == 1:
             moved, n_rows, n_hist, last_move = _move_onto_touches(
@@ -427,17 +449,13 @@ def solve_finger(
             )
             if moved and not stagewise:
                 _fill_columns(ri, rf, cols, ne, n_rows, lb)
-        # the step's dz' H dz (see tolerances.FLAT_STEP_TOL), for small steps only
-        quad = _band_quadratic(lb, z_new, z) if step < FLAT_GATE else inf
-        flat = flat + 1 if 0.5 * quad <= FLAT_STEP_TOL else 0
-        z[:] = z_new
         info[1] = it
-        tip_err = _tip_error(z, keys.tip_keys, keys.tip_target, finger, jac)
-        if not _all_finite(z):
+        prev_step, flat, tip_err, finite, settled = _take_step(
+            z, z_new, lb, keys, finger, jac, prev_step, flat
+        )
+        if not finite:
             status = NOT_FINITE
             break
-        settled = _converged(step, prev_step, flat)
-        prev_step = step
         if settled and tip_err <= TIP_TOL_MM and not moved:
             status = CONVERGED
             break
