@@ -30,8 +30,10 @@ The modules, from the bottom: :mod:`~.linalg` (banded and dense Cholesky),
 Jacobian), :mod:`~.dual` (the dual active-set QP), :mod:`~.search` (bound points and
 touches), :mod:`~.stagewise` (the long-clip view), :mod:`~.sqp` (the SQP on one finger)
 and :mod:`~.glove` (a whole solve from glove angles: :func:`solve_glove`); beside them
-:mod:`~.bones` (a 3D finger's points for many poses) and :mod:`~.capsules` (a phalanx
-against a closed-form shape), for the object rows. Everything
+:mod:`~.bones` (a 3D finger's points for many poses), :mod:`~.capsules` (a phalanx
+against a closed-form shape), :mod:`~.grasp` (the object rows and their exchange: a
+finger kept out of the objects, :func:`solve_objects`) and :mod:`~.moves` (a key frame
+moved out of them, :func:`move_pose`). Everything
 runs uncompiled as well (the tests compare the two); :mod:`~._jit` keys numba's disk
 cache on the whole package.
 """
