@@ -62,10 +62,10 @@ from .rows import (
     _fill_columns,
     _fill_value_columns,
     _grow,
-    _set_point_row,
+    _set_linear_row,
     spline_pose,
 )
-from .sqp import _keep_active, _linearise_tips, _report, _take_step
+from .sqp import _keep_active, _linearise_tips, _report, _row_table, _take_step
 from .stagewise import stage_work
 
 ROUNDS_LEFT = 6
@@ -610,18 +610,6 @@ def _split_active(
 
 
 @_jit
-def _set_linear_row(
-    ri: np.ndarray, rf: np.ndarray, m: int, idx: np.ndarray, cf: np.ndarray
-) -> None:
-    """Table row ``m``: ``cf[:6] . z[idx] <= cf[6]`` (or ``=``)."""
-    for a in range(6):
-        ri[m, a] = idx[a]
-        rf[m, a] = cf[a]
-    ri[m, NX] = 0
-    rf[m, RHS] = cf[6]
-
-
-@_jit
 def _object_region(
     z: np.ndarray,
     ri: np.ndarray,
@@ -754,28 +742,10 @@ def solve_objects(
     D = keys.tip_target.shape[1]
     n_pin = keys.pin_index.size
     n_tip = D * keys.tip_keys.size
-    n_eq = eq_i.shape[0]
-    ne = n_pin + n_tip + n_eq
-    extra = 6 * (nj - 1)
-    cap = ne + warm_int.shape[0] + 64
-    ri = np.zeros((cap, XI + extra), dtype=np.int64)
-    rf = np.zeros((cap, XF + extra))
-    for i in range(n_pin):
-        for a in range(6):
-            ri[i, a] = keys.pin_index[i]
-        rf[i, 0] = 1.0
-        rf[i, RHS] = keys.pin_value[i]
-        ri[i, SEG] = -1
-    for i in range(n_tip):
-        ri[n_pin + i, SEG] = -1
-    for i in range(n_eq):
-        _set_linear_row(ri, rf, n_pin + n_tip + i, eq_i[i], eq_f[i])
-        ri[n_pin + n_tip + i, SEG] = -1
-    n_rows = ne
-    for w in range(warm_int.shape[0]):
-        _set_point_row(ri, rf, n_rows, warm_int[w, 0], warm_int[w, 1], warm_int[w, 2],
-                       warm_int[w, 3], warm_tau[w], B, h, lim, unit)  # fmt: skip
-        n_rows += 1
+    ri, rf, ne, n_rows = _row_table(
+        keys, False, warm_int, warm_tau, nj, h, lim, unit, 6 * (nj - 1), eq_i, eq_f
+    )
+    cap = ri.shape[0]
     zu = -g  # the unconstrained minimum -H^-1 g
     _band_solve(lb, zu, 0)
     cols = np.zeros((cap, n))

@@ -196,6 +196,18 @@ def _set_point_row(
 
 
 @_jit
+def _set_linear_row(
+    ri: np.ndarray, rf: np.ndarray, m: int, idx: np.ndarray, cf: np.ndarray
+) -> None:
+    """Table row ``m``: ``cf[:6] . z[idx] <= cf[6]`` (or ``=``)."""
+    for a in range(6):
+        ri[m, a] = idx[a]
+        rf[m, a] = cf[a]
+    ri[m, NX] = 0
+    rf[m, RHS] = cf[6]
+
+
+@_jit
 def _row_dot(ri: np.ndarray, rf: np.ndarray, r: int, z: np.ndarray) -> float:
     """``a_r . z`` for a row of six unknowns (a table without wide rows: its own function,
     as the loop over a wide row's other unknowns slows every narrow one by about a tenth,

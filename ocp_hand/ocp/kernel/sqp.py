@@ -38,6 +38,7 @@ from .rows import (
     XI,
     _fill_columns,
     _fill_value_columns,
+    _set_linear_row,
     _set_point_row,
 )
 from .search import _violations, settle_rows
@@ -54,18 +55,24 @@ def _row_table(
     h: np.ndarray,
     lim: np.ndarray,
     unit: np.ndarray,
+    extra: int,
+    eq_i: np.ndarray,
+    eq_f: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
     """The row tables: the equality rows first (pinned values, then two fingertip rows a
     key frame, filled at each iterate; none in the stagewise view, which eliminates
-    them), then the warm working set's bound points. Returns the int and float tables,
-    the equality rows' count and all rows' count."""
+    them; then the linear equalities ``eq_i``, ``eq_f``: unknowns (m, 6), coefficients and
+    right-hand side (m, 7)), then the warm working set's bound points; room for ``extra``
+    unknowns a row beyond six (wide rows, :data:`~.rows.NX`). Returns the int and float
+    tables, the equality rows' count and all rows' count."""
     B = 3 * nj
     n_pin = 0 if stagewise else keys.pin_index.size
     n_tip = 0 if stagewise else keys.tip_target.shape[1] * keys.tip_keys.size
-    ne = n_pin + n_tip
+    n_eq = eq_i.shape[0]
+    ne = n_pin + n_tip + n_eq
     cap = ne + warm_int.shape[0] + 16
-    ri = np.zeros((cap, XI), dtype=np.int64)
-    rf = np.zeros((cap, XF))
+    ri = np.zeros((cap, XI + extra), dtype=np.int64)
+    rf = np.zeros((cap, XF + extra))
     for i in range(n_pin):
         for a in range(6):
             ri[i, a] = keys.pin_index[i]
@@ -74,6 +81,9 @@ def _row_table(
         ri[i, SEG] = -1
     for i in range(n_tip):
         ri[n_pin + i, SEG] = -1
+    for i in range(n_eq):
+        _set_linear_row(ri, rf, n_pin + n_tip + i, eq_i[i], eq_f[i])
+        ri[n_pin + n_tip + i, SEG] = -1
     n_rows = ne
     for w in range(warm_int.shape[0]):
         _set_point_row(
@@ -383,7 +393,10 @@ def solve_finger(
     # row does (the dense Gram matrix of the fingertip rows is then cubic in the clip)
     stagewise = Hd.shape[0] > 0
     stage = stage_work(stagewise, K, nj, keys)
-    ri, rf, ne, n_rows = _row_table(keys, stagewise, warm_int, warm_tau, nj, h, lim, unit)
+    no_rows = np.zeros((0, 6), dtype=np.int64)
+    ri, rf, ne, n_rows = _row_table(
+        keys, stagewise, warm_int, warm_tau, nj, h, lim, unit, 0, no_rows, np.zeros((0, 7))
+    )
     n_pin = 0 if stagewise else keys.pin_index.size
     n_tips = 0 if stagewise else keys.tip_keys.size
     zu = -g  # the unconstrained minimum -H^-1 g
