@@ -130,6 +130,13 @@ WAIT_FOR_FILE = "for _ in $(seq 300); do [ -e {path} ] && break; sleep 0.1; done
 """Shell that waits (up to 30 s) for a recorder's output file: ``glove record`` opens the
 bus before it makes the file, so a frame sent after this is heard, however long a busy
 machine takes to start it."""
+FIRST_FRAME = (
+    f"{sys.executable} -c 'import can; "
+    "can.Bus(interface=\"udp_multicast\", channel=\"{group}\").recv(30)'"
+)
+"""Shell that waits (up to 30 s) for the first frame on the bus: a simulator's start-up on a
+busy machine can take longer than a fixed sleep allows (measured: a fresh clone's run,
+nothing sent before the recorder was killed 2 s after the simulator started)."""
 NETNS_SETUP = (
     "set -e; ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo"
 )
@@ -162,7 +169,8 @@ def test_a_killed_recorder_keeps_all_but_the_last_100_ms(tmp_path, sig, suffix):
         {OCP} glove simulate paper.csv --interface udp_multicast --channel {GROUP} \\
             --duration 4 --summary-json sim.json &
         SIM=$!
-        sleep 2.0
+        {FIRST_FRAME.format(group=GROUP)}
+        sleep 1.0
         python3 -c 'import time; print(repr(time.time()))' > kill_time
         kill -{sig} $REC
         wait $SIM
