@@ -132,7 +132,7 @@ bus before it makes the file, so a frame sent after this is heard, however long 
 machine takes to start it."""
 FIRST_FRAME = (
     f"{sys.executable} -c 'import can; "
-    "can.Bus(interface=\"udp_multicast\", channel=\"{group}\").recv(30)'"
+    'can.Bus(interface="udp_multicast", channel="{group}").recv(30)\''
 )
 """Shell that waits (up to 30 s) for the first frame on the bus: a simulator's start-up on a
 busy machine can take longer than a fixed sleep allows (measured: a fresh clone's run,
