@@ -1,13 +1,17 @@
 """No finger through an object anywhere on the spline, and the contacts' pads on its surface:
 the OCP with object rows (:func:`solve_with_objects`), solved by the fast solver with the rows
-linearised at every iterate, and by IPOPT on the one formulation where it fails (or asked).
+linearised at every iterate (its whole exchange in the compiled kernel where it takes the
+finger, :func:`kernel_exchange`; else in numpy), and by IPOPT on the one formulation where
+it fails (or asked).
 
 **Rows.** An object row says that one bone's capsule is out of one object at one time of
 the spline: ``sdf(R^T (p - c)) - r >= 0`` with ``p`` the point at a fixed place ``s`` along
 the bone (``a + s (b - a)``, its ends by the forward kinematics of the spline's joint angles
-at that time), ``sdf`` the shape's closed form (numpy for the fast solver, whose rows are
-the linearisation at the iterate with the gradient by central differences,
-:func:`linearised_rows`; a CasADi expression for IPOPT, :func:`casadi_signed_distance`).
+at that time), ``sdf`` the shape's closed form (for the fast solver the linearisation at
+the iterate: the kernel's with the analytic gradient,
+:func:`~ocp_hand.ocp.kernel.grasp.linearised_object_rows`, the numpy path's by central
+differences, :func:`linearised_rows`; a CasADi expression for IPOPT,
+:func:`casadi_signed_distance`).
 **Contacts**: each contact key frame is pinned to its key-frame angles, which the key
 frames' move put on the surface (:func:`pinned_at_contacts`), and the pad's distance has
 rate 0 there (:func:`contact_rate_rows`: it is 0 at the knot and >= 0 on either side; a
