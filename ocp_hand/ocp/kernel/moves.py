@@ -82,21 +82,15 @@ def _constraints(
 
 
 @_jit
-def _merit(
+def _violation(
     x: np.ndarray,
-    x0: np.ndarray,
     d: np.ndarray,
     pad: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     clearance: float,
-    mu: float,
 ) -> float:
-    """The L1 merit: the objective plus ``mu`` times every row's violation (the bounds
-    in rad, the distances in mm)."""
-    f = 0.0
-    for j in range(x.size):
-        f += (x[j] - x0[j]) ** 2
+    """Every row's violation, summed (the bounds in rad, the distances in mm)."""
     v = 0.0
     n_obj, n_bone = d.shape
     for o in range(n_obj):
@@ -107,7 +101,22 @@ def _merit(
                 v += max(clearance - d[o, b], 0.0)
     for j in range(x.size):
         v += max(lo[j] - x[j], 0.0) + max(x[j] - hi[j], 0.0)
-    return f + mu * v
+    return v
+
+
+@_jit
+def _merit(
+    x: np.ndarray,
+    x0: np.ndarray,
+    d: np.ndarray,
+    pad: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    clearance: float,
+    mu: float,
+) -> float:
+    """The L1 merit: the objective plus ``mu`` times the rows' violation."""
+    return _objective(x, x0) + mu * _violation(x, d, pad, lo, hi, clearance)
 
 
 @_jit
@@ -268,13 +277,13 @@ def move_pose(
         if size <= step_tol and feasible:
             return x, MOVE_CONVERGED, it
         # the Lagrangian's gradient at x (with the step's multipliers), for BFGS
-        _lagrangian_gradient(x, x0, gf, pad, lam, n_obj * n_bone, grad_l)
+        _lagrangian_gradient(x, x0, gf, pad, lam, grad_l)
         phi0 = _merit(x, x0, d, pad, lo, hi, clearance, mu)
         # the merit's directional derivative along the step, as the QP predicts it
         slope = 0.0
         for j in range(n):
             slope += 2.0 * (x[j] - x0[j]) * step[j]
-        slope -= mu * (_merit(x, x0, d, pad, lo, hi, clearance, 1.0) - _objective(x, x0))
+        slope -= mu * _violation(x, d, pad, lo, hi, clearance)
         alpha = 1.0
         for _ in range(30):
             for j in range(n):
@@ -284,7 +293,7 @@ def move_pose(
             if _merit(x_new, x0, d_new, pad, lo, hi, clearance, mu) <= phi0 + decrease:
                 break
             alpha *= 0.5
-        _lagrangian_gradient(x_new, x0, gf_new, pad, lam, n_obj * n_bone, grad_l_new)
+        _lagrangian_gradient(x_new, x0, gf_new, pad, lam, grad_l_new)
         _bfgs(B, x_new, x, grad_l_new, grad_l)
         x[:] = x_new
         d, gf = d_new, gf_new
@@ -316,6 +325,7 @@ def move_pose_flat(
 
 @_jit
 def _objective(x: np.ndarray, x0: np.ndarray) -> float:
+    """The sum of squared changes [rad^2]."""
     f = 0.0
     for j in range(x.size):
         f += (x[j] - x0[j]) ** 2
@@ -329,7 +339,6 @@ def _lagrangian_gradient(
     gf: np.ndarray,
     pad: np.ndarray,
     lam: np.ndarray,
-    m_d: int,
     out: np.ndarray,
 ) -> None:
     """``grad f - sum lam_i grad c_i`` over the distance rows (the bounds' are constant:
