@@ -215,8 +215,11 @@ def test_the_kernels_object_search_is_the_numpy_one(name):
     """The compiled kernel's search for each bone's worst points in the objects and the
     numpy one, on the object-free answers of the handrail problem (its fingers through the
     cylinder) and of the ball handed into the pinch (the kernel placing the moving ball on
-    its path): the same points (time to 1e-9 s, place to 1e-6, depth to 1e-9 mm), at the
-    rows' threshold and for every worst point within 0.99 mm of the surface."""
+    its path): the same points (depth to 1e-9 mm, place to 1e-6; time to 5e-8 s, the two
+    refinements' own precisions, Brent's method to 1e-8 s against golden section's final
+    bracket of 2.6e-8 s: the depth is quadratic at its worst, so its time is known far less
+    well than its value), at the rows' threshold and for every worst point within 0.99 mm
+    of the surface."""
     from ocp_hand.objects.scene import bone_radii
     from ocp_hand.ocp.objects import _violations_numpy, violations
     from ocp_hand.ocp.solver import OcpSolver
@@ -235,7 +238,7 @@ def test_the_kernels_object_search_is_the_numpy_one(name):
             assert len(got) == len(ref), (fs.form.finger.name, len(got), len(ref))
             for a, b in zip(sorted(got), sorted(ref), strict=True):
                 assert a[1:3] == b[1:3]
-                np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-9)
+                np.testing.assert_allclose(a[0], b[0], rtol=0, atol=5e-8)
                 np.testing.assert_allclose(a[3], b[3], rtol=0, atol=1e-6)
                 np.testing.assert_allclose(a[4], b[4], rtol=0, atol=1e-9)
                 compared += 1

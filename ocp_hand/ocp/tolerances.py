@@ -240,6 +240,15 @@ where the depth, quadratic at its worst, is off by 4e-11 mm (a four-hundredth of
 :data:`OBJECT_ADD_MM`) at a curvature of 1e5 mm/s^2 (measured within 2 mm of the objects
 on the shipped object problems' answers: 3.2e3 at most)."""
 
+TIME_TOL_S = 1e-8
+"""The compiled search's worst time of a bone, by Brent's method between two samples, is
+found to this [s]: there the depth, quadratic at its worst, is off by 5e-12 mm at a
+curvature of 1e5 mm/s^2 (see :data:`TIME_GOLDEN_ITERATIONS`)."""
+
+TIME_BRENT_ITERATIONS = 60
+"""At most this many steps of Brent's method a worst time (each at least
+:data:`TIME_TOL_S`, golden section where the parabola is refused; measured: about ten)."""
+
 BESIDE_MIN_S = 1e-6
 """Rows beside a new one are added only this far from it or more [s]: closer, they are the
 same row to the solvers (nearly parallel rows, which the fast solver's working set has to

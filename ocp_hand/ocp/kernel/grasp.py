@@ -13,7 +13,7 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
   and the contact knots' rate inequalities are its candidates.
 * **Exchange.** When the SQP settles, the splines are searched for each bone's worst point
   in each object (:func:`object_search`, as :func:`ocp_hand.ocp.objects.violations`:
-  samples, then golden section in time), rows added there (and beside them, as
+  samples, then Brent's method in time), rows added there (and beside them, as
   :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
   finds none.
 
@@ -34,7 +34,8 @@ from ..tolerances import (
     REFINE_BELOW_MM,
     ROW_SCALE,
     SEARCH_SAMPLES,
-    TIME_GOLDEN_ITERATIONS,
+    TIME_BRENT_ITERATIONS,
+    TIME_TOL_S,
     TIP_TOL_MM,
 )
 from ._jit import _jit, _jit_inline
@@ -70,6 +71,9 @@ from .stagewise import stage_work
 
 ROUNDS_LEFT = 6
 """Status: the object rows did not settle in the rounds given."""
+
+_GOLDEN_PART = 1.0 - _INV_PHI
+"""A golden-section step's part of the larger side of the bracket."""
 
 
 @_jit_inline
@@ -196,6 +200,85 @@ def _depth_at(
     return _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)
 
 
+@_jit_inline
+def _worst_time(
+    z: np.ndarray,
+    lo: float,
+    x: float,
+    hi: float,
+    fx: float,
+    o: int,
+    b: int,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    pts: np.ndarray,
+    la: np.ndarray,
+    lb: np.ndarray,
+    rot: np.ndarray,
+    cen: np.ndarray,
+) -> tuple[float, float, float]:
+    """Bone ``b``'s worst time [s] in object ``o`` in the bracket ``lo <= x <= hi``, its
+    signed distance there ``fx`` [mm] no more than at the ends, by Brent's method (golden
+    section and parabolic steps, as :func:`scipy.optimize.brent`) to
+    :data:`~ocp_hand.ocp.tolerances.TIME_TOL_S`: the time, its signed distance [mm] and
+    its place along the bone."""
+    a, c = lo, hi
+    w, v, fw, fv = x, x, fx, fx
+    step, last = 0.0, 0.0
+    for _ in range(TIME_BRENT_ITERATIONS):
+        mid = 0.5 * (a + c)
+        if abs(x - mid) <= 2 * TIME_TOL_S - 0.5 * (c - a):
+            break
+        parabolic = False
+        if abs(last) > TIME_TOL_S:
+            r1 = (x - w) * (fx - fv)
+            r2 = (x - v) * (fx - fw)
+            num = (x - v) * r2 - (x - w) * r1
+            den = 2.0 * (r2 - r1)
+            if den > 0:
+                num = -num
+            den = abs(den)
+            if den * (a - x) < num < den * (c - x) and abs(num) < abs(0.5 * den * last):
+                last, step = step, num / den
+                parabolic = True
+                u = x + step
+                if u - a < 2 * TIME_TOL_S or c - u < 2 * TIME_TOL_S:
+                    step = TIME_TOL_S if mid >= x else -TIME_TOL_S
+        if not parabolic:
+            last = (a - x) if x >= mid else (c - x)
+            step = _GOLDEN_PART * last
+        if abs(step) < TIME_TOL_S:
+            u = x + (TIME_TOL_S if step >= 0 else -TIME_TOL_S)
+        else:
+            u = x + step
+        fu = _depth_at(z, u, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la, lb, rot,
+                       cen)[0]  # fmt: skip
+        if fu <= fx:
+            if u >= x:
+                a = x
+            else:
+                c = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                c = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    d, s = _depth_at(z, x, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la, lb, rot, cen)
+    return x, d, s
+
+
 @_jit
 def object_search(
     z: np.ndarray,
@@ -206,13 +289,15 @@ def object_search(
     scene: ObjectArgs,
     unit: np.ndarray,
     tol_mm: float,
+    intervals: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every (time [s]; object, bone; place; depth [mm]) where a bone is deeper than
-    ``tol_mm`` at its worst point in a knot interval (what
-    :func:`ocp_hand.ocp.objects.violations` gives): the bones' distances at
+    ``tol_mm`` at its worst point in a knot interval of those ``intervals`` marks (bool,
+    K - 1; what :func:`ocp_hand.ocp.objects.violations` gives, with all): the bones'
+    distances at
     :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each local minimum
-    below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined by golden section in time
-    between its neighbours, the shallower of two at one joint left out."""
+    below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined in time between its
+    neighbours (:func:`_worst_time`), the shallower of two at one joint left out."""
     K = knot_s.size
     n_obj = scene.kind.size
     n_bone = scene.radii.size
@@ -224,6 +309,8 @@ def object_search(
     tt = np.empty((K - 1, N + 1))
     v = np.empty((n_obj, K - 1, N + 1, n_bone))
     for i in range(K - 1):
+        if not intervals[i]:
+            continue
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
             tt[i, k] = t
@@ -238,6 +325,8 @@ def object_search(
     m = 0
     for o in range(n_obj):
         for i in range(K - 1):
+            if not intervals[i]:
+                continue
             for k in range(N + 1):
                 for b in range(n_bone):
                     val = v[o, i, k, b]
@@ -248,34 +337,9 @@ def object_search(
                     if k < N and not val <= v[o, i, k + 1, b]:
                         continue
                     lo, hi = tt[i, max(k - 1, 0)], tt[i, min(k + 1, N)]
-                    a, c_hi = lo, hi
-                    c = c_hi - _INV_PHI * (c_hi - a)
-                    e = a + _INV_PHI * (c_hi - a)
-                    fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
-                                   lb, rot, cen)[0]  # fmt: skip
-                    fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la,
-                                   lb, rot, cen)[0]  # fmt: skip
-                    for _ in range(TIME_GOLDEN_ITERATIONS):
-                        if fc <= fe:  # the minimum is in [a, e]
-                            c_hi = e
-                            new = c_hi - _INV_PHI * (c_hi - a)
-                            e, fe = c, fc
-                            c = new
-                            fc = _depth_at(z, c, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                           pts, la, lb, rot, cen)[0]  # fmt: skip
-                        else:
-                            a = c
-                            new = a + _INV_PHI * (c_hi - a)
-                            c, fc = e, fe
-                            e = new
-                            fe = _depth_at(z, e, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                           pts, la, lb, rot, cen)[0]  # fmt: skip
-                    best_t, best_d, best_s = 0.0, inf, 0.0
-                    for cand in ((a + c_hi) / 2, lo, hi):  # the middle, then the ends
-                        d, s = _depth_at(z, cand, o, b, ts, h, finger, scene, unit, row, q, R, p,
-                                         pts, la, lb, rot, cen)  # fmt: skip
-                        if d < best_d:
-                            best_t, best_d, best_s = cand, d, s
+                    best_t, best_d, best_s = _worst_time(z, lo, tt[i, k], hi, val, o, b, ts,
+                                                         h, finger, scene, unit, row, q, R, p,
+                                                         pts, la, lb, rot, cen)  # fmt: skip
                     if best_d < -tol_mm:
                         f_t[m], f_d[m], f_s[m] = best_t, -best_d, best_s
                         f_i[m, 0], f_i[m, 1] = o, b
@@ -293,6 +357,17 @@ def object_search(
             f_i[n] = f_i[i]
             n += 1
     return f_t[:n].copy(), f_i[:n].copy(), f_s[:n].copy(), f_d[:n].copy()
+
+
+@_jit
+def _near_rows(ot: np.ndarray, n_obj: int, knot_s: np.ndarray, near: np.ndarray) -> None:
+    """``near`` (K - 1): the knot intervals with an object row at ``ot[:n_obj]`` [s], and
+    those next to them (a touch between rows can move over a knot)."""
+    near[:] = False
+    last = knot_s.size - 2
+    for r in range(n_obj):
+        i = min(max(np.searchsorted(knot_s, ot[r], side="right") - 1, 0), last)
+        near[max(i - 1, 0) : min(i + 2, last + 1)] = True
 
 
 @_jit
@@ -756,8 +831,10 @@ def solve_objects(
     oi = np.zeros((64, 2), dtype=np.int64)
     oact = np.zeros(64, dtype=np.bool_)
     ract = np.zeros(in_i.shape[0], dtype=np.bool_)
-    f_t, f_i, f_s, _ = object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm)
+    every = np.ones(K - 1, dtype=np.bool_)
+    f_t, f_i, f_s, _ = object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, every)
     ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
+    near = np.zeros(K - 1, dtype=np.bool_)
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
     tip = np.zeros(D)
@@ -797,7 +874,12 @@ def solve_objects(
             status = NOT_FINITE
             break
         if settled and tip_err <= TIP_TOL_MM:
-            f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm)
+            # the intervals at the rows first; the whole clip once they find nothing
+            _near_rows(ot, n_obj, knot_s, near)
+            f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm, near)
+            if f_t.size == 0 and not near.all():
+                f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm,
+                                                 every)  # fmt: skip
             if f_t.size == 0:
                 status = CONVERGED
                 break
