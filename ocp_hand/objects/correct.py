@@ -164,12 +164,32 @@ def path_depth(
     straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
     at :data:`PATH_SAMPLES` poses along it (a moving object along its path from the first
     of ``times_s`` to the second), and the object it is deepest in."""
+    spans = None if times_s is None else np.asarray([times_s], dtype=float)
+    depth, obj = path_depths(finger, q_from[None], q_to[None], objects, radii, spans)
+    return float(depth[0]), int(obj[0])
+
+
+def path_depths(
+    finger: Finger,
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    spans_s: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`path_depth` of each of n paths at once, from poses ``q_from`` (n, n_joints)
+    to ``q_to`` [rad] (a moving object from ``spans_s[:, 0]`` to ``spans_s[:, 1]`` [s]):
+    each path's depth [mm] (n,) and the object it is deepest in (n,), in one call of
+    :func:`~.scene.object_distances`."""
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
-    t = None if times_s is None else times_s[0] + s * (times_s[1] - times_s[0])
-    d, _ = object_distances(finger, q_from + s[:, None] * (q_to - q_from), objects, radii, t)
-    per_object = d.reshape(len(objects), -1).min(axis=1)
-    o = int(per_object.argmin())
-    return float(max(-per_object[o], 0.0)), o
+    n = q_from.shape[0]
+    poses = q_from[:, None] + s[None, :, None] * (q_to - q_from)[:, None]
+    t = None if spans_s is None else (spans_s[:, :1] + s[None] * np.diff(spans_s, axis=1)).ravel()
+    d, _ = object_distances(finger, poses.reshape(n * PATH_SAMPLES, -1), objects, radii, t)
+    per_object = d.reshape(len(objects), n, -1).min(axis=2)  # (O, n)
+    obj = per_object.argmin(axis=0)
+    depth = np.maximum(-per_object[obj, np.arange(n)], 0.0)
+    return depth, obj
 
 
 class _Distances:
@@ -591,14 +611,16 @@ def _crossings(
 ) -> list[Crossing]:
     """Which pairs ``k, k + 1`` of ``pairs`` of key frames of poses ``q`` (K, nq) [rad] are
     on opposite sides of an object (:class:`Crossing`)."""
-    out = []
-    for k in pairs:
-        span = (float(time_s[k]), float(time_s[k + 1]))
-        depth, o = path_depth(finger, q[k], q[k + 1], objects, radii, span)
-        if depth > PATH_DEPTH_MM:
-            out.append(Crossing(finger.name, float(time_s[k]), float(time_s[k + 1]),
-                                names[o], depth))  # fmt: skip
-    return out
+    if not pairs:
+        return []
+    k = np.asarray(pairs, dtype=np.int64)
+    spans = np.column_stack([time_s[k], time_s[k + 1]]).astype(float)
+    depth, obj = path_depths(finger, q[k], q[k + 1], objects, radii, spans)
+    return [
+        Crossing(finger.name, float(time_s[a]), float(time_s[a + 1]), names[int(o)], float(d))
+        for a, d, o in zip(k, depth, obj, strict=True)
+        if d > PATH_DEPTH_MM
+    ]
 
 
 def _move_point(
@@ -639,4 +661,5 @@ __all__ = [
     "MovedKeyFrames",
     "correct_keyframes",
     "path_depth",
+    "path_depths",
 ]
