@@ -242,6 +242,7 @@ def violations(
         t, ob, s, d = object_search(
             np.ascontiguousarray(z, dtype=float), form.keys.time_s, form.ts, form.h,
             FingerArgs(*form.static.kernel_fields()), scene, _unit_table(), float(tol_mm),
+            np.ones(form.K - 1, dtype=np.bool_),
         )  # fmt: skip
         return [(float(t[i]), int(ob[i, 0]), int(ob[i, 1]), float(s[i]), float(d[i]))
                 for i in range(t.size)]  # fmt: skip
@@ -669,10 +670,15 @@ def solve_with_objects(
     for o in objects:
         check_ocp_shape(o.shape)  # a mesh: one line, before work
     radii = bone_radii(form.finger, radii_override)
-    found = violations(form, z0, objects, radii)
-    if not found and contacts_met(form, z0, objects, contacts, radii):
-        stats = ObjectStats(converged=True, message="out of every object, on every contact")
-        return z0, points, ObjectRows(), stats
+    # z0 itself where it is out of the objects and on its contacts; a finger off its
+    # contacts is solved again whatever the search finds, so it is searched only where the
+    # numpy exchange needs it (the kernel's exchange searches its pinned start itself)
+    found = None
+    if contacts_met(form, z0, objects, contacts, radii):
+        found = violations(form, z0, objects, radii)
+        if not found:
+            stats = ObjectStats(converged=True, message="out of every object, on every contact")
+            return z0, points, ObjectRows(), stats
     if solver not in SOLVERS:
         raise unknown_name("solver with objects", solver, SOLVERS)
     if len(stay_times(form, objects, contacts)):
@@ -855,17 +861,17 @@ def _exchange(
     objects: tuple[GraspObject, ...],
     contacts: tuple[Contact, ...],
     radii: np.ndarray,
-    found: list[tuple[float, int, int, float, float]],
+    found: list[tuple[float, int, int, float, float]] | None,
 ) -> tuple[np.ndarray, Rows, ObjectRows, ObjectStats]:
     """The exchange of the module docstring, each round's solve by ``step``: from ``z0``
-    (its contact knots pinned) and the rows at ``found``, until no bone goes into an object
-    and no bound point is added."""
+    (its contact knots pinned) and the rows at ``found`` (the search of ``z0``; None: not
+    searched), until no bone goes into an object and no bound point is added."""
     t0 = time.perf_counter()
     stats = ObjectStats(solver=solver)
     pinned = pinned_at_contacts(form, objects, contacts)
     z = np.asarray(z0, dtype=float).copy()
     z[pinned.pin_index] = pinned.pin_value
-    if not np.array_equal(z, z0):  # the pinned contact knots moved: search the start again
+    if found is None or not np.array_equal(z, z0):  # the pinned knots moved: search again
         found = violations(pinned, z, objects, radii)
     rows = ObjectRows()
     for t_at, o, b, s_at, _ in found:
