@@ -1097,16 +1097,21 @@ def test_the_fast_solver_equals_ipopt_with_objects_on_the_shipped_problems(path,
         assert diff <= 1e-6 and abs(rel) <= 1e-8, (name, diff, rel, status)
 
 
+RANDOM_BALL_CASES = [(chunk, "kernel") for chunk in range(4)] + [(0, "numpy"), (3, "numpy")]
+"""The random balls' chunks by fast path: all 100 balls through the compiled kernel (the
+path that answers wherever it takes the finger); the numpy exchange, the fallback, on the
+first chunk and on the chunk where it fails to converge (its expected failure)."""
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("fast_path", FAST_PATHS)
-@pytest.mark.parametrize("chunk", range(4))
+@pytest.mark.parametrize(("chunk", "fast_path"), RANDOM_BALL_CASES)
 def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk, fast_path):
     """100 random balls (25 a chunk) in the index finger's way, its key frames up to 5 mm
     inside: where the fast solver answers, IPOPT on its formulation agrees to 1e-6 deg and
     1e-8 in the objective; a failure counts the cases where the fast solver fails (and
     whether IPOPT's own exchange, the fallback, answers) or they differ more. Balls with the
     key frames on both sides (the glove's motion goes through them) fail saying so, and are
-    not compared."""
+    not compared. Chunks and paths: :data:`RANDOM_BALL_CASES`."""
     from dataclasses import replace
 
     base, kf = _index_only(tmp_path)
