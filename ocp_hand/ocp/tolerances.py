@@ -247,7 +247,9 @@ curvature of 1e5 mm/s^2 (see :data:`TIME_GOLDEN_ITERATIONS`)."""
 
 TIME_BRENT_ITERATIONS = 60
 """At most this many steps of Brent's method a worst time (each at least
-:data:`TIME_TOL_S`, golden section where the parabola is refused; measured: about ten)."""
+:data:`TIME_TOL_S`, golden section where the parabola is refused; measured on the
+handrail's fingers: 10-13 distances a worst time with the last, against golden section's
+31)."""
 
 BESIDE_MIN_S = 1e-6
 """Rows beside a new one are added only this far from it or more [s]: closer, they are the
