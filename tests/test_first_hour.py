@@ -303,7 +303,10 @@ def test_a_cut_off_line_log_is_refused(tmp_path, capsys, suffix):
     assert main(["glove", "simulate", str(PAPER), "-o", str(log)]) == 0
     capsys.readouterr()
     cut = tmp_path / f"cut{suffix}"
-    cut.write_bytes(log.read_bytes()[:3001])
+    data = log.read_bytes()
+    # mid-line, three bytes before a line's end (the log's wall-clock stamps vary in length,
+    # so a fixed byte count can land on a line's end: a whole log, measured on a .csv)
+    cut.write_bytes(data[: data.index(b"\n", 3000) - 3])
     status, err, _ = run(capsys, "glove", "keyframes", str(cut), "-o", str(tmp_path / "k.csv"))
     assert_one_line(status, err, f"{cut}: log is truncated: its last line is cut off")
 
