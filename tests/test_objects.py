@@ -245,6 +245,99 @@ def test_the_kernels_object_search_is_the_numpy_one(name):
         assert compared >= (5 if tol < 0 else 1), (tol, compared)
 
 
+def _kernel_search_args(form, objects, radii):
+    """What the compiled search takes for one finger of a formulation."""
+    from ocp_hand.kinematics import chain_arrays
+    from ocp_hand.objects.scene import compiled_scene
+    from ocp_hand.ocp.kernel import FingerArgs
+    from ocp_hand.ocp.objects import _unit_table
+
+    scene = compiled_scene(objects, radii, chain_arrays(form.finger.chain)[5], paths=True)
+    return (form.keys.time_s, form.ts, form.h, FingerArgs(*form.static.kernel_fields()), scene,
+            _unit_table())  # fmt: skip
+
+
+def test_a_bone_end_moves_no_further_than_its_reach_allows():
+    """The compiled search's bound on how far a bone end moves when the angles change
+    (``sum_i |dq_i| reach[i]``, :func:`ocp_hand.ocp.kernel.grasp._reach`) against the
+    chain's forward kinematics, on every finger of the 3D hand, at random poses and random
+    changes from 1e-6 to 1 rad: never exceeded, and reached within a factor of 10 by some
+    change (the bound is not vacuous)."""
+    from ocp_hand.objects.scene import bone_radii, bone_segments
+    from ocp_hand.ocp.kernel.grasp import _reach
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    free = replace(problem, objects=(), contacts=())
+    sol = OcpSolver(free, problem.ocp).solve(load_keyframes(problem))
+    for fs in sol.fingers.values():
+        finger = fs.form.finger
+        radii = bone_radii(finger)
+        _, _, _, args, scene, _ = _kernel_search_args(fs.form, problem.objects, radii)
+        reach = _reach(args, scene.owned)
+        lo, hi = finger.lower_rad, finger.upper_rad
+        tightest = np.inf
+        for _ in range(300):
+            q = RNG.uniform(lo, hi)
+            dq = RNG.normal(size=q.size) * 10.0 ** RNG.uniform(-6, 0)
+            a0, b0 = bone_segments(finger, q[None])
+            a1, b1 = bone_segments(finger, (q + dq)[None])
+            ends0 = np.vstack([a0[0], b0[0, -1:]])
+            ends1 = np.vstack([a1[0], b1[0, -1:]])
+            moved = np.linalg.norm(ends1 - ends0, axis=1)
+            bound = np.abs(dq) @ reach
+            assert np.all(moved <= bound * (1 + 1e-9) + 1e-12), (finger.name, moved, bound)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tightest = min(tightest, float(np.nanmin(np.where(moved > 0, bound / moved,
+                                                                  np.inf))))  # fmt: skip
+        assert tightest <= 10.0, (finger.name, tightest)
+
+
+def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
+    """The exchange's searches after its first (``_search`` with ``since``: a sample the
+    change since the last search cannot bring within 1 mm of an object keeps its bound,
+    with no pose worked out) find exactly the points a fresh search finds (the same
+    arrays), on the handrail's fingers: from the object-free answer to the answer with the
+    rows, halfway, and a change of 1e-6 rad in every unknown (where most samples keep their
+    bounds)."""
+    from ocp_hand.objects.scene import bone_radii
+    from ocp_hand.ocp.kernel.grasp import _reach, _search, object_search
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.ocp.tolerances import OBJECT_ADD_MM, SEARCH_SAMPLES
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    kf = load_keyframes(problem)
+    free = replace(problem, objects=(), contacts=())
+    start = OcpSolver(free, problem.ocp).solve(kf)
+    answer = OcpSolver(problem, problem.ocp).solve(kf)
+    compared = 0
+    for name, fs in start.fingers.items():
+        z0 = fs.z
+        z1 = answer.fingers[name].z
+        if z1.shape != z0.shape:
+            continue
+        form = fs.form
+        args = _kernel_search_args(form, problem.objects, bone_radii(form.finger))
+        every = np.ones(form.K - 1, dtype=bool)
+        reach = _reach(args[3], args[4].owned)
+        v = np.empty((len(problem.objects), form.K - 1, SEARCH_SAMPLES + 1, len(args[4].radii)))
+        last = z0.copy()
+        _search(last, *args, OBJECT_ADD_MM, every, v, np.zeros(z0.size), reach, False)
+        steps = [0.5 * (z0 + z1), z1, z1 + 1e-6 * RNG.choice([-1.0, 1.0], size=z1.size)]
+        for z in steps:
+            got = _search(z, *args, OBJECT_ADD_MM, every, v, z - last, reach, True)
+            ref = object_search(z, *args, OBJECT_ADD_MM, every)
+            for g, r in zip(got, ref, strict=True):
+                np.testing.assert_array_equal(g, r)
+            compared += len(ref[0])
+            last = z
+    assert compared >= 5
+
+
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):

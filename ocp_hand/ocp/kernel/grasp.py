@@ -15,7 +15,9 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
   in each object (:func:`object_search`, as :func:`ocp_hand.ocp.objects.violations`:
   samples, then Brent's method in time), rows added there (and beside them, as
   :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
-  finds none.
+  finds none. A search after the first works out no pose at a sample where the change of
+  the splines since the last cannot bring any bone within 1 mm of an object (:func:`_search`,
+  :func:`_reach`): it finds the same points, tested.
 
 Only fixed objects and the multiplier view (up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS`
 key frames); the contact knots' pins and rate rows come from the caller."""
@@ -298,6 +300,63 @@ def object_search(
     :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each local minimum
     below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined in time between its
     neighbours (:func:`_worst_time`), the shallower of two at one joint left out."""
+    v = np.empty((scene.kind.size, knot_s.size - 1, SEARCH_SAMPLES + 1, scene.radii.size))
+    nq = finger.fixed_q.size
+    return _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, intervals, v, np.zeros(z.size),
+                   np.zeros((nq, scene.radii.size + 1)), False)  # fmt: skip
+
+
+@_jit
+def _reach(finger: FingerArgs, owned: np.ndarray) -> np.ndarray:
+    """How far (nq, S + 1) [mm] each bone end (``owned``'s joints, then the tip) can be
+    from each joint's pivot in any pose: the lengths of the links between them, summed (0
+    for an end the joint does not move). A change of ``dq`` [rad] in the angles moves an
+    end by ``sum_i |dq_i| reach[i]`` at most (each joint's turn moves it along an arc of
+    that radius or less)."""
+    nq = finger.fixed_q.size
+    n_end = owned.size + 1
+    length = np.zeros(nq + 1)  # length[m]: |offsets[m]|, then the tip's offset
+    for m in range(nq):
+        length[m] = sqrt(finger.offsets[m, 0] ** 2 + finger.offsets[m, 1] ** 2
+                         + finger.offsets[m, 2] ** 2)  # fmt: skip
+    length[nq] = sqrt(finger.tip_offset[0] ** 2 + finger.tip_offset[1] ** 2
+                      + finger.tip_offset[2] ** 2)  # fmt: skip
+    out = np.zeros((nq, n_end))
+    for e in range(n_end):
+        last = owned[e] if e < owned.size else nq  # the end is at joint owned[e], or the tip
+        for i in range(min(last, nq)):
+            r = 0.0
+            for m in range(i + 1, last + 1):
+                r += length[m]
+            out[i, e] = r * abs(finger.signs[i])
+    return out
+
+
+@_jit
+def _search(
+    z: np.ndarray,
+    knot_s: np.ndarray,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    tol_mm: float,
+    intervals: np.ndarray,
+    v: np.ndarray,
+    dz: np.ndarray,
+    reach: np.ndarray,
+    since: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`object_search`, each sample's distances left in ``v`` (O, K - 1, S + 1, B)
+    [mm]. With ``since``, ``v`` holds them (or lower bounds of them) at ``z - dz``, and a
+    bone the change cannot bring within
+    :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` of an object at a sample (its ends move
+    by ``sum_i |dq_i| reach[i]`` at most, :func:`_reach`, ``dq`` the change of the angles
+    there; the distance is 1-Lipschitz in them) keeps its bound less that, with no pose or
+    distance worked out: such a sample is no local minimum below that threshold either
+    way, and its neighbours compare with it as with its distance, so the points found are
+    the same."""
     K = knot_s.size
     n_obj = scene.kind.size
     n_bone = scene.radii.size
@@ -306,19 +365,42 @@ def object_search(
     row, q = np.zeros(6), np.zeros(nq)
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
     la, lb, rot, cen = np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+    dq, no_fixed, move = np.zeros(nq), np.zeros(nq), np.zeros(n_bone + 1)
+    shift = np.zeros(n_bone)
     tt = np.empty((K - 1, N + 1))
-    v = np.empty((n_obj, K - 1, N + 1, n_bone))
     for i in range(K - 1):
         if not intervals[i]:
             continue
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
             tt[i, k] = t
+            if since:
+                spline_pose(dz, ts, h, t, finger.free, no_fixed, finger.couple, finger.pair[0],
+                            finger.pair[1], unit, row, dq)  # fmt: skip
+                for e in range(n_bone + 1):
+                    m = 0.0
+                    for j in range(nq):
+                        m += abs(dq[j]) * reach[j, e]
+                    move[e] = m
+                far = True
+                for b in range(n_bone):
+                    shift[b] = max(move[b], move[b + 1])
+                    for o in range(n_obj):
+                        if not v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
+                            far = False
+                if far:
+                    for o in range(n_obj):
+                        for b in range(n_bone):
+                            v[o, i, k, b] -= shift[b]
+                    continue
             _points_at(z, t, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
             for o in range(n_obj):
                 r_o, c_o = _pose_at(scene, o, t, rot, cen)
                 for b in range(n_bone):
-                    v[o, i, k, b] = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[0]
+                    if since and v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
+                        v[o, i, k, b] -= shift[b]
+                    else:
+                        v[o, i, k, b] = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[0]
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
     f_i = np.empty((cap, 2), dtype=np.int64)
@@ -357,17 +439,6 @@ def object_search(
             f_i[n] = f_i[i]
             n += 1
     return f_t[:n].copy(), f_i[:n].copy(), f_s[:n].copy(), f_d[:n].copy()
-
-
-@_jit
-def _near_rows(ot: np.ndarray, n_obj: int, knot_s: np.ndarray, near: np.ndarray) -> None:
-    """``near`` (K - 1): the knot intervals with an object row at ``ot[:n_obj]`` [s], and
-    those next to them (a touch between rows can move over a knot)."""
-    near[:] = False
-    last = knot_s.size - 2
-    for r in range(n_obj):
-        i = min(max(np.searchsorted(knot_s, ot[r], side="right") - 1, 0), last)
-        near[max(i - 1, 0) : min(i + 2, last + 1)] = True
 
 
 @_jit
@@ -832,9 +903,12 @@ def solve_objects(
     oact = np.zeros(64, dtype=np.bool_)
     ract = np.zeros(in_i.shape[0], dtype=np.bool_)
     every = np.ones(K - 1, dtype=np.bool_)
-    f_t, f_i, f_s, _ = object_search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, every)
+    reach = _reach(finger, scene.owned)
+    seen = np.empty((scene.kind.size, K - 1, SEARCH_SAMPLES + 1, scene.radii.size))
+    f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, every, seen,
+                               np.zeros(n), reach, False)  # fmt: skip
+    z_seen = z0.copy()  # the splines the distances in seen are of
     ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
-    near = np.zeros(K - 1, dtype=np.bool_)
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
     tip = np.zeros(D)
@@ -874,12 +948,11 @@ def solve_objects(
             status = NOT_FINITE
             break
         if settled and tip_err <= TIP_TOL_MM:
-            # the intervals at the rows first; the whole clip once they find nothing
-            _near_rows(ot, n_obj, knot_s, near)
-            f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm, near)
-            if f_t.size == 0 and not near.all():
-                f_t, f_i, f_s, _ = object_search(z, knot_s, ts, h, finger, scene, unit, tol_mm,
-                                                 every)  # fmt: skip
+            # the samples the change since the last search cannot bring near keep their
+            # bounds (_search)
+            f_t, f_i, f_s, _ = _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, every,
+                                       seen, z - z_seen, reach, True)  # fmt: skip
+            z_seen[:] = z
             if f_t.size == 0:
                 status = CONVERGED
                 break
