@@ -338,6 +338,43 @@ def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
     assert compared >= 5
 
 
+def test_the_kernels_path_depths_are_every_poses():
+    """The straight paths' depths by the compiled kernel (which works out a pose only where
+    the last one does not keep every bone clear up to it) against every pose's distances
+    (:func:`~ocp_hand.objects.scene.object_distances` at all 33), on the handrail's fingers:
+    random paths within the bounds (through the cylinder, by it and away from it) and the
+    paths between the key frames as moved. The same depth to 1e-12 mm, and the same object
+    where the path goes in."""
+    from ocp_hand.keyframes import check_bounds
+    from ocp_hand.objects.correct import PATH_SAMPLES, correct_keyframes, path_depths
+    from ocp_hand.objects.scene import bone_radii, object_distances
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(HANDRAIL)
+    kf = check_bounds(load_keyframes(problem), problem.hand)
+    moved, _ = correct_keyframes(problem.hand, kf, problem.objects, problem.contacts)
+    inside = 0
+    for name in problem.hand.names:
+        finger = problem.hand[name]
+        radii = bone_radii(finger)
+        q = moved[name].angles_rad(finger.fixed_deg, finger.rest_deg)
+        lo, hi = finger.lower_rad, finger.upper_rad
+        q_from = np.vstack([q[:-1], RNG.uniform(lo, hi, size=(40, lo.size))])
+        q_to = np.vstack([q[1:], RNG.uniform(lo, hi, size=(40, lo.size))])
+        depth, obj = path_depths(finger, q_from, q_to, problem.objects, radii)
+        s = np.linspace(0.0, 1.0, PATH_SAMPLES)
+        for i in range(q_from.shape[0]):
+            poses = q_from[i] + s[:, None] * (q_to[i] - q_from[i])
+            d, _ = object_distances(finger, poses, problem.objects, radii)
+            want = max(-float(d.min()), 0.0)
+            assert abs(depth[i] - want) <= 1e-12, (name, i, depth[i], want)
+            if want > 0:
+                inside += 1
+                assert obj[i] == np.unravel_index(d.argmin(), d.shape)[0]
+    assert inside >= 20
+
+
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
                          ids=lambda s: s.name)  # fmt: skip
 def test_a_shapes_gradient_is_its_distances_derivative(shape):

@@ -163,7 +163,8 @@ def path_depth(
     """How deep [mm] (0: out of every object) the finger goes into an object on the
     straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
     at :data:`PATH_SAMPLES` poses along it (a moving object along its path from the first
-    of ``times_s`` to the second), and the object it is deepest in."""
+    of ``times_s`` to the second), and the object it is deepest in (where it goes into
+    none, any)."""
     spans = None if times_s is None else np.asarray([times_s], dtype=float)
     depth, obj = path_depths(finger, q_from[None], q_to[None], objects, radii, spans)
     return float(depth[0]), int(obj[0])
@@ -179,8 +180,19 @@ def path_depths(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`path_depth` of each of n paths at once, from poses ``q_from`` (n, n_joints)
     to ``q_to`` [rad] (a moving object from ``spans_s[:, 0]`` to ``spans_s[:, 1]`` [s]):
-    each path's depth [mm] (n,) and the object it is deepest in (n,), in one call of
-    :func:`~.scene.object_distances`."""
+    each path's depth [mm] (n,) and the object it is deepest in (n,; where it goes into
+    none, any), in one call: of the compiled kernel for a 3D finger among fixed
+    closed-form objects (:func:`~ocp_hand.ocp.kernel.grasp.path_depths`, which skips the
+    poses where every bone is kept clear), else of :func:`~.scene.object_distances`."""
+    if finger.chain is not None and not any(o.moves for o in objects):
+        scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
+        if scene is not None:  # closed-form shapes: the kernel, bones kept clear skipped
+            from ..ocp.kernel import path_depths_flat
+
+            return path_depths_flat(
+                np.ascontiguousarray(q_from, dtype=float), np.ascontiguousarray(q_to, dtype=float),
+                PATH_SAMPLES, tuple(compiled_chain(finger)), tuple(scene),
+            )  # fmt: skip
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     n = q_from.shape[0]
     poses = q_from[:, None] + s[None, :, None] * (q_to - q_from)[:, None]
@@ -468,6 +480,9 @@ def correct_keyframes(
         tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
         reuse = _known_moves(known, finger, fkf)
+        # every key frame's distances as given, in one call (a move changes only its own)
+        given = (None if q_all is None else
+                 object_distances(finger, q_all, objects, radii, fkf.time_s)[0])  # fmt: skip
         for i, t in enumerate(fkf.time_s):
             checked += 1
             if i in reuse:  # moved as before
@@ -489,7 +504,8 @@ def correct_keyframes(
             if q_all is not None:
                 q0 = q_all[i].copy()
                 previous = q_all[i - 1] if i else None  # as moved
-                d = object_distances(finger, q0[None, :], objects, radii, np.array([t]))[0][:, 0]
+                assert given is not None
+                d = given[:, i]
             else:
                 assert tips is not None
                 d = np.array([[o.signed_distance(tips[i], t) - radii[-1]] for o in objects])

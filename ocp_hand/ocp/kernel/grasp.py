@@ -593,6 +593,75 @@ def pose_depths(
 
 
 @_jit
+def path_depths(
+    q_from: np.ndarray, q_to: np.ndarray, samples: int, finger: FingerArgs, scene: ObjectArgs
+) -> tuple[np.ndarray, np.ndarray]:
+    """How deep [mm] (n,) (0: out of every object) the finger goes into the fixed objects on
+    each straight path in joint space from the pose ``q_from[i]`` to ``q_to[i]`` (n,
+    n_joints) [rad], at ``samples`` poses evenly along it (as
+    :func:`ocp_hand.objects.correct.path_depths`), and the object (n,) it is deepest in
+    (where it goes into none, the nearest of the poses worked out). A pose is worked out
+    only where the last one worked out does not keep every bone clear of every object up
+    to it: along a path each bone end moves by at most ``sum_i |dq_i| reach[i]`` a unit of
+    the path (:func:`_reach`), and the signed distance is 1-Lipschitz, so the depth is the
+    one every pose gives."""
+    n, nq = q_from.shape
+    n_obj, n_bone = scene.kind.size, scene.radii.size
+    reach = _reach(finger, scene.owned)
+    R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
+    la, lb, q = np.zeros(3), np.zeros(3), np.zeros(nq)
+    last = np.zeros((n_obj, n_bone))
+    move, speed = np.zeros(n_bone + 1), np.zeros(n_bone)
+    depth = np.zeros(n)
+    obj = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        for e in range(n_bone + 1):
+            m = 0.0
+            for j in range(nq):
+                m += abs(q_to[i, j] - q_from[i, j]) * reach[j, e]
+            move[e] = m
+        for b in range(n_bone):
+            speed[b] = max(move[b], move[b + 1])
+        best, best_o, s_last = inf, 0, -1.0
+        for k in range(samples):
+            s = k / (samples - 1)
+            if s_last >= 0.0:
+                clear = True
+                for o in range(n_obj):
+                    for b in range(n_bone):
+                        if not last[o, b] - (s - s_last) * speed[b] > 0.0:
+                            clear = False
+                if clear:
+                    continue
+            for j in range(nq):
+                q[j] = q_from[i, j] + s * (q_to[i, j] - q_from[i, j])
+            _pose_points(q, finger.axes, finger.signs, finger.offsets, finger.base,
+                         finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
+            for o in range(n_obj):
+                for b in range(n_bone):
+                    d = _segment_depth(pts, o, b, scene, scene.rot[o], scene.centre[o], la, lb)[0]
+                    last[o, b] = d
+                    if d < best:
+                        best, best_o = d, o
+            s_last = s
+        depth[i] = max(-best, 0.0)
+        obj[i] = best_o
+    return depth, obj
+
+
+@_jit
+def path_depths_flat(
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    samples: int,
+    finger: tuple[Any, ...],
+    scene: tuple[Any, ...],
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`path_depths` with the finger and the scene as plain tuples."""
+    return path_depths(q_from, q_to, samples, finger_of(finger), scene_of(scene))
+
+
+@_jit
 def finger_of(t: tuple[Any, ...]) -> FingerArgs:
     """The named :class:`~.args.FingerArgs` of its fields as a plain tuple: numba's
     dispatcher types a plain tuple's fields in C and a named tuple's in Python (measured on
@@ -978,6 +1047,7 @@ __all__ = [
     "RATE_ROW",
     "ROUNDS_LEFT",
     "linearised_object_rows",
+    "path_depths",
     "pose_distances",
     "solve_objects",
 ]
