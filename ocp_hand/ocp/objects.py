@@ -23,8 +23,8 @@ row's time.
 **Exchange.** As the joint bounds are (:meth:`~ocp_hand.ocp.formulation.FingerFormulation.
 new_points`): solve, search the spline for the worst point of each bone in each object
 (:func:`violations`: :data:`SEARCH_SAMPLES` times in each knot interval, the worst of every
-bone within :data:`REFINE_BELOW_MM` refined by golden section in time, and along the bone by
-:mod:`ocp_hand.objects.distance`), add a
+bone within :data:`REFINE_BELOW_MM` refined in time (golden section here, Brent's method in
+the compiled kernel), and along the bone by :mod:`ocp_hand.objects.distance`), add a
 row there for every one deeper than :data:`OBJECT_ADD_MM` (and, next to a row of the same
 bone, rows halfway to it on both sides: the rows converge on a touch and each round's worst
 point falls between them, and the gap around a touch then closes 16 times a round, not 4),
