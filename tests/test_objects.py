@@ -322,15 +322,14 @@ def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
             continue
         form = fs.form
         args = _kernel_search_args(form, problem.objects, bone_radii(form.finger))
-        every = np.ones(form.K - 1, dtype=bool)
         reach = _reach(args[3], args[4].owned)
         v = np.empty((len(problem.objects), form.K - 1, SEARCH_SAMPLES + 1, len(args[4].radii)))
         last = z0.copy()
-        _search(last, *args, OBJECT_ADD_MM, every, v, np.zeros(z0.size), reach, False)
+        _search(last, *args, OBJECT_ADD_MM, v, np.zeros(z0.size), reach, False)
         steps = [0.5 * (z0 + z1), z1, z1 + 1e-6 * RNG.choice([-1.0, 1.0], size=z1.size)]
         for z in steps:
-            got = _search(z, *args, OBJECT_ADD_MM, every, v, z - last, reach, True)
-            ref = object_search(z, *args, OBJECT_ADD_MM, every)
+            got = _search(z, *args, OBJECT_ADD_MM, v, z - last, reach, True)
+            ref = object_search(z, *args, OBJECT_ADD_MM)
             for g, r in zip(got, ref, strict=True):
                 np.testing.assert_array_equal(g, r)
             compared += len(ref[0])

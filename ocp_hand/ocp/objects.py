@@ -230,23 +230,23 @@ def violations(
     object is refined at each local minimum of its samples in each interval (its worst
     point can lie between them, and rows leave several touches in an interval), all of
     them in one golden section. A 3D finger among closed-form objects is searched by the
-    compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`, the same steps; the
-    numpy ones, :func:`_violations_numpy`, its oracle in the tests)."""
-    chain = form.finger.chain
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`: the same samples,
+    each worst time by Brent's method; the numpy steps, :func:`_violations_numpy`, its
+    oracle in the tests)."""
+    chain, static = form.finger.chain, form.static
     scene = None
-    if chain is not None and form.static is not None:
+    if chain is not None and static is not None:
         scene = compiled_scene(objects, radii, chain_arrays(chain)[5], paths=True)
-    if scene is not None and form.static is not None:
-        from .kernel import FingerArgs, object_search
+    if scene is None or static is None:
+        return _violations_numpy(form, z, objects, radii, tol_mm)
+    from .kernel import FingerArgs, object_search
 
-        t, ob, s, d = object_search(
-            np.ascontiguousarray(z, dtype=float), form.keys.time_s, form.ts, form.h,
-            FingerArgs(*form.static.kernel_fields()), scene, _unit_table(), float(tol_mm),
-            np.ones(form.K - 1, dtype=np.bool_),
-        )  # fmt: skip
-        return [(float(t[i]), int(ob[i, 0]), int(ob[i, 1]), float(s[i]), float(d[i]))
-                for i in range(t.size)]  # fmt: skip
-    return _violations_numpy(form, z, objects, radii, tol_mm)
+    t, ob, s, d = object_search(
+        np.ascontiguousarray(z, dtype=float), form.keys.time_s, form.ts, form.h,
+        FingerArgs(*static.kernel_fields()), scene, _unit_table(), float(tol_mm),
+    )  # fmt: skip
+    return [(float(t[i]), int(ob[i, 0]), int(ob[i, 1]), float(s[i]), float(d[i]))
+            for i in range(t.size)]  # fmt: skip
 
 
 def _violations_numpy(

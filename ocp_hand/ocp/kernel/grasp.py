@@ -291,18 +291,16 @@ def object_search(
     scene: ObjectArgs,
     unit: np.ndarray,
     tol_mm: float,
-    intervals: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every (time [s]; object, bone; place; depth [mm]) where a bone is deeper than
-    ``tol_mm`` at its worst point in a knot interval of those ``intervals`` marks (bool,
-    K - 1; what :func:`ocp_hand.ocp.objects.violations` gives, with all): the bones'
-    distances at
+    ``tol_mm`` at its worst point in a knot interval (what
+    :func:`ocp_hand.ocp.objects.violations` gives): the bones' distances at
     :data:`~ocp_hand.ocp.tolerances.SEARCH_SAMPLES` times an interval, each local minimum
     below :data:`~ocp_hand.ocp.tolerances.REFINE_BELOW_MM` refined in time between its
     neighbours (:func:`_worst_time`), the shallower of two at one joint left out."""
     v = np.empty((scene.kind.size, knot_s.size - 1, SEARCH_SAMPLES + 1, scene.radii.size))
     nq = finger.fixed_q.size
-    return _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, intervals, v, np.zeros(z.size),
+    return _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, v, np.zeros(z.size),
                    np.zeros((nq, scene.radii.size + 1)), False)  # fmt: skip
 
 
@@ -332,6 +330,21 @@ def _reach(finger: FingerArgs, owned: np.ndarray) -> np.ndarray:
     return out
 
 
+@_jit_inline
+def _bone_shifts(dq: np.ndarray, reach: np.ndarray, move: np.ndarray, shift: np.ndarray) -> None:
+    """``shift`` (S,): how far [mm] each bone's capsule can move when the angles change by
+    ``dq`` (n_joints,) [rad], the farther of its two ends (``move`` (S + 1,), each end's
+    ``sum_i |dq_i| reach[i]``, :func:`_reach`): its signed distance to any object changes
+    by no more (each point of the bone moves by an affine mix of its ends' moves)."""
+    for e in range(move.size):
+        m = 0.0
+        for j in range(dq.size):
+            m += abs(dq[j]) * reach[j, e]
+        move[e] = m
+    for b in range(shift.size):
+        shift[b] = max(move[b], move[b + 1])
+
+
 @_jit
 def _search(
     z: np.ndarray,
@@ -342,7 +355,6 @@ def _search(
     scene: ObjectArgs,
     unit: np.ndarray,
     tol_mm: float,
-    intervals: np.ndarray,
     v: np.ndarray,
     dz: np.ndarray,
     reach: np.ndarray,
@@ -369,22 +381,15 @@ def _search(
     shift = np.zeros(n_bone)
     tt = np.empty((K - 1, N + 1))
     for i in range(K - 1):
-        if not intervals[i]:
-            continue
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
             tt[i, k] = t
             if since:
                 spline_pose(dz, ts, h, t, finger.free, no_fixed, finger.couple, finger.pair[0],
                             finger.pair[1], unit, row, dq)  # fmt: skip
-                for e in range(n_bone + 1):
-                    m = 0.0
-                    for j in range(nq):
-                        m += abs(dq[j]) * reach[j, e]
-                    move[e] = m
+                _bone_shifts(dq, reach, move, shift)
                 far = True
                 for b in range(n_bone):
-                    shift[b] = max(move[b], move[b + 1])
                     for o in range(n_obj):
                         if not v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
                             far = False
@@ -407,8 +412,6 @@ def _search(
     m = 0
     for o in range(n_obj):
         for i in range(K - 1):
-            if not intervals[i]:
-                continue
             for k in range(N + 1):
                 for b in range(n_bone):
                     val = v[o, i, k, b]
@@ -615,13 +618,7 @@ def path_depths(
     depth = np.zeros(n)
     obj = np.zeros(n, dtype=np.int64)
     for i in range(n):
-        for e in range(n_bone + 1):
-            m = 0.0
-            for j in range(nq):
-                m += abs(q_to[i, j] - q_from[i, j]) * reach[j, e]
-            move[e] = m
-        for b in range(n_bone):
-            speed[b] = max(move[b], move[b + 1])
+        _bone_shifts(q_to[i] - q_from[i], reach, move, speed)  # [mm] a unit of the path
         best, best_o, s_last = inf, 0, -1.0
         for k in range(samples):
             s = k / (samples - 1)
@@ -971,11 +968,10 @@ def solve_objects(
     oi = np.zeros((64, 2), dtype=np.int64)
     oact = np.zeros(64, dtype=np.bool_)
     ract = np.zeros(in_i.shape[0], dtype=np.bool_)
-    every = np.ones(K - 1, dtype=np.bool_)
     reach = _reach(finger, scene.owned)
     seen = np.empty((scene.kind.size, K - 1, SEARCH_SAMPLES + 1, scene.radii.size))
-    f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, every, seen,
-                               np.zeros(n), reach, False)  # fmt: skip
+    f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, seen, np.zeros(n),
+                               reach, False)  # fmt: skip
     z_seen = z0.copy()  # the splines the distances in seen are of
     ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
     row, q = np.zeros(6), np.zeros(nq)
@@ -1019,8 +1015,8 @@ def solve_objects(
         if settled and tip_err <= TIP_TOL_MM:
             # the samples the change since the last search cannot bring near keep their
             # bounds (_search)
-            f_t, f_i, f_s, _ = _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, every,
-                                       seen, z - z_seen, reach, True)  # fmt: skip
+            f_t, f_i, f_s, _ = _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, seen,
+                                       z - z_seen, reach, True)  # fmt: skip
             z_seen[:] = z
             if f_t.size == 0:
                 status = CONVERGED
