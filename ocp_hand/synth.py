@@ -295,10 +295,41 @@ hand_length_mm = 189.0
 fps = 120.0
 """
 
+_HANDRAIL_TOML = """
+name = "handrail_power_grasp_3d"
+description = "The 3D hand's power grasp of a 33 mm handrail: key frames that pierce it, moved out"
+[hand]
+fingers = ["thumb", "index", "middle", "ring", "little"]
+model = "3d"
+hand_length_mm = 189.0
+[output]
+fps = 120.0
+[[objects]]
+name = "handrail"
+shape = "cylinder"
+radius_mm = 16.5
+length_mm = 160.0
+position_mm = [42.0, 63.0, 10.0]
+rotation_deg = [20.0, 0.0, 0.0]
+[[contacts]]
+finger = "index"
+from_s = 0.8
+[[contacts]]
+finger = "middle"
+from_s = 0.8
+[[contacts]]
+finger = "ring"
+from_s = 0.8
+[[contacts]]
+finger = "little"
+from_s = 0.8
+"""
+
 BUILTIN_PROBLEMS: dict[str, tuple[str, str]] = {
     "paper_single_finger": (_PAPER_TOML, "paper"),
     "full_hand_power_grasp": (_POWER_TOML, "power"),
     "full_hand_3d_power_grasp": (_POWER_3D_TOML, "power3d"),
+    "handrail_power_grasp_3d": (_HANDRAIL_TOML, "power3d"),
 }
 """The synthetic shipped problems, built in (hand and output as in ``problems/``; key
 frames from the generators), for the bench when no problems directory is at hand.

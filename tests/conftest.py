@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,22 @@ def closed_form_points(q_deg: np.ndarray, lengths: tuple[float, ...]) -> np.ndar
 
 SLOW_KINDS = ("realtime", "netns", "browser")
 """Markers whose tests are slow as well (``pytest -m "not slow"`` leaves them out)."""
+
+
+def pytest_configure(config):
+    """On two or more cores (pytest-xdist's ``-n``), with the slow tests selected and
+    numba's cache not holding the compiled kernel (a fresh install): the kernel is
+    compiled here, once, its parts in parallel processes
+    (:func:`~ocp_hand.ocp.warmup.prepare_kernel`), before the workers start; each
+    worker would otherwise compile all of it on its own."""
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    if "not slow" in " ".join((config.option.markexpr or "").split()):
+        return
+    from ocp_hand.ocp.warmup import kernel_cache_state, prepare_kernel
+
+    if kernel_cache_state()[0] is not True:
+        prepare_kernel(lambda line: print(f"tests: {line}", file=sys.stderr, flush=True))
 
 
 def pytest_collection_modifyitems(config, items):

@@ -566,6 +566,14 @@ def test_the_compile_announcement_waits_for_a_cache_it_cannot_read(monkeypatch):
     assert said == [] or said[-1].startswith("solver kernel ready in")
 
 
+@pytest.mark.slow
+def test_the_kernels_parts_compile_in_processes_of_their_own():
+    """Each part of the kernel's workload runs through in a child process (its compile
+    written to numba's cache there; here the cache is current, so they load it)."""
+    assert len(warmup.WORKLOADS) >= 2
+    assert warmup._compile_apart(2) == len(warmup.WORKLOADS)
+
+
 def test_sizing_refuses_in_the_library_too():
     with pytest.raises(InputError, match="past the limit of 5"):
         sizing.check_request(6, 0, "6 rows", max_rows=5, memory=10**12)

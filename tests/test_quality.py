@@ -178,11 +178,14 @@ def test_builtin_problems_equal_the_shipped_files():
     from ocp_hand.sources import load_keyframes
     from ocp_hand.synth import builtin_problem
 
-    for path in (PAPER, FULL_HAND, FULL_HAND.parent / "full_hand_3d_power_grasp.toml"):
+    problems = FULL_HAND.parent
+    for path in (PAPER, FULL_HAND, problems / "full_hand_3d_power_grasp.toml",
+                 problems / "handrail_power_grasp_3d.toml"):  # fmt: skip
         shipped = load_problem(path)
         built, kf = builtin_problem(shipped.name)
         assert built.hand == shipped.hand and built.fps == shipped.fps
         assert built.description == shipped.description
+        assert built.objects == shipped.objects and built.contacts == shipped.contacts
         files = load_keyframes(shipped)
         for f in shipped.hand.names:
             np.testing.assert_allclose(kf[f].angles_deg, files[f].angles_deg, atol=1e-6)

@@ -403,7 +403,7 @@ class SolverWorker:
 HANDSHAKE_NOTE_S = 5.0
 """The live loop says it is waiting for its solver after this long [s]."""
 HANDSHAKE_S = 600.0
-"""... and gives up after this long [s] (a cold compile of the kernel takes one to two minutes
+"""... and gives up after this long [s] (a cold compile of the kernel takes about two minutes
 on 2 cores; ``ocp-hand live`` compiles it first when numba's cache lacks it)."""
 
 

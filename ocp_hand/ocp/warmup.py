@@ -1,12 +1,14 @@
 """The compiled kernel made ready before its first timed use.
 
 numba compiles :mod:`~ocp_hand.ocp.kernel` the first time each of its paths runs after an
-install or an upgrade (one to two minutes on this project's 2-core machines) and keeps the
-result in its disk cache (beside the installed module, or under ``NUMBA_CACHE_DIR``);
-later processes load it in about a second. :func:`prepare_kernel` runs every path once, on
-small synthetic grasps, so that nothing compiles inside a live loop's deadline or a
-worker's first solve; while it compiles it says so (``ocp-hand compile`` runs it ahead of
-time; ``ocp-hand live`` and ``ocp-hand batch`` run it before they start).
+install or an upgrade and keeps the result in its disk cache (beside the installed module,
+or under ``NUMBA_CACHE_DIR``); later processes load it in about a second.
+:func:`prepare_kernel` runs every path once, on small synthetic grasps (the object
+exchange's on the handrail grasp), so that nothing compiles inside a live loop's deadline
+or a worker's first solve; its two parts (:data:`WORKLOADS`) compile in two processes at
+once, about two minutes on this project's 2-core machines; while it compiles it says so
+(``ocp-hand compile`` runs it ahead of time; ``ocp-hand live`` and ``ocp-hand batch`` run
+it before they start; the test suite's conftest before pytest-xdist's workers start).
 
 Measure it with ``ocp-hand compile`` (its line gives the time; a second run loads the
 cache).
@@ -14,10 +16,13 @@ cache).
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import sys
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -27,7 +32,7 @@ from ..objects.distance import segment_signed_distance
 from ..objects.scene import bone_segments
 from ..objects.shapes import Cylinder
 from ..options import OcpOptions
-from ..synth import builtin_problem, grasp_stream
+from ..synth import builtin_problem, glove_noise, grasp_stream
 from . import OcpSolver, compiled
 from .objects import spline_bones
 
@@ -74,16 +79,21 @@ ENTRY_POINTS = (
     "chain_points",
     "spline_points",
     "segment_distances",
+    "solve_objects",
+    "object_search",
+    "move_pose_flat",
+    "path_depths_flat",
+    "pose_depths_flat",
+    "pose_distances_flat",
 )
 """The kernel's functions that Python calls; the rest are compiled into them."""
 
 
-def _workload() -> None:
-    """Every path of the kernel once: a five-finger grasp cold and warm (touches settled),
-    with the DIP coupled (key frames conditioned in Python), a sliding window on two
-    threads without exact touches (the live loop's), a clip longer than the multiplier
-    view takes (the stagewise view), the touch and violation searches, the sampler, and
-    the object rows' bones and distances (:func:`_object_workload`)."""
+def _planar_workload() -> None:
+    """The planar hand's paths: a five-finger grasp cold and warm (touches settled), with
+    the DIP coupled (key frames conditioned in Python), a sliding window on two threads
+    without exact touches (the live loop's), a clip longer than the multiplier view takes
+    (the stagewise view), the touch and violation searches and the sampler."""
     problem, kf = builtin_problem("full_hand_power_grasp")
     numba = replace(problem.ocp, kernel="numba")
     solver = OcpSolver(problem, numba)
@@ -103,17 +113,61 @@ def _workload() -> None:
         window.push(float(t), {f: tuple(a[i]) for f, a in angles.items()})
     stream = grasp_stream(kf, problem.hand, np.random.default_rng(0), 4.0)
     OcpSolver(problem, numba).solve(stream)
-    _object_workload()
 
 
-def _object_workload() -> None:
-    """The object rows' paths: a 3D finger's bones at poses and at spline times, and a
-    capsule's distance to each closed-form shape (one compile serves every shape)."""
-    problem, kf = builtin_problem("full_hand_3d_power_grasp")
-    part = OcpSolver(problem, replace(problem.ocp, kernel="numba")).solve(kf).fingers["index"]
+def _spatial_workload() -> None:
+    """The 3D hand's paths and the objects': the handrail power grasp cold and warm from
+    new glove noise (its key frames moved out of the cylinder and onto it, the
+    straight-path checks, the 3D solve, the object rows' exchange), a 3D finger's bones
+    at poses and at spline times, and a capsule's distance to each closed-form shape (one
+    compile serves every shape)."""
+    problem, kf = builtin_problem("handrail_power_grasp_3d")
+    solver = OcpSolver(problem, replace(problem.ocp, kernel="numba"))
+    sol = solver.solve(kf)
+    solver.solve(glove_noise(kf, problem.hand, np.random.default_rng(0)), warm_start=sol)
+    part = sol.fingers["index"]
     a, b = spline_bones(part.form, part.z, np.linspace(*kf.span_s, 5))
     bone_segments(part.form.finger, np.zeros((2, len(part.form.finger.joints))))
     segment_signed_distance(Cylinder(16.5, 80.0), a, b, 8.0)
+
+
+WORKLOADS: dict[str, Callable[[], None]] = {
+    "planar": _planar_workload,
+    "spatial": _spatial_workload,
+}
+"""Every path of the kernel, in two parts that share little of it, so that they compile
+apart (numba compiles a function the first time a signature of it runs, in each process
+whose disk cache lacks it). Measured on 2 cores from an empty cache: 99 s (planar) and
+160 s (spatial) alone, both in 125 s wall in two processes (``prepare_kernel``'s)."""
+
+
+def _workload() -> None:
+    """Every path of the kernel once (:data:`WORKLOADS`)."""
+    for run in WORKLOADS.values():
+        run()
+
+
+def _run_part(name: str) -> None:
+    """One part of :data:`WORKLOADS` (in a child process of :func:`prepare_kernel`)."""
+    WORKLOADS[name]()
+
+
+def _compile_apart(jobs: int) -> int:
+    """The parts of :data:`WORKLOADS` run in ``jobs`` child processes at once, each
+    writing what it compiles into numba's disk cache; returns how many parts ran through.
+    A part that fails is left to the caller's own run of the workload, which then compiles
+    it and raises what it raises."""
+    context = multiprocessing.get_context("spawn")
+    done = 0
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = [pool.submit(_run_part, name) for name in WORKLOADS]
+        for f in futures:
+            try:
+                f.result()
+            except Exception:  # the caller's run of the workload says what went wrong
+                continue
+            done += 1
+    return done
 
 
 def uses_kernel(options: OcpOptions) -> bool:
@@ -122,7 +176,7 @@ def uses_kernel(options: OcpOptions) -> bool:
     return options.kernel != "numpy" and options.solver != "ipopt"
 
 
-def prepare_kernel(announce: Announce | None = None) -> KernelReady:
+def prepare_kernel(announce: Announce | None = None, jobs: int | None = None) -> KernelReady:
     """Compile (or load from numba's cache) every path of the compiled kernel.
 
     Parameters
@@ -131,6 +185,10 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
         Gets one line when the compile starts (when the cache is not current, or after a
         second when that cannot be told) and one when it ends; on a terminal (standard
         error) the elapsed time is shown meanwhile. None: silent.
+    jobs : int, optional
+        Where the cache is not current: the parts of the kernel (:data:`WORKLOADS`)
+        compile in this many child processes at once, then this process loads them from
+        the cache. None: one a core, up to the parts' number; 1: all here.
 
     Returns
     -------
@@ -146,7 +204,7 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
             return
         said.append(True)
         announce(
-            "compiling the solver kernel: once after an install or an upgrade, one to "
+            "compiling the solver kernel: once after an install or an upgrade, about "
             f"two minutes on 2 cores (cached in {where or 'numba cache'})"
         )
 
@@ -163,6 +221,9 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
         watcher = threading.Thread(target=ticker, name="kernel-compile", daemon=True)
         watcher.start()
     try:
+        jobs = min(len(WORKLOADS), os.cpu_count() or 1) if jobs is None else jobs
+        if fresh is not True and jobs > 1:
+            _compile_apart(jobs)
         _workload()
     finally:
         done.set()
@@ -176,4 +237,11 @@ def prepare_kernel(announce: Announce | None = None) -> KernelReady:
     return KernelReady(fresh is not True, seconds, where)
 
 
-__all__ = ["ENTRY_POINTS", "KernelReady", "kernel_cache_state", "prepare_kernel", "uses_kernel"]
+__all__ = [
+    "ENTRY_POINTS",
+    "WORKLOADS",
+    "KernelReady",
+    "kernel_cache_state",
+    "prepare_kernel",
+    "uses_kernel",
+]
