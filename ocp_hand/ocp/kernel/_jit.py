@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Literal, TypeVar, cast
 
 import numba
+from numba.core import types
 from numba.core.caching import (
     CompileResultCacheImpl,
     FunctionCache,
@@ -25,6 +26,7 @@ from numba.core.caching import (
     UserWideCacheLocator,
 )
 from numba.core.dispatcher import Dispatcher
+from numba.core.registry import CPUDispatcher
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -83,6 +85,20 @@ class KernelCache(FunctionCache):
     _impl_class = _KernelCacheImpl
 
 
+class KernelDispatcher(CPUDispatcher):
+    """numba's dispatcher, compiling a call from compiled code for its arguments' types,
+    not their values: numba otherwise types a constant argument (``0``, ``False``) as a
+    literal and compiles the callee once more for each distinct constant it is called
+    with (a bool flag's two values and the variable each a compile of their own). Measure
+    with ``ocp-hand compile`` from an empty ``NUMBA_CACHE_DIR``."""
+
+    def get_call_template(self, args: Any, kws: Any) -> Any:
+        return super().get_call_template(
+            tuple(types.unliteral(a) for a in args),
+            {k: types.unliteral(v) for k, v in kws.items()},
+        )
+
+
 def _jit(fn: F) -> F:
     """Compiled by numba (cached on disk under the package stamp), releasing the
     interpreter lock while it runs; ``fn.py_func`` is the plain Python (the tests run
@@ -102,8 +118,10 @@ def _compiled(fn: F, inline: Literal["never", "always"]) -> F:
     """``fn`` compiled as :func:`_jit` says, numba's ``inline`` option given."""
     compiled: Any = numba.njit(nogil=True, inline=inline)(fn)
     if isinstance(compiled, Dispatcher):
+        if type(compiled) is CPUDispatcher:  # the class numba made, with one method more
+            compiled.__class__ = KernelDispatcher
         compiled._cache = KernelCache(compiled.py_func)  # type: ignore[attr-defined]
     return cast(F, compiled)
 
 
-__all__ = ["KernelCache", "package_stamp"]
+__all__ = ["KernelCache", "KernelDispatcher", "package_stamp"]
