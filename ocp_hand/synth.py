@@ -284,9 +284,7 @@ fixed_deg = { cmc = 45.0 }
     + _PAPER_BOUNDS_AND_OUTPUT
 )
 
-_POWER_3D_TOML = """
-name = "full_hand_3d_power_grasp"
-description = "The 3D hand's power grasp: spread fingers closing, thumb opposing, palm arching"
+_HAND_3D_AND_OUTPUT = """
 [hand]
 fingers = ["thumb", "index", "middle", "ring", "little"]
 model = "3d"
@@ -295,15 +293,21 @@ hand_length_mm = 189.0
 fps = 120.0
 """
 
-_HANDRAIL_TOML = """
+_POWER_3D_TOML = (
+    """
+name = "full_hand_3d_power_grasp"
+description = "The 3D hand's power grasp: spread fingers closing, thumb opposing, palm arching"
+"""
+    + _HAND_3D_AND_OUTPUT
+)
+
+_HANDRAIL_TOML = (
+    """
 name = "handrail_power_grasp_3d"
 description = "The 3D hand's power grasp of a 33 mm handrail: key frames that pierce it, moved out"
-[hand]
-fingers = ["thumb", "index", "middle", "ring", "little"]
-model = "3d"
-hand_length_mm = 189.0
-[output]
-fps = 120.0
+"""
+    + _HAND_3D_AND_OUTPUT
+    + """
 [[objects]]
 name = "handrail"
 shape = "cylinder"
@@ -324,6 +328,7 @@ from_s = 0.8
 finger = "little"
 from_s = 0.8
 """
+)
 
 BUILTIN_PROBLEMS: dict[str, tuple[str, str]] = {
     "paper_single_finger": (_PAPER_TOML, "paper"),
@@ -331,9 +336,10 @@ BUILTIN_PROBLEMS: dict[str, tuple[str, str]] = {
     "full_hand_3d_power_grasp": (_POWER_3D_TOML, "power3d"),
     "handrail_power_grasp_3d": (_HANDRAIL_TOML, "power3d"),
 }
-"""The synthetic shipped problems, built in (hand and output as in ``problems/``; key
-frames from the generators), for the bench when no problems directory is at hand.
-A test checks they equal the files."""
+"""The synthetic shipped problems, built in (hand, output, objects and contacts as in
+``problems/``; key frames from the generators), for the bench when no problems directory
+is at hand and for the kernel's warm-up (:mod:`ocp_hand.ocp.warmup`; an installed package
+has no ``problems/``). A test checks they equal the files."""
 
 
 def builtin_problem(name: str) -> tuple[Problem, KeyFrames]:
