@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -41,74 +37,27 @@ SLOW_KINDS = ("realtime", "netns", "browser")
 """Markers whose tests are slow as well (``pytest -m "not slow"`` leaves them out)."""
 
 
-KERNEL_READY_ENV = "OCP_HAND_TESTS_KERNEL_READY"
-"""Set by the pytest-xdist controller for its workers while the kernel compiles in the
-background: a file that exists once the compile has ended (:func:`pytest_configure`)."""
-KERNEL_WAIT_S = 900.0
-"""How long a slow test waits for that file at most [s]."""
-
-
 def pytest_configure(config):
     """On two or more cores (pytest-xdist's ``-n``), with the slow tests selected and
     numba's cache not holding the compiled kernel (a fresh install): the kernel is
-    compiled once, in the background (:func:`~ocp_hand.ocp.warmup.prepare_kernel`, its
-    parts in two processes), while the workers run the quick tests, which come first
-    (:func:`pytest_collection_modifyitems`); a slow test waits for the compile to end
-    (:func:`kernel_compiled_first`). Each worker would otherwise compile all of it on its
-    own, at the same time."""
+    compiled here, once, its parts in parallel processes
+    (:func:`~ocp_hand.ocp.warmup.prepare_kernel`), before the workers start; each
+    worker would otherwise compile all of it on its own."""
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return
     if "not slow" in " ".join((config.option.markexpr or "").split()):
         return
-    from ocp_hand.ocp.warmup import kernel_cache_state
+    from ocp_hand.ocp.warmup import kernel_cache_state, prepare_kernel
 
-    if kernel_cache_state()[0] is True:
-        return
-    ready = Path(tempfile.mkdtemp(prefix="ocp-hand-kernel-")) / "ready"
-    code = (
-        "import pathlib, sys\n"
-        "from ocp_hand.ocp.warmup import prepare_kernel\n"
-        "try:\n"
-        "    prepare_kernel(lambda line: print('tests: ' + line, file=sys.stderr, flush=True))\n"
-        "finally:\n"
-        f"    pathlib.Path({str(ready)!r}).write_text('done')\n"
-    )
-    config.stash[_COMPILE] = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT)
-    os.environ[KERNEL_READY_ENV] = str(ready)
-
-
-_COMPILE = pytest.StashKey[subprocess.Popen]()
-
-
-def pytest_unconfigure(config):
-    """The background compile ended (stopped, where the run ended first)."""
-    proc = config.stash.get(_COMPILE, None)
-    if proc is not None:
-        if proc.poll() is None:
-            proc.terminate()
-        proc.wait()
-        os.environ.pop(KERNEL_READY_ENV, None)
+    if kernel_cache_state()[0] is not True:
+        prepare_kernel(lambda line: print(f"tests: {line}", file=sys.stderr, flush=True))
 
 
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``realtime``, ``netns`` or ``browser`` are ``slow`` too. While the
-    kernel compiles in the background, the quick tests come first (in their order, then
-    the slow ones in theirs)."""
+    """Tests marked ``realtime``, ``netns`` or ``browser`` are ``slow`` too."""
     for item in items:
         if any(item.get_closest_marker(k) for k in SLOW_KINDS):
             item.add_marker(pytest.mark.slow)
-    if KERNEL_READY_ENV in os.environ:
-        items.sort(key=lambda item: item.get_closest_marker("slow") is not None)
-
-
-@pytest.fixture(autouse=True)
-def kernel_compiled_first(request):
-    """A slow test waits for the background compile of :func:`pytest_configure` to end."""
-    ready = os.environ.get(KERNEL_READY_ENV)
-    if ready and request.node.get_closest_marker("slow"):
-        deadline = time.monotonic() + KERNEL_WAIT_S
-        while not Path(ready).exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
 
 
 @pytest.fixture(scope="session")
