@@ -78,6 +78,7 @@ def test_converter_cli(tmp_path, cyberglove_dir):
     )
 
 
+@pytest.mark.slow
 def test_scoring_one_repetition(cyberglove_dir):
     problem = load_problem(PROBLEMS / "cyberglove_reach_to_grasp.toml")
     rep = find_repetition(cyberglove_dir, 3, "screwdriver", 1)
@@ -133,6 +134,7 @@ def test_keyframes_from_cyberglove_write_every_3d_channel(cyberglove_dir, tmp_pa
         np.testing.assert_allclose(kf[f].angles_deg, direct[f].angles_deg, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_the_3d_cyberglove_problem_solves_with_every_joint_in_3d(cyberglove_dir, tmp_path):
     from ocp_hand.sources.cyberglove import angle_range_3d_deg
 

@@ -117,6 +117,7 @@ def test_simulator_and_decoder_summaries_agree(tmp_path, capsys):
     assert "lost" in out
 
 
+@pytest.mark.slow
 def test_problem_can_name_a_can_log(tmp_path, capsys):
     log = tmp_path / "session.asc"
     assert main_ok("glove", "simulate", str(PAPER), "-o", str(log))

@@ -216,6 +216,7 @@ def test_the_kernels_3d_fingertip_and_jacobian_are_the_casadi_expression(name, c
             np.testing.assert_allclose(jac, ref_jac, atol=1e-10)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FINGERS)
 def test_the_kernels_bone_points_are_the_numpy_chains(name) -> None:
     """The compiled chain's points for many poses (what the object rows' search and the key

@@ -170,8 +170,9 @@ def test_the_glb_nodes_move_as_the_model(solved, case):
 
 def _glb_cases():
     for p in sorted(PROBLEMS.glob("*.toml")):
-        needs_data = p.stem.startswith("cyberglove")
-        yield pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if needs_data else [])
+        # the real data's problems, and the objects' (their exchange runs in the kernel)
+        slow = p.stem.startswith("cyberglove") or "[[objects]]" in p.read_text()
+        yield pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if slow else [])
 
 
 @pytest.mark.parametrize("problem", list(_glb_cases()))

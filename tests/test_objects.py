@@ -119,6 +119,7 @@ def test_a_shapes_compiled_distance_and_gradient_are_its_closed_forms(shape):
     np.testing.assert_allclose(got[smooth, 1:], fd[smooth], atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("finger", ["thumb", "index", "little"])
 def test_the_kernels_object_rows_are_the_numpy_paths_linearisation(finger):
     """The compiled kernel's object rows (analytic gradients: the shape's closed-form
@@ -171,6 +172,7 @@ def test_the_kernels_object_rows_are_the_numpy_paths_linearisation(finger):
     np.testing.assert_allclose(values, value_ref, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_contact_knots_gradients_are_central_differences():
     """The pads' distance gradients at the contact knots of the handrail's fingers (the
     contact rate rows' coefficients), analytic from the compiled kernel, against the numpy
@@ -210,6 +212,7 @@ def test_the_contact_knots_gradients_are_central_differences():
     assert compared >= 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["handrail_power_grasp_3d", "ball_handed_into_pinch_3d"])
 def test_the_kernels_object_search_is_the_numpy_one(name):
     """The compiled kernel's search for each bone's worst points in the objects and the
@@ -257,6 +260,7 @@ def _kernel_search_args(form, objects, radii):
             _unit_table())  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_bone_end_moves_no_further_than_its_reach_allows():
     """The compiled search's bound on how far a bone end moves when the angles change
     (``sum_i |dq_i| reach[i]``, :func:`ocp_hand.ocp.kernel.grasp._reach`) against the
@@ -295,6 +299,7 @@ def test_a_bone_end_moves_no_further_than_its_reach_allows():
         assert tightest <= 10.0, (finger.name, tightest)
 
 
+@pytest.mark.slow
 def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
     """The exchange's searches after its first (``_search`` with ``since``: a sample the
     change since the last search cannot bring within 1 mm of an object keeps its bound,
@@ -337,6 +342,7 @@ def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
     assert compared >= 5
 
 
+@pytest.mark.slow
 def test_the_kernels_path_depths_are_every_poses():
     """The straight paths' depths by the compiled kernel (which works out a pose only where
     the last one does not keep every bone clear up to it) against every pose's distances
@@ -554,6 +560,7 @@ def handrail():
     return problem, load_keyframes(problem)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("couple", [None, 0.8])
 def test_the_compiled_bones_on_the_spline_are_the_formulations(handrail, couple):
     """The bones' ends at spline times by the compiled kernel's sampler and chain (what the
@@ -589,6 +596,7 @@ def _distances_at_keyframes(problem, kf):
     return out  # finger -> (objects, key frames, bones)
 
 
+@pytest.mark.slow
 def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(handrail):
     """A 20 mm ball placed so that the index's distal bone is 3 mm inside it at the last
     key frame (the ball's centre on the bone's palmar normal through its midpoint): every key
@@ -648,6 +656,7 @@ def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(ha
     assert np.sum((ours - q0[free]) ** 2) <= np.sum((alt.x - q0[free]) ** 2) + 1e-8
 
 
+@pytest.mark.slow
 def test_contacts_put_every_pad_on_the_handrail_from_their_time(handrail, tmp_path, capsys):
     """The shipped handrail: from 0.8 s every long finger's distal pad is on the surface to
     1e-6 mm in the moved key frames, every bone out; joint-space PCHIP through them, sampled
@@ -726,7 +735,8 @@ def _dense_check(problem, traj_method, n=4001):
     return pen, dense.max_bound_violation_deg(), con, dense
 
 
-@pytest.mark.parametrize("method", ["ocp", pytest.param("ocp-joint", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["ocp", "ocp-joint"])
 def test_the_pinch_goes_into_the_ball_nowhere_in_time(method):
     """The sphere pinch (the glove's key frames 2-3 mm into the ball): resampled at 4001
     times, no bone of any finger is more than 1e-6 mm inside the ball, no bound is broken
@@ -785,6 +795,7 @@ def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
     assert_one_line(status, err, "slower than the glove's key frames come")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", [HANDRAIL, PINCH, HANDED], ids=["handrail", "pinch", "handed"])
 def test_a_warm_solve_with_objects_is_the_cold_one(path):
     """The solver object with objects, the same key frames solved again warm from its
@@ -812,6 +823,7 @@ def test_a_warm_solve_with_objects_is_the_cold_one(path):
         assert bool(st_w.rounds) == bool(st_c.rounds), f
 
 
+@pytest.mark.slow
 def test_a_staying_contact_holds_the_pads_on_the_ball_between_key_frames(tmp_path):
     """The pinch with ``stay = true`` on both contacts: from 0.8 s the pads are on the ball
     at every one of 4001 times (1e-6 mm; measured 3e-8), not only at the key frames as
@@ -865,6 +877,7 @@ def test_an_objects_path_passes_its_key_frames_and_rests_at_its_ends():
     np.testing.assert_allclose((c[1] - c[0]) / h, (c[3] - c[2]) / h, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_a_ball_that_moves_while_held_keeps_the_pads_on_it(tmp_path):
     """The handed ball drifting 4.6 mm on (at about 10 mm/s) while the pinch holds it from
     0.8 s: every pad on its surface at the contact key frames (1e-6 mm), no bone in it on a
