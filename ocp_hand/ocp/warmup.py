@@ -137,8 +137,9 @@ WORKLOADS: dict[str, Callable[[], None]] = {
 }
 """Every path of the kernel, in two parts that share little of it, so that they compile
 apart (numba compiles a function the first time a signature of it runs, in each process
-whose disk cache lacks it). Measured on 2 cores from an empty cache: 99 s (planar) and
-160 s (spatial) alone, both in 125 s wall in two processes (``prepare_kernel``'s)."""
+whose disk cache lacks it): on 2 cores from an empty cache, both in about 110 s wall and
+180 s of CPU in :func:`prepare_kernel`'s two processes (measure: ``ocp-hand compile`` with
+an empty ``NUMBA_CACHE_DIR``)."""
 
 
 def _workload() -> None:
@@ -155,18 +156,21 @@ def _run_part(name: str) -> None:
 def _compile_apart(jobs: int) -> int:
     """The parts of :data:`WORKLOADS` run in ``jobs`` child processes at once, each
     writing what it compiles into numba's disk cache; returns how many parts ran through.
-    A part that fails is left to the caller's own run of the workload, which then compiles
-    it and raises what it raises."""
+    A part that fails, or processes that cannot be started, are left to the caller's own
+    run of the workload, which then compiles what is missing and raises what it raises."""
     context = multiprocessing.get_context("spawn")
     done = 0
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = [pool.submit(_run_part, name) for name in WORKLOADS]
-        for f in futures:
-            try:
-                f.result()
-            except Exception:  # the caller's run of the workload says what went wrong
-                continue
-            done += 1
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            futures = [pool.submit(_run_part, name) for name in WORKLOADS]
+            for f in futures:
+                try:
+                    f.result()
+                except Exception:  # the caller's run of the workload says what went wrong
+                    continue
+                done += 1
+    except OSError:  # no processes here: the caller compiles it all itself
+        pass
     return done
 
 
