@@ -25,23 +25,41 @@ _INV_PHI = (sqrt(5.0) - 1.0) / 2.0
 
 
 @_jit
-def _sdf(kind: int, prm: np.ndarray, x: float, y: float, z: float) -> float:
+def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: float) -> float:
     """The shape's signed distance [mm] at the point (x, y, z) of its frame (as
-    :mod:`ocp_hand.objects.shapes`)."""
+    :mod:`ocp_hand.objects.shapes`), its dimensions ``p0``, ``p1``, ``p2`` [mm] as
+    scalars."""
     if kind == SPHERE:
-        return sqrt(x * x + y * y + z * z) - prm[0]
+        return sqrt(x * x + y * y + z * z) - p0
     if kind == CAPSULE:
-        h = prm[1] / 2
+        h = p1 / 2
         zc = min(max(z, -h), h)
         dz = z - zc
-        return sqrt(x * x + y * y + dz * dz) - prm[0]
+        return sqrt(x * x + y * y + dz * dz) - p0
     if kind == CYLINDER:
-        d_r = hypot(x, y) - prm[0]
-        d_z = abs(z) - prm[1] / 2
+        d_r = hypot(x, y) - p0
+        d_z = abs(z) - p1 / 2
         return hypot(max(d_r, 0.0), max(d_z, 0.0)) + min(max(d_r, d_z), 0.0)
-    qx, qy, qz = abs(x) - prm[0] / 2, abs(y) - prm[1] / 2, abs(z) - prm[2] / 2
+    qx, qy, qz = abs(x) - p0 / 2, abs(y) - p1 / 2, abs(z) - p2 / 2
     ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     return sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@_jit
+def _dims(prm: np.ndarray) -> tuple[float, float, float]:
+    """The dimensions ``prm`` (up to 3,) [mm] as three scalars (0 for those it lacks)."""
+    return (
+        prm[0],
+        prm[1] if prm.size > 1 else 0.0,
+        prm[2] if prm.size > 2 else 0.0,
+    )
+
+
+@_jit
+def _sdf(kind: int, prm: np.ndarray, x: float, y: float, z: float) -> float:
+    """:func:`_sdf_of` with the dimensions as an array."""
+    p0, p1, p2 = _dims(prm)
+    return _sdf_of(kind, p0, p1, p2, x, y, z)
 
 
 @_jit
@@ -236,29 +254,40 @@ def _convex_place(
 
 
 @_jit
-def _place(
+def _closed_place(
     kind: int,
-    prm: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    d: np.ndarray,
-    settings: np.ndarray,
-) -> float:
-    """The place s in [0, 1] along the segment ``a``-``b`` (``d = b - a``) of its least
-    signed distance to the shape."""
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+) -> tuple[float, float]:
+    """The place s in [0, 1] along the segment ``a + s d`` (its start and direction in the
+    shape's frame) of its least signed distance to the shape, and that distance [mm], where
+    a closed form gives it: a sphere's, a capsule's, and a cylinder's where the point
+    nearest the axis attains the axis bound; NaN for both elsewhere (a box; a cylinder's
+    other segments), which :func:`_convex_depth` takes.
+
+    Scalars only: numba passes an array to a compiled call it does not inline as a
+    structure of seven or more words, and a view costs a reference count; with arrays,
+    this step took about 15x longer (measured on the handrail's search, 1,200 segments:
+    360 against 25 us)."""
     if kind == SPHERE:  # the point nearest the centre
-        den = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
-        if not den > 0:
-            return 0.0
-        return min(max(-(a[0] * d[0] + a[1] * d[1] + a[2] * d[2]) / den, 0.0), 1.0)
+        den = dx * dx + dy * dy + dz * dz
+        s = min(max(-(ax * dx + ay * dy + az * dz) / den, 0.0), 1.0) if den > 0 else 0.0
+        return s, _sdf_of(kind, p0, p1, p2, ax + s * dx, ay + s * dy, az + s * dz)
     if kind == CAPSULE:  # the closest points of two segments (Ericson 5.1.9)
-        h = prm[1] / 2
-        rx, ry, rz = a[0], a[1], a[2] + h  # a - c, c = (0, 0, -h)
-        aa = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+        h = p1 / 2
+        rx, ry, rz = ax, ay, az + h  # a - c, c = (0, 0, -h)
+        aa = dx * dx + dy * dy + dz * dz
         ee = (2 * h) ** 2
         f = 2 * h * rz
-        cc = d[0] * rx + d[1] * ry + d[2] * rz
-        bb = d[2] * 2 * h
+        cc = dx * rx + dy * ry + dz * rz
+        bb = dz * 2 * h
         den = aa * ee - bb * bb
         safe_aa = aa if aa > 0 else 1.0
         safe_ee = ee if ee > 0 else 1.0
@@ -269,18 +298,42 @@ def _place(
             s = min(max(-cc / safe_aa, 0.0), 1.0)
         elif u > 1:
             s = min(max((bb - cc) / safe_aa, 0.0), 1.0)
-        return s if aa > 0 else 0.0
+        s = s if aa > 0 else 0.0
+        return s, _sdf_of(kind, p0, p1, p2, ax + s * dx, ay + s * dy, az + s * dz)
+    if kind == CYLINDER:  # the point nearest the axis, where it attains the axis bound
+        den = dx * dx + dy * dy
+        s = -(ax * dx + ay * dy) / (den if den > 0 else 1.0)
+        s = min(max(s, 0.0), 1.0) if den > 0 else 0.0
+        bound = hypot(ax + s * dx, ay + s * dy) - p0
+        dist = _sdf_of(kind, p0, p1, p2, ax + s * dx, ay + s * dy, az + s * dz)
+        if dist <= bound + 1e-12 * max(p0, 1.0):
+            return s, dist
+    return nan, nan
+
+
+@_jit
+def _convex_depth(
+    kind: int,
+    prm: np.ndarray,
+    settings: np.ndarray,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    a: np.ndarray,
+    d: np.ndarray,
+) -> tuple[float, float]:
+    """The segment's least signed distance [mm] and its place where :func:`_closed_place`
+    has none: :func:`_convex_place`'s (``a``, ``d`` (3,) scratch for the segment's start
+    and direction)."""
+    a[0], a[1], a[2] = ax, ay, az
+    d[0], d[1], d[2] = dx, dy, dz
     iters, kink_after = int(settings[0]), int(settings[2])
     root_tol, kink_side, golden = settings[1], settings[3], int(settings[4])
-    if kind == CYLINDER:  # the point nearest the axis, where it attains the axis bound
-        den = d[0] ** 2 + d[1] ** 2
-        s = -(a[0] * d[0] + a[1] * d[1]) / (den if den > 0 else 1.0)
-        s = min(max(s, 0.0), 1.0) if den > 0 else 0.0
-        to_axis = hypot(a[0] + s * d[0], a[1] + s * d[1])
-        bound = to_axis - prm[0]
-        if _along(kind, prm, a, d, s) <= bound + 1e-12 * max(prm[0], 1.0):
-            return s
-    return _convex_place(kind, prm, a, d, iters, root_tol, kink_after, kink_side, golden)
+    s = _convex_place(kind, prm, a, d, iters, root_tol, kink_after, kink_side, golden)
+    return _along(kind, prm, a, d, s), s
 
 
 @_jit
@@ -296,13 +349,14 @@ def segment_distances(
     m = a.shape[0]
     dist = np.empty(m)
     place = np.empty(m)
-    d = np.empty(3)
+    la, d = np.empty(3), np.empty(3)
+    p0, p1, p2 = _dims(prm)
     for i in range(m):
-        for r in range(3):
-            d[r] = b[i, r] - a[i, r]
-        s = _place(kind, prm, a[i], b[i], d, settings)
-        place[i] = s
-        dist[i] = _along(kind, prm, a[i], d, s)
+        ax, ay, az = a[i, 0], a[i, 1], a[i, 2]
+        dx, dy, dz = b[i, 0] - ax, b[i, 1] - ay, b[i, 2] - az
+        place[i], dist[i] = _closed_place(kind, p0, p1, p2, ax, ay, az, dx, dy, dz)
+        if not place[i] == place[i]:
+            dist[i], place[i] = _convex_depth(kind, prm, settings, ax, ay, az, dx, dy, dz, la, d)
     return dist, place
 
 

@@ -43,7 +43,7 @@ from ..tolerances import (
 from ._jit import _jit, _jit_inline
 from .args import BoundArgs, FingerArgs, KeyRows, ObjectArgs, SplineTables
 from .bones import _pose_points
-from .capsules import _INV_PHI, _along, _place, _sdf_gradient
+from .capsules import _INV_PHI, _closed_place, _convex_depth, _sdf_gradient
 from .kinematics import _Q, _T, _chain, tip_work
 from .linalg import _band_solve
 from .qp import solve_qp
@@ -79,15 +79,18 @@ _GOLDEN_PART = 1.0 - _INV_PHI
 
 
 @_jit_inline
-def _pose_at(
-    scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Object ``o``'s rotation (3, 3) and centre (3,) [mm] at time ``t_s`` [s]: its fixed
-    pose, or where its path has it (as :meth:`ocp_hand.objects.scene.ObjectPath.at`: the
-    centre's cubic spline, the key frame's rotation turned by the rotation vector's spline,
-    held outside the path), written into ``rot`` and ``cen``."""
+def _pose_at(scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.ndarray) -> None:
+    """Object ``o``'s rotation (3, 3) and centre (3,) [mm] at time ``t_s`` [s], written
+    into ``rot[o]`` and ``cen[o]`` (``rot`` (O, 3, 3), ``cen`` (O, 3)): its fixed pose, or
+    where its path has it (as :meth:`ocp_hand.objects.scene.ObjectPath.at`: the centre's
+    cubic spline, the key frame's rotation turned by the rotation vector's spline, held
+    outside the path). Element by element: a view costs a reference count each time."""
     if not scene.moves[o]:
-        return scene.rot[o], scene.centre[o]
+        for r in range(3):
+            cen[o, r] = scene.centre[o, r]
+            for c in range(3):
+                rot[o, r, c] = scene.rot[o, r, c]
+        return
     n = scene.path_n[o]
     x = scene.path_x[o]
     t = min(max(t_s, x[0]), x[n - 1])
@@ -98,7 +101,7 @@ def _pose_at(
     v = np.empty(3)
     for r in range(3):
         pc, rc = scene.pos_c[o], scene.rot_c[o]
-        cen[r] = ((pc[0, i, r] * dt + pc[1, i, r]) * dt + pc[2, i, r]) * dt + pc[3, i, r]
+        cen[o, r] = ((pc[0, i, r] * dt + pc[1, i, r]) * dt + pc[2, i, r]) * dt + pc[3, i, r]
         v[r] = ((rc[0, i, r] * dt + rc[1, i, r]) * dt + rc[2, i, r]) * dt + rc[3, i, r]
     th = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     a = 1.0 if th < 1e-8 else sin(th) / th  # Rodrigues: I + a K + b K^2
@@ -117,35 +120,44 @@ def _pose_at(
     key = scene.rot_key[o, i]
     for r in range(3):
         for c in range(3):
-            rot[r, c] = key[r, 0] * E[0, c] + key[r, 1] * E[1, c] + key[r, 2] * E[2, c]
-    return rot, cen
+            rot[o, r, c] = key[r, 0] * E[0, c] + key[r, 1] * E[1, c] + key[r, 2] * E[2, c]
 
 
 @_jit_inline
 def _segment_depth(
     pts: np.ndarray,
-    o: int,
     b: int,
-    scene: ObjectArgs,
     rot: np.ndarray,
     cen: np.ndarray,
+    o: int,
+    kind: int,
+    prm: np.ndarray,
+    radius: float,
+    settings: np.ndarray,
     la: np.ndarray,
     lb: np.ndarray,
 ) -> tuple[float, float]:
-    """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``) against object ``o`` at
-    the pose ``rot``, ``cen`` (:func:`_pose_at`): the signed distance [mm] and the place
-    along the bone of its deepest point; ``la``, ``lb`` (3,) are scratch."""
-    for c in range(3):
-        va, vb = 0.0, 0.0
-        for r in range(3):
-            va += (pts[b, r] - cen[r]) * rot[r, c]
-            vb += (pts[b + 1, r] - cen[r]) * rot[r, c]
-        la[c] = va
-        lb[c] = vb
-    d = lb - la
-    kind, prm = scene.kind[o], scene.prm[o]
-    s = _place(kind, prm, la, lb, d, scene.settings)
-    return _along(kind, prm, la, d, s) - scene.radii[b], s
+    """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``, its ``radius`` [mm])
+    against object ``o`` (its shape ``kind``, its row of the dimensions ``prm`` (O, 3)) at
+    the pose ``rot[o]``, ``cen[o]`` (``rot`` (O, 3, 3), ``cen`` (O, 3), as
+    :func:`_pose_at` leaves them): the signed distance [mm] and the place
+    along the bone of its deepest point; ``la``, ``lb`` (3,) are scratch. The arrays it
+    takes, not the scene: every array of a named tuple passed in costs a reference count
+    (measured in the search's sample loop: 450 against 310 us)."""
+    cx, cy, cz = cen[o, 0], cen[o, 1], cen[o, 2]
+    ux, uy, uz = pts[b, 0] - cx, pts[b, 1] - cy, pts[b, 2] - cz
+    vx, vy, vz = pts[b + 1, 0] - cx, pts[b + 1, 1] - cy, pts[b + 1, 2] - cz
+    ax = ux * rot[o, 0, 0] + uy * rot[o, 1, 0] + uz * rot[o, 2, 0]
+    ay = ux * rot[o, 0, 1] + uy * rot[o, 1, 1] + uz * rot[o, 2, 1]
+    az = ux * rot[o, 0, 2] + uy * rot[o, 1, 2] + uz * rot[o, 2, 2]
+    bx = vx * rot[o, 0, 0] + vy * rot[o, 1, 0] + vz * rot[o, 2, 0]
+    by = vx * rot[o, 0, 1] + vy * rot[o, 1, 1] + vz * rot[o, 2, 1]
+    bz = vx * rot[o, 0, 2] + vy * rot[o, 1, 2] + vz * rot[o, 2, 2]
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    s, dist = _closed_place(kind, prm[o, 0], prm[o, 1], prm[o, 2], ax, ay, az, dx, dy, dz)
+    if not s == s:
+        dist, s = _convex_depth(kind, prm[o], settings, ax, ay, az, dx, dy, dz, la, lb)
+    return dist - radius, s
 
 
 @_jit_inline
@@ -196,10 +208,11 @@ def _depth_at(
     cen: np.ndarray,
 ) -> tuple[float, float]:
     """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s``
-    (the object where it is then); ``rot`` (3, 3) and ``cen`` (3,) are scratch."""
+    (the object where it is then); ``rot`` (O, 3, 3) and ``cen`` (O, 3) are scratch."""
     _points_at(z, t_s, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
-    r_o, c_o = _pose_at(scene, o, t_s, rot, cen)
-    return _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)
+    _pose_at(scene, o, t_s, rot, cen)
+    return _segment_depth(pts, b, rot, cen, o, scene.kind[o], scene.prm, scene.radii[b],
+                          scene.settings, la, lb)  # fmt: skip
 
 
 @_jit_inline
@@ -376,10 +389,11 @@ def _search(
     nq = finger.fixed_q.size
     row, q = np.zeros(6), np.zeros(nq)
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
-    la, lb, rot, cen = np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+    la, lb, rot, cen = np.zeros(3), np.zeros(3), scene.rot.copy(), scene.centre.copy()
     dq, no_fixed, move = np.zeros(nq), np.zeros(nq), np.zeros(n_bone + 1)
     shift = np.zeros(n_bone)
     tt = np.empty((K - 1, N + 1))
+    kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
     for i in range(K - 1):
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
@@ -400,12 +414,13 @@ def _search(
                     continue
             _points_at(z, t, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
             for o in range(n_obj):
-                r_o, c_o = _pose_at(scene, o, t, rot, cen)
+                _pose_at(scene, o, t, rot, cen)
                 for b in range(n_bone):
                     if since and v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
                         v[o, i, k, b] -= shift[b]
                     else:
-                        v[o, i, k, b] = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[0]
+                        v[o, i, k, b] = _segment_depth(pts, b, rot, cen, o, kinds[o], prm,
+                                                       radii[b], settings, la, lb)[0]  # fmt: skip
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
     f_i = np.empty((cap, 2), dtype=np.int64)
@@ -563,9 +578,10 @@ def pose_distances(
     dist = np.empty((n_obj, n_bone))
     grad = np.empty((n_obj, n_bone, nq))
     for o in range(n_obj):
+        r_o, c_o = scene.rot[o], scene.centre[o]
         for b in range(n_bone):
-            r_o, c_o = scene.rot[o], scene.centre[o]
-            s = _segment_depth(pts, o, b, scene, r_o, c_o, la, lb)[1]
+            s = _segment_depth(pts, b, scene.rot, scene.centre, o, scene.kind[o], scene.prm,
+                               scene.radii[b], scene.settings, la, lb)[1]  # fmt: skip
             dist[o, b] = _point_gradient(work, nq, o, b, s, scene, r_o, c_o, grad[o, b])
     return dist, grad
 
@@ -584,13 +600,15 @@ def pose_depths(
     la, lb = np.zeros(3), np.zeros(3)
     dist = np.empty((n_obj, n, n_bone))
     place = np.empty((n_obj, n, n_bone))
+    kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
+    rots, cens = scene.rot, scene.centre
     for i in range(n):
         _pose_points(q[i], finger.axes, finger.signs, finger.offsets, finger.base,
                      finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
         for o in range(n_obj):
             for b in range(n_bone):
                 dist[o, i, b], place[o, i, b] = _segment_depth(
-                    pts, o, b, scene, scene.rot[o], scene.centre[o], la, lb
+                    pts, b, rots, cens, o, kinds[o], prm, radii[b], settings, la, lb
                 )
     return dist, place
 
@@ -617,6 +635,8 @@ def path_depths(
     move, speed = np.zeros(n_bone + 1), np.zeros(n_bone)
     depth = np.zeros(n)
     obj = np.zeros(n, dtype=np.int64)
+    kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
+    rots, cens = scene.rot, scene.centre
     for i in range(n):
         _bone_shifts(q_to[i] - q_from[i], reach, move, speed)  # [mm] a unit of the path
         best, best_o, s_last = inf, 0, -1.0
@@ -636,7 +656,8 @@ def path_depths(
                          finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
             for o in range(n_obj):
                 for b in range(n_bone):
-                    d = _segment_depth(pts, o, b, scene, scene.rot[o], scene.centre[o], la, lb)[0]
+                    d = _segment_depth(pts, b, rots, cens, o, kinds[o], prm, radii[b], settings,
+                                       la, lb)[0]  # fmt: skip
                     last[o, b] = d
                     if d < best:
                         best, best_o = d, o
@@ -726,8 +747,9 @@ def _set_object_row(
         finger.pair[1], unit, row, q,
     )  # fmt: skip
     _chain(q, 0, nj, finger, jac, tip, work)
-    r_o, c_o = _pose_at(scene, o, t_s, np.empty((3, 3)), np.empty(3))
-    value = _point_gradient(work, nq, o, b, s, scene, r_o, c_o, full)
+    rot, cen = scene.rot.copy(), scene.centre.copy()
+    _pose_at(scene, o, t_s, rot, cen)
+    value = _point_gradient(work, nq, o, b, s, scene, rot[o], cen[o], full)
     coupled = finger.couple == finger.couple
     rhs = ROW_SCALE * value
     for j in range(nj):
