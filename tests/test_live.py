@@ -701,7 +701,9 @@ def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_
     """Ring lost for 1 s while it moves most, the others on time, subject 1 and a model
     fitted without subject 1: the loop goes on (no stale hold), counts the repaired key
     frames, and inside the gap the rig's ring follows >= 40 % closer than by holding (the
-    issue's live target)."""
+    issue's live target). The loop runs on the recording from 1 s before the gap to 0.6 s
+    after it (both modes in real time: the whole 11 s repetition adds 18 s and nothing the
+    gap's figure measures)."""
     problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
     model = tmp_path / "fold.npz"
     fit_model(load_repetitions(cyberglove_dir), exclude_subject=1, rule=False).save(model)
@@ -709,8 +711,11 @@ def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_
     a = rep.angles_deg["ring"][:, 0]
     t = rep.time_s - rep.time_s[0]
     starts = np.arange(0.3, t[-1] - 1.3, 0.1)
-    start = float(starts[np.argmax([np.ptp(a[(t >= s) & (t < s + 1.0)]) for s in starts])])
-    motion = motion_from_samples(rep.time_s, rep.angles_deg, 100.0, rep.label)
+    gap_at = float(starts[np.argmax([np.ptp(a[(t >= s) & (t < s + 1.0)]) for s in starts])])
+    keep = (t >= gap_at - 1.0) & (t <= gap_at + 1.6)
+    start = gap_at - float(t[keep][0])  # the gap's start in the motion's own time
+    angles = {f: v[keep] for f, v in rep.angles_deg.items()}
+    motion = motion_from_samples(rep.time_s[keep], angles, 100.0, rep.label)
     faults = Faults(lose_finger=(("ring", start, 1.0),))
     gap = {}
     for mode in ("synergy", "hold"):
