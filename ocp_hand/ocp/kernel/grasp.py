@@ -160,59 +160,49 @@ def _segment_depth(
     return dist - radius, s
 
 
-@_jit_inline
-def _points_at(
+@_jit
+def _bone_depth_at(
     z: np.ndarray,
     t_s: float,
     ts: np.ndarray,
     h: np.ndarray,
-    finger: FingerArgs,
+    free: np.ndarray,
+    fixed_q: np.ndarray,
+    couple: float,
+    pip: int,
+    dip: int,
+    unit: np.ndarray,
+    axes: np.ndarray,
+    signs: np.ndarray,
+    offsets: np.ndarray,
+    base: np.ndarray,
+    tip_offset: np.ndarray,
     owned: np.ndarray,
-    unit: np.ndarray,
     row: np.ndarray,
     q: np.ndarray,
     R: np.ndarray,
     p: np.ndarray,
     pts: np.ndarray,
-) -> None:
-    """``pts`` (S + 1, 3): the bones' ends [mm] at time ``t_s`` [s] of the splines ``z``."""
-    spline_pose(
-        z, ts, h, t_s, finger.free, finger.fixed_q, finger.couple, finger.pair[0],
-        finger.pair[1], unit, row, q,
-    )  # fmt: skip
-    _pose_points(
-        q, finger.axes, finger.signs, finger.offsets, finger.base, finger.tip_offset, owned,
-        R, p, pts,
-    )  # fmt: skip
-
-
-@_jit_inline
-def _depth_at(
-    z: np.ndarray,
-    t_s: float,
-    o: int,
     b: int,
-    ts: np.ndarray,
-    h: np.ndarray,
-    finger: FingerArgs,
-    scene: ObjectArgs,
-    unit: np.ndarray,
-    row: np.ndarray,
-    q: np.ndarray,
-    R: np.ndarray,
-    p: np.ndarray,
-    pts: np.ndarray,
-    la: np.ndarray,
-    lb: np.ndarray,
     rot: np.ndarray,
     cen: np.ndarray,
+    o: int,
+    kind: int,
+    prm: np.ndarray,
+    radius: float,
+    settings: np.ndarray,
+    la: np.ndarray,
+    lb: np.ndarray,
 ) -> tuple[float, float]:
-    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s``
-    (the object where it is then); ``rot`` (O, 3, 3) and ``cen`` (O, 3) are scratch."""
-    _points_at(z, t_s, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
-    _pose_at(scene, o, t_s, rot, cen)
-    return _segment_depth(pts, b, rot, cen, o, scene.kind[o], scene.prm, scene.radii[b],
-                          scene.settings, la, lb)  # fmt: skip
+    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s`` [s]
+    of the splines ``z`` (the bones' ends into ``pts``, by :func:`~.rows.spline_pose` and
+    :func:`~.bones._pose_points`; the object at ``rot[o]``, ``cen[o]``). The finger's and
+    the scene's arrays one by one, not their named tuples: a named tuple passed to a
+    compiled call costs a reference count for each of its arrays (measured on a search's
+    300 samples: 0.25 against 0.38 ms with the tuples)."""
+    spline_pose(z, ts, h, t_s, free, fixed_q, couple, pip, dip, unit, row, q)
+    _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, pts)
+    return _segment_depth(pts, b, rot, cen, o, kind, prm, radius, settings, la, lb)
 
 
 @_jit_inline
@@ -244,6 +234,11 @@ def _worst_time(
     section and parabolic steps, as :func:`scipy.optimize.brent`) to
     :data:`~ocp_hand.ocp.tolerances.TIME_TOL_S`: the time, its signed distance [mm] and
     its place along the bone."""
+    free, fixed_q, couple = finger.free, finger.fixed_q, finger.couple
+    pip, dip = finger.pair[0], finger.pair[1]
+    axes, signs, offsets, base = finger.axes, finger.signs, finger.offsets, finger.base
+    tip_offset, owned, moving = finger.tip_offset, scene.owned, scene.moves[o]
+    kind, prm, radius, settings = scene.kind[o], scene.prm, scene.radii[b], scene.settings
     a, c = lo, hi
     w, v, fw, fv = x, x, fx, fx
     step, last = 0.0, 0.0
@@ -273,8 +268,11 @@ def _worst_time(
             u = x + (TIME_TOL_S if step >= 0 else -TIME_TOL_S)
         else:
             u = x + step
-        fu = _depth_at(z, u, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la, lb, rot,
-                       cen)[0]  # fmt: skip
+        if moving:
+            _pose_at(scene, o, u, rot, cen)
+        fu = _bone_depth_at(z, u, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
+                            offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
+                            kind, prm, radius, settings, la, lb)[0]  # fmt: skip
         if fu <= fx:
             if u >= x:
                 a = x
@@ -290,7 +288,11 @@ def _worst_time(
                 v, fv, w, fw = w, fw, u, fu
             elif fu <= fv or v == x or v == w:
                 v, fv = u, fu
-    d, s = _depth_at(z, x, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, la, lb, rot, cen)
+    if moving:
+        _pose_at(scene, o, x, rot, cen)
+    d, s = _bone_depth_at(z, x, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
+                          offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
+                          kind, prm, radius, settings, la, lb)  # fmt: skip
     return x, d, s
 
 
@@ -394,6 +396,11 @@ def _search(
     shift = np.zeros(n_bone)
     tt = np.empty((K - 1, N + 1))
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
+    moves, owned = scene.moves, scene.owned
+    free, fixed_q, couple = finger.free, finger.fixed_q, finger.couple
+    pip, dip = finger.pair[0], finger.pair[1]
+    axes, signs, offsets, base = finger.axes, finger.signs, finger.offsets, finger.base
+    tip_offset = finger.tip_offset
     for i in range(K - 1):
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
@@ -412,9 +419,11 @@ def _search(
                         for b in range(n_bone):
                             v[o, i, k, b] -= shift[b]
                     continue
-            _points_at(z, t, ts, h, finger, scene.owned, unit, row, q, R, p, pts)
+            spline_pose(z, ts, h, t, free, fixed_q, couple, pip, dip, unit, row, q)
+            _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, pts)
             for o in range(n_obj):
-                _pose_at(scene, o, t, rot, cen)
+                if moves[o]:  # a fixed one stays where rot and cen have it
+                    _pose_at(scene, o, t, rot, cen)
                 for b in range(n_bone):
                     if since and v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
                         v[o, i, k, b] -= shift[b]
