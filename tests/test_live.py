@@ -701,8 +701,8 @@ def test_a_lost_finger_is_filled_in_from_the_others_better_than_held(cyberglove_
     """Ring lost for 1 s while it moves most, the others on time, subject 1 and a model
     fitted without subject 1: the loop goes on (no stale hold), counts the repaired key
     frames, and inside the gap the rig's ring follows >= 40 % closer than by holding (the
-    issue's live target). The loop runs on the recording from 1 s before the gap to 0.6 s
-    after it (both modes in real time: the whole 11 s repetition adds 18 s and nothing the
+    issue's live target). The loop runs on the recording from up to 1 s before the gap to
+    0.6 s after it (both modes in real time: the whole 11 s repetition adds 18 s and nothing the
     gap's figure measures)."""
     problem = load_problem(PAPER.parent / "cyberglove_reach_to_grasp.toml")
     model = tmp_path / "fold.npz"
