@@ -273,9 +273,9 @@ def _closed_place(
     other segments), which :func:`_convex_depth` takes.
 
     Scalars only: numba passes an array to a compiled call it does not inline as a
-    structure of seven or more words, and a view costs a reference count; with arrays,
-    this step took about 15x longer (measured on the handrail's search, 1,200 segments:
-    360 against 25 us)."""
+    structure of seven or more words, and a view costs a reference count; on arrays the
+    same step is about 15x slower (the handrail's search, 1,200 segments: 360 against
+    25 us)."""
     if kind == SPHERE:  # the point nearest the centre
         den = dx * dx + dy * dy + dz * dz
         s = min(max(-(ax * dx + ay * dy + az * dz) / den, 0.0), 1.0) if den > 0 else 0.0

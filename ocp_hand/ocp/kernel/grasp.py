@@ -161,6 +161,15 @@ def _segment_depth(
 
 
 @_jit
+def _pose_arrays(finger: FingerArgs) -> tuple[Any, ...]:
+    """The finger's fields that :func:`~.rows.spline_pose` and :func:`~.bones._pose_points`
+    take (free joints, fixed angles, coupling, its pair; axes, signs, offsets, base, tip
+    offset), out of the named tuple once, for :func:`_bone_depth_at`'s callers."""
+    return (finger.free, finger.fixed_q, finger.couple, finger.pair[0], finger.pair[1],
+            finger.axes, finger.signs, finger.offsets, finger.base, finger.tip_offset)  # fmt: skip
+
+
+@_jit
 def _bone_depth_at(
     z: np.ndarray,
     t_s: float,
@@ -234,10 +243,8 @@ def _worst_time(
     section and parabolic steps, as :func:`scipy.optimize.brent`) to
     :data:`~ocp_hand.ocp.tolerances.TIME_TOL_S`: the time, its signed distance [mm] and
     its place along the bone."""
-    free, fixed_q, couple = finger.free, finger.fixed_q, finger.couple
-    pip, dip = finger.pair[0], finger.pair[1]
-    axes, signs, offsets, base = finger.axes, finger.signs, finger.offsets, finger.base
-    tip_offset, owned, moving = finger.tip_offset, scene.owned, scene.moves[o]
+    free, fixed_q, couple, pip, dip, axes, signs, offsets, base, tip_offset = _pose_arrays(finger)
+    owned, moving = scene.owned, scene.moves[o]
     kind, prm, radius, settings = scene.kind[o], scene.prm, scene.radii[b], scene.settings
     a, c = lo, hi
     w, v, fw, fv = x, x, fx, fx
@@ -397,17 +404,13 @@ def _search(
     tt = np.empty((K - 1, N + 1))
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
     moves, owned = scene.moves, scene.owned
-    free, fixed_q, couple = finger.free, finger.fixed_q, finger.couple
-    pip, dip = finger.pair[0], finger.pair[1]
-    axes, signs, offsets, base = finger.axes, finger.signs, finger.offsets, finger.base
-    tip_offset = finger.tip_offset
+    free, fixed_q, couple, pip, dip, axes, signs, offsets, base, tip_offset = _pose_arrays(finger)
     for i in range(K - 1):
         for k in range(N + 1):
             t = knot_s[i] + (knot_s[i + 1] - knot_s[i]) * (k / N)
             tt[i, k] = t
             if since:
-                spline_pose(dz, ts, h, t, finger.free, no_fixed, finger.couple, finger.pair[0],
-                            finger.pair[1], unit, row, dq)  # fmt: skip
+                spline_pose(dz, ts, h, t, free, no_fixed, couple, pip, dip, unit, row, dq)
                 _bone_shifts(dq, reach, move, shift)
                 far = True
                 for b in range(n_bone):
