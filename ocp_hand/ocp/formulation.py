@@ -650,9 +650,12 @@ class FingerFormulation:
         _, jac = self.tips_and_jacobians(z)
         _, sv, vt = np.linalg.svd(jac)  # vt: (K_tip, nj, nj)
         rank = (sv > sv[:, :1] * 1e-10).sum(axis=1)
-        for i, k in enumerate(self.tip_keys):
+        in_null = np.arange(self.nj)[None, :] >= rank[:, None]  # vt's rows: the free directions
+        held_tip = np.sqrt(np.einsum("kr,krj->kj", in_null, vt * vt)) < HELD_TOL
+        held[self.tip_keys] = held_tip
+        for i in np.flatnonzero(((inward != 0.0) & ~held_tip).any(axis=1)):
+            k = self.tip_keys[i]
             null = vt[i, rank[i] :].T  # (nj, r): the fingertip's free directions
-            held[k] = np.linalg.norm(null, axis=1) < HELD_TOL
             on = np.flatnonzero((inward[i] != 0.0) & ~held[k])
             for j in on:  # held by the others on their bounds (Farkas: see _in_cone)
                 others = [inward[i, o] * null[o] for o in on if o != j]

@@ -61,7 +61,7 @@ from ..objects.scene import (
 )
 from ..objects.shapes import Box, Capsule, Cylinder, Shape, Sphere, check_ocp_shape
 from .fast import solve_finger
-from .formulation import EXTRA_ROW, FingerFormulation, Rows
+from .formulation import EXTRA_ROW, FingerFormulation, LinearTerm, Rows
 from .ipopt import _nlp, variable_bounds
 from .spline import TIME_SCALE_S, _unit_coefficients
 from .tolerances import (
@@ -157,6 +157,12 @@ class ObjectStats:
     solver: str = "ipopt"
     """Which solver gave the answer: ``fast`` (the SQP with linearised object rows) or
     ``ipopt`` (the fast one failed, or was not tried)."""
+    keyframe_error_mm: float | None = None
+    """The answer's largest fingertip error at its key frames [mm], where the compiled
+    exchange worked it out (None: not worked out)."""
+    violation_rad: float | None = None
+    """The answer's largest value-bound violation anywhere on the splines [rad], where the
+    compiled exchange searched for it (None: not searched)."""
 
 
 def _bones(form: FingerFormulation, q: Any) -> tuple[list[Any], list[Any]]:
@@ -646,7 +652,8 @@ def pinned_at_contacts(
     if form.options.keyframe_mode == "joint" or np.array_equal(pinned, form.keys.pinned):
         return form
     keys = replace(form.keys, pinned=pinned)
-    return FingerFormulation(form.finger, keys, form.options, form.static, spacing=form.spacing)
+    linear = LinearTerm(form.slopes, form.g, form.c)  # the glove's angles' part: unchanged
+    return FingerFormulation(form.finger, keys, form.options, form.static, linear, form.spacing)
 
 
 def solve_with_objects(
@@ -803,7 +810,7 @@ def kernel_exchange(
         scene, pinned.keys.time_s,
         *_linear_arrays(eq), *_linear_arrays(ineq), MAX_ROUNDS, OBJECT_ADD_MM,
     )  # fmt: skip
-    z, w_int, w_f, info_i, _, row_t, row_i, row_s = out
+    z, w_int, w_f, info_i, info_f, row_t, row_i, row_s = out
     status = int(info_i[0])
     key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
     key[:, :4] = w_int[:, 6:10]
@@ -817,6 +824,8 @@ def kernel_exchange(
         pinned_contacts=len(contact_knots(form, objects, contacts)),
         converged=status == 0,
         solver="fast",
+        keyframe_error_mm=float(info_f[2]),
+        violation_rad=float(info_f[1]),
     )
     stats.message = (
         f"fast solver with objects (compiled): converged in {stats.iterations} SQP "

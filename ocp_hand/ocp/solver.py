@@ -232,7 +232,8 @@ class OcpSolver:
         if not st.rounds:
             return replace(done, object_rows=rows, object_stats=st)
         again = self._finish(done.form, z, w, st.solver, done.iterations + st.iterations,
-                             done.solve_s + st.wall_s)  # fmt: skip
+                             done.solve_s + st.wall_s, st.violation_rad,
+                             st.keyframe_error_mm)  # fmt: skip
         return replace(again, kernel=done.kernel, qp_solves=done.qp_solves,
                        fallback=done.fallback, object_rows=rows, object_stats=st)  # fmt: skip
 
@@ -519,14 +520,17 @@ class OcpSolver:
         it: int,
         solve_s: float,
         violation_rad: float | None = None,
+        keyframe_error_mm: float | None = None,
     ) -> FingerSolution:
-        """The solution record (``violation_rad``: the value bounds' largest violation when
-        the caller has searched for it already)."""
+        """The solution record (``violation_rad``: the value bounds' largest violation [rad],
+        ``keyframe_error_mm``: the largest fingertip error at the key frames [mm], when the
+        caller has worked them out already: the compiled kernel's)."""
         if not np.all(np.isfinite(z)):
             return FingerSolution(
                 form, z, working, solver, it, np.inf, np.inf, np.inf, solve_s=solve_s
             )
-        err = form.keyframe_errors_mm(z)
+        if keyframe_error_mm is None:
+            keyframe_error_mm = float(form.keyframe_errors_mm(z).max())
         return FingerSolution(
             form,
             z,
@@ -534,7 +538,7 @@ class OcpSolver:
             solver,
             it,
             form.objective(z),
-            float(err.max()),
+            keyframe_error_mm,
             float(
                 np.degrees(form.max_violation_rad(z) if violation_rad is None else violation_rad)
             ),

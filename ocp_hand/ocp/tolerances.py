@@ -262,6 +262,14 @@ penetration allowed (1e-6 mm). Rows converge on a touch about as the square root
 spline's distance is quadratic at its least), so a smaller one puts rows ever closer and
 ever more alike."""
 
+EARLY_SEARCH_STEP_RAD = 1e-6
+"""The compiled exchange searches for object rows once a round before its steps have
+settled, at the first step below this [rad] with the fingertips on their targets: such a
+step moves a bone by 1e-4 mm at most (100 mm from its joint), the Gauss-Newton steps still to
+come (about 1e-3 of it each) 1e-7 mm, so the worst points found are those of the settled
+answer to well within :data:`OBJECT_ADD_MM` of depth, and their rows come one confirming
+iteration sooner. The exchange ends only on a settled answer with none found."""
+
 JOINT_SAME_S = 1e-6
 """Two worst points at one joint (the distal end of one bone, the proximal end of the next)
 this close in time [s] are one point."""

@@ -32,6 +32,7 @@ import numpy as np
 from ..spline import TIME_SCALE_S
 from ..tolerances import (
     BESIDE_MIN_S,
+    EARLY_SEARCH_STEP_RAD,
     JOINT_SAME_S,
     REFINE_BELOW_MM,
     ROW_SCALE,
@@ -1024,6 +1025,7 @@ def solve_objects(
     prev_step = inf
     flat = 0
     tip_err = 0.0
+    searched = False  # this round's rows searched for before the steps settled
     for it in range(1, max_iter + 1):
         _linearise_tips(z, ri, rf, n_pin, keys.tip_keys.size, keys, finger, jac)
         _fill_value_columns(ri, rf, cols, n_pin, n_pin + n_tip, qcols, B)
@@ -1046,15 +1048,19 @@ def solve_objects(
         if not finite:
             status = NOT_FINITE
             break
-        if settled and tip_err <= TIP_TOL_MM:
+        early = not searched and prev_step <= EARLY_SEARCH_STEP_RAD
+        if (settled or early) and tip_err <= TIP_TOL_MM:
             # the samples the change since the last search cannot bring near keep their
-            # bounds (_search)
+            # bounds (_search); once a round before the steps settle (EARLY_SEARCH_STEP_RAD)
             f_t, f_i, f_s, _ = _search(z, knot_s, ts, h, finger, scene, unit, tol_mm, seen,
                                        z - z_seen, reach, True)  # fmt: skip
             z_seen[:] = z
+            searched = True
             if f_t.size == 0:
-                status = CONVERGED
-                break
+                if settled:
+                    status = CONVERGED
+                    break
+                continue
             if info[6] >= max_rounds:
                 status = ROUNDS_LEFT
                 break
@@ -1062,6 +1068,7 @@ def solve_objects(
             ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s, True)
             prev_step = inf
             flat = 0
+            searched = False
     n_b = _split_active(ri, rf, cols, ne, n_rows, oact, n_obj, ract)
     z, w_int, w_f, info_i, info_f = _report(
         z, ri, rf, ne, n_b, status, tip_err, keys, finger, h, pinned, bounds, tables, vbuf, info
