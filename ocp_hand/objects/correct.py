@@ -159,15 +159,34 @@ def path_depth(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     times_s: tuple[float, float] | None = None,
+    kernel: KernelScene | None = None,
 ) -> tuple[float, int]:
     """How deep [mm] (0: out of every object) the finger goes into an object on the
     straight path in joint space from pose ``q_from`` to ``q_to`` (full angles [rad]),
     at :data:`PATH_SAMPLES` poses along it (a moving object along its path from the first
     of ``times_s`` to the second), and the object it is deepest in (where it goes into
-    none, any)."""
+    none, any). ``kernel``: :func:`kernel_scene` of the finger and the objects, when the
+    caller has it."""
     spans = None if times_s is None else np.asarray([times_s], dtype=float)
-    depth, obj = path_depths(finger, q_from[None], q_to[None], objects, radii, spans)
+    depth, obj = path_depths(finger, q_from[None], q_to[None], objects, radii, spans, kernel)
     return float(depth[0]), int(obj[0])
+
+
+KernelScene = tuple[tuple[Any, ...], tuple[Any, ...]]
+"""A finger's chain and the objects with its capsules as the compiled kernel takes them
+(the fields of :class:`~ocp_hand.ocp.kernel.args.FingerArgs` and of
+:class:`~ocp_hand.ocp.kernel.args.ObjectArgs`)."""
+
+
+def kernel_scene(
+    finger: Finger, objects: tuple[GraspObject, ...], radii: np.ndarray
+) -> KernelScene | None:
+    """A 3D finger among fixed objects of closed-form shapes as the compiled kernel takes
+    them; None for a planar finger, a moving object or a mesh."""
+    if finger.chain is None or any(o.moves for o in objects):
+        return None
+    scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
+    return None if scene is None else (tuple(compiled_chain(finger)), tuple(scene))
 
 
 def path_depths(
@@ -177,22 +196,24 @@ def path_depths(
     objects: tuple[GraspObject, ...],
     radii: np.ndarray,
     spans_s: np.ndarray | None = None,
+    kernel: KernelScene | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`path_depth` of each of n paths at once, from poses ``q_from`` (n, n_joints)
     to ``q_to`` [rad] (a moving object from ``spans_s[:, 0]`` to ``spans_s[:, 1]`` [s]):
     each path's depth [mm] (n,) and the object it is deepest in (n,; where it goes into
     none, any), in one call: of the compiled kernel for a 3D finger among fixed
     closed-form objects (:func:`~ocp_hand.ocp.kernel.grasp.path_depths`, which skips the
-    poses where every bone is kept clear), else of :func:`~.scene.object_distances`."""
-    if finger.chain is not None and not any(o.moves for o in objects):
-        scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
-        if scene is not None:  # closed-form shapes: the kernel, bones kept clear skipped
-            from ..ocp.kernel import path_depths_flat
+    poses where every bone is kept clear), else of :func:`~.scene.object_distances`.
+    ``kernel``: :func:`kernel_scene` of the finger and the objects, when the caller has it."""
+    if kernel is None:
+        kernel = kernel_scene(finger, objects, radii)
+    if kernel is not None:  # closed-form shapes: the kernel, bones kept clear skipped
+        from ..ocp.kernel import path_depths_flat
 
-            return path_depths_flat(
-                np.ascontiguousarray(q_from, dtype=float), np.ascontiguousarray(q_to, dtype=float),
-                PATH_SAMPLES, tuple(compiled_chain(finger)), tuple(scene),
-            )  # fmt: skip
+        return path_depths_flat(
+            np.ascontiguousarray(q_from, dtype=float), np.ascontiguousarray(q_to, dtype=float),
+            PATH_SAMPLES, *kernel,
+        )  # fmt: skip
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     n = q_from.shape[0]
     poses = q_from[:, None] + s[None, :, None] * (q_to - q_from)[:, None]
@@ -228,13 +249,15 @@ class _Distances:
         objects: tuple[GraspObject, ...],
         radii: np.ndarray,
         t_s: float | None = None,
+        kernel: KernelScene | None = None,
     ) -> None:
         self.finger, self.q0, self.free, self.objects, self.radii = finger, q0, free, objects, radii
         self.t_s = t_s  # the key frame's time: where a moving object is
-        scene = None
-        if finger.chain is not None:
+        self._compiled = kernel  # the fixed objects' (kernel_scene), when the caller has it
+        if kernel is None and finger.chain is not None:  # a moving object where it is at t_s
             scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
-        self._compiled = None if scene is None else (tuple(compiled_chain(finger)), tuple(scene))
+            if scene is not None:
+                self._compiled = (tuple(compiled_chain(finger)), tuple(scene))
         self._x: np.ndarray | None = None
         self._d = np.zeros(0)
         self._jac = np.zeros(0)
@@ -349,16 +372,19 @@ def _correct_angles(
     pads: list[tuple[int, int]],
     previous: np.ndarray | None = None,
     times_s: tuple[float, float] | None = None,
+    kernel: KernelScene | None = None,
 ) -> np.ndarray:
     """The pose nearest ``q0`` (free joints only) with every bone out of every object and
     each ``(object, bone)`` of ``pads`` on its surface, on the side of the objects that
     the key frame before it (``previous``, its pose as moved) is on: of the poses found,
     those whose straight path in joint space from ``previous`` goes no deeper into an
     object than :data:`PATH_DEPTH_MM` come first (the least change among them). ``times_s``
-    (the key frame before's time and this one's) place a moving object."""
+    (the key frame before's time and this one's) place a moving object; ``kernel``:
+    :func:`kernel_scene` of the finger and the objects, when the caller has it."""
     free = list(finger.free_joints())
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
-    dist = _Distances(finger, q0, free, objects, radii, None if times_s is None else times_s[1])
+    t_s = None if times_s is None else times_s[1]
+    dist = _Distances(finger, q0, free, objects, radii, t_s, kernel)
     mask = np.ones((len(objects), len(radii)), dtype=bool)
     for o, b in pads:
         mask[o, b] = False
@@ -400,7 +426,8 @@ def _correct_angles(
 
     def rank(x: np.ndarray) -> tuple[bool, float]:
         through = previous is not None and (
-            path_depth(finger, previous, dist._pose(x), objects, radii, times_s)[0] > PATH_DEPTH_MM
+            path_depth(finger, previous, dist._pose(x), objects, radii, times_s, kernel)[0]
+            > PATH_DEPTH_MM
         )
         return through, float(np.sum((x - x0) ** 2))
 
@@ -480,16 +507,17 @@ def correct_keyframes(
         tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
         reuse = _known_moves(known, finger, fkf)
+        kernel = kernel_scene(finger, objects, radii)  # fixed closed-form objects: one for all
         # every key frame's distances as given, in one call (a move changes only its own)
         given = (None if q_all is None else
                  object_distances(finger, q_all, objects, radii, fkf.time_s)[0])  # fmt: skip
         for i, t in enumerate(fkf.time_s):
             checked += 1
             if i in reuse:  # moved as before
-                q_done, tip_done, record = reuse[i]
-                if q_all is not None and angles is not None:
+                q_done, row_done, tip_done, record = reuse[i]
+                if q_all is not None and angles is not None and row_done is not None:
                     q_all[i] = q_done
-                    angles[i] = _angles_row(finger, fkf, q_done, angles[i])
+                    angles[i] = row_done
                 if tips is not None and tip_done is not None:
                     tips[i] = tip_done
                 if record is not None:
@@ -524,7 +552,8 @@ def correct_keyframes(
                 continue  # clear of every object, and every pad already on its surface
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if q_all is not None and angles is not None:
-                q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span)
+                q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span,
+                                    kernel)  # fmt: skip
                 q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
                 ends = _fingertips(finger, np.stack([q, q0]))
@@ -546,7 +575,8 @@ def correct_keyframes(
         fingers[f] = replace(fkf, angles_deg=angles, tip_mm=tips)
         if q_all is not None:
             again = [k for k in range(len(fkf.time_s) - 1) if not (k in reuse and k + 1 in reuse)]
-            crossings.extend(_crossings(finger, fkf.time_s, q_all, objects, radii, names, again))
+            crossings.extend(_crossings(finger, fkf.time_s, q_all, objects, radii, names, again,
+                                        kernel))  # fmt: skip
             if known is not None:  # between key frames moved as before: as before
                 times = {float(fkf.time_s[k]) for k in reuse}
                 crossings.extend(c for c in known.report.crossings if c.finger == f
@@ -570,10 +600,10 @@ class MovedKeyFrames:
 
 def _known_moves(
     known: MovedKeyFrames | None, finger: Finger, fkf: FingerKeyFrames
-) -> dict[int, tuple[np.ndarray, np.ndarray | None, Correction | None]]:
-    """``key frame index -> (pose as moved (n_joints,) [rad], target as moved, its
-    record)`` for each key frame of ``fkf`` that ``known`` has at the same time with the
-    same angles and targets."""
+) -> dict[int, tuple[np.ndarray, np.ndarray | None, np.ndarray | None, Correction | None]]:
+    """``key frame index -> (pose as moved (n_joints,) [rad], its key-frame row as moved
+    [deg], target as moved, its record)`` for each key frame of ``fkf`` that ``known`` has
+    at the same time with the same angles and targets."""
     if known is None or fkf.finger not in known.given.fingers:
         return {}
     old, done = known.given[fkf.finger], known.moved[fkf.finger]
@@ -594,8 +624,9 @@ def _known_moves(
         if q_done is None and fkf.angles_deg is not None:
             continue
         q = q_done[j] if q_done is not None else np.zeros(0)
+        row = None if done.angles_deg is None else done.angles_deg[j]
         tip = None if done.tip_mm is None else done.tip_mm[j]
-        out[i] = (q, tip, records.get(float(t)))
+        out[i] = (q, row, tip, records.get(float(t)))
     return out
 
 
@@ -624,6 +655,7 @@ def _crossings(
     radii: np.ndarray,
     names: list[str],
     pairs: list[int],
+    kernel: KernelScene | None = None,
 ) -> list[Crossing]:
     """Which pairs ``k, k + 1`` of ``pairs`` of key frames of poses ``q`` (K, nq) [rad] are
     on opposite sides of an object (:class:`Crossing`)."""
@@ -631,7 +663,7 @@ def _crossings(
         return []
     k = np.asarray(pairs, dtype=np.int64)
     spans = np.column_stack([time_s[k], time_s[k + 1]]).astype(float)
-    depth, obj = path_depths(finger, q[k], q[k + 1], objects, radii, spans)
+    depth, obj = path_depths(finger, q[k], q[k + 1], objects, radii, spans, kernel)
     return [
         Crossing(finger.name, float(time_s[a]), float(time_s[a + 1]), names[int(o)], float(d))
         for a, d, o in zip(k, depth, obj, strict=True)
