@@ -15,9 +15,11 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
   in each object (:func:`object_search`, as :func:`ocp_hand.ocp.objects.violations`:
   samples, then Brent's method in time), rows added there (and beside them, as
   :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
-  finds none. A search after the first works out no pose at a sample where the change of
-  the splines since the last cannot bring any bone within 1 mm of an object (:func:`_search`,
-  :func:`_reach`): it finds the same points, tested.
+  of a settled answer finds none. Once a round the search runs before the steps settle, at
+  the first below :data:`~ocp_hand.ocp.tolerances.EARLY_SEARCH_STEP_RAD` (its rows then
+  come an iteration sooner). A search after the first works out no pose at a sample where
+  the change of the splines since the last cannot bring any bone within 1 mm of an object
+  (:func:`_search`, :func:`_reach`): it finds the same points, tested.
 
 Only fixed objects and the multiplier view (up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS`
 key frames); the contact knots' pins and rate rows come from the caller."""
