@@ -245,14 +245,28 @@ def _worst_time(
     signed distance there ``fx`` [mm] no more than at the ends, by Brent's method (golden
     section and parabolic steps, as :func:`scipy.optimize.brent`) to
     :data:`~ocp_hand.ocp.tolerances.TIME_TOL_S`: the time, its signed distance [mm] and
-    its place along the bone."""
+    its place along the bone. Where ``x`` is an end of the bracket (a knot's sample) and
+    the distance one step of that tolerance inside is higher, ``x`` is the answer with no
+    steps: Brent's method steps at least that far from its best point, and on a bracket
+    where the distance has one minimum (what the method takes) every such step is higher,
+    so it would answer ``x`` too."""
     free, fixed_q, couple, pip, dip, axes, signs, offsets, base, tip_offset = _pose_arrays(finger)
     owned, moving = scene.owned, scene.moves[o]
     kind, prm, radius, settings = scene.kind[o], scene.prm, scene.radii[b], scene.settings
     a, c = lo, hi
     w, v, fw, fv = x, x, fx, fx
     step, last = 0.0, 0.0
-    for _ in range(TIME_BRENT_ITERATIONS):
+    steps = TIME_BRENT_ITERATIONS
+    if x == lo or x == hi:  # a sample at the bracket's end: is it lower just inside?
+        u = x + TIME_TOL_S if x == lo else x - TIME_TOL_S
+        if moving:
+            _pose_at(scene, o, u, rot, cen)
+        fu = _bone_depth_at(z, u, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
+                            offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
+                            kind, prm, radius, settings, la, lb)[0]  # fmt: skip
+        if fu > fx:
+            steps = 0
+    for _ in range(steps):
         mid = 0.5 * (a + c)
         if abs(x - mid) <= 2 * TIME_TOL_S - 0.5 * (c - a):
             break
