@@ -7,11 +7,13 @@ closed-form gradient elsewhere, with the cylinder's kinks), which calls it
 the key frames' moves ask for thousands of these a solve, a few segments at a time.
 
 Shapes by number (:data:`SHAPE_KINDS`), with their dimensions ``prm`` [mm]: sphere
-(radius), capsule (radius, length), cylinder (radius, length), box (x, y, z edges)."""
+(radius), capsule (radius, length), cylinder (radius, length), box (x, y, z edges).
+Lengths in a plane are ``sqrt(x * x + y * y)``, not ``hypot``: the values are millimetres,
+far from its overflow, and ``hypot`` took about an eighth of a search's time."""
 
 from __future__ import annotations
 
-from math import hypot, isfinite, nan, sqrt
+from math import isfinite, nan, sqrt
 
 import numpy as np
 
@@ -37,9 +39,10 @@ def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: f
         dz = z - zc
         return sqrt(x * x + y * y + dz * dz) - p0
     if kind == CYLINDER:
-        d_r = hypot(x, y) - p0
+        d_r = sqrt(x * x + y * y) - p0
         d_z = abs(z) - p1 / 2
-        return hypot(max(d_r, 0.0), max(d_z, 0.0)) + min(max(d_r, d_z), 0.0)
+        u, w = max(d_r, 0.0), max(d_z, 0.0)
+        return sqrt(u * u + w * w) + min(max(d_r, d_z), 0.0)
     qx, qy, qz = abs(x) - p0 / 2, abs(y) - p1 / 2, abs(z) - p2 / 2
     ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     return sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
@@ -82,11 +85,11 @@ def _sdf_gradient(
             return r - prm[0], x / r, y / r, dz / r
         return r - prm[0], 0.0, 0.0, 1.0
     if kind == CYLINDER:
-        rho = hypot(x, y)
+        rho = sqrt(x * x + y * y)
         d_r = rho - prm[0]
         d_z = abs(z) - prm[1] / 2
         u, w = max(d_r, 0.0), max(d_z, 0.0)
-        dist = hypot(u, w)
+        dist = sqrt(u * u + w * w)
         side = d_r >= d_z
         if dist == 0.0:
             g_r = 1.0 if side else 0.0
@@ -304,7 +307,8 @@ def _closed_place(
         den = dx * dx + dy * dy
         s = -(ax * dx + ay * dy) / (den if den > 0 else 1.0)
         s = min(max(s, 0.0), 1.0) if den > 0 else 0.0
-        bound = hypot(ax + s * dx, ay + s * dy) - p0
+        px, py = ax + s * dx, ay + s * dy
+        bound = sqrt(px * px + py * py) - p0
         dist = _sdf_of(kind, p0, p1, p2, ax + s * dx, ay + s * dy, az + s * dz)
         if dist <= bound + 1e-12 * max(p0, 1.0):
             return s, dist

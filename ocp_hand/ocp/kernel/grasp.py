@@ -126,6 +126,53 @@ def _pose_at(scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.nda
             rot[o, r, c] = key[r, 0] * E[0, c] + key[r, 1] * E[1, c] + key[r, 2] * E[2, c]
 
 
+@_jit
+def _in_object_frame(
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+    r00: float,
+    r01: float,
+    r02: float,
+    r10: float,
+    r11: float,
+    r12: float,
+    r20: float,
+    r21: float,
+    r22: float,
+    cx: float,
+    cy: float,
+    cz: float,
+) -> tuple[float, float, float, float, float, float]:
+    """A segment from ``a`` to ``b`` [mm] in the frame of an object at the rotation ``r``
+    (its rows) and centre ``c`` [mm]: its start and its direction there [mm]."""
+    ux, uy, uz = ax - cx, ay - cy, az - cz
+    vx, vy, vz = bx - cx, by - cy, bz - cz
+    lax = ux * r00 + uy * r10 + uz * r20
+    lay = ux * r01 + uy * r11 + uz * r21
+    laz = ux * r02 + uy * r12 + uz * r22
+    lbx = vx * r00 + vy * r10 + vz * r20
+    lby = vx * r01 + vy * r11 + vz * r21
+    lbz = vx * r02 + vy * r12 + vz * r22
+    return lax, lay, laz, lbx - lax, lby - lay, lbz - laz
+
+
+@_jit_inline
+def _bone_in_frame(
+    pts: np.ndarray, b: int, rot: np.ndarray, cen: np.ndarray, o: int
+) -> tuple[float, float, float, float, float, float]:
+    """Bone ``b`` (``pts[b]`` to ``pts[b + 1]``) in object ``o``'s frame (``rot[o]``,
+    ``cen[o]``, as :func:`_segment_depth` takes them): :func:`_in_object_frame`."""
+    return _in_object_frame(
+        pts[b, 0], pts[b, 1], pts[b, 2], pts[b + 1, 0], pts[b + 1, 1], pts[b + 1, 2],
+        rot[o, 0, 0], rot[o, 0, 1], rot[o, 0, 2], rot[o, 1, 0], rot[o, 1, 1], rot[o, 1, 2],
+        rot[o, 2, 0], rot[o, 2, 1], rot[o, 2, 2], cen[o, 0], cen[o, 1], cen[o, 2],
+    )  # fmt: skip
+
+
 @_jit_inline
 def _segment_depth(
     pts: np.ndarray,
@@ -147,16 +194,7 @@ def _segment_depth(
     along the bone of its deepest point; ``la``, ``lb`` (3,) are scratch. The arrays it
     takes, not the scene: every array of a named tuple passed in costs a reference count
     (measured in the search's sample loop: 450 against 310 us)."""
-    cx, cy, cz = cen[o, 0], cen[o, 1], cen[o, 2]
-    ux, uy, uz = pts[b, 0] - cx, pts[b, 1] - cy, pts[b, 2] - cz
-    vx, vy, vz = pts[b + 1, 0] - cx, pts[b + 1, 1] - cy, pts[b + 1, 2] - cz
-    ax = ux * rot[o, 0, 0] + uy * rot[o, 1, 0] + uz * rot[o, 2, 0]
-    ay = ux * rot[o, 0, 1] + uy * rot[o, 1, 1] + uz * rot[o, 2, 1]
-    az = ux * rot[o, 0, 2] + uy * rot[o, 1, 2] + uz * rot[o, 2, 2]
-    bx = vx * rot[o, 0, 0] + vy * rot[o, 1, 0] + vz * rot[o, 2, 0]
-    by = vx * rot[o, 0, 1] + vy * rot[o, 1, 1] + vz * rot[o, 2, 1]
-    bz = vx * rot[o, 0, 2] + vy * rot[o, 1, 2] + vz * rot[o, 2, 2]
-    dx, dy, dz = bx - ax, by - ay, bz - az
+    ax, ay, az, dx, dy, dz = _bone_in_frame(pts, b, rot, cen, o)
     s, dist = _closed_place(kind, prm[o, 0], prm[o, 1], prm[o, 2], ax, ay, az, dx, dy, dz)
     if not s == s:
         dist, s = _convex_depth(kind, prm[o], settings, ax, ay, az, dx, dy, dz, la, lb)
@@ -444,12 +482,24 @@ def _search(
             for o in range(n_obj):
                 if moves[o]:  # a fixed one stays where rot and cen have it
                     _pose_at(scene, o, t, rot, cen)
+                r00, r01, r02 = rot[o, 0, 0], rot[o, 0, 1], rot[o, 0, 2]
+                r10, r11, r12 = rot[o, 1, 0], rot[o, 1, 1], rot[o, 1, 2]
+                r20, r21, r22 = rot[o, 2, 0], rot[o, 2, 1], rot[o, 2, 2]
+                cx, cy, cz = cen[o, 0], cen[o, 1], cen[o, 2]
                 for b in range(n_bone):
                     if since and v[o, i, k, b] - shift[b] >= REFINE_BELOW_MM:
                         v[o, i, k, b] -= shift[b]
-                    else:
-                        v[o, i, k, b] = _segment_depth(pts, b, rot, cen, o, kinds[o], prm,
-                                                       radii[b], settings, la, lb)[0]  # fmt: skip
+                    else:  # the closed form on scalars (no array passed: no counts)
+                        ax, ay, az, ex, ey, ez = _in_object_frame(
+                            pts[b, 0], pts[b, 1], pts[b, 2], pts[b + 1, 0], pts[b + 1, 1],
+                            pts[b + 1, 2], r00, r01, r02, r10, r11, r12, r20, r21, r22, cx, cy, cz,
+                        )  # fmt: skip
+                        s, dist = _closed_place(kinds[o], prm[o, 0], prm[o, 1], prm[o, 2], ax,
+                                                ay, az, ex, ey, ez)  # fmt: skip
+                        if not s == s:
+                            dist = _convex_depth(kinds[o], prm[o], settings, ax, ay, az, ex, ey,
+                                                 ez, la, lb)[0]  # fmt: skip
+                        v[o, i, k, b] = dist - radii[b]
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
     f_i = np.empty((cap, 2), dtype=np.int64)

@@ -11,7 +11,9 @@ kernel's dual active set (:mod:`~.dual`, :func:`~.qp._add_row`: the rows' column
 decreases (Armijo), the distances and their derivatives analytic
 (:func:`~.grasp.pose_distances`). It stops when a step is below ``step_tol`` at a feasible
 pose (every bone out to :data:`~ocp_hand.objects.correct.CLEAR_TOL_MM`, every pad on the
-surface to :data:`~ocp_hand.objects.correct.CONTACT_TOL_MM`, as the caller checks)."""
+surface to :data:`~ocp_hand.objects.correct.CONTACT_TOL_MM`, as the caller checks), or
+when the step the line search takes is, there: at the answer the QP's step can stay a
+little above ``step_tol`` (its rounding) with no cut of it lowering the merit."""
 
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..tolerances import VIOLATION_ADD
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 from .args import FingerArgs, ObjectArgs
 from .dual import _dual_start, _multipliers
 from .grasp import finger_of, pose_distances, scene_of
@@ -220,6 +222,23 @@ def _step_qp(
     return True
 
 
+@_jit_inline
+def _feasible(
+    d: np.ndarray, pad: np.ndarray, clearance: float, clear_tol: float, contact_tol: float
+) -> bool:
+    """Whether the distances ``d`` (O, S) [mm] keep every bone at least ``clearance``
+    less ``clear_tol`` out of every object and every pad of ``pad`` (O, S) on its surface to
+    ``contact_tol`` [mm]."""
+    for o in range(d.shape[0]):
+        for b in range(d.shape[1]):
+            if pad[o, b]:
+                if not abs(d[o, b]) <= contact_tol:
+                    return False
+            elif not d[o, b] >= clearance - clear_tol:
+                return False
+    return True
+
+
 @_jit
 def move_pose(
     q0: np.ndarray,
@@ -267,14 +286,7 @@ def move_pose(
         size = 0.0
         for j in range(n):
             size = max(size, abs(step[j]))
-        feasible = True
-        for o in range(n_obj):
-            for b in range(n_bone):
-                if pad[o, b]:
-                    feasible = feasible and abs(d[o, b]) <= contact_tol
-                else:
-                    feasible = feasible and d[o, b] >= clearance - clear_tol
-        if size <= step_tol and feasible:
+        if size <= step_tol and _feasible(d, pad, clearance, clear_tol, contact_tol):
             return x, MOVE_CONVERGED, it
         # the Lagrangian's gradient at x (with the step's multipliers), for BFGS
         _lagrangian_gradient(x, x0, gf, pad, lam, grad_l)
@@ -297,6 +309,8 @@ def move_pose(
         _bfgs(B, x_new, x, grad_l_new, grad_l)
         x[:] = x_new
         d, gf = d_new, gf_new
+        if alpha * size <= step_tol and _feasible(d, pad, clearance, clear_tol, contact_tol):
+            return x, MOVE_CONVERGED, it  # stalled where no cut lowers the merit (rounding)
     return x, MOVE_MAX_ITER, max_iter
 
 
