@@ -107,8 +107,10 @@ def test_a_shapes_compiled_distance_and_gradient_are_its_closed_forms(shape):
     from ocp_hand.ocp.kernel.capsules import _sdf_gradient
 
     kind, prm = _shape_args(shape)
+    dims = np.zeros(3)
+    dims[: prm.size] = prm
     p = RNG.normal(scale=25.0, size=(2000, 3))
-    got = np.array([_sdf_gradient(kind, prm, *x) for x in p])
+    got = np.array([_sdf_gradient(kind, *dims, *x) for x in p])
     np.testing.assert_allclose(got[:, 0], shape.signed_distance(p), rtol=0, atol=1e-12)
     h = 1e-5
     fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
@@ -391,11 +393,13 @@ def test_a_shapes_gradient_is_its_distances_derivative(shape):
     from ocp_hand.ocp.kernel.capsules import _slope
 
     kind, prm = _shape_args(shape)
+    dims = np.zeros(3)
+    dims[: prm.size] = prm
     p = RNG.normal(scale=25.0, size=(2000, 3))
     h = 1e-5
     fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
                    for e in np.eye(3)], axis=-1)  # fmt: skip
-    g = np.array([[_slope(kind, prm, x, e, 0.0) for e in np.eye(3)] for x in p])
+    g = np.array([[_slope(kind, *dims, *x, *e, 0.0) for e in np.eye(3)] for x in p])
     np.testing.assert_allclose(np.linalg.norm(g, axis=-1), 1.0, atol=1e-12)
     smooth = np.linalg.norm(fd, axis=-1) > 1 - 1e-6  # a kink between p - h and p + h: not
     assert smooth.sum() > 1900
@@ -411,10 +415,9 @@ def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
     from ocp_hand.ocp.kernel.capsules import _at_kink
 
     shape = Cylinder(16.5, 80.0)
-    prm = np.array([16.5, 80.0])
     d = RNG.normal(scale=60.0, size=(500, 3))
     a = RNG.normal(scale=30.0, size=(500, 3)) - d / 2
-    s = np.array([_at_kink(prm, a[i], d[i], 0.0, 1.0, 1e-13) for i in range(500)])
+    s = np.array([_at_kink(16.5, 80.0, *a[i], *d[i], 0.0, 1.0, 1e-13) for i in range(500)])
     found = np.isfinite(s)
     assert found.sum() > 10
     p = a[found] + s[found][:, None] * d[found]
@@ -423,7 +426,7 @@ def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
     np.testing.assert_allclose(side, end, atol=1e-9)
     inside = (side <= 0) & (np.abs(p[:, 2]) <= 40.0)
     np.testing.assert_allclose(shape.signed_distance(p[inside]), side[inside], atol=1e-9)
-    at = _at_kink(prm, np.array([0.0, -30.0, 20.0]), np.array([0.0, 60.0, 40.0]), 0.0, 1.0, 1e-13)
+    at = _at_kink(16.5, 80.0, 0.0, -30.0, 20.0, 0.0, 60.0, 40.0, 0.0, 1.0, 1e-13)
     q = np.array([0.0, -30.0 + 60.0 * at, 20.0 + 40.0 * at])
     assert np.hypot(q[0], q[1]) - 16.5 == pytest.approx(q[2] - 40.0, abs=1e-9)
 

@@ -59,35 +59,28 @@ def _dims(prm: np.ndarray) -> tuple[float, float, float]:
 
 
 @_jit
-def _sdf(kind: int, prm: np.ndarray, x: float, y: float, z: float) -> float:
-    """:func:`_sdf_of` with the dimensions as an array."""
-    p0, p1, p2 = _dims(prm)
-    return _sdf_of(kind, p0, p1, p2, x, y, z)
-
-
-@_jit
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
 
 @_jit
 def _sdf_gradient(
-    kind: int, prm: np.ndarray, x: float, y: float, z: float
+    kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: float
 ) -> tuple[float, float, float, float]:
     """The shape's signed distance [mm] at the point (x, y, z) of its frame, and its
     closed-form gradient's three components there (where it has none, inside as far from
     two faces, on the axis or at the centre, one of its subgradients)."""
     if kind == SPHERE or kind == CAPSULE:
-        zc = 0.0 if kind == SPHERE else min(max(z, -prm[1] / 2), prm[1] / 2)
+        zc = 0.0 if kind == SPHERE else min(max(z, -p1 / 2), p1 / 2)
         dz = z - zc
         r = sqrt(x * x + y * y + dz * dz)
         if r > 0.0:
-            return r - prm[0], x / r, y / r, dz / r
-        return r - prm[0], 0.0, 0.0, 1.0
+            return r - p0, x / r, y / r, dz / r
+        return r - p0, 0.0, 0.0, 1.0
     if kind == CYLINDER:
         rho = sqrt(x * x + y * y)
-        d_r = rho - prm[0]
-        d_z = abs(z) - prm[1] / 2
+        d_r = rho - p0
+        d_z = abs(z) - p1 / 2
         u, w = max(d_r, 0.0), max(d_z, 0.0)
         dist = sqrt(u * u + w * w)
         side = d_r >= d_z
@@ -100,7 +93,7 @@ def _sdf_gradient(
         g_z *= _sign(z)
         g_r /= rho if rho > 0 else 1.0
         return dist + min(max(d_r, d_z), 0.0), x * g_r, y * g_r, g_z
-    qx, qy, qz = abs(x) - prm[0] / 2, abs(y) - prm[1] / 2, abs(z) - prm[2] / 2
+    qx, qy, qz = abs(x) - p0 / 2, abs(y) - p1 / 2, abs(z) - p2 / 2
     px, py, pz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     dist = sqrt(px * px + py * py + pz * pz)
     if dist > 0:
@@ -115,22 +108,58 @@ def _sdf_gradient(
 
 
 @_jit
-def _slope(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
+def _slope(
+    kind: int,
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    t: float,
+) -> float:
     """The signed distance's derivative along the segment ``a + t d`` at ``t``: the
     closed-form gradient (:func:`_sdf_gradient`) dotted with ``d``."""
-    _, gx, gy, gz = _sdf_gradient(kind, prm, a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2])
-    return gx * d[0] + gy * d[1] + gz * d[2]
+    _, gx, gy, gz = _sdf_gradient(kind, p0, p1, p2, ax + t * dx, ay + t * dy, az + t * dz)
+    return gx * dx + gy * dy + gz * dz
 
 
 @_jit
-def _along(kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t: float) -> float:
+def _along(
+    kind: int,
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    t: float,
+) -> float:
     """The signed distance at ``a + t d``."""
-    return _sdf(kind, prm, a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2])
+    return _sdf_of(kind, p0, p1, p2, ax + t * dx, ay + t * dy, az + t * dz)
 
 
 @_jit
 def _golden(
-    kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, steps: int
+    kind: int,
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    lo: float,
+    hi: float,
+    steps: int,
 ) -> float:
     """Golden section on [lo, hi] along one segment (as
     :func:`ocp_hand.objects.distance.golden_min`), the bracket's middle and ends compared
@@ -138,33 +167,44 @@ def _golden(
     ga, gb = lo, hi
     c = gb - _INV_PHI * (gb - ga)
     e = ga + _INV_PHI * (gb - ga)
-    fc, fe = _along(kind, prm, a, d, c), _along(kind, prm, a, d, e)
+    fc = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, c)
+    fe = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, e)
     for _ in range(steps):
         if fc <= fe:  # the minimum is in [ga, e]
             gb = e
             new = gb - _INV_PHI * (gb - ga)
-            fnew = _along(kind, prm, a, d, new)
+            fnew = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, new)
             e, fe = c, fc
             c, fc = new, fnew
         else:
             ga = c
             new = ga + _INV_PHI * (gb - ga)
-            fnew = _along(kind, prm, a, d, new)
+            fnew = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, new)
             c, fc = e, fe
             e, fe = new, fnew
-    return _best_of(kind, prm, a, d, (ga + gb) / 2, lo, hi)
+    return _best_of(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, (ga + gb) / 2, lo, hi)
 
 
 @_jit
 def _best_of(
-    kind: int, prm: np.ndarray, a: np.ndarray, d: np.ndarray, t0: float, t1: float, t2: float
+    kind: int,
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    t0: float,
+    t1: float,
+    t2: float,
 ) -> float:
     """Of the three places, the one of least signed distance (the first of equals)."""
-    f0, f1, f2 = (
-        _along(kind, prm, a, d, t0),
-        _along(kind, prm, a, d, t1),
-        _along(kind, prm, a, d, t2),
-    )
+    f0 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t0)
+    f1 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t1)
+    f2 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t2)
     if f0 <= f1 and f0 <= f2:
         return t0
     return t1 if f1 <= f2 else t2
@@ -172,20 +212,30 @@ def _best_of(
 
 @_jit
 def _at_kink(
-    prm: np.ndarray, a: np.ndarray, d: np.ndarray, lo: float, hi: float, side_tol: float
+    p0: float,
+    p1: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    lo: float,
+    hi: float,
+    side_tol: float,
 ) -> float:
-    """The cylinder's kink in (lo, hi) along ``a + s d`` where the slope is negative just
-    before it and positive just after (``side_tol`` either side); NaN where none is. The
-    kinks are where the distance to the side equals that to an end plane, ``rho(s) - R =
-    +-z(s) - h``: a quadratic in s for each end, ``rho(s)^2 = (+-z(s) - h + R)^2``, with
-    the right side's base >= 0."""
-    h, r = prm[1] / 2, prm[0]
-    qa = d[0] ** 2 + d[1] ** 2
-    qb = 2 * (a[0] * d[0] + a[1] * d[1])
-    qc = a[0] ** 2 + a[1] ** 2
+    """The cylinder's (radius ``p0``, length ``p1`` [mm]) kink in (lo, hi) along
+    ``a + s d`` where the slope is negative just before it and positive just after
+    (``side_tol`` either side); NaN where none is. The kinks are where the distance to the
+    side equals that to an end plane, ``rho(s) - R = +-z(s) - h``: a quadratic in s for
+    each end, ``rho(s)^2 = (+-z(s) - h + R)^2``, with the right side's base >= 0."""
+    h, r = p1 / 2, p0
+    qa = dx**2 + dy**2
+    qb = 2 * (ax * dx + ay * dy)
+    qc = ax**2 + ay**2
     for e in range(2):
         sign = 1.0 if e == 0 else -1.0
-        lin_a, lin_b = sign * d[2], sign * a[2] - h + r
+        lin_a, lin_b = sign * dz, sign * az - h + r
         ca, cb, cc = qa - lin_a**2, qb - 2 * lin_a * lin_b, qc - lin_b**2
         disc = cb**2 - 4 * ca * cc
         if not (disc >= 0 and abs(ca) > 1e-300):
@@ -196,8 +246,8 @@ def _at_kink(
             s = (-cb + pm * root) / (2 * ca)
             if not (lin_a * s + lin_b >= 0 and isfinite(s) and lo < s < hi):
                 continue
-            before = _slope(CYLINDER, prm, a, d, s - side_tol)
-            after = _slope(CYLINDER, prm, a, d, s + side_tol)
+            before = _slope(CYLINDER, p0, p1, 0.0, ax, ay, az, dx, dy, dz, s - side_tol)
+            after = _slope(CYLINDER, p0, p1, 0.0, ax, ay, az, dx, dy, dz, s + side_tol)
             if before < 0 and after > 0:
                 return s
     return nan
@@ -206,9 +256,15 @@ def _at_kink(
 @_jit
 def _convex_place(
     kind: int,
-    prm: np.ndarray,
-    a: np.ndarray,
-    d: np.ndarray,
+    p0: float,
+    p1: float,
+    p2: float,
+    ax: float,
+    ay: float,
+    az: float,
+    dx: float,
+    dy: float,
+    dz: float,
     root_iterations: int,
     root_tol: float,
     kink_after: int,
@@ -218,9 +274,12 @@ def _convex_place(
     """The place along one segment ``a + s d`` on a convex shape: an end
     where the derivative does not change sign, else its sign change by false position
     (Illinois), the cylinder's kink once ``kink_after`` steps have not closed it,
-    golden section on what is left; the place, the bracket's ends compared at the end."""
-    scale = max(sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2), 1e-300)
-    f_lo, f_hi = _slope(kind, prm, a, d, 0.0), _slope(kind, prm, a, d, 1.0)
+    golden section on what is left; the place, the bracket's ends compared at the end.
+    Scalars only (an array passed to a compiled call costs reference counts, which were
+    about a sixth of the handrail's exchange here)."""
+    scale = max(sqrt(dx**2 + dy**2 + dz**2), 1e-300)
+    f_lo = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, 0.0)
+    f_hi = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, 1.0)
     if not (f_lo < 0 and f_hi > 0):
         return 0.0 if f_lo >= 0 else 1.0
     lo, hi, g_lo, g_hi = 0.0, 1.0, f_lo, f_hi
@@ -229,14 +288,14 @@ def _convex_place(
     done = False
     for it in range(root_iterations):
         if kind == CYLINDER and it == kink_after:
-            at = _at_kink(prm, a, d, lo, hi, kink_side)
+            at = _at_kink(p0, p1, ax, ay, az, dx, dy, dz, lo, hi, kink_side)
             if isfinite(at):
                 mid = at
                 done = True
                 break
         width = hi - lo
         x = min(max(lo - g_lo * width / (g_hi - g_lo), lo), hi)
-        g = _slope(kind, prm, a, d, x)
+        g = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, x)
         mid = x
         right = g > 0  # the sign change is left of x: x is the new hi
         if right and side == -1:
@@ -252,8 +311,8 @@ def _convex_place(
         if done:
             break
     if not done:
-        mid = _golden(kind, prm, a, d, lo, hi, golden_steps)
-    return _best_of(kind, prm, a, d, mid, lo, hi)
+        mid = _golden(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, lo, hi, golden_steps)
+    return _best_of(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, mid, lo, hi)
 
 
 @_jit
@@ -326,18 +385,16 @@ def _convex_depth(
     dx: float,
     dy: float,
     dz: float,
-    a: np.ndarray,
-    d: np.ndarray,
 ) -> tuple[float, float]:
     """The segment's least signed distance [mm] and its place where :func:`_closed_place`
-    has none: :func:`_convex_place`'s (``a``, ``d`` (3,) scratch for the segment's start
-    and direction)."""
-    a[0], a[1], a[2] = ax, ay, az
-    d[0], d[1], d[2] = dx, dy, dz
+    has none: :func:`_convex_place`'s, its steps from ``settings`` (see
+    :func:`segment_distances`)."""
+    p0, p1, p2 = _dims(prm)
     iters, kink_after = int(settings[0]), int(settings[2])
     root_tol, kink_side, golden = settings[1], settings[3], int(settings[4])
-    s = _convex_place(kind, prm, a, d, iters, root_tol, kink_after, kink_side, golden)
-    return _along(kind, prm, a, d, s), s
+    s = _convex_place(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, iters, root_tol, kink_after,
+                      kink_side, golden)  # fmt: skip
+    return _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, s), s
 
 
 @_jit
@@ -353,14 +410,13 @@ def segment_distances(
     m = a.shape[0]
     dist = np.empty(m)
     place = np.empty(m)
-    la, d = np.empty(3), np.empty(3)
     p0, p1, p2 = _dims(prm)
     for i in range(m):
         ax, ay, az = a[i, 0], a[i, 1], a[i, 2]
         dx, dy, dz = b[i, 0] - ax, b[i, 1] - ay, b[i, 2] - az
         place[i], dist[i] = _closed_place(kind, p0, p1, p2, ax, ay, az, dx, dy, dz)
         if not place[i] == place[i]:
-            dist[i], place[i] = _convex_depth(kind, prm, settings, ax, ay, az, dx, dy, dz, la, d)
+            dist[i], place[i] = _convex_depth(kind, prm, settings, ax, ay, az, dx, dy, dz)
     return dist, place
 
 

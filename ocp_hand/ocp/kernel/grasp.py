@@ -184,20 +184,18 @@ def _segment_depth(
     prm: np.ndarray,
     radius: float,
     settings: np.ndarray,
-    la: np.ndarray,
-    lb: np.ndarray,
 ) -> tuple[float, float]:
     """Bone ``b``'s capsule (its ends ``pts[b]``, ``pts[b + 1]``, its ``radius`` [mm])
     against object ``o`` (its shape ``kind``, its row of the dimensions ``prm`` (O, 3)) at
     the pose ``rot[o]``, ``cen[o]`` (``rot`` (O, 3, 3), ``cen`` (O, 3), as
     :func:`_pose_at` leaves them): the signed distance [mm] and the place
-    along the bone of its deepest point; ``la``, ``lb`` (3,) are scratch. The arrays it
-    takes, not the scene: every array of a named tuple passed in costs a reference count
-    (measured in the search's sample loop: 450 against 310 us)."""
+    along the bone of its deepest point. The arrays it takes, not the scene: every array
+    of a named tuple passed in costs a reference count (measured in the search's sample
+    loop: 450 against 310 us)."""
     ax, ay, az, dx, dy, dz = _bone_in_frame(pts, b, rot, cen, o)
     s, dist = _closed_place(kind, prm[o, 0], prm[o, 1], prm[o, 2], ax, ay, az, dx, dy, dz)
     if not s == s:
-        dist, s = _convex_depth(kind, prm[o], settings, ax, ay, az, dx, dy, dz, la, lb)
+        dist, s = _convex_depth(kind, prm[o], settings, ax, ay, az, dx, dy, dz)
     return dist - radius, s
 
 
@@ -241,8 +239,6 @@ def _bone_depth_at(
     prm: np.ndarray,
     radius: float,
     settings: np.ndarray,
-    la: np.ndarray,
-    lb: np.ndarray,
 ) -> tuple[float, float]:
     """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s`` [s]
     of the splines ``z`` (the bones' ends into ``pts``, by :func:`~.rows.spline_pose` and
@@ -252,7 +248,7 @@ def _bone_depth_at(
     300 samples: 0.25 against 0.38 ms with the tuples)."""
     spline_pose(z, ts, h, t_s, free, fixed_q, couple, pip, dip, unit, row, q)
     _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, pts)
-    return _segment_depth(pts, b, rot, cen, o, kind, prm, radius, settings, la, lb)
+    return _segment_depth(pts, b, rot, cen, o, kind, prm, radius, settings)
 
 
 @_jit_inline
@@ -274,8 +270,6 @@ def _worst_time(
     R: np.ndarray,
     p: np.ndarray,
     pts: np.ndarray,
-    la: np.ndarray,
-    lb: np.ndarray,
     rot: np.ndarray,
     cen: np.ndarray,
 ) -> tuple[float, float, float]:
@@ -301,7 +295,7 @@ def _worst_time(
             _pose_at(scene, o, u, rot, cen)
         fu = _bone_depth_at(z, u, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
                             offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
-                            kind, prm, radius, settings, la, lb)[0]  # fmt: skip
+                            kind, prm, radius, settings)[0]  # fmt: skip
         if fu > fx:
             steps = 0
     for _ in range(steps):
@@ -334,7 +328,7 @@ def _worst_time(
             _pose_at(scene, o, u, rot, cen)
         fu = _bone_depth_at(z, u, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
                             offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
-                            kind, prm, radius, settings, la, lb)[0]  # fmt: skip
+                            kind, prm, radius, settings)[0]  # fmt: skip
         if fu <= fx:
             if u >= x:
                 a = x
@@ -354,7 +348,7 @@ def _worst_time(
         _pose_at(scene, o, x, rot, cen)
     d, s = _bone_depth_at(z, x, ts, h, free, fixed_q, couple, pip, dip, unit, axes, signs,
                           offsets, base, tip_offset, owned, row, q, R, p, pts, b, rot, cen, o,
-                          kind, prm, radius, settings, la, lb)  # fmt: skip
+                          kind, prm, radius, settings)  # fmt: skip
     return x, d, s
 
 
@@ -453,7 +447,7 @@ def _search(
     nq = finger.fixed_q.size
     row, q = np.zeros(6), np.zeros(nq)
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
-    la, lb, rot, cen = np.zeros(3), np.zeros(3), scene.rot.copy(), scene.centre.copy()
+    rot, cen = scene.rot.copy(), scene.centre.copy()
     dq, no_fixed, move = np.zeros(nq), np.zeros(nq), np.zeros(n_bone + 1)
     shift = np.zeros(n_bone)
     tt = np.empty((K - 1, N + 1))
@@ -498,7 +492,7 @@ def _search(
                                                 ay, az, ex, ey, ez)  # fmt: skip
                         if not s == s:
                             dist = _convex_depth(kinds[o], prm[o], settings, ax, ay, az, ex, ey,
-                                                 ez, la, lb)[0]  # fmt: skip
+                                                 ez)[0]  # fmt: skip
                         v[o, i, k, b] = dist - radii[b]
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
@@ -518,7 +512,7 @@ def _search(
                     lo, hi = tt[i, max(k - 1, 0)], tt[i, min(k + 1, N)]
                     best_t, best_d, best_s = _worst_time(z, lo, tt[i, k], hi, val, o, b, ts,
                                                          h, finger, scene, unit, row, q, R, p,
-                                                         pts, la, lb, rot, cen)  # fmt: skip
+                                                         pts, rot, cen)  # fmt: skip
                     if best_d < -tol_mm:
                         f_t[m], f_d[m], f_s[m] = best_t, -best_d, best_s
                         f_i[m, 0], f_i[m, 1] = o, b
@@ -613,7 +607,9 @@ def _point_gradient(
     for c in range(3):
         for r in range(3):
             loc[c] += (pp[r] - cen[r]) * rot[r, c]
-    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], scene.prm[o], loc[0], loc[1], loc[2])
+    prm = scene.prm
+    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], prm[o, 0], prm[o, 1], prm[o, 2], loc[0],
+                                     loc[1], loc[2])  # fmt: skip
     gw = np.empty(3)
     for r in range(3):
         gw[r] = rot[r, 0] * gx + rot[r, 1] * gy + rot[r, 2] * gz
@@ -653,14 +649,13 @@ def pose_distances(
     for k in range(n_bone + 1):
         for r in range(3):
             pts[k, r] = work[pos0 + 3 * scene.owned[k] + r] if k < n_bone else work[_T + r]
-    la, lb = np.zeros(3), np.zeros(3)
     dist = np.empty((n_obj, n_bone))
     grad = np.empty((n_obj, n_bone, nq))
     for o in range(n_obj):
         r_o, c_o = scene.rot[o], scene.centre[o]
         for b in range(n_bone):
             s = _segment_depth(pts, b, scene.rot, scene.centre, o, scene.kind[o], scene.prm,
-                               scene.radii[b], scene.settings, la, lb)[1]  # fmt: skip
+                               scene.radii[b], scene.settings)[1]  # fmt: skip
             dist[o, b] = _point_gradient(work, nq, o, b, s, scene, r_o, c_o, grad[o, b])
     return dist, grad
 
@@ -676,7 +671,6 @@ def pose_depths(
     n = q.shape[0]
     n_obj, n_bone = scene.kind.size, scene.radii.size
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
-    la, lb = np.zeros(3), np.zeros(3)
     dist = np.empty((n_obj, n, n_bone))
     place = np.empty((n_obj, n, n_bone))
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
@@ -687,7 +681,7 @@ def pose_depths(
         for o in range(n_obj):
             for b in range(n_bone):
                 dist[o, i, b], place[o, i, b] = _segment_depth(
-                    pts, b, rots, cens, o, kinds[o], prm, radii[b], settings, la, lb
+                    pts, b, rots, cens, o, kinds[o], prm, radii[b], settings
                 )
     return dist, place
 
@@ -709,7 +703,7 @@ def path_depths(
     n_obj, n_bone = scene.kind.size, scene.radii.size
     reach = _reach(finger, scene.owned)
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
-    la, lb, q = np.zeros(3), np.zeros(3), np.zeros(nq)
+    q = np.zeros(nq)
     last = np.zeros((n_obj, n_bone))
     move, speed = np.zeros(n_bone + 1), np.zeros(n_bone)
     depth = np.zeros(n)
@@ -735,8 +729,8 @@ def path_depths(
                          finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
             for o in range(n_obj):
                 for b in range(n_bone):
-                    d = _segment_depth(pts, b, rots, cens, o, kinds[o], prm, radii[b], settings,
-                                       la, lb)[0]  # fmt: skip
+                    d = _segment_depth(pts, b, rots, cens, o, kinds[o], prm, radii[b],
+                                       settings)[0]  # fmt: skip
                     last[o, b] = d
                     if d < best:
                         best, best_o = d, o
