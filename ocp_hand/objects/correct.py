@@ -179,13 +179,14 @@ KernelScene = tuple[tuple[Any, ...], tuple[Any, ...]]
 
 
 def kernel_scene(
-    finger: Finger, objects: tuple[GraspObject, ...], radii: np.ndarray
+    finger: Finger, objects: tuple[GraspObject, ...], radii: np.ndarray, t_s: float | None = None
 ) -> KernelScene | None:
-    """A 3D finger among fixed objects of closed-form shapes as the compiled kernel takes
-    them; None for a planar finger, a moving object or a mesh."""
-    if finger.chain is None or any(o.moves for o in objects):
+    """A 3D finger among objects of closed-form shapes as the compiled kernel takes them, a
+    moving object where it is at ``t_s`` [s]; None for a planar finger, a mesh, or a moving
+    object without ``t_s`` (a path needs it placed at each time)."""
+    if finger.chain is None or (t_s is None and any(o.moves for o in objects)):
         return None
-    scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
+    scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
     return None if scene is None else (tuple(compiled_chain(finger)), tuple(scene))
 
 
@@ -253,11 +254,8 @@ class _Distances:
     ) -> None:
         self.finger, self.q0, self.free, self.objects, self.radii = finger, q0, free, objects, radii
         self.t_s = t_s  # the key frame's time: where a moving object is
-        self._compiled = kernel  # the fixed objects' (kernel_scene), when the caller has it
-        if kernel is None and finger.chain is not None:  # a moving object where it is at t_s
-            scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
-            if scene is not None:
-                self._compiled = (tuple(compiled_chain(finger)), tuple(scene))
+        # the fixed objects' scene when the caller has it, else made here (at t_s)
+        self._compiled = kernel if kernel is not None else kernel_scene(finger, objects, radii, t_s)
         self._x: np.ndarray | None = None
         self._d = np.zeros(0)
         self._jac = np.zeros(0)
