@@ -399,7 +399,7 @@ def test_a_shapes_gradient_is_its_distances_derivative(shape):
     h = 1e-5
     fd = np.stack([(shape.signed_distance(p + h * e) - shape.signed_distance(p - h * e)) / (2 * h)
                    for e in np.eye(3)], axis=-1)  # fmt: skip
-    g = np.array([[_slope(kind, *dims, *x, *e, 0.0) for e in np.eye(3)] for x in p])
+    g = np.array([[_slope(kind, tuple(dims), (*x, *e), 0.0) for e in np.eye(3)] for x in p])
     np.testing.assert_allclose(np.linalg.norm(g, axis=-1), 1.0, atol=1e-12)
     smooth = np.linalg.norm(fd, axis=-1) > 1 - 1e-6  # a kink between p - h and p + h: not
     assert smooth.sum() > 1900
@@ -415,9 +415,10 @@ def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
     from ocp_hand.ocp.kernel.capsules import _at_kink
 
     shape = Cylinder(16.5, 80.0)
+    cyl = (16.5, 80.0, 0.0)
     d = RNG.normal(scale=60.0, size=(500, 3))
     a = RNG.normal(scale=30.0, size=(500, 3)) - d / 2
-    s = np.array([_at_kink(16.5, 80.0, *a[i], *d[i], 0.0, 1.0, 1e-13) for i in range(500)])
+    s = np.array([_at_kink(cyl, (*a[i], *d[i]), 0.0, 1.0, 1e-13) for i in range(500)])
     found = np.isfinite(s)
     assert found.sum() > 10
     p = a[found] + s[found][:, None] * d[found]
@@ -426,7 +427,7 @@ def test_a_cylinders_kinks_are_where_side_and_end_are_as_far():
     np.testing.assert_allclose(side, end, atol=1e-9)
     inside = (side <= 0) & (np.abs(p[:, 2]) <= 40.0)
     np.testing.assert_allclose(shape.signed_distance(p[inside]), side[inside], atol=1e-9)
-    at = _at_kink(16.5, 80.0, 0.0, -30.0, 20.0, 0.0, 60.0, 40.0, 0.0, 1.0, 1e-13)
+    at = _at_kink(cyl, (0.0, -30.0, 20.0, 0.0, 60.0, 40.0), 0.0, 1.0, 1e-13)
     q = np.array([0.0, -30.0 + 60.0 * at, 20.0 + 40.0 * at])
     assert np.hypot(q[0], q[1]) - 16.5 == pytest.approx(q[2] - 40.0, abs=1e-9)
 

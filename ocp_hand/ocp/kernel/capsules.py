@@ -107,129 +107,77 @@ def _sdf_gradient(
     return dist + inside, _sign(x) * gx, _sign(y) * gy, _sign(z) * gz
 
 
+Dims = tuple[float, float, float]
+"""A shape's dimensions [mm] as :func:`_dims` gives them (scalars: a tuple of floats passes
+by value, an array costs a reference count a call)."""
+
+Segment = tuple[float, float, float, float, float, float]
+"""A segment ``a + s d`` in a shape's frame: ``(ax, ay, az, dx, dy, dz)`` [mm]."""
+
+
 @_jit
-def _slope(
-    kind: int,
-    p0: float,
-    p1: float,
-    p2: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
-    t: float,
-) -> float:
-    """The signed distance's derivative along the segment ``a + t d`` at ``t``: the
-    closed-form gradient (:func:`_sdf_gradient`) dotted with ``d``."""
+def _slope(kind: int, dims: Dims, seg: Segment, t: float) -> float:
+    """The signed distance's derivative along the segment ``seg`` at ``t``: the
+    closed-form gradient (:func:`_sdf_gradient`) dotted with its direction."""
+    p0, p1, p2 = dims
+    ax, ay, az, dx, dy, dz = seg
     _, gx, gy, gz = _sdf_gradient(kind, p0, p1, p2, ax + t * dx, ay + t * dy, az + t * dz)
     return gx * dx + gy * dy + gz * dz
 
 
 @_jit
-def _along(
-    kind: int,
-    p0: float,
-    p1: float,
-    p2: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
-    t: float,
-) -> float:
-    """The signed distance at ``a + t d``."""
+def _along(kind: int, dims: Dims, seg: Segment, t: float) -> float:
+    """The signed distance at ``a + t d`` of the segment ``seg``."""
+    p0, p1, p2 = dims
+    ax, ay, az, dx, dy, dz = seg
     return _sdf_of(kind, p0, p1, p2, ax + t * dx, ay + t * dy, az + t * dz)
 
 
 @_jit
-def _golden(
-    kind: int,
-    p0: float,
-    p1: float,
-    p2: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
-    lo: float,
-    hi: float,
-    steps: int,
-) -> float:
+def _golden(kind: int, dims: Dims, seg: Segment, lo: float, hi: float, steps: int) -> float:
     """Golden section on [lo, hi] along one segment (as
     :func:`ocp_hand.objects.distance.golden_min`), the bracket's middle and ends compared
     at the end."""
     ga, gb = lo, hi
     c = gb - _INV_PHI * (gb - ga)
     e = ga + _INV_PHI * (gb - ga)
-    fc = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, c)
-    fe = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, e)
+    fc, fe = _along(kind, dims, seg, c), _along(kind, dims, seg, e)
     for _ in range(steps):
         if fc <= fe:  # the minimum is in [ga, e]
             gb = e
             new = gb - _INV_PHI * (gb - ga)
-            fnew = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, new)
+            fnew = _along(kind, dims, seg, new)
             e, fe = c, fc
             c, fc = new, fnew
         else:
             ga = c
             new = ga + _INV_PHI * (gb - ga)
-            fnew = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, new)
+            fnew = _along(kind, dims, seg, new)
             c, fc = e, fe
             e, fe = new, fnew
-    return _best_of(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, (ga + gb) / 2, lo, hi)
+    return _best_of(kind, dims, seg, (ga + gb) / 2, lo, hi)
 
 
 @_jit
-def _best_of(
-    kind: int,
-    p0: float,
-    p1: float,
-    p2: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
-    t0: float,
-    t1: float,
-    t2: float,
-) -> float:
+def _best_of(kind: int, dims: Dims, seg: Segment, t0: float, t1: float, t2: float) -> float:
     """Of the three places, the one of least signed distance (the first of equals)."""
-    f0 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t0)
-    f1 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t1)
-    f2 = _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, t2)
+    f0 = _along(kind, dims, seg, t0)
+    f1 = _along(kind, dims, seg, t1)
+    f2 = _along(kind, dims, seg, t2)
     if f0 <= f1 and f0 <= f2:
         return t0
     return t1 if f1 <= f2 else t2
 
 
 @_jit
-def _at_kink(
-    p0: float,
-    p1: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
-    lo: float,
-    hi: float,
-    side_tol: float,
-) -> float:
-    """The cylinder's (radius ``p0``, length ``p1`` [mm]) kink in (lo, hi) along
-    ``a + s d`` where the slope is negative just before it and positive just after
-    (``side_tol`` either side); NaN where none is. The kinks are where the distance to the
-    side equals that to an end plane, ``rho(s) - R = +-z(s) - h``: a quadratic in s for
-    each end, ``rho(s)^2 = (+-z(s) - h + R)^2``, with the right side's base >= 0."""
-    h, r = p1 / 2, p0
+def _at_kink(dims: Dims, seg: Segment, lo: float, hi: float, side_tol: float) -> float:
+    """The cylinder's (``dims``: radius, length [mm]) kink in (lo, hi) along the segment
+    ``seg``, ``a + s d``, where the slope is negative just before it and positive just
+    after (``side_tol`` either side); NaN where none is. The kinks are where the distance
+    to the side equals that to an end plane, ``rho(s) - R = +-z(s) - h``: a quadratic in s
+    for each end, ``rho(s)^2 = (+-z(s) - h + R)^2``, with the right side's base >= 0."""
+    ax, ay, az, dx, dy, dz = seg
+    h, r = dims[1] / 2, dims[0]
     qa = dx**2 + dy**2
     qb = 2 * (ax * dx + ay * dy)
     qc = ax**2 + ay**2
@@ -246,8 +194,8 @@ def _at_kink(
             s = (-cb + pm * root) / (2 * ca)
             if not (lin_a * s + lin_b >= 0 and isfinite(s) and lo < s < hi):
                 continue
-            before = _slope(CYLINDER, p0, p1, 0.0, ax, ay, az, dx, dy, dz, s - side_tol)
-            after = _slope(CYLINDER, p0, p1, 0.0, ax, ay, az, dx, dy, dz, s + side_tol)
+            before = _slope(CYLINDER, dims, seg, s - side_tol)
+            after = _slope(CYLINDER, dims, seg, s + side_tol)
             if before < 0 and after > 0:
                 return s
     return nan
@@ -256,30 +204,20 @@ def _at_kink(
 @_jit
 def _convex_place(
     kind: int,
-    p0: float,
-    p1: float,
-    p2: float,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
+    dims: Dims,
+    seg: Segment,
     root_iterations: int,
     root_tol: float,
     kink_after: int,
     kink_side: float,
     golden_steps: int,
 ) -> float:
-    """The place along one segment ``a + s d`` on a convex shape: an end
+    """The place along one segment ``seg``, ``a + s d``, on a convex shape: an end
     where the derivative does not change sign, else its sign change by false position
     (Illinois), the cylinder's kink once ``kink_after`` steps have not closed it,
-    golden section on what is left; the place, the bracket's ends compared at the end.
-    Scalars only (an array passed to a compiled call costs reference counts, which were
-    about a sixth of the handrail's exchange here)."""
-    scale = max(sqrt(dx**2 + dy**2 + dz**2), 1e-300)
-    f_lo = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, 0.0)
-    f_hi = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, 1.0)
+    golden section on what is left; the place, the bracket's ends compared at the end."""
+    scale = max(sqrt(seg[3] ** 2 + seg[4] ** 2 + seg[5] ** 2), 1e-300)
+    f_lo, f_hi = _slope(kind, dims, seg, 0.0), _slope(kind, dims, seg, 1.0)
     if not (f_lo < 0 and f_hi > 0):
         return 0.0 if f_lo >= 0 else 1.0
     lo, hi, g_lo, g_hi = 0.0, 1.0, f_lo, f_hi
@@ -288,14 +226,14 @@ def _convex_place(
     done = False
     for it in range(root_iterations):
         if kind == CYLINDER and it == kink_after:
-            at = _at_kink(p0, p1, ax, ay, az, dx, dy, dz, lo, hi, kink_side)
+            at = _at_kink(dims, seg, lo, hi, kink_side)
             if isfinite(at):
                 mid = at
                 done = True
                 break
         width = hi - lo
         x = min(max(lo - g_lo * width / (g_hi - g_lo), lo), hi)
-        g = _slope(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, x)
+        g = _slope(kind, dims, seg, x)
         mid = x
         right = g > 0  # the sign change is left of x: x is the new hi
         if right and side == -1:
@@ -311,8 +249,8 @@ def _convex_place(
         if done:
             break
     if not done:
-        mid = _golden(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, lo, hi, golden_steps)
-    return _best_of(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, mid, lo, hi)
+        mid = _golden(kind, dims, seg, lo, hi, golden_steps)
+    return _best_of(kind, dims, seg, mid, lo, hi)
 
 
 @_jit
@@ -376,25 +314,16 @@ def _closed_place(
 
 @_jit
 def _convex_depth(
-    kind: int,
-    prm: np.ndarray,
-    settings: np.ndarray,
-    ax: float,
-    ay: float,
-    az: float,
-    dx: float,
-    dy: float,
-    dz: float,
+    kind: int, prm: np.ndarray, settings: np.ndarray, seg: Segment
 ) -> tuple[float, float]:
-    """The segment's least signed distance [mm] and its place where :func:`_closed_place`
-    has none: :func:`_convex_place`'s, its steps from ``settings`` (see
-    :func:`segment_distances`)."""
-    p0, p1, p2 = _dims(prm)
+    """The segment's (``seg``) least signed distance [mm] and its place where
+    :func:`_closed_place` has none: :func:`_convex_place`'s, its steps from ``settings``
+    (see :func:`segment_distances`)."""
+    dims = _dims(prm)
     iters, kink_after = int(settings[0]), int(settings[2])
     root_tol, kink_side, golden = settings[1], settings[3], int(settings[4])
-    s = _convex_place(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, iters, root_tol, kink_after,
-                      kink_side, golden)  # fmt: skip
-    return _along(kind, p0, p1, p2, ax, ay, az, dx, dy, dz, s), s
+    s = _convex_place(kind, dims, seg, iters, root_tol, kink_after, kink_side, golden)
+    return _along(kind, dims, seg, s), s
 
 
 @_jit
@@ -416,7 +345,7 @@ def segment_distances(
         dx, dy, dz = b[i, 0] - ax, b[i, 1] - ay, b[i, 2] - az
         place[i], dist[i] = _closed_place(kind, p0, p1, p2, ax, ay, az, dx, dy, dz)
         if not place[i] == place[i]:
-            dist[i], place[i] = _convex_depth(kind, prm, settings, ax, ay, az, dx, dy, dz)
+            dist[i], place[i] = _convex_depth(kind, prm, settings, (ax, ay, az, dx, dy, dz))
     return dist, place
 
 

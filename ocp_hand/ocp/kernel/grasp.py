@@ -195,7 +195,7 @@ def _segment_depth(
     ax, ay, az, dx, dy, dz = _bone_in_frame(pts, b, rot, cen, o)
     s, dist = _closed_place(kind, prm[o, 0], prm[o, 1], prm[o, 2], ax, ay, az, dx, dy, dz)
     if not s == s:
-        dist, s = _convex_depth(kind, prm[o], settings, ax, ay, az, dx, dy, dz)
+        dist, s = _convex_depth(kind, prm[o], settings, (ax, ay, az, dx, dy, dz))
     return dist - radius, s
 
 
@@ -491,8 +491,8 @@ def _search(
                         s, dist = _closed_place(kinds[o], prm[o, 0], prm[o, 1], prm[o, 2], ax,
                                                 ay, az, ex, ey, ez)  # fmt: skip
                         if not s == s:
-                            dist = _convex_depth(kinds[o], prm[o], settings, ax, ay, az, ex, ey,
-                                                 ez)[0]  # fmt: skip
+                            seg = (ax, ay, az, ex, ey, ez)
+                            dist = _convex_depth(kinds[o], prm[o], settings, seg)[0]
                         v[o, i, k, b] = dist - radii[b]
     cap = n_obj * (K - 1) * (N + 1) * n_bone
     f_t, f_d, f_s = np.empty(cap), np.empty(cap), np.empty(cap)
