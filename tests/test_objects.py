@@ -1052,6 +1052,61 @@ def test_the_compiled_key_frame_move_is_slsqps(tmp_path):
         compared += 1
 
 
+def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_path):
+    """A key frame's move chosen whole in the compiled kernel (``kernel.moves.choose_move``,
+    what ``_correct_angles`` asks for fixed closed-form objects) against the same choice
+    made start by start in Python (``_choose``: each start's compiled move, then its
+    feasibility and rank in numpy): the same pose, bit for bit, or the same error, on every
+    key frame of the handrail grasp with glove noise (its contact pads on the rail) and on
+    key frames inside 20 random balls, each ranked against the key frame before it."""
+    from ocp_hand.errors import InputError
+    from ocp_hand.objects import bone_names, bone_radii
+    from ocp_hand.objects.correct import _correct_angles, kernel_scene
+    from ocp_hand.synth import builtin_problem, glove_noise
+
+    def both(where, fg, q0, objects, radii, pads, previous):
+        kernel = kernel_scene(fg, objects, radii)
+        assert kernel is not None
+        out = []
+        for k in (kernel, None):
+            try:
+                out.append(_correct_angles(where, fg, q0, objects, radii, pads, previous,
+                                           None, k))  # fmt: skip
+            except InputError as exc:
+                out.append(str(exc))
+        return out
+
+    problem, kf = builtin_problem("handrail_power_grasp_3d")
+    rng = np.random.default_rng(7)
+    names = [o.name for o in problem.objects]
+    compared = 0
+    for noisy in (glove_noise(kf, problem.hand, rng, sd) for sd in (0.5, 2.0, 4.0)):
+        for f in problem.hand.names:
+            fg = problem.hand[f]
+            radii = bone_radii(fg, problem.phalanx_radius_mm)
+            bones = list(bone_names(fg))
+            q = noisy[f].angles_rad(fg.fixed_deg, fg.rest_deg)
+            for k, t in enumerate(noisy[f].time_s):
+                pads = [(names.index(c.object), bones.index(c.pad)) for c in problem.contacts
+                        if c.finger == f and t >= c.from_s - 1e-9]  # fmt: skip
+                a, b = both(f"{f} {t}", fg, q[k], problem.objects, radii, pads,
+                            q[k - 1] if k else None)  # fmt: skip
+                assert type(a) is type(b) and np.array_equal(a, b), (f, t)
+                compared += 1
+    base, kf_index = _index_only(tmp_path)
+    fg, q_all = _index_poses(base, kf_index)
+    balls = 0
+    while balls < 20:
+        one = _ball_in_the_way(rng, base, kf_index, 3)
+        if one is None:
+            continue
+        ball, k, _ = one
+        a, b = both("ball", fg, q_all[k], (ball,), bone_radii(fg), [], q_all[k - 1])
+        assert type(a) is type(b) and np.array_equal(a, b), k
+        balls += 1
+    assert compared >= 150
+
+
 def test_deep_key_frames_are_moved_out_on_the_side_the_finger_came_from(tmp_path):
     """A 23.8 mm ball on the index finger's closing path, its key frames at 0.48-0.96 s up
     to 30 mm inside it: each moved key frame stays on the side of the one before it (the

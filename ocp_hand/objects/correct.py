@@ -361,6 +361,35 @@ def _move_compiled(
     return np.clip(x, lo, hi), int(status)
 
 
+def _choose_compiled(
+    kernel: KernelScene,
+    free: list[int],
+    q0: np.ndarray,
+    x0: np.ndarray,
+    starts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    pad: np.ndarray,
+    previous: np.ndarray | None,
+) -> tuple[np.ndarray, bool, int]:
+    """:func:`_correct_angles`'s choice among the moves from ``starts`` (m, n) in one call
+    of the compiled kernel (:func:`~ocp_hand.ocp.kernel.moves.choose_move`: the same moves,
+    feasibility and ranking, for fixed objects): the free joints' angles, whether one was
+    feasible, and the first start's status."""
+    from ..ocp.kernel import choose_move_flat
+
+    before = np.zeros(0) if previous is None else np.ascontiguousarray(previous, dtype=float)
+    x, found, status = choose_move_flat(
+        np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(x0, dtype=float),
+        np.ascontiguousarray(starts, dtype=float), np.asarray(free, dtype=np.int64),
+        np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
+        *kernel, np.ascontiguousarray(pad, dtype=np.bool_), before, PATH_SAMPLES,
+        PATH_DEPTH_MM, CLEARANCE_MM, MOVE_ITERATIONS, STALL_STEP_RAD, CLEAR_TOL_MM,
+        CONTACT_TOL_MM,
+    )  # fmt: skip
+    return x, bool(found), int(status)
+
+
 def _correct_angles(
     where: str,
     finger: Finger,
@@ -378,14 +407,61 @@ def _correct_angles(
     those whose straight path in joint space from ``previous`` goes no deeper into an
     object than :data:`PATH_DEPTH_MM` come first (the least change among them). ``times_s``
     (the key frame before's time and this one's) place a moving object; ``kernel``:
-    :func:`kernel_scene` of the finger and the objects, when the caller has it."""
+    :func:`kernel_scene` of the finger and the fixed objects, when the caller has it (the
+    whole choice is then the compiled kernel's, :func:`_choose_compiled`; else
+    :func:`_choose`'s)."""
     free = list(finger.free_joints())
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
-    t_s = None if times_s is None else times_s[1]
-    dist = _Distances(finger, q0, free, objects, radii, t_s, kernel)
     mask = np.ones((len(objects), len(radii)), dtype=bool)
     for o, b in pads:
         mask[o, b] = False
+    x0 = np.clip(q0[free], lo, hi)
+    # from the key frame itself, and from the key frame before (its side of the objects);
+    # where the SQP cannot get out from there (a deep key frame, the way out far from it),
+    # from the bounds' middle, the rest pose and either bound: the nearest feasible answer
+    # of those on the side of the key frame before, else the nearest
+    starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]
+    if previous is not None:
+        starts.insert(1, np.clip(previous[free], lo, hi))
+    if kernel is not None:
+        x, found, status = _choose_compiled(kernel, free, q0, x0, np.stack(starts), lo, hi,
+                                            ~mask, previous)  # fmt: skip
+        best, message = (x if found else None), MOVE_MESSAGES[status]
+    else:
+        best, message = _choose(finger, q0, free, starts, lo, hi, mask, pads, objects, radii,
+                                previous, times_s)  # fmt: skip
+    if best is None:
+        raise InputError(
+            f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
+            f"within the joint bounds ({message})"
+        )
+    q = q0.copy()
+    q[free] = best
+    return q
+
+
+def _choose(
+    finger: Finger,
+    q0: np.ndarray,
+    free: list[int],
+    starts: list[np.ndarray],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mask: np.ndarray,
+    pads: list[tuple[int, int]],
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    previous: np.ndarray | None,
+    times_s: tuple[float, float] | None,
+) -> tuple[np.ndarray | None, str]:
+    """:func:`_correct_angles`'s choice (``starts[0]`` the key frame's own free joints,
+    ``mask`` (O, S) the rows kept clear, the others its pads) move by move: each start's
+    by the compiled kernel's SQP (:func:`_move_compiled`) for closed-form shapes (a moving
+    object where it is at the key frame), else by SLSQP. Returns the free joints' angles
+    chosen (None: none feasible) and the first start's message."""
+    x0 = starts[0]
+    t_s = None if times_s is None else times_s[1]
+    dist = _Distances(finger, q0, free, objects, radii, t_s)
     pad_o = [o for o, _ in pads]
     pad_b = [b for _, b in pads]
     cons: list[dict[str, Any]] = [
@@ -405,8 +481,6 @@ def _correct_angles(
         )
     from scipy.optimize import minimize  # only where a key frame is moved (0.1 s of import)
 
-    x0 = np.clip(q0[free], lo, hi)
-
     def feasible(x: np.ndarray) -> bool:
         d = dist.value(x)
         return not (
@@ -414,18 +488,9 @@ def _correct_angles(
             or (pads and np.abs(d[pad_o, pad_b]).max() > CONTACT_TOL_MM)
         )
 
-    # from the key frame itself, and from the key frame before (its side of the objects);
-    # where the SQP cannot get out from there (a deep key frame, the way out far from it),
-    # from the bounds' middle, the rest pose and either bound: the nearest feasible answer
-    # of those on the side of the key frame before, else the nearest
-    starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]
-    if previous is not None:
-        starts.insert(1, np.clip(previous[free], lo, hi))
-
     def rank(x: np.ndarray) -> tuple[bool, float]:
         through = previous is not None and (
-            path_depth(finger, previous, dist._pose(x), objects, radii, times_s, kernel)[0]
-            > PATH_DEPTH_MM
+            path_depth(finger, previous, dist._pose(x), objects, radii, times_s)[0] > PATH_DEPTH_MM
         )
         return through, float(np.sum((x - x0) ** 2))
 
@@ -453,15 +518,7 @@ def _correct_angles(
             best, best_rank = x, r
         if best is not None and not best_rank[0] and start is x0:
             break  # the key frame's own neighbourhood answered, on its side: the least change
-    if best is None:
-        raise InputError(
-            f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
-            f"within the joint bounds ({message})"
-        )
-    x = best
-    q = q0.copy()
-    q[free] = x
-    return q
+    return best, message
 
 
 def _fingertips(finger: Finger, q: np.ndarray) -> np.ndarray:

@@ -82,6 +82,7 @@ ENTRY_POINTS = (
     "solve_objects",
     "object_search",
     "move_pose_flat",
+    "choose_move_flat",
     "path_depths_flat",
     "pose_depths_flat",
     "pose_distances_flat",

@@ -33,7 +33,7 @@ and :mod:`~.glove` (a whole solve from glove angles: :func:`solve_glove`); besid
 :mod:`~.bones` (a 3D finger's points for many poses), :mod:`~.capsules` (a phalanx
 against a closed-form shape), :mod:`~.grasp` (the object rows and their exchange: a
 finger kept out of the objects, :func:`solve_objects`) and :mod:`~.moves` (a key frame
-moved out of them, :func:`move_pose`). Everything
+moved out of them, :func:`move_pose`, from each of its starts: :func:`choose_move`). Everything
 runs uncompiled as well (the tests compare the two); :mod:`~._jit` keys numba's disk
 cache on the whole package.
 """
@@ -71,7 +71,7 @@ from .grasp import (
     pose_distances_flat,
     solve_objects,
 )
-from .moves import move_pose, move_pose_flat
+from .moves import choose_move, choose_move_flat, move_pose, move_pose_flat
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -98,6 +98,8 @@ __all__ = [
     "_worst_point",
     "bernstein_tables",
     "chain_points",
+    "choose_move",
+    "choose_move_flat",
     "condition_keys",
     "condition_keys_3d",
     "linear_term",

@@ -17,7 +17,7 @@ little above ``step_tol`` (its rounding) with no cut of it lowering the merit.""
 
 from __future__ import annotations
 
-from math import sqrt
+from math import inf, sqrt
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ from ..tolerances import VIOLATION_ADD
 from ._jit import _jit, _jit_inline
 from .args import FingerArgs, ObjectArgs
 from .dual import _dual_start, _multipliers
-from .grasp import finger_of, pose_distances, scene_of
+from .grasp import finger_of, path_depths, pose_distances, scene_of
 from .linalg import _chol_solve
 from .qp import _add_row, _most_violated, _qp_work
 from .rows import BANNED, CONVERGED, RHS, SEG, SINGULAR, XF, XI
@@ -338,6 +338,93 @@ def move_pose_flat(
 
 
 @_jit
+def choose_move(
+    q0: np.ndarray,
+    x0: np.ndarray,
+    starts: np.ndarray,
+    free: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    pad: np.ndarray,
+    previous: np.ndarray,
+    path_samples: int,
+    path_mm: float,
+    clearance: float,
+    max_iter: int,
+    step_tol: float,
+    clear_tol: float,
+    contact_tol: float,
+) -> tuple[np.ndarray, bool, int]:
+    """A key frame's move, as :func:`ocp_hand.objects.correct._correct_angles` chooses it
+    among the poses :func:`move_pose` finds from each of ``starts`` (m, n) in turn (each
+    answer clipped to ``lo`` .. ``hi``): of the feasible ones (:func:`_feasible` of their
+    distances, :func:`~.grasp.pose_distances`), those whose straight path in joint space
+    from ``previous`` (n_joints,; empty: none) goes no deeper into an object than
+    ``path_mm`` (:func:`~.grasp.path_depths`, ``path_samples`` poses) come first, then
+    the least sum of squared changes from ``x0``; the starts after the first are not
+    tried where the first answered on that side. Returns the free joints' angles of the
+    choice, whether one was feasible, and the first start's status."""
+    n, nq = x0.size, q0.size
+    best = x0.copy()
+    found, best_through, best_change = False, True, inf
+    first = MOVE_CONVERGED
+    q = q0.copy()
+    ends = np.empty((2, nq))
+    for k in range(starts.shape[0]):
+        x, status, _ = move_pose(q0, x0, starts[k], free, lo, hi, finger, scene, pad, clearance,
+                                 max_iter, step_tol, clear_tol, contact_tol)  # fmt: skip
+        if k == 0:
+            first = status
+        for j in range(n):
+            x[j] = min(max(x[j], lo[j]), hi[j])
+            q[free[j]] = x[j]
+        d, _ = pose_distances(q, finger, scene)
+        if _feasible(d, pad, clearance, clear_tol, contact_tol):
+            through = False
+            if previous.size:
+                ends[0], ends[1] = previous, q
+                through = (
+                    path_depths(ends[:1], ends[1:], path_samples, finger, scene)[0][0] > path_mm
+                )
+            change = _objective(x, x0)
+            if (not through and best_through) or (through == best_through and change < best_change):
+                best[:] = x
+                found, best_through, best_change = True, through, change
+        if k == 0 and found and not best_through:
+            break  # the key frame's own neighbourhood answered, on its side: the least change
+    return best, found, first
+
+
+@_jit
+def choose_move_flat(
+    q0: np.ndarray,
+    x0: np.ndarray,
+    starts: np.ndarray,
+    free: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    finger: tuple[Any, ...],
+    scene: tuple[Any, ...],
+    pad: np.ndarray,
+    previous: np.ndarray,
+    path_samples: int,
+    path_mm: float,
+    clearance: float,
+    max_iter: int,
+    step_tol: float,
+    clear_tol: float,
+    contact_tol: float,
+) -> tuple[np.ndarray, bool, int]:
+    """:func:`choose_move` with the finger and the scene as plain tuples
+    (:func:`~.grasp.finger_of`)."""
+    return choose_move(q0, x0, starts, free, lo, hi, finger_of(finger), scene_of(scene), pad,
+                       previous, path_samples, path_mm, clearance, max_iter, step_tol,
+                       clear_tol, contact_tol)  # fmt: skip
+
+
+@_jit
 def _objective(x: np.ndarray, x0: np.ndarray) -> float:
     """The sum of squared changes [rad^2]."""
     f = 0.0
@@ -402,4 +489,12 @@ def _bfgs(B: np.ndarray, x1: np.ndarray, x0: np.ndarray, g1: np.ndarray, g0: np.
             B[i, j] += r[i] * r[j] / sr - bs[i] * bs[j] / sbs
 
 
-__all__ = ["MOVE_CONVERGED", "MOVE_MAX_ITER", "MOVE_QP_FAILED", "move_pose", "move_pose_flat"]
+__all__ = [
+    "MOVE_CONVERGED",
+    "MOVE_MAX_ITER",
+    "MOVE_QP_FAILED",
+    "choose_move",
+    "choose_move_flat",
+    "move_pose",
+    "move_pose_flat",
+]
