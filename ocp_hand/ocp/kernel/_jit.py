@@ -116,7 +116,7 @@ def _jit_inline(fn: F) -> F:
 
 def _compiled(fn: F, inline: Literal["never", "always"]) -> F:
     """``fn`` compiled as :func:`_jit` says, numba's ``inline`` option given."""
-    compiled: Any = numba.njit(nogil=True, inline=inline)(fn)
+    compiled: Any = numba.njit(nogil=True, inline=inline, error_model="numpy")(fn)
     if isinstance(compiled, Dispatcher):
         if type(compiled) is CPUDispatcher:  # the class numba made, with one method more
             compiled.__class__ = KernelDispatcher

@@ -9,11 +9,11 @@ from math import cos, sin
 
 import numpy as np
 
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 from .rows import spline_pose
 
 
-@_jit
+@_jit_inline
 def _pose_points(
     q: np.ndarray,
     axes: np.ndarray,

@@ -17,7 +17,7 @@ from math import isfinite, nan, sqrt
 
 import numpy as np
 
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 
 SPHERE, CAPSULE, CYLINDER, BOX = 0, 1, 2, 3
 SHAPE_KINDS = {"sphere": SPHERE, "capsule": CAPSULE, "cylinder": CYLINDER, "box": BOX}
@@ -26,7 +26,7 @@ SHAPE_KINDS = {"sphere": SPHERE, "capsule": CAPSULE, "cylinder": CYLINDER, "box"
 _INV_PHI = (sqrt(5.0) - 1.0) / 2.0
 
 
-@_jit
+@_jit_inline
 def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: float) -> float:
     """The shape's signed distance [mm] at the point (x, y, z) of its frame (as
     :mod:`ocp_hand.objects.shapes`), its dimensions ``p0``, ``p1``, ``p2`` [mm] as
@@ -48,7 +48,7 @@ def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: f
     return sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
 
 
-@_jit
+@_jit_inline
 def _dims(prm: np.ndarray) -> tuple[float, float, float]:
     """The dimensions ``prm`` (up to 3,) [mm] as three scalars (0 for those it lacks)."""
     return (
@@ -58,12 +58,12 @@ def _dims(prm: np.ndarray) -> tuple[float, float, float]:
     )
 
 
-@_jit
+@_jit_inline
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
 
-@_jit
+@_jit_inline
 def _sdf_gradient(
     kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: float
 ) -> tuple[float, float, float, float]:
@@ -253,7 +253,7 @@ def _convex_place(
     return _best_of(kind, dims, seg, mid, lo, hi)
 
 
-@_jit
+@_jit_inline
 def _closed_place(
     kind: int,
     p0: float,

@@ -87,7 +87,9 @@ def _pose_at(scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.nda
     into ``rot[o]`` and ``cen[o]`` (``rot`` (O, 3, 3), ``cen`` (O, 3)): its fixed pose, or
     where its path has it (as :meth:`ocp_hand.objects.scene.ObjectPath.at`: the centre's
     cubic spline, the key frame's rotation turned by the rotation vector's spline, held
-    outside the path). Element by element: a view costs a reference count each time."""
+    outside the path). Element by element and on scalars: a view costs a reference count
+    each time, and an array made here a call (whose caller then counts a reference for
+    each of its arrays)."""
     if not scene.moves[o]:
         for r in range(3):
             cen[o, r] = scene.centre[o, r]
@@ -101,32 +103,32 @@ def _pose_at(scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.nda
     while i < n - 2 and x[i + 1] <= t:
         i += 1
     dt = t - x[i]
-    v = np.empty(3)
+    pc, rc = scene.pos_c[o], scene.rot_c[o]
     for r in range(3):
-        pc, rc = scene.pos_c[o], scene.rot_c[o]
         cen[o, r] = ((pc[0, i, r] * dt + pc[1, i, r]) * dt + pc[2, i, r]) * dt + pc[3, i, r]
-        v[r] = ((rc[0, i, r] * dt + rc[1, i, r]) * dt + rc[2, i, r]) * dt + rc[3, i, r]
-    th = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    kx = ((rc[0, i, 0] * dt + rc[1, i, 0]) * dt + rc[2, i, 0]) * dt + rc[3, i, 0]
+    ky = ((rc[0, i, 1] * dt + rc[1, i, 1]) * dt + rc[2, i, 1]) * dt + rc[3, i, 1]
+    kz = ((rc[0, i, 2] * dt + rc[1, i, 2]) * dt + rc[2, i, 2]) * dt + rc[3, i, 2]
+    th = sqrt(kx * kx + ky * ky + kz * kz)
     a = 1.0 if th < 1e-8 else sin(th) / th  # Rodrigues: I + a K + b K^2
     b = 0.5 if th < 1e-8 else (1.0 - cos(th)) / (th * th)
-    E = np.empty((3, 3))
-    kx, ky, kz = v[0], v[1], v[2]
-    E[0, 0] = 1.0 - b * (ky * ky + kz * kz)
-    E[1, 1] = 1.0 - b * (kx * kx + kz * kz)
-    E[2, 2] = 1.0 - b * (kx * kx + ky * ky)
-    E[0, 1] = -a * kz + b * kx * ky
-    E[1, 0] = a * kz + b * kx * ky
-    E[0, 2] = a * ky + b * kx * kz
-    E[2, 0] = -a * ky + b * kx * kz
-    E[1, 2] = -a * kx + b * ky * kz
-    E[2, 1] = a * kx + b * ky * kz
+    e00, e11, e22 = (
+        1.0 - b * (ky * ky + kz * kz),
+        1.0 - b * (kx * kx + kz * kz),
+        1.0 - b * (kx * kx + ky * ky),
+    )
+    e01, e10 = -a * kz + b * kx * ky, a * kz + b * kx * ky
+    e02, e20 = a * ky + b * kx * kz, -a * ky + b * kx * kz
+    e12, e21 = -a * kx + b * ky * kz, a * kx + b * ky * kz
     key = scene.rot_key[o, i]
     for r in range(3):
-        for c in range(3):
-            rot[o, r, c] = key[r, 0] * E[0, c] + key[r, 1] * E[1, c] + key[r, 2] * E[2, c]
+        k0, k1, k2 = key[r, 0], key[r, 1], key[r, 2]
+        rot[o, r, 0] = k0 * e00 + k1 * e10 + k2 * e20
+        rot[o, r, 1] = k0 * e01 + k1 * e11 + k2 * e21
+        rot[o, r, 2] = k0 * e02 + k1 * e12 + k2 * e22
 
 
-@_jit
+@_jit_inline
 def _in_object_frame(
     ax: float,
     ay: float,
@@ -208,7 +210,7 @@ def _pose_arrays(finger: FingerArgs) -> tuple[Any, ...]:
             finger.axes, finger.signs, finger.offsets, finger.base, finger.tip_offset)  # fmt: skip
 
 
-@_jit
+@_jit_inline
 def _bone_depth_at(
     z: np.ndarray,
     t_s: float,
@@ -251,7 +253,7 @@ def _bone_depth_at(
     return _segment_depth(pts, b, rot, cen, o, kind, prm, radius, settings)
 
 
-@_jit_inline
+@_jit
 def _worst_time(
     z: np.ndarray,
     lo: float,
@@ -575,7 +577,7 @@ def _add_rows(
     return ot, oi, os, oact, n_obj
 
 
-@_jit
+@_jit_inline
 def _point_gradient(
     work: np.ndarray,
     nq: int,
@@ -592,40 +594,42 @@ def _point_gradient(
     ``full`` (n_joints,) its derivative in each joint's angle [mm/rad] (the object at
     ``rot``, ``cen``; the shape's
     closed-form gradient dotted with each end's motion ``w_i x (end - p_i)``, weighted by
-    the place)."""
+    the place). On scalars: no array made, no call."""
     pos0 = _Q + nq
     ax0 = pos0 + 3 * nq
     owned = scene.owned
     ja = owned[b]
     jb = owned[b + 1] if b + 1 < owned.size else nq
-    pa, pb, pp = np.empty(3), np.empty(3), np.empty(3)
-    for r in range(3):
-        pa[r] = work[pos0 + 3 * ja + r]
-        pb[r] = work[pos0 + 3 * jb + r] if jb < nq else work[_T + r]
-        pp[r] = pa[r] + s * (pb[r] - pa[r])
-    loc = np.zeros(3)
-    for c in range(3):
-        for r in range(3):
-            loc[c] += (pp[r] - cen[r]) * rot[r, c]
+    ax, ay, az = work[pos0 + 3 * ja], work[pos0 + 3 * ja + 1], work[pos0 + 3 * ja + 2]
+    if jb < nq:
+        bx, by, bz = work[pos0 + 3 * jb], work[pos0 + 3 * jb + 1], work[pos0 + 3 * jb + 2]
+    else:
+        bx, by, bz = work[_T], work[_T + 1], work[_T + 2]
+    px, py, pz = (
+        ax + s * (bx - ax) - cen[0],
+        ay + s * (by - ay) - cen[1],
+        az + s * (bz - az) - cen[2],
+    )
+    lx = px * rot[0, 0] + py * rot[1, 0] + pz * rot[2, 0]
+    ly = px * rot[0, 1] + py * rot[1, 1] + pz * rot[2, 1]
+    lz = px * rot[0, 2] + py * rot[1, 2] + pz * rot[2, 2]
     prm = scene.prm
-    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], prm[o, 0], prm[o, 1], prm[o, 2], loc[0],
-                                     loc[1], loc[2])  # fmt: skip
-    gw = np.empty(3)
-    for r in range(3):
-        gw[r] = rot[r, 0] * gx + rot[r, 1] * gy + rot[r, 2] * gz
+    dist, gx, gy, gz = _sdf_gradient(scene.kind[o], prm[o, 0], prm[o, 1], prm[o, 2], lx, ly, lz)
+    wx = rot[0, 0] * gx + rot[0, 1] * gy + rot[0, 2] * gz
+    wy = rot[1, 0] * gx + rot[1, 1] * gy + rot[1, 2] * gz
+    wz = rot[2, 0] * gx + rot[2, 1] * gy + rot[2, 2] * gz
     for i in range(nq):  # each end moved by w_i x (end - p_i), weighted by the place
         full[i] = 0.0
         a0, a1, a2 = work[ax0 + 3 * i], work[ax0 + 3 * i + 1], work[ax0 + 3 * i + 2]
+        ox, oy, oz = work[pos0 + 3 * i], work[pos0 + 3 * i + 1], work[pos0 + 3 * i + 2]
         for end in range(2):
             if (end == 0 and i >= ja) or (end == 1 and i >= jb):
                 continue
-            pt = pa if end == 0 else pb
+            ex, ey, ez = (ax, ay, az) if end == 0 else (bx, by, bz)
             wgt = 1.0 - s if end == 0 else s
-            dx = pt[0] - work[pos0 + 3 * i]
-            dy = pt[1] - work[pos0 + 3 * i + 1]
-            dz = pt[2] - work[pos0 + 3 * i + 2]
+            dx, dy, dz = ex - ox, ey - oy, ez - oz
             cx, cy, cz = a1 * dz - a2 * dy, a2 * dx - a0 * dz, a0 * dy - a1 * dx
-            full[i] += wgt * (gw[0] * cx + gw[1] * cy + gw[2] * cz)
+            full[i] += wgt * (wx * cx + wy * cy + wz * cz)
     return dist - scene.radii[b]
 
 
@@ -807,11 +811,15 @@ def _set_object_row(
     tip: np.ndarray,
     work: np.ndarray,
     full: np.ndarray,
+    rot: np.ndarray,
+    cen: np.ndarray,
 ) -> float:
     """Table row ``m``: object row ``number`` (bone ``b`` out of object ``o`` at time
     ``t_s`` [s], its point at place ``s``) linearised at ``z``, ``-grad . q(z) <= g(z_now) -
-    grad . q(z_now)`` (``g`` in metres) over its segment's unknowns of every joint. Returns
-    ``g(z_now)`` [mm]."""
+    grad . q(z_now)`` (``g`` in metres) over its segment's unknowns of every joint (``rot``
+    (O, 3, 3), ``cen`` (O, 3): scratch for where the objects are then). Returns ``g(z_now)``
+    [mm]. Makes no array and calls nothing it does not inline: called a row an iteration,
+    it then counts no references."""
     nq = finger.axes.size
     nj = finger.free.size
     B = 3 * nj
@@ -820,7 +828,6 @@ def _set_object_row(
         finger.pair[1], unit, row, q,
     )  # fmt: skip
     _chain(q, 0, nj, finger, jac, tip, work)
-    rot, cen = scene.rot.copy(), scene.centre.copy()
     _pose_at(scene, o, t_s, rot, cen)
     value = _point_gradient(work, nq, o, b, s, scene, rot[o], cen[o], full)
     coupled = finger.couple == finger.couple
@@ -875,10 +882,11 @@ def linearised_object_rows(
     values = np.empty(m)
     row, q, work = np.zeros(6), np.zeros(nq), tip_work(finger)
     jac, tip, full = np.zeros((D, nj)), np.zeros(D), np.zeros(nq)
+    rot, cen = scene.rot.copy(), scene.centre.copy()
     for i in range(m):
         values[i] = _set_object_row(ri, rf, i, i, time_s[i], obj_bone[i, 0], obj_bone[i, 1],
                                     place[i], z, ts, h, finger, scene, unit, row, q, jac, tip,
-                                    work, full)  # fmt: skip
+                                    work, full, rot, cen)  # fmt: skip
     return values, ri, rf
 
 
@@ -950,6 +958,7 @@ def _object_region(
     and rate rows (candidates); the object rows linearised at ``z``, with their columns.
     Returns the tables, the working set's end and the rows."""
     n_b = _split_active(ri, rf, cols, ne, n_rows, oact, n_obj, ract)
+    rot, cen = scene.rot.copy(), scene.centre.copy()  # where each object is at a row's time
     need = n_b + n_obj + in_i.shape[0]
     if need > ri.shape[0]:
         ri, rf = _grow(ri, rf, need)
@@ -962,7 +971,7 @@ def _object_region(
         for i in range(n_obj):
             if oact[i] == want:
                 _set_object_row(ri, rf, m, i, ot[i], oi[i, 0], oi[i, 1], os[i], z, ts, h, finger,
-                                scene, unit, row, q, jac, tip, work, full)  # fmt: skip
+                                scene, unit, row, q, jac, tip, work, full, rot, cen)  # fmt: skip
                 m += 1
         for i in range(in_i.shape[0]):
             if ract[i] == want:

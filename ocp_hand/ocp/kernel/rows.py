@@ -10,7 +10,7 @@ import numpy as np
 
 from ..formulation import SIGN_ROW
 from ..spline import TIME_SCALE_S
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 from .linalg import _band_solve
 
 # status codes of solve_finger
@@ -61,7 +61,7 @@ def _grow(ri: np.ndarray, rf: np.ndarray, need: int) -> tuple[np.ndarray, np.nda
     return ri2, rf2
 
 
-@_jit
+@_jit_inline
 def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarray) -> None:
     """``out[0:6]``: weights of (q0, v0, a0, q1, v1, a1) in the ``order``-th derivative
     (segment time) at ``tau`` on a segment of length ``h`` (as :func:`spline.rows`)."""
@@ -85,7 +85,7 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
     out[5] *= h * h / scale
 
 
-@_jit
+@_jit_inline
 def spline_pose(
     z: np.ndarray,
     ts: np.ndarray,
@@ -109,7 +109,9 @@ def spline_pose(
     nj = free.size
     B = 3 * nj
     x = min(max(t_s / TIME_SCALE_S, ts[0]), ts[K - 1])
-    s = min(max(np.searchsorted(ts, x, side="right") - 1, 0), K - 2)
+    s = 0  # the last knot at or before x, the last segment at most (no call: see _basis_row)
+    while s < K - 2 and ts[s + 1] <= x:
+        s += 1
     _basis_row((x - ts[s]) / h[s], h[s], 0, unit, row)
     for c in range(fixed_q.size):
         q[c] = fixed_q[c]
