@@ -996,6 +996,18 @@ def _ball_in_the_way(rng, base, kf, first_key):
     return None if d[0, 0] < 0 else (ball, k, radius)
 
 
+def _balls_in_the_way(rng, base, kf, first_key, n):
+    """``n`` balls of :func:`_ball_in_the_way` in turn (those in the palm at rest passed
+    over): ``(ball, key frame, radius)`` each."""
+    placed = 0
+    while placed < n:
+        one = _ball_in_the_way(rng, base, kf, first_key)
+        if one is None:  # a ball in the palm: not these tests' case
+            continue
+        placed += 1
+        yield one
+
+
 def _index_poses(base, kf):
     fg = base.hand["index"]
     return fg, kf["index"].angles_rad(fg.fixed_deg, fg.rest_deg)
@@ -1031,12 +1043,7 @@ def test_the_compiled_key_frame_move_is_slsqps(tmp_path):
     rng = np.random.default_rng(2026)
     free = list(fg.free_joints())
     lo, hi = fg.lower_rad[free], fg.upper_rad[free]
-    compared = 0
-    while compared < 30:
-        one = _ball_in_the_way(rng, base, kf, 3)
-        if one is None:
-            continue
-        ball, k, _ = one
+    for compared, (ball, k, _) in enumerate(_balls_in_the_way(rng, base, kf, 3, 30)):
         q0 = q_all[k]
         dist = _Distances(fg, q0, free, (ball,), bone_radii(fg))
         assert dist._compiled is not None
@@ -1049,7 +1056,6 @@ def test_the_compiled_key_frame_move_is_slsqps(tmp_path):
         if ref.success and dist.value(ref.x).min() >= CLEARANCE_MM - 1e-6:
             assert mine <= theirs + 1e-9, (compared, mine, theirs)
             np.testing.assert_allclose(x, ref.x, rtol=0, atol=1e-5)
-        compared += 1
 
 
 def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_path):
@@ -1095,15 +1101,9 @@ def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_p
                 compared += 1
     base, kf_index = _index_only(tmp_path)
     fg, q_all = _index_poses(base, kf_index)
-    balls = 0
-    while balls < 20:
-        one = _ball_in_the_way(rng, base, kf_index, 3)
-        if one is None:
-            continue
-        ball, k, _ = one
+    for ball, k, _ in _balls_in_the_way(rng, base, kf_index, 3, 20):
         a, b = both("ball", fg, q_all[k], (ball,), bone_radii(fg), [], q_all[k - 1])
         assert type(a) is type(b) and np.array_equal(a, b), k
-        balls += 1
     assert compared >= 150
 
 
@@ -1318,13 +1318,7 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk, fast_pa
     base, kf = _index_only(tmp_path)
     rng = np.random.default_rng(1000 + chunk)
     compared, failed, apart = 0, [], []
-    placed = 0
-    while placed < 25:
-        one = _ball_in_the_way(rng, base, kf, 3)
-        if one is None:  # a ball in the palm: not this test's case
-            continue
-        ball = one[0]
-        placed += 1
+    for ball, _, _ in _balls_in_the_way(rng, base, kf, 3, 25):
         # IPOPT's own exchange costs seconds a case: tried on the first two failures only
         got = _fast_and_ipopt(replace(base, objects=(ball,)), kf, rescue=len(failed) < 2,
                               path=fast_path)  # fmt: skip
