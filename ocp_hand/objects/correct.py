@@ -400,6 +400,7 @@ def _correct_angles(
     previous: np.ndarray | None = None,
     times_s: tuple[float, float] | None = None,
     kernel: KernelScene | None = None,
+    free: list[int] | None = None,
 ) -> np.ndarray:
     """The pose nearest ``q0`` (free joints only) with every bone out of every object and
     each ``(object, bone)`` of ``pads`` on its surface, on the side of the objects that
@@ -409,8 +410,8 @@ def _correct_angles(
     (the key frame before's time and this one's) place a moving object; ``kernel``:
     :func:`kernel_scene` of the finger and the fixed objects, when the caller has it (the
     whole choice is then the compiled kernel's, :func:`_choose_compiled`; else
-    :func:`_choose`'s)."""
-    free = list(finger.free_joints())
+    :func:`_choose`'s); ``free``: the finger's free joints, when the caller has them."""
+    free = list(finger.free_joints()) if free is None else free
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
     mask = np.ones((len(objects), len(radii)), dtype=bool)
     for o, b in pads:
@@ -563,6 +564,7 @@ def correct_keyframes(
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
         reuse = _known_moves(known, finger, fkf)
         kernel = kernel_scene(finger, objects, radii)  # fixed closed-form objects: one for all
+        free = list(finger.free_joints())
         # every key frame's distances as given, in one call (a move changes only its own)
         given = (None if q_all is None else
                  object_distances(finger, q_all, objects, radii, fkf.time_s)[0])  # fmt: skip
@@ -608,7 +610,7 @@ def correct_keyframes(
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if q_all is not None and angles is not None:
                 q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span,
-                                    kernel)  # fmt: skip
+                                    kernel, free)  # fmt: skip
                 q_all[i] = q
                 moved_deg = float(np.degrees(np.abs(q - q0)).max())
                 ends = _fingertips(finger, np.stack([q, q0]))
@@ -669,27 +671,35 @@ def _known_moves(
         done.angles_rad(finger.fixed_deg, finger.rest_deg) if done.angles_deg is not None else None
     )
     records = {c.time_s: c for c in known.report.corrections if c.finger == fkf.finger}
+    pairs = [(i, where[float(t)]) for i, t in enumerate(fkf.time_s) if float(t) in where]
+    if not pairs:
+        return {}
+    now, then = np.array([i for i, _ in pairs]), np.array([j for _, j in pairs])
+    same = _same_rows(old.angles_deg, fkf.angles_deg, then, now) & _same_rows(
+        old.tip_mm, fkf.tip_mm, then, now
+    )
     out = {}
-    for i, t in enumerate(fkf.time_s):
-        j = where.get(float(t))
-        if j is None or not _same_row(old.angles_deg, fkf.angles_deg, j, i):
-            continue
-        if not _same_row(old.tip_mm, fkf.tip_mm, j, i):
-            continue
+    for i, j in zip(now[same].tolist(), then[same].tolist(), strict=True):
         if q_done is None and fkf.angles_deg is not None:
             continue
         q = q_done[j] if q_done is not None else np.zeros(0)
         row = None if done.angles_deg is None else done.angles_deg[j]
         tip = None if done.tip_mm is None else done.tip_mm[j]
-        out[i] = (q, row, tip, records.get(float(t)))
+        out[i] = (q, row, tip, records.get(float(fkf.time_s[i])))
     return out
 
 
-def _same_row(a: np.ndarray | None, b: np.ndarray | None, j: int, i: int) -> bool:
-    """Whether row ``j`` of ``a`` equals row ``i`` of ``b`` (both absent: equal)."""
+def _same_rows(
+    a: np.ndarray | None, b: np.ndarray | None, j: np.ndarray, i: np.ndarray
+) -> np.ndarray:
+    """Whether each row ``j[k]`` of ``a`` equals row ``i[k]`` of ``b``, NaN equal to NaN
+    (both absent: all equal; one absent: none)."""
     if a is None or b is None:
-        return a is None and b is None
-    return bool(np.array_equal(a[j], b[i], equal_nan=True))
+        return np.full(i.size, a is None and b is None)
+    x, y = a[j], b[i]
+    if x.shape != y.shape:
+        return np.zeros(i.size, dtype=bool)
+    return np.all((x == y) | (np.isnan(x) & np.isnan(y)), axis=1)
 
 
 def _angles_row(finger: Finger, fkf: FingerKeyFrames, q: np.ndarray, row: np.ndarray) -> np.ndarray:
