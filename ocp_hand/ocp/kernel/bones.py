@@ -9,11 +9,11 @@ from math import cos, sin
 
 import numpy as np
 
-from ._jit import _jit, _jit_inline
+from ._jit import _jit
 from .rows import spline_pose
 
 
-@_jit_inline
+@_jit
 def _pose_points(
     q: np.ndarray,
     axes: np.ndarray,

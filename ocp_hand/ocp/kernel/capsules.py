@@ -26,7 +26,7 @@ SHAPE_KINDS = {"sphere": SPHERE, "capsule": CAPSULE, "cylinder": CYLINDER, "box"
 _INV_PHI = (sqrt(5.0) - 1.0) / 2.0
 
 
-@_jit_inline
+@_jit
 def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: float) -> float:
     """The shape's signed distance [mm] at the point (x, y, z) of its frame (as
     :mod:`ocp_hand.objects.shapes`), its dimensions ``p0``, ``p1``, ``p2`` [mm] as
@@ -48,7 +48,7 @@ def _sdf_of(kind: int, p0: float, p1: float, p2: float, x: float, y: float, z: f
     return sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
 
 
-@_jit_inline
+@_jit
 def _dims(prm: np.ndarray) -> tuple[float, float, float]:
     """The dimensions ``prm`` (up to 3,) [mm] as three scalars (0 for those it lacks)."""
     return (
@@ -58,7 +58,7 @@ def _dims(prm: np.ndarray) -> tuple[float, float, float]:
     )
 
 
-@_jit_inline
+@_jit
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
@@ -253,7 +253,7 @@ def _convex_place(
     return _best_of(kind, dims, seg, mid, lo, hi)
 
 
-@_jit_inline
+@_jit
 def _closed_place(
     kind: int,
     p0: float,

@@ -128,7 +128,7 @@ def _pose_at(scene: ObjectArgs, o: int, t_s: float, rot: np.ndarray, cen: np.nda
         rot[o, r, 2] = k0 * e02 + k1 * e12 + k2 * e22
 
 
-@_jit_inline
+@_jit
 def _in_object_frame(
     ax: float,
     ay: float,
@@ -577,7 +577,7 @@ def _add_rows(
     return ot, oi, os, oact, n_obj
 
 
-@_jit_inline
+@_jit
 def _point_gradient(
     work: np.ndarray,
     nq: int,

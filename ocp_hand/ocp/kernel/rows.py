@@ -85,7 +85,7 @@ def _basis_row(tau: float, h: float, order: int, unit: np.ndarray, out: np.ndarr
     out[5] *= h * h / scale
 
 
-@_jit_inline
+@_jit
 def spline_pose(
     z: np.ndarray,
     ts: np.ndarray,
