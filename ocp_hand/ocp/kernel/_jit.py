@@ -101,8 +101,19 @@ class KernelDispatcher(CPUDispatcher):
 
 def _jit(fn: F) -> F:
     """Compiled by numba (cached on disk under the package stamp), releasing the
-    interpreter lock while it runs; ``fn.py_func`` is the plain Python (the tests run
-    both). With ``NUMBA_DISABLE_JIT`` set, ``fn`` itself."""
+    interpreter lock while it runs, with numpy's error model (a float division by zero
+    gives inf or NaN, which the solvers' finiteness checks take, instead of raising);
+    ``fn.py_func`` is the plain Python (the tests run both). With ``NUMBA_DISABLE_JIT``
+    set, ``fn`` itself.
+
+    A compiled function counts a reference on entry, and drops it on return, for each
+    array it takes (each of a named tuple's) that it uses past a call it makes to a
+    compiled function not inlined, or past an array it makes, and for the arrays of a
+    named tuple it passes to a function it inlines; once a call of it, however many calls
+    it makes (numba checks each call's status, and its pruning of the counts gives up
+    there). A function that calls nothing and makes no array counts nothing: the kernel's
+    most called functions are such leaves (counted with a debugger's breakpoints on
+    ``NRT_incref`` and ``NRT_decref``, ``docs/optimisation.md``)."""
     return _compiled(fn, "never")
 
 

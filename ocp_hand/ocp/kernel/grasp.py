@@ -244,10 +244,10 @@ def _bone_depth_at(
 ) -> tuple[float, float]:
     """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s`` [s]
     of the splines ``z`` (the bones' ends into ``pts``, by :func:`~.rows.spline_pose` and
-    :func:`~.bones._pose_points`; the object at ``rot[o]``, ``cen[o]``). The finger's and
-    the scene's arrays one by one, not their named tuples: a named tuple passed to a
-    compiled call costs a reference count for each of its arrays (measured on a search's
-    300 samples: 0.25 against 0.38 ms with the tuples)."""
+    :func:`~.bones._pose_points`; the object at ``rot[o]``, ``cen[o]``). Inlined into
+    :func:`_worst_time`'s steps; the finger's and the scene's arrays one by one, not their
+    named tuples: a function inlined with a named tuple counts a reference for each of its
+    arrays (see :mod:`~ocp_hand.ocp.kernel._jit`)."""
     spline_pose(z, ts, h, t_s, free, fixed_q, couple, pip, dip, unit, row, q)
     _pose_points(q, axes, signs, offsets, base, tip_offset, owned, R, p, pts)
     return _segment_depth(pts, b, rot, cen, o, kind, prm, radius, settings)
