@@ -574,6 +574,27 @@ def test_the_kernels_parts_compile_in_processes_of_their_own():
     assert warmup._compile_apart(2) == len(warmup.WORKLOADS)
 
 
+@pytest.mark.slow
+def test_the_kernels_workload_runs_every_entry_point(monkeypatch):
+    """Every entry point of the kernel (``ENTRY_POINTS``, what the cache check reads) is
+    called by the workload ``prepare_kernel`` compiles: else the cache never looks current
+    after ``ocp-hand compile`` and every start announces a compile."""
+    from ocp_hand.ocp import compiled
+
+    kernel = compiled.kernel_module()
+    calls = dict.fromkeys(warmup.ENTRY_POINTS, 0)
+    for name in warmup.ENTRY_POINTS:
+        entry = getattr(kernel, name)
+
+        def counted(*args, _entry=entry, _name=name, **kwargs):
+            calls[_name] += 1
+            return _entry(*args, **kwargs)
+
+        monkeypatch.setattr(kernel, name, counted)
+    warmup._workload()
+    assert [n for n, c in calls.items() if not c] == []
+
+
 def test_sizing_refuses_in_the_library_too():
     with pytest.raises(InputError, match="past the limit of 5"):
         sizing.check_request(6, 0, "6 rows", max_rows=5, memory=10**12)

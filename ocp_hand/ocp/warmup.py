@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from ..objects.correct import correct_keyframes
 from ..objects.distance import segment_signed_distance
-from ..objects.scene import bone_segments
+from ..objects.scene import ObjectPath, bone_segments
 from ..objects.shapes import Cylinder
 from ..options import OcpOptions
 from ..synth import builtin_problem, glove_noise, grasp_stream
@@ -120,8 +121,8 @@ def _spatial_workload() -> None:
     """The 3D hand's paths and the objects': the handrail power grasp cold and warm from
     new glove noise (its key frames moved out of the cylinder and onto it, the
     straight-path checks, the 3D solve, the object rows' exchange), a 3D finger's bones
-    at poses and at spline times, and a capsule's distance to each closed-form shape (one
-    compile serves every shape)."""
+    at poses and at spline times, a capsule's distance to each closed-form shape (one
+    compile serves every shape), and the key frames' moves out of a moving object."""
     problem, kf = builtin_problem("handrail_power_grasp_3d")
     solver = OcpSolver(problem, replace(problem.ocp, kernel="numba"))
     sol = solver.solve(kf)
@@ -130,6 +131,13 @@ def _spatial_workload() -> None:
     a, b = spline_bones(part.form, part.z, np.linspace(*kf.span_s, 5))
     bone_segments(part.form.finger, np.zeros((2, len(part.form.finger.joints))))
     segment_signed_distance(Cylinder(16.5, 80.0), a, b, 8.0)
+    # a moving object's key frames (each start's move compiled, one at a time): the rail
+    # carried 1 mm along its axis over the grasp
+    rail = problem.objects[0]
+    end = (rail.position_mm[0], rail.position_mm[1], rail.position_mm[2] + 1.0)
+    path = ObjectPath(kf.span_s, (rail.position_mm, end), (rail.rotation_deg, rail.rotation_deg))
+    correct_keyframes(problem.hand, kf, (replace(rail, path=path),), problem.contacts,
+                      problem.phalanx_radius_mm)  # fmt: skip
 
 
 WORKLOADS: dict[str, Callable[[], None]] = {
