@@ -589,6 +589,44 @@ def test_the_compiled_bones_on_the_spline_are_the_formulations(handrail, couple)
         np.testing.assert_allclose(b, pts[:, 1:], rtol=0, atol=1e-11)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("couple", [None, 0.8])
+def test_the_compiled_fingertips_and_jacobians_are_the_formulations(handrail, couple):
+    """The fingertips and Jacobians at the fingertip key frames by the compiled chain (what
+    the object exchange's held values take, :func:`~ocp_hand.ocp.kernel.knot_tips`) equal
+    the formulation's numpy ones, in the equality's coordinates and the free joints, with
+    and without the coupling; the held values from them are the same; and the fingertips of
+    whole poses (:func:`~ocp_hand.objects.scene.fingertips`) are the model's."""
+    from ocp_hand.objects.scene import fingertips
+    from ocp_hand.ocp import build
+    from ocp_hand.ocp.kernel import FingerArgs, knot_tips
+
+    problem, kf = handrail
+    problem = replace(problem, objects=(), contacts=(),
+                      ocp=replace(problem.ocp, couple_dip_pip=couple))  # fmt: skip
+    solver = build(problem)
+    sol = solver.solve(kf)
+    rng = np.random.default_rng(5)
+    for name in problem.hand.names:
+        f = sol.fingers[name]
+        form = f.form
+        inputs = solver.kernel_inputs(form)
+        assert inputs is not None
+        z = f.z + rng.normal(0.0, 0.05, f.z.size)  # off the answer: bounds and all
+        keys = np.ascontiguousarray(form.tip_keys, dtype=np.int64)
+        tips, jac = knot_tips(z, keys, form.nj, FingerArgs(*inputs.finger))
+        ref_tips, ref_jac = form.tips_and_jacobians(z)
+        np.testing.assert_allclose(tips, ref_tips, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(jac, ref_jac, rtol=0, atol=1e-11)
+        np.testing.assert_array_equal(form.held_values(z, jac), form.held_values(z))
+        q = rng.uniform(
+            form.finger.lower_rad, form.finger.upper_rad, (20, form.finger.lower_rad.size)
+        )
+        np.testing.assert_allclose(
+            fingertips(form.finger, q), form.finger.tip(q), rtol=0, atol=1e-11
+        )
+
+
 def _distances_at_keyframes(problem, kf):
     from ocp_hand.objects import bone_distances, bone_radii
 
@@ -1059,27 +1097,34 @@ def test_the_compiled_key_frame_move_is_slsqps(tmp_path):
 
 
 def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_path):
-    """A key frame's move chosen whole in the compiled kernel (``kernel.moves.choose_move``,
-    what ``_correct_angles`` asks for fixed closed-form objects) against the same choice
-    made start by start in Python (``_choose``: each start's compiled move, then its
-    feasibility and rank in numpy): the same pose, bit for bit, or the same error, on every
-    key frame of the handrail grasp with glove noise (its contact pads on the rail) and on
-    key frames inside 20 random balls, each ranked against the key frame before it."""
+    """A key frame's move chosen whole in the compiled kernel (``kernel.moves.choose_move``
+    through ``correct_poses_flat``, what ``correct_keyframes`` asks for fixed closed-form
+    objects) against the same choice made start by start in Python (``_choose``: each
+    start's compiled move, then its feasibility and rank in numpy): the same pose, bit for
+    bit, or the same error, on every key frame of the handrail grasp with glove noise (its
+    contact pads on the rail) and on key frames inside 20 random balls, each ranked against
+    the key frame before it."""
     from ocp_hand.errors import InputError
     from ocp_hand.objects import bone_names, bone_radii
-    from ocp_hand.objects.correct import _correct_angles, kernel_scene
+    from ocp_hand.objects.correct import _correct_angles, _move_poses, kernel_scene
     from ocp_hand.synth import builtin_problem, glove_noise
 
     def both(where, fg, q0, objects, radii, pads, previous):
         kernel = kernel_scene(fg, objects, radii)
         assert kernel is not None
+        free = list(fg.free_joints())
+        q_all = np.stack([q0] if previous is None else [previous, q0])
         out = []
-        for k in (kernel, None):
-            try:
-                out.append(_correct_angles(where, fg, q0, objects, radii, pads, previous,
-                                           None, k))  # fmt: skip
-            except InputError as exc:
-                out.append(str(exc))
+        try:
+            _move_poses(fg, q_all, [(len(q_all) - 1, where, pads, 0.0, "")], objects, radii,
+                        np.arange(len(q_all), dtype=float), kernel, free)  # fmt: skip
+            out.append(q_all[-1])
+        except InputError as exc:
+            out.append(str(exc))
+        try:
+            out.append(_correct_angles(where, fg, q0, objects, radii, pads, previous))
+        except InputError as exc:
+            out.append(str(exc))
         return out
 
     problem, kf = builtin_problem("handrail_power_grasp_3d")
@@ -1105,6 +1150,57 @@ def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_p
         a, b = both("ball", fg, q_all[k], (ball,), bone_radii(fg), [], q_all[k - 1])
         assert type(a) is type(b) and np.array_equal(a, b), k
     assert compared >= 150
+
+
+@pytest.mark.parametrize("name", ["handrail_power_grasp_3d", "sphere_pinch_3d"])
+def test_a_finger_s_key_frames_moved_in_one_compiled_call_are_moved_one_by_one(monkeypatch, name):
+    """A finger's key frames moved in one call of the compiled kernel
+    (``kernel.moves.correct_poses_flat``, what ``correct_keyframes`` asks for fixed
+    closed-form objects) against the same moves made key frame by key frame in Python
+    (``_correct_angles``: its starts, each start's compiled move, its feasibility and rank
+    in numpy, the key frame before as moved): the same key frames and the same report, bit
+    for bit, on the shipped problems with fixed objects with glove noise of 0 to 4.5 deg,
+    each correction reusing the one before's moves."""
+    import ocp_hand.objects.correct as correct
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+    from ocp_hand.synth import glove_noise
+
+    def one_by_one(finger, q_all, moves, objects, radii, time_s, kernel, free):
+        assert kernel is not None  # fixed closed-form objects: the compiled call's case
+        for i, where, pads, _, _ in moves:
+            q_all[i] = correct._correct_angles(where, finger, q_all[i].copy(), objects, radii,
+                                               pads, q_all[i - 1] if i else None, None,
+                                               free)  # fmt: skip
+
+    problem = load_problem(ROOT / "problems" / f"{name}.toml")
+    kf = load_keyframes(problem)
+    rng = np.random.default_rng(11)
+    sets = [kf if k % 3 == 0 else glove_noise(kf, problem.hand, rng, 0.5 * k) for k in range(10)]
+
+    def corrections():
+        out, known = [], None
+        for kk in sets:
+            moved, report = correct.correct_keyframes(
+                problem.hand, kk, problem.objects, problem.contacts,
+                problem.phalanx_radius_mm, known=known,
+            )  # fmt: skip
+            out.append((moved, report))
+            known = correct.MovedKeyFrames(kk, moved, report)
+        return out
+
+    whole = corrections()
+    monkeypatch.setattr(correct, "_move_poses", one_by_one)
+    single = corrections()
+    moved_any = 0
+    for (a, ra), (b, rb) in zip(whole, single, strict=True):
+        assert ra == rb
+        moved_any += len(ra.corrections)
+        for f in problem.hand.names:
+            for x, y in ((a[f].angles_deg, b[f].angles_deg), (a[f].tip_mm, b[f].tip_mm)):
+                assert (x is None) == (y is None)
+                assert x is None or np.array_equal(x, y, equal_nan=True), f
+    assert moved_any >= 20
 
 
 def test_deep_key_frames_are_moved_out_on_the_side_the_finger_came_from(tmp_path):

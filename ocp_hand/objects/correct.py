@@ -43,6 +43,7 @@ from .scene import (
     bone_segments,
     compiled_chain,
     compiled_scene,
+    fingertips,
     object_distances,
 )
 
@@ -361,35 +362,6 @@ def _move_compiled(
     return np.clip(x, lo, hi), int(status)
 
 
-def _choose_compiled(
-    kernel: KernelScene,
-    free: list[int],
-    q0: np.ndarray,
-    x0: np.ndarray,
-    starts: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    pad: np.ndarray,
-    previous: np.ndarray | None,
-) -> tuple[np.ndarray, bool, int]:
-    """:func:`_correct_angles`'s choice among the moves from ``starts`` (m, n) in one call
-    of the compiled kernel (:func:`~ocp_hand.ocp.kernel.moves.choose_move`: the same moves,
-    feasibility and ranking, for fixed objects): the free joints' angles, whether one was
-    feasible, and the first start's status."""
-    from ..ocp.kernel import choose_move_flat
-
-    before = np.zeros(0) if previous is None else np.ascontiguousarray(previous, dtype=float)
-    x, found, status = choose_move_flat(
-        np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(x0, dtype=float),
-        np.ascontiguousarray(starts, dtype=float), np.asarray(free, dtype=np.int64),
-        np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
-        *kernel, np.ascontiguousarray(pad, dtype=np.bool_), before, PATH_SAMPLES,
-        PATH_DEPTH_MM, CLEARANCE_MM, MOVE_ITERATIONS, STALL_STEP_RAD, CLEAR_TOL_MM,
-        CONTACT_TOL_MM,
-    )  # fmt: skip
-    return x, bool(found), int(status)
-
-
 def _correct_angles(
     where: str,
     finger: Finger,
@@ -399,7 +371,6 @@ def _correct_angles(
     pads: list[tuple[int, int]],
     previous: np.ndarray | None = None,
     times_s: tuple[float, float] | None = None,
-    kernel: KernelScene | None = None,
     free: list[int] | None = None,
 ) -> np.ndarray:
     """The pose nearest ``q0`` (free joints only) with every bone out of every object and
@@ -407,10 +378,10 @@ def _correct_angles(
     the key frame before it (``previous``, its pose as moved) is on: of the poses found,
     those whose straight path in joint space from ``previous`` goes no deeper into an
     object than :data:`PATH_DEPTH_MM` come first (the least change among them). ``times_s``
-    (the key frame before's time and this one's) place a moving object; ``kernel``:
-    :func:`kernel_scene` of the finger and the fixed objects, when the caller has it (the
-    whole choice is then the compiled kernel's, :func:`_choose_compiled`; else
-    :func:`_choose`'s); ``free``: the finger's free joints, when the caller has them."""
+    (the key frame before's time and this one's) place a moving object; ``free``: the
+    finger's free joints, when the caller has them. The choice is :func:`_choose`'s (the
+    compiled kernel's for a whole finger among fixed closed-form objects,
+    :func:`_move_poses`, makes the same, tested)."""
     free = list(finger.free_joints()) if free is None else free
     lo, hi = finger.lower_rad[free], finger.upper_rad[free]
     mask = np.ones((len(objects), len(radii)), dtype=bool)
@@ -424,21 +395,65 @@ def _correct_angles(
     starts = [x0, 0.5 * (lo + hi), np.clip(q0[free] * 0.0, lo, hi), lo, hi]
     if previous is not None:
         starts.insert(1, np.clip(previous[free], lo, hi))
-    if kernel is not None:
-        x, found, status = _choose_compiled(kernel, free, q0, x0, np.stack(starts), lo, hi,
-                                            ~mask, previous)  # fmt: skip
-        best, message = (x if found else None), MOVE_MESSAGES[status]
-    else:
-        best, message = _choose(finger, q0, free, starts, lo, hi, mask, pads, objects, radii,
-                                previous, times_s)  # fmt: skip
+    best, message = _choose(finger, q0, free, starts, lo, hi, mask, pads, objects, radii,
+                            previous, times_s)  # fmt: skip
     if best is None:
-        raise InputError(
-            f"{where}: cannot be moved out of the objects{' onto its contact' if pads else ''} "
-            f"within the joint bounds ({message})"
-        )
+        raise _cannot_move(where, pads, message)
     q = q0.copy()
     q[free] = best
     return q
+
+
+def _cannot_move(where: str, pads: list[tuple[int, int]], message: str) -> InputError:
+    """The error of a key frame that no pose within the bounds takes out (``message``: how
+    the move from the key frame itself ended)."""
+    onto = " onto its contact" if pads else ""
+    return InputError(
+        f"{where}: cannot be moved out of the objects{onto} within the joint bounds ({message})"
+    )
+
+
+def _move_poses(
+    finger: Finger,
+    q_all: np.ndarray,
+    moves: list[tuple[int, str, list[tuple[int, int]], float, str]],
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    time_s: np.ndarray,
+    kernel: KernelScene | None,
+    free: list[int],
+) -> None:
+    """The poses ``q_all`` (K, n_joints) [rad] of the key frames ``moves`` (index, where,
+    pads, ...) moved in turn, in place (:func:`_correct_angles` of each, from the key frame
+    before as moved): for fixed closed-form objects (``kernel``, :func:`kernel_scene`) in
+    one call of the compiled kernel (:func:`~ocp_hand.ocp.kernel.moves.correct_poses_flat`,
+    the same choices), else key frame by key frame."""
+    if not moves:
+        return
+    if kernel is None:
+        for i, where, pads, _, _ in moves:
+            span = (float(time_s[i - 1]) if i else float(time_s[i]), float(time_s[i]))
+            q_all[i] = _correct_angles(where, finger, q_all[i].copy(), objects, radii, pads,
+                                       q_all[i - 1] if i else None, span, free)  # fmt: skip
+        return
+    from ..ocp.kernel import correct_poses_flat
+
+    need = np.zeros(q_all.shape[0], dtype=np.bool_)
+    on = np.zeros((q_all.shape[0], len(objects), radii.size), dtype=np.bool_)
+    for i, _, pads, _, _ in moves:
+        need[i] = True
+        for o, b in pads:
+            on[i, o, b] = True
+    lo, hi = finger.lower_rad[free], finger.upper_rad[free]
+    assert q_all.flags.c_contiguous and q_all.dtype == np.float64  # moved in place
+    k, status = correct_poses_flat(
+        q_all, need, on, np.asarray(free, dtype=np.int64), np.ascontiguousarray(lo),
+        np.ascontiguousarray(hi), *kernel, PATH_SAMPLES, PATH_DEPTH_MM, CLEARANCE_MM,
+        MOVE_ITERATIONS, STALL_STEP_RAD, CLEAR_TOL_MM, CONTACT_TOL_MM,
+    )  # fmt: skip
+    if k >= 0:
+        where, pads = next((w, p) for i, w, p, _, _ in moves if i == k)
+        raise _cannot_move(where, pads, MOVE_MESSAGES[status])
 
 
 def _choose(
@@ -522,13 +537,6 @@ def _choose(
     return best, message
 
 
-def _fingertips(finger: Finger, q: np.ndarray) -> np.ndarray:
-    """The fingertips (n, 3) [mm] at poses ``q`` (n, n_joints) [rad]: the distal bone's
-    end (:func:`~.scene.bone_segments`, the kernel's chain, tested equal to
-    :meth:`~ocp_hand.model.Finger.tip`)."""
-    return bone_segments(finger, q)[1][:, -1]
-
-
 def correct_keyframes(
     hand: Hand,
     keyframes: KeyFrames,
@@ -568,6 +576,8 @@ def correct_keyframes(
         # every key frame's distances as given, in one call (a move changes only its own)
         given = (None if q_all is None else
                  object_distances(finger, q_all, objects, radii, fkf.time_s)[0])  # fmt: skip
+        moves: list[tuple[int, str, list[tuple[int, int]], float, str]] = []
+        deep_at: tuple[int, float, str] | None = None  # the first key frame too deep to move
         for i, t in enumerate(fkf.time_s):
             checked += 1
             if i in reuse:  # moved as before
@@ -582,53 +592,56 @@ def correct_keyframes(
                     inside += record.depth_mm > 0
                     deepest = max(deepest, record.depth_mm)
                 continue
-            where = f"{keyframes.source}: {f} key frame at {t:g} s"
             pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
                     if t >= c.from_s - 1e-9]  # fmt: skip
-            span = (float(fkf.time_s[i - 1]) if i else float(t), float(t))
-            if q_all is not None:
-                q0 = q_all[i].copy()
-                previous = q_all[i - 1] if i else None  # as moved
-                assert given is not None
+            if given is not None:
                 d = given[:, i]
             else:
                 assert tips is not None
                 d = np.array([[o.signed_distance(tips[i], t) - radii[-1]] for o in objects])
             depth = float(max(-d.min(), 0.0))
+            deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if depth > 0:
                 inside += 1
                 deepest = max(deepest, depth)
                 if strict_mm is not None and depth > strict_mm:
-                    o = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
-                    raise InputError(
-                        f"{where}: {depth:.3g} mm inside {o}, more than --strict allows "
-                        f"({strict_mm:g} mm)"
-                    )
-            on_surface = all(abs(d[o, b]) <= CONTACT_TOL_MM for o, b in pads)
-            if depth <= 0 and on_surface:
+                    deep_at = (i, depth, deep_obj)  # raised once the key frames before moved
+                    break
+            if depth <= 0 and all(abs(d[o, b]) <= CONTACT_TOL_MM for o, b in pads):
                 continue  # clear of every object, and every pad already on its surface
-            deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
-            if q_all is not None and angles is not None:
-                q = _correct_angles(where, finger, q0, objects, radii, pads, previous, span,
-                                    kernel, free)  # fmt: skip
-                q_all[i] = q
-                moved_deg = float(np.degrees(np.abs(q - q0)).max())
-                ends = _fingertips(finger, np.stack([q, q0]))
+            moves.append((i, f"{keyframes.source}: {f} key frame at {t:g} s", pads, depth,
+                          deep_obj))  # fmt: skip
+        if q_all is not None and angles is not None:
+            q_given = q_all.copy()
+            _move_poses(finger, q_all, moves, objects, radii, fkf.time_s, kernel, free)
+            for i, _, pads, depth, deep_obj in moves:
+                moved_deg = float(np.degrees(np.abs(q_all[i] - q_given[i])).max())
+                ends = fingertips(finger, np.stack([q_all[i], q_given[i]]))
                 tip_move = float(np.linalg.norm(ends[0] - ends[1]))
-                angles[i] = _angles_row(finger, fkf, q, angles[i])
+                angles[i] = _angles_row(finger, fkf, q_all[i], angles[i])
                 if tips is not None:  # angles and targets both: the target follows the pose
                     tips[i] = ends[0][: tips.shape[1]]
-            else:
-                assert tips is not None
+                if tip_move > 0 or moved_deg > 0 or depth > 0:
+                    obj = deep_obj if depth > 0 else names[pads[0][0]]
+                    corrections.append(Correction(f, float(fkf.time_s[i]), depth, obj,
+                                                  moved_deg, tip_move, bool(pads)))  # fmt: skip
+        else:
+            assert tips is not None
+            for i, _, pads, depth, deep_obj in moves:
+                t = float(fkf.time_s[i])
                 new = _move_point(tips[i], objects, float(radii[-1]),
-                                  [names[o] for o, _ in pads], float(t))  # fmt: skip
-                moved_deg, tip_move = 0.0, float(np.linalg.norm(new - tips[i]))
+                                  [names[o] for o, _ in pads], t)  # fmt: skip
+                tip_move = float(np.linalg.norm(new - tips[i]))
                 tips[i] = new
-            if tip_move > 0 or moved_deg > 0 or depth > 0:
-                obj = deep_obj if depth > 0 else names[pads[0][0]]
-                corrections.append(
-                    Correction(f, float(t), depth, obj, moved_deg, tip_move, bool(pads))
-                )
+                if tip_move > 0 or depth > 0:
+                    obj = deep_obj if depth > 0 else names[pads[0][0]]
+                    corrections.append(Correction(f, t, depth, obj, 0.0, tip_move, bool(pads)))
+        if deep_at is not None:
+            i, depth, o = deep_at
+            raise InputError(
+                f"{keyframes.source}: {f} key frame at {fkf.time_s[i]:g} s: {depth:.3g} mm "
+                f"inside {o}, more than --strict allows ({strict_mm:g} mm)"
+            )
         fingers[f] = replace(fkf, angles_deg=angles, tip_mm=tips)
         if q_all is not None:
             again = [k for k in range(len(fkf.time_s) - 1) if not (k in reuse and k + 1 in reuse)]

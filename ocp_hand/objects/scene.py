@@ -328,6 +328,12 @@ def bone_segments(finger: Finger, q_rad: np.ndarray) -> tuple[np.ndarray, np.nda
     return pts[:, :-1], pts[:, 1:]
 
 
+def fingertips(finger: Finger, q_rad: np.ndarray) -> np.ndarray:
+    """The fingertips (n, dim) [mm] at angles ``q_rad`` (n, n_joints): the distal bone's
+    end (:func:`bone_segments`; :meth:`~ocp_hand.model.Finger.tip`'s, tested equal)."""
+    return bone_segments(finger, q_rad)[1][:, -1]
+
+
 def bone_distances(
     finger: Finger,
     q_rad: np.ndarray,
@@ -585,6 +591,7 @@ __all__ = [
     "compiled_chain",
     "compiled_scene",
     "ends_distances",
+    "fingertips",
     "object_distances",
     "parse_contacts",
     "parse_objects",

@@ -25,6 +25,7 @@ from numpy.linalg import LinAlgError
 
 from ..keyframes import FingerKeyFrames
 from ..model import Finger
+from ..objects.scene import fingertips
 from ..options import OcpOptions
 from . import banded
 from .conditioning import FingerKeys
@@ -372,7 +373,7 @@ class KernelRun:
             else FingerKeys(
                 self.time_s,
                 self.q_key,
-                self.tips if self.finger.dim == 2 else self.finger.tip(self.q_key),
+                self.tips if self.finger.dim == 2 else fingertips(self.finger, self.q_key),
                 self.pinned,
             ),
             self.options,

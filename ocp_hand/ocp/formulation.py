@@ -628,8 +628,10 @@ class FingerFormulation:
             return np.zeros((0, 4), dtype=int), np.zeros((0, 2))
         return np.vstack(keys), np.vstack(worst)
 
-    def held_values(self, z: np.ndarray) -> np.ndarray:
-        """Which knots' values (K, nj) their key frames' equalities hold at ``z``: every
+    def held_values(self, z: np.ndarray, jacobians: np.ndarray | None = None) -> np.ndarray:
+        """Which knots' values (K, nj) their key frames' equalities hold at ``z``
+        (``jacobians``: the fingertip Jacobians there, (K_tip, D, nj) [mm/rad], where the
+        caller has them, else :meth:`tips_and_jacobians`'s): every
         joint of a pinned key frame; at a fingertip key frame, each joint the fingertip
         Jacobian's null space leaves out (its part of that space's unit directions below
         :data:`~ocp_hand.ocp.tolerances.HELD_TOL`: a 3D finger's abduction, which alone
@@ -647,7 +649,7 @@ class FingerFormulation:
             1.0,
             np.where(np.abs(q - self.hi) <= ON_BOUND_RAD, -1.0, 0.0),
         )  # (K_tip, nj): +1 on the lower bound, -1 on the upper, 0 inside
-        _, jac = self.tips_and_jacobians(z)
+        jac = self.tips_and_jacobians(z)[1] if jacobians is None else jacobians
         _, sv, vt = np.linalg.svd(jac)  # vt: (K_tip, nj, nj)
         rank = (sv > sv[:, :1] * 1e-10).sum(axis=1)
         in_null = np.arange(self.nj)[None, :] >= rank[:, None]  # vt's rows: the free directions

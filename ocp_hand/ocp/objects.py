@@ -534,13 +534,10 @@ def contact_rate_rows(
     q = np.clip(form.q_glove[[k for k, _, _ in knots]], form.lo, form.hi)  # the pinned poses
     t_knot = form.keys.time_s[[k for k, _, _ in knots]]
     poses = form.full_angles(q)
-    d_place = [
-        object_distances(form.finger, poses[i : i + 1], objects[o : o + 1], radii, t_knot[i:][:1])
-        for i, (_, o, _) in enumerate(knots)
-    ]
+    place = object_distances(form.finger, poses, objects, radii, t_knot)[1]  # (O, n, S)
     rows = ObjectRows()
     for i, (k, o, b) in enumerate(knots):  # each pad's deepest point, at its pinned pose
-        rows.add(float(form.keys.time_s[k]), o, b, float(d_place[i][1][0, 0, b]))
+        rows.add(float(form.keys.time_s[k]), o, b, float(place[o, i, b]))
     grad = _pad_gradients(form, poses, knots, t_knot, objects, radii)
     if grad is None:
         _, grad = row_gradients(form, q, rows, objects, radii)
@@ -782,7 +779,7 @@ def kernel_exchange(
     compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.solve_objects`), from ``z0`` (its
     contact knots pinned) and the bound rows ``points``: the same rows, their gradients
     analytic."""
-    from .kernel import BoundArgs, FingerArgs, KeyRows, SplineTables, solve_objects
+    from .kernel import BoundArgs, FingerArgs, KeyRows, SplineTables, knot_tips, solve_objects
 
     t0 = time.perf_counter()
     pinned = pinned_at_contacts(form, objects, contacts)
@@ -800,10 +797,12 @@ def kernel_exchange(
     scene = compiled_scene(objects, radii, chain_arrays(chain)[5], paths=True)
     assert scene is not None  # closed-form shapes only (kernel_takes)
     max_iter = int(form.options.max_iter or 200)
+    finger = FingerArgs(*kernel.finger)
+    held = pinned.held_values(z, knot_tips(z, tip_keys, pinned.nj, finger)[1])
     out = solve_objects(
         z, np.ascontiguousarray(pinned.g, dtype=float), shape.factor, shape.value_columns, keys,
-        FingerArgs(*kernel.finger), pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
-        np.ascontiguousarray(pinned.held_values(z), dtype=np.bool_), BoundArgs(*kernel.bounds),
+        finger, pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
+        np.ascontiguousarray(held, dtype=np.bool_), BoundArgs(*kernel.bounds),
         SplineTables(*kernel.tables),
         np.ascontiguousarray(points.key[:, :4], dtype=np.int64),
         np.ascontiguousarray(points.tau, dtype=float), max_iter * MAX_ROUNDS,
@@ -998,10 +997,10 @@ def contacts_met(
 ) -> bool:
     """Whether every contact's pad is on its object's surface (to ``tol_mm``) at every
     contact key frame of ``z``, and a staying contact's at its :func:`stay_times` too."""
-    knots = form.keys.time_s
-    for k, o, b in contact_knots(form, objects, contacts):
-        d, _ = distances(form, z, knots[k : k + 1], objects[o : o + 1], radii)
-        if abs(float(d[0, 0, b])) > tol_mm:
+    pads = contact_knots(form, objects, contacts)
+    if pads:
+        d, _ = distances(form, z, form.keys.time_s[[k for k, _, _ in pads]], objects, radii)
+        if max(abs(float(d[o, i, b])) for i, (_, o, b) in enumerate(pads)) > tol_mm:
             return False
     stay = stay_times(form, objects, contacts)
     if len(stay):

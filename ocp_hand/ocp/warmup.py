@@ -83,10 +83,11 @@ ENTRY_POINTS = (
     "solve_objects",
     "object_search",
     "move_pose_flat",
-    "choose_move_flat",
+    "correct_poses_flat",
     "path_depths_flat",
     "pose_depths_flat",
     "pose_distances_flat",
+    "knot_tips",
 )
 """The kernel's functions that Python calls; the rest are compiled into them."""
 

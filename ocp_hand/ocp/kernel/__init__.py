@@ -71,7 +71,8 @@ from .grasp import (
     pose_distances_flat,
     solve_objects,
 )
-from .moves import choose_move, choose_move_flat, move_pose, move_pose_flat
+from .kinematics import knot_tips
+from .moves import choose_move, correct_poses_flat, move_pose, move_pose_flat
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
 
@@ -99,9 +100,10 @@ __all__ = [
     "bernstein_tables",
     "chain_points",
     "choose_move",
-    "choose_move_flat",
     "condition_keys",
     "condition_keys_3d",
+    "correct_poses_flat",
+    "knot_tips",
     "linear_term",
     "linearised_object_rows",
     "move_pose",

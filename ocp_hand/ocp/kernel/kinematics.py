@@ -120,6 +120,29 @@ def chain_tip_at(
     _chain(q, 0, nj, finger, jac, tip, work)
 
 
+@_jit
+def knot_tips(
+    z: np.ndarray, knots: np.ndarray, nj: int, finger: FingerArgs
+) -> tuple[np.ndarray, np.ndarray]:
+    """A 3D finger's fingertips (n, D) [mm] in its equality's coordinates and their
+    Jacobians (n, D, nj) [mm/rad] in the free joints at the knots ``knots`` (n,) of the
+    unknowns ``z`` (:func:`_chain_tip` at each: what
+    :meth:`~ocp_hand.ocp.formulation.FingerFormulation.tips_and_jacobians` gives, tested
+    equal)."""
+    D = finger.basis.shape[0]
+    n = knots.size
+    tips = np.empty((n, D))
+    jacs = np.empty((n, D, nj))
+    work = tip_work(finger)
+    jac = np.zeros((D, nj))
+    tip = np.zeros(D)
+    for i in range(n):
+        _chain_tip(z, knots[i], 3 * nj, nj, finger, jac, tip, work)
+        tips[i] = tip
+        jacs[i] = jac
+    return tips, jacs
+
+
 @_jit_inline
 def _chain(
     angles: np.ndarray,

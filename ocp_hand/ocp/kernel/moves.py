@@ -398,17 +398,15 @@ def choose_move(
 
 
 @_jit
-def choose_move_flat(
-    q0: np.ndarray,
-    x0: np.ndarray,
-    starts: np.ndarray,
+def correct_poses_flat(
+    q_all: np.ndarray,
+    need: np.ndarray,
+    pads: np.ndarray,
     free: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     finger: tuple[Any, ...],
     scene: tuple[Any, ...],
-    pad: np.ndarray,
-    previous: np.ndarray,
     path_samples: int,
     path_mm: float,
     clearance: float,
@@ -416,12 +414,43 @@ def choose_move_flat(
     step_tol: float,
     clear_tol: float,
     contact_tol: float,
-) -> tuple[np.ndarray, bool, int]:
-    """:func:`choose_move` with the finger and the scene as plain tuples
-    (:func:`~.grasp.finger_of`)."""
-    return choose_move(q0, x0, starts, free, lo, hi, finger_of(finger), scene_of(scene), pad,
-                       previous, path_samples, path_mm, clearance, max_iter, step_tol,
-                       clear_tol, contact_tol)  # fmt: skip
+) -> tuple[int, int]:
+    """A finger's key frames moved in turn (:func:`choose_move` of each key frame ``k`` with
+    ``need[k]``, from the starts of :func:`ocp_hand.objects.correct._correct_angles`: the
+    key frame itself, the key frame before as moved, the bounds' middle, the rest pose and
+    either bound; ``pads[k]`` (O, B) its pads), the poses ``q_all`` (K, n_joints) [rad]
+    moved in place, the key frame before's as moved. Returns ``(-1, 0)``, or the first key
+    frame that no feasible pose takes out and its first start's status (the rest unmoved).
+    """
+    fa, sa = finger_of(finger), scene_of(scene)
+    K, n = q_all.shape[0], free.size
+    none = np.zeros(0)
+    for k in range(K):
+        if not need[k]:
+            continue
+        q0 = q_all[k].copy()
+        m = 5 if k == 0 else 6
+        starts = np.empty((m, n))
+        for j in range(n):
+            x = min(max(q0[free[j]], lo[j]), hi[j])
+            starts[0, j] = x
+            r = 1
+            if k > 0:
+                starts[1, j] = min(max(q_all[k - 1, free[j]], lo[j]), hi[j])
+                r = 2
+            starts[r, j] = 0.5 * (lo[j] + hi[j])
+            starts[r + 1, j] = min(max(q0[free[j]] * 0.0, lo[j]), hi[j])
+            starts[r + 2, j] = lo[j]
+            starts[r + 3, j] = hi[j]
+        previous = q_all[k - 1].copy() if k > 0 else none
+        x, found, status = choose_move(q0, starts[0].copy(), starts, free, lo, hi, fa, sa,
+                                       pads[k], previous, path_samples, path_mm, clearance,
+                                       max_iter, step_tol, clear_tol, contact_tol)  # fmt: skip
+        if not found:
+            return k, status
+        for j in range(n):
+            q_all[k, free[j]] = x[j]
+    return -1, 0
 
 
 @_jit
@@ -494,7 +523,7 @@ __all__ = [
     "MOVE_MAX_ITER",
     "MOVE_QP_FAILED",
     "choose_move",
-    "choose_move_flat",
+    "correct_poses_flat",
     "move_pose",
     "move_pose_flat",
 ]
