@@ -611,21 +611,25 @@ def correct_keyframes(
                 continue  # clear of every object, and every pad already on its surface
             moves.append((i, f"{keyframes.source}: {f} key frame at {t:g} s", pads, depth,
                           deep_obj))  # fmt: skip
-        if q_all is not None and angles is not None:
+        if q_all is not None and angles is not None and moves:
             q_given = q_all.copy()
             _move_poses(finger, q_all, moves, objects, radii, fkf.time_s, kernel, free)
-            for i, _, pads, depth, deep_obj in moves:
-                moved_deg = float(np.degrees(np.abs(q_all[i] - q_given[i])).max())
-                ends = fingertips(finger, np.stack([q_all[i], q_given[i]]))
-                tip_move = float(np.linalg.norm(ends[0] - ends[1]))
-                angles[i] = _angles_row(finger, fkf, q_all[i], angles[i])
-                if tips is not None:  # angles and targets both: the target follows the pose
-                    tips[i] = ends[0][: tips.shape[1]]
+            at = np.array([m[0] for m in moves], dtype=np.int64)
+            turned = np.degrees(np.abs(q_all[at] - q_given[at])).max(axis=1, initial=0.0)
+            ends = fingertips(finger, np.concatenate([q_all[at], q_given[at]]))
+            shifted = np.linalg.norm(ends[: at.size] - ends[at.size :], axis=1)
+            cols, joints = _angle_columns(finger, fkf)
+            angles[at[:, None], cols] = np.degrees(q_all[at][:, joints])
+            if tips is not None:  # angles and targets both: the target follows the pose
+                tips[at] = ends[: at.size, : tips.shape[1]]
+            for (i, _, pads, depth, deep_obj), moved_deg, tip_move in zip(
+                moves, turned.tolist(), shifted.tolist(), strict=True
+            ):
                 if tip_move > 0 or moved_deg > 0 or depth > 0:
                     obj = deep_obj if depth > 0 else names[pads[0][0]]
                     corrections.append(Correction(f, float(fkf.time_s[i]), depth, obj,
                                                   moved_deg, tip_move, bool(pads)))  # fmt: skip
-        else:
+        elif q_all is None:
             assert tips is not None
             for i, _, pads, depth, deep_obj in moves:
                 t = float(fkf.time_s[i])
@@ -715,14 +719,13 @@ def _same_rows(
     return np.all((x == y) | (np.isnan(x) & np.isnan(y)), axis=1)
 
 
-def _angles_row(finger: Finger, fkf: FingerKeyFrames, q: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """The key-frame row of ``fkf``'s columns [deg] for pose ``q`` (n_joints,) [rad]: its
-    free joints from ``q``, the others as in ``row``."""
-    out = row.copy()
-    for k, j in enumerate(finger.joints):
-        if j in fkf.joints and j not in finger.fixed_deg:
-            out[fkf.joints.index(j)] = np.degrees(q[k])
-    return out
+def _angle_columns(finger: Finger, fkf: FingerKeyFrames) -> tuple[np.ndarray, np.ndarray]:
+    """Which columns of ``fkf``'s angles (m,) take which of the finger's joints (m,): its
+    free joints that the key frames give (a moved pose's angles go there, the rest stay)."""
+    pairs = [(fkf.joints.index(j), k) for k, j in enumerate(finger.joints)
+             if j in fkf.joints and j not in finger.fixed_deg]  # fmt: skip
+    cols = np.array([c for c, _ in pairs], dtype=np.int64)
+    return cols, np.array([k for _, k in pairs], dtype=np.int64)
 
 
 def _crossings(
