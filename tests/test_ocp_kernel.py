@@ -584,6 +584,33 @@ def test_windows_by_the_numpy_path_and_a_seam_that_does_not_meet(monkeypatch):
         assert np.abs(again.sample(f, t) - whole.sample(f, t)).max() <= 1e-6
 
 
+def test_the_kernel_cache_follows_every_module_it_imports_from(tmp_path, monkeypatch):
+    """numba compiles the constants a kernel function reads from another module into it:
+    every module outside the kernel package that a kernel file imports from is in the
+    cache's stamp (``OUTSIDE_SOURCES``), and an edit of one changes the stamp (else a
+    tolerance's edit would leave the old compile in the cache)."""
+    import ast
+
+    from ocp_hand.ocp.kernel import _jit
+
+    found = set()
+    for path in _jit.PACKAGE_DIR.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level >= 2:
+                base = path.parent.parents[node.level - 2]
+                target = base.joinpath(*(node.module or "").split("."))
+                found.add(target / "__init__.py" if target.is_dir() else target.with_suffix(".py"))
+    assert found, "the kernel imports nothing from outside (the walk found no import)"
+    assert found <= set(_jit.OUTSIDE_SOURCES), sorted(map(str, found - set(_jit.OUTSIDE_SOURCES)))
+    assert all(p.exists() for p in _jit.OUTSIDE_SOURCES)
+    outside = tmp_path / "tolerances.py"
+    outside.write_text("TOL = 1.0\n")
+    monkeypatch.setattr(_jit, "OUTSIDE_SOURCES", (outside,))
+    before = _jit.package_stamp()
+    outside.write_text("TOL = 10.0\n")
+    assert _jit.package_stamp() != before
+
+
 CALLER = """
 import sys
 sys.path.insert(0, sys.argv[1])

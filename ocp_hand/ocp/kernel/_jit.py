@@ -4,8 +4,10 @@ numba keeps each compiled function in a cache whose index carries a stamp of the
 function's own source file; a function compiled into a caller in another file is not in
 that stamp, so after an edit of the callee the caller's cache would hand back the older
 compile. Here the stamp is a hash of every source file of this package
-(:func:`package_stamp`), so any edit to the kernel recompiles all of it, and the files
-can follow the maths (one concern each) instead of sharing one stamp.
+and of the modules outside it whose constants it compiles in (:data:`OUTSIDE_SOURCES`)
+(:func:`package_stamp`), so any edit to the kernel or to one of those constants recompiles
+all of it, and the files can follow the maths (one concern each) instead of sharing one
+stamp.
 """
 
 from __future__ import annotations
@@ -33,6 +35,16 @@ F = TypeVar("F", bound=Callable[..., Any])
 PACKAGE_DIR = Path(__file__).resolve().parent
 """The kernel package's directory (every ``*.py`` in it goes into the stamp)."""
 
+OUTSIDE_SOURCES = (
+    PACKAGE_DIR.parent / "formulation.py",
+    PACKAGE_DIR.parent / "spline.py",
+    PACKAGE_DIR.parent / "tolerances.py",
+    PACKAGE_DIR.parent.parent / "timegrid.py",
+)
+"""The modules outside the package that the kernel imports from: numba compiles their
+constants in (a tolerance, the spline's time scale), so they go into the stamp too (tested
+to be every such module; one missing, as in a copy of this file alone, is left out)."""
+
 
 @lru_cache(maxsize=8)
 def _stamp_of(signature: tuple[tuple[str, int, int], ...]) -> str:
@@ -45,9 +57,9 @@ def _stamp_of(signature: tuple[tuple[str, int, int], ...]) -> str:
 
 
 def package_stamp() -> str:
-    """A hash of every source file of the kernel package (re-read when a file's time or
-    size changes)."""
-    files = sorted(PACKAGE_DIR.glob("*.py"))
+    """A hash of every source file of the kernel package and of :data:`OUTSIDE_SOURCES`
+    (re-read when a file's time or size changes)."""
+    files = [*sorted(PACKAGE_DIR.glob("*.py")), *(p for p in OUTSIDE_SOURCES if p.exists())]
     signature = tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in files)
     return _stamp_of(signature)
 
@@ -135,4 +147,4 @@ def _compiled(fn: F, inline: Literal["never", "always"]) -> F:
     return cast(F, compiled)
 
 
-__all__ = ["KernelCache", "KernelDispatcher", "package_stamp"]
+__all__ = ["OUTSIDE_SOURCES", "KernelCache", "KernelDispatcher", "package_stamp"]
