@@ -830,11 +830,11 @@ def test_a_mesh_object_is_refused_by_the_trajectory_optimisation_in_one_line(tmp
 
 
 def test_the_live_loop_refuses_a_problem_with_objects_in_one_line(capsys):
-    """The sliding window keeps the fingers out of objects at tenths of a second a key
-    frame, slower than the glove sends them: the live loop says so before it starts,
-    rather than fall behind the glove."""
+    """The live loop holds the rig's start pose until its first solution (the handrail's
+    thumb starts 5.5 mm inside the rail, measured) and its window with objects takes 5-15
+    ms a key frame, which upsets the setpoints' timing: it says so before it starts."""
     status, err, _ = run(capsys, "live", str(HANDRAIL), "--demo")
-    assert_one_line(status, err, "slower than the glove's key frames come")
+    assert_one_line(status, err, "does not keep the rig's start pose and its holds out")
 
 
 @pytest.mark.slow

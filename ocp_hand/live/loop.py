@@ -554,16 +554,17 @@ def check_live(problem: Problem, layout: GloveLayout, config: LiveConfig) -> int
     Raises
     ------
     InputError
-        A problem with objects (the window with them is slower than the glove), a finger of
-        the problem the layout lacks, or a joint of it the key frames need (the 3D hand's
+        A problem with objects (the loop does not keep its start pose and holds out of them,
+        and the window with them upsets the setpoints' timing), a finger of the problem the
+        layout lacks, or a joint of it the key frames need (the 3D hand's
         abduction), a glove message without a sequence signal, a key-frame period that is
         not a whole number of glove samples.
     """
-    if problem.objects:  # the window with objects lags the glove: said, not ignored
+    if problem.objects:  # said, not ignored (measured: see the docs' live loop)
         raise InputError(
-            f"live: {problem.source} has objects: the sliding window keeps the fingers out "
-            "of them at 0.04-0.17 s a key frame (`ocp-hand bench ocp_object`), slower than "
-            "the glove's key frames come; solve it offline (`ocp-hand solve`)"
+            f"live: {problem.source} has objects: the loop does not keep the rig's start "
+            "pose and its holds out of them, and its window with them (5-15 ms a key "
+            "frame) upsets the setpoints' timing; solve it offline (`ocp-hand solve`)"
         )
     missing = [f for f in problem.hand.names if f not in layout.fingers]
     if missing:
