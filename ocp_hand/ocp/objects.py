@@ -544,36 +544,27 @@ def contact_rate_rows(
     # a moving object's own rate: the pad's distance changes by it at a fixed pose, and the
     # joints' rates make up for it (in the spline's scaled time: TIME_SCALE_S a unit)
     own = _object_rates(form, q, rows, objects, radii) * TIME_SCALE_S
-    eq, ineq = [], []
-    for i, (k, _, _) in enumerate(knots):
-        idx = np.full(6, form.var(k, 0, 1))
-        idx[:nj] = form.var(k, np.arange(nj), 1)
-        coef = np.zeros(6)
-        norm = max(float(np.abs(grad[i]).max()), 1e-300)
-        coef[:nj] = grad[i] / norm
-        rhs = -own[i] / norm  # grad . v + own = 0
-        if k == 0:  # out of it after the first knot: -(grad . v + own) <= 0
-            ineq.append((idx, -coef, k, -rhs))
-        elif k == form.K - 1:  # out of it before the last: grad . v + own <= 0
-            ineq.append((idx, coef, k, rhs))
-        else:
-            eq.append((idx, coef, k, rhs))
-
-    def rows_of(items: list[tuple[np.ndarray, np.ndarray, int, float]], key: int) -> Rows:
-        if not items:
-            return Rows.empty()
-        m = len(items)
-        kk = np.array([i[2] for i in items])
-        keys = np.full((m, 5), key)
-        if key >= 0:
-            keys = np.column_stack([np.clip(kk, 0, form.K - 2), np.zeros(m, int),
-                                    np.full(m, CONTACT_RATE_ROW), np.zeros(m, int),
-                                    -1 - np.arange(m)])  # fmt: skip
-        return Rows(np.stack([i[0] for i in items]), np.stack([i[1] for i in items]),
-                    np.array([i[3] for i in items]), kk, keys,
-                    np.where(kk == 0, 0.0, 1.0))  # fmt: skip
-
-    return rows_of(eq, -1), rows_of(ineq, 0)
+    kn = np.array([k for k, _, _ in knots], dtype=np.int64)
+    idx = np.repeat(form.var(kn, 0, 1)[:, None], 6, axis=1)
+    idx[:, :nj] = form.var(kn[:, None], np.arange(nj)[None, :], 1)
+    norm = np.maximum(np.abs(grad).max(axis=1), 1e-300)
+    coef = np.zeros((kn.size, 6))
+    coef[:, :nj] = grad / norm[:, None]
+    rhs = -own / norm  # grad . v + own = 0
+    # out of it after the first knot: -(grad . v + own) <= 0; before the last: <= 0
+    first = kn == 0
+    coef[first], rhs[first] = -coef[first], -rhs[first]
+    inner = (kn > 0) & (kn < form.K - 1)
+    eq, ineq = inner, ~inner
+    m = int(ineq.sum())
+    keys = np.column_stack([np.clip(kn[ineq], 0, form.K - 2), np.zeros(m, int),
+                            np.full(m, CONTACT_RATE_ROW), np.zeros(m, int),
+                            -1 - np.arange(m)])  # fmt: skip
+    return (
+        Rows(idx[eq], coef[eq], rhs[eq], kn[eq], np.full((int(eq.sum()), 5), -1),
+             np.where(kn[eq] == 0, 0.0, 1.0)),
+        Rows(idx[ineq], coef[ineq], rhs[ineq], kn[ineq], keys, np.where(kn[ineq] == 0, 0.0, 1.0)),
+    )  # fmt: skip
 
 
 def _pad_gradients(
