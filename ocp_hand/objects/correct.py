@@ -611,7 +611,9 @@ def correct_keyframes(
                 continue  # clear of every object, and every pad already on its surface
             moves.append((i, f"{keyframes.source}: {f} key frame at {t:g} s", pads, depth,
                           deep_obj))  # fmt: skip
-        if q_all is not None and angles is not None and moves:
+        # each moved key frame's largest joint change [deg] and its fingertip's shift [mm]
+        turned, shifted = np.zeros(len(moves)), np.zeros(len(moves))
+        if moves and q_all is not None and angles is not None:
             q_given = q_all.copy()
             _move_poses(finger, q_all, moves, objects, radii, fkf.time_s, kernel, free)
             at = np.array([m[0] for m in moves], dtype=np.int64)
@@ -622,24 +624,20 @@ def correct_keyframes(
             angles[at[:, None], cols] = np.degrees(q_all[at][:, joints])
             if tips is not None:  # angles and targets both: the target follows the pose
                 tips[at] = ends[: at.size, : tips.shape[1]]
-            for (i, _, pads, depth, deep_obj), moved_deg, tip_move in zip(
-                moves, turned.tolist(), shifted.tolist(), strict=True
-            ):
-                if tip_move > 0 or moved_deg > 0 or depth > 0:
-                    obj = deep_obj if depth > 0 else names[pads[0][0]]
-                    corrections.append(Correction(f, float(fkf.time_s[i]), depth, obj,
-                                                  moved_deg, tip_move, bool(pads)))  # fmt: skip
-        elif q_all is None:
+        elif moves:  # fingertip targets only: each moved as a point
             assert tips is not None
-            for i, _, pads, depth, deep_obj in moves:
-                t = float(fkf.time_s[i])
+            for n, (i, _, pads, _, _) in enumerate(moves):
                 new = _move_point(tips[i], objects, float(radii[-1]),
-                                  [names[o] for o, _ in pads], t)  # fmt: skip
-                tip_move = float(np.linalg.norm(new - tips[i]))
+                                  [names[o] for o, _ in pads], float(fkf.time_s[i]))  # fmt: skip
+                shifted[n] = float(np.linalg.norm(new - tips[i]))
                 tips[i] = new
-                if tip_move > 0 or depth > 0:
-                    obj = deep_obj if depth > 0 else names[pads[0][0]]
-                    corrections.append(Correction(f, t, depth, obj, 0.0, tip_move, bool(pads)))
+        for (i, _, pads, depth, deep_obj), moved_deg, tip_move in zip(
+            moves, turned.tolist(), shifted.tolist(), strict=True
+        ):
+            if tip_move > 0 or moved_deg > 0 or depth > 0:
+                obj = deep_obj if depth > 0 else names[pads[0][0]]
+                corrections.append(Correction(f, float(fkf.time_s[i]), depth, obj, moved_deg,
+                                              tip_move, bool(pads)))  # fmt: skip
         if deep_at is not None:
             i, depth, o = deep_at
             raise InputError(
