@@ -638,6 +638,59 @@ def _distances_at_keyframes(problem, kf):
     return out  # finger -> (objects, key frames, bones)
 
 
+def _as_fingertip_targets(problem, kf):
+    """The key frames with each finger's fingertip (forward kinematics of its angles) in
+    place of its angles."""
+    fingers = {}
+    for f, fk in kf.fingers.items():
+        fg = problem.hand[f]
+        tips = fg.tip(fk.angles_rad(fg.fixed_deg, fg.rest_deg))
+        fingers[f] = replace(fk, angles_deg=None, tip_mm=tips)
+    return replace(kf, fingers=fingers)
+
+
+def test_fingertip_targets_with_contacts_are_put_on_the_surface(handrail):
+    """Fingertip-target key frames of the handrail grasp with its contacts: every target is
+    moved out of the rail to the fingertip's radius, and from each contact's time on the
+    contact finger's target lies on the rail at that radius (1e-6 mm)."""
+    from ocp_hand.objects import bone_radii
+    from ocp_hand.objects.correct import CONTACT_TOL_MM, correct_keyframes
+
+    problem, kf = handrail
+    tips = _as_fingertip_targets(problem, kf)
+    moved, report = correct_keyframes(problem.hand, tips, problem.objects, problem.contacts,
+                                      problem.phalanx_radius_mm)  # fmt: skip
+    assert report.inside > 0
+    rail = problem.objects[0]
+    on = 0
+    for f in problem.hand.names:
+        r = bone_radii(problem.hand[f], problem.phalanx_radius_mm)[-1]
+        fk = moved[f]
+        d = rail.signed_distance(fk.tip_mm, None) - r
+        assert d.min() >= -1e-6, f
+        for c in problem.contacts:
+            if c.finger == f:
+                at = fk.time_s >= c.from_s - 1e-9
+                assert np.abs(d[at]).max() <= CONTACT_TOL_MM, f
+                on += int(at.sum())
+    assert on >= 4
+
+
+def test_a_contact_off_the_distal_pad_with_fingertip_targets_is_one_line(handrail):
+    """A fingertip target places the distal pad only: a contact on another bone of a
+    finger whose key frames are fingertip targets is refused in one line."""
+    from ocp_hand.errors import InputError
+    from ocp_hand.objects.correct import correct_keyframes
+
+    problem, kf = handrail
+    contacts = tuple(replace(c, pad="intermediate") if c.finger == "index" else c
+                     for c in problem.contacts)  # fmt: skip
+    with pytest.raises(InputError, match="index's key frames are fingertip targets") as err:
+        correct_keyframes(problem.hand, _as_fingertip_targets(problem, kf), problem.objects,
+                          contacts, problem.phalanx_radius_mm)  # fmt: skip
+    assert "\n" not in str(err.value) and "contact on its intermediate" in str(err.value)
+
+
 @pytest.mark.slow
 def test_key_frames_pushed_3_mm_into_a_ball_are_moved_out_by_the_least_change(handrail):
     """A 20 mm ball placed so that the index's distal bone is 3 mm inside it at the last

@@ -567,6 +567,12 @@ def correct_keyframes(
         bones = bone_names(finger)
         radii = bone_radii(finger, radii_override)
         mine = [c for c in contacts if c.finger == f]
+        if fkf.angles_deg is None and any(c.pad != bones[-1] for c in mine):
+            c = next(c for c in mine if c.pad != bones[-1])
+            raise InputError(
+                f"{keyframes.source}: {f}'s key frames are fingertip targets, which place its "
+                f"distal pad only; the contact on its {c.pad} needs joint-angle key frames"
+            )
         angles = None if fkf.angles_deg is None else fkf.angles_deg.copy()
         tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
@@ -596,9 +602,10 @@ def correct_keyframes(
                     if t >= c.from_s - 1e-9]  # fmt: skip
             if given is not None:
                 d = given[:, i]
-            else:
+            else:  # a fingertip target: its one column the fingertip's (the distal pad's end)
                 assert tips is not None
                 d = np.array([[o.signed_distance(tips[i], t) - radii[-1]] for o in objects])
+                pads = [(o, 0) for o, _ in pads]
             depth = float(max(-d.min(), 0.0))
             deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
             if depth > 0:
