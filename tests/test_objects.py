@@ -1496,3 +1496,52 @@ def test_the_fast_solver_equals_ipopt_with_random_balls(tmp_path, chunk, fast_pa
         f"exchange answered {sum(tried)} of the {len(tried)} tried; {len(crossed)} with "
         f"key frames on both sides of the ball"
     )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", [HANDRAIL, PINCH], ids=["handrail", "pinch"])
+def test_the_compiled_exchange_s_rows_sit_where_their_bones_are_least_far(path):
+    """The compiled exchange moves each row it holds onto its touch (``_track_rows``): on
+    the shipped handrail and pinch, every answer row a bone touches the object at (within
+    1e-9 mm) is where that bone is least far from it in the 6 ms around the row (a
+    2401-time resampling, to 1e-9 mm), and the fingers that need rows have some. A row at
+    a time fixed where an earlier search found it sits beside its touch instead (measured:
+    1e-8 to 1e-7 mm deeper there, the rows' threshold)."""
+    from ocp_hand.keyframes import check_bounds
+    from ocp_hand.objects.correct import correct_keyframes
+    from ocp_hand.objects.scene import bone_radii
+    from ocp_hand.ocp.objects import distances, kernel_takes, solve_with_objects
+    from ocp_hand.ocp.solver import OcpSolver
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+
+    problem = load_problem(path)
+    free = replace(problem, objects=(), contacts=())
+    solver = OcpSolver(free, problem.ocp)
+    kf = check_bounds(load_keyframes(problem), problem.hand)
+    kf, _ = correct_keyframes(
+        problem.hand, kf, problem.objects, problem.contacts, problem.phalanx_radius_mm
+    )
+    sol = solver.solve(kf)
+    touches = 0
+    for fs in sol.fingers.values():
+        if not kernel_takes(fs.form, problem.objects):
+            continue
+        radii = bone_radii(fs.form.finger, problem.phalanx_radius_mm)
+        kernel = solver.kernel_inputs(fs.form)
+        z, _, rows, st = solve_with_objects(fs.form, fs.z, fs.working, problem.objects,
+                                            problem.contacts, problem.phalanx_radius_mm,
+                                            solver="fast", kernel=kernel)  # fmt: skip
+        if not len(rows):  # its object-free answer is out of every object already
+            continue
+        assert st.converged and "(compiled)" in st.message, st.message
+        t0, t1 = fs.form.keys.time_s[0], fs.form.keys.time_s[-1]
+        for t, o, b in zip(rows.time_s, rows.obj, rows.bone, strict=True):
+            at = distances(fs.form, z, np.array([t]), problem.objects, radii)[0][o, 0, b]
+            if abs(at) > 1e-9:
+                continue
+            near = np.clip(t + np.linspace(-3e-3, 3e-3, 2401), t0, t1)
+            least = distances(fs.form, z, near, problem.objects, radii)[0][o, :, b].min()
+            assert least >= at - 1e-9, (fs.form.finger.name, t, o, b, at, least)
+            touches += 1
+    assert touches >= 2

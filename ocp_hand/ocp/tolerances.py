@@ -256,6 +256,35 @@ BESIDE_MIN_S = 1e-6
 same row to the solvers (nearly parallel rows, which the fast solver's working set has to
 tell apart)."""
 
+TRACK_EPS_S = 1e-4
+"""The time step either side of a tracked object row's touch for its distance's second
+derivative in time and its gradient's first (central differences) [s]: a thirty-third of
+a sample spacing at key frames 80 ms apart, where the differences' truncation (the
+distance's fourth derivative times 1e-8 s^2) is far below their round-off."""
+
+TRACK_BRACKETS = 8
+"""A tracked object row's touch is searched for in a bracket a sample spacing either side
+of it, moved on where the least distance is at its end, at most this many times."""
+
+TRACK_COMPANION_S = 1e-3
+"""The compiled exchange's answer gives, beside each object row it holds, rows this far
+before and after it [s] (:func:`~ocp_hand.ocp.kernel.grasp._with_companions`). Measured
+on two random balls where a bone slides along the ball, IPOPT on the rows alone (from the
+object-free start) stops 1e-6 and 1e-5 deg from the fast solver's answer, at a higher
+objective; with companions 1e-3 s away, 1.4e-9 and 7.5e-8 deg (at 3e-4 s, 2.1e-6 deg on
+the first; at 1e-2 s, 3.7e-8)."""
+
+TRACK_NEWTON_STEPS = 3
+"""Newton's steps in time (on the distance's central differences over
+:data:`TRACK_EPS_S`) that move a tracked object row onto its touch at each iteration, the
+last below :data:`TIME_TOL_S`: smooth in the splines, so that the steps settle as they do
+with rows at fixed times (Brent's method, which ends anywhere within its tolerance, takes
+the rows that are more than a sample spacing from their touches)."""
+
+TRACK_MERGE_S = 1e-6
+"""Two tracked object rows of one bone and object this close in time [s] follow one touch:
+they are one row."""
+
 OBJECT_ADD_MM = 1e-7
 """A bone deeper than this in an object at its worst point gets a row [mm]: a tenth of the
 penetration allowed (1e-6 mm). Rows converge on a touch about as the square root of it (a

@@ -11,15 +11,22 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
 * **Working set.** The rows are kept by their definitions (time, object, bone, place); at
   each iteration those active at the last QP start the next one's working set, the others
   and the contact knots' rate inequalities are its candidates.
+* **Tracking.** A row the last QP held moves onto its touch before the next: to the time
+  where its bone is least far from the object near it and to the place along the bone
+  there (:func:`_track_rows`), and the QP's Hessian gets the row's second-order change as
+  the touch moves with the splines (a rank-one term a row, by the Woodbury identity,
+  :mod:`~.curvature`). A row at a fixed time instead holds the bone there only, and the
+  next search finds the touch beside it, a round each (measured on the handrail's thumb:
+  7 rounds and 33 rows against 2 and 4).
 * **Exchange.** When the SQP settles, the splines are searched for each bone's worst point
   in each object (:func:`object_search`, as :func:`ocp_hand.ocp.objects.violations`:
-  samples, then Brent's method in time), rows added there (and beside them, as
-  :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`), and the SQP goes on; until the search
-  of a settled answer finds none. Once a round the search runs before the steps settle, at
-  the first below :data:`~ocp_hand.ocp.tolerances.EARLY_SEARCH_STEP_RAD` (its rows then
-  come an iteration sooner). A search after the first works out no pose at a sample where
-  the change of the splines since the last cannot bring any bone within 1 mm of an object
-  (:func:`_search`, :func:`_reach`): it finds the same points, tested.
+  samples, then Brent's method in time), rows added there, and the SQP goes on; until the
+  search of a settled answer finds none. Once a round the search runs before the steps
+  settle, at the first below :data:`~ocp_hand.ocp.tolerances.EARLY_SEARCH_STEP_RAD` (its
+  rows then come an iteration sooner). A search after the first works out no pose at a
+  sample where the change of the splines since the last cannot bring any bone within 1 mm
+  of an object (:func:`_search`, :func:`_reach`): it finds the same points, tested. The
+  answer's rows come with companions beside the held ones (:func:`_with_companions`).
 
 Only fixed objects and the multiplier view (up to :data:`~ocp_hand.ocp.kernel.MAX_KNOTS`
 key frames); the contact knots' pins and rate rows come from the caller."""
@@ -33,7 +40,6 @@ import numpy as np
 
 from ..spline import TIME_SCALE_S
 from ..tolerances import (
-    BESIDE_MIN_S,
     EARLY_SEARCH_STEP_RAD,
     JOINT_SAME_S,
     REFINE_BELOW_MM,
@@ -42,11 +48,24 @@ from ..tolerances import (
     TIME_BRENT_ITERATIONS,
     TIME_TOL_S,
     TIP_TOL_MM,
+    TRACK_BRACKETS,
+    TRACK_COMPANION_S,
+    TRACK_EPS_S,
+    TRACK_MERGE_S,
+    TRACK_NEWTON_STEPS,
 )
 from ._jit import _jit, _jit_inline
 from .args import BoundArgs, FingerArgs, KeyRows, ObjectArgs, SplineTables
 from .bones import _pose_points
 from .capsules import _INV_PHI, _closed_place, _convex_depth, _sdf_gradient
+from .curvature import (
+    Curvature,
+    curve_columns,
+    curved_minimum,
+    no_curvature,
+    uncurve_columns,
+    woodbury,
+)
 from .kinematics import _Q, _T, _chain, tip_work
 from .linalg import _band_solve
 from .qp import solve_qp
@@ -68,6 +87,7 @@ from .rows import (
     _fill_columns,
     _fill_value_columns,
     _grow,
+    _scatter_row,
     _set_linear_row,
     spline_pose,
 )
@@ -544,13 +564,10 @@ def _add_rows(
     f_t: np.ndarray,
     f_i: np.ndarray,
     f_s: np.ndarray,
-    beside: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """The rows found (``f_*``) added to the object rows (grown as needed), with ``beside``
-    the rows halfway to the nearest row of the same bone and object on both sides of each,
-    as :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside`. Returns the rows and their
-    count."""
-    need = n_obj + 3 * f_t.size
+    """The rows found (``f_*``) added to the object rows (grown as needed). Returns the
+    rows and their count."""
+    need = n_obj + f_t.size
     if need > ot.size:
         cap = max(need, 2 * ot.size)
         ot2, os2 = np.zeros(cap), np.zeros(cap)
@@ -561,19 +578,11 @@ def _add_rows(
         )  # fmt: skip
         ot, oi, os, oact = ot2, oi2, os2, oact2
     for f in range(f_t.size):
-        t = f_t[f]
-        gap = inf
-        for r in range(n_obj):
-            if oi[r, 0] == f_i[f, 0] and oi[r, 1] == f_i[f, 1]:
-                gap = min(gap, abs(ot[r] - t))
-        half = gap / 2
-        n_add = 3 if (beside and gap < inf and half > BESIDE_MIN_S) else 1
-        for a in range(n_add):
-            ot[n_obj] = t if a == 0 else (t - half if a == 1 else t + half)
-            oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
-            os[n_obj] = f_s[f]
-            oact[n_obj] = False
-            n_obj += 1
+        ot[n_obj] = f_t[f]
+        oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
+        os[n_obj] = f_s[f]
+        oact[n_obj] = False
+        n_obj += 1
     return ot, oi, os, oact, n_obj
 
 
@@ -858,6 +867,256 @@ def _set_object_row(
 
 
 @_jit
+def _row_depth(
+    z: np.ndarray,
+    t_s: float,
+    o: int,
+    b: int,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    pts: np.ndarray,
+    rot: np.ndarray,
+    cen: np.ndarray,
+) -> tuple[float, float]:
+    """Bone ``b``'s signed distance to object ``o`` [mm] and its place, at time ``t_s`` [s]
+    of the splines ``z`` (the object placed where it is then)."""
+    if scene.moves[o]:
+        _pose_at(scene, o, t_s, rot, cen)
+    return _bone_depth_at(z, t_s, ts, h, finger.free, finger.fixed_q, finger.couple,
+                          finger.pair[0], finger.pair[1], unit, finger.axes, finger.signs,
+                          finger.offsets, finger.base, finger.tip_offset, scene.owned, row, q,
+                          R, p, pts, b, rot, cen, o, scene.kind[o], scene.prm, scene.radii[b],
+                          scene.settings)  # fmt: skip
+
+
+@_jit
+def _track_rows(
+    z: np.ndarray,
+    ot: np.ndarray,
+    oi: np.ndarray,
+    os: np.ndarray,
+    oact: np.ndarray,
+    lam: np.ndarray,
+    n_obj: int,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+    row: np.ndarray,
+    q: np.ndarray,
+    jac: np.ndarray,
+    tip: np.ndarray,
+    work: np.ndarray,
+    full: np.ndarray,
+    lb: np.ndarray,
+    ri: np.ndarray,
+    ne: int,
+    n_rows: int,
+) -> tuple[Curvature, int]:
+    """The object rows the last QP held (multiplier ``lam[r] > 0``) moved to their touches
+    at the splines ``z``, and the curvature they add to the next QP's Hessian.
+
+    A held row moves to its bone's least distance in time near it (Newton's steps,
+    :data:`~ocp_hand.ocp.tolerances.TRACK_NEWTON_STEPS`; Brent's method,
+    :func:`_worst_time`, bracket by bracket where they would step more than a sample
+    spacing or at the clip's ends), and to the place along the bone there: the row then
+    stands for the least distance near it, whose gradient is the row's (the touch's time
+    and place are where the distance is least). Its second-order change as the touch moves with the
+    splines is ``- d_zt d_zt' / d_tt`` (``d_zt`` the row's change in time, ``d_tt`` the
+    distance's second derivative, central differences over
+    :data:`~ocp_hand.ocp.tolerances.TRACK_EPS_S`); times the multiplier, it is the
+    Hessian's term (:mod:`~.curvature`). Without it the QP takes the row for one at a fixed
+    time, and the next touch falls beside it, a round of the exchange each.
+
+    Two held rows of one bone and object within
+    :data:`~ocp_hand.ocp.tolerances.TRACK_MERGE_S` are one (their multipliers summed);
+    a row not held within a sample spacing of a held one of its bone and object is
+    dropped (the held one stands for the least distance there); the table's object rows
+    ``ne`` .. ``n_rows`` (``ri``) are renumbered to match. Returns the curvature and the
+    rows' count."""
+    K = ts.size
+    n = z.size
+    t_first, t_last = ts[0] * TIME_SCALE_S, ts[K - 1] * TIME_SCALE_S
+    R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((scene.radii.size + 1, 3))
+    rot, cen = scene.rot.copy(), scene.centre.copy()
+    spacing = np.empty(n_obj)
+    for r in range(n_obj):
+        t = ot[r]
+        seg = min(max(np.searchsorted(ts, t / TIME_SCALE_S, side="right") - 1, 0), K - 2)
+        spacing[r] = h[seg] * TIME_SCALE_S / SEARCH_SAMPLES
+        if lam[r] <= 0.0:
+            continue
+        o, b = oi[r, 0], oi[r, 1]
+        e = TRACK_EPS_S
+        newton = True  # Newton's steps on the distance's central differences in time
+        for _ in range(TRACK_NEWTON_STEPS):
+            if t - e < t_first or t + e > t_last:
+                newton = False
+                break
+            d0 = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)[0]  # fmt: skip
+            dm = _row_depth(z, t - e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)[0]  # fmt: skip
+            dp = _row_depth(z, t + e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)[0]  # fmt: skip
+            bend = dp - 2.0 * d0 + dm
+            step = -e * (dp - dm) / (2.0 * bend) if bend > 0.0 else inf
+            if not abs(step) <= spacing[r]:
+                newton = False
+                break
+            t += step
+            if abs(step) <= TIME_TOL_S:
+                break
+        if not newton:  # far from its touch, or at an end: Brent's method, bracket by bracket
+            t = ot[r]
+            fx = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)[0]  # fmt: skip
+            for _ in range(TRACK_BRACKETS):
+                lo, hi = max(t - spacing[r], t_first), min(t + spacing[r], t_last)
+                x, fx, _ = _worst_time(z, lo, t, hi, fx, o, b, ts, h, finger, scene, unit, row,
+                                       q, R, p, pts, rot, cen)  # fmt: skip
+                at_end = (x - lo < 2 * TIME_TOL_S and lo > t_first) or (
+                    hi - x < 2 * TIME_TOL_S and hi < t_last
+                )
+                t = x
+                if not at_end:
+                    break
+        ot[r] = t
+        os[r] = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                           cen)[1]  # fmt: skip
+    into = np.arange(n_obj)  # the row each row is one with (itself when kept)
+    for r in range(n_obj):
+        if into[r] != r:
+            continue
+        for j in range(r + 1, n_obj):
+            if into[j] != j or oi[j, 0] != oi[r, 0] or oi[j, 1] != oi[r, 1]:
+                continue
+            gap = abs(ot[j] - ot[r])
+            if lam[r] > 0.0 and lam[j] > 0.0:
+                if gap < TRACK_MERGE_S:
+                    into[j] = r
+                    lam[r] += lam[j]
+            elif lam[r] > 0.0 and gap < spacing[r]:
+                into[j] = r
+            elif lam[j] > 0.0 and gap < spacing[j]:
+                into[r] = j
+                break
+    m = 0
+    for r in range(n_obj):
+        if into[r] == r:
+            ot[m], os[m], oi[m], oact[m], lam[m] = ot[r], os[r], oi[r], oact[r], lam[r]
+            into[r] = m
+            m += 1
+        else:
+            into[r] = -1 - into[r]
+    for r in range(n_obj):  # the dropped rows' to their kept rows' new numbers
+        j = r
+        while into[j] < 0:
+            j = -1 - into[j]
+        into[r] = into[j]
+    for r in range(ne, n_rows):
+        if ri[r, ORDER] == OBJECT_ROW:
+            ri[r, JOINT] = into[ri[r, JOINT]]
+    n_obj = m
+    n_held = 0
+    for r in range(n_obj):
+        if lam[r] > 0.0:
+            n_held += 1
+    v = np.zeros((max(n_held, 1), n))
+    if n_held == 0:
+        return no_curvature(n), n_obj
+    ri2 = np.zeros((2, XI + 6 * (finger.free.size - 1)), dtype=np.int64)
+    rf2 = np.zeros((2, XF + 6 * (finger.free.size - 1)))
+    before, after = np.zeros(n), np.zeros(n)
+    m = 0
+    e = TRACK_EPS_S
+    for r in range(n_obj):
+        t = ot[r]
+        if lam[r] <= 0.0 or t - e < t_first or t + e > t_last:
+            continue
+        o, b = oi[r, 0], oi[r, 1]
+        d0 = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot, cen)[0]
+        dm, sm = _row_depth(z, t - e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)  # fmt: skip
+        dp, sp = _row_depth(z, t + e, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                            cen)  # fmt: skip
+        dtt = (dp - 2.0 * d0 + dm) / (e * e)
+        if not dtt > 0.0:
+            continue
+        _set_object_row(ri2, rf2, 0, r, t - e, o, b, sm, z, ts, h, finger, scene, unit, row, q,
+                        jac, tip, work, full, rot, cen)  # fmt: skip
+        _set_object_row(ri2, rf2, 1, r, t + e, o, b, sp, z, ts, h, finger, scene, unit, row, q,
+                        jac, tip, work, full, rot, cen)  # fmt: skip
+        _scatter_row(ri2, rf2, 0, before)
+        _scatter_row(ri2, rf2, 1, after)
+        c = sqrt(lam[r] / (ROW_SCALE * dtt)) / (2.0 * e)
+        for u in range(n):
+            v[m, u] = c * (after[u] - before[u])
+        m += 1
+    if m == 0:
+        return no_curvature(n), n_obj
+    return woodbury(v, m, lb), n_obj
+
+
+@_jit
+def _with_companions(
+    z: np.ndarray,
+    ot: np.ndarray,
+    oi: np.ndarray,
+    os: np.ndarray,
+    lam: np.ndarray,
+    n_obj: int,
+    ts: np.ndarray,
+    h: np.ndarray,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    unit: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The answer's object rows with, beside each the last QP held, rows
+    :data:`~ocp_hand.ocp.tolerances.TRACK_COMPANION_S` before and after it (at the
+    bone's least place then). The answer keeps them with room (the held row is at its
+    touch, the least distance in time), so it is the answer of the rows with them too;
+    but a row alone at a touch holds a bone that slides along the object only to second
+    order, and another solver on these rows (IPOPT, within its tolerances) may slide it
+    a long way for little objective: the companions hold it to first order."""
+    K = ts.size
+    t_first, t_last = ts[0] * TIME_SCALE_S, ts[K - 1] * TIME_SCALE_S
+    n_held = 0
+    for r in range(n_obj):
+        if lam[r] > 0.0:
+            n_held += 1
+    m = n_obj + 2 * n_held
+    t2, s2 = np.zeros(m), np.zeros(m)
+    i2 = np.zeros((m, 2), dtype=np.int64)
+    t2[:n_obj], s2[:n_obj], i2[:n_obj] = ot[:n_obj], os[:n_obj], oi[:n_obj]
+    R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((scene.radii.size + 1, 3))
+    rot, cen = scene.rot.copy(), scene.centre.copy()
+    row, q = np.zeros(6), np.zeros(finger.fixed_q.size)
+    m = n_obj
+    for r in range(n_obj):
+        if not lam[r] > 0.0:
+            continue
+        for side in (-1.0, 1.0):
+            t = ot[r] + side * TRACK_COMPANION_S
+            if t < t_first or t > t_last:
+                continue
+            o, b = oi[r, 0], oi[r, 1]
+            t2[m], i2[m, 0], i2[m, 1] = t, o, b
+            s2[m] = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
+                               cen)[1]  # fmt: skip
+            m += 1
+    return t2, i2, s2, m
+
+
+@_jit
 def linearised_object_rows(
     z: np.ndarray,
     ts: np.ndarray,
@@ -1017,7 +1276,7 @@ def solve_objects(
     np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
 ]:
     """The SQP of :func:`~.sqp.solve_finger` (multiplier view, without ``exact_touches``)
-    with the object rows and their exchange (see the module docstring).
+    with the object rows, their tracking and their exchange (see the module docstring).
 
     Parameters
     ----------
@@ -1047,7 +1306,8 @@ def solve_objects(
         As :func:`~.sqp.solve_finger` (the bound rows of the working set; ``info_int[0]``
         :data:`ROUNDS_LEFT` when the rows did not settle), ``info_int[6]`` the rounds.
     row_time, row_int, row_place : ndarray
-        The object rows: time [s], (object, bone) and place along the bone.
+        The object rows: time [s], (object, bone) and place along the bone (with the held
+        rows' companions, :func:`_with_companions`).
     """
     n = z0.size
     K = pinned.size
@@ -1077,7 +1337,7 @@ def solve_objects(
     f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, seen, np.zeros(n),
                                reach, False)  # fmt: skip
     z_seen = z0.copy()  # the splines the distances in seen are of
-    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
+    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s)
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
     tip = np.zeros(D)
@@ -1095,20 +1355,39 @@ def solve_objects(
     flat = 0
     tip_err = 0.0
     searched = False  # this round's rows searched for before the steps settled
+    curv = no_curvature(n)
+    lam_o = np.zeros(ot.size)
+    zc = np.zeros(n)
     for it in range(1, max_iter + 1):
+        # the kept rows' columns back to the banded Hessian's, the rows the last QP held
+        # moved to their touches, and their curvature for this QP (_track_rows)
+        uncurve_columns(cols, 0, n_rows, curv)
+        curv, n_obj = _track_rows(z, ot, oi, os, oact, lam_o, n_obj, ts, h, finger, scene,
+                                  unit, row, q, jac, tip, work, full, lb, ri, ne,
+                                  n_rows)  # fmt: skip
         _linearise_tips(z, ri, rf, n_pin, keys.tip_keys.size, keys, finger, jac)
         _fill_value_columns(ri, rf, cols, n_pin, n_pin + n_tip, qcols, B)
         ri, rf, cols, n_start, n_rows = _object_region(
             z, ri, rf, cols, ne, n_rows, ot, oi, os, oact, n_obj, in_i, in_f, ract, ts, h,
             finger, scene, unit, lb, row, q, jac, tip, work, full,
         )  # fmt: skip
-        ri, rf, cols, n_rows, act, na, qp_status = solve_qp(
-            z_new, zu, ri, rf, cols, n_rows, n_start, ne, h, pinned, held, bounds, tables, lb,
-            stage, vbuf, info,
+        zc[:] = zu
+        if curv.m > 0:
+            curve_columns(cols, 0, n_start, curv)
+            curved_minimum(zu, z, curv, zc)
+        ri, rf, cols, n_rows, act, lam, na, qp_status = solve_qp(
+            z_new, zc, ri, rf, cols, n_rows, n_start, ne, h, pinned, held, bounds, tables, lb,
+            stage, vbuf, info, curv,
         )  # fmt: skip
         if qp_status != CONVERGED:
             status = qp_status
             break
+        if lam_o.size < ot.size:
+            lam_o = np.zeros(ot.size)
+        lam_o[:] = 0.0
+        for k in range(ne, na):
+            if ri[act[k], ORDER] == OBJECT_ROW:
+                lam_o[ri[act[k], JOINT]] = lam[k]
         n_rows = _keep_active(ri, rf, cols, act, ne, na)
         info[1] = it
         prev_step, flat, tip_err, finite, settled = _take_step(
@@ -1134,7 +1413,11 @@ def solve_objects(
                 status = ROUNDS_LEFT
                 break
             info[6] += 1
-            ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s, True)
+            ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s)
+            if lam_o.size < ot.size:
+                grown = np.zeros(ot.size)
+                grown[: lam_o.size] = lam_o
+                lam_o = grown
             prev_step = inf
             flat = 0
             searched = False
@@ -1144,6 +1427,7 @@ def solve_objects(
     )
     if status == ROUNDS_LEFT:
         info_i[0] = ROUNDS_LEFT
+    ot, oi, os, n_obj = _with_companions(z, ot, oi, os, lam_o, n_obj, ts, h, finger, scene, unit)
     return z, w_int[:, :XI].copy(), w_f[:, :XF].copy(), info_i, info_f, ot[:n_obj].copy(), \
         oi[:n_obj].copy(), os[:n_obj].copy()  # fmt: skip
 

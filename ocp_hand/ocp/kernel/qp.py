@@ -13,6 +13,7 @@ import numpy as np
 from ..tolerances import MAX_EXCHANGES, PING_PONG_SWAPS, VIOLATION_ADD, VIOLATION_TOL
 from ._jit import _jit
 from .args import BoundArgs, SplineTables
+from .curvature import Curvature, curve_columns
 from .dual import _dual_start, _multipliers
 from .linalg import _chol_solve, _delete
 from .rows import (
@@ -194,6 +195,7 @@ def _more_points(
     lb: np.ndarray,
     stage: StageWork,
     floor: float,
+    curv: Curvature,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """New bound points (violated by more than ``floor``) found on the splines at ``z``
     appended to the row table, with their columns (``H^-1 a_r``, or the stagewise view's);
@@ -242,6 +244,7 @@ def _more_points(
         )
     else:
         _fill_columns(ri, rf, cols, before, n_rows, lb)
+        curve_columns(cols, before, n_rows, curv)
     return ri, rf, cols, n_rows
 
 
@@ -264,16 +267,18 @@ def solve_qp(
     stage: StageWork,
     vbuf: np.ndarray,
     info_int: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, int, int]:
+    curv: Curvature,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray, int, int]:
     """The QP at the current linearisation: minimum ``z_new`` of the objective on the
     equality rows (table rows 0 .. ``ne``; ``zu`` its minimum on them alone) and the
     inequality rows (``ne`` .. ``n_rows``), the working set (rows ``ne`` .. ``n_start``) as
     the start and the rest candidates, new bound points searched for (into ``vbuf``) until
     every point of the splines holds; the knot values ``held`` (K, nj) get sign rows where
-    they sit on a bound (:func:`~.search._new_points`).
+    they sit on a bound (:func:`~.search._new_points`); the Hessian with ``curv``'s term
+    (``zu`` and the columns given with it, the new ones made so here).
 
-    Returns the row tables and their columns (grown), the rows now, the active rows and
-    their count, and the status (CONVERGED, SINGULAR, or NO_SETTLE when the exchange
+    Returns the row tables and their columns (grown), the rows now, the active rows, their
+    multipliers and their count, and the status (CONVERGED, SINGULAR, or NO_SETTLE when the exchange
     budget, :data:`~ocp_hand.ocp.tolerances.MAX_EXCHANGES` and ten a bounded spline
     segment, did not end it)."""
     K = pinned.size
@@ -290,7 +295,7 @@ def solve_qp(
         w.act, na, ne, ri, rf, cols, zu, w.L, w.lam, z_new, w.work, w.work2, info_int
     )
     if status != CONVERGED:
-        return ri, rf, cols, n_rows, w.act, na, status
+        return ri, rf, cols, n_rows, w.act, w.lam, na, status
     status = NO_SETTLE
     refined = True
     floor, before_last, last, swaps = VIOLATION_ADD, -1, -1, 0
@@ -327,6 +332,7 @@ def solve_qp(
                 lb,
                 stage,
                 floor,
+                curv,
             )
             if n_rows == before:
                 status = CONVERGED
@@ -335,6 +341,7 @@ def solve_qp(
             continue
         if ri[p, ORDER] >= OBJECT_ROW and ri[p, SIDE] == 0:  # its column, as it is taken
             _fill_columns(ri, rf, cols, p, p + 1, lb)
+            curve_columns(cols, p, p + 1, curv)
             ri[p, SIDE] = 1
         na, dependent = _add_row(p, viol, w, na, ne, ri, rf, cols, info_int)
         if dependent:
@@ -354,7 +361,7 @@ def solve_qp(
         _multipliers(w.act, na, ri, rf, cols, zu, w.L, w.lam, z_new, w.work, w.work2, 1)
         refined = False
         info_int[3] = max(info_int[3], na - ne)
-    return ri, rf, cols, n_rows, w.act, na, status
+    return ri, rf, cols, n_rows, w.act, w.lam, na, status
 
 
 __all__ = ["QpWork", "solve_qp"]

@@ -23,6 +23,7 @@ from ..tolerances import (
 )
 from ._jit import _jit
 from .args import BoundArgs, FingerArgs, KeyRows, SplineTables
+from .curvature import no_curvature
 from .kinematics import _tip, tip_work
 from .linalg import _band_quadratic, _band_solve
 from .qp import solve_qp
@@ -416,6 +417,7 @@ def solve_finger(
         for j in range(nj):
             held[k, j] = pinned[k]
     vbuf = np.zeros((6 * K * nj + 6, 6))  # the bound search's points
+    flat_hessian = no_curvature(n)
     n_hist = 0
     last_move = inf
     status = MAX_ITER
@@ -432,7 +434,7 @@ def solve_finger(
                 break
         else:
             _fill_value_columns(ri, rf, cols, n_pin, ne, qcols, 3 * nj)
-        ri, rf, cols, n_rows, act, na, qp_status = solve_qp(
+        ri, rf, cols, n_rows, act, _, na, qp_status = solve_qp(
             z_new,
             zu,
             ri,
@@ -450,6 +452,7 @@ def solve_finger(
             stage,
             vbuf,
             info,
+            flat_hessian,
         )
         if qp_status != CONVERGED:
             status = qp_status
