@@ -33,6 +33,9 @@ class Curvature(NamedTuple):
     """Lower Cholesky factor of ``M = I + V W'``, shape (cap, cap)."""
     tmp: np.ndarray
     """Scratch, shape (2, cap)."""
+    span: np.ndarray
+    """Each row's first nonzero entry and one past its last, shape (cap, 2): a tracked
+    row's term lies on its segments' unknowns only."""
     m: int
     """The term's rank (0: no curvature)."""
 
@@ -40,7 +43,14 @@ class Curvature(NamedTuple):
 @_jit
 def no_curvature(n: int) -> Curvature:
     """The QP's Hessian as it is (rank 0) for ``n`` unknowns."""
-    return Curvature(np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, 1)), np.zeros((2, 1)), 0)
+    return Curvature(
+        np.zeros((1, n)),
+        np.zeros((1, n)),
+        np.zeros((1, 1)),
+        np.zeros((2, 1)),
+        np.zeros((1, 2), dtype=np.int64),
+        0,
+    )
 
 
 @_jit
@@ -49,13 +59,20 @@ def woodbury(v: np.ndarray, m: int, lb: np.ndarray) -> Curvature:
     cap, n = v.shape
     w = np.zeros((cap, n))
     lm = np.zeros((cap, cap))
+    span = np.zeros((cap, 2), dtype=np.int64)
     for k in range(m):
+        lo, hi = n, 0
+        for u in range(n):
+            if v[k, u] != 0.0:
+                lo = min(lo, u)
+                hi = u + 1
+        span[k, 0], span[k, 1] = min(lo, hi), hi
         w[k] = v[k]
-        _band_solve(lb, w[k], 0)
+        _band_solve(lb, w[k], span[k, 0])
     for i in range(m):
         for j in range(i + 1):
             s = 1.0 if i == j else 0.0
-            for u in range(n):
+            for u in range(span[i, 0], span[i, 1]):
                 s += v[i, u] * w[j, u]
             for k in range(j):
                 s -= lm[i, k] * lm[j, k]
@@ -63,7 +80,7 @@ def woodbury(v: np.ndarray, m: int, lb: np.ndarray) -> Curvature:
                 lm[i, i] = sqrt(s)
             else:
                 lm[i, j] = s / lm[j, j]
-    return Curvature(v, w, lm, np.zeros((2, max(cap, 1))), m)
+    return Curvature(v, w, lm, np.zeros((2, max(cap, 1))), span, m)
 
 
 @_jit
@@ -77,7 +94,7 @@ def curve_columns(cols: np.ndarray, lo: int, hi: int, c: Curvature) -> None:
         col = cols[r]
         for k in range(c.m):
             s = 0.0
-            for u in range(n):
+            for u in range(c.span[k, 0], c.span[k, 1]):
                 s += c.v[k, u] * col[u]
             y[k] = s
         _chol_solve(c.lm, c.m, y, x)
@@ -99,7 +116,7 @@ def uncurve_columns(cols: np.ndarray, lo: int, hi: int, c: Curvature) -> None:
         col = cols[r]
         for k in range(c.m):
             s = 0.0
-            for u in range(n):
+            for u in range(c.span[k, 0], c.span[k, 1]):
                 s += c.v[k, u] * col[u]
             y[k] = s
         for k in range(c.m):
@@ -117,7 +134,7 @@ def curved_minimum(zu: np.ndarray, z: np.ndarray, c: Curvature, out: np.ndarray)
     n = z.size
     for k in range(c.m):
         s = 0.0
-        for u in range(n):
+        for u in range(c.span[k, 0], c.span[k, 1]):
             s += c.v[k, u] * z[u]
         for u in range(n):
             out[u] += s * c.w[k, u]
