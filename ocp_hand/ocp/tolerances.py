@@ -281,6 +281,14 @@ last below :data:`TIME_TOL_S`: smooth in the splines, so that the steps settle a
 with rows at fixed times (Brent's method, which ends anywhere within its tolerance, takes
 the rows that are more than a sample spacing from their touches)."""
 
+TRACK_ITERATIONS = 20
+"""SQP iterations of one exchange round with the object rows tracking their touches before
+the rows stay where they are (as rows at fixed times, new ones with rows beside them, as
+:meth:`~ocp_hand.ocp.objects.ObjectRows.add_beside`): without a line search the tracked
+rows' steps can cycle (measured once in 270 of the handrail's sliding-window finger
+solves: steps of 4-8e-3 rad in a cycle of four). The shipped problems' rounds take 2-11
+iterations, a random ball's up to 15."""
+
 TRACK_MERGE_S = 1e-6
 """Two tracked object rows of one bone and object this close in time [s] follow one touch:
 they are one row."""

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..spline import TIME_SCALE_S
 from ..tolerances import (
+    BESIDE_MIN_S,
     EARLY_SEARCH_STEP_RAD,
     JOINT_SAME_S,
     REFINE_BELOW_MM,
@@ -51,6 +52,7 @@ from ..tolerances import (
     TRACK_BRACKETS,
     TRACK_COMPANION_S,
     TRACK_EPS_S,
+    TRACK_ITERATIONS,
     TRACK_MERGE_S,
     TRACK_NEWTON_STEPS,
 )
@@ -564,10 +566,13 @@ def _add_rows(
     f_t: np.ndarray,
     f_i: np.ndarray,
     f_s: np.ndarray,
+    beside: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """The rows found (``f_*``) added to the object rows (grown as needed). Returns the
-    rows and their count."""
-    need = n_obj + f_t.size
+    """The rows found (``f_*``) added to the object rows (grown as needed), with ``beside``
+    the rows halfway to the nearest row of the same bone and object on both sides of each,
+    as :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside` (the exchange's rounds once its
+    rows no longer track their touches). Returns the rows and their count."""
+    need = n_obj + 3 * f_t.size
     if need > ot.size:
         cap = max(need, 2 * ot.size)
         ot2, os2 = np.zeros(cap), np.zeros(cap)
@@ -578,11 +583,19 @@ def _add_rows(
         )  # fmt: skip
         ot, oi, os, oact = ot2, oi2, os2, oact2
     for f in range(f_t.size):
-        ot[n_obj] = f_t[f]
-        oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
-        os[n_obj] = f_s[f]
-        oact[n_obj] = False
-        n_obj += 1
+        t = f_t[f]
+        gap = inf
+        for r in range(n_obj):
+            if oi[r, 0] == f_i[f, 0] and oi[r, 1] == f_i[f, 1]:
+                gap = min(gap, abs(ot[r] - t))
+        half = gap / 2
+        n_add = 3 if (beside and gap < inf and half > BESIDE_MIN_S) else 1
+        for a in range(n_add):
+            ot[n_obj] = t if a == 0 else (t - half if a == 1 else t + half)
+            oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
+            os[n_obj] = f_s[f]
+            oact[n_obj] = False
+            n_obj += 1
     return ot, oi, os, oact, n_obj
 
 
@@ -1337,7 +1350,7 @@ def solve_objects(
     f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, seen, np.zeros(n),
                                reach, False)  # fmt: skip
     z_seen = z0.copy()  # the splines the distances in seen are of
-    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s)
+    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
     tip = np.zeros(D)
@@ -1356,15 +1369,27 @@ def solve_objects(
     tip_err = 0.0
     searched = False  # this round's rows searched for before the steps settled
     curv = no_curvature(n)
+    tracking = True
+    round_iterations = 0
     lam_o = np.zeros(ot.size)
     zc = np.zeros(n)
     for it in range(1, max_iter + 1):
         # the kept rows' columns back to the banded Hessian's, the rows the last QP held
         # moved to their touches, and their curvature for this QP (_track_rows)
         uncurve_columns(cols, 0, n_rows, curv)
-        curv, n_obj = _track_rows(z, ot, oi, os, oact, lam_o, n_obj, ts, h, finger, scene,
-                                  unit, row, q, jac, tip, work, full, lb, ri, ne,
-                                  n_rows)  # fmt: skip
+        round_iterations += 1
+        if tracking and round_iterations > TRACK_ITERATIONS:
+            # the tracked rows cycling (no line search steadies the steps): the rows stay
+            # where they are from here, as rows at fixed times
+            tracking = False
+            prev_step = inf
+            flat = 0
+        if tracking:
+            curv, n_obj = _track_rows(z, ot, oi, os, oact, lam_o, n_obj, ts, h, finger, scene,
+                                      unit, row, q, jac, tip, work, full, lb, ri, ne,
+                                      n_rows)  # fmt: skip
+        else:
+            curv = no_curvature(n)
         _linearise_tips(z, ri, rf, n_pin, keys.tip_keys.size, keys, finger, jac)
         _fill_value_columns(ri, rf, cols, n_pin, n_pin + n_tip, qcols, B)
         ri, rf, cols, n_start, n_rows = _object_region(
@@ -1413,7 +1438,9 @@ def solve_objects(
                 status = ROUNDS_LEFT
                 break
             info[6] += 1
-            ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s)
+            ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s,
+                                                not tracking)  # fmt: skip
+            round_iterations = 0
             if lam_o.size < ot.size:
                 grown = np.zeros(ot.size)
                 grown[: lam_o.size] = lam_o
@@ -1427,7 +1454,9 @@ def solve_objects(
     )
     if status == ROUNDS_LEFT:
         info_i[0] = ROUNDS_LEFT
-    ot, oi, os, n_obj = _with_companions(z, ot, oi, os, lam_o, n_obj, ts, h, finger, scene, unit)
+    if tracking:
+        ot, oi, os, n_obj = _with_companions(z, ot, oi, os, lam_o, n_obj, ts, h, finger, scene,
+                                             unit)  # fmt: skip
     return z, w_int[:, :XI].copy(), w_f[:, :XF].copy(), info_i, info_f, ot[:n_obj].copy(), \
         oi[:n_obj].copy(), os[:n_obj].copy()  # fmt: skip
 
