@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import _jit
+from ._jit import _jit, _jit_inline
 from .linalg import _band_solve, _chol_solve
 
 
@@ -83,25 +83,34 @@ def woodbury(v: np.ndarray, m: int, lb: np.ndarray) -> Curvature:
     return Curvature(v, w, lm, np.zeros((2, max(cap, 1))), span, m)
 
 
+@_jit_inline
+def _products(v: np.ndarray, span: np.ndarray, m: int, col: np.ndarray, y: np.ndarray) -> None:
+    """``y = V col`` (each of the ``m`` rows of ``V`` over its span). Takes the arrays, not
+    the named tuple: an inlined function counts a reference for each array of a named tuple
+    passed to it, and this one runs once a column."""
+    for k in range(m):
+        s = 0.0
+        for u in range(span[k, 0], span[k, 1]):
+            s += v[k, u] * col[u]
+        y[k] = s
+
+
 @_jit
 def curve_columns(cols: np.ndarray, lo: int, hi: int, c: Curvature) -> None:
     """``cols[r] = H^-1 a_r`` made ``(H + V'V)^-1 a_r`` for rows ``lo`` .. ``hi - 1``."""
     if c.m == 0:
         return
     y, x = c.tmp[0], c.tmp[1]
+    v, w, span, lm, m = c.v, c.w, c.span, c.lm, c.m
     n = cols.shape[1]
     for r in range(lo, hi):
         col = cols[r]
-        for k in range(c.m):
-            s = 0.0
-            for u in range(c.span[k, 0], c.span[k, 1]):
-                s += c.v[k, u] * col[u]
-            y[k] = s
-        _chol_solve(c.lm, c.m, y, x)
-        for k in range(c.m):
+        _products(v, span, m, col, y)
+        _chol_solve(lm, m, y, x)
+        for k in range(m):
             xk = x[k]
             for u in range(n):
-                col[u] -= xk * c.w[k, u]
+                col[u] -= xk * w[k, u]
 
 
 @_jit
@@ -112,17 +121,14 @@ def uncurve_columns(cols: np.ndarray, lo: int, hi: int, c: Curvature) -> None:
         return
     n = cols.shape[1]
     y = c.tmp[0]
+    v, w, span, m = c.v, c.w, c.span, c.m
     for r in range(lo, hi):
         col = cols[r]
-        for k in range(c.m):
-            s = 0.0
-            for u in range(c.span[k, 0], c.span[k, 1]):
-                s += c.v[k, u] * col[u]
-            y[k] = s
-        for k in range(c.m):
+        _products(v, span, m, col, y)
+        for k in range(m):
             yk = y[k]
             for u in range(n):
-                col[u] += yk * c.w[k, u]
+                col[u] += yk * w[k, u]
 
 
 @_jit
