@@ -988,6 +988,8 @@ def _track_rows(
             t += step
             if abs(step) <= TIME_TOL_S:
                 break
+        if not t_first <= t <= t_last:  # the last step left the clip
+            newton = False
         if not newton:  # far from its touch, or at an end: Brent's method, bracket by bracket
             t = ot[r]
             fx = _row_depth(z, t, o, b, ts, h, finger, scene, unit, row, q, R, p, pts, rot,
