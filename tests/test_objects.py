@@ -265,12 +265,12 @@ def _kernel_search_args(form, objects, radii):
 @pytest.mark.slow
 def test_a_bone_end_moves_no_further_than_its_reach_allows():
     """The compiled search's bound on how far a bone end moves when the angles change
-    (``sum_i |dq_i| reach[i]``, :func:`ocp_hand.ocp.kernel.grasp._reach`) against the
+    (``sum_i |dq_i| reach[i]``, :func:`ocp_hand.ocp.kernel.worst_points._reach`) against the
     chain's forward kinematics, on every finger of the 3D hand, at random poses and random
     changes from 1e-6 to 1 rad: never exceeded, and reached within a factor of 10 by some
     change (the bound is not vacuous)."""
     from ocp_hand.objects.scene import bone_radii, bone_segments
-    from ocp_hand.ocp.kernel.grasp import _reach
+    from ocp_hand.ocp.kernel.worst_points import _reach
     from ocp_hand.ocp.solver import OcpSolver
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
@@ -310,7 +310,7 @@ def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
     rows, halfway, and a change of 1e-6 rad in every unknown (where most samples keep their
     bounds)."""
     from ocp_hand.objects.scene import bone_radii
-    from ocp_hand.ocp.kernel.grasp import _reach, _search, object_search
+    from ocp_hand.ocp.kernel.worst_points import _reach, _search, object_search
     from ocp_hand.ocp.solver import OcpSolver
     from ocp_hand.ocp.tolerances import OBJECT_ADD_MM, SEARCH_SAMPLES
     from ocp_hand.problem import load_problem

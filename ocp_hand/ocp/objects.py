@@ -236,7 +236,7 @@ def violations(
     object is refined at each local minimum of its samples in each interval (its worst
     point can lie between them, and rows leave several touches in an interval), all of
     them in one golden section. A 3D finger among closed-form objects is searched by the
-    compiled kernel (:func:`~ocp_hand.ocp.kernel.grasp.object_search`: the same samples,
+    compiled kernel (:func:`~ocp_hand.ocp.kernel.worst_points.object_search`: the same samples,
     each worst time by Brent's method; the numpy steps, :func:`_violations_numpy`, its
     oracle in the tests)."""
     chain, static = form.finger.chain, form.static

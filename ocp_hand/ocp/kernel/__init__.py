@@ -31,8 +31,9 @@ Jacobian), :mod:`~.dual` (the dual active-set QP), :mod:`~.search` (bound points
 touches), :mod:`~.stagewise` (the long-clip view), :mod:`~.sqp` (the SQP on one finger)
 and :mod:`~.glove` (a whole solve from glove angles: :func:`solve_glove`); beside them
 :mod:`~.bones` (a 3D finger's points for many poses), :mod:`~.capsules` (a phalanx
-against a closed-form shape), :mod:`~.grasp` (the object rows and their exchange: a
-finger kept out of the objects, :func:`solve_objects`) and :mod:`~.moves` (a key frame
+against a closed-form shape), :mod:`~.worst_points` (each bone's worst points in the
+objects), :mod:`~.grasp` (the object rows and their exchange: a finger kept out of the
+objects, :func:`solve_objects`) and :mod:`~.moves` (a key frame
 moved out of them, :func:`move_pose`, from each of its starts: :func:`choose_move`). Everything
 runs uncompiled as well (the tests compare the two); :mod:`~._jit` keys numba's disk
 cache on the whole package.
@@ -63,7 +64,6 @@ from .glove import (
 )
 from .grasp import (
     linearised_object_rows,
-    object_search,
     path_depths_flat,
     pose_depths,
     pose_depths_flat,
@@ -75,6 +75,7 @@ from .kinematics import knot_tips
 from .moves import choose_move, correct_poses_flat, move_pose, move_pose_flat
 from .rows import RHS, SEG, SIDE, TAU, sample_degrees, value_columns
 from .search import _worst_point, touch_peaks, violations
+from .worst_points import object_search
 
 MAX_KNOTS = 32
 """Largest number of key frames a finger may have for the multiplier view (every row in
