@@ -17,7 +17,7 @@ exchange of :mod:`ocp_hand.ocp.objects` (its fast solver's) in one call.
   the touch moves with the splines (a rank-one term a row, by the Woodbury identity,
   :mod:`~.curvature`). A row at a fixed time instead holds the bone there only, and the
   next search finds the touch beside it, a round each (measured on the handrail's thumb:
-  7 rounds and 33 rows against 2 and 4).
+  7 rounds and 33 rows at fixed times, 2 rounds and 4 held rows tracking).
 * **Exchange.** When the SQP settles, the splines are searched for each bone's worst point
   in each object (:func:`~.worst_points.object_search`, as :func:`ocp_hand.ocp.objects.violations`:
   samples, then Brent's method in time), rows added there, and the SQP goes on; until the
