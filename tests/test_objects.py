@@ -1545,3 +1545,33 @@ def test_the_compiled_exchange_s_rows_sit_where_their_bones_are_least_far(path):
             assert least >= at - 1e-9, (fs.form.finger.name, t, o, b, at, least)
             touches += 1
     assert touches >= 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_every_object_row_lies_within_the_clip(kernel):
+    """The exchange's rows, on both paths, lie at times of the clip: a row beside another
+    (``ObjectRows.add_beside``, the kernel's ``_add_rows`` once rows stop tracking) that
+    would fall past an end of the clip is put at that end. On the handrail with glove noise
+    of seeds 2 and 3, the numpy path's thumb had a row at -0.019 s and -0.041 s on a clip
+    from 0 s before (a row on the splines' extrapolation, outside the trajectory)."""
+    from ocp_hand.ocp import OcpSolver
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+    from ocp_hand.synth import glove_noise
+
+    problem = load_problem(HANDRAIL)
+    kf = load_keyframes(problem)
+    solver = OcpSolver(problem, replace(problem.ocp, kernel=kernel))
+    rows_seen = 0
+    for seed in (2, 3):
+        sol = solver.solve(glove_noise(kf, problem.hand, np.random.default_rng(seed)))
+        for name, fs in sol.fingers.items():
+            rows = fs.object_rows
+            if rows is None:
+                continue
+            t0, t1 = fs.form.keys.time_s[0], fs.form.keys.time_s[-1]
+            outside = [t for t in rows.time_s if not t0 <= t <= t1]
+            assert not outside, (name, seed, outside, (t0, t1))
+            rows_seen += len(rows)
+    assert rows_seen > 0

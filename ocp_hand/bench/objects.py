@@ -14,7 +14,7 @@ from ..errors import InputError
 from ..keyframes import KeyFrames
 from ..objects.measure import contact_errors, penetration
 from ..objects.scene import bone_radii, object_distances
-from ..ocp import build
+from ..ocp import OcpSolution, build
 from ..problem import Problem, load_problem
 from ..sources import load_keyframes
 from ..synth import glove_noise
@@ -68,14 +68,41 @@ def _case(name: str, ctx: BenchContext, method: str) -> dict[str, Any]:
     }
 
 
+WARM_PARTS = ("moves", "object_free", "exchange_kernel", "exchange_python", "rest")
+"""The parts of a warm re-solve with objects that :func:`_warm` times."""
+
+
+def _parts(sol: OcpSolution, total_s: float) -> dict[str, float]:
+    """Where a re-solve with objects spent its ``total_s`` [s]: the key frames' moves out of
+    the objects, the object-free solves (every finger's, with their formulations), the
+    compiled exchange's own calls, the Python around them (the exchange's inputs: contact
+    knots' pins and rate rows, held values; its answer's rows), and the rest (the checks
+    whether an answer goes into an object, the answers' records)."""
+    moves = sol.moved.wall_s if sol.moved is not None else 0.0
+    free = exchange = kernel = 0.0
+    for part in sol.fingers.values():
+        stats = getattr(part, "object_stats", None)
+        spent = float(getattr(part, "solve_s", 0.0))
+        if stats is not None:
+            exchange += stats.wall_s
+            kernel += stats.kernel_s
+            spent -= stats.wall_s
+        free += spent
+    out = {"moves": moves, "object_free": free, "exchange_kernel": kernel,
+           "exchange_python": exchange - kernel}  # fmt: skip
+    out["rest"] = total_s - sum(out.values())
+    return out
+
+
 def _warm(problem: Problem, free: Problem, kf: KeyFrames, repeats: int) -> dict[str, Any]:
     """Warm re-solves by the solver object (the key frames with new glove noise each time,
     from the previous solution) with the objects and without them, in this run: medians
-    [s] and their ratio; and how far a warm solve of the same key frames is from the cold
-    one [deg]."""
+    [s] and their ratio, the parts of the re-solve with objects (:func:`_parts`, medians
+    [s]); and how far a warm solve of the same key frames is from the cold one [deg]."""
     rng = np.random.default_rng(3)
     sets = [glove_noise(kf, problem.hand, rng) for _ in range(repeats)]
     out: dict[str, Any] = {}
+    parts: dict[str, list[float]] = {k: [] for k in WARM_PARTS}
     for label, p, n in (("with", problem, repeats), ("without", free, 10 * repeats)):
         solver = build(p)
         prev = solver.solve(kf)
@@ -84,8 +111,12 @@ def _warm(problem: Problem, free: Problem, kf: KeyFrames, repeats: int) -> dict[
             t0 = time.perf_counter()
             prev = solver.solve(sets[i % repeats], warm_start=prev)
             times.append(time.perf_counter() - t0)
+            if label == "with":
+                for k, v in _parts(prev, times[-1]).items():
+                    parts[k].append(v)
         out[f"{label}_objects_median_s"] = float(np.median(times))
     out["ratio"] = out["with_objects_median_s"] / out["without_objects_median_s"]
+    out["with_objects_parts_median_s"] = {k: float(np.median(v)) for k, v in parts.items()}
     solver = build(problem)
     cold = solver.solve(kf)
     again = solver.solve(kf, warm_start=cold)

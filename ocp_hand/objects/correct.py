@@ -675,6 +675,8 @@ class MovedKeyFrames:
     given: KeyFrames
     moved: KeyFrames
     report: CorrectionReport
+    wall_s: float = 0.0
+    """The moves' wall time [s] (:func:`correct_keyframes`)."""
 
 
 def _known_moves(

@@ -39,6 +39,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from math import inf
 from typing import Any, NamedTuple
 
 import casadi as ca
@@ -126,18 +127,22 @@ class ObjectRows:
         self.bone.append(int(b))
         self.s.append(float(s))
 
-    def add_beside(self, t: float, o: int, b: int, s: float) -> None:
+    def add_beside(
+        self, t: float, o: int, b: int, s: float, span: tuple[float, float] = (-inf, inf)
+    ) -> None:
         """A row at ``t``, and where a row of that bone and object is already near it (a
         touch the rows converge on: each round's worst point falls between the last ones),
         rows halfway to that neighbour on both sides of ``t`` too, so that the gap around
-        the touch closes faster than one row a round closes it."""
+        the touch closes faster than one row a round closes it; a side row past an end of
+        the clip ``span`` [s] at that end (none where ``t`` is there)."""
         near = [self.time_s[i] for i in range(len(self)) if self.obj[i] == o and self.bone[i] == b]
         self.add(t, o, b, s)
         if near:
             gap = min(abs(v - t) for v in near) / 2
             if gap > BESIDE_MIN_S:
-                self.add(t - gap, o, b, s)
-                self.add(t + gap, o, b, s)
+                for side in (max(t - gap, span[0]), min(t + gap, span[1])):
+                    if abs(side - t) > BESIDE_MIN_S:
+                        self.add(side, o, b, s)
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -154,6 +159,8 @@ class ObjectStats:
     converged: bool = False
     message: str = ""
     wall_s: float = 0.0
+    kernel_s: float = 0.0
+    """Of ``wall_s``, the compiled exchange's own call [s] (0: not run)."""
     solver: str = "ipopt"
     """Which solver gave the answer: ``fast`` (the SQP with linearised object rows) or
     ``ipopt`` (the fast one failed, or was not tried)."""
@@ -696,6 +703,7 @@ def solve_with_objects(
         if failed is not None:
             fast[3].message += f" (the compiled kernel's: {failed[3].message})"
             fast[3].wall_s += failed[3].wall_s
+            fast[3].kernel_s += failed[3].kernel_s
         if fast[3].converged or solver == "fast":
             return fast
     with IPOPT_LOCK:
@@ -704,6 +712,7 @@ def solve_with_objects(
     if fast is not None:
         out[3].message += f" (the fast solver's: {fast[3].message})"
         out[3].wall_s += fast[3].wall_s
+        out[3].kernel_s += fast[3].kernel_s
     return out
 
 
@@ -790,6 +799,7 @@ def kernel_exchange(
     max_iter = int(form.options.max_iter or 200)
     finger = FingerArgs(*kernel.finger)
     held = pinned.held_values(z, knot_tips(z, tip_keys, pinned.nj, finger)[1])
+    t_kernel = time.perf_counter()
     out = solve_objects(
         z, np.ascontiguousarray(pinned.g, dtype=float), shape.factor, shape.value_columns, keys,
         finger, pinned.h, np.ascontiguousarray(pinned.pinned, dtype=np.bool_),
@@ -800,6 +810,7 @@ def kernel_exchange(
         scene, pinned.keys.time_s,
         *_linear_arrays(eq), *_linear_arrays(ineq), MAX_ROUNDS, OBJECT_ADD_MM,
     )  # fmt: skip
+    kernel_s = time.perf_counter() - t_kernel
     z, w_int, w_f, info_i, info_f, row_t, row_i, row_s = out
     status = int(info_i[0])
     key = np.zeros((w_int.shape[0], 5), dtype=np.int64)
@@ -816,6 +827,7 @@ def kernel_exchange(
         solver="fast",
         keyframe_error_mm=float(info_f[2]),
         violation_rad=float(info_f[1]),
+        kernel_s=kernel_s,
     )
     stats.message = (
         f"fast solver with objects (compiled): converged in {stats.iterations} SQP "
@@ -876,6 +888,7 @@ def _exchange(
     for t_at, o, b, s_at, _ in found:
         rows.add(t_at, o, b, s_at)
     rate = contact_rate_rows(pinned, objects, contacts, radii)
+    span = (float(form.keys.time_s[0]), float(form.keys.time_s[-1]))
     pts = points
     for rnd in range(1, MAX_ROUNDS + 1):
         z, pts, ok, message, iterations, new_bounds = step(pinned, z, pts, rows, rate)
@@ -886,7 +899,7 @@ def _exchange(
             break
         new_o = violations(pinned, z, objects, radii)
         for t_at, o, b, s_at, _ in new_o:
-            rows.add_beside(t_at, o, b, s_at)
+            rows.add_beside(t_at, o, b, s_at, span)
         if not (new_o or new_bounds):
             stats.converged = True
             stats.message = f"{message}, {rnd} round(s)"

@@ -210,9 +210,10 @@ class OcpSolver:
         moves reused."""
         p = self.problem
         known = warm_start.moved if warm_start is not None else None
+        t0 = time.perf_counter()
         moved, report = correct_keyframes(p.hand, keyframes, p.objects, p.contacts,
                                           p.phalanx_radius_mm, known=known)  # fmt: skip
-        return MovedKeyFrames(keyframes, moved, report)
+        return MovedKeyFrames(keyframes, moved, report, time.perf_counter() - t0)
 
     def _keep_out(self, fg: Finger, sol: _Solved) -> FingerSolution:
         """``sol`` solved again with the object rows where it goes into an object or

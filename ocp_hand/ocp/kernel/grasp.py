@@ -118,10 +118,13 @@ def _add_rows(
     f_i: np.ndarray,
     f_s: np.ndarray,
     beside: bool,
+    t_first: float,
+    t_last: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """The rows found (``f_*``) added to the object rows (grown as needed), with ``beside``
-    the rows halfway to the nearest row of the same bone and object on both sides of each,
-    as :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside` (the exchange's rounds once its
+    the rows halfway to the nearest row of the same bone and object on both sides of each
+    (one past an end of the clip ``t_first`` .. ``t_last`` [s] at that end), as
+    :meth:`ocp_hand.ocp.objects.ObjectRows.add_beside` (the exchange's rounds once its
     rows no longer track their touches). Returns the rows and their count."""
     need = n_obj + 3 * f_t.size
     if need > ot.size:
@@ -142,7 +145,10 @@ def _add_rows(
         half = gap / 2
         n_add = 3 if (beside and gap < inf and half > BESIDE_MIN_S) else 1
         for a in range(n_add):
-            ot[n_obj] = t if a == 0 else (t - half if a == 1 else t + half)
+            at = t if a == 0 else (max(t - half, t_first) if a == 1 else min(t + half, t_last))
+            if a > 0 and not abs(at - t) > BESIDE_MIN_S:
+                continue  # t at that end of the clip
+            ot[n_obj] = at
             oi[n_obj, 0], oi[n_obj, 1] = f_i[f, 0], f_i[f, 1]
             os[n_obj] = f_s[f]
             oact[n_obj] = False
@@ -903,7 +909,9 @@ def solve_objects(
     f_t, f_i, f_s, _ = _search(z0, knot_s, ts, h, finger, scene, unit, tol_mm, seen, np.zeros(n),
                                reach, False)  # fmt: skip
     z_seen = z0.copy()  # the splines the distances in seen are of
-    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False)
+    t_first, t_last = knot_s[0], knot_s[K - 1]
+    ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, 0, f_t, f_i, f_s, False, t_first,
+                                        t_last)  # fmt: skip
     row, q = np.zeros(6), np.zeros(nq)
     work = tip_work(finger)
     tip = np.zeros(D)
@@ -992,7 +1000,7 @@ def solve_objects(
                 break
             info[6] += 1
             ot, oi, os, oact, n_obj = _add_rows(ot, oi, os, oact, n_obj, f_t, f_i, f_s,
-                                                not tracking)  # fmt: skip
+                                                not tracking, t_first, t_last)  # fmt: skip
             round_iterations = 0
             if lam_o.size < ot.size:
                 grown = np.zeros(ot.size)
