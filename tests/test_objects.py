@@ -345,41 +345,58 @@ def test_a_search_since_the_last_finds_what_a_fresh_search_finds():
 
 
 @pytest.mark.slow
-def test_the_kernels_path_depths_are_every_poses():
+@pytest.mark.parametrize("name", ["handrail_power_grasp_3d", "ball_handed_into_pinch_3d"])
+def test_the_kernels_path_depths_are_every_poses(name):
     """The straight paths' depths by the compiled kernel (which works out a pose only where
-    the last one does not keep every bone clear up to it) against every pose's distances
-    (:func:`~ocp_hand.objects.scene.object_distances` at all 33), on the handrail's fingers:
-    random paths within the bounds (through the cylinder, by it and away from it) and the
-    paths between the key frames as moved. The same depth to 1e-12 mm, and the same object
-    where the path goes in."""
+    the last one does not keep every bone clear of fixed objects up to it; a moving object
+    placed by its path's splines in the kernel along each path's span of time) against
+    every pose's distances in numpy (the bones' ends against each shape's distance, a
+    moving object where scipy's splines of its path have it: ``ends_distances`` at all
+    33), on the fingers of the handrail and of the ball handed into the pinch: random paths
+    within the bounds (through the object, by it and away from it) and the paths between
+    the key frames as moved. The same depth to 1e-9 mm (1e-12 for the fixed rail), and the
+    same object where the path goes in; the kernel's distances at the poses
+    (``object_distances``) the numpy ones to 1e-9 mm."""
     from ocp_hand.keyframes import check_bounds
     from ocp_hand.objects.correct import PATH_SAMPLES, correct_keyframes, path_depths
-    from ocp_hand.objects.scene import bone_radii, object_distances
+    from ocp_hand.objects.scene import bone_radii, bone_segments, ends_distances, object_distances
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
 
-    problem = load_problem(HANDRAIL)
+    problem = load_problem(ROOT / "problems" / f"{name}.toml")
+    moving = any(o.moves for o in problem.objects)
+    tol = 1e-9 if moving else 1e-12
     kf = check_bounds(load_keyframes(problem), problem.hand)
     moved, _ = correct_keyframes(problem.hand, kf, problem.objects, problem.contacts)
     inside = 0
-    for name in problem.hand.names:
-        finger = problem.hand[name]
+    for f in problem.hand.names:
+        finger = problem.hand[f]
         radii = bone_radii(finger)
-        q = moved[name].angles_rad(finger.fixed_deg, finger.rest_deg)
+        q = moved[f].angles_rad(finger.fixed_deg, finger.rest_deg)
+        t_key = moved[f].time_s
         lo, hi = finger.lower_rad, finger.upper_rad
         q_from = np.vstack([q[:-1], RNG.uniform(lo, hi, size=(40, lo.size))])
         q_to = np.vstack([q[1:], RNG.uniform(lo, hi, size=(40, lo.size))])
-        depth, obj = path_depths(finger, q_from, q_to, problem.objects, radii)
+        start = RNG.uniform(t_key[0], t_key[-1], size=40)
+        spans = np.vstack([np.column_stack([t_key[:-1], t_key[1:]]),
+                           np.column_stack([start, start + 0.08])])  # fmt: skip
+        depth, obj = path_depths(finger, q_from, q_to, problem.objects, radii,
+                                 spans if moving else None)  # fmt: skip
         s = np.linspace(0.0, 1.0, PATH_SAMPLES)
         for i in range(q_from.shape[0]):
             poses = q_from[i] + s[:, None] * (q_to[i] - q_from[i])
-            d, _ = object_distances(finger, poses, problem.objects, radii)
+            t = spans[i, 0] + s * (spans[i, 1] - spans[i, 0]) if moving else None
+            d, _ = ends_distances(*bone_segments(finger, poses), problem.objects, radii, t)
+            np.testing.assert_allclose(
+                object_distances(finger, poses, problem.objects, radii, t)[0], d, rtol=0,
+                atol=1e-9,
+            )  # fmt: skip
             want = max(-float(d.min()), 0.0)
-            assert abs(depth[i] - want) <= 1e-12, (name, i, depth[i], want)
-            if want > 0:
+            assert abs(depth[i] - want) <= tol, (f, i, depth[i], want)
+            if want > tol:
                 inside += 1
                 assert obj[i] == np.unravel_index(d.argmin(), d.shape)[0]
-    assert inside >= 20
+    assert inside >= (20 if not moving else 5)
 
 
 @pytest.mark.parametrize("shape", [Cylinder(16.5, 80.0), Box((30.0, 20.0, 50.0))],
@@ -1205,25 +1222,28 @@ def test_the_compiled_choice_of_a_key_frame_s_move_is_the_move_by_move_one(tmp_p
     assert compared >= 150
 
 
-@pytest.mark.parametrize("name", ["handrail_power_grasp_3d", "sphere_pinch_3d"])
+@pytest.mark.parametrize(
+    "name", ["handrail_power_grasp_3d", "sphere_pinch_3d", "ball_handed_into_pinch_3d"]
+)
 def test_a_finger_s_key_frames_moved_in_one_compiled_call_are_moved_one_by_one(monkeypatch, name):
     """A finger's key frames moved in one call of the compiled kernel
-    (``kernel.moves.correct_poses_flat``, what ``correct_keyframes`` asks for fixed
-    closed-form objects) against the same moves made key frame by key frame in Python
+    (``kernel.moves.correct_poses_flat``, what ``correct_keyframes`` asks for closed-form
+    objects, fixed or moving) against the same moves made key frame by key frame in Python
     (``_correct_angles``: its starts, each start's compiled move, its feasibility and rank
-    in numpy, the key frame before as moved): the same key frames and the same report, bit
-    for bit, on the shipped problems with fixed objects with glove noise of 0 to 4.5 deg,
-    each correction reusing the one before's moves."""
+    in numpy, the key frame before as moved, a moving object placed at each key frame's
+    time): the same key frames and the same report, bit for bit, on the shipped problems
+    with glove noise of 0 to 4.5 deg, each correction reusing the one before's moves."""
     import ocp_hand.objects.correct as correct
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes
     from ocp_hand.synth import glove_noise
 
     def one_by_one(finger, q_all, moves, objects, radii, time_s, kernel, free):
-        assert kernel is not None  # fixed closed-form objects: the compiled call's case
+        assert kernel is not None  # closed-form objects: the compiled call's case
         for i, where, pads, _, _ in moves:
+            span = (float(time_s[i - 1] if i else time_s[i]), float(time_s[i]))
             q_all[i] = correct._correct_angles(where, finger, q_all[i].copy(), objects, radii,
-                                               pads, q_all[i - 1] if i else None, None,
+                                               pads, q_all[i - 1] if i else None, span,
                                                free)  # fmt: skip
 
     problem = load_problem(ROOT / "problems" / f"{name}.toml")

@@ -180,14 +180,20 @@ KernelScene = tuple[tuple[Any, ...], tuple[Any, ...]]
 
 
 def kernel_scene(
-    finger: Finger, objects: tuple[GraspObject, ...], radii: np.ndarray, t_s: float | None = None
+    finger: Finger,
+    objects: tuple[GraspObject, ...],
+    radii: np.ndarray,
+    t_s: float | None = None,
+    paths: bool = False,
 ) -> KernelScene | None:
     """A 3D finger among objects of closed-form shapes as the compiled kernel takes them, a
-    moving object where it is at ``t_s`` [s]; None for a planar finger, a mesh, or a moving
-    object without ``t_s`` (a path needs it placed at each time)."""
-    if finger.chain is None or (t_s is None and any(o.moves for o in objects)):
+    moving object where it is at ``t_s`` [s], or with its path (``paths``: for what places
+    it at each time itself, the key frames' moves and the paths between them); None for a
+    planar finger, a mesh, or a moving object with neither."""
+    moving = any(o.moves for o in objects)
+    if finger.chain is None or (t_s is None and moving and not paths):
         return None
-    scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s)
+    scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], t_s, paths)
     return None if scene is None else (tuple(compiled_chain(finger)), tuple(scene))
 
 
@@ -203,18 +209,21 @@ def path_depths(
     """:func:`path_depth` of each of n paths at once, from poses ``q_from`` (n, n_joints)
     to ``q_to`` [rad] (a moving object from ``spans_s[:, 0]`` to ``spans_s[:, 1]`` [s]):
     each path's depth [mm] (n,) and the object it is deepest in (n,; where it goes into
-    none, any), in one call: of the compiled kernel for a 3D finger among fixed
-    closed-form objects (:func:`~ocp_hand.ocp.kernel.grasp.path_depths`, which skips the
-    poses where every bone is kept clear), else of :func:`~.scene.object_distances`.
-    ``kernel``: :func:`kernel_scene` of the finger and the objects, when the caller has it."""
+    none, any), in one call: of the compiled kernel for a 3D finger among closed-form
+    objects (:func:`~ocp_hand.ocp.kernel.grasp.path_depths`, which skips the poses where
+    every bone is kept clear of fixed objects), else of :func:`~.scene.object_distances`.
+    ``kernel``: :func:`kernel_scene` of the finger and the objects (with their paths where
+    ``spans_s`` are given), when the caller has it."""
     if kernel is None:
-        kernel = kernel_scene(finger, objects, radii)
-    if kernel is not None:  # closed-form shapes: the kernel, bones kept clear skipped
+        kernel = kernel_scene(finger, objects, radii, paths=spans_s is not None)
+    moving = any(o.moves for o in objects)
+    if kernel is not None and (spans_s is not None or not moving):
         from ..ocp.kernel import path_depths_flat
 
+        spans = np.zeros((0, 2)) if spans_s is None else spans_s
         return path_depths_flat(
             np.ascontiguousarray(q_from, dtype=float), np.ascontiguousarray(q_to, dtype=float),
-            PATH_SAMPLES, *kernel,
+            PATH_SAMPLES, *kernel, np.ascontiguousarray(spans, dtype=float),
         )  # fmt: skip
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     n = q_from.shape[0]
@@ -425,9 +434,10 @@ def _move_poses(
 ) -> None:
     """The poses ``q_all`` (K, n_joints) [rad] of the key frames ``moves`` (index, where,
     pads, ...) moved in turn, in place (:func:`_correct_angles` of each, from the key frame
-    before as moved): for fixed closed-form objects (``kernel``, :func:`kernel_scene`) in
-    one call of the compiled kernel (:func:`~ocp_hand.ocp.kernel.moves.correct_poses_flat`,
-    the same choices), else key frame by key frame."""
+    before as moved; a moving object where it is at the key frames' times ``time_s``): for
+    closed-form objects (``kernel``, :func:`kernel_scene` with their paths) in one call of
+    the compiled kernel (:func:`~ocp_hand.ocp.kernel.moves.correct_poses_flat`, the same
+    choices), else key frame by key frame."""
     if not moves:
         return
     if kernel is None:
@@ -448,7 +458,8 @@ def _move_poses(
     assert q_all.flags.c_contiguous and q_all.dtype == np.float64  # moved in place
     k, status = correct_poses_flat(
         q_all, need, on, np.asarray(free, dtype=np.int64), np.ascontiguousarray(lo),
-        np.ascontiguousarray(hi), *kernel, PATH_SAMPLES, PATH_DEPTH_MM, CLEARANCE_MM,
+        np.ascontiguousarray(hi), *kernel, np.ascontiguousarray(time_s, dtype=float),
+        PATH_SAMPLES, PATH_DEPTH_MM, CLEARANCE_MM,
         MOVE_ITERATIONS, STALL_STEP_RAD, CLEAR_TOL_MM, CONTACT_TOL_MM,
     )  # fmt: skip
     if k >= 0:
@@ -474,7 +485,9 @@ def _choose(
     ``mask`` (O, S) the rows kept clear, the others its pads) move by move: each start's
     by the compiled kernel's SQP (:func:`_move_compiled`) for closed-form shapes (a moving
     object where it is at the key frame), else by SLSQP. Returns the free joints' angles
-    chosen (None: none feasible) and the first start's message."""
+    chosen (None: none feasible) and the first start's message. (For a 3D finger among
+    closed-form shapes the correction makes the whole choice in one compiled call,
+    :func:`_move_poses`; this start-by-start one is its check, tested equal bit for bit.)"""
     x0 = starts[0]
     t_s = None if times_s is None else times_s[1]
     dist = _Distances(finger, q0, free, objects, radii, t_s)
@@ -577,7 +590,7 @@ def correct_keyframes(
         tips = None if fkf.tip_mm is None else fkf.tip_mm.copy()
         q_all = fkf.angles_rad(finger.fixed_deg, finger.rest_deg) if angles is not None else None
         reuse = _known_moves(known, finger, fkf)
-        kernel = kernel_scene(finger, objects, radii)  # fixed closed-form objects: one for all
+        kernel = kernel_scene(finger, objects, radii, paths=True)  # closed-form: one for all
         free = list(finger.free_joints())
         # every key frame's distances as given, in one call (a move changes only its own)
         given = (None if q_all is None else

@@ -243,6 +243,14 @@ def _make_scene(
         return None
     from ..ocp.kernel import ObjectArgs  # numba, when objects are solved
 
+    placed = t_s is not None and not paths and any(o.moves for o in objects)
+    if placed:  # placed by the kernel's own path splines (as its rows place them)
+        from ..ocp.kernel import placed_scene_flat
+
+        whole = _make_scene(objects, radii, owned, None, True)
+        assert t_s is not None and whole is not None
+        scene = placed_scene_flat(tuple(whole), t_s)
+        return scene._replace(moves=np.zeros(len(objects), dtype=np.bool_))
     kinds, prms = [], np.zeros((len(objects), 3))
     rots, centres = np.zeros((len(objects), 3, 3)), np.zeros((len(objects), 3))
     for i, o in enumerate(objects):
@@ -358,16 +366,21 @@ def object_distances(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's signed distance (O, n, S) [mm] to each object at angles ``q_rad``
     (n, nq) (at times ``t_s`` (n,) [s]: the moving objects where their paths have them),
-    and where along each bone its deepest point is (s in [0, 1]). A 3D finger among fixed
+    and where along each bone its deepest point is (s in [0, 1]). A 3D finger among
     closed-form objects by the compiled kernel in one call
-    (:func:`~ocp_hand.ocp.kernel.grasp.pose_depths`, the same steps)."""
-    if finger.chain is not None and not any(o.moves for o in objects):
-        scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5])
+    (:func:`~ocp_hand.ocp.kernel.grasp.pose_depths`, the same steps; a moving object
+    placed by its path's splines there, :func:`~ocp_hand.ocp.kernel.worst_points._pose_at`,
+    equal to :meth:`ObjectPath.at` to rounding, tested)."""
+    moving = any(o.moves for o in objects)
+    if finger.chain is not None and (t_s is not None or not moving):
+        scene = compiled_scene(objects, radii, chain_arrays(finger.chain)[5], paths=moving)
         if scene is not None:
             from ..ocp.kernel import pose_depths_flat
 
             q = np.ascontiguousarray(np.atleast_2d(q_rad), dtype=float)
-            d, s = pose_depths_flat(q, tuple(compiled_chain(finger)), tuple(scene))
+            t = np.zeros(0) if t_s is None or not moving else np.asarray(t_s, dtype=float)
+            t = np.ascontiguousarray(np.broadcast_to(t, (q.shape[0],)) if t.size else t)
+            d, s = pose_depths_flat(q, tuple(compiled_chain(finger)), tuple(scene), t)
             return d, s
     a, b = bone_segments(finger, q_rad)
     return ends_distances(a, b, objects, radii, t_s)

@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from ..objects.correct import correct_keyframes
 from ..objects.distance import segment_signed_distance
 from ..objects.scene import ObjectPath, bone_segments
 from ..objects.shapes import Cylinder
@@ -82,9 +81,9 @@ ENTRY_POINTS = (
     "segment_distances",
     "solve_objects",
     "object_search",
-    "move_pose_flat",
     "correct_poses_flat",
     "path_depths_flat",
+    "placed_scene_flat",
     "pose_depths_flat",
     "pose_distances_flat",
     "knot_tips",
@@ -123,7 +122,8 @@ def _spatial_workload() -> None:
     new glove noise (its key frames moved out of the cylinder and onto it, the
     straight-path checks, the 3D solve, the object rows' exchange), a 3D finger's bones
     at poses and at spline times, a capsule's distance to each closed-form shape (one
-    compile serves every shape), and the key frames' moves out of a moving object."""
+    compile serves every shape), and the grasp of a moving object (its key frames' moves,
+    its exchange)."""
     problem, kf = builtin_problem("handrail_power_grasp_3d")
     solver = OcpSolver(problem, replace(problem.ocp, kernel="numba"))
     sol = solver.solve(kf)
@@ -132,13 +132,14 @@ def _spatial_workload() -> None:
     a, b = spline_bones(part.form, part.z, np.linspace(*kf.span_s, 5))
     bone_segments(part.form.finger, np.zeros((2, len(part.form.finger.joints))))
     segment_signed_distance(Cylinder(16.5, 80.0), a, b, 8.0)
-    # a moving object's key frames (each start's move compiled, one at a time): the rail
+    # a moving object (its key frames' moves in one compiled call, the object placed by its
+    # path's splines there; the contact knots' rate rows where it is at each): the rail
     # carried 1 mm along its axis over the grasp
     rail = problem.objects[0]
     end = (rail.position_mm[0], rail.position_mm[1], rail.position_mm[2] + 1.0)
     path = ObjectPath(kf.span_s, (rail.position_mm, end), (rail.rotation_deg, rail.rotation_deg))
-    correct_keyframes(problem.hand, kf, (replace(rail, path=path),), problem.contacts,
-                      problem.phalanx_radius_mm)  # fmt: skip
+    carried = replace(problem, objects=(replace(rail, path=path),))
+    OcpSolver(carried, replace(carried.ocp, kernel="numba")).solve(kf)
 
 
 WORKLOADS: dict[str, Callable[[], None]] = {

@@ -65,6 +65,7 @@ from .glove import (
 from .grasp import (
     linearised_object_rows,
     path_depths_flat,
+    placed_scene_flat,
     pose_depths,
     pose_depths_flat,
     pose_distances,
@@ -112,6 +113,7 @@ __all__ = [
     "object_search",
     "path_depths_flat",
     "pchip_slopes",
+    "placed_scene_flat",
     "pose_depths",
     "pose_depths_flat",
     "pose_distances",

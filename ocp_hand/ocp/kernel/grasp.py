@@ -245,20 +245,26 @@ def pose_distances(
 
 @_jit
 def pose_depths(
-    q: np.ndarray, finger: FingerArgs, scene: ObjectArgs
+    q: np.ndarray, finger: FingerArgs, scene: ObjectArgs, t_s: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each bone's capsule against each object at the poses ``q`` (n, n_joints) [rad]:
     the signed distances (O, n, S) [mm] and the places along the bones of their deepest
     points (as :func:`ocp_hand.objects.scene.object_distances`), every object at ``rot``,
-    ``centre``."""
+    ``centre``, a moving one where its path has it at the poses' times ``t_s`` (n,) [s]
+    (empty: at ``rot``, ``centre`` too)."""
     n = q.shape[0]
     n_obj, n_bone = scene.kind.size, scene.radii.size
     R, p, pts = np.zeros((3, 3)), np.zeros(3), np.zeros((n_bone + 1, 3))
     dist = np.empty((n_obj, n, n_bone))
     place = np.empty((n_obj, n, n_bone))
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
-    rots, cens = scene.rot, scene.centre
+    rots, cens = scene.rot.copy(), scene.centre.copy()
+    timed = t_s.size == n
     for i in range(n):
+        if timed:
+            for o in range(n_obj):
+                if scene.moves[o]:
+                    _pose_at(scene, o, t_s[i], rots, cens)
         _pose_points(q[i], finger.axes, finger.signs, finger.offsets, finger.base,
                      finger.tip_offset, scene.owned, R, p, pts)  # fmt: skip
         for o in range(n_obj):
@@ -271,17 +277,25 @@ def pose_depths(
 
 @_jit
 def path_depths(
-    q_from: np.ndarray, q_to: np.ndarray, samples: int, finger: FingerArgs, scene: ObjectArgs
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    samples: int,
+    finger: FingerArgs,
+    scene: ObjectArgs,
+    spans: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """How deep [mm] (n,) (0: out of every object) the finger goes into the fixed objects on
+    """How deep [mm] (n,) (0: out of every object) the finger goes into the objects on
     each straight path in joint space from the pose ``q_from[i]`` to ``q_to[i]`` (n,
     n_joints) [rad], at ``samples`` poses evenly along it (as
     :func:`ocp_hand.objects.correct.path_depths`), and the object (n,) it is deepest in
-    (where it goes into none, the nearest of the poses worked out). A pose is worked out
-    only where the last one worked out does not keep every bone clear of every object up
-    to it: along a path each bone end moves by at most ``sum_i |dq_i| reach[i]`` a unit of
-    the path (:func:`_reach`), and the signed distance is 1-Lipschitz, so the depth is the
-    one every pose gives."""
+    (where it goes into none, the nearest of the poses worked out). A moving object is
+    where its path has it, from ``spans[i, 0]`` to ``spans[i, 1]`` [s] along path ``i``
+    (``spans`` (n, 2); (0, 2): the objects where ``scene`` places them). A pose is worked
+    out only where the last one worked out does not keep every bone clear of every object
+    up to it: along a path each bone end moves by at most ``sum_i |dq_i| reach[i]`` a unit
+    of the path (:func:`_reach`), and the signed distance is 1-Lipschitz, so the depth is
+    the one every pose gives (where an object moves along the path, every pose is worked
+    out)."""
     n, nq = q_from.shape
     n_obj, n_bone = scene.kind.size, scene.radii.size
     reach = _reach(finger, scene.owned)
@@ -292,13 +306,22 @@ def path_depths(
     depth = np.zeros(n)
     obj = np.zeros(n, dtype=np.int64)
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
-    rots, cens = scene.rot, scene.centre
+    rots, cens = scene.rot.copy(), scene.centre.copy()
+    moving = False
+    if spans.shape[0] == n:
+        for o in range(n_obj):
+            moving = moving or scene.moves[o]
     for i in range(n):
         _bone_shifts(q_to[i] - q_from[i], reach, move, speed)  # [mm] a unit of the path
         best, best_o, s_last = inf, 0, -1.0
         for k in range(samples):
             s = k / (samples - 1)
-            if s_last >= 0.0:
+            if moving:
+                t = spans[i, 0] + s * (spans[i, 1] - spans[i, 0])
+                for o in range(n_obj):
+                    if scene.moves[o]:
+                        _pose_at(scene, o, t, rots, cens)
+            elif s_last >= 0.0:
                 clear = True
                 for o in range(n_obj):
                     for b in range(n_bone):
@@ -330,9 +353,10 @@ def path_depths_flat(
     samples: int,
     finger: tuple[Any, ...],
     scene: tuple[Any, ...],
+    spans: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`path_depths` with the finger and the scene as plain tuples."""
-    return path_depths(q_from, q_to, samples, finger_of(finger), scene_of(scene))
+    return path_depths(q_from, q_to, samples, finger_of(finger), scene_of(scene), spans)
 
 
 @_jit
@@ -353,11 +377,36 @@ def scene_of(t: tuple[Any, ...]) -> ObjectArgs:
 
 
 @_jit
+def placed_scene(scene: ObjectArgs, t_s: float) -> ObjectArgs:
+    """``scene`` with each moving object's pose where its path has it at ``t_s`` [s]
+    (:func:`~.worst_points._pose_at`), for what takes the objects where ``rot`` and
+    ``centre`` place them (:func:`pose_distances`); ``scene`` itself where none moves."""
+    moving = False
+    for o in range(scene.kind.size):
+        moving = moving or scene.moves[o]
+    if not moving:
+        return scene
+    rot, cen = scene.rot.copy(), scene.centre.copy()
+    for o in range(scene.kind.size):
+        if scene.moves[o]:
+            _pose_at(scene, o, t_s, rot, cen)
+    return ObjectArgs(scene.kind, scene.prm, rot, cen, scene.radii, scene.owned,
+                      scene.settings, scene.moves, scene.path_n, scene.path_x, scene.pos_c,
+                      scene.rot_c, scene.rot_key)  # fmt: skip
+
+
+@_jit
+def placed_scene_flat(scene: tuple[Any, ...], t_s: float) -> ObjectArgs:
+    """:func:`placed_scene` of the scene as a plain tuple."""
+    return placed_scene(scene_of(scene), t_s)
+
+
+@_jit
 def pose_depths_flat(
-    q: np.ndarray, finger: tuple[Any, ...], scene: tuple[Any, ...]
+    q: np.ndarray, finger: tuple[Any, ...], scene: tuple[Any, ...], t_s: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`pose_depths` with the finger and the scene as plain tuples."""
-    return pose_depths(q, finger_of(finger), scene_of(scene))
+    return pose_depths(q, finger_of(finger), scene_of(scene), t_s)
 
 
 @_jit
@@ -1028,6 +1077,8 @@ __all__ = [
     "ROUNDS_LEFT",
     "linearised_object_rows",
     "path_depths",
+    "placed_scene",
+    "placed_scene_flat",
     "pose_distances",
     "solve_objects",
 ]

@@ -26,7 +26,7 @@ from ..tolerances import VIOLATION_ADD
 from ._jit import _jit, _jit_inline
 from .args import FingerArgs, ObjectArgs
 from .dual import _dual_start, _multipliers
-from .grasp import finger_of, path_depths, pose_distances, scene_of
+from .grasp import finger_of, path_depths, placed_scene, pose_distances, scene_of
 from .linalg import _chol_solve
 from .qp import _add_row, _most_violated, _qp_work
 from .rows import BANNED, CONVERGED, RHS, SEG, SINGULAR, XF, XI
@@ -349,6 +349,7 @@ def choose_move(
     scene: ObjectArgs,
     pad: np.ndarray,
     previous: np.ndarray,
+    span: np.ndarray,
     path_samples: int,
     path_mm: float,
     clearance: float,
@@ -360,9 +361,11 @@ def choose_move(
     """A key frame's move, as :func:`ocp_hand.objects.correct._correct_angles` chooses it
     among the poses :func:`move_pose` finds from each of ``starts`` (m, n) in turn (each
     answer clipped to ``lo`` .. ``hi``): of the feasible ones (:func:`_feasible` of their
-    distances, :func:`~.grasp.pose_distances`), those whose straight path in joint space
-    from ``previous`` (n_joints,; empty: none) goes no deeper into an object than
-    ``path_mm`` (:func:`~.grasp.path_depths`, ``path_samples`` poses) come first, then
+    distances, :func:`~.grasp.pose_distances`, a moving object where its path has it at
+    the key frame's time ``span[0, 1]``), those whose straight path in joint space from
+    ``previous`` (n_joints,; empty: none) goes no deeper into an object than ``path_mm``
+    (:func:`~.grasp.path_depths`, ``path_samples`` poses, a moving object along its path
+    over ``span`` (1, 2) [s]; (0, 2): fixed objects) come first, then
     the least sum of squared changes from ``x0``; the starts after the first are not
     tried where the first answered on that side. Returns the free joints' angles of the
     choice, whether one was feasible, and the first start's status."""
@@ -372,21 +375,23 @@ def choose_move(
     first = MOVE_CONVERGED
     q = q0.copy()
     ends = np.empty((2, nq))
+    at = placed_scene(scene, span[0, 1]) if span.shape[0] else scene  # the key frame's
     for k in range(starts.shape[0]):
-        x, status, _ = move_pose(q0, x0, starts[k], free, lo, hi, finger, scene, pad, clearance,
+        x, status, _ = move_pose(q0, x0, starts[k], free, lo, hi, finger, at, pad, clearance,
                                  max_iter, step_tol, clear_tol, contact_tol)  # fmt: skip
         if k == 0:
             first = status
         for j in range(n):
             x[j] = min(max(x[j], lo[j]), hi[j])
             q[free[j]] = x[j]
-        d, _ = pose_distances(q, finger, scene)
+        d, _ = pose_distances(q, finger, at)
         if _feasible(d, pad, clearance, clear_tol, contact_tol):
             through = False
             if previous.size:
                 ends[0], ends[1] = previous, q
                 through = (
-                    path_depths(ends[:1], ends[1:], path_samples, finger, scene)[0][0] > path_mm
+                    path_depths(ends[:1], ends[1:], path_samples, finger, scene, span)[0][0]
+                    > path_mm
                 )
             change = _objective(x, x0)
             if (not through and best_through) or (through == best_through and change < best_change):
@@ -407,6 +412,7 @@ def correct_poses_flat(
     hi: np.ndarray,
     finger: tuple[Any, ...],
     scene: tuple[Any, ...],
+    time_s: np.ndarray,
     path_samples: int,
     path_mm: float,
     clearance: float,
@@ -419,12 +425,18 @@ def correct_poses_flat(
     ``need[k]``, from the starts of :func:`ocp_hand.objects.correct._correct_angles`: the
     key frame itself, the key frame before as moved, the bounds' middle, the rest pose and
     either bound; ``pads[k]`` (O, B) its pads), the poses ``q_all`` (K, n_joints) [rad]
-    moved in place, the key frame before's as moved. Returns ``(-1, 0)``, or the first key
-    frame that no feasible pose takes out and its first start's status (the rest unmoved).
+    moved in place, the key frame before's as moved; a moving object where its path has it
+    at the key frames' times ``time_s`` (K,) [s] (and between them, along the path from
+    the key frame before). Returns ``(-1, 0)``, or the first key frame that no feasible
+    pose takes out and its first start's status (the rest unmoved).
     """
     fa, sa = finger_of(finger), scene_of(scene)
     K, n = q_all.shape[0], free.size
     none = np.zeros(0)
+    moving = False
+    for o in range(sa.kind.size):
+        moving = moving or sa.moves[o]
+    span = np.zeros((1 if moving else 0, 2))
     for k in range(K):
         if not need[k]:
             continue
@@ -443,9 +455,12 @@ def correct_poses_flat(
             starts[r + 2, j] = lo[j]
             starts[r + 3, j] = hi[j]
         previous = q_all[k - 1].copy() if k > 0 else none
+        if moving:
+            span[0, 0], span[0, 1] = time_s[k - 1] if k > 0 else time_s[k], time_s[k]
         x, found, status = choose_move(q0, starts[0].copy(), starts, free, lo, hi, fa, sa,
-                                       pads[k], previous, path_samples, path_mm, clearance,
-                                       max_iter, step_tol, clear_tol, contact_tol)  # fmt: skip
+                                       pads[k], previous, span, path_samples, path_mm,
+                                       clearance, max_iter, step_tol, clear_tol,
+                                       contact_tol)  # fmt: skip
         if not found:
             return k, status
         for j in range(n):
