@@ -597,6 +597,9 @@ def correct_keyframes(
                  object_distances(finger, q_all, objects, radii, fkf.time_s)[0])  # fmt: skip
         moves: list[tuple[int, str, list[tuple[int, int]], float, str]] = []
         deep_at: tuple[int, float, str] | None = None  # the first key frame too deep to move
+        on = [(names.index(c.object), bones.index(c.pad), c.from_s) for c in mine]
+        if given is not None:
+            depths, deep_of, needs = _needs(given, fkf.time_s, on)
         for i, t in enumerate(fkf.time_s):
             checked += 1
             if i in reuse:  # moved as before
@@ -611,23 +614,23 @@ def correct_keyframes(
                     inside += record.depth_mm > 0
                     deepest = max(deepest, record.depth_mm)
                 continue
-            pads = [(names.index(c.object), bones.index(c.pad)) for c in mine
-                    if t >= c.from_s - 1e-9]  # fmt: skip
+            pads = [(o, b) for o, b, from_s in on if t >= from_s - 1e-9]
             if given is not None:
-                d = given[:, i]
+                depth, deep_obj, need = float(depths[i]), names[deep_of[i]], bool(needs[i])
             else:  # a fingertip target: its one column the fingertip's (the distal pad's end)
                 assert tips is not None
                 d = np.array([[o.signed_distance(tips[i], t) - radii[-1]] for o in objects])
                 pads = [(o, 0) for o, _ in pads]
-            depth = float(max(-d.min(), 0.0))
-            deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
+                depth = float(max(-d.min(), 0.0))
+                deep_obj = names[int(np.unravel_index(d.argmin(), d.shape)[0])]
+                need = depth > 0 or any(abs(d[o, b]) > CONTACT_TOL_MM for o, b in pads)
             if depth > 0:
                 inside += 1
                 deepest = max(deepest, depth)
                 if strict_mm is not None and depth > strict_mm:
                     deep_at = (i, depth, deep_obj)  # raised once the key frames before moved
                     break
-            if depth <= 0 and all(abs(d[o, b]) <= CONTACT_TOL_MM for o, b in pads):
+            if not need:
                 continue  # clear of every object, and every pad already on its surface
             moves.append((i, f"{keyframes.source}: {f} key frame at {t:g} s", pads, depth,
                           deep_obj))  # fmt: skip
@@ -678,6 +681,21 @@ def correct_keyframes(
     report = CorrectionReport(checked, inside, deepest, tuple(corrections), tuple(crossings))
     notes = keyframes.notes + ((report.note(),) if corrections else ())
     return replace(keyframes, fingers=fingers, notes=notes), report
+
+
+def _needs(
+    given: np.ndarray, time_s: np.ndarray, on: list[tuple[int, int, float]]
+) -> tuple[np.ndarray, list[int], np.ndarray]:
+    """Of key frames whose distances are ``given`` (O, K, S) [mm] at times ``time_s``
+    (K,) [s]: how deep each is in an object (K,) [mm] (0: out of every one), the object
+    it is deepest in (the nearest where none), and whether it needs a move (K,): inside an
+    object, or a pad of ``on`` (object, bone, from [s]) off its surface from then on."""
+    least = given.min(axis=2)  # (O, K)
+    depth = np.maximum(-least.min(axis=0), 0.0)
+    need = depth > 0
+    for o, b, from_s in on:
+        need |= (time_s >= from_s - 1e-9) & (np.abs(given[o, :, b]) > CONTACT_TOL_MM)
+    return depth, least.argmin(axis=0).tolist(), need
 
 
 @dataclass(frozen=True)
