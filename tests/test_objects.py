@@ -1595,3 +1595,33 @@ def test_every_object_row_lies_within_the_clip(kernel):
             assert not outside, (name, seed, outside, (t0, t1))
             rows_seen += len(rows)
     assert rows_seen > 0
+
+
+def test_a_warm_re_solve_s_parts_are_disjoint_pieces_of_its_time():
+    """The bench's parts of a warm re-solve with objects (``bench.objects._parts``: the key
+    frames' moves, the object-free solves, the compiled exchange's calls and the Python
+    around them) are measured pieces of the whole call: each at least 0, the compiled
+    calls within the exchanges, the moves and the exchanges there (the handrail, warm from
+    a solve of other glove noise), and together no more than the call took."""
+    import time
+
+    from ocp_hand.bench.objects import _parts
+    from ocp_hand.ocp import build
+    from ocp_hand.problem import load_problem
+    from ocp_hand.sources import load_keyframes
+    from ocp_hand.synth import glove_noise
+
+    problem = load_problem(HANDRAIL)
+    assert problem.ocp.threads == 1  # the parts are sequential pieces on one thread
+    kf = load_keyframes(problem)
+    rng = np.random.default_rng(5)
+    solver = build(problem)
+    prev = solver.solve(glove_noise(kf, problem.hand, rng))
+    t0 = time.perf_counter()
+    sol = solver.solve(glove_noise(kf, problem.hand, rng), warm_start=prev)
+    total = time.perf_counter() - t0
+    parts = _parts(sol, total)
+    assert all(v >= 0.0 for v in parts.values()), parts
+    assert parts["moves"] > 0.0 and parts["exchange_kernel"] > 0.0, parts
+    assert sum(parts.values()) == pytest.approx(total, rel=1e-12)
+    assert parts["rest"] < total
