@@ -134,11 +134,12 @@ WINDOW_SIZE = 7
 def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
     """The problem's clip with glove noise pushed key frame by key frame through a sliding
     window of :data:`WINDOW_SIZE` (a new window each run): each push's time once the window
-    is full [s] (median, p99), the deepest any window's answer goes into an object on its
-    dense resampling [mm], and how far a window's answer is from a cold solve of its key
-    frames [deg]."""
+    is full [s] (median, p99) and its parts (:func:`_parts`, medians [s]), the deepest any
+    window's answer goes into an object on its dense resampling [mm], and how far a
+    window's answer is from a cold solve of its key frames [deg]."""
     rng = np.random.default_rng(11)
     per: list[float] = []
+    parts: dict[str, list[float]] = {k: [] for k in WARM_PARTS}
     deepest, apart = 0.0, 0.0
     names = problem.hand.names
     for _ in range(runs):
@@ -155,6 +156,8 @@ def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
             if sol is None or k < WINDOW_SIZE:
                 continue
             per.append(time.perf_counter() - t0)
+            for part, v in _parts(sol, per[-1]).items():
+                parts[part].append(v)
             span = window.keyframes.span_s
             tt = np.linspace(span[0], span[1], 801)
             cold = build(problem).solve(window.keyframes)
@@ -166,8 +169,9 @@ def _window(problem: Problem, kf: KeyFrames, runs: int = 3) -> dict[str, Any]:
                 deepest = max(deepest, float(-d.min()))
                 apart = max(apart, float(np.abs(q - cold.sample(f, tt)).max()))
     st = {"median": float(np.median(per)), "p99": float(np.percentile(per, 99)), "n": len(per)}
-    return {"size": WINDOW_SIZE, "push_s": st, "deepest_mm": max(deepest, 0.0),
-            "window_minus_cold_deg": apart}  # fmt: skip
+    return {"size": WINDOW_SIZE, "push_s": st,
+            "push_parts_median_s": {k: float(np.median(v)) for k, v in parts.items()},
+            "deepest_mm": max(deepest, 0.0), "window_minus_cold_deg": apart}  # fmt: skip
 
 
 def bench_ocp_object(ctx: BenchContext) -> dict[str, Any]:
