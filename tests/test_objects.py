@@ -1572,9 +1572,10 @@ def test_the_compiled_exchange_s_rows_sit_where_their_bones_are_least_far(path):
 def test_every_object_row_lies_within_the_clip(kernel):
     """The exchange's rows, on both paths, lie at times of the clip: a row beside another
     (``ObjectRows.add_beside``, the kernel's ``_add_rows`` once rows stop tracking) that
-    would fall past an end of the clip is put at that end. On the handrail with glove noise
-    of seeds 2 and 3, the numpy path's thumb had a row at -0.019 s and -0.041 s on a clip
-    from 0 s before (a row on the splines' extrapolation, outside the trajectory)."""
+    would fall past an end of the clip is put at that end, not on the splines'
+    extrapolation outside the trajectory. On the handrail with glove noise of seeds 2 and
+    3 the numpy path's thumb gets rows within 0.04 s of the clip's start, where a side row
+    half a gap away would fall before it."""
     from ocp_hand.ocp import OcpSolver
     from ocp_hand.problem import load_problem
     from ocp_hand.sources import load_keyframes

@@ -307,10 +307,7 @@ def path_depths(
     obj = np.zeros(n, dtype=np.int64)
     kinds, prm, radii, settings = scene.kind, scene.prm, scene.radii, scene.settings
     rots, cens = scene.rot.copy(), scene.centre.copy()
-    moving = False
-    if spans.shape[0] == n:
-        for o in range(n_obj):
-            moving = moving or scene.moves[o]
+    moving = spans.shape[0] == n and scene.moves.any()
     for i in range(n):
         _bone_shifts(q_to[i] - q_from[i], reach, move, speed)  # [mm] a unit of the path
         best, best_o, s_last = inf, 0, -1.0
@@ -381,10 +378,7 @@ def placed_scene(scene: ObjectArgs, t_s: float) -> ObjectArgs:
     """``scene`` with each moving object's pose where its path has it at ``t_s`` [s]
     (:func:`~.worst_points._pose_at`), for what takes the objects where ``rot`` and
     ``centre`` place them (:func:`pose_distances`); ``scene`` itself where none moves."""
-    moving = False
-    for o in range(scene.kind.size):
-        moving = moving or scene.moves[o]
-    if not moving:
+    if not scene.moves.any():
         return scene
     rot, cen = scene.rot.copy(), scene.centre.copy()
     for o in range(scene.kind.size):

@@ -433,9 +433,7 @@ def correct_poses_flat(
     fa, sa = finger_of(finger), scene_of(scene)
     K, n = q_all.shape[0], free.size
     none = np.zeros(0)
-    moving = False
-    for o in range(sa.kind.size):
-        moving = moving or sa.moves[o]
+    moving = sa.moves.any()
     span = np.zeros((1 if moving else 0, 2))
     for k in range(K):
         if not need[k]:
